@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "coneflow/conic/interior_point.hpp"
+#include "coneflow/core/error.hpp"
 #include "coneflow/fem/loads.hpp"
 #include "coneflow/fem/step_problem.hpp"
 #include "coneflow/fem/strain_displacement.hpp"
@@ -122,6 +123,26 @@ class IncrementalSolver {
     last_layout_ = sp.layout;
     report.advanced = true;
     return report;
+  }
+
+  /// Restores the accumulated history of a checkpointed run (sizes as returned by
+  /// displacement(), plastic_strain(), equivalent_plastic_strain(); empty plastic vectors mean
+  /// none accumulated yet). Geometry (space().nodes) and state() are restored directly.
+  void restore_history(
+      Vector displacement,
+      std::vector<Eigen::Matrix<double, Order::stress_dofs, 1>> plastic_strain,
+      std::vector<Eigen::Matrix<double, Order::stress_nodes, 1>> equivalent_plastic_strain) {
+    const auto ne = static_cast<std::size_t>(space_.num_elements());
+    if (displacement.size() != space_.num_dofs() || !displacement.allFinite())
+      detail::throw_invalid("restore_history: displacement size", displacement.size(),
+                            detail::concat(space_.num_dofs(), " finite values"));
+    if (plastic_strain.size() != equivalent_plastic_strain.size() ||
+        (!plastic_strain.empty() && plastic_strain.size() != ne))
+      detail::throw_invalid("restore_history: plastic strain elements", plastic_strain.size(),
+                            detail::concat("0 or ", ne, " (equal for both plastic fields)"));
+    displacement_ = std::move(displacement);
+    plastic_strain_ = std::move(plastic_strain);
+    equivalent_plastic_strain_ = std::move(equivalent_plastic_strain);
   }
 
   /// The last solved step's solution and layout (duals of the cone rows are plastic multipliers).
