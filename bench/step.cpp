@@ -5,7 +5,7 @@
 //
 //   step [--sizes N,N,...] [--max-elements N] [--backend NAME[,NAME]] [--material dp|elastic]
 //        [--initial k0|zero] [--skip-cvxopt] [--cvxopt-sizes N,N] [--cvxopt-timeout S] [--skip-step]
-//        [--step-max-elements N] [--simplicial-max-dofs N] [--json] [--verbose]
+//        [--skip-factor (no part (a): the whole step only)] [--step-max-elements N] [--simplicial-max-dofs N] [--json] [--verbose]
 //
 // The column: 4 m (x) x 0.5 m (y) x 2 m (z), box_mesh with cells as close to cubes as the element
 // target allows (6 tetrahedra per cell, nx:ny:nz ~ 8:1:4), P2P1; rho = 1850 kg/m^3, g = 9.81,
@@ -68,7 +68,7 @@ struct Options {
   std::vector<std::string> backends = {"supernodal"};
   std::string material = "dp";
   std::string initial = "k0";
-  bool skip_cvxopt = false, skip_step = false, json = false, verbose = false;
+  bool skip_cvxopt = false, skip_step = false, skip_factor = false, json = false, verbose = false;
 };
 
 struct Cells {
@@ -359,7 +359,7 @@ void run_size(long target, const Material& material, const Options& opt, bool cv
   double assemble_s = 0;
   Index s_rows = 0;
   double s_nnz = 0;
-  if (!cvxopt_only) {
+  if (!cvxopt_only && !opt.skip_factor) {
     const SparseMatrix S = step_schur_complement(problem, assemble_s);
     s_rows = static_cast<Index>(S.rows());
     s_nnz = static_cast<double>(S.nonZeros());
@@ -443,7 +443,9 @@ void run_size(long target, const Material& material, const Options& opt, bool cv
                     "\"ipm_iteration_s\": %.4f, \"assemble_per_factorization_s\": %.4f, "
                     "\"factor_per_factorization_s\": %.4f, \"kkt_solve_per_iteration_s\": %.4f, "
                     "\"other_per_iteration_s\": %.4f, \"objective\": %.12g, "
-                    "\"primal_residual\": %.3e, \"dual_residual\": %.3e, \"gap\": %.3e}",
+                    "\"primal_residual\": %.3e, \"dual_residual\": %.3e, \"gap\": %.3e, "
+                    "\"kkt_solves\": %d, \"refinement_sweeps\": %d, "
+                    "\"iteration_over_factor\": %.3f}",
                     i ? ", " : "", steps[i].backend.c_str(), to_string(in.status).c_str(),
                     in.iterations, in.factorizations, steps[i].s_factorizations,
                     steps[i].s_failures, in.setup_time_s + in.solve_time_s,
@@ -451,7 +453,9 @@ void run_size(long target, const Material& material, const Options& opt, bool cv
                     in.factor_time_s / nf, in.kkt_solve_time_s / it,
                     (in.solve_time_s - in.assemble_time_s - in.factor_time_s -
                      in.kkt_solve_time_s) / it,
-                    in.primal_objective, in.primal_residual, in.dual_residual, in.gap);
+                    in.primal_objective, in.primal_residual, in.dual_residual, in.gap,
+                    in.kkt_solves, in.refinement_sweeps,
+                    in.factor_time_s > 0 ? (in.solve_time_s / it) / (in.factor_time_s / nf) : 0.0);
       }
       std::printf("]");
       const Info& in = steps.front().info;
@@ -511,6 +515,9 @@ void run_size(long target, const Material& material, const Options& opt, bool cv
                   in.kkt_solve_time_s / it,
                   (in.solve_time_s - in.assemble_time_s - in.factor_time_s - in.kkt_solve_time_s) /
                       it);
+      std::printf("        %d kkt solves, %d refinement sweeps; iteration / factorisation %.2f\n",
+                  in.kkt_solves, in.refinement_sweeps,
+                  in.factor_time_s > 0 ? (in.solve_time_s / it) / (in.factor_time_s / nf) : 0.0);
       std::printf("        %s\n", in.brief_report().c_str());
     }
     if (cvx.run && !cvx.error.empty()) {
@@ -578,7 +585,8 @@ int main(int argc, char** argv) {
     std::fprintf(stderr,
                  "usage: %s [--sizes N,N,...] [--max-elements N] [--backend NAME[,NAME]] "
                  "[--material dp|elastic] [--initial k0|zero] [--skip-cvxopt] "
-                 "[--cvxopt-sizes N,N] [--cvxopt-timeout S] [--skip-step] [--step-max-elements N] "
+                 "[--cvxopt-sizes N,N] [--cvxopt-timeout S] [--skip-step] [--skip-factor] "
+                 "[--step-max-elements N] "
                  "[--simplicial-max-dofs N] [--json] [--verbose]\n",
                  argv[0]);
     return 2;
@@ -589,6 +597,7 @@ int main(int argc, char** argv) {
     else if (!std::strcmp(argv[i], "--verbose")) opt.verbose = true;
     else if (!std::strcmp(argv[i], "--skip-cvxopt")) opt.skip_cvxopt = true;
     else if (!std::strcmp(argv[i], "--skip-step")) opt.skip_step = true;
+    else if (!std::strcmp(argv[i], "--skip-factor")) opt.skip_factor = true;
     else if (!std::strcmp(argv[i], "--sizes") && has) opt.sizes = parse_list(argv[++i]);
     else if (!std::strcmp(argv[i], "--cvxopt-sizes") && has) opt.cvxopt_sizes = parse_list(argv[++i]);
     else if (!std::strcmp(argv[i], "--cvxopt-timeout") && has)

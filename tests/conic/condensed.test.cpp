@@ -119,10 +119,13 @@ TEST_CASE("condensed and generic paths agree that a block-separable problem is p
     const Solution& sol = run.solution;
     INFO(run.name, ": ", sol.info.brief_report());
     CHECK(sol.info.status == Status::PrimalInfeasible);
-    // The two paths regularise differently (delta relative to each condensed diagonal entry vs.
-    // on the full KKT matrix); along the certificate ray, where tau -> 0, that difference shows
-    // as a few iterations (measured: 15 generic, 18 condensed), so +-4 here, +-2 for optima.
-    CHECK(std::abs(sol.info.iterations - ref.info.iterations) <= 4);
+    // The two paths regularise differently (delta relative to each condensed diagonal entry and
+    // none on H = W'W, applied through W^{-1}, vs. delta on the whole KKT diagonal); along the
+    // certificate ray, where tau -> 0, that difference shows as a few iterations (measured: 15
+    // generic, 10 condensed; 18 condensed when H was regularised and factored). A detour of
+    // more than 4 iterations beyond the generic path would mean the condensed solves lost
+    // accuracy; needing fewer is not an error.
+    CHECK(sol.info.iterations <= ref.info.iterations + 4);
     // The certificate: b'z < 0 with A'z ~ 0 relative to |b'z| (the Solution doc's convention).
     REQUIRE(sol.z.size() == problem.rows());
     const double bz = problem.b.dot(sol.z);

@@ -62,6 +62,38 @@ class ConeProduct {
     for (const auto& c : psd_) f(c);
   }
 
+  /// Names one scaled cone: its kind (Nonnegative, SecondOrder or PositiveSemidefinite) and its
+  /// position among the cones of that kind. Lets a caller (CondensedKkt) reach the cones of one
+  /// block from parallel code without visiting all of them.
+  struct ConeRef {
+    ConeKind kind = ConeKind::Nonnegative;
+    Index index = 0;
+    Index offset = 0;  ///< first row of the cone
+    Index rows = 0;    ///< rows of the cone
+  };
+
+  /// The scaled cones in for_each order.
+  std::vector<ConeRef> cone_refs() const {
+    std::vector<ConeRef> refs;
+    for (std::size_t i = 0; i < nonneg_.size(); ++i)
+      refs.push_back({ConeKind::Nonnegative, static_cast<Index>(i), nonneg_[i].offset, nonneg_[i].dim});
+    for (std::size_t i = 0; i < soc_.size(); ++i)
+      refs.push_back({ConeKind::SecondOrder, static_cast<Index>(i), soc_[i].offset, soc_[i].dim});
+    for (std::size_t i = 0; i < psd_.size(); ++i)
+      refs.push_back({ConeKind::PositiveSemidefinite, static_cast<Index>(i), psd_[i].offset, psd_[i].rows});
+    return refs;
+  }
+
+  /// Calls f(cone) for the one cone `ref` names (thread-safe for const f).
+  template <class F>
+  void visit(const ConeRef& ref, F&& f) const {
+    switch (ref.kind) {
+      case ConeKind::Nonnegative: f(nonneg_[static_cast<std::size_t>(ref.index)]); break;
+      case ConeKind::SecondOrder: f(soc_[static_cast<std::size_t>(ref.index)]); break;
+      default: f(psd_[static_cast<std::size_t>(ref.index)]); break;
+    }
+  }
+
   /// Degree nu of the cone (zero cones contribute nothing): mu = s'z / nu.
   double degree() const {
     double d = 0;

@@ -27,6 +27,8 @@ struct Info {
   double factor_time_s = 0;      ///< numeric factorisations
   double kkt_solve_time_s = 0;   ///< triangular solves, refinement, back-substitution
   int factorizations = 0;        ///< numeric factorisations performed
+  int kkt_solves = 0;            ///< refined Newton-system solves (3 per iteration + the start)
+  int refinement_sweeps = 0;     ///< iterative-refinement sweeps over all KKT solves
   std::string kkt_method;        ///< "generic" or "condensed/<backend>"
 
   /// One line: status, iterations, objective, residuals, gap and the time split.

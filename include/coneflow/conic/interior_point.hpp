@@ -368,31 +368,34 @@ class InteriorPointSolver {
   }
 
   // Solves the unregularised K [x; z] = [bx; bz] with the regularised factor plus refinement.
+  // A sweep is made only while it pays: the residual is above tolerance and the last sweep cut
+  // it by at least iterative_refinement_stop_ratio. Work vectors are members (no allocation).
   bool kkt_solve(const Vector& bx, const Vector& bz, Vector& x, Vector& z) {
     Timer t;
     raw_solve(bx, bz, x, z);
+    ++kkt_solves_;
     if (settings_.iterative_refinement_enable) {
       const double norm_b = std::max(detail::inf_norm(bx), detail::inf_norm(bz));
-      Vector ex, ez, cx, cz;
-      double last = std::numeric_limits<double>::infinity();
+      const double tol = settings_.iterative_refinement_abstol +
+                         settings_.iterative_refinement_reltol * norm_b;
+      double err = kkt_residual(bx, bz, x, z, ref_ex_, ref_ez_);
       for (int it = 0; it < settings_.iterative_refinement_max_iter; ++it) {
-        kkt_residual(bx, bz, x, z, ex, ez);
-        const double err = std::max(detail::inf_norm(ex), detail::inf_norm(ez));
-        if (!std::isfinite(err)) break;
-        if (err <= settings_.iterative_refinement_abstol +
-                       settings_.iterative_refinement_reltol * norm_b ||
-            err * settings_.iterative_refinement_stop_ratio > last)
-          break;
-        last = err;
-        raw_solve(ex, ez, cx, cz);
-        x += cx;
-        z += cz;
+        if (!std::isfinite(err) || err <= tol) break;
+        raw_solve(ref_ex_, ref_ez_, ref_cx_, ref_cz_);
+        ++refinement_sweeps_;
+        ref_x_ = x + ref_cx_;
+        ref_z_ = z + ref_cz_;
+        const double next = kkt_residual(bx, bz, ref_x_, ref_z_, ref_ex2_, ref_ez2_);
+        if (!(next < err)) break;  // the sweep made it worse: keep the previous solution
+        x.swap(ref_x_);
+        z.swap(ref_z_);
+        ref_ex_.swap(ref_ex2_);
+        ref_ez_.swap(ref_ez2_);
+        const bool stalled = next * settings_.iterative_refinement_stop_ratio > err;
+        err = next;
+        if (stalled) break;
       }
-      if (settings_.verbose) {
-        kkt_residual(bx, bz, x, z, ex, ez);
-        std::printf("    kkt solve: |rhs| %.2e, |residual| %.2e\n", norm_b,
-                    std::max(detail::inf_norm(ex), detail::inf_norm(ez)));
-      }
+      if (settings_.verbose) std::printf("    kkt solve: |rhs| %.2e, |residual| %.2e\n", norm_b, err);
     }
     if (!use_condensed_) generic_solve_s_ += t.seconds();
     return x.allFinite() && z.allFinite();
@@ -405,14 +408,17 @@ class InteriorPointSolver {
       generic_->solve(bx, bz, x, z);
   }
 
-  // e = b - K [x; z] with K = [P A'; A -H] unregularised.
-  void kkt_residual(const Vector& bx, const Vector& bz, const Vector& x, const Vector& z,
-                    Vector& ex, Vector& ez) {
-    ex = bx - Ps_ * x - As_.transpose() * z;
-    Vector wz_local(m_), hz(m_);
-    cones_.mul_w(z, wz_local);
-    cones_.mul_wt(wz_local, hz);
-    ez = bz - As_ * x + hz;
+  // e = b - K [x; z] with K = [P A'; A -H] unregularised; returns max(|ex|, |ez|).
+  double kkt_residual(const Vector& bx, const Vector& bz, const Vector& x, const Vector& z,
+                      Vector& ex, Vector& ez) {
+    ex = bx;
+    ex.noalias() -= Ps_ * x;
+    ex.noalias() -= As_.transpose() * z;
+    cones_.mul_w(z, res_wz_);
+    cones_.mul_wt(res_wz_, res_hz_);
+    ez = bz + res_hz_;
+    ez.noalias() -= As_ * x;
+    return std::max(detail::inf_norm(ex), detail::inf_norm(ez));
   }
 
   // Termination tests on the unscaled iterate. With `reduced`, the looser tolerances apply and
@@ -518,6 +524,8 @@ class InteriorPointSolver {
     info.solve_time_s = timer.seconds();
     info.setup_time_s = setup_s_;
     info.factorizations = factorizations_;
+    info.kkt_solves = static_cast<int>(kkt_solves_);
+    info.refinement_sweeps = static_cast<int>(refinement_sweeps_);
     if (use_condensed_) {
       info.assemble_time_s = condensed_->assemble_seconds();
       info.factor_time_s = condensed_->factor_seconds();
@@ -543,6 +551,8 @@ class InteriorPointSolver {
   double delta_ = 1e-8, current_delta_ = 1e-8;
   double setup_s_ = 0, generic_factor_s_ = 0, generic_solve_s_ = 0;
   int factorizations_ = 0;
+  long kkt_solves_ = 0, refinement_sweeps_ = 0;
+  Vector ref_ex_, ref_ez_, ref_ex2_, ref_ez2_, ref_cx_, ref_cz_, ref_x_, ref_z_, res_wz_, res_hz_;
 };
 
 /// Solves `problem` with the interior-point method; see InteriorPointSolver.

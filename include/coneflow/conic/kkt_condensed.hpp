@@ -11,6 +11,9 @@
 #include "coneflow/core/error.hpp"
 #include "coneflow/core/timer.hpp"
 #include "coneflow/core/types.hpp"
+#ifdef _OPENMP
+#include <omp.h>
+#endif
 
 namespace coneflow {
 namespace detail {
@@ -110,41 +113,79 @@ class CondensedKkt {
 
   void setup(const SparseMatrix& P, const SparseMatrix& A, ConeProduct& cones,
              const BlockStructure& structure) {
+    cones_ = &cones;
     ng_ = structure.global_rows;
     const Index nb = structure.blocks();
     blocks_.assign(static_cast<std::size_t>(nb), Block{});
+    Index max_nv = 0, max_nr = 0, max_ne = 0;
     for (Index k = 0; k < nb; ++k) {
       Block& b = blocks_[static_cast<std::size_t>(k)];
       b.v0 = structure.variable_offsets[k];
       b.nv = structure.variable_offsets[k + 1] - b.v0;
       b.r0 = structure.row_offsets[k];
       b.nr = structure.row_offsets[k + 1] - b.r0;
-      b.P = Matrix::Zero(b.nv, b.nv);
-      b.G = Matrix::Zero(b.nr, b.nv);
+      // Cone-coupled variables (a cone row touches them) and free ones. When P does not couple
+      // the two sets, Q_k = diag(Q_c, Q_f) with Q_f = P_f + reg constant in the solve: only Q_c
+      // changes with the scaling (for the PFEM step: 24 stresses vs 30 inertia variables).
+      std::vector<char> coupled(static_cast<std::size_t>(b.nv), 0);
       for (Index j = 0; j < b.nv; ++j) {
-        for (SparseMatrix::InnerIterator e(P, b.v0 + j); e; ++e) b.P(e.row() - b.v0, j) = e.value();
         for (SparseMatrix::InnerIterator e(A, b.v0 + j); e; ++e) {
           if (e.row() < ng_) {
             b.global_rows.push_back(e.row());
-          } else {
-            b.G(e.row() - b.r0, j) = e.value();
+          } else if (e.value() != 0) {
+            coupled[static_cast<std::size_t>(j)] = 1;
           }
         }
       }
+      bool separable = true;
+      for (Index j = 0; j < b.nv && separable; ++j)
+        for (SparseMatrix::InnerIterator e(P, b.v0 + j); e; ++e)
+          if (e.value() != 0 && coupled[static_cast<std::size_t>(e.row() - b.v0)] !=
+                                    coupled[static_cast<std::size_t>(j)]) {
+            separable = false;
+            break;
+          }
+      std::vector<Index> local(static_cast<std::size_t>(b.nv));
+      for (Index j = 0; j < b.nv; ++j) {
+        const bool c = !separable || coupled[static_cast<std::size_t>(j)];
+        std::vector<Index>& set = c ? b.cvar : b.fvar;
+        local[static_cast<std::size_t>(j)] = static_cast<Index>(set.size());
+        set.push_back(j);
+      }
+      const Index nc = static_cast<Index>(b.cvar.size()), nf = static_cast<Index>(b.fvar.size());
       std::sort(b.global_rows.begin(), b.global_rows.end());
       b.global_rows.erase(std::unique(b.global_rows.begin(), b.global_rows.end()),
                           b.global_rows.end());
       const Index ne = static_cast<Index>(b.global_rows.size());
-      b.E = Matrix::Zero(ne, b.nv);
-      for (Index j = 0; j < b.nv; ++j)
-        for (SparseMatrix::InnerIterator e(A, b.v0 + j); e; ++e)
+      b.Pc = Matrix::Zero(nc, nc);
+      b.Pf = Matrix::Zero(nf, nf);
+      b.G = Matrix::Zero(b.nr, nc);
+      b.V = Matrix::Zero(b.nr, nc);
+      b.Ec = Matrix::Zero(ne, nc);
+      b.Ef = Matrix::Zero(ne, nf);
+      b.Lc = Matrix::Zero(nc, nc);
+      b.Lf = Matrix::Zero(nf, nf);
+      for (Index j = 0; j < b.nv; ++j) {
+        const bool cj = !separable || coupled[static_cast<std::size_t>(j)];
+        const Index lj = local[static_cast<std::size_t>(j)];
+        for (SparseMatrix::InnerIterator e(P, b.v0 + j); e; ++e) {
+          const Index li = local[static_cast<std::size_t>(e.row() - b.v0)];
+          (cj ? b.Pc : b.Pf)(li, lj) = e.value();
+        }
+        for (SparseMatrix::InnerIterator e(A, b.v0 + j); e; ++e) {
           if (e.row() < ng_) {
-            const Index local = static_cast<Index>(
+            const Index g = static_cast<Index>(
                 std::lower_bound(b.global_rows.begin(), b.global_rows.end(), e.row()) -
                 b.global_rows.begin());
-            b.E(local, j) = e.value();
+            (cj ? b.Ec : b.Ef)(g, lj) = e.value();
+          } else {
+            b.G(e.row() - b.r0, lj) = e.value();  // cj holds: only coupled columns have cone rows
           }
-      b.H = Matrix::Zero(b.nr, b.nr);
+        }
+      }
+      max_nv = std::max(max_nv, b.nv);
+      max_nr = std::max(max_nr, b.nr);
+      max_ne = std::max(max_ne, ne);
     }
     // Border: the global variables' columns on the equality rows (dense, few columns).
     n_ = static_cast<Index>(A.cols());
@@ -152,14 +193,13 @@ class CondensedKkt {
     F_ = Matrix::Zero(ng_, nglob_);
     for (Index j = 0; j < nglob_; ++j)
       for (SparseMatrix::InnerIterator e(A, n_ - nglob_ + j); e; ++e) F_(e.row(), j) = e.value();
-    // Which block each scaled cone lives in, in ConeProduct's visiting order.
-    cone_block_.clear();
-    cones.for_each([&](const auto& c) {
+    // The scaled cones of each block.
+    for (const ConeProduct::ConeRef& ref : cones.cone_refs()) {
       const Index k = static_cast<Index>(std::upper_bound(structure.row_offsets.begin(),
-                                                          structure.row_offsets.end(), c.offset) -
+                                                          structure.row_offsets.end(), ref.offset) -
                                          structure.row_offsets.begin()) - 1;
-      cone_block_.push_back(k);
-    });
+      blocks_[static_cast<std::size_t>(k)].cones.push_back(ref);
+    }
     // Pattern of S: the union of the blocks' cliques on their equality rows, plus the diagonal.
     std::vector<Triplet> t;
     for (Index i = 0; i < ng_; ++i) t.emplace_back(i, i, 0.0);
@@ -180,47 +220,91 @@ class CondensedKkt {
         for (std::size_t ii = jj; ii < ne; ++ii)
           b.s_slots.push_back(slot(b.global_rows[ii], b.global_rows[jj]));
     }
+    S0_.assign(static_cast<std::size_t>(S_.nonZeros()), 0.0);
+    constant_valid_ = false;
+    Index threads = 1;
+#ifdef _OPENMP
+    threads = std::max(1, omp_get_max_threads());
+#endif
+    work_.assign(static_cast<std::size_t>(threads), Work{});
+    for (Work& w : work_) {
+      w.a.resize(max_nv);
+      w.b.resize(max_nv);
+      w.c.resize(max_nr);
+      w.d.resize(max_nr);
+      w.e.resize(max_ne);
+      w.X.resize(max_nv, max_ne);
+      w.M.resize(max_ne, max_ne);
+    }
+    y_.resize(ng_);
     backend_.analyze_pattern(S_);
   }
 
   bool factor(const ConeProduct& cones, double delta) {
     Timer timer;
-    for (Block& b : blocks_) {
-      b.H.setZero();
-      b.H.diagonal().setConstant(delta);
-    }
-    std::size_t visit = 0;
-    cones.for_each([&](const auto& c) {
-      Block& b = blocks_[static_cast<std::size_t>(cone_block_[visit++])];
-      const Index d = ConeProduct::rows_of(c);
-      Matrix Hc(d, d);
-      c.hessian(Hc);
-      b.H.block(c.offset - b.r0, c.offset - b.r0, d, d) += Hc;
-    });
-    std::fill(S_.valuePtr(), S_.valuePtr() + S_.nonZeros(), 0.0);
-    double* sv = S_.valuePtr();
+    cones_ = &cones;
     int failed = 0;
+    // The constant part (free variables): Q_f's Cholesky and E_f Q_f^{-1} E_f' in S, once per delta.
+    if (!constant_valid_ || delta != constant_delta_) {
+      constant_valid_ = assemble_constant(delta);
+      constant_delta_ = delta;
+      if (!constant_valid_) {
+        assemble_s_ += timer.seconds();
+        return false;
+      }
+    }
+    std::copy(S0_.begin(), S0_.end(), S_.valuePtr());
+    double* sv = S_.valuePtr();
     const Index nb = static_cast<Index>(blocks_.size());
 #pragma omp parallel for schedule(dynamic, 32)
     for (Index k = 0; k < nb; ++k) {
       Block& b = blocks_[static_cast<std::size_t>(k)];
-      b.H_llt.compute(b.H);
+      const Index nc = static_cast<Index>(b.cvar.size());
+      if (nc == 0) continue;
+      // V = W^{-T} G_k, cone by cone (closed form): G'H^{-1}G = V'V is a Gram matrix, PSD in
+      // floating point however ill-conditioned H = W'W is near the cone boundary, where forming
+      // H and factoring it squares the condition number and fails (docs/performance.md).
+      for (const ConeProduct::ConeRef& ref : b.cones) {
+        const Index off = ref.offset - b.r0;
+        cones.visit(ref, [&](const auto& c) {
+          for (Index j = 0; j < nc; ++j) c.mul_winvt(b.G.col(j).data() + off, b.V.col(j).data() + off);
+        });
+      }
       // delta, but relative to a diagonal entry below 1: an absolute delta would perturb the
       // small compliance entries of a finite-element block (1e-9 after equilibration) by a
-      // large relative amount, while a delta relative to large entries (G'H^{-1}G grows like
-      // 1/s near the cone boundary) would swamp the small eigenvalues of an ill-conditioned Q.
-      Matrix Q = b.P;
-      if (b.nr > 0) Q.noalias() += b.G.transpose() * b.H_llt.solve(b.G);
-      for (Index i = 0; i < b.nv; ++i) Q(i, i) += delta * (Q(i, i) > 0 ? std::min(1.0, Q(i, i)) : 1.0);
-      b.Q_llt.compute(Q);
-      if (b.H_llt.info() != Eigen::Success || b.Q_llt.info() != Eigen::Success) {
+      // large relative amount, while a delta relative to large entries (V'V grows like 1/s
+      // near the cone boundary) would swamp the small eigenvalues of an ill-conditioned Q.
+      bool ok = false;
+      for (int attempt = 0; attempt < 2 && !ok; ++attempt) {
+        b.Lc = b.Pc;
+        if (b.nr > 0) b.Lc.template selfadjointView<Eigen::Lower>().rankUpdate(b.V.transpose());
+        double max_diag = 0;
+        for (Index i = 0; i < nc; ++i) {
+          double& qii = b.Lc(i, i);
+          max_diag = std::max(max_diag, qii);
+          qii += delta * (qii > 0 ? std::min(1.0, qii) : 1.0);
+        }
+        // Fallback: a shift of eps-relative size, only for a block that lost definiteness to
+        // round-off (P_c singular on the cone's null space with a rank-deficient V).
+        if (attempt == 1) b.Lc.diagonal().array() += 1e-14 * max_diag + delta;
+        Eigen::LLT<Eigen::Ref<Matrix>> llt(b.Lc);
+        ok = llt.info() == Eigen::Success;
+      }
+      if (!ok) {
 #pragma omp atomic write
         failed = 1;
         continue;
       }
       const Index ne = static_cast<Index>(b.global_rows.size());
       if (ne == 0) continue;
-      const Matrix M = b.E * b.Q_llt.solve(b.E.transpose());
+      Work& w = work();
+      // E_c Q_c^{-1} E_c' = X'X with X = L^{-1} E_c'.
+      auto X = w.X.topLeftCorner(nc, ne);
+      X = b.Ec.transpose();
+      b.Lc.template triangularView<Eigen::Lower>().solveInPlace(X);
+      auto M = w.M.topLeftCorner(ne, ne);
+      M.template triangularView<Eigen::Lower>().setZero();
+      M.template selfadjointView<Eigen::Lower>().rankUpdate(X.transpose());
       std::size_t s = 0;
       for (Index jj = 0; jj < ne; ++jj)
         for (Index ii = jj; ii < ne; ++ii) {
@@ -260,9 +344,12 @@ class CondensedKkt {
     return factored;
   }
 
+  /// Solves [P + reg, A'; A, -H] [x; z] = [rx; rz] with the factors of the last factor() call
+  /// (H = W'W of the NT scaling, applied through W^{-1} only). No allocation.
   void solve(const Vector& rx, const Vector& rz, Vector& x, Vector& z) {
     Timer timer;
     const Index nb = static_cast<Index>(blocks_.size());
+    const ConeProduct& cones = *cones_;
     x.resize(rx.size());
     z.resize(rz.size());
     y_ = -rz.head(ng_);
@@ -270,15 +357,33 @@ class CondensedKkt {
 #pragma omp parallel for schedule(dynamic, 32)
     for (Index k = 0; k < nb; ++k) {
       const Block& b = blocks_[static_cast<std::size_t>(k)];
-      Vector t = rx.segment(b.v0, b.nv);
-      if (b.nr > 0) t.noalias() += b.G.transpose() * b.H_llt.solve(rz.segment(b.r0, b.nr));
-      b.Q_llt.solveInPlace(t);
-      x.segment(b.v0, b.nv) = t;
-      if (!b.global_rows.empty()) {
-        const Vector et = b.E * t;
-        for (std::size_t i = 0; i < b.global_rows.size(); ++i) {
+      Work& w = work();
+      const Index nc = static_cast<Index>(b.cvar.size()), nf = static_cast<Index>(b.fvar.size());
+      const Index ne = static_cast<Index>(b.global_rows.size());
+      auto tc = w.a.head(nc);
+      auto tf = w.b.head(nf);
+      for (Index i = 0; i < nc; ++i) tc[i] = rx[b.v0 + b.cvar[static_cast<std::size_t>(i)]];
+      for (Index i = 0; i < nf; ++i) tf[i] = rx[b.v0 + b.fvar[static_cast<std::size_t>(i)]];
+      if (b.nr > 0 && nc > 0) {
+        // G'H^{-1} rz = V' (W^{-T} rz).
+        auto rzw = w.c.head(b.nr);
+        for (const ConeProduct::ConeRef& ref : b.cones)
+          cones.visit(ref, [&](const auto& c) {
+            c.mul_winvt(rz.data() + ref.offset, rzw.data() + (ref.offset - b.r0));
+          });
+        tc.noalias() += b.V.transpose() * rzw;
+      }
+      solve_block(b.Lc, tc);
+      solve_block(b.Lf, tf);
+      for (Index i = 0; i < nc; ++i) x[b.v0 + b.cvar[static_cast<std::size_t>(i)]] = tc[i];
+      for (Index i = 0; i < nf; ++i) x[b.v0 + b.fvar[static_cast<std::size_t>(i)]] = tf[i];
+      if (ne > 0) {
+        auto et = w.e.head(ne);
+        et.noalias() = b.Ec * tc;
+        et.noalias() += b.Ef * tf;
+        for (Index i = 0; i < ne; ++i) {
 #pragma omp atomic
-          y[b.global_rows[i]] += et[static_cast<Index>(i)];
+          y[b.global_rows[static_cast<std::size_t>(i)]] += et[i];
         }
       }
     }
@@ -293,17 +398,37 @@ class CondensedKkt {
 #pragma omp parallel for schedule(dynamic, 32)
     for (Index k = 0; k < nb; ++k) {
       const Block& b = blocks_[static_cast<std::size_t>(k)];
-      if (!b.global_rows.empty()) {
-        Vector yl(static_cast<Index>(b.global_rows.size()));
-        for (std::size_t i = 0; i < b.global_rows.size(); ++i)
-          yl[static_cast<Index>(i)] = y_[b.global_rows[i]];
-        Vector corr = b.E.transpose() * yl;
-        b.Q_llt.solveInPlace(corr);
-        x.segment(b.v0, b.nv) -= corr;
+      Work& w = work();
+      const Index nc = static_cast<Index>(b.cvar.size()), nf = static_cast<Index>(b.fvar.size());
+      const Index ne = static_cast<Index>(b.global_rows.size());
+      auto tc = w.a.head(nc);
+      auto tf = w.b.head(nf);
+      if (ne > 0) {
+        auto yl = w.e.head(ne);
+        for (Index i = 0; i < ne; ++i) yl[i] = y_[b.global_rows[static_cast<std::size_t>(i)]];
+        tc.noalias() = b.Ec.transpose() * yl;
+        tf.noalias() = b.Ef.transpose() * yl;
+        solve_block(b.Lc, tc);
+        solve_block(b.Lf, tf);
+        for (Index i = 0; i < nc; ++i) x[b.v0 + b.cvar[static_cast<std::size_t>(i)]] -= tc[i];
+        for (Index i = 0; i < nf; ++i) x[b.v0 + b.fvar[static_cast<std::size_t>(i)]] -= tf[i];
       }
-      if (b.nr > 0)
-        z.segment(b.r0, b.nr) =
-            b.H_llt.solve(b.G * x.segment(b.v0, b.nv) - rz.segment(b.r0, b.nr));
+      if (b.nr > 0) {
+        // z = H^{-1}(G x - rz) = W^{-1} (V x_c - W^{-T} rz).
+        for (Index i = 0; i < nc; ++i) tc[i] = x[b.v0 + b.cvar[static_cast<std::size_t>(i)]];
+        auto u = w.c.head(b.nr);
+        auto rzw = w.d.head(b.nr);
+        for (const ConeProduct::ConeRef& ref : b.cones)
+          cones.visit(ref, [&](const auto& c) {
+            c.mul_winvt(rz.data() + ref.offset, rzw.data() + (ref.offset - b.r0));
+          });
+        u.noalias() = b.V * tc;
+        u -= rzw;
+        for (const ConeProduct::ConeRef& ref : b.cones)
+          cones.visit(ref, [&](const auto& c) {
+            c.mul_winv(u.data() + (ref.offset - b.r0), z.data() + ref.offset);
+          });
+      }
     }
     solve_s_ += timer.seconds();
   }
@@ -317,10 +442,76 @@ class CondensedKkt {
   struct Block {
     Index v0 = 0, nv = 0, r0 = 0, nr = 0;
     std::vector<Index> global_rows;  // sorted equality rows this block touches
-    Matrix P, G, E, H;
-    Eigen::LLT<Matrix> H_llt, Q_llt;
+    std::vector<Index> cvar, fvar;   // local indices of the cone-coupled and the free variables
+    Matrix Pc, Pf;                   // P on cvar x cvar and fvar x fvar (no P between them)
+    Matrix G, V;                     // cone rows x cvar: A's block and V = W^{-T} G
+    Matrix Ec, Ef;                   // equality rows x cvar / fvar
+    Matrix Lc, Lf;                   // Cholesky factors (lower) of Q_c and Q_f
+    std::vector<ConeProduct::ConeRef> cones;  // the scaled cones on this block's rows
     std::vector<Index> s_slots;  // value slots in S of the lower triangle of E Q^{-1} E'
   };
+  struct Work {  // per-thread scratch, sized once in setup()
+    Vector a, b, c, d, e;
+    Matrix X, M;
+  };
+
+  Work& work() {
+#ifdef _OPENMP
+    return work_[static_cast<std::size_t>(omp_get_thread_num())];
+#else
+    return work_[0];
+#endif
+  }
+
+  template <class V>
+  static void solve_block(const Matrix& L, V&& t) {
+    if (L.rows() == 0) return;
+    L.template triangularView<Eigen::Lower>().solveInPlace(t);
+    L.transpose().template triangularView<Eigen::Upper>().solveInPlace(t);
+  }
+
+  // Q_f = P_f + reg, its Cholesky factor, and S0 = sum_k E_f Q_f^{-1} E_f' (lower, in S's slots).
+  bool assemble_constant(double delta) {
+    std::fill(S0_.begin(), S0_.end(), 0.0);
+    int failed = 0;
+    const Index nb = static_cast<Index>(blocks_.size());
+    double* sv = S0_.data();
+#pragma omp parallel for schedule(dynamic, 32)
+    for (Index k = 0; k < nb; ++k) {
+      Block& b = blocks_[static_cast<std::size_t>(k)];
+      const Index nf = static_cast<Index>(b.fvar.size());
+      if (nf == 0) continue;
+      b.Lf = b.Pf;
+      for (Index i = 0; i < nf; ++i) {
+        double& qii = b.Lf(i, i);
+        qii += delta * (qii > 0 ? std::min(1.0, qii) : 1.0);
+      }
+      Eigen::LLT<Eigen::Ref<Matrix>> llt(b.Lf);
+      if (llt.info() != Eigen::Success) {
+#pragma omp atomic write
+        failed = 1;
+        continue;
+      }
+      const Index ne = static_cast<Index>(b.global_rows.size());
+      if (ne == 0) continue;
+      Work& w = work();
+      auto X = w.X.topLeftCorner(nf, ne);
+      X = b.Ef.transpose();
+      b.Lf.template triangularView<Eigen::Lower>().solveInPlace(X);
+      auto M = w.M.topLeftCorner(ne, ne);
+      M.template triangularView<Eigen::Lower>().setZero();
+      M.template selfadjointView<Eigen::Lower>().rankUpdate(X.transpose());
+      std::size_t s = 0;
+      for (Index jj = 0; jj < ne; ++jj)
+        for (Index ii = jj; ii < ne; ++ii) {
+          const double v = M(ii, jj);
+#pragma omp atomic
+          sv[b.s_slots[s]] += v;
+          ++s;
+        }
+    }
+    return failed == 0;
+  }
 
   Index slot(Index row, Index col) const {
     const Index* begin = S_.innerIndexPtr() + S_.outerIndexPtr()[col];
@@ -328,6 +519,11 @@ class CondensedKkt {
     return static_cast<Index>(std::lower_bound(begin, end, row) - S_.innerIndexPtr());
   }
 
+  const ConeProduct* cones_ = nullptr;
+  std::vector<Work> work_;
+  std::vector<double> S0_;  // values of the constant part of S (free variables), for constant_delta_
+  bool constant_valid_ = false;
+  double constant_delta_ = 0;
   Index ng_ = 0, n_ = 0, nglob_ = 0;
   Matrix F_, W_;
   Eigen::LLT<Matrix> T_llt_;
