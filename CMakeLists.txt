@@ -20,6 +20,11 @@ set(CONEFLOW_SINGLE_INCLUDE_AREAS "conic" CACHE STRING
     "Test areas rebuilt against the amalgamated header when CONEFLOW_TEST_SINGLE_INCLUDE is ON")
 option(CONEFLOW_SANITIZE "Build tests, examples and bench with AddressSanitizer and UBSan" OFF)
 option(CONEFLOW_INSTALL "Generate the install rules and the package config" ${CONEFLOW_TOP_LEVEL})
+# Off by default so test/CI binaries run on any x86-64; the library target never carries it (a
+# header-only library is compiled by its users: build your own program with -march=native, which
+# makes Eigen's dense kernels, and so backend::Supernodal, ~2x faster; see
+# docs/concepts/linear_backend.md). ON compiles our tests, examples and bench/ for this machine.
+option(CONEFLOW_NATIVE "Compile tests, examples and bench/ with -march=native (not portable)" OFF)
 
 if(CONEFLOW_TOP_LEVEL AND NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
@@ -92,6 +97,9 @@ function(coneflow_program target)
     set(ARG_LIBRARY coneflow)
   endif()
   target_link_libraries(${target} PRIVATE ${ARG_LIBRARY} coneflow_warnings coneflow_sanitize)
+  if(CONEFLOW_NATIVE)
+    target_compile_options(${target} PRIVATE -march=native)
+  endif()
   if(CONEFLOW_HAVE_CHOLMOD)
     target_link_libraries(${target} PRIVATE coneflow_deps::cholmod)
     target_compile_definitions(${target} PRIVATE CONEFLOW_HAVE_CHOLMOD=1)

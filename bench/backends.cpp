@@ -1,7 +1,12 @@
 // Factorisation time of the IPM's Schur complement pattern (3D P2 tetrahedral stiffness, 3 dofs
 // per node) for every LinearBackend, as ratios to CHOLMOD measured in the same run.
 //
-//   backends [--json] [--max-elements N] [--simplicial-max-dofs N]
+//   backends [--json] [--max-elements N] [--min-elements N] [--simplicial-max-dofs N]
+//            [--no-amd] [--no-cholmod] [--no-blas] [--threads N]
+//
+// Prints nnz(L) and flops (sum of squared column counts, CHOLMOD's Common::fl convention) of every
+// backend, so a slower factorisation can be told apart as more fill (ordering) or slower dense
+// kernels (GFlop/s), and the SIMD instruction set Eigen was compiled for (CONEFLOW_NATIVE).
 //
 // Values: per element K_e = B'B + 1e-2 I with B a random 24x30 matrix (rank 24 like a P2
 // stiffness without its 6 rigid modes), assembled; SPD, ill-conditioned like a stiffness.
@@ -11,6 +16,9 @@
 #include <random>
 #include <string>
 #include <vector>
+#ifdef _OPENMP
+#include <omp.h>
+#endif
 
 #include "coneflow/core/timer.hpp"
 #include "coneflow/linalg/simplicial.hpp"
@@ -63,7 +71,7 @@ SparseMatrix p2_stiffness_like(const Case& c, Index& elements, unsigned seed) {
 struct Result {
   std::string name;
   bool run = false;
-  double symbolic_s = 0, factor_s = 0, solve_s = 0, nnz_l = -1, residual = 0;
+  double symbolic_s = 0, factor_s = 0, solve_s = 0, nnz_l = -1, flops = -1, residual = 0;
 };
 
 template <class Backend>
@@ -74,10 +82,11 @@ Result measure(const char* label, const SparseMatrix& a, Backend& backend) {
   coneflow::Timer timer;
   backend.analyze_pattern(a);
   r.symbolic_s = timer.seconds();
-  // Twice (once when it takes more than 5 s): the second numeric factorisation is the IPM's
-  // per-iteration case (buffers reused); the best of the runs is reported.
+  // Twice: the second numeric factorisation is the IPM's per-iteration case (buffers reused, no
+  // first-touch page faults, which at 20k elements are ~1/3 of a first factorisation); the best
+  // of the runs is reported.
   double best = 1e300;
-  for (int rep = 0; rep < 2 && (rep == 0 || best < 5.0); ++rep) {
+  for (int rep = 0; rep < 2; ++rep) {
     timer.restart();
     if (!backend.factorize(a)) {
       std::fprintf(stderr, "%s: factorisation failed\n", label);
@@ -100,45 +109,79 @@ Result measure(const char* label, const SparseMatrix& a, Backend& backend) {
 
 int main(int argc, char** argv) {
   bool json = false;
-  long max_elements = 1000000;
+  long max_elements = 1000000, min_elements = 0;
+  bool amd = true, cholmod = true, blas = true;
+  int threads = 0;
   long simplicial_max_dofs = 30000;  // Simplicial needs ~21 s at 27.8k dofs; beyond, > 60 s
   for (int i = 1; i < argc; ++i) {
     if (!std::strcmp(argv[i], "--json")) json = true;
     else if (!std::strcmp(argv[i], "--max-elements") && i + 1 < argc) max_elements = std::atol(argv[++i]);
+    else if (!std::strcmp(argv[i], "--min-elements") && i + 1 < argc) min_elements = std::atol(argv[++i]);
+    else if (!std::strcmp(argv[i], "--no-amd")) amd = false;
+    else if (!std::strcmp(argv[i], "--no-cholmod")) cholmod = false;
+    else if (!std::strcmp(argv[i], "--no-blas")) blas = false;
+    else if (!std::strcmp(argv[i], "--threads") && i + 1 < argc) threads = std::atoi(argv[++i]);
     else if (!std::strcmp(argv[i], "--simplicial-max-dofs") && i + 1 < argc)
       simplicial_max_dofs = std::atol(argv[++i]);
     else {
-      std::fprintf(stderr, "usage: %s [--json] [--max-elements N] [--simplicial-max-dofs N]\n", argv[0]);
+      std::fprintf(stderr,
+                   "usage: %s [--json] [--max-elements N] [--min-elements N] "
+                   "[--simplicial-max-dofs N] [--no-amd] [--no-cholmod] [--no-blas] [--threads N]\n",
+                   argv[0]);
       return 2;
     }
   }
   // about 1k, 5k, 20k and 43.5k tetrahedra (6 per cube)
   const std::vector<Case> cases = {{6, 6, 5}, {9, 9, 10}, {15, 15, 15}, {19, 19, 20}};
-  if (!json)
-    std::printf("%8s %8s  %-15s %10s %10s %9s %12s %9s %9s\n", "elements", "dofs", "backend",
-                "symbolic_s", "factor_s", "solve_s", "nnz(L)", "/cholmod", "residual");
+#ifdef _OPENMP
+  if (threads > 0) omp_set_num_threads(threads);
+  const int used_threads = omp_get_max_threads();
+#else
+  const int used_threads = 1;
+#endif
+  blas = blas && coneflow::detail::blas_api().ok();
+  const char* blas_source = coneflow::detail::blas_api().source.c_str();
+  if (json)
+    std::printf("{\"simd\": \"%s\", \"threads\": %d, \"blas\": \"%s\"}\n",
+                Eigen::SimdInstructionSetsInUse(), used_threads, blas_source);
+  else
+    std::printf("# Eigen SIMD: %s, OpenMP threads: %d, BLAS for supernodal-blas: %s\n%8s %8s  %-15s %10s %10s %9s %12s %9s %8s "
+                "%9s %9s\n",
+                Eigen::SimdInstructionSetsInUse(), used_threads, blas_source, "elements", "dofs", "backend",
+                "symbolic_s", "factor_s", "solve_s", "nnz(L)", "flops", "GFlop/s", "/cholmod",
+                "residual");
   for (const Case& c : cases) {
-    if (6L * c.nx * c.ny * c.nz > max_elements) continue;
+    const long count = 6L * c.nx * c.ny * c.nz;
+    if (count > max_elements || count < min_elements) continue;
     Index elements = 0;
     const SparseMatrix a = p2_stiffness_like(c, elements, 1234);
     const Index dofs = static_cast<Index>(a.rows());
     std::vector<Result> results;
 #ifdef CONEFLOW_HAVE_CHOLMOD
-    {
+    if (cholmod) {
       coneflow::backend::Cholmod b;
       results.push_back(measure("cholmod", a, b));
       results.back().nnz_l = b.nnz_l();
+      results.back().flops = b.flops();
     }
 #endif
     {
       coneflow::backend::Supernodal b;
       results.push_back(measure("supernodal(nd)", a, b));
       results.back().nnz_l = static_cast<double>(b.nnz_l());
+      results.back().flops = b.flops();
     }
-    {
+    if (blas) {
+      coneflow::backend::SupernodalBlas b;
+      results.push_back(measure("supernodal-blas", a, b));
+      results.back().nnz_l = static_cast<double>(b.nnz_l());
+      results.back().flops = b.flops();
+    }
+    if (amd) {
       coneflow::backend::SupernodalAmd b;
       results.push_back(measure("supernodal(amd)", a, b));
       results.back().nnz_l = static_cast<double>(b.nnz_l());
+      results.back().flops = b.flops();
     }
     if (dofs <= simplicial_max_dofs) {
       coneflow::backend::Simplicial b;
@@ -157,8 +200,9 @@ int main(int argc, char** argv) {
           continue;
         }
         std::printf(", \"%s\": {\"symbolic_s\": %.4f, \"factor_s\": %.4f, \"solve_s\": %.4f, "
-                    "\"nnz_l\": %.0f, \"residual\": %.2e",
-                    r.name.c_str(), r.symbolic_s, r.factor_s, r.solve_s, r.nnz_l, r.residual);
+                    "\"nnz_l\": %.0f, \"flops\": %.3e, \"residual\": %.2e",
+                    r.name.c_str(), r.symbolic_s, r.factor_s, r.solve_s, r.nnz_l, r.flops,
+                    r.residual);
         if (base > 0) std::printf(", \"ratio_to_cholmod\": %.3f", r.factor_s / base);
         std::printf("}");
       }
@@ -170,8 +214,9 @@ int main(int argc, char** argv) {
                       dofs, r.name.c_str());
           continue;
         }
-        std::printf("%8d %8d  %-15s %10.3f %10.3f %9.4f %12.0f %9.2f %9.1e\n", elements, dofs,
-                    r.name.c_str(), r.symbolic_s, r.factor_s, r.solve_s, r.nnz_l,
+        std::printf("%8d %8d  %-15s %10.3f %10.3f %9.4f %12.0f %9.2e %8.2f %9.2f %9.1e\n",
+                    elements, dofs, r.name.c_str(), r.symbolic_s, r.factor_s, r.solve_s, r.nnz_l,
+                    r.flops, r.flops > 0 ? r.flops / r.factor_s * 1e-9 : 0.0,
                     base > 0 ? r.factor_s / base : 0.0, r.residual);
       }
     }

@@ -11,7 +11,11 @@
 #include <string>
 #include <utility>
 #include <vector>
+#ifdef _OPENMP
+#include <omp.h>
+#endif
 
+#include "coneflow/linalg/blas_kernels.hpp"
 #include "coneflow/linalg/default_backend.hpp"
 #include "coneflow/linalg/nested_dissection.hpp"
 #include "coneflow/linalg/simplicial.hpp"
@@ -200,8 +204,9 @@ std::vector<Pattern> conformance_patterns() {
 }  // namespace
 
 #ifdef CONEFLOW_HAVE_CHOLMOD
+// CHOLMOD pulls a BLAS/LAPACK into the process, so SupernodalBlas finds its routines there.
 #define CONEFLOW_BACKENDS coneflow::backend::Simplicial, coneflow::backend::Supernodal, \
-                          coneflow::backend::Cholmod
+                          coneflow::backend::SupernodalBlas, coneflow::backend::Cholmod
 #else
 #define CONEFLOW_BACKENDS coneflow::backend::Simplicial, coneflow::backend::Supernodal
 #endif
@@ -325,6 +330,15 @@ TEST_CASE("supernodal column counts match Eigen's simplicial factor") {
     amd.analyze_pattern(a);
     CHECK(amd.nnz_l() == eigen.matrixL().nestedExpression().nonZeros());
     CHECK(amd.stored_l() >= amd.nnz_l());
+    // flops() = sum of squared column counts of that same factor (CHOLMOD's fl convention);
+    // integers below 2^53, so exact.
+    const SparseMatrix l = eigen.matrixL();
+    double flops = 0.0;
+    for (Index j = 0; j < l.outerSize(); ++j) {
+      const double c = static_cast<double>(l.outerIndexPtr()[j + 1] - l.outerIndexPtr()[j]);
+      flops += c * c;
+    }
+    CHECK(amd.flops() == flops);
   }
 }
 
@@ -379,3 +393,57 @@ TEST_CASE("supernodal rejects a different pattern and bad input") {
   Vector x = Vector::Ones(100);
   CHECK_THROWS_AS(fresh.solve_in_place(x), coneflow::Error);
 }
+
+// The factor is a deterministic function of the matrix whatever the number of threads only up to
+// rounding: the split kernels sum the same products in other orders. The solutions then differ
+// by a few ulps times the condition number of the (diagonally dominant, cond < ~10) matrices:
+// 1e-12 relative leaves a margin of ~1000 while a race or a missed block gives O(1) differences.
+TEST_CASE("supernodal gives the same solution with 1 and 2 threads") {
+#ifdef _OPENMP
+  const int saved = omp_get_max_threads();
+  std::vector<Pattern> patterns = {grid3_pattern(8, 81), dense_pattern(500), arrow_pattern(300, 82)};
+  for (const Pattern& p : patterns) {
+    CAPTURE(p.name);
+    const SparseMatrix a = dominant_lower(p, 910);
+    const Vector b = multiply(a, random_vector(p.n, 83));
+    Vector x[2] = {b, b};
+    for (int t = 1; t <= 2; ++t) {
+      omp_set_num_threads(t);
+      coneflow::backend::Supernodal backend;
+      backend.set_parallel_threshold(0.0);  // every kernel split when t = 2
+      backend.analyze_pattern(a);
+      REQUIRE(backend.factorize(a));
+      backend.solve_in_place(x[t - 1]);
+    }
+    omp_set_num_threads(saved);
+    CHECK((x[1] - x[0]).norm() <= 1e-12 * x[0].norm());
+    CHECK((multiply(a, x[1]) - b).norm() <= 1e-10 * b.norm());
+  }
+#else
+  MESSAGE("built without OpenMP: one thread only");
+#endif
+}
+
+#ifdef CONEFLOW_HAVE_CHOLMOD
+// BlasKernels changes only the dense kernels: same ordering, supernodes and fill as the Eigen
+// kernels, and the same solution to rounding (1e-12 as above: diagonally dominant matrix). 3D grid
+// with 3 dofs per node, 3000 dofs: top fronts of hundreds of columns, where the BLAS blocks.
+TEST_CASE("supernodal on the BLAS matches the Eigen kernels") {
+  REQUIRE(coneflow::detail::blas_api().ok());
+  const SparseMatrix a = dominant_lower(grid3_pattern(10, 84), 920);
+  coneflow::backend::Supernodal eigen_kernels;
+  coneflow::backend::SupernodalBlas blas_kernels;
+  eigen_kernels.analyze_pattern(a);
+  blas_kernels.analyze_pattern(a);
+  CHECK(blas_kernels.nnz_l() == eigen_kernels.nnz_l());
+  CHECK(blas_kernels.permutation() == eigen_kernels.permutation());
+  REQUIRE(eigen_kernels.factorize(a));
+  REQUIRE(blas_kernels.factorize(a));
+  const Vector b = multiply(a, random_vector(static_cast<Index>(a.rows()), 85));
+  Vector x0 = b, x1 = b;
+  eigen_kernels.solve_in_place(x0);
+  blas_kernels.solve_in_place(x1);
+  CHECK((x1 - x0).norm() <= 1e-12 * x0.norm());
+  CHECK(std::string(coneflow::backend::SupernodalBlas::name) == "supernodal-blas");
+}
+#endif

@@ -10,6 +10,7 @@
 #include <cstdint>
 #include <memory>
 #include <numeric>
+#include <type_traits>
 #include <vector>
 #ifdef _OPENMP
 #include <omp.h>
@@ -18,6 +19,7 @@
 #include "coneflow/core/error.hpp"
 #include "coneflow/core/types.hpp"
 #include "coneflow/linalg/amd_ordering.hpp"
+#include "coneflow/linalg/blas_kernels.hpp"
 #include "coneflow/linalg/nested_dissection.hpp"
 
 namespace coneflow {
@@ -36,10 +38,13 @@ namespace backend {
 /// solve_in_place: forward and backward substitution by supernodes.
 ///
 /// Takes the lower triangle (diagonal included) of an SPD matrix in CSC form (n x n).
-template <class Ordering = NestedDissectionOrdering>
+/// Kernels: EigenKernels (default) or BlasKernels (the process's BLAS/LAPACK, linalg/blas_kernels.hpp).
+template <class Ordering = NestedDissectionOrdering, class Kernels = EigenKernels>
 class BasicSupernodal {
+  static constexpr bool use_blas = std::is_same<Kernels, BlasKernels>::value;
+
  public:
-  static constexpr const char* name = "supernodal";
+  static constexpr const char* name = use_blas ? "supernodal-blas" : "supernodal";
 
   BasicSupernodal() = default;
   explicit BasicSupernodal(Ordering ordering) : ordering_(std::move(ordering)) {}
@@ -66,6 +71,9 @@ class BasicSupernodal {
     }
     analyzed_ = false;
     ok_ = false;
+    if (use_blas && !detail::blas_api().ok())
+      throw Error(detail::concat("backend::BasicSupernodal<..., BlasKernels>: BLAS/LAPACK ",
+                                 detail::blas_api().source));
     n_ = static_cast<Index>(lower->rows());
     nnz_a_ = static_cast<std::int64_t>(lower->nonZeros());
     const std::size_t n = static_cast<std::size_t>(n_);
@@ -231,7 +239,11 @@ class BasicSupernodal {
     u_pos_.assign(static_cast<std::size_t>(ns), 0);
     max_rows_ = static_cast<Index>(max_below);
     nnz_l_ = 0;
-    for (Index j = 0; j < n_; ++j) nnz_l_ += count[j];
+    flops_ = 0.0;
+    for (Index j = 0; j < n_; ++j) {
+      nnz_l_ += count[j];
+      flops_ += static_cast<double>(count[j]) * count[j];
+    }
     pattern_outer_.assign(lower->outerIndexPtr(), lower->outerIndexPtr() + n_ + 1);
     pattern_inner_.assign(lower->innerIndexPtr(), lower->innerIndexPtr() + lower->nonZeros());
     analyzed_ = true;
@@ -274,7 +286,12 @@ class BasicSupernodal {
         base = std::min(base, u_pos_[ch]);
       }
       double* u = stack_.get() + top;
-      std::fill(u, u + static_cast<std::ptrdiff_t>(m) * m, 0.0);
+      // Only the lower triangle of an update matrix is ever read or written: zeroing (and below,
+      // moving) the upper one too doubled the memory traffic, which at 20k elements cost as much
+      // as a third of the factorisation.
+      for (Index j = 0; j < m; ++j)
+        std::fill(u + static_cast<std::ptrdiff_t>(j) * m + j, u + static_cast<std::ptrdiff_t>(j + 1) * m,
+                  0.0);
       for (Index c = child_ptr_[s]; c < child_ptr_[s + 1]; ++c)
         extend_add(child_[c], w, r, panel, u);
       Map f(panel, r, w, Eigen::OuterStride<>(r));
@@ -290,8 +307,14 @@ class BasicSupernodal {
         Map um(u, m, m, Eigen::OuterStride<>(m));
         Block ub = um;
         lower_rank_update(ub, below);
-        if (base != top)
-          std::copy(u, u + static_cast<std::ptrdiff_t>(m) * m, stack_.get() + base);
+        if (base != top) {
+          // base < top, so a forward copy column by column never overwrites an unread entry
+          double* dst = stack_.get() + base;
+          for (Index j = 0; j < m; ++j)
+            std::copy(u + static_cast<std::ptrdiff_t>(j) * m + j,
+                      u + static_cast<std::ptrdiff_t>(j + 1) * m,
+                      dst + static_cast<std::ptrdiff_t>(j) * m + j);
+        }
       }
       u_pos_[s] = base;
       top = base + static_cast<std::int64_t>(m) * m;
@@ -342,6 +365,9 @@ class BasicSupernodal {
 
   /// Nonzeros of the factor L (diagonal included), excluding the explicit zeros of amalgamation.
   std::int64_t nnz_l() const { return nnz_l_; }
+  /// Floating-point operations of one factorisation counted on the true pattern of L: the sum of
+  /// the squared column counts, the convention of CHOLMOD's Common::fl (so the two compare).
+  double flops() const { return flops_; }
   /// Entries stored for L (with the explicit zeros of relaxed supernodes).
   std::int64_t stored_l() const { return analyzed_ ? lx_ptr_[ns_] : 0; }
   /// Number of supernodes.
@@ -510,6 +536,12 @@ class BasicSupernodal {
   // independent: with OpenMP they are shared dynamically (the first blocks are the tallest).
   void lower_rank_update(Block& c, const Block& a) const {
     const Index m = static_cast<Index>(c.rows()), k = static_cast<Index>(a.cols());
+    if (use_blas) {
+      const int ldc = static_cast<int>(c.outerStride()), lda = static_cast<int>(a.outerStride());
+      const double alpha = -1.0, beta = 1.0;
+      detail::blas_api().dsyrk("L", "N", &m, &k, &alpha, a.data(), &lda, &beta, c.data(), &ldc);
+      return;
+    }
     if (!parallel_pays(static_cast<double>(m) * m * k)) {
       c.template selfadjointView<Eigen::Lower>().rankUpdate(a, -1.0);
       return;
@@ -531,6 +563,12 @@ class BasicSupernodal {
   // b <- b l^-T (l lower triangular, w x w); rows of b are independent.
   void solve_right_lower_transpose(const Block& l, Block& b) const {
     const Index m = static_cast<Index>(b.rows()), w = static_cast<Index>(l.rows());
+    if (use_blas) {
+      const int ldl = static_cast<int>(l.outerStride()), ldb = static_cast<int>(b.outerStride());
+      const double one = 1.0;
+      detail::blas_api().dtrsm("R", "L", "T", "N", &m, &w, &one, l.data(), &ldl, b.data(), &ldb);
+      return;
+    }
     if (!parallel_pays(static_cast<double>(m) * w * w)) {
       l.transpose().template triangularView<Eigen::Upper>().template solveInPlace<Eigen::OnTheRight>(b);
       return;
@@ -552,6 +590,12 @@ class BasicSupernodal {
   // solve and the update use the threads.
   bool dense_llt(Block& a) const {
     const Index w = static_cast<Index>(a.rows());
+    if (use_blas) {
+      const int lda = static_cast<int>(a.outerStride());
+      int info = 0;
+      detail::blas_api().dpotrf("L", &w, a.data(), &lda, &info);
+      return info == 0;
+    }
     constexpr Index nb = 192;
     if (w <= 2 * nb || !parallel_pays(static_cast<double>(w) * w * w / 3.0)) {
       Eigen::LLT<Block> llt(a);
@@ -596,6 +640,7 @@ class BasicSupernodal {
   double parallel_flops_ = 5e7;
   Index n_ = 0, ns_ = 0, max_rows_ = 0;
   std::int64_t nnz_a_ = 0, nnz_l_ = 0;
+  double flops_ = 0.0;
   bool analyzed_ = false, ok_ = false;
   std::vector<Index> perm_, sn_start_, col_sn_, sn_parent_, child_ptr_, child_;
   std::vector<Index> rows_ptr_, rows_, relmap_, a_ptr_, asrc_, pattern_outer_, pattern_inner_;
@@ -607,6 +652,8 @@ class BasicSupernodal {
 using Supernodal = BasicSupernodal<NestedDissectionOrdering>;
 /// The supernodal backend ordered by AMD.
 using SupernodalAmd = BasicSupernodal<AmdOrdering>;
+/// The supernodal backend on the process's BLAS/LAPACK (for an optimised BLAS; see BlasKernels).
+using SupernodalBlas = BasicSupernodal<NestedDissectionOrdering, BlasKernels>;
 
 }  // namespace backend
 }  // namespace coneflow
