@@ -676,6 +676,10 @@ TEST_CASE("non-associated DP: k_tilde = k - (alpha - alpha') I1_previous; cone =
     node.sigma_previous = random_stress(rng);
     const NodeBlocks<DruckerPrager<>> nb(dp, node);
     const double i1 = stress_i1(node.sigma_previous);
+    if (dp.near_apex(node)) {  // tension near/beyond the apex: the associated cone (the apex test below)
+      CHECK(nb.d[0] == dp.k());
+      continue;
+    }
     CHECK(nb.d[0] == doctest::Approx(dp.k() - (dp.alpha() - at_psi.alpha) * i1).scale(1e4));
     // At the previous stress the approximated cone F* equals the true F.
     const Eigen::VectorXd s = nb.rows_at(node.sigma_previous, Eigen::VectorXd());
@@ -701,6 +705,7 @@ TEST_CASE("non-associated DP: psi = 0 gives a trace-free normal; psi = phi a tra
   for (int t = 0; t < 10; ++t) {
     NodeContext node;
     node.sigma_previous = random_stress(rng);
+    if (zero.near_apex(node)) continue;  // the associated cone there (the apex test below)
     const Voigt sigma = random_stress(rng);
     const Voigt n0 = soc_normal(zero, node, sigma), na = soc_normal(assoc, node, sigma);
     CHECK(std::abs(n0.head<3>().sum()) < 1e-14);
@@ -776,6 +781,51 @@ TEST_CASE("non-associated MC: k_tilde from (lambda_max + lambda_min)_previous; p
   CHECK(std::abs(dep_n.head<3>().sum()) < 1e-6 * dep_n.norm());
   CHECK(std::abs(assoc.yield_function(sa.x.head<6>())) < 1e-6 * 1e5);  // on F, to 0.1 Pa
   CHECK(nonassoc.utilisation(sn.x.head<6>()) < 1 + 1e-6);  // inside the true MC surface too
+}
+
+// The apex of the non-associated cones. With psi < phi the step cone's mean-stress slope is
+// smaller than F's, so a node can end a step in tension beyond F's apex; eq. 46's k_tilde is then
+// negative (an empty cone: the step is infeasible). Near the apex the models use the associated
+// cone, whose return from hydrostatic tension is the apex itself: I1 = k / alpha, J2 = 0 (DP),
+// sigma = c cot(phi) I (MC).
+TEST_CASE("non-associated DP and MC at the apex: feasible step, return to the apex") {
+  const double E = 1e7, nu = 0.3, c = 1e4, phi = deg(30);
+  const DruckerPrager<> dp(E, nu, c, phi, 0.0);
+  const double apex_i1 = dp.k() / dp.alpha();
+  NodeContext node;
+  node.sigma_previous = Voigt::Zero();
+  node.sigma_previous.head<3>().setConstant(1.5 * apex_i1 / 3);  // beyond the apex
+  // Without the apex rule eq. 46 would give a negative radius:
+  CHECK(dp.k() - (dp.alpha() - dp.alpha_flow()) * 1.5 * apex_i1 < -0.4 * dp.k());
+  CHECK(dp.near_apex(node));
+  CHECK(dp.k_tilde(node) == dp.k());
+  CHECK(dp.flow_alpha(node) == dp.alpha());
+  const Solution sd = solve_return(dp, node, node.sigma_previous);
+  REQUIRE(solved(sd));
+  const Voigt sig = sd.x.head<6>();
+  CHECK(stress_i1(sig) == doctest::Approx(apex_i1).epsilon(1e-6));
+  CHECK(std::sqrt(stress_j2(sig)) < 1e-6 * dp.k());
+
+  // The switch sits at k - alpha I1 = apex_margin k: just inside it the paper's cone is kept.
+  NodeContext inside;
+  inside.sigma_previous = Voigt::Zero();
+  inside.sigma_previous.head<3>().setConstant(
+      (dp.k() - 1.5 * DruckerPrager<>::apex_margin * dp.k()) / dp.alpha() / 3);
+  CHECK_FALSE(dp.near_apex(inside));
+  CHECK(dp.k_tilde(inside) ==
+        doctest::Approx(dp.k() - (dp.alpha() - dp.alpha_flow()) * stress_i1(inside.sigma_previous)));
+
+  const MohrCoulomb mc(E, nu, c, phi, 0.0);
+  const double apex_mean = c / std::tan(phi);
+  NodeContext mnode;
+  mnode.sigma_previous = Voigt::Zero();
+  mnode.sigma_previous.head<3>().setConstant(1.5 * apex_mean);
+  CHECK(mc.near_apex(mnode));
+  const Solution sm = solve_return(mc, mnode, mnode.sigma_previous);
+  REQUIRE(solved(sm));
+  const Eigen::Vector3d l = principal_stresses(Voigt(sm.x.head<6>()));
+  CHECK(l[0] == doctest::Approx(apex_mean).epsilon(1e-6));
+  CHECK(l[2] == doctest::Approx(apex_mean).epsilon(1e-6));
 }
 
 // ---- Bingham and Newtonian ---------------------------------------------------------------------

@@ -38,6 +38,15 @@ constexpr const char* drucker_prager_name(DruckerPragerFit fit) {
 /// 45-47, Krabbenhoft et al. 2012): alpha' is the same fit evaluated at psi and k_tilde = k -
 /// (alpha - alpha') I1_previous with I1 of NodeContext::sigma_previous, so that the cone's normal
 /// is the plastic potential's gradient and the cone agrees with F at the last step's I1.
+///
+/// Apex (a departure from the paper, which does not treat it): with psi < phi the step cone's
+/// mean-stress slope is alpha' < alpha, so a node pulled into tension can end a step with I1
+/// beyond the apex k / alpha of F, and the next step's k_tilde = k - (alpha - alpha') I1 is then
+/// negative: an empty cone, the whole step infeasible (seen in the soil column at the crest).
+/// Nodes whose previous stress is within apex_margin k of the apex (k - alpha I1 <= apex_margin
+/// k) therefore use the associated cone (alpha, k) for the step: it contains the apex, so the
+/// step is feasible, and its normal there is a pure volumetric expansion (the tensile separation
+/// of a cohesive soil), after which the node is back on F.
 template <DruckerPragerFit Fit = DruckerPragerFit::Paper>
 class DruckerPrager {
  public:
@@ -75,7 +84,7 @@ class DruckerPrager {
                 Eigen::Matrix<double, rows, extra>& /*H_extra*/,
                 Eigen::Matrix<double, rows, 1>& d) const {
     H_stress.setZero();
-    H_stress.template block<1, 3>(0, 0).setConstant(-alpha_flow_);
+    H_stress.template block<1, 3>(0, 0).setConstant(-flow_alpha(node));
     detail::write_sqrt_j2_rows(H_stress, 1, 1.0);
     d.setZero();
     d[0] = k_tilde(node);
@@ -96,9 +105,24 @@ class DruckerPrager {
     return detail::cone_utilisation(std::sqrt(stress_j2(sigma)), k_ - alpha_ * stress_i1(sigma));
   }
 
-  /// k_tilde of eq. 46 for this node [Pa] (= k when associated).
+  /// Relative distance from the apex below which a non-associated node uses the associated
+  /// cone (see the class comment). Small enough not to matter away from tension (2% of k), large
+  /// enough that the step cone keeps an interior (radius >= apex_margin k at I1_previous).
+  static constexpr double apex_margin = 0.02;
+
+  /// Whether the node's previous stress is at (or beyond) the apex of F in the sense above.
+  bool near_apex(const NodeContext& node) const {
+    return k_ - alpha_ * stress_i1(node.sigma_previous) <= apex_margin * k_;
+  }
+
+  /// alpha' of this node's step cone [-]: alpha_flow(), or alpha near the apex.
+  double flow_alpha(const NodeContext& node) const {
+    return strength_.associated() || near_apex(node) ? alpha_ : alpha_flow_;
+  }
+
+  /// k_tilde of eq. 46 for this node [Pa] (= k when associated or near the apex).
   double k_tilde(const NodeContext& node) const {
-    if (strength_.associated()) return k_;
+    if (strength_.associated() || near_apex(node)) return k_;
     return k_ - (alpha_ - alpha_flow_) * stress_i1(node.sigma_previous);
   }
 

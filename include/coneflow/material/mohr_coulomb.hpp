@@ -33,6 +33,11 @@ namespace coneflow {
 /// (lambda_max + lambda_min) of NodeContext::sigma_previous, moved into k_tilde = 2 c cos phi -
 /// (sin phi - sin psi)(lambda_max + lambda_min)_previous. At sigma = sigma_previous the cone
 /// coincides with MC.
+///
+/// Apex: as for DruckerPrager, a node whose previous stress is within apex_margin 2 c cos phi of
+/// the apex (2 c cos phi - (lambda_max + lambda_min) sin phi <= apex_margin 2 c cos phi, or
+/// beyond it in tension) uses the associated cone for the step; otherwise k_tilde could be
+/// negative and the step infeasible.
 class MohrCoulomb {
  public:
   static constexpr int rows = 13;
@@ -82,6 +87,10 @@ class MohrCoulomb {
                 Eigen::Matrix<double, rows, 1>& d) const {
     H_stress = H_stress_;
     H_extra = H_extra_;
+    if (!strength_.associated() && near_apex(node)) {
+      H_extra(12, 0) = -(1 + sin_phi_);
+      H_extra(12, 1) = 1 - sin_phi_;
+    }
     d.setZero();
     d[12] = k_tilde(node);
   }
@@ -107,9 +116,18 @@ class MohrCoulomb {
     return detail::cone_utilisation(l[2] - l[0], two_c_cos_phi_ - (l[2] + l[0]) * sin_phi_);
   }
 
-  /// k_tilde of row 12 for this node [Pa] (= 2 c cos phi when associated).
+  /// See the class comment (apex).
+  static constexpr double apex_margin = 0.02;
+
+  /// Whether the node's previous stress is within apex_margin of the apex of MC, or beyond it.
+  bool near_apex(const NodeContext& node) const {
+    const Eigen::Vector3d l = principal_stresses(node.sigma_previous);
+    return two_c_cos_phi_ - (l[2] + l[0]) * sin_phi_ <= apex_margin * two_c_cos_phi_;
+  }
+
+  /// k_tilde of row 12 for this node [Pa] (= 2 c cos phi when associated or near the apex).
   double k_tilde(const NodeContext& node) const {
-    if (strength_.associated()) return two_c_cos_phi_;
+    if (strength_.associated() || near_apex(node)) return two_c_cos_phi_;
     const Eigen::Vector3d l = principal_stresses(node.sigma_previous);
     return two_c_cos_phi_ - (sin_phi_ - sin_psi_) * (l[2] + l[0]);
   }
