@@ -379,6 +379,8 @@ class InteriorPointSolver {
       const double tol = settings_.iterative_refinement_abstol +
                          settings_.iterative_refinement_reltol * norm_b;
       double err = kkt_residual(bx, bz, x, z, ref_ex_, ref_ez_);
+      const double err0 = err;
+      const long sweeps0 = refinement_sweeps_;
       for (int it = 0; it < settings_.iterative_refinement_max_iter; ++it) {
         if (!std::isfinite(err) || err <= tol) break;
         raw_solve(ref_ex_, ref_ez_, ref_cx_, ref_cz_);
@@ -395,7 +397,9 @@ class InteriorPointSolver {
         err = next;
         if (stalled) break;
       }
-      if (settings_.verbose) std::printf("    kkt solve: |rhs| %.2e, |residual| %.2e\n", norm_b, err);
+      if (settings_.verbose)
+        std::printf("    kkt solve: |rhs| %.2e, |residual| %.2e -> %.2e in %ld sweeps\n", norm_b,
+                    err0, err, refinement_sweeps_ - sweeps0);
     }
     if (!use_condensed_) generic_solve_s_ += t.seconds();
     return x.allFinite() && z.allFinite();
@@ -425,11 +429,21 @@ class InteriorPointSolver {
   // the 'Almost' statuses are returned.
   Status check_termination(const Vector& xs, const Vector& ss, const Vector& zs, double tau,
                            double kappa, Info& info, bool reduced) {
-    const Vector x = equil_.unscale_x(xs);
-    const Vector s = equil_.unscale_s(ss);
-    const Vector z = equil_.unscale_z(zs);
-    const Vector xb = x / tau, sb = s / tau, zb = z / tau;
-    const Vector Pxb = P_ * xb;
+    // Member work vectors: this runs every iteration on vectors of the problem's size.
+    Vector& x = ct_x_;
+    Vector& s = ct_s_;
+    Vector& z = ct_z_;
+    Vector& xb = ct_xb_;
+    Vector& sb = ct_sb_;
+    Vector& zb = ct_zb_;
+    x = equil_.beta * equil_.D.cwiseProduct(xs);
+    s = equil_.beta * ss.cwiseQuotient(equil_.E);
+    z = (equil_.beta / equil_.c) * equil_.E.cwiseProduct(zs);
+    xb = x / tau;
+    sb = s / tau;
+    zb = z / tau;
+    Vector& Pxb = ct_pxb_;
+    Pxb.noalias() = P_ * xb;
     const double xPx = xb.dot(Pxb);
     const double pobj = 0.5 * xPx + q_.dot(xb);
     const double dobj = -0.5 * xPx - b_.dot(zb);
@@ -437,14 +451,22 @@ class InteriorPointSolver {
     // variables of a finite-element step mix units (stresses in Pa, multipliers in m), so a norm
     // that adds |x| to |q| (Clarabel's) would hide a residual that is large against the physics,
     // and |A||x| keeps rows whose terms cancel exactly (b = 0) from reading as relative noise.
-    const Vector Axb = A_ * xb, Atzb = A_.transpose() * zb;
-    const double res_p = detail::inf_norm(Axb + sb - b_);
-    const double res_d = detail::inf_norm(Pxb + Atzb + q_);
-    const Vector xa = xb.cwiseAbs(), za = zb.cwiseAbs();
-    const double norm_p = std::max({detail::inf_norm(b_), detail::inf_norm(absA_ * xa),
-                                    detail::inf_norm(sb), 1e-300});
-    const double norm_d = std::max({detail::inf_norm(q_), detail::inf_norm(absP_ * xa),
-                                    detail::inf_norm(absA_.transpose() * za), 1e-300});
+    Vector& Axb = ct_axb_;
+    Vector& Atzb = ct_atzb_;
+    Axb.noalias() = A_ * xb;
+    Atzb.noalias() = A_.transpose() * zb;
+    const double res_p = m_ ? (Axb + sb - b_).cwiseAbs().maxCoeff() : 0.0;
+    const double res_d = n_ ? (Pxb + Atzb + q_).cwiseAbs().maxCoeff() : 0.0;
+    Vector& xa = ct_xa_;
+    Vector& za = ct_za_;
+    xa = xb.cwiseAbs();
+    za = zb.cwiseAbs();
+    Axb.noalias() = absA_ * xa;  // reused as |A||x|, |P||x|, |A'||z|
+    double norm_p = std::max({detail::inf_norm(b_), detail::inf_norm(Axb), detail::inf_norm(sb), 1e-300});
+    Pxb.noalias() = absP_ * xa;
+    Atzb.noalias() = absA_.transpose() * za;
+    const double norm_d = std::max({detail::inf_norm(q_), detail::inf_norm(Pxb),
+                                    detail::inf_norm(Atzb), 1e-300});
     const double gap_abs = std::abs(pobj - dobj);
     const double gap_rel = gap_abs / std::max(1e-300, std::min(std::abs(pobj), std::abs(dobj)));
     info.primal_objective = pobj + constant_;
@@ -552,6 +574,7 @@ class InteriorPointSolver {
   double setup_s_ = 0, generic_factor_s_ = 0, generic_solve_s_ = 0;
   int factorizations_ = 0;
   long kkt_solves_ = 0, refinement_sweeps_ = 0;
+  Vector ct_x_, ct_s_, ct_z_, ct_xb_, ct_sb_, ct_zb_, ct_pxb_, ct_axb_, ct_atzb_, ct_xa_, ct_za_;
   Vector ref_ex_, ref_ez_, ref_ex2_, ref_ez2_, ref_cx_, ref_cz_, ref_x_, ref_z_, res_wz_, res_hz_;
 };
 

@@ -233,7 +233,8 @@ class CondensedKkt {
       w.c.resize(max_nr);
       w.d.resize(max_nr);
       w.e.resize(max_ne);
-      w.X.resize(max_nv, max_ne);
+      w.f.resize(max_nv);
+      w.X.resize(max_nv, std::max(max_nv, max_ne));
       w.M.resize(max_ne, max_ne);
     }
     y_.resize(ng_);
@@ -353,6 +354,7 @@ class CondensedKkt {
     x.resize(rx.size());
     z.resize(rz.size());
     y_ = -rz.head(ng_);
+    rzw_.resize(rz.size());
     double* y = y_.data();
 #pragma omp parallel for schedule(dynamic, 32)
     for (Index k = 0; k < nb; ++k) {
@@ -363,17 +365,18 @@ class CondensedKkt {
       auto tc = w.a.head(nc);
       auto tf = w.b.head(nf);
       for (Index i = 0; i < nc; ++i) tc[i] = rx[b.v0 + b.cvar[static_cast<std::size_t>(i)]];
-      for (Index i = 0; i < nf; ++i) tf[i] = rx[b.v0 + b.fvar[static_cast<std::size_t>(i)]];
-      if (b.nr > 0 && nc > 0) {
-        // G'H^{-1} rz = V' (W^{-T} rz).
-        auto rzw = w.c.head(b.nr);
+      auto rf = w.f.head(nf);
+      for (Index i = 0; i < nf; ++i) rf[i] = rx[b.v0 + b.fvar[static_cast<std::size_t>(i)]];
+      if (b.nr > 0) {
+        // G'H^{-1} rz = V' (W^{-T} rz); W^{-T} rz is kept for z below.
         for (const ConeProduct::ConeRef& ref : b.cones)
           cones.visit(ref, [&](const auto& c) {
-            c.mul_winvt(rz.data() + ref.offset, rzw.data() + (ref.offset - b.r0));
+            c.mul_winvt(rz.data() + ref.offset, rzw_.data() + ref.offset);
           });
-        tc.noalias() += b.V.transpose() * rzw;
+        if (nc > 0) tc.noalias() += b.V.transpose() * rzw_.segment(b.r0, b.nr);
       }
       solve_block(b.Lc, tc);
+      tf = rf;
       solve_block(b.Lf, tf);
       for (Index i = 0; i < nc; ++i) x[b.v0 + b.cvar[static_cast<std::size_t>(i)]] = tc[i];
       for (Index i = 0; i < nf; ++i) x[b.v0 + b.fvar[static_cast<std::size_t>(i)]] = tf[i];
@@ -407,8 +410,10 @@ class CondensedKkt {
         auto yl = w.e.head(ne);
         for (Index i = 0; i < ne; ++i) yl[i] = y_[b.global_rows[static_cast<std::size_t>(i)]];
         tc.noalias() = b.Ec.transpose() * yl;
-        tf.noalias() = b.Ef.transpose() * yl;
+        auto rf = w.f.head(nf);
+        rf.noalias() = b.Ef.transpose() * yl;
         solve_block(b.Lc, tc);
+        tf = rf;
         solve_block(b.Lf, tf);
         for (Index i = 0; i < nc; ++i) x[b.v0 + b.cvar[static_cast<std::size_t>(i)]] -= tc[i];
         for (Index i = 0; i < nf; ++i) x[b.v0 + b.fvar[static_cast<std::size_t>(i)]] -= tf[i];
@@ -417,13 +422,8 @@ class CondensedKkt {
         // z = H^{-1}(G x - rz) = W^{-1} (V x_c - W^{-T} rz).
         for (Index i = 0; i < nc; ++i) tc[i] = x[b.v0 + b.cvar[static_cast<std::size_t>(i)]];
         auto u = w.c.head(b.nr);
-        auto rzw = w.d.head(b.nr);
-        for (const ConeProduct::ConeRef& ref : b.cones)
-          cones.visit(ref, [&](const auto& c) {
-            c.mul_winvt(rz.data() + ref.offset, rzw.data() + (ref.offset - b.r0));
-          });
         u.noalias() = b.V * tc;
-        u -= rzw;
+        u -= rzw_.segment(b.r0, b.nr);
         for (const ConeProduct::ConeRef& ref : b.cones)
           cones.visit(ref, [&](const auto& c) {
             c.mul_winv(u.data() + (ref.offset - b.r0), z.data() + ref.offset);
@@ -451,7 +451,7 @@ class CondensedKkt {
     std::vector<Index> s_slots;  // value slots in S of the lower triangle of E Q^{-1} E'
   };
   struct Work {  // per-thread scratch, sized once in setup()
-    Vector a, b, c, d, e;
+    Vector a, b, c, d, e, f;
     Matrix X, M;
   };
 
@@ -493,22 +493,23 @@ class CondensedKkt {
         continue;
       }
       const Index ne = static_cast<Index>(b.global_rows.size());
-      if (ne == 0) continue;
       Work& w = work();
-      auto X = w.X.topLeftCorner(nf, ne);
-      X = b.Ef.transpose();
-      b.Lf.template triangularView<Eigen::Lower>().solveInPlace(X);
-      auto M = w.M.topLeftCorner(ne, ne);
-      M.template triangularView<Eigen::Lower>().setZero();
-      M.template selfadjointView<Eigen::Lower>().rankUpdate(X.transpose());
-      std::size_t s = 0;
-      for (Index jj = 0; jj < ne; ++jj)
-        for (Index ii = jj; ii < ne; ++ii) {
-          const double v = M(ii, jj);
+      if (ne > 0) {
+        auto X = w.X.topLeftCorner(nf, ne);
+        X = b.Ef.transpose();
+        b.Lf.template triangularView<Eigen::Lower>().solveInPlace(X);
+        auto M = w.M.topLeftCorner(ne, ne);
+        M.template triangularView<Eigen::Lower>().setZero();
+        M.template selfadjointView<Eigen::Lower>().rankUpdate(X.transpose());
+        std::size_t s = 0;
+        for (Index jj = 0; jj < ne; ++jj)
+          for (Index ii = jj; ii < ne; ++ii) {
+            const double v = M(ii, jj);
 #pragma omp atomic
-          sv[b.s_slots[s]] += v;
-          ++s;
-        }
+            sv[b.s_slots[s]] += v;
+            ++s;
+          }
+      }
     }
     return failed == 0;
   }
@@ -532,7 +533,7 @@ class CondensedKkt {
   SparseMatrix S_;
   std::vector<Index> diag_slot_;
   Backend backend_;
-  Vector y_;
+  Vector y_, rzw_;
   double assemble_s_ = 0, factor_s_ = 0, solve_s_ = 0;
 };
 
