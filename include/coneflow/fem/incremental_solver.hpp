@@ -3,8 +3,12 @@
 /// A body advanced step by step with the Hellinger-Reissner step problem: loads, solve, velocity
 /// and stress updates, objective stress rotation, updated geometry.
 
+#include <cmath>
+#include <functional>
 #include <utility>
 #include <vector>
+
+#include <Eigen/Geometry>
 
 #include "coneflow/conic/interior_point.hpp"
 #include "coneflow/core/error.hpp"
@@ -28,6 +32,16 @@ inline Eigen::Matrix<double, 6, 1> tensor_to_voigt(const Eigen::Matrix3d& t) {
   return s;
 }
 
+/// The rotation of angle `fraction` * 2 atan(|w|/2) about w, w the axial vector of the skew
+/// matrix W. fraction = 1 is the Cayley transform (I - W/2)^{-1} (I + W/2) (Hughes-Winget);
+/// fraction = 1/2 its exact square root (the rotation to the step's midpoint).
+inline Eigen::Matrix3d cayley_rotation(const Eigen::Matrix3d& W, double fraction) {
+  const Eigen::Vector3d w(W(2, 1), W(0, 2), W(1, 0));
+  const double n = w.norm();
+  if (!(n > 0)) return Eigen::Matrix3d::Identity();
+  return Eigen::AngleAxisd(fraction * 2 * std::atan(0.5 * n), w / n).toRotationMatrix();
+}
+
 }  // namespace detail
 
 /// The outcome of one step: the solver report, the displacement increment (num_dofs) [m] and
@@ -46,9 +60,12 @@ struct StepReport {
 /// Large rotations: the paper's updated-geometry small-strain scheme carries the stress
 /// unrotated and loses accuracy when the body turns. With `objective_stress_update` (default),
 /// every stress node's stress is rotated by the Hughes-Winget incremental rotation
-/// R = (I - W/2)^{-1}(I + W/2) of the step, W the skew part of grad(du) at the node. Rotating
-/// sigma_{n+1} (rather than only sigma_n) keeps its invariants, so a stress on the yield surface
-/// stays admissible.
+/// R = (I - W/2)^{-1}(I + W/2) of the step, W the skew part of grad(du) at the node.
+/// StepSettings.geometry = Start: grad on x_n, sigma_{n+1} rotated by R (rotating the whole
+/// sigma_{n+1} keeps its invariants, so a stress on the yield surface stays admissible).
+/// Midpoint: grad on the midpoint x_n + du/2; sigma_n is rotated by R^{1/2} into the midpoint
+/// frame before the step (the strain increment is measured there) and sigma_{n+1} by R^{1/2}
+/// after it, so a rigid rotation turns the stress exactly and strains nothing.
 template <class Order, class Yield, class Backend = backend::Default>
 class IncrementalSolver {
  public:
@@ -82,41 +99,63 @@ class IncrementalSolver {
   /// Toggles the objective (Hughes-Winget) stress rotation.
   void set_objective_stress_update(bool on) { objective_ = on; }
 
-  /// External nodal forces of the coming step [N]: body force + load_factor * surface loads.
-  Vector external_forces(double load_factor) const {
-    Vector f = body_force_.isZero() ? Vector(Vector::Zero(space_.num_dofs()))
-                                    : assemble_body_force(space_, body_force_);
-    if (dead_.size()) f += load_factor * dead_;
-    for (const SurfaceLoad& l : followers_) f += load_factor * assemble_surface_load(space_, l);
-    return f;
+  /// Called with the configuration on which the follower loads are about to be integrated
+  /// (x_n, or a midpoint x_n + du/2 in a Midpoint step), before their traction functions run:
+  /// a traction defined relative to a moving frame (an end moment about the current section
+  /// centroid) refreshes that frame here, so the load it gives belongs to that configuration.
+  void set_follower_refresh(std::function<void(const FeSpace<Order>&)> refresh) {
+    follower_refresh_ = std::move(refresh);
   }
 
-  /// Builds the coming step's conic problem (for export or an external solver).
+  /// External nodal forces of the coming step on the current geometry [N]: body force +
+  /// load_factor * surface loads.
+  Vector external_forces(double load_factor) const { return forces_on(space_, load_factor); }
+
+  /// Builds the coming step's conic problem on the current geometry (for export or an external
+  /// solver; a Midpoint step's predictor).
   StepProblem build(const StepSettings& step, double load_factor) const {
     return build_step_problem(space_, material_, density_, state_, dirichlet_,
                               external_forces(load_factor), step);
   }
 
   /// Advances one step at `load_factor` on the surface loads. The state is changed only if the
-  /// step problem is solved (Solved or AlmostSolved); otherwise the report tells why.
+  /// step problem is solved (Solved or AlmostSolved; every pass of a Midpoint step); otherwise
+  /// the report tells why. The report's info is the last pass's, its iterations and times the
+  /// sums over the passes.
   StepReport step(const StepSettings& step, double load_factor = 1,
                   const Settings& ipm = Settings{}) {
-    StepProblem sp = build(step, load_factor);
-    InteriorPointSolver<Backend> solver(sp.problem, ipm);
-    Solution sol = solver.solve();
     StepReport report;
-    report.info = sol.info;
-    if (sol.info.status != Status::Solved && sol.info.status != Status::AlmostSolved)
-      return report;
-    report.displacement_increment = step_displacement(sp.layout, dirichlet_, sol.z);
+    const bool midpoint = step.geometry == StepGeometry::Midpoint;
+    StepProblem sp = build(step, load_factor);
+    Solution sol;
+    if (!solve_pass(sp, ipm, report, sol)) return report;
+    // Midpoint correctors: the step rebuilt on x_n + du/2 (B, volumes, loads) with sigma_n
+    // turned into the midpoint frame, du from the previous pass.
+    FeSpace<Order> mid;
+    StepState<Order> start;
+    if (midpoint) {
+      step.validate();
+      for (int pass = 0; pass < step.corrector_passes; ++pass) {
+        mid = space_;
+        mid.displace(0.5 * report.displacement_increment);
+        start = state_;
+        if (objective_) rotate_stresses(mid, report.displacement_increment, 0.5, start.stress);
+        sp = build_step_problem(mid, material_, density_, start, dirichlet_,
+                                forces_on(mid, load_factor), step);
+        if (!solve_pass(sp, ipm, report, sol)) return report;
+      }
+    }
     const Vector& du = report.displacement_increment;
     constexpr int SD = Order::stress_dofs;
-    accumulate_plastic_strain(sp, sol);
+    accumulate_plastic_strain(midpoint ? mid : space_, midpoint ? start : state_, sp, sol);
     for (Index e = 0; e < space_.num_elements(); ++e)
       state_.stress[static_cast<std::size_t>(e)] = sol.x.segment<SD>(e * sp.layout.block_variables);
     if (step.inertia)
       state_.velocity = (du / step.dt - (1 - step.theta2) * state_.velocity) / step.theta2;
-    if (objective_) rotate_stresses(du);
+    if (objective_) {
+      if (midpoint) rotate_stresses(mid, du, 0.5, state_.stress);
+      else rotate_stresses(space_, du, 1.0, state_.stress);
+    }
     space_.displace(du);
     displacement_ += du;
     last_solution_ = std::move(sol);
@@ -145,6 +184,17 @@ class IncrementalSolver {
     equivalent_plastic_strain_ = std::move(equivalent_plastic_strain);
   }
 
+  /// Nodal forces [N] of body force + load_factor * surface loads on configuration `geometry`
+  /// (dead loads keep the forces integrated when they were added).
+  Vector forces_on(const FeSpace<Order>& geometry, double load_factor) const {
+    Vector f = body_force_.isZero() ? Vector(Vector::Zero(geometry.num_dofs()))
+                                    : assemble_body_force(geometry, body_force_);
+    if (dead_.size()) f += load_factor * dead_;
+    if (!followers_.empty() && follower_refresh_) follower_refresh_(geometry);
+    for (const SurfaceLoad& l : followers_) f += load_factor * assemble_surface_load(geometry, l);
+    return f;
+  }
+
   /// The last solved step's solution and layout (duals of the cone rows are plastic multipliers).
   const Solution& last_solution() const { return last_solution_; }
   const StepLayout& last_layout() const { return last_layout_; }
@@ -165,7 +215,24 @@ class IncrementalSolver {
   }
 
  private:
-  void accumulate_plastic_strain(const StepProblem& sp, const Solution& sol) {
+  /// Solves one pass; on success stores its du in the report and adds its iterations/times.
+  bool solve_pass(const StepProblem& sp, const Settings& ipm, StepReport& report, Solution& sol) {
+    InteriorPointSolver<Backend> solver(sp.problem, ipm);
+    sol = solver.solve();
+    const int iterations = report.info.iterations + sol.info.iterations;
+    const double solve_time = report.info.solve_time_s + sol.info.solve_time_s;
+    report.info = sol.info;
+    report.info.iterations = iterations;
+    report.info.solve_time_s = solve_time;
+    if (sol.info.status != Status::Solved && sol.info.status != Status::AlmostSolved)
+      return false;
+    report.displacement_increment = step_displacement(sp.layout, dirichlet_, sol.z);
+    return true;
+  }
+
+  /// Adds the plastic strain of the solved step (problem sp built on `geometry` from `start`).
+  void accumulate_plastic_strain(const FeSpace<Order>& geometry, const StepState<Order>& start,
+                                 const StepProblem& sp, const Solution& sol) {
     constexpr int SN = Order::stress_nodes, NR = Yield::rows, NX = Yield::extra;
     const Index ne = space_.num_elements();
     if (plastic_strain_.size() != static_cast<std::size_t>(ne)) {
@@ -180,10 +247,10 @@ class IncrementalSolver {
       Eigen::Matrix<double, NR, 1> d;
       NodeContext ctx;
       for (Index e = 0; e < ne; ++e) {
-        const double volume = tet_geometry(space_.element_vertices(e), e).volume;
+        const double volume = tet_geometry(geometry.element_vertices(e), e).volume;
         ctx.weight = volume / SN;
         for (int v = 0; v < SN; ++v) {
-          ctx.sigma_previous = state_.stress[static_cast<std::size_t>(e)].template segment<6>(6 * v);
+          ctx.sigma_previous = start.stress[static_cast<std::size_t>(e)].template segment<6>(6 * v);
           material_.node_map(ctx, Hs, Hx, d);
           const Index row0 = sp.layout.equilibrium_rows + (e * SN + v) * NR;
           const Eigen::Matrix<double, 6, 1> de =
@@ -197,21 +264,25 @@ class IncrementalSolver {
     }
   }
 
-  void rotate_stresses(const Vector& du) {
+  /// Rotates `stress` at every stress node by the Hughes-Winget rotation of du to the power
+  /// `fraction` (1: the whole step, 1/2: to or from the midpoint), W the skew part of du's
+  /// gradient on configuration `geometry`.
+  template <class Stresses>
+  void rotate_stresses(const FeSpace<Order>& geometry, const Vector& du, double fraction,
+                       Stresses& stress) const {
     constexpr int N = Order::displacement_nodes, SN = Order::stress_nodes;
-    for (Index e = 0; e < space_.num_elements(); ++e) {
-      const TetGeometry g = tet_geometry(space_.element_vertices(e), e);
-      const auto& nodes = space_.elements[static_cast<std::size_t>(e)];
+    for (Index e = 0; e < geometry.num_elements(); ++e) {
+      const TetGeometry g = tet_geometry(geometry.element_vertices(e), e);
+      const auto& nodes = geometry.elements[static_cast<std::size_t>(e)];
       Eigen::Matrix<double, N, 3> U;
       for (int a = 0; a < N; ++a) U.row(a) = du.segment<3>(3 * nodes[a]).transpose();
-      auto& s = state_.stress[static_cast<std::size_t>(e)];
+      auto& s = stress[static_cast<std::size_t>(e)];
       for (int v = 0; v < SN; ++v) {
         const Eigen::Vector3d xi = Order::StressShape::node(v);
         // grad(du)_{ij} = d du_i / d x_j
         const Eigen::Matrix3d grad = U.transpose() * displacement_gradients<Order>(g, xi);
         const Eigen::Matrix3d W = 0.5 * (grad - grad.transpose());
-        const Eigen::Matrix3d I = Eigen::Matrix3d::Identity();
-        const Eigen::Matrix3d R = (I - 0.5 * W).inverse() * (I + 0.5 * W);
+        const Eigen::Matrix3d R = detail::cayley_rotation(W, fraction);
         const Eigen::Matrix3d t = detail::voigt_to_tensor(s.template segment<6>(6 * v));
         s.template segment<6>(6 * v) = detail::tensor_to_voigt(R * t * R.transpose());
       }
@@ -227,6 +298,7 @@ class IncrementalSolver {
   Eigen::Vector3d body_force_;
   Vector dead_;
   std::vector<SurfaceLoad> followers_;
+  std::function<void(const FeSpace<Order>&)> follower_refresh_;
   bool objective_ = true;
   Solution last_solution_;
   StepLayout last_layout_;

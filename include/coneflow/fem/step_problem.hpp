@@ -16,6 +16,18 @@
 
 namespace coneflow {
 
+/// The configuration on which IncrementalSolver builds a step (B, element volumes, loads).
+///
+/// `Start`: the geometry x_n at the start of the step (the paper's scheme). A rigid rotation by
+/// dtheta then shows a strain sym(grad_{x_n} du) = (cos dtheta - 1) ~ -dtheta^2/2, so every
+/// step creates a spurious stretch (K steps to an angle theta: ~theta^2 / (2K), first order in
+/// the step size).
+/// `Midpoint`: a predictor on x_n, then correctors on x_n + du/2 with du from the previous pass
+/// (Hughes-Winget): the gradient of a rigid rotation on the midpoint configuration is exactly
+/// skew (Cayley transform), so it gives no strain, and equilibrium on the midpoint lags the
+/// load by half a step instead of a whole one. Costs 1 + corrector_passes solves per step.
+enum class StepGeometry { Start, Midpoint };
+
 /// Time-integration settings of a step (paper section 2.2).
 struct StepSettings {
   double dt = 1;          ///< time step [s]
@@ -23,6 +35,10 @@ struct StepSettings {
   double theta2 = 1;      ///< velocity weight, in [0.5, 1]
   bool inertia = true;    ///< false: static step (no r, no velocity), theta1 = theta2 = 1 implied
   bool elastic = true;    ///< false: rigid-plastic (no compliance term), as in limit analysis
+  /// Configuration of the step (IncrementalSolver::step; build_step_problem uses the geometry
+  /// it is given).
+  StepGeometry geometry = StepGeometry::Start;
+  int corrector_passes = 1;  ///< Midpoint only: solves on the midpoint after the predictor, >= 1
 
   void validate() const {
     if (!(dt > 0) || !std::isfinite(dt)) detail::throw_invalid("StepSettings.dt", dt, "> 0 [s]");
@@ -30,6 +46,8 @@ struct StepSettings {
       detail::throw_invalid("StepSettings.theta1", theta1, "in (0, 1]; >= 0.5 for stability");
     if (!(theta2 > 0 && theta2 <= 1))
       detail::throw_invalid("StepSettings.theta2", theta2, "in (0, 1]; >= 0.5 for stability");
+    if (corrector_passes < 1 || corrector_passes > 10)
+      detail::throw_invalid("StepSettings.corrector_passes", corrector_passes, "1..10");
   }
 };
 
