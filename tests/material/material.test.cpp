@@ -11,12 +11,14 @@
 #include <doctest/doctest.h>
 
 #include <Eigen/Eigenvalues>
+#include <algorithm>
 #include <array>
 #include <cmath>
 #include <fstream>
 #include <random>
 #include <sstream>
 #include <string>
+#include <type_traits>
 #include <vector>
 
 #include "coneflow/conic/interior_point.hpp"
@@ -423,6 +425,66 @@ TEST_CASE("Drucker-Prager, von Mises and the user box: rows in K exactly where F
   check_no_extra_cone_matches_yield(DruckerPrager<DruckerPragerFit::PlaneStrain>(1e7, 0.3, 2e4, deg(20)), true);
   check_no_extra_cone_matches_yield(VonMises(1e7, 0.3, 8e4), true);
   check_no_extra_cone_matches_yield(BoxYield(1e7, 0.3, 1.2e5), false);
+}
+
+// Utilisation is the ratio of the shear demand to the shear capacity at the same centre: for the
+// cones in (I1, sqrt J2) the deviator scaled by 1/u at fixed mean stress lies on the surface, for
+// Mohr-Coulomb (and Tresca) the Mohr circle of radius (l_max - l_min)/2 scaled by 1/u about its
+// centre (l_max + l_min)/2. io/write_solid.hpp writes it as the "yield utilisation [-]" field.
+TEST_CASE("utilisation: shear demand over capacity at the same mean stress / circle centre") {
+  std::mt19937 rng(11);
+  auto check_deviatoric = [&](const auto& y, double scale) {
+    CAPTURE(std::decay_t<decltype(y)>::name);
+    for (int trial = 0; trial < 50; ++trial) {
+      const Voigt sigma = random_stress(rng) * scale;
+      const double u = y.utilisation(sigma);
+      if (!(u > 1e-3 && std::isfinite(u))) continue;
+      Voigt dev = sigma;
+      const double m = stress_i1(sigma) / 3;
+      dev.head<3>().array() -= m;
+      Voigt on = dev / u;
+      on.head<3>().array() += m;
+      // F [Pa] is rounding only: 1e-12 of the stress's size (a wrong ratio misses by O(size)).
+      CHECK(std::abs(y.yield_function(on)) <= 1e-12 * (on.norm() + 1e5 * scale));
+    }
+  };
+  check_deviatoric(DruckerPrager<>(1e7, 0.3, 2e4, deg(30)), 1.0);
+  check_deviatoric(DruckerPrager<DruckerPragerFit::PlaneStrain>(1e7, 0.3, 0.0, deg(35)), 1.0);
+  check_deviatoric(VonMises(1e7, 0.3, 8e4), 1.0);
+  check_deviatoric(Bingham(50, 1, 1e6), 1e-3);
+  auto check_circle = [&](const auto& y) {
+    CAPTURE(std::decay_t<decltype(y)>::name);
+    for (int trial = 0; trial < 50; ++trial) {
+      const Eigen::Matrix3d R = random_rotation(rng);
+      std::uniform_real_distribution<double> dist(-3e5, 1e5), t(0.0, 1.0);
+      const double lo = std::min(dist(rng), dist(rng)), hi = lo + (1e5 - lo) * t(rng);
+      const double mid = lo + (hi - lo) * t(rng);
+      const double u = y.utilisation(principal_to_voigt(Eigen::Vector3d(lo, mid, hi), R));
+      if (!(u > 1e-3 && std::isfinite(u))) continue;
+      const double c = (hi + lo) / 2, r = (hi - lo) / 2 / u;
+      const double l2 = c + (mid - c) / u;  // the middle one stays between the others
+      const Voigt on = principal_to_voigt(Eigen::Vector3d(c - r, l2, c + r), R);
+      // Rounding of the eigen-decomposition only: 1e-12 of the stress's size.
+      CHECK(std::abs(y.yield_function(on)) <= 1e-12 * (on.norm() + 1e5));
+    }
+  };
+  check_circle(MohrCoulomb(1e7, 0.3, 1e4, deg(30)));
+  check_circle(Tresca(1e7, 0.3, 4e4));
+  // Numbers: MC (c = 10 kPa, phi = 30 deg) at principal (-300, -200, -100) kPa:
+  // (l_max - l_min) / (2 c cos phi - (l_max + l_min) sin phi) = 200 / (17.3205 + 200).
+  const Voigt s = principal_to_voigt(Eigen::Vector3d(-3e5, -2e5, -1e5), Eigen::Matrix3d::Identity());
+  CHECK(MohrCoulomb(1e7, 0.3, 1e4, deg(30)).utilisation(s) ==
+        doctest::Approx(2e5 / (2e4 * std::cos(deg(30)) + 4e5 * 0.5)).epsilon(1e-12));
+  // DP (paper fit): sqrt(J2) / (k - alpha I1), here J2 = (1e10 + 1e10 + 4e10) / 6, I1 = -6e5.
+  const DruckerPrager<> dp(1e7, 0.3, 1e4, deg(30));
+  CHECK(dp.utilisation(s) ==
+        doctest::Approx(1e5 / (dp.k() + 6e5 * dp.alpha())).epsilon(1e-12));
+  // Beyond the apex (all-round tension above k / (3 alpha)) nothing is admissible: +infinity;
+  // at the apex without shear, 0; an elastic material never yields, 0.
+  const Voigt tension = (Voigt() << 1e6, 1e6, 1e6, 0, 0, 0).finished();
+  CHECK(std::isinf(dp.utilisation(tension)));
+  CHECK(DruckerPrager<>(1e7, 0.3, 0.0, deg(30)).utilisation(Voigt::Zero()) == 0);
+  CHECK(Elastic(1e7, 0.3).utilisation(s) == 0);
 }
 
 TEST_CASE("the sqrt(J2) rows of eq. 41 have squared norm J2 and ignore the mean stress") {
@@ -925,8 +987,8 @@ TEST_CASE("Bingham node under a prescribed shear rate: tau = tau_y + eta gamma_d
 TEST_CASE("constructors reject invalid parameters, naming the field and the allowed range") {
   using doctest::Contains;
   CHECK_THROWS_WITH_AS(DruckerPrager<>(-1, 0.3, 1e4, 0.5), Contains("Young's modulus E = -1"), Error);
-  CHECK_THROWS_WITH_AS(DruckerPrager<>(1e7, 0.5, 1e4, 0.5), Contains("Poisson's ratio nu = 0.5"), Error);
-  CHECK_THROWS_WITH_AS(DruckerPrager<>(1e7, -1, 1e4, 0.5), Contains("-1 < nu < 0.5"), Error);
+  CHECK_THROWS_WITH_AS(DruckerPrager<>(1e7, 0.75, 1e4, 0.5), Contains("Poisson's ratio nu = 0.75"), Error);
+  CHECK_THROWS_WITH_AS(DruckerPrager<>(1e7, -1, 1e4, 0.5), Contains("-1 < nu <= 0.5"), Error);
   CHECK_THROWS_WITH_AS(DruckerPrager<>(1e7, 0.3, -5, 0.5), Contains("cohesion c = -5"), Error);
   CHECK_THROWS_WITH_AS(DruckerPrager<>(1e7, 0.3, 1e4, pi / 2), Contains("friction angle phi"), Error);
   CHECK_THROWS_WITH_AS(DruckerPrager<>(1e7, 0.3, 1e4, -0.1), Contains("0 <= phi < pi/2"), Error);
@@ -941,8 +1003,11 @@ TEST_CASE("constructors reject invalid parameters, naming the field and the allo
   CHECK_THROWS_WITH_AS(Newtonian(1, -3), Contains("bulk modulus K = -3"), Error);
   CHECK_THROWS_WITH_AS(Elastic(0, 0.3), Contains("Young's modulus E = 0"), Error);
   CHECK_THROWS_WITH_AS(BoxYield(1e7, 0.3, 0), Contains("BoxYield strength f = 0"), Error);
-  // Edge values that are allowed: cohesionless sand, psi = 0, nu = 0, phi just below 90 degrees.
+  // Edge values that are allowed: cohesionless sand, psi = 0, nu = 0, phi just below 90 degrees,
+  // the incompressible nu = 0.5 (finite compliance; tests/material/incompressible.test.cpp).
   CHECK_NOTHROW(DruckerPrager<>(1e7, 0.0, 0.0, deg(30), 0.0));
+  CHECK_NOTHROW(Elastic(1e7, 0.5));
+  CHECK_NOTHROW(MohrCoulomb(1e7, 0.5, 1e4, deg(30), 0.0));
   CHECK_NOTHROW(MohrCoulomb(1e7, 0.49, 0.0, deg(89.9)));
   CHECK(VonMises::from_uniaxial(1e7, 0.3, std::sqrt(3.0) * 5e3).k() == doctest::Approx(5e3));
 }

@@ -8,6 +8,7 @@
 #include <Eigen/Core>
 
 #include "coneflow/core/error.hpp"
+#include "coneflow/material/isotropic_compliance.hpp"
 
 namespace coneflow {
 
@@ -16,20 +17,13 @@ using VoigtMatrix = Eigen::Matrix<double, 6, 6>;
 /// Voigt stress (xx, yy, zz, xy, xz, yz) [Pa] or engineering strain [-].
 using VoigtVector = Eigen::Matrix<double, 6, 1>;
 
-namespace detail {
-inline void check_elastic_constants(double young, double poisson) {
-  if (!(std::isfinite(young) && young > 0))
-    throw_invalid("Young's modulus E", young, "finite and > 0 [Pa]");
-  if (!(std::isfinite(poisson) && poisson > -1.0 && poisson < 0.5))
-    throw_invalid("Poisson's ratio nu", poisson, "-1 < nu < 0.5");
-}
-}  // namespace detail
-
 /// Elasticity (stiffness) matrix D with sigma = D eps (engineering shear strains): normal block
 /// lambda + 2 mu on the diagonal and lambda off it, mu on the shear diagonal. E [Pa], nu in
 /// (-1, 0.5). Throws Error otherwise.
 inline VoigtMatrix elasticity_matrix(double young, double poisson) {
-  detail::check_elastic_constants(young, poisson);
+  detail::require_positive("Young's modulus E", young, "[Pa]");
+  if (!(std::isfinite(poisson) && poisson > -1.0 && poisson < 0.5))
+    detail::throw_invalid("Poisson's ratio nu", poisson, "-1 < nu < 0.5 (D is infinite at 0.5)");
   const double mu = young / (2.0 * (1.0 + poisson));
   const double lambda = young * poisson / ((1.0 + poisson) * (1.0 - 2.0 * poisson));
   VoigtMatrix d = VoigtMatrix::Zero();
@@ -41,21 +35,12 @@ inline VoigtMatrix elasticity_matrix(double young, double poisson) {
   return d;
 }
 
-/// Compliance matrix Cmat = D^-1 with eps = Cmat sigma (the paper's eq. 7): 1/E on the normal
-/// diagonal, -nu/E off it, 1/G = 2(1 + nu)/E on the shear diagonal. E [Pa], nu in (-1, 0.5).
-/// Stays finite at nu -> 0.5 (unlike D), which is why the mixed formulation works with it.
+/// Compliance matrix Cmat = D^-1 with eps = Cmat sigma (the paper's eq. 7), E [Pa], nu in
+/// (-1, 0.5]: material's isotropic_compliance() (material/isotropic_compliance.hpp), under the
+/// name fem has always used. Finite and singular at nu = 0.5 (unlike D), which is why the mixed
+/// formulation works with it. Throws Error otherwise.
 inline VoigtMatrix compliance_matrix(double young, double poisson) {
-  if (!(std::isfinite(young) && young > 0))
-    detail::throw_invalid("Young's modulus E", young, "finite and > 0 [Pa]");
-  if (!(std::isfinite(poisson) && poisson > -1.0 && poisson <= 0.5))
-    detail::throw_invalid("Poisson's ratio nu", poisson, "-1 < nu <= 0.5");
-  VoigtMatrix c = VoigtMatrix::Zero();
-  c.topLeftCorner<3, 3>().setConstant(-poisson / young);
-  for (int i = 0; i < 3; ++i) {
-    c(i, i) = 1.0 / young;
-    c(3 + i, 3 + i) = 2.0 * (1.0 + poisson) / young;
-  }
-  return c;
+  return isotropic_compliance(young, poisson);
 }
 
 }  // namespace coneflow
