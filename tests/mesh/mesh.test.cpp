@@ -34,7 +34,7 @@ TEST_CASE("box mesh: volume, orientation, conformity, tags") {
   // boundary faces tile the box surface: 2 triangles per boundary cell face.
   std::map<std::array<Index, 3>, int> faces;
   for (const auto& t : m.tetrahedra)
-    for (const auto& lf : kMeshTetrahedronFaces) {
+    for (const auto& lf : kTetrahedronFaces) {
       std::array<Index, 3> k = {t[lf[0]], t[lf[1]], t[lf[2]]};
       std::sort(k.begin(), k.end());
       ++faces[k];
@@ -80,8 +80,22 @@ TEST_CASE("box mesh: volume, orientation, conformity, tags") {
   CHECK_THROWS_AS(box_mesh(hi, lo, 1, 1, 1), Error);
 }
 
-TEST_CASE("mesh face table matches the fem face table") {
-  for (int f = 0; f < 4; ++f) CHECK(kMeshTetrahedronFaces[f] == kTetrahedronFaces[f]);
+TEST_CASE("face table: face f omits vertex f, normals point outward, fem's face nodes use it") {
+  // A positively oriented, deliberately irregular tetrahedron.
+  const Eigen::Vector3d p[4] = {{0, 0, 0}, {2, 0.1, 0}, {0.3, 1.5, 0.2}, {0.1, 0.4, 1.2}};
+  REQUIRE((p[1] - p[0]).cross(p[2] - p[0]).dot(p[3] - p[0]) > 0);
+  for (int f = 0; f < 4; ++f) {
+    const auto& v = kTetrahedronFaces[f];
+    for (int i = 0; i < 3; ++i) CHECK(v[i] != f);
+    const Eigen::Vector3d n = (p[v[1]] - p[v[0]]).cross(p[v[2]] - p[v[0]]);
+    CHECK(n.dot(p[v[0]] - p[f]) > 0);  // away from the opposite vertex
+    const auto linear = tet_face_nodes<P1P0>(f);
+    const auto quadratic = tet_face_nodes<P2P1>(f);
+    for (int i = 0; i < 3; ++i) {
+      CHECK(linear[i] == v[i]);
+      CHECK(quadratic[i] == v[i]);
+    }
+  }
 }
 
 TEST_CASE("P2 numbering: unique edges, shared mid-nodes, midpoints") {

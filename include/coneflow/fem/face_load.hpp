@@ -16,16 +16,13 @@
 #include "coneflow/core/error.hpp"
 #include "coneflow/fem/element_order.hpp"
 #include "coneflow/fem/quadrature.hpp"
+#include "coneflow/mesh/boundary_faces.hpp"  // kTetrahedronFaces
 
 namespace coneflow {
 
-/// Local vertices of face f of a tetrahedron (face f is opposite vertex f), ordered so that the
-/// normal (b - a) x (c - a) points out of a positively oriented tetrahedron.
-inline constexpr std::array<std::array<int, 3>, 4> kTetrahedronFaces = {
-    {{{1, 2, 3}}, {{0, 3, 2}}, {{0, 1, 3}}, {{0, 2, 1}}}};
-
 /// Element-local node indices (into the displacement nodes of Order) of local face f (0..3) in
-/// face node order. Throws Error for f outside 0..3.
+/// face node order: the vertices of kTetrahedronFaces[f] (mesh/boundary_faces.hpp, so that a
+/// BoundaryFace's local_face and its load agree by construction), then its edge midpoints. Throws Error for f outside 0..3.
 template <class Order>
 std::array<int, Order::face_nodes> tet_face_nodes(int face) {
   if (face < 0 || face > 3) detail::throw_invalid("local face", face, "0..3");

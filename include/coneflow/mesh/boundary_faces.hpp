@@ -12,9 +12,9 @@
 namespace coneflow {
 
 /// Local vertices of face f of a tetrahedron (face f is opposite vertex f), ordered so that
-/// (b - a) x (c - a) points outward for a positively oriented tetrahedron. Identical to
-/// kTetrahedronFaces of fem/face_load.hpp (repeated: mesh does not depend on fem).
-inline constexpr std::array<std::array<int, 3>, 4> kMeshTetrahedronFaces = {
+/// (b - a) x (c - a) points outward for a positively oriented tetrahedron. The one face table of
+/// coneflow: boundary extraction here and face loads in fem (fem/face_load.hpp) both use it.
+inline constexpr std::array<std::array<int, 3>, 4> kTetrahedronFaces = {
     {{{1, 2, 3}}, {{0, 3, 2}}, {{0, 1, 3}}, {{0, 2, 1}}}};
 
 /// One boundary triangle: its vertices in outward orientation (for a positively oriented
@@ -49,7 +49,7 @@ inline std::vector<BoundaryFace> extract_boundary_faces(const TetraMesh& mesh) {
   all.reserve(4 * mesh.tetrahedra.size());
   for (std::size_t t = 0; t < mesh.tetrahedra.size(); ++t)
     for (int f = 0; f < 4; ++f) {
-      const auto& lf = kMeshTetrahedronFaces[f];
+      const auto& lf = kTetrahedronFaces[f];
       const Key k = {mesh.tetrahedra[t][lf[0]], mesh.tetrahedra[t][lf[1]], mesh.tetrahedra[t][lf[2]]};
       all.push_back({key_of(k), static_cast<Index>(t), f});
     }
@@ -69,7 +69,7 @@ inline std::vector<BoundaryFace> extract_boundary_faces(const TetraMesh& mesh) {
       BoundaryFace b;
       b.element = all[i].element;
       b.local_face = all[i].local_face;
-      const auto& lf = kMeshTetrahedronFaces[b.local_face];
+      const auto& lf = kTetrahedronFaces[b.local_face];
       for (int k = 0; k < 3; ++k) b.vertices[k] = mesh.tetrahedra[b.element][lf[k]];
       const auto it = tags.find(all[i].key);
       if (it != tags.end()) b.tag = it->second;
