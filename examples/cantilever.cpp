@@ -53,7 +53,7 @@ constexpr double unit = 1e6;
 const char* const usage =
     "usage: cantilever --case point-load|moment [--elements N] [--steps K] [--json FILE]\n"
     "                  [--vtu DIR] [--no-objective-update] [--load-fraction F] [--trace]\n"
-    "                  [--verbose]";
+    "                  [--geometry start|midpoint] [--passes P] [--cells NX NZ] [--verbose]";
 
 struct Options {
   std::string which;
@@ -63,6 +63,9 @@ struct Options {
   bool objective_update = true;
   bool verbose = false, trace = false;
   double load_fraction = 1;  // scales the final load (moderate-rotation runs)
+  StepGeometry geometry = StepGeometry::Midpoint;
+  int passes = 1;  // midpoint corrector passes
+  int nx = 0, nz = 0;  // --cells NX NZ: explicit mesh (overrides --elements)
 };
 
 int parse_int(const std::string& flag, const char* value, int lo) {
@@ -92,6 +95,17 @@ Options parse(int argc, char** argv) {
     else if (arg == "--json") o.json = value();
     else if (arg == "--vtu") o.vtu = value();
     else if (arg == "--no-objective-update") o.objective_update = false;
+    else if (arg == "--passes") o.passes = parse_int(arg, value(), 1);
+    else if (arg == "--cells") {
+      o.nx = parse_int(arg, value(), 1);
+      o.nz = parse_int("--cells (nz)", value(), 2);
+    }
+    else if (arg == "--geometry") {
+      const std::string g = value();
+      if (g == "start") o.geometry = StepGeometry::Start;
+      else if (g == "midpoint") o.geometry = StepGeometry::Midpoint;
+      else detail::throw_invalid("--geometry", g, "start or midpoint");
+    }
     else if (arg == "--verbose") o.verbose = true;
     else if (arg == "--trace") o.trace = true;
     else if (arg == "--load-fraction") {
@@ -245,7 +259,7 @@ Run point_load(const Options& o) {
   const double L = 10, b = 0.2, h = 1, E = 1e9 / unit, force = 3000e3 / unit * b * h;  // 600 kN
   const double I = b * h * h * h / 12, EI = E * I;
   Run run;
-  std::tie(run.nx, run.nz) = mesh_cells(o.elements, L, h);
+  std::tie(run.nx, run.nz) = o.nx ? std::make_pair(o.nx, o.nz) : mesh_cells(o.elements, L, h);
   run.steps = o.steps;
   Body body(make_fe_space<P2P1>(box_mesh(Eigen::Vector3d(0, 0, 0), Eigen::Vector3d(L, b, h),
                                          run.nx, 1, run.nz)),
@@ -265,6 +279,8 @@ Run point_load(const Options& o) {
 
   StepSettings step;
   step.inertia = false;
+  step.geometry = o.geometry;
+  step.corrector_passes = o.passes;
   const Settings ipm = ipm_settings(o);
   Output out(o.vtu, "cantilever_point-load");
   // Mean end-face displacement after every step (index 0: unloaded).
@@ -338,7 +354,7 @@ Run end_moment(const Options& o) {
   const double L = 20, b = 0.2, h = 1, E = 5e9 / unit;
   const double I = b * h * h * h / 12, EI = E * I, moment = 2 * M_PI * EI / L * o.load_fraction;
   Run run;
-  std::tie(run.nx, run.nz) = mesh_cells(o.elements, L, h);
+  std::tie(run.nx, run.nz) = o.nx ? std::make_pair(o.nx, o.nz) : mesh_cells(o.elements, L, h);
   run.steps = o.steps;
   Body body(make_fe_space<P2P1>(box_mesh(Eigen::Vector3d(0, 0, 0), Eigen::Vector3d(L, b, h),
                                          run.nx, 1, run.nz)),
@@ -350,8 +366,13 @@ Run end_moment(const Options& o) {
   const Eigen::MatrixX3d x0 = body.space().nodes;
   const double tol = 1e-9 * L;
   const std::vector<Index> end = nodes_on(x0, 0, L, tol), clamp = nodes_on(x0, 0, 0, tol);
-  std::vector<Index> end_top, end_bottom, axis;
+  // The load's frame is taken from the end face's vertices only: the element geometry (and the
+  // face on which the traction is integrated) is the vertices' affine map, while the P2 mid-edge
+  // nodes move with the P2 field and drift off the straight faces.
+  std::vector<Index> end_vertices, end_top, end_bottom, axis;
   for (Index a : end) {
+    if (a >= body.space().num_vertices()) continue;
+    end_vertices.push_back(a);
     if (std::abs(x0(a, 2) - h) <= tol) end_top.push_back(a);
     if (std::abs(x0(a, 2)) <= tol) end_bottom.push_back(a);
   }
@@ -359,12 +380,13 @@ Run end_moment(const Options& o) {
     if (std::abs(x0(a, 1) - b / 2) <= tol && std::abs(x0(a, 2) - h / 2) <= tol) axis.push_back(a);
   if (axis.size() < 3) throw Error("moment case: fewer than 3 nodes on the neutral axis");
 
+  // The frame belongs to the configuration the load is integrated on (x_n, or a midpoint).
   SectionFrame frame;
-  auto refresh = [&]() {
-    frame.centroid = mean_position(body.space(), end);
+  body.set_follower_refresh([&](const FeSpace<P2P1>& space) {
+    frame.centroid = mean_position(space, end_vertices);
     frame.height_dir =
-        (mean_position(body.space(), end_top) - mean_position(body.space(), end_bottom)).normalized();
-  };
+        (mean_position(space, end_top) - mean_position(space, end_bottom)).normalized();
+  });
   SurfaceLoad load;
   load.tag = kBoxXMax;
   load.follower = true;
@@ -377,17 +399,20 @@ Run end_moment(const Options& o) {
 
   StepSettings step;
   step.inertia = false;
+  step.geometry = o.geometry;
+  step.corrector_passes = o.passes;
   const Settings ipm = ipm_settings(o);
   Output out(o.vtu, "cantilever_moment");
   for (int k = 1; k <= run.steps; ++k) {
     const double lf = static_cast<double>(k) / run.steps;
-    refresh();
     advance(body, step, lf, ipm, run, k, o.trace);
     if (o.trace) {
       const Eigen::Vector3d c = mean_position(body.space(), end);
+      const Eigen::Vector3d cv = mean_position(body.space(), end_vertices);
       const double th = lf * moment * L / EI;
-      std::printf("   end centroid (%.4f, %.4f, %.4f) arc (%.4f, %.4f)\n", c[0] / L, c[1], (c[2] - h / 2) / L,
-                  std::sin(th) / th, (1 - std::cos(th)) / th);
+      std::printf("   end centroid (%.4f, %.4f, %.4f) arc (%.4f, %.4f) vertices only (%.4f, %.4f)\n",
+                  c[0] / L, c[1], (c[2] - h / 2) / L, std::sin(th) / th, (1 - std::cos(th)) / th,
+                  cv[0] / L, (cv[2] - h / 2) / L);
     }
     if (k % std::max(1, run.steps / 20) == 0 || k == run.steps) out.write(body, k, lf);
   }
@@ -427,14 +452,18 @@ int main(int argc, char** argv) {
     run.wall_time_s = timer.seconds();
     if (o.json.empty()) {
       std::printf("%s: %d tetrahedra (%d x 1 x %d cells), %d steps, %d IPM iterations, %.2f s "
-                  "(IPM %.2f s), objective stress update %s\n",
+                  "(IPM %.2f s), objective stress update %s, geometry %s (%d corrector passes)\n",
                   o.which.c_str(), run.tetrahedra, run.nx, run.nz, run.steps, run.ipm_iterations,
-                  run.wall_time_s, run.ipm_time_s, o.objective_update ? "on" : "off");
+                  run.wall_time_s, run.ipm_time_s, o.objective_update ? "on" : "off",
+                  o.geometry == StepGeometry::Midpoint ? "midpoint" : "start",
+                  o.geometry == StepGeometry::Midpoint ? o.passes : 0);
     } else {
       const std::string text = detail::concat(
           "{\n  \"case\": \"", o.which, "\",\n", run.json_body, "  \"elements\": ", run.tetrahedra,
           ",\n  \"cells\": [", run.nx, ", 1, ", run.nz, "],\n  \"steps\": ", run.steps,
           ",\n  \"objective_update\": ", o.objective_update ? "true" : "false",
+          ",\n  \"geometry\": \"", o.geometry == StepGeometry::Midpoint ? "midpoint" : "start",
+          "\",\n  \"corrector_passes\": ", o.geometry == StepGeometry::Midpoint ? o.passes : 0,
           ",\n  \"ipm_iterations\": ", run.ipm_iterations, ",\n  \"ipm_time_s\": ",
           json_number(run.ipm_time_s), ",\n  \"wall_time_s\": ", json_number(run.wall_time_s),
           "\n}\n");

@@ -1,9 +1,13 @@
 // The Hellinger-Reissner step (paper eqs. 26-35) on elastic problems with closed-form answers:
-// the patch test, a cantilever against Timoshenko beam theory, axial vibration of a bar.
+// the patch test, a cantilever against Timoshenko beam theory, the condensed vs generic KKT
+// path, the objectivity of the midpoint step (rigid rotation) and a bent beam against the arc.
 #include <doctest/doctest.h>
 
 #include <cmath>
 #include <cstdlib>
+#include <vector>
+
+#include <Eigen/Geometry>
 
 #include "coneflow/fem/incremental_solver.hpp"
 #include "coneflow/material/elastic.hpp"
@@ -160,4 +164,152 @@ TEST_CASE("The condensed and the generic KKT paths give the same step solution")
   const Vector duc = step_displacement(sp.layout, body.dirichlet(), c.z);
   CHECK((dug - duc).norm() <= 1e-6 * duc.norm());
   CHECK(duc.norm() > 0);
+}
+
+namespace {
+
+// A unit cube (2x2x2 cells, P2P1) turned rigidly about a skew axis through its centre by theta
+// in K steps, every boundary node prescribed on the exact rotation; starts from the uniform
+// stress s0. Returns the largest |sigma - Q s0 Q'| over the stress nodes (Voigt norm) [Pa].
+double rigid_rotation_stress_error(StepGeometry geometry, const Eigen::Matrix<double, 6, 1>& s0,
+                                   double theta, int K) {
+  const double E = 1e3, nu = 0.3;
+  IncrementalSolver<P2P1, Elastic> body(
+      make_fe_space<P2P1>(box_mesh(Eigen::Vector3d(0, 0, 0), Eigen::Vector3d(1, 1, 1), 2, 2, 2)),
+      Elastic(E, nu));
+  for (auto& s : body.state().stress)
+    for (int v = 0; v < P2P1::stress_nodes; ++v) s.segment<6>(6 * v) = s0;
+  const Eigen::Vector3d c(0.5, 0.5, 0.5), axis = Eigen::Vector3d(1, 2, 3).normalized();
+  const Eigen::MatrixX3d X = body.space().nodes;
+  std::vector<Index> boundary;
+  for (Index a = 0; a < X.rows(); ++a)
+    if ((X.row(a).array() < 1e-9).any() || (X.row(a).array() > 1 - 1e-9).any())
+      boundary.push_back(a);
+  StepSettings step;
+  step.inertia = false;
+  step.geometry = geometry;
+  for (int k = 0; k < K; ++k) {
+    const Eigen::Matrix3d Q0 = Eigen::AngleAxisd(theta * k / K, axis).toRotationMatrix();
+    const Eigen::Matrix3d Q1 = Eigen::AngleAxisd(theta * (k + 1) / K, axis).toRotationMatrix();
+    for (Index a : boundary) {
+      const Eigen::Vector3d du = (Q1 - Q0) * (X.row(a).transpose() - c);
+      for (int i = 0; i < 3; ++i) body.dirichlet().fix(a, i, du[i]);
+    }
+    const StepReport r = body.step(step);
+    INFO(r.info.brief_report());
+    REQUIRE(r.advanced);
+  }
+  const Eigen::Matrix3d Q = Eigen::AngleAxisd(theta, axis).toRotationMatrix();
+  const Eigen::Matrix<double, 6, 1> expected =
+      detail::tensor_to_voigt(Q * detail::voigt_to_tensor(s0) * Q.transpose());
+  double worst = 0;
+  for (const auto& s : body.state().stress)
+    for (int v = 0; v < P2P1::stress_nodes; ++v)
+      worst = std::max(worst, (s.segment<6>(6 * v) - expected).norm());
+  return worst;
+}
+
+}  // namespace
+
+TEST_CASE("Objectivity: a rigid rotation strains nothing with the midpoint geometry") {
+  // theta = 1 rad in K steps. With the gradient on x_n a rotation by dtheta shows the strain
+  // cos(dtheta) - 1 ~ -dtheta^2/2 every step: over K steps ~ theta^2 / (2K), i.e. a stress of
+  // order E theta^2 / (2K) = 50 Pa for K = 10 (first order: halving the step halves it). On the
+  // midpoint x_n + du/2 the gradient of a rotation is exactly skew (Cayley transform) and the
+  // two half rotations compose to the exact one, so only round-off remains (the elastic step is
+  // one linear solve; 1e-9 of E theta leaves room for the conditioning).
+  const double E = 1e3, theta = 1;
+  const Eigen::Matrix<double, 6, 1> zero = Eigen::Matrix<double, 6, 1>::Zero();
+  Eigen::Matrix<double, 6, 1> s0;
+  s0 << 10, -4, 2, 3, -1, 5;  // a general prestress [Pa]
+  const double free_mid = rigid_rotation_stress_error(StepGeometry::Midpoint, zero, theta, 10);
+  const double pre_mid = rigid_rotation_stress_error(StepGeometry::Midpoint, s0, theta, 10);
+  const double free_10 = rigid_rotation_stress_error(StepGeometry::Start, zero, theta, 10);
+  const double free_20 = rigid_rotation_stress_error(StepGeometry::Start, zero, theta, 20);
+  const double pre_start = rigid_rotation_stress_error(StepGeometry::Start, s0, theta, 10);
+  // Measured: midpoint 1.9e-12 / 2.2e-12 Pa; start 146 Pa (K = 10), 73 Pa (K = 20).
+  MESSAGE("rigid rotation by 1 rad, stress error [Pa]: midpoint " << free_mid << " (free), "
+          << pre_mid << " (prestressed); start " << free_10 << " (K = 10), " << free_20
+          << " (K = 20), " << pre_start << " (prestressed, K = 10)");
+  CHECK(free_mid <= 1e-9 * E * theta);
+  CHECK(pre_mid <= 1e-9 * E * theta);
+  // The start-geometry error: E theta^2/(2K) up to the Poisson factor, and first order in 1/K.
+  CHECK(free_10 >= 0.5 * E * theta * theta / 20);
+  CHECK(free_10 / free_20 == doctest::Approx(2).epsilon(0.1));
+  CHECK(pre_start >= 0.5 * E * theta * theta / 20);
+}
+
+namespace {
+
+// The paper's end-moment cantilever (L = 20 m, b = 0.2 m, h = 1 m, E = 5 GPa posed in MPa,
+// nu = 0, u_y fixed: planar) on 20 x 1 x 2 cells under a follower end moment ramped in K steps
+// to M = EI theta / L, which bends it into an arc of angle theta. Returns the distance of the
+// loaded end's centroid from the exact arc's end, over L.
+double arc_end_error(StepGeometry geometry, double theta, int K) {
+  const double L = 20, b = 0.2, h = 1, E = 5e3, I = b * h * h * h / 12;
+  const double moment = E * I * theta / L;
+  IncrementalSolver<P2P1, Elastic> body(
+      make_fe_space<P2P1>(box_mesh(Eigen::Vector3d(0, 0, 0), Eigen::Vector3d(L, b, h), 20, 1, 2)),
+      Elastic(E, 0.0));
+  add_clamp(body.dirichlet(), body.space(), 0, 0.0);
+  fix_nodes(body.dirichlet(), body.space(), [](const Eigen::Vector3d&) { return true; },
+            {false, true, false});
+  const Eigen::MatrixX3d X = body.space().nodes;
+  std::vector<Index> end, top, bottom;
+  for (Index a = 0; a < X.rows(); ++a) {
+    if (std::abs(X(a, 0) - L) > 1e-9) continue;
+    end.push_back(a);
+    if (std::abs(X(a, 2) - h) < 1e-9) top.push_back(a);
+    if (std::abs(X(a, 2)) < 1e-9) bottom.push_back(a);
+  }
+  auto mean = [](const FeSpace<P2P1>& s, const std::vector<Index>& nodes) {
+    Eigen::Vector3d m = Eigen::Vector3d::Zero();
+    for (Index a : nodes) m += s.nodes.row(a).transpose();
+    return Eigen::Vector3d(m / static_cast<double>(nodes.size()));
+  };
+  // sigma_nn = -M zeta / I, zeta from the current face centroid along its height: the frame is
+  // taken on the configuration the load is integrated on (x_n or the midpoint).
+  Eigen::Vector3d centroid, height;
+  body.set_follower_refresh([&](const FeSpace<P2P1>& s) {
+    centroid = mean(s, end);
+    height = (mean(s, top) - mean(s, bottom)).normalized();
+  });
+  SurfaceLoad load;
+  load.tag = kBoxXMax;
+  load.follower = true;
+  load.traction = [&](const Eigen::Vector3d& x, const Eigen::Vector3d& n) {
+    return Eigen::Vector3d(-moment * (x - centroid).dot(height) / I * n);
+  };
+  body.add_surface_load(load);
+  StepSettings step;
+  step.inertia = false;
+  step.geometry = geometry;
+  for (int k = 1; k <= K; ++k) {
+    const StepReport r = body.step(step, static_cast<double>(k) / K);
+    INFO(r.info.brief_report());
+    REQUIRE(r.advanced);
+  }
+  const double R = L / theta;
+  const Eigen::Vector3d exact(R * std::sin(theta), b / 2, h / 2 + R * (1 - std::cos(theta)));
+  return (mean(body.space(), end) - exact).norm() / L;
+}
+
+}  // namespace
+
+TEST_CASE("End-moment cantilever bent to a quarter circle follows the arc (midpoint geometry)") {
+  // theta = pi/2 in 10 or 20 steps (0.16 or 0.08 rad per step at the end). Measured on this mesh:
+  // midpoint 0.036 L (K = 10) and 0.032 L (K = 20): the step error is gone, what is left is the
+  // straight-sided 20-cell mesh (about halving with the cell length, docs/examples/cantilever.md);
+  // start 1.54 L at K = 10 (the beam runs away: the spurious stretch of every step). The bounds
+  // leave 25% over the measured midpoint error and would fail with the start geometry.
+  const double theta = M_PI / 2;
+  const double mid_10 = arc_end_error(StepGeometry::Midpoint, theta, 10);
+  const double mid_20 = arc_end_error(StepGeometry::Midpoint, theta, 20);
+  const double start_10 = arc_end_error(StepGeometry::Start, theta, 10);
+  MESSAGE("quarter circle, end error / L: midpoint " << mid_10 << " (K = 10), " << mid_20
+          << " (K = 20); start " << start_10 << " (K = 10)");
+  CHECK(mid_10 <= 0.045);
+  CHECK(mid_20 <= 0.045);
+  CHECK(std::abs(mid_10 - mid_20) <= 0.01);
+  CHECK(start_10 >= 0.2);
 }
