@@ -3,7 +3,8 @@
 # An example also runs as CTest(s) when examples/<name>.args exists: each non-empty line that does
 # not start with '#' is one test, example_<name>[_<k>], run from the repository root with those
 # arguments (keep them small: the unit suite must stay fast); a file with no such line means one
-# run without arguments. A test fails on a non-zero exit code.
+# run without arguments. A test fails on a non-zero exit code. "@OUT@" in a line is replaced by
+# this directory's build directory (for examples that write output files).
 file(GLOB sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
 foreach(source ${sources})
   get_filename_component(name ${source} NAME_WE)
@@ -20,6 +21,7 @@ foreach(source ${sources})
       if(line STREQUAL "" OR line MATCHES "^#")
         continue()
       endif()
+      string(REPLACE "@OUT@" "${CMAKE_CURRENT_BINARY_DIR}" line "${line}")
       list(APPEND runs "${line}")
     endforeach()
     list(LENGTH runs count)

@@ -37,6 +37,7 @@
 #include <filesystem>
 #include <sstream>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "coneflow/core/timer.hpp"
@@ -190,7 +191,7 @@ const char* const csv_header =
 
 std::string to_csv(const StepRecord& r) {
   char line[512];
-  std::snprintf(line, sizeof line, "%ld,%.10g,%s,%d,%.6g,%.10g,%.10g,%.10g,%.10g,%.6g\n", r.step,
+  std::snprintf(line, sizeof line, "%ld,%.17g,%s,%d,%.6g,%.17g,%.17g,%.17g,%.17g,%.17g\n", r.step,
                 r.time, r.status.c_str(), r.iterations, r.wall_s, r.front_x, r.top_z, r.crest_drop,
                 r.max_eq_plastic, r.min_dihedral);
   return line;
@@ -268,6 +269,7 @@ int run(const Options& o) {
     }
   }
 
+  const auto mesh0 = mesh_quality(body.space().mesh);  // before a checkpoint moves the nodes
   fs::create_directories(o.out);
   const std::string checkpoint = (fs::path(o.out) / "checkpoint.bin").string();
   const std::string pvd_path = (fs::path(o.out) / "column.pvd").string();
@@ -293,7 +295,6 @@ int run(const Options& o) {
     pvd.add(0, vtu_name(0));
   }
 
-  const auto mesh0 = mesh_quality(body.space().mesh);
   std::printf("soil column 4 x 0.5 x 2 m, %d tetrahedra (%d x %d x %d cells, P2P1, %d dofs), "
               "DP %s c = %g Pa, phi = %g, psi = %g, dt = %g s, K0 = %.4f\n",
               static_cast<int>(body.space().num_elements()), cells[0], cells[1], cells[2],
@@ -309,6 +310,35 @@ int run(const Options& o) {
     std::string payload;
     for (const StepRecord& r : history) payload += to_csv(r);
     write_checkpoint(checkpoint, body, CheckpointInfo{o.fingerprint(), step, step * o.dt, payload});
+  };
+  // history.csv and summary.json after every step (atomically): a killed run leaves both
+  // describing the steps it completed.
+  auto report = [&](const std::string& state) {
+    std::string csv = csv_header;
+    long iterations = 0;
+    double solve_s = 0;
+    for (const StepRecord& r : history) {
+      csv += to_csv(r);
+      iterations += r.iterations;
+      solve_s += r.wall_s;
+    }
+    write_file_atomically((fs::path(o.out) / "history.csv").string(),
+                          [&](std::ostream& out) { out << csv; });
+    const StepRecord last = history.empty() ? measure(body, crest) : history.back();
+    const std::string json = detail::concat(
+        "{\n  \"program\": \"column_collapse\",\n  \"setup\": \"", o.fingerprint(),
+        "\",\n  \"elements\": ", body.space().num_elements(), ",\n  \"dofs\": ", body.space().num_dofs(),
+        ",\n  \"steps\": ", history.size(), ",\n  \"time_s\": ", history.size() * o.dt,
+        ",\n  \"stop\": \"", state, "\",\n  \"front_x_m\": ", last.front_x,
+        ",\n  \"runout_m\": ", last.front_x - kLength, ",\n  \"top_z_m\": ", last.top_z,
+        ",\n  \"crest_drop_m\": ", last.crest_drop, ",\n  \"max_eq_plastic\": ", last.max_eq_plastic,
+        ",\n  \"min_dihedral_deg\": ", last.min_dihedral,
+        ",\n  \"initial_min_dihedral_deg\": ", mesh0.min_dihedral,
+        ",\n  \"ipm_iterations\": ", iterations, ",\n  \"solve_wall_s\": ", solve_s,
+        ",\n  \"series\": \"column.pvd\",\n  \"history\": \"history.csv\"\n}\n");
+    write_file_atomically((fs::path(o.out) / "summary.json").string(),
+                          [&](std::ostream& out) { out << json; });
+    return std::make_pair(iterations, solve_s);
   };
   for (long k = first; k <= o.steps && stop.empty(); ++k) {
     Timer t;
@@ -330,6 +360,7 @@ int run(const Options& o) {
     write_solid((fs::path(o.out) / vtu_name(k)).string(), body);
     pvd.add(r.time, vtu_name(k));
     if (k % o.checkpoint_every == 0 || k == o.steps) save(k);
+    report(detail::concat("running: step ", k, " of ", o.steps));
     if (!o.quiet)
       std::printf("step %4ld  t = %.3f s  %-14s %2d it  %6.2f s  front x = %.4f m  crest drop = "
                   "%.4f m  max eq. plastic = %.4f  min dihedral = %.1f deg\n",
@@ -344,30 +375,8 @@ int run(const Options& o) {
   }
   if (stop.empty()) stop = "steps done";
 
-  std::string csv = csv_header;
-  long iterations = 0;
-  double solve_s = 0;
-  for (const StepRecord& r : history) {
-    csv += to_csv(r);
-    iterations += r.iterations;
-    solve_s += r.wall_s;
-  }
-  write_file_atomically((fs::path(o.out) / "history.csv").string(),
-                        [&](std::ostream& out) { out << csv; });
+  const auto [iterations, solve_s] = report(stop);
   const StepRecord last = history.empty() ? measure(body, crest) : history.back();
-  const std::string json = detail::concat(
-      "{\n  \"program\": \"column_collapse\",\n  \"setup\": \"", o.fingerprint(),
-      "\",\n  \"elements\": ", body.space().num_elements(), ",\n  \"dofs\": ", body.space().num_dofs(),
-      ",\n  \"steps\": ", history.size(), ",\n  \"time_s\": ", history.empty() ? 0.0 : last.time,
-      ",\n  \"stop\": \"", stop, "\",\n  \"front_x_m\": ", last.front_x,
-      ",\n  \"runout_m\": ", last.front_x - kLength, ",\n  \"top_z_m\": ", last.top_z,
-      ",\n  \"crest_drop_m\": ", last.crest_drop, ",\n  \"max_eq_plastic\": ", last.max_eq_plastic,
-      ",\n  \"min_dihedral_deg\": ", last.min_dihedral,
-      ",\n  \"initial_min_dihedral_deg\": ", mesh0.min_dihedral,
-      ",\n  \"ipm_iterations\": ", iterations, ",\n  \"solve_wall_s\": ", solve_s,
-      ",\n  \"series\": \"column.pvd\",\n  \"history\": \"history.csv\"\n}\n");
-  write_file_atomically((fs::path(o.out) / "summary.json").string(),
-                        [&](std::ostream& out) { out << json; });
   std::printf("%s after %zu steps (t = %g s): front x = %.4f m (runout %.4f m), crest drop %.4f m, "
               "max eq. plastic strain %.4f; %ld IPM iterations, %.1f s solving, %.1f s total\n"
               "wrote %s/column.pvd (+ %zu VTU), history.csv, summary.json, checkpoint.bin\n",
