@@ -184,6 +184,8 @@ class InteriorPointSolver {
     double tau = 1, kappa = 1;
     Vector rx(n_), rz(m_), dx(n_), dz(m_), ds(m_), x1, z1, x2, z2;
     Vector lam, lam2, tmp(m_), tmp2(m_), e, ws(m_), wz(m_), dsa(m_), dza(m_), dxa(n_), Px(n_);
+    // Loop work vectors, allocated once (style.md: no allocation inside the iterations).
+    Vector xi(n_), xi_x2(n_), p_xi_x2(n_), q2(n_), d_s(m_);
     cones_.identity(e);
 
     if (!initialize(x, s, z)) return fail(sol, Status::NumericalError, timer);
@@ -211,7 +213,13 @@ class InteriorPointSolver {
       // iterates worse, and the best one may still meet the reduced tolerances.
       const double merit = std::max({info.primal_residual, info.dual_residual, info.gap});
       if (merit < best.merit) {
-        best = {merit, iter, x, s, z, tau, kappa};
+        best.merit = merit;
+        best.iteration = iter;
+        best.x = x;
+        best.s = s;
+        best.z = z;
+        best.tau = tau;
+        best.kappa = kappa;
       } else if (iter - best.iteration > 10 && best.merit <= settings_.reduced_tol_feas) {
         break;  // near an optimum, no progress for 10 iterations: decided from the best below
       }
@@ -242,7 +250,7 @@ class InteriorPointSolver {
         status = Status::NumericalError;
         break;
       }
-      const Vector xi = x / tau;
+      xi = x / tau;
 
       // One Newton direction for targets (eta, d_s, d_kappa); returns dtau.
       auto direction = [&](double eta, const Vector& d_s, double d_kappa, Vector& ddx, Vector& ddz,
@@ -251,10 +259,11 @@ class InteriorPointSolver {
         cones_.mul_wt(tmp, tmp2);           // W'(lambda \ d_s)
         if (!kkt_solve(-eta * rx, -eta * rz + tmp2, x1, z1)) return false;
         // Stable denominator: -(xi - x2)'P(xi - x2) - z2'H z2 - kappa/tau  (< 0).
-        const Vector xi_x2 = xi - x2;
+        xi_x2 = xi - x2;
+        p_xi_x2.noalias() = Ps_ * xi_x2;
         cones_.mul_w(z2, ws);
-        const double denom = -xi_x2.dot(Ps_ * xi_x2) - ws.squaredNorm() - kappa / tau;
-        const Vector q2 = qs_ + 2 * (Px / tau);
+        const double denom = -xi_x2.dot(p_xi_x2) - ws.squaredNorm() - kappa / tau;
+        q2 = qs_ + 2 * (Px / tau);
         const double num = -eta * rtau + d_kappa / tau - q2.dot(x1) - bs_.dot(z1);
         dtau = num / denom;
         ddx = x1 + dtau * x2;
@@ -287,7 +296,6 @@ class InteriorPointSolver {
       // Corrector: d_s = lambda o lambda + (W^{-T} ds_a) o (W dz_a) - sigma mu e.
       cones_.mul_winvt(dsa, ws);
       cones_.mul_w(dza, wz);
-      Vector d_s(m_);
       cones_.circ(ws, wz, d_s);
       d_s += lam2 - sigma * mu * e;
       const double d_kappa = kappa * tau + dkappa_a * dtau_a - sigma * mu;
