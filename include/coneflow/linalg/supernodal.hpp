@@ -286,12 +286,10 @@ class BasicSupernodal {
         base = std::min(base, u_pos_[ch]);
       }
       double* u = stack_.get() + top;
-      // Only the lower triangle of an update matrix is ever read or written: zeroing (and below,
-      // moving) the upper one too doubled the memory traffic, which at 20k elements cost as much
-      // as a third of the factorisation.
-      for (Index j = 0; j < m; ++j)
-        std::fill(u + static_cast<std::ptrdiff_t>(j) * m + j, u + static_cast<std::ptrdiff_t>(j + 1) * m,
-                  0.0);
+      // One contiguous fill of the whole m x m block: zeroing and moving only the lower
+      // triangle (the part that is used) column by column was not faster in an A/B run at 20k
+      // elements (1.03-1.35x slower, noisy), so the simple form stays.
+      std::fill(u, u + static_cast<std::ptrdiff_t>(m) * m, 0.0);
       for (Index c = child_ptr_[s]; c < child_ptr_[s + 1]; ++c)
         extend_add(child_[c], w, r, panel, u);
       Map f(panel, r, w, Eigen::OuterStride<>(r));
@@ -307,14 +305,8 @@ class BasicSupernodal {
         Map um(u, m, m, Eigen::OuterStride<>(m));
         Block ub = um;
         lower_rank_update(ub, below);
-        if (base != top) {
-          // base < top, so a forward copy column by column never overwrites an unread entry
-          double* dst = stack_.get() + base;
-          for (Index j = 0; j < m; ++j)
-            std::copy(u + static_cast<std::ptrdiff_t>(j) * m + j,
-                      u + static_cast<std::ptrdiff_t>(j + 1) * m,
-                      dst + static_cast<std::ptrdiff_t>(j) * m + j);
-        }
+        if (base != top)
+          std::copy(u, u + static_cast<std::ptrdiff_t>(m) * m, stack_.get() + base);
       }
       u_pos_[s] = base;
       top = base + static_cast<std::int64_t>(m) * m;
