@@ -15,11 +15,11 @@ Standard library only; runs with any python3.
 """
 
 import argparse
-import difflib
 import os
 import re
 import sys
-import tempfile
+
+from generated_file import check_or_write, repo_root
 
 INCLUDE = re.compile(r'^\s*#\s*include\s*(?:"(coneflow/[^"]+)"|<(coneflow/[^>]+)>)')
 PRAGMA_ONCE = re.compile(r"^\s*#\s*pragma\s+once\b")
@@ -27,10 +27,6 @@ IF_OPEN = re.compile(r"^\s*#\s*if(n?def)?\b")
 IF_CLOSE = re.compile(r"^\s*#\s*endif\b")
 VERSION = re.compile(r"project\s*\(\s*coneflow\s+VERSION\s+([0-9.]+)", re.IGNORECASE)
 DEFAULT_OUTPUT = os.path.join("single_include", "coneflow", "coneflow.hpp")
-
-
-def repo_root():
-    return os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 def project_version(root):
@@ -104,20 +100,6 @@ def build(root):
     return "\n".join(banner + amalgamator.out) + "\n"
 
 
-def write_atomic(path, text):
-    directory = os.path.dirname(os.path.abspath(path))
-    os.makedirs(directory, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=directory, prefix=".tmp-", suffix=".hpp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as out:
-            out.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-
-
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--root", default=repo_root(), help="repository root")
@@ -128,26 +110,7 @@ def main():
 
     text = build(args.root)
     target = args.output or os.path.join(args.root, DEFAULT_OUTPUT)
-    if args.check:
-        existing = ""
-        if os.path.exists(target):
-            with open(target, encoding="utf-8") as f:
-                existing = f.read()
-        if existing == text:
-            print("amalgamate.py: %s is up to date" % os.path.relpath(target, args.root))
-            return 0
-        diff = list(difflib.unified_diff(existing.splitlines(True), text.splitlines(True),
-                                         "checked in", "regenerated", n=1))
-        sys.stdout.writelines(diff[:60])
-        if len(diff) > 60:
-            print("... (%d more diff lines)" % (len(diff) - 60))
-        sys.stderr.write("amalgamate.py: %s is stale: run python3 tools/update_umbrella.py && "
-                         "python3 tools/amalgamate.py, then commit both\n"
-                         % os.path.relpath(target, args.root))
-        return 1
-    write_atomic(target, text)
-    return 0
-
+    return check_or_write("amalgamate.py", target, text, args.root, args.check)
 
 if __name__ == "__main__":
     sys.exit(main())

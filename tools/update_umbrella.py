@@ -18,10 +18,10 @@ documentation) is kept. Standard library only; runs with any python3.
 """
 
 import argparse
-import difflib
 import os
 import sys
-import tempfile
+
+from generated_file import check_or_write, read_or_empty, repo_root
 
 LAYERS = ["core", "linalg", "conic", "fem", "material", "mesh", "pfem", "analysis", "io"]
 EXCLUDED_FOLDERS = {"backends"}
@@ -39,10 +39,6 @@ TEMPLATE = """#pragma once
 {begin}
 {end}
 """
-
-
-def repo_root():
-    return os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
 def is_listed(rel):
@@ -110,20 +106,6 @@ def render(existing, headers):
     return existing[:begin] + include_block(headers) + existing[end + len(END):]
 
 
-def write_atomic(path, text):
-    directory = os.path.dirname(os.path.abspath(path))
-    os.makedirs(directory, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=directory, prefix=".tmp-", suffix=".hpp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as out:
-            out.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-
-
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--root", default=repo_root(), help="repository root")
@@ -134,25 +116,10 @@ def main():
 
     include_dir = os.path.join(args.root, "include")
     umbrella = os.path.join(include_dir, "coneflow", "coneflow.hpp")
-    existing = None
-    if os.path.exists(umbrella):
-        with open(umbrella, encoding="utf-8") as f:
-            existing = f.read()
+    existing = read_or_empty(umbrella) if os.path.exists(umbrella) else None
     text = render(existing, collect(include_dir))
-
-    if args.check:
-        if existing == text:
-            print("update_umbrella.py: include/coneflow/coneflow.hpp is up to date")
-            return 0
-        sys.stdout.writelines(difflib.unified_diff(
-            (existing or "").splitlines(True), text.splitlines(True),
-            "include/coneflow/coneflow.hpp", "regenerated"))
-        sys.stderr.write("update_umbrella.py: include/coneflow/coneflow.hpp is stale: run "
-                         "python3 tools/update_umbrella.py && python3 tools/amalgamate.py\n")
-        return 1
-    write_atomic(args.output or umbrella, text)
-    return 0
-
+    return check_or_write("update_umbrella.py", args.output or umbrella, text, args.root,
+                          args.check)
 
 if __name__ == "__main__":
     sys.exit(main())
