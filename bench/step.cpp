@@ -298,12 +298,17 @@ struct Column {
   }
 };
 
+// --refine-tol X: iterative-refinement abstol = reltol = X instead of the defaults (an experiment
+// on how many sweeps the step needs; negative = defaults).
+double g_refine_tol = -1;
+
 template <class Backend>
 StepResult solve_step(const char* name, const ConicProblem& problem, bool verbose) {
   StepResult r;
   r.backend = name;
   Settings ipm;
   ipm.verbose = verbose;
+  if (g_refine_tol > 0) ipm.iterative_refinement_abstol = ipm.iterative_refinement_reltol = g_refine_tol;
   using Counted = CountingBackend<Backend>;
   Counted::calls = Counted::failures = 0;
   InteriorPointSolver<Counted> solver(problem, ipm);
@@ -585,7 +590,7 @@ int main(int argc, char** argv) {
     std::fprintf(stderr,
                  "usage: %s [--sizes N,N,...] [--max-elements N] [--backend NAME[,NAME]] "
                  "[--material dp|elastic] [--initial k0|zero] [--skip-cvxopt] "
-                 "[--cvxopt-sizes N,N] [--cvxopt-timeout S] [--skip-step] [--skip-factor] "
+                 "[--cvxopt-sizes N,N] [--cvxopt-timeout S] [--skip-step] [--skip-factor] [--refine-tol X] "
                  "[--step-max-elements N] "
                  "[--simplicial-max-dofs N] [--json] [--verbose]\n",
                  argv[0]);
@@ -598,6 +603,7 @@ int main(int argc, char** argv) {
     else if (!std::strcmp(argv[i], "--skip-cvxopt")) opt.skip_cvxopt = true;
     else if (!std::strcmp(argv[i], "--skip-step")) opt.skip_step = true;
     else if (!std::strcmp(argv[i], "--skip-factor")) opt.skip_factor = true;
+    else if (!std::strcmp(argv[i], "--refine-tol") && has) g_refine_tol = std::atof(argv[++i]);
     else if (!std::strcmp(argv[i], "--sizes") && has) opt.sizes = parse_list(argv[++i]);
     else if (!std::strcmp(argv[i], "--cvxopt-sizes") && has) opt.cvxopt_sizes = parse_list(argv[++i]);
     else if (!std::strcmp(argv[i], "--cvxopt-timeout") && has)
