@@ -185,7 +185,7 @@ class InteriorPointSolver {
     Vector rx(n_), rz(m_), dx(n_), dz(m_), ds(m_), x1, z1, x2, z2;
     Vector lam, lam2, tmp(m_), tmp2(m_), e, ws(m_), wz(m_), dsa(m_), dza(m_), dxa(n_), Px(n_);
     // Loop work vectors, allocated once (style.md: no allocation inside the iterations).
-    Vector xi(n_), xi_x2(n_), p_xi_x2(n_), q2(n_), d_s(m_);
+    Vector xi(n_), xi_x2(n_), p_xi_x2(n_), q2(n_), target_s(m_);
     cones_.identity(e);
 
     if (!initialize(x, s, z)) return fail(sol, Status::NumericalError, timer);
@@ -296,11 +296,11 @@ class InteriorPointSolver {
       // Corrector: d_s = lambda o lambda + (W^{-T} ds_a) o (W dz_a) - sigma mu e.
       cones_.mul_winvt(dsa, ws);
       cones_.mul_w(dza, wz);
-      cones_.circ(ws, wz, d_s);
-      d_s += lam2 - sigma * mu * e;
+      cones_.circ(ws, wz, target_s);
+      target_s += lam2 - sigma * mu * e;
       const double d_kappa = kappa * tau + dkappa_a * dtau_a - sigma * mu;
       double dtau = 0, dkappa = 0;
-      if (!direction(1 - sigma, d_s, d_kappa, dx, dz, ds, dtau, dkappa)) {
+      if (!direction(1 - sigma, target_s, d_kappa, dx, dz, ds, dtau, dkappa)) {
         status = Status::NumericalError;
         break;
       }
