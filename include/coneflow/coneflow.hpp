@@ -14,6 +14,7 @@
 
 // linalg
 #include "coneflow/linalg/amd_ordering.hpp"
+#include "coneflow/linalg/blas_kernels.hpp"
 #include "coneflow/linalg/default_backend.hpp"
 #include "coneflow/linalg/nested_dissection.hpp"
 #include "coneflow/linalg/simplicial.hpp"
@@ -81,6 +82,7 @@
 
 // io
 #include "coneflow/io/atomic_file.hpp"
+#include "coneflow/io/checkpoint.hpp"
 #include "coneflow/io/pvd_writer.hpp"
 #include "coneflow/io/vtu_writer.hpp"
 #include "coneflow/io/write_solid.hpp"

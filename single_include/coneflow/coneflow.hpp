@@ -1,7 +1,7 @@
 // coneflow 0.1.0: single-header distribution.
 //
 // GENERATED FILE, DO NOT EDIT. Made by tools/amalgamate.py from include/coneflow/
-// coneflow.hpp and the 62 headers it reaches; edit those and rerun the script.
+// coneflow.hpp and the 64 headers it reaches; edit those and rerun the script.
 // Needs Eigen 3.4 (and CGAL 5.5 for the mesh/pfem parts) on the include path.
 // The opt-in backends (coneflow/backends/*.hpp) are not part of it.
 #pragma once
@@ -138,6 +138,88 @@ struct AmdOrdering {
 
 }  // namespace coneflow
 // ---- end coneflow/linalg/amd_ordering.hpp ----
+// ---- begin coneflow/linalg/blas_kernels.hpp ----
+/// @file
+/// Dense-kernel policies of backend::BasicSupernodal: Eigen's own kernels (compiled for the
+/// instruction set of the build: SSE2 on baseline x86-64, AVX2/AVX-512 with -march=native) or
+/// the process's BLAS/LAPACK (dsyrk, dtrsm, dpotrf), resolved at run time so that an optimised
+/// BLAS (OpenBLAS, MKL: run-time CPU dispatch) speeds up a portable binary.
+
+#include <string>
+
+#if defined(__has_include)
+#if __has_include(<dlfcn.h>)
+#include <dlfcn.h>
+#define CONEFLOW_DETAIL_HAVE_DLFCN 1
+#endif
+#endif
+
+namespace coneflow {
+
+/// Kernel policy: Eigen's dense LL', triangular solve and rank update (the default). Large
+/// kernels are split over OpenMP threads (BasicSupernodal::set_parallel_threshold).
+struct EigenKernels {
+  static constexpr const char* name = "eigen";
+};
+
+/// Kernel policy: the BLAS/LAPACK routines dsyrk, dtrsm and dpotrf of the running process.
+/// They are looked up with dlsym in the already loaded libraries (e.g. the BLAS that CHOLMOD
+/// pulls in), then in libblas.so.3 / liblapack.so.3 (Debian's update-alternatives names, the
+/// reference BLAS or OpenBLAS/MKL as installed). Only worth it with an optimised BLAS: the
+/// reference BLAS is several times slower than EigenKernels. The BLAS threads itself
+/// (OPENBLAS_NUM_THREADS), so no OpenMP splitting is done on top.
+struct BlasKernels {
+  static constexpr const char* name = "blas";
+};
+
+namespace detail {
+
+/// Fortran BLAS/LAPACK entry points (hidden string lengths omitted: every string is one char).
+struct BlasApi {
+  using Dsyrk = void (*)(const char*, const char*, const int*, const int*, const double*,
+                         const double*, const int*, const double*, double*, const int*);
+  using Dtrsm = void (*)(const char*, const char*, const char*, const char*, const int*,
+                         const int*, const double*, const double*, const int*, double*,
+                         const int*);
+  using Dpotrf = void (*)(const char*, const int*, double*, const int*, int*);
+  Dsyrk dsyrk = nullptr;
+  Dtrsm dtrsm = nullptr;
+  Dpotrf dpotrf = nullptr;
+  /// Where the routines were found ("process", "libblas.so.3 + liblapack.so.3") or why not.
+  std::string source;
+  bool ok() const { return dsyrk && dtrsm && dpotrf; }
+};
+
+/// The process-wide BLAS/LAPACK entry points, resolved once (thread-safe static).
+inline const BlasApi& blas_api() {
+  static const BlasApi api = [] {
+    BlasApi a;
+#ifdef CONEFLOW_DETAIL_HAVE_DLFCN
+    auto find = [&](void* handle) {
+      if (!a.dsyrk) a.dsyrk = reinterpret_cast<BlasApi::Dsyrk>(dlsym(handle, "dsyrk_"));
+      if (!a.dtrsm) a.dtrsm = reinterpret_cast<BlasApi::Dtrsm>(dlsym(handle, "dtrsm_"));
+      if (!a.dpotrf) a.dpotrf = reinterpret_cast<BlasApi::Dpotrf>(dlsym(handle, "dpotrf_"));
+    };
+    find(RTLD_DEFAULT);
+    a.source = "process";
+    if (!a.ok()) {
+      // Kept open for the life of the process (the pointers must stay valid).
+      if (void* h = dlopen("libblas.so.3", RTLD_NOW | RTLD_GLOBAL)) find(h);
+      if (void* h = dlopen("liblapack.so.3", RTLD_NOW | RTLD_GLOBAL)) find(h);
+      a.source = "libblas.so.3 + liblapack.so.3";
+    }
+    if (!a.ok()) a.source = "not found (dsyrk_, dtrsm_, dpotrf_ in the process, libblas.so.3, liblapack.so.3)";
+#else
+    a.source = "not available (no dlfcn.h)";
+#endif
+    return a;
+  }();
+  return api;
+}
+
+}  // namespace detail
+}  // namespace coneflow
+// ---- end coneflow/linalg/blas_kernels.hpp ----
 // ---- begin coneflow/linalg/default_backend.hpp ----
 /// @file
 /// The LinearBackend that coneflow uses when the user does not pick one.
@@ -154,6 +236,7 @@ struct AmdOrdering {
 #include <cstdint>
 #include <memory>
 #include <numeric>
+#include <type_traits>
 #include <vector>
 #ifdef _OPENMP
 #include <omp.h>
@@ -513,10 +596,13 @@ namespace backend {
 /// solve_in_place: forward and backward substitution by supernodes.
 ///
 /// Takes the lower triangle (diagonal included) of an SPD matrix in CSC form (n x n).
-template <class Ordering = NestedDissectionOrdering>
+/// Kernels: EigenKernels (default) or BlasKernels (the process's BLAS/LAPACK, linalg/blas_kernels.hpp).
+template <class Ordering = NestedDissectionOrdering, class Kernels = EigenKernels>
 class BasicSupernodal {
+  static constexpr bool use_blas = std::is_same<Kernels, BlasKernels>::value;
+
  public:
-  static constexpr const char* name = "supernodal";
+  static constexpr const char* name = use_blas ? "supernodal-blas" : "supernodal";
 
   BasicSupernodal() = default;
   explicit BasicSupernodal(Ordering ordering) : ordering_(std::move(ordering)) {}
@@ -543,6 +629,9 @@ class BasicSupernodal {
     }
     analyzed_ = false;
     ok_ = false;
+    if (use_blas && !detail::blas_api().ok())
+      throw Error(detail::concat("backend::BasicSupernodal<..., BlasKernels>: BLAS/LAPACK ",
+                                 detail::blas_api().source));
     n_ = static_cast<Index>(lower->rows());
     nnz_a_ = static_cast<std::int64_t>(lower->nonZeros());
     const std::size_t n = static_cast<std::size_t>(n_);
@@ -708,7 +797,11 @@ class BasicSupernodal {
     u_pos_.assign(static_cast<std::size_t>(ns), 0);
     max_rows_ = static_cast<Index>(max_below);
     nnz_l_ = 0;
-    for (Index j = 0; j < n_; ++j) nnz_l_ += count[j];
+    flops_ = 0.0;
+    for (Index j = 0; j < n_; ++j) {
+      nnz_l_ += count[j];
+      flops_ += static_cast<double>(count[j]) * count[j];
+    }
     pattern_outer_.assign(lower->outerIndexPtr(), lower->outerIndexPtr() + n_ + 1);
     pattern_inner_.assign(lower->innerIndexPtr(), lower->innerIndexPtr() + lower->nonZeros());
     analyzed_ = true;
@@ -751,6 +844,9 @@ class BasicSupernodal {
         base = std::min(base, u_pos_[ch]);
       }
       double* u = stack_.get() + top;
+      // One contiguous fill of the whole m x m block: zeroing and moving only the lower
+      // triangle (the part that is used) column by column was not faster in an A/B run at 20k
+      // elements (1.03-1.35x slower, noisy), so the simple form stays.
       std::fill(u, u + static_cast<std::ptrdiff_t>(m) * m, 0.0);
       for (Index c = child_ptr_[s]; c < child_ptr_[s + 1]; ++c)
         extend_add(child_[c], w, r, panel, u);
@@ -819,6 +915,9 @@ class BasicSupernodal {
 
   /// Nonzeros of the factor L (diagonal included), excluding the explicit zeros of amalgamation.
   std::int64_t nnz_l() const { return nnz_l_; }
+  /// Floating-point operations of one factorisation counted on the true pattern of L: the sum of
+  /// the squared column counts, the convention of CHOLMOD's Common::fl (so the two compare).
+  double flops() const { return flops_; }
   /// Entries stored for L (with the explicit zeros of relaxed supernodes).
   std::int64_t stored_l() const { return analyzed_ ? lx_ptr_[ns_] : 0; }
   /// Number of supernodes.
@@ -987,6 +1086,12 @@ class BasicSupernodal {
   // independent: with OpenMP they are shared dynamically (the first blocks are the tallest).
   void lower_rank_update(Block& c, const Block& a) const {
     const Index m = static_cast<Index>(c.rows()), k = static_cast<Index>(a.cols());
+    if (use_blas) {
+      const int ldc = static_cast<int>(c.outerStride()), lda = static_cast<int>(a.outerStride());
+      const double alpha = -1.0, beta = 1.0;
+      detail::blas_api().dsyrk("L", "N", &m, &k, &alpha, a.data(), &lda, &beta, c.data(), &ldc);
+      return;
+    }
     if (!parallel_pays(static_cast<double>(m) * m * k)) {
       c.template selfadjointView<Eigen::Lower>().rankUpdate(a, -1.0);
       return;
@@ -1008,6 +1113,12 @@ class BasicSupernodal {
   // b <- b l^-T (l lower triangular, w x w); rows of b are independent.
   void solve_right_lower_transpose(const Block& l, Block& b) const {
     const Index m = static_cast<Index>(b.rows()), w = static_cast<Index>(l.rows());
+    if (use_blas) {
+      const int ldl = static_cast<int>(l.outerStride()), ldb = static_cast<int>(b.outerStride());
+      const double one = 1.0;
+      detail::blas_api().dtrsm("R", "L", "T", "N", &m, &w, &one, l.data(), &ldl, b.data(), &ldb);
+      return;
+    }
     if (!parallel_pays(static_cast<double>(m) * w * w)) {
       l.transpose().template triangularView<Eigen::Upper>().template solveInPlace<Eigen::OnTheRight>(b);
       return;
@@ -1029,6 +1140,12 @@ class BasicSupernodal {
   // solve and the update use the threads.
   bool dense_llt(Block& a) const {
     const Index w = static_cast<Index>(a.rows());
+    if (use_blas) {
+      const int lda = static_cast<int>(a.outerStride());
+      int info = 0;
+      detail::blas_api().dpotrf("L", &w, a.data(), &lda, &info);
+      return info == 0;
+    }
     constexpr Index nb = 192;
     if (w <= 2 * nb || !parallel_pays(static_cast<double>(w) * w * w / 3.0)) {
       Eigen::LLT<Block> llt(a);
@@ -1073,6 +1190,7 @@ class BasicSupernodal {
   double parallel_flops_ = 5e7;
   Index n_ = 0, ns_ = 0, max_rows_ = 0;
   std::int64_t nnz_a_ = 0, nnz_l_ = 0;
+  double flops_ = 0.0;
   bool analyzed_ = false, ok_ = false;
   std::vector<Index> perm_, sn_start_, col_sn_, sn_parent_, child_ptr_, child_;
   std::vector<Index> rows_ptr_, rows_, relmap_, a_ptr_, asrc_, pattern_outer_, pattern_inner_;
@@ -1084,6 +1202,8 @@ class BasicSupernodal {
 using Supernodal = BasicSupernodal<NestedDissectionOrdering>;
 /// The supernodal backend ordered by AMD.
 using SupernodalAmd = BasicSupernodal<AmdOrdering>;
+/// The supernodal backend on the process's BLAS/LAPACK (for an optimised BLAS; see BlasKernels).
+using SupernodalBlas = BasicSupernodal<NestedDissectionOrdering, BlasKernels>;
 
 }  // namespace backend
 }  // namespace coneflow
@@ -2757,6 +2877,38 @@ class ConeProduct {
     for (const auto& c : psd_) f(c);
   }
 
+  /// Names one scaled cone: its kind (Nonnegative, SecondOrder or PositiveSemidefinite) and its
+  /// position among the cones of that kind. Lets a caller (CondensedKkt) reach the cones of one
+  /// block from parallel code without visiting all of them.
+  struct ConeRef {
+    ConeKind kind = ConeKind::Nonnegative;
+    Index index = 0;
+    Index offset = 0;  ///< first row of the cone
+    Index rows = 0;    ///< rows of the cone
+  };
+
+  /// The scaled cones in for_each order.
+  std::vector<ConeRef> cone_refs() const {
+    std::vector<ConeRef> refs;
+    for (std::size_t i = 0; i < nonneg_.size(); ++i)
+      refs.push_back({ConeKind::Nonnegative, static_cast<Index>(i), nonneg_[i].offset, nonneg_[i].dim});
+    for (std::size_t i = 0; i < soc_.size(); ++i)
+      refs.push_back({ConeKind::SecondOrder, static_cast<Index>(i), soc_[i].offset, soc_[i].dim});
+    for (std::size_t i = 0; i < psd_.size(); ++i)
+      refs.push_back({ConeKind::PositiveSemidefinite, static_cast<Index>(i), psd_[i].offset, psd_[i].rows});
+    return refs;
+  }
+
+  /// Calls f(cone) for the one cone `ref` names (thread-safe for const f).
+  template <class F>
+  void visit(const ConeRef& ref, F&& f) const {
+    switch (ref.kind) {
+      case ConeKind::Nonnegative: f(nonneg_[static_cast<std::size_t>(ref.index)]); break;
+      case ConeKind::SecondOrder: f(soc_[static_cast<std::size_t>(ref.index)]); break;
+      default: f(psd_[static_cast<std::size_t>(ref.index)]); break;
+    }
+  }
+
   /// Degree nu of the cone (zero cones contribute nothing): mu = s'z / nu.
   double degree() const {
     double d = 0;
@@ -3125,6 +3277,8 @@ struct Info {
   double factor_time_s = 0;      ///< numeric factorisations
   double kkt_solve_time_s = 0;   ///< triangular solves, refinement, back-substitution
   int factorizations = 0;        ///< numeric factorisations performed
+  int kkt_solves = 0;            ///< refined Newton-system solves (3 per iteration + the start)
+  int refinement_sweeps = 0;     ///< iterative-refinement sweeps over all KKT solves
   std::string kkt_method;        ///< "generic" or "condensed/<backend>"
 
   /// One line: status, iterations, objective, residuals, gap and the time split.
@@ -3164,6 +3318,9 @@ struct Info {
 #include <algorithm>
 #include <vector>
 
+#ifdef _OPENMP
+#include <omp.h>
+#endif
 
 namespace coneflow {
 namespace detail {
@@ -3263,41 +3420,79 @@ class CondensedKkt {
 
   void setup(const SparseMatrix& P, const SparseMatrix& A, ConeProduct& cones,
              const BlockStructure& structure) {
+    cones_ = &cones;
     ng_ = structure.global_rows;
     const Index nb = structure.blocks();
     blocks_.assign(static_cast<std::size_t>(nb), Block{});
+    Index max_nv = 0, max_nr = 0, max_ne = 0;
     for (Index k = 0; k < nb; ++k) {
       Block& b = blocks_[static_cast<std::size_t>(k)];
       b.v0 = structure.variable_offsets[k];
       b.nv = structure.variable_offsets[k + 1] - b.v0;
       b.r0 = structure.row_offsets[k];
       b.nr = structure.row_offsets[k + 1] - b.r0;
-      b.P = Matrix::Zero(b.nv, b.nv);
-      b.G = Matrix::Zero(b.nr, b.nv);
+      // Cone-coupled variables (a cone row touches them) and free ones. When P does not couple
+      // the two sets, Q_k = diag(Q_c, Q_f) with Q_f = P_f + reg constant in the solve: only Q_c
+      // changes with the scaling (for the PFEM step: 24 stresses vs 30 inertia variables).
+      std::vector<char> coupled(static_cast<std::size_t>(b.nv), 0);
       for (Index j = 0; j < b.nv; ++j) {
-        for (SparseMatrix::InnerIterator e(P, b.v0 + j); e; ++e) b.P(e.row() - b.v0, j) = e.value();
         for (SparseMatrix::InnerIterator e(A, b.v0 + j); e; ++e) {
           if (e.row() < ng_) {
             b.global_rows.push_back(e.row());
-          } else {
-            b.G(e.row() - b.r0, j) = e.value();
+          } else if (e.value() != 0) {
+            coupled[static_cast<std::size_t>(j)] = 1;
           }
         }
       }
+      bool separable = true;
+      for (Index j = 0; j < b.nv && separable; ++j)
+        for (SparseMatrix::InnerIterator e(P, b.v0 + j); e; ++e)
+          if (e.value() != 0 && coupled[static_cast<std::size_t>(e.row() - b.v0)] !=
+                                    coupled[static_cast<std::size_t>(j)]) {
+            separable = false;
+            break;
+          }
+      std::vector<Index> local(static_cast<std::size_t>(b.nv));
+      for (Index j = 0; j < b.nv; ++j) {
+        const bool c = !separable || coupled[static_cast<std::size_t>(j)];
+        std::vector<Index>& set = c ? b.cvar : b.fvar;
+        local[static_cast<std::size_t>(j)] = static_cast<Index>(set.size());
+        set.push_back(j);
+      }
+      const Index nc = static_cast<Index>(b.cvar.size()), nf = static_cast<Index>(b.fvar.size());
       std::sort(b.global_rows.begin(), b.global_rows.end());
       b.global_rows.erase(std::unique(b.global_rows.begin(), b.global_rows.end()),
                           b.global_rows.end());
       const Index ne = static_cast<Index>(b.global_rows.size());
-      b.E = Matrix::Zero(ne, b.nv);
-      for (Index j = 0; j < b.nv; ++j)
-        for (SparseMatrix::InnerIterator e(A, b.v0 + j); e; ++e)
+      b.Pc = Matrix::Zero(nc, nc);
+      b.Pf = Matrix::Zero(nf, nf);
+      b.G = Matrix::Zero(b.nr, nc);
+      b.V = Matrix::Zero(b.nr, nc);
+      b.Ec = Matrix::Zero(ne, nc);
+      b.Ef = Matrix::Zero(ne, nf);
+      b.Lc = Matrix::Zero(nc, nc);
+      b.Lf = Matrix::Zero(nf, nf);
+      for (Index j = 0; j < b.nv; ++j) {
+        const bool cj = !separable || coupled[static_cast<std::size_t>(j)];
+        const Index lj = local[static_cast<std::size_t>(j)];
+        for (SparseMatrix::InnerIterator e(P, b.v0 + j); e; ++e) {
+          const Index li = local[static_cast<std::size_t>(e.row() - b.v0)];
+          (cj ? b.Pc : b.Pf)(li, lj) = e.value();
+        }
+        for (SparseMatrix::InnerIterator e(A, b.v0 + j); e; ++e) {
           if (e.row() < ng_) {
-            const Index local = static_cast<Index>(
+            const Index g = static_cast<Index>(
                 std::lower_bound(b.global_rows.begin(), b.global_rows.end(), e.row()) -
                 b.global_rows.begin());
-            b.E(local, j) = e.value();
+            (cj ? b.Ec : b.Ef)(g, lj) = e.value();
+          } else {
+            b.G(e.row() - b.r0, lj) = e.value();  // cj holds: only coupled columns have cone rows
           }
-      b.H = Matrix::Zero(b.nr, b.nr);
+        }
+      }
+      max_nv = std::max(max_nv, b.nv);
+      max_nr = std::max(max_nr, b.nr);
+      max_ne = std::max(max_ne, ne);
     }
     // Border: the global variables' columns on the equality rows (dense, few columns).
     n_ = static_cast<Index>(A.cols());
@@ -3305,14 +3500,13 @@ class CondensedKkt {
     F_ = Matrix::Zero(ng_, nglob_);
     for (Index j = 0; j < nglob_; ++j)
       for (SparseMatrix::InnerIterator e(A, n_ - nglob_ + j); e; ++e) F_(e.row(), j) = e.value();
-    // Which block each scaled cone lives in, in ConeProduct's visiting order.
-    cone_block_.clear();
-    cones.for_each([&](const auto& c) {
+    // The scaled cones of each block.
+    for (const ConeProduct::ConeRef& ref : cones.cone_refs()) {
       const Index k = static_cast<Index>(std::upper_bound(structure.row_offsets.begin(),
-                                                          structure.row_offsets.end(), c.offset) -
+                                                          structure.row_offsets.end(), ref.offset) -
                                          structure.row_offsets.begin()) - 1;
-      cone_block_.push_back(k);
-    });
+      blocks_[static_cast<std::size_t>(k)].cones.push_back(ref);
+    }
     // Pattern of S: the union of the blocks' cliques on their equality rows, plus the diagonal.
     std::vector<Triplet> t;
     for (Index i = 0; i < ng_; ++i) t.emplace_back(i, i, 0.0);
@@ -3333,47 +3527,92 @@ class CondensedKkt {
         for (std::size_t ii = jj; ii < ne; ++ii)
           b.s_slots.push_back(slot(b.global_rows[ii], b.global_rows[jj]));
     }
+    S0_.assign(static_cast<std::size_t>(S_.nonZeros()), 0.0);
+    constant_valid_ = false;
+    Index threads = 1;
+#ifdef _OPENMP
+    threads = std::max(1, omp_get_max_threads());
+#endif
+    work_.assign(static_cast<std::size_t>(threads), Work{});
+    for (Work& w : work_) {
+      w.a.resize(max_nv);
+      w.b.resize(max_nv);
+      w.c.resize(max_nr);
+      w.d.resize(max_nr);
+      w.e.resize(max_ne);
+      w.f.resize(max_nv);
+      w.X.resize(max_nv, std::max(max_nv, max_ne));
+      w.M.resize(max_ne, max_ne);
+    }
+    y_.resize(ng_);
     backend_.analyze_pattern(S_);
   }
 
   bool factor(const ConeProduct& cones, double delta) {
     Timer timer;
-    for (Block& b : blocks_) {
-      b.H.setZero();
-      b.H.diagonal().setConstant(delta);
-    }
-    std::size_t visit = 0;
-    cones.for_each([&](const auto& c) {
-      Block& b = blocks_[static_cast<std::size_t>(cone_block_[visit++])];
-      const Index d = ConeProduct::rows_of(c);
-      Matrix Hc(d, d);
-      c.hessian(Hc);
-      b.H.block(c.offset - b.r0, c.offset - b.r0, d, d) += Hc;
-    });
-    std::fill(S_.valuePtr(), S_.valuePtr() + S_.nonZeros(), 0.0);
-    double* sv = S_.valuePtr();
+    cones_ = &cones;
     int failed = 0;
+    // The constant part (free variables): Q_f's Cholesky and E_f Q_f^{-1} E_f' in S, once per delta.
+    if (!constant_valid_ || delta != constant_delta_) {
+      constant_valid_ = assemble_constant(delta);
+      constant_delta_ = delta;
+      if (!constant_valid_) {
+        assemble_s_ += timer.seconds();
+        return false;
+      }
+    }
+    std::copy(S0_.begin(), S0_.end(), S_.valuePtr());
+    double* sv = S_.valuePtr();
     const Index nb = static_cast<Index>(blocks_.size());
 #pragma omp parallel for schedule(dynamic, 32)
     for (Index k = 0; k < nb; ++k) {
       Block& b = blocks_[static_cast<std::size_t>(k)];
-      b.H_llt.compute(b.H);
+      const Index nc = static_cast<Index>(b.cvar.size());
+      if (nc == 0) continue;
+      // V = W^{-T} G_k, cone by cone (closed form): G'H^{-1}G = V'V is a Gram matrix, PSD in
+      // floating point however ill-conditioned H = W'W is near the cone boundary, where forming
+      // H and factoring it squares the condition number and fails (docs/performance.md).
+      for (const ConeProduct::ConeRef& ref : b.cones) {
+        const Index off = ref.offset - b.r0;
+        cones.visit(ref, [&](const auto& c) {
+          for (Index j = 0; j < nc; ++j) c.mul_winvt(b.G.col(j).data() + off, b.V.col(j).data() + off);
+        });
+      }
       // delta, but relative to a diagonal entry below 1: an absolute delta would perturb the
       // small compliance entries of a finite-element block (1e-9 after equilibration) by a
-      // large relative amount, while a delta relative to large entries (G'H^{-1}G grows like
-      // 1/s near the cone boundary) would swamp the small eigenvalues of an ill-conditioned Q.
-      Matrix Q = b.P;
-      if (b.nr > 0) Q.noalias() += b.G.transpose() * b.H_llt.solve(b.G);
-      for (Index i = 0; i < b.nv; ++i) Q(i, i) += delta * (Q(i, i) > 0 ? std::min(1.0, Q(i, i)) : 1.0);
-      b.Q_llt.compute(Q);
-      if (b.H_llt.info() != Eigen::Success || b.Q_llt.info() != Eigen::Success) {
+      // large relative amount, while a delta relative to large entries (V'V grows like 1/s
+      // near the cone boundary) would swamp the small eigenvalues of an ill-conditioned Q.
+      bool ok = false;
+      for (int attempt = 0; attempt < 2 && !ok; ++attempt) {
+        b.Lc = b.Pc;
+        if (b.nr > 0) b.Lc.template selfadjointView<Eigen::Lower>().rankUpdate(b.V.transpose());
+        double max_diag = 0;
+        for (Index i = 0; i < nc; ++i) {
+          double& qii = b.Lc(i, i);
+          max_diag = std::max(max_diag, qii);
+          qii += delta * (qii > 0 ? std::min(1.0, qii) : 1.0);
+        }
+        // Fallback: a shift of eps-relative size, only for a block that lost definiteness to
+        // round-off (P_c singular on the cone's null space with a rank-deficient V).
+        if (attempt == 1) b.Lc.diagonal().array() += 1e-14 * max_diag + delta;
+        Eigen::LLT<Eigen::Ref<Matrix>> llt(b.Lc);
+        ok = llt.info() == Eigen::Success;
+      }
+      if (!ok) {
 #pragma omp atomic write
         failed = 1;
         continue;
       }
       const Index ne = static_cast<Index>(b.global_rows.size());
       if (ne == 0) continue;
-      const Matrix M = b.E * b.Q_llt.solve(b.E.transpose());
+      Work& w = work();
+      // E_c Q_c^{-1} E_c' = X'X with X = L^{-1} E_c'.
+      auto X = w.X.topLeftCorner(nc, ne);
+      X = b.Ec.transpose();
+      b.Lc.template triangularView<Eigen::Lower>().solveInPlace(X);
+      auto M = w.M.topLeftCorner(ne, ne);
+      M.template triangularView<Eigen::Lower>().setZero();
+      M.template selfadjointView<Eigen::Lower>().rankUpdate(X.transpose());
       std::size_t s = 0;
       for (Index jj = 0; jj < ne; ++jj)
         for (Index ii = jj; ii < ne; ++ii) {
@@ -3413,25 +3652,48 @@ class CondensedKkt {
     return factored;
   }
 
+  /// Solves [P + reg, A'; A, -H] [x; z] = [rx; rz] with the factors of the last factor() call
+  /// (H = W'W of the NT scaling, applied through W^{-1} only). No allocation.
   void solve(const Vector& rx, const Vector& rz, Vector& x, Vector& z) {
     Timer timer;
     const Index nb = static_cast<Index>(blocks_.size());
+    const ConeProduct& cones = *cones_;
     x.resize(rx.size());
     z.resize(rz.size());
     y_ = -rz.head(ng_);
+    rzw_.resize(rz.size());
     double* y = y_.data();
 #pragma omp parallel for schedule(dynamic, 32)
     for (Index k = 0; k < nb; ++k) {
       const Block& b = blocks_[static_cast<std::size_t>(k)];
-      Vector t = rx.segment(b.v0, b.nv);
-      if (b.nr > 0) t.noalias() += b.G.transpose() * b.H_llt.solve(rz.segment(b.r0, b.nr));
-      b.Q_llt.solveInPlace(t);
-      x.segment(b.v0, b.nv) = t;
-      if (!b.global_rows.empty()) {
-        const Vector et = b.E * t;
-        for (std::size_t i = 0; i < b.global_rows.size(); ++i) {
+      Work& w = work();
+      const Index nc = static_cast<Index>(b.cvar.size()), nf = static_cast<Index>(b.fvar.size());
+      const Index ne = static_cast<Index>(b.global_rows.size());
+      auto tc = w.a.head(nc);
+      auto tf = w.b.head(nf);
+      for (Index i = 0; i < nc; ++i) tc[i] = rx[b.v0 + b.cvar[static_cast<std::size_t>(i)]];
+      auto rf = w.f.head(nf);
+      for (Index i = 0; i < nf; ++i) rf[i] = rx[b.v0 + b.fvar[static_cast<std::size_t>(i)]];
+      if (b.nr > 0) {
+        // G'H^{-1} rz = V' (W^{-T} rz); W^{-T} rz is kept for z below.
+        for (const ConeProduct::ConeRef& ref : b.cones)
+          cones.visit(ref, [&](const auto& c) {
+            c.mul_winvt(rz.data() + ref.offset, rzw_.data() + ref.offset);
+          });
+        if (nc > 0) tc.noalias() += b.V.transpose() * rzw_.segment(b.r0, b.nr);
+      }
+      solve_block(b.Lc, tc);
+      tf = rf;
+      solve_block(b.Lf, tf);
+      for (Index i = 0; i < nc; ++i) x[b.v0 + b.cvar[static_cast<std::size_t>(i)]] = tc[i];
+      for (Index i = 0; i < nf; ++i) x[b.v0 + b.fvar[static_cast<std::size_t>(i)]] = tf[i];
+      if (ne > 0) {
+        auto et = w.e.head(ne);
+        et.noalias() = b.Ec * tc;
+        et.noalias() += b.Ef * tf;
+        for (Index i = 0; i < ne; ++i) {
 #pragma omp atomic
-          y[b.global_rows[i]] += et[static_cast<Index>(i)];
+          y[b.global_rows[static_cast<std::size_t>(i)]] += et[i];
         }
       }
     }
@@ -3446,17 +3708,34 @@ class CondensedKkt {
 #pragma omp parallel for schedule(dynamic, 32)
     for (Index k = 0; k < nb; ++k) {
       const Block& b = blocks_[static_cast<std::size_t>(k)];
-      if (!b.global_rows.empty()) {
-        Vector yl(static_cast<Index>(b.global_rows.size()));
-        for (std::size_t i = 0; i < b.global_rows.size(); ++i)
-          yl[static_cast<Index>(i)] = y_[b.global_rows[i]];
-        Vector corr = b.E.transpose() * yl;
-        b.Q_llt.solveInPlace(corr);
-        x.segment(b.v0, b.nv) -= corr;
+      Work& w = work();
+      const Index nc = static_cast<Index>(b.cvar.size()), nf = static_cast<Index>(b.fvar.size());
+      const Index ne = static_cast<Index>(b.global_rows.size());
+      auto tc = w.a.head(nc);
+      auto tf = w.b.head(nf);
+      if (ne > 0) {
+        auto yl = w.e.head(ne);
+        for (Index i = 0; i < ne; ++i) yl[i] = y_[b.global_rows[static_cast<std::size_t>(i)]];
+        tc.noalias() = b.Ec.transpose() * yl;
+        auto rf = w.f.head(nf);
+        rf.noalias() = b.Ef.transpose() * yl;
+        solve_block(b.Lc, tc);
+        tf = rf;
+        solve_block(b.Lf, tf);
+        for (Index i = 0; i < nc; ++i) x[b.v0 + b.cvar[static_cast<std::size_t>(i)]] -= tc[i];
+        for (Index i = 0; i < nf; ++i) x[b.v0 + b.fvar[static_cast<std::size_t>(i)]] -= tf[i];
       }
-      if (b.nr > 0)
-        z.segment(b.r0, b.nr) =
-            b.H_llt.solve(b.G * x.segment(b.v0, b.nv) - rz.segment(b.r0, b.nr));
+      if (b.nr > 0) {
+        // z = H^{-1}(G x - rz) = W^{-1} (V x_c - W^{-T} rz).
+        for (Index i = 0; i < nc; ++i) tc[i] = x[b.v0 + b.cvar[static_cast<std::size_t>(i)]];
+        auto u = w.c.head(b.nr);
+        u.noalias() = b.V * tc;
+        u -= rzw_.segment(b.r0, b.nr);
+        for (const ConeProduct::ConeRef& ref : b.cones)
+          cones.visit(ref, [&](const auto& c) {
+            c.mul_winv(u.data() + (ref.offset - b.r0), z.data() + ref.offset);
+          });
+      }
     }
     solve_s_ += timer.seconds();
   }
@@ -3470,10 +3749,77 @@ class CondensedKkt {
   struct Block {
     Index v0 = 0, nv = 0, r0 = 0, nr = 0;
     std::vector<Index> global_rows;  // sorted equality rows this block touches
-    Matrix P, G, E, H;
-    Eigen::LLT<Matrix> H_llt, Q_llt;
+    std::vector<Index> cvar, fvar;   // local indices of the cone-coupled and the free variables
+    Matrix Pc, Pf;                   // P on cvar x cvar and fvar x fvar (no P between them)
+    Matrix G, V;                     // cone rows x cvar: A's block and V = W^{-T} G
+    Matrix Ec, Ef;                   // equality rows x cvar / fvar
+    Matrix Lc, Lf;                   // Cholesky factors (lower) of Q_c and Q_f
+    std::vector<ConeProduct::ConeRef> cones;  // the scaled cones on this block's rows
     std::vector<Index> s_slots;  // value slots in S of the lower triangle of E Q^{-1} E'
   };
+  struct Work {  // per-thread scratch, sized once in setup()
+    Vector a, b, c, d, e, f;
+    Matrix X, M;
+  };
+
+  Work& work() {
+#ifdef _OPENMP
+    return work_[static_cast<std::size_t>(omp_get_thread_num())];
+#else
+    return work_[0];
+#endif
+  }
+
+  template <class V>
+  static void solve_block(const Matrix& L, V&& t) {
+    if (L.rows() == 0) return;
+    L.template triangularView<Eigen::Lower>().solveInPlace(t);
+    L.transpose().template triangularView<Eigen::Upper>().solveInPlace(t);
+  }
+
+  // Q_f = P_f + reg, its Cholesky factor, and S0 = sum_k E_f Q_f^{-1} E_f' (lower, in S's slots).
+  bool assemble_constant(double delta) {
+    std::fill(S0_.begin(), S0_.end(), 0.0);
+    int failed = 0;
+    const Index nb = static_cast<Index>(blocks_.size());
+    double* sv = S0_.data();
+#pragma omp parallel for schedule(dynamic, 32)
+    for (Index k = 0; k < nb; ++k) {
+      Block& b = blocks_[static_cast<std::size_t>(k)];
+      const Index nf = static_cast<Index>(b.fvar.size());
+      if (nf == 0) continue;
+      b.Lf = b.Pf;
+      for (Index i = 0; i < nf; ++i) {
+        double& qii = b.Lf(i, i);
+        qii += delta * (qii > 0 ? std::min(1.0, qii) : 1.0);
+      }
+      Eigen::LLT<Eigen::Ref<Matrix>> llt(b.Lf);
+      if (llt.info() != Eigen::Success) {
+#pragma omp atomic write
+        failed = 1;
+        continue;
+      }
+      const Index ne = static_cast<Index>(b.global_rows.size());
+      Work& w = work();
+      if (ne > 0) {
+        auto X = w.X.topLeftCorner(nf, ne);
+        X = b.Ef.transpose();
+        b.Lf.template triangularView<Eigen::Lower>().solveInPlace(X);
+        auto M = w.M.topLeftCorner(ne, ne);
+        M.template triangularView<Eigen::Lower>().setZero();
+        M.template selfadjointView<Eigen::Lower>().rankUpdate(X.transpose());
+        std::size_t s = 0;
+        for (Index jj = 0; jj < ne; ++jj)
+          for (Index ii = jj; ii < ne; ++ii) {
+            const double v = M(ii, jj);
+#pragma omp atomic
+            sv[b.s_slots[s]] += v;
+            ++s;
+          }
+      }
+    }
+    return failed == 0;
+  }
 
   Index slot(Index row, Index col) const {
     const Index* begin = S_.innerIndexPtr() + S_.outerIndexPtr()[col];
@@ -3481,6 +3827,11 @@ class CondensedKkt {
     return static_cast<Index>(std::lower_bound(begin, end, row) - S_.innerIndexPtr());
   }
 
+  const ConeProduct* cones_ = nullptr;
+  std::vector<Work> work_;
+  std::vector<double> S0_;  // values of the constant part of S (free variables), for constant_delta_
+  bool constant_valid_ = false;
+  double constant_delta_ = 0;
   Index ng_ = 0, n_ = 0, nglob_ = 0;
   Matrix F_, W_;
   Eigen::LLT<Matrix> T_llt_;
@@ -3489,7 +3840,7 @@ class CondensedKkt {
   SparseMatrix S_;
   std::vector<Index> diag_slot_;
   Backend backend_;
-  Vector y_;
+  Vector y_, rzw_;
   double assemble_s_ = 0, factor_s_ = 0, solve_s_ = 0;
 };
 
@@ -3770,6 +4121,8 @@ class InteriorPointSolver {
     double tau = 1, kappa = 1;
     Vector rx(n_), rz(m_), dx(n_), dz(m_), ds(m_), x1, z1, x2, z2;
     Vector lam, lam2, tmp(m_), tmp2(m_), e, ws(m_), wz(m_), dsa(m_), dza(m_), dxa(n_), Px(n_);
+    // Loop work vectors, allocated once (style.md: no allocation inside the iterations).
+    Vector xi(n_), xi_x2(n_), p_xi_x2(n_), q2(n_), target_s(m_);
     cones_.identity(e);
 
     if (!initialize(x, s, z)) return fail(sol, Status::NumericalError, timer);
@@ -3797,7 +4150,13 @@ class InteriorPointSolver {
       // iterates worse, and the best one may still meet the reduced tolerances.
       const double merit = std::max({info.primal_residual, info.dual_residual, info.gap});
       if (merit < best.merit) {
-        best = {merit, iter, x, s, z, tau, kappa};
+        best.merit = merit;
+        best.iteration = iter;
+        best.x = x;
+        best.s = s;
+        best.z = z;
+        best.tau = tau;
+        best.kappa = kappa;
       } else if (iter - best.iteration > 10 && best.merit <= settings_.reduced_tol_feas) {
         break;  // near an optimum, no progress for 10 iterations: decided from the best below
       }
@@ -3828,7 +4187,7 @@ class InteriorPointSolver {
         status = Status::NumericalError;
         break;
       }
-      const Vector xi = x / tau;
+      xi = x / tau;
 
       // One Newton direction for targets (eta, d_s, d_kappa); returns dtau.
       auto direction = [&](double eta, const Vector& d_s, double d_kappa, Vector& ddx, Vector& ddz,
@@ -3837,10 +4196,11 @@ class InteriorPointSolver {
         cones_.mul_wt(tmp, tmp2);           // W'(lambda \ d_s)
         if (!kkt_solve(-eta * rx, -eta * rz + tmp2, x1, z1)) return false;
         // Stable denominator: -(xi - x2)'P(xi - x2) - z2'H z2 - kappa/tau  (< 0).
-        const Vector xi_x2 = xi - x2;
+        xi_x2 = xi - x2;
+        p_xi_x2.noalias() = Ps_ * xi_x2;
         cones_.mul_w(z2, ws);
-        const double denom = -xi_x2.dot(Ps_ * xi_x2) - ws.squaredNorm() - kappa / tau;
-        const Vector q2 = qs_ + 2 * (Px / tau);
+        const double denom = -xi_x2.dot(p_xi_x2) - ws.squaredNorm() - kappa / tau;
+        q2 = qs_ + 2 * (Px / tau);
         const double num = -eta * rtau + d_kappa / tau - q2.dot(x1) - bs_.dot(z1);
         dtau = num / denom;
         ddx = x1 + dtau * x2;
@@ -3873,12 +4233,11 @@ class InteriorPointSolver {
       // Corrector: d_s = lambda o lambda + (W^{-T} ds_a) o (W dz_a) - sigma mu e.
       cones_.mul_winvt(dsa, ws);
       cones_.mul_w(dza, wz);
-      Vector d_s(m_);
-      cones_.circ(ws, wz, d_s);
-      d_s += lam2 - sigma * mu * e;
+      cones_.circ(ws, wz, target_s);
+      target_s += lam2 - sigma * mu * e;
       const double d_kappa = kappa * tau + dkappa_a * dtau_a - sigma * mu;
       double dtau = 0, dkappa = 0;
-      if (!direction(1 - sigma, d_s, d_kappa, dx, dz, ds, dtau, dkappa)) {
+      if (!direction(1 - sigma, target_s, d_kappa, dx, dz, ds, dtau, dkappa)) {
         status = Status::NumericalError;
         break;
       }
@@ -3954,31 +4313,38 @@ class InteriorPointSolver {
   }
 
   // Solves the unregularised K [x; z] = [bx; bz] with the regularised factor plus refinement.
+  // A sweep is made only while it pays: the residual is above tolerance and the last sweep cut
+  // it by at least iterative_refinement_stop_ratio. Work vectors are members (no allocation).
   bool kkt_solve(const Vector& bx, const Vector& bz, Vector& x, Vector& z) {
     Timer t;
     raw_solve(bx, bz, x, z);
+    ++kkt_solves_;
     if (settings_.iterative_refinement_enable) {
       const double norm_b = std::max(detail::inf_norm(bx), detail::inf_norm(bz));
-      Vector ex, ez, cx, cz;
-      double last = std::numeric_limits<double>::infinity();
+      const double tol = settings_.iterative_refinement_abstol +
+                         settings_.iterative_refinement_reltol * norm_b;
+      double err = kkt_residual(bx, bz, x, z, ref_ex_, ref_ez_);
+      const double err0 = err;
+      const long sweeps0 = refinement_sweeps_;
       for (int it = 0; it < settings_.iterative_refinement_max_iter; ++it) {
-        kkt_residual(bx, bz, x, z, ex, ez);
-        const double err = std::max(detail::inf_norm(ex), detail::inf_norm(ez));
-        if (!std::isfinite(err)) break;
-        if (err <= settings_.iterative_refinement_abstol +
-                       settings_.iterative_refinement_reltol * norm_b ||
-            err * settings_.iterative_refinement_stop_ratio > last)
-          break;
-        last = err;
-        raw_solve(ex, ez, cx, cz);
-        x += cx;
-        z += cz;
+        if (!std::isfinite(err) || err <= tol) break;
+        raw_solve(ref_ex_, ref_ez_, ref_cx_, ref_cz_);
+        ++refinement_sweeps_;
+        ref_x_ = x + ref_cx_;
+        ref_z_ = z + ref_cz_;
+        const double next = kkt_residual(bx, bz, ref_x_, ref_z_, ref_ex2_, ref_ez2_);
+        if (!(next < err)) break;  // the sweep made it worse: keep the previous solution
+        x.swap(ref_x_);
+        z.swap(ref_z_);
+        ref_ex_.swap(ref_ex2_);
+        ref_ez_.swap(ref_ez2_);
+        const bool stalled = next * settings_.iterative_refinement_stop_ratio > err;
+        err = next;
+        if (stalled) break;
       }
-      if (settings_.verbose) {
-        kkt_residual(bx, bz, x, z, ex, ez);
-        std::printf("    kkt solve: |rhs| %.2e, |residual| %.2e\n", norm_b,
-                    std::max(detail::inf_norm(ex), detail::inf_norm(ez)));
-      }
+      if (settings_.verbose)
+        std::printf("    kkt solve: |rhs| %.2e, |residual| %.2e -> %.2e in %ld sweeps\n", norm_b,
+                    err0, err, refinement_sweeps_ - sweeps0);
     }
     if (!use_condensed_) generic_solve_s_ += t.seconds();
     return x.allFinite() && z.allFinite();
@@ -3991,25 +4357,38 @@ class InteriorPointSolver {
       generic_->solve(bx, bz, x, z);
   }
 
-  // e = b - K [x; z] with K = [P A'; A -H] unregularised.
-  void kkt_residual(const Vector& bx, const Vector& bz, const Vector& x, const Vector& z,
-                    Vector& ex, Vector& ez) {
-    ex = bx - Ps_ * x - As_.transpose() * z;
-    Vector wz_local(m_), hz(m_);
-    cones_.mul_w(z, wz_local);
-    cones_.mul_wt(wz_local, hz);
-    ez = bz - As_ * x + hz;
+  // e = b - K [x; z] with K = [P A'; A -H] unregularised; returns max(|ex|, |ez|).
+  double kkt_residual(const Vector& bx, const Vector& bz, const Vector& x, const Vector& z,
+                      Vector& ex, Vector& ez) {
+    ex = bx;
+    ex.noalias() -= Ps_ * x;
+    ex.noalias() -= As_.transpose() * z;
+    cones_.mul_w(z, res_wz_);
+    cones_.mul_wt(res_wz_, res_hz_);
+    ez = bz + res_hz_;
+    ez.noalias() -= As_ * x;
+    return std::max(detail::inf_norm(ex), detail::inf_norm(ez));
   }
 
   // Termination tests on the unscaled iterate. With `reduced`, the looser tolerances apply and
   // the 'Almost' statuses are returned.
   Status check_termination(const Vector& xs, const Vector& ss, const Vector& zs, double tau,
                            double kappa, Info& info, bool reduced) {
-    const Vector x = equil_.unscale_x(xs);
-    const Vector s = equil_.unscale_s(ss);
-    const Vector z = equil_.unscale_z(zs);
-    const Vector xb = x / tau, sb = s / tau, zb = z / tau;
-    const Vector Pxb = P_ * xb;
+    // Member work vectors: this runs every iteration on vectors of the problem's size.
+    Vector& x = ct_x_;
+    Vector& s = ct_s_;
+    Vector& z = ct_z_;
+    Vector& xb = ct_xb_;
+    Vector& sb = ct_sb_;
+    Vector& zb = ct_zb_;
+    x = equil_.beta * equil_.D.cwiseProduct(xs);
+    s = equil_.beta * ss.cwiseQuotient(equil_.E);
+    z = (equil_.beta / equil_.c) * equil_.E.cwiseProduct(zs);
+    xb = x / tau;
+    sb = s / tau;
+    zb = z / tau;
+    Vector& Pxb = ct_pxb_;
+    Pxb.noalias() = P_ * xb;
     const double xPx = xb.dot(Pxb);
     const double pobj = 0.5 * xPx + q_.dot(xb);
     const double dobj = -0.5 * xPx - b_.dot(zb);
@@ -4017,14 +4396,22 @@ class InteriorPointSolver {
     // variables of a finite-element step mix units (stresses in Pa, multipliers in m), so a norm
     // that adds |x| to |q| (Clarabel's) would hide a residual that is large against the physics,
     // and |A||x| keeps rows whose terms cancel exactly (b = 0) from reading as relative noise.
-    const Vector Axb = A_ * xb, Atzb = A_.transpose() * zb;
-    const double res_p = detail::inf_norm(Axb + sb - b_);
-    const double res_d = detail::inf_norm(Pxb + Atzb + q_);
-    const Vector xa = xb.cwiseAbs(), za = zb.cwiseAbs();
-    const double norm_p = std::max({detail::inf_norm(b_), detail::inf_norm(absA_ * xa),
-                                    detail::inf_norm(sb), 1e-300});
-    const double norm_d = std::max({detail::inf_norm(q_), detail::inf_norm(absP_ * xa),
-                                    detail::inf_norm(absA_.transpose() * za), 1e-300});
+    Vector& Axb = ct_axb_;
+    Vector& Atzb = ct_atzb_;
+    Axb.noalias() = A_ * xb;
+    Atzb.noalias() = A_.transpose() * zb;
+    const double res_p = m_ ? (Axb + sb - b_).cwiseAbs().maxCoeff() : 0.0;
+    const double res_d = n_ ? (Pxb + Atzb + q_).cwiseAbs().maxCoeff() : 0.0;
+    Vector& xa = ct_xa_;
+    Vector& za = ct_za_;
+    xa = xb.cwiseAbs();
+    za = zb.cwiseAbs();
+    Axb.noalias() = absA_ * xa;  // reused as |A||x|, |P||x|, |A'||z|
+    double norm_p = std::max({detail::inf_norm(b_), detail::inf_norm(Axb), detail::inf_norm(sb), 1e-300});
+    Pxb.noalias() = absP_ * xa;
+    Atzb.noalias() = absA_.transpose() * za;
+    const double norm_d = std::max({detail::inf_norm(q_), detail::inf_norm(Pxb),
+                                    detail::inf_norm(Atzb), 1e-300});
     const double gap_abs = std::abs(pobj - dobj);
     const double gap_rel = gap_abs / std::max(1e-300, std::min(std::abs(pobj), std::abs(dobj)));
     info.primal_objective = pobj + constant_;
@@ -4104,6 +4491,8 @@ class InteriorPointSolver {
     info.solve_time_s = timer.seconds();
     info.setup_time_s = setup_s_;
     info.factorizations = factorizations_;
+    info.kkt_solves = static_cast<int>(kkt_solves_);
+    info.refinement_sweeps = static_cast<int>(refinement_sweeps_);
     if (use_condensed_) {
       info.assemble_time_s = condensed_->assemble_seconds();
       info.factor_time_s = condensed_->factor_seconds();
@@ -4129,6 +4518,9 @@ class InteriorPointSolver {
   double delta_ = 1e-8, current_delta_ = 1e-8;
   double setup_s_ = 0, generic_factor_s_ = 0, generic_solve_s_ = 0;
   int factorizations_ = 0;
+  long kkt_solves_ = 0, refinement_sweeps_ = 0;
+  Vector ct_x_, ct_s_, ct_z_, ct_xb_, ct_sb_, ct_zb_, ct_pxb_, ct_axb_, ct_atzb_, ct_xa_, ct_za_;
+  Vector ref_ex_, ref_ez_, ref_ex2_, ref_ez2_, ref_cx_, ref_cz_, ref_x_, ref_z_, res_wz_, res_hz_;
 };
 
 /// Solves `problem` with the interior-point method; see InteriorPointSolver.
@@ -4582,9 +4974,9 @@ inline Index fix_orientation(TetraMesh& mesh) {
 namespace coneflow {
 
 /// Local vertices of face f of a tetrahedron (face f is opposite vertex f), ordered so that
-/// (b - a) x (c - a) points outward for a positively oriented tetrahedron. Identical to
-/// kTetrahedronFaces of fem/face_load.hpp (repeated: mesh does not depend on fem).
-inline constexpr std::array<std::array<int, 3>, 4> kMeshTetrahedronFaces = {
+/// (b - a) x (c - a) points outward for a positively oriented tetrahedron. The one face table of
+/// coneflow: boundary extraction here and face loads in fem (fem/face_load.hpp) both use it.
+inline constexpr std::array<std::array<int, 3>, 4> kTetrahedronFaces = {
     {{{1, 2, 3}}, {{0, 3, 2}}, {{0, 1, 3}}, {{0, 2, 1}}}};
 
 /// One boundary triangle: its vertices in outward orientation (for a positively oriented
@@ -4619,7 +5011,7 @@ inline std::vector<BoundaryFace> extract_boundary_faces(const TetraMesh& mesh) {
   all.reserve(4 * mesh.tetrahedra.size());
   for (std::size_t t = 0; t < mesh.tetrahedra.size(); ++t)
     for (int f = 0; f < 4; ++f) {
-      const auto& lf = kMeshTetrahedronFaces[f];
+      const auto& lf = kTetrahedronFaces[f];
       const Key k = {mesh.tetrahedra[t][lf[0]], mesh.tetrahedra[t][lf[1]], mesh.tetrahedra[t][lf[2]]};
       all.push_back({key_of(k), static_cast<Index>(t), f});
     }
@@ -4639,7 +5031,7 @@ inline std::vector<BoundaryFace> extract_boundary_faces(const TetraMesh& mesh) {
       BoundaryFace b;
       b.element = all[i].element;
       b.local_face = all[i].local_face;
-      const auto& lf = kMeshTetrahedronFaces[b.local_face];
+      const auto& lf = kTetrahedronFaces[b.local_face];
       for (int k = 0; k < 3; ++k) b.vertices[k] = mesh.tetrahedra[b.element][lf[k]];
       const auto it = tags.find(all[i].key);
       if (it != tags.end()) b.tag = it->second;
@@ -4874,6 +5266,48 @@ Index add_clamp(DirichletConditions& bc, const FeSpace<Order>& space, int axis, 
 
 #include <Eigen/Core>
 
+// ---- begin coneflow/material/isotropic_compliance.hpp ----
+/// @file
+/// Validated isotropic elastic constants and their Voigt compliance (yield cones and fem).
+
+#include <cmath>
+
+#include <Eigen/Core>
+
+
+namespace coneflow {
+
+namespace detail {
+/// Throws Error naming `field` unless `value` is finite and > 0.
+inline void require_positive(const char* field, double value, const char* unit) {
+  if (!(std::isfinite(value) && value > 0))
+    throw_invalid(field, value, concat("finite and > 0 ", unit));
+}
+}  // namespace detail
+
+/// Compliance C with eps = C sigma for Voigt stress (xx, yy, zz, xy, xz, yz) and engineering shear
+/// strain [1/Pa] (the paper's eq. 7): 1/E on the normal diagonal, -nu/E off it, 2(1 + nu)/E on
+/// the shear diagonal. E > 0 [Pa], -1 < nu <= 0.5; throws Error naming the field otherwise.
+/// The incompressible limit nu = 0.5 is allowed: C is then singular (C m = (1 - 2 nu)/E m = 0
+/// for a mean stress m = (1, 1, 1, 0, 0, 0)) but finite, and the mixed (Hellinger-Reissner) step
+/// needs only C, with the mean stress acting as the multiplier of zero volume change. The
+/// stiffness D = C^-1 (fem/elasticity.hpp) does not exist there. The one implementation:
+/// fem's compliance_matrix() forwards here.
+inline Eigen::Matrix<double, 6, 6> isotropic_compliance(double young, double poisson) {
+  detail::require_positive("Young's modulus E", young, "[Pa]");
+  if (!(std::isfinite(poisson) && poisson > -1.0 && poisson <= 0.5))
+    detail::throw_invalid("Poisson's ratio nu", poisson, "-1 < nu <= 0.5");
+  Eigen::Matrix<double, 6, 6> c = Eigen::Matrix<double, 6, 6>::Zero();
+  c.topLeftCorner<3, 3>().setConstant(-poisson / young);
+  for (int i = 0; i < 3; ++i) {
+    c(i, i) = 1.0 / young;
+    c(3 + i, 3 + i) = 2.0 * (1.0 + poisson) / young;
+  }
+  return c;
+}
+
+}  // namespace coneflow
+// ---- end coneflow/material/isotropic_compliance.hpp ----
 
 namespace coneflow {
 
@@ -4882,20 +5316,13 @@ using VoigtMatrix = Eigen::Matrix<double, 6, 6>;
 /// Voigt stress (xx, yy, zz, xy, xz, yz) [Pa] or engineering strain [-].
 using VoigtVector = Eigen::Matrix<double, 6, 1>;
 
-namespace detail {
-inline void check_elastic_constants(double young, double poisson) {
-  if (!(std::isfinite(young) && young > 0))
-    throw_invalid("Young's modulus E", young, "finite and > 0 [Pa]");
-  if (!(std::isfinite(poisson) && poisson > -1.0 && poisson < 0.5))
-    throw_invalid("Poisson's ratio nu", poisson, "-1 < nu < 0.5");
-}
-}  // namespace detail
-
 /// Elasticity (stiffness) matrix D with sigma = D eps (engineering shear strains): normal block
 /// lambda + 2 mu on the diagonal and lambda off it, mu on the shear diagonal. E [Pa], nu in
 /// (-1, 0.5). Throws Error otherwise.
 inline VoigtMatrix elasticity_matrix(double young, double poisson) {
-  detail::check_elastic_constants(young, poisson);
+  detail::require_positive("Young's modulus E", young, "[Pa]");
+  if (!(std::isfinite(poisson) && poisson > -1.0 && poisson < 0.5))
+    detail::throw_invalid("Poisson's ratio nu", poisson, "-1 < nu < 0.5 (D is infinite at 0.5)");
   const double mu = young / (2.0 * (1.0 + poisson));
   const double lambda = young * poisson / ((1.0 + poisson) * (1.0 - 2.0 * poisson));
   VoigtMatrix d = VoigtMatrix::Zero();
@@ -4907,21 +5334,12 @@ inline VoigtMatrix elasticity_matrix(double young, double poisson) {
   return d;
 }
 
-/// Compliance matrix Cmat = D^-1 with eps = Cmat sigma (the paper's eq. 7): 1/E on the normal
-/// diagonal, -nu/E off it, 1/G = 2(1 + nu)/E on the shear diagonal. E [Pa], nu in (-1, 0.5).
-/// Stays finite at nu -> 0.5 (unlike D), which is why the mixed formulation works with it.
+/// Compliance matrix Cmat = D^-1 with eps = Cmat sigma (the paper's eq. 7), E [Pa], nu in
+/// (-1, 0.5]: material's isotropic_compliance() (material/isotropic_compliance.hpp), under the
+/// name fem has always used. Finite and singular at nu = 0.5 (unlike D), which is why the mixed
+/// formulation works with it. Throws Error otherwise.
 inline VoigtMatrix compliance_matrix(double young, double poisson) {
-  if (!(std::isfinite(young) && young > 0))
-    detail::throw_invalid("Young's modulus E", young, "finite and > 0 [Pa]");
-  if (!(std::isfinite(poisson) && poisson > -1.0 && poisson <= 0.5))
-    detail::throw_invalid("Poisson's ratio nu", poisson, "-1 < nu <= 0.5");
-  VoigtMatrix c = VoigtMatrix::Zero();
-  c.topLeftCorner<3, 3>().setConstant(-poisson / young);
-  for (int i = 0; i < 3; ++i) {
-    c(i, i) = 1.0 / young;
-    c(3 + i, 3 + i) = 2.0 * (1.0 + poisson) / young;
-  }
-  return c;
+  return isotropic_compliance(young, poisson);
 }
 
 }  // namespace coneflow
@@ -5302,13 +5720,9 @@ ElementMatrices<Order> element_matrices(const TetVertices& x, const VoigtMatrix&
 
 namespace coneflow {
 
-/// Local vertices of face f of a tetrahedron (face f is opposite vertex f), ordered so that the
-/// normal (b - a) x (c - a) points out of a positively oriented tetrahedron.
-inline constexpr std::array<std::array<int, 3>, 4> kTetrahedronFaces = {
-    {{{1, 2, 3}}, {{0, 3, 2}}, {{0, 1, 3}}, {{0, 2, 1}}}};
-
 /// Element-local node indices (into the displacement nodes of Order) of local face f (0..3) in
-/// face node order. Throws Error for f outside 0..3.
+/// face node order: the vertices of kTetrahedronFaces[f] (mesh/boundary_faces.hpp, so that a
+/// BoundaryFace's local_face and its load agree by construction), then its edge midpoints. Throws Error for f outside 0..3.
 template <class Order>
 std::array<int, Order::face_nodes> tet_face_nodes(int face) {
   if (face < 0 || face > 3) detail::throw_invalid("local face", face, "0..3");
@@ -5392,8 +5806,12 @@ Eigen::Matrix<double, 3 * Order::face_nodes, 1> face_pressure_load(const Eigen::
 /// A body advanced step by step with the Hellinger-Reissner step problem: loads, solve, velocity
 /// and stress updates, objective stress rotation, updated geometry.
 
+#include <cmath>
+#include <functional>
 #include <utility>
 #include <vector>
+
+#include <Eigen/Geometry>
 
 // ---- begin coneflow/fem/loads.hpp ----
 /// @file
@@ -5486,6 +5904,18 @@ struct NodeContext {
 
 namespace coneflow {
 
+/// The configuration on which IncrementalSolver builds a step (B, element volumes, loads).
+///
+/// `Start`: the geometry x_n at the start of the step (the paper's scheme). A rigid rotation by
+/// dtheta then shows a strain sym(grad_{x_n} du) = (cos dtheta - 1) ~ -dtheta^2/2, so every
+/// step creates a spurious stretch (K steps to an angle theta: ~theta^2 / (2K), first order in
+/// the step size).
+/// `Midpoint`: a predictor on x_n, then correctors on x_n + du/2 with du from the previous pass
+/// (Hughes-Winget): the gradient of a rigid rotation on the midpoint configuration is exactly
+/// skew (Cayley transform), so it gives no strain, and equilibrium on the midpoint lags the
+/// load by half a step instead of a whole one. Costs 1 + corrector_passes solves per step.
+enum class StepGeometry { Start, Midpoint };
+
 /// Time-integration settings of a step (paper section 2.2).
 struct StepSettings {
   double dt = 1;          ///< time step [s]
@@ -5493,6 +5923,10 @@ struct StepSettings {
   double theta2 = 1;      ///< velocity weight, in [0.5, 1]
   bool inertia = true;    ///< false: static step (no r, no velocity), theta1 = theta2 = 1 implied
   bool elastic = true;    ///< false: rigid-plastic (no compliance term), as in limit analysis
+  /// Configuration of the step (IncrementalSolver::step; build_step_problem uses the geometry
+  /// it is given).
+  StepGeometry geometry = StepGeometry::Start;
+  int corrector_passes = 1;  ///< Midpoint only: solves on the midpoint after the predictor, >= 1
 
   void validate() const {
     if (!(dt > 0) || !std::isfinite(dt)) detail::throw_invalid("StepSettings.dt", dt, "> 0 [s]");
@@ -5500,6 +5934,8 @@ struct StepSettings {
       detail::throw_invalid("StepSettings.theta1", theta1, "in (0, 1]; >= 0.5 for stability");
     if (!(theta2 > 0 && theta2 <= 1))
       detail::throw_invalid("StepSettings.theta2", theta2, "in (0, 1]; >= 0.5 for stability");
+    if (corrector_passes < 1 || corrector_passes > 10)
+      detail::throw_invalid("StepSettings.corrector_passes", corrector_passes, "1..10");
   }
 };
 
@@ -5756,6 +6192,16 @@ inline Eigen::Matrix<double, 6, 1> tensor_to_voigt(const Eigen::Matrix3d& t) {
   return s;
 }
 
+/// The rotation of angle `fraction` * 2 atan(|w|/2) about w, w the axial vector of the skew
+/// matrix W. fraction = 1 is the Cayley transform (I - W/2)^{-1} (I + W/2) (Hughes-Winget);
+/// fraction = 1/2 its exact square root (the rotation to the step's midpoint).
+inline Eigen::Matrix3d cayley_rotation(const Eigen::Matrix3d& W, double fraction) {
+  const Eigen::Vector3d w(W(2, 1), W(0, 2), W(1, 0));
+  const double n = w.norm();
+  if (!(n > 0)) return Eigen::Matrix3d::Identity();
+  return Eigen::AngleAxisd(fraction * 2 * std::atan(0.5 * n), w / n).toRotationMatrix();
+}
+
 }  // namespace detail
 
 /// The outcome of one step: the solver report, the displacement increment (num_dofs) [m] and
@@ -5774,9 +6220,12 @@ struct StepReport {
 /// Large rotations: the paper's updated-geometry small-strain scheme carries the stress
 /// unrotated and loses accuracy when the body turns. With `objective_stress_update` (default),
 /// every stress node's stress is rotated by the Hughes-Winget incremental rotation
-/// R = (I - W/2)^{-1}(I + W/2) of the step, W the skew part of grad(du) at the node. Rotating
-/// sigma_{n+1} (rather than only sigma_n) keeps its invariants, so a stress on the yield surface
-/// stays admissible.
+/// R = (I - W/2)^{-1}(I + W/2) of the step, W the skew part of grad(du) at the node.
+/// StepSettings.geometry = Start: grad on x_n, sigma_{n+1} rotated by R (rotating the whole
+/// sigma_{n+1} keeps its invariants, so a stress on the yield surface stays admissible).
+/// Midpoint: grad on the midpoint x_n + du/2; sigma_n is rotated by R^{1/2} into the midpoint
+/// frame before the step (the strain increment is measured there) and sigma_{n+1} by R^{1/2}
+/// after it, so a rigid rotation turns the stress exactly and strains nothing.
 template <class Order, class Yield, class Backend = backend::Default>
 class IncrementalSolver {
  public:
@@ -5810,47 +6259,100 @@ class IncrementalSolver {
   /// Toggles the objective (Hughes-Winget) stress rotation.
   void set_objective_stress_update(bool on) { objective_ = on; }
 
-  /// External nodal forces of the coming step [N]: body force + load_factor * surface loads.
-  Vector external_forces(double load_factor) const {
-    Vector f = body_force_.isZero() ? Vector(Vector::Zero(space_.num_dofs()))
-                                    : assemble_body_force(space_, body_force_);
-    if (dead_.size()) f += load_factor * dead_;
-    for (const SurfaceLoad& l : followers_) f += load_factor * assemble_surface_load(space_, l);
-    return f;
+  /// Called with the configuration on which the follower loads are about to be integrated
+  /// (x_n, or a midpoint x_n + du/2 in a Midpoint step), before their traction functions run:
+  /// a traction defined relative to a moving frame (an end moment about the current section
+  /// centroid) refreshes that frame here, so the load it gives belongs to that configuration.
+  void set_follower_refresh(std::function<void(const FeSpace<Order>&)> refresh) {
+    follower_refresh_ = std::move(refresh);
   }
 
-  /// Builds the coming step's conic problem (for export or an external solver).
+  /// External nodal forces of the coming step on the current geometry [N]: body force +
+  /// load_factor * surface loads.
+  Vector external_forces(double load_factor) const { return forces_on(space_, load_factor); }
+
+  /// Builds the coming step's conic problem on the current geometry (for export or an external
+  /// solver; a Midpoint step's predictor).
   StepProblem build(const StepSettings& step, double load_factor) const {
     return build_step_problem(space_, material_, density_, state_, dirichlet_,
                               external_forces(load_factor), step);
   }
 
   /// Advances one step at `load_factor` on the surface loads. The state is changed only if the
-  /// step problem is solved (Solved or AlmostSolved); otherwise the report tells why.
+  /// step problem is solved (Solved or AlmostSolved; every pass of a Midpoint step); otherwise
+  /// the report tells why. The report's info is the last pass's, its iterations and times the
+  /// sums over the passes.
   StepReport step(const StepSettings& step, double load_factor = 1,
                   const Settings& ipm = Settings{}) {
-    StepProblem sp = build(step, load_factor);
-    InteriorPointSolver<Backend> solver(sp.problem, ipm);
-    Solution sol = solver.solve();
     StepReport report;
-    report.info = sol.info;
-    if (sol.info.status != Status::Solved && sol.info.status != Status::AlmostSolved)
-      return report;
-    report.displacement_increment = step_displacement(sp.layout, dirichlet_, sol.z);
+    const bool midpoint = step.geometry == StepGeometry::Midpoint;
+    StepProblem sp = build(step, load_factor);
+    Solution sol;
+    if (!solve_pass(sp, ipm, report, sol)) return report;
+    // Midpoint correctors: the step rebuilt on x_n + du/2 (B, volumes, loads) with sigma_n
+    // turned into the midpoint frame, du from the previous pass.
+    FeSpace<Order> mid;
+    StepState<Order> start;
+    if (midpoint) {
+      step.validate();
+      for (int pass = 0; pass < step.corrector_passes; ++pass) {
+        mid = space_;
+        mid.displace(0.5 * report.displacement_increment);
+        start = state_;
+        if (objective_) rotate_stresses(mid, report.displacement_increment, 0.5, start.stress);
+        sp = build_step_problem(mid, material_, density_, start, dirichlet_,
+                                forces_on(mid, load_factor), step);
+        if (!solve_pass(sp, ipm, report, sol)) return report;
+      }
+    }
     const Vector& du = report.displacement_increment;
     constexpr int SD = Order::stress_dofs;
-    accumulate_plastic_strain(sp, sol);
+    accumulate_plastic_strain(midpoint ? mid : space_, midpoint ? start : state_, sp, sol);
     for (Index e = 0; e < space_.num_elements(); ++e)
       state_.stress[static_cast<std::size_t>(e)] = sol.x.segment<SD>(e * sp.layout.block_variables);
     if (step.inertia)
       state_.velocity = (du / step.dt - (1 - step.theta2) * state_.velocity) / step.theta2;
-    if (objective_) rotate_stresses(du);
+    if (objective_) {
+      if (midpoint) rotate_stresses(mid, du, 0.5, state_.stress);
+      else rotate_stresses(space_, du, 1.0, state_.stress);
+    }
     space_.displace(du);
     displacement_ += du;
     last_solution_ = std::move(sol);
     last_layout_ = sp.layout;
     report.advanced = true;
     return report;
+  }
+
+  /// Restores the accumulated history of a checkpointed run (sizes as returned by
+  /// displacement(), plastic_strain(), equivalent_plastic_strain(); empty plastic vectors mean
+  /// none accumulated yet). Geometry (space().nodes) and state() are restored directly.
+  void restore_history(
+      Vector displacement,
+      std::vector<Eigen::Matrix<double, Order::stress_dofs, 1>> plastic_strain,
+      std::vector<Eigen::Matrix<double, Order::stress_nodes, 1>> equivalent_plastic_strain) {
+    const auto ne = static_cast<std::size_t>(space_.num_elements());
+    if (displacement.size() != space_.num_dofs() || !displacement.allFinite())
+      detail::throw_invalid("restore_history: displacement size", displacement.size(),
+                            detail::concat(space_.num_dofs(), " finite values"));
+    if (plastic_strain.size() != equivalent_plastic_strain.size() ||
+        (!plastic_strain.empty() && plastic_strain.size() != ne))
+      detail::throw_invalid("restore_history: plastic strain elements", plastic_strain.size(),
+                            detail::concat("0 or ", ne, " (equal for both plastic fields)"));
+    displacement_ = std::move(displacement);
+    plastic_strain_ = std::move(plastic_strain);
+    equivalent_plastic_strain_ = std::move(equivalent_plastic_strain);
+  }
+
+  /// Nodal forces [N] of body force + load_factor * surface loads on configuration `geometry`
+  /// (dead loads keep the forces integrated when they were added).
+  Vector forces_on(const FeSpace<Order>& geometry, double load_factor) const {
+    Vector f = body_force_.isZero() ? Vector(Vector::Zero(geometry.num_dofs()))
+                                    : assemble_body_force(geometry, body_force_);
+    if (dead_.size()) f += load_factor * dead_;
+    if (!followers_.empty() && follower_refresh_) follower_refresh_(geometry);
+    for (const SurfaceLoad& l : followers_) f += load_factor * assemble_surface_load(geometry, l);
+    return f;
   }
 
   /// The last solved step's solution and layout (duals of the cone rows are plastic multipliers).
@@ -5873,7 +6375,24 @@ class IncrementalSolver {
   }
 
  private:
-  void accumulate_plastic_strain(const StepProblem& sp, const Solution& sol) {
+  /// Solves one pass; on success stores its du in the report and adds its iterations/times.
+  bool solve_pass(const StepProblem& sp, const Settings& ipm, StepReport& report, Solution& sol) {
+    InteriorPointSolver<Backend> solver(sp.problem, ipm);
+    sol = solver.solve();
+    const int iterations = report.info.iterations + sol.info.iterations;
+    const double solve_time = report.info.solve_time_s + sol.info.solve_time_s;
+    report.info = sol.info;
+    report.info.iterations = iterations;
+    report.info.solve_time_s = solve_time;
+    if (sol.info.status != Status::Solved && sol.info.status != Status::AlmostSolved)
+      return false;
+    report.displacement_increment = step_displacement(sp.layout, dirichlet_, sol.z);
+    return true;
+  }
+
+  /// Adds the plastic strain of the solved step (problem sp built on `geometry` from `start`).
+  void accumulate_plastic_strain(const FeSpace<Order>& geometry, const StepState<Order>& start,
+                                 const StepProblem& sp, const Solution& sol) {
     constexpr int SN = Order::stress_nodes, NR = Yield::rows, NX = Yield::extra;
     const Index ne = space_.num_elements();
     if (plastic_strain_.size() != static_cast<std::size_t>(ne)) {
@@ -5888,10 +6407,10 @@ class IncrementalSolver {
       Eigen::Matrix<double, NR, 1> d;
       NodeContext ctx;
       for (Index e = 0; e < ne; ++e) {
-        const double volume = tet_geometry(space_.element_vertices(e), e).volume;
+        const double volume = tet_geometry(geometry.element_vertices(e), e).volume;
         ctx.weight = volume / SN;
         for (int v = 0; v < SN; ++v) {
-          ctx.sigma_previous = state_.stress[static_cast<std::size_t>(e)].template segment<6>(6 * v);
+          ctx.sigma_previous = start.stress[static_cast<std::size_t>(e)].template segment<6>(6 * v);
           material_.node_map(ctx, Hs, Hx, d);
           const Index row0 = sp.layout.equilibrium_rows + (e * SN + v) * NR;
           const Eigen::Matrix<double, 6, 1> de =
@@ -5905,21 +6424,25 @@ class IncrementalSolver {
     }
   }
 
-  void rotate_stresses(const Vector& du) {
+  /// Rotates `stress` at every stress node by the Hughes-Winget rotation of du to the power
+  /// `fraction` (1: the whole step, 1/2: to or from the midpoint), W the skew part of du's
+  /// gradient on configuration `geometry`.
+  template <class Stresses>
+  void rotate_stresses(const FeSpace<Order>& geometry, const Vector& du, double fraction,
+                       Stresses& stress) const {
     constexpr int N = Order::displacement_nodes, SN = Order::stress_nodes;
-    for (Index e = 0; e < space_.num_elements(); ++e) {
-      const TetGeometry g = tet_geometry(space_.element_vertices(e), e);
-      const auto& nodes = space_.elements[static_cast<std::size_t>(e)];
+    for (Index e = 0; e < geometry.num_elements(); ++e) {
+      const TetGeometry g = tet_geometry(geometry.element_vertices(e), e);
+      const auto& nodes = geometry.elements[static_cast<std::size_t>(e)];
       Eigen::Matrix<double, N, 3> U;
       for (int a = 0; a < N; ++a) U.row(a) = du.segment<3>(3 * nodes[a]).transpose();
-      auto& s = state_.stress[static_cast<std::size_t>(e)];
+      auto& s = stress[static_cast<std::size_t>(e)];
       for (int v = 0; v < SN; ++v) {
         const Eigen::Vector3d xi = Order::StressShape::node(v);
         // grad(du)_{ij} = d du_i / d x_j
         const Eigen::Matrix3d grad = U.transpose() * displacement_gradients<Order>(g, xi);
         const Eigen::Matrix3d W = 0.5 * (grad - grad.transpose());
-        const Eigen::Matrix3d I = Eigen::Matrix3d::Identity();
-        const Eigen::Matrix3d R = (I - 0.5 * W).inverse() * (I + 0.5 * W);
+        const Eigen::Matrix3d R = detail::cayley_rotation(W, fraction);
         const Eigen::Matrix3d t = detail::voigt_to_tensor(s.template segment<6>(6 * v));
         s.template segment<6>(6 * v) = detail::tensor_to_voigt(R * t * R.transpose());
       }
@@ -5935,6 +6458,7 @@ class IncrementalSolver {
   Eigen::Vector3d body_force_;
   Vector dead_;
   std::vector<SurfaceLoad> followers_;
+  std::function<void(const FeSpace<Order>&)> follower_refresh_;
   bool objective_ = true;
   Solution last_solution_;
   StepLayout last_layout_;
@@ -5956,44 +6480,6 @@ class IncrementalSolver {
 
 #include <Eigen/Core>
 
-// ---- begin coneflow/material/isotropic_compliance.hpp ----
-/// @file
-/// Validated isotropic elastic constants and their Voigt compliance, for the yield cones.
-
-#include <cmath>
-
-#include <Eigen/Core>
-
-
-namespace coneflow {
-
-namespace detail {
-/// Throws Error naming `field` unless `value` is finite and > 0.
-inline void require_positive(const char* field, double value, const char* unit) {
-  if (!(std::isfinite(value) && value > 0))
-    throw_invalid(field, value, concat("finite and > 0 ", unit));
-}
-}  // namespace detail
-
-/// Compliance C with eps = C sigma for Voigt stress (xx, yy, zz, xy, xz, yz) and engineering shear
-/// strain [1/Pa]: 1/E on the normal diagonal, -nu/E off it, 2(1 + nu)/E on the shear diagonal.
-/// Validates E > 0 [Pa] and -1 < nu < 0.5 and throws Error naming the field otherwise. (The same
-/// matrix as fem's compliance_matrix; material may not include fem, so it is restated here.)
-inline Eigen::Matrix<double, 6, 6> isotropic_compliance(double young, double poisson) {
-  detail::require_positive("Young's modulus E", young, "[Pa]");
-  if (!(std::isfinite(poisson) && poisson > -1.0 && poisson < 0.5))
-    detail::throw_invalid("Poisson's ratio nu", poisson, "-1 < nu < 0.5");
-  Eigen::Matrix<double, 6, 6> c = Eigen::Matrix<double, 6, 6>::Zero();
-  c.topLeftCorner<3, 3>().setConstant(-poisson / young);
-  for (int i = 0; i < 3; ++i) {
-    c(i, i) = 1.0 / young;
-    c(3 + i, 3 + i) = 2.0 * (1.0 + poisson) / young;
-  }
-  return c;
-}
-
-}  // namespace coneflow
-// ---- end coneflow/material/isotropic_compliance.hpp ----
 // ---- begin coneflow/material/stress_invariants.hpp ----
 /// @file
 /// Stress invariants in Voigt form (xx, yy, zz, xy, xz, yz; tension positive) and the rows that
@@ -6297,6 +6783,15 @@ constexpr const char* drucker_prager_name(DruckerPragerFit fit) {
 /// 45-47, Krabbenhoft et al. 2012): alpha' is the same fit evaluated at psi and k_tilde = k -
 /// (alpha - alpha') I1_previous with I1 of NodeContext::sigma_previous, so that the cone's normal
 /// is the plastic potential's gradient and the cone agrees with F at the last step's I1.
+///
+/// Apex (a departure from the paper, which does not treat it): with psi < phi the step cone's
+/// mean-stress slope is alpha' < alpha, so a node pulled into tension can end a step with I1
+/// beyond the apex k / alpha of F, and the next step's k_tilde = k - (alpha - alpha') I1 is then
+/// negative: an empty cone, the whole step infeasible (seen in the soil column at the crest).
+/// Nodes whose previous stress is within apex_margin k of the apex (k - alpha I1 <= apex_margin
+/// k) therefore use the associated cone (alpha, k) for the step: it contains the apex, so the
+/// step is feasible, and its normal there is a pure volumetric expansion (the tensile separation
+/// of a cohesive soil), after which the node is back on F.
 template <DruckerPragerFit Fit = DruckerPragerFit::Paper>
 class DruckerPrager {
  public:
@@ -6334,7 +6829,7 @@ class DruckerPrager {
                 Eigen::Matrix<double, rows, extra>& /*H_extra*/,
                 Eigen::Matrix<double, rows, 1>& d) const {
     H_stress.setZero();
-    H_stress.template block<1, 3>(0, 0).setConstant(-alpha_flow_);
+    H_stress.template block<1, 3>(0, 0).setConstant(-flow_alpha(node));
     detail::write_sqrt_j2_rows(H_stress, 1, 1.0);
     d.setZero();
     d[0] = k_tilde(node);
@@ -6355,9 +6850,24 @@ class DruckerPrager {
     return detail::cone_utilisation(std::sqrt(stress_j2(sigma)), k_ - alpha_ * stress_i1(sigma));
   }
 
-  /// k_tilde of eq. 46 for this node [Pa] (= k when associated).
+  /// Relative distance from the apex below which a non-associated node uses the associated
+  /// cone (see the class comment). Small enough not to matter away from tension (2% of k), large
+  /// enough that the step cone keeps an interior (radius >= apex_margin k at I1_previous).
+  static constexpr double apex_margin = 0.02;
+
+  /// Whether the node's previous stress is at (or beyond) the apex of F in the sense above.
+  bool near_apex(const NodeContext& node) const {
+    return k_ - alpha_ * stress_i1(node.sigma_previous) <= apex_margin * k_;
+  }
+
+  /// alpha' of this node's step cone [-]: alpha_flow(), or alpha near the apex.
+  double flow_alpha(const NodeContext& node) const {
+    return strength_.associated() || near_apex(node) ? alpha_ : alpha_flow_;
+  }
+
+  /// k_tilde of eq. 46 for this node [Pa] (= k when associated or near the apex).
   double k_tilde(const NodeContext& node) const {
-    if (strength_.associated()) return k_;
+    if (strength_.associated() || near_apex(node)) return k_;
     return k_ - (alpha_ - alpha_flow_) * stress_i1(node.sigma_previous);
   }
 
@@ -6456,6 +6966,11 @@ namespace coneflow {
 /// (lambda_max + lambda_min) of NodeContext::sigma_previous, moved into k_tilde = 2 c cos phi -
 /// (sin phi - sin psi)(lambda_max + lambda_min)_previous. At sigma = sigma_previous the cone
 /// coincides with MC.
+///
+/// Apex: as for DruckerPrager, a node whose previous stress is within apex_margin 2 c cos phi of
+/// the apex (2 c cos phi - (lambda_max + lambda_min) sin phi <= apex_margin 2 c cos phi, or
+/// beyond it in tension) uses the associated cone for the step; otherwise k_tilde could be
+/// negative and the step infeasible.
 class MohrCoulomb {
  public:
   static constexpr int rows = 13;
@@ -6505,6 +7020,10 @@ class MohrCoulomb {
                 Eigen::Matrix<double, rows, 1>& d) const {
     H_stress = H_stress_;
     H_extra = H_extra_;
+    if (!strength_.associated() && near_apex(node)) {
+      H_extra(12, 0) = -(1 + sin_phi_);
+      H_extra(12, 1) = 1 - sin_phi_;
+    }
     d.setZero();
     d[12] = k_tilde(node);
   }
@@ -6530,9 +7049,18 @@ class MohrCoulomb {
     return detail::cone_utilisation(l[2] - l[0], two_c_cos_phi_ - (l[2] + l[0]) * sin_phi_);
   }
 
-  /// k_tilde of row 12 for this node [Pa] (= 2 c cos phi when associated).
+  /// See the class comment (apex).
+  static constexpr double apex_margin = 0.02;
+
+  /// Whether the node's previous stress is within apex_margin of the apex of MC, or beyond it.
+  bool near_apex(const NodeContext& node) const {
+    const Eigen::Vector3d l = principal_stresses(node.sigma_previous);
+    return two_c_cos_phi_ - (l[2] + l[0]) * sin_phi_ <= apex_margin * two_c_cos_phi_;
+  }
+
+  /// k_tilde of row 12 for this node [Pa] (= 2 c cos phi when associated or near the apex).
   double k_tilde(const NodeContext& node) const {
-    if (strength_.associated()) return two_c_cos_phi_;
+    if (strength_.associated() || near_apex(node)) return two_c_cos_phi_;
     const Eigen::Vector3d l = principal_stresses(node.sigma_previous);
     return two_c_cos_phi_ - (sin_phi_ - sin_psi_) * (l[2] + l[0]);
   }
@@ -7644,6 +8172,249 @@ inline void write_file_atomically(const std::string& path,
 
 }  // namespace coneflow
 // ---- end coneflow/io/atomic_file.hpp ----
+// ---- begin coneflow/io/checkpoint.hpp ----
+/// @file
+/// Checkpoints of a body advanced by IncrementalSolver: everything a killed run needs to go on
+/// from its last completed step and give the same results as an uninterrupted run.
+
+#include <cmath>
+#include <cstdint>
+#include <cstring>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <vector>
+
+
+namespace coneflow {
+
+/// What a checkpoint records besides the body: where the run was and what it was.
+struct CheckpointInfo {
+  /// Identifies the run's set-up (e.g. its command-line arguments). A checkpoint is only read
+  /// back into a run with the same fingerprint: resuming a different problem is refused.
+  std::string fingerprint;
+  std::int64_t step = 0;  ///< number of completed steps
+  double time = 0;        ///< simulated time (or load factor) after them [s]
+  /// The run's own record (e.g. its per-step history, so summaries can be rewritten in full
+  /// after a restart); stored and returned verbatim.
+  std::string payload;
+};
+
+namespace detail {
+
+constexpr char checkpoint_magic[] = "coneflow-checkpoint";
+constexpr std::uint32_t checkpoint_version = 1;
+
+inline void put_u64(std::ostream& out, std::uint64_t v) {
+  out.write(reinterpret_cast<const char*>(&v), sizeof v);
+}
+inline void put_doubles(std::ostream& out, const double* p, std::size_t n) {
+  put_u64(out, n);
+  out.write(reinterpret_cast<const char*>(p), static_cast<std::streamsize>(n * sizeof(double)));
+}
+inline void put_string(std::ostream& out, const std::string& s) {
+  put_u64(out, s.size());
+  out.write(s.data(), static_cast<std::streamsize>(s.size()));
+}
+
+/// Reads a checkpoint's bytes with bounds checks; every failure names the file and the field.
+class CheckpointReader {
+ public:
+  CheckpointReader(std::string path, std::string bytes)
+      : path_(std::move(path)), bytes_(std::move(bytes)) {}
+
+  void take(void* dst, std::size_t n, const char* field) {
+    if (n > bytes_.size() - pos_)
+      throw Error(concat("checkpoint '", path_, "': truncated in field '", field, "' (needs ", n,
+                         " bytes at offset ", pos_, ", file has ", bytes_.size(), ")"));
+    std::memcpy(dst, bytes_.data() + pos_, n);
+    pos_ += n;
+  }
+  std::uint64_t u64(const char* field) {
+    std::uint64_t v = 0;
+    take(&v, sizeof v, field);
+    return v;
+  }
+  std::string string(const char* field) {
+    const std::uint64_t n = u64(field);
+    if (n > bytes_.size() - pos_)
+      throw Error(concat("checkpoint '", path_, "': field '", field, "' claims ", n,
+                         " bytes, only ", bytes_.size() - pos_, " remain"));
+    std::string s(bytes_.data() + pos_, static_cast<std::size_t>(n));
+    pos_ += static_cast<std::size_t>(n);
+    return s;
+  }
+  /// Reads a double array that must hold exactly `expected` finite values.
+  void doubles(double* dst, std::size_t expected, const char* field) {
+    const std::uint64_t n = u64(field);
+    if (n != expected)
+      throw Error(concat("checkpoint '", path_, "': field '", field, "' has ", n,
+                         " values, this run needs ", expected,
+                         " (a different mesh or element order?)"));
+    take(dst, expected * sizeof(double), field);
+    for (std::size_t i = 0; i < expected; ++i)
+      if (!std::isfinite(dst[i]))
+        throw Error(concat("checkpoint '", path_, "': field '", field, "' value ", i,
+                           " is not finite"));
+  }
+  void finish() const {
+    if (pos_ != bytes_.size())
+      throw Error(concat("checkpoint '", path_, "': ", bytes_.size() - pos_,
+                         " unexpected trailing bytes"));
+  }
+  const std::string& path() const { return path_; }
+
+ private:
+  std::string path_, bytes_;
+  std::size_t pos_ = 0;
+};
+
+}  // namespace detail
+
+/// Writes a checkpoint of `body` (geometry, stress, velocity, total displacement, plastic
+/// strains) and `info` to `path`, atomically: a run killed while writing leaves the previous
+/// checkpoint intact. The format is binary in the host's byte order (a restart on the same kind
+/// of machine, not an archive format). Throws Error if a value is not finite or on I/O failure.
+template <class Order, class Yield, class Backend>
+void write_checkpoint(const std::string& path, const IncrementalSolver<Order, Yield, Backend>& body,
+                      const CheckpointInfo& info) {
+  const auto& space = body.space();
+  const auto& state = body.state();
+  constexpr int SD = Order::stress_dofs, SN = Order::stress_nodes;
+  const std::size_t ne = static_cast<std::size_t>(space.num_elements());
+  if (!std::isfinite(info.time)) detail::throw_invalid("CheckpointInfo.time", info.time, "finite");
+  if (info.step < 0) detail::throw_invalid("CheckpointInfo.step", info.step, ">= 0");
+
+  // Gather into flat arrays first so that a non-finite value is found before anything is written.
+  const Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor> nodes = space.nodes;
+  std::vector<double> stress(ne * SD), plastic, equivalent;
+  for (std::size_t e = 0; e < ne; ++e)
+    Eigen::Map<Eigen::Matrix<double, SD, 1>>(stress.data() + e * SD) = state.stress[e];
+  const auto& ep = body.plastic_strain();
+  const auto& eq = body.equivalent_plastic_strain();
+  if (!ep.empty()) {
+    plastic.resize(ne * SD);
+    equivalent.resize(ne * SN);
+    for (std::size_t e = 0; e < ne; ++e) {
+      Eigen::Map<Eigen::Matrix<double, SD, 1>>(plastic.data() + e * SD) = ep[e];
+      Eigen::Map<Eigen::Matrix<double, SN, 1>>(equivalent.data() + e * SN) = eq[e];
+    }
+  }
+  auto finite = [](const double* p, std::size_t n) {
+    for (std::size_t i = 0; i < n; ++i)
+      if (!std::isfinite(p[i])) return false;
+    return true;
+  };
+  const Vector velocity = state.velocity.size() ? state.velocity : Vector::Zero(space.num_dofs());
+  if (!finite(nodes.data(), static_cast<std::size_t>(nodes.size())) ||
+      !finite(stress.data(), stress.size()) || !velocity.allFinite() ||
+      !body.displacement().allFinite() || !finite(plastic.data(), plastic.size()) ||
+      !finite(equivalent.data(), equivalent.size()))
+    throw Error(detail::concat("write_checkpoint '", path,
+                               "': the state has non-finite values; not written (the previous "
+                               "checkpoint is kept)"));
+
+  write_file_atomically(path, [&](std::ostream& out) {
+    out.write(detail::checkpoint_magic, sizeof detail::checkpoint_magic);
+    detail::put_u64(out, detail::checkpoint_version);
+    detail::put_string(out, info.fingerprint);
+    detail::put_u64(out, static_cast<std::uint64_t>(info.step));
+    out.write(reinterpret_cast<const char*>(&info.time), sizeof info.time);
+    detail::put_string(out, info.payload);
+    detail::put_u64(out, static_cast<std::uint64_t>(Order::displacement_nodes));
+    detail::put_u64(out, static_cast<std::uint64_t>(SD));
+    detail::put_doubles(out, nodes.data(), static_cast<std::size_t>(nodes.size()));
+    detail::put_doubles(out, stress.data(), stress.size());
+    detail::put_doubles(out, velocity.data(), static_cast<std::size_t>(velocity.size()));
+    detail::put_doubles(out, body.displacement().data(),
+                        static_cast<std::size_t>(body.displacement().size()));
+    detail::put_u64(out, ep.empty() ? 0 : 1);
+    if (!ep.empty()) {
+      detail::put_doubles(out, plastic.data(), plastic.size());
+      detail::put_doubles(out, equivalent.data(), equivalent.size());
+    }
+  });
+}
+
+/// Reads the checkpoint at `path` into `body`, which must have been set up exactly as the run
+/// that wrote it (same mesh, element order, material, boundary conditions and loads: those are
+/// not stored) and whose fingerprint is `fingerprint`. Returns the stored CheckpointInfo. Throws
+/// Error naming the file and the field on a missing, truncated, corrupted or foreign file or a
+/// fingerprint/size mismatch; `body` is changed only when the whole file has been validated.
+template <class Order, class Yield, class Backend>
+CheckpointInfo read_checkpoint(const std::string& path, const std::string& fingerprint,
+                               IncrementalSolver<Order, Yield, Backend>& body) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw Error(detail::concat("cannot open checkpoint '", path, "'"));
+  std::stringstream buffer;
+  buffer << in.rdbuf();
+  detail::CheckpointReader r(path, buffer.str());
+
+  char magic[sizeof detail::checkpoint_magic] = {};
+  r.take(magic, sizeof magic, "magic");
+  if (std::memcmp(magic, detail::checkpoint_magic, sizeof magic) != 0)
+    throw Error(detail::concat("'", path, "' is not a coneflow checkpoint"));
+  const std::uint64_t version = r.u64("version");
+  if (version != detail::checkpoint_version)
+    throw Error(detail::concat("checkpoint '", path, "': version ", version,
+                               ", this build reads version ", detail::checkpoint_version));
+  CheckpointInfo info;
+  info.fingerprint = r.string("fingerprint");
+  if (info.fingerprint != fingerprint)
+    throw Error(detail::concat("checkpoint '", path, "' was written by a different run set-up:\n  ",
+                               info.fingerprint, "\nthis run is:\n  ", fingerprint));
+  info.step = static_cast<std::int64_t>(r.u64("step"));
+  r.take(&info.time, sizeof info.time, "time");
+  if (!std::isfinite(info.time) || info.step < 0)
+    throw Error(detail::concat("checkpoint '", path, "': step ", info.step, " time ", info.time,
+                               " (need step >= 0, finite time)"));
+  info.payload = r.string("payload");
+
+  constexpr int SD = Order::stress_dofs, SN = Order::stress_nodes;
+  auto& space = body.space();
+  const std::size_t ne = static_cast<std::size_t>(space.num_elements());
+  const std::size_t nd = static_cast<std::size_t>(space.num_dofs());
+  if (r.u64("displacement nodes per element") != static_cast<std::uint64_t>(Order::displacement_nodes) ||
+      r.u64("stress dofs per element") != static_cast<std::uint64_t>(SD))
+    throw Error(detail::concat("checkpoint '", path, "': written for another element order"));
+  Eigen::Matrix<double, Eigen::Dynamic, 3, Eigen::RowMajor> nodes(space.num_nodes(), 3);
+  r.doubles(nodes.data(), static_cast<std::size_t>(nodes.size()), "nodes");
+  std::vector<double> stress(ne * SD);
+  r.doubles(stress.data(), stress.size(), "stress");
+  Vector velocity(static_cast<Index>(nd)), displacement(static_cast<Index>(nd));
+  r.doubles(velocity.data(), nd, "velocity");
+  r.doubles(displacement.data(), nd, "displacement");
+  std::vector<Eigen::Matrix<double, SD, 1>> plastic;
+  std::vector<Eigen::Matrix<double, SN, 1>> equivalent;
+  const std::uint64_t has_plastic = r.u64("plastic flag");
+  if (has_plastic > 1)
+    throw Error(detail::concat("checkpoint '", path, "': plastic flag ", has_plastic, " (0 or 1)"));
+  if (has_plastic) {
+    std::vector<double> p(ne * SD), q(ne * SN);
+    r.doubles(p.data(), p.size(), "plastic strain");
+    r.doubles(q.data(), q.size(), "equivalent plastic strain");
+    plastic.resize(ne);
+    equivalent.resize(ne);
+    for (std::size_t e = 0; e < ne; ++e) {
+      plastic[e] = Eigen::Map<const Eigen::Matrix<double, SD, 1>>(p.data() + e * SD);
+      equivalent[e] = Eigen::Map<const Eigen::Matrix<double, SN, 1>>(q.data() + e * SN);
+    }
+  }
+  r.finish();
+
+  // Everything validated: apply.
+  body.restore_history(std::move(displacement), std::move(plastic), std::move(equivalent));
+  space.nodes = nodes;
+  space.mesh.vertices = space.nodes.topRows(space.num_vertices());
+  auto& state = body.state();
+  for (std::size_t e = 0; e < ne; ++e)
+    state.stress[e] = Eigen::Map<const Eigen::Matrix<double, SD, 1>>(stress.data() + e * SD);
+  state.velocity = std::move(velocity);
+  return info;
+}
+
+}  // namespace coneflow
+// ---- end coneflow/io/checkpoint.hpp ----
 // ---- begin coneflow/io/pvd_writer.hpp ----
 /// @file
 /// ParaView .pvd collection of a time series of .vtu files, resumable after a restart.
@@ -8038,36 +8809,102 @@ class PvdWriter {
 // ---- begin coneflow/io/write_solid.hpp ----
 /// @file
 /// VTU output of a solid body advanced by IncrementalSolver: displacement, velocity, stress
-/// (nodal average and element mean), mean stress and sqrt(J2), on the current geometry.
+/// (nodal average and element mean), mean stress, sqrt(J2), plastic strain, equivalent plastic
+/// strain, yield utilisation and element quality, on the current geometry.
 
+#include <algorithm>
+#include <cmath>
 #include <string>
 #include <vector>
 
 
 namespace coneflow {
 
+/// Largest yield utilisation written to a VTU file [-]. Larger values (a stress beyond a cone's
+/// apex within the solver's tolerance, where the model's utilisation is +infinity) are written
+/// as this value, so that the file stays finite and a viewer's colour range stays usable; a
+/// converged step is <= 1 up to the solver tolerance for the rate-independent models.
+inline constexpr double kVtuUtilisationCap = 10.0;
+
+namespace detail {
+
+/// True when `material` has a strength at all: its utilisation of a compressed, sheared probe
+/// stress (mean -1 Pa, sigma_xy = 0.1 Pa) is finite. False for cones without rows (Elastic)
+/// and for a fluid without yield stress (Newtonian), whose utilisation is infinite for any shear.
+template <class Yield>
+bool has_yield_strength(const Yield& material) {
+  if constexpr (Yield::rows == 0) {
+    return false;
+  } else {
+    Eigen::Matrix<double, 6, 1> probe;
+    probe << -1, -1, -1, 0.1, 0, 0;
+    return std::isfinite(material.utilisation(probe));
+  }
+}
+
+}  // namespace detail
+
 /// Writes the current state of `body` to `path` (.vtu, atomically) on its current (displaced)
 /// mesh. P2 spaces are written as quadratic tetrahedra on all P2 nodes, P1 spaces as linear ones.
 ///
-/// Point data (one value per displacement node):
+/// Point data (one value per displacement node). Element fields are discontinuous (stress and
+/// plastic strain live on each element's stress nodes); a node's value is the element field
+/// evaluated at the node with the stress shape functions, in every element that holds the node,
+/// then combined over those elements (for viewing only: the solved field is the discontinuous one):
 ///  - "displacement [m]": total displacement since construction,
 ///  - "velocity [m/s]": the state's nodal velocity (zero in static analyses),
-///  - "stress [Pa]" (symmetric tensor): the discontinuous element stress evaluated at the node in
-///    every element that holds it, averaged over those elements (for viewing only: the field the
-///    step problem solves for is the discontinuous one);
+///  - "stress [Pa]" (symmetric tensor): averaged over the elements,
+///  - "plastic strain [-]" (symmetric tensor, tensor shears eps_xy): accumulated, averaged,
+///  - "equivalent plastic strain [-]": accumulated sum of sqrt(2/3 de:de), averaged,
+///  - "yield utilisation [-]": the material's utilisation(sigma) of the stress at the node, the
+///    largest over the elements (0 = no shear, 1 = on the yield surface; for DP sqrt(J2) /
+///    (k - alpha I1), for Mohr-Coulomb (l_max - l_min) / (2 c cos phi - (l_max + l_min) sin phi),
+///    for Bingham sqrt(J2(sigma)) / tau_y of the total stress, so > 1 where it flows);
 /// cell data (one value per element):
 ///  - "stress [Pa]": mean of the element's stress nodes (the element average of a linear field),
 ///  - "mean stress [Pa]": I1/3 of that mean (tension positive),
-///  - "sqrt(J2) [Pa]": of that mean.
-/// `encoding` picks ASCII or appended base64. Throws Error if a value is not finite (a diverged
-/// step should not be drawn as if it were a result) or the file cannot be written.
+///  - "sqrt(J2) [Pa]": of that mean,
+///  - "plastic strain [-]", "equivalent plastic strain [-]": means of the stress nodes' values,
+///  - "yield utilisation [-]": the largest of the stress nodes' utilisations (for the convex
+///    models the largest anywhere in the element, the stress being linear in it),
+///  - "min dihedral angle [deg]": element quality of the current geometry (mesh_quality.hpp).
+/// The utilisation fields are omitted for a material without strength (Elastic, Newtonian:
+/// detail::has_yield_strength) and capped at kVtuUtilisationCap. Plastic strains are zero until
+/// the first step (IncrementalSolver accumulates them from the yield cones' duals).
+/// `encoding` picks ASCII or appended base64. Throws Error if the body's arrays do not match its
+/// space (stress or plastic strain per element, velocity per dof), if a value is not finite (a
+/// diverged step should not be drawn as if it were a result) or the file cannot be written.
 template <class Order, class Yield, class Backend>
 void write_solid(const std::string& path, const IncrementalSolver<Order, Yield, Backend>& body,
                  VtuEncoding encoding = VtuEncoding::Base64Appended) {
+  using Voigt = Eigen::Matrix<double, 6, 1>;
   const auto& space = body.space();
   const auto& state = body.state();
+  const auto& material = body.material();
   constexpr int N = Order::displacement_nodes, SN = Order::stress_nodes;
   const Index nn = space.num_nodes(), ne = space.num_elements();
+  const auto une = static_cast<std::size_t>(ne);
+
+  if (state.stress.size() != une)
+    detail::throw_invalid("write_solid: stress elements", state.stress.size(),
+                          detail::concat(ne, " (the space's elements)"));
+  if (state.velocity.size() != 0 && state.velocity.size() != 3 * nn)
+    detail::throw_invalid("write_solid: velocity size", state.velocity.size(),
+                          detail::concat("0 or ", 3 * nn, " (3 per node)"));
+  if (body.displacement().size() != 3 * nn)
+    detail::throw_invalid("write_solid: displacement size", body.displacement().size(),
+                          detail::concat(3 * nn, " (3 per node)"));
+  const auto& plastic = body.plastic_strain();
+  const auto& equivalent = body.equivalent_plastic_strain();
+  const bool has_plastic = !plastic.empty();
+  if (has_plastic && (plastic.size() != une || equivalent.size() != une))
+    detail::throw_invalid("write_solid: plastic strain elements", plastic.size(),
+                          detail::concat("0 or ", ne, " (equal for both plastic fields)"));
+  const bool has_utilisation = detail::has_yield_strength(material);
+  auto utilisation = [&](const Voigt& s) {
+    const double u = material.utilisation(s);
+    return std::isnan(u) ? u : std::min(u, kVtuUtilisationCap);  // NaN reaches write_vtu's check
+  };
 
   VtuField u{"displacement [m]", VtuFieldKind::Vectors, {}};
   VtuField v{"velocity [m/s]", VtuFieldKind::Vectors, {}};
@@ -8077,41 +8914,103 @@ void write_solid(const std::string& path, const IncrementalSolver<Order, Yield, 
   else
     v.values.assign(static_cast<std::size_t>(3 * nn), 0.0);
 
-  // Nodal average of the discontinuous stress: evaluate each element's stress interpolation at
-  // its displacement nodes (vertices and, for P2, edge midpoints).
-  std::vector<double> nodal(static_cast<std::size_t>(6 * nn), 0.0);
-  std::vector<int> count(static_cast<std::size_t>(nn), 0);
+  const auto unn = static_cast<std::size_t>(nn);
+  std::vector<double> nodal(6 * unn, 0.0), nodal_ep(6 * unn, 0.0), nodal_eq(unn, 0.0);
+  std::vector<double> nodal_util(unn, 0.0);
+  std::vector<int> count(unn, 0);
   VtuField cell_stress{"stress [Pa]", VtuFieldKind::SymmetricTensors, {}};
   VtuField cell_mean{"mean stress [Pa]", VtuFieldKind::Scalars, {}};
   VtuField cell_j2{"sqrt(J2) [Pa]", VtuFieldKind::Scalars, {}};
-  cell_stress.values.reserve(static_cast<std::size_t>(6 * ne));
+  VtuField cell_ep{"plastic strain [-]", VtuFieldKind::SymmetricTensors, {}};
+  VtuField cell_eq{"equivalent plastic strain [-]", VtuFieldKind::Scalars, {}};
+  VtuField cell_util{"yield utilisation [-]", VtuFieldKind::Scalars, {}};
+  VtuField cell_quality{"min dihedral angle [deg]", VtuFieldKind::Scalars, {}};
+  cell_stress.values.reserve(6 * une);
+  cell_ep.values.reserve(6 * une);
   for (Index e = 0; e < ne; ++e) {
-    const auto& s = state.stress[static_cast<std::size_t>(e)];
-    const auto& nodes = space.elements[static_cast<std::size_t>(e)];
+    const auto ue = static_cast<std::size_t>(e);
+    const auto& s = state.stress[ue];
+    // Plastic strain with tensor shears (the solver keeps engineering shears), so that the
+    // VTK tensor is the strain tensor.
+    Eigen::Matrix<double, Order::stress_dofs, 1> ep =
+        Eigen::Matrix<double, Order::stress_dofs, 1>::Zero();
+    Eigen::Matrix<double, SN, 1> eq = Eigen::Matrix<double, SN, 1>::Zero();
+    if (has_plastic) {
+      ep = plastic[ue];
+      eq = equivalent[ue];
+      for (int k = 0; k < SN; ++k) ep.template segment<3>(6 * k + 3) *= 0.5;
+    }
+    const auto& nodes = space.elements[ue];
     for (int a = 0; a < N; ++a) {
       const auto w = Order::StressShape::values(Order::DisplacementShape::node(a));
-      Eigen::Matrix<double, 6, 1> sa = Eigen::Matrix<double, 6, 1>::Zero();
-      for (int k = 0; k < SN; ++k) sa += w[k] * s.template segment<6>(6 * k);
+      Voigt sa = Voigt::Zero(), epa = Voigt::Zero();
+      double eqa = 0;
+      for (int k = 0; k < SN; ++k) {
+        sa += w[k] * s.template segment<6>(6 * k);
+        epa += w[k] * ep.template segment<6>(6 * k);
+        eqa += w[k] * eq[k];
+      }
       const auto node = static_cast<std::size_t>(nodes[static_cast<std::size_t>(a)]);
-      for (int c = 0; c < 6; ++c) nodal[6 * node + static_cast<std::size_t>(c)] += sa[c];
+      for (std::size_t c = 0; c < 6; ++c) {
+        nodal[6 * node + c] += sa[static_cast<int>(c)];
+        nodal_ep[6 * node + c] += epa[static_cast<int>(c)];
+      }
+      nodal_eq[node] += eqa;
+      if (has_utilisation) {
+        const double ua = utilisation(sa);
+        nodal_util[node] = count[node] == 0 ? ua : std::max(nodal_util[node], ua);
+      }
       ++count[node];
     }
-    Eigen::Matrix<double, 6, 1> mean = Eigen::Matrix<double, 6, 1>::Zero();
-    for (int k = 0; k < SN; ++k) mean += s.template segment<6>(6 * k);
+    Voigt mean = Voigt::Zero(), ep_mean = Voigt::Zero();
+    double util = 0;
+    for (int k = 0; k < SN; ++k) {
+      mean += s.template segment<6>(6 * k);
+      ep_mean += ep.template segment<6>(6 * k);
+      if (has_utilisation) {
+        const double uk = utilisation(s.template segment<6>(6 * k));
+        util = k == 0 ? uk : std::max(util, uk);
+      }
+    }
     mean /= SN;
-    for (int c = 0; c < 6; ++c) cell_stress.values.push_back(mean[c]);
+    ep_mean /= SN;
+    for (int c = 0; c < 6; ++c) {
+      cell_stress.values.push_back(mean[c]);
+      cell_ep.values.push_back(ep_mean[c]);
+    }
     cell_mean.values.push_back(stress_i1(mean) / 3);
     cell_j2.values.push_back(std::sqrt(stress_j2(mean)));
+    cell_eq.values.push_back(eq.mean());
+    cell_util.values.push_back(util);
+    const auto x = space.element_vertices(e);
+    const auto angles = dihedral_angles(x.row(0).transpose(), x.row(1).transpose(),
+                                        x.row(2).transpose(), x.row(3).transpose());
+    cell_quality.values.push_back(*std::min_element(angles.begin(), angles.end()));
   }
-  for (std::size_t a = 0; a < count.size(); ++a)
-    if (count[a] > 0)
-      for (std::size_t c = 0; c < 6; ++c) nodal[6 * a + c] /= count[a];
-  VtuField point_stress{"stress [Pa]", VtuFieldKind::SymmetricTensors, std::move(nodal)};
+  for (std::size_t a = 0; a < unn; ++a)
+    if (count[a] > 0) {
+      for (std::size_t c = 0; c < 6; ++c) {
+        nodal[6 * a + c] /= count[a];
+        nodal_ep[6 * a + c] /= count[a];
+      }
+      nodal_eq[a] /= count[a];
+    }
+  std::vector<VtuField> points{
+      u, v,
+      VtuField{"stress [Pa]", VtuFieldKind::SymmetricTensors, std::move(nodal)},
+      VtuField{"plastic strain [-]", VtuFieldKind::SymmetricTensors, std::move(nodal_ep)},
+      VtuField{"equivalent plastic strain [-]", VtuFieldKind::Scalars, std::move(nodal_eq)}};
+  std::vector<VtuField> cells{cell_stress, cell_mean, cell_j2, cell_ep, cell_eq};
+  if (has_utilisation) {
+    points.push_back(VtuField{"yield utilisation [-]", VtuFieldKind::Scalars, std::move(nodal_util)});
+    cells.push_back(std::move(cell_util));
+  }
+  cells.push_back(std::move(cell_quality));
 
   VtuOptions options;
   options.quadratic = N == 10;
   options.encoding = encoding;
-  write_vtu(path, space.mesh, {u, v, point_stress}, {cell_stress, cell_mean, cell_j2}, options);
+  write_vtu(path, space.mesh, points, cells, options);
 }
 
 }  // namespace coneflow
