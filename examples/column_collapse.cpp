@@ -4,7 +4,8 @@
 //
 //   column_collapse [--elements N] [--steps K] [--dt S] [--cohesion PA] [--phi DEG] [--psi DEG]
 //                   [--fit paper|plane-strain] [--k0 jaky|elastic]
-//                   [--out DIR] [--checkpoint-every N] [--resume] [--min-dihedral DEG] [--quiet] [--verbose]
+//                   [--out DIR] [--checkpoint-every N] [--resume] [--min-dihedral DEG] [--quiet]
+//                   [--verbose] [--kkt condensed|generic]
 //
 // What it is and is not: the paper's PFEM re-identifies the domain (alpha shape) and remeshes
 // every step, so it can follow the flow to its final runout. The remeshing layer (pfem/) is not
@@ -64,7 +65,7 @@ const char* const usage =
     "usage: column_collapse [--elements N] [--steps K] [--dt S] [--cohesion PA] [--phi DEG]\n"
     "                       [--psi DEG] [--fit paper|plane-strain]\n"
     "                       [--k0 jaky|elastic] [--out DIR] [--checkpoint-every N] [--resume]\n"
-    "                       [--min-dihedral DEG] [--quiet] [--verbose]";
+    "                       [--min-dihedral DEG] [--quiet] [--verbose] [--kkt condensed|generic]";
 
 struct Options {
   int elements = 864;
@@ -80,6 +81,7 @@ struct Options {
   double min_dihedral = 3;
   bool quiet = false;
   bool verbose = false;  // the interior-point method's iteration log
+  std::string kkt = "condensed";  // Newton-system solver: condensed (default) or generic
 
   /// The physics of the run: a checkpoint is only resumed by a run with the same fingerprint
   /// (the step count, output directory and checkpoint interval may differ).
@@ -135,12 +137,15 @@ Options parse(int argc, char** argv) {
     else if (arg == "--min-dihedral") o.min_dihedral = parse_number(arg, value(), 0, 60);
     else if (arg == "--quiet") o.quiet = true;
     else if (arg == "--verbose") o.verbose = true;
+    else if (arg == "--kkt") o.kkt = value();
     else if (arg == "--help" || arg == "-h") throw UsageError("");
     else throw UsageError(detail::concat("unknown argument '", arg, "'"));
   }
   // Two fits only: each is a separate instantiation of the whole solver (compile time).
   if (o.fit != "paper" && o.fit != "plane-strain")
     throw UsageError(detail::concat("--fit = '", o.fit, "': expected paper or plane-strain"));
+  if (o.kkt != "condensed" && o.kkt != "generic")
+    throw UsageError(detail::concat("--kkt = '", o.kkt, "': expected condensed or generic"));
   if (o.k0 != "jaky" && o.k0 != "elastic")
     throw UsageError(detail::concat("--k0 = '", o.k0, "': expected jaky or elastic"));
   if (o.psi_deg > o.phi_deg)
@@ -344,6 +349,7 @@ int run(const Options& o) {
     Timer t;
     Settings ipm;
     ipm.verbose = o.verbose;
+    ipm.kkt_method = o.kkt == "generic" ? KktMethod::Generic : KktMethod::Condensed;
     const StepReport rep = body.step(settings, 1, ipm);
     StepRecord r = measure(body, crest);
     r.step = k;
@@ -363,9 +369,10 @@ int run(const Options& o) {
     report(detail::concat("running: step ", k, " of ", o.steps));
     if (!o.quiet)
       std::printf("step %4ld  t = %.3f s  %-14s %2d it  %6.2f s  front x = %.4f m  crest drop = "
-                  "%.4f m  max eq. plastic = %.4f  min dihedral = %.1f deg\n",
+                  "%.4f m  max eq. plastic = %.4f  min dihedral = %.1f deg%s\n",
                   k, r.time, r.status.c_str(), r.iterations, r.wall_s, r.front_x, r.crest_drop,
-                  r.max_eq_plastic, r.min_dihedral);
+                  r.max_eq_plastic, r.min_dihedral,
+                  rep.generic_retries ? "  (condensed KKT stalled: solved by the generic path)" : "");
     std::fflush(stdout);
     if (r.min_dihedral < o.min_dihedral) {
       if (k % o.checkpoint_every != 0 && k != o.steps) save(k);

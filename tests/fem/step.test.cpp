@@ -313,3 +313,55 @@ TEST_CASE("End-moment cantilever bent to a quarter circle follows the arc (midpo
   CHECK(std::abs(mid_10 - mid_20) <= 0.01);
   CHECK(start_10 >= 0.2);
 }
+
+namespace {
+
+// A LinearBackend whose numeric factorisation always fails: the condensed path cannot finish
+// any solve, which is how IncrementalSolver's fall-back to the generic path is exercised here
+// (the real case, a cohesionless soil's apex cones, needs a large mesh).
+struct FailingBackend {
+  static constexpr const char* name = "failing";
+  void analyze_pattern(const SparseMatrix&) {}
+  bool factorize(const SparseMatrix&) { return false; }
+  void solve_in_place(Vector&) const {}
+};
+
+template <class Backend>
+IncrementalSolver<P2P1, Elastic, Backend> gravity_bar() {
+  IncrementalSolver<P2P1, Elastic, Backend> body(
+      make_fe_space<P2P1>(box_mesh(Eigen::Vector3d(0, 0, 0), Eigen::Vector3d(2, 0.5, 0.5), 4, 1, 1)),
+      Elastic(1e7, 0.3), 2000);
+  add_clamp(body.dirichlet(), body.space(), 0, 0.0);
+  body.set_body_force(Eigen::Vector3d(0, 0, -2000 * 9.81));
+  return body;
+}
+
+}  // namespace
+
+TEST_CASE("A step the condensed path cannot finish is repeated with the generic path") {
+  StepSettings step;
+  step.dt = 0.01;
+  auto reference = gravity_bar<backend::Default>();
+  auto failing = gravity_bar<FailingBackend>();
+  const StepReport r = reference.step(step);
+  const StepReport f = failing.step(step);
+  INFO(r.info.brief_report());
+  INFO(f.info.brief_report());
+  REQUIRE(r.advanced);
+  CHECK(r.generic_retries == 0);
+  REQUIRE(f.advanced);
+  CHECK(f.generic_retries == 1);
+  CHECK(f.info.status == Status::Solved);
+  // Two interior-point solves of the same problem to relative residuals <= 1e-8.
+  CHECK((f.displacement_increment - r.displacement_increment).norm() <=
+        1e-6 * r.displacement_increment.norm());
+  CHECK(r.displacement_increment.norm() > 0);
+  // Asking for the generic path directly: no retry (and the same answer).
+  Settings generic;
+  generic.kkt_method = KktMethod::Generic;
+  auto direct = gravity_bar<FailingBackend>();
+  const StepReport d = direct.step(step, 1, generic);
+  CHECK(d.generic_retries == 0);
+  CHECK((d.displacement_increment - f.displacement_increment).norm() <=
+        1e-12 * f.displacement_increment.norm());
+}
