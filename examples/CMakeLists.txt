@@ -1,4 +1,5 @@
-# Every examples/<name>.cpp is one program.
+# Every examples/<name>.cpp is one program. examples/support/*.hpp: helpers shared by the examples
+# and bench/ (not part of the library), included as "support/<name>.hpp".
 #
 # An example also runs as CTest(s) when examples/<name>.args exists: each non-empty line that does
 # not start with '#' is one test, example_<name>[_<k>], run from the repository root with those
@@ -10,6 +11,7 @@ foreach(source ${sources})
   get_filename_component(name ${source} NAME_WE)
   add_executable(${name} ${source})
   coneflow_program(${name})
+  target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 
   set(args_file ${CMAKE_CURRENT_SOURCE_DIR}/${name}.args)
   if(CONEFLOW_BUILD_TESTS AND EXISTS ${args_file})

@@ -42,24 +42,23 @@
 #include <vector>
 
 #include "coneflow/core/timer.hpp"
-#include "coneflow/fem/dirichlet.hpp"
 #include "coneflow/fem/incremental_solver.hpp"
 #include "coneflow/io/atomic_file.hpp"
 #include "coneflow/io/checkpoint.hpp"
 #include "coneflow/io/pvd_writer.hpp"
 #include "coneflow/io/write_solid.hpp"
 #include "coneflow/material/drucker_prager.hpp"
-#include "coneflow/mesh/box.hpp"
 #include "coneflow/mesh/mesh_quality.hpp"
+#include "support/soil_column.hpp"
 
 namespace {
 
 using namespace coneflow;
 
+using namespace coneflow::examples;
+using namespace coneflow::examples::soil_column;
+
 constexpr double kPi = 3.14159265358979323846;
-constexpr double kLength = 4.0, kWidth = 0.5, kHeight = 2.0;  // [m]
-constexpr double kDensity = 1850, kGravity = 9.81;             // [kg/m^3], [m/s^2]
-constexpr double kYoung = 1.8e6, kPoisson = 0.3;               // [Pa], [-]
 
 const char* const usage =
     "usage: column_collapse [--elements N] [--steps K] [--dt S] [--cohesion PA] [--phi DEG]\n"
@@ -156,26 +155,6 @@ Options parse(int argc, char** argv) {
   return o;
 }
 
-// Box cells nearest to `target` tetrahedra with a cell aspect ratio of at most 2.
-std::array<Index, 3> column_cells(int target) {
-  std::array<Index, 3> best{1, 1, 1};
-  double best_err = 1e300, best_aspect = 1e300;
-  for (Index ny = 1; ny <= 16; ++ny)
-    for (Index nz = 1; nz <= 64; ++nz)
-      for (Index nx = 1; nx <= 128; ++nx) {
-        const double h[3] = {kLength / nx, kWidth / ny, kHeight / nz};
-        const double aspect = std::max({h[0], h[1], h[2]}) / std::min({h[0], h[1], h[2]});
-        if (aspect > 2.0 + 1e-12) continue;
-        const double err = std::abs(6.0 * nx * ny * nz - target);
-        if (err < best_err || (err == best_err && aspect < best_aspect)) {
-          best = {nx, ny, nz};
-          best_err = err;
-          best_aspect = aspect;
-        }
-      }
-  return best;
-}
-
 /// One row of the run's history (history.csv and the checkpoint's payload).
 struct StepRecord {
   long step = 0;
@@ -240,28 +219,11 @@ int run(const Options& o) {
   const auto cells = column_cells(o.elements);
   const double phi = o.phi_deg * kPi / 180, psi = o.psi_deg * kPi / 180;
   using Body = IncrementalSolver<P2P1, DruckerPrager<Fit>>;
-  Body body(make_fe_space<P2P1>(box_mesh(Eigen::Vector3d(0, 0, 0),
-                                         Eigen::Vector3d(kLength, kWidth, kHeight), cells[0],
-                                         cells[1], cells[2])),
-            DruckerPrager<Fit>(kYoung, kPoisson, o.cohesion, phi, psi), kDensity);
-  auto& bc = body.dirichlet();
-  add_clamp(bc, body.space(), 0, 0.0);
-  add_clamp(bc, body.space(), 2, 0.0);
-  add_roller(bc, body.space(), 1, 0.0);
-  add_roller(bc, body.space(), 1, kWidth);
-  body.set_body_force(Eigen::Vector3d(0, 0, -kDensity * kGravity));
-
+  Body body(column_space<P2P1>(cells), DruckerPrager<Fit>(kYoung, kPoisson, o.cohesion, phi, psi),
+            kDensity);
+  set_up_column(body);
   const double k0 = o.k0 == "jaky" ? 1 - std::sin(phi) : kPoisson / (1 - kPoisson);
-  for (Index e = 0; e < body.space().num_elements(); ++e) {
-    const auto xv = body.space().element_vertices(e);
-    auto& s = body.state().stress[static_cast<std::size_t>(e)];
-    s.setZero();
-    for (int v = 0; v < P2P1::stress_nodes; ++v) {
-      const double szz = -kDensity * kGravity * (kHeight - xv(v, 2));
-      s[6 * v + 0] = s[6 * v + 1] = k0 * szz;
-      s[6 * v + 2] = szz;
-    }
-  }
+  set_geostatic_stress(body, k0);
   // The free top corner of the face on y = 0 (x = 4, z = 2): its settlement tells how much of
   // the column has failed.
   Index crest = 0;
@@ -302,7 +264,7 @@ int run(const Options& o) {
 
   std::printf("soil column 4 x 0.5 x 2 m, %d tetrahedra (%d x %d x %d cells, P2P1, %d dofs), "
               "DP %s c = %g Pa, phi = %g, psi = %g, dt = %g s, K0 = %.4f\n",
-              static_cast<int>(body.space().num_elements()), cells[0], cells[1], cells[2],
+              static_cast<int>(body.space().num_elements()), cells.nx, cells.ny, cells.nz,
               static_cast<int>(body.space().num_dofs()), o.fit.c_str(), o.cohesion, o.phi_deg,
               o.psi_deg, o.dt, k0);
 
