@@ -447,3 +447,148 @@ TEST_CASE("supernodal on the BLAS matches the Eigen kernels") {
   CHECK(std::string(coneflow::backend::SupernodalBlas::name) == "supernodal-blas");
 }
 #endif
+
+namespace {
+
+/// P2-like stiffness: 27-node (quadratic) hexahedra on a cells^3 grid, 3 dofs per node, so each
+/// node couples to the 5^3 - 1 neighbours of a quadratic element patch like a P2 tetrahedral
+/// stiffness does. Per element K_e = B'B + 1e-2 I with B a random 75x81 matrix (rank deficient by
+/// 6 like a stiffness without its rigid modes): SPD, ill-conditioned the way FEM matrices are.
+SparseMatrix assembled_q2_grid_lower(Index cells, unsigned seed) {
+  std::mt19937 rng(seed);
+  std::normal_distribution<double> g(0.0, 1.0);
+  const Index m = 2 * cells + 1;  // nodes per direction
+  const Index n = 3 * m * m * m;
+  std::vector<Triplet> t;
+  Eigen::Matrix<double, 75, 81> b;
+  for (Index z = 0; z < cells; ++z)
+    for (Index y = 0; y < cells; ++y)
+      for (Index x = 0; x < cells; ++x) {
+        Index dofs[81];
+        int k = 0;
+        for (Index c = 0; c < 27; ++c) {
+          const Index node = ((2 * z + c / 9) * m + (2 * y + (c / 3) % 3)) * m + 2 * x + c % 3;
+          for (Index d = 0; d < 3; ++d) dofs[k++] = 3 * node + d;
+        }
+        for (Index i = 0; i < 75; ++i)
+          for (Index j = 0; j < 81; ++j) b(i, j) = g(rng);
+        const Eigen::Matrix<double, 81, 81> ke =
+            b.transpose() * b + 1e-2 * Eigen::Matrix<double, 81, 81>::Identity();
+        for (Index j = 0; j < 81; ++j)
+          for (Index i = 0; i < 81; ++i)
+            if (dofs[i] >= dofs[j]) t.emplace_back(dofs[i], dofs[j], ke(i, j));
+      }
+  SparseMatrix a(n, n);
+  a.setFromTriplets(t.begin(), t.end());
+  return a;
+}
+
+/// Block-diagonal lower triangle diag(a, b) (a disconnected pattern: a forest of two trees).
+SparseMatrix block_diagonal_lower(const SparseMatrix& a, const SparseMatrix& b) {
+  std::vector<Triplet> t;
+  for (Index j = 0; j < a.outerSize(); ++j)
+    for (SparseMatrix::InnerIterator it(a, j); it; ++it) t.emplace_back(it.row(), j, it.value());
+  const Index off = static_cast<Index>(a.rows());
+  for (Index j = 0; j < b.outerSize(); ++j)
+    for (SparseMatrix::InnerIterator it(b, j); it; ++it)
+      t.emplace_back(off + it.row(), off + j, it.value());
+  SparseMatrix c(off + b.rows(), off + b.cols());
+  c.setFromTriplets(t.begin(), t.end());
+  return c;
+}
+
+}  // namespace
+
+// Tree-level parallelism (issue 5): analyze_pattern at 2 threads splits the supernodal tree into
+// independent subtrees (OpenMP tasks) and top separators; factorize must then give the factor of
+// the serial postorder. Each supernode does the same arithmetic in the same order on any thread,
+// so the factor differs from the serial one only where a big kernel is split over the threads
+// (threshold 0 forces that everywhere: the taskloop path inside the tree tasks), by rounding:
+// 1e-12 relative in the Frobenius norm is ~1e4 ulps of margin against an O(1) race or a missing
+// update. Residual bound 1e-12: backward stability gives ||A x - b|| <~ c n eps ||A|| ||x||; with
+// b = A x_true for a random x_true, ||b|| ~ ||A||_F ||x|| / sqrt(n) on these matrices, so the
+// bound is ~1e-13 for n ~ 4e3-6e3 (measured ~1e-15-1e-14), and a wrong entry of L gives O(1).
+TEST_CASE("supernodal tree-parallel factorisation equals the serial one") {
+#ifdef _OPENMP
+  const int saved = omp_get_max_threads();
+  struct Case {
+    std::string name;
+    SparseMatrix a;
+    bool expect_split;  // big enough for the schedule to split the tree at 2 threads
+  };
+  const SparseMatrix q2 = assembled_q2_grid_lower(5, 91);  // 3993 dofs
+  std::vector<Case> cases;
+  cases.push_back({"P2-like 3D stiffness (Q2 hexahedra, 5^3 cells)", q2, true});
+  cases.push_back({"disconnected: two P2-like stiffness blocks",
+                   block_diagonal_lower(assembled_q2_grid_lower(4, 92), assembled_q2_grid_lower(3, 93)),
+                   true});
+  cases.push_back({"disconnected components (random, chain, isolated)",
+                   dominant_lower(disconnected_pattern(94), 930), false});
+  for (const Case& c : cases) {
+    CAPTURE(c.name);
+    const Vector b = multiply(c.a, random_vector(static_cast<Index>(c.a.rows()), 95));
+    for (double threshold : {5e7, 0.0}) {
+      CAPTURE(threshold);
+      SparseMatrix l[2];
+      for (int t = 1; t <= 2; ++t) {
+        CAPTURE(t);
+        omp_set_num_threads(t);
+        coneflow::backend::Supernodal backend;
+        backend.set_parallel_threshold(threshold);
+        backend.analyze_pattern(c.a);
+        if (t == 1) CHECK(backend.subtree_tasks() == 1);
+        if (t == 2 && c.expect_split) {
+          CHECK(backend.subtree_tasks() >= 4);  // at least 2 subtrees per thread
+          CHECK(backend.top_supernodes() >= 1);
+        }
+        REQUIRE(backend.factorize(c.a));
+        Vector x = b;
+        backend.solve_in_place(x);
+        const double residual = (multiply(c.a, x) - b).norm() / b.norm();
+        MESSAGE(c.name, ", ", t, " thread(s), threshold ", threshold, ": residual ", residual,
+                ", subtrees ", backend.subtree_tasks(), ", top supernodes ", backend.top_supernodes());
+        CHECK(residual <= 1e-12);
+        l[t - 1] = backend.factor_l();
+        // refactorisation with new values on the same schedule (counters reset, stacks reused)
+        REQUIRE(backend.factorize(c.a));
+        CHECK((backend.factor_l() - l[t - 1]).norm() == 0.0);
+      }
+      omp_set_num_threads(saved);
+      const double diff = (l[1] - l[0]).norm(), ref = l[0].norm();
+      MESSAGE(c.name, ", threshold ", threshold, ": |L(2) - L(1)| / |L(1)| = ", diff / ref);
+      CHECK(diff <= 1e-12 * ref);
+    }
+  }
+  omp_set_num_threads(saved);
+#else
+  MESSAGE("built without OpenMP: one thread only");
+#endif
+}
+
+// A matrix that is not positive definite must be reported from inside the tree tasks too (a
+// failing subtree or top separator stops the others), and the backend must recover afterwards.
+TEST_CASE("supernodal tree-parallel factorisation reports indefinite matrices") {
+#ifdef _OPENMP
+  const int saved = omp_get_max_threads();
+  omp_set_num_threads(2);
+  const SparseMatrix good = assembled_q2_grid_lower(4, 96);
+  coneflow::backend::Supernodal backend;
+  backend.analyze_pattern(good);
+  REQUIRE(backend.subtree_tasks() > 1);
+  const std::vector<Index>& perm = backend.permutation();
+  // e_k' A e_k < 0 for the first, a middle and the last column of the factor: a leaf subtree,
+  // somewhere inside, and the root separator.
+  for (Index k : {Index{0}, static_cast<Index>(good.rows() / 2), static_cast<Index>(good.rows() - 1)}) {
+    CAPTURE(k);
+    SparseMatrix bad = good;
+    bad.coeffRef(perm[k], perm[k]) = -1.0;
+    CHECK_FALSE(backend.factorize(bad));
+    CHECK_FALSE(backend.ok());
+  }
+  REQUIRE(backend.factorize(good));
+  CHECK(relative_residual(backend, good, 97) <= 1e-12);  // as in the test above
+  omp_set_num_threads(saved);
+#else
+  MESSAGE("built without OpenMP: one thread only");
+#endif
+}

@@ -6,8 +6,10 @@
 #include <Eigen/Cholesky>
 #include <Eigen/Core>
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <numeric>
 #include <type_traits>
@@ -32,10 +34,15 @@ namespace backend {
 /// amalgamation (CHOLMOD's rule: merge a child into its parent while the merged block has at most
 /// 4 columns, or <= 16 columns and < 80% explicit zeros, <= 48 and < 10%, or < 5% zeros), row
 /// structure per supernode, the maps that scatter A and the children's update matrices, and the
-/// peak size of the update-matrix stack. factorize: per supernode in postorder, assemble A's
-/// columns and the children's update matrices (extend-add), dense LL' of the diagonal block,
-/// triangular solve of the rows below, rank update of the new update matrix; no allocation.
-/// solve_in_place: forward and backward substitution by supernodes.
+/// tree schedule for the OpenMP threads and the update-matrix storage. factorize: per supernode,
+/// assemble A's columns and the children's update matrices (extend-add), dense LL' of the
+/// diagonal block, triangular solve of the rows below, rank update of the new update matrix; no
+/// allocation. With more than one thread at analyze_pattern, the supernodal tree is split into
+/// independent subtrees (each an OpenMP task on its own update-matrix stack, in postorder) and
+/// the top separators above them (each with its own update-matrix slot, run when its last child
+/// finishes; their big dense kernels are split over the idle threads by taskloops). The factor
+/// is the serial one up to the rounding of the split kernels. solve_in_place: forward and
+/// backward substitution by supernodes.
 ///
 /// Takes the lower triangle (diagonal included) of an SPD matrix in CSC form (n x n).
 /// Kernels: EigenKernels (default) or BlasKernels (the process's BLAS/LAPACK, linalg/blas_kernels.hpp).
@@ -198,7 +205,6 @@ class BasicSupernodal {
     lx_ptr_.assign(static_cast<std::size_t>(ns) + 1, 0);
     amap_.resize(src.size());
     asrc_ = src;
-    std::int64_t stack_top = 0, stack_peak = 0;
     std::size_t max_below = 0;
     for (Index s = 0; s < ns; ++s) {
       const Index first = sn_start_[s], w = sn_start_[s + 1] - first;
@@ -218,25 +224,16 @@ class BasicSupernodal {
         for (Index k = ptr[j]; k < ptr[j + 1]; ++k)
           amap_[k] = static_cast<std::int64_t>(j - first) * r + pos[idx[k]];
       lx_ptr_[s + 1] = lx_ptr_[s] + static_cast<std::int64_t>(r) * w;
-      // update-matrix stack: children on top are consumed, the new one is built beyond them
-      std::int64_t children = 0;
-      for (Index c = child_ptr_[s]; c < child_ptr_[s + 1]; ++c) {
-        const std::int64_t m = rows_ptr_[child_[c] + 1] - rows_ptr_[child_[c]] -
-                               (sn_start_[child_[c] + 1] - sn_start_[child_[c]]);
-        children += m * m;
-      }
-      const std::int64_t m = r - w;
-      stack_peak = std::max(stack_peak, stack_top + m * m);
-      stack_top = stack_top - children + m * m;
       max_below = std::max(max_below, static_cast<std::size_t>(r));
     }
     a_ptr_.assign(static_cast<std::size_t>(ns) + 1, 0);
     for (Index s = 0; s <= ns; ++s) a_ptr_[s] = ptr[sn_start_[s]];
+    // 7. Tree schedule and update-matrix storage (sized here: factorize allocates nothing).
+    const std::int64_t update_entries = schedule_tree(max_threads());
     // Uninitialised on purpose: factorize writes every entry before reading it, and zero-filling
     // here would touch (page-fault) hundreds of MB twice.
     lx_.reset(new double[static_cast<std::size_t>(lx_ptr_[ns])]);
-    stack_.reset(new double[static_cast<std::size_t>(stack_peak)]);
-    u_pos_.assign(static_cast<std::size_t>(ns), 0);
+    stack_.reset(new double[static_cast<std::size_t>(std::max<std::int64_t>(update_entries, 1))]);
     max_rows_ = static_cast<Index>(max_below);
     nnz_l_ = 0;
     flops_ = 0.0;
@@ -270,47 +267,39 @@ class BasicSupernodal {
       throw Error("backend::Supernodal::factorize: the sparsity pattern differs from the one "
                   "given to analyze_pattern (call analyze_pattern again)");
     const double* values = lower.valuePtr();
-    using Map = Eigen::Map<Matrix, 0, Eigen::OuterStride<>>;
-    std::int64_t top = 0;
-    for (Index s = 0; s < ns_; ++s) {
-      const Index w = sn_start_[s + 1] - sn_start_[s];
-      const Index r = rows_ptr_[s + 1] - rows_ptr_[s];
-      const Index m = r - w;
-      double* panel = lx_.get() + lx_ptr_[s];
-      std::fill(panel, panel + static_cast<std::ptrdiff_t>(r) * w, 0.0);
-      for (Index k = a_ptr_[s]; k < a_ptr_[s + 1]; ++k) panel[amap_[k]] += values[asrc_[k]];
-      // children's update matrices sit on top of the stack, in order; ours goes beyond them
-      std::int64_t base = top;
-      for (Index c = child_ptr_[s]; c < child_ptr_[s + 1]; ++c) {
-        const Index ch = child_[c];
-        base = std::min(base, u_pos_[ch]);
-      }
-      double* u = stack_.get() + top;
-      // One contiguous fill of the whole m x m block: zeroing and moving only the lower
-      // triangle (the part that is used) column by column was not faster in an A/B run at 20k
-      // elements (1.03-1.35x slower, noisy), so the simple form stays.
-      std::fill(u, u + static_cast<std::ptrdiff_t>(m) * m, 0.0);
-      for (Index c = child_ptr_[s]; c < child_ptr_[s + 1]; ++c)
-        extend_add(child_[c], w, r, panel, u);
-      Map f(panel, r, w, Eigen::OuterStride<>(r));
-      Block diag = f.topRows(w);
-      if (!dense_llt(diag)) return false;
-      for (Index k = 0; k < w; ++k)
-        if (!(panel[static_cast<std::ptrdiff_t>(k) * r + k] > 0.0) ||
-            !std::isfinite(panel[static_cast<std::ptrdiff_t>(k) * r + k]))
-          return false;
-      if (m > 0) {
-        Block below = f.bottomRows(m);
-        solve_right_lower_transpose(diag, below);
-        Map um(u, m, m, Eigen::OuterStride<>(m));
-        Block ub = um;
-        lower_rank_update(ub, below);
-        if (base != top)
-          std::copy(u, u + static_cast<std::ptrdiff_t>(m) * m, stack_.get() + base);
-      }
-      u_pos_[s] = base;
-      top = base + static_cast<std::int64_t>(m) * m;
+    if (top_nodes_.empty() && tasks_.size() == 1) {
+      // One subtree (one thread at analyze_pattern): the serial postorder, no parallel region,
+      // so the big kernels are still split over the threads.
+      ok_ = factor_range(tasks_[0], values);
+      return ok_;
     }
+    // Subtrees are independent tasks; a separator (top node) runs, in the task of whichever of
+    // its children finishes last, once its children counter reaches zero. Every node does the
+    // same arithmetic in the same order (children's updates added in ascending order) whatever
+    // thread runs it, so the factor depends on the schedule only through the split kernels.
+    for (Index s : top_nodes_)
+      pending_[s].store(child_ptr_[s + 1] - child_ptr_[s], std::memory_order_relaxed);
+    std::atomic<bool> failed{false};
+#ifdef _OPENMP
+#pragma omp parallel
+#pragma omp single
+#endif
+    {
+      for (std::size_t t = 0; t < tasks_.size(); ++t) {
+#ifdef _OPENMP
+#pragma omp task firstprivate(t) shared(failed, values)
+#endif
+        {
+          if (!failed.load(std::memory_order_relaxed)) {
+            if (factor_range(tasks_[t], values))
+              climb(tasks_[t].last, values, failed);
+            else
+              failed.store(true);
+          }
+        }
+      }
+    }
+    if (failed.load()) return false;
     ok_ = true;
     return true;
   }
@@ -366,6 +355,32 @@ class BasicSupernodal {
   Index supernodes() const { return ns_; }
   /// The fill-reducing permutation used, perm[new] = old (after postordering).
   const std::vector<Index>& permutation() const { return perm_; }
+  /// Independent subtrees that factorize runs as OpenMP tasks (1 when analyze_pattern saw one
+  /// thread: the serial postorder). Chosen in analyze_pattern for omp_get_max_threads() threads.
+  std::size_t subtree_tasks() const { return tasks_.size(); }
+  /// Supernodes above the subtrees (the top separators), factored once their children are done.
+  std::size_t top_supernodes() const { return top_nodes_.size(); }
+  /// Doubles held for update matrices (per-subtree stacks plus one slot per top supernode).
+  std::int64_t update_storage() const { return update_entries_; }
+
+  /// The factor L of P A P' (P = permutation()), n x n lower triangular with the explicit zeros of
+  /// relaxed supernodes; requires ok(). Allocates: for tests and inspection, not the IPM loop.
+  SparseMatrix factor_l() const {
+    if (!ok_) throw Error("backend::Supernodal::factor_l: no successful factorisation");
+    std::vector<Triplet> t;
+    t.reserve(static_cast<std::size_t>(lx_ptr_[ns_]));
+    for (Index s = 0; s < ns_; ++s) {
+      const Index first = sn_start_[s], w = sn_start_[s + 1] - first;
+      const Index r = rows_ptr_[s + 1] - rows_ptr_[s];
+      const double* panel = lx_.get() + lx_ptr_[s];
+      for (Index k = 0; k < w; ++k)
+        for (Index i = k; i < r; ++i)
+          t.emplace_back(rows_[rows_ptr_[s] + i], first + k, panel[static_cast<std::ptrdiff_t>(k) * r + i]);
+    }
+    SparseMatrix l(n_, n_);
+    l.setFromTriplets(t.begin(), t.end());
+    return l;
+  }
 
  private:
   void check_permutation(const std::vector<Index>& p) const {
@@ -512,12 +527,199 @@ class BasicSupernodal {
 
   using Block = Eigen::Ref<Matrix, 0, Eigen::OuterStride<>>;
 
+  /// A subtree of the supernodal tree: supernodes [first, last] (contiguous in postorder, last is
+  /// its root), factored serially on its own update-matrix stack starting at stack_[base].
+  struct SubtreeTask {
+    Index first, last;
+    std::int64_t base;
+    double work;
+  };
+
+  static int max_threads() {
+#ifdef _OPENMP
+    return omp_get_max_threads();
+#else
+    return 1;
+#endif
+  }
+
+  // Peak of the update-matrix stack when supernodes [first, last] (a union of whole subtrees) are
+  // factored in postorder: children on top are consumed, the new one is built beyond them.
+  std::int64_t stack_peak(Index first, Index last) const {
+    std::int64_t top = 0, peak = 0;
+    for (Index s = first; s <= last; ++s) {
+      std::int64_t children = 0;
+      for (Index c = child_ptr_[s]; c < child_ptr_[s + 1]; ++c) {
+        const std::int64_t mc = below(child_[c]);
+        children += mc * mc;
+      }
+      const std::int64_t m = below(s);
+      peak = std::max(peak, top + m * m);
+      top = top - children + m * m;
+    }
+    return peak;
+  }
+
+  // Rows of supernode s below its diagonal block (the order of its update matrix).
+  Index below(Index s) const {
+    return rows_ptr_[s + 1] - rows_ptr_[s] - (sn_start_[s + 1] - sn_start_[s]);
+  }
+
+  // Splits the supernodal tree for `threads` threads (Geist-Ng): start from the roots and replace
+  // the heaviest subtree by its children (its root becomes a top node) until there are at least
+  // 2 subtrees per thread and a greedy (largest first) assignment of them to the threads is within
+  // 5% of perfect balance. Work per supernode: the flops of its three dense kernels plus its
+  // assembly traffic. Lays out the update-matrix storage (a stack per subtree, a fixed slot per
+  // top node) and returns its size in doubles.
+  std::int64_t schedule_tree(int threads) {
+    const Index ns = ns_;
+    std::vector<double> work(static_cast<std::size_t>(ns)), subtree(static_cast<std::size_t>(ns), 0.0);
+    std::vector<Index> first_desc(static_cast<std::size_t>(ns));
+    for (Index s = 0; s < ns; ++s) first_desc[s] = s;
+    for (Index s = 0; s < ns; ++s) {  // postorder: children before parents
+      const double w = sn_start_[s + 1] - sn_start_[s], m = below(s), r = w + m;
+      work[s] = w * w * w / 3.0 + m * w * w + m * m * w + 4.0 * (r * w + m * m);
+      subtree[s] += work[s];
+      const Index p = sn_parent_[s];
+      if (p >= 0) subtree[p] += subtree[s], first_desc[p] = std::min(first_desc[p], first_desc[s]);
+    }
+    tasks_.clear();
+    top_nodes_.clear();
+    is_top_.assign(static_cast<std::size_t>(ns), 0);
+    if (threads <= 1 || ns == 0) {
+      if (ns > 0) tasks_.push_back(SubtreeTask{0, ns - 1, 0, 0.0});
+    } else {
+      std::vector<Index> set;
+      for (Index s = 0; s < ns; ++s)
+        if (sn_parent_[s] < 0) set.push_back(s);
+      const std::size_t p = static_cast<std::size_t>(threads);
+      std::vector<double> bins(p), sorted;
+      for (;;) {
+        const auto heaviest = std::max_element(
+            set.begin(), set.end(), [&](Index a, Index b) { return subtree[a] < subtree[b]; });
+        const Index h = *heaviest;
+        if (child_ptr_[h] == child_ptr_[h + 1] || set.size() >= 32 * p) break;
+        if (set.size() >= 2 * p) {
+          sorted.clear();
+          double total = 0.0;
+          for (Index s : set) sorted.push_back(subtree[s]), total += subtree[s];
+          std::sort(sorted.begin(), sorted.end(), std::greater<double>());
+          std::fill(bins.begin(), bins.end(), 0.0);
+          for (double v : sorted) *std::min_element(bins.begin(), bins.end()) += v;
+          if (*std::max_element(bins.begin(), bins.end()) <= 1.05 * total / static_cast<double>(p))
+            break;
+        }
+        is_top_[h] = 1;
+        set.erase(heaviest);
+        for (Index c = child_ptr_[h]; c < child_ptr_[h + 1]; ++c) set.push_back(child_[c]);
+      }
+      std::sort(set.begin(), set.end(), [&](Index a, Index b) { return subtree[a] > subtree[b]; });
+      for (Index h : set) tasks_.push_back(SubtreeTask{first_desc[h], h, 0, subtree[h]});
+      for (Index s = 0; s < ns; ++s)
+        if (is_top_[s]) top_nodes_.push_back(s);
+    }
+    std::int64_t offset = 0;
+    for (SubtreeTask& t : tasks_) {
+      t.base = offset;
+      offset += stack_peak(t.first, t.last);
+    }
+    u_pos_.assign(static_cast<std::size_t>(ns), 0);
+    for (Index s : top_nodes_) {
+      u_pos_[s] = offset;
+      offset += static_cast<std::int64_t>(below(s)) * below(s);
+    }
+    pending_.reset(new std::atomic<Index>[static_cast<std::size_t>(std::max<Index>(ns, 1))]);
+    update_entries_ = offset;
+    return offset;
+  }
+
+  // Factors the supernodes of one subtree task in postorder on its own stack.
+  bool factor_range(const SubtreeTask& task, const double* values) {
+    std::int64_t top = task.base;
+    for (Index s = task.first; s <= task.last; ++s) {
+      const std::int64_t m = below(s);
+      // children's update matrices sit on top of the stack, in order; ours goes beyond them
+      std::int64_t base = top;
+      for (Index c = child_ptr_[s]; c < child_ptr_[s + 1]; ++c) base = std::min(base, u_pos_[child_[c]]);
+      double* u = stack_.get() + top;
+      if (!factor_supernode(s, values, u)) return false;
+      if (m > 0 && base != top) std::copy(u, u + m * m, stack_.get() + base);
+      u_pos_[s] = base;
+      top = base + m * m;
+    }
+    return true;
+  }
+
+  // After the subtree or top node s is done: counts it off at its parent and, if it was the last
+  // child, factors the parent here (and so on up the tree).
+  void climb(Index s, const double* values, std::atomic<bool>& failed) {
+    for (Index p = sn_parent_[s]; p >= 0 && is_top_[p]; p = sn_parent_[p]) {
+      if (pending_[p].fetch_sub(1, std::memory_order_acq_rel) != 1) return;
+      if (failed.load(std::memory_order_relaxed)) return;
+      if (!factor_supernode(p, values, stack_.get() + u_pos_[p])) {
+        failed.store(true);
+        return;
+      }
+    }
+  }
+
+  // Assembles supernode s (A's columns and the children's update matrices), factors its
+  // diagonal block, solves the rows below and writes its update matrix (below(s)^2) to u.
+  bool factor_supernode(Index s, const double* values, double* u) {
+    using Map = Eigen::Map<Matrix, 0, Eigen::OuterStride<>>;
+    const Index w = sn_start_[s + 1] - sn_start_[s];
+    const Index r = rows_ptr_[s + 1] - rows_ptr_[s];
+    const Index m = r - w;
+    double* panel = lx_.get() + lx_ptr_[s];
+    std::fill(panel, panel + static_cast<std::ptrdiff_t>(r) * w, 0.0);
+    for (Index k = a_ptr_[s]; k < a_ptr_[s + 1]; ++k) panel[amap_[k]] += values[asrc_[k]];
+    // One contiguous fill of the whole m x m block: zeroing and moving only the lower triangle
+    // (the part that is used) column by column was not faster in an A/B run at 20k elements
+    // (1.03-1.35x slower, noisy), so the simple form stays.
+    std::fill(u, u + static_cast<std::ptrdiff_t>(m) * m, 0.0);
+    for (Index c = child_ptr_[s]; c < child_ptr_[s + 1]; ++c) extend_add(child_[c], w, r, panel, u);
+    Map f(panel, r, w, Eigen::OuterStride<>(r));
+    Block diag = f.topRows(w);
+    if (!dense_llt(diag)) return false;
+    for (Index k = 0; k < w; ++k)
+      if (!(panel[static_cast<std::ptrdiff_t>(k) * r + k] > 0.0) ||
+          !std::isfinite(panel[static_cast<std::ptrdiff_t>(k) * r + k]))
+        return false;
+    if (m > 0) {
+      Block lower_rows = f.bottomRows(m);
+      solve_right_lower_transpose(diag, lower_rows);
+      Map um(u, m, m, Eigen::OuterStride<>(m));
+      Block ub = um;
+      lower_rank_update(ub, lower_rows);
+    }
+    return true;
+  }
+
+  // Runs f(0), ..., f(nblocks - 1) on the OpenMP threads: a parallel loop when called outside a
+  // parallel region, a taskloop inside factorize's tree tasks (idle threads pick up the blocks
+  // of the top separators while the others finish their subtrees).
+  template <class F>
+  static void parallel_blocks(Index nblocks, const F& f) {
+#ifdef _OPENMP
+    if (omp_in_parallel()) {
+#pragma omp taskloop grainsize(1) shared(f)
+      for (Index b = 0; b < nblocks; ++b) f(b);
+    } else {
+#pragma omp parallel for schedule(dynamic, 1)
+      for (Index b = 0; b < nblocks; ++b) f(b);
+    }
+#else
+    for (Index b = 0; b < nblocks; ++b) f(b);
+#endif
+  }
+
   // Whether a dense kernel of `flops` operations is worth splitting over the OpenMP threads
   // (below ~5e7 flops, ~10 ms, the fork/join and the smaller GEMMs cost more than they give,
   // the more so on a loaded machine).
   bool parallel_pays(double flops) const {
 #ifdef _OPENMP
-    return flops > parallel_flops_ && omp_get_max_threads() > 1 && !omp_in_parallel();
+    if (!(flops > parallel_flops_)) return false;
+    return omp_in_parallel() ? omp_get_num_threads() > 1 : omp_get_max_threads() > 1;
 #else
     (void)flops;
     return false;
@@ -539,17 +741,13 @@ class BasicSupernodal {
       return;
     }
     constexpr Index nb = 96;
-    const Index nblocks = (m + nb - 1) / nb;
-#ifdef _OPENMP
-#pragma omp parallel for schedule(dynamic, 1)
-#endif
-    for (Index b = 0; b < nblocks; ++b) {
+    parallel_blocks((m + nb - 1) / nb, [&](Index b) {
       const Index j0 = b * nb, jw = std::min(nb, m - j0), rest = m - j0 - jw;
       auto aj = a.middleRows(j0, jw);
       c.block(j0, j0, jw, jw).template selfadjointView<Eigen::Lower>().rankUpdate(aj, -1.0);
       if (rest > 0)
         c.block(j0 + jw, j0, rest, jw).noalias() -= a.bottomRows(rest) * aj.transpose();
-    }
+    });
   }
 
   // b <- b l^-T (l lower triangular, w x w); rows of b are independent.
@@ -566,15 +764,11 @@ class BasicSupernodal {
       return;
     }
     constexpr Index nb = 128;
-    const Index nblocks = (m + nb - 1) / nb;
-#ifdef _OPENMP
-#pragma omp parallel for schedule(dynamic, 1)
-#endif
-    for (Index q = 0; q < nblocks; ++q) {
+    parallel_blocks((m + nb - 1) / nb, [&](Index q) {
       const Index r0 = q * nb, rh = std::min(nb, m - r0);
       auto rows = b.middleRows(r0, rh);
       l.transpose().template triangularView<Eigen::Upper>().template solveInPlace<Eigen::OnTheRight>(rows);
-    }
+    });
   }
 
   // In-place dense LL' of the lower triangle of a (w x w); false if not positive definite. Large
@@ -638,6 +832,12 @@ class BasicSupernodal {
   std::vector<Index> rows_ptr_, rows_, relmap_, a_ptr_, asrc_, pattern_outer_, pattern_inner_;
   std::vector<std::int64_t> amap_, lx_ptr_, u_pos_;
   std::unique_ptr<double[]> lx_, stack_;
+  // tree schedule (schedule_tree): subtree tasks, largest first; top nodes in postorder
+  std::vector<SubtreeTask> tasks_;
+  std::vector<Index> top_nodes_;
+  std::vector<char> is_top_;
+  std::unique_ptr<std::atomic<Index>[]> pending_;  // children not yet done, per top node
+  std::int64_t update_entries_ = 0;
 };
 
 /// The supernodal backend with the default ordering (nested dissection, AMD on small parts).
