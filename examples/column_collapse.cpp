@@ -49,6 +49,7 @@
 #include "coneflow/io/write_solid.hpp"
 #include "coneflow/material/drucker_prager.hpp"
 #include "coneflow/mesh/mesh_quality.hpp"
+#include "support/cli.hpp"
 #include "support/soil_column.hpp"
 
 namespace {
@@ -94,27 +95,8 @@ struct UsageError : std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
-double parse_number(const std::string& flag, const char* text, double lo, double hi) {
-  std::size_t used = 0;
-  double v = 0;
-  try {
-    v = std::stod(text, &used);
-  } catch (const std::exception&) {
-    used = 0;
-  }
-  if (used == 0 || text[used] != '\0' || !std::isfinite(v) || v < lo || v > hi)
-    throw UsageError(detail::concat(flag, " = '", text, "': expected a number in [", lo, ", ", hi,
-                                    "]"));
-  return v;
-}
-
-int parse_count(const std::string& flag, const char* text, int lo, int hi) {
-  const double v = parse_number(flag, text, lo, hi);
-  if (v != std::floor(v)) throw UsageError(detail::concat(flag, " = '", text, "': expected an integer"));
-  return static_cast<int>(v);
-}
-
-Options parse(int argc, char** argv) {
+// A bad number (cli.hpp's Error) is a usage error too: exit code 2 and the usage line.
+Options parse(int argc, char** argv) try {
   Options o;
   for (int i = 1; i < argc; ++i) {
     const std::string arg = argv[i];
@@ -122,18 +104,18 @@ Options parse(int argc, char** argv) {
       if (i + 1 >= argc) throw UsageError(detail::concat(arg, " needs a value"));
       return argv[++i];
     };
-    if (arg == "--elements") o.elements = parse_count(arg, value(), 6, 2000000);
-    else if (arg == "--steps") o.steps = parse_count(arg, value(), 0, 1000000);
-    else if (arg == "--dt") o.dt = parse_number(arg, value(), 1e-9, 10);
-    else if (arg == "--cohesion") o.cohesion = parse_number(arg, value(), 0, 1e12);
-    else if (arg == "--phi") o.phi_deg = parse_number(arg, value(), 0, 89);
-    else if (arg == "--psi") o.psi_deg = parse_number(arg, value(), 0, 89);
+    if (arg == "--elements") o.elements = parse_int(arg, value(), 6, 2000000);
+    else if (arg == "--steps") o.steps = parse_int(arg, value(), 0, 1000000);
+    else if (arg == "--dt") o.dt = parse_double(arg, value(), 1e-9, 10);
+    else if (arg == "--cohesion") o.cohesion = parse_double(arg, value(), 0, 1e12);
+    else if (arg == "--phi") o.phi_deg = parse_double(arg, value(), 0, 89);
+    else if (arg == "--psi") o.psi_deg = parse_double(arg, value(), 0, 89);
     else if (arg == "--fit") o.fit = value();
     else if (arg == "--k0") o.k0 = value();
     else if (arg == "--out") o.out = value();
-    else if (arg == "--checkpoint-every") o.checkpoint_every = parse_count(arg, value(), 1, 1000000);
+    else if (arg == "--checkpoint-every") o.checkpoint_every = parse_int(arg, value(), 1, 1000000);
     else if (arg == "--resume") o.resume = true;
-    else if (arg == "--min-dihedral") o.min_dihedral = parse_number(arg, value(), 0, 60);
+    else if (arg == "--min-dihedral") o.min_dihedral = parse_double(arg, value(), 0, 60);
     else if (arg == "--quiet") o.quiet = true;
     else if (arg == "--verbose") o.verbose = true;
     else if (arg == "--kkt") o.kkt = value();
@@ -153,6 +135,8 @@ Options parse(int argc, char** argv) {
   if (o.cohesion == 0 && o.phi_deg == 0)
     throw UsageError("--cohesion 0 with --phi 0 is a material without strength");
   return o;
+} catch (const Error& e) {
+  throw UsageError(e.what());
 }
 
 /// One row of the run's history (history.csv and the checkpoint's payload).

@@ -39,10 +39,13 @@
 #include "coneflow/material/tresca.hpp"
 #include "coneflow/material/von_mises.hpp"
 #include "coneflow/mesh/box.hpp"
+#include "support/cli.hpp"
 
 namespace {
 
 using namespace coneflow;
+using coneflow::examples::parse_double;
+using coneflow::examples::parse_int;
 
 constexpr double kPi = 3.14159265358979323846;
 constexpr double kWidth = 1.0;             // B [m]
@@ -72,19 +75,6 @@ struct Options {
   bool verbose = false;
 };
 
-double parse_double(const std::string& flag, const char* value, double lo) {
-  std::size_t used = 0;
-  double v = 0;
-  try {
-    v = std::stod(value, &used);
-  } catch (const std::exception&) {
-    used = 0;
-  }
-  if (used == 0 || value[used] != '\0' || !std::isfinite(v) || v < lo)
-    detail::throw_invalid(flag, value, detail::concat("a finite number >= ", lo));
-  return v;
-}
-
 Options parse(int argc, char** argv) {
   Options o;
   for (int i = 1; i < argc; ++i) {
@@ -99,7 +89,7 @@ Options parse(int argc, char** argv) {
     else if (arg == "--weight") o.weight = parse_double(arg, value(), 0);
     else if (arg == "--rough") o.rough = true;
     else if (arg == "--smooth") o.rough = false;
-    else if (arg == "--elements") o.elements = static_cast<int>(parse_double(arg, value(), 48));
+    else if (arg == "--elements") o.elements = parse_int(arg, value(), 48);
     else if (arg == "--json") o.json = value();
     else if (arg == "--verbose") o.verbose = true;
     else if (arg == "--help" || arg == "-h") {
