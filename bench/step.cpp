@@ -44,17 +44,20 @@
 #include "coneflow/linalg/supernodal.hpp"
 #include "coneflow/material/drucker_prager.hpp"
 #include "coneflow/material/elastic.hpp"
-#include "coneflow/mesh/box.hpp"
 #ifdef CONEFLOW_HAVE_CHOLMOD
 #include "coneflow/backends/cholmod.hpp"
 #endif
+#include "support/soil_column.hpp"
 
 namespace {
 
 using namespace coneflow;
 
-constexpr double kLength = 4, kWidth = 0.5, kHeight = 2;
-constexpr double kDensity = 1850, kGravity = 9.81, kYoung = 1.8e6, kPoisson = 0.3;
+// The column's geometry, material data and set-up: examples/support/soil_column.hpp (shared with
+// examples/column_collapse).
+using namespace coneflow::examples::soil_column;
+using coneflow::examples::column_cells;
+using Cells = coneflow::examples::ColumnCells;
 constexpr double kCohesion = 5e3, kPi = 3.14159265358979323846;
 constexpr double kFriction = 25 * kPi / 180, kDilation = 0;
 
@@ -70,33 +73,6 @@ struct Options {
   std::string initial = "k0";
   bool skip_cvxopt = false, skip_step = false, skip_factor = false, json = false, verbose = false;
 };
-
-struct Cells {
-  Index nx = 1, ny = 1, nz = 1;
-  long elements() const { return 6L * nx * ny * nz; }
-};
-
-// The box_mesh whose element count is nearest to `target` among meshes whose cells have an
-// aspect ratio (longest / shortest edge of the cell box) of at most 2; ties go to the more cubic.
-Cells nearest_cells(long target) {
-  Cells best;
-  double best_err = 1e300, best_aspect = 1e300;
-  for (Index ny = 1; ny <= 16; ++ny)
-    for (Index nz = 1; nz <= 64; ++nz)
-      for (Index nx = 1; nx <= 128; ++nx) {
-        const double h[3] = {kLength / nx, kWidth / ny, kHeight / nz};
-        const double aspect = std::max({h[0], h[1], h[2]}) / std::min({h[0], h[1], h[2]});
-        if (aspect > 2.0 + 1e-12) continue;
-        const Cells c{nx, ny, nz};
-        const double err = std::abs(static_cast<double>(c.elements() - target));
-        if (err < best_err || (err == best_err && aspect < best_aspect)) {
-          best = c;
-          best_err = err;
-          best_aspect = aspect;
-        }
-      }
-  return best;
-}
 
 // A LinearBackend that does nothing: lets detail::CondensedKkt assemble S without factoring it.
 struct NullBackend {
@@ -264,31 +240,9 @@ template <class Material>
 struct Column {
   IncrementalSolver<P2P1, Material> body;
   Column(const Cells& c, const Material& m, const std::string& initial)
-      : body(make_fe_space<P2P1>(box_mesh(Eigen::Vector3d(0, 0, 0),
-                                          Eigen::Vector3d(kLength, kWidth, kHeight), c.nx, c.ny,
-                                          c.nz)),
-             m, kDensity) {
-    auto& bc = body.dirichlet();
-    const auto& space = body.space();
-    add_clamp(bc, space, 0, 0.0);
-    add_clamp(bc, space, 2, 0.0);
-    add_roller(bc, space, 1, 0.0);
-    add_roller(bc, space, 1, kWidth);
-    body.set_body_force(Eigen::Vector3d(0, 0, -kDensity * kGravity));
-    if (initial == "k0") {
-      const double k0 = kPoisson / (1 - kPoisson);
-      for (Index e = 0; e < space.num_elements(); ++e) {
-        const auto x = space.element_vertices(e);
-        auto& s = body.state().stress[static_cast<std::size_t>(e)];
-        s.setZero();
-        for (int v = 0; v < P2P1::stress_nodes; ++v) {
-          const double szz = -kDensity * kGravity * (kHeight - x(v, 2));
-          s[6 * v + 0] = k0 * szz;
-          s[6 * v + 1] = k0 * szz;
-          s[6 * v + 2] = szz;
-        }
-      }
-    }
+      : body(coneflow::examples::column_space<P2P1>(c), m, kDensity) {
+    coneflow::examples::set_up_column(body);
+    if (initial == "k0") coneflow::examples::set_geostatic_stress(body, kPoisson / (1 - kPoisson));
   }
   StepSettings step() const {
     StepSettings s;
@@ -344,7 +298,7 @@ const char* paper_time(long target) {
 
 template <class Material>
 void run_size(long target, const Material& material, const Options& opt, bool cvxopt_only) {
-  const Cells cells = nearest_cells(target);
+  const Cells cells = column_cells(target);
   const double load0 = load_average();
   Timer build_timer;
   Column<Material> column(cells, material, opt.initial);
@@ -575,7 +529,7 @@ void run_all(const Material& material, const Options& opt) {
       sizes.push_back(c);
   std::sort(sizes.begin(), sizes.end());
   for (long target : sizes) {
-    if (nearest_cells(target).elements() > opt.max_elements) continue;
+    if (column_cells(target).elements() > opt.max_elements) continue;
     const bool cvxopt_only =
         std::find(opt.sizes.begin(), opt.sizes.end(), target) == opt.sizes.end();
     run_size(target, material, opt, cvxopt_only);
