@@ -2,7 +2,16 @@
 // per node) for every LinearBackend, as ratios to CHOLMOD measured in the same run.
 //
 //   backends [--json] [--max-elements N] [--min-elements N] [--simplicial-max-dofs N]
-//            [--no-amd] [--no-cholmod] [--no-blas] [--threads N]
+//            [--no-amd] [--no-cholmod] [--no-blas] [--threads N] [--cholmod-max-elements N]
+//            [--parallel-solve]
+//
+// Run it once with OMP_NUM_THREADS=1 and once with 2 (or --threads N) for the thread scaling of
+// the factorisation and of the solves (best of 3 solves; the IPM does 3-6 per factorisation).
+// With more than one thread, supernodal(nd)@1 is the same backend on one thread in the same
+// process (thread scaling = its factor_s / supernodal(nd)'s). Every line carries the load average (/proc/loadavg) read right after it was measured, as the
+// machine is shared. --cholmod-max-elements skips CHOLMOD on bigger cases (with the reference
+// BLAS it needs minutes at 20k elements). --parallel-solve: supernodal(nd) solves over the
+// subtree schedule too (Supernodal::set_parallel_solve).
 //
 // Prints nnz(L) and flops (sum of squared column counts, CHOLMOD's Common::fl convention) of every
 // backend, so a slower factorisation can be told apart as more fill (ordering) or slower dense
@@ -10,8 +19,10 @@
 //
 // Values: per element K_e = B'B + 1e-2 I with B a random 24x30 matrix (rank 24 like a P2
 // stiffness without its 6 rigid modes), assembled; SPD, ill-conditioned like a stiffness.
+#include <algorithm>
 #include <cstdio>
 #include <cstdlib>
+#include <fstream>
 #include <cstring>
 #include <random>
 #include <string>
@@ -72,7 +83,16 @@ struct Result {
   std::string name;
   bool run = false;
   double symbolic_s = 0, factor_s = 0, solve_s = 0, nnz_l = -1, flops = -1, residual = 0;
+  std::string load;  // the first three fields of /proc/loadavg after the measurement
+  long subtrees = -1;  // Supernodal: subtree tasks of the tree schedule
 };
+
+std::string loadavg() {
+  std::ifstream f("/proc/loadavg");
+  std::string a, b, c;
+  if (!(f >> a >> b >> c)) return "n/a";
+  return a + " " + b + " " + c;
+}
 
 template <class Backend>
 Result measure(const char* label, const SparseMatrix& a, Backend& backend) {
@@ -98,9 +118,15 @@ Result measure(const char* label, const SparseMatrix& a, Backend& backend) {
   Vector x_true = Vector::Ones(a.rows());
   const Vector rhs = a.selfadjointView<Eigen::Lower>() * x_true;
   Vector x = rhs;
-  timer.restart();
-  backend.solve_in_place(x);
-  r.solve_s = timer.seconds();
+  double best_solve = 1e300;
+  for (int rep = 0; rep < 3; ++rep) {
+    x = rhs;
+    timer.restart();
+    backend.solve_in_place(x);
+    best_solve = std::min(best_solve, timer.seconds());
+  }
+  r.solve_s = best_solve;
+  r.load = loadavg();
   r.residual = (Vector(a.selfadjointView<Eigen::Lower>() * x) - rhs).norm() / rhs.norm();
   return r;
 }
@@ -112,7 +138,9 @@ int main(int argc, char** argv) {
   long max_elements = 1000000, min_elements = 0;
   bool amd = true, cholmod = true, blas = true;
   int threads = 0;
-  long simplicial_max_dofs = 30000;  // Simplicial needs ~21 s at 27.8k dofs; beyond, > 60 s
+  long simplicial_max_dofs = 30000;
+  long cholmod_max_elements = 1000000;
+  bool parallel_solve = false;  // Simplicial needs ~21 s at 27.8k dofs; beyond, > 60 s
   for (int i = 1; i < argc; ++i) {
     if (!std::strcmp(argv[i], "--json")) json = true;
     else if (!std::strcmp(argv[i], "--max-elements") && i + 1 < argc) max_elements = std::atol(argv[++i]);
@@ -121,12 +149,16 @@ int main(int argc, char** argv) {
     else if (!std::strcmp(argv[i], "--no-cholmod")) cholmod = false;
     else if (!std::strcmp(argv[i], "--no-blas")) blas = false;
     else if (!std::strcmp(argv[i], "--threads") && i + 1 < argc) threads = std::atoi(argv[++i]);
+    else if (!std::strcmp(argv[i], "--parallel-solve")) parallel_solve = true;
+    else if (!std::strcmp(argv[i], "--cholmod-max-elements") && i + 1 < argc)
+      cholmod_max_elements = std::atol(argv[++i]);
     else if (!std::strcmp(argv[i], "--simplicial-max-dofs") && i + 1 < argc)
       simplicial_max_dofs = std::atol(argv[++i]);
     else {
       std::fprintf(stderr,
                    "usage: %s [--json] [--max-elements N] [--min-elements N] "
-                   "[--simplicial-max-dofs N] [--no-amd] [--no-cholmod] [--no-blas] [--threads N]\n",
+                   "[--simplicial-max-dofs N] [--no-amd] [--no-cholmod] [--no-blas] [--threads N] "
+                   "[--cholmod-max-elements N] [--parallel-solve]\n",
                    argv[0]);
       return 2;
     }
@@ -146,10 +178,10 @@ int main(int argc, char** argv) {
                 Eigen::SimdInstructionSetsInUse(), used_threads, blas_source);
   else
     std::printf("# Eigen SIMD: %s, OpenMP threads: %d, BLAS for supernodal-blas: %s\n%8s %8s  %-15s %10s %10s %9s %12s %9s %8s "
-                "%9s %9s\n",
+                "%9s %9s  %s\n",
                 Eigen::SimdInstructionSetsInUse(), used_threads, blas_source, "elements", "dofs", "backend",
                 "symbolic_s", "factor_s", "solve_s", "nnz(L)", "flops", "GFlop/s", "/cholmod",
-                "residual");
+                "residual", "loadavg");
   for (const Case& c : cases) {
     const long count = 6L * c.nx * c.ny * c.nz;
     if (count > max_elements || count < min_elements) continue;
@@ -158,7 +190,7 @@ int main(int argc, char** argv) {
     const Index dofs = static_cast<Index>(a.rows());
     std::vector<Result> results;
 #ifdef CONEFLOW_HAVE_CHOLMOD
-    if (cholmod) {
+    if (cholmod && count <= cholmod_max_elements) {
       coneflow::backend::Cholmod b;
       results.push_back(measure("cholmod", a, b));
       results.back().nnz_l = b.nnz_l();
@@ -167,10 +199,25 @@ int main(int argc, char** argv) {
 #endif
     {
       coneflow::backend::Supernodal b;
+      b.set_parallel_solve(parallel_solve);
       results.push_back(measure("supernodal(nd)", a, b));
       results.back().nnz_l = static_cast<double>(b.nnz_l());
       results.back().flops = b.flops();
+      results.back().subtrees = static_cast<long>(b.subtree_tasks());
     }
+#ifdef _OPENMP
+    if (used_threads > 1) {
+      // The same backend analysed and run on one thread, in this process: the thread scaling
+      // of factorisation and solves without the noise between two processes.
+      omp_set_num_threads(1);
+      coneflow::backend::Supernodal b;
+      results.push_back(measure("supernodal(nd)@1", a, b));
+      results.back().nnz_l = static_cast<double>(b.nnz_l());
+      results.back().flops = b.flops();
+      results.back().subtrees = static_cast<long>(b.subtree_tasks());
+      omp_set_num_threads(used_threads);
+    }
+#endif
     if (blas) {
       coneflow::backend::SupernodalBlas b;
       results.push_back(measure("supernodal-blas", a, b));
@@ -200,9 +247,10 @@ int main(int argc, char** argv) {
           continue;
         }
         std::printf(", \"%s\": {\"symbolic_s\": %.4f, \"factor_s\": %.4f, \"solve_s\": %.4f, "
-                    "\"nnz_l\": %.0f, \"flops\": %.3e, \"residual\": %.2e",
+                    "\"nnz_l\": %.0f, \"flops\": %.3e, \"residual\": %.2e, \"loadavg\": \"%s\"",
                     r.name.c_str(), r.symbolic_s, r.factor_s, r.solve_s, r.nnz_l, r.flops,
-                    r.residual);
+                    r.residual, r.load.c_str());
+        if (r.subtrees >= 0) std::printf(", \"subtrees\": %ld", r.subtrees);
         if (base > 0) std::printf(", \"ratio_to_cholmod\": %.3f", r.factor_s / base);
         std::printf("}");
       }
@@ -214,10 +262,10 @@ int main(int argc, char** argv) {
                       dofs, r.name.c_str());
           continue;
         }
-        std::printf("%8d %8d  %-15s %10.3f %10.3f %9.4f %12.0f %9.2e %8.2f %9.2f %9.1e\n",
+        std::printf("%8d %8d  %-15s %10.3f %10.3f %9.4f %12.0f %9.2e %8.2f %9.2f %9.1e  %s\n",
                     elements, dofs, r.name.c_str(), r.symbolic_s, r.factor_s, r.solve_s, r.nnz_l,
                     r.flops, r.flops > 0 ? r.flops / r.factor_s * 1e-9 : 0.0,
-                    base > 0 ? r.factor_s / base : 0.0, r.residual);
+                    base > 0 ? r.factor_s / base : 0.0, r.residual, r.load.c_str());
       }
     }
     std::fflush(stdout);

@@ -535,6 +535,7 @@ TEST_CASE("supernodal tree-parallel factorisation equals the serial one") {
         omp_set_num_threads(t);
         coneflow::backend::Supernodal backend;
         backend.set_parallel_threshold(threshold);
+        backend.set_parallel_solve(true);
         backend.analyze_pattern(c.a);
         if (t == 1) CHECK(backend.subtree_tasks() == 1);
         if (t == 2 && c.expect_split) {
@@ -543,8 +544,14 @@ TEST_CASE("supernodal tree-parallel factorisation equals the serial one") {
         }
         REQUIRE(backend.factorize(c.a));
         Vector x = b;
-        backend.solve_in_place(x);
+        backend.solve_in_place(x);  // the subtree-parallel solve at 2 threads
         const double residual = (multiply(c.a, x) - b).norm() / b.norm();
+        Vector x_serial = b;
+        backend.set_parallel_solve(false);
+        backend.solve_in_place(x_serial);
+        backend.set_parallel_solve(true);
+        // the two solves differ only in the order the top columns' updates are summed
+        CHECK((x - x_serial).norm() <= 1e-12 * x_serial.norm());
         MESSAGE(c.name, ", ", t, " thread(s), threshold ", threshold, ": residual ", residual,
                 ", subtrees ", backend.subtree_tasks(), ", top supernodes ", backend.top_supernodes());
         CHECK(residual <= 1e-12);

@@ -64,6 +64,11 @@ class BasicSupernodal {
   /// 5e7 (~10 ms of work); 0 splits every kernel (used by the tests).
   void set_parallel_threshold(double flops) { parallel_flops_ = flops; }
 
+  /// Whether solve_in_place runs the subtrees of the tree schedule on the OpenMP threads (off by
+  /// default: the solves are memory-bound and, on the shared 2-core machine at load ~7, 2 threads
+  /// were not faster than 1 at 5k and 20k elements; docs/concepts/linear_backend.md).
+  void set_parallel_solve(bool on) { parallel_solve_ = on; }
+
   /// Symbolic analysis: once per sparsity pattern.
   void analyze_pattern(const SparseMatrix& lower_in) {
     if (lower_in.rows() != lower_in.cols())
@@ -315,31 +320,40 @@ class BasicSupernodal {
                             detail::concat("n = ", n_));
     Vector y(n_);
     for (Index k = 0; k < n_; ++k) y[k] = rhs[perm_[k]];
-    Vector tmp(max_rows_);
-    using CMap = Eigen::Map<const Matrix, 0, Eigen::OuterStride<>>;
-    for (Index s = 0; s < ns_; ++s) {
-      const Index first = sn_start_[s], w = sn_start_[s + 1] - first;
-      const Index r = rows_ptr_[s + 1] - rows_ptr_[s], m = r - w;
-      CMap f(lx_.get() + lx_ptr_[s], r, w, Eigen::OuterStride<>(r));
-      auto ys = y.segment(first, w);
-      f.topRows(w).template triangularView<Eigen::Lower>().solveInPlace(ys);
-      if (m > 0) {
-        tmp.head(m).noalias() = f.bottomRows(m) * ys;
-        const Index* rows = rows_.data() + rows_ptr_[s] + w;
-        for (Index k = 0; k < m; ++k) y[rows[k]] -= tmp[k];
+    const int threads = max_threads();
+    if (!parallel_solve_ || tasks_.size() <= 1 || threads <= 1) {
+      Vector tmp(max_rows_);
+      for (Index s = 0; s < ns_; ++s) forward_node(s, y, tmp.data(), nullptr);
+      for (Index s = ns_ - 1; s >= 0; --s) backward_node(s, y, tmp.data());
+    } else {
+      // Same subtree schedule as factorize. Forward: a subtree writes its own columns and the
+      // top columns; the latter go to a buffer per task, summed in task order afterwards (no
+      // race, same result for any thread count). Backward: the top first, then every subtree
+      // reads the (final) top columns and writes only its own.
+      const std::size_t nt = top_cols_.size(), tasks = tasks_.size();
+      Vector tmp(static_cast<Index>(threads) * max_rows_);
+      Vector z = Vector::Zero(static_cast<Index>(tasks * nt));
+      const Index count = static_cast<Index>(tasks);
+#ifdef _OPENMP
+#pragma omp parallel for schedule(dynamic, 1)
+#endif
+      for (Index t = 0; t < count; ++t) {
+        double* scratch = tmp.data() + static_cast<std::ptrdiff_t>(thread_id()) * max_rows_;
+        double* zt = z.data() + static_cast<std::ptrdiff_t>(t) * static_cast<std::ptrdiff_t>(nt);
+        for (Index s = tasks_[t].first; s <= tasks_[t].last; ++s) forward_node(s, y, scratch, zt);
       }
-    }
-    for (Index s = ns_ - 1; s >= 0; --s) {
-      const Index first = sn_start_[s], w = sn_start_[s + 1] - first;
-      const Index r = rows_ptr_[s + 1] - rows_ptr_[s], m = r - w;
-      CMap f(lx_.get() + lx_ptr_[s], r, w, Eigen::OuterStride<>(r));
-      auto ys = y.segment(first, w);
-      if (m > 0) {
-        const Index* rows = rows_.data() + rows_ptr_[s] + w;
-        for (Index k = 0; k < m; ++k) tmp[k] = y[rows[k]];
-        ys.noalias() -= f.bottomRows(m).transpose() * tmp.head(m);
+      for (std::size_t t = 0; t < tasks; ++t)
+        for (std::size_t k = 0; k < nt; ++k) y[top_cols_[k]] -= z[static_cast<Index>(t * nt + k)];
+      for (Index s : top_nodes_) forward_node(s, y, tmp.data(), nullptr);
+      for (auto it = top_nodes_.rbegin(); it != top_nodes_.rend(); ++it)
+        backward_node(*it, y, tmp.data());
+#ifdef _OPENMP
+#pragma omp parallel for schedule(dynamic, 1)
+#endif
+      for (Index t = 0; t < count; ++t) {
+        double* scratch = tmp.data() + static_cast<std::ptrdiff_t>(thread_id()) * max_rows_;
+        for (Index s = tasks_[t].last; s >= tasks_[t].first; --s) backward_node(s, y, scratch);
       }
-      f.topRows(w).transpose().template triangularView<Eigen::Upper>().solveInPlace(ys);
     }
     for (Index k = 0; k < n_; ++k) rhs[perm_[k]] = y[k];
   }
@@ -543,6 +557,56 @@ class BasicSupernodal {
 #endif
   }
 
+  static int thread_id() {
+#ifdef _OPENMP
+    return omp_get_thread_num();
+#else
+    return 0;
+#endif
+  }
+
+  // Forward substitution with supernode s: y_s <- L_ss^-1 y_s, then the rows below get
+  // -L_bs y_s, into y, or (z != nullptr, a subtree task) into z for the top columns.
+  void forward_node(Index s, Vector& y, double* tmp, double* z) const {
+    using CMap = Eigen::Map<const Matrix, 0, Eigen::OuterStride<>>;
+    const Index first = sn_start_[s], w = sn_start_[s + 1] - first;
+    const Index r = rows_ptr_[s + 1] - rows_ptr_[s], m = r - w;
+    CMap f(lx_.get() + lx_ptr_[s], r, w, Eigen::OuterStride<>(r));
+    auto ys = y.segment(first, w);
+    f.topRows(w).template triangularView<Eigen::Lower>().solveInPlace(ys);
+    if (m == 0) return;
+    Eigen::Map<Vector> t(tmp, m);
+    t.noalias() = f.bottomRows(m) * ys;
+    const Index* rows = rows_.data() + rows_ptr_[s] + w;
+    if (z == nullptr) {
+      for (Index k = 0; k < m; ++k) y[rows[k]] -= t[k];
+    } else {
+      for (Index k = 0; k < m; ++k) {
+        const Index q = top_index_[rows[k]];
+        if (q >= 0)
+          z[q] += t[k];
+        else
+          y[rows[k]] -= t[k];
+      }
+    }
+  }
+
+  // Backward substitution with supernode s: y_s <- L_ss^-T (y_s - L_bs' y_b).
+  void backward_node(Index s, Vector& y, double* tmp) const {
+    using CMap = Eigen::Map<const Matrix, 0, Eigen::OuterStride<>>;
+    const Index first = sn_start_[s], w = sn_start_[s + 1] - first;
+    const Index r = rows_ptr_[s + 1] - rows_ptr_[s], m = r - w;
+    CMap f(lx_.get() + lx_ptr_[s], r, w, Eigen::OuterStride<>(r));
+    auto ys = y.segment(first, w);
+    if (m > 0) {
+      Eigen::Map<Vector> t(tmp, m);
+      const Index* rows = rows_.data() + rows_ptr_[s] + w;
+      for (Index k = 0; k < m; ++k) t[k] = y[rows[k]];
+      ys.noalias() -= f.bottomRows(m).transpose() * t;
+    }
+    f.topRows(w).transpose().template triangularView<Eigen::Upper>().solveInPlace(ys);
+  }
+
   // Peak of the update-matrix stack when supernodes [first, last] (a union of whole subtrees) are
   // factored in postorder: children on top are consumed, the new one is built beyond them.
   std::int64_t stack_peak(Index first, Index last) const {
@@ -628,6 +692,11 @@ class BasicSupernodal {
       u_pos_[s] = offset;
       offset += static_cast<std::int64_t>(below(s)) * below(s);
     }
+    top_index_.assign(static_cast<std::size_t>(n_), -1);
+    top_cols_.clear();
+    for (Index s : top_nodes_)
+      for (Index j = sn_start_[s]; j < sn_start_[s + 1]; ++j)
+        top_index_[j] = static_cast<Index>(top_cols_.size()), top_cols_.push_back(j);
     pending_.reset(new std::atomic<Index>[static_cast<std::size_t>(std::max<Index>(ns, 1))]);
     update_entries_ = offset;
     return offset;
@@ -824,6 +893,7 @@ class BasicSupernodal {
 
   Ordering ordering_{};
   double parallel_flops_ = 5e7;
+  bool parallel_solve_ = false;
   Index n_ = 0, ns_ = 0, max_rows_ = 0;
   std::int64_t nnz_a_ = 0, nnz_l_ = 0;
   double flops_ = 0.0;
@@ -836,6 +906,7 @@ class BasicSupernodal {
   std::vector<SubtreeTask> tasks_;
   std::vector<Index> top_nodes_;
   std::vector<char> is_top_;
+  std::vector<Index> top_index_, top_cols_;  // per column: position among the top columns or -1
   std::unique_ptr<std::atomic<Index>[]> pending_;  // children not yet done, per top node
   std::int64_t update_entries_ = 0;
 };
