@@ -255,6 +255,8 @@ struct Column {
 // --refine-tol X: iterative-refinement abstol = reltol = X instead of the defaults (an experiment
 // on how many sweeps the step needs; negative = defaults).
 double g_refine_tol = -1;
+// --refine-fraction X: Settings::iterative_refinement_progress_fraction (negative = default).
+double g_refine_fraction = -1;
 
 template <class Backend>
 StepResult solve_step(const char* name, const ConicProblem& problem, bool verbose) {
@@ -263,6 +265,7 @@ StepResult solve_step(const char* name, const ConicProblem& problem, bool verbos
   Settings ipm;
   ipm.verbose = verbose;
   if (g_refine_tol > 0) ipm.iterative_refinement_abstol = ipm.iterative_refinement_reltol = g_refine_tol;
+  if (g_refine_fraction >= 0) ipm.iterative_refinement_progress_fraction = g_refine_fraction;
   using Counted = CountingBackend<Backend>;
   Counted::calls = Counted::failures = 0;
   InteriorPointSolver<Counted> solver(problem, ipm);
@@ -544,7 +547,7 @@ int main(int argc, char** argv) {
     std::fprintf(stderr,
                  "usage: %s [--sizes N,N,...] [--max-elements N] [--backend NAME[,NAME]] "
                  "[--material dp|elastic] [--initial k0|zero] [--skip-cvxopt] "
-                 "[--cvxopt-sizes N,N] [--cvxopt-timeout S] [--skip-step] [--skip-factor] [--refine-tol X] "
+                 "[--cvxopt-sizes N,N] [--cvxopt-timeout S] [--skip-step] [--skip-factor] [--refine-tol X] [--refine-fraction X] "
                  "[--step-max-elements N] "
                  "[--simplicial-max-dofs N] [--json] [--verbose]\n",
                  argv[0]);
@@ -558,6 +561,8 @@ int main(int argc, char** argv) {
     else if (!std::strcmp(argv[i], "--skip-step")) opt.skip_step = true;
     else if (!std::strcmp(argv[i], "--skip-factor")) opt.skip_factor = true;
     else if (!std::strcmp(argv[i], "--refine-tol") && has) g_refine_tol = std::atof(argv[++i]);
+    else if (!std::strcmp(argv[i], "--refine-fraction") && has)
+      g_refine_fraction = std::atof(argv[++i]);
     else if (!std::strcmp(argv[i], "--sizes") && has) opt.sizes = parse_list(argv[++i]);
     else if (!std::strcmp(argv[i], "--cvxopt-sizes") && has) opt.cvxopt_sizes = parse_list(argv[++i]);
     else if (!std::strcmp(argv[i], "--cvxopt-timeout") && has)

@@ -244,6 +244,12 @@ class InteriorPointSolver {
       }
       cones_.lambda(lam);
       const double mu = (s.dot(z) + tau * kappa) / (nu + 1);
+      // An error e in a Newton solve enters the next residuals as alpha e, and the embedding
+      // drives residuals and mu down together: a solve accurate to a small fraction of
+      // max(mu, residuals) is as good as an exact one for this iteration (inexact Newton).
+      // Late iterations fall back to the absolute floor (iterative_refinement_abstol/reltol).
+      refine_progress_tol_ = settings_.iterative_refinement_progress_fraction *
+                             std::max({mu, detail::inf_norm(rx), detail::inf_norm(rz)});
 
       // Constant system: K [x2; z2] = [-q; b].
       if (!kkt_solve(-qs_, bs_, x2, z2)) {
@@ -354,6 +360,9 @@ class InteriorPointSolver {
   // s = -z on cone rows, both shifted into the interior (Clarabel-like start).
   bool initialize(Vector& x, Vector& s, Vector& z) {
     cones_.set_identity_scaling();
+    // The start is shifted into the interior afterwards; the iterations compute their residuals
+    // exactly, so the starting solve needs no more accuracy than an early iteration (mu ~ 1).
+    refine_progress_tol_ = settings_.iterative_refinement_progress_fraction;
     if (!factor()) return false;
     if (!kkt_solve(-qs_, bs_, x, z)) return false;
     s = -z;
@@ -384,8 +393,9 @@ class InteriorPointSolver {
     ++kkt_solves_;
     if (settings_.iterative_refinement_enable) {
       const double norm_b = std::max(detail::inf_norm(bx), detail::inf_norm(bz));
-      const double tol = settings_.iterative_refinement_abstol +
-                         settings_.iterative_refinement_reltol * norm_b;
+      const double tol = std::max(settings_.iterative_refinement_abstol +
+                                      settings_.iterative_refinement_reltol * norm_b,
+                                  refine_progress_tol_);
       double err = kkt_residual(bx, bz, x, z, ref_ex_, ref_ez_);
       const double err0 = err;
       const long sweeps0 = refinement_sweeps_;
@@ -579,6 +589,7 @@ class InteriorPointSolver {
   std::unique_ptr<detail::CondensedKkt<Backend>> condensed_;
   std::unique_ptr<detail::GenericKkt> generic_;
   double delta_ = 1e-8, current_delta_ = 1e-8;
+  double refine_progress_tol_ = 0;  // this iteration's refinement tolerance from mu, residuals
   double setup_s_ = 0, generic_factor_s_ = 0, generic_solve_s_ = 0;
   int factorizations_ = 0;
   long kkt_solves_ = 0, refinement_sweeps_ = 0;

@@ -49,6 +49,9 @@ struct Settings {
   bool iterative_refinement_enable = true;             ///< refine every KKT solve
   double iterative_refinement_reltol = 1e-13;          ///< stop when |r| <= abstol + reltol |rhs|
   double iterative_refinement_abstol = 1e-12;          ///< stop when |r| <= abstol + reltol |rhs|
+  /// Also stop refining when |r| <= this x max(mu, |rx|, |rz|) of the current iterate (scaled
+  /// space): early iterations need no more accuracy than that. 0 = the absolute floor only.
+  double iterative_refinement_progress_fraction = 1e-4;
   int iterative_refinement_max_iter = 10;              ///< refinement sweeps per solve
   double iterative_refinement_stop_ratio = 5.0;        ///< stop when a sweep gains less than this
 
@@ -93,6 +96,9 @@ struct Settings {
                             static_regularization_proportional, ">= 0");
     positive("iterative_refinement_reltol", iterative_refinement_reltol);
     positive("iterative_refinement_abstol", iterative_refinement_abstol);
+    if (!(iterative_refinement_progress_fraction >= 0 && iterative_refinement_progress_fraction < 1))
+      detail::throw_invalid("Settings.iterative_refinement_progress_fraction",
+                            iterative_refinement_progress_fraction, "in [0, 1)");
     if (iterative_refinement_max_iter < 0)
       detail::throw_invalid("Settings.iterative_refinement_max_iter", iterative_refinement_max_iter,
                             ">= 0");
