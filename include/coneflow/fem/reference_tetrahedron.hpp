@@ -12,6 +12,8 @@
 
 #include <Eigen/Core>
 
+#include "coneflow/fem/reference_triangle.hpp"  // detail::quadratic_simplex_* (shared P2 form)
+
 namespace coneflow {
 
 /// The six edges of a tetrahedron as local vertex pairs, in the order of the mid-edge nodes
@@ -75,22 +77,13 @@ struct LagrangeTetrahedron<2> {
   using Values = Eigen::Matrix<double, 10, 1>;
   using Gradients = Eigen::Matrix<double, 10, 3>;
   static Values values(const Eigen::Vector3d& xi) {
-    const Eigen::Vector4d l = LagrangeTetrahedron<1>::values(xi);
-    Values n;
-    for (int i = 0; i < 4; ++i) n(i) = l(i) * (2.0 * l(i) - 1.0);
-    for (int e = 0; e < 6; ++e) n(4 + e) = 4.0 * l(kTetrahedronEdges[e][0]) * l(kTetrahedronEdges[e][1]);
-    return n;
+    return detail::quadratic_simplex_values<4, 6>(LagrangeTetrahedron<1>::values(xi),
+                                                  kTetrahedronEdges);
   }
   static Gradients gradients(const Eigen::Vector3d& xi) {
-    const Eigen::Vector4d l = LagrangeTetrahedron<1>::values(xi);
-    const Eigen::Matrix<double, 4, 3> dl = LagrangeTetrahedron<1>::gradients(xi);
-    Gradients g;
-    for (int i = 0; i < 4; ++i) g.row(i) = (4.0 * l(i) - 1.0) * dl.row(i);
-    for (int e = 0; e < 6; ++e) {
-      const int i = kTetrahedronEdges[e][0], j = kTetrahedronEdges[e][1];
-      g.row(4 + e) = 4.0 * (l(j) * dl.row(i) + l(i) * dl.row(j));
-    }
-    return g;
+    return detail::quadratic_simplex_gradients<4, 6, 3>(LagrangeTetrahedron<1>::values(xi),
+                                                        LagrangeTetrahedron<1>::gradients(xi),
+                                                        kTetrahedronEdges);
   }
   static Eigen::Vector3d node(int a) {
     if (a < 4) return LagrangeTetrahedron<1>::node(a);

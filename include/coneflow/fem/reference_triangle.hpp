@@ -15,6 +15,37 @@ namespace coneflow {
 inline constexpr std::array<std::array<int, 2>, 3> kTriangleEdges = {
     {{{0, 1}}, {{1, 2}}, {{2, 0}}}};
 
+namespace detail {
+
+/// Quadratic Lagrange shape functions on a simplex with V vertices from its barycentric
+/// coordinates l (V): vertex functions l_i (2 l_i - 1), then edge functions 4 l_i l_j in the order
+/// of `edges` (E local vertex pairs). Shared by the reference triangle and tetrahedron.
+template <int V, int E>
+Eigen::Matrix<double, V + E, 1> quadratic_simplex_values(
+    const Eigen::Matrix<double, V, 1>& l, const std::array<std::array<int, 2>, E>& edges) {
+  Eigen::Matrix<double, V + E, 1> n;
+  for (int i = 0; i < V; ++i) n(i) = l(i) * (2.0 * l(i) - 1.0);
+  for (int e = 0; e < E; ++e) n(V + e) = 4.0 * l(edges[e][0]) * l(edges[e][1]);
+  return n;
+}
+
+/// Their gradients ((V + E) x D) from l and the barycentric gradients dl (V x D, constant on the
+/// simplex): (4 l_i - 1) grad l_i and 4 (l_j grad l_i + l_i grad l_j).
+template <int V, int E, int D>
+Eigen::Matrix<double, V + E, D> quadratic_simplex_gradients(
+    const Eigen::Matrix<double, V, 1>& l, const Eigen::Matrix<double, V, D>& dl,
+    const std::array<std::array<int, 2>, E>& edges) {
+  Eigen::Matrix<double, V + E, D> g;
+  for (int i = 0; i < V; ++i) g.row(i) = (4.0 * l(i) - 1.0) * dl.row(i);
+  for (int e = 0; e < E; ++e) {
+    const int i = edges[e][0], j = edges[e][1];
+    g.row(V + e) = 4.0 * (l(j) * dl.row(i) + l(i) * dl.row(j));
+  }
+  return g;
+}
+
+}  // namespace detail
+
 /// Lagrange shape functions of the given degree (1 or 2) on the reference triangle;
 /// `values(s)` is N (nodes x 1), `gradients(s)` is dN/ds (nodes x 2).
 template <int Degree>
@@ -47,22 +78,11 @@ struct LagrangeTriangle<2> {
   using Values = Eigen::Matrix<double, 6, 1>;
   using Gradients = Eigen::Matrix<double, 6, 2>;
   static Values values(const Eigen::Vector2d& s) {
-    const Eigen::Vector3d l = LagrangeTriangle<1>::values(s);
-    Values n;
-    for (int i = 0; i < 3; ++i) n(i) = l(i) * (2.0 * l(i) - 1.0);
-    for (int e = 0; e < 3; ++e) n(3 + e) = 4.0 * l(kTriangleEdges[e][0]) * l(kTriangleEdges[e][1]);
-    return n;
+    return detail::quadratic_simplex_values<3, 3>(LagrangeTriangle<1>::values(s), kTriangleEdges);
   }
   static Gradients gradients(const Eigen::Vector2d& s) {
-    const Eigen::Vector3d l = LagrangeTriangle<1>::values(s);
-    const Eigen::Matrix<double, 3, 2> dl = LagrangeTriangle<1>::gradients(s);
-    Gradients g;
-    for (int i = 0; i < 3; ++i) g.row(i) = (4.0 * l(i) - 1.0) * dl.row(i);
-    for (int e = 0; e < 3; ++e) {
-      const int i = kTriangleEdges[e][0], j = kTriangleEdges[e][1];
-      g.row(3 + e) = 4.0 * (l(j) * dl.row(i) + l(i) * dl.row(j));
-    }
-    return g;
+    return detail::quadratic_simplex_gradients<3, 3, 2>(
+        LagrangeTriangle<1>::values(s), LagrangeTriangle<1>::gradients(s), kTriangleEdges);
   }
 };
 
