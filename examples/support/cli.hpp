@@ -28,22 +28,27 @@ inline std::string cli_allowed_range(const char* what, double lo, double hi) {
   return out.str();
 }
 
+/// Whether the whole of `text` is one finite number (std::stod syntax), stored in `v`.
+inline bool cli_number(const char* text, double& v) {
+  std::size_t used = 0;
+  try {
+    v = std::stod(text, &used);
+  } catch (const std::exception&) {
+    return false;  // no number at all, or out of double's range
+  }
+  return used > 0 && text[used] == '\0' && std::isfinite(v);
+}
+
 /// `text` (the value of command-line option `option`) as a finite number in [lo, hi]; the whole
 /// text must be the number (std::stod syntax, so "1e3" is accepted). Throws coneflow::Error
 /// "OPTION = 'TEXT' is invalid: a finite number in [lo, hi]" otherwise.
 inline double parse_double(const std::string& option, const char* text,
                            double lo = -std::numeric_limits<double>::max(),
                            double hi = std::numeric_limits<double>::max()) {
-  std::size_t used = 0;
   double v = 0;
-  try {
-    v = std::stod(text, &used);
-  } catch (const std::exception&) {
-    used = 0;  // no number at all, or out of double's range
-  }
-  if (used == 0 || text[used] != '\0' || !std::isfinite(v) || v < lo || v > hi)
+  if (!cli_number(text, v) || v < lo || v > hi)
     detail::throw_invalid(option, detail::concat("'", text, "'"),
-                                    cli_allowed_range("a finite number", lo, hi));
+                          cli_allowed_range("a finite number", lo, hi));
   return v;
 }
 
@@ -56,15 +61,8 @@ inline int parse_int(const std::string& option, const char* text,
   const std::string allowed = cli_allowed_range(
       "an integer", lo > std::numeric_limits<int>::min() ? lo : -std::numeric_limits<double>::max(),
       hi < std::numeric_limits<int>::max() ? hi : std::numeric_limits<double>::max());
-  std::size_t used = 0;
   double v = 0;
-  try {
-    v = std::stod(text, &used);
-  } catch (const std::exception&) {
-    used = 0;
-  }
-  if (used == 0 || text[used] != '\0' || !std::isfinite(v) || v != std::floor(v) || v < lo ||
-      v > hi)
+  if (!cli_number(text, v) || v != std::floor(v) || v < lo || v > hi)
     detail::throw_invalid(option, detail::concat("'", text, "'"), allowed);
   return static_cast<int>(v);
 }
