@@ -4,6 +4,7 @@
 
 #include <Eigen/Cholesky>
 #include <algorithm>
+#include <type_traits>
 #include <vector>
 
 #include "coneflow/conic/cone_product.hpp"
@@ -17,6 +18,63 @@
 
 namespace coneflow {
 namespace detail {
+
+/// Calls f(std::integral_constant<int, N>) with N = n for the block sizes of the common elements
+/// (P2P1: 24 stresses, 30 inertia variables), Eigen::Dynamic otherwise: fixed-size Eigen kernels
+/// unroll and vectorise the small per-block solves and products, dynamic ones run at ~0.6 GFlop/s.
+template <class F>
+void dispatch_block_size(Index n, F&& f) {
+  switch (n) {
+    case 24: f(std::integral_constant<int, 24>{}); break;
+    case 30: f(std::integral_constant<int, 30>{}); break;
+    default: f(std::integral_constant<int, Eigen::Dynamic>{}); break;
+  }
+}
+
+/// n x n lower Cholesky factor stored in `L` (a dynamic n x n matrix), viewed with size N.
+template <int N>
+Eigen::Map<const Eigen::Matrix<double, N, N>> fixed_square(const Matrix& L) {
+  return Eigen::Map<const Eigen::Matrix<double, N, N>>(L.data(), L.rows(), L.cols());
+}
+
+/// r x n matrix `A` viewed with N columns.
+template <int N>
+Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, N>> fixed_cols(const Matrix& A) {
+  return Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, N>>(A.data(), A.rows(), A.cols());
+}
+
+/// Adds E Q^{-1} E' (Q = L L', L lower n x n, E ne x n) into S's lower-triangle value slots
+/// `slots` (column-major over the ne x ne lower triangle) of `sv`, atomically: X = L^{-1} E',
+/// X'X. `X` (>= n x ne) and `M` (>= ne x ne) are the caller's per-thread scratch.
+template <int N>
+void add_gram(const Matrix& L, const Matrix& E, const std::vector<Index>& slots, Matrix& X,
+              Matrix& M, double* sv) {
+  const Index n = L.rows(), ne = E.rows();
+  if (ne == 0 || n == 0) return;
+  auto Xb = X.topLeftCorner(n, ne);
+  Xb = E.transpose();
+  fixed_square<N>(L).template triangularView<Eigen::Lower>().solveInPlace(Xb);
+  auto Mb = M.topLeftCorner(ne, ne);
+  Mb.template triangularView<Eigen::Lower>().setZero();
+  Mb.template selfadjointView<Eigen::Lower>().rankUpdate(Xb.transpose());
+  std::size_t s = 0;
+  for (Index jj = 0; jj < ne; ++jj)
+    for (Index ii = jj; ii < ne; ++ii) {
+      const double v = Mb(ii, jj);
+#pragma omp atomic
+      sv[slots[s]] += v;
+      ++s;
+    }
+}
+
+/// Solves L L' t = t in place (L lower n x n, viewed with size N).
+template <int N, class V>
+void solve_cholesky(const Matrix& L, V&& t) {
+  if (L.rows() == 0) return;
+  const auto Lf = fixed_square<N>(L);
+  Lf.template triangularView<Eigen::Lower>().solveInPlace(t);
+  Lf.transpose().template triangularView<Eigen::Upper>().solveInPlace(t);
+}
 
 /// Solves (a regularised) [P, A'; A, -H] [x; z] = [rx; rz] for a problem whose variables and cone
 /// rows split into blocks (BlockStructure) and whose only coupling rows are the leading equality
@@ -296,24 +354,10 @@ class CondensedKkt {
         failed = 1;
         continue;
       }
-      const Index ne = static_cast<Index>(b.global_rows.size());
-      if (ne == 0) continue;
       Work& w = work();
-      // E_c Q_c^{-1} E_c' = X'X with X = L^{-1} E_c'.
-      auto X = w.X.topLeftCorner(nc, ne);
-      X = b.Ec.transpose();
-      b.Lc.template triangularView<Eigen::Lower>().solveInPlace(X);
-      auto M = w.M.topLeftCorner(ne, ne);
-      M.template triangularView<Eigen::Lower>().setZero();
-      M.template selfadjointView<Eigen::Lower>().rankUpdate(X.transpose());
-      std::size_t s = 0;
-      for (Index jj = 0; jj < ne; ++jj)
-        for (Index ii = jj; ii < ne; ++ii) {
-          const double v = M(ii, jj);
-#pragma omp atomic
-          sv[b.s_slots[s]] += v;
-          ++s;
-        }
+      dispatch_block_size(nc, [&](auto size) {
+        add_gram<decltype(size)::value>(b.Lc, b.Ec, b.s_slots, w.X, w.M, sv);
+      });
     }
     // The equality block's regularisation, by the same rule as Q's.
     for (Index i = 0; i < ng_; ++i) {
@@ -362,32 +406,36 @@ class CondensedKkt {
       Work& w = work();
       const Index nc = static_cast<Index>(b.cvar.size()), nf = static_cast<Index>(b.fvar.size());
       const Index ne = static_cast<Index>(b.global_rows.size());
-      auto tc = w.a.head(nc);
-      auto tf = w.b.head(nf);
-      for (Index i = 0; i < nc; ++i) tc[i] = rx[b.v0 + b.cvar[static_cast<std::size_t>(i)]];
-      auto rf = w.f.head(nf);
-      for (Index i = 0; i < nf; ++i) rf[i] = rx[b.v0 + b.fvar[static_cast<std::size_t>(i)]];
       if (b.nr > 0) {
         // G'H^{-1} rz = V' (W^{-T} rz); W^{-T} rz is kept for z below.
         for (const ConeProduct::ConeRef& ref : b.cones)
           cones.visit(ref, [&](const auto& c) {
             c.mul_winvt(rz.data() + ref.offset, rzw_.data() + ref.offset);
           });
-        if (nc > 0) tc.noalias() += b.V.transpose() * rzw_.segment(b.r0, b.nr);
       }
-      solve_block(b.Lc, tc);
-      tf = rf;
-      solve_block(b.Lf, tf);
-      for (Index i = 0; i < nc; ++i) x[b.v0 + b.cvar[static_cast<std::size_t>(i)]] = tc[i];
-      for (Index i = 0; i < nf; ++i) x[b.v0 + b.fvar[static_cast<std::size_t>(i)]] = tf[i];
-      if (ne > 0) {
-        auto et = w.e.head(ne);
-        et.noalias() = b.Ec * tc;
-        et.noalias() += b.Ef * tf;
-        for (Index i = 0; i < ne; ++i) {
+      auto et = w.e.head(ne);
+      et.setZero();
+      dispatch_block_size(nc, [&](auto size) {
+        constexpr int N = decltype(size)::value;
+        Eigen::Map<Eigen::Matrix<double, N, 1>> tc(w.a.data(), nc);
+        for (Index i = 0; i < nc; ++i) tc[i] = rx[b.v0 + b.cvar[static_cast<std::size_t>(i)]];
+        if (b.nr > 0 && nc > 0)
+          tc.noalias() += fixed_cols<N>(b.V).transpose() * rzw_.segment(b.r0, b.nr);
+        solve_cholesky<N>(b.Lc, tc);
+        for (Index i = 0; i < nc; ++i) x[b.v0 + b.cvar[static_cast<std::size_t>(i)]] = tc[i];
+        if (ne > 0 && nc > 0) et.noalias() += fixed_cols<N>(b.Ec) * tc;
+      });
+      dispatch_block_size(nf, [&](auto size) {
+        constexpr int N = decltype(size)::value;
+        Eigen::Map<Eigen::Matrix<double, N, 1>> tf(w.b.data(), nf);
+        for (Index i = 0; i < nf; ++i) tf[i] = rx[b.v0 + b.fvar[static_cast<std::size_t>(i)]];
+        solve_cholesky<N>(b.Lf, tf);
+        for (Index i = 0; i < nf; ++i) x[b.v0 + b.fvar[static_cast<std::size_t>(i)]] = tf[i];
+        if (ne > 0 && nf > 0) et.noalias() += fixed_cols<N>(b.Ef) * tf;
+      });
+      for (Index i = 0; i < ne; ++i) {
 #pragma omp atomic
-          y[b.global_rows[static_cast<std::size_t>(i)]] += et[i];
-        }
+        y[b.global_rows[static_cast<std::size_t>(i)]] += et[i];
       }
     }
     backend_.solve_in_place(y_);
@@ -404,30 +452,39 @@ class CondensedKkt {
       Work& w = work();
       const Index nc = static_cast<Index>(b.cvar.size()), nf = static_cast<Index>(b.fvar.size());
       const Index ne = static_cast<Index>(b.global_rows.size());
-      auto tc = w.a.head(nc);
-      auto tf = w.b.head(nf);
-      if (ne > 0) {
-        auto yl = w.e.head(ne);
-        for (Index i = 0; i < ne; ++i) yl[i] = y_[b.global_rows[static_cast<std::size_t>(i)]];
-        tc.noalias() = b.Ec.transpose() * yl;
-        auto rf = w.f.head(nf);
-        rf.noalias() = b.Ef.transpose() * yl;
-        solve_block(b.Lc, tc);
-        tf = rf;
-        solve_block(b.Lf, tf);
-        for (Index i = 0; i < nc; ++i) x[b.v0 + b.cvar[static_cast<std::size_t>(i)]] -= tc[i];
-        for (Index i = 0; i < nf; ++i) x[b.v0 + b.fvar[static_cast<std::size_t>(i)]] -= tf[i];
-      }
-      if (b.nr > 0) {
-        // z = H^{-1}(G x - rz) = W^{-1} (V x_c - W^{-T} rz).
-        for (Index i = 0; i < nc; ++i) tc[i] = x[b.v0 + b.cvar[static_cast<std::size_t>(i)]];
-        auto u = w.c.head(b.nr);
-        u.noalias() = b.V * tc;
-        u -= rzw_.segment(b.r0, b.nr);
-        for (const ConeProduct::ConeRef& ref : b.cones)
-          cones.visit(ref, [&](const auto& c) {
-            c.mul_winv(u.data() + (ref.offset - b.r0), z.data() + ref.offset);
-          });
+      auto yl = w.e.head(ne);
+      for (Index i = 0; i < ne; ++i) yl[i] = y_[b.global_rows[static_cast<std::size_t>(i)]];
+      dispatch_block_size(nc, [&](auto size) {
+        constexpr int N = decltype(size)::value;
+        Eigen::Map<Eigen::Matrix<double, N, 1>> tc(w.a.data(), nc);
+        if (ne > 0 && nc > 0) {
+          tc.noalias() = fixed_cols<N>(b.Ec).transpose() * yl;
+          solve_cholesky<N>(b.Lc, tc);
+          for (Index i = 0; i < nc; ++i) x[b.v0 + b.cvar[static_cast<std::size_t>(i)]] -= tc[i];
+        }
+        if (b.nr > 0) {
+          // z = H^{-1}(G x - rz) = W^{-1} (V x_c - W^{-T} rz).
+          for (Index i = 0; i < nc; ++i) tc[i] = x[b.v0 + b.cvar[static_cast<std::size_t>(i)]];
+          auto u = w.c.head(b.nr);
+          if (nc > 0)
+            u.noalias() = fixed_cols<N>(b.V) * tc;
+          else
+            u.setZero();
+          u -= rzw_.segment(b.r0, b.nr);
+          for (const ConeProduct::ConeRef& ref : b.cones)
+            cones.visit(ref, [&](const auto& c) {
+              c.mul_winv(u.data() + (ref.offset - b.r0), z.data() + ref.offset);
+            });
+        }
+      });
+      if (ne > 0 && nf > 0) {
+        dispatch_block_size(nf, [&](auto size) {
+          constexpr int N = decltype(size)::value;
+          Eigen::Map<Eigen::Matrix<double, N, 1>> tf(w.b.data(), nf);
+          tf.noalias() = fixed_cols<N>(b.Ef).transpose() * yl;
+          solve_cholesky<N>(b.Lf, tf);
+          for (Index i = 0; i < nf; ++i) x[b.v0 + b.fvar[static_cast<std::size_t>(i)]] -= tf[i];
+        });
       }
     }
     solve_s_ += timer.seconds();
@@ -463,13 +520,6 @@ class CondensedKkt {
 #endif
   }
 
-  template <class V>
-  static void solve_block(const Matrix& L, V&& t) {
-    if (L.rows() == 0) return;
-    L.template triangularView<Eigen::Lower>().solveInPlace(t);
-    L.transpose().template triangularView<Eigen::Upper>().solveInPlace(t);
-  }
-
   // Q_f = P_f + reg, its Cholesky factor, and S0 = sum_k E_f Q_f^{-1} E_f' (lower, in S's slots).
   bool assemble_constant(double delta) {
     std::fill(S0_.begin(), S0_.end(), 0.0);
@@ -492,24 +542,10 @@ class CondensedKkt {
         failed = 1;
         continue;
       }
-      const Index ne = static_cast<Index>(b.global_rows.size());
       Work& w = work();
-      if (ne > 0) {
-        auto X = w.X.topLeftCorner(nf, ne);
-        X = b.Ef.transpose();
-        b.Lf.template triangularView<Eigen::Lower>().solveInPlace(X);
-        auto M = w.M.topLeftCorner(ne, ne);
-        M.template triangularView<Eigen::Lower>().setZero();
-        M.template selfadjointView<Eigen::Lower>().rankUpdate(X.transpose());
-        std::size_t s = 0;
-        for (Index jj = 0; jj < ne; ++jj)
-          for (Index ii = jj; ii < ne; ++ii) {
-            const double v = M(ii, jj);
-#pragma omp atomic
-            sv[b.s_slots[s]] += v;
-            ++s;
-          }
-      }
+      dispatch_block_size(nf, [&](auto size) {
+        add_gram<decltype(size)::value>(b.Lf, b.Ef, b.s_slots, w.X, w.M, sv);
+      });
     }
     return failed == 0;
   }
