@@ -135,3 +135,77 @@ TEST_CASE("condensed and generic paths agree that a block-separable problem is p
     CHECK(atz.lpNorm<Eigen::Infinity>() <= 1e-6 * std::abs(bz));
   }
 }
+
+namespace {
+
+/// A LinearBackend whose factorisation always fails (a stand-in for an S the backend rejects).
+struct FailingBackend {
+  static constexpr const char* name = "failing";
+  void analyze_pattern(const coneflow::SparseMatrix&) {}
+  bool factorize(const coneflow::SparseMatrix&) { return false; }
+  void solve_in_place(coneflow::Vector&) const {}
+};
+
+/// A LinearBackend that factors but returns half of S^{-1} b: iterative refinement only halves
+/// the error per sweep, stops as stalled (gain < 5), and the refined residual stays ~1e-1
+/// relative, as in the cohesionless column's apex-cone stall (docs/examples/column_collapse.md).
+struct HalvingBackend {
+  static constexpr const char* name = "halving";
+  coneflow::backend::Simplicial exact;
+  void analyze_pattern(const coneflow::SparseMatrix& S) { exact.analyze_pattern(S); }
+  bool factorize(const coneflow::SparseMatrix& S) { return exact.factorize(S); }
+  void solve_in_place(coneflow::Vector& b) const {
+    exact.solve_in_place(b);
+    b *= 0.5;
+  }
+};
+
+}  // namespace
+
+TEST_CASE("Automatic leaves a failing condensed path for the generic one mid-solve") {
+  const ConicProblem problem = coneflow::test::random_block_problem(12, {});
+  Settings generic;
+  generic.kkt_method = KktMethod::Generic;
+  const Solution ref = coneflow::solve(problem, generic);
+  REQUIRE(ref.info.status == Status::Solved);
+  CHECK(ref.info.kkt_fallbacks == 0);
+
+  // A healthy backend: no switch (the detector must not fire on a good solve).
+  const Solution good = coneflow::solve<coneflow::backend::Simplicial>(problem, Settings{});
+  INFO("simplicial: ", good.info.brief_report());
+  CHECK(good.info.status == Status::Solved);
+  CHECK(good.info.kkt_fallbacks == 0);
+  CHECK(good.info.kkt_fallback_iteration == -1);
+
+  // The factorisation fails at the start: generic from iteration 0, the same optimum as the
+  // generic solve (same systems; tolerance as in check_same_optimum: the 1e-8 stopping slack).
+  const Solution failing = coneflow::solve<FailingBackend>(problem, Settings{});
+  INFO("failing: ", failing.info.brief_report());
+  CHECK(failing.info.status == Status::Solved);
+  CHECK(failing.info.kkt_fallbacks == 1);
+  CHECK(failing.info.kkt_fallback_iteration == 0);
+  CHECK(failing.info.kkt_method == "condensed/failing -> generic");
+  CHECK(std::abs(failing.info.primal_objective - ref.info.primal_objective) /
+            std::max(1.0, std::abs(ref.info.primal_objective)) <=
+        1e-8);
+  CHECK(relative_difference(failing.x, ref.x) <= 1e-6);
+
+  // Inaccurate solves: the stall detector switches after 3 stalled iterations (so at iteration
+  // >= 3), and the generic path finishes from that iterate.
+  const Solution halving = coneflow::solve<HalvingBackend>(problem, Settings{});
+  INFO("halving: ", halving.info.brief_report());
+  CHECK(halving.info.status == Status::Solved);
+  CHECK(halving.info.kkt_fallbacks == 1);
+  CHECK(halving.info.kkt_fallback_iteration >= 3);
+  CHECK(std::abs(halving.info.primal_objective - ref.info.primal_objective) /
+            std::max(1.0, std::abs(ref.info.primal_objective)) <=
+        1e-8);
+  CHECK(relative_difference(halving.x, ref.x) <= 1e-6);
+
+  // KktMethod::Condensed is a promise not to switch: the failing backend ends the solve.
+  Settings condensed;
+  condensed.kkt_method = KktMethod::Condensed;
+  const Solution forced = coneflow::solve<FailingBackend>(problem, condensed);
+  CHECK(forced.info.status == Status::NumericalError);
+  CHECK(forced.info.kkt_fallbacks == 0);
+}

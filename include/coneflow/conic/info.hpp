@@ -29,7 +29,12 @@ struct Info {
   int factorizations = 0;        ///< numeric factorisations performed
   int kkt_solves = 0;            ///< refined Newton-system solves (3 per iteration + the start)
   int refinement_sweeps = 0;     ///< iterative-refinement sweeps over all KKT solves
-  std::string kkt_method;        ///< "generic" or "condensed/<backend>"
+  /// Switches from the condensed to the generic KKT path during this solve (0 or 1; only with
+  /// KktMethod::Automatic): the condensed factorisation failed, or its refined KKT residual stayed
+  /// above 1e-6 relative for 3 iterations. The solve continued from the current iterate.
+  int kkt_fallbacks = 0;
+  int kkt_fallback_iteration = -1;  ///< iteration at which it switched (-1: none; 0: the start)
+  std::string kkt_method;        ///< "generic", "condensed/<backend>" or "condensed/<b> -> generic"
 
   /// One line: status, iterations, objective, residuals, gap and the time split.
   std::string brief_report() const {

@@ -149,6 +149,8 @@ class InteriorPointSolver {
       detail::CondensedKkt<Backend>::check_structure(P_, A_, cones_spec_, problem.blocks);
       condensed_ = std::make_unique<detail::CondensedKkt<Backend>>();
       condensed_->setup(Ps_, As_, cones_, problem.blocks);
+      // Automatic may leave the condensed path mid-solve (switch_to_generic); Condensed may not.
+      may_fall_back_ = settings_.kkt_method == KktMethod::Automatic;
     } else {
       generic_ = std::make_unique<detail::GenericKkt>();
       generic_->setup(Ps_, As_, cones_);
@@ -177,7 +179,6 @@ class InteriorPointSolver {
     Timer timer;
     Solution sol;
     Info& info = sol.info;
-    info.kkt_method = use_condensed_ ? std::string("condensed/") + Backend::name : "generic";
     const double nu = cones_.degree();
 
     Vector x(n_), z(m_), s(m_);
@@ -188,7 +189,10 @@ class InteriorPointSolver {
     Vector xi(n_), xi_x2(n_), p_xi_x2(n_), q2(n_), target_s(m_);
     cones_.identity(e);
 
-    if (!initialize(x, s, z)) return fail(sol, Status::NumericalError, timer);
+    bool started = initialize(x, s, z);
+    if (!started && switch_to_generic("the starting point's KKT system failed", 0))
+      started = initialize(x, s, z);
+    if (!started) return fail(sol, Status::NumericalError, timer);
 
     struct Iterate {
       double merit = std::numeric_limits<double>::infinity();
@@ -237,7 +241,13 @@ class InteriorPointSolver {
         break;
       }
 
-      if (!cones_.update_scaling(s, z) || !factor()) {
+      if (use_condensed_ && stalled_iterations_ >= kStallIterations)
+        switch_to_generic("the refined KKT residual stayed above the stall threshold", iter);
+      const bool scaled = cones_.update_scaling(s, z);
+      bool factored = scaled && factor();
+      if (scaled && !factored && switch_to_generic("the condensed factorisation failed", iter))
+        factored = factor();
+      if (!factored) {
         status = check_termination(x, s, z, tau, kappa, info, true);
         if (status == Status::Unsolved) status = Status::NumericalError;
         break;
@@ -251,8 +261,10 @@ class InteriorPointSolver {
       refine_progress_tol_ = settings_.iterative_refinement_progress_fraction *
                              std::max({mu, detail::inf_norm(rx), detail::inf_norm(rz)});
 
+      iteration_residual_ = 0;
       // Constant system: K [x2; z2] = [-q; b].
       if (!kkt_solve(-qs_, bs_, x2, z2)) {
+        if (switch_to_generic("a condensed KKT solve was not finite", iter)) continue;
         status = Status::NumericalError;
         break;
       }
@@ -293,6 +305,7 @@ class InteriorPointSolver {
       cones_.circ(lam, lam, lam2);
       double dtau_a = 0, dkappa_a = 0;
       if (!direction(1.0, lam2, kappa * tau, dxa, dza, dsa, dtau_a, dkappa_a)) {
+        if (switch_to_generic("the condensed predictor was not finite", iter)) continue;
         status = Status::NumericalError;
         break;
       }
@@ -307,12 +320,16 @@ class InteriorPointSolver {
       const double d_kappa = kappa * tau + dkappa_a * dtau_a - sigma * mu;
       double dtau = 0, dkappa = 0;
       if (!direction(1 - sigma, target_s, d_kappa, dx, dz, ds, dtau, dkappa)) {
+        if (switch_to_generic("the condensed corrector was not finite", iter)) continue;
         status = Status::NumericalError;
         break;
       }
       const double alpha =
           std::min(1.0, settings_.max_step_fraction * max_step(ds, dz, dtau, dkappa));
       last_step = alpha;
+      // Stall detector of the condensed path (Automatic only): refined solves that stay
+      // inaccurate for kStallIterations iterations in a row switch to the generic path.
+      stalled_iterations_ = iteration_residual_ > kStallResidual ? stalled_iterations_ + 1 : 0;
       if (settings_.verbose)
         std::printf("%3d  pobj %+.8e  dobj %+.8e  pres %.2e  dres %.2e  gap %.2e  mu %.2e  "
                     "sigma %.2e  step %.3f\n",
@@ -371,6 +388,36 @@ class InteriorPointSolver {
     return s.allFinite() && z.allFinite();
   }
 
+  // Refined relative KKT residual above which an iteration counts as stalled, and how many such
+  // iterations in a row make Automatic leave the condensed path. 1e-6: the refined residual of a
+  // healthy condensed solve is 1e-9 or better relative to its right-hand side (docs/performance.md);
+  // above 1e-6 the directions cannot reach the default 1e-8 tolerances.
+  static constexpr double kStallResidual = 1e-6;
+  static constexpr int kStallIterations = 3;
+
+  std::string kkt_method_name() const {
+    const std::string condensed = std::string("condensed/") + Backend::name;
+    if (kkt_fallbacks_ > 0) return condensed + " -> generic";
+    return use_condensed_ ? condensed : "generic";
+  }
+
+  // KktMethod::Automatic only: continue the solve from the current iterate with the generic KKT
+  // path (any problem, no backend). The generic pattern and symbolic analysis are built here, once.
+  // Returns false when no switch is possible (already generic, or Condensed was asked for).
+  bool switch_to_generic(const char* why, int iteration) {
+    if (!use_condensed_ || !may_fall_back_) return false;
+    if (settings_.verbose)
+      std::printf("coneflow ipm: %s at iteration %d: switching to the generic KKT path\n", why,
+                  iteration);
+    generic_ = std::make_unique<detail::GenericKkt>();
+    generic_->setup(Ps_, As_, cones_);
+    use_condensed_ = false;
+    ++kkt_fallbacks_;
+    fallback_iteration_ = iteration;
+    stalled_iterations_ = 0;
+    return true;
+  }
+
   bool factor() {
     Timer t;
     bool ok = false;
@@ -418,6 +465,11 @@ class InteriorPointSolver {
       if (settings_.verbose)
         std::printf("    kkt solve: |rhs| %.2e, |residual| %.2e -> %.2e in %ld sweeps\n", norm_b,
                     err0, err, refinement_sweeps_ - sweeps0);
+      // Only a solve that missed its own tolerance can stall (early tolerances exceed 1e-6).
+      if (!(err <= tol)) {
+        const double relative = std::isfinite(err) ? err / std::max(1.0, norm_b) : 1.0;
+        iteration_residual_ = std::max(iteration_residual_, relative);
+      }
     }
     if (!use_condensed_) generic_solve_s_ += t.seconds();
     return x.allFinite() && z.allFinite();
@@ -566,15 +618,13 @@ class InteriorPointSolver {
     info.factorizations = factorizations_;
     info.kkt_solves = static_cast<int>(kkt_solves_);
     info.refinement_sweeps = static_cast<int>(refinement_sweeps_);
-    if (use_condensed_) {
-      info.assemble_time_s = condensed_->assemble_seconds();
-      info.factor_time_s = condensed_->factor_seconds();
-      info.kkt_solve_time_s = condensed_->solve_seconds();
-    } else {
-      info.assemble_time_s = 0;
-      info.factor_time_s = generic_factor_s_;
-      info.kkt_solve_time_s = generic_solve_s_;
-    }
+    info.kkt_fallbacks = kkt_fallbacks_;
+    info.kkt_fallback_iteration = fallback_iteration_;
+    info.kkt_method = kkt_method_name();
+    // After a fall-back both paths have run: their times add up.
+    info.assemble_time_s = condensed_ ? condensed_->assemble_seconds() : 0.0;
+    info.factor_time_s = (condensed_ ? condensed_->factor_seconds() : 0.0) + generic_factor_s_;
+    info.kkt_solve_time_s = (condensed_ ? condensed_->solve_seconds() : 0.0) + generic_solve_s_;
   }
 
   Settings settings_;
@@ -586,6 +636,9 @@ class InteriorPointSolver {
   detail::Equilibration equil_;
   detail::ConeProduct cones_;
   bool use_condensed_ = false;
+  bool may_fall_back_ = false;      // Automatic with a BlockStructure: condensed, generic if it stalls
+  int kkt_fallbacks_ = 0, fallback_iteration_ = -1, stalled_iterations_ = 0;
+  double iteration_residual_ = 0;   // worst refined relative KKT residual of this iteration
   std::unique_ptr<detail::CondensedKkt<Backend>> condensed_;
   std::unique_ptr<detail::GenericKkt> generic_;
   double delta_ = 1e-8, current_delta_ = 1e-8;
