@@ -13,6 +13,7 @@
 #include "coneflow/fem/incremental_solver.hpp"
 #include "coneflow/io/vtu_writer.hpp"
 #include "coneflow/material/stress_invariants.hpp"
+#include "coneflow/material/yield_cone.hpp"
 #include "coneflow/mesh/mesh_quality.hpp"
 
 namespace coneflow {
@@ -25,18 +26,12 @@ inline constexpr double kVtuUtilisationCap = 10.0;
 
 namespace detail {
 
-/// True when `material` has a strength at all: its utilisation of a compressed, sheared probe
-/// stress (mean -1 Pa, sigma_xy = 0.1 Pa) is finite. False for cones without rows (Elastic)
-/// and for a fluid without yield stress (Newtonian), whose utilisation is infinite for any shear.
+/// True when `material` has a strength at all (yield_cone_has_strength, a property of the
+/// type): false for cones without rows (Elastic) and for a fluid without yield stress
+/// (Newtonian), whose utilisation is infinite for any shear.
 template <class Yield>
-bool has_yield_strength(const Yield& material) {
-  if constexpr (Yield::rows == 0) {
-    return false;
-  } else {
-    Eigen::Matrix<double, 6, 1> probe;
-    probe << -1, -1, -1, 0.1, 0, 0;
-    return std::isfinite(material.utilisation(probe));
-  }
+constexpr bool has_yield_strength(const Yield& /*material*/) {
+  return yield_cone_has_strength_v<Yield>;
 }
 
 }  // namespace detail
@@ -97,7 +92,7 @@ void write_solid(const std::string& path, const IncrementalSolver<Order, Yield, 
   if (has_plastic && (plastic.size() != une || equivalent.size() != une))
     detail::throw_invalid("write_solid: plastic strain elements", plastic.size(),
                           detail::concat("0 or ", ne, " (equal for both plastic fields)"));
-  const bool has_utilisation = detail::has_yield_strength(material);
+  constexpr bool has_utilisation = yield_cone_has_strength_v<Yield>;
   auto utilisation = [&](const Voigt& s) {
     const double u = material.utilisation(s);
     return std::isnan(u) ? u : std::min(u, kVtuUtilisationCap);  // NaN reaches write_vtu's check

@@ -10,7 +10,6 @@
 #include "coneflow/conic/cone.hpp"
 #include "coneflow/material/drucker_prager_fit.hpp"
 #include "coneflow/material/frictional_strength.hpp"
-#include "coneflow/material/isotropic_compliance.hpp"
 #include "coneflow/material/node_context.hpp"
 #include "coneflow/material/stress_invariants.hpp"
 
@@ -48,7 +47,7 @@ constexpr const char* drucker_prager_name(DruckerPragerFit fit) {
 /// step is feasible, and its normal there is a pure volumetric expansion (the tensile separation
 /// of a cohesive soil), after which the node is back on F.
 template <DruckerPragerFit Fit = DruckerPragerFit::Paper>
-class DruckerPrager {
+class DruckerPrager : public detail::FrictionalElasticity {
  public:
   static constexpr int rows = 7;
   static constexpr int extra = 0;
@@ -64,30 +63,26 @@ class DruckerPrager {
 
   /// Non-associated flow with dilation angle psi [rad], 0 <= psi <= phi.
   DruckerPrager(double young, double poisson, double cohesion, double friction, double dilation)
-      : compliance_(isotropic_compliance(young, poisson)),
-        young_(young),
-        poisson_(poisson),
-        strength_(cohesion, friction, dilation) {
+      : FrictionalElasticity(young, poisson, cohesion, friction, dilation) {
     const DruckerPragerParameters yield = drucker_prager_parameters(Fit, cohesion, friction);
     alpha_ = yield.alpha;
     k_ = yield.k;
-    alpha_flow_ = strength_.associated()
+    alpha_flow_ = strength().associated()
                       ? alpha_
                       : drucker_prager_parameters(Fit, cohesion, dilation).alpha;
   }
-
-  /// Elastic compliance [1/Pa], Voigt with engineering shear.
-  Eigen::Matrix<double, 6, 6> compliance() const { return compliance_; }
 
   /// Fills the node's cone map (see the class comment); H_extra is empty (no extra variables).
   void node_map(const NodeContext& node, Eigen::Matrix<double, rows, 6>& H_stress,
                 Eigen::Matrix<double, rows, extra>& /*H_extra*/,
                 Eigen::Matrix<double, rows, 1>& d) const {
+    // One apex test per node for both alpha' and k_tilde.
+    const bool associated = associated_at(node);
     H_stress.setZero();
-    H_stress.template block<1, 3>(0, 0).setConstant(-flow_alpha(node));
+    H_stress.template block<1, 3>(0, 0).setConstant(-flow_alpha(associated));
     detail::write_sqrt_j2_rows(H_stress, 1, 1.0);
     d.setZero();
-    d[0] = k_tilde(node);
+    d[0] = k_tilde(node, associated);
   }
 
   /// No extra variables, no cost.
@@ -116,27 +111,26 @@ class DruckerPrager {
   }
 
   /// alpha' of this node's step cone [-]: alpha_flow(), or alpha near the apex.
-  double flow_alpha(const NodeContext& node) const {
-    return strength_.associated() || near_apex(node) ? alpha_ : alpha_flow_;
-  }
+  double flow_alpha(const NodeContext& node) const { return flow_alpha(associated_at(node)); }
 
   /// k_tilde of eq. 46 for this node [Pa] (= k when associated or near the apex).
-  double k_tilde(const NodeContext& node) const {
-    if (strength_.associated() || near_apex(node)) return k_;
-    return k_ - (alpha_ - alpha_flow_) * stress_i1(node.sigma_previous);
-  }
+  double k_tilde(const NodeContext& node) const { return k_tilde(node, associated_at(node)); }
 
   double alpha() const { return alpha_; }            ///< alpha of F [-]
   double k() const { return k_; }                    ///< k of F [Pa]
   double alpha_flow() const { return alpha_flow_; }  ///< alpha' of the plastic potential [-]
-  double young() const { return young_; }            ///< E [Pa]
-  double poisson() const { return poisson_; }        ///< nu [-]
-  const FrictionalStrength& strength() const { return strength_; }  ///< c, phi, psi
 
  private:
-  Eigen::Matrix<double, 6, 6> compliance_;
-  double young_, poisson_;
-  FrictionalStrength strength_;
+  /// Whether this node's step cone is the associated one (alpha, k): psi = phi, or near the apex.
+  bool associated_at(const NodeContext& node) const {
+    return strength().associated() || near_apex(node);
+  }
+  double flow_alpha(bool associated) const { return associated ? alpha_ : alpha_flow_; }
+  double k_tilde(const NodeContext& node, bool associated) const {
+    if (associated) return k_;
+    return k_ - (alpha_ - alpha_flow_) * stress_i1(node.sigma_previous);
+  }
+
   double alpha_ = 0, k_ = 0, alpha_flow_ = 0;
 };
 

@@ -1,10 +1,14 @@
 #pragma once
 /// @file
-/// Validated Mohr-Coulomb strength parameters (c, phi, psi), shared by the frictional cones.
+/// Validated Mohr-Coulomb strength parameters (c, phi, psi), shared by the frictional cones, and
+/// the elastic-frictional part the frictional cones' constructors share.
 
 #include <cmath>
 
+#include <Eigen/Core>
+
 #include "coneflow/core/error.hpp"
+#include "coneflow/material/isotropic_compliance.hpp"
 
 namespace coneflow {
 
@@ -33,5 +37,33 @@ struct FrictionalStrength {
 
   bool associated() const { return dilation == friction; }
 };
+
+namespace detail {
+
+/// What DruckerPrager and MohrCoulomb (and so Tresca) hold alike: isotropic elasticity (E, nu)
+/// with its compliance, built once, and the strength (c, phi, psi); the constructor validates
+/// all five (E, nu first, as isotropic_compliance does) and throws Error.
+class FrictionalElasticity {
+ public:
+  FrictionalElasticity(double young, double poisson, double cohesion, double friction,
+                       double dilation)
+      : compliance_(isotropic_compliance(young, poisson)),
+        young_(young),
+        poisson_(poisson),
+        strength_(cohesion, friction, dilation) {}
+
+  /// Elastic compliance [1/Pa], Voigt with engineering shear.
+  Eigen::Matrix<double, 6, 6> compliance() const { return compliance_; }
+  double young() const { return young_; }                           ///< E [Pa]
+  double poisson() const { return poisson_; }                       ///< nu [-]
+  const FrictionalStrength& strength() const { return strength_; }  ///< c, phi, psi
+
+ private:
+  Eigen::Matrix<double, 6, 6> compliance_;
+  double young_, poisson_;
+  FrictionalStrength strength_;
+};
+
+}  // namespace detail
 
 }  // namespace coneflow

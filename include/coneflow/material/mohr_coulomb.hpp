@@ -10,7 +10,6 @@
 
 #include "coneflow/conic/cone.hpp"
 #include "coneflow/material/frictional_strength.hpp"
-#include "coneflow/material/isotropic_compliance.hpp"
 #include "coneflow/material/node_context.hpp"
 #include "coneflow/material/stress_invariants.hpp"
 
@@ -38,7 +37,7 @@ namespace coneflow {
 /// the apex (2 c cos phi - (lambda_max + lambda_min) sin phi <= apex_margin 2 c cos phi, or
 /// beyond it in tension) uses the associated cone for the step; otherwise k_tilde could be
 /// negative and the step infeasible.
-class MohrCoulomb {
+class MohrCoulomb : public detail::FrictionalElasticity {
  public:
   static constexpr int rows = 13;
   static constexpr int extra = 2;
@@ -54,12 +53,9 @@ class MohrCoulomb {
 
   /// Non-associated flow with dilation angle psi [rad], 0 <= psi <= phi.
   MohrCoulomb(double young, double poisson, double cohesion, double friction, double dilation)
-      : compliance_(isotropic_compliance(young, poisson)),
-        young_(young),
-        poisson_(poisson),
-        strength_(cohesion, friction, dilation),
+      : FrictionalElasticity(young, poisson, cohesion, friction, dilation),
         sin_phi_(std::sin(friction)),
-        sin_psi_(strength_.associated() ? sin_phi_ : std::sin(dilation)),
+        sin_psi_(strength().associated() ? sin_phi_ : std::sin(dilation)),
         two_c_cos_phi_(2 * cohesion * std::cos(friction)) {
     // The constant part of the map, built once: Voigt component v is tensor entry (i, j).
     constexpr int ti[6] = {0, 1, 2, 1, 2, 2}, tj[6] = {0, 1, 2, 0, 0, 1};
@@ -79,20 +75,23 @@ class MohrCoulomb {
     H_extra_(12, 1) = 1 - sin_psi_;
   }
 
-  Eigen::Matrix<double, 6, 6> compliance() const { return compliance_; }  ///< [1/Pa]
-
   /// Fills the node's map (see the class comment); xi = (a, b) [Pa].
   void node_map(const NodeContext& node, Eigen::Matrix<double, rows, 6>& H_stress,
                 Eigen::Matrix<double, rows, extra>& H_extra,
                 Eigen::Matrix<double, rows, 1>& d) const {
     H_stress = H_stress_;
     H_extra = H_extra_;
-    if (!strength_.associated() && near_apex(node)) {
+    d.setZero();
+    d[12] = two_c_cos_phi_;
+    if (strength().associated()) return;
+    // The eigenvalues of sigma_previous once per node, for both the apex test and k_tilde.
+    const Eigen::Vector3d l = principal_stresses(node.sigma_previous);
+    if (near_apex(l)) {
       H_extra(12, 0) = -(1 + sin_phi_);
       H_extra(12, 1) = 1 - sin_phi_;
+    } else {
+      d[12] = k_tilde(l);
     }
-    d.setZero();
-    d[12] = k_tilde(node);
   }
 
   /// (a, b) carry no cost.
@@ -121,25 +120,26 @@ class MohrCoulomb {
 
   /// Whether the node's previous stress is within apex_margin of the apex of MC, or beyond it.
   bool near_apex(const NodeContext& node) const {
-    const Eigen::Vector3d l = principal_stresses(node.sigma_previous);
-    return two_c_cos_phi_ - (l[2] + l[0]) * sin_phi_ <= apex_margin * two_c_cos_phi_;
+    return near_apex(principal_stresses(node.sigma_previous));
   }
 
   /// k_tilde of row 12 for this node [Pa] (= 2 c cos phi when associated or near the apex).
   double k_tilde(const NodeContext& node) const {
-    if (strength_.associated() || near_apex(node)) return two_c_cos_phi_;
+    if (strength().associated()) return two_c_cos_phi_;
     const Eigen::Vector3d l = principal_stresses(node.sigma_previous);
+    return near_apex(l) ? two_c_cos_phi_ : k_tilde(l);
+  }
+
+ private:
+  /// near_apex and k_tilde (non-associated, away from the apex) of the previous stress's
+  /// principal values l (ascending) [Pa].
+  bool near_apex(const Eigen::Vector3d& l) const {
+    return two_c_cos_phi_ - (l[2] + l[0]) * sin_phi_ <= apex_margin * two_c_cos_phi_;
+  }
+  double k_tilde(const Eigen::Vector3d& l) const {
     return two_c_cos_phi_ - (sin_phi_ - sin_psi_) * (l[2] + l[0]);
   }
 
-  double young() const { return young_; }                           ///< E [Pa]
-  double poisson() const { return poisson_; }                       ///< nu [-]
-  const FrictionalStrength& strength() const { return strength_; }  ///< c, phi, psi
-
- private:
-  Eigen::Matrix<double, 6, 6> compliance_;
-  double young_, poisson_;
-  FrictionalStrength strength_;
   double sin_phi_, sin_psi_, two_c_cos_phi_;
   Eigen::Matrix<double, rows, 6> H_stress_;
   Eigen::Matrix<double, rows, extra> H_extra_;

@@ -14,6 +14,8 @@ namespace coneflow {
 class Newtonian : public Bingham {
  public:
   static constexpr const char* name = "Newtonian";
+  /// No yield stress: utilisation() is +infinity for any shear, not a bound (yield_cone.hpp).
+  static constexpr bool has_strength = false;
 
   /// eta [Pa s] > 0, K [Pa] > 0; throws Error on invalid input.
   Newtonian(double viscosity, double bulk_modulus) : Bingham(0.0, viscosity, bulk_modulus) {}

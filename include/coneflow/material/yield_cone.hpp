@@ -22,6 +22,10 @@
 ///
 /// The node's condition is s = H_stress sigma + H_extra xi + d in K(cone_layout()), with the
 /// objective term 1/2 xi' P xi + q' xi (already multiplied by the node's weight).
+///
+/// Optional: `static constexpr bool has_strength;` whether utilisation() is a meaningful bound
+/// (yield_cone_has_strength; default rows > 0). A type whose cone bounds no stress declares it
+/// false (Newtonian: its utilisation is +infinity for any shear).
 
 #include <array>
 #include <iterator>
@@ -163,6 +167,26 @@ struct is_yield_cone
 /// is_yield_cone<Y>::value.
 template <class Y>
 inline constexpr bool is_yield_cone_v = is_yield_cone<Y>::value;
+
+namespace detail {
+template <class Y, class = void>
+struct yc_declared_strength : std::bool_constant<(Y::rows > 0)> {};
+template <class Y>
+struct yc_declared_strength<Y, std::void_t<decltype(Y::has_strength)>>
+    : std::bool_constant<Y::has_strength> {};
+}  // namespace detail
+
+/// True when yield cone Y has a strength at all, i.e. utilisation() (0 at no shear, 1 on the yield
+/// surface) means something: Y::has_strength where Y declares it, otherwise Y::rows > 0. False
+/// for Elastic (no cone rows) and Newtonian (a fluid without yield stress, which declares it).
+/// A compile-time property of the type: a Bingham built with tau_y = 0 still counts as having
+/// one (use Newtonian for that fluid).
+template <class Y>
+struct yield_cone_has_strength : detail::yc_declared_strength<Y> {};
+
+/// yield_cone_has_strength<Y>::value.
+template <class Y>
+inline constexpr bool yield_cone_has_strength_v = yield_cone_has_strength<Y>::value;
 
 /// Compile-time check with one readable message per missing piece:
 /// `static_assert(coneflow::check_yield_cone<MyCone>());` (also usable inside templates that take
