@@ -6,7 +6,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <string>
@@ -17,70 +16,15 @@
 #include "coneflow/conic/cbf_writer.hpp"
 #include "coneflow/conic/interior_point.hpp"
 #include "support/random_conic.hpp"
+#include "support/run_cvxopt.hpp"
 
 namespace {
 
 namespace fs = std::filesystem;
 
-/// What the CVXOPT tool printed.
-struct ExternalResult {
-  bool ran = false;
-  std::string status;
-  double objective = std::nan("");
-  int iterations = -1;
-  std::string raw;
-};
-
-std::string run_command(const std::string& command) {
-  std::string out;
-  FILE* pipe = popen(command.c_str(), "r");
-  if (!pipe) return out;
-  char buffer[4096];
-  std::size_t got;
-  while ((got = std::fread(buffer, 1, sizeof buffer, pipe)) > 0) out.append(buffer, got);
-  pclose(pipe);
-  return out;
-}
-
-/// The raw text of a JSON field's value (number, null or string without quotes); empty if absent.
-std::string json_field(const std::string& json, const std::string& key) {
-  const std::string tag = "\"" + key + "\":";
-  std::size_t at = json.find(tag);
-  if (at == std::string::npos) return {};
-  at += tag.size();
-  while (at < json.size() && json[at] == ' ') ++at;
-  if (at < json.size() && json[at] == '"') {
-    const std::size_t end = json.find('"', at + 1);
-    return json.substr(at + 1, end - at - 1);
-  }
-  std::size_t end = at;
-  while (end < json.size() && json[end] != ',' && json[end] != '}') ++end;
-  return json.substr(at, end - at);
-}
-
-ExternalResult run_cvxopt(const std::string& cbf_path) {
-  const std::string command = std::string(CONEFLOW_PYTHON) + " '" + CONEFLOW_SOURCE_DIR +
-                              "/tools/cvxopt_cbf.py' '" + cbf_path + "' --json 2>&1";
-  ExternalResult r;
-  r.raw = run_command(command);
-  const std::size_t open = r.raw.rfind('{');
-  if (open == std::string::npos) return r;
-  const std::string json = r.raw.substr(open);
-  r.status = json_field(json, "status");
-  const std::string objective = json_field(json, "objective");
-  if (!objective.empty() && objective != "null") r.objective = std::stod(objective);
-  const std::string iterations = json_field(json, "iterations");
-  if (!iterations.empty()) r.iterations = std::stoi(iterations);
-  r.ran = !r.status.empty();
-  return r;
-}
-
-/// CI installs python3-cvxopt; a missing one must fail loudly, not skip.
-bool cvxopt_available() {
-  const std::string out = run_command(std::string(CONEFLOW_PYTHON) +
-                                      " -c \"import cvxopt, numpy, scipy; print('cvxopt-ok')\" 2>&1");
-  return out.find("cvxopt-ok") != std::string::npos;
-}
+using coneflow::test::cvxopt_available;
+using coneflow::test::CvxoptResult;
+using coneflow::test::run_cvxopt;
 
 /// A fresh scratch directory, removed at scope exit.
 struct ScratchDir {
@@ -151,7 +95,7 @@ TEST_CASE("tools/cvxopt_cbf.py reproduces hand-made CBF problems with known opti
     CAPTURE(c.name);
     const std::string path = dir.file(std::string(c.name) + ".cbf");
     std::ofstream(path) << c.text;
-    const ExternalResult r = run_cvxopt(path);
+    const CvxoptResult r = run_cvxopt(path);
     INFO("tool output: ", r.raw);
     REQUIRE(r.ran);
     CHECK(r.status == c.status);
@@ -179,7 +123,7 @@ TEST_CASE("interior point agrees with CVXOPT on 30 random conic problems") {
     CAPTURE(problem.rows());
     const std::string path = dir.file("random_" + std::to_string(k) + ".cbf");
     coneflow::write_cbf(problem, path);
-    const ExternalResult ext = run_cvxopt(path);
+    const CvxoptResult ext = run_cvxopt(path);
     INFO("tool output: ", ext.raw);
     REQUIRE(ext.ran);
 

@@ -5,7 +5,6 @@
 #include <doctest/doctest.h>
 
 #include <cmath>
-#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -20,61 +19,13 @@
 #include "coneflow/material/drucker_prager.hpp"
 #include "coneflow/material/elastic.hpp"
 #include "coneflow/mesh/box.hpp"
+#include "support/run_cvxopt.hpp"
 
 using namespace coneflow;
 
 namespace {
 
 namespace fs = std::filesystem;
-
-std::string run_command(const std::string& command) {
-  std::string out;
-  FILE* pipe = popen(command.c_str(), "r");
-  if (!pipe) return out;
-  char buffer[4096];
-  std::size_t got;
-  while ((got = std::fread(buffer, 1, sizeof buffer, pipe)) > 0) out.append(buffer, got);
-  pclose(pipe);
-  return out;
-}
-
-/// The raw text of a top-level JSON number or string field; empty if absent.
-std::string json_field(const std::string& json, const std::string& key) {
-  const std::string tag = "\"" + key + "\":";
-  std::size_t at = json.find(tag);
-  if (at == std::string::npos) return {};
-  at += tag.size();
-  while (at < json.size() && json[at] == ' ') ++at;
-  if (at < json.size() && json[at] == '"') return json.substr(at + 1, json.find('"', at + 1) - at - 1);
-  std::size_t end = at;
-  while (end < json.size() && json[end] != ',' && json[end] != '}') ++end;
-  return json.substr(at, end - at);
-}
-
-struct External {
-  std::string status, raw;
-  double objective = std::nan("");
-};
-
-/// Writes the problem as CBF into a scratch file and solves it with CVXOPT.
-External solve_with_cvxopt(const ConicProblem& problem, const std::string& name) {
-  const fs::path dir = fs::temp_directory_path() / ("coneflow_export_" + std::to_string(::getpid()));
-  fs::create_directories(dir);
-  const std::string path = (dir / (name + ".cbf")).string();
-  write_cbf(problem, path);
-  External r;
-  r.raw = run_command(std::string(CONEFLOW_PYTHON) + " '" + CONEFLOW_SOURCE_DIR +
-                      "/tools/cvxopt_cbf.py' '" + path + "' --json 2>&1");
-  std::error_code ignored;
-  fs::remove_all(dir, ignored);
-  const std::size_t open = r.raw.rfind('{');
-  if (open == std::string::npos) return r;
-  const std::string json = r.raw.substr(open);
-  r.status = json_field(json, "status");
-  const std::string objective = json_field(json, "objective");
-  if (!objective.empty() && objective != "null") r.objective = std::stod(objective);
-  return r;
-}
 
 Settings tight() {
   Settings s;
@@ -90,7 +41,7 @@ void compare(const ConicProblem& problem, const std::string& name, const Setting
   const Solution ours = solve(problem, settings);
   INFO(ours.info.brief_report());
   REQUIRE(ours.info.status == Status::Solved);
-  const External cvx = solve_with_cvxopt(problem, name);
+  const test::CvxoptResult cvx = test::run_cvxopt(problem, name);
   INFO(cvx.raw);
   REQUIRE(cvx.status == "optimal");
   const double p = ours.info.primal_objective;

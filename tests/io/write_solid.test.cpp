@@ -22,6 +22,7 @@
 #include "coneflow/material/newtonian.hpp"
 #include "coneflow/material/von_mises.hpp"
 #include "coneflow/mesh/box.hpp"
+#include "support/compress_unit_cube.hpp"
 
 using namespace coneflow;
 namespace fs = std::filesystem;
@@ -123,21 +124,7 @@ Body uniaxial_cube() {
 }
 
 void compress(Body& body, double delta) {
-  body.dirichlet() = DirichletConditions(body.space().num_dofs());
-  const auto& nodes = body.space().nodes;
-  for (Index a = 0; a < body.space().num_nodes(); ++a) {
-    const Eigen::Vector3d ref = nodes.row(a).transpose() - body.displacement().segment<3>(3 * a);
-    if (ref.x() < 1e-9) body.dirichlet().fix(a, 0, 0);
-    if (ref.y() < 1e-9) body.dirichlet().fix(a, 1, 0);
-    if (ref.z() < 1e-9) body.dirichlet().fix(a, 2, 0);
-    if (ref.z() > 1 - 1e-9) body.dirichlet().fix(a, 2, -delta);
-  }
-  StepSettings step;
-  step.inertia = false;
-  Settings ipm;
-  ipm.tol_gap_abs = ipm.tol_gap_rel = 1e-10;
-  ipm.tol_feas = 1e-10;
-  const StepReport r = body.step(step, 1, ipm);
+  const StepReport r = test::compress_unit_cube(body, delta);
   INFO(r.info.brief_report());
   REQUIRE(r.advanced);
 }

@@ -11,6 +11,7 @@
 #include "coneflow/material/elastic.hpp"
 #include "coneflow/material/isotropic_compliance.hpp"
 #include "coneflow/mesh/box.hpp"
+#include "support/compress_unit_cube.hpp"
 
 using namespace coneflow;
 
@@ -23,21 +24,7 @@ using Body = IncrementalSolver<P2P1, Elastic>;
 // Unit cube on rollers (u_x = 0 on x = 0, u_y = 0 on y = 0, u_z = 0 on z = 0), top pushed down
 // by delta; `confined` also holds x = 1 and y = 1 (oedometer).
 StepReport compress(Body& body, double delta, bool confined) {
-  const auto& nodes = body.space().nodes;
-  for (Index a = 0; a < body.space().num_nodes(); ++a) {
-    const Eigen::Vector3d x = nodes.row(a).transpose();
-    if (x.x() < 1e-9 || (confined && x.x() > 1 - 1e-9)) body.dirichlet().fix(a, 0, 0);
-    if (x.y() < 1e-9 || (confined && x.y() > 1 - 1e-9)) body.dirichlet().fix(a, 1, 0);
-    if (x.z() < 1e-9) body.dirichlet().fix(a, 2, 0);
-    if (x.z() > 1 - 1e-9) body.dirichlet().fix(a, 2, -delta);
-  }
-  StepSettings step;
-  step.inertia = false;
-  Settings ipm;
-  ipm.tol_gap_abs = ipm.tol_gap_rel = 1e-10;
-  ipm.tol_feas = 1e-10;
-  ipm.max_iterations = 60;
-  return body.step(step, 1, ipm);
+  return test::compress_unit_cube(body, delta, confined, 60);
 }
 
 Body cube() {
