@@ -53,7 +53,8 @@ constexpr double unit = 1e6;
 const char* const usage =
     "usage: cantilever --case point-load|moment [--elements N] [--steps K] [--json FILE]\n"
     "                  [--vtu DIR] [--no-objective-update] [--load-fraction F] [--trace]\n"
-    "                  [--geometry start|midpoint] [--passes P] [--cells NX NZ] [--verbose]";
+    "                  [--geometry start|midpoint] [--passes P] [--cells NX NZ] [--verbose]\n"
+    "                  [--element-map straight|curved]";
 
 struct Options {
   std::string which;
@@ -65,6 +66,7 @@ struct Options {
   double load_fraction = 1;  // scales the final load (moderate-rotation runs)
   StepGeometry geometry = StepGeometry::Midpoint;
   int passes = 1;  // midpoint corrector passes
+  ElementMap element_map = ElementMap::Curved;
   int nx = 0, nz = 0;  // --cells NX NZ: explicit mesh (overrides --elements)
 };
 
@@ -105,6 +107,12 @@ Options parse(int argc, char** argv) {
       if (g == "start") o.geometry = StepGeometry::Start;
       else if (g == "midpoint") o.geometry = StepGeometry::Midpoint;
       else detail::throw_invalid("--geometry", g, "start or midpoint");
+    }
+    else if (arg == "--element-map") {
+      const std::string g = value();
+      if (g == "straight") o.element_map = ElementMap::Straight;
+      else if (g == "curved") o.element_map = ElementMap::Curved;
+      else detail::throw_invalid("--element-map", g, "straight or curved");
     }
     else if (arg == "--verbose") o.verbose = true;
     else if (arg == "--trace") o.trace = true;
@@ -265,6 +273,7 @@ Run point_load(const Options& o) {
                                          run.nx, 1, run.nz)),
             Elastic(E, 0.0));
   run.tetrahedra = body.space().num_elements();
+  body.space().element_map = o.element_map;
   body.set_objective_stress_update(o.objective_update);
   add_clamp(body.dirichlet(), body.space(), 0, 0.0);
   keep_planar(body);
@@ -360,18 +369,20 @@ Run end_moment(const Options& o) {
                                          run.nx, 1, run.nz)),
             Elastic(E, 0.0));
   run.tetrahedra = body.space().num_elements();
+  body.space().element_map = o.element_map;
   body.set_objective_stress_update(o.objective_update);
   add_clamp(body.dirichlet(), body.space(), 0, 0.0);
   keep_planar(body);
   const Eigen::MatrixX3d x0 = body.space().nodes;
   const double tol = 1e-9 * L;
   const std::vector<Index> end = nodes_on(x0, 0, L, tol), clamp = nodes_on(x0, 0, 0, tol);
-  // The load's frame is taken from the end face's vertices only: the element geometry (and the
-  // face on which the traction is integrated) is the vertices' affine map, while the P2 mid-edge
-  // nodes move with the P2 field and drift off the straight faces.
+  // The load's frame is taken from the nodes that carry the face's geometry: with straight
+  // elements the vertices only (the face is the vertices' affine map, while the P2 mid-edge nodes
+  // move with the P2 field and drift off the straight faces), with curved elements all of them.
+  const bool curved = o.element_map == ElementMap::Curved;
   std::vector<Index> end_vertices, end_top, end_bottom, axis;
   for (Index a : end) {
-    if (a >= body.space().num_vertices()) continue;
+    if (!curved && a >= body.space().num_vertices()) continue;
     end_vertices.push_back(a);
     if (std::abs(x0(a, 2) - h) <= tol) end_top.push_back(a);
     if (std::abs(x0(a, 2)) <= tol) end_bottom.push_back(a);
@@ -452,11 +463,13 @@ int main(int argc, char** argv) {
     run.wall_time_s = timer.seconds();
     if (o.json.empty()) {
       std::printf("%s: %d tetrahedra (%d x 1 x %d cells), %d steps, %d IPM iterations, %.2f s "
-                  "(IPM %.2f s), objective stress update %s, geometry %s (%d corrector passes)\n",
+                  "(IPM %.2f s), objective stress update %s, geometry %s (%d corrector passes), %s "
+                  "elements\n",
                   o.which.c_str(), run.tetrahedra, run.nx, run.nz, run.steps, run.ipm_iterations,
                   run.wall_time_s, run.ipm_time_s, o.objective_update ? "on" : "off",
                   o.geometry == StepGeometry::Midpoint ? "midpoint" : "start",
-                  o.geometry == StepGeometry::Midpoint ? o.passes : 0);
+                  o.geometry == StepGeometry::Midpoint ? o.passes : 0,
+                  o.element_map == ElementMap::Curved ? "curved" : "straight");
     } else {
       const std::string text = detail::concat(
           "{\n  \"case\": \"", o.which, "\",\n", run.json_body, "  \"elements\": ", run.tetrahedra,
@@ -464,6 +477,8 @@ int main(int argc, char** argv) {
           ",\n  \"objective_update\": ", o.objective_update ? "true" : "false",
           ",\n  \"geometry\": \"", o.geometry == StepGeometry::Midpoint ? "midpoint" : "start",
           "\",\n  \"corrector_passes\": ", o.geometry == StepGeometry::Midpoint ? o.passes : 0,
+          ",\n  \"element_map\": \"", o.element_map == ElementMap::Curved ? "curved" : "straight",
+          "\"",
           ",\n  \"ipm_iterations\": ", run.ipm_iterations, ",\n  \"ipm_time_s\": ",
           json_number(run.ipm_time_s), ",\n  \"wall_time_s\": ", json_number(run.wall_time_s),
           "\n}\n");

@@ -245,12 +245,14 @@ namespace {
 // nu = 0, u_y fixed: planar) on 20 x 1 x 2 cells under a follower end moment ramped in K steps
 // to M = EI theta / L, which bends it into an arc of angle theta. Returns the distance of the
 // loaded end's centroid from the exact arc's end, over L.
-double arc_end_error(StepGeometry geometry, double theta, int K) {
+double arc_end_error(StepGeometry geometry, double theta, int K,
+                     ElementMap map = ElementMap::Straight) {
   const double L = 20, b = 0.2, h = 1, E = 5e3, I = b * h * h * h / 12;
   const double moment = E * I * theta / L;
   IncrementalSolver<P2P1, Elastic> body(
       make_fe_space<P2P1>(box_mesh(Eigen::Vector3d(0, 0, 0), Eigen::Vector3d(L, b, h), 20, 1, 2)),
       Elastic(E, 0.0));
+  body.space().element_map = map;
   add_clamp(body.dirichlet(), body.space(), 0, 0.0);
   fix_nodes(body.dirichlet(), body.space(), [](const Eigen::Vector3d&) { return true; },
             {false, true, false});
@@ -312,6 +314,26 @@ TEST_CASE("End-moment cantilever bent to a quarter circle follows the arc (midpo
   CHECK(mid_20 <= 0.045);
   CHECK(std::abs(mid_10 - mid_20) <= 0.01);
   CHECK(start_10 >= 0.2);
+}
+
+TEST_CASE("Curved elements follow the arc far closer than straight ones (end moment)") {
+  // The same beam and mesh (20 x 1 x 2 cells), midpoint geometry. Straight elements drop each
+  // step the curvature the P2 field gave them (first order in the cell length); curved ones keep
+  // it. Measured (MESSAGE): quarter circle K = 10: straight 0.0358 L, curved 0.00137 L; half
+  // circle K = 20: straight 0.0877 L, curved 0.0285 L. Bounds: 1.5x the curved errors, and
+  // curved at most a fifth (quarter) / half (half circle) of straight.
+  const double quarter_straight = arc_end_error(StepGeometry::Midpoint, M_PI / 2, 10);
+  const double quarter_curved =
+      arc_end_error(StepGeometry::Midpoint, M_PI / 2, 10, ElementMap::Curved);
+  const double half_straight = arc_end_error(StepGeometry::Midpoint, M_PI, 20);
+  const double half_curved = arc_end_error(StepGeometry::Midpoint, M_PI, 20, ElementMap::Curved);
+  MESSAGE("end error / L: quarter circle straight " << quarter_straight << ", curved "
+          << quarter_curved << "; half circle straight " << half_straight << ", curved "
+          << half_curved);
+  CHECK(quarter_curved <= 0.0021);
+  CHECK(quarter_curved <= 0.2 * quarter_straight);
+  CHECK(half_curved <= 0.043);
+  CHECK(half_curved <= 0.5 * half_straight);
 }
 
 namespace {

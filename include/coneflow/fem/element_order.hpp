@@ -41,6 +41,24 @@ struct ElementOrder {
   static constexpr int mass_quadrature_degree = 2 * DisplacementDegree;
   /// Body force / traction that is linear in space against N_u.
   static constexpr int load_quadrature_degree = DisplacementDegree + 1;
+
+  /// On a curved (isoparametric, CurvedTetGeometry) element J is of degree D - 1 in xi, det J of
+  /// degree 3 (D - 1), and grad_x N det J = grad_xi N adj(J) of degree (D - 1) + 2 (D - 1): the
+  /// integrands times det J stay polynomials. Degrees capped at 5, the highest stored rule.
+  static constexpr int curved_degree(int degree) { return degree < 5 ? degree : 5; }
+  /// B_e on a curved element: N_sigma (S) grad_xi N (D - 1) adj J (2 (D - 1)); exact (4 for P2P1).
+  static constexpr int curved_coupling_quadrature_degree =
+      curved_degree(StressDegree + 3 * (DisplacementDegree - 1));
+  /// C_e on a curved element: 2 S + 3 (D - 1); exact (5 for P2P1).
+  static constexpr int curved_compliance_quadrature_degree =
+      curved_degree(2 * StressDegree + 3 * (DisplacementDegree - 1));
+  /// M_e on a curved element: 2 D + 3 (D - 1) = 7 for P2, integrated with the degree-5 rule (not
+  /// exact: the mass of a curved element is off by the curvature's square, a small term).
+  static constexpr int curved_mass_quadrature_degree =
+      curved_degree(2 * DisplacementDegree + 3 * (DisplacementDegree - 1));
+  /// A constant body force against N_u on a curved element: D + 3 (D - 1); exact (5 for P2).
+  static constexpr int curved_body_force_quadrature_degree =
+      curved_degree(DisplacementDegree + 3 * (DisplacementDegree - 1));
 };
 
 /// The paper's element: quadratic displacement and inertia (10 nodes), linear discontinuous

@@ -1,12 +1,14 @@
 #pragma once
 /// @file
-/// Face (traction) loads int_face N_u' t dS on a straight triangular face of a tetrahedron,
+/// Face (traction) loads int_face N_u' t dS on a triangular face of a tetrahedron (straight or,
+/// for P2, curved through its mid-edge nodes),
 /// and the map from a tetrahedron's local faces to its element nodes.
 ///
 /// Face node order: vertices 0, 1, 2 then mid-edge nodes [0-1], [1-2], [2-0] (P2 only), dofs
 /// node-major (x, y, z per node). The unit normal of a face (a, b, c) is
 /// (b - a) x (c - a) / |...|; for the faces returned by tet_face_nodes() it points outward.
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 
@@ -41,39 +43,58 @@ std::array<int, Order::face_nodes> tet_face_nodes(int face) {
   return nodes;
 }
 
-/// Face load int_face N_u' t(x, n) dS (3 * face_nodes) [N] on the straight triangle with vertex
-/// rows `face` (3x3, current geometry [m]); `traction(x, n)` returns the traction [Pa] at
-/// physical point x given the unit normal n (so follower loads such as pressure use the current
-/// face orientation). Exact when t is a polynomial of degree <= quadrature_degree - degree.
-/// Throws Error for a degenerate face (zero area) or a non-finite traction.
+/// Face load int_face N_u' t(x, n) dS (3 * face_nodes) [N] on the face whose nodes (face node
+/// order, rows = current coordinates [m]) are `nodes`, mapped isoparametrically: x(s) =
+/// sum N_a(s) x_a, so a P2 face with mid-edge nodes off its chords is curved, and the unit normal
+/// n(s) = x_s x x_t / |x_s x x_t| turns over it. `traction(x, n)` returns the traction [Pa] at
+/// physical point x given the unit normal n there (follower loads such as pressure use the
+/// current orientation). Exact for a flat face and t a polynomial of degree <=
+/// quadrature_degree - degree. Throws Error for a degenerate face (zero area element at a
+/// quadrature point) or a non-finite traction.
 template <class Order, class Traction>
-Eigen::Matrix<double, 3 * Order::face_nodes, 1> face_traction_load(
-    const Eigen::Matrix3d& face, const Traction& traction, int quadrature_degree) {
-  const Eigen::Vector3d a = face.row(0).transpose();
-  const Eigen::Vector3d e1 = face.row(1).transpose() - a, e2 = face.row(2).transpose() - a;
-  const Eigen::Vector3d cross = e1.cross(e2);
-  const double area2 = cross.norm();  // twice the area = |dS / ds dt|
-  const double scale = std::max(e1.squaredNorm(), e2.squaredNorm());
-  if (!(area2 > 1e-14 * scale))
-    throw Error(detail::concat("face traction load: face (", face.row(0), "), (", face.row(1),
-                               "), (", face.row(2), ") has area ", 0.5 * area2,
-                               " [m^2]; it must be > 0"));
-  const Eigen::Vector3d n = cross / area2;
+Eigen::Matrix<double, 3 * Order::face_nodes, 1> curved_face_traction_load(
+    const Eigen::Matrix<double, Order::face_nodes, 3>& nodes, const Traction& traction,
+    int quadrature_degree) {
+  const double scale = std::max((nodes.row(1) - nodes.row(0)).squaredNorm(),
+                                (nodes.row(2) - nodes.row(0)).squaredNorm());
   Eigen::Matrix<double, 3 * Order::face_nodes, 1> f;
   f.setZero();
   const auto& rule = triangle_quadrature(quadrature_degree);
   for (int q = 0; q < rule.size(); ++q) {
     const Eigen::Vector2d& s = rule.points[q];
-    const Eigen::Vector3d x = a + s(0) * e1 + s(1) * e2;
-    const Eigen::Vector3d t = traction(x, n);
+    const auto nv = Order::FaceShape::values(s);
+    const Eigen::Matrix<double, 3, 2> tangents =
+        nodes.transpose() * Order::FaceShape::gradients(s);
+    const Eigen::Vector3d cross = tangents.col(0).cross(tangents.col(1));
+    const double area2 = cross.norm();  // |dx/ds x dx/dt|: twice the area for a flat face
+    if (!(area2 > 1e-14 * scale))
+      throw Error(detail::concat("face traction load: face (", nodes.row(0), "), (", nodes.row(1),
+                                 "), (", nodes.row(2), ") has area element ", 0.5 * area2,
+                                 " [m^2] at reference point (", s.transpose(),
+                                 "); it must be > 0"));
+    const Eigen::Vector3d x = nodes.transpose() * nv;
+    const Eigen::Vector3d t = traction(x, Eigen::Vector3d(cross / area2));
     if (!t.allFinite())
       throw Error(detail::concat("face traction load: traction at (", x.transpose(), ") is (",
                                  t.transpose(), "): it must be finite"));
-    const auto nv = Order::FaceShape::values(s);
     const double w = rule.weights[q] * area2;
     for (int i = 0; i < Order::face_nodes; ++i) f.template segment<3>(3 * i) += w * nv(i) * t;
   }
   return f;
+}
+
+/// Face load int_face N_u' t(x, n) dS (3 * face_nodes) [N] on the straight triangle with vertex
+/// rows `face` (3x3, current geometry [m]) and the unit normal of its plane; otherwise as
+/// curved_face_traction_load (which it calls with the mid-edge nodes on the chords).
+template <class Order, class Traction>
+Eigen::Matrix<double, 3 * Order::face_nodes, 1> face_traction_load(
+    const Eigen::Matrix3d& face, const Traction& traction, int quadrature_degree) {
+  Eigen::Matrix<double, Order::face_nodes, 3> nodes;
+  nodes.template topRows<3>() = face;
+  if constexpr (Order::face_nodes == 6)
+    for (int e = 0; e < 3; ++e)
+      nodes.row(3 + e) = 0.5 * (face.row(kTriangleEdges[e][0]) + face.row(kTriangleEdges[e][1]));
+  return curved_face_traction_load<Order>(nodes, traction, quadrature_degree);
 }
 
 /// Face load of a constant traction t [Pa] (exact). For P2 the vertex entries are zero and the

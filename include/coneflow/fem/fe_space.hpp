@@ -8,6 +8,7 @@
 
 #include "coneflow/core/types.hpp"
 #include "coneflow/fem/element_order.hpp"
+#include "coneflow/fem/curved_tet_geometry.hpp"
 #include "coneflow/fem/tet_geometry.hpp"
 #include "coneflow/mesh/boundary_faces.hpp"
 #include "coneflow/mesh/p2_numbering.hpp"
@@ -15,19 +16,33 @@
 
 namespace coneflow {
 
+/// How an element's geometry follows its nodes.
+enum class ElementMap {
+  /// The affine map of the four vertices (TetGeometry); mid-edge nodes carry displacement and
+  /// move with it (for output) but do not curve the element. The paper's choice, and what a
+  /// PFEM remeshing gives anyway (new mid-edge nodes sit on the chords).
+  Straight,
+  /// The isoparametric map of all ten nodes (CurvedTetGeometry, P2 only; P1 elements are affine
+  /// either way): the geometry keeps the curvature the quadratic displacement gave the element.
+  /// Needed where elements bend through large rotations on a fixed mesh (the paper's beams,
+  /// docs/examples/cantilever.md): with Straight, every step drops that curvature, an error of
+  /// first order in the element length.
+  Curved,
+};
+
 /// Displacement nodes of a mesh for element order `Order`: the mesh vertices first, then (P2)
-/// one node per edge. Global dof of node a, component k is 3a + k. Elements stay straight-sided:
-/// an element's geometry is the affine map of its four vertices; mid-edge nodes carry
-/// displacement (and move with it, for output) but do not curve the element. The PFEM remeshes
-/// anyway, and straight elements keep every element matrix exact with the fixed quadrature.
+/// one node per edge. Global dof of node a, component k is 3a + k. An element's geometry is the
+/// map chosen by `element_map` (Straight by default): use with_geometry() to get it.
 template <class Order>
 struct FeSpace {
   static constexpr int nodes_per_element = Order::displacement_nodes;
+  using ElementNodes = Eigen::Matrix<double, nodes_per_element, 3>;
 
   TetraMesh mesh;                                     ///< topology and tags (vertices kept in sync)
   Eigen::Matrix<Scalar, Eigen::Dynamic, 3> nodes;     ///< current node coordinates [m]
   std::vector<std::array<Index, nodes_per_element>> elements;  ///< element node ids
   std::vector<BoundaryFace> boundary;                 ///< boundary faces with their tags
+  ElementMap element_map = ElementMap::Straight;      ///< straight or curved elements (P2)
 
   Index num_nodes() const { return static_cast<Index>(nodes.rows()); }
   Index num_dofs() const { return 3 * num_nodes(); }
@@ -39,6 +54,34 @@ struct FeSpace {
     TetVertices x;
     for (int i = 0; i < 4; ++i) x.row(i) = nodes.row(elements[static_cast<std::size_t>(e)][i]);
     return x;
+  }
+
+  /// Current coordinates of all nodes of element e (nodes_per_element x 3) [m].
+  ElementNodes element_nodes(Index e) const {
+    ElementNodes x;
+    for (int a = 0; a < nodes_per_element; ++a)
+      x.row(a) = nodes.row(elements[static_cast<std::size_t>(e)][a]);
+    return x;
+  }
+
+  /// Whether elements use the curved map (element_map == Curved and quadratic elements).
+  bool curved() const { return nodes_per_element == 10 && element_map == ElementMap::Curved; }
+
+  /// Calls f(geometry) with element e's map, a TetGeometry or (curved()) a CurvedTetGeometry,
+  /// validated (tet_geometry(), curved_tet_geometry() throw Error for an inverted, degenerate or
+  /// folded element), and returns what f returns. f is typically a generic lambda: element code
+  /// is written once for both maps.
+  template <class F>
+  decltype(auto) with_geometry(Index e, F&& f) const {
+    if constexpr (nodes_per_element == 10) {
+      if (element_map == ElementMap::Curved) return f(curved_tet_geometry(element_nodes(e), e));
+    }
+    return f(tet_geometry(element_vertices(e), e));
+  }
+
+  /// Volume of element e on its map [m^3].
+  double element_volume(Index e) const {
+    return with_geometry(e, [](const auto& g) { return g.volume; });
   }
 
   /// Moves every node by its displacement increment (size num_dofs(), node-major) [m].

@@ -3,6 +3,7 @@
 /// A body advanced step by step with the Hellinger-Reissner step problem: loads, solve, velocity
 /// and stress updates, objective stress rotation, updated geometry.
 
+#include <array>
 #include <cmath>
 #include <functional>
 #include <utility>
@@ -140,10 +141,11 @@ class IncrementalSolver {
     if (midpoint) {
       step.validate();
       for (int pass = 0; pass < step.corrector_passes; ++pass) {
+        const Vector guess = report.displacement_increment;  // the du that places the midpoint
         mid = space_;
-        mid.displace(0.5 * report.displacement_increment);
+        mid.displace(0.5 * guess);
         start = state_;
-        if (objective_) rotate_stresses(mid, report.displacement_increment, 0.5, start.stress);
+        if (objective_) rotate_stresses(node_rotations(mid, guess, 0.5), start.stress);
         sp = build_step_problem(mid, material_, density_, start, dirichlet_,
                                 forces_on(mid, load_factor), step);
         if (!solve_pass(sp, ipm, report, sol)) return report;
@@ -157,8 +159,11 @@ class IncrementalSolver {
     if (step.inertia)
       state_.velocity = (du / step.dt - (1 - step.theta2) * state_.velocity) / step.theta2;
     if (objective_) {
-      if (midpoint) rotate_stresses(mid, du, 0.5, state_.stress);
-      else rotate_stresses(space_, du, 1.0, state_.stress);
+      if (midpoint) {
+        rotate_stresses(node_rotations(mid, du, 0.5), state_.stress);
+      } else {
+        rotate_stresses(node_rotations(space_, du, 1.0), state_.stress);
+      }
     }
     space_.displace(du);
     displacement_ += du;
@@ -273,8 +278,7 @@ class IncrementalSolver {
       Eigen::Matrix<double, NR, 1> d;
       NodeContext ctx;
       for (Index e = 0; e < ne; ++e) {
-        const double volume = tet_geometry(geometry.element_vertices(e), e).volume;
-        ctx.weight = volume / SN;
+        ctx.weight = geometry.element_volume(e) / SN;
         for (int v = 0; v < SN; ++v) {
           ctx.sigma_previous = start.stress[static_cast<std::size_t>(e)].template segment<6>(6 * v);
           material_.node_map(ctx, Hs, Hx, d);
@@ -290,25 +294,41 @@ class IncrementalSolver {
     }
   }
 
-  /// Rotates `stress` at every stress node by the Hughes-Winget rotation of du to the power
-  /// `fraction` (1: the whole step, 1/2: to or from the midpoint), W the skew part of du's
-  /// gradient on configuration `geometry`.
-  template <class Stresses>
-  void rotate_stresses(const FeSpace<Order>& geometry, const Vector& du, double fraction,
-                       Stresses& stress) const {
+  /// One rotation per stress node, per element.
+  using NodeRotations = std::vector<std::array<Eigen::Matrix3d, Order::stress_nodes>>;
+
+  /// The Hughes-Winget rotation of du to the power `fraction` (1: the whole step, 1/2: to or
+  /// from the midpoint) at every stress node, W the skew part of du's gradient on configuration
+  /// `geometry`.
+  NodeRotations node_rotations(const FeSpace<Order>& geometry, const Vector& du,
+                               double fraction) const {
     constexpr int N = Order::displacement_nodes, SN = Order::stress_nodes;
+    NodeRotations rotations(static_cast<std::size_t>(geometry.num_elements()));
     for (Index e = 0; e < geometry.num_elements(); ++e) {
-      const TetGeometry g = tet_geometry(geometry.element_vertices(e), e);
       const auto& nodes = geometry.elements[static_cast<std::size_t>(e)];
       Eigen::Matrix<double, N, 3> U;
       for (int a = 0; a < N; ++a) U.row(a) = du.segment<3>(3 * nodes[a]).transpose();
-      auto& s = stress[static_cast<std::size_t>(e)];
-      for (int v = 0; v < SN; ++v) {
-        const Eigen::Vector3d xi = Order::StressShape::node(v);
-        // grad(du)_{ij} = d du_i / d x_j
-        const Eigen::Matrix3d grad = U.transpose() * displacement_gradients<Order>(g, xi);
-        const Eigen::Matrix3d W = 0.5 * (grad - grad.transpose());
-        const Eigen::Matrix3d R = detail::cayley_rotation(W, fraction);
+      auto& r = rotations[static_cast<std::size_t>(e)];
+      geometry.with_geometry(e, [&](const auto& g) {
+        for (int v = 0; v < SN; ++v) {
+          // grad(du)_{ij} = d du_i / d x_j at the stress node
+          const Eigen::Matrix3d grad =
+              U.transpose() * displacement_gradients<Order>(g, Order::StressShape::node(v));
+          r[static_cast<std::size_t>(v)] =
+              detail::cayley_rotation(0.5 * (grad - grad.transpose()), fraction);
+        }
+      });
+    }
+    return rotations;
+  }
+
+  /// sigma -> R sigma R' at every stress node.
+  template <class Stresses>
+  static void rotate_stresses(const NodeRotations& rotations, Stresses& stress) {
+    for (std::size_t e = 0; e < rotations.size(); ++e) {
+      auto& s = stress[e];
+      for (int v = 0; v < Order::stress_nodes; ++v) {
+        const Eigen::Matrix3d& R = rotations[e][static_cast<std::size_t>(v)];
         const Eigen::Matrix3d t = detail::voigt_to_tensor(s.template segment<6>(6 * v));
         s.template segment<6>(6 * v) = detail::tensor_to_voigt(R * t * R.transpose());
       }

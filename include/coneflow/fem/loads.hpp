@@ -28,7 +28,8 @@ Vector assemble_body_force(const FeSpace<Order>& space, const Eigen::Vector3d& b
   if (!b.allFinite()) throw Error("body force has a non-finite component");
   Vector f = Vector::Zero(space.num_dofs());
   for (Index e = 0; e < space.num_elements(); ++e) {
-    const auto fe = element_body_force<Order>(tet_geometry(space.element_vertices(e), e), b);
+    const auto fe = space.with_geometry(
+        e, [&b](const auto& g) { return element_body_force<Order>(g, b); });
     const auto& nodes = space.elements[static_cast<std::size_t>(e)];
     for (int a = 0; a < Order::displacement_nodes; ++a)
       f.segment<3>(3 * nodes[a]) += fe.template segment<3>(3 * a);
@@ -48,9 +49,16 @@ Vector assemble_surface_load(const FeSpace<Order>& space, const SurfaceLoad& loa
     ++faces;
     const auto& element = space.elements[static_cast<std::size_t>(face.element)];
     const auto local = tet_face_nodes<Order>(face.local_face);
-    Eigen::Matrix3d corners;
-    for (int i = 0; i < 3; ++i) corners.row(i) = space.nodes.row(element[local[i]]);
-    const auto fe = face_traction_load<Order>(corners, load.traction, load.quadrature_degree);
+    Eigen::Matrix<double, 3 * Order::face_nodes, 1> fe;
+    if (space.curved()) {  // the face as the curved element sees it: all its nodes
+      Eigen::Matrix<double, Order::face_nodes, 3> nodes;
+      for (int i = 0; i < Order::face_nodes; ++i) nodes.row(i) = space.nodes.row(element[local[i]]);
+      fe = curved_face_traction_load<Order>(nodes, load.traction, load.quadrature_degree);
+    } else {
+      Eigen::Matrix3d corners;
+      for (int i = 0; i < 3; ++i) corners.row(i) = space.nodes.row(element[local[i]]);
+      fe = face_traction_load<Order>(corners, load.traction, load.quadrature_degree);
+    }
     for (int a = 0; a < Order::face_nodes; ++a)
       f.segment<3>(3 * element[local[a]]) += fe.template segment<3>(3 * a);
   }

@@ -169,18 +169,20 @@ StepProblem build_step_problem(const FeSpace<Order>& space, const Yield& materia
   Eigen::Matrix<double, NX, 1> qx;
 
   for (Index e = 0; e < ne; ++e) {
-    const TetGeometry g = tet_geometry(space.element_vertices(e), e);
+    // B_e, C_e, M_e on the element's map (straight or curved: FeSpace::element_map).
+    const ElementMatrices<Order> em = space.with_geometry(
+        e, [&](const auto& g) { return element_matrices_on<Order>(g, compliance); });
     const auto& nodes = space.elements[static_cast<std::size_t>(e)];
     const Index v0 = e * L.block_variables;
     const Index sigma0 = v0, r0 = v0 + SD, xi0 = v0 + SD + L.inertia_dofs;
-    const auto Be = element_coupling<Order>(g);  // SD x UD
+    const auto& Be = em.coupling;  // SD x UD
     const auto& sn = state.stress[static_cast<std::size_t>(e)];
     if (!sn.allFinite())
       throw Error(detail::concat("StepState.stress of element ", e, " is not finite"));
 
     // Compliance term.
     if (settings.elastic) {
-      const auto Ce = element_compliance<Order>(g, compliance);
+      const auto& Ce = em.compliance;
       const Eigen::Matrix<double, SD, 1> Csn = Ce * sn;
       p.q.segment<SD>(sigma0) -= Csn;
       constant += 0.5 * sn.dot(Csn);
@@ -207,8 +209,7 @@ StepProblem build_step_problem(const FeSpace<Order>& space, const Yield& materia
     }
     // Inertia: r_e (discontinuous, N_u interpolation), A_e = M_e, D_e = M_e / rho~.
     if (inertia) {
-      const auto Ms = element_scalar_mass<Order>(g);
-      const auto Me = expand_to_vector<Order::displacement_nodes>(Ms);
+      const auto Me = expand_to_vector<Order::displacement_nodes>(em.mass);
       const double dscale = dt * dt / rho_tilde;
       for (int j = 0; j < UD; ++j)
         for (int i = 0; i <= j; ++i)
@@ -228,7 +229,7 @@ StepProblem build_step_problem(const FeSpace<Order>& space, const Yield& materia
     // Yield cones at the stress nodes: s = Hs sigma_v + Hx xi_v + d in K.
     if constexpr (NR > 0) {
       NodeContext ctx;
-      ctx.weight = g.volume / SN;
+      ctx.weight = em.volume / SN;
       ctx.dt = dt;
       for (int v = 0; v < SN; ++v) {
         ctx.sigma_previous = sn.template segment<6>(6 * v);

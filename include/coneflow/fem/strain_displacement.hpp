@@ -31,17 +31,17 @@ Eigen::Matrix<double, 6, 3 * N> strain_displacement(const Eigen::Matrix<double, 
 }
 
 /// Physical gradients (displacement_nodes x 3) [1/m] of the displacement shape functions at
-/// reference point xi.
-template <class Order>
+/// reference point xi of a TetGeometry or CurvedTetGeometry.
+template <class Order, class Geometry>
 Eigen::Matrix<double, Order::displacement_nodes, 3> displacement_gradients(
-    const TetGeometry& geometry, const Eigen::Vector3d& xi) {
-  return Order::DisplacementShape::gradients(xi) * geometry.inverse_jacobian;
+    const Geometry& geometry, const Eigen::Vector3d& xi) {
+  return Order::DisplacementShape::gradients(xi) * geometry.inverse_jacobian_at(xi);
 }
 
 /// B_u (6 x displacement_dofs) [1/m] of element order `Order` at reference point xi.
-template <class Order>
+template <class Order, class Geometry>
 Eigen::Matrix<double, 6, Order::displacement_dofs> strain_displacement(
-    const TetGeometry& geometry, const Eigen::Vector3d& xi) {
+    const Geometry& geometry, const Eigen::Vector3d& xi) {
   return strain_displacement<Order::displacement_nodes>(
       displacement_gradients<Order>(geometry, xi));
 }

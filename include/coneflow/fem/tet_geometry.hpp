@@ -21,6 +21,9 @@ using TetVertices = Eigen::Matrix<double, 4, 3>;
 /// midpoints). J's column k is x_{k+1} - x_0; det J = 6 * volume > 0 for a valid element.
 /// Physical gradients of shape functions are G_x = G_xi * J^-1 (rows = nodes).
 struct TetGeometry {
+  /// The map is affine: J is the same at every point (CurvedTetGeometry is not).
+  static constexpr bool affine = true;
+
   TetVertices vertices;
   Eigen::Matrix3d jacobian;
   Eigen::Matrix3d inverse_jacobian;
@@ -30,6 +33,11 @@ struct TetGeometry {
   /// Physical point of reference point xi.
   Eigen::Vector3d map(const Eigen::Vector3d& xi) const {
     return vertices.row(0).transpose() + jacobian * xi;
+  }
+  /// The interface shared with CurvedTetGeometry (constant here).
+  double det_jacobian_at(const Eigen::Vector3d& /*xi*/) const { return det_jacobian; }
+  const Eigen::Matrix3d& inverse_jacobian_at(const Eigen::Vector3d& /*xi*/) const {
+    return inverse_jacobian;
   }
 };
 
