@@ -40,6 +40,7 @@
 #include "coneflow/io/write_solid.hpp"
 #include "coneflow/material/elastic.hpp"
 #include "coneflow/mesh/box.hpp"
+#include "support/cli.hpp"
 
 namespace {
 
@@ -70,19 +71,6 @@ struct Options {
   int nx = 0, nz = 0;  // --cells NX NZ: explicit mesh (overrides --elements)
 };
 
-int parse_int(const std::string& flag, const char* value, int lo) {
-  std::size_t used = 0;
-  int v = 0;
-  try {
-    v = std::stoi(value, &used);
-  } catch (const std::exception&) {
-    used = 0;
-  }
-  if (used == 0 || value[used] != '\0' || v < lo)
-    detail::throw_invalid(flag, value, detail::concat("an integer >= ", lo));
-  return v;
-}
-
 Options parse(int argc, char** argv) {
   Options o;
   for (int i = 1; i < argc; ++i) {
@@ -92,15 +80,15 @@ Options parse(int argc, char** argv) {
       return argv[++i];
     };
     if (arg == "--case") o.which = value();
-    else if (arg == "--elements") o.elements = parse_int(arg, value(), 12);
-    else if (arg == "--steps") o.steps = parse_int(arg, value(), 1);
+    else if (arg == "--elements") o.elements = examples::parse_int(arg, value(), 12);
+    else if (arg == "--steps") o.steps = examples::parse_int(arg, value(), 1);
     else if (arg == "--json") o.json = value();
     else if (arg == "--vtu") o.vtu = value();
     else if (arg == "--no-objective-update") o.objective_update = false;
-    else if (arg == "--passes") o.passes = parse_int(arg, value(), 1);
+    else if (arg == "--passes") o.passes = examples::parse_int(arg, value(), 1);
     else if (arg == "--cells") {
-      o.nx = parse_int(arg, value(), 1);
-      o.nz = parse_int("--cells (nz)", value(), 2);
+      o.nx = examples::parse_int(arg, value(), 1);
+      o.nz = examples::parse_int("--cells (nz)", value(), 2);
     }
     else if (arg == "--geometry") {
       const std::string g = value();
@@ -118,10 +106,8 @@ Options parse(int argc, char** argv) {
     else if (arg == "--trace") o.trace = true;
     else if (arg == "--load-fraction") {
       const char* v = value();
-      char* end = nullptr;
-      o.load_fraction = std::strtod(v, &end);
-      if (end == v || *end != '\0' || !(o.load_fraction > 0 && o.load_fraction <= 1))
-        detail::throw_invalid("--load-fraction", v, "a number in (0, 1]");
+      o.load_fraction = examples::parse_double(arg, v, 0, 1);
+      if (!(o.load_fraction > 0)) detail::throw_invalid(arg, v, "a number in (0, 1]");
     }
     else if (arg == "--help" || arg == "-h") {
       std::puts(usage);

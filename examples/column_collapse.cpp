@@ -318,7 +318,7 @@ int run(const Options& o) {
                   "%.4f m  max eq. plastic = %.4f  min dihedral = %.1f deg%s\n",
                   k, r.time, r.status.c_str(), r.iterations, r.wall_s, r.front_x, r.crest_drop,
                   r.max_eq_plastic, r.min_dihedral,
-                  rep.generic_retries ? "  (condensed KKT stalled: solved by the generic path)" : "");
+                  rep.kkt_fallbacks ? "  (condensed KKT stalled: finished on the generic path)" : "");
     std::fflush(stdout);
     if (r.min_dihedral < o.min_dihedral) {
       if (k % o.checkpoint_every != 0 && k != o.steps) save(k);

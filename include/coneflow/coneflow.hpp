@@ -39,6 +39,7 @@
 #include "coneflow/conic/status.hpp"
 
 // fem
+#include "coneflow/fem/curved_tet_geometry.hpp"
 #include "coneflow/fem/dirichlet.hpp"
 #include "coneflow/fem/elasticity.hpp"
 #include "coneflow/fem/element_matrices.hpp"

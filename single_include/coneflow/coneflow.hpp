@@ -1,7 +1,7 @@
 // coneflow 0.1.0: single-header distribution.
 //
 // GENERATED FILE, DO NOT EDIT. Made by tools/amalgamate.py from include/coneflow/
-// coneflow.hpp and the 64 headers it reaches; edit those and rerun the script.
+// coneflow.hpp and the 65 headers it reaches; edit those and rerun the script.
 // Needs Eigen 3.4 (and CGAL 5.5 for the mesh/pfem parts) on the include path.
 // The opt-in backends (coneflow/backends/*.hpp) are not part of it.
 #pragma once
@@ -232,8 +232,10 @@ inline const BlasApi& blas_api() {
 #include <Eigen/Cholesky>
 #include <Eigen/Core>
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <numeric>
 #include <type_traits>
@@ -590,10 +592,15 @@ namespace backend {
 /// amalgamation (CHOLMOD's rule: merge a child into its parent while the merged block has at most
 /// 4 columns, or <= 16 columns and < 80% explicit zeros, <= 48 and < 10%, or < 5% zeros), row
 /// structure per supernode, the maps that scatter A and the children's update matrices, and the
-/// peak size of the update-matrix stack. factorize: per supernode in postorder, assemble A's
-/// columns and the children's update matrices (extend-add), dense LL' of the diagonal block,
-/// triangular solve of the rows below, rank update of the new update matrix; no allocation.
-/// solve_in_place: forward and backward substitution by supernodes.
+/// tree schedule for the OpenMP threads and the update-matrix storage. factorize: per supernode,
+/// assemble A's columns and the children's update matrices (extend-add), dense LL' of the
+/// diagonal block, triangular solve of the rows below, rank update of the new update matrix; no
+/// allocation. With more than one thread at analyze_pattern, the supernodal tree is split into
+/// independent subtrees (each an OpenMP task on its own update-matrix stack, in postorder) and
+/// the top separators above them (each with its own update-matrix slot, run when its last child
+/// finishes; their big dense kernels are split over the idle threads by taskloops). The factor
+/// is the serial one up to the rounding of the split kernels. solve_in_place: forward and
+/// backward substitution by supernodes.
 ///
 /// Takes the lower triangle (diagonal included) of an SPD matrix in CSC form (n x n).
 /// Kernels: EigenKernels (default) or BlasKernels (the process's BLAS/LAPACK, linalg/blas_kernels.hpp).
@@ -614,6 +621,11 @@ class BasicSupernodal {
   /// split over the OpenMP threads (omp_get_max_threads(); no effect without OpenMP). Default
   /// 5e7 (~10 ms of work); 0 splits every kernel (used by the tests).
   void set_parallel_threshold(double flops) { parallel_flops_ = flops; }
+
+  /// Whether solve_in_place runs the subtrees of the tree schedule on the OpenMP threads (off by
+  /// default: the solves are memory-bound and, on the shared 2-core machine at load ~7, 2 threads
+  /// were not faster than 1 at 5k and 20k elements; docs/concepts/linear_backend.md).
+  void set_parallel_solve(bool on) { parallel_solve_ = on; }
 
   /// Symbolic analysis: once per sparsity pattern.
   void analyze_pattern(const SparseMatrix& lower_in) {
@@ -756,7 +768,6 @@ class BasicSupernodal {
     lx_ptr_.assign(static_cast<std::size_t>(ns) + 1, 0);
     amap_.resize(src.size());
     asrc_ = src;
-    std::int64_t stack_top = 0, stack_peak = 0;
     std::size_t max_below = 0;
     for (Index s = 0; s < ns; ++s) {
       const Index first = sn_start_[s], w = sn_start_[s + 1] - first;
@@ -776,25 +787,16 @@ class BasicSupernodal {
         for (Index k = ptr[j]; k < ptr[j + 1]; ++k)
           amap_[k] = static_cast<std::int64_t>(j - first) * r + pos[idx[k]];
       lx_ptr_[s + 1] = lx_ptr_[s] + static_cast<std::int64_t>(r) * w;
-      // update-matrix stack: children on top are consumed, the new one is built beyond them
-      std::int64_t children = 0;
-      for (Index c = child_ptr_[s]; c < child_ptr_[s + 1]; ++c) {
-        const std::int64_t m = rows_ptr_[child_[c] + 1] - rows_ptr_[child_[c]] -
-                               (sn_start_[child_[c] + 1] - sn_start_[child_[c]]);
-        children += m * m;
-      }
-      const std::int64_t m = r - w;
-      stack_peak = std::max(stack_peak, stack_top + m * m);
-      stack_top = stack_top - children + m * m;
       max_below = std::max(max_below, static_cast<std::size_t>(r));
     }
     a_ptr_.assign(static_cast<std::size_t>(ns) + 1, 0);
     for (Index s = 0; s <= ns; ++s) a_ptr_[s] = ptr[sn_start_[s]];
+    // 7. Tree schedule and update-matrix storage (sized here: factorize allocates nothing).
+    const std::int64_t update_entries = schedule_tree(max_threads());
     // Uninitialised on purpose: factorize writes every entry before reading it, and zero-filling
     // here would touch (page-fault) hundreds of MB twice.
     lx_.reset(new double[static_cast<std::size_t>(lx_ptr_[ns])]);
-    stack_.reset(new double[static_cast<std::size_t>(stack_peak)]);
-    u_pos_.assign(static_cast<std::size_t>(ns), 0);
+    stack_.reset(new double[static_cast<std::size_t>(std::max<std::int64_t>(update_entries, 1))]);
     max_rows_ = static_cast<Index>(max_below);
     nnz_l_ = 0;
     flops_ = 0.0;
@@ -828,47 +830,39 @@ class BasicSupernodal {
       throw Error("backend::Supernodal::factorize: the sparsity pattern differs from the one "
                   "given to analyze_pattern (call analyze_pattern again)");
     const double* values = lower.valuePtr();
-    using Map = Eigen::Map<Matrix, 0, Eigen::OuterStride<>>;
-    std::int64_t top = 0;
-    for (Index s = 0; s < ns_; ++s) {
-      const Index w = sn_start_[s + 1] - sn_start_[s];
-      const Index r = rows_ptr_[s + 1] - rows_ptr_[s];
-      const Index m = r - w;
-      double* panel = lx_.get() + lx_ptr_[s];
-      std::fill(panel, panel + static_cast<std::ptrdiff_t>(r) * w, 0.0);
-      for (Index k = a_ptr_[s]; k < a_ptr_[s + 1]; ++k) panel[amap_[k]] += values[asrc_[k]];
-      // children's update matrices sit on top of the stack, in order; ours goes beyond them
-      std::int64_t base = top;
-      for (Index c = child_ptr_[s]; c < child_ptr_[s + 1]; ++c) {
-        const Index ch = child_[c];
-        base = std::min(base, u_pos_[ch]);
-      }
-      double* u = stack_.get() + top;
-      // One contiguous fill of the whole m x m block: zeroing and moving only the lower
-      // triangle (the part that is used) column by column was not faster in an A/B run at 20k
-      // elements (1.03-1.35x slower, noisy), so the simple form stays.
-      std::fill(u, u + static_cast<std::ptrdiff_t>(m) * m, 0.0);
-      for (Index c = child_ptr_[s]; c < child_ptr_[s + 1]; ++c)
-        extend_add(child_[c], w, r, panel, u);
-      Map f(panel, r, w, Eigen::OuterStride<>(r));
-      Block diag = f.topRows(w);
-      if (!dense_llt(diag)) return false;
-      for (Index k = 0; k < w; ++k)
-        if (!(panel[static_cast<std::ptrdiff_t>(k) * r + k] > 0.0) ||
-            !std::isfinite(panel[static_cast<std::ptrdiff_t>(k) * r + k]))
-          return false;
-      if (m > 0) {
-        Block below = f.bottomRows(m);
-        solve_right_lower_transpose(diag, below);
-        Map um(u, m, m, Eigen::OuterStride<>(m));
-        Block ub = um;
-        lower_rank_update(ub, below);
-        if (base != top)
-          std::copy(u, u + static_cast<std::ptrdiff_t>(m) * m, stack_.get() + base);
-      }
-      u_pos_[s] = base;
-      top = base + static_cast<std::int64_t>(m) * m;
+    if (top_nodes_.empty() && tasks_.size() == 1) {
+      // One subtree (one thread at analyze_pattern): the serial postorder, no parallel region,
+      // so the big kernels are still split over the threads.
+      ok_ = factor_range(tasks_[0], values);
+      return ok_;
     }
+    // Subtrees are independent tasks; a separator (top node) runs, in the task of whichever of
+    // its children finishes last, once its children counter reaches zero. Every node does the
+    // same arithmetic in the same order (children's updates added in ascending order) whatever
+    // thread runs it, so the factor depends on the schedule only through the split kernels.
+    for (Index s : top_nodes_)
+      pending_[s].store(child_ptr_[s + 1] - child_ptr_[s], std::memory_order_relaxed);
+    std::atomic<bool> failed{false};
+#ifdef _OPENMP
+#pragma omp parallel
+#pragma omp single
+#endif
+    {
+      for (std::size_t t = 0; t < tasks_.size(); ++t) {
+#ifdef _OPENMP
+#pragma omp task firstprivate(t) shared(failed, values)
+#endif
+        {
+          if (!failed.load(std::memory_order_relaxed)) {
+            if (factor_range(tasks_[t], values))
+              climb(tasks_[t].last, values, failed);
+            else
+              failed.store(true);
+          }
+        }
+      }
+    }
+    if (failed.load()) return false;
     ok_ = true;
     return true;
   }
@@ -884,31 +878,40 @@ class BasicSupernodal {
                             detail::concat("n = ", n_));
     Vector y(n_);
     for (Index k = 0; k < n_; ++k) y[k] = rhs[perm_[k]];
-    Vector tmp(max_rows_);
-    using CMap = Eigen::Map<const Matrix, 0, Eigen::OuterStride<>>;
-    for (Index s = 0; s < ns_; ++s) {
-      const Index first = sn_start_[s], w = sn_start_[s + 1] - first;
-      const Index r = rows_ptr_[s + 1] - rows_ptr_[s], m = r - w;
-      CMap f(lx_.get() + lx_ptr_[s], r, w, Eigen::OuterStride<>(r));
-      auto ys = y.segment(first, w);
-      f.topRows(w).template triangularView<Eigen::Lower>().solveInPlace(ys);
-      if (m > 0) {
-        tmp.head(m).noalias() = f.bottomRows(m) * ys;
-        const Index* rows = rows_.data() + rows_ptr_[s] + w;
-        for (Index k = 0; k < m; ++k) y[rows[k]] -= tmp[k];
+    const int threads = max_threads();
+    if (!parallel_solve_ || tasks_.size() <= 1 || threads <= 1) {
+      Vector tmp(max_rows_);
+      for (Index s = 0; s < ns_; ++s) forward_node(s, y, tmp.data(), nullptr);
+      for (Index s = ns_ - 1; s >= 0; --s) backward_node(s, y, tmp.data());
+    } else {
+      // Same subtree schedule as factorize. Forward: a subtree writes its own columns and the
+      // top columns; the latter go to a buffer per task, summed in task order afterwards (no
+      // race, same result for any thread count). Backward: the top first, then every subtree
+      // reads the (final) top columns and writes only its own.
+      const std::size_t nt = top_cols_.size(), tasks = tasks_.size();
+      Vector tmp(static_cast<Index>(threads) * max_rows_);
+      Vector z = Vector::Zero(static_cast<Index>(tasks * nt));
+      const Index count = static_cast<Index>(tasks);
+#ifdef _OPENMP
+#pragma omp parallel for schedule(dynamic, 1)
+#endif
+      for (Index t = 0; t < count; ++t) {
+        double* scratch = tmp.data() + static_cast<std::ptrdiff_t>(thread_id()) * max_rows_;
+        double* zt = z.data() + static_cast<std::ptrdiff_t>(t) * static_cast<std::ptrdiff_t>(nt);
+        for (Index s = tasks_[t].first; s <= tasks_[t].last; ++s) forward_node(s, y, scratch, zt);
       }
-    }
-    for (Index s = ns_ - 1; s >= 0; --s) {
-      const Index first = sn_start_[s], w = sn_start_[s + 1] - first;
-      const Index r = rows_ptr_[s + 1] - rows_ptr_[s], m = r - w;
-      CMap f(lx_.get() + lx_ptr_[s], r, w, Eigen::OuterStride<>(r));
-      auto ys = y.segment(first, w);
-      if (m > 0) {
-        const Index* rows = rows_.data() + rows_ptr_[s] + w;
-        for (Index k = 0; k < m; ++k) tmp[k] = y[rows[k]];
-        ys.noalias() -= f.bottomRows(m).transpose() * tmp.head(m);
+      for (std::size_t t = 0; t < tasks; ++t)
+        for (std::size_t k = 0; k < nt; ++k) y[top_cols_[k]] -= z[static_cast<Index>(t * nt + k)];
+      for (Index s : top_nodes_) forward_node(s, y, tmp.data(), nullptr);
+      for (auto it = top_nodes_.rbegin(); it != top_nodes_.rend(); ++it)
+        backward_node(*it, y, tmp.data());
+#ifdef _OPENMP
+#pragma omp parallel for schedule(dynamic, 1)
+#endif
+      for (Index t = 0; t < count; ++t) {
+        double* scratch = tmp.data() + static_cast<std::ptrdiff_t>(thread_id()) * max_rows_;
+        for (Index s = tasks_[t].last; s >= tasks_[t].first; --s) backward_node(s, y, scratch);
       }
-      f.topRows(w).transpose().template triangularView<Eigen::Upper>().solveInPlace(ys);
     }
     for (Index k = 0; k < n_; ++k) rhs[perm_[k]] = y[k];
   }
@@ -924,6 +927,32 @@ class BasicSupernodal {
   Index supernodes() const { return ns_; }
   /// The fill-reducing permutation used, perm[new] = old (after postordering).
   const std::vector<Index>& permutation() const { return perm_; }
+  /// Independent subtrees that factorize runs as OpenMP tasks (1 when analyze_pattern saw one
+  /// thread: the serial postorder). Chosen in analyze_pattern for omp_get_max_threads() threads.
+  std::size_t subtree_tasks() const { return tasks_.size(); }
+  /// Supernodes above the subtrees (the top separators), factored once their children are done.
+  std::size_t top_supernodes() const { return top_nodes_.size(); }
+  /// Doubles held for update matrices (per-subtree stacks plus one slot per top supernode).
+  std::int64_t update_storage() const { return update_entries_; }
+
+  /// The factor L of P A P' (P = permutation()), n x n lower triangular with the explicit zeros of
+  /// relaxed supernodes; requires ok(). Allocates: for tests and inspection, not the IPM loop.
+  SparseMatrix factor_l() const {
+    if (!ok_) throw Error("backend::Supernodal::factor_l: no successful factorisation");
+    std::vector<Triplet> t;
+    t.reserve(static_cast<std::size_t>(lx_ptr_[ns_]));
+    for (Index s = 0; s < ns_; ++s) {
+      const Index first = sn_start_[s], w = sn_start_[s + 1] - first;
+      const Index r = rows_ptr_[s + 1] - rows_ptr_[s];
+      const double* panel = lx_.get() + lx_ptr_[s];
+      for (Index k = 0; k < w; ++k)
+        for (Index i = k; i < r; ++i)
+          t.emplace_back(rows_[rows_ptr_[s] + i], first + k, panel[static_cast<std::ptrdiff_t>(k) * r + i]);
+    }
+    SparseMatrix l(n_, n_);
+    l.setFromTriplets(t.begin(), t.end());
+    return l;
+  }
 
  private:
   void check_permutation(const std::vector<Index>& p) const {
@@ -1070,12 +1099,254 @@ class BasicSupernodal {
 
   using Block = Eigen::Ref<Matrix, 0, Eigen::OuterStride<>>;
 
+  /// A subtree of the supernodal tree: supernodes [first, last] (contiguous in postorder, last is
+  /// its root), factored serially on its own update-matrix stack starting at stack_[base].
+  struct SubtreeTask {
+    Index first, last;
+    std::int64_t base;
+    double work;
+  };
+
+  static int max_threads() {
+#ifdef _OPENMP
+    return omp_get_max_threads();
+#else
+    return 1;
+#endif
+  }
+
+  static int thread_id() {
+#ifdef _OPENMP
+    return omp_get_thread_num();
+#else
+    return 0;
+#endif
+  }
+
+  // Forward substitution with supernode s: y_s <- L_ss^-1 y_s, then the rows below get
+  // -L_bs y_s, into y, or (z != nullptr, a subtree task) into z for the top columns.
+  void forward_node(Index s, Vector& y, double* tmp, double* z) const {
+    using CMap = Eigen::Map<const Matrix, 0, Eigen::OuterStride<>>;
+    const Index first = sn_start_[s], w = sn_start_[s + 1] - first;
+    const Index r = rows_ptr_[s + 1] - rows_ptr_[s], m = r - w;
+    CMap f(lx_.get() + lx_ptr_[s], r, w, Eigen::OuterStride<>(r));
+    auto ys = y.segment(first, w);
+    f.topRows(w).template triangularView<Eigen::Lower>().solveInPlace(ys);
+    if (m == 0) return;
+    Eigen::Map<Vector> t(tmp, m);
+    t.noalias() = f.bottomRows(m) * ys;
+    const Index* rows = rows_.data() + rows_ptr_[s] + w;
+    if (z == nullptr) {
+      for (Index k = 0; k < m; ++k) y[rows[k]] -= t[k];
+    } else {
+      for (Index k = 0; k < m; ++k) {
+        const Index q = top_index_[rows[k]];
+        if (q >= 0)
+          z[q] += t[k];
+        else
+          y[rows[k]] -= t[k];
+      }
+    }
+  }
+
+  // Backward substitution with supernode s: y_s <- L_ss^-T (y_s - L_bs' y_b).
+  void backward_node(Index s, Vector& y, double* tmp) const {
+    using CMap = Eigen::Map<const Matrix, 0, Eigen::OuterStride<>>;
+    const Index first = sn_start_[s], w = sn_start_[s + 1] - first;
+    const Index r = rows_ptr_[s + 1] - rows_ptr_[s], m = r - w;
+    CMap f(lx_.get() + lx_ptr_[s], r, w, Eigen::OuterStride<>(r));
+    auto ys = y.segment(first, w);
+    if (m > 0) {
+      Eigen::Map<Vector> t(tmp, m);
+      const Index* rows = rows_.data() + rows_ptr_[s] + w;
+      for (Index k = 0; k < m; ++k) t[k] = y[rows[k]];
+      ys.noalias() -= f.bottomRows(m).transpose() * t;
+    }
+    f.topRows(w).transpose().template triangularView<Eigen::Upper>().solveInPlace(ys);
+  }
+
+  // Peak of the update-matrix stack when supernodes [first, last] (a union of whole subtrees) are
+  // factored in postorder: children on top are consumed, the new one is built beyond them.
+  std::int64_t stack_peak(Index first, Index last) const {
+    std::int64_t top = 0, peak = 0;
+    for (Index s = first; s <= last; ++s) {
+      std::int64_t children = 0;
+      for (Index c = child_ptr_[s]; c < child_ptr_[s + 1]; ++c) {
+        const std::int64_t mc = below(child_[c]);
+        children += mc * mc;
+      }
+      const std::int64_t m = below(s);
+      peak = std::max(peak, top + m * m);
+      top = top - children + m * m;
+    }
+    return peak;
+  }
+
+  // Rows of supernode s below its diagonal block (the order of its update matrix).
+  Index below(Index s) const {
+    return rows_ptr_[s + 1] - rows_ptr_[s] - (sn_start_[s + 1] - sn_start_[s]);
+  }
+
+  // Splits the supernodal tree for `threads` threads (Geist-Ng): start from the roots and replace
+  // the heaviest subtree by its children (its root becomes a top node) until there are at least
+  // 2 subtrees per thread and a greedy (largest first) assignment of them to the threads is within
+  // 5% of perfect balance. Work per supernode: the flops of its three dense kernels plus its
+  // assembly traffic. Lays out the update-matrix storage (a stack per subtree, a fixed slot per
+  // top node) and returns its size in doubles.
+  std::int64_t schedule_tree(int threads) {
+    const Index ns = ns_;
+    std::vector<double> work(static_cast<std::size_t>(ns)), subtree(static_cast<std::size_t>(ns), 0.0);
+    std::vector<Index> first_desc(static_cast<std::size_t>(ns));
+    for (Index s = 0; s < ns; ++s) first_desc[s] = s;
+    for (Index s = 0; s < ns; ++s) {  // postorder: children before parents
+      const double w = sn_start_[s + 1] - sn_start_[s], m = below(s), r = w + m;
+      work[s] = w * w * w / 3.0 + m * w * w + m * m * w + 4.0 * (r * w + m * m);
+      subtree[s] += work[s];
+      const Index p = sn_parent_[s];
+      if (p >= 0) subtree[p] += subtree[s], first_desc[p] = std::min(first_desc[p], first_desc[s]);
+    }
+    tasks_.clear();
+    top_nodes_.clear();
+    is_top_.assign(static_cast<std::size_t>(ns), 0);
+    if (threads <= 1 || ns == 0) {
+      if (ns > 0) tasks_.push_back(SubtreeTask{0, ns - 1, 0, 0.0});
+    } else {
+      std::vector<Index> set;
+      for (Index s = 0; s < ns; ++s)
+        if (sn_parent_[s] < 0) set.push_back(s);
+      const std::size_t p = static_cast<std::size_t>(threads);
+      std::vector<double> bins(p), sorted;
+      for (;;) {
+        const auto heaviest = std::max_element(
+            set.begin(), set.end(), [&](Index a, Index b) { return subtree[a] < subtree[b]; });
+        const Index h = *heaviest;
+        if (child_ptr_[h] == child_ptr_[h + 1] || set.size() >= 32 * p) break;
+        if (set.size() >= 2 * p) {
+          sorted.clear();
+          double total = 0.0;
+          for (Index s : set) sorted.push_back(subtree[s]), total += subtree[s];
+          std::sort(sorted.begin(), sorted.end(), std::greater<double>());
+          std::fill(bins.begin(), bins.end(), 0.0);
+          for (double v : sorted) *std::min_element(bins.begin(), bins.end()) += v;
+          if (*std::max_element(bins.begin(), bins.end()) <= 1.05 * total / static_cast<double>(p))
+            break;
+        }
+        is_top_[h] = 1;
+        set.erase(heaviest);
+        for (Index c = child_ptr_[h]; c < child_ptr_[h + 1]; ++c) set.push_back(child_[c]);
+      }
+      std::sort(set.begin(), set.end(), [&](Index a, Index b) { return subtree[a] > subtree[b]; });
+      for (Index h : set) tasks_.push_back(SubtreeTask{first_desc[h], h, 0, subtree[h]});
+      for (Index s = 0; s < ns; ++s)
+        if (is_top_[s]) top_nodes_.push_back(s);
+    }
+    std::int64_t offset = 0;
+    for (SubtreeTask& t : tasks_) {
+      t.base = offset;
+      offset += stack_peak(t.first, t.last);
+    }
+    u_pos_.assign(static_cast<std::size_t>(ns), 0);
+    for (Index s : top_nodes_) {
+      u_pos_[s] = offset;
+      offset += static_cast<std::int64_t>(below(s)) * below(s);
+    }
+    top_index_.assign(static_cast<std::size_t>(n_), -1);
+    top_cols_.clear();
+    for (Index s : top_nodes_)
+      for (Index j = sn_start_[s]; j < sn_start_[s + 1]; ++j)
+        top_index_[j] = static_cast<Index>(top_cols_.size()), top_cols_.push_back(j);
+    pending_.reset(new std::atomic<Index>[static_cast<std::size_t>(std::max<Index>(ns, 1))]);
+    update_entries_ = offset;
+    return offset;
+  }
+
+  // Factors the supernodes of one subtree task in postorder on its own stack.
+  bool factor_range(const SubtreeTask& task, const double* values) {
+    std::int64_t top = task.base;
+    for (Index s = task.first; s <= task.last; ++s) {
+      const std::int64_t m = below(s);
+      // children's update matrices sit on top of the stack, in order; ours goes beyond them
+      std::int64_t base = top;
+      for (Index c = child_ptr_[s]; c < child_ptr_[s + 1]; ++c) base = std::min(base, u_pos_[child_[c]]);
+      double* u = stack_.get() + top;
+      if (!factor_supernode(s, values, u)) return false;
+      if (m > 0 && base != top) std::copy(u, u + m * m, stack_.get() + base);
+      u_pos_[s] = base;
+      top = base + m * m;
+    }
+    return true;
+  }
+
+  // After the subtree or top node s is done: counts it off at its parent and, if it was the last
+  // child, factors the parent here (and so on up the tree).
+  void climb(Index s, const double* values, std::atomic<bool>& failed) {
+    for (Index p = sn_parent_[s]; p >= 0 && is_top_[p]; p = sn_parent_[p]) {
+      if (pending_[p].fetch_sub(1, std::memory_order_acq_rel) != 1) return;
+      if (failed.load(std::memory_order_relaxed)) return;
+      if (!factor_supernode(p, values, stack_.get() + u_pos_[p])) {
+        failed.store(true);
+        return;
+      }
+    }
+  }
+
+  // Assembles supernode s (A's columns and the children's update matrices), factors its
+  // diagonal block, solves the rows below and writes its update matrix (below(s)^2) to u.
+  bool factor_supernode(Index s, const double* values, double* u) {
+    using Map = Eigen::Map<Matrix, 0, Eigen::OuterStride<>>;
+    const Index w = sn_start_[s + 1] - sn_start_[s];
+    const Index r = rows_ptr_[s + 1] - rows_ptr_[s];
+    const Index m = r - w;
+    double* panel = lx_.get() + lx_ptr_[s];
+    std::fill(panel, panel + static_cast<std::ptrdiff_t>(r) * w, 0.0);
+    for (Index k = a_ptr_[s]; k < a_ptr_[s + 1]; ++k) panel[amap_[k]] += values[asrc_[k]];
+    // One contiguous fill of the whole m x m block: zeroing and moving only the lower triangle
+    // (the part that is used) column by column was not faster in an A/B run at 20k elements
+    // (1.03-1.35x slower, noisy), so the simple form stays.
+    std::fill(u, u + static_cast<std::ptrdiff_t>(m) * m, 0.0);
+    for (Index c = child_ptr_[s]; c < child_ptr_[s + 1]; ++c) extend_add(child_[c], w, r, panel, u);
+    Map f(panel, r, w, Eigen::OuterStride<>(r));
+    Block diag = f.topRows(w);
+    if (!dense_llt(diag)) return false;
+    for (Index k = 0; k < w; ++k)
+      if (!(panel[static_cast<std::ptrdiff_t>(k) * r + k] > 0.0) ||
+          !std::isfinite(panel[static_cast<std::ptrdiff_t>(k) * r + k]))
+        return false;
+    if (m > 0) {
+      Block lower_rows = f.bottomRows(m);
+      solve_right_lower_transpose(diag, lower_rows);
+      Map um(u, m, m, Eigen::OuterStride<>(m));
+      Block ub = um;
+      lower_rank_update(ub, lower_rows);
+    }
+    return true;
+  }
+
+  // Runs f(0), ..., f(nblocks - 1) on the OpenMP threads: a parallel loop when called outside a
+  // parallel region, a taskloop inside factorize's tree tasks (idle threads pick up the blocks
+  // of the top separators while the others finish their subtrees).
+  template <class F>
+  static void parallel_blocks(Index nblocks, const F& f) {
+#ifdef _OPENMP
+    if (omp_in_parallel()) {
+#pragma omp taskloop grainsize(1) shared(f)
+      for (Index b = 0; b < nblocks; ++b) f(b);
+    } else {
+#pragma omp parallel for schedule(dynamic, 1)
+      for (Index b = 0; b < nblocks; ++b) f(b);
+    }
+#else
+    for (Index b = 0; b < nblocks; ++b) f(b);
+#endif
+  }
+
   // Whether a dense kernel of `flops` operations is worth splitting over the OpenMP threads
   // (below ~5e7 flops, ~10 ms, the fork/join and the smaller GEMMs cost more than they give,
   // the more so on a loaded machine).
   bool parallel_pays(double flops) const {
 #ifdef _OPENMP
-    return flops > parallel_flops_ && omp_get_max_threads() > 1 && !omp_in_parallel();
+    if (!(flops > parallel_flops_)) return false;
+    return omp_in_parallel() ? omp_get_num_threads() > 1 : omp_get_max_threads() > 1;
 #else
     (void)flops;
     return false;
@@ -1097,17 +1368,13 @@ class BasicSupernodal {
       return;
     }
     constexpr Index nb = 96;
-    const Index nblocks = (m + nb - 1) / nb;
-#ifdef _OPENMP
-#pragma omp parallel for schedule(dynamic, 1)
-#endif
-    for (Index b = 0; b < nblocks; ++b) {
+    parallel_blocks((m + nb - 1) / nb, [&](Index b) {
       const Index j0 = b * nb, jw = std::min(nb, m - j0), rest = m - j0 - jw;
       auto aj = a.middleRows(j0, jw);
       c.block(j0, j0, jw, jw).template selfadjointView<Eigen::Lower>().rankUpdate(aj, -1.0);
       if (rest > 0)
         c.block(j0 + jw, j0, rest, jw).noalias() -= a.bottomRows(rest) * aj.transpose();
-    }
+    });
   }
 
   // b <- b l^-T (l lower triangular, w x w); rows of b are independent.
@@ -1124,15 +1391,11 @@ class BasicSupernodal {
       return;
     }
     constexpr Index nb = 128;
-    const Index nblocks = (m + nb - 1) / nb;
-#ifdef _OPENMP
-#pragma omp parallel for schedule(dynamic, 1)
-#endif
-    for (Index q = 0; q < nblocks; ++q) {
+    parallel_blocks((m + nb - 1) / nb, [&](Index q) {
       const Index r0 = q * nb, rh = std::min(nb, m - r0);
       auto rows = b.middleRows(r0, rh);
       l.transpose().template triangularView<Eigen::Upper>().template solveInPlace<Eigen::OnTheRight>(rows);
-    }
+    });
   }
 
   // In-place dense LL' of the lower triangle of a (w x w); false if not positive definite. Large
@@ -1188,6 +1451,7 @@ class BasicSupernodal {
 
   Ordering ordering_{};
   double parallel_flops_ = 5e7;
+  bool parallel_solve_ = false;
   Index n_ = 0, ns_ = 0, max_rows_ = 0;
   std::int64_t nnz_a_ = 0, nnz_l_ = 0;
   double flops_ = 0.0;
@@ -1196,6 +1460,13 @@ class BasicSupernodal {
   std::vector<Index> rows_ptr_, rows_, relmap_, a_ptr_, asrc_, pattern_outer_, pattern_inner_;
   std::vector<std::int64_t> amap_, lx_ptr_, u_pos_;
   std::unique_ptr<double[]> lx_, stack_;
+  // tree schedule (schedule_tree): subtree tasks, largest first; top nodes in postorder
+  std::vector<SubtreeTask> tasks_;
+  std::vector<Index> top_nodes_;
+  std::vector<char> is_top_;
+  std::vector<Index> top_index_, top_cols_;  // per column: position among the top columns or -1
+  std::unique_ptr<std::atomic<Index>[]> pending_;  // children not yet done, per top node
+  std::int64_t update_entries_ = 0;
 };
 
 /// The supernodal backend with the default ordering (nested dissection, AMD on small parts).
@@ -3055,6 +3326,9 @@ struct Settings {
   bool iterative_refinement_enable = true;             ///< refine every KKT solve
   double iterative_refinement_reltol = 1e-13;          ///< stop when |r| <= abstol + reltol |rhs|
   double iterative_refinement_abstol = 1e-12;          ///< stop when |r| <= abstol + reltol |rhs|
+  /// Also stop refining when |r| <= this x max(mu, |rx|, |rz|) of the current iterate (scaled
+  /// space): early iterations need no more accuracy than that. 0 = the absolute floor only.
+  double iterative_refinement_progress_fraction = 1e-4;
   int iterative_refinement_max_iter = 10;              ///< refinement sweeps per solve
   double iterative_refinement_stop_ratio = 5.0;        ///< stop when a sweep gains less than this
 
@@ -3099,6 +3373,9 @@ struct Settings {
                             static_regularization_proportional, ">= 0");
     positive("iterative_refinement_reltol", iterative_refinement_reltol);
     positive("iterative_refinement_abstol", iterative_refinement_abstol);
+    if (!(iterative_refinement_progress_fraction >= 0 && iterative_refinement_progress_fraction < 1))
+      detail::throw_invalid("Settings.iterative_refinement_progress_fraction",
+                            iterative_refinement_progress_fraction, "in [0, 1)");
     if (iterative_refinement_max_iter < 0)
       detail::throw_invalid("Settings.iterative_refinement_max_iter", iterative_refinement_max_iter,
                             ">= 0");
@@ -3279,7 +3556,12 @@ struct Info {
   int factorizations = 0;        ///< numeric factorisations performed
   int kkt_solves = 0;            ///< refined Newton-system solves (3 per iteration + the start)
   int refinement_sweeps = 0;     ///< iterative-refinement sweeps over all KKT solves
-  std::string kkt_method;        ///< "generic" or "condensed/<backend>"
+  /// Switches from the condensed to the generic KKT path during this solve (0 or 1; only with
+  /// KktMethod::Automatic): the condensed factorisation failed, or its refined KKT residual stayed
+  /// above 1e-6 relative for 3 iterations. The solve continued from the current iterate.
+  int kkt_fallbacks = 0;
+  int kkt_fallback_iteration = -1;  ///< iteration at which it switched (-1: none; 0: the start)
+  std::string kkt_method;        ///< "generic", "condensed/<backend>" or "condensed/<b> -> generic"
 
   /// One line: status, iterations, objective, residuals, gap and the time split.
   std::string brief_report() const {
@@ -3316,6 +3598,7 @@ struct Info {
 
 #include <Eigen/Cholesky>
 #include <algorithm>
+#include <type_traits>
 #include <vector>
 
 #ifdef _OPENMP
@@ -3324,6 +3607,63 @@ struct Info {
 
 namespace coneflow {
 namespace detail {
+
+/// Calls f(std::integral_constant<int, N>) with N = n for the block sizes of the common elements
+/// (P2P1: 24 stresses, 30 inertia variables), Eigen::Dynamic otherwise: fixed-size Eigen kernels
+/// unroll and vectorise the small per-block solves and products, dynamic ones run at ~0.6 GFlop/s.
+template <class F>
+void dispatch_block_size(Index n, F&& f) {
+  switch (n) {
+    case 24: f(std::integral_constant<int, 24>{}); break;
+    case 30: f(std::integral_constant<int, 30>{}); break;
+    default: f(std::integral_constant<int, Eigen::Dynamic>{}); break;
+  }
+}
+
+/// n x n lower Cholesky factor stored in `L` (a dynamic n x n matrix), viewed with size N.
+template <int N>
+Eigen::Map<const Eigen::Matrix<double, N, N>> fixed_square(const Matrix& L) {
+  return Eigen::Map<const Eigen::Matrix<double, N, N>>(L.data(), L.rows(), L.cols());
+}
+
+/// r x n matrix `A` viewed with N columns.
+template <int N>
+Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, N>> fixed_cols(const Matrix& A) {
+  return Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, N>>(A.data(), A.rows(), A.cols());
+}
+
+/// Adds E Q^{-1} E' (Q = L L', L lower n x n, E ne x n) into S's lower-triangle value slots
+/// `slots` (column-major over the ne x ne lower triangle) of `sv`, atomically: X = L^{-1} E',
+/// X'X. `X` (>= n x ne) and `M` (>= ne x ne) are the caller's per-thread scratch.
+template <int N>
+void add_gram(const Matrix& L, const Matrix& E, const std::vector<Index>& slots, Matrix& X,
+              Matrix& M, double* sv) {
+  const Index n = L.rows(), ne = E.rows();
+  if (ne == 0 || n == 0) return;
+  auto Xb = X.topLeftCorner(n, ne);
+  Xb = E.transpose();
+  fixed_square<N>(L).template triangularView<Eigen::Lower>().solveInPlace(Xb);
+  auto Mb = M.topLeftCorner(ne, ne);
+  Mb.template triangularView<Eigen::Lower>().setZero();
+  Mb.template selfadjointView<Eigen::Lower>().rankUpdate(Xb.transpose());
+  std::size_t s = 0;
+  for (Index jj = 0; jj < ne; ++jj)
+    for (Index ii = jj; ii < ne; ++ii) {
+      const double v = Mb(ii, jj);
+#pragma omp atomic
+      sv[slots[s]] += v;
+      ++s;
+    }
+}
+
+/// Solves L L' t = t in place (L lower n x n, viewed with size N).
+template <int N, class V>
+void solve_cholesky(const Matrix& L, V&& t) {
+  if (L.rows() == 0) return;
+  const auto Lf = fixed_square<N>(L);
+  Lf.template triangularView<Eigen::Lower>().solveInPlace(t);
+  Lf.transpose().template triangularView<Eigen::Upper>().solveInPlace(t);
+}
 
 /// Solves (a regularised) [P, A'; A, -H] [x; z] = [rx; rz] for a problem whose variables and cone
 /// rows split into blocks (BlockStructure) and whose only coupling rows are the leading equality
@@ -3603,24 +3943,10 @@ class CondensedKkt {
         failed = 1;
         continue;
       }
-      const Index ne = static_cast<Index>(b.global_rows.size());
-      if (ne == 0) continue;
       Work& w = work();
-      // E_c Q_c^{-1} E_c' = X'X with X = L^{-1} E_c'.
-      auto X = w.X.topLeftCorner(nc, ne);
-      X = b.Ec.transpose();
-      b.Lc.template triangularView<Eigen::Lower>().solveInPlace(X);
-      auto M = w.M.topLeftCorner(ne, ne);
-      M.template triangularView<Eigen::Lower>().setZero();
-      M.template selfadjointView<Eigen::Lower>().rankUpdate(X.transpose());
-      std::size_t s = 0;
-      for (Index jj = 0; jj < ne; ++jj)
-        for (Index ii = jj; ii < ne; ++ii) {
-          const double v = M(ii, jj);
-#pragma omp atomic
-          sv[b.s_slots[s]] += v;
-          ++s;
-        }
+      dispatch_block_size(nc, [&](auto size) {
+        add_gram<decltype(size)::value>(b.Lc, b.Ec, b.s_slots, w.X, w.M, sv);
+      });
     }
     // The equality block's regularisation, by the same rule as Q's.
     for (Index i = 0; i < ng_; ++i) {
@@ -3669,32 +3995,36 @@ class CondensedKkt {
       Work& w = work();
       const Index nc = static_cast<Index>(b.cvar.size()), nf = static_cast<Index>(b.fvar.size());
       const Index ne = static_cast<Index>(b.global_rows.size());
-      auto tc = w.a.head(nc);
-      auto tf = w.b.head(nf);
-      for (Index i = 0; i < nc; ++i) tc[i] = rx[b.v0 + b.cvar[static_cast<std::size_t>(i)]];
-      auto rf = w.f.head(nf);
-      for (Index i = 0; i < nf; ++i) rf[i] = rx[b.v0 + b.fvar[static_cast<std::size_t>(i)]];
       if (b.nr > 0) {
         // G'H^{-1} rz = V' (W^{-T} rz); W^{-T} rz is kept for z below.
         for (const ConeProduct::ConeRef& ref : b.cones)
           cones.visit(ref, [&](const auto& c) {
             c.mul_winvt(rz.data() + ref.offset, rzw_.data() + ref.offset);
           });
-        if (nc > 0) tc.noalias() += b.V.transpose() * rzw_.segment(b.r0, b.nr);
       }
-      solve_block(b.Lc, tc);
-      tf = rf;
-      solve_block(b.Lf, tf);
-      for (Index i = 0; i < nc; ++i) x[b.v0 + b.cvar[static_cast<std::size_t>(i)]] = tc[i];
-      for (Index i = 0; i < nf; ++i) x[b.v0 + b.fvar[static_cast<std::size_t>(i)]] = tf[i];
-      if (ne > 0) {
-        auto et = w.e.head(ne);
-        et.noalias() = b.Ec * tc;
-        et.noalias() += b.Ef * tf;
-        for (Index i = 0; i < ne; ++i) {
+      auto et = w.e.head(ne);
+      et.setZero();
+      dispatch_block_size(nc, [&](auto size) {
+        constexpr int N = decltype(size)::value;
+        Eigen::Map<Eigen::Matrix<double, N, 1>> tc(w.a.data(), nc);
+        for (Index i = 0; i < nc; ++i) tc[i] = rx[b.v0 + b.cvar[static_cast<std::size_t>(i)]];
+        if (b.nr > 0 && nc > 0)
+          tc.noalias() += fixed_cols<N>(b.V).transpose() * rzw_.segment(b.r0, b.nr);
+        solve_cholesky<N>(b.Lc, tc);
+        for (Index i = 0; i < nc; ++i) x[b.v0 + b.cvar[static_cast<std::size_t>(i)]] = tc[i];
+        if (ne > 0 && nc > 0) et.noalias() += fixed_cols<N>(b.Ec) * tc;
+      });
+      dispatch_block_size(nf, [&](auto size) {
+        constexpr int N = decltype(size)::value;
+        Eigen::Map<Eigen::Matrix<double, N, 1>> tf(w.b.data(), nf);
+        for (Index i = 0; i < nf; ++i) tf[i] = rx[b.v0 + b.fvar[static_cast<std::size_t>(i)]];
+        solve_cholesky<N>(b.Lf, tf);
+        for (Index i = 0; i < nf; ++i) x[b.v0 + b.fvar[static_cast<std::size_t>(i)]] = tf[i];
+        if (ne > 0 && nf > 0) et.noalias() += fixed_cols<N>(b.Ef) * tf;
+      });
+      for (Index i = 0; i < ne; ++i) {
 #pragma omp atomic
-          y[b.global_rows[static_cast<std::size_t>(i)]] += et[i];
-        }
+        y[b.global_rows[static_cast<std::size_t>(i)]] += et[i];
       }
     }
     backend_.solve_in_place(y_);
@@ -3711,30 +4041,39 @@ class CondensedKkt {
       Work& w = work();
       const Index nc = static_cast<Index>(b.cvar.size()), nf = static_cast<Index>(b.fvar.size());
       const Index ne = static_cast<Index>(b.global_rows.size());
-      auto tc = w.a.head(nc);
-      auto tf = w.b.head(nf);
-      if (ne > 0) {
-        auto yl = w.e.head(ne);
-        for (Index i = 0; i < ne; ++i) yl[i] = y_[b.global_rows[static_cast<std::size_t>(i)]];
-        tc.noalias() = b.Ec.transpose() * yl;
-        auto rf = w.f.head(nf);
-        rf.noalias() = b.Ef.transpose() * yl;
-        solve_block(b.Lc, tc);
-        tf = rf;
-        solve_block(b.Lf, tf);
-        for (Index i = 0; i < nc; ++i) x[b.v0 + b.cvar[static_cast<std::size_t>(i)]] -= tc[i];
-        for (Index i = 0; i < nf; ++i) x[b.v0 + b.fvar[static_cast<std::size_t>(i)]] -= tf[i];
-      }
-      if (b.nr > 0) {
-        // z = H^{-1}(G x - rz) = W^{-1} (V x_c - W^{-T} rz).
-        for (Index i = 0; i < nc; ++i) tc[i] = x[b.v0 + b.cvar[static_cast<std::size_t>(i)]];
-        auto u = w.c.head(b.nr);
-        u.noalias() = b.V * tc;
-        u -= rzw_.segment(b.r0, b.nr);
-        for (const ConeProduct::ConeRef& ref : b.cones)
-          cones.visit(ref, [&](const auto& c) {
-            c.mul_winv(u.data() + (ref.offset - b.r0), z.data() + ref.offset);
-          });
+      auto yl = w.e.head(ne);
+      for (Index i = 0; i < ne; ++i) yl[i] = y_[b.global_rows[static_cast<std::size_t>(i)]];
+      dispatch_block_size(nc, [&](auto size) {
+        constexpr int N = decltype(size)::value;
+        Eigen::Map<Eigen::Matrix<double, N, 1>> tc(w.a.data(), nc);
+        if (ne > 0 && nc > 0) {
+          tc.noalias() = fixed_cols<N>(b.Ec).transpose() * yl;
+          solve_cholesky<N>(b.Lc, tc);
+          for (Index i = 0; i < nc; ++i) x[b.v0 + b.cvar[static_cast<std::size_t>(i)]] -= tc[i];
+        }
+        if (b.nr > 0) {
+          // z = H^{-1}(G x - rz) = W^{-1} (V x_c - W^{-T} rz).
+          for (Index i = 0; i < nc; ++i) tc[i] = x[b.v0 + b.cvar[static_cast<std::size_t>(i)]];
+          auto u = w.c.head(b.nr);
+          if (nc > 0)
+            u.noalias() = fixed_cols<N>(b.V) * tc;
+          else
+            u.setZero();
+          u -= rzw_.segment(b.r0, b.nr);
+          for (const ConeProduct::ConeRef& ref : b.cones)
+            cones.visit(ref, [&](const auto& c) {
+              c.mul_winv(u.data() + (ref.offset - b.r0), z.data() + ref.offset);
+            });
+        }
+      });
+      if (ne > 0 && nf > 0) {
+        dispatch_block_size(nf, [&](auto size) {
+          constexpr int N = decltype(size)::value;
+          Eigen::Map<Eigen::Matrix<double, N, 1>> tf(w.b.data(), nf);
+          tf.noalias() = fixed_cols<N>(b.Ef).transpose() * yl;
+          solve_cholesky<N>(b.Lf, tf);
+          for (Index i = 0; i < nf; ++i) x[b.v0 + b.fvar[static_cast<std::size_t>(i)]] -= tf[i];
+        });
       }
     }
     solve_s_ += timer.seconds();
@@ -3770,13 +4109,6 @@ class CondensedKkt {
 #endif
   }
 
-  template <class V>
-  static void solve_block(const Matrix& L, V&& t) {
-    if (L.rows() == 0) return;
-    L.template triangularView<Eigen::Lower>().solveInPlace(t);
-    L.transpose().template triangularView<Eigen::Upper>().solveInPlace(t);
-  }
-
   // Q_f = P_f + reg, its Cholesky factor, and S0 = sum_k E_f Q_f^{-1} E_f' (lower, in S's slots).
   bool assemble_constant(double delta) {
     std::fill(S0_.begin(), S0_.end(), 0.0);
@@ -3799,24 +4131,10 @@ class CondensedKkt {
         failed = 1;
         continue;
       }
-      const Index ne = static_cast<Index>(b.global_rows.size());
       Work& w = work();
-      if (ne > 0) {
-        auto X = w.X.topLeftCorner(nf, ne);
-        X = b.Ef.transpose();
-        b.Lf.template triangularView<Eigen::Lower>().solveInPlace(X);
-        auto M = w.M.topLeftCorner(ne, ne);
-        M.template triangularView<Eigen::Lower>().setZero();
-        M.template selfadjointView<Eigen::Lower>().rankUpdate(X.transpose());
-        std::size_t s = 0;
-        for (Index jj = 0; jj < ne; ++jj)
-          for (Index ii = jj; ii < ne; ++ii) {
-            const double v = M(ii, jj);
-#pragma omp atomic
-            sv[b.s_slots[s]] += v;
-            ++s;
-          }
-      }
+      dispatch_block_size(nf, [&](auto size) {
+        add_gram<decltype(size)::value>(b.Lf, b.Ef, b.s_slots, w.X, w.M, sv);
+      });
     }
     return failed == 0;
   }
@@ -4086,6 +4404,8 @@ class InteriorPointSolver {
       detail::CondensedKkt<Backend>::check_structure(P_, A_, cones_spec_, problem.blocks);
       condensed_ = std::make_unique<detail::CondensedKkt<Backend>>();
       condensed_->setup(Ps_, As_, cones_, problem.blocks);
+      // Automatic may leave the condensed path mid-solve (switch_to_generic); Condensed may not.
+      may_fall_back_ = settings_.kkt_method == KktMethod::Automatic;
     } else {
       generic_ = std::make_unique<detail::GenericKkt>();
       generic_->setup(Ps_, As_, cones_);
@@ -4114,7 +4434,6 @@ class InteriorPointSolver {
     Timer timer;
     Solution sol;
     Info& info = sol.info;
-    info.kkt_method = use_condensed_ ? std::string("condensed/") + Backend::name : "generic";
     const double nu = cones_.degree();
 
     Vector x(n_), z(m_), s(m_);
@@ -4125,7 +4444,10 @@ class InteriorPointSolver {
     Vector xi(n_), xi_x2(n_), p_xi_x2(n_), q2(n_), target_s(m_);
     cones_.identity(e);
 
-    if (!initialize(x, s, z)) return fail(sol, Status::NumericalError, timer);
+    bool started = initialize(x, s, z);
+    if (!started && switch_to_generic("the starting point's KKT system failed", 0))
+      started = initialize(x, s, z);
+    if (!started) return fail(sol, Status::NumericalError, timer);
 
     struct Iterate {
       double merit = std::numeric_limits<double>::infinity();
@@ -4174,16 +4496,30 @@ class InteriorPointSolver {
         break;
       }
 
-      if (!cones_.update_scaling(s, z) || !factor()) {
+      if (use_condensed_ && stalled_iterations_ >= kStallIterations)
+        switch_to_generic("the refined KKT residual stayed above the stall threshold", iter);
+      const bool scaled = cones_.update_scaling(s, z);
+      bool factored = scaled && factor();
+      if (scaled && !factored && switch_to_generic("the condensed factorisation failed", iter))
+        factored = factor();
+      if (!factored) {
         status = check_termination(x, s, z, tau, kappa, info, true);
         if (status == Status::Unsolved) status = Status::NumericalError;
         break;
       }
       cones_.lambda(lam);
       const double mu = (s.dot(z) + tau * kappa) / (nu + 1);
+      // An error e in a Newton solve enters the next residuals as alpha e, and the embedding
+      // drives residuals and mu down together: a solve accurate to a small fraction of
+      // max(mu, residuals) is as good as an exact one for this iteration (inexact Newton).
+      // Late iterations fall back to the absolute floor (iterative_refinement_abstol/reltol).
+      refine_progress_tol_ = settings_.iterative_refinement_progress_fraction *
+                             std::max({mu, detail::inf_norm(rx), detail::inf_norm(rz)});
 
+      iteration_residual_ = 0;
       // Constant system: K [x2; z2] = [-q; b].
       if (!kkt_solve(-qs_, bs_, x2, z2)) {
+        if (switch_to_generic("a condensed KKT solve was not finite", iter)) continue;
         status = Status::NumericalError;
         break;
       }
@@ -4224,6 +4560,7 @@ class InteriorPointSolver {
       cones_.circ(lam, lam, lam2);
       double dtau_a = 0, dkappa_a = 0;
       if (!direction(1.0, lam2, kappa * tau, dxa, dza, dsa, dtau_a, dkappa_a)) {
+        if (switch_to_generic("the condensed predictor was not finite", iter)) continue;
         status = Status::NumericalError;
         break;
       }
@@ -4238,12 +4575,16 @@ class InteriorPointSolver {
       const double d_kappa = kappa * tau + dkappa_a * dtau_a - sigma * mu;
       double dtau = 0, dkappa = 0;
       if (!direction(1 - sigma, target_s, d_kappa, dx, dz, ds, dtau, dkappa)) {
+        if (switch_to_generic("the condensed corrector was not finite", iter)) continue;
         status = Status::NumericalError;
         break;
       }
       const double alpha =
           std::min(1.0, settings_.max_step_fraction * max_step(ds, dz, dtau, dkappa));
       last_step = alpha;
+      // Stall detector of the condensed path (Automatic only): refined solves that stay
+      // inaccurate for kStallIterations iterations in a row switch to the generic path.
+      stalled_iterations_ = iteration_residual_ > kStallResidual ? stalled_iterations_ + 1 : 0;
       if (settings_.verbose)
         std::printf("%3d  pobj %+.8e  dobj %+.8e  pres %.2e  dres %.2e  gap %.2e  mu %.2e  "
                     "sigma %.2e  step %.3f\n",
@@ -4291,12 +4632,48 @@ class InteriorPointSolver {
   // s = -z on cone rows, both shifted into the interior (Clarabel-like start).
   bool initialize(Vector& x, Vector& s, Vector& z) {
     cones_.set_identity_scaling();
+    // The start is shifted into the interior afterwards; the iterations compute their residuals
+    // exactly, so the starting solve needs no more accuracy than an early iteration (mu ~ 1).
+    // Without a cone of positive degree (only equality rows: an elastic step) this solve is the
+    // answer itself, so it is refined to the absolute floor.
+    refine_progress_tol_ =
+        cones_.degree() > 0 ? settings_.iterative_refinement_progress_fraction : 0.0;
     if (!factor()) return false;
     if (!kkt_solve(-qs_, bs_, x, z)) return false;
     s = -z;
     cones_.shift_to_interior(s, true);
     cones_.shift_to_interior(z, false);
     return s.allFinite() && z.allFinite();
+  }
+
+  // Refined relative KKT residual above which an iteration counts as stalled, and how many such
+  // iterations in a row make Automatic leave the condensed path. 1e-6: the refined residual of a
+  // healthy condensed solve is 1e-9 or better relative to its right-hand side (docs/performance.md);
+  // above 1e-6 the directions cannot reach the default 1e-8 tolerances.
+  static constexpr double kStallResidual = 1e-6;
+  static constexpr int kStallIterations = 3;
+
+  std::string kkt_method_name() const {
+    const std::string condensed = std::string("condensed/") + Backend::name;
+    if (kkt_fallbacks_ > 0) return condensed + " -> generic";
+    return use_condensed_ ? condensed : "generic";
+  }
+
+  // KktMethod::Automatic only: continue the solve from the current iterate with the generic KKT
+  // path (any problem, no backend). The generic pattern and symbolic analysis are built here, once.
+  // Returns false when no switch is possible (already generic, or Condensed was asked for).
+  bool switch_to_generic(const char* why, int iteration) {
+    if (!use_condensed_ || !may_fall_back_) return false;
+    if (settings_.verbose)
+      std::printf("coneflow ipm: %s at iteration %d: switching to the generic KKT path\n", why,
+                  iteration);
+    generic_ = std::make_unique<detail::GenericKkt>();
+    generic_->setup(Ps_, As_, cones_);
+    use_condensed_ = false;
+    ++kkt_fallbacks_;
+    fallback_iteration_ = iteration;
+    stalled_iterations_ = 0;
+    return true;
   }
 
   bool factor() {
@@ -4321,8 +4698,9 @@ class InteriorPointSolver {
     ++kkt_solves_;
     if (settings_.iterative_refinement_enable) {
       const double norm_b = std::max(detail::inf_norm(bx), detail::inf_norm(bz));
-      const double tol = settings_.iterative_refinement_abstol +
-                         settings_.iterative_refinement_reltol * norm_b;
+      const double tol = std::max(settings_.iterative_refinement_abstol +
+                                      settings_.iterative_refinement_reltol * norm_b,
+                                  refine_progress_tol_);
       double err = kkt_residual(bx, bz, x, z, ref_ex_, ref_ez_);
       const double err0 = err;
       const long sweeps0 = refinement_sweeps_;
@@ -4345,6 +4723,11 @@ class InteriorPointSolver {
       if (settings_.verbose)
         std::printf("    kkt solve: |rhs| %.2e, |residual| %.2e -> %.2e in %ld sweeps\n", norm_b,
                     err0, err, refinement_sweeps_ - sweeps0);
+      // Only a solve that missed its own tolerance can stall (early tolerances exceed 1e-6).
+      if (!(err <= tol)) {
+        const double relative = std::isfinite(err) ? err / std::max(1.0, norm_b) : 1.0;
+        iteration_residual_ = std::max(iteration_residual_, relative);
+      }
     }
     if (!use_condensed_) generic_solve_s_ += t.seconds();
     return x.allFinite() && z.allFinite();
@@ -4493,15 +4876,13 @@ class InteriorPointSolver {
     info.factorizations = factorizations_;
     info.kkt_solves = static_cast<int>(kkt_solves_);
     info.refinement_sweeps = static_cast<int>(refinement_sweeps_);
-    if (use_condensed_) {
-      info.assemble_time_s = condensed_->assemble_seconds();
-      info.factor_time_s = condensed_->factor_seconds();
-      info.kkt_solve_time_s = condensed_->solve_seconds();
-    } else {
-      info.assemble_time_s = 0;
-      info.factor_time_s = generic_factor_s_;
-      info.kkt_solve_time_s = generic_solve_s_;
-    }
+    info.kkt_fallbacks = kkt_fallbacks_;
+    info.kkt_fallback_iteration = fallback_iteration_;
+    info.kkt_method = kkt_method_name();
+    // After a fall-back both paths have run: their times add up.
+    info.assemble_time_s = condensed_ ? condensed_->assemble_seconds() : 0.0;
+    info.factor_time_s = (condensed_ ? condensed_->factor_seconds() : 0.0) + generic_factor_s_;
+    info.kkt_solve_time_s = (condensed_ ? condensed_->solve_seconds() : 0.0) + generic_solve_s_;
   }
 
   Settings settings_;
@@ -4513,9 +4894,13 @@ class InteriorPointSolver {
   detail::Equilibration equil_;
   detail::ConeProduct cones_;
   bool use_condensed_ = false;
+  bool may_fall_back_ = false;      // Automatic with a BlockStructure: condensed, generic if it stalls
+  int kkt_fallbacks_ = 0, fallback_iteration_ = -1, stalled_iterations_ = 0;
+  double iteration_residual_ = 0;   // worst refined relative KKT residual of this iteration
   std::unique_ptr<detail::CondensedKkt<Backend>> condensed_;
   std::unique_ptr<detail::GenericKkt> generic_;
   double delta_ = 1e-8, current_delta_ = 1e-8;
+  double refine_progress_tol_ = 0;  // this iteration's refinement tolerance from mu, residuals
   double setup_s_ = 0, generic_factor_s_ = 0, generic_solve_s_ = 0;
   int factorizations_ = 0;
   long kkt_solves_ = 0, refinement_sweeps_ = 0;
@@ -4534,27 +4919,157 @@ Solution solve(const ConicProblem& problem, const Settings& settings = {}) {
 // ---- end coneflow/conic/interior_point.hpp ----
 
 // fem
-// ---- begin coneflow/fem/dirichlet.hpp ----
+// ---- begin coneflow/fem/curved_tet_geometry.hpp ----
 /// @file
-/// Dirichlet conditions per dof: fixed, rollers on axis-aligned planes, prescribed increments.
+/// The isoparametric (curved) map of a 10-node tetrahedron, x(xi) = sum_a N_a(xi) x_a over the
+/// quadratic shape functions, and its validity check.
+///
+/// Why: in an updated-Lagrangian P2 step the mid-edge nodes move with the quadratic displacement.
+/// A straight-sided element (TetGeometry) keeps only the chord of each curved edge, so every step
+/// drops the part of the deformation that curved the element; in bending, where each element
+/// turns by a different angle at its two ends, that is a geometric error of first order in the
+/// element length that the next step's strains inherit. The curved map keeps it.
 
-#include <array>
 #include <cmath>
+
+#include <Eigen/Core>
+#include <Eigen/LU>
+
+// ---- begin coneflow/fem/quadrature.hpp ----
+/// @file
+/// Symmetric quadrature rules with positive weights on the reference tetrahedron (volume 1/6)
+/// and the reference triangle (area 1/2).
+///
+/// Tetrahedron: degree 1 (1 point), 2 (4), 3 (8), 4 and 5 (14, one rule); triangle: degree 1 (1),
+/// 2 (3), 3 and 4 (6, one rule), 5 (7). Rules with negative weights (Keast's 5- and 11-point)
+/// are avoided on purpose: a negative weight can make a consistent mass matrix indefinite for
+/// a non-polynomial integrand. The numbers are the classical S31/S22 (tetrahedron) and S21
+/// (triangle) orbit rules, refined to full double precision by solving the moment equations.
+
 #include <vector>
 
-// ---- begin coneflow/fem/fe_space.hpp ----
-/// @file
-/// The displacement space of a tetrahedral mesh for one element order: node coordinates, element
-/// connectivity and boundary faces.
+#include <Eigen/Core>
 
-#include <array>
-#include <vector>
 
-// ---- begin coneflow/fem/element_order.hpp ----
-/// @file
-/// Element-order policies: which interpolation the displacement/inertia and the stress use.
-/// Element code is written once against these compile-time constants.
+namespace coneflow {
 
+/// A quadrature rule on a reference simplex of dimension Dim: sum_q weights[q] f(points[q])
+/// approximates the integral of f over the reference simplex; exact for polynomials of total
+/// degree <= `degree`.
+template <int Dim>
+struct QuadratureRule {
+  int degree = 0;
+  std::vector<Eigen::Matrix<double, Dim, 1>> points;
+  std::vector<double> weights;
+  int size() const { return static_cast<int>(weights.size()); }
+};
+
+namespace detail {
+
+/// Appends the orbit of barycentric point (a, a, a, 1 - 3a) (4 points) with weight w.
+inline void add_s31(QuadratureRule<3>& r, double a, double w) {
+  const double c = 1.0 - 3.0 * a;
+  const double l[4][4] = {{c, a, a, a}, {a, c, a, a}, {a, a, c, a}, {a, a, a, c}};
+  for (const auto& b : l) {
+    r.points.emplace_back(b[1], b[2], b[3]);
+    r.weights.push_back(w);
+  }
+}
+
+/// Appends the orbit of barycentric point (b, b, 1/2 - b, 1/2 - b) (6 points) with weight w.
+inline void add_s22(QuadratureRule<3>& r, double b, double w) {
+  const double c = 0.5 - b;
+  const int pairs[6][2] = {{0, 1}, {0, 2}, {0, 3}, {1, 2}, {1, 3}, {2, 3}};
+  for (const auto& p : pairs) {
+    double l[4] = {c, c, c, c};
+    l[p[0]] = b;
+    l[p[1]] = b;
+    r.points.emplace_back(l[1], l[2], l[3]);
+    r.weights.push_back(w);
+  }
+}
+
+/// Appends the orbit of barycentric point (a, a, 1 - 2a) (3 points) with weight w.
+inline void add_s21(QuadratureRule<2>& r, double a, double w) {
+  const double c = 1.0 - 2.0 * a;
+  const double l[3][3] = {{c, a, a}, {a, c, a}, {a, a, c}};
+  for (const auto& b : l) {
+    r.points.emplace_back(b[1], b[2]);
+    r.weights.push_back(w);
+  }
+}
+
+inline QuadratureRule<3> make_tetrahedron_rule(int degree) {
+  QuadratureRule<3> r;
+  if (degree <= 1) {
+    r.degree = 1;
+    r.points.emplace_back(0.25, 0.25, 0.25);
+    r.weights.push_back(1.0 / 6.0);
+  } else if (degree == 2) {
+    r.degree = 2;
+    add_s31(r, 0.13819660112501051518, 1.0 / 24.0);
+  } else if (degree == 3) {
+    r.degree = 3;
+    add_s31(r, 0.32816330251638168504, 0.022702973756181232054);
+    add_s31(r, 0.10804724989842858764, 0.018963692910485434613);
+  } else {
+    r.degree = 5;
+    add_s31(r, 0.092735250310891226402, 0.012248840519393658257);
+    add_s31(r, 0.3108859192633006098, 0.0187813209530026418);
+    add_s22(r, 0.045503704125649649492, 0.007091003462846911073);
+  }
+  return r;
+}
+
+inline QuadratureRule<2> make_triangle_rule(int degree) {
+  QuadratureRule<2> r;
+  if (degree <= 1) {
+    r.degree = 1;
+    r.points.emplace_back(1.0 / 3.0, 1.0 / 3.0);
+    r.weights.push_back(0.5);
+  } else if (degree == 2) {
+    r.degree = 2;
+    add_s21(r, 1.0 / 6.0, 1.0 / 6.0);
+  } else if (degree <= 4) {
+    r.degree = 4;
+    add_s21(r, 0.44594849091596488632, 0.11169079483900573285);
+    add_s21(r, 0.09157621350977074346, 0.054975871827660933819);
+  } else {
+    r.degree = 5;
+    r.points.emplace_back(1.0 / 3.0, 1.0 / 3.0);
+    r.weights.push_back(0.1125);
+    add_s21(r, 0.1012865073234563388, 0.062969590272413576298);
+    add_s21(r, 0.47014206410511508977, 0.066197076394253090369);
+  }
+  return r;
+}
+
+}  // namespace detail
+
+/// The cheapest stored tetrahedron rule exact for total degree `degree` (0..5); throws Error
+/// for a degree outside 0..5. The rules are built once and shared (thread-safe).
+inline const QuadratureRule<3>& tetrahedron_quadrature(int degree) {
+  static const QuadratureRule<3> rules[6] = {
+      detail::make_tetrahedron_rule(1), detail::make_tetrahedron_rule(1),
+      detail::make_tetrahedron_rule(2), detail::make_tetrahedron_rule(3),
+      detail::make_tetrahedron_rule(4), detail::make_tetrahedron_rule(5)};
+  if (degree < 0 || degree > 5)
+    detail::throw_invalid("tetrahedron_quadrature degree", degree, "0..5");
+  return rules[degree];
+}
+
+/// The cheapest stored triangle rule exact for total degree `degree` (0..5); throws Error
+/// for a degree outside 0..5.
+inline const QuadratureRule<2>& triangle_quadrature(int degree) {
+  static const QuadratureRule<2> rules[6] = {
+      detail::make_triangle_rule(1), detail::make_triangle_rule(1), detail::make_triangle_rule(2),
+      detail::make_triangle_rule(3), detail::make_triangle_rule(4), detail::make_triangle_rule(5)};
+  if (degree < 0 || degree > 5) detail::throw_invalid("triangle_quadrature degree", degree, "0..5");
+  return rules[degree];
+}
+
+}  // namespace coneflow
+// ---- end coneflow/fem/quadrature.hpp ----
 // ---- begin coneflow/fem/reference_tetrahedron.hpp ----
 /// @file
 /// Lagrange shape functions of degree 0, 1 and 2 on the reference tetrahedron
@@ -4568,6 +5083,97 @@ Solution solve(const ConicProblem& problem, const Settings& settings = {}) {
 #include <array>
 
 #include <Eigen/Core>
+
+// ---- begin coneflow/fem/reference_triangle.hpp ----
+/// @file
+/// Lagrange shape functions of degree 1 and 2 on the reference triangle
+/// {s, t >= 0, s + t <= 1} (area 1/2), used for face (traction) integrals.
+///
+/// Node order: vertices 0 (0,0), 1 (1,0), 2 (0,1); mid-edge 3 [0-1], 4 [1-2], 5 [2-0].
+
+#include <array>
+
+#include <Eigen/Core>
+
+namespace coneflow {
+
+/// The three edges of a triangle as local vertex pairs, in the order of mid-edge nodes 3..5.
+inline constexpr std::array<std::array<int, 2>, 3> kTriangleEdges = {
+    {{{0, 1}}, {{1, 2}}, {{2, 0}}}};
+
+namespace detail {
+
+/// Quadratic Lagrange shape functions on a simplex with V vertices from its barycentric
+/// coordinates l (V): vertex functions l_i (2 l_i - 1), then edge functions 4 l_i l_j in the order
+/// of `edges` (E local vertex pairs). Shared by the reference triangle and tetrahedron.
+template <int V, int E>
+Eigen::Matrix<double, V + E, 1> quadratic_simplex_values(
+    const Eigen::Matrix<double, V, 1>& l, const std::array<std::array<int, 2>, E>& edges) {
+  Eigen::Matrix<double, V + E, 1> n;
+  for (int i = 0; i < V; ++i) n(i) = l(i) * (2.0 * l(i) - 1.0);
+  for (int e = 0; e < E; ++e) n(V + e) = 4.0 * l(edges[e][0]) * l(edges[e][1]);
+  return n;
+}
+
+/// Their gradients ((V + E) x D) from l and the barycentric gradients dl (V x D, constant on the
+/// simplex): (4 l_i - 1) grad l_i and 4 (l_j grad l_i + l_i grad l_j).
+template <int V, int E, int D>
+Eigen::Matrix<double, V + E, D> quadratic_simplex_gradients(
+    const Eigen::Matrix<double, V, 1>& l, const Eigen::Matrix<double, V, D>& dl,
+    const std::array<std::array<int, 2>, E>& edges) {
+  Eigen::Matrix<double, V + E, D> g;
+  for (int i = 0; i < V; ++i) g.row(i) = (4.0 * l(i) - 1.0) * dl.row(i);
+  for (int e = 0; e < E; ++e) {
+    const int i = edges[e][0], j = edges[e][1];
+    g.row(V + e) = 4.0 * (l(j) * dl.row(i) + l(i) * dl.row(j));
+  }
+  return g;
+}
+
+}  // namespace detail
+
+/// Lagrange shape functions of the given degree (1 or 2) on the reference triangle;
+/// `values(s)` is N (nodes x 1), `gradients(s)` is dN/ds (nodes x 2).
+template <int Degree>
+struct LagrangeTriangle;
+
+/// Degree 1: N_0 = 1 - s - t, N_1 = s, N_2 = t.
+template <>
+struct LagrangeTriangle<1> {
+  static constexpr int degree = 1;
+  static constexpr int nodes = 3;
+  using Values = Eigen::Matrix<double, 3, 1>;
+  using Gradients = Eigen::Matrix<double, 3, 2>;
+  static Values values(const Eigen::Vector2d& s) {
+    Values n;
+    n << 1.0 - s(0) - s(1), s(0), s(1);
+    return n;
+  }
+  static Gradients gradients(const Eigen::Vector2d& /*s*/) {
+    Gradients g;
+    g << -1, -1, 1, 0, 0, 1;
+    return g;
+  }
+};
+
+/// Degree 2: vertex functions L_i (2 L_i - 1), edge functions 4 L_i L_j.
+template <>
+struct LagrangeTriangle<2> {
+  static constexpr int degree = 2;
+  static constexpr int nodes = 6;
+  using Values = Eigen::Matrix<double, 6, 1>;
+  using Gradients = Eigen::Matrix<double, 6, 2>;
+  static Values values(const Eigen::Vector2d& s) {
+    return detail::quadratic_simplex_values<3, 3>(LagrangeTriangle<1>::values(s), kTriangleEdges);
+  }
+  static Gradients gradients(const Eigen::Vector2d& s) {
+    return detail::quadratic_simplex_gradients<3, 3, 2>(
+        LagrangeTriangle<1>::values(s), LagrangeTriangle<1>::gradients(s), kTriangleEdges);
+  }
+};
+
+}  // namespace coneflow
+// ---- end coneflow/fem/reference_triangle.hpp ----
 
 namespace coneflow {
 
@@ -4632,22 +5238,13 @@ struct LagrangeTetrahedron<2> {
   using Values = Eigen::Matrix<double, 10, 1>;
   using Gradients = Eigen::Matrix<double, 10, 3>;
   static Values values(const Eigen::Vector3d& xi) {
-    const Eigen::Vector4d l = LagrangeTetrahedron<1>::values(xi);
-    Values n;
-    for (int i = 0; i < 4; ++i) n(i) = l(i) * (2.0 * l(i) - 1.0);
-    for (int e = 0; e < 6; ++e) n(4 + e) = 4.0 * l(kTetrahedronEdges[e][0]) * l(kTetrahedronEdges[e][1]);
-    return n;
+    return detail::quadratic_simplex_values<4, 6>(LagrangeTetrahedron<1>::values(xi),
+                                                  kTetrahedronEdges);
   }
   static Gradients gradients(const Eigen::Vector3d& xi) {
-    const Eigen::Vector4d l = LagrangeTetrahedron<1>::values(xi);
-    const Eigen::Matrix<double, 4, 3> dl = LagrangeTetrahedron<1>::gradients(xi);
-    Gradients g;
-    for (int i = 0; i < 4; ++i) g.row(i) = (4.0 * l(i) - 1.0) * dl.row(i);
-    for (int e = 0; e < 6; ++e) {
-      const int i = kTetrahedronEdges[e][0], j = kTetrahedronEdges[e][1];
-      g.row(4 + e) = 4.0 * (l(j) * dl.row(i) + l(i) * dl.row(j));
-    }
-    return g;
+    return detail::quadratic_simplex_gradients<4, 6, 3>(LagrangeTetrahedron<1>::values(xi),
+                                                        LagrangeTetrahedron<1>::gradients(xi),
+                                                        kTetrahedronEdges);
   }
   static Eigen::Vector3d node(int a) {
     if (a < 4) return LagrangeTetrahedron<1>::node(a);
@@ -4658,122 +5255,6 @@ struct LagrangeTetrahedron<2> {
 
 }  // namespace coneflow
 // ---- end coneflow/fem/reference_tetrahedron.hpp ----
-// ---- begin coneflow/fem/reference_triangle.hpp ----
-/// @file
-/// Lagrange shape functions of degree 1 and 2 on the reference triangle
-/// {s, t >= 0, s + t <= 1} (area 1/2), used for face (traction) integrals.
-///
-/// Node order: vertices 0 (0,0), 1 (1,0), 2 (0,1); mid-edge 3 [0-1], 4 [1-2], 5 [2-0].
-
-#include <array>
-
-#include <Eigen/Core>
-
-namespace coneflow {
-
-/// The three edges of a triangle as local vertex pairs, in the order of mid-edge nodes 3..5.
-inline constexpr std::array<std::array<int, 2>, 3> kTriangleEdges = {
-    {{{0, 1}}, {{1, 2}}, {{2, 0}}}};
-
-/// Lagrange shape functions of the given degree (1 or 2) on the reference triangle;
-/// `values(s)` is N (nodes x 1), `gradients(s)` is dN/ds (nodes x 2).
-template <int Degree>
-struct LagrangeTriangle;
-
-/// Degree 1: N_0 = 1 - s - t, N_1 = s, N_2 = t.
-template <>
-struct LagrangeTriangle<1> {
-  static constexpr int degree = 1;
-  static constexpr int nodes = 3;
-  using Values = Eigen::Matrix<double, 3, 1>;
-  using Gradients = Eigen::Matrix<double, 3, 2>;
-  static Values values(const Eigen::Vector2d& s) {
-    Values n;
-    n << 1.0 - s(0) - s(1), s(0), s(1);
-    return n;
-  }
-  static Gradients gradients(const Eigen::Vector2d& /*s*/) {
-    Gradients g;
-    g << -1, -1, 1, 0, 0, 1;
-    return g;
-  }
-};
-
-/// Degree 2: vertex functions L_i (2 L_i - 1), edge functions 4 L_i L_j.
-template <>
-struct LagrangeTriangle<2> {
-  static constexpr int degree = 2;
-  static constexpr int nodes = 6;
-  using Values = Eigen::Matrix<double, 6, 1>;
-  using Gradients = Eigen::Matrix<double, 6, 2>;
-  static Values values(const Eigen::Vector2d& s) {
-    const Eigen::Vector3d l = LagrangeTriangle<1>::values(s);
-    Values n;
-    for (int i = 0; i < 3; ++i) n(i) = l(i) * (2.0 * l(i) - 1.0);
-    for (int e = 0; e < 3; ++e) n(3 + e) = 4.0 * l(kTriangleEdges[e][0]) * l(kTriangleEdges[e][1]);
-    return n;
-  }
-  static Gradients gradients(const Eigen::Vector2d& s) {
-    const Eigen::Vector3d l = LagrangeTriangle<1>::values(s);
-    const Eigen::Matrix<double, 3, 2> dl = LagrangeTriangle<1>::gradients(s);
-    Gradients g;
-    for (int i = 0; i < 3; ++i) g.row(i) = (4.0 * l(i) - 1.0) * dl.row(i);
-    for (int e = 0; e < 3; ++e) {
-      const int i = kTriangleEdges[e][0], j = kTriangleEdges[e][1];
-      g.row(3 + e) = 4.0 * (l(j) * dl.row(i) + l(i) * dl.row(j));
-    }
-    return g;
-  }
-};
-
-}  // namespace coneflow
-// ---- end coneflow/fem/reference_triangle.hpp ----
-
-namespace coneflow {
-
-/// Mixed tetrahedron with Lagrange displacement/inertia of degree DisplacementDegree and
-/// element-wise (discontinuous) Lagrange stress of degree StressDegree = DisplacementDegree - 1.
-///
-/// Dof counts are per element: displacement/inertia 3 * displacement_nodes (node-major,
-/// (x, y, z) per node), stress 6 * stress_nodes (node-major, Voigt (xx, yy, zz, xy, xz, yz)).
-/// The quadrature degrees are those that integrate the element matrices exactly on a
-/// straight-sided tetrahedron (affine map, constant Jacobian).
-template <int DisplacementDegree, int StressDegree>
-struct ElementOrder {
-  static_assert(DisplacementDegree >= 1 && DisplacementDegree <= 2, "P1 or P2 displacement");
-  static_assert(StressDegree == DisplacementDegree - 1, "stress one degree below displacement");
-
-  using DisplacementShape = LagrangeTetrahedron<DisplacementDegree>;
-  using StressShape = LagrangeTetrahedron<StressDegree>;
-  /// Shape functions of the displacement trace on a face (3- or 6-node triangle).
-  using FaceShape = LagrangeTriangle<DisplacementDegree>;
-
-  static constexpr int displacement_degree = DisplacementDegree;
-  static constexpr int stress_degree = StressDegree;
-  static constexpr int displacement_nodes = DisplacementShape::nodes;  ///< 10 or 4
-  static constexpr int stress_nodes = StressShape::nodes;              ///< 4 or 1
-  static constexpr int face_nodes = FaceShape::nodes;                  ///< 6 or 3
-  static constexpr int displacement_dofs = 3 * displacement_nodes;     ///< 30 or 12
-  static constexpr int inertia_dofs = displacement_dofs;               ///< r uses N_u
-  static constexpr int stress_dofs = 6 * stress_nodes;                 ///< 24 or 6
-  /// B_e = int N_sigma' B_u: degree stress + (displacement - 1).
-  static constexpr int coupling_quadrature_degree = StressDegree + DisplacementDegree - 1;
-  /// C_e = int N_sigma' Cmat N_sigma.
-  static constexpr int compliance_quadrature_degree = 2 * StressDegree;
-  /// M_e, A_e, D_e = int N_u' N_u (constant density).
-  static constexpr int mass_quadrature_degree = 2 * DisplacementDegree;
-  /// Body force / traction that is linear in space against N_u.
-  static constexpr int load_quadrature_degree = DisplacementDegree + 1;
-};
-
-/// The paper's element: quadratic displacement and inertia (10 nodes), linear discontinuous
-/// stress (4 stress nodes at the vertices).
-using P2P1 = ElementOrder<2, 1>;
-/// The cheap element: linear displacement and inertia (4 nodes), constant stress (1 node).
-using P1P0 = ElementOrder<1, 0>;
-
-}  // namespace coneflow
-// ---- end coneflow/fem/element_order.hpp ----
 // ---- begin coneflow/fem/tet_geometry.hpp ----
 /// @file
 /// The affine map of a straight-sided tetrahedron and its validity check.
@@ -4795,6 +5276,9 @@ using TetVertices = Eigen::Matrix<double, 4, 3>;
 /// midpoints). J's column k is x_{k+1} - x_0; det J = 6 * volume > 0 for a valid element.
 /// Physical gradients of shape functions are G_x = G_xi * J^-1 (rows = nodes).
 struct TetGeometry {
+  /// The map is affine: J is the same at every point (CurvedTetGeometry is not).
+  static constexpr bool affine = true;
+
   TetVertices vertices;
   Eigen::Matrix3d jacobian;
   Eigen::Matrix3d inverse_jacobian;
@@ -4804,6 +5288,11 @@ struct TetGeometry {
   /// Physical point of reference point xi.
   Eigen::Vector3d map(const Eigen::Vector3d& xi) const {
     return vertices.row(0).transpose() + jacobian * xi;
+  }
+  /// The interface shared with CurvedTetGeometry (constant here).
+  double det_jacobian_at(const Eigen::Vector3d& /*xi*/) const { return det_jacobian; }
+  const Eigen::Matrix3d& inverse_jacobian_at(const Eigen::Vector3d& /*xi*/) const {
+    return inverse_jacobian;
   }
 };
 
@@ -4849,6 +5338,156 @@ inline TetGeometry tet_geometry(const TetVertices& x, Index element = -1,
 
 }  // namespace coneflow
 // ---- end coneflow/fem/tet_geometry.hpp ----
+
+namespace coneflow {
+
+/// Node coordinates of one 10-node tetrahedron, row a = node a (reference_tetrahedron.hpp order:
+/// vertices 0..3, then mid-edge nodes 4..9) [m].
+using Tet10Nodes = Eigen::Matrix<double, 10, 3>;
+
+/// The quadratic map of a 10-node tetrahedron. J(xi) = X' dN/dxi is linear in xi, det J cubic,
+/// so volume and the element matrices of P2P1 stay polynomial integrands up to degree 5 once
+/// multiplied by det J (see ElementOrder's curved_* quadrature degrees).
+struct CurvedTetGeometry {
+  static constexpr bool affine = false;
+
+  Tet10Nodes nodes;
+  double volume = 0;  ///< int det J dxi [m^3] (exact: degree-3 rule)
+
+  /// dx/dxi at reference point xi (column k = dx/dxi_k).
+  Eigen::Matrix3d jacobian_at(const Eigen::Vector3d& xi) const {
+    return nodes.transpose() * LagrangeTetrahedron<2>::gradients(xi);
+  }
+  double det_jacobian_at(const Eigen::Vector3d& xi) const { return jacobian_at(xi).determinant(); }
+  Eigen::Matrix3d inverse_jacobian_at(const Eigen::Vector3d& xi) const {
+    return jacobian_at(xi).inverse();
+  }
+  /// Physical point of reference point xi.
+  Eigen::Vector3d map(const Eigen::Vector3d& xi) const {
+    return nodes.transpose() * LagrangeTetrahedron<2>::values(xi);
+  }
+};
+
+/// Builds the curved map of a 10-node tetrahedron and checks it. Throws Error naming the element
+/// (when `element` >= 0) if a coordinate is not finite, the chord tetrahedron of its vertices is
+/// inverted or degenerate (tet_geometry()), or det J is not positive at a vertex, at the
+/// centroid or at a point of the degree-5 rule (the element folds over itself: its mid-edge
+/// nodes moved too far from the chords). det J > `relative_tolerance` * (chord det J) is asked
+/// for, so that J can be inverted reliably.
+inline CurvedTetGeometry curved_tet_geometry(const Tet10Nodes& x, Index element = -1,
+                                             double relative_tolerance = 1e-3) {
+  if (!x.allFinite())
+    throw Error(detail::concat("tetrahedron ", element,
+                               " has a non-finite node coordinate (10-node element)"));
+  const TetGeometry chord = tet_geometry(x.topRows<4>(), element);
+  CurvedTetGeometry g;
+  g.nodes = x;
+  const double floor = relative_tolerance * chord.det_jacobian;
+  auto check = [&](const Eigen::Vector3d& xi) {
+    const double d = g.det_jacobian_at(xi);
+    if (!(d > floor))
+      throw Error(detail::concat(
+          "tetrahedron ", element, " (curved, 10 nodes) has det J = ", d, " at reference point (",
+          xi.transpose(), "), against ", chord.det_jacobian,
+          " for the chord of its vertices; it must exceed ", floor,
+          " (the mid-edge nodes have moved so far off the chords that the element folds)"));
+  };
+  for (int a = 0; a < 4; ++a) check(LagrangeTetrahedron<2>::node(a));
+  check(Eigen::Vector3d::Constant(0.25));
+  const auto& rule5 = tetrahedron_quadrature(5);
+  for (int q = 0; q < rule5.size(); ++q) check(rule5.points[q]);
+  const auto& rule3 = tetrahedron_quadrature(3);
+  for (int q = 0; q < rule3.size(); ++q) g.volume += rule3.weights[q] * g.det_jacobian_at(rule3.points[q]);
+  return g;
+}
+
+}  // namespace coneflow
+// ---- end coneflow/fem/curved_tet_geometry.hpp ----
+// ---- begin coneflow/fem/dirichlet.hpp ----
+/// @file
+/// Dirichlet conditions per dof: fixed, rollers on axis-aligned planes, prescribed increments.
+
+#include <array>
+#include <cmath>
+#include <vector>
+
+// ---- begin coneflow/fem/fe_space.hpp ----
+/// @file
+/// The displacement space of a tetrahedral mesh for one element order: node coordinates, element
+/// connectivity and boundary faces.
+
+#include <array>
+#include <vector>
+
+// ---- begin coneflow/fem/element_order.hpp ----
+/// @file
+/// Element-order policies: which interpolation the displacement/inertia and the stress use.
+/// Element code is written once against these compile-time constants.
+
+
+namespace coneflow {
+
+/// Mixed tetrahedron with Lagrange displacement/inertia of degree DisplacementDegree and
+/// element-wise (discontinuous) Lagrange stress of degree StressDegree = DisplacementDegree - 1.
+///
+/// Dof counts are per element: displacement/inertia 3 * displacement_nodes (node-major,
+/// (x, y, z) per node), stress 6 * stress_nodes (node-major, Voigt (xx, yy, zz, xy, xz, yz)).
+/// The quadrature degrees are those that integrate the element matrices exactly on a
+/// straight-sided tetrahedron (affine map, constant Jacobian).
+template <int DisplacementDegree, int StressDegree>
+struct ElementOrder {
+  static_assert(DisplacementDegree >= 1 && DisplacementDegree <= 2, "P1 or P2 displacement");
+  static_assert(StressDegree == DisplacementDegree - 1, "stress one degree below displacement");
+
+  using DisplacementShape = LagrangeTetrahedron<DisplacementDegree>;
+  using StressShape = LagrangeTetrahedron<StressDegree>;
+  /// Shape functions of the displacement trace on a face (3- or 6-node triangle).
+  using FaceShape = LagrangeTriangle<DisplacementDegree>;
+
+  static constexpr int displacement_degree = DisplacementDegree;
+  static constexpr int stress_degree = StressDegree;
+  static constexpr int displacement_nodes = DisplacementShape::nodes;  ///< 10 or 4
+  static constexpr int stress_nodes = StressShape::nodes;              ///< 4 or 1
+  static constexpr int face_nodes = FaceShape::nodes;                  ///< 6 or 3
+  static constexpr int displacement_dofs = 3 * displacement_nodes;     ///< 30 or 12
+  static constexpr int inertia_dofs = displacement_dofs;               ///< r uses N_u
+  static constexpr int stress_dofs = 6 * stress_nodes;                 ///< 24 or 6
+  /// B_e = int N_sigma' B_u: degree stress + (displacement - 1).
+  static constexpr int coupling_quadrature_degree = StressDegree + DisplacementDegree - 1;
+  /// C_e = int N_sigma' Cmat N_sigma.
+  static constexpr int compliance_quadrature_degree = 2 * StressDegree;
+  /// M_e, A_e, D_e = int N_u' N_u (constant density).
+  static constexpr int mass_quadrature_degree = 2 * DisplacementDegree;
+  /// Body force / traction that is linear in space against N_u.
+  static constexpr int load_quadrature_degree = DisplacementDegree + 1;
+
+  /// On a curved (isoparametric, CurvedTetGeometry) element J is of degree D - 1 in xi, det J of
+  /// degree 3 (D - 1), and grad_x N det J = grad_xi N adj(J) of degree (D - 1) + 2 (D - 1): the
+  /// integrands times det J stay polynomials. Degrees capped at 5, the highest stored rule.
+  static constexpr int curved_degree(int degree) { return degree < 5 ? degree : 5; }
+  /// B_e on a curved element: N_sigma (S) grad_xi N (D - 1) adj J (2 (D - 1)); exact (4 for P2P1).
+  static constexpr int curved_coupling_quadrature_degree =
+      curved_degree(StressDegree + 3 * (DisplacementDegree - 1));
+  /// C_e on a curved element: 2 S + 3 (D - 1); exact (5 for P2P1).
+  static constexpr int curved_compliance_quadrature_degree =
+      curved_degree(2 * StressDegree + 3 * (DisplacementDegree - 1));
+  /// M_e on a curved element: 2 D + 3 (D - 1) = 7 for P2, integrated with the degree-5 rule (not
+  /// exact: the mass of a curved element is off by the curvature's square, a small term).
+  static constexpr int curved_mass_quadrature_degree =
+      curved_degree(2 * DisplacementDegree + 3 * (DisplacementDegree - 1));
+  /// A constant body force against N_u on a curved element: D + 3 (D - 1); exact (5 for P2).
+  static constexpr int curved_body_force_quadrature_degree =
+      curved_degree(DisplacementDegree + 3 * (DisplacementDegree - 1));
+};
+
+/// The paper's element: quadratic displacement and inertia (10 nodes), linear discontinuous
+/// stress (4 stress nodes at the vertices).
+using P2P1 = ElementOrder<2, 1>;
+/// The cheap element: linear displacement and inertia (4 nodes), constant stress (1 node).
+using P1P0 = ElementOrder<1, 0>;
+
+}  // namespace coneflow
+// ---- end coneflow/fem/element_order.hpp ----
 // ---- begin coneflow/mesh/boundary_faces.hpp ----
 /// @file
 /// Extraction of the boundary triangles (faces that belong to exactly one tetrahedron).
@@ -5120,19 +5759,33 @@ inline Eigen::Matrix<Scalar, Eigen::Dynamic, 3> p2_node_coordinates(const TetraM
 
 namespace coneflow {
 
+/// How an element's geometry follows its nodes.
+enum class ElementMap {
+  /// The affine map of the four vertices (TetGeometry); mid-edge nodes carry displacement and
+  /// move with it (for output) but do not curve the element. The paper's choice, and what a
+  /// PFEM remeshing gives anyway (new mid-edge nodes sit on the chords).
+  Straight,
+  /// The isoparametric map of all ten nodes (CurvedTetGeometry, P2 only; P1 elements are affine
+  /// either way): the geometry keeps the curvature the quadratic displacement gave the element.
+  /// Needed where elements bend through large rotations on a fixed mesh (the paper's beams,
+  /// docs/examples/cantilever.md): with Straight, every step drops that curvature, an error of
+  /// first order in the element length.
+  Curved,
+};
+
 /// Displacement nodes of a mesh for element order `Order`: the mesh vertices first, then (P2)
-/// one node per edge. Global dof of node a, component k is 3a + k. Elements stay straight-sided:
-/// an element's geometry is the affine map of its four vertices; mid-edge nodes carry
-/// displacement (and move with it, for output) but do not curve the element. The PFEM remeshes
-/// anyway, and straight elements keep every element matrix exact with the fixed quadrature.
+/// one node per edge. Global dof of node a, component k is 3a + k. An element's geometry is the
+/// map chosen by `element_map` (Straight by default): use with_geometry() to get it.
 template <class Order>
 struct FeSpace {
   static constexpr int nodes_per_element = Order::displacement_nodes;
+  using ElementNodes = Eigen::Matrix<double, nodes_per_element, 3>;
 
   TetraMesh mesh;                                     ///< topology and tags (vertices kept in sync)
   Eigen::Matrix<Scalar, Eigen::Dynamic, 3> nodes;     ///< current node coordinates [m]
   std::vector<std::array<Index, nodes_per_element>> elements;  ///< element node ids
   std::vector<BoundaryFace> boundary;                 ///< boundary faces with their tags
+  ElementMap element_map = ElementMap::Straight;      ///< straight or curved elements (P2)
 
   Index num_nodes() const { return static_cast<Index>(nodes.rows()); }
   Index num_dofs() const { return 3 * num_nodes(); }
@@ -5144,6 +5797,34 @@ struct FeSpace {
     TetVertices x;
     for (int i = 0; i < 4; ++i) x.row(i) = nodes.row(elements[static_cast<std::size_t>(e)][i]);
     return x;
+  }
+
+  /// Current coordinates of all nodes of element e (nodes_per_element x 3) [m].
+  ElementNodes element_nodes(Index e) const {
+    ElementNodes x;
+    for (int a = 0; a < nodes_per_element; ++a)
+      x.row(a) = nodes.row(elements[static_cast<std::size_t>(e)][a]);
+    return x;
+  }
+
+  /// Whether elements use the curved map (element_map == Curved and quadratic elements).
+  bool curved() const { return nodes_per_element == 10 && element_map == ElementMap::Curved; }
+
+  /// Calls f(geometry) with element e's map, a TetGeometry or (curved()) a CurvedTetGeometry,
+  /// validated (tet_geometry(), curved_tet_geometry() throw Error for an inverted, degenerate or
+  /// folded element), and returns what f returns. f is typically a generic lambda: element code
+  /// is written once for both maps.
+  template <class F>
+  decltype(auto) with_geometry(Index e, F&& f) const {
+    if constexpr (nodes_per_element == 10) {
+      if (element_map == ElementMap::Curved) return f(curved_tet_geometry(element_nodes(e), e));
+    }
+    return f(tet_geometry(element_vertices(e), e));
+  }
+
+  /// Volume of element e on its map [m^3].
+  double element_volume(Index e) const {
+    return with_geometry(e, [](const auto& g) { return g.volume; });
   }
 
   /// Moves every node by its displacement increment (size num_dofs(), node-major) [m].
@@ -5352,146 +6033,13 @@ inline VoigtMatrix compliance_matrix(double young, double poisson) {
 ///  - displacement / inertia r: node-major, index 3a + k for node a, component k in (x, y, z);
 ///  - stress: node-major, index 6s + c for stress node s, Voigt component c in
 ///    (xx, yy, zz, xy, xz, yz).
-/// Straight-sided elements only (mid-edge nodes at edge midpoints), so every matrix below is
-/// integrated exactly by the rule of degree given in the ElementOrder policy.
+/// Every function takes the element's map: a straight-sided TetGeometry (mid-edge nodes at edge
+/// midpoints; every matrix integrated exactly by the rule of degree given in the ElementOrder
+/// policy) or a CurvedTetGeometry (the isoparametric 10-node map; the curved_* degrees, exact but
+/// for the mass, see ElementOrder).
 
 #include <Eigen/Core>
 
-// ---- begin coneflow/fem/quadrature.hpp ----
-/// @file
-/// Symmetric quadrature rules with positive weights on the reference tetrahedron (volume 1/6)
-/// and the reference triangle (area 1/2).
-///
-/// Tetrahedron: degree 1 (1 point), 2 (4), 3 (8), 4 and 5 (14, one rule); triangle: degree 1 (1),
-/// 2 (3), 3 and 4 (6, one rule), 5 (7). Rules with negative weights (Keast's 5- and 11-point)
-/// are avoided on purpose: a negative weight can make a consistent mass matrix indefinite for
-/// a non-polynomial integrand. The numbers are the classical S31/S22 (tetrahedron) and S21
-/// (triangle) orbit rules, refined to full double precision by solving the moment equations.
-
-#include <vector>
-
-#include <Eigen/Core>
-
-
-namespace coneflow {
-
-/// A quadrature rule on a reference simplex of dimension Dim: sum_q weights[q] f(points[q])
-/// approximates the integral of f over the reference simplex; exact for polynomials of total
-/// degree <= `degree`.
-template <int Dim>
-struct QuadratureRule {
-  int degree = 0;
-  std::vector<Eigen::Matrix<double, Dim, 1>> points;
-  std::vector<double> weights;
-  int size() const { return static_cast<int>(weights.size()); }
-};
-
-namespace detail {
-
-/// Appends the orbit of barycentric point (a, a, a, 1 - 3a) (4 points) with weight w.
-inline void add_s31(QuadratureRule<3>& r, double a, double w) {
-  const double c = 1.0 - 3.0 * a;
-  const double l[4][4] = {{c, a, a, a}, {a, c, a, a}, {a, a, c, a}, {a, a, a, c}};
-  for (const auto& b : l) {
-    r.points.emplace_back(b[1], b[2], b[3]);
-    r.weights.push_back(w);
-  }
-}
-
-/// Appends the orbit of barycentric point (b, b, 1/2 - b, 1/2 - b) (6 points) with weight w.
-inline void add_s22(QuadratureRule<3>& r, double b, double w) {
-  const double c = 0.5 - b;
-  const int pairs[6][2] = {{0, 1}, {0, 2}, {0, 3}, {1, 2}, {1, 3}, {2, 3}};
-  for (const auto& p : pairs) {
-    double l[4] = {c, c, c, c};
-    l[p[0]] = b;
-    l[p[1]] = b;
-    r.points.emplace_back(l[1], l[2], l[3]);
-    r.weights.push_back(w);
-  }
-}
-
-/// Appends the orbit of barycentric point (a, a, 1 - 2a) (3 points) with weight w.
-inline void add_s21(QuadratureRule<2>& r, double a, double w) {
-  const double c = 1.0 - 2.0 * a;
-  const double l[3][3] = {{c, a, a}, {a, c, a}, {a, a, c}};
-  for (const auto& b : l) {
-    r.points.emplace_back(b[1], b[2]);
-    r.weights.push_back(w);
-  }
-}
-
-inline QuadratureRule<3> make_tetrahedron_rule(int degree) {
-  QuadratureRule<3> r;
-  if (degree <= 1) {
-    r.degree = 1;
-    r.points.emplace_back(0.25, 0.25, 0.25);
-    r.weights.push_back(1.0 / 6.0);
-  } else if (degree == 2) {
-    r.degree = 2;
-    add_s31(r, 0.13819660112501051518, 1.0 / 24.0);
-  } else if (degree == 3) {
-    r.degree = 3;
-    add_s31(r, 0.32816330251638168504, 0.022702973756181232054);
-    add_s31(r, 0.10804724989842858764, 0.018963692910485434613);
-  } else {
-    r.degree = 5;
-    add_s31(r, 0.092735250310891226402, 0.012248840519393658257);
-    add_s31(r, 0.3108859192633006098, 0.0187813209530026418);
-    add_s22(r, 0.045503704125649649492, 0.007091003462846911073);
-  }
-  return r;
-}
-
-inline QuadratureRule<2> make_triangle_rule(int degree) {
-  QuadratureRule<2> r;
-  if (degree <= 1) {
-    r.degree = 1;
-    r.points.emplace_back(1.0 / 3.0, 1.0 / 3.0);
-    r.weights.push_back(0.5);
-  } else if (degree == 2) {
-    r.degree = 2;
-    add_s21(r, 1.0 / 6.0, 1.0 / 6.0);
-  } else if (degree <= 4) {
-    r.degree = 4;
-    add_s21(r, 0.44594849091596488632, 0.11169079483900573285);
-    add_s21(r, 0.09157621350977074346, 0.054975871827660933819);
-  } else {
-    r.degree = 5;
-    r.points.emplace_back(1.0 / 3.0, 1.0 / 3.0);
-    r.weights.push_back(0.1125);
-    add_s21(r, 0.1012865073234563388, 0.062969590272413576298);
-    add_s21(r, 0.47014206410511508977, 0.066197076394253090369);
-  }
-  return r;
-}
-
-}  // namespace detail
-
-/// The cheapest stored tetrahedron rule exact for total degree `degree` (0..5); throws Error
-/// for a degree outside 0..5. The rules are built once and shared (thread-safe).
-inline const QuadratureRule<3>& tetrahedron_quadrature(int degree) {
-  static const QuadratureRule<3> rules[6] = {
-      detail::make_tetrahedron_rule(1), detail::make_tetrahedron_rule(1),
-      detail::make_tetrahedron_rule(2), detail::make_tetrahedron_rule(3),
-      detail::make_tetrahedron_rule(4), detail::make_tetrahedron_rule(5)};
-  if (degree < 0 || degree > 5)
-    detail::throw_invalid("tetrahedron_quadrature degree", degree, "0..5");
-  return rules[degree];
-}
-
-/// The cheapest stored triangle rule exact for total degree `degree` (0..5); throws Error
-/// for a degree outside 0..5.
-inline const QuadratureRule<2>& triangle_quadrature(int degree) {
-  static const QuadratureRule<2> rules[6] = {
-      detail::make_triangle_rule(1), detail::make_triangle_rule(1), detail::make_triangle_rule(2),
-      detail::make_triangle_rule(3), detail::make_triangle_rule(4), detail::make_triangle_rule(5)};
-  if (degree < 0 || degree > 5) detail::throw_invalid("triangle_quadrature degree", degree, "0..5");
-  return rules[degree];
-}
-
-}  // namespace coneflow
-// ---- end coneflow/fem/quadrature.hpp ----
 // ---- begin coneflow/fem/strain_displacement.hpp ----
 /// @file
 /// The strain-displacement matrix B_u of the paper's eq. (25).
@@ -5523,17 +6071,17 @@ Eigen::Matrix<double, 6, 3 * N> strain_displacement(const Eigen::Matrix<double, 
 }
 
 /// Physical gradients (displacement_nodes x 3) [1/m] of the displacement shape functions at
-/// reference point xi.
-template <class Order>
+/// reference point xi of a TetGeometry or CurvedTetGeometry.
+template <class Order, class Geometry>
 Eigen::Matrix<double, Order::displacement_nodes, 3> displacement_gradients(
-    const TetGeometry& geometry, const Eigen::Vector3d& xi) {
-  return Order::DisplacementShape::gradients(xi) * geometry.inverse_jacobian;
+    const Geometry& geometry, const Eigen::Vector3d& xi) {
+  return Order::DisplacementShape::gradients(xi) * geometry.inverse_jacobian_at(xi);
 }
 
 /// B_u (6 x displacement_dofs) [1/m] of element order `Order` at reference point xi.
-template <class Order>
+template <class Order, class Geometry>
 Eigen::Matrix<double, 6, Order::displacement_dofs> strain_displacement(
-    const TetGeometry& geometry, const Eigen::Vector3d& xi) {
+    const Geometry& geometry, const Eigen::Vector3d& xi) {
   return strain_displacement<Order::displacement_nodes>(
       displacement_gradients<Order>(geometry, xi));
 }
@@ -5543,18 +6091,27 @@ Eigen::Matrix<double, 6, Order::displacement_dofs> strain_displacement(
 
 namespace coneflow {
 
+namespace detail {
+/// The quadrature degree for a map: the straight one when it is affine, else the curved one.
+template <class Geometry>
+constexpr int degree_for(int straight, int curved) {
+  return Geometry::affine ? straight : curved;
+}
+}  // namespace detail
+
 /// B_e = int N_sigma' B_u dV, (stress_dofs x displacement_dofs) [m^2]. B_e' sigma_hat are the
 /// internal nodal forces of the (discontinuous) element stress sigma_hat.
-template <class Order>
+template <class Order, class Geometry>
 Eigen::Matrix<double, Order::stress_dofs, Order::displacement_dofs> element_coupling(
-    const TetGeometry& g) {
+    const Geometry& g) {
   Eigen::Matrix<double, Order::stress_dofs, Order::displacement_dofs> b;
   b.setZero();
-  const auto& rule = tetrahedron_quadrature(Order::coupling_quadrature_degree);
+  const auto& rule = tetrahedron_quadrature(detail::degree_for<Geometry>(
+      Order::coupling_quadrature_degree, Order::curved_coupling_quadrature_degree));
   for (int q = 0; q < rule.size(); ++q) {
     const auto bu = strain_displacement<Order>(g, rule.points[q]);
     const auto ns = Order::StressShape::values(rule.points[q]);
-    const double w = rule.weights[q] * g.det_jacobian;
+    const double w = rule.weights[q] * g.det_jacobian_at(rule.points[q]);
     for (int s = 0; s < Order::stress_nodes; ++s)
       b.template middleRows<6>(6 * s) += (w * ns(s)) * bu;
   }
@@ -5562,24 +6119,25 @@ Eigen::Matrix<double, Order::stress_dofs, Order::displacement_dofs> element_coup
 }
 
 /// Scalar stress-node mass int N_sigma_s N_sigma_t dV, (stress_nodes x stress_nodes) [m^3].
-template <class Order>
+template <class Order, class Geometry>
 Eigen::Matrix<double, Order::stress_nodes, Order::stress_nodes> element_stress_mass(
-    const TetGeometry& g) {
+    const Geometry& g) {
   Eigen::Matrix<double, Order::stress_nodes, Order::stress_nodes> m;
   m.setZero();
-  const auto& rule = tetrahedron_quadrature(Order::compliance_quadrature_degree);
+  const auto& rule = tetrahedron_quadrature(detail::degree_for<Geometry>(
+      Order::compliance_quadrature_degree, Order::curved_compliance_quadrature_degree));
   for (int q = 0; q < rule.size(); ++q) {
     const auto n = Order::StressShape::values(rule.points[q]);
-    m += (rule.weights[q] * g.det_jacobian) * (n * n.transpose());
+    m += (rule.weights[q] * g.det_jacobian_at(rule.points[q])) * (n * n.transpose());
   }
   return m;
 }
 
 /// C_e = int N_sigma' Cmat N_sigma dV (stress_dofs x stress_dofs) [m^3/Pa], Cmat the 6x6
 /// compliance (compliance_matrix()); equals (stress mass) kron Cmat for a constant Cmat.
-template <class Order>
+template <class Order, class Geometry>
 Eigen::Matrix<double, Order::stress_dofs, Order::stress_dofs> element_compliance(
-    const TetGeometry& g, const VoigtMatrix& compliance) {
+    const Geometry& g, const VoigtMatrix& compliance) {
   const auto ms = element_stress_mass<Order>(g);
   Eigen::Matrix<double, Order::stress_dofs, Order::stress_dofs> c;
   for (int s = 0; s < Order::stress_nodes; ++s)
@@ -5590,15 +6148,16 @@ Eigen::Matrix<double, Order::stress_dofs, Order::stress_dofs> element_compliance
 
 /// Scalar consistent mass int N_a N_b dV (displacement_nodes x displacement_nodes) [m^3],
 /// without density.
-template <class Order>
+template <class Order, class Geometry>
 Eigen::Matrix<double, Order::displacement_nodes, Order::displacement_nodes> element_scalar_mass(
-    const TetGeometry& g) {
+    const Geometry& g) {
   Eigen::Matrix<double, Order::displacement_nodes, Order::displacement_nodes> m;
   m.setZero();
-  const auto& rule = tetrahedron_quadrature(Order::mass_quadrature_degree);
+  const auto& rule = tetrahedron_quadrature(detail::degree_for<Geometry>(
+      Order::mass_quadrature_degree, Order::curved_mass_quadrature_degree));
   for (int q = 0; q < rule.size(); ++q) {
     const auto n = Order::DisplacementShape::values(rule.points[q]);
-    m += (rule.weights[q] * g.det_jacobian) * (n * n.transpose());
+    m += (rule.weights[q] * g.det_jacobian_at(rule.points[q])) * (n * n.transpose());
   }
   return m;
 }
@@ -5616,26 +6175,26 @@ Eigen::Matrix<double, 3 * N, 3 * N> expand_to_vector(const Eigen::Matrix<double,
 }
 
 /// Vector consistent mass M_e = int N_u' N_u dV (displacement_dofs square) [m^3], no density.
-template <class Order>
+template <class Order, class Geometry>
 Eigen::Matrix<double, Order::displacement_dofs, Order::displacement_dofs> element_mass(
-    const TetGeometry& g) {
+    const Geometry& g) {
   return expand_to_vector<Order::displacement_nodes>(element_scalar_mass<Order>(g));
 }
 
 /// A_e = int N_r' N_u dV (inertia_dofs x displacement_dofs) [m^3]. r is interpolated with the
 /// displacement shape functions, discontinuous per element (design.md §3), so A_e = M_e.
-template <class Order>
+template <class Order, class Geometry>
 Eigen::Matrix<double, Order::inertia_dofs, Order::displacement_dofs> element_inertia_coupling(
-    const TetGeometry& g) {
+    const Geometry& g) {
   return element_mass<Order>(g);
 }
 
 /// D_e = int N_r' (1/density) N_r dV (inertia_dofs square) [m^3 / (kg/m^3)] for a density
 /// constant in the element (pass the step's rho~ = rho / (theta1 theta2)). Throws Error if
 /// density is not finite and > 0.
-template <class Order>
+template <class Order, class Geometry>
 Eigen::Matrix<double, Order::inertia_dofs, Order::inertia_dofs> element_inertia_compliance(
-    const TetGeometry& g, double density) {
+    const Geometry& g, double density) {
   if (!(std::isfinite(density) && density > 0))
     detail::throw_invalid("density", density, "finite and > 0 [kg/m^3]");
   return element_mass<Order>(g) / density;
@@ -5643,15 +6202,16 @@ Eigen::Matrix<double, Order::inertia_dofs, Order::inertia_dofs> element_inertia_
 
 /// Body-force load int N_u' b dV (displacement_dofs) [N] of a constant body force b [N/m^3].
 /// For P2 the vertex entries are -V/20 b and the mid-edge entries V/5 b (they sum to V b).
-template <class Order>
-Eigen::Matrix<double, Order::displacement_dofs, 1> element_body_force(const TetGeometry& g,
+template <class Order, class Geometry>
+Eigen::Matrix<double, Order::displacement_dofs, 1> element_body_force(const Geometry& g,
                                                                        const Eigen::Vector3d& b) {
   Eigen::Matrix<double, Order::displacement_dofs, 1> f;
   f.setZero();
-  const auto& rule = tetrahedron_quadrature(Order::displacement_degree);
+  const auto& rule = tetrahedron_quadrature(detail::degree_for<Geometry>(
+      Order::displacement_degree, Order::curved_body_force_quadrature_degree));
   for (int q = 0; q < rule.size(); ++q) {
     const auto n = Order::DisplacementShape::values(rule.points[q]);
-    const double w = rule.weights[q] * g.det_jacobian;
+    const double w = rule.weights[q] * g.det_jacobian_at(rule.points[q]);
     for (int a = 0; a < Order::displacement_nodes; ++a) f.template segment<3>(3 * a) += w * n(a) * b;
   }
   return f;
@@ -5659,9 +6219,9 @@ Eigen::Matrix<double, Order::displacement_dofs, 1> element_body_force(const TetG
 
 /// Body-force load int N_u' b(x) dV for a position-dependent body force: `body(x)` returns the
 /// force density [N/m^3] at physical point x; the rule is exact when b is a polynomial of degree
-/// <= quadrature_degree - displacement_degree.
-template <class Order, class BodyForce>
-Eigen::Matrix<double, Order::displacement_dofs, 1> element_body_force(const TetGeometry& g,
+/// <= quadrature_degree - displacement_degree (on a curved element, minus 3 (D - 1) more).
+template <class Order, class Geometry, class BodyForce>
+Eigen::Matrix<double, Order::displacement_dofs, 1> element_body_force(const Geometry& g,
                                                                        const BodyForce& body,
                                                                        int quadrature_degree) {
   Eigen::Matrix<double, Order::displacement_dofs, 1> f;
@@ -5670,7 +6230,7 @@ Eigen::Matrix<double, Order::displacement_dofs, 1> element_body_force(const TetG
   for (int q = 0; q < rule.size(); ++q) {
     const auto n = Order::DisplacementShape::values(rule.points[q]);
     const Eigen::Vector3d b = body(g.map(rule.points[q]));
-    const double w = rule.weights[q] * g.det_jacobian;
+    const double w = rule.weights[q] * g.det_jacobian_at(rule.points[q]);
     for (int a = 0; a < Order::displacement_nodes; ++a) f.template segment<3>(3 * a) += w * n(a) * b;
   }
   return f;
@@ -5685,13 +6245,10 @@ struct ElementMatrices {
   Eigen::Matrix<double, Order::displacement_nodes, Order::displacement_nodes> mass;  ///< scalar M_e
 };
 
-/// Computes B_e, C_e and the scalar M_e (A_e = expand_to_vector(M_e), D_e = A_e / rho~) of the
-/// tetrahedron with vertices x (row i = vertex i) and compliance Cmat. Throws Error for an
-/// inverted or degenerate element (see tet_geometry()).
-template <class Order>
-ElementMatrices<Order> element_matrices(const TetVertices& x, const VoigtMatrix& compliance,
-                                        Index element = -1) {
-  const TetGeometry g = tet_geometry(x, element);
+/// Computes B_e, C_e and the scalar M_e (A_e = expand_to_vector(M_e), D_e = A_e / rho~) on the
+/// element map g (TetGeometry or CurvedTetGeometry) with compliance Cmat.
+template <class Order, class Geometry>
+ElementMatrices<Order> element_matrices_on(const Geometry& g, const VoigtMatrix& compliance) {
   ElementMatrices<Order> m;
   m.volume = g.volume;
   m.coupling = element_coupling<Order>(g);
@@ -5700,17 +6257,27 @@ ElementMatrices<Order> element_matrices(const TetVertices& x, const VoigtMatrix&
   return m;
 }
 
+/// The same for the straight tetrahedron with vertices x (row i = vertex i). Throws Error for an
+/// inverted or degenerate element (see tet_geometry()).
+template <class Order>
+ElementMatrices<Order> element_matrices(const TetVertices& x, const VoigtMatrix& compliance,
+                                        Index element = -1) {
+  return element_matrices_on<Order>(tet_geometry(x, element), compliance);
+}
+
 }  // namespace coneflow
 // ---- end coneflow/fem/element_matrices.hpp ----
 // ---- begin coneflow/fem/face_load.hpp ----
 /// @file
-/// Face (traction) loads int_face N_u' t dS on a straight triangular face of a tetrahedron,
+/// Face (traction) loads int_face N_u' t dS on a triangular face of a tetrahedron (straight or,
+/// for P2, curved through its mid-edge nodes),
 /// and the map from a tetrahedron's local faces to its element nodes.
 ///
 /// Face node order: vertices 0, 1, 2 then mid-edge nodes [0-1], [1-2], [2-0] (P2 only), dofs
 /// node-major (x, y, z per node). The unit normal of a face (a, b, c) is
 /// (b - a) x (c - a) / |...|; for the faces returned by tet_face_nodes() it points outward.
 
+#include <algorithm>
 #include <array>
 #include <cmath>
 
@@ -5741,39 +6308,58 @@ std::array<int, Order::face_nodes> tet_face_nodes(int face) {
   return nodes;
 }
 
-/// Face load int_face N_u' t(x, n) dS (3 * face_nodes) [N] on the straight triangle with vertex
-/// rows `face` (3x3, current geometry [m]); `traction(x, n)` returns the traction [Pa] at
-/// physical point x given the unit normal n (so follower loads such as pressure use the current
-/// face orientation). Exact when t is a polynomial of degree <= quadrature_degree - degree.
-/// Throws Error for a degenerate face (zero area) or a non-finite traction.
+/// Face load int_face N_u' t(x, n) dS (3 * face_nodes) [N] on the face whose nodes (face node
+/// order, rows = current coordinates [m]) are `nodes`, mapped isoparametrically: x(s) =
+/// sum N_a(s) x_a, so a P2 face with mid-edge nodes off its chords is curved, and the unit normal
+/// n(s) = x_s x x_t / |x_s x x_t| turns over it. `traction(x, n)` returns the traction [Pa] at
+/// physical point x given the unit normal n there (follower loads such as pressure use the
+/// current orientation). Exact for a flat face and t a polynomial of degree <=
+/// quadrature_degree - degree. Throws Error for a degenerate face (zero area element at a
+/// quadrature point) or a non-finite traction.
 template <class Order, class Traction>
-Eigen::Matrix<double, 3 * Order::face_nodes, 1> face_traction_load(
-    const Eigen::Matrix3d& face, const Traction& traction, int quadrature_degree) {
-  const Eigen::Vector3d a = face.row(0).transpose();
-  const Eigen::Vector3d e1 = face.row(1).transpose() - a, e2 = face.row(2).transpose() - a;
-  const Eigen::Vector3d cross = e1.cross(e2);
-  const double area2 = cross.norm();  // twice the area = |dS / ds dt|
-  const double scale = std::max(e1.squaredNorm(), e2.squaredNorm());
-  if (!(area2 > 1e-14 * scale))
-    throw Error(detail::concat("face traction load: face (", face.row(0), "), (", face.row(1),
-                               "), (", face.row(2), ") has area ", 0.5 * area2,
-                               " [m^2]; it must be > 0"));
-  const Eigen::Vector3d n = cross / area2;
+Eigen::Matrix<double, 3 * Order::face_nodes, 1> curved_face_traction_load(
+    const Eigen::Matrix<double, Order::face_nodes, 3>& nodes, const Traction& traction,
+    int quadrature_degree) {
+  const double scale = std::max((nodes.row(1) - nodes.row(0)).squaredNorm(),
+                                (nodes.row(2) - nodes.row(0)).squaredNorm());
   Eigen::Matrix<double, 3 * Order::face_nodes, 1> f;
   f.setZero();
   const auto& rule = triangle_quadrature(quadrature_degree);
   for (int q = 0; q < rule.size(); ++q) {
     const Eigen::Vector2d& s = rule.points[q];
-    const Eigen::Vector3d x = a + s(0) * e1 + s(1) * e2;
-    const Eigen::Vector3d t = traction(x, n);
+    const auto nv = Order::FaceShape::values(s);
+    const Eigen::Matrix<double, 3, 2> tangents =
+        nodes.transpose() * Order::FaceShape::gradients(s);
+    const Eigen::Vector3d cross = tangents.col(0).cross(tangents.col(1));
+    const double area2 = cross.norm();  // |dx/ds x dx/dt|: twice the area for a flat face
+    if (!(area2 > 1e-14 * scale))
+      throw Error(detail::concat("face traction load: face (", nodes.row(0), "), (", nodes.row(1),
+                                 "), (", nodes.row(2), ") has area element ", 0.5 * area2,
+                                 " [m^2] at reference point (", s.transpose(),
+                                 "); it must be > 0"));
+    const Eigen::Vector3d x = nodes.transpose() * nv;
+    const Eigen::Vector3d t = traction(x, Eigen::Vector3d(cross / area2));
     if (!t.allFinite())
       throw Error(detail::concat("face traction load: traction at (", x.transpose(), ") is (",
                                  t.transpose(), "): it must be finite"));
-    const auto nv = Order::FaceShape::values(s);
     const double w = rule.weights[q] * area2;
     for (int i = 0; i < Order::face_nodes; ++i) f.template segment<3>(3 * i) += w * nv(i) * t;
   }
   return f;
+}
+
+/// Face load int_face N_u' t(x, n) dS (3 * face_nodes) [N] on the straight triangle with vertex
+/// rows `face` (3x3, current geometry [m]) and the unit normal of its plane; otherwise as
+/// curved_face_traction_load (which it calls with the mid-edge nodes on the chords).
+template <class Order, class Traction>
+Eigen::Matrix<double, 3 * Order::face_nodes, 1> face_traction_load(
+    const Eigen::Matrix3d& face, const Traction& traction, int quadrature_degree) {
+  Eigen::Matrix<double, Order::face_nodes, 3> nodes;
+  nodes.template topRows<3>() = face;
+  if constexpr (Order::face_nodes == 6)
+    for (int e = 0; e < 3; ++e)
+      nodes.row(3 + e) = 0.5 * (face.row(kTriangleEdges[e][0]) + face.row(kTriangleEdges[e][1]));
+  return curved_face_traction_load<Order>(nodes, traction, quadrature_degree);
 }
 
 /// Face load of a constant traction t [Pa] (exact). For P2 the vertex entries are zero and the
@@ -5806,6 +6392,7 @@ Eigen::Matrix<double, 3 * Order::face_nodes, 1> face_pressure_load(const Eigen::
 /// A body advanced step by step with the Hellinger-Reissner step problem: loads, solve, velocity
 /// and stress updates, objective stress rotation, updated geometry.
 
+#include <array>
 #include <cmath>
 #include <functional>
 #include <utility>
@@ -5839,7 +6426,8 @@ Vector assemble_body_force(const FeSpace<Order>& space, const Eigen::Vector3d& b
   if (!b.allFinite()) throw Error("body force has a non-finite component");
   Vector f = Vector::Zero(space.num_dofs());
   for (Index e = 0; e < space.num_elements(); ++e) {
-    const auto fe = element_body_force<Order>(tet_geometry(space.element_vertices(e), e), b);
+    const auto fe = space.with_geometry(
+        e, [&b](const auto& g) { return element_body_force<Order>(g, b); });
     const auto& nodes = space.elements[static_cast<std::size_t>(e)];
     for (int a = 0; a < Order::displacement_nodes; ++a)
       f.segment<3>(3 * nodes[a]) += fe.template segment<3>(3 * a);
@@ -5859,9 +6447,16 @@ Vector assemble_surface_load(const FeSpace<Order>& space, const SurfaceLoad& loa
     ++faces;
     const auto& element = space.elements[static_cast<std::size_t>(face.element)];
     const auto local = tet_face_nodes<Order>(face.local_face);
-    Eigen::Matrix3d corners;
-    for (int i = 0; i < 3; ++i) corners.row(i) = space.nodes.row(element[local[i]]);
-    const auto fe = face_traction_load<Order>(corners, load.traction, load.quadrature_degree);
+    Eigen::Matrix<double, 3 * Order::face_nodes, 1> fe;
+    if (space.curved()) {  // the face as the curved element sees it: all its nodes
+      Eigen::Matrix<double, Order::face_nodes, 3> nodes;
+      for (int i = 0; i < Order::face_nodes; ++i) nodes.row(i) = space.nodes.row(element[local[i]]);
+      fe = curved_face_traction_load<Order>(nodes, load.traction, load.quadrature_degree);
+    } else {
+      Eigen::Matrix3d corners;
+      for (int i = 0; i < 3; ++i) corners.row(i) = space.nodes.row(element[local[i]]);
+      fe = face_traction_load<Order>(corners, load.traction, load.quadrature_degree);
+    }
     for (int a = 0; a < Order::face_nodes; ++a)
       f.segment<3>(3 * element[local[a]]) += fe.template segment<3>(3 * a);
   }
@@ -6057,18 +6652,20 @@ StepProblem build_step_problem(const FeSpace<Order>& space, const Yield& materia
   Eigen::Matrix<double, NX, 1> qx;
 
   for (Index e = 0; e < ne; ++e) {
-    const TetGeometry g = tet_geometry(space.element_vertices(e), e);
+    // B_e, C_e, M_e on the element's map (straight or curved: FeSpace::element_map).
+    const ElementMatrices<Order> em = space.with_geometry(
+        e, [&](const auto& g) { return element_matrices_on<Order>(g, compliance); });
     const auto& nodes = space.elements[static_cast<std::size_t>(e)];
     const Index v0 = e * L.block_variables;
     const Index sigma0 = v0, r0 = v0 + SD, xi0 = v0 + SD + L.inertia_dofs;
-    const auto Be = element_coupling<Order>(g);  // SD x UD
+    const auto& Be = em.coupling;  // SD x UD
     const auto& sn = state.stress[static_cast<std::size_t>(e)];
     if (!sn.allFinite())
       throw Error(detail::concat("StepState.stress of element ", e, " is not finite"));
 
     // Compliance term.
     if (settings.elastic) {
-      const auto Ce = element_compliance<Order>(g, compliance);
+      const auto& Ce = em.compliance;
       const Eigen::Matrix<double, SD, 1> Csn = Ce * sn;
       p.q.segment<SD>(sigma0) -= Csn;
       constant += 0.5 * sn.dot(Csn);
@@ -6095,8 +6692,7 @@ StepProblem build_step_problem(const FeSpace<Order>& space, const Yield& materia
     }
     // Inertia: r_e (discontinuous, N_u interpolation), A_e = M_e, D_e = M_e / rho~.
     if (inertia) {
-      const auto Ms = element_scalar_mass<Order>(g);
-      const auto Me = expand_to_vector<Order::displacement_nodes>(Ms);
+      const auto Me = expand_to_vector<Order::displacement_nodes>(em.mass);
       const double dscale = dt * dt / rho_tilde;
       for (int j = 0; j < UD; ++j)
         for (int i = 0; i <= j; ++i)
@@ -6116,7 +6712,7 @@ StepProblem build_step_problem(const FeSpace<Order>& space, const Yield& materia
     // Yield cones at the stress nodes: s = Hs sigma_v + Hx xi_v + d in K.
     if constexpr (NR > 0) {
       NodeContext ctx;
-      ctx.weight = g.volume / SN;
+      ctx.weight = em.volume / SN;
       ctx.dt = dt;
       for (int v = 0; v < SN; ++v) {
         ctx.sigma_previous = sn.template segment<6>(6 * v);
@@ -6210,16 +6806,16 @@ struct StepReport {
   Info info;
   Vector displacement_increment;
   bool advanced = false;
-  /// Solves of this step that the condensed Newton-system path did not finish (max_iterations
-  /// or numerical_error) and that were repeated with the generic one (see step()).
-  int generic_retries = 0;
+  /// Solves (passes) of this step in which the interior-point method left the condensed
+  /// Newton-system path for the generic one (Info::kkt_fallbacks; KktMethod::Automatic).
+  int kkt_fallbacks = 0;
 };
 
 /// A solid body discretised with element order `Order`, material `Yield` (a YieldCone) and
 /// linear-algebra backend `Backend`, advanced by load or time steps. Each step builds the step
-/// problem on the current geometry, solves it with the condensed interior-point path (repeated
-/// with the generic path if the condensed one does not finish: StepReport::generic_retries),
-/// then updates velocity (15), stress and geometry.
+/// problem on the current geometry, solves it with the interior-point method (condensed path,
+/// which itself switches to the generic path when the condensed solves fail:
+/// StepReport::kkt_fallbacks), then updates velocity (15), stress and geometry.
 ///
 /// Large rotations: the paper's updated-geometry small-strain scheme carries the stress
 /// unrotated and loses accuracy when the body turns. With `objective_stress_update` (default),
@@ -6300,10 +6896,11 @@ class IncrementalSolver {
     if (midpoint) {
       step.validate();
       for (int pass = 0; pass < step.corrector_passes; ++pass) {
+        const Vector guess = report.displacement_increment;  // the du that places the midpoint
         mid = space_;
-        mid.displace(0.5 * report.displacement_increment);
+        mid.displace(0.5 * guess);
         start = state_;
-        if (objective_) rotate_stresses(mid, report.displacement_increment, 0.5, start.stress);
+        if (objective_) rotate_stresses(node_rotations(mid, guess, 0.5), start.stress);
         sp = build_step_problem(mid, material_, density_, start, dirichlet_,
                                 forces_on(mid, load_factor), step);
         if (!solve_pass(sp, ipm, report, sol)) return report;
@@ -6317,8 +6914,11 @@ class IncrementalSolver {
     if (step.inertia)
       state_.velocity = (du / step.dt - (1 - step.theta2) * state_.velocity) / step.theta2;
     if (objective_) {
-      if (midpoint) rotate_stresses(mid, du, 0.5, state_.stress);
-      else rotate_stresses(space_, du, 1.0, state_.stress);
+      if (midpoint) {
+        rotate_stresses(node_rotations(mid, du, 0.5), state_.stress);
+      } else {
+        rotate_stresses(node_rotations(space_, du, 1.0), state_.stress);
+      }
     }
     space_.displace(du);
     displacement_ += du;
@@ -6385,26 +6985,7 @@ class IncrementalSolver {
       InteriorPointSolver<Backend> solver(sp.problem, ipm);
       sol = solver.solve();
     }
-    // The condensed path normalises each block by Q_k = P_k + V'V; when many cones sit at their
-    // apex with slack and dual both vanishing (a cohesionless soil's free surface), V'V spans
-    // many orders of magnitude, the condensed solves lose their accuracy and the iterations
-    // stall. The generic path factors the quasi-definite KKT matrix without forming V'V and
-    // copes: measured on the cohesionless soil column (docs/examples/column_collapse.md). So a
-    // condensed solve that ends without an answer (not an infeasibility certificate) is
-    // repeated with the generic path.
-    const bool unfinished = sol.info.status == Status::MaxIterations ||
-                            sol.info.status == Status::NumericalError;
-    if (unfinished && ipm.kkt_method != KktMethod::Generic) {
-      Settings generic = ipm;
-      generic.kkt_method = KktMethod::Generic;
-      const int spent = sol.info.iterations;
-      const double spent_s = sol.info.solve_time_s;
-      InteriorPointSolver<Backend> solver(sp.problem, generic);
-      sol = solver.solve();
-      sol.info.iterations += spent;
-      sol.info.solve_time_s += spent_s;
-      ++report.generic_retries;
-    }
+    report.kkt_fallbacks += sol.info.kkt_fallbacks;
     const int iterations = report.info.iterations + sol.info.iterations;
     const double solve_time = report.info.solve_time_s + sol.info.solve_time_s;
     report.info = sol.info;
@@ -6433,8 +7014,7 @@ class IncrementalSolver {
       Eigen::Matrix<double, NR, 1> d;
       NodeContext ctx;
       for (Index e = 0; e < ne; ++e) {
-        const double volume = tet_geometry(geometry.element_vertices(e), e).volume;
-        ctx.weight = volume / SN;
+        ctx.weight = geometry.element_volume(e) / SN;
         for (int v = 0; v < SN; ++v) {
           ctx.sigma_previous = start.stress[static_cast<std::size_t>(e)].template segment<6>(6 * v);
           material_.node_map(ctx, Hs, Hx, d);
@@ -6450,25 +7030,41 @@ class IncrementalSolver {
     }
   }
 
-  /// Rotates `stress` at every stress node by the Hughes-Winget rotation of du to the power
-  /// `fraction` (1: the whole step, 1/2: to or from the midpoint), W the skew part of du's
-  /// gradient on configuration `geometry`.
-  template <class Stresses>
-  void rotate_stresses(const FeSpace<Order>& geometry, const Vector& du, double fraction,
-                       Stresses& stress) const {
+  /// One rotation per stress node, per element.
+  using NodeRotations = std::vector<std::array<Eigen::Matrix3d, Order::stress_nodes>>;
+
+  /// The Hughes-Winget rotation of du to the power `fraction` (1: the whole step, 1/2: to or
+  /// from the midpoint) at every stress node, W the skew part of du's gradient on configuration
+  /// `geometry`.
+  NodeRotations node_rotations(const FeSpace<Order>& geometry, const Vector& du,
+                               double fraction) const {
     constexpr int N = Order::displacement_nodes, SN = Order::stress_nodes;
+    NodeRotations rotations(static_cast<std::size_t>(geometry.num_elements()));
     for (Index e = 0; e < geometry.num_elements(); ++e) {
-      const TetGeometry g = tet_geometry(geometry.element_vertices(e), e);
       const auto& nodes = geometry.elements[static_cast<std::size_t>(e)];
       Eigen::Matrix<double, N, 3> U;
       for (int a = 0; a < N; ++a) U.row(a) = du.segment<3>(3 * nodes[a]).transpose();
-      auto& s = stress[static_cast<std::size_t>(e)];
-      for (int v = 0; v < SN; ++v) {
-        const Eigen::Vector3d xi = Order::StressShape::node(v);
-        // grad(du)_{ij} = d du_i / d x_j
-        const Eigen::Matrix3d grad = U.transpose() * displacement_gradients<Order>(g, xi);
-        const Eigen::Matrix3d W = 0.5 * (grad - grad.transpose());
-        const Eigen::Matrix3d R = detail::cayley_rotation(W, fraction);
+      auto& r = rotations[static_cast<std::size_t>(e)];
+      geometry.with_geometry(e, [&](const auto& g) {
+        for (int v = 0; v < SN; ++v) {
+          // grad(du)_{ij} = d du_i / d x_j at the stress node
+          const Eigen::Matrix3d grad =
+              U.transpose() * displacement_gradients<Order>(g, Order::StressShape::node(v));
+          r[static_cast<std::size_t>(v)] =
+              detail::cayley_rotation(0.5 * (grad - grad.transpose()), fraction);
+        }
+      });
+    }
+    return rotations;
+  }
+
+  /// sigma -> R sigma R' at every stress node.
+  template <class Stresses>
+  static void rotate_stresses(const NodeRotations& rotations, Stresses& stress) {
+    for (std::size_t e = 0; e < rotations.size(); ++e) {
+      auto& s = stress[e];
+      for (int v = 0; v < Order::stress_nodes; ++v) {
+        const Eigen::Matrix3d& R = rotations[e][static_cast<std::size_t>(v)];
         const Eigen::Matrix3d t = detail::voigt_to_tensor(s.template segment<6>(6 * v));
         s.template segment<6>(6 * v) = detail::tensor_to_voigt(R * t * R.transpose());
       }
@@ -6749,9 +7345,12 @@ inline DruckerPragerParameters drucker_prager_parameters(DruckerPragerFit fit, d
 // ---- end coneflow/material/drucker_prager_fit.hpp ----
 // ---- begin coneflow/material/frictional_strength.hpp ----
 /// @file
-/// Validated Mohr-Coulomb strength parameters (c, phi, psi), shared by the frictional cones.
+/// Validated Mohr-Coulomb strength parameters (c, phi, psi), shared by the frictional cones, and
+/// the elastic-frictional part the frictional cones' constructors share.
 
 #include <cmath>
+
+#include <Eigen/Core>
 
 
 namespace coneflow {
@@ -6781,6 +7380,34 @@ struct FrictionalStrength {
 
   bool associated() const { return dilation == friction; }
 };
+
+namespace detail {
+
+/// What DruckerPrager and MohrCoulomb (and so Tresca) hold alike: isotropic elasticity (E, nu)
+/// with its compliance, built once, and the strength (c, phi, psi); the constructor validates
+/// all five (E, nu first, as isotropic_compliance does) and throws Error.
+class FrictionalElasticity {
+ public:
+  FrictionalElasticity(double young, double poisson, double cohesion, double friction,
+                       double dilation)
+      : compliance_(isotropic_compliance(young, poisson)),
+        young_(young),
+        poisson_(poisson),
+        strength_(cohesion, friction, dilation) {}
+
+  /// Elastic compliance [1/Pa], Voigt with engineering shear.
+  Eigen::Matrix<double, 6, 6> compliance() const { return compliance_; }
+  double young() const { return young_; }                           ///< E [Pa]
+  double poisson() const { return poisson_; }                       ///< nu [-]
+  const FrictionalStrength& strength() const { return strength_; }  ///< c, phi, psi
+
+ private:
+  Eigen::Matrix<double, 6, 6> compliance_;
+  double young_, poisson_;
+  FrictionalStrength strength_;
+};
+
+}  // namespace detail
 
 }  // namespace coneflow
 // ---- end coneflow/material/frictional_strength.hpp ----
@@ -6819,7 +7446,7 @@ constexpr const char* drucker_prager_name(DruckerPragerFit fit) {
 /// step is feasible, and its normal there is a pure volumetric expansion (the tensile separation
 /// of a cohesive soil), after which the node is back on F.
 template <DruckerPragerFit Fit = DruckerPragerFit::Paper>
-class DruckerPrager {
+class DruckerPrager : public detail::FrictionalElasticity {
  public:
   static constexpr int rows = 7;
   static constexpr int extra = 0;
@@ -6835,30 +7462,26 @@ class DruckerPrager {
 
   /// Non-associated flow with dilation angle psi [rad], 0 <= psi <= phi.
   DruckerPrager(double young, double poisson, double cohesion, double friction, double dilation)
-      : compliance_(isotropic_compliance(young, poisson)),
-        young_(young),
-        poisson_(poisson),
-        strength_(cohesion, friction, dilation) {
+      : FrictionalElasticity(young, poisson, cohesion, friction, dilation) {
     const DruckerPragerParameters yield = drucker_prager_parameters(Fit, cohesion, friction);
     alpha_ = yield.alpha;
     k_ = yield.k;
-    alpha_flow_ = strength_.associated()
+    alpha_flow_ = strength().associated()
                       ? alpha_
                       : drucker_prager_parameters(Fit, cohesion, dilation).alpha;
   }
-
-  /// Elastic compliance [1/Pa], Voigt with engineering shear.
-  Eigen::Matrix<double, 6, 6> compliance() const { return compliance_; }
 
   /// Fills the node's cone map (see the class comment); H_extra is empty (no extra variables).
   void node_map(const NodeContext& node, Eigen::Matrix<double, rows, 6>& H_stress,
                 Eigen::Matrix<double, rows, extra>& /*H_extra*/,
                 Eigen::Matrix<double, rows, 1>& d) const {
+    // One apex test per node for both alpha' and k_tilde.
+    const bool associated = associated_at(node);
     H_stress.setZero();
-    H_stress.template block<1, 3>(0, 0).setConstant(-flow_alpha(node));
+    H_stress.template block<1, 3>(0, 0).setConstant(-flow_alpha(associated));
     detail::write_sqrt_j2_rows(H_stress, 1, 1.0);
     d.setZero();
-    d[0] = k_tilde(node);
+    d[0] = k_tilde(node, associated);
   }
 
   /// No extra variables, no cost.
@@ -6887,27 +7510,26 @@ class DruckerPrager {
   }
 
   /// alpha' of this node's step cone [-]: alpha_flow(), or alpha near the apex.
-  double flow_alpha(const NodeContext& node) const {
-    return strength_.associated() || near_apex(node) ? alpha_ : alpha_flow_;
-  }
+  double flow_alpha(const NodeContext& node) const { return flow_alpha(associated_at(node)); }
 
   /// k_tilde of eq. 46 for this node [Pa] (= k when associated or near the apex).
-  double k_tilde(const NodeContext& node) const {
-    if (strength_.associated() || near_apex(node)) return k_;
-    return k_ - (alpha_ - alpha_flow_) * stress_i1(node.sigma_previous);
-  }
+  double k_tilde(const NodeContext& node) const { return k_tilde(node, associated_at(node)); }
 
   double alpha() const { return alpha_; }            ///< alpha of F [-]
   double k() const { return k_; }                    ///< k of F [Pa]
   double alpha_flow() const { return alpha_flow_; }  ///< alpha' of the plastic potential [-]
-  double young() const { return young_; }            ///< E [Pa]
-  double poisson() const { return poisson_; }        ///< nu [-]
-  const FrictionalStrength& strength() const { return strength_; }  ///< c, phi, psi
 
  private:
-  Eigen::Matrix<double, 6, 6> compliance_;
-  double young_, poisson_;
-  FrictionalStrength strength_;
+  /// Whether this node's step cone is the associated one (alpha, k): psi = phi, or near the apex.
+  bool associated_at(const NodeContext& node) const {
+    return strength().associated() || near_apex(node);
+  }
+  double flow_alpha(bool associated) const { return associated ? alpha_ : alpha_flow_; }
+  double k_tilde(const NodeContext& node, bool associated) const {
+    if (associated) return k_;
+    return k_ - (alpha_ - alpha_flow_) * stress_i1(node.sigma_previous);
+  }
+
   double alpha_ = 0, k_ = 0, alpha_flow_ = 0;
 };
 
@@ -6997,7 +7619,7 @@ namespace coneflow {
 /// the apex (2 c cos phi - (lambda_max + lambda_min) sin phi <= apex_margin 2 c cos phi, or
 /// beyond it in tension) uses the associated cone for the step; otherwise k_tilde could be
 /// negative and the step infeasible.
-class MohrCoulomb {
+class MohrCoulomb : public detail::FrictionalElasticity {
  public:
   static constexpr int rows = 13;
   static constexpr int extra = 2;
@@ -7013,12 +7635,9 @@ class MohrCoulomb {
 
   /// Non-associated flow with dilation angle psi [rad], 0 <= psi <= phi.
   MohrCoulomb(double young, double poisson, double cohesion, double friction, double dilation)
-      : compliance_(isotropic_compliance(young, poisson)),
-        young_(young),
-        poisson_(poisson),
-        strength_(cohesion, friction, dilation),
+      : FrictionalElasticity(young, poisson, cohesion, friction, dilation),
         sin_phi_(std::sin(friction)),
-        sin_psi_(strength_.associated() ? sin_phi_ : std::sin(dilation)),
+        sin_psi_(strength().associated() ? sin_phi_ : std::sin(dilation)),
         two_c_cos_phi_(2 * cohesion * std::cos(friction)) {
     // The constant part of the map, built once: Voigt component v is tensor entry (i, j).
     constexpr int ti[6] = {0, 1, 2, 1, 2, 2}, tj[6] = {0, 1, 2, 0, 0, 1};
@@ -7038,20 +7657,23 @@ class MohrCoulomb {
     H_extra_(12, 1) = 1 - sin_psi_;
   }
 
-  Eigen::Matrix<double, 6, 6> compliance() const { return compliance_; }  ///< [1/Pa]
-
   /// Fills the node's map (see the class comment); xi = (a, b) [Pa].
   void node_map(const NodeContext& node, Eigen::Matrix<double, rows, 6>& H_stress,
                 Eigen::Matrix<double, rows, extra>& H_extra,
                 Eigen::Matrix<double, rows, 1>& d) const {
     H_stress = H_stress_;
     H_extra = H_extra_;
-    if (!strength_.associated() && near_apex(node)) {
+    d.setZero();
+    d[12] = two_c_cos_phi_;
+    if (strength().associated()) return;
+    // The eigenvalues of sigma_previous once per node, for both the apex test and k_tilde.
+    const Eigen::Vector3d l = principal_stresses(node.sigma_previous);
+    if (near_apex(l)) {
       H_extra(12, 0) = -(1 + sin_phi_);
       H_extra(12, 1) = 1 - sin_phi_;
+    } else {
+      d[12] = k_tilde(l);
     }
-    d.setZero();
-    d[12] = k_tilde(node);
   }
 
   /// (a, b) carry no cost.
@@ -7080,25 +7702,26 @@ class MohrCoulomb {
 
   /// Whether the node's previous stress is within apex_margin of the apex of MC, or beyond it.
   bool near_apex(const NodeContext& node) const {
-    const Eigen::Vector3d l = principal_stresses(node.sigma_previous);
-    return two_c_cos_phi_ - (l[2] + l[0]) * sin_phi_ <= apex_margin * two_c_cos_phi_;
+    return near_apex(principal_stresses(node.sigma_previous));
   }
 
   /// k_tilde of row 12 for this node [Pa] (= 2 c cos phi when associated or near the apex).
   double k_tilde(const NodeContext& node) const {
-    if (strength_.associated() || near_apex(node)) return two_c_cos_phi_;
+    if (strength().associated()) return two_c_cos_phi_;
     const Eigen::Vector3d l = principal_stresses(node.sigma_previous);
+    return near_apex(l) ? two_c_cos_phi_ : k_tilde(l);
+  }
+
+ private:
+  /// near_apex and k_tilde (non-associated, away from the apex) of the previous stress's
+  /// principal values l (ascending) [Pa].
+  bool near_apex(const Eigen::Vector3d& l) const {
+    return two_c_cos_phi_ - (l[2] + l[0]) * sin_phi_ <= apex_margin * two_c_cos_phi_;
+  }
+  double k_tilde(const Eigen::Vector3d& l) const {
     return two_c_cos_phi_ - (sin_phi_ - sin_psi_) * (l[2] + l[0]);
   }
 
-  double young() const { return young_; }                           ///< E [Pa]
-  double poisson() const { return poisson_; }                       ///< nu [-]
-  const FrictionalStrength& strength() const { return strength_; }  ///< c, phi, psi
-
- private:
-  Eigen::Matrix<double, 6, 6> compliance_;
-  double young_, poisson_;
-  FrictionalStrength strength_;
   double sin_phi_, sin_psi_, two_c_cos_phi_;
   Eigen::Matrix<double, rows, 6> H_stress_;
   Eigen::Matrix<double, rows, extra> H_extra_;
@@ -7121,6 +7744,8 @@ namespace coneflow {
 class Newtonian : public Bingham {
  public:
   static constexpr const char* name = "Newtonian";
+  /// No yield stress: utilisation() is +infinity for any shear, not a bound (yield_cone.hpp).
+  static constexpr bool has_strength = false;
 
   /// eta [Pa s] > 0, K [Pa] > 0; throws Error on invalid input.
   Newtonian(double viscosity, double bulk_modulus) : Bingham(0.0, viscosity, bulk_modulus) {}
@@ -7250,6 +7875,10 @@ class VonMises {
 ///
 /// The node's condition is s = H_stress sigma + H_extra xi + d in K(cone_layout()), with the
 /// objective term 1/2 xi' P xi + q' xi (already multiplied by the node's weight).
+///
+/// Optional: `static constexpr bool has_strength;` whether utilisation() is a meaningful bound
+/// (yield_cone_has_strength; default rows > 0). A type whose cone bounds no stress declares it
+/// false (Newtonian: its utilisation is +infinity for any shear).
 
 #include <array>
 #include <iterator>
@@ -7388,6 +8017,26 @@ struct is_yield_cone
 /// is_yield_cone<Y>::value.
 template <class Y>
 inline constexpr bool is_yield_cone_v = is_yield_cone<Y>::value;
+
+namespace detail {
+template <class Y, class = void>
+struct yc_declared_strength : std::bool_constant<(Y::rows > 0)> {};
+template <class Y>
+struct yc_declared_strength<Y, std::void_t<decltype(Y::has_strength)>>
+    : std::bool_constant<Y::has_strength> {};
+}  // namespace detail
+
+/// True when yield cone Y has a strength at all, i.e. utilisation() (0 at no shear, 1 on the yield
+/// surface) means something: Y::has_strength where Y declares it, otherwise Y::rows > 0. False
+/// for Elastic (no cone rows) and Newtonian (a fluid without yield stress, which declares it).
+/// A compile-time property of the type: a Bingham built with tau_y = 0 still counts as having
+/// one (use Newtonian for that fluid).
+template <class Y>
+struct yield_cone_has_strength : detail::yc_declared_strength<Y> {};
+
+/// yield_cone_has_strength<Y>::value.
+template <class Y>
+inline constexpr bool yield_cone_has_strength_v = yield_cone_has_strength<Y>::value;
 
 /// Compile-time check with one readable message per missing piece:
 /// `static_assert(coneflow::check_yield_cone<MyCone>());` (also usable inside templates that take
@@ -8854,18 +9503,12 @@ inline constexpr double kVtuUtilisationCap = 10.0;
 
 namespace detail {
 
-/// True when `material` has a strength at all: its utilisation of a compressed, sheared probe
-/// stress (mean -1 Pa, sigma_xy = 0.1 Pa) is finite. False for cones without rows (Elastic)
-/// and for a fluid without yield stress (Newtonian), whose utilisation is infinite for any shear.
+/// True when `material` has a strength at all (yield_cone_has_strength, a property of the
+/// type): false for cones without rows (Elastic) and for a fluid without yield stress
+/// (Newtonian), whose utilisation is infinite for any shear.
 template <class Yield>
-bool has_yield_strength(const Yield& material) {
-  if constexpr (Yield::rows == 0) {
-    return false;
-  } else {
-    Eigen::Matrix<double, 6, 1> probe;
-    probe << -1, -1, -1, 0.1, 0, 0;
-    return std::isfinite(material.utilisation(probe));
-  }
+constexpr bool has_yield_strength(const Yield& /*material*/) {
+  return yield_cone_has_strength_v<Yield>;
 }
 
 }  // namespace detail
@@ -8926,7 +9569,7 @@ void write_solid(const std::string& path, const IncrementalSolver<Order, Yield, 
   if (has_plastic && (plastic.size() != une || equivalent.size() != une))
     detail::throw_invalid("write_solid: plastic strain elements", plastic.size(),
                           detail::concat("0 or ", ne, " (equal for both plastic fields)"));
-  const bool has_utilisation = detail::has_yield_strength(material);
+  constexpr bool has_utilisation = yield_cone_has_strength_v<Yield>;
   auto utilisation = [&](const Voigt& s) {
     const double u = material.utilisation(s);
     return std::isnan(u) ? u : std::min(u, kVtuUtilisationCap);  // NaN reaches write_vtu's check

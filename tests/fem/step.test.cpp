@@ -339,8 +339,8 @@ TEST_CASE("Curved elements follow the arc far closer than straight ones (end mom
 namespace {
 
 // A LinearBackend whose numeric factorisation always fails: the condensed path cannot finish
-// any solve, which is how IncrementalSolver's fall-back to the generic path is exercised here
-// (the real case, a cohesionless soil's apex cones, needs a large mesh).
+// any solve, which is how the interior-point method's switch to the generic path is exercised
+// through a step here (the real case, a cohesionless soil's apex cones, needs a large mesh).
 struct FailingBackend {
   static constexpr const char* name = "failing";
   void analyze_pattern(const SparseMatrix&) {}
@@ -360,7 +360,7 @@ IncrementalSolver<P2P1, Elastic, Backend> gravity_bar() {
 
 }  // namespace
 
-TEST_CASE("A step the condensed path cannot finish is repeated with the generic path") {
+TEST_CASE("A step whose condensed solves fail is finished on the generic path") {
   StepSettings step;
   step.dt = 0.01;
   auto reference = gravity_bar<backend::Default>();
@@ -370,20 +370,21 @@ TEST_CASE("A step the condensed path cannot finish is repeated with the generic 
   INFO(r.info.brief_report());
   INFO(f.info.brief_report());
   REQUIRE(r.advanced);
-  CHECK(r.generic_retries == 0);
+  CHECK(r.kkt_fallbacks == 0);
   REQUIRE(f.advanced);
-  CHECK(f.generic_retries == 1);
+  CHECK(f.kkt_fallbacks == 1);
+  CHECK(f.info.kkt_fallback_iteration == 0);  // the very first factorisation fails
   CHECK(f.info.status == Status::Solved);
   // Two interior-point solves of the same problem to relative residuals <= 1e-8.
   CHECK((f.displacement_increment - r.displacement_increment).norm() <=
         1e-6 * r.displacement_increment.norm());
   CHECK(r.displacement_increment.norm() > 0);
-  // Asking for the generic path directly: no retry (and the same answer).
+  // Asking for the generic path directly: no switch (and the same answer).
   Settings generic;
   generic.kkt_method = KktMethod::Generic;
   auto direct = gravity_bar<FailingBackend>();
   const StepReport d = direct.step(step, 1, generic);
-  CHECK(d.generic_retries == 0);
+  CHECK(d.kkt_fallbacks == 0);
   CHECK((d.displacement_increment - f.displacement_increment).norm() <=
         1e-12 * f.displacement_increment.norm());
 }

@@ -379,7 +379,10 @@ class InteriorPointSolver {
     cones_.set_identity_scaling();
     // The start is shifted into the interior afterwards; the iterations compute their residuals
     // exactly, so the starting solve needs no more accuracy than an early iteration (mu ~ 1).
-    refine_progress_tol_ = settings_.iterative_refinement_progress_fraction;
+    // Without a cone of positive degree (only equality rows: an elastic step) this solve is the
+    // answer itself, so it is refined to the absolute floor.
+    refine_progress_tol_ =
+        cones_.degree() > 0 ? settings_.iterative_refinement_progress_fraction : 0.0;
     if (!factor()) return false;
     if (!kkt_solve(-qs_, bs_, x, z)) return false;
     s = -z;

@@ -51,16 +51,16 @@ struct StepReport {
   Info info;
   Vector displacement_increment;
   bool advanced = false;
-  /// Solves of this step that the condensed Newton-system path did not finish (max_iterations
-  /// or numerical_error) and that were repeated with the generic one (see step()).
-  int generic_retries = 0;
+  /// Solves (passes) of this step in which the interior-point method left the condensed
+  /// Newton-system path for the generic one (Info::kkt_fallbacks; KktMethod::Automatic).
+  int kkt_fallbacks = 0;
 };
 
 /// A solid body discretised with element order `Order`, material `Yield` (a YieldCone) and
 /// linear-algebra backend `Backend`, advanced by load or time steps. Each step builds the step
-/// problem on the current geometry, solves it with the condensed interior-point path (repeated
-/// with the generic path if the condensed one does not finish: StepReport::generic_retries),
-/// then updates velocity (15), stress and geometry.
+/// problem on the current geometry, solves it with the interior-point method (condensed path,
+/// which itself switches to the generic path when the condensed solves fail:
+/// StepReport::kkt_fallbacks), then updates velocity (15), stress and geometry.
 ///
 /// Large rotations: the paper's updated-geometry small-strain scheme carries the stress
 /// unrotated and loses accuracy when the body turns. With `objective_stress_update` (default),
@@ -230,26 +230,7 @@ class IncrementalSolver {
       InteriorPointSolver<Backend> solver(sp.problem, ipm);
       sol = solver.solve();
     }
-    // The condensed path normalises each block by Q_k = P_k + V'V; when many cones sit at their
-    // apex with slack and dual both vanishing (a cohesionless soil's free surface), V'V spans
-    // many orders of magnitude, the condensed solves lose their accuracy and the iterations
-    // stall. The generic path factors the quasi-definite KKT matrix without forming V'V and
-    // copes: measured on the cohesionless soil column (docs/examples/column_collapse.md). So a
-    // condensed solve that ends without an answer (not an infeasibility certificate) is
-    // repeated with the generic path.
-    const bool unfinished = sol.info.status == Status::MaxIterations ||
-                            sol.info.status == Status::NumericalError;
-    if (unfinished && ipm.kkt_method != KktMethod::Generic) {
-      Settings generic = ipm;
-      generic.kkt_method = KktMethod::Generic;
-      const int spent = sol.info.iterations;
-      const double spent_s = sol.info.solve_time_s;
-      InteriorPointSolver<Backend> solver(sp.problem, generic);
-      sol = solver.solve();
-      sol.info.iterations += spent;
-      sol.info.solve_time_s += spent_s;
-      ++report.generic_retries;
-    }
+    report.kkt_fallbacks += sol.info.kkt_fallbacks;
     const int iterations = report.info.iterations + sol.info.iterations;
     const double solve_time = report.info.solve_time_s + sol.info.solve_time_s;
     report.info = sol.info;
