@@ -9,19 +9,13 @@
 #include "coneflow/fem/element_matrices.hpp"
 #include "coneflow/fem/face_load.hpp"
 #include "coneflow/fem/strain_displacement.hpp"
+#include "support/skew_tetrahedron.hpp"
 
 using namespace coneflow;
 
 namespace {
 
-TetVertices skewed_vertices() {
-  TetVertices x;
-  x << 0.1, -0.2, 0.05,  //
-      1.3, 0.1, -0.1,    //
-      0.2, 1.1, 0.2,     //
-      0.3, 0.25, 0.95;
-  return x;
-}
+TetVertices skewed_vertices() { return test::skew_tetrahedron(); }
 
 // The 10 nodes of the straight element (mid-edge nodes at the chord midpoints).
 Tet10Nodes straight_nodes(const TetVertices& v) {

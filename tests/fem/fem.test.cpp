@@ -13,6 +13,7 @@
 #include "coneflow/fem/reference_triangle.hpp"
 #include "coneflow/fem/strain_displacement.hpp"
 #include "coneflow/fem/tet_geometry.hpp"
+#include "support/skew_tetrahedron.hpp"
 
 using namespace coneflow;
 
@@ -20,15 +21,7 @@ namespace {
 
 double factorial(int n) { return n <= 1 ? 1.0 : n * factorial(n - 1); }
 
-// A generic, well-shaped but non-symmetric tetrahedron (volume 0.2125).
-TetVertices skew_tet() {
-  TetVertices x;
-  x << 0.1, -0.2, 0.05,  //
-      1.3, 0.1, -0.1,    //
-      0.2, 1.1, 0.2,     //
-      0.3, 0.25, 0.95;
-  return x;
-}
+TetVertices skew_tet() { return test::skew_tetrahedron(); }
 
 }  // namespace
 
