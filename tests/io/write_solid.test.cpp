@@ -237,11 +237,11 @@ TEST_CASE("write_solid: plastic strain, equivalent plastic strain, utilisation, 
 }
 
 TEST_CASE("write_solid: no utilisation without a strength; mismatched or non-finite state throws") {
-  CHECK_FALSE(detail::has_yield_strength(Elastic(kE, kNu)));
-  CHECK_FALSE(detail::has_yield_strength(Newtonian(1.0, 1e6)));
-  CHECK(detail::has_yield_strength(VonMises(kE, kNu, kShear)));
+  CHECK_FALSE(yield_cone_has_strength_v<Elastic>);
+  CHECK_FALSE(yield_cone_has_strength_v<Newtonian>);
+  CHECK(yield_cone_has_strength_v<VonMises>);
   // Cohesionless sand has strength under compression.
-  CHECK(detail::has_yield_strength(DruckerPrager<>(kE, kNu, 0.0, 30 * kPi / 180)));
+  CHECK(yield_cone_has_strength_v<DruckerPrager<>>);
 
   IncrementalSolver<P1P0, Elastic> elastic(
       make_fe_space<P1P0>(box_mesh(Eigen::Vector3d::Zero(), Eigen::Vector3d::Ones(), 1, 1, 1)),

@@ -24,18 +24,6 @@ namespace coneflow {
 /// converged step is <= 1 up to the solver tolerance for the rate-independent models.
 inline constexpr double kVtuUtilisationCap = 10.0;
 
-namespace detail {
-
-/// True when `material` has a strength at all (yield_cone_has_strength, a property of the
-/// type): false for cones without rows (Elastic) and for a fluid without yield stress
-/// (Newtonian), whose utilisation is infinite for any shear.
-template <class Yield>
-constexpr bool has_yield_strength(const Yield& /*material*/) {
-  return yield_cone_has_strength_v<Yield>;
-}
-
-}  // namespace detail
-
 /// Writes the current state of `body` to `path` (.vtu, atomically) on its current (displaced)
 /// mesh. P2 spaces are written as quadratic tetrahedra on all P2 nodes, P1 spaces as linear ones.
 ///
@@ -61,8 +49,9 @@ constexpr bool has_yield_strength(const Yield& /*material*/) {
 ///    models the largest anywhere in the element, the stress being linear in it),
 ///  - "min dihedral angle [deg]": element quality of the current geometry (mesh_quality.hpp).
 /// The utilisation fields are omitted for a material without strength (Elastic, Newtonian:
-/// detail::has_yield_strength) and capped at kVtuUtilisationCap. Plastic strains are zero until
-/// the first step (IncrementalSolver accumulates them from the yield cones' duals).
+/// yield_cone_has_strength_v, material/yield_cone.hpp) and capped at kVtuUtilisationCap.
+/// Plastic strains are zero until the first step (IncrementalSolver accumulates them from the
+/// yield cones' duals).
 /// `encoding` picks ASCII or appended base64. Throws Error if the body's arrays do not match its
 /// space (stress or plastic strain per element, velocity per dof), if a value is not finite (a
 /// diverged step should not be drawn as if it were a result) or the file cannot be written.
