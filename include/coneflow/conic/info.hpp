@@ -25,10 +25,13 @@ struct Info {
   double setup_time_s = 0;       ///< equilibration, pattern and symbolic analysis
   double assemble_time_s = 0;    ///< KKT values (condensation, Schur assembly)
   double factor_time_s = 0;      ///< numeric factorisations
-  double kkt_solve_time_s = 0;   ///< triangular solves, refinement, back-substitution
+  double kkt_solve_time_s = 0;   ///< the KKT solves with the factor (incl. refinement sweeps), not residuals
   int factorizations = 0;        ///< numeric factorisations performed
-  int kkt_solves = 0;            ///< refined Newton-system solves (3 per iteration + the start)
-  int refinement_sweeps = 0;     ///< iterative-refinement sweeps over all KKT solves
+  /// Newton-system solves with the factor before refinement: 3 per iteration (constant system,
+  /// predictor, corrector) + the start. Refinement runs on the start and on the two combined
+  /// directions only; each sweep is one more solve with the factor.
+  int kkt_solves = 0;
+  int refinement_sweeps = 0;     ///< iterative-refinement sweeps (one factor solve each)
   /// Switches from the condensed to the generic KKT path during this solve (0 or 1; only with
   /// KktMethod::Automatic): the condensed factorisation failed, or its refined KKT residual stayed
   /// above 1e-6 relative for 3 iterations. The solve continued from the current iterate.

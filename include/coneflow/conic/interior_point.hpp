@@ -137,6 +137,7 @@ class InteriorPointSolver {
     As_ = A_;
     bs_ = b_;
     equil_.compute(Ps_, qs_, As_, bs_, cones_spec_, settings_);
+    mq_ = -qs_;
     cones_ = detail::ConeProduct(cones_spec_);
 
     use_condensed_ = settings_.kkt_method == KktMethod::Condensed ||
@@ -183,10 +184,10 @@ class InteriorPointSolver {
 
     Vector x(n_), z(m_), s(m_);
     double tau = 1, kappa = 1;
-    Vector rx(n_), rz(m_), dx(n_), dz(m_), ds(m_), x1, z1, x2, z2;
+    Vector rx(n_), rz(m_), dx(n_), dz(m_), ds(m_), x2, z2;
     Vector lam, lam2, tmp(m_), tmp2(m_), e, ws(m_), wz(m_), dsa(m_), dza(m_), dxa(n_), Px(n_);
     // Loop work vectors, allocated once (style.md: no allocation inside the iterations).
-    Vector xi(n_), xi_x2(n_), p_xi_x2(n_), q2(n_), target_s(m_);
+    Vector xi(n_), q2(n_), target_s(m_);
     cones_.identity(e);
 
     bool started = initialize(x, s, z);
@@ -262,30 +263,35 @@ class InteriorPointSolver {
                              std::max({mu, detail::inf_norm(rx), detail::inf_norm(rz)});
 
       iteration_residual_ = 0;
-      // Constant system: K [x2; z2] = [-q; b].
-      if (!kkt_solve(-qs_, bs_, x2, z2)) {
+      // Constant system: K [x2; z2] = [-q; b], refined only to kPartReltol: it enters the step
+      // through the combined directions below, which are refined against the full embedded
+      // system; x2 only has to be good enough for that refinement to converge.
+      if (!kkt_solve(mq_, bs_, x2, z2, kPartReltol)) {
         if (switch_to_generic("a condensed KKT solve was not finite", iter)) continue;
         status = Status::NumericalError;
         break;
       }
       xi = x / tau;
+      // The tau row of the embedding's Newton system, eliminated through (x2, z2):
+      //   q2'dx + b'dz + c_tau dtau = rhs_tau,  q2 = q + 2 P x / tau,  c_tau = -kappa/tau - xi'P xi,
+      // and the stable form of its Schur complement, -(xi - x2)'P(xi - x2) - z2'H z2 - kappa/tau
+      // (< 0; equal to q2'x2 + b'z2 + c_tau for an exact x2).
+      q2 = qs_ + 2 * (Px / tau);
+      tau_row_.kappa_over_tau = kappa / tau;
+      tau_row_.c_tau = -kappa / tau - xPx / (tau * tau);
+      tau_row_.x2_refined = false;
+      update_tau_row(xi, q2, x2, z2);
 
       // One Newton direction for targets (eta, d_s, d_kappa); returns dtau.
       auto direction = [&](double eta, const Vector& d_s, double d_kappa, Vector& ddx, Vector& ddz,
                            Vector& dds, double& dtau, double& dkappa) -> bool {
         cones_.lambda_inv_circ(d_s, tmp);   // lambda \ d_s
         cones_.mul_wt(tmp, tmp2);           // W'(lambda \ d_s)
-        if (!kkt_solve(-eta * rx, -eta * rz + tmp2, x1, z1)) return false;
-        // Stable denominator: -(xi - x2)'P(xi - x2) - z2'H z2 - kappa/tau  (< 0).
-        xi_x2 = xi - x2;
-        p_xi_x2.noalias() = Ps_ * xi_x2;
-        cones_.mul_w(z2, ws);
-        const double denom = -xi_x2.dot(p_xi_x2) - ws.squaredNorm() - kappa / tau;
-        q2 = qs_ + 2 * (Px / tau);
-        const double num = -eta * rtau + d_kappa / tau - q2.dot(x1) - bs_.dot(z1);
-        dtau = num / denom;
-        ddx = x1 + dtau * x2;
-        ddz = z1 + dtau * z2;
+        dir_bx_ = -eta * rx;
+        dir_bz_ = tmp2 - eta * rz;
+        if (!embedded_solve(dir_bx_, dir_bz_, -eta * rtau + d_kappa / tau, xi, q2, x2, z2, ddx,
+                            ddz, dtau))
+          return false;
         // ds = -W'(lambda \ d_s + W dz)
         cones_.mul_w(ddz, ws);
         tmp += ws;
@@ -397,6 +403,17 @@ class InteriorPointSolver {
   // above 1e-6 the directions cannot reach the default 1e-8 tolerances.
   static constexpr double kStallResidual = 1e-6;
   static constexpr int kStallIterations = 3;
+  // Relative KKT residual to which the constant system's (x2, z2) is refined. Unrefined, late
+  // condensed solves can be 10% off (tests/conic/condensed.test.cpp, P_e = 0), and x2 is the
+  // bordered refinement's preconditioner: it then stalls. 1e-2 sufficed on the tests and the
+  // PFEM step (same iterates as refining x2 fully); 1e-4 keeps a margin and costs no sweep there.
+  static constexpr double kPartReltol = 1e-4;
+  // Relative bordered residual above which a direction that missed its refinement tolerance is
+  // also computed from separately refined parts (embedded_solve). Below 1e-8 (the default
+  // tolerances) the direction is as good as the stopping test can tell; the PFEM step's late
+  // directions stall at 1e-11 - 1e-9 and need no second pass, an inaccurate backend (tests:
+  // HalvingBackend, 1e-1) or the generic factor near the optimum does.
+  static constexpr double kDirectionFallbackResidual = 1e-8;
 
   std::string kkt_method_name() const {
     const std::string condensed = std::string("condensed/") + Backend::name;
@@ -434,18 +451,22 @@ class InteriorPointSolver {
     return ok;
   }
 
-  // Solves the unregularised K [x; z] = [bx; bz] with the regularised factor plus refinement.
+  // Solves the unregularised K [x; z] = [bx; bz] with the regularised factor plus refinement
+  // (tolerance at least part_rel |rhs|: the constant system's looser one).
   // A sweep is made only while it pays: the residual is above tolerance and the last sweep cut
   // it by at least iterative_refinement_stop_ratio. Work vectors are members (no allocation).
-  bool kkt_solve(const Vector& bx, const Vector& bz, Vector& x, Vector& z) {
-    Timer t;
-    raw_solve(bx, bz, x, z);
-    ++kkt_solves_;
+  // With `have_solve`, x and z already hold the factor's solve (refinement only).
+  bool kkt_solve(const Vector& bx, const Vector& bz, Vector& x, Vector& z, double part_rel = 0,
+                 bool have_solve = false) {
+    if (!have_solve) {
+      raw_solve(bx, bz, x, z);
+      ++kkt_solves_;
+    }
     if (settings_.iterative_refinement_enable) {
       const double norm_b = std::max(detail::inf_norm(bx), detail::inf_norm(bz));
-      const double tol = std::max(settings_.iterative_refinement_abstol +
+      const double tol = std::max({settings_.iterative_refinement_abstol +
                                       settings_.iterative_refinement_reltol * norm_b,
-                                  refine_progress_tol_);
+                                  refine_progress_tol_, part_rel * norm_b});
       double err = kkt_residual(bx, bz, x, z, ref_ex_, ref_ez_);
       const double err0 = err;
       const long sweeps0 = refinement_sweeps_;
@@ -474,15 +495,131 @@ class InteriorPointSolver {
         iteration_residual_ = std::max(iteration_residual_, relative);
       }
     }
-    if (!use_condensed_) generic_solve_s_ += t.seconds();
     return x.allFinite() && z.allFinite();
   }
 
+  // The Newton system of the embedding with ds, dkappa eliminated (K = [P A'; A -H], unregularised):
+  //   K [dx; dz] + dtau [q; -b] = [bx; bz],   q2'dx + b'dz + c_tau dtau = rhs_tau.
+  // One solve with the regularised factor gives (x1, z1) = K^{-1}[bx; bz], then dtau from the
+  // tau row and d = x1 + dtau x2. Iterative refinement runs on this whole bordered system, with
+  // the same elimination as its approximate inverse: one KKT solve per sweep, for the direction
+  // the step takes, instead of one refinement per part (x1 and x2). Tolerance and stopping rule
+  // as in kkt_solve. Work vectors are members (no allocation).
+  bool embedded_solve(const Vector& bx, const Vector& bz, double rhs_tau, const Vector& xi,
+                      const Vector& q2, Vector& x2, Vector& z2, Vector& dx, Vector& dz,
+                      double& dtau) {
+    const double denom = tau_row_.denom;
+    raw_solve(bx, bz, dir_x1_, dir_z1_);
+    ++kkt_solves_;
+    dtau = (rhs_tau - q2.dot(dir_x1_) - bs_.dot(dir_z1_)) / denom;
+    dx = dir_x1_ + dtau * x2;
+    dz = dir_z1_ + dtau * z2;
+    if (settings_.iterative_refinement_enable) {
+      const double norm_b = std::max({detail::inf_norm(bx), detail::inf_norm(bz), std::abs(rhs_tau),
+                                      std::abs(dtau) * std::max(detail::inf_norm(qs_),
+                                                                detail::inf_norm(bs_))});
+      const double tol = std::max(settings_.iterative_refinement_abstol +
+                                      settings_.iterative_refinement_reltol * norm_b,
+                                  refine_progress_tol_);
+      double et = 0;
+      double err = embedded_residual(bx, bz, rhs_tau, q2, dx, dz, dtau, ref_ex_, ref_ez_, et);
+      const double err0 = err;
+      const long sweeps0 = refinement_sweeps_;
+      for (int it = 0; it < settings_.iterative_refinement_max_iter; ++it) {
+        if (!std::isfinite(err) || err <= tol) break;
+        raw_solve(ref_ex_, ref_ez_, ref_cx_, ref_cz_);
+        ++refinement_sweeps_;
+        const double ctau = (et - q2.dot(ref_cx_) - bs_.dot(ref_cz_)) / tau_row_.denom_factor;
+        ref_x_ = dx + ref_cx_ + ctau * x2;
+        ref_z_ = dz + ref_cz_ + ctau * z2;
+        const double next_tau = dtau + ctau;
+        double next_et = 0;
+        const double next = embedded_residual(bx, bz, rhs_tau, q2, ref_x_, ref_z_, next_tau,
+                                              ref_ex2_, ref_ez2_, next_et);
+        if (!(next < err)) break;  // the sweep made it worse: keep the previous direction
+        dx.swap(ref_x_);
+        dz.swap(ref_z_);
+        dtau = next_tau;
+        et = next_et;
+        ref_ex_.swap(ref_ex2_);
+        ref_ez_.swap(ref_ez2_);
+        const bool stalled = next * settings_.iterative_refinement_stop_ratio > err;
+        err = next;
+        if (stalled) break;
+      }
+      if (settings_.verbose)
+        std::printf("    direction: |rhs| %.2e, |residual| %.2e -> %.2e in %ld sweeps\n", norm_b,
+                    err0, err, refinement_sweeps_ - sweeps0);
+      if (!(err <= tol) &&
+          !(err <= kDirectionFallbackResidual * std::max(1.0, norm_b))) {
+        // The bordered refinement converges at the factor's accuracy times the amplification
+        // |x2| |(q2, b)| / |denom| of the tau row, which grows as the complement shrinks late in
+        // a solve or when the factor is poor (generic path near the optimum, an inaccurate
+        // backend). When it misses its tolerance: the parts refined on their own as well (x2
+        // fully, once per iteration; the KKT rows' refinement does not see the amplification),
+        // combined, and the better of the two directions (bordered residual) is kept.
+        if (!tau_row_.x2_refined) {
+          if (!kkt_solve(mq_, bs_, x2, z2, 0.0, true)) return false;
+          tau_row_.x2_refined = true;
+          update_tau_row(xi, q2, x2, z2);
+        }
+        if (!kkt_solve(bx, bz, dir_x1_, dir_z1_, 0.0, true)) return false;
+        const double t2 = (rhs_tau - q2.dot(dir_x1_) - bs_.dot(dir_z1_)) / tau_row_.denom;
+        ref_x_ = dir_x1_ + t2 * x2;
+        ref_z_ = dir_z1_ + t2 * z2;
+        double et2 = 0;
+        const double err2 = embedded_residual(bx, bz, rhs_tau, q2, ref_x_, ref_z_, t2, ref_ex2_,
+                                              ref_ez2_, et2);
+        if (!(err2 >= err)) {
+          dx.swap(ref_x_);
+          dz.swap(ref_z_);
+          dtau = t2;
+        }
+        ++direction_fallbacks_;
+      }
+    }
+    return dx.allFinite() && dz.allFinite() && std::isfinite(dtau);
+  }
+
+  // The tau row's Schur complement, stable form (denom) and the factor's (denom_factor), from
+  // the current x2. denom_factor: a sweep must apply the inverse of the regularised bordered
+  // matrix, else the mismatch (large relative to a small complement late in the solve) stalls
+  // the refinement.
+  void update_tau_row(const Vector& xi, const Vector& q2, const Vector& x2, const Vector& z2) {
+    tr_xi_x2_ = xi - x2;
+    tr_p_.noalias() = Ps_ * tr_xi_x2_;
+    cones_.mul_w(z2, tr_w_);
+    tau_row_.denom = -tr_xi_x2_.dot(tr_p_) - tr_w_.squaredNorm() - tau_row_.kappa_over_tau;
+    tau_row_.denom_factor = tau_row_.c_tau + q2.dot(x2) + bs_.dot(z2);
+    if (!(tau_row_.denom_factor < 0)) tau_row_.denom_factor = tau_row_.denom;
+  }
+
+  // Residual of the bordered system of embedded_solve: (ex, ez) on the K rows, et on the tau
+  // row; returns max(|ex|, |ez|, |et|).
+  double embedded_residual(const Vector& bx, const Vector& bz, double rhs_tau, const Vector& q2,
+                           const Vector& dx, const Vector& dz, double dtau, Vector& ex, Vector& ez,
+                           double& et) {
+    ex = bx - dtau * qs_;
+    ex.noalias() -= Ps_ * dx;
+    ex.noalias() -= As_.transpose() * dz;
+    cones_.mul_w(dz, res_wz_);
+    cones_.mul_wt(res_wz_, res_hz_);
+    ez = bz + dtau * bs_ + res_hz_;
+    ez.noalias() -= As_ * dx;
+    et = rhs_tau - q2.dot(dx) - bs_.dot(dz) - tau_row_.c_tau * dtau;
+    return std::max({detail::inf_norm(ex), detail::inf_norm(ez), std::abs(et)});
+  }
+
+  // One solve with the current (regularised) factor; the generic path's time is counted here,
+  // the condensed path counts its own (Info::kkt_solve_time_s: these solves only).
   void raw_solve(const Vector& bx, const Vector& bz, Vector& x, Vector& z) {
-    if (use_condensed_)
+    if (use_condensed_) {
       condensed_->solve(bx, bz, x, z);
-    else
+    } else {
+      Timer t;
       generic_->solve(bx, bz, x, z);
+      generic_solve_s_ += t.seconds();
+    }
   }
 
   // e = b - K [x; z] with K = [P A'; A -H] unregularised; returns max(|ex|, |ez|).
@@ -651,6 +788,16 @@ class InteriorPointSolver {
   long kkt_solves_ = 0, refinement_sweeps_ = 0;
   Vector ct_x_, ct_s_, ct_z_, ct_xb_, ct_sb_, ct_zb_, ct_pxb_, ct_axb_, ct_atzb_, ct_xa_, ct_za_;
   Vector ref_ex_, ref_ez_, ref_ex2_, ref_ez2_, ref_cx_, ref_cz_, ref_x_, ref_z_, res_wz_, res_hz_;
+  Vector mq_, dir_bx_, dir_bz_;  // -q (scaled) and a direction's K-row right-hand side
+  Vector dir_x1_, dir_z1_;       // a direction's part K^{-1} [bx; bz]
+  Vector tr_xi_x2_, tr_p_, tr_w_;
+  long direction_fallbacks_ = 0; // directions whose bordered refinement missed its tolerance
+  struct TauRow {
+    double c_tau = 0, denom = -1, denom_factor = -1;  // see solve(): the tau row's coefficient,
+                                                      // its Schur complement, stable and regularised
+    double kappa_over_tau = 1;
+    bool x2_refined = false;  // x2 refined to the absolute floor this iteration (a fall-back)
+  } tau_row_;
 };
 
 /// Solves `problem` with the interior-point method; see InteriorPointSolver.
