@@ -12,6 +12,7 @@
 
 #include "coneflow/conic/interior_point.hpp"
 #include "coneflow/linalg/simplicial.hpp"
+#include "support/failing_backend.hpp"
 #include "support/random_conic.hpp"
 #ifdef CONEFLOW_HAVE_CHOLMOD
 #include "coneflow/backends/cholmod.hpp"
@@ -138,13 +139,7 @@ TEST_CASE("condensed and generic paths agree that a block-separable problem is p
 
 namespace {
 
-/// A LinearBackend whose factorisation always fails (a stand-in for an S the backend rejects).
-struct FailingBackend {
-  static constexpr const char* name = "failing";
-  void analyze_pattern(const coneflow::SparseMatrix&) {}
-  bool factorize(const coneflow::SparseMatrix&) { return false; }
-  void solve_in_place(coneflow::Vector&) const {}
-};
+using coneflow::test::FailingBackend;
 
 /// A LinearBackend that factors but returns half of S^{-1} b: iterative refinement only halves
 /// the error per sweep, stops as stalled (gain < 5), and the refined residual stays ~1e-1
