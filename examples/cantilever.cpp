@@ -66,9 +66,12 @@ struct Options {
   bool verbose = false, trace = false;
   double load_fraction = 1;  // scales the final load (moderate-rotation runs)
   StepGeometry geometry = StepGeometry::Midpoint;
-  int passes = 1;  // midpoint corrector passes
+  int passes = 20;  // midpoint corrector passes (at most; they stop at the tolerance)
   ElementMap element_map = ElementMap::Curved;
   int nx = 0, nz = 0;  // --cells NX NZ: explicit mesh (overrides --elements)
+  bool couple_local_normal = false;  // --couple local: sigma_nn on the local face normal
+  double corrector_tolerance = 1e-4;  // StepSettings::corrector_tolerance
+  int corrector_acceleration = 3;     // StepSettings::corrector_acceleration
 };
 
 Options parse(int argc, char** argv) {
@@ -103,6 +106,16 @@ Options parse(int argc, char** argv) {
       else detail::throw_invalid("--element-map", g, "straight or curved");
     }
     else if (arg == "--verbose") o.verbose = true;
+    else if (arg == "--anderson") o.corrector_acceleration = examples::parse_int(arg, value(), 0, 10);
+    else if (arg == "--corrector-tolerance")
+      o.corrector_tolerance = examples::parse_double(arg, value(), 0, 0.5);
+
+    else if (arg == "--couple") {
+      const std::string c = value();
+      if (c == "section") o.couple_local_normal = false;
+      else if (c == "local") o.couple_local_normal = true;
+      else detail::throw_invalid("--couple", c, "section or local");
+    }
     else if (arg == "--trace") o.trace = true;
     else if (arg == "--load-fraction") {
       const char* v = value();
@@ -216,7 +229,8 @@ class Output {
 };
 
 struct Run {
-  int tetrahedra = 0, nx = 0, nz = 0, steps = 0, ipm_iterations = 0;
+  int tetrahedra = 0, nx = 0, nz = 0, steps = 0, ipm_iterations = 0, corrector_passes = 0;
+  double worst_corrector_change = 0;  // the largest last-pass change of du over the steps
   double wall_time_s = 0, ipm_time_s = 0;
   std::string json_body;  // case-specific JSON members
 };
@@ -246,6 +260,8 @@ void advance(Body& body, const StepSettings& step, double load_factor, const Set
     throw Error(detail::concat("load step ", k, " (load factor ", load_factor,
                                ") failed: ", r.info.brief_report()));
   run.ipm_iterations += r.info.iterations;
+  run.corrector_passes += r.corrector_passes;
+  run.worst_corrector_change = std::max(run.worst_corrector_change, r.corrector_change);
   run.ipm_time_s += r.info.solve_time_s;
 }
 
@@ -276,6 +292,8 @@ Run point_load(const Options& o) {
   step.inertia = false;
   step.geometry = o.geometry;
   step.corrector_passes = o.passes;
+  step.corrector_tolerance = o.corrector_tolerance;
+  step.corrector_acceleration = o.corrector_acceleration;
   const Settings ipm = ipm_settings(o);
   Output out(o.vtu, "cantilever_point-load");
   // Mean end-face displacement after every step (index 0: unloaded).
@@ -329,6 +347,8 @@ Run point_load(const Options& o) {
 struct SectionFrame {
   Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
   Eigen::Vector3d height_dir = Eigen::Vector3d::UnitZ();
+  Eigen::Vector3d normal = Eigen::Vector3d::UnitX();  // the section's outward normal
+  double second_moment = 0;                           // I of the current section [m^4]
 };
 
 /// Algebraic (Kasa) least-squares circle through points (u, v): minimises the sum of
@@ -366,12 +386,14 @@ Run end_moment(const Options& o) {
   // elements the vertices only (the face is the vertices' affine map, while the P2 mid-edge nodes
   // move with the P2 field and drift off the straight faces), with curved elements all of them.
   const bool curved = o.element_map == ElementMap::Curved;
-  std::vector<Index> end_vertices, end_top, end_bottom, axis;
+  std::vector<Index> end_vertices, end_top, end_bottom, end_front, end_back, axis;
   for (Index a : end) {
     if (!curved && a >= body.space().num_vertices()) continue;
     end_vertices.push_back(a);
     if (std::abs(x0(a, 2) - h) <= tol) end_top.push_back(a);
     if (std::abs(x0(a, 2)) <= tol) end_bottom.push_back(a);
+    if (std::abs(x0(a, 1)) <= tol) end_front.push_back(a);
+    if (std::abs(x0(a, 1) - b) <= tol) end_back.push_back(a);
   }
   for (Index a = 0; a < x0.rows(); ++a)
     if (std::abs(x0(a, 1) - b / 2) <= tol && std::abs(x0(a, 2) - h / 2) <= tol) axis.push_back(a);
@@ -381,8 +403,11 @@ Run end_moment(const Options& o) {
   SectionFrame frame;
   body.set_follower_refresh([&](const FeSpace<P2P1>& space) {
     frame.centroid = mean_position(space, end_vertices);
-    frame.height_dir =
-        (mean_position(space, end_top) - mean_position(space, end_bottom)).normalized();
+    const Eigen::Vector3d height = mean_position(space, end_top) - mean_position(space, end_bottom);
+    const Eigen::Vector3d width = mean_position(space, end_back) - mean_position(space, end_front);
+    frame.height_dir = height.normalized();
+    frame.normal = width.cross(height).normalized();
+    frame.second_moment = width.norm() * std::pow(height.norm(), 3) / 12;
   });
   SurfaceLoad load;
   load.tag = kBoxXMax;
@@ -390,7 +415,8 @@ Run end_moment(const Options& o) {
   // sigma_nn = -M zeta / I on the current face (top fibres compressed: the beam curls up, +z).
   load.traction = [&](const Eigen::Vector3d& x, const Eigen::Vector3d& n) {
     const double zeta = (x - frame.centroid).dot(frame.height_dir);
-    return Eigen::Vector3d(-moment * zeta / I * n);
+    if (o.couple_local_normal) return Eigen::Vector3d(-moment * zeta / I * n);
+    return Eigen::Vector3d(-moment * zeta / frame.second_moment * frame.normal);
   };
   body.add_surface_load(load);
 
@@ -398,6 +424,8 @@ Run end_moment(const Options& o) {
   step.inertia = false;
   step.geometry = o.geometry;
   step.corrector_passes = o.passes;
+  step.corrector_tolerance = o.corrector_tolerance;
+  step.corrector_acceleration = o.corrector_acceleration;
   const Settings ipm = ipm_settings(o);
   Output out(o.vtu, "cantilever_moment");
   for (int k = 1; k <= run.steps; ++k) {
@@ -449,12 +477,13 @@ int main(int argc, char** argv) {
     run.wall_time_s = timer.seconds();
     if (o.json.empty()) {
       std::printf("%s: %d tetrahedra (%d x 1 x %d cells), %d steps, %d IPM iterations, %.2f s "
-                  "(IPM %.2f s), objective stress update %s, geometry %s (%d corrector passes), %s "
-                  "elements\n",
+                  "(IPM %.2f s), objective stress update %s, geometry %s (%d corrector passes "
+                  "in all, at most %d per step, largest last change %.2e), %s elements\n",
                   o.which.c_str(), run.tetrahedra, run.nx, run.nz, run.steps, run.ipm_iterations,
                   run.wall_time_s, run.ipm_time_s, o.objective_update ? "on" : "off",
                   o.geometry == StepGeometry::Midpoint ? "midpoint" : "start",
-                  o.geometry == StepGeometry::Midpoint ? o.passes : 0,
+                  run.corrector_passes, o.geometry == StepGeometry::Midpoint ? o.passes : 0,
+                  run.worst_corrector_change,
                   o.element_map == ElementMap::Curved ? "curved" : "straight");
     } else {
       const std::string text = detail::concat(
@@ -462,7 +491,11 @@ int main(int argc, char** argv) {
           ",\n  \"cells\": [", run.nx, ", 1, ", run.nz, "],\n  \"steps\": ", run.steps,
           ",\n  \"objective_update\": ", o.objective_update ? "true" : "false",
           ",\n  \"geometry\": \"", o.geometry == StepGeometry::Midpoint ? "midpoint" : "start",
-          "\",\n  \"corrector_passes\": ", o.geometry == StepGeometry::Midpoint ? o.passes : 0,
+          "\",\n  \"max_corrector_passes\": ", o.geometry == StepGeometry::Midpoint ? o.passes : 0,
+          ",\n  \"corrector_passes\": ", run.corrector_passes,
+          ",\n  \"corrector_tolerance\": ", json_number(o.corrector_tolerance),
+          ",\n  \"worst_corrector_change\": ", json_number(run.worst_corrector_change),
+
           ",\n  \"element_map\": \"", o.element_map == ElementMap::Curved ? "curved" : "straight",
           "\"",
           ",\n  \"ipm_iterations\": ", run.ipm_iterations, ",\n  \"ipm_time_s\": ",

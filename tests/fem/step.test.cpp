@@ -241,12 +241,19 @@ TEST_CASE("Objectivity: a rigid rotation strains nothing with the midpoint geome
 
 namespace {
 
+struct ArcRun {
+  double end_error = 0;           // loaded end's centroid from the exact arc's end, over L
+  double worst_change = 0;        // largest last-pass change of du over the steps (Midpoint)
+  int corrector_passes = 0;       // corrector passes solved over the steps
+};
+
 // The paper's end-moment cantilever (L = 20 m, b = 0.2 m, h = 1 m, E = 5 GPa posed in MPa,
-// nu = 0, u_y fixed: planar) on 20 x 1 x 2 cells under a follower end moment ramped in K steps
-// to M = EI theta / L, which bends it into an arc of angle theta. Returns the distance of the
-// loaded end's centroid from the exact arc's end, over L.
-double arc_end_error(StepGeometry geometry, double theta, int K,
-                     ElementMap map = ElementMap::Straight) {
+// nu = 0, u_y fixed: planar) on 20 x 1 x 2 cells under a follower end couple ramped in K steps
+// to M = EI theta / L, which bends the elastica into an arc of angle theta. The couple is
+// sigma_nn = -M zeta / I_now along the section's normal (the end face's frame: centroid, height
+// and width directions, refreshed on the configuration the load is integrated on): its
+// resultant is the couple M and no force however the end face warps.
+ArcRun bend_to_arc(StepSettings step, double theta, int K, ElementMap map = ElementMap::Straight) {
   const double L = 20, b = 0.2, h = 1, E = 5e3, I = b * h * h * h / 12;
   const double moment = E * I * theta / L;
   IncrementalSolver<P2P1, Elastic> body(
@@ -257,71 +264,94 @@ double arc_end_error(StepGeometry geometry, double theta, int K,
   fix_nodes(body.dirichlet(), body.space(), [](const Eigen::Vector3d&) { return true; },
             {false, true, false});
   const Eigen::MatrixX3d X = body.space().nodes;
-  std::vector<Index> end, top, bottom;
+  std::vector<Index> end, top, bottom, front, back;
   for (Index a = 0; a < X.rows(); ++a) {
     if (std::abs(X(a, 0) - L) > 1e-9) continue;
     end.push_back(a);
     if (std::abs(X(a, 2) - h) < 1e-9) top.push_back(a);
     if (std::abs(X(a, 2)) < 1e-9) bottom.push_back(a);
+    if (std::abs(X(a, 1)) < 1e-9) front.push_back(a);
+    if (std::abs(X(a, 1) - b) < 1e-9) back.push_back(a);
   }
   auto mean = [](const FeSpace<P2P1>& s, const std::vector<Index>& nodes) {
     Eigen::Vector3d m = Eigen::Vector3d::Zero();
     for (Index a : nodes) m += s.nodes.row(a).transpose();
     return Eigen::Vector3d(m / static_cast<double>(nodes.size()));
   };
-  // sigma_nn = -M zeta / I, zeta from the current face centroid along its height: the frame is
-  // taken on the configuration the load is integrated on (x_n or the midpoint).
-  Eigen::Vector3d centroid, height;
+  Eigen::Vector3d centroid, height_dir, normal;
+  double second_moment = I;
   body.set_follower_refresh([&](const FeSpace<P2P1>& s) {
     centroid = mean(s, end);
-    height = (mean(s, top) - mean(s, bottom)).normalized();
+    const Eigen::Vector3d height = mean(s, top) - mean(s, bottom);
+    const Eigen::Vector3d width = mean(s, back) - mean(s, front);
+    height_dir = height.normalized();
+    normal = width.cross(height).normalized();
+    second_moment = width.norm() * std::pow(height.norm(), 3) / 12;
   });
   SurfaceLoad load;
   load.tag = kBoxXMax;
   load.follower = true;
-  load.traction = [&](const Eigen::Vector3d& x, const Eigen::Vector3d& n) {
-    return Eigen::Vector3d(-moment * (x - centroid).dot(height) / I * n);
+  load.traction = [&](const Eigen::Vector3d& x, const Eigen::Vector3d&) {
+    return Eigen::Vector3d(-moment * (x - centroid).dot(height_dir) / second_moment * normal);
   };
   body.add_surface_load(load);
-  StepSettings step;
   step.inertia = false;
-  step.geometry = geometry;
+  ArcRun run;
   for (int k = 1; k <= K; ++k) {
     const StepReport r = body.step(step, static_cast<double>(k) / K);
     INFO(r.info.brief_report());
     REQUIRE(r.advanced);
+    run.worst_change = std::max(run.worst_change, r.corrector_change);
+    run.corrector_passes += r.corrector_passes;
   }
   const double R = L / theta;
   const Eigen::Vector3d exact(R * std::sin(theta), b / 2, h / 2 + R * (1 - std::cos(theta)));
-  return (mean(body.space(), end) - exact).norm() / L;
+  run.end_error = (mean(body.space(), end) - exact).norm() / L;
+  return run;
+}
+
+StepSettings with_geometry(StepGeometry geometry, int passes = 1) {
+  StepSettings s;
+  s.inertia = false;
+  s.geometry = geometry;
+  s.corrector_passes = passes;
+  return s;
+}
+
+double arc_end_error(StepGeometry geometry, double theta, int K,
+                     ElementMap map = ElementMap::Straight) {
+  return bend_to_arc(with_geometry(geometry), theta, K, map).end_error;
 }
 
 }  // namespace
 
 TEST_CASE("End-moment cantilever bent to a quarter circle follows the arc (midpoint geometry)") {
-  // theta = pi/2 in 10 or 20 steps (0.16 or 0.08 rad per step at the end). Measured on this mesh:
-  // midpoint 0.036 L (K = 10) and 0.032 L (K = 20): the step error is gone, what is left is the
-  // straight-sided 20-cell mesh (about halving with the cell length, docs/examples/cantilever.md);
-  // start 1.54 L at K = 10 (the beam runs away: the spurious stretch of every step). The bounds
-  // leave 25% over the measured midpoint error and would fail with the start geometry.
+  // theta = pi/2 in 10 or 20 steps (0.16 or 0.08 rad per step at the end), one corrector pass,
+  // straight elements. Measured: midpoint 0.00443 L (K = 10) and 0.00422 L (K = 20): the step
+  // error is gone, what is left is the straight-sided mesh (and the continuum's own 0.0011 L
+  // off the elastica here: tools/curved_beam_bending.py); start 0.0486 L at K = 10 (the
+  // spurious stretch of every step, first order in the step). Bounds: 1.25x the measured
+  // midpoint errors; the start error at least 5x the midpoint's (measured 11x).
   const double theta = M_PI / 2;
   const double mid_10 = arc_end_error(StepGeometry::Midpoint, theta, 10);
   const double mid_20 = arc_end_error(StepGeometry::Midpoint, theta, 20);
   const double start_10 = arc_end_error(StepGeometry::Start, theta, 10);
   MESSAGE("quarter circle, end error / L: midpoint " << mid_10 << " (K = 10), " << mid_20
           << " (K = 20); start " << start_10 << " (K = 10)");
-  CHECK(mid_10 <= 0.045);
-  CHECK(mid_20 <= 0.045);
-  CHECK(std::abs(mid_10 - mid_20) <= 0.01);
-  CHECK(start_10 >= 0.2);
+  CHECK(mid_10 <= 0.0056);
+  CHECK(mid_20 <= 0.0053);
+  CHECK(std::abs(mid_10 - mid_20) <= 0.001);
+  CHECK(start_10 >= 5 * mid_10);
 }
 
 TEST_CASE("Curved elements follow the arc far closer than straight ones (end moment)") {
-  // The same beam and mesh (20 x 1 x 2 cells), midpoint geometry. Straight elements drop each
-  // step the curvature the P2 field gave them (first order in the cell length); curved ones keep
-  // it. Measured (MESSAGE): quarter circle K = 10: straight 0.0358 L, curved 0.00137 L; half
-  // circle K = 20: straight 0.0877 L, curved 0.0285 L. Bounds: 1.5x the curved errors, and
-  // curved at most a fifth (quarter) / half (half circle) of straight.
+  // The same beam and mesh (20 x 1 x 2 cells), midpoint geometry, one pass. Straight elements
+  // drop each step the curvature the P2 field gave them (first order in the cell length);
+  // curved ones keep it. Measured (MESSAGE): quarter circle K = 10: straight 0.00443 L, curved
+  // 0.00205 L; half circle K = 20: straight 0.0414 L, curved 0.0103 L (the continuum itself is
+  // 0.0011 L and 0.0068 L off the elastica there: tools/curved_beam_bending.py). Bounds: 1.5x
+  // the curved errors; curved at most 0.6 (quarter) / 0.35 (half circle) of straight (measured
+  // 0.46 and 0.25).
   const double quarter_straight = arc_end_error(StepGeometry::Midpoint, M_PI / 2, 10);
   const double quarter_curved =
       arc_end_error(StepGeometry::Midpoint, M_PI / 2, 10, ElementMap::Curved);
@@ -330,10 +360,91 @@ TEST_CASE("Curved elements follow the arc far closer than straight ones (end mom
   MESSAGE("end error / L: quarter circle straight " << quarter_straight << ", curved "
           << quarter_curved << "; half circle straight " << half_straight << ", curved "
           << half_curved);
-  CHECK(quarter_curved <= 0.0021);
-  CHECK(quarter_curved <= 0.2 * quarter_straight);
-  CHECK(half_curved <= 0.043);
-  CHECK(half_curved <= 0.5 * half_straight);
+  CHECK(quarter_curved <= 0.0031);
+  CHECK(quarter_curved <= 0.6 * quarter_straight);
+  CHECK(half_curved <= 0.0155);
+  CHECK(half_curved <= 0.35 * half_straight);
+}
+
+TEST_CASE("Accelerated corrector passes reach the midpoint fixed point where plain ones stall") {
+  // Full circle on 20 x 1 x 2 curved cells in K = 10 steps (36 degrees each at the end), at most
+  // 20 passes per step, stopping at a change of 1e-4. The pass map turns sigma_n by du's half
+  // rotation and the stress that turns is the bending stress, so late in the load plain passes
+  // stall. Measured: plain 138 passes, worst last change 5.3e-4 (not converged); Anderson over
+  // 3 passes 107 passes, 7.5e-5 (every step converged).
+  StepSettings plain = with_geometry(StepGeometry::Midpoint, 20);
+  plain.corrector_acceleration = 0;
+  StepSettings accelerated = with_geometry(StepGeometry::Midpoint, 20);
+  accelerated.corrector_acceleration = 3;
+  const ArcRun p = bend_to_arc(plain, 2 * M_PI, 10, ElementMap::Curved);
+  const ArcRun a = bend_to_arc(accelerated, 2 * M_PI, 10, ElementMap::Curved);
+  MESSAGE("full circle, K = 10: plain passes " << p.corrector_passes << ", worst last change "
+          << p.worst_change << ", tip gap " << p.end_error << " L; accelerated "
+          << a.corrector_passes << ", " << a.worst_change << ", " << a.end_error << " L");
+  CHECK(a.worst_change <= accelerated.corrector_tolerance);
+  CHECK(p.worst_change > 2 * accelerated.corrector_tolerance);
+  CHECK(a.corrector_passes < p.corrector_passes);
+}
+
+namespace {
+
+// A bar (1 x 0.2 x 0.2 m, 4 x 1 x 1 cells, E = 1 kPa, nu = 0) on a roller at x = 0, pulled by a
+// follower traction sigma_0 n on its end face ramped in K midpoint steps. Returns the mean end
+// displacement's stretch 1 + u_x / L, or NaN when a step failed or an element inverted.
+double pulled_bar_stretch(double sigma0, int K, const StepSettings& step) {
+  const double L = 1, E = 1e3;
+  IncrementalSolver<P2P1, Elastic> body(
+      make_fe_space<P2P1>(box_mesh(Eigen::Vector3d(0, 0, 0), Eigen::Vector3d(L, 0.2, 0.2), 4, 1, 1)),
+      Elastic(E, 0.0));
+  body.space().element_map = ElementMap::Curved;
+  add_roller(body.dirichlet(), body.space(), 0, 0.0);
+  fix_nodes(body.dirichlet(), body.space(),
+            [](const Eigen::Vector3d& x) { return std::abs(x[0]) < 1e-9 && std::abs(x[2]) < 1e-9; },
+            {false, false, true});
+  fix_nodes(body.dirichlet(), body.space(), [](const Eigen::Vector3d&) { return true; },
+            {false, true, false});
+  SurfaceLoad load;
+  load.tag = kBoxXMax;
+  load.follower = true;
+  load.traction = [&](const Eigen::Vector3d&, const Eigen::Vector3d& n) {
+    return Eigen::Vector3d(sigma0 * n);
+  };
+  body.add_surface_load(load);
+  try {
+    for (int k = 1; k <= K; ++k)
+      if (!body.step(step, static_cast<double>(k) / K).advanced) return std::nan("");
+  } catch (const Error&) {
+    return std::nan("");  // an inverted element: the state ran away
+  }
+  double u = 0;
+  int n = 0;
+  for (Index a = 0; a < body.space().num_nodes(); ++a) {
+    const double x0 = body.space().nodes(a, 0) - body.displacement()[3 * a];
+    if (std::abs(x0 - L) < 1e-9) u += body.displacement()[3 * a], ++n;
+  }
+  return 1 + u / n / L;
+}
+
+}  // namespace
+
+TEST_CASE("A bar pulled to 15% strain: one-pass steps run away, converged passes give exp(s/E)") {
+  // Cauchy traction sigma_0 = 0.15 E on the current end face, 100 steps. The hypoelastic
+  // (Jaumann, Hughes-Winget) law integrates to the logarithmic one in uniaxial stretch, so the
+  // stretch must be exp(0.15) = 1.161834 (with nu = 0 the section keeps its area). One corrector
+  // pass treats the growth of the internal forces with the geometry explicitly: its gain does
+  // not shrink with the step, and the bar's bending modes, stiffened by the tension, are
+  // amplified every step until an element inverts (measured: K = 30 passes, K = 100 inverts).
+  // Passes converged to 1e-8 (Anderson, 3 deep) are the implicit midpoint rule: stable, and the
+  // stretch is logarithmic to the step error (measured 2.8e-8 relative at K = 100).
+  StepSettings one_pass = with_geometry(StepGeometry::Midpoint, 1);
+  StepSettings converged = with_geometry(StepGeometry::Midpoint, 20);
+  converged.corrector_tolerance = 1e-8;
+  const double runaway = pulled_bar_stretch(150, 100, one_pass);
+  const double stretch = pulled_bar_stretch(150, 100, converged);
+  MESSAGE("bar at sigma_0 = 0.15 E, K = 100: one pass " << runaway << ", converged passes "
+          << stretch << ", relative to exp(0.15) " << stretch / std::exp(0.15) - 1);
+  CHECK(!(std::abs(runaway - std::exp(0.15)) < 1e-3));
+  CHECK(stretch == doctest::Approx(std::exp(0.15)).epsilon(1e-6));
 }
 
 namespace {

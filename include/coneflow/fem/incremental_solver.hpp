@@ -54,6 +54,10 @@ struct StepReport {
   /// Solves (passes) of this step in which the interior-point method left the condensed
   /// Newton-system path for the generic one (Info::kkt_fallbacks; KktMethod::Automatic).
   int kkt_fallbacks = 0;
+  /// Midpoint steps: corrector passes solved, and the last pass's largest change of du over
+  /// du's largest entry (StepSettings::corrector_tolerance) [-]; 0 for a Start step.
+  int corrector_passes = 0;
+  double corrector_change = 0;
 };
 
 /// A solid body discretised with element order `Order`, material `Yield` (a YieldCone) and
@@ -140,8 +144,15 @@ class IncrementalSolver {
     StepState<Order> start;
     if (midpoint) {
       step.validate();
+      // The passes solve the fixed point du = Phi(du) (Phi: the step built on x_n + du/2 with
+      // sigma_n turned by du's half rotation). With corrector_acceleration = m > 0 the next
+      // guess is Anderson's mixture of the last m + 1 passes: the combination of their outputs
+      // whose residuals Phi(x) - x combine to the least-squares smallest one. The accepted du
+      // is always a pass's own output, so state and solution stay one solve's.
+      Vector guess = report.displacement_increment;
+      Vector residual_previous, output_previous;
+      std::vector<Vector> residual_changes, output_changes;
       for (int pass = 0; pass < step.corrector_passes; ++pass) {
-        const Vector guess = report.displacement_increment;  // the du that places the midpoint
         mid = space_;
         mid.displace(0.5 * guess);
         start = state_;
@@ -149,6 +160,32 @@ class IncrementalSolver {
         sp = build_step_problem(mid, material_, density_, start, dirichlet_,
                                 forces_on(mid, load_factor), step);
         if (!solve_pass(sp, ipm, report, sol)) return report;
+        ++report.corrector_passes;
+        const Vector& output = report.displacement_increment;
+        const Vector residual = output - guess;
+        const double scale = output.cwiseAbs().maxCoeff();
+        report.corrector_change = scale > 0 ? residual.cwiseAbs().maxCoeff() / scale : 0;
+        if (report.corrector_change <= step.corrector_tolerance) break;
+        guess = output;
+        if (step.corrector_acceleration > 0) {
+          if (pass > 0) {
+            residual_changes.push_back(residual - residual_previous);
+            output_changes.push_back(output - output_previous);
+            if (static_cast<int>(residual_changes.size()) > step.corrector_acceleration) {
+              residual_changes.erase(residual_changes.begin());
+              output_changes.erase(output_changes.begin());
+            }
+            const Index m = static_cast<Index>(residual_changes.size());
+            Matrix dr(residual.size(), m);
+            for (Index j = 0; j < m; ++j) dr.col(j) = residual_changes[static_cast<std::size_t>(j)];
+            const Vector gamma = dr.colPivHouseholderQr().solve(residual);
+            if (gamma.allFinite())
+              for (Index j = 0; j < m; ++j)
+                guess -= gamma[j] * output_changes[static_cast<std::size_t>(j)];
+          }
+          residual_previous = residual;
+          output_previous = output;
+        }
       }
     }
     const Vector& du = report.displacement_increment;

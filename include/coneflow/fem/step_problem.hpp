@@ -38,7 +38,21 @@ struct StepSettings {
   /// Configuration of the step (IncrementalSolver::step; build_step_problem uses the geometry
   /// it is given).
   StepGeometry geometry = StepGeometry::Start;
-  int corrector_passes = 1;  ///< Midpoint only: solves on the midpoint after the predictor, >= 1
+  /// Midpoint only: the most solves on the midpoint after the predictor, 1..50.
+  int corrector_passes = 1;
+  /// Midpoint only: the passes stop once the largest change of du between two passes is at
+  /// most this fraction of du's largest entry; 0: always run all corrector_passes. The passes
+  /// solve a fixed point (du places the midpoint and turns sigma_n); a pass short of it leaves
+  /// each step the change of the internal forces with the geometry one pass late, an explicit
+  /// initial-stress (geometric) stiffness whose gain does not shrink with the step: a bar
+  /// pulled by a follower traction to 15% strain inverts an element after 100 one-pass steps
+  /// (tests/fem/step.test.cpp). Converged passes are the implicit midpoint rule.
+  double corrector_tolerance = 1e-4;
+  /// Midpoint only: Anderson acceleration of the passes over the last m of them (0: plain
+  /// passes, each guess the previous output), 0..10. Plain passes stall or alternate between
+  /// two iterates when the stress that turns is large (a slender beam bent to a circle, a
+  /// stretched bar); remembering 2-3 passes makes them converge in a few.
+  int corrector_acceleration = 3;
 
   void validate() const {
     if (!(dt > 0) || !std::isfinite(dt)) detail::throw_invalid("StepSettings.dt", dt, "> 0 [s]");
@@ -46,8 +60,12 @@ struct StepSettings {
       detail::throw_invalid("StepSettings.theta1", theta1, "in (0, 1]; >= 0.5 for stability");
     if (!(theta2 > 0 && theta2 <= 1))
       detail::throw_invalid("StepSettings.theta2", theta2, "in (0, 1]; >= 0.5 for stability");
-    if (corrector_passes < 1 || corrector_passes > 10)
-      detail::throw_invalid("StepSettings.corrector_passes", corrector_passes, "1..10");
+    if (corrector_passes < 1 || corrector_passes > 50)
+      detail::throw_invalid("StepSettings.corrector_passes", corrector_passes, "1..50");
+    if (!(corrector_tolerance >= 0 && corrector_tolerance < 1))
+      detail::throw_invalid("StepSettings.corrector_tolerance", corrector_tolerance, "in [0, 1)");
+    if (corrector_acceleration < 0 || corrector_acceleration > 10)
+      detail::throw_invalid("StepSettings.corrector_acceleration", corrector_acceleration, "0..10");
   }
 };
 
