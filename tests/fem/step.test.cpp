@@ -12,6 +12,7 @@
 #include "coneflow/fem/incremental_solver.hpp"
 #include "coneflow/material/elastic.hpp"
 #include "coneflow/mesh/box.hpp"
+#include "support/failing_backend.hpp"
 
 using namespace coneflow;
 
@@ -449,16 +450,10 @@ TEST_CASE("A bar pulled to 15% strain: one-pass steps run away, converged passes
 
 namespace {
 
-// A LinearBackend whose numeric factorisation always fails: the condensed path cannot finish
-// any solve, which is how the interior-point method's switch to the generic path is exercised
-// through a step here (the real case, a cohesionless soil's apex cones, needs a large mesh).
-struct FailingBackend {
-  static constexpr const char* name = "failing";
-  void analyze_pattern(const SparseMatrix&) {}
-  bool factorize(const SparseMatrix&) { return false; }
-  void solve_in_place(Vector&) const {}
-};
+using coneflow::test::FailingBackend;
 
+// The gravity-loaded bar of the generic-path test, on backend `Backend` (FailingBackend: the
+// condensed path cannot finish any solve, so the interior-point method must switch).
 template <class Backend>
 IncrementalSolver<P2P1, Elastic, Backend> gravity_bar() {
   IncrementalSolver<P2P1, Elastic, Backend> body(
