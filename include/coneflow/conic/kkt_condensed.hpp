@@ -5,6 +5,7 @@
 #include <Eigen/Cholesky>
 #include <algorithm>
 #include <type_traits>
+#include <utility>
 #include <vector>
 
 #include "coneflow/conic/cone_product.hpp"
@@ -334,21 +335,29 @@ class CondensedKkt {
       // large relative amount, while a delta relative to large entries (V'V grows like 1/s
       // near the cone boundary) would swamp the small eigenvalues of an ill-conditioned Q.
       bool ok = false;
-      for (int attempt = 0; attempt < 2 && !ok; ++attempt) {
-        b.Lc = b.Pc;
-        if (b.nr > 0) b.Lc.template selfadjointView<Eigen::Lower>().rankUpdate(b.V.transpose());
-        double max_diag = 0;
-        for (Index i = 0; i < nc; ++i) {
-          double& qii = b.Lc(i, i);
-          max_diag = std::max(max_diag, qii);
-          qii += delta * (qii > 0 ? std::min(1.0, qii) : 1.0);
+      // Fixed-size kernels for the common block sizes (dispatch_block_size): Q_c = P_c + V'V
+      // and its Cholesky factor in place, in b.Lc's storage.
+      dispatch_block_size(nc, [&](auto size) {
+        constexpr int N = decltype(size)::value;
+        using Square = Eigen::Matrix<double, N, N>;
+        Eigen::Map<Square> Lc(b.Lc.data(), nc, nc);
+        for (int attempt = 0; attempt < 2 && !ok; ++attempt) {
+          Lc = Eigen::Map<const Square>(b.Pc.data(), nc, nc);
+          if (b.nr > 0)
+            Lc.template selfadjointView<Eigen::Lower>().rankUpdate(fixed_cols<N>(b.V).transpose());
+          double max_diag = 0;
+          for (Index i = 0; i < nc; ++i) {
+            double& qii = Lc(i, i);
+            max_diag = std::max(max_diag, qii);
+            qii += delta * (qii > 0 ? std::min(1.0, qii) : 1.0);
+          }
+          // Fallback: a shift of eps-relative size, only for a block that lost definiteness to
+          // round-off (P_c singular on the cone's null space with a rank-deficient V).
+          if (attempt == 1) Lc.diagonal().array() += 1e-14 * max_diag + delta;
+          Eigen::LLT<Eigen::Ref<Square>> llt(Lc);
+          ok = llt.info() == Eigen::Success;
         }
-        // Fallback: a shift of eps-relative size, only for a block that lost definiteness to
-        // round-off (P_c singular on the cone's null space with a rank-deficient V).
-        if (attempt == 1) b.Lc.diagonal().array() += 1e-14 * max_diag + delta;
-        Eigen::LLT<Eigen::Ref<Matrix>> llt(b.Lc);
-        ok = llt.info() == Eigen::Success;
-      }
+      });
       if (!ok) {
 #pragma omp atomic write
         failed = 1;
@@ -438,7 +447,7 @@ class CondensedKkt {
         y[b.global_rows[static_cast<std::size_t>(i)]] += et[i];
       }
     }
-    backend_.solve_in_place(y_);
+    backend_solve(y_);
     if (nglob_ > 0) {
       // S y - F g = y0-rhs and F' y + delta g = rx_g:  T g = rx_g - F' y0,  y = y0 + W g.
       const Vector g = T_llt_.solve(rx.tail(nglob_) - F_.transpose() * y_);
@@ -489,6 +498,10 @@ class CondensedKkt {
     }
     solve_s_ += timer.seconds();
   }
+
+  /// Whether the backend's parallel triangular solve is in use (chosen by timing, see
+  /// backend_solve); false for a backend without one.
+  bool parallel_solve() const { return parallel_solve_ == 1; }
 
   double assemble_seconds() const { return assemble_s_; }
   double factor_seconds() const { return factor_s_; }
@@ -550,6 +563,39 @@ class CondensedKkt {
     return failed == 0;
   }
 
+  template <class B, class = void>
+  struct has_parallel_solve : std::false_type {};
+  template <class B>
+  struct has_parallel_solve<B, std::void_t<decltype(std::declval<B&>().set_parallel_solve(true))>>
+      : std::true_type {};
+
+  // S y = rhs with the backend. A backend with a parallel triangular solve
+  // (Supernodal::set_parallel_solve) is timed inside the solve itself: the first
+  // kTrialSolves solves serial, the next kTrialSolves parallel, then the faster mode stays.
+  // Whether it pays depends on the factor's shape and the load, so it is measured here, on
+  // this S, rather than fixed (docs/performance.md).
+  void backend_solve(Vector& rhs) {
+    if constexpr (has_parallel_solve<Backend>::value) {
+      int threads = 1;
+#ifdef _OPENMP
+      threads = omp_get_max_threads();
+#endif
+      if (parallel_solve_ < 0 && threads > 1) {
+        const bool parallel = trial_solves_ >= kTrialSolves;
+        backend_.set_parallel_solve(parallel);
+        Timer t;
+        backend_.solve_in_place(rhs);
+        trial_s_[parallel ? 1 : 0] += t.seconds();
+        if (++trial_solves_ == 2 * kTrialSolves) {
+          parallel_solve_ = trial_s_[1] < trial_s_[0] ? 1 : 0;
+          backend_.set_parallel_solve(parallel_solve_ == 1);
+        }
+        return;
+      }
+    }
+    backend_.solve_in_place(rhs);
+  }
+
   Index slot(Index row, Index col) const {
     const Index* begin = S_.innerIndexPtr() + S_.outerIndexPtr()[col];
     const Index* end = S_.innerIndexPtr() + S_.outerIndexPtr()[col + 1];
@@ -571,6 +617,10 @@ class CondensedKkt {
   Backend backend_;
   Vector y_, rzw_;
   double assemble_s_ = 0, factor_s_ = 0, solve_s_ = 0;
+  static constexpr int kTrialSolves = 3;  // timed solves per mode before choosing
+  int parallel_solve_ = -1;               // -1: not chosen yet, 0: serial, 1: parallel
+  int trial_solves_ = 0;
+  double trial_s_[2] = {0, 0};
 };
 
 }  // namespace detail
