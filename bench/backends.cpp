@@ -85,6 +85,7 @@ struct Result {
   double symbolic_s = 0, factor_s = 0, solve_s = 0, nnz_l = -1, flops = -1, residual = 0;
   std::string load;  // the first three fields of /proc/loadavg after the measurement
   long subtrees = -1;  // Supernodal: subtree tasks of the tree schedule
+  double update_mb = -1;  // Supernodal: memory of the update matrices (update_storage), MB
 };
 
 std::string loadavg() {
@@ -204,6 +205,7 @@ int main(int argc, char** argv) {
       results.back().nnz_l = static_cast<double>(b.nnz_l());
       results.back().flops = b.flops();
       results.back().subtrees = static_cast<long>(b.subtree_tasks());
+      results.back().update_mb = static_cast<double>(b.update_storage()) * 8e-6;
     }
 #ifdef _OPENMP
     if (used_threads > 1) {
@@ -215,6 +217,7 @@ int main(int argc, char** argv) {
       results.back().nnz_l = static_cast<double>(b.nnz_l());
       results.back().flops = b.flops();
       results.back().subtrees = static_cast<long>(b.subtree_tasks());
+      results.back().update_mb = static_cast<double>(b.update_storage()) * 8e-6;
       omp_set_num_threads(used_threads);
     }
 #endif
@@ -251,6 +254,9 @@ int main(int argc, char** argv) {
                     r.name.c_str(), r.symbolic_s, r.factor_s, r.solve_s, r.nnz_l, r.flops,
                     r.residual, r.load.c_str());
         if (r.subtrees >= 0) std::printf(", \"subtrees\": %ld", r.subtrees);
+        // The per-subtree update stacks cost memory the serial postorder does not need: the
+        // price of the tree schedule next to L's nnz_l * 8 bytes.
+        if (r.update_mb >= 0) std::printf(", \"update_storage_mb\": %.1f", r.update_mb);
         if (base > 0) std::printf(", \"ratio_to_cholmod\": %.3f", r.factor_s / base);
         std::printf("}");
       }
