@@ -29,7 +29,8 @@ struct Info {
   int factorizations = 0;        ///< numeric factorisations performed
   /// Newton-system solves with the factor before refinement: 3 per iteration (constant system,
   /// predictor, corrector) + the start. Refinement runs on the start and on the two combined
-  /// directions only; each sweep is one more solve with the factor.
+  /// directions (the constant system only to 1e-4 relative); each sweep is one more solve with
+  /// the factor.
   int kkt_solves = 0;
   int refinement_sweeps = 0;     ///< iterative-refinement sweeps (one factor solve each)
   /// Switches from the condensed to the generic KKT path during this solve (0 or 1; only with
