@@ -177,14 +177,22 @@ struct ElementMatrices {
 };
 
 /// Computes B_e, C_e and the scalar M_e (A_e = expand_to_vector(M_e), D_e = A_e / rho~) on the
-/// element map g (TetGeometry or CurvedTetGeometry) with compliance Cmat.
+/// element map g (TetGeometry or CurvedTetGeometry) with compliance Cmat. A step that needs no
+/// compliance (rigid-plastic) or no mass (static) passes false for it: that matrix is then zero.
 template <class Order, class Geometry>
-ElementMatrices<Order> element_matrices_on(const Geometry& g, const VoigtMatrix& compliance) {
+ElementMatrices<Order> element_matrices_on(const Geometry& g, const VoigtMatrix& compliance,
+                                           bool with_compliance = true, bool with_mass = true) {
   ElementMatrices<Order> m;
   m.volume = g.volume;
   m.coupling = element_coupling<Order>(g);
-  m.compliance = element_compliance<Order>(g, compliance);
-  m.mass = element_scalar_mass<Order>(g);
+  if (with_compliance)
+    m.compliance = element_compliance<Order>(g, compliance);
+  else
+    m.compliance.setZero();
+  if (with_mass)
+    m.mass = element_scalar_mass<Order>(g);
+  else
+    m.mass.setZero();
   return m;
 }
 

@@ -188,8 +188,9 @@ StepProblem build_step_problem(const FeSpace<Order>& space, const Yield& materia
 
   for (Index e = 0; e < ne; ++e) {
     // B_e, C_e, M_e on the element's map (straight or curved: FeSpace::element_map).
-    const ElementMatrices<Order> em = space.with_geometry(
-        e, [&](const auto& g) { return element_matrices_on<Order>(g, compliance); });
+    const ElementMatrices<Order> em = space.with_geometry(e, [&](const auto& g) {
+      return element_matrices_on<Order>(g, compliance, settings.elastic, inertia);
+    });
     const auto& nodes = space.elements[static_cast<std::size_t>(e)];
     const Index v0 = e * L.block_variables;
     const Index sigma0 = v0, r0 = v0 + SD, xi0 = v0 + SD + L.inertia_dofs;
