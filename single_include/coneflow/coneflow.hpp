@@ -3552,10 +3552,14 @@ struct Info {
   double setup_time_s = 0;       ///< equilibration, pattern and symbolic analysis
   double assemble_time_s = 0;    ///< KKT values (condensation, Schur assembly)
   double factor_time_s = 0;      ///< numeric factorisations
-  double kkt_solve_time_s = 0;   ///< triangular solves, refinement, back-substitution
+  double kkt_solve_time_s = 0;   ///< the KKT solves with the factor (incl. refinement sweeps), not residuals
   int factorizations = 0;        ///< numeric factorisations performed
-  int kkt_solves = 0;            ///< refined Newton-system solves (3 per iteration + the start)
-  int refinement_sweeps = 0;     ///< iterative-refinement sweeps over all KKT solves
+  /// Newton-system solves with the factor before refinement: 3 per iteration (constant system,
+  /// predictor, corrector) + the start. Refinement runs on the start and on the two combined
+  /// directions (the constant system only to 1e-4 relative); each sweep is one more solve with
+  /// the factor.
+  int kkt_solves = 0;
+  int refinement_sweeps = 0;     ///< iterative-refinement sweeps (one factor solve each)
   /// Switches from the condensed to the generic KKT path during this solve (0 or 1; only with
   /// KktMethod::Automatic): the condensed factorisation failed, or its refined KKT residual stayed
   /// above 1e-6 relative for 3 iterations. The solve continued from the current iterate.
@@ -3599,6 +3603,7 @@ struct Info {
 #include <Eigen/Cholesky>
 #include <algorithm>
 #include <type_traits>
+#include <utility>
 #include <vector>
 
 #ifdef _OPENMP
@@ -3923,21 +3928,29 @@ class CondensedKkt {
       // large relative amount, while a delta relative to large entries (V'V grows like 1/s
       // near the cone boundary) would swamp the small eigenvalues of an ill-conditioned Q.
       bool ok = false;
-      for (int attempt = 0; attempt < 2 && !ok; ++attempt) {
-        b.Lc = b.Pc;
-        if (b.nr > 0) b.Lc.template selfadjointView<Eigen::Lower>().rankUpdate(b.V.transpose());
-        double max_diag = 0;
-        for (Index i = 0; i < nc; ++i) {
-          double& qii = b.Lc(i, i);
-          max_diag = std::max(max_diag, qii);
-          qii += delta * (qii > 0 ? std::min(1.0, qii) : 1.0);
+      // Fixed-size kernels for the common block sizes (dispatch_block_size): Q_c = P_c + V'V
+      // and its Cholesky factor in place, in b.Lc's storage.
+      dispatch_block_size(nc, [&](auto size) {
+        constexpr int N = decltype(size)::value;
+        using Square = Eigen::Matrix<double, N, N>;
+        Eigen::Map<Square> Lc(b.Lc.data(), nc, nc);
+        for (int attempt = 0; attempt < 2 && !ok; ++attempt) {
+          Lc = Eigen::Map<const Square>(b.Pc.data(), nc, nc);
+          if (b.nr > 0)
+            Lc.template selfadjointView<Eigen::Lower>().rankUpdate(fixed_cols<N>(b.V).transpose());
+          double max_diag = 0;
+          for (Index i = 0; i < nc; ++i) {
+            double& qii = Lc(i, i);
+            max_diag = std::max(max_diag, qii);
+            qii += delta * (qii > 0 ? std::min(1.0, qii) : 1.0);
+          }
+          // Fallback: a shift of eps-relative size, only for a block that lost definiteness to
+          // round-off (P_c singular on the cone's null space with a rank-deficient V).
+          if (attempt == 1) Lc.diagonal().array() += 1e-14 * max_diag + delta;
+          Eigen::LLT<Eigen::Ref<Square>> llt(Lc);
+          ok = llt.info() == Eigen::Success;
         }
-        // Fallback: a shift of eps-relative size, only for a block that lost definiteness to
-        // round-off (P_c singular on the cone's null space with a rank-deficient V).
-        if (attempt == 1) b.Lc.diagonal().array() += 1e-14 * max_diag + delta;
-        Eigen::LLT<Eigen::Ref<Matrix>> llt(b.Lc);
-        ok = llt.info() == Eigen::Success;
-      }
+      });
       if (!ok) {
 #pragma omp atomic write
         failed = 1;
@@ -4027,7 +4040,7 @@ class CondensedKkt {
         y[b.global_rows[static_cast<std::size_t>(i)]] += et[i];
       }
     }
-    backend_.solve_in_place(y_);
+    backend_solve(y_);
     if (nglob_ > 0) {
       // S y - F g = y0-rhs and F' y + delta g = rx_g:  T g = rx_g - F' y0,  y = y0 + W g.
       const Vector g = T_llt_.solve(rx.tail(nglob_) - F_.transpose() * y_);
@@ -4078,6 +4091,10 @@ class CondensedKkt {
     }
     solve_s_ += timer.seconds();
   }
+
+  /// Whether the backend's parallel triangular solve is in use (chosen by timing, see
+  /// backend_solve); false for a backend without one.
+  bool parallel_solve() const { return parallel_solve_ == 1; }
 
   double assemble_seconds() const { return assemble_s_; }
   double factor_seconds() const { return factor_s_; }
@@ -4139,6 +4156,39 @@ class CondensedKkt {
     return failed == 0;
   }
 
+  template <class B, class = void>
+  struct has_parallel_solve : std::false_type {};
+  template <class B>
+  struct has_parallel_solve<B, std::void_t<decltype(std::declval<B&>().set_parallel_solve(true))>>
+      : std::true_type {};
+
+  // S y = rhs with the backend. A backend with a parallel triangular solve
+  // (Supernodal::set_parallel_solve) is timed inside the solve itself: the first
+  // kTrialSolves solves serial, the next kTrialSolves parallel, then the faster mode stays.
+  // Whether it pays depends on the factor's shape and the load, so it is measured here, on
+  // this S, rather than fixed (docs/performance.md).
+  void backend_solve(Vector& rhs) {
+    if constexpr (has_parallel_solve<Backend>::value) {
+      int threads = 1;
+#ifdef _OPENMP
+      threads = omp_get_max_threads();
+#endif
+      if (parallel_solve_ < 0 && threads > 1) {
+        const bool parallel = trial_solves_ >= kTrialSolves;
+        backend_.set_parallel_solve(parallel);
+        Timer t;
+        backend_.solve_in_place(rhs);
+        trial_s_[parallel ? 1 : 0] += t.seconds();
+        if (++trial_solves_ == 2 * kTrialSolves) {
+          parallel_solve_ = trial_s_[1] < trial_s_[0] ? 1 : 0;
+          backend_.set_parallel_solve(parallel_solve_ == 1);
+        }
+        return;
+      }
+    }
+    backend_.solve_in_place(rhs);
+  }
+
   Index slot(Index row, Index col) const {
     const Index* begin = S_.innerIndexPtr() + S_.outerIndexPtr()[col];
     const Index* end = S_.innerIndexPtr() + S_.outerIndexPtr()[col + 1];
@@ -4160,6 +4210,10 @@ class CondensedKkt {
   Backend backend_;
   Vector y_, rzw_;
   double assemble_s_ = 0, factor_s_ = 0, solve_s_ = 0;
+  static constexpr int kTrialSolves = 3;  // timed solves per mode before choosing
+  int parallel_solve_ = -1;               // -1: not chosen yet, 0: serial, 1: parallel
+  int trial_solves_ = 0;
+  double trial_s_[2] = {0, 0};
 };
 
 }  // namespace detail
@@ -4392,6 +4446,7 @@ class InteriorPointSolver {
     As_ = A_;
     bs_ = b_;
     equil_.compute(Ps_, qs_, As_, bs_, cones_spec_, settings_);
+    mq_ = -qs_;
     cones_ = detail::ConeProduct(cones_spec_);
 
     use_condensed_ = settings_.kkt_method == KktMethod::Condensed ||
@@ -4438,10 +4493,10 @@ class InteriorPointSolver {
 
     Vector x(n_), z(m_), s(m_);
     double tau = 1, kappa = 1;
-    Vector rx(n_), rz(m_), dx(n_), dz(m_), ds(m_), x1, z1, x2, z2;
+    Vector rx(n_), rz(m_), dx(n_), dz(m_), ds(m_), x2, z2;
     Vector lam, lam2, tmp(m_), tmp2(m_), e, ws(m_), wz(m_), dsa(m_), dza(m_), dxa(n_), Px(n_);
     // Loop work vectors, allocated once (style.md: no allocation inside the iterations).
-    Vector xi(n_), xi_x2(n_), p_xi_x2(n_), q2(n_), target_s(m_);
+    Vector xi(n_), q2(n_), target_s(m_);
     cones_.identity(e);
 
     bool started = initialize(x, s, z);
@@ -4517,30 +4572,35 @@ class InteriorPointSolver {
                              std::max({mu, detail::inf_norm(rx), detail::inf_norm(rz)});
 
       iteration_residual_ = 0;
-      // Constant system: K [x2; z2] = [-q; b].
-      if (!kkt_solve(-qs_, bs_, x2, z2)) {
+      // Constant system: K [x2; z2] = [-q; b], refined only to kPartReltol: it enters the step
+      // through the combined directions below, which are refined against the full embedded
+      // system; x2 only has to be good enough for that refinement to converge.
+      if (!kkt_solve(mq_, bs_, x2, z2, kPartReltol)) {
         if (switch_to_generic("a condensed KKT solve was not finite", iter)) continue;
         status = Status::NumericalError;
         break;
       }
       xi = x / tau;
+      // The tau row of the embedding's Newton system, eliminated through (x2, z2):
+      //   q2'dx + b'dz + c_tau dtau = rhs_tau,  q2 = q + 2 P x / tau,  c_tau = -kappa/tau - xi'P xi,
+      // and the stable form of its Schur complement, -(xi - x2)'P(xi - x2) - z2'H z2 - kappa/tau
+      // (< 0; equal to q2'x2 + b'z2 + c_tau for an exact x2).
+      q2 = qs_ + 2 * (Px / tau);
+      tau_row_.kappa_over_tau = kappa / tau;
+      tau_row_.c_tau = -kappa / tau - xPx / (tau * tau);
+      tau_row_.x2_refined = false;
+      update_tau_row(xi, q2, x2, z2);
 
       // One Newton direction for targets (eta, d_s, d_kappa); returns dtau.
       auto direction = [&](double eta, const Vector& d_s, double d_kappa, Vector& ddx, Vector& ddz,
                            Vector& dds, double& dtau, double& dkappa) -> bool {
         cones_.lambda_inv_circ(d_s, tmp);   // lambda \ d_s
         cones_.mul_wt(tmp, tmp2);           // W'(lambda \ d_s)
-        if (!kkt_solve(-eta * rx, -eta * rz + tmp2, x1, z1)) return false;
-        // Stable denominator: -(xi - x2)'P(xi - x2) - z2'H z2 - kappa/tau  (< 0).
-        xi_x2 = xi - x2;
-        p_xi_x2.noalias() = Ps_ * xi_x2;
-        cones_.mul_w(z2, ws);
-        const double denom = -xi_x2.dot(p_xi_x2) - ws.squaredNorm() - kappa / tau;
-        q2 = qs_ + 2 * (Px / tau);
-        const double num = -eta * rtau + d_kappa / tau - q2.dot(x1) - bs_.dot(z1);
-        dtau = num / denom;
-        ddx = x1 + dtau * x2;
-        ddz = z1 + dtau * z2;
+        dir_bx_ = -eta * rx;
+        dir_bz_ = tmp2 - eta * rz;
+        if (!embedded_solve(dir_bx_, dir_bz_, -eta * rtau + d_kappa / tau, xi, q2, x2, z2, ddx,
+                            ddz, dtau))
+          return false;
         // ds = -W'(lambda \ d_s + W dz)
         cones_.mul_w(ddz, ws);
         tmp += ws;
@@ -4652,6 +4712,17 @@ class InteriorPointSolver {
   // above 1e-6 the directions cannot reach the default 1e-8 tolerances.
   static constexpr double kStallResidual = 1e-6;
   static constexpr int kStallIterations = 3;
+  // Relative KKT residual to which the constant system's (x2, z2) is refined. Unrefined, late
+  // condensed solves can be 10% off (tests/conic/condensed.test.cpp, P_e = 0), and x2 is the
+  // bordered refinement's preconditioner: it then stalls. 1e-2 sufficed on the tests and the
+  // PFEM step (same iterates as refining x2 fully); 1e-4 keeps a margin and costs no sweep there.
+  static constexpr double kPartReltol = 1e-4;
+  // Relative bordered residual above which a direction that missed its refinement tolerance is
+  // also computed from separately refined parts (embedded_solve). Below 1e-8 (the default
+  // tolerances) the direction is as good as the stopping test can tell; the PFEM step's late
+  // directions stall at 1e-11 - 1e-9 and need no second pass, an inaccurate backend (tests:
+  // HalvingBackend, 1e-1) or the generic factor near the optimum does.
+  static constexpr double kDirectionFallbackResidual = 1e-8;
 
   std::string kkt_method_name() const {
     const std::string condensed = std::string("condensed/") + Backend::name;
@@ -4689,18 +4760,22 @@ class InteriorPointSolver {
     return ok;
   }
 
-  // Solves the unregularised K [x; z] = [bx; bz] with the regularised factor plus refinement.
+  // Solves the unregularised K [x; z] = [bx; bz] with the regularised factor plus refinement
+  // (tolerance at least part_rel |rhs|: the constant system's looser one).
   // A sweep is made only while it pays: the residual is above tolerance and the last sweep cut
   // it by at least iterative_refinement_stop_ratio. Work vectors are members (no allocation).
-  bool kkt_solve(const Vector& bx, const Vector& bz, Vector& x, Vector& z) {
-    Timer t;
-    raw_solve(bx, bz, x, z);
-    ++kkt_solves_;
+  // With `have_solve`, x and z already hold the factor's solve (refinement only).
+  bool kkt_solve(const Vector& bx, const Vector& bz, Vector& x, Vector& z, double part_rel = 0,
+                 bool have_solve = false) {
+    if (!have_solve) {
+      raw_solve(bx, bz, x, z);
+      ++kkt_solves_;
+    }
     if (settings_.iterative_refinement_enable) {
       const double norm_b = std::max(detail::inf_norm(bx), detail::inf_norm(bz));
-      const double tol = std::max(settings_.iterative_refinement_abstol +
+      const double tol = std::max({settings_.iterative_refinement_abstol +
                                       settings_.iterative_refinement_reltol * norm_b,
-                                  refine_progress_tol_);
+                                  refine_progress_tol_, part_rel * norm_b});
       double err = kkt_residual(bx, bz, x, z, ref_ex_, ref_ez_);
       const double err0 = err;
       const long sweeps0 = refinement_sweeps_;
@@ -4729,15 +4804,131 @@ class InteriorPointSolver {
         iteration_residual_ = std::max(iteration_residual_, relative);
       }
     }
-    if (!use_condensed_) generic_solve_s_ += t.seconds();
     return x.allFinite() && z.allFinite();
   }
 
+  // The Newton system of the embedding with ds, dkappa eliminated (K = [P A'; A -H], unregularised):
+  //   K [dx; dz] + dtau [q; -b] = [bx; bz],   q2'dx + b'dz + c_tau dtau = rhs_tau.
+  // One solve with the regularised factor gives (x1, z1) = K^{-1}[bx; bz], then dtau from the
+  // tau row and d = x1 + dtau x2. Iterative refinement runs on this whole bordered system, with
+  // the same elimination as its approximate inverse: one KKT solve per sweep, for the direction
+  // the step takes, instead of one refinement per part (x1 and x2). Tolerance and stopping rule
+  // as in kkt_solve. Work vectors are members (no allocation).
+  bool embedded_solve(const Vector& bx, const Vector& bz, double rhs_tau, const Vector& xi,
+                      const Vector& q2, Vector& x2, Vector& z2, Vector& dx, Vector& dz,
+                      double& dtau) {
+    const double denom = tau_row_.denom;
+    raw_solve(bx, bz, dir_x1_, dir_z1_);
+    ++kkt_solves_;
+    dtau = (rhs_tau - q2.dot(dir_x1_) - bs_.dot(dir_z1_)) / denom;
+    dx = dir_x1_ + dtau * x2;
+    dz = dir_z1_ + dtau * z2;
+    if (settings_.iterative_refinement_enable) {
+      const double norm_b = std::max({detail::inf_norm(bx), detail::inf_norm(bz), std::abs(rhs_tau),
+                                      std::abs(dtau) * std::max(detail::inf_norm(qs_),
+                                                                detail::inf_norm(bs_))});
+      const double tol = std::max(settings_.iterative_refinement_abstol +
+                                      settings_.iterative_refinement_reltol * norm_b,
+                                  refine_progress_tol_);
+      double et = 0;
+      double err = embedded_residual(bx, bz, rhs_tau, q2, dx, dz, dtau, ref_ex_, ref_ez_, et);
+      const double err0 = err;
+      const long sweeps0 = refinement_sweeps_;
+      for (int it = 0; it < settings_.iterative_refinement_max_iter; ++it) {
+        if (!std::isfinite(err) || err <= tol) break;
+        raw_solve(ref_ex_, ref_ez_, ref_cx_, ref_cz_);
+        ++refinement_sweeps_;
+        const double ctau = (et - q2.dot(ref_cx_) - bs_.dot(ref_cz_)) / tau_row_.denom_factor;
+        ref_x_ = dx + ref_cx_ + ctau * x2;
+        ref_z_ = dz + ref_cz_ + ctau * z2;
+        const double next_tau = dtau + ctau;
+        double next_et = 0;
+        const double next = embedded_residual(bx, bz, rhs_tau, q2, ref_x_, ref_z_, next_tau,
+                                              ref_ex2_, ref_ez2_, next_et);
+        if (!(next < err)) break;  // the sweep made it worse: keep the previous direction
+        dx.swap(ref_x_);
+        dz.swap(ref_z_);
+        dtau = next_tau;
+        et = next_et;
+        ref_ex_.swap(ref_ex2_);
+        ref_ez_.swap(ref_ez2_);
+        const bool stalled = next * settings_.iterative_refinement_stop_ratio > err;
+        err = next;
+        if (stalled) break;
+      }
+      if (settings_.verbose)
+        std::printf("    direction: |rhs| %.2e, |residual| %.2e -> %.2e in %ld sweeps\n", norm_b,
+                    err0, err, refinement_sweeps_ - sweeps0);
+      if (!(err <= tol) &&
+          !(err <= kDirectionFallbackResidual * std::max(1.0, norm_b))) {
+        // The bordered refinement converges at the factor's accuracy times the amplification
+        // |x2| |(q2, b)| / |denom| of the tau row, which grows as the complement shrinks late in
+        // a solve or when the factor is poor (generic path near the optimum, an inaccurate
+        // backend). When it misses its tolerance: the parts refined on their own as well (x2
+        // fully, once per iteration; the KKT rows' refinement does not see the amplification),
+        // combined, and the better of the two directions (bordered residual) is kept.
+        if (!tau_row_.x2_refined) {
+          if (!kkt_solve(mq_, bs_, x2, z2, 0.0, true)) return false;
+          tau_row_.x2_refined = true;
+          update_tau_row(xi, q2, x2, z2);
+        }
+        if (!kkt_solve(bx, bz, dir_x1_, dir_z1_, 0.0, true)) return false;
+        const double t2 = (rhs_tau - q2.dot(dir_x1_) - bs_.dot(dir_z1_)) / tau_row_.denom;
+        ref_x_ = dir_x1_ + t2 * x2;
+        ref_z_ = dir_z1_ + t2 * z2;
+        double et2 = 0;
+        const double err2 = embedded_residual(bx, bz, rhs_tau, q2, ref_x_, ref_z_, t2, ref_ex2_,
+                                              ref_ez2_, et2);
+        if (!(err2 >= err)) {
+          dx.swap(ref_x_);
+          dz.swap(ref_z_);
+          dtau = t2;
+        }
+        ++direction_fallbacks_;
+      }
+    }
+    return dx.allFinite() && dz.allFinite() && std::isfinite(dtau);
+  }
+
+  // The tau row's Schur complement, stable form (denom) and the factor's (denom_factor), from
+  // the current x2. denom_factor: a sweep must apply the inverse of the regularised bordered
+  // matrix, else the mismatch (large relative to a small complement late in the solve) stalls
+  // the refinement.
+  void update_tau_row(const Vector& xi, const Vector& q2, const Vector& x2, const Vector& z2) {
+    tr_xi_x2_ = xi - x2;
+    tr_p_.noalias() = Ps_ * tr_xi_x2_;
+    cones_.mul_w(z2, tr_w_);
+    tau_row_.denom = -tr_xi_x2_.dot(tr_p_) - tr_w_.squaredNorm() - tau_row_.kappa_over_tau;
+    tau_row_.denom_factor = tau_row_.c_tau + q2.dot(x2) + bs_.dot(z2);
+    if (!(tau_row_.denom_factor < 0)) tau_row_.denom_factor = tau_row_.denom;
+  }
+
+  // Residual of the bordered system of embedded_solve: (ex, ez) on the K rows, et on the tau
+  // row; returns max(|ex|, |ez|, |et|).
+  double embedded_residual(const Vector& bx, const Vector& bz, double rhs_tau, const Vector& q2,
+                           const Vector& dx, const Vector& dz, double dtau, Vector& ex, Vector& ez,
+                           double& et) {
+    ex = bx - dtau * qs_;
+    ex.noalias() -= Ps_ * dx;
+    ex.noalias() -= As_.transpose() * dz;
+    cones_.mul_w(dz, res_wz_);
+    cones_.mul_wt(res_wz_, res_hz_);
+    ez = bz + dtau * bs_ + res_hz_;
+    ez.noalias() -= As_ * dx;
+    et = rhs_tau - q2.dot(dx) - bs_.dot(dz) - tau_row_.c_tau * dtau;
+    return std::max({detail::inf_norm(ex), detail::inf_norm(ez), std::abs(et)});
+  }
+
+  // One solve with the current (regularised) factor; the generic path's time is counted here,
+  // the condensed path counts its own (Info::kkt_solve_time_s: these solves only).
   void raw_solve(const Vector& bx, const Vector& bz, Vector& x, Vector& z) {
-    if (use_condensed_)
+    if (use_condensed_) {
       condensed_->solve(bx, bz, x, z);
-    else
+    } else {
+      Timer t;
       generic_->solve(bx, bz, x, z);
+      generic_solve_s_ += t.seconds();
+    }
   }
 
   // e = b - K [x; z] with K = [P A'; A -H] unregularised; returns max(|ex|, |ez|).
@@ -4906,6 +5097,16 @@ class InteriorPointSolver {
   long kkt_solves_ = 0, refinement_sweeps_ = 0;
   Vector ct_x_, ct_s_, ct_z_, ct_xb_, ct_sb_, ct_zb_, ct_pxb_, ct_axb_, ct_atzb_, ct_xa_, ct_za_;
   Vector ref_ex_, ref_ez_, ref_ex2_, ref_ez2_, ref_cx_, ref_cz_, ref_x_, ref_z_, res_wz_, res_hz_;
+  Vector mq_, dir_bx_, dir_bz_;  // -q (scaled) and a direction's K-row right-hand side
+  Vector dir_x1_, dir_z1_;       // a direction's part K^{-1} [bx; bz]
+  Vector tr_xi_x2_, tr_p_, tr_w_;
+  long direction_fallbacks_ = 0; // directions whose bordered refinement missed its tolerance
+  struct TauRow {
+    double c_tau = 0, denom = -1, denom_factor = -1;  // see solve(): the tau row's coefficient,
+                                                      // its Schur complement, stable and regularised
+    double kappa_over_tau = 1;
+    bool x2_refined = false;  // x2 refined to the absolute floor this iteration (a fall-back)
+  } tau_row_;
 };
 
 /// Solves `problem` with the interior-point method; see InteriorPointSolver.
@@ -6246,14 +6447,22 @@ struct ElementMatrices {
 };
 
 /// Computes B_e, C_e and the scalar M_e (A_e = expand_to_vector(M_e), D_e = A_e / rho~) on the
-/// element map g (TetGeometry or CurvedTetGeometry) with compliance Cmat.
+/// element map g (TetGeometry or CurvedTetGeometry) with compliance Cmat. A step that needs no
+/// compliance (rigid-plastic) or no mass (static) passes false for it: that matrix is then zero.
 template <class Order, class Geometry>
-ElementMatrices<Order> element_matrices_on(const Geometry& g, const VoigtMatrix& compliance) {
+ElementMatrices<Order> element_matrices_on(const Geometry& g, const VoigtMatrix& compliance,
+                                           bool with_compliance = true, bool with_mass = true) {
   ElementMatrices<Order> m;
   m.volume = g.volume;
   m.coupling = element_coupling<Order>(g);
-  m.compliance = element_compliance<Order>(g, compliance);
-  m.mass = element_scalar_mass<Order>(g);
+  if (with_compliance)
+    m.compliance = element_compliance<Order>(g, compliance);
+  else
+    m.compliance.setZero();
+  if (with_mass)
+    m.mass = element_scalar_mass<Order>(g);
+  else
+    m.mass.setZero();
   return m;
 }
 
@@ -6521,7 +6730,21 @@ struct StepSettings {
   /// Configuration of the step (IncrementalSolver::step; build_step_problem uses the geometry
   /// it is given).
   StepGeometry geometry = StepGeometry::Start;
-  int corrector_passes = 1;  ///< Midpoint only: solves on the midpoint after the predictor, >= 1
+  /// Midpoint only: the most solves on the midpoint after the predictor, 1..50.
+  int corrector_passes = 1;
+  /// Midpoint only: the passes stop once the largest change of du between two passes is at
+  /// most this fraction of du's largest entry; 0: always run all corrector_passes. The passes
+  /// solve a fixed point (du places the midpoint and turns sigma_n); a pass short of it leaves
+  /// each step the change of the internal forces with the geometry one pass late, an explicit
+  /// initial-stress (geometric) stiffness whose gain does not shrink with the step: a bar
+  /// pulled by a follower traction to 15% strain inverts an element after 100 one-pass steps
+  /// (tests/fem/step.test.cpp). Converged passes are the implicit midpoint rule.
+  double corrector_tolerance = 1e-4;
+  /// Midpoint only: Anderson acceleration of the passes over the last m of them (0: plain
+  /// passes, each guess the previous output), 0..10. Plain passes stall or alternate between
+  /// two iterates when the stress that turns is large (a slender beam bent to a circle, a
+  /// stretched bar); remembering 2-3 passes makes them converge in a few.
+  int corrector_acceleration = 3;
 
   void validate() const {
     if (!(dt > 0) || !std::isfinite(dt)) detail::throw_invalid("StepSettings.dt", dt, "> 0 [s]");
@@ -6529,8 +6752,12 @@ struct StepSettings {
       detail::throw_invalid("StepSettings.theta1", theta1, "in (0, 1]; >= 0.5 for stability");
     if (!(theta2 > 0 && theta2 <= 1))
       detail::throw_invalid("StepSettings.theta2", theta2, "in (0, 1]; >= 0.5 for stability");
-    if (corrector_passes < 1 || corrector_passes > 10)
-      detail::throw_invalid("StepSettings.corrector_passes", corrector_passes, "1..10");
+    if (corrector_passes < 1 || corrector_passes > 50)
+      detail::throw_invalid("StepSettings.corrector_passes", corrector_passes, "1..50");
+    if (!(corrector_tolerance >= 0 && corrector_tolerance < 1))
+      detail::throw_invalid("StepSettings.corrector_tolerance", corrector_tolerance, "in [0, 1)");
+    if (corrector_acceleration < 0 || corrector_acceleration > 10)
+      detail::throw_invalid("StepSettings.corrector_acceleration", corrector_acceleration, "0..10");
   }
 };
 
@@ -6653,8 +6880,9 @@ StepProblem build_step_problem(const FeSpace<Order>& space, const Yield& materia
 
   for (Index e = 0; e < ne; ++e) {
     // B_e, C_e, M_e on the element's map (straight or curved: FeSpace::element_map).
-    const ElementMatrices<Order> em = space.with_geometry(
-        e, [&](const auto& g) { return element_matrices_on<Order>(g, compliance); });
+    const ElementMatrices<Order> em = space.with_geometry(e, [&](const auto& g) {
+      return element_matrices_on<Order>(g, compliance, settings.elastic, inertia);
+    });
     const auto& nodes = space.elements[static_cast<std::size_t>(e)];
     const Index v0 = e * L.block_variables;
     const Index sigma0 = v0, r0 = v0 + SD, xi0 = v0 + SD + L.inertia_dofs;
@@ -6809,6 +7037,10 @@ struct StepReport {
   /// Solves (passes) of this step in which the interior-point method left the condensed
   /// Newton-system path for the generic one (Info::kkt_fallbacks; KktMethod::Automatic).
   int kkt_fallbacks = 0;
+  /// Midpoint steps: corrector passes solved, and the last pass's largest change of du over
+  /// du's largest entry (StepSettings::corrector_tolerance) [-]; 0 for a Start step.
+  int corrector_passes = 0;
+  double corrector_change = 0;
 };
 
 /// A solid body discretised with element order `Order`, material `Yield` (a YieldCone) and
@@ -6895,8 +7127,15 @@ class IncrementalSolver {
     StepState<Order> start;
     if (midpoint) {
       step.validate();
+      // The passes solve the fixed point du = Phi(du) (Phi: the step built on x_n + du/2 with
+      // sigma_n turned by du's half rotation). With corrector_acceleration = m > 0 the next
+      // guess is Anderson's mixture of the last m + 1 passes: the combination of their outputs
+      // whose residuals Phi(x) - x combine to the least-squares smallest one. The accepted du
+      // is always a pass's own output, so state and solution stay one solve's.
+      Vector guess = report.displacement_increment;
+      Vector residual_previous, output_previous;
+      std::vector<Vector> residual_changes, output_changes;
       for (int pass = 0; pass < step.corrector_passes; ++pass) {
-        const Vector guess = report.displacement_increment;  // the du that places the midpoint
         mid = space_;
         mid.displace(0.5 * guess);
         start = state_;
@@ -6904,6 +7143,32 @@ class IncrementalSolver {
         sp = build_step_problem(mid, material_, density_, start, dirichlet_,
                                 forces_on(mid, load_factor), step);
         if (!solve_pass(sp, ipm, report, sol)) return report;
+        ++report.corrector_passes;
+        const Vector& output = report.displacement_increment;
+        const Vector residual = output - guess;
+        const double scale = output.cwiseAbs().maxCoeff();
+        report.corrector_change = scale > 0 ? residual.cwiseAbs().maxCoeff() / scale : 0;
+        if (report.corrector_change <= step.corrector_tolerance) break;
+        guess = output;
+        if (step.corrector_acceleration > 0) {
+          if (pass > 0) {
+            residual_changes.push_back(residual - residual_previous);
+            output_changes.push_back(output - output_previous);
+            if (static_cast<int>(residual_changes.size()) > step.corrector_acceleration) {
+              residual_changes.erase(residual_changes.begin());
+              output_changes.erase(output_changes.begin());
+            }
+            const Index m = static_cast<Index>(residual_changes.size());
+            Matrix dr(residual.size(), m);
+            for (Index j = 0; j < m; ++j) dr.col(j) = residual_changes[static_cast<std::size_t>(j)];
+            const Vector gamma = dr.colPivHouseholderQr().solve(residual);
+            if (gamma.allFinite())
+              for (Index j = 0; j < m; ++j)
+                guess -= gamma[j] * output_changes[static_cast<std::size_t>(j)];
+          }
+          residual_previous = residual;
+          output_previous = output;
+        }
       }
     }
     const Vector& du = report.displacement_increment;
