@@ -172,6 +172,7 @@ struct StepResult {
   Info info;
   double build_s = 0;
   int s_factorizations = 0, s_failures = 0;  // calls of the backend's factorize, and failures
+  double x_norm = 0, z_norm = 0;  // digest of the solution: a changed iterate shows here
 };
 
 struct CvxoptResult {
@@ -269,7 +270,10 @@ StepResult solve_step(const char* name, const ConicProblem& problem, bool verbos
   using Counted = CountingBackend<Backend>;
   Counted::calls = Counted::failures = 0;
   InteriorPointSolver<Counted> solver(problem, ipm);
-  r.info = solver.solve().info;
+  const Solution sol = solver.solve();
+  r.info = sol.info;
+  r.x_norm = sol.x.norm();
+  r.z_norm = sol.z.norm();
   r.s_factorizations = Counted::calls;
   r.s_failures = Counted::failures;
   return r;
@@ -481,6 +485,8 @@ void run_size(long target, const Material& material, const Options& opt, bool cv
                   in.kkt_solves, in.refinement_sweeps,
                   in.factor_time_s > 0 ? (in.solve_time_s / it) / (in.factor_time_s / nf) : 0.0);
       std::printf("        %s\n", in.brief_report().c_str());
+      std::printf("        digest: objective %.17g, |x| %.17g, |z| %.17g\n", in.primal_objective,
+                  s.x_norm, s.z_norm);
     }
     if (cvx.run && !cvx.error.empty()) {
       std::printf("  (d) cvxopt: failed (%s)\n", cvx.error.c_str());

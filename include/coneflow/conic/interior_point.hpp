@@ -86,15 +86,59 @@ inline std::vector<ConeSpec> without_rotated_cones(std::vector<ConeSpec> cones) 
   return cones;
 }
 
-/// Full symmetric matrix from its upper triangle.
+/// Full symmetric matrix from its upper triangle (entries below the diagonal of U are ignored,
+/// explicit zeros dropped). One counting pass and one filling pass straight into the compressed
+/// arrays: the expression form (upper + strict') built three temporaries of P's size, and fresh
+/// memory is what setup pays for (docs/performance.md).
 inline SparseMatrix symmetric_from_upper(const SparseMatrix& U, Index n) {
-  if (U.size() == 0) return SparseMatrix(n, n);
-  SparseMatrix upper = U.triangularView<Eigen::Upper>();
-  SparseMatrix strict = U.triangularView<Eigen::StrictlyUpper>();
-  SparseMatrix full = upper + SparseMatrix(strict.transpose());
-  full.prune(0.0);
-  full.makeCompressed();
+  SparseMatrix full(n, n);
+  if (U.size() == 0) return full;
+  std::vector<Index> count(static_cast<std::size_t>(n) + 1, 0);
+  for (Index j = 0; j < n; ++j)
+    for (SparseMatrix::InnerIterator e(U, j); e; ++e) {
+      if (e.row() > j || e.value() == 0) continue;
+      ++count[static_cast<std::size_t>(j) + 1];
+      if (e.row() < j) ++count[static_cast<std::size_t>(e.row()) + 1];
+    }
+  for (Index j = 0; j < n; ++j) count[static_cast<std::size_t>(j) + 1] += count[static_cast<std::size_t>(j)];
+  full.resizeNonZeros(count[static_cast<std::size_t>(n)]);
+  std::copy(count.begin(), count.end(), full.outerIndexPtr());
+  // Column j receives its upper entries (rows <= j, in order) while column j is visited, and its
+  // mirrored lower entries (rows i > j) from the later columns i, in increasing i: sorted.
+  Index* inner = full.innerIndexPtr();
+  double* value = full.valuePtr();
+  for (Index j = 0; j < n; ++j)
+    for (SparseMatrix::InnerIterator e(U, j); e; ++e) {
+      if (e.row() > j || e.value() == 0) continue;
+      Index& pj = count[static_cast<std::size_t>(j)];
+      inner[pj] = e.row();
+      value[pj++] = e.value();
+      if (e.row() < j) {
+        Index& pi = count[static_cast<std::size_t>(e.row())];
+        inner[pi] = j;
+        value[pi++] = e.value();
+      }
+    }
   return full;
+}
+
+/// out = |M| |x| (entrywise absolute values), without forming |M|.
+inline void abs_product(const SparseMatrix& M, const Vector& x, Vector& out) {
+  out.setZero(M.rows());
+  for (Index j = 0; j < M.outerSize(); ++j) {
+    const double xj = std::abs(x[j]);
+    for (SparseMatrix::InnerIterator e(M, j); e; ++e) out[e.row()] += std::abs(e.value()) * xj;
+  }
+}
+
+/// out = |M|' |x| (entrywise absolute values), without forming |M|.
+inline void abs_transpose_product(const SparseMatrix& M, const Vector& x, Vector& out) {
+  out.resize(M.cols());
+  for (Index j = 0; j < M.outerSize(); ++j) {
+    double sum = 0;
+    for (SparseMatrix::InnerIterator e(M, j); e; ++e) sum += std::abs(e.value()) * std::abs(x[e.row()]);
+    out[j] = sum;
+  }
 }
 
 inline double inf_norm(const Vector& v) { return v.size() ? v.cwiseAbs().maxCoeff() : 0.0; }
@@ -130,8 +174,6 @@ class InteriorPointSolver {
     detail::rotate_cone_rows(user_cones_, b_);
     constant_ = problem.objective_constant;
 
-    absA_ = A_.cwiseAbs();
-    absP_ = P_.cwiseAbs();
     Ps_ = P_;
     qs_ = q_;
     As_ = A_;
@@ -667,14 +709,11 @@ class InteriorPointSolver {
     Atzb.noalias() = A_.transpose() * zb;
     const double res_p = m_ ? (Axb + sb - b_).cwiseAbs().maxCoeff() : 0.0;
     const double res_d = n_ ? (Pxb + Atzb + q_).cwiseAbs().maxCoeff() : 0.0;
-    Vector& xa = ct_xa_;
-    Vector& za = ct_za_;
-    xa = xb.cwiseAbs();
-    za = zb.cwiseAbs();
-    Axb.noalias() = absA_ * xa;  // reused as |A||x|, |P||x|, |A'||z|
+    // |A||x|, |P||x|, |A'||z| from A and P directly (no |A| copy), into the reused vectors.
+    detail::abs_product(A_, xb, Axb);
     double norm_p = std::max({detail::inf_norm(b_), detail::inf_norm(Axb), detail::inf_norm(sb), 1e-300});
-    Pxb.noalias() = absP_ * xa;
-    Atzb.noalias() = absA_.transpose() * za;
+    detail::abs_product(P_, xb, Pxb);
+    detail::abs_transpose_product(A_, zb, Atzb);
     const double norm_d = std::max({detail::inf_norm(q_), detail::inf_norm(Pxb),
                                     detail::inf_norm(Atzb), 1e-300});
     const double gap_abs = std::abs(pobj - dobj);
@@ -770,7 +809,7 @@ class InteriorPointSolver {
   Settings settings_;
   Index n_ = 0, m_ = 0;
   std::vector<ConeSpec> user_cones_, cones_spec_;
-  SparseMatrix P_, A_, Ps_, As_, absP_, absA_;
+  SparseMatrix P_, A_, Ps_, As_;
   Vector q_, b_, qs_, bs_;
   double constant_ = 0;
   detail::Equilibration equil_;
@@ -786,7 +825,7 @@ class InteriorPointSolver {
   double setup_s_ = 0, generic_factor_s_ = 0, generic_solve_s_ = 0;
   int factorizations_ = 0;
   long kkt_solves_ = 0, refinement_sweeps_ = 0;
-  Vector ct_x_, ct_s_, ct_z_, ct_xb_, ct_sb_, ct_zb_, ct_pxb_, ct_axb_, ct_atzb_, ct_xa_, ct_za_;
+  Vector ct_x_, ct_s_, ct_z_, ct_xb_, ct_sb_, ct_zb_, ct_pxb_, ct_axb_, ct_atzb_;
   Vector ref_ex_, ref_ez_, ref_ex2_, ref_ez2_, ref_cx_, ref_cz_, ref_x_, ref_z_, res_wz_, res_hz_;
   Vector mq_, dir_bx_, dir_bz_;  // -q (scaled) and a direction's K-row right-hand side
   Vector dir_x1_, dir_z1_;       // a direction's part K^{-1} [bx; bz]

@@ -13,6 +13,7 @@
 #include "coneflow/core/error.hpp"
 #include "coneflow/core/timer.hpp"
 #include "coneflow/core/types.hpp"
+#include "coneflow/linalg/page_buffer.hpp"
 #ifdef _OPENMP
 #include <omp.h>
 #endif
@@ -32,15 +33,28 @@ void dispatch_block_size(Index n, F&& f) {
   }
 }
 
-/// n x n lower Cholesky factor stored in `L` (a dynamic n x n matrix), viewed with size N.
-template <int N>
-Eigen::Map<const Eigen::Matrix<double, N, N>> fixed_square(const Matrix& L) {
+/// A column-major rows x cols matrix in storage owned elsewhere (a block's slice of the
+/// CondensedKkt's PageBuffer): the small per-block matrices share one buffer instead of one heap
+/// allocation each. data(), rows(), cols() and (i, j) as for Matrix; map() for Eigen expressions.
+struct DenseView {
+  double* ptr = nullptr;
+  Index r = 0, c = 0;
+  double* data() const { return ptr; }
+  Index rows() const { return r; }
+  Index cols() const { return c; }
+  double& operator()(Index i, Index j) const { return ptr[i + static_cast<std::ptrdiff_t>(j) * r]; }
+  Eigen::Map<Matrix> map() const { return Eigen::Map<Matrix>(ptr, r, c); }
+};
+
+/// n x n lower Cholesky factor stored in `L` (a Matrix or DenseView, n x n), viewed with size N.
+template <int N, class M>
+Eigen::Map<const Eigen::Matrix<double, N, N>> fixed_square(const M& L) {
   return Eigen::Map<const Eigen::Matrix<double, N, N>>(L.data(), L.rows(), L.cols());
 }
 
-/// r x n matrix `A` viewed with N columns.
-template <int N>
-Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, N>> fixed_cols(const Matrix& A) {
+/// r x n matrix `A` (a Matrix or DenseView) viewed with N columns.
+template <int N, class M>
+Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, N>> fixed_cols(const M& A) {
   return Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, N>>(A.data(), A.rows(), A.cols());
 }
 
@@ -48,12 +62,12 @@ Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, N>> fixed_cols(const Matr
 /// `slots` (column-major over the ne x ne lower triangle) of `sv`, atomically: X = L^{-1} E',
 /// X'X. `X` (>= n x ne) and `M` (>= ne x ne) are the caller's per-thread scratch.
 template <int N>
-void add_gram(const Matrix& L, const Matrix& E, const std::vector<Index>& slots, Matrix& X,
+void add_gram(const DenseView& L, const DenseView& E, const std::vector<Index>& slots, Matrix& X,
               Matrix& M, double* sv) {
   const Index n = L.rows(), ne = E.rows();
   if (ne == 0 || n == 0) return;
   auto Xb = X.topLeftCorner(n, ne);
-  Xb = E.transpose();
+  Xb = E.map().transpose();
   fixed_square<N>(L).template triangularView<Eigen::Lower>().solveInPlace(Xb);
   auto Mb = M.topLeftCorner(ne, ne);
   Mb.template triangularView<Eigen::Lower>().setZero();
@@ -70,7 +84,7 @@ void add_gram(const Matrix& L, const Matrix& E, const std::vector<Index>& slots,
 
 /// Solves L L' t = t in place (L lower n x n, viewed with size N).
 template <int N, class V>
-void solve_cholesky(const Matrix& L, V&& t) {
+void solve_cholesky(const DenseView& L, V&& t) {
   if (L.rows() == 0) return;
   const auto Lf = fixed_square<N>(L);
   Lf.template triangularView<Eigen::Lower>().solveInPlace(t);
@@ -177,6 +191,7 @@ class CondensedKkt {
     const Index nb = structure.blocks();
     blocks_.assign(static_cast<std::size_t>(nb), Block{});
     Index max_nv = 0, max_nr = 0, max_ne = 0;
+    std::size_t arena_size = 0;
     for (Index k = 0; k < nb; ++k) {
       Block& b = blocks_[static_cast<std::size_t>(k)];
       b.v0 = structure.variable_offsets[k];
@@ -204,28 +219,53 @@ class CondensedKkt {
             separable = false;
             break;
           }
-      std::vector<Index> local(static_cast<std::size_t>(b.nv));
-      for (Index j = 0; j < b.nv; ++j) {
-        const bool c = !separable || coupled[static_cast<std::size_t>(j)];
-        std::vector<Index>& set = c ? b.cvar : b.fvar;
-        local[static_cast<std::size_t>(j)] = static_cast<Index>(set.size());
-        set.push_back(j);
-      }
-      const Index nc = static_cast<Index>(b.cvar.size()), nf = static_cast<Index>(b.fvar.size());
+      for (Index j = 0; j < b.nv; ++j)
+        (!separable || coupled[static_cast<std::size_t>(j)] ? b.cvar : b.fvar).push_back(j);
       std::sort(b.global_rows.begin(), b.global_rows.end());
       b.global_rows.erase(std::unique(b.global_rows.begin(), b.global_rows.end()),
                           b.global_rows.end());
+      const Index nc = static_cast<Index>(b.cvar.size()), nf = static_cast<Index>(b.fvar.size());
       const Index ne = static_cast<Index>(b.global_rows.size());
-      b.Pc = Matrix::Zero(nc, nc);
-      b.Pf = Matrix::Zero(nf, nf);
-      b.G = Matrix::Zero(b.nr, nc);
-      b.V = Matrix::Zero(b.nr, nc);
-      b.Ec = Matrix::Zero(ne, nc);
-      b.Ef = Matrix::Zero(ne, nf);
-      b.Lc = Matrix::Zero(nc, nc);
-      b.Lf = Matrix::Zero(nf, nf);
+      const std::size_t need =
+          static_cast<std::size_t>(2 * nc * nc + 2 * nf * nf + 2 * b.nr * nc + ne * (nc + nf));
+      b.arena_offset = arena_size;
+      arena_size += need;
+      max_nv = std::max(max_nv, b.nv);
+      max_nr = std::max(max_nr, b.nr);
+      max_ne = std::max(max_ne, ne);
+    }
+    // The blocks' dense matrices, zero-initialised, in one buffer (PageBuffer: fresh pages are
+    // the cost of this setup, not the arithmetic), filled from P and A.
+    arena_.allocate(arena_size);
+    std::vector<Index> local;
+    std::vector<char> in_c;
+    for (Index k = 0; k < nb; ++k) {
+      Block& b = blocks_[static_cast<std::size_t>(k)];
+      const Index nc = static_cast<Index>(b.cvar.size()), nf = static_cast<Index>(b.fvar.size());
+      const Index ne = static_cast<Index>(b.global_rows.size());
+      double* at = arena_.data() + b.arena_offset;
+      auto take = [&at](Index rows, Index cols) {
+        DenseView v{at, rows, cols};
+        at += static_cast<std::ptrdiff_t>(rows) * cols;
+        return v;
+      };
+      b.Pc = take(nc, nc);
+      b.Pf = take(nf, nf);
+      b.G = take(b.nr, nc);
+      b.V = take(b.nr, nc);
+      b.Ec = take(ne, nc);
+      b.Ef = take(ne, nf);
+      b.Lc = take(nc, nc);
+      b.Lf = take(nf, nf);
+      local.assign(static_cast<std::size_t>(b.nv), 0);
+      in_c.assign(static_cast<std::size_t>(b.nv), 0);
+      for (Index i = 0; i < nc; ++i) {
+        local[static_cast<std::size_t>(b.cvar[static_cast<std::size_t>(i)])] = i;
+        in_c[static_cast<std::size_t>(b.cvar[static_cast<std::size_t>(i)])] = 1;
+      }
+      for (Index i = 0; i < nf; ++i) local[static_cast<std::size_t>(b.fvar[static_cast<std::size_t>(i)])] = i;
       for (Index j = 0; j < b.nv; ++j) {
-        const bool cj = !separable || coupled[static_cast<std::size_t>(j)];
+        const bool cj = in_c[static_cast<std::size_t>(j)];
         const Index lj = local[static_cast<std::size_t>(j)];
         for (SparseMatrix::InnerIterator e(P, b.v0 + j); e; ++e) {
           const Index li = local[static_cast<std::size_t>(e.row() - b.v0)];
@@ -242,9 +282,6 @@ class CondensedKkt {
           }
         }
       }
-      max_nv = std::max(max_nv, b.nv);
-      max_nr = std::max(max_nr, b.nr);
-      max_ne = std::max(max_ne, ne);
     }
     // Border: the global variables' columns on the equality rows (dense, few columns).
     n_ = static_cast<Index>(A.cols());
@@ -259,16 +296,43 @@ class CondensedKkt {
                                          structure.row_offsets.begin()) - 1;
       blocks_[static_cast<std::size_t>(k)].cones.push_back(ref);
     }
-    // Pattern of S: the union of the blocks' cliques on their equality rows, plus the diagonal.
-    std::vector<Triplet> t;
-    for (Index i = 0; i < ng_; ++i) t.emplace_back(i, i, 0.0);
+    // Pattern of S (lower triangle): the union of the blocks' cliques on their equality rows,
+    // plus the diagonal; column j's rows are gathered from the blocks touching row j (no
+    // triplet list of every clique entry, no sort of it).
+    std::vector<Index> row_start(static_cast<std::size_t>(ng_) + 1, 0);
     for (const Block& b : blocks_)
-      for (std::size_t jj = 0; jj < b.global_rows.size(); ++jj)
-        for (std::size_t ii = jj + 1; ii < b.global_rows.size(); ++ii)
-          t.emplace_back(b.global_rows[ii], b.global_rows[jj], 0.0);
+      for (Index r : b.global_rows) ++row_start[static_cast<std::size_t>(r) + 1];
+    for (Index i = 0; i < ng_; ++i)
+      row_start[static_cast<std::size_t>(i) + 1] += row_start[static_cast<std::size_t>(i)];
+    std::vector<Index> row_blocks(static_cast<std::size_t>(row_start.back()));
+    {
+      std::vector<Index> fill(row_start.begin(), row_start.end() - 1);
+      for (Index k = 0; k < nb; ++k)
+        for (Index r : blocks_[static_cast<std::size_t>(k)].global_rows)
+          row_blocks[static_cast<std::size_t>(fill[static_cast<std::size_t>(r)]++)] = k;
+    }
+    std::vector<Index> outer(static_cast<std::size_t>(ng_) + 1, 0), inner;
+    std::vector<Index> mark(static_cast<std::size_t>(ng_), -1);
+    for (Index j = 0; j < ng_; ++j) {
+      const std::size_t first = inner.size();
+      inner.push_back(j);
+      mark[static_cast<std::size_t>(j)] = j;
+      for (Index p = row_start[static_cast<std::size_t>(j)]; p < row_start[static_cast<std::size_t>(j) + 1]; ++p) {
+        const std::vector<Index>& rows = blocks_[static_cast<std::size_t>(row_blocks[static_cast<std::size_t>(p)])].global_rows;
+        for (auto r = std::upper_bound(rows.begin(), rows.end(), j); r != rows.end(); ++r)
+          if (mark[static_cast<std::size_t>(*r)] != j) {
+            mark[static_cast<std::size_t>(*r)] = j;
+            inner.push_back(*r);
+          }
+      }
+      std::sort(inner.begin() + static_cast<std::ptrdiff_t>(first), inner.end());
+      outer[static_cast<std::size_t>(j) + 1] = static_cast<Index>(inner.size());
+    }
     S_.resize(ng_, ng_);
-    S_.setFromTriplets(t.begin(), t.end());
-    S_.makeCompressed();
+    S_.resizeNonZeros(static_cast<Index>(inner.size()));
+    std::copy(outer.begin(), outer.end(), S_.outerIndexPtr());
+    std::copy(inner.begin(), inner.end(), S_.innerIndexPtr());
+    std::fill(S_.valuePtr(), S_.valuePtr() + inner.size(), 0.0);
     diag_slot_.resize(static_cast<std::size_t>(ng_));
     for (Index i = 0; i < ng_; ++i) diag_slot_[static_cast<std::size_t>(i)] = slot(i, i);
     for (Block& b : blocks_) {
@@ -327,7 +391,7 @@ class CondensedKkt {
       for (const ConeProduct::ConeRef& ref : b.cones) {
         const Index off = ref.offset - b.r0;
         cones.visit(ref, [&](const auto& c) {
-          for (Index j = 0; j < nc; ++j) c.mul_winvt(b.G.col(j).data() + off, b.V.col(j).data() + off);
+          for (Index j = 0; j < nc; ++j) c.mul_winvt(b.G.map().col(j).data() + off, b.V.map().col(j).data() + off);
         });
       }
       // delta, but relative to a diagonal entry below 1: an absolute delta would perturb the
@@ -513,10 +577,12 @@ class CondensedKkt {
     Index v0 = 0, nv = 0, r0 = 0, nr = 0;
     std::vector<Index> global_rows;  // sorted equality rows this block touches
     std::vector<Index> cvar, fvar;   // local indices of the cone-coupled and the free variables
-    Matrix Pc, Pf;                   // P on cvar x cvar and fvar x fvar (no P between them)
-    Matrix G, V;                     // cone rows x cvar: A's block and V = W^{-T} G
-    Matrix Ec, Ef;                   // equality rows x cvar / fvar
-    Matrix Lc, Lf;                   // Cholesky factors (lower) of Q_c and Q_f
+    // Views into arena_ (from arena_offset on, in this order):
+    DenseView Pc, Pf;                // P on cvar x cvar and fvar x fvar (no P between them)
+    DenseView G, V;                  // cone rows x cvar: A's block and V = W^{-T} G
+    DenseView Ec, Ef;                // equality rows x cvar / fvar
+    DenseView Lc, Lf;                // Cholesky factors (lower) of Q_c and Q_f
+    std::size_t arena_offset = 0;
     std::vector<ConeProduct::ConeRef> cones;  // the scaled cones on this block's rows
     std::vector<Index> s_slots;  // value slots in S of the lower triangle of E Q^{-1} E'
   };
@@ -544,12 +610,13 @@ class CondensedKkt {
       Block& b = blocks_[static_cast<std::size_t>(k)];
       const Index nf = static_cast<Index>(b.fvar.size());
       if (nf == 0) continue;
-      b.Lf = b.Pf;
+      Eigen::Map<Matrix> Lf = b.Lf.map();
+      Lf = b.Pf.map();
       for (Index i = 0; i < nf; ++i) {
-        double& qii = b.Lf(i, i);
+        double& qii = Lf(i, i);
         qii += delta * (qii > 0 ? std::min(1.0, qii) : 1.0);
       }
-      Eigen::LLT<Eigen::Ref<Matrix>> llt(b.Lf);
+      Eigen::LLT<Eigen::Ref<Matrix>> llt(Lf);
       if (llt.info() != Eigen::Success) {
 #pragma omp atomic write
         failed = 1;
@@ -611,6 +678,7 @@ class CondensedKkt {
   Matrix F_, W_;
   Eigen::LLT<Matrix> T_llt_;
   std::vector<Block> blocks_;
+  PageBuffer arena_;  // the blocks' dense matrices (Block's views)
   std::vector<Index> cone_block_;
   SparseMatrix S_;
   std::vector<Index> diag_slot_;
