@@ -305,10 +305,17 @@ class InteriorPointSolver {
                              std::max({mu, detail::inf_norm(rx), detail::inf_norm(rz)});
 
       iteration_residual_ = 0;
+      // The predictor's right-hand side does not depend on x2: its first solve with the factor
+      // and the constant system's are one two-column solve (raw_solve_pair), each column with
+      // the arithmetic of a single solve.
+      cones_.circ(lam, lam, lam2);
+      direction_rhs(1.0, lam2, rx, rz, tmp, tmp2);
+      raw_solve_pair(mq_, bs_, x2, z2, dir_bx_, dir_bz_, dir_x1_, dir_z1_);
+      kkt_solves_ += 2;
       // Constant system: K [x2; z2] = [-q; b], refined only to kPartReltol: it enters the step
       // through the combined directions below, which are refined against the full embedded
       // system; x2 only has to be good enough for that refinement to converge.
-      if (!kkt_solve(mq_, bs_, x2, z2, kPartReltol)) {
+      if (!kkt_solve(mq_, bs_, x2, z2, kPartReltol, true)) {
         if (switch_to_generic("a condensed KKT solve was not finite", iter)) continue;
         status = Status::NumericalError;
         break;
@@ -324,15 +331,13 @@ class InteriorPointSolver {
       tau_row_.x2_refined = false;
       update_tau_row(xi, q2, x2, z2);
 
-      // One Newton direction for targets (eta, d_s, d_kappa); returns dtau.
+      // One Newton direction for targets (eta, d_s, d_kappa); returns dtau. With `have_raw`,
+      // direction_rhs and the first solve (dir_x1_, dir_z1_) were done already.
       auto direction = [&](double eta, const Vector& d_s, double d_kappa, Vector& ddx, Vector& ddz,
-                           Vector& dds, double& dtau, double& dkappa) -> bool {
-        cones_.lambda_inv_circ(d_s, tmp);   // lambda \ d_s
-        cones_.mul_wt(tmp, tmp2);           // W'(lambda \ d_s)
-        dir_bx_ = -eta * rx;
-        dir_bz_ = tmp2 - eta * rz;
+                           Vector& dds, double& dtau, double& dkappa, bool have_raw) -> bool {
+        if (!have_raw) direction_rhs(eta, d_s, rx, rz, tmp, tmp2);
         if (!embedded_solve(dir_bx_, dir_bz_, -eta * rtau + d_kappa / tau, xi, q2, x2, z2, ddx,
-                            ddz, dtau))
+                            ddz, dtau, have_raw))
           return false;
         // ds = -W'(lambda \ d_s + W dz)
         cones_.mul_w(ddz, ws);
@@ -349,10 +354,9 @@ class InteriorPointSolver {
         return a;
       };
 
-      // Predictor (affine scaling).
-      cones_.circ(lam, lam, lam2);
+      // Predictor (affine scaling); its right-hand side and first solve are above.
       double dtau_a = 0, dkappa_a = 0;
-      if (!direction(1.0, lam2, kappa * tau, dxa, dza, dsa, dtau_a, dkappa_a)) {
+      if (!direction(1.0, lam2, kappa * tau, dxa, dza, dsa, dtau_a, dkappa_a, true)) {
         if (switch_to_generic("the condensed predictor was not finite", iter)) continue;
         status = Status::NumericalError;
         break;
@@ -367,7 +371,7 @@ class InteriorPointSolver {
       target_s += lam2 - sigma * mu * e;
       const double d_kappa = kappa * tau + dkappa_a * dtau_a - sigma * mu;
       double dtau = 0, dkappa = 0;
-      if (!direction(1 - sigma, target_s, d_kappa, dx, dz, ds, dtau, dkappa)) {
+      if (!direction(1 - sigma, target_s, d_kappa, dx, dz, ds, dtau, dkappa, false)) {
         if (switch_to_generic("the condensed corrector was not finite", iter)) continue;
         status = Status::NumericalError;
         break;
@@ -547,12 +551,15 @@ class InteriorPointSolver {
   // the same elimination as its approximate inverse: one KKT solve per sweep, for the direction
   // the step takes, instead of one refinement per part (x1 and x2). Tolerance and stopping rule
   // as in kkt_solve. Work vectors are members (no allocation).
+  // With `have_raw`, dir_x1_, dir_z1_ already hold the factor's solve of [bx; bz].
   bool embedded_solve(const Vector& bx, const Vector& bz, double rhs_tau, const Vector& xi,
                       const Vector& q2, Vector& x2, Vector& z2, Vector& dx, Vector& dz,
-                      double& dtau) {
+                      double& dtau, bool have_raw = false) {
     const double denom = tau_row_.denom;
-    raw_solve(bx, bz, dir_x1_, dir_z1_);
-    ++kkt_solves_;
+    if (!have_raw) {
+      raw_solve(bx, bz, dir_x1_, dir_z1_);
+      ++kkt_solves_;
+    }
     dtau = (rhs_tau - q2.dot(dir_x1_) - bs_.dot(dir_z1_)) / denom;
     dx = dir_x1_ + dtau * x2;
     dz = dir_z1_ + dtau * z2;
@@ -662,6 +669,28 @@ class InteriorPointSolver {
       generic_->solve(bx, bz, x, z);
       generic_solve_s_ += t.seconds();
     }
+  }
+
+  // Two independent solves with the current factor: one pass of the condensed path over its
+  // blocks (CondensedKkt's two-column solve), two solves on the generic path.
+  void raw_solve_pair(const Vector& bx0, const Vector& bz0, Vector& x0, Vector& z0,
+                      const Vector& bx1, const Vector& bz1, Vector& x1, Vector& z1) {
+    if (use_condensed_) {
+      condensed_->solve(bx0, bz0, x0, z0, bx1, bz1, x1, z1);
+    } else {
+      raw_solve(bx0, bz0, x0, z0);
+      raw_solve(bx1, bz1, x1, z1);
+    }
+  }
+
+  // A direction's K-row right-hand side for targets (eta, d_s): t = lambda \ d_s, t2 = W't,
+  // dir_bx_ = -eta rx, dir_bz_ = t2 - eta rz.
+  void direction_rhs(double eta, const Vector& d_s, const Vector& rx, const Vector& rz, Vector& t,
+                     Vector& t2) {
+    cones_.lambda_inv_circ(d_s, t);   // lambda \ d_s
+    cones_.mul_wt(t, t2);             // W'(lambda \ d_s)
+    dir_bx_ = -eta * rx;
+    dir_bz_ = t2 - eta * rz;
   }
 
   // e = b - K [x; z] with K = [P A'; A -H] unregularised; returns max(|ex|, |ez|).

@@ -263,7 +263,8 @@ class CondensedKkt {
         local[static_cast<std::size_t>(b.cvar[static_cast<std::size_t>(i)])] = i;
         in_c[static_cast<std::size_t>(b.cvar[static_cast<std::size_t>(i)])] = 1;
       }
-      for (Index i = 0; i < nf; ++i) local[static_cast<std::size_t>(b.fvar[static_cast<std::size_t>(i)])] = i;
+      for (Index i = 0; i < nf; ++i)
+        local[static_cast<std::size_t>(b.fvar[static_cast<std::size_t>(i)])] = i;
       for (Index j = 0; j < b.nv; ++j) {
         const bool cj = in_c[static_cast<std::size_t>(j)];
         const Index lj = local[static_cast<std::size_t>(j)];
@@ -317,8 +318,11 @@ class CondensedKkt {
       const std::size_t first = inner.size();
       inner.push_back(j);
       mark[static_cast<std::size_t>(j)] = j;
-      for (Index p = row_start[static_cast<std::size_t>(j)]; p < row_start[static_cast<std::size_t>(j) + 1]; ++p) {
-        const std::vector<Index>& rows = blocks_[static_cast<std::size_t>(row_blocks[static_cast<std::size_t>(p)])].global_rows;
+      const Index p0 = row_start[static_cast<std::size_t>(j)];
+      const Index p1 = row_start[static_cast<std::size_t>(j) + 1];
+      for (Index p = p0; p < p1; ++p) {
+        const Index k = row_blocks[static_cast<std::size_t>(p)];
+        const std::vector<Index>& rows = blocks_[static_cast<std::size_t>(k)].global_rows;
         for (auto r = std::upper_bound(rows.begin(), rows.end(), j); r != rows.end(); ++r)
           if (mark[static_cast<std::size_t>(*r)] != j) {
             mark[static_cast<std::size_t>(*r)] = j;
@@ -360,7 +364,6 @@ class CondensedKkt {
       w.X.resize(max_nv, std::max(max_nv, max_ne));
       w.M.resize(max_ne, max_ne);
     }
-    y_.resize(ng_);
     backend_.analyze_pattern(S_);
   }
 
@@ -391,7 +394,8 @@ class CondensedKkt {
       for (const ConeProduct::ConeRef& ref : b.cones) {
         const Index off = ref.offset - b.r0;
         cones.visit(ref, [&](const auto& c) {
-          for (Index j = 0; j < nc; ++j) c.mul_winvt(b.G.map().col(j).data() + off, b.V.map().col(j).data() + off);
+          for (Index j = 0; j < nc; ++j)
+            c.mul_winvt(b.G.map().col(j).data() + off, b.V.map().col(j).data() + off);
         });
       }
       // delta, but relative to a diagonal entry below 1: an absolute delta would perturb the
@@ -465,99 +469,138 @@ class CondensedKkt {
   /// Solves [P + reg, A'; A, -H] [x; z] = [rx; rz] with the factors of the last factor() call
   /// (H = W'W of the NT scaling, applied through W^{-1} only). No allocation.
   void solve(const Vector& rx, const Vector& rz, Vector& x, Vector& z) {
+    const Vector* rxs[1] = {&rx};
+    const Vector* rzs[1] = {&rz};
+    Vector* xs[1] = {&x};
+    Vector* zs[1] = {&z};
+    solve_columns(1, rxs, rzs, xs, zs);
+  }
+
+  /// Two independent right-hand sides with the same factors, in one pass over the blocks: the
+  /// blocks' matrices (tens of MB at 1k elements, more than the caches) are read once for both
+  /// columns, each column with exactly the arithmetic of solve() (same results bit for bit).
+  void solve(const Vector& rx0, const Vector& rz0, Vector& x0, Vector& z0, const Vector& rx1,
+             const Vector& rz1, Vector& x1, Vector& z1) {
+    const Vector* rxs[2] = {&rx0, &rx1};
+    const Vector* rzs[2] = {&rz0, &rz1};
+    Vector* xs[2] = {&x0, &x1};
+    Vector* zs[2] = {&z0, &z1};
+    solve_columns(2, rxs, rzs, xs, zs);
+  }
+
+  // solve() for `cols` (1 or 2) right-hand sides; column c uses y_[c], rzw_[c].
+  void solve_columns(int cols, const Vector* const* rxs, const Vector* const* rzs,
+                     Vector* const* xs, Vector* const* zs) {
     Timer timer;
     const Index nb = static_cast<Index>(blocks_.size());
     const ConeProduct& cones = *cones_;
-    x.resize(rx.size());
-    z.resize(rz.size());
-    y_ = -rz.head(ng_);
-    rzw_.resize(rz.size());
-    double* y = y_.data();
+    for (int col = 0; col < cols; ++col) {
+      xs[col]->resize(rxs[col]->size());
+      zs[col]->resize(rzs[col]->size());
+      y_[col] = -rzs[col]->head(ng_);
+      rzw_[col].resize(rzs[col]->size());
+    }
 #pragma omp parallel for schedule(dynamic, 32)
     for (Index k = 0; k < nb; ++k) {
       const Block& b = blocks_[static_cast<std::size_t>(k)];
       Work& w = work();
-      const Index nc = static_cast<Index>(b.cvar.size()), nf = static_cast<Index>(b.fvar.size());
-      const Index ne = static_cast<Index>(b.global_rows.size());
-      if (b.nr > 0) {
-        // G'H^{-1} rz = V' (W^{-T} rz); W^{-T} rz is kept for z below.
-        for (const ConeProduct::ConeRef& ref : b.cones)
-          cones.visit(ref, [&](const auto& c) {
-            c.mul_winvt(rz.data() + ref.offset, rzw_.data() + ref.offset);
-          });
-      }
-      auto et = w.e.head(ne);
-      et.setZero();
-      dispatch_block_size(nc, [&](auto size) {
-        constexpr int N = decltype(size)::value;
-        Eigen::Map<Eigen::Matrix<double, N, 1>> tc(w.a.data(), nc);
-        for (Index i = 0; i < nc; ++i) tc[i] = rx[b.v0 + b.cvar[static_cast<std::size_t>(i)]];
-        if (b.nr > 0 && nc > 0)
-          tc.noalias() += fixed_cols<N>(b.V).transpose() * rzw_.segment(b.r0, b.nr);
-        solve_cholesky<N>(b.Lc, tc);
-        for (Index i = 0; i < nc; ++i) x[b.v0 + b.cvar[static_cast<std::size_t>(i)]] = tc[i];
-        if (ne > 0 && nc > 0) et.noalias() += fixed_cols<N>(b.Ec) * tc;
-      });
-      dispatch_block_size(nf, [&](auto size) {
-        constexpr int N = decltype(size)::value;
-        Eigen::Map<Eigen::Matrix<double, N, 1>> tf(w.b.data(), nf);
-        for (Index i = 0; i < nf; ++i) tf[i] = rx[b.v0 + b.fvar[static_cast<std::size_t>(i)]];
-        solve_cholesky<N>(b.Lf, tf);
-        for (Index i = 0; i < nf; ++i) x[b.v0 + b.fvar[static_cast<std::size_t>(i)]] = tf[i];
-        if (ne > 0 && nf > 0) et.noalias() += fixed_cols<N>(b.Ef) * tf;
-      });
-      for (Index i = 0; i < ne; ++i) {
-#pragma omp atomic
-        y[b.global_rows[static_cast<std::size_t>(i)]] += et[i];
-      }
-    }
-    backend_solve(y_);
-    if (nglob_ > 0) {
-      // S y - F g = y0-rhs and F' y + delta g = rx_g:  T g = rx_g - F' y0,  y = y0 + W g.
-      const Vector g = T_llt_.solve(rx.tail(nglob_) - F_.transpose() * y_);
-      y_.noalias() += W_ * g;
-      x.tail(nglob_) = g;
-    }
-    z.head(ng_) = y_;
-#pragma omp parallel for schedule(dynamic, 32)
-    for (Index k = 0; k < nb; ++k) {
-      const Block& b = blocks_[static_cast<std::size_t>(k)];
-      Work& w = work();
-      const Index nc = static_cast<Index>(b.cvar.size()), nf = static_cast<Index>(b.fvar.size());
-      const Index ne = static_cast<Index>(b.global_rows.size());
-      auto yl = w.e.head(ne);
-      for (Index i = 0; i < ne; ++i) yl[i] = y_[b.global_rows[static_cast<std::size_t>(i)]];
-      dispatch_block_size(nc, [&](auto size) {
-        constexpr int N = decltype(size)::value;
-        Eigen::Map<Eigen::Matrix<double, N, 1>> tc(w.a.data(), nc);
-        if (ne > 0 && nc > 0) {
-          tc.noalias() = fixed_cols<N>(b.Ec).transpose() * yl;
-          solve_cholesky<N>(b.Lc, tc);
-          for (Index i = 0; i < nc; ++i) x[b.v0 + b.cvar[static_cast<std::size_t>(i)]] -= tc[i];
-        }
+      for (int col = 0; col < cols; ++col) {
+        const Vector& rx = *rxs[col];
+        const Vector& rz = *rzs[col];
+        Vector& x = *xs[col];
+        Vector& rzw = rzw_[col];
+        double* y = y_[col].data();
+        const Index nc = static_cast<Index>(b.cvar.size()), nf = static_cast<Index>(b.fvar.size());
+        const Index ne = static_cast<Index>(b.global_rows.size());
         if (b.nr > 0) {
-          // z = H^{-1}(G x - rz) = W^{-1} (V x_c - W^{-T} rz).
-          for (Index i = 0; i < nc; ++i) tc[i] = x[b.v0 + b.cvar[static_cast<std::size_t>(i)]];
-          auto u = w.c.head(b.nr);
-          if (nc > 0)
-            u.noalias() = fixed_cols<N>(b.V) * tc;
-          else
-            u.setZero();
-          u -= rzw_.segment(b.r0, b.nr);
+          // G'H^{-1} rz = V' (W^{-T} rz); W^{-T} rz is kept for z below.
           for (const ConeProduct::ConeRef& ref : b.cones)
             cones.visit(ref, [&](const auto& c) {
-              c.mul_winv(u.data() + (ref.offset - b.r0), z.data() + ref.offset);
+              c.mul_winvt(rz.data() + ref.offset, rzw.data() + ref.offset);
             });
         }
-      });
-      if (ne > 0 && nf > 0) {
+        auto et = w.e.head(ne);
+        et.setZero();
+        dispatch_block_size(nc, [&](auto size) {
+          constexpr int N = decltype(size)::value;
+          Eigen::Map<Eigen::Matrix<double, N, 1>> tc(w.a.data(), nc);
+          for (Index i = 0; i < nc; ++i) tc[i] = rx[b.v0 + b.cvar[static_cast<std::size_t>(i)]];
+          if (b.nr > 0 && nc > 0)
+            tc.noalias() += fixed_cols<N>(b.V).transpose() * rzw.segment(b.r0, b.nr);
+          solve_cholesky<N>(b.Lc, tc);
+          for (Index i = 0; i < nc; ++i) x[b.v0 + b.cvar[static_cast<std::size_t>(i)]] = tc[i];
+          if (ne > 0 && nc > 0) et.noalias() += fixed_cols<N>(b.Ec) * tc;
+        });
         dispatch_block_size(nf, [&](auto size) {
           constexpr int N = decltype(size)::value;
           Eigen::Map<Eigen::Matrix<double, N, 1>> tf(w.b.data(), nf);
-          tf.noalias() = fixed_cols<N>(b.Ef).transpose() * yl;
+          for (Index i = 0; i < nf; ++i) tf[i] = rx[b.v0 + b.fvar[static_cast<std::size_t>(i)]];
           solve_cholesky<N>(b.Lf, tf);
-          for (Index i = 0; i < nf; ++i) x[b.v0 + b.fvar[static_cast<std::size_t>(i)]] -= tf[i];
+          for (Index i = 0; i < nf; ++i) x[b.v0 + b.fvar[static_cast<std::size_t>(i)]] = tf[i];
+          if (ne > 0 && nf > 0) et.noalias() += fixed_cols<N>(b.Ef) * tf;
         });
+        for (Index i = 0; i < ne; ++i) {
+#pragma omp atomic
+          y[b.global_rows[static_cast<std::size_t>(i)]] += et[i];
+        }
+      }
+    }
+    for (int col = 0; col < cols; ++col) {
+      Vector& y = y_[col];
+      backend_solve(y);
+      if (nglob_ > 0) {
+        // S y - F g = y0-rhs and F' y + delta g = rx_g:  T g = rx_g - F' y0,  y = y0 + W g.
+        const Vector g = T_llt_.solve(rxs[col]->tail(nglob_) - F_.transpose() * y);
+        y.noalias() += W_ * g;
+        xs[col]->tail(nglob_) = g;
+      }
+      zs[col]->head(ng_) = y;
+    }
+#pragma omp parallel for schedule(dynamic, 32)
+    for (Index k = 0; k < nb; ++k) {
+      const Block& b = blocks_[static_cast<std::size_t>(k)];
+      Work& w = work();
+      for (int col = 0; col < cols; ++col) {
+        Vector& x = *xs[col];
+        Vector& z = *zs[col];
+        const Vector& y = y_[col];
+        const Vector& rzw = rzw_[col];
+        const Index nc = static_cast<Index>(b.cvar.size()), nf = static_cast<Index>(b.fvar.size());
+        const Index ne = static_cast<Index>(b.global_rows.size());
+        auto yl = w.e.head(ne);
+        for (Index i = 0; i < ne; ++i) yl[i] = y[b.global_rows[static_cast<std::size_t>(i)]];
+        dispatch_block_size(nc, [&](auto size) {
+          constexpr int N = decltype(size)::value;
+          Eigen::Map<Eigen::Matrix<double, N, 1>> tc(w.a.data(), nc);
+          if (ne > 0 && nc > 0) {
+            tc.noalias() = fixed_cols<N>(b.Ec).transpose() * yl;
+            solve_cholesky<N>(b.Lc, tc);
+            for (Index i = 0; i < nc; ++i) x[b.v0 + b.cvar[static_cast<std::size_t>(i)]] -= tc[i];
+          }
+          if (b.nr > 0) {
+            // z = H^{-1}(G x - rz) = W^{-1} (V x_c - W^{-T} rz).
+            for (Index i = 0; i < nc; ++i) tc[i] = x[b.v0 + b.cvar[static_cast<std::size_t>(i)]];
+            auto u = w.c.head(b.nr);
+            if (nc > 0)
+              u.noalias() = fixed_cols<N>(b.V) * tc;
+            else
+              u.setZero();
+            u -= rzw.segment(b.r0, b.nr);
+            for (const ConeProduct::ConeRef& ref : b.cones)
+              cones.visit(ref, [&](const auto& c) {
+                c.mul_winv(u.data() + (ref.offset - b.r0), z.data() + ref.offset);
+              });
+          }
+        });
+        if (ne > 0 && nf > 0) {
+          dispatch_block_size(nf, [&](auto size) {
+            constexpr int N = decltype(size)::value;
+            Eigen::Map<Eigen::Matrix<double, N, 1>> tf(w.b.data(), nf);
+            tf.noalias() = fixed_cols<N>(b.Ef).transpose() * yl;
+            solve_cholesky<N>(b.Lf, tf);
+            for (Index i = 0; i < nf; ++i) x[b.v0 + b.fvar[static_cast<std::size_t>(i)]] -= tf[i];
+          });
+        }
       }
     }
     solve_s_ += timer.seconds();
@@ -683,7 +726,7 @@ class CondensedKkt {
   SparseMatrix S_;
   std::vector<Index> diag_slot_;
   Backend backend_;
-  Vector y_, rzw_;
+  Vector y_[2], rzw_[2];  // per right-hand side column of solve_columns
   double assemble_s_ = 0, factor_s_ = 0, solve_s_ = 0;
   static constexpr int kTrialSolves = 3;  // timed solves per mode before choosing
   int parallel_solve_ = -1;               // -1: not chosen yet, 0: serial, 1: parallel
