@@ -9,8 +9,9 @@
 //   0.2 m^2 section; F L^2 / EI = 3.6), ramped in K equal static steps. At the paper's load levels
 //   (P = 100, 500, ..., 3000 kPa) it reports the mean end-face displacement against the exact
 //   elastica, which the program computes itself by shooting (RK4 + bisection).
-// moment: L = 20 m, E = 5 GPa, otherwise the same; a follower end moment (linear normal traction
-//   about the current section centroid, on the current face) ramped to M = 2 pi EI / L, which
+// moment: L = 20 m, E = 5 GPa, otherwise the same; a follower end couple (FollowerCouple: a
+//   normal traction linear about the current face's area centroid, resultant M and no force)
+//   ramped to M = 2 pi EI / L, which
 //   bends the beam into a closed circle of radius L / (2 pi). Reports the gap between the loaded
 //   end's centroid and the clamp's centroid over L, and the error of the fitted axis radius
 //   (--load-fraction F stops at F times that moment; the radius is then EI / (F M)).
@@ -55,7 +56,7 @@ const char* const usage =
     "usage: cantilever --case point-load|moment [--elements N] [--steps K] [--json FILE]\n"
     "                  [--vtu DIR] [--no-objective-update] [--load-fraction F] [--trace]\n"
     "                  [--geometry start|midpoint] [--passes P] [--cells NX NZ] [--verbose]\n"
-    "                  [--element-map straight|curved]";
+    "                  [--element-map straight|curved] [--anderson M] [--corrector-tolerance T]";
 
 struct Options {
   std::string which;
@@ -69,7 +70,6 @@ struct Options {
   int passes = 20;  // midpoint corrector passes (at most; they stop at the tolerance)
   ElementMap element_map = ElementMap::Curved;
   int nx = 0, nz = 0;  // --cells NX NZ: explicit mesh (overrides --elements)
-  bool couple_local_normal = false;  // --couple local: sigma_nn on the local face normal
   double corrector_tolerance = 1e-4;  // StepSettings::corrector_tolerance
   int corrector_acceleration = 3;     // StepSettings::corrector_acceleration
 };
@@ -110,12 +110,6 @@ Options parse(int argc, char** argv) {
     else if (arg == "--corrector-tolerance")
       o.corrector_tolerance = examples::parse_double(arg, value(), 0, 0.5);
 
-    else if (arg == "--couple") {
-      const std::string c = value();
-      if (c == "section") o.couple_local_normal = false;
-      else if (c == "local") o.couple_local_normal = true;
-      else detail::throw_invalid("--couple", c, "section or local");
-    }
     else if (arg == "--trace") o.trace = true;
     else if (arg == "--load-fraction") {
       const char* v = value();
@@ -342,15 +336,6 @@ Run point_load(const Options& o) {
   return run;
 }
 
-/// The loaded section's current frame, refreshed before every step: the follower traction of the
-/// end moment is linear in the height coordinate measured from the current centroid.
-struct SectionFrame {
-  Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
-  Eigen::Vector3d height_dir = Eigen::Vector3d::UnitZ();
-  Eigen::Vector3d normal = Eigen::Vector3d::UnitX();  // the section's outward normal
-  double second_moment = 0;                           // I of the current section [m^4]
-};
-
 /// Algebraic (Kasa) least-squares circle through points (u, v): minimises the sum of
 /// (u^2 + v^2 + D u + E v + F)^2; returns the radius.
 double fit_radius(const std::vector<Eigen::Vector2d>& p) {
@@ -382,43 +367,18 @@ Run end_moment(const Options& o) {
   const Eigen::MatrixX3d x0 = body.space().nodes;
   const double tol = 1e-9 * L;
   const std::vector<Index> end = nodes_on(x0, 0, L, tol), clamp = nodes_on(x0, 0, 0, tol);
-  // The load's frame is taken from the nodes that carry the face's geometry: with straight
-  // elements the vertices only (the face is the vertices' affine map, while the P2 mid-edge nodes
-  // move with the P2 field and drift off the straight faces), with curved elements all of them.
-  const bool curved = o.element_map == ElementMap::Curved;
-  std::vector<Index> end_vertices, end_top, end_bottom, end_front, end_back, axis;
-  for (Index a : end) {
-    if (!curved && a >= body.space().num_vertices()) continue;
-    end_vertices.push_back(a);
-    if (std::abs(x0(a, 2) - h) <= tol) end_top.push_back(a);
-    if (std::abs(x0(a, 2)) <= tol) end_bottom.push_back(a);
-    if (std::abs(x0(a, 1)) <= tol) end_front.push_back(a);
-    if (std::abs(x0(a, 1) - b) <= tol) end_back.push_back(a);
-  }
+  std::vector<Index> axis;
   for (Index a = 0; a < x0.rows(); ++a)
     if (std::abs(x0(a, 1) - b / 2) <= tol && std::abs(x0(a, 2) - h / 2) <= tol) axis.push_back(a);
   if (axis.size() < 3) throw Error("moment case: fewer than 3 nodes on the neutral axis");
 
-  // The frame belongs to the configuration the load is integrated on (x_n, or a midpoint).
-  SectionFrame frame;
-  body.set_follower_refresh([&](const FeSpace<P2P1>& space) {
-    frame.centroid = mean_position(space, end_vertices);
-    const Eigen::Vector3d height = mean_position(space, end_top) - mean_position(space, end_bottom);
-    const Eigen::Vector3d width = mean_position(space, end_back) - mean_position(space, end_front);
-    frame.height_dir = height.normalized();
-    frame.normal = width.cross(height).normalized();
-    frame.second_moment = width.norm() * std::pow(height.norm(), 3) / 12;
-  });
-  SurfaceLoad load;
-  load.tag = kBoxXMax;
-  load.follower = true;
-  // sigma_nn = -M zeta / I on the current face (top fibres compressed: the beam curls up, +z).
-  load.traction = [&](const Eigen::Vector3d& x, const Eigen::Vector3d& n) {
-    const double zeta = (x - frame.centroid).dot(frame.height_dir);
-    if (o.couple_local_normal) return Eigen::Vector3d(-moment * zeta / I * n);
-    return Eigen::Vector3d(-moment * zeta / frame.second_moment * frame.normal);
-  };
-  body.add_surface_load(load);
+  // The couple on the current end face (fem/loads.hpp): a normal traction linear about the
+  // face's area centroid, whose resultant is M about -y (top fibres compressed: the beam curls
+  // up, +z) and no force, rebuilt on every configuration the load is integrated on.
+  FollowerCouple couple;
+  couple.tag = kBoxXMax;
+  couple.moment = Eigen::Vector3d(0, -moment, 0);
+  body.add_follower_couple(couple);
 
   StepSettings step;
   step.inertia = false;
@@ -433,11 +393,9 @@ Run end_moment(const Options& o) {
     advance(body, step, lf, ipm, run, k, o.trace);
     if (o.trace) {
       const Eigen::Vector3d c = mean_position(body.space(), end);
-      const Eigen::Vector3d cv = mean_position(body.space(), end_vertices);
       const double th = lf * moment * L / EI;
-      std::printf("   end centroid (%.4f, %.4f, %.4f) arc (%.4f, %.4f) vertices only (%.4f, %.4f)\n",
-                  c[0] / L, c[1], (c[2] - h / 2) / L, std::sin(th) / th, (1 - std::cos(th)) / th,
-                  cv[0] / L, (cv[2] - h / 2) / L);
+      std::printf("   end centroid (%.4f, %.4f, %.4f) arc (%.4f, %.4f)\n", c[0] / L, c[1],
+                  (c[2] - h / 2) / L, std::sin(th) / th, (1 - std::cos(th)) / th);
     }
     if (k % std::max(1, run.steps / 20) == 0 || k == run.steps) out.write(body, k, lf);
   }

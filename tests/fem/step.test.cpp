@@ -3,8 +3,10 @@
 // path, the objectivity of the midpoint step (rigid rotation) and a bent beam against the arc.
 #include <doctest/doctest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
+#include <utility>
 #include <vector>
 
 #include <Eigen/Geometry>
@@ -246,56 +248,37 @@ struct ArcRun {
   double end_error = 0;           // loaded end's centroid from the exact arc's end, over L
   double worst_change = 0;        // largest last-pass change of du over the steps (Midpoint)
   int corrector_passes = 0;       // corrector passes solved over the steps
+  double curvature_spread = 0;    // max / min - 1 of the axis curvature away from the ends
 };
 
 // The paper's end-moment cantilever (L = 20 m, b = 0.2 m, h = 1 m, E = 5 GPa posed in MPa,
-// nu = 0, u_y fixed: planar) on 20 x 1 x 2 cells under a follower end couple ramped in K steps
-// to M = EI theta / L, which bends the elastica into an arc of angle theta. The couple is
-// sigma_nn = -M zeta / I_now along the section's normal (the end face's frame: centroid, height
-// and width directions, refreshed on the configuration the load is integrated on): its
-// resultant is the couple M and no force however the end face warps.
-ArcRun bend_to_arc(StepSettings step, double theta, int K, ElementMap map = ElementMap::Straight) {
+// nu = 0, u_y fixed: planar) on nx x 1 x 2 cells under a FollowerCouple ramped in K steps to
+// M = EI theta / L, which bends the elastica into an arc of angle theta: on the current end
+// face its resultant is the couple M and no force, however the face warps.
+ArcRun bend_to_arc(StepSettings step, double theta, int K, ElementMap map = ElementMap::Straight,
+                   int nx = 20) {
   const double L = 20, b = 0.2, h = 1, E = 5e3, I = b * h * h * h / 12;
   const double moment = E * I * theta / L;
   IncrementalSolver<P2P1, Elastic> body(
-      make_fe_space<P2P1>(box_mesh(Eigen::Vector3d(0, 0, 0), Eigen::Vector3d(L, b, h), 20, 1, 2)),
+      make_fe_space<P2P1>(box_mesh(Eigen::Vector3d(0, 0, 0), Eigen::Vector3d(L, b, h), nx, 1, 2)),
       Elastic(E, 0.0));
   body.space().element_map = map;
   add_clamp(body.dirichlet(), body.space(), 0, 0.0);
   fix_nodes(body.dirichlet(), body.space(), [](const Eigen::Vector3d&) { return true; },
             {false, true, false});
   const Eigen::MatrixX3d X = body.space().nodes;
-  std::vector<Index> end, top, bottom, front, back;
+  std::vector<Index> end;
+  std::vector<std::pair<double, Index>> axis;  // (X, node) on the mid-line, sorted
   for (Index a = 0; a < X.rows(); ++a) {
-    if (std::abs(X(a, 0) - L) > 1e-9) continue;
-    end.push_back(a);
-    if (std::abs(X(a, 2) - h) < 1e-9) top.push_back(a);
-    if (std::abs(X(a, 2)) < 1e-9) bottom.push_back(a);
-    if (std::abs(X(a, 1)) < 1e-9) front.push_back(a);
-    if (std::abs(X(a, 1) - b) < 1e-9) back.push_back(a);
+    if (std::abs(X(a, 0) - L) < 1e-9) end.push_back(a);
+    if (std::abs(X(a, 1) - b / 2) < 1e-9 && std::abs(X(a, 2) - h / 2) < 1e-9)
+      axis.emplace_back(X(a, 0), a);
   }
-  auto mean = [](const FeSpace<P2P1>& s, const std::vector<Index>& nodes) {
-    Eigen::Vector3d m = Eigen::Vector3d::Zero();
-    for (Index a : nodes) m += s.nodes.row(a).transpose();
-    return Eigen::Vector3d(m / static_cast<double>(nodes.size()));
-  };
-  Eigen::Vector3d centroid, height_dir, normal;
-  double second_moment = I;
-  body.set_follower_refresh([&](const FeSpace<P2P1>& s) {
-    centroid = mean(s, end);
-    const Eigen::Vector3d height = mean(s, top) - mean(s, bottom);
-    const Eigen::Vector3d width = mean(s, back) - mean(s, front);
-    height_dir = height.normalized();
-    normal = width.cross(height).normalized();
-    second_moment = width.norm() * std::pow(height.norm(), 3) / 12;
-  });
-  SurfaceLoad load;
-  load.tag = kBoxXMax;
-  load.follower = true;
-  load.traction = [&](const Eigen::Vector3d& x, const Eigen::Vector3d&) {
-    return Eigen::Vector3d(-moment * (x - centroid).dot(height_dir) / second_moment * normal);
-  };
-  body.add_surface_load(load);
+  std::sort(axis.begin(), axis.end());
+  FollowerCouple couple;
+  couple.tag = kBoxXMax;
+  couple.moment = Eigen::Vector3d(0, -moment, 0);  // top fibres compressed: curls up, +z
+  body.add_follower_couple(couple);
   step.inertia = false;
   ArcRun run;
   for (int k = 1; k <= K; ++k) {
@@ -305,9 +288,32 @@ ArcRun bend_to_arc(StepSettings step, double theta, int K, ElementMap map = Elem
     run.worst_change = std::max(run.worst_change, r.corrector_change);
     run.corrector_passes += r.corrector_passes;
   }
+  auto mean = [](const FeSpace<P2P1>& s, const std::vector<Index>& nodes) {
+    Eigen::Vector3d m = Eigen::Vector3d::Zero();
+    for (Index a : nodes) m += s.nodes.row(a).transpose();
+    return Eigen::Vector3d(m / static_cast<double>(nodes.size()));
+  };
   const double R = L / theta;
   const Eigen::Vector3d exact(R * std::sin(theta), b / 2, h / 2 + R * (1 - std::cos(theta)));
   run.end_error = (mean(body.space(), end) - exact).norm() / L;
+  // Curvature of the circle through three mid-line vertices 1 m (= h) apart (closer ones turn
+  // rounding into curvature), clear of the end zones (2 h plus the stencil) at either end.
+  const double cell = L / nx;
+  const std::size_t half = 2 * static_cast<std::size_t>(std::lround(std::max(1.0, cell) / cell));
+  double lo = 1e300, hi = 0;
+  for (std::size_t i = half; i + half < axis.size(); i += 2) {
+    if (axis[i].first < 2 * h + half * cell / 2 - 1e-9 ||
+        axis[i].first > L - 2 * h - half * cell / 2 + 1e-9)
+      continue;
+    const Eigen::Vector3d p0 = body.space().nodes.row(axis[i - half].second);
+    const Eigen::Vector3d p1 = body.space().nodes.row(axis[i].second);
+    const Eigen::Vector3d p2 = body.space().nodes.row(axis[i + half].second);
+    const double kappa =
+        2 * (p1 - p0).cross(p2 - p0).norm() / ((p1 - p0).norm() * (p2 - p1).norm() * (p2 - p0).norm());
+    lo = std::min(lo, kappa);
+    hi = std::max(hi, kappa);
+  }
+  run.curvature_spread = hi / lo - 1;
   return run;
 }
 
@@ -326,33 +332,110 @@ double arc_end_error(StepGeometry geometry, double theta, int K,
 
 }  // namespace
 
+TEST_CASE("A follower couple is a pure couple on warped faces, and -M zeta / I on a flat one") {
+  // A 1 x 0.4 x 0.6 m box (2 x 2 x 3 cells); the couple acts on its x = 1 face.
+  const double b = 0.4, h = 0.6, M = 2.0;
+  FeSpace<P2P1> space = make_fe_space<P2P1>(
+      box_mesh(Eigen::Vector3d(0, 0, 0), Eigen::Vector3d(1, b, h), 2, 2, 3));
+  FollowerCouple couple;
+  couple.tag = kBoxXMax;
+  couple.moment = Eigen::Vector3d(0, -M, 0);
+  // Flat rectangular face: the traction is the beam formula sigma_xx = -M (z - h/2) / I, I =
+  // b h^3 / 12, on the vertices' straight faces (quadrature exact: degree 4 >= 2 + 1).
+  SurfaceLoad beam;
+  beam.tag = kBoxXMax;
+  beam.traction = [&](const Eigen::Vector3d& x, const Eigen::Vector3d&) {
+    return Eigen::Vector3d(-M * (x[2] - h / 2) / (b * h * h * h / 12), 0, 0);
+  };
+  const Vector flat = assemble_follower_couple(space, couple);
+  CHECK((flat - assemble_surface_load(space, beam)).cwiseAbs().maxCoeff() <=
+        1e-12 * flat.cwiseAbs().maxCoeff());
+  // Warped, sheared and thinned by a smooth quadratic map, curved elements (the map is exact
+  // for them): the couple still has no resultant force and exactly the moment's in-plane part.
+  space.element_map = ElementMap::Curved;
+  for (Index a = 0; a < space.num_nodes(); ++a) {
+    const Eigen::Vector3d x = space.nodes.row(a).transpose();
+    space.nodes.row(a) << x[0] + 0.1 * x[1] * x[1] - 0.05 * x[2] + 0.03 * x[1] * x[2],
+        0.9 * x[1] + 0.02 * x[0] * x[2], 0.95 * x[2] + 0.1 * x[0] * x[0];
+  }
+  // A moment in the warped faces' plane plus 0.3% along their normal, which is dropped.
+  const FaceSection section = face_section(space, kBoxXMax);
+  const Eigen::Vector3d in_plane =
+      -M * section.normal.cross(Eigen::Vector3d(0.1, 0.2, 1)).normalized();
+  couple.moment = in_plane + 0.003 * M * section.normal;
+  const Vector f = assemble_follower_couple(space, couple);
+  Eigen::Vector3d force = Eigen::Vector3d::Zero(), moment = Eigen::Vector3d::Zero();
+  for (Index a = 0; a < space.num_nodes(); ++a) {
+    force += f.segment<3>(3 * a);
+    moment += space.nodes.row(a).transpose().cross(f.segment<3>(3 * a));
+  }
+  // Rounding: the nodal forces are ~M / (I / h) ~ 100 N; sums of ~100 of them.
+  CHECK(force.norm() <= 1e-12 * M);
+  CHECK((moment - in_plane).norm() <= 1e-12 * M);
+  // A torque along the face normal cannot be made by a normal traction; a tag without faces.
+  couple.moment = Eigen::Vector3d(M, 0, 0);
+  CHECK_THROWS_WITH_AS(assemble_follower_couple(space, couple),
+                       doctest::Contains("FollowerCouple.moment"), Error);
+  couple.tag = 99;
+  CHECK_THROWS_WITH_AS(assemble_follower_couple(space, couple),
+                       doctest::Contains("no boundary face carries this tag"), Error);
+}
+
+TEST_CASE("A full circle under a follower couple converges to the continuum's pure bending") {
+  // The issue's circle (M = 2 pi EI / L) on 20 and 40 x 1 x 2 curved cells, K = 40, corrector
+  // passes converged (Anderson over 3, tolerance 1e-4). The reference is the exact pure-bending
+  // state of this continuum (tools/curved_beam_bending.py: nu = 0, sigma = E ln(lambda) with
+  // the radial stress of a curved bar): the end overshoots the clamp by 0.02452 L; the
+  // elastica's 0 needs an inextensible line of constant EI. Measured: gap 0.02774 L (20 cells)
+  // and 0.02578 L (40): the error to the continuum, 0.0032 and 0.0013 L, falls with the cell
+  // length; the curvature away from the ends is uniform to 6.0e-4 and 5.4e-4 (a couple with a
+  // net force, from the nodes' mean instead of the area centroid, bent the beam by 0.8% more at
+  // mid-span than near its ends). Bounds: 1.4x the measured errors, spread 1e-3.
+  StepSettings step = with_geometry(StepGeometry::Midpoint, 20);
+  step.corrector_acceleration = 3;
+  const double continuum = 0.02452;
+  const ArcRun coarse = bend_to_arc(step, 2 * M_PI, 40, ElementMap::Curved, 20);
+  const ArcRun fine = bend_to_arc(step, 2 * M_PI, 40, ElementMap::Curved, 40);
+  MESSAGE("full circle, K = 40: gap " << coarse.end_error << " L (20 cells), " << fine.end_error
+          << " L (40); curvature spread " << coarse.curvature_spread << ", "
+          << fine.curvature_spread << "; passes " << coarse.corrector_passes << ", "
+          << fine.corrector_passes);
+  CHECK(coarse.worst_change <= step.corrector_tolerance);
+  CHECK(fine.worst_change <= step.corrector_tolerance);
+  CHECK(std::abs(coarse.end_error - continuum) <= 0.0045);
+  CHECK(std::abs(fine.end_error - continuum) <= 0.0018);
+  CHECK(std::abs(fine.end_error - continuum) < std::abs(coarse.end_error - continuum));
+  CHECK(coarse.curvature_spread <= 1e-3);
+  CHECK(fine.curvature_spread <= 1e-3);
+}
+
 TEST_CASE("End-moment cantilever bent to a quarter circle follows the arc (midpoint geometry)") {
   // theta = pi/2 in 10 or 20 steps (0.16 or 0.08 rad per step at the end), one corrector pass,
-  // straight elements. Measured: midpoint 0.00443 L (K = 10) and 0.00422 L (K = 20): the step
+  // straight elements. Measured: midpoint 0.00284 L (K = 10) and 0.00242 L (K = 20): the step
   // error is gone, what is left is the straight-sided mesh (and the continuum's own 0.0011 L
-  // off the elastica here: tools/curved_beam_bending.py); start 0.0486 L at K = 10 (the
+  // off the elastica here: tools/curved_beam_bending.py); start 0.0491 L at K = 10 (the
   // spurious stretch of every step, first order in the step). Bounds: 1.25x the measured
-  // midpoint errors; the start error at least 5x the midpoint's (measured 11x).
+  // midpoint errors; the start error at least 5x the midpoint's (measured 17x).
   const double theta = M_PI / 2;
   const double mid_10 = arc_end_error(StepGeometry::Midpoint, theta, 10);
   const double mid_20 = arc_end_error(StepGeometry::Midpoint, theta, 20);
   const double start_10 = arc_end_error(StepGeometry::Start, theta, 10);
   MESSAGE("quarter circle, end error / L: midpoint " << mid_10 << " (K = 10), " << mid_20
           << " (K = 20); start " << start_10 << " (K = 10)");
-  CHECK(mid_10 <= 0.0056);
-  CHECK(mid_20 <= 0.0053);
+  CHECK(mid_10 <= 0.0036);
+  CHECK(mid_20 <= 0.0031);
   CHECK(std::abs(mid_10 - mid_20) <= 0.001);
   CHECK(start_10 >= 5 * mid_10);
 }
 
-TEST_CASE("Curved elements follow the arc far closer than straight ones (end moment)") {
+TEST_CASE("Curved elements follow the arc closer than straight ones (end moment)") {
   // The same beam and mesh (20 x 1 x 2 cells), midpoint geometry, one pass. Straight elements
   // drop each step the curvature the P2 field gave them (first order in the cell length);
-  // curved ones keep it. Measured (MESSAGE): quarter circle K = 10: straight 0.00443 L, curved
-  // 0.00205 L; half circle K = 20: straight 0.0414 L, curved 0.0103 L (the continuum itself is
-  // 0.0011 L and 0.0068 L off the elastica there: tools/curved_beam_bending.py). Bounds: 1.5x
-  // the curved errors; curved at most 0.6 (quarter) / 0.35 (half circle) of straight (measured
-  // 0.46 and 0.25).
+  // curved ones keep it. Measured (MESSAGE): quarter circle K = 10: straight 0.00284 L, curved
+  // 0.00203 L; half circle K = 20: straight 0.0152 L, curved 0.00936 L (the continuum itself is
+  // 0.0011 L and 0.0068 L off the elastica there: tools/curved_beam_bending.py). Bounds: 1.25x
+  // the curved errors; curved at most 0.85 (quarter) / 0.75 (half circle) of straight (measured
+  // 0.72 and 0.62).
   const double quarter_straight = arc_end_error(StepGeometry::Midpoint, M_PI / 2, 10);
   const double quarter_curved =
       arc_end_error(StepGeometry::Midpoint, M_PI / 2, 10, ElementMap::Curved);
@@ -361,30 +444,31 @@ TEST_CASE("Curved elements follow the arc far closer than straight ones (end mom
   MESSAGE("end error / L: quarter circle straight " << quarter_straight << ", curved "
           << quarter_curved << "; half circle straight " << half_straight << ", curved "
           << half_curved);
-  CHECK(quarter_curved <= 0.0031);
-  CHECK(quarter_curved <= 0.6 * quarter_straight);
-  CHECK(half_curved <= 0.0155);
-  CHECK(half_curved <= 0.35 * half_straight);
+  CHECK(quarter_curved <= 0.0025);
+  CHECK(quarter_curved <= 0.85 * quarter_straight);
+  CHECK(half_curved <= 0.0117);
+  CHECK(half_curved <= 0.75 * half_straight);
 }
 
-TEST_CASE("Accelerated corrector passes reach the midpoint fixed point where plain ones stall") {
-  // Full circle on 20 x 1 x 2 curved cells in K = 10 steps (36 degrees each at the end), at most
-  // 20 passes per step, stopping at a change of 1e-4. The pass map turns sigma_n by du's half
-  // rotation and the stress that turns is the bending stress, so late in the load plain passes
-  // stall. Measured: plain 138 passes, worst last change 5.3e-4 (not converged); Anderson over
-  // 3 passes 107 passes, 7.5e-5 (every step converged).
+TEST_CASE("Accelerated corrector passes reach the same midpoint fixed point in fewer passes") {
+  // Full circle on 20 x 1 x 2 curved cells in K = 5 steps (72 degrees each at the end), at most
+  // 20 passes per step, stopping at a change of 1e-4. Measured (the example, --steps 5
+  // --anderson 0|3): plain 65 passes, worst last change 9.0e-5; Anderson over 3 passes 50
+  // passes, 7.7e-5; tip gaps 0.03244 and 0.03249 L. Bounds: both converged, at most 0.9x the
+  // plain passes, gaps within 5e-4 L (what a 1e-4 change per step allows).
   StepSettings plain = with_geometry(StepGeometry::Midpoint, 20);
   plain.corrector_acceleration = 0;
   StepSettings accelerated = with_geometry(StepGeometry::Midpoint, 20);
   accelerated.corrector_acceleration = 3;
-  const ArcRun p = bend_to_arc(plain, 2 * M_PI, 10, ElementMap::Curved);
-  const ArcRun a = bend_to_arc(accelerated, 2 * M_PI, 10, ElementMap::Curved);
-  MESSAGE("full circle, K = 10: plain passes " << p.corrector_passes << ", worst last change "
+  const ArcRun p = bend_to_arc(plain, 2 * M_PI, 5, ElementMap::Curved);
+  const ArcRun a = bend_to_arc(accelerated, 2 * M_PI, 5, ElementMap::Curved);
+  MESSAGE("full circle, K = 5: plain passes " << p.corrector_passes << ", worst last change "
           << p.worst_change << ", tip gap " << p.end_error << " L; accelerated "
           << a.corrector_passes << ", " << a.worst_change << ", " << a.end_error << " L");
   CHECK(a.worst_change <= accelerated.corrector_tolerance);
-  CHECK(p.worst_change > 2 * accelerated.corrector_tolerance);
-  CHECK(a.corrector_passes < p.corrector_passes);
+  CHECK(p.worst_change <= plain.corrector_tolerance);
+  CHECK(a.corrector_passes <= 0.9 * p.corrector_passes);
+  CHECK(std::abs(a.end_error - p.end_error) <= 5e-4);
 }
 
 namespace {

@@ -105,6 +105,12 @@ class IncrementalSolver {
       dead_ = dead_.size() ? Vector(dead_ + f) : f;
     }
   }
+  /// Adds a follower couple (fem/loads.hpp): its traction is rebuilt on every configuration the
+  /// loads are integrated on (x_n, or a Midpoint step's x_n + du/2), scaled by the load factor.
+  void add_follower_couple(const FollowerCouple& couple) {
+    assemble_follower_couple(space_, couple);  // validates tag and moment now, not mid-run
+    couples_.push_back(couple);
+  }
   /// Toggles the objective (Hughes-Winget) stress rotation.
   void set_objective_stress_update(bool on) { objective_ = on; }
 
@@ -238,6 +244,7 @@ class IncrementalSolver {
     if (dead_.size()) f += load_factor * dead_;
     if (!followers_.empty() && follower_refresh_) follower_refresh_(geometry);
     for (const SurfaceLoad& l : followers_) f += load_factor * assemble_surface_load(geometry, l);
+    for (const FollowerCouple& c : couples_) f += load_factor * assemble_follower_couple(geometry, c);
     return f;
   }
 
@@ -362,6 +369,7 @@ class IncrementalSolver {
   Eigen::Vector3d body_force_;
   Vector dead_;
   std::vector<SurfaceLoad> followers_;
+  std::vector<FollowerCouple> couples_;
   std::function<void(const FeSpace<Order>&)> follower_refresh_;
   bool objective_ = true;
   Solution last_solution_;
