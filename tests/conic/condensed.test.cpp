@@ -12,10 +12,14 @@
 
 #include "coneflow/conic/interior_point.hpp"
 #include "coneflow/linalg/simplicial.hpp"
+#include "coneflow/linalg/supernodal.hpp"
 #include "support/failing_backend.hpp"
 #include "support/random_conic.hpp"
 #ifdef CONEFLOW_HAVE_CHOLMOD
 #include "coneflow/backends/cholmod.hpp"
+#endif
+#ifdef _OPENMP
+#include <omp.h>
 #endif
 
 namespace {
@@ -203,4 +207,50 @@ TEST_CASE("Automatic leaves a failing condensed path for the generic one mid-sol
   const Solution forced = coneflow::solve<FailingBackend>(problem, condensed);
   CHECK(forced.info.status == Status::NumericalError);
   CHECK(forced.info.kkt_fallbacks == 0);
+}
+
+TEST_CASE("Settings.triangular_solve forces the backend's serial or parallel solve, and Info says so") {
+  const ConicProblem problem = coneflow::test::random_block_problem(12, {});
+  Settings serial, parallel, automatic;
+  serial.kkt_method = parallel.kkt_method = automatic.kkt_method = KktMethod::Condensed;
+  serial.triangular_solve = coneflow::TriangularSolve::Serial;
+  parallel.triangular_solve = coneflow::TriangularSolve::Parallel;
+  const Solution s = coneflow::solve<coneflow::backend::Supernodal>(problem, serial);
+  const Solution p = coneflow::solve<coneflow::backend::Supernodal>(problem, parallel);
+  const Solution a = coneflow::solve<coneflow::backend::Supernodal>(problem, automatic);
+  INFO("serial: ", s.info.brief_report());
+  INFO("parallel: ", p.info.brief_report());
+  INFO("automatic: ", a.info.brief_report());
+  REQUIRE(s.info.status == Status::Solved);
+  CHECK(s.info.triangular_solve == "serial (set)");
+  CHECK(p.info.triangular_solve == "parallel (set)");
+  // Automatic: with several threads the trial (3 + 3 solves) ends within the start and the first
+  // iteration (>= 4 solves each), so the kept mode is a timed one.
+  int threads = 1;
+#ifdef _OPENMP
+  threads = omp_get_max_threads();
+#endif
+  REQUIRE(a.info.kkt_solves + a.info.refinement_sweeps >= 6);
+  if (threads > 1)
+    CHECK((a.info.triangular_solve == "serial (timed)" ||
+           a.info.triangular_solve == "parallel (timed)"));
+  else
+    CHECK(a.info.triangular_solve == "serial (one thread)");
+  // The two modes compute the same triangular solves up to the rounding of the split kernels,
+  // so the iterates agree to round-off: same status, and the optimum within the stopping slack
+  // of check_same_optimum (gap 1e-8 on the objective, 1e-6 on x).
+  for (const Solution* other : {&p, &a}) {
+    CHECK(other->info.status == s.info.status);
+    CHECK(std::abs(other->info.primal_objective - s.info.primal_objective) /
+              std::max(1.0, std::abs(s.info.primal_objective)) <=
+          1e-8);
+    CHECK(relative_difference(other->x, s.x) <= 1e-6);
+    CHECK(std::abs(other->info.iterations - s.info.iterations) <= 2);
+  }
+  // A backend without a parallel solve says so, whatever the setting.
+  const Solution q = coneflow::solve<coneflow::backend::Simplicial>(problem, parallel);
+  CHECK(q.info.triangular_solve == "serial (backend has no parallel solve)");
+  Settings generic;
+  generic.kkt_method = KktMethod::Generic;
+  CHECK(coneflow::solve(problem, generic).info.triangular_solve.empty());
 }

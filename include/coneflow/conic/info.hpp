@@ -39,6 +39,11 @@ struct Info {
   int kkt_fallbacks = 0;
   int kkt_fallback_iteration = -1;  ///< iteration at which it switched (-1: none; 0: the start)
   std::string kkt_method;        ///< "generic", "condensed/<backend>" or "condensed/<b> -> generic"
+  /// The condensed path's triangular-solve mode (Settings::triangular_solve): "serial (set)",
+  /// "parallel (set)", "serial (timed)" / "parallel (timed)" (Automatic: the faster of the
+  /// trial solves was kept), "serial (one thread)", "trial unfinished" (fewer than 6 solves),
+  /// "serial (backend has no parallel solve)", or "" on the generic path.
+  std::string triangular_solve;
 
   /// One line: status, iterations, objective, residuals, gap and the time split.
   std::string brief_report() const {
@@ -46,10 +51,11 @@ struct Info {
     std::snprintf(line, sizeof line,
                   "%s in %d iterations: objective %.10g, primal residual %.2e, dual residual "
                   "%.2e, gap %.2e; %.3f s (setup %.3f, assemble %.3f, factor %.3f, solve %.3f) "
-                  "[%s]",
+                  "[%s%s%s]",
                   to_string(status).c_str(), iterations, primal_objective, primal_residual,
                   dual_residual, gap, solve_time_s, setup_time_s, assemble_time_s, factor_time_s,
-                  kkt_solve_time_s, kkt_method.c_str());
+                  kkt_solve_time_s, kkt_method.c_str(), triangular_solve.empty() ? "" : ", ",
+                  triangular_solve.c_str());
     return line;
   }
 };

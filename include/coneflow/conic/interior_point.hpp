@@ -192,6 +192,7 @@ class InteriorPointSolver {
       detail::CondensedKkt<Backend>::check_structure(P_, A_, cones_spec_, problem.blocks);
       condensed_ = std::make_unique<detail::CondensedKkt<Backend>>();
       condensed_->setup(Ps_, As_, cones_, problem.blocks);
+      condensed_->set_triangular_solve(settings_.triangular_solve);
       // Automatic may leave the condensed path mid-solve (switch_to_generic); Condensed may not.
       may_fall_back_ = settings_.kkt_method == KktMethod::Automatic;
     } else {
@@ -829,6 +830,7 @@ class InteriorPointSolver {
     info.kkt_fallbacks = kkt_fallbacks_;
     info.kkt_fallback_iteration = fallback_iteration_;
     info.kkt_method = kkt_method_name();
+    info.triangular_solve = condensed_ ? condensed_->triangular_solve_report() : std::string();
     // After a fall-back both paths have run: their times add up.
     info.assemble_time_s = condensed_ ? condensed_->assemble_seconds() : 0.0;
     info.factor_time_s = (condensed_ ? condensed_->factor_seconds() : 0.0) + generic_factor_s_;

@@ -4,12 +4,14 @@
 
 #include <Eigen/Cholesky>
 #include <algorithm>
+#include <string>
 #include <type_traits>
 #include <utility>
 #include <vector>
 
 #include "coneflow/conic/cone_product.hpp"
 #include "coneflow/conic/problem.hpp"
+#include "coneflow/conic/settings.hpp"
 #include "coneflow/core/error.hpp"
 #include "coneflow/core/timer.hpp"
 #include "coneflow/core/types.hpp"
@@ -607,8 +609,39 @@ class CondensedKkt {
   }
 
   /// Whether the backend's parallel triangular solve is in use (chosen by timing, see
-  /// backend_solve); false for a backend without one.
+  /// backend_solve, or set); false for a backend without one.
   bool parallel_solve() const { return parallel_solve_ == 1; }
+
+  /// Fixes the triangular-solve mode (Serial, Parallel) or leaves it to the timed trial
+  /// (Automatic, the default). Call after setup(); no effect on a backend without a parallel solve.
+  void set_triangular_solve(TriangularSolve mode) {
+    mode_ = mode;
+    if (mode == TriangularSolve::Automatic) {
+      parallel_solve_ = -1;
+      trial_solves_ = 0;
+      trial_s_[0] = trial_s_[1] = 0;
+      return;
+    }
+    parallel_solve_ = mode == TriangularSolve::Parallel ? 1 : 0;
+    if constexpr (has_parallel_solve<Backend>::value)
+      backend_.set_parallel_solve(parallel_solve_ == 1);
+  }
+
+  /// What backend_solve ran, for Info::triangular_solve (values listed there).
+  std::string triangular_solve_report() const {
+    if constexpr (!has_parallel_solve<Backend>::value) {
+      return "serial (backend has no parallel solve)";
+    } else {
+      if (mode_ != TriangularSolve::Automatic)
+        return parallel_solve_ == 1 ? "parallel (set)" : "serial (set)";
+      if (parallel_solve_ >= 0) return parallel_solve_ == 1 ? "parallel (timed)" : "serial (timed)";
+      int threads = 1;
+#ifdef _OPENMP
+      threads = omp_get_max_threads();
+#endif
+      return threads > 1 ? "trial unfinished" : "serial (one thread)";
+    }
+  }
 
   double assemble_seconds() const { return assemble_s_; }
   double factor_seconds() const { return factor_s_; }
@@ -730,6 +763,7 @@ class CondensedKkt {
   double assemble_s_ = 0, factor_s_ = 0, solve_s_ = 0;
   static constexpr int kTrialSolves = 3;  // timed solves per mode before choosing
   int parallel_solve_ = -1;               // -1: not chosen yet, 0: serial, 1: parallel
+  TriangularSolve mode_ = TriangularSolve::Automatic;
   int trial_solves_ = 0;
   double trial_s_[2] = {0, 0};
 };

@@ -16,6 +16,14 @@ enum class KktMethod {
   Condensed   ///< per-block condensation onto an SPD Schur complement factored by a LinearBackend
 };
 
+/// How the condensed path's backend runs its triangular solves (backends with a parallel solve,
+/// e.g. backend::Supernodal::set_parallel_solve; others always solve serially).
+enum class TriangularSolve {
+  Automatic,  ///< time 3 serial and 3 parallel solves of the first factor, keep the faster
+  Serial,     ///< always serial
+  Parallel    ///< always the subtree-parallel solve (serial on one thread)
+};
+
 /// Settings of the interior-point method. Tolerances are relative to the problem's data norms
 /// after equilibration, as in Clarabel.
 struct Settings {
@@ -56,6 +64,8 @@ struct Settings {
   double iterative_refinement_stop_ratio = 5.0;        ///< stop when a sweep gains less than this
 
   KktMethod kkt_method = KktMethod::Automatic;  ///< Newton-system solver
+  /// Triangular solves of the condensed path's backend; Info::triangular_solve says what ran.
+  TriangularSolve triangular_solve = TriangularSolve::Automatic;
 
   /// Throws Error naming the first field outside its allowed range.
   void validate() const {
