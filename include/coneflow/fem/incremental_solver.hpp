@@ -5,7 +5,6 @@
 
 #include <array>
 #include <cmath>
-#include <functional>
 #include <utility>
 #include <vector>
 
@@ -113,14 +112,6 @@ class IncrementalSolver {
   }
   /// Toggles the objective (Hughes-Winget) stress rotation.
   void set_objective_stress_update(bool on) { objective_ = on; }
-
-  /// Called with the configuration on which the follower loads are about to be integrated
-  /// (x_n, or a midpoint x_n + du/2 in a Midpoint step), before their traction functions run:
-  /// a traction defined relative to a moving frame (an end moment about the current section
-  /// centroid) refreshes that frame here, so the load it gives belongs to that configuration.
-  void set_follower_refresh(std::function<void(const FeSpace<Order>&)> refresh) {
-    follower_refresh_ = std::move(refresh);
-  }
 
   /// External nodal forces of the coming step on the current geometry [N]: body force +
   /// load_factor * surface loads.
@@ -242,7 +233,6 @@ class IncrementalSolver {
     Vector f = body_force_.isZero() ? Vector(Vector::Zero(geometry.num_dofs()))
                                     : assemble_body_force(geometry, body_force_);
     if (dead_.size()) f += load_factor * dead_;
-    if (!followers_.empty() && follower_refresh_) follower_refresh_(geometry);
     for (const SurfaceLoad& l : followers_) f += load_factor * assemble_surface_load(geometry, l);
     for (const FollowerCouple& c : couples_) f += load_factor * assemble_follower_couple(geometry, c);
     return f;
@@ -370,7 +360,6 @@ class IncrementalSolver {
   Vector dead_;
   std::vector<SurfaceLoad> followers_;
   std::vector<FollowerCouple> couples_;
-  std::function<void(const FeSpace<Order>&)> follower_refresh_;
   bool objective_ = true;
   Solution last_solution_;
   StepLayout last_layout_;
