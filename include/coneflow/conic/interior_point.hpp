@@ -517,22 +517,11 @@ class InteriorPointSolver {
       double err = kkt_residual(bx, bz, x, z, ref_ex_, ref_ez_);
       const double err0 = err;
       const long sweeps0 = refinement_sweeps_;
-      for (int it = 0; it < settings_.iterative_refinement_max_iter; ++it) {
-        if (!std::isfinite(err) || err <= tol) break;
-        raw_solve(ref_ex_, ref_ez_, ref_cx_, ref_cz_);
-        ++refinement_sweeps_;
+      err = refinement_sweeps(x, z, err, tol, [&] {
         ref_x_ = x + ref_cx_;
         ref_z_ = z + ref_cz_;
-        const double next = kkt_residual(bx, bz, ref_x_, ref_z_, ref_ex2_, ref_ez2_);
-        if (!(next < err)) break;  // the sweep made it worse: keep the previous solution
-        x.swap(ref_x_);
-        z.swap(ref_z_);
-        ref_ex_.swap(ref_ex2_);
-        ref_ez_.swap(ref_ez2_);
-        const bool stalled = next * settings_.iterative_refinement_stop_ratio > err;
-        err = next;
-        if (stalled) break;
-      }
+        return kkt_residual(bx, bz, ref_x_, ref_z_, ref_ex2_, ref_ez2_);
+      }, [] {});
       if (settings_.verbose)
         std::printf("    kkt solve: |rhs| %.2e, |residual| %.2e -> %.2e in %ld sweeps\n", norm_b,
                     err0, err, refinement_sweeps_ - sweeps0);
@@ -543,6 +532,34 @@ class InteriorPointSolver {
       }
     }
     return x.allFinite() && z.allFinite();
+  }
+
+  // The refinement loop of kkt_solve and embedded_solve (D19). Starts from (x, z) with residual
+  // (ref_ex_, ref_ez_) of size err; each sweep solves for the correction (ref_cx_, ref_cz_),
+  // `candidate` forms the corrected iterate in (ref_x_, ref_z_) with its residual in
+  // (ref_ex2_, ref_ez2_) and returns its size. A candidate is taken (swapped in, `accept` run for
+  // the caller's scalars) only if it is better; the loop ends at the tolerance, after a worse
+  // sweep, or once a sweep cut the residual by less than iterative_refinement_stop_ratio.
+  // Returns the final residual size.
+  template <class Candidate, class Accept>
+  double refinement_sweeps(Vector& x, Vector& z, double err, double tol, Candidate&& candidate,
+                           Accept&& accept) {
+    for (int it = 0; it < settings_.iterative_refinement_max_iter; ++it) {
+      if (!std::isfinite(err) || err <= tol) break;
+      raw_solve(ref_ex_, ref_ez_, ref_cx_, ref_cz_);
+      ++refinement_sweeps_;
+      const double next = candidate();
+      if (!(next < err)) break;  // the sweep made it worse: keep the previous solution
+      x.swap(ref_x_);
+      z.swap(ref_z_);
+      accept();
+      ref_ex_.swap(ref_ex2_);
+      ref_ez_.swap(ref_ez2_);
+      const bool stalled = next * settings_.iterative_refinement_stop_ratio > err;
+      err = next;
+      if (stalled) break;
+    }
+    return err;
   }
 
   // The Newton system of the embedding with ds, dkappa eliminated (K = [P A'; A -H], unregularised):
@@ -575,28 +592,18 @@ class InteriorPointSolver {
       double err = embedded_residual(bx, bz, rhs_tau, q2, dx, dz, dtau, ref_ex_, ref_ez_, et);
       const double err0 = err;
       const long sweeps0 = refinement_sweeps_;
-      for (int it = 0; it < settings_.iterative_refinement_max_iter; ++it) {
-        if (!std::isfinite(err) || err <= tol) break;
-        raw_solve(ref_ex_, ref_ez_, ref_cx_, ref_cz_);
-        ++refinement_sweeps_;
+      double next_tau = 0, next_et = 0;
+      err = refinement_sweeps(dx, dz, err, tol, [&] {
         const double ctau = (et - q2.dot(ref_cx_) - bs_.dot(ref_cz_)) / tau_row_.denom_factor;
         ref_x_ = dx + ref_cx_ + ctau * x2;
         ref_z_ = dz + ref_cz_ + ctau * z2;
-        const double next_tau = dtau + ctau;
-        double next_et = 0;
-        const double next = embedded_residual(bx, bz, rhs_tau, q2, ref_x_, ref_z_, next_tau,
-                                              ref_ex2_, ref_ez2_, next_et);
-        if (!(next < err)) break;  // the sweep made it worse: keep the previous direction
-        dx.swap(ref_x_);
-        dz.swap(ref_z_);
+        next_tau = dtau + ctau;
+        return embedded_residual(bx, bz, rhs_tau, q2, ref_x_, ref_z_, next_tau, ref_ex2_,
+                                 ref_ez2_, next_et);
+      }, [&] {
         dtau = next_tau;
         et = next_et;
-        ref_ex_.swap(ref_ex2_);
-        ref_ez_.swap(ref_ez2_);
-        const bool stalled = next * settings_.iterative_refinement_stop_ratio > err;
-        err = next;
-        if (stalled) break;
-      }
+      });
       if (settings_.verbose)
         std::printf("    direction: |rhs| %.2e, |residual| %.2e -> %.2e in %ld sweeps\n", norm_b,
                     err0, err, refinement_sweeps_ - sweeps0);
