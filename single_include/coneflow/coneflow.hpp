@@ -1,7 +1,7 @@
 // coneflow 0.1.0: single-header distribution.
 //
 // GENERATED FILE, DO NOT EDIT. Made by tools/amalgamate.py from include/coneflow/
-// coneflow.hpp and the 65 headers it reaches; edit those and rerun the script.
+// coneflow.hpp and the 66 headers it reaches; edit those and rerun the script.
 // Needs Eigen 3.4 (and CGAL 5.5 for the mesh/pfem parts) on the include path.
 // The opt-in backends (coneflow/backends/*.hpp) are not part of it.
 #pragma once
@@ -1489,6 +1489,101 @@ using Default = Supernodal;
 }  // namespace backend
 }  // namespace coneflow
 // ---- end coneflow/linalg/default_backend.hpp ----
+// ---- begin coneflow/linalg/page_buffer.hpp ----
+/// @file
+/// One zero-initialised buffer of doubles for many small dense matrices, on transparent huge
+/// pages where the system offers them.
+
+#include <cstddef>
+#include <cstdlib>
+#include <new>
+
+#if defined(__linux__)
+#include <sys/mman.h>
+#endif
+
+namespace coneflow {
+namespace detail {
+
+/// A zero-initialised array of `size` doubles (move-only). Why: the first write to a fresh 4 KiB
+/// page costs a page fault (about 7-12 us on the virtual machines measured, docs/performance.md),
+/// more than the arithmetic done on it during setup; one buffer for all of a solver's small
+/// per-block matrices, advised for 2 MiB transparent huge pages on Linux (MADV_HUGEPAGE; the
+/// kernel's "madvise" mode honours it), takes a few hundred faults instead of thousands and
+/// replaces thousands of heap allocations by one. Elsewhere, or when the advice is refused, it
+/// is ordinary zeroed memory.
+class PageBuffer {
+ public:
+  PageBuffer() = default;
+  explicit PageBuffer(std::size_t size) { allocate(size); }
+  PageBuffer(const PageBuffer&) = delete;
+  PageBuffer& operator=(const PageBuffer&) = delete;
+  PageBuffer(PageBuffer&& o) noexcept : data_(o.data_), bytes_(o.bytes_), mapped_(o.mapped_) {
+    o.data_ = nullptr;
+    o.bytes_ = 0;
+  }
+  PageBuffer& operator=(PageBuffer&& o) noexcept {
+    if (this != &o) {
+      release();
+      data_ = o.data_;
+      bytes_ = o.bytes_;
+      mapped_ = o.mapped_;
+      o.data_ = nullptr;
+      o.bytes_ = 0;
+    }
+    return *this;
+  }
+  ~PageBuffer() { release(); }
+
+  /// Replaces the contents by `size` zeros (previous pointers become invalid).
+  void allocate(std::size_t size) {
+    release();
+    if (size == 0) return;
+    bytes_ = size * sizeof(double);
+#if defined(__linux__)
+    // Anonymous mappings are zero-filled by the kernel; only worth it above a few huge pages.
+    if (bytes_ >= (std::size_t{4} << 20)) {
+      void* p = mmap(nullptr, bytes_, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
+      if (p != MAP_FAILED) {
+#ifdef MADV_HUGEPAGE
+        madvise(p, bytes_, MADV_HUGEPAGE);  // a hint: refused advice leaves 4 KiB pages
+#endif
+        data_ = static_cast<double*>(p);
+        mapped_ = true;
+        return;
+      }
+    }
+#endif
+    data_ = static_cast<double*>(std::calloc(size, sizeof(double)));
+    mapped_ = false;
+    if (!data_)
+      throw Error(detail::concat("PageBuffer: cannot allocate ", bytes_, " bytes"));
+  }
+
+  double* data() const { return data_; }
+
+ private:
+  void release() {
+    if (!data_) return;
+#if defined(__linux__)
+    if (mapped_) {
+      munmap(data_, bytes_);
+      data_ = nullptr;
+      return;
+    }
+#endif
+    std::free(data_);
+    data_ = nullptr;
+  }
+
+  double* data_ = nullptr;
+  std::size_t bytes_ = 0;
+  bool mapped_ = false;
+};
+
+}  // namespace detail
+}  // namespace coneflow
+// ---- end coneflow/linalg/page_buffer.hpp ----
 // ---- begin coneflow/linalg/simplicial.hpp ----
 /// @file
 /// Eigen's simplicial LL' as a LinearBackend: in-header, simple, slow on 3D P2 stiffness patterns.
@@ -3293,6 +3388,14 @@ enum class KktMethod {
   Condensed   ///< per-block condensation onto an SPD Schur complement factored by a LinearBackend
 };
 
+/// How the condensed path's backend runs its triangular solves (backends with a parallel solve,
+/// e.g. backend::Supernodal::set_parallel_solve; others always solve serially).
+enum class TriangularSolve {
+  Automatic,  ///< time 3 serial and 3 parallel solves of the first factor, keep the faster
+  Serial,     ///< always serial
+  Parallel    ///< always the subtree-parallel solve (serial on one thread)
+};
+
 /// Settings of the interior-point method. Tolerances are relative to the problem's data norms
 /// after equilibration, as in Clarabel.
 struct Settings {
@@ -3333,6 +3436,8 @@ struct Settings {
   double iterative_refinement_stop_ratio = 5.0;        ///< stop when a sweep gains less than this
 
   KktMethod kkt_method = KktMethod::Automatic;  ///< Newton-system solver
+  /// Triangular solves of the condensed path's backend; Info::triangular_solve says what ran.
+  TriangularSolve triangular_solve = TriangularSolve::Automatic;
 
   /// Throws Error naming the first field outside its allowed range.
   void validate() const {
@@ -3566,6 +3671,11 @@ struct Info {
   int kkt_fallbacks = 0;
   int kkt_fallback_iteration = -1;  ///< iteration at which it switched (-1: none; 0: the start)
   std::string kkt_method;        ///< "generic", "condensed/<backend>" or "condensed/<b> -> generic"
+  /// The condensed path's triangular-solve mode (Settings::triangular_solve): "serial (set)",
+  /// "parallel (set)", "serial (timed)" / "parallel (timed)" (Automatic: the faster of the
+  /// trial solves was kept), "serial (one thread)", "trial unfinished" (fewer than 6 solves),
+  /// "serial (backend has no parallel solve)", or "" on the generic path.
+  std::string triangular_solve;
 
   /// One line: status, iterations, objective, residuals, gap and the time split.
   std::string brief_report() const {
@@ -3573,10 +3683,11 @@ struct Info {
     std::snprintf(line, sizeof line,
                   "%s in %d iterations: objective %.10g, primal residual %.2e, dual residual "
                   "%.2e, gap %.2e; %.3f s (setup %.3f, assemble %.3f, factor %.3f, solve %.3f) "
-                  "[%s]",
+                  "[%s%s%s]",
                   to_string(status).c_str(), iterations, primal_objective, primal_residual,
                   dual_residual, gap, solve_time_s, setup_time_s, assemble_time_s, factor_time_s,
-                  kkt_solve_time_s, kkt_method.c_str());
+                  kkt_solve_time_s, kkt_method.c_str(), triangular_solve.empty() ? "" : ", ",
+                  triangular_solve.c_str());
     return line;
   }
 };
@@ -3602,6 +3713,7 @@ struct Info {
 
 #include <Eigen/Cholesky>
 #include <algorithm>
+#include <string>
 #include <type_traits>
 #include <utility>
 #include <vector>
@@ -3625,15 +3737,28 @@ void dispatch_block_size(Index n, F&& f) {
   }
 }
 
-/// n x n lower Cholesky factor stored in `L` (a dynamic n x n matrix), viewed with size N.
-template <int N>
-Eigen::Map<const Eigen::Matrix<double, N, N>> fixed_square(const Matrix& L) {
+/// A column-major rows x cols matrix in storage owned elsewhere (a block's slice of the
+/// CondensedKkt's PageBuffer): the small per-block matrices share one buffer instead of one heap
+/// allocation each. data(), rows(), cols() and (i, j) as for Matrix; map() for Eigen expressions.
+struct DenseView {
+  double* ptr = nullptr;
+  Index r = 0, c = 0;
+  double* data() const { return ptr; }
+  Index rows() const { return r; }
+  Index cols() const { return c; }
+  double& operator()(Index i, Index j) const { return ptr[i + static_cast<std::ptrdiff_t>(j) * r]; }
+  Eigen::Map<Matrix> map() const { return Eigen::Map<Matrix>(ptr, r, c); }
+};
+
+/// n x n lower Cholesky factor stored in `L` (a Matrix or DenseView, n x n), viewed with size N.
+template <int N, class M>
+Eigen::Map<const Eigen::Matrix<double, N, N>> fixed_square(const M& L) {
   return Eigen::Map<const Eigen::Matrix<double, N, N>>(L.data(), L.rows(), L.cols());
 }
 
-/// r x n matrix `A` viewed with N columns.
-template <int N>
-Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, N>> fixed_cols(const Matrix& A) {
+/// r x n matrix `A` (a Matrix or DenseView) viewed with N columns.
+template <int N, class M>
+Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, N>> fixed_cols(const M& A) {
   return Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, N>>(A.data(), A.rows(), A.cols());
 }
 
@@ -3641,12 +3766,12 @@ Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, N>> fixed_cols(const Matr
 /// `slots` (column-major over the ne x ne lower triangle) of `sv`, atomically: X = L^{-1} E',
 /// X'X. `X` (>= n x ne) and `M` (>= ne x ne) are the caller's per-thread scratch.
 template <int N>
-void add_gram(const Matrix& L, const Matrix& E, const std::vector<Index>& slots, Matrix& X,
+void add_gram(const DenseView& L, const DenseView& E, const std::vector<Index>& slots, Matrix& X,
               Matrix& M, double* sv) {
   const Index n = L.rows(), ne = E.rows();
   if (ne == 0 || n == 0) return;
   auto Xb = X.topLeftCorner(n, ne);
-  Xb = E.transpose();
+  Xb = E.map().transpose();
   fixed_square<N>(L).template triangularView<Eigen::Lower>().solveInPlace(Xb);
   auto Mb = M.topLeftCorner(ne, ne);
   Mb.template triangularView<Eigen::Lower>().setZero();
@@ -3663,7 +3788,7 @@ void add_gram(const Matrix& L, const Matrix& E, const std::vector<Index>& slots,
 
 /// Solves L L' t = t in place (L lower n x n, viewed with size N).
 template <int N, class V>
-void solve_cholesky(const Matrix& L, V&& t) {
+void solve_cholesky(const DenseView& L, V&& t) {
   if (L.rows() == 0) return;
   const auto Lf = fixed_square<N>(L);
   Lf.template triangularView<Eigen::Lower>().solveInPlace(t);
@@ -3770,6 +3895,7 @@ class CondensedKkt {
     const Index nb = structure.blocks();
     blocks_.assign(static_cast<std::size_t>(nb), Block{});
     Index max_nv = 0, max_nr = 0, max_ne = 0;
+    std::size_t arena_size = 0;
     for (Index k = 0; k < nb; ++k) {
       Block& b = blocks_[static_cast<std::size_t>(k)];
       b.v0 = structure.variable_offsets[k];
@@ -3797,28 +3923,54 @@ class CondensedKkt {
             separable = false;
             break;
           }
-      std::vector<Index> local(static_cast<std::size_t>(b.nv));
-      for (Index j = 0; j < b.nv; ++j) {
-        const bool c = !separable || coupled[static_cast<std::size_t>(j)];
-        std::vector<Index>& set = c ? b.cvar : b.fvar;
-        local[static_cast<std::size_t>(j)] = static_cast<Index>(set.size());
-        set.push_back(j);
-      }
-      const Index nc = static_cast<Index>(b.cvar.size()), nf = static_cast<Index>(b.fvar.size());
+      for (Index j = 0; j < b.nv; ++j)
+        (!separable || coupled[static_cast<std::size_t>(j)] ? b.cvar : b.fvar).push_back(j);
       std::sort(b.global_rows.begin(), b.global_rows.end());
       b.global_rows.erase(std::unique(b.global_rows.begin(), b.global_rows.end()),
                           b.global_rows.end());
+      const Index nc = static_cast<Index>(b.cvar.size()), nf = static_cast<Index>(b.fvar.size());
       const Index ne = static_cast<Index>(b.global_rows.size());
-      b.Pc = Matrix::Zero(nc, nc);
-      b.Pf = Matrix::Zero(nf, nf);
-      b.G = Matrix::Zero(b.nr, nc);
-      b.V = Matrix::Zero(b.nr, nc);
-      b.Ec = Matrix::Zero(ne, nc);
-      b.Ef = Matrix::Zero(ne, nf);
-      b.Lc = Matrix::Zero(nc, nc);
-      b.Lf = Matrix::Zero(nf, nf);
+      const std::size_t need =
+          static_cast<std::size_t>(2 * nc * nc + 2 * nf * nf + 2 * b.nr * nc + ne * (nc + nf));
+      b.arena_offset = arena_size;
+      arena_size += need;
+      max_nv = std::max(max_nv, b.nv);
+      max_nr = std::max(max_nr, b.nr);
+      max_ne = std::max(max_ne, ne);
+    }
+    // The blocks' dense matrices, zero-initialised, in one buffer (PageBuffer: fresh pages are
+    // the cost of this setup, not the arithmetic), filled from P and A.
+    arena_.allocate(arena_size);
+    std::vector<Index> local;
+    std::vector<char> in_c;
+    for (Index k = 0; k < nb; ++k) {
+      Block& b = blocks_[static_cast<std::size_t>(k)];
+      const Index nc = static_cast<Index>(b.cvar.size()), nf = static_cast<Index>(b.fvar.size());
+      const Index ne = static_cast<Index>(b.global_rows.size());
+      double* at = arena_.data() + b.arena_offset;
+      auto take = [&at](Index rows, Index cols) {
+        DenseView v{at, rows, cols};
+        at += static_cast<std::ptrdiff_t>(rows) * cols;
+        return v;
+      };
+      b.Pc = take(nc, nc);
+      b.Pf = take(nf, nf);
+      b.G = take(b.nr, nc);
+      b.V = take(b.nr, nc);
+      b.Ec = take(ne, nc);
+      b.Ef = take(ne, nf);
+      b.Lc = take(nc, nc);
+      b.Lf = take(nf, nf);
+      local.assign(static_cast<std::size_t>(b.nv), 0);
+      in_c.assign(static_cast<std::size_t>(b.nv), 0);
+      for (Index i = 0; i < nc; ++i) {
+        local[static_cast<std::size_t>(b.cvar[static_cast<std::size_t>(i)])] = i;
+        in_c[static_cast<std::size_t>(b.cvar[static_cast<std::size_t>(i)])] = 1;
+      }
+      for (Index i = 0; i < nf; ++i)
+        local[static_cast<std::size_t>(b.fvar[static_cast<std::size_t>(i)])] = i;
       for (Index j = 0; j < b.nv; ++j) {
-        const bool cj = !separable || coupled[static_cast<std::size_t>(j)];
+        const bool cj = in_c[static_cast<std::size_t>(j)];
         const Index lj = local[static_cast<std::size_t>(j)];
         for (SparseMatrix::InnerIterator e(P, b.v0 + j); e; ++e) {
           const Index li = local[static_cast<std::size_t>(e.row() - b.v0)];
@@ -3835,9 +3987,6 @@ class CondensedKkt {
           }
         }
       }
-      max_nv = std::max(max_nv, b.nv);
-      max_nr = std::max(max_nr, b.nr);
-      max_ne = std::max(max_ne, ne);
     }
     // Border: the global variables' columns on the equality rows (dense, few columns).
     n_ = static_cast<Index>(A.cols());
@@ -3852,16 +4001,46 @@ class CondensedKkt {
                                          structure.row_offsets.begin()) - 1;
       blocks_[static_cast<std::size_t>(k)].cones.push_back(ref);
     }
-    // Pattern of S: the union of the blocks' cliques on their equality rows, plus the diagonal.
-    std::vector<Triplet> t;
-    for (Index i = 0; i < ng_; ++i) t.emplace_back(i, i, 0.0);
+    // Pattern of S (lower triangle): the union of the blocks' cliques on their equality rows,
+    // plus the diagonal; column j's rows are gathered from the blocks touching row j (no
+    // triplet list of every clique entry, no sort of it).
+    std::vector<Index> row_start(static_cast<std::size_t>(ng_) + 1, 0);
     for (const Block& b : blocks_)
-      for (std::size_t jj = 0; jj < b.global_rows.size(); ++jj)
-        for (std::size_t ii = jj + 1; ii < b.global_rows.size(); ++ii)
-          t.emplace_back(b.global_rows[ii], b.global_rows[jj], 0.0);
+      for (Index r : b.global_rows) ++row_start[static_cast<std::size_t>(r) + 1];
+    for (Index i = 0; i < ng_; ++i)
+      row_start[static_cast<std::size_t>(i) + 1] += row_start[static_cast<std::size_t>(i)];
+    std::vector<Index> row_blocks(static_cast<std::size_t>(row_start.back()));
+    {
+      std::vector<Index> fill(row_start.begin(), row_start.end() - 1);
+      for (Index k = 0; k < nb; ++k)
+        for (Index r : blocks_[static_cast<std::size_t>(k)].global_rows)
+          row_blocks[static_cast<std::size_t>(fill[static_cast<std::size_t>(r)]++)] = k;
+    }
+    std::vector<Index> outer(static_cast<std::size_t>(ng_) + 1, 0), inner;
+    std::vector<Index> mark(static_cast<std::size_t>(ng_), -1);
+    for (Index j = 0; j < ng_; ++j) {
+      const std::size_t first = inner.size();
+      inner.push_back(j);
+      mark[static_cast<std::size_t>(j)] = j;
+      const Index p0 = row_start[static_cast<std::size_t>(j)];
+      const Index p1 = row_start[static_cast<std::size_t>(j) + 1];
+      for (Index p = p0; p < p1; ++p) {
+        const Index k = row_blocks[static_cast<std::size_t>(p)];
+        const std::vector<Index>& rows = blocks_[static_cast<std::size_t>(k)].global_rows;
+        for (auto r = std::upper_bound(rows.begin(), rows.end(), j); r != rows.end(); ++r)
+          if (mark[static_cast<std::size_t>(*r)] != j) {
+            mark[static_cast<std::size_t>(*r)] = j;
+            inner.push_back(*r);
+          }
+      }
+      std::sort(inner.begin() + static_cast<std::ptrdiff_t>(first), inner.end());
+      outer[static_cast<std::size_t>(j) + 1] = static_cast<Index>(inner.size());
+    }
     S_.resize(ng_, ng_);
-    S_.setFromTriplets(t.begin(), t.end());
-    S_.makeCompressed();
+    S_.resizeNonZeros(static_cast<Index>(inner.size()));
+    std::copy(outer.begin(), outer.end(), S_.outerIndexPtr());
+    std::copy(inner.begin(), inner.end(), S_.innerIndexPtr());
+    std::fill(S_.valuePtr(), S_.valuePtr() + inner.size(), 0.0);
     diag_slot_.resize(static_cast<std::size_t>(ng_));
     for (Index i = 0; i < ng_; ++i) diag_slot_[static_cast<std::size_t>(i)] = slot(i, i);
     for (Block& b : blocks_) {
@@ -3889,7 +4068,6 @@ class CondensedKkt {
       w.X.resize(max_nv, std::max(max_nv, max_ne));
       w.M.resize(max_ne, max_ne);
     }
-    y_.resize(ng_);
     backend_.analyze_pattern(S_);
   }
 
@@ -3920,7 +4098,8 @@ class CondensedKkt {
       for (const ConeProduct::ConeRef& ref : b.cones) {
         const Index off = ref.offset - b.r0;
         cones.visit(ref, [&](const auto& c) {
-          for (Index j = 0; j < nc; ++j) c.mul_winvt(b.G.col(j).data() + off, b.V.col(j).data() + off);
+          for (Index j = 0; j < nc; ++j)
+            c.mul_winvt(b.G.map().col(j).data() + off, b.V.map().col(j).data() + off);
         });
       }
       // delta, but relative to a diagonal entry below 1: an absolute delta would perturb the
@@ -3994,107 +4173,177 @@ class CondensedKkt {
   /// Solves [P + reg, A'; A, -H] [x; z] = [rx; rz] with the factors of the last factor() call
   /// (H = W'W of the NT scaling, applied through W^{-1} only). No allocation.
   void solve(const Vector& rx, const Vector& rz, Vector& x, Vector& z) {
+    const Vector* rxs[1] = {&rx};
+    const Vector* rzs[1] = {&rz};
+    Vector* xs[1] = {&x};
+    Vector* zs[1] = {&z};
+    solve_columns(1, rxs, rzs, xs, zs);
+  }
+
+  /// Two independent right-hand sides with the same factors, in one pass over the blocks: the
+  /// blocks' matrices (tens of MB at 1k elements, more than the caches) are read once for both
+  /// columns, each column with exactly the arithmetic of solve() (same results bit for bit).
+  void solve(const Vector& rx0, const Vector& rz0, Vector& x0, Vector& z0, const Vector& rx1,
+             const Vector& rz1, Vector& x1, Vector& z1) {
+    const Vector* rxs[2] = {&rx0, &rx1};
+    const Vector* rzs[2] = {&rz0, &rz1};
+    Vector* xs[2] = {&x0, &x1};
+    Vector* zs[2] = {&z0, &z1};
+    solve_columns(2, rxs, rzs, xs, zs);
+  }
+
+  // solve() for `cols` (1 or 2) right-hand sides; column c uses y_[c], rzw_[c].
+  void solve_columns(int cols, const Vector* const* rxs, const Vector* const* rzs,
+                     Vector* const* xs, Vector* const* zs) {
     Timer timer;
     const Index nb = static_cast<Index>(blocks_.size());
     const ConeProduct& cones = *cones_;
-    x.resize(rx.size());
-    z.resize(rz.size());
-    y_ = -rz.head(ng_);
-    rzw_.resize(rz.size());
-    double* y = y_.data();
+    for (int col = 0; col < cols; ++col) {
+      xs[col]->resize(rxs[col]->size());
+      zs[col]->resize(rzs[col]->size());
+      y_[col] = -rzs[col]->head(ng_);
+      rzw_[col].resize(rzs[col]->size());
+    }
 #pragma omp parallel for schedule(dynamic, 32)
     for (Index k = 0; k < nb; ++k) {
       const Block& b = blocks_[static_cast<std::size_t>(k)];
       Work& w = work();
-      const Index nc = static_cast<Index>(b.cvar.size()), nf = static_cast<Index>(b.fvar.size());
-      const Index ne = static_cast<Index>(b.global_rows.size());
-      if (b.nr > 0) {
-        // G'H^{-1} rz = V' (W^{-T} rz); W^{-T} rz is kept for z below.
-        for (const ConeProduct::ConeRef& ref : b.cones)
-          cones.visit(ref, [&](const auto& c) {
-            c.mul_winvt(rz.data() + ref.offset, rzw_.data() + ref.offset);
-          });
-      }
-      auto et = w.e.head(ne);
-      et.setZero();
-      dispatch_block_size(nc, [&](auto size) {
-        constexpr int N = decltype(size)::value;
-        Eigen::Map<Eigen::Matrix<double, N, 1>> tc(w.a.data(), nc);
-        for (Index i = 0; i < nc; ++i) tc[i] = rx[b.v0 + b.cvar[static_cast<std::size_t>(i)]];
-        if (b.nr > 0 && nc > 0)
-          tc.noalias() += fixed_cols<N>(b.V).transpose() * rzw_.segment(b.r0, b.nr);
-        solve_cholesky<N>(b.Lc, tc);
-        for (Index i = 0; i < nc; ++i) x[b.v0 + b.cvar[static_cast<std::size_t>(i)]] = tc[i];
-        if (ne > 0 && nc > 0) et.noalias() += fixed_cols<N>(b.Ec) * tc;
-      });
-      dispatch_block_size(nf, [&](auto size) {
-        constexpr int N = decltype(size)::value;
-        Eigen::Map<Eigen::Matrix<double, N, 1>> tf(w.b.data(), nf);
-        for (Index i = 0; i < nf; ++i) tf[i] = rx[b.v0 + b.fvar[static_cast<std::size_t>(i)]];
-        solve_cholesky<N>(b.Lf, tf);
-        for (Index i = 0; i < nf; ++i) x[b.v0 + b.fvar[static_cast<std::size_t>(i)]] = tf[i];
-        if (ne > 0 && nf > 0) et.noalias() += fixed_cols<N>(b.Ef) * tf;
-      });
-      for (Index i = 0; i < ne; ++i) {
-#pragma omp atomic
-        y[b.global_rows[static_cast<std::size_t>(i)]] += et[i];
-      }
-    }
-    backend_solve(y_);
-    if (nglob_ > 0) {
-      // S y - F g = y0-rhs and F' y + delta g = rx_g:  T g = rx_g - F' y0,  y = y0 + W g.
-      const Vector g = T_llt_.solve(rx.tail(nglob_) - F_.transpose() * y_);
-      y_.noalias() += W_ * g;
-      x.tail(nglob_) = g;
-    }
-    z.head(ng_) = y_;
-#pragma omp parallel for schedule(dynamic, 32)
-    for (Index k = 0; k < nb; ++k) {
-      const Block& b = blocks_[static_cast<std::size_t>(k)];
-      Work& w = work();
-      const Index nc = static_cast<Index>(b.cvar.size()), nf = static_cast<Index>(b.fvar.size());
-      const Index ne = static_cast<Index>(b.global_rows.size());
-      auto yl = w.e.head(ne);
-      for (Index i = 0; i < ne; ++i) yl[i] = y_[b.global_rows[static_cast<std::size_t>(i)]];
-      dispatch_block_size(nc, [&](auto size) {
-        constexpr int N = decltype(size)::value;
-        Eigen::Map<Eigen::Matrix<double, N, 1>> tc(w.a.data(), nc);
-        if (ne > 0 && nc > 0) {
-          tc.noalias() = fixed_cols<N>(b.Ec).transpose() * yl;
-          solve_cholesky<N>(b.Lc, tc);
-          for (Index i = 0; i < nc; ++i) x[b.v0 + b.cvar[static_cast<std::size_t>(i)]] -= tc[i];
-        }
+      for (int col = 0; col < cols; ++col) {
+        const Vector& rx = *rxs[col];
+        const Vector& rz = *rzs[col];
+        Vector& x = *xs[col];
+        Vector& rzw = rzw_[col];
+        double* y = y_[col].data();
+        const Index nc = static_cast<Index>(b.cvar.size()), nf = static_cast<Index>(b.fvar.size());
+        const Index ne = static_cast<Index>(b.global_rows.size());
         if (b.nr > 0) {
-          // z = H^{-1}(G x - rz) = W^{-1} (V x_c - W^{-T} rz).
-          for (Index i = 0; i < nc; ++i) tc[i] = x[b.v0 + b.cvar[static_cast<std::size_t>(i)]];
-          auto u = w.c.head(b.nr);
-          if (nc > 0)
-            u.noalias() = fixed_cols<N>(b.V) * tc;
-          else
-            u.setZero();
-          u -= rzw_.segment(b.r0, b.nr);
+          // G'H^{-1} rz = V' (W^{-T} rz); W^{-T} rz is kept for z below.
           for (const ConeProduct::ConeRef& ref : b.cones)
             cones.visit(ref, [&](const auto& c) {
-              c.mul_winv(u.data() + (ref.offset - b.r0), z.data() + ref.offset);
+              c.mul_winvt(rz.data() + ref.offset, rzw.data() + ref.offset);
             });
         }
-      });
-      if (ne > 0 && nf > 0) {
+        auto et = w.e.head(ne);
+        et.setZero();
+        dispatch_block_size(nc, [&](auto size) {
+          constexpr int N = decltype(size)::value;
+          Eigen::Map<Eigen::Matrix<double, N, 1>> tc(w.a.data(), nc);
+          for (Index i = 0; i < nc; ++i) tc[i] = rx[b.v0 + b.cvar[static_cast<std::size_t>(i)]];
+          if (b.nr > 0 && nc > 0)
+            tc.noalias() += fixed_cols<N>(b.V).transpose() * rzw.segment(b.r0, b.nr);
+          solve_cholesky<N>(b.Lc, tc);
+          for (Index i = 0; i < nc; ++i) x[b.v0 + b.cvar[static_cast<std::size_t>(i)]] = tc[i];
+          if (ne > 0 && nc > 0) et.noalias() += fixed_cols<N>(b.Ec) * tc;
+        });
         dispatch_block_size(nf, [&](auto size) {
           constexpr int N = decltype(size)::value;
           Eigen::Map<Eigen::Matrix<double, N, 1>> tf(w.b.data(), nf);
-          tf.noalias() = fixed_cols<N>(b.Ef).transpose() * yl;
+          for (Index i = 0; i < nf; ++i) tf[i] = rx[b.v0 + b.fvar[static_cast<std::size_t>(i)]];
           solve_cholesky<N>(b.Lf, tf);
-          for (Index i = 0; i < nf; ++i) x[b.v0 + b.fvar[static_cast<std::size_t>(i)]] -= tf[i];
+          for (Index i = 0; i < nf; ++i) x[b.v0 + b.fvar[static_cast<std::size_t>(i)]] = tf[i];
+          if (ne > 0 && nf > 0) et.noalias() += fixed_cols<N>(b.Ef) * tf;
         });
+        for (Index i = 0; i < ne; ++i) {
+#pragma omp atomic
+          y[b.global_rows[static_cast<std::size_t>(i)]] += et[i];
+        }
+      }
+    }
+    for (int col = 0; col < cols; ++col) {
+      Vector& y = y_[col];
+      backend_solve(y);
+      if (nglob_ > 0) {
+        // S y - F g = y0-rhs and F' y + delta g = rx_g:  T g = rx_g - F' y0,  y = y0 + W g.
+        const Vector g = T_llt_.solve(rxs[col]->tail(nglob_) - F_.transpose() * y);
+        y.noalias() += W_ * g;
+        xs[col]->tail(nglob_) = g;
+      }
+      zs[col]->head(ng_) = y;
+    }
+#pragma omp parallel for schedule(dynamic, 32)
+    for (Index k = 0; k < nb; ++k) {
+      const Block& b = blocks_[static_cast<std::size_t>(k)];
+      Work& w = work();
+      for (int col = 0; col < cols; ++col) {
+        Vector& x = *xs[col];
+        Vector& z = *zs[col];
+        const Vector& y = y_[col];
+        const Vector& rzw = rzw_[col];
+        const Index nc = static_cast<Index>(b.cvar.size()), nf = static_cast<Index>(b.fvar.size());
+        const Index ne = static_cast<Index>(b.global_rows.size());
+        auto yl = w.e.head(ne);
+        for (Index i = 0; i < ne; ++i) yl[i] = y[b.global_rows[static_cast<std::size_t>(i)]];
+        dispatch_block_size(nc, [&](auto size) {
+          constexpr int N = decltype(size)::value;
+          Eigen::Map<Eigen::Matrix<double, N, 1>> tc(w.a.data(), nc);
+          if (ne > 0 && nc > 0) {
+            tc.noalias() = fixed_cols<N>(b.Ec).transpose() * yl;
+            solve_cholesky<N>(b.Lc, tc);
+            for (Index i = 0; i < nc; ++i) x[b.v0 + b.cvar[static_cast<std::size_t>(i)]] -= tc[i];
+          }
+          if (b.nr > 0) {
+            // z = H^{-1}(G x - rz) = W^{-1} (V x_c - W^{-T} rz).
+            for (Index i = 0; i < nc; ++i) tc[i] = x[b.v0 + b.cvar[static_cast<std::size_t>(i)]];
+            auto u = w.c.head(b.nr);
+            if (nc > 0)
+              u.noalias() = fixed_cols<N>(b.V) * tc;
+            else
+              u.setZero();
+            u -= rzw.segment(b.r0, b.nr);
+            for (const ConeProduct::ConeRef& ref : b.cones)
+              cones.visit(ref, [&](const auto& c) {
+                c.mul_winv(u.data() + (ref.offset - b.r0), z.data() + ref.offset);
+              });
+          }
+        });
+        if (ne > 0 && nf > 0) {
+          dispatch_block_size(nf, [&](auto size) {
+            constexpr int N = decltype(size)::value;
+            Eigen::Map<Eigen::Matrix<double, N, 1>> tf(w.b.data(), nf);
+            tf.noalias() = fixed_cols<N>(b.Ef).transpose() * yl;
+            solve_cholesky<N>(b.Lf, tf);
+            for (Index i = 0; i < nf; ++i) x[b.v0 + b.fvar[static_cast<std::size_t>(i)]] -= tf[i];
+          });
+        }
       }
     }
     solve_s_ += timer.seconds();
   }
 
   /// Whether the backend's parallel triangular solve is in use (chosen by timing, see
-  /// backend_solve); false for a backend without one.
+  /// backend_solve, or set); false for a backend without one.
   bool parallel_solve() const { return parallel_solve_ == 1; }
+
+  /// Fixes the triangular-solve mode (Serial, Parallel) or leaves it to the timed trial
+  /// (Automatic, the default). Call after setup(); no effect on a backend without a parallel solve.
+  void set_triangular_solve(TriangularSolve mode) {
+    mode_ = mode;
+    if (mode == TriangularSolve::Automatic) {
+      parallel_solve_ = -1;
+      trial_solves_ = 0;
+      trial_s_[0] = trial_s_[1] = 0;
+      return;
+    }
+    parallel_solve_ = mode == TriangularSolve::Parallel ? 1 : 0;
+    if constexpr (has_parallel_solve<Backend>::value)
+      backend_.set_parallel_solve(parallel_solve_ == 1);
+  }
+
+  /// What backend_solve ran, for Info::triangular_solve (values listed there).
+  std::string triangular_solve_report() const {
+    if constexpr (!has_parallel_solve<Backend>::value) {
+      return "serial (backend has no parallel solve)";
+    } else {
+      if (mode_ != TriangularSolve::Automatic)
+        return parallel_solve_ == 1 ? "parallel (set)" : "serial (set)";
+      if (parallel_solve_ >= 0) return parallel_solve_ == 1 ? "parallel (timed)" : "serial (timed)";
+      int threads = 1;
+#ifdef _OPENMP
+      threads = omp_get_max_threads();
+#endif
+      return threads > 1 ? "trial unfinished" : "serial (one thread)";
+    }
+  }
 
   double assemble_seconds() const { return assemble_s_; }
   double factor_seconds() const { return factor_s_; }
@@ -4106,10 +4355,12 @@ class CondensedKkt {
     Index v0 = 0, nv = 0, r0 = 0, nr = 0;
     std::vector<Index> global_rows;  // sorted equality rows this block touches
     std::vector<Index> cvar, fvar;   // local indices of the cone-coupled and the free variables
-    Matrix Pc, Pf;                   // P on cvar x cvar and fvar x fvar (no P between them)
-    Matrix G, V;                     // cone rows x cvar: A's block and V = W^{-T} G
-    Matrix Ec, Ef;                   // equality rows x cvar / fvar
-    Matrix Lc, Lf;                   // Cholesky factors (lower) of Q_c and Q_f
+    // Views into arena_ (from arena_offset on, in this order):
+    DenseView Pc, Pf;                // P on cvar x cvar and fvar x fvar (no P between them)
+    DenseView G, V;                  // cone rows x cvar: A's block and V = W^{-T} G
+    DenseView Ec, Ef;                // equality rows x cvar / fvar
+    DenseView Lc, Lf;                // Cholesky factors (lower) of Q_c and Q_f
+    std::size_t arena_offset = 0;
     std::vector<ConeProduct::ConeRef> cones;  // the scaled cones on this block's rows
     std::vector<Index> s_slots;  // value slots in S of the lower triangle of E Q^{-1} E'
   };
@@ -4137,12 +4388,13 @@ class CondensedKkt {
       Block& b = blocks_[static_cast<std::size_t>(k)];
       const Index nf = static_cast<Index>(b.fvar.size());
       if (nf == 0) continue;
-      b.Lf = b.Pf;
+      Eigen::Map<Matrix> Lf = b.Lf.map();
+      Lf = b.Pf.map();
       for (Index i = 0; i < nf; ++i) {
-        double& qii = b.Lf(i, i);
+        double& qii = Lf(i, i);
         qii += delta * (qii > 0 ? std::min(1.0, qii) : 1.0);
       }
-      Eigen::LLT<Eigen::Ref<Matrix>> llt(b.Lf);
+      Eigen::LLT<Eigen::Ref<Matrix>> llt(Lf);
       if (llt.info() != Eigen::Success) {
 #pragma omp atomic write
         failed = 1;
@@ -4204,14 +4456,16 @@ class CondensedKkt {
   Matrix F_, W_;
   Eigen::LLT<Matrix> T_llt_;
   std::vector<Block> blocks_;
+  PageBuffer arena_;  // the blocks' dense matrices (Block's views)
   std::vector<Index> cone_block_;
   SparseMatrix S_;
   std::vector<Index> diag_slot_;
   Backend backend_;
-  Vector y_, rzw_;
+  Vector y_[2], rzw_[2];  // per right-hand side column of solve_columns
   double assemble_s_ = 0, factor_s_ = 0, solve_s_ = 0;
   static constexpr int kTrialSolves = 3;  // timed solves per mode before choosing
   int parallel_solve_ = -1;               // -1: not chosen yet, 0: serial, 1: parallel
+  TriangularSolve mode_ = TriangularSolve::Automatic;
   int trial_solves_ = 0;
   double trial_s_[2] = {0, 0};
 };
@@ -4395,15 +4649,59 @@ inline std::vector<ConeSpec> without_rotated_cones(std::vector<ConeSpec> cones) 
   return cones;
 }
 
-/// Full symmetric matrix from its upper triangle.
+/// Full symmetric matrix from its upper triangle (entries below the diagonal of U are ignored,
+/// explicit zeros dropped). One counting pass and one filling pass straight into the compressed
+/// arrays: the expression form (upper + strict') built three temporaries of P's size, and fresh
+/// memory is what setup pays for (docs/performance.md).
 inline SparseMatrix symmetric_from_upper(const SparseMatrix& U, Index n) {
-  if (U.size() == 0) return SparseMatrix(n, n);
-  SparseMatrix upper = U.triangularView<Eigen::Upper>();
-  SparseMatrix strict = U.triangularView<Eigen::StrictlyUpper>();
-  SparseMatrix full = upper + SparseMatrix(strict.transpose());
-  full.prune(0.0);
-  full.makeCompressed();
+  SparseMatrix full(n, n);
+  if (U.size() == 0) return full;
+  std::vector<Index> count(static_cast<std::size_t>(n) + 1, 0);
+  for (Index j = 0; j < n; ++j)
+    for (SparseMatrix::InnerIterator e(U, j); e; ++e) {
+      if (e.row() > j || e.value() == 0) continue;
+      ++count[static_cast<std::size_t>(j) + 1];
+      if (e.row() < j) ++count[static_cast<std::size_t>(e.row()) + 1];
+    }
+  for (Index j = 0; j < n; ++j) count[static_cast<std::size_t>(j) + 1] += count[static_cast<std::size_t>(j)];
+  full.resizeNonZeros(count[static_cast<std::size_t>(n)]);
+  std::copy(count.begin(), count.end(), full.outerIndexPtr());
+  // Column j receives its upper entries (rows <= j, in order) while column j is visited, and its
+  // mirrored lower entries (rows i > j) from the later columns i, in increasing i: sorted.
+  Index* inner = full.innerIndexPtr();
+  double* value = full.valuePtr();
+  for (Index j = 0; j < n; ++j)
+    for (SparseMatrix::InnerIterator e(U, j); e; ++e) {
+      if (e.row() > j || e.value() == 0) continue;
+      Index& pj = count[static_cast<std::size_t>(j)];
+      inner[pj] = e.row();
+      value[pj++] = e.value();
+      if (e.row() < j) {
+        Index& pi = count[static_cast<std::size_t>(e.row())];
+        inner[pi] = j;
+        value[pi++] = e.value();
+      }
+    }
   return full;
+}
+
+/// out = |M| |x| (entrywise absolute values), without forming |M|.
+inline void abs_product(const SparseMatrix& M, const Vector& x, Vector& out) {
+  out.setZero(M.rows());
+  for (Index j = 0; j < M.outerSize(); ++j) {
+    const double xj = std::abs(x[j]);
+    for (SparseMatrix::InnerIterator e(M, j); e; ++e) out[e.row()] += std::abs(e.value()) * xj;
+  }
+}
+
+/// out = |M|' |x| (entrywise absolute values), without forming |M|.
+inline void abs_transpose_product(const SparseMatrix& M, const Vector& x, Vector& out) {
+  out.resize(M.cols());
+  for (Index j = 0; j < M.outerSize(); ++j) {
+    double sum = 0;
+    for (SparseMatrix::InnerIterator e(M, j); e; ++e) sum += std::abs(e.value()) * std::abs(x[e.row()]);
+    out[j] = sum;
+  }
 }
 
 inline double inf_norm(const Vector& v) { return v.size() ? v.cwiseAbs().maxCoeff() : 0.0; }
@@ -4439,8 +4737,6 @@ class InteriorPointSolver {
     detail::rotate_cone_rows(user_cones_, b_);
     constant_ = problem.objective_constant;
 
-    absA_ = A_.cwiseAbs();
-    absP_ = P_.cwiseAbs();
     Ps_ = P_;
     qs_ = q_;
     As_ = A_;
@@ -4459,6 +4755,7 @@ class InteriorPointSolver {
       detail::CondensedKkt<Backend>::check_structure(P_, A_, cones_spec_, problem.blocks);
       condensed_ = std::make_unique<detail::CondensedKkt<Backend>>();
       condensed_->setup(Ps_, As_, cones_, problem.blocks);
+      condensed_->set_triangular_solve(settings_.triangular_solve);
       // Automatic may leave the condensed path mid-solve (switch_to_generic); Condensed may not.
       may_fall_back_ = settings_.kkt_method == KktMethod::Automatic;
     } else {
@@ -4572,10 +4869,17 @@ class InteriorPointSolver {
                              std::max({mu, detail::inf_norm(rx), detail::inf_norm(rz)});
 
       iteration_residual_ = 0;
+      // The predictor's right-hand side does not depend on x2: its first solve with the factor
+      // and the constant system's are one two-column solve (raw_solve_pair), each column with
+      // the arithmetic of a single solve.
+      cones_.circ(lam, lam, lam2);
+      direction_rhs(1.0, lam2, rx, rz, tmp, tmp2);
+      raw_solve_pair(mq_, bs_, x2, z2, dir_bx_, dir_bz_, dir_x1_, dir_z1_);
+      kkt_solves_ += 2;
       // Constant system: K [x2; z2] = [-q; b], refined only to kPartReltol: it enters the step
       // through the combined directions below, which are refined against the full embedded
       // system; x2 only has to be good enough for that refinement to converge.
-      if (!kkt_solve(mq_, bs_, x2, z2, kPartReltol)) {
+      if (!kkt_solve(mq_, bs_, x2, z2, kPartReltol, true)) {
         if (switch_to_generic("a condensed KKT solve was not finite", iter)) continue;
         status = Status::NumericalError;
         break;
@@ -4591,15 +4895,13 @@ class InteriorPointSolver {
       tau_row_.x2_refined = false;
       update_tau_row(xi, q2, x2, z2);
 
-      // One Newton direction for targets (eta, d_s, d_kappa); returns dtau.
+      // One Newton direction for targets (eta, d_s, d_kappa); returns dtau. With `have_raw`,
+      // direction_rhs and the first solve (dir_x1_, dir_z1_) were done already.
       auto direction = [&](double eta, const Vector& d_s, double d_kappa, Vector& ddx, Vector& ddz,
-                           Vector& dds, double& dtau, double& dkappa) -> bool {
-        cones_.lambda_inv_circ(d_s, tmp);   // lambda \ d_s
-        cones_.mul_wt(tmp, tmp2);           // W'(lambda \ d_s)
-        dir_bx_ = -eta * rx;
-        dir_bz_ = tmp2 - eta * rz;
+                           Vector& dds, double& dtau, double& dkappa, bool have_raw) -> bool {
+        if (!have_raw) direction_rhs(eta, d_s, rx, rz, tmp, tmp2);
         if (!embedded_solve(dir_bx_, dir_bz_, -eta * rtau + d_kappa / tau, xi, q2, x2, z2, ddx,
-                            ddz, dtau))
+                            ddz, dtau, have_raw))
           return false;
         // ds = -W'(lambda \ d_s + W dz)
         cones_.mul_w(ddz, ws);
@@ -4616,10 +4918,9 @@ class InteriorPointSolver {
         return a;
       };
 
-      // Predictor (affine scaling).
-      cones_.circ(lam, lam, lam2);
+      // Predictor (affine scaling); its right-hand side and first solve are above.
       double dtau_a = 0, dkappa_a = 0;
-      if (!direction(1.0, lam2, kappa * tau, dxa, dza, dsa, dtau_a, dkappa_a)) {
+      if (!direction(1.0, lam2, kappa * tau, dxa, dza, dsa, dtau_a, dkappa_a, true)) {
         if (switch_to_generic("the condensed predictor was not finite", iter)) continue;
         status = Status::NumericalError;
         break;
@@ -4634,7 +4935,7 @@ class InteriorPointSolver {
       target_s += lam2 - sigma * mu * e;
       const double d_kappa = kappa * tau + dkappa_a * dtau_a - sigma * mu;
       double dtau = 0, dkappa = 0;
-      if (!direction(1 - sigma, target_s, d_kappa, dx, dz, ds, dtau, dkappa)) {
+      if (!direction(1 - sigma, target_s, d_kappa, dx, dz, ds, dtau, dkappa, false)) {
         if (switch_to_generic("the condensed corrector was not finite", iter)) continue;
         status = Status::NumericalError;
         break;
@@ -4779,22 +5080,11 @@ class InteriorPointSolver {
       double err = kkt_residual(bx, bz, x, z, ref_ex_, ref_ez_);
       const double err0 = err;
       const long sweeps0 = refinement_sweeps_;
-      for (int it = 0; it < settings_.iterative_refinement_max_iter; ++it) {
-        if (!std::isfinite(err) || err <= tol) break;
-        raw_solve(ref_ex_, ref_ez_, ref_cx_, ref_cz_);
-        ++refinement_sweeps_;
+      err = refinement_sweeps(x, z, err, tol, [&] {
         ref_x_ = x + ref_cx_;
         ref_z_ = z + ref_cz_;
-        const double next = kkt_residual(bx, bz, ref_x_, ref_z_, ref_ex2_, ref_ez2_);
-        if (!(next < err)) break;  // the sweep made it worse: keep the previous solution
-        x.swap(ref_x_);
-        z.swap(ref_z_);
-        ref_ex_.swap(ref_ex2_);
-        ref_ez_.swap(ref_ez2_);
-        const bool stalled = next * settings_.iterative_refinement_stop_ratio > err;
-        err = next;
-        if (stalled) break;
-      }
+        return kkt_residual(bx, bz, ref_x_, ref_z_, ref_ex2_, ref_ez2_);
+      }, [] {});
       if (settings_.verbose)
         std::printf("    kkt solve: |rhs| %.2e, |residual| %.2e -> %.2e in %ld sweeps\n", norm_b,
                     err0, err, refinement_sweeps_ - sweeps0);
@@ -4807,6 +5097,34 @@ class InteriorPointSolver {
     return x.allFinite() && z.allFinite();
   }
 
+  // The refinement loop of kkt_solve and embedded_solve (D19). Starts from (x, z) with residual
+  // (ref_ex_, ref_ez_) of size err; each sweep solves for the correction (ref_cx_, ref_cz_),
+  // `candidate` forms the corrected iterate in (ref_x_, ref_z_) with its residual in
+  // (ref_ex2_, ref_ez2_) and returns its size. A candidate is taken (swapped in, `accept` run for
+  // the caller's scalars) only if it is better; the loop ends at the tolerance, after a worse
+  // sweep, or once a sweep cut the residual by less than iterative_refinement_stop_ratio.
+  // Returns the final residual size.
+  template <class Candidate, class Accept>
+  double refinement_sweeps(Vector& x, Vector& z, double err, double tol, Candidate&& candidate,
+                           Accept&& accept) {
+    for (int it = 0; it < settings_.iterative_refinement_max_iter; ++it) {
+      if (!std::isfinite(err) || err <= tol) break;
+      raw_solve(ref_ex_, ref_ez_, ref_cx_, ref_cz_);
+      ++refinement_sweeps_;
+      const double next = candidate();
+      if (!(next < err)) break;  // the sweep made it worse: keep the previous solution
+      x.swap(ref_x_);
+      z.swap(ref_z_);
+      accept();
+      ref_ex_.swap(ref_ex2_);
+      ref_ez_.swap(ref_ez2_);
+      const bool stalled = next * settings_.iterative_refinement_stop_ratio > err;
+      err = next;
+      if (stalled) break;
+    }
+    return err;
+  }
+
   // The Newton system of the embedding with ds, dkappa eliminated (K = [P A'; A -H], unregularised):
   //   K [dx; dz] + dtau [q; -b] = [bx; bz],   q2'dx + b'dz + c_tau dtau = rhs_tau.
   // One solve with the regularised factor gives (x1, z1) = K^{-1}[bx; bz], then dtau from the
@@ -4814,12 +5132,15 @@ class InteriorPointSolver {
   // the same elimination as its approximate inverse: one KKT solve per sweep, for the direction
   // the step takes, instead of one refinement per part (x1 and x2). Tolerance and stopping rule
   // as in kkt_solve. Work vectors are members (no allocation).
+  // With `have_raw`, dir_x1_, dir_z1_ already hold the factor's solve of [bx; bz].
   bool embedded_solve(const Vector& bx, const Vector& bz, double rhs_tau, const Vector& xi,
                       const Vector& q2, Vector& x2, Vector& z2, Vector& dx, Vector& dz,
-                      double& dtau) {
+                      double& dtau, bool have_raw = false) {
     const double denom = tau_row_.denom;
-    raw_solve(bx, bz, dir_x1_, dir_z1_);
-    ++kkt_solves_;
+    if (!have_raw) {
+      raw_solve(bx, bz, dir_x1_, dir_z1_);
+      ++kkt_solves_;
+    }
     dtau = (rhs_tau - q2.dot(dir_x1_) - bs_.dot(dir_z1_)) / denom;
     dx = dir_x1_ + dtau * x2;
     dz = dir_z1_ + dtau * z2;
@@ -4834,28 +5155,18 @@ class InteriorPointSolver {
       double err = embedded_residual(bx, bz, rhs_tau, q2, dx, dz, dtau, ref_ex_, ref_ez_, et);
       const double err0 = err;
       const long sweeps0 = refinement_sweeps_;
-      for (int it = 0; it < settings_.iterative_refinement_max_iter; ++it) {
-        if (!std::isfinite(err) || err <= tol) break;
-        raw_solve(ref_ex_, ref_ez_, ref_cx_, ref_cz_);
-        ++refinement_sweeps_;
+      double next_tau = 0, next_et = 0;
+      err = refinement_sweeps(dx, dz, err, tol, [&] {
         const double ctau = (et - q2.dot(ref_cx_) - bs_.dot(ref_cz_)) / tau_row_.denom_factor;
         ref_x_ = dx + ref_cx_ + ctau * x2;
         ref_z_ = dz + ref_cz_ + ctau * z2;
-        const double next_tau = dtau + ctau;
-        double next_et = 0;
-        const double next = embedded_residual(bx, bz, rhs_tau, q2, ref_x_, ref_z_, next_tau,
-                                              ref_ex2_, ref_ez2_, next_et);
-        if (!(next < err)) break;  // the sweep made it worse: keep the previous direction
-        dx.swap(ref_x_);
-        dz.swap(ref_z_);
+        next_tau = dtau + ctau;
+        return embedded_residual(bx, bz, rhs_tau, q2, ref_x_, ref_z_, next_tau, ref_ex2_,
+                                 ref_ez2_, next_et);
+      }, [&] {
         dtau = next_tau;
         et = next_et;
-        ref_ex_.swap(ref_ex2_);
-        ref_ez_.swap(ref_ez2_);
-        const bool stalled = next * settings_.iterative_refinement_stop_ratio > err;
-        err = next;
-        if (stalled) break;
-      }
+      });
       if (settings_.verbose)
         std::printf("    direction: |rhs| %.2e, |residual| %.2e -> %.2e in %ld sweeps\n", norm_b,
                     err0, err, refinement_sweeps_ - sweeps0);
@@ -4931,6 +5242,28 @@ class InteriorPointSolver {
     }
   }
 
+  // Two independent solves with the current factor: one pass of the condensed path over its
+  // blocks (CondensedKkt's two-column solve), two solves on the generic path.
+  void raw_solve_pair(const Vector& bx0, const Vector& bz0, Vector& x0, Vector& z0,
+                      const Vector& bx1, const Vector& bz1, Vector& x1, Vector& z1) {
+    if (use_condensed_) {
+      condensed_->solve(bx0, bz0, x0, z0, bx1, bz1, x1, z1);
+    } else {
+      raw_solve(bx0, bz0, x0, z0);
+      raw_solve(bx1, bz1, x1, z1);
+    }
+  }
+
+  // A direction's K-row right-hand side for targets (eta, d_s): t = lambda \ d_s, t2 = W't,
+  // dir_bx_ = -eta rx, dir_bz_ = t2 - eta rz.
+  void direction_rhs(double eta, const Vector& d_s, const Vector& rx, const Vector& rz, Vector& t,
+                     Vector& t2) {
+    cones_.lambda_inv_circ(d_s, t);   // lambda \ d_s
+    cones_.mul_wt(t, t2);             // W'(lambda \ d_s)
+    dir_bx_ = -eta * rx;
+    dir_bz_ = t2 - eta * rz;
+  }
+
   // e = b - K [x; z] with K = [P A'; A -H] unregularised; returns max(|ex|, |ez|).
   double kkt_residual(const Vector& bx, const Vector& bz, const Vector& x, const Vector& z,
                       Vector& ex, Vector& ez) {
@@ -4976,14 +5309,11 @@ class InteriorPointSolver {
     Atzb.noalias() = A_.transpose() * zb;
     const double res_p = m_ ? (Axb + sb - b_).cwiseAbs().maxCoeff() : 0.0;
     const double res_d = n_ ? (Pxb + Atzb + q_).cwiseAbs().maxCoeff() : 0.0;
-    Vector& xa = ct_xa_;
-    Vector& za = ct_za_;
-    xa = xb.cwiseAbs();
-    za = zb.cwiseAbs();
-    Axb.noalias() = absA_ * xa;  // reused as |A||x|, |P||x|, |A'||z|
+    // |A||x|, |P||x|, |A'||z| from A and P directly (no |A| copy), into the reused vectors.
+    detail::abs_product(A_, xb, Axb);
     double norm_p = std::max({detail::inf_norm(b_), detail::inf_norm(Axb), detail::inf_norm(sb), 1e-300});
-    Pxb.noalias() = absP_ * xa;
-    Atzb.noalias() = absA_.transpose() * za;
+    detail::abs_product(P_, xb, Pxb);
+    detail::abs_transpose_product(A_, zb, Atzb);
     const double norm_d = std::max({detail::inf_norm(q_), detail::inf_norm(Pxb),
                                     detail::inf_norm(Atzb), 1e-300});
     const double gap_abs = std::abs(pobj - dobj);
@@ -5070,6 +5400,7 @@ class InteriorPointSolver {
     info.kkt_fallbacks = kkt_fallbacks_;
     info.kkt_fallback_iteration = fallback_iteration_;
     info.kkt_method = kkt_method_name();
+    info.triangular_solve = condensed_ ? condensed_->triangular_solve_report() : std::string();
     // After a fall-back both paths have run: their times add up.
     info.assemble_time_s = condensed_ ? condensed_->assemble_seconds() : 0.0;
     info.factor_time_s = (condensed_ ? condensed_->factor_seconds() : 0.0) + generic_factor_s_;
@@ -5079,7 +5410,7 @@ class InteriorPointSolver {
   Settings settings_;
   Index n_ = 0, m_ = 0;
   std::vector<ConeSpec> user_cones_, cones_spec_;
-  SparseMatrix P_, A_, Ps_, As_, absP_, absA_;
+  SparseMatrix P_, A_, Ps_, As_;
   Vector q_, b_, qs_, bs_;
   double constant_ = 0;
   detail::Equilibration equil_;
@@ -5095,7 +5426,7 @@ class InteriorPointSolver {
   double setup_s_ = 0, generic_factor_s_ = 0, generic_solve_s_ = 0;
   int factorizations_ = 0;
   long kkt_solves_ = 0, refinement_sweeps_ = 0;
-  Vector ct_x_, ct_s_, ct_z_, ct_xb_, ct_sb_, ct_zb_, ct_pxb_, ct_axb_, ct_atzb_, ct_xa_, ct_za_;
+  Vector ct_x_, ct_s_, ct_z_, ct_xb_, ct_sb_, ct_zb_, ct_pxb_, ct_axb_, ct_atzb_;
   Vector ref_ex_, ref_ez_, ref_ex2_, ref_ez2_, ref_cx_, ref_cz_, ref_x_, ref_z_, res_wz_, res_hz_;
   Vector mq_, dir_bx_, dir_bz_;  // -q (scaled) and a direction's K-row right-hand side
   Vector dir_x1_, dir_z1_;       // a direction's part K^{-1} [bx; bz]
@@ -6603,7 +6934,6 @@ Eigen::Matrix<double, 3 * Order::face_nodes, 1> face_pressure_load(const Eigen::
 
 #include <array>
 #include <cmath>
-#include <functional>
 #include <utility>
 #include <vector>
 
@@ -6613,7 +6943,11 @@ Eigen::Matrix<double, 3 * Order::face_nodes, 1> face_pressure_load(const Eigen::
 /// @file
 /// Assembled load vectors: body forces over the elements, tractions over tagged boundary faces.
 
+#include <cmath>
 #include <functional>
+
+#include <Eigen/Cholesky>
+#include <Eigen/Geometry>
 
 
 namespace coneflow {
@@ -6644,6 +6978,33 @@ Vector assemble_body_force(const FeSpace<Order>& space, const Eigen::Vector3d& b
   return f;
 }
 
+namespace detail {
+
+/// The current nodes of boundary face `face` in face node order (rows [m]): all of them for a
+/// curved space; for a straight one the vertices with the mid-edge points on the chords (the
+/// face the affine element map sees).
+template <class Order>
+Eigen::Matrix<double, Order::face_nodes, 3> current_face_nodes(const FeSpace<Order>& space,
+                                                               const BoundaryFace& face) {
+  const auto& element = space.elements[static_cast<std::size_t>(face.element)];
+  const auto local = tet_face_nodes<Order>(face.local_face);
+  Eigen::Matrix<double, Order::face_nodes, 3> nodes;
+  const int own = space.curved() ? Order::face_nodes : 3;
+  for (int i = 0; i < own; ++i) nodes.row(i) = space.nodes.row(element[local[i]]);
+  if constexpr (Order::face_nodes == 6)
+    if (!space.curved())
+      for (int e = 0; e < 3; ++e)
+        nodes.row(3 + e) =
+            0.5 * (nodes.row(kTriangleEdges[e][0]) + nodes.row(kTriangleEdges[e][1]));
+  return nodes;
+}
+
+inline Error no_face_with_tag(const char* what, Index tag) {
+  return Error(concat(what, ".tag = ", tag, ": no boundary face carries this tag"));
+}
+
+}  // namespace detail
+
 /// Nodal forces [N] of a surface load on the current geometry (size num_dofs). Throws Error if
 /// no boundary face carries the load's tag.
 template <class Order>
@@ -6656,23 +7017,114 @@ Vector assemble_surface_load(const FeSpace<Order>& space, const SurfaceLoad& loa
     ++faces;
     const auto& element = space.elements[static_cast<std::size_t>(face.element)];
     const auto local = tet_face_nodes<Order>(face.local_face);
-    Eigen::Matrix<double, 3 * Order::face_nodes, 1> fe;
-    if (space.curved()) {  // the face as the curved element sees it: all its nodes
-      Eigen::Matrix<double, Order::face_nodes, 3> nodes;
-      for (int i = 0; i < Order::face_nodes; ++i) nodes.row(i) = space.nodes.row(element[local[i]]);
-      fe = curved_face_traction_load<Order>(nodes, load.traction, load.quadrature_degree);
-    } else {
-      Eigen::Matrix3d corners;
-      for (int i = 0; i < 3; ++i) corners.row(i) = space.nodes.row(element[local[i]]);
-      fe = face_traction_load<Order>(corners, load.traction, load.quadrature_degree);
-    }
+    const Eigen::Matrix<double, 3 * Order::face_nodes, 1> fe = curved_face_traction_load<Order>(
+        detail::current_face_nodes(space, face), load.traction, load.quadrature_degree);
     for (int a = 0; a < Order::face_nodes; ++a)
       f.segment<3>(3 * element[local[a]]) += fe.template segment<3>(3 * a);
   }
-  if (faces == 0)
-    throw Error(detail::concat("SurfaceLoad.tag = ", load.tag,
-                               ": no boundary face carries this tag"));
+  if (faces == 0) throw detail::no_face_with_tag("SurfaceLoad", load.tag);
   return f;
+}
+
+/// Area, centroid, mean normal and second moment of the boundary faces carrying one tag, on the
+/// current geometry, integrated over the same face maps and quadrature points as the loads.
+struct FaceSection {
+  double area = 0;                                          ///< [m^2]
+  Eigen::Vector3d centroid = Eigen::Vector3d::Zero();       ///< area centroid [m]
+  Eigen::Vector3d normal = Eigen::Vector3d::Zero();         ///< int n dS / |int n dS| (outward)
+  Eigen::Matrix3d second_moment = Eigen::Matrix3d::Zero();  ///< int (x-c)(x-c)' dS [m^4]
+};
+
+/// The FaceSection of the faces carrying `tag` (quadrature of `degree` on each face; the same
+/// rule as a SurfaceLoad of that quadrature_degree). Throws Error if no face carries the tag.
+template <class Order>
+FaceSection face_section(const FeSpace<Order>& space, Index tag, int degree = 4) {
+  const auto& rule = triangle_quadrature(degree);
+  FaceSection s;
+  Eigen::Vector3d first = Eigen::Vector3d::Zero(), normal = Eigen::Vector3d::Zero();
+  Eigen::Matrix3d second = Eigen::Matrix3d::Zero();
+  Index faces = 0;
+  for (const BoundaryFace& face : space.boundary) {
+    if (face.tag != tag) continue;
+    ++faces;
+    const auto nodes = detail::current_face_nodes(space, face);
+    for (int q = 0; q < rule.size(); ++q) {
+      const Eigen::Vector2d& p = rule.points[q];
+      const Eigen::Vector3d x = nodes.transpose() * Order::FaceShape::values(p);
+      const Eigen::Matrix<double, 3, 2> tangents =
+          nodes.transpose() * Order::FaceShape::gradients(p);
+      const Eigen::Vector3d da = rule.weights[q] * tangents.col(0).cross(tangents.col(1));
+      const double w = da.norm();
+      s.area += w;
+      first += w * x;
+      second += w * x * x.transpose();
+      normal += da;
+    }
+  }
+  if (faces == 0) throw detail::no_face_with_tag("face_section", tag);
+  if (!(s.area > 0) || !(normal.norm() > 0))
+    throw Error(detail::concat("face_section: the faces of tag ", tag, " have area ", s.area,
+                               " [m^2] and mean normal ", normal.norm(), "; both must be > 0"));
+  s.centroid = first / s.area;
+  s.normal = normal.normalized();
+  s.second_moment = second - s.area * s.centroid * s.centroid.transpose();
+  return s;
+}
+
+/// A couple that follows the faces carrying `tag` (an end moment on a beam's section): on the
+/// current faces, the traction sigma(x) nbar with nbar their mean unit normal and sigma linear
+/// in x about their area centroid, sigma = k.(x - c), k in the faces' plane chosen from their
+/// second moment so that the traction's resultant is exactly `moment` and no force, however
+/// the faces warp or thin. `moment` [N m] is a fixed vector (the bending axis of a planar
+/// problem); a linear normal traction makes no torque, so its component along nbar must be
+/// negligible (it is dropped; follower_couple_gradient).
+struct FollowerCouple {
+  Index tag = 0;
+  Eigen::Vector3d moment = Eigen::Vector3d::Zero();
+  int quadrature_degree = 4;
+};
+
+/// The stress gradient k [Pa/m] of a FollowerCouple on section `s`: k in the plane normal to
+/// s.normal with (P J P) k = nbar x moment, J the second moment, P the projector on the plane.
+/// The component of `moment` along the normal is dropped (a mesh that is not exactly symmetric
+/// tilts the faces by ~1e-4); Error if it exceeds 1e-2 of the norm
+/// (a torque the traction cannot make).
+inline Eigen::Vector3d follower_couple_gradient(const FaceSection& s,
+                                                const Eigen::Vector3d& moment) {
+  const Eigen::Vector3d& n = s.normal;
+  if (std::abs(moment.dot(n)) > 1e-2 * moment.norm())
+    throw Error(detail::concat("FollowerCouple.moment = (", moment.transpose(),
+                               ") has a component ", moment.dot(n), " along the faces' normal (",
+                               n.transpose(), "): a linear normal traction makes no torque; ",
+                               "the moment must lie in the faces' plane"));
+  // An orthonormal basis (e1, e2) of the plane.
+  const Eigen::Vector3d e1 = n.unitOrthogonal(), e2 = n.cross(e1);
+  Eigen::Matrix<double, 3, 2> basis;
+  basis << e1, e2;
+  const Eigen::Matrix2d j = basis.transpose() * s.second_moment * basis;
+  const Eigen::Vector2d k = j.ldlt().solve(basis.transpose() * n.cross(moment - moment.dot(n) * n));
+  if (!k.allFinite() || j.determinant() <= 0)
+    throw Error(detail::concat("FollowerCouple: the faces' second moment in their plane is "
+                               "singular (det ", j.determinant(), " [m^8]): a couple needs "
+                               "faces spread in two directions"));
+  return basis * k;
+}
+
+/// Nodal forces [N] of a FollowerCouple on the current geometry (size num_dofs).
+template <class Order>
+Vector assemble_follower_couple(const FeSpace<Order>& space, const FollowerCouple& couple) {
+  if (!couple.moment.allFinite())
+    detail::throw_invalid("FollowerCouple.moment", couple.moment.transpose(), "finite values");
+  if (couple.moment.isZero()) return Vector::Zero(space.num_dofs());
+  const FaceSection s = face_section(space, couple.tag, couple.quadrature_degree);
+  const Eigen::Vector3d k = follower_couple_gradient(s, couple.moment);
+  SurfaceLoad load;
+  load.tag = couple.tag;
+  load.quadrature_degree = couple.quadrature_degree;
+  load.traction = [&](const Eigen::Vector3d& x, const Eigen::Vector3d&) {
+    return Eigen::Vector3d(k.dot(x - s.centroid) * s.normal);
+  };
+  return assemble_surface_load(space, load);
 }
 
 }  // namespace coneflow
@@ -7088,16 +7540,14 @@ class IncrementalSolver {
       dead_ = dead_.size() ? Vector(dead_ + f) : f;
     }
   }
+  /// Adds a follower couple (fem/loads.hpp): its traction is rebuilt on every configuration the
+  /// loads are integrated on (x_n, or a Midpoint step's x_n + du/2), scaled by the load factor.
+  void add_follower_couple(const FollowerCouple& couple) {
+    assemble_follower_couple(space_, couple);  // validates tag and moment now, not mid-run
+    couples_.push_back(couple);
+  }
   /// Toggles the objective (Hughes-Winget) stress rotation.
   void set_objective_stress_update(bool on) { objective_ = on; }
-
-  /// Called with the configuration on which the follower loads are about to be integrated
-  /// (x_n, or a midpoint x_n + du/2 in a Midpoint step), before their traction functions run:
-  /// a traction defined relative to a moving frame (an end moment about the current section
-  /// centroid) refreshes that frame here, so the load it gives belongs to that configuration.
-  void set_follower_refresh(std::function<void(const FeSpace<Order>&)> refresh) {
-    follower_refresh_ = std::move(refresh);
-  }
 
   /// External nodal forces of the coming step on the current geometry [N]: body force +
   /// load_factor * surface loads.
@@ -7219,8 +7669,8 @@ class IncrementalSolver {
     Vector f = body_force_.isZero() ? Vector(Vector::Zero(geometry.num_dofs()))
                                     : assemble_body_force(geometry, body_force_);
     if (dead_.size()) f += load_factor * dead_;
-    if (!followers_.empty() && follower_refresh_) follower_refresh_(geometry);
     for (const SurfaceLoad& l : followers_) f += load_factor * assemble_surface_load(geometry, l);
+    for (const FollowerCouple& c : couples_) f += load_factor * assemble_follower_couple(geometry, c);
     return f;
   }
 
@@ -7345,7 +7795,7 @@ class IncrementalSolver {
   Eigen::Vector3d body_force_;
   Vector dead_;
   std::vector<SurfaceLoad> followers_;
-  std::function<void(const FeSpace<Order>&)> follower_refresh_;
+  std::vector<FollowerCouple> couples_;
   bool objective_ = true;
   Solution last_solution_;
   StepLayout last_layout_;
