@@ -51,15 +51,14 @@ Eigen::Matrix<double, Order::face_nodes, 3> current_face_nodes(const FeSpace<Ord
                                                                const BoundaryFace& face) {
   const auto& element = space.elements[static_cast<std::size_t>(face.element)];
   const auto local = tet_face_nodes<Order>(face.local_face);
-  Eigen::Matrix<double, Order::face_nodes, 3> nodes;
-  const int own = space.curved() ? Order::face_nodes : 3;
-  for (int i = 0; i < own; ++i) nodes.row(i) = space.nodes.row(element[local[i]]);
-  if constexpr (Order::face_nodes == 6)
-    if (!space.curved())
-      for (int e = 0; e < 3; ++e)
-        nodes.row(3 + e) =
-            0.5 * (nodes.row(kTriangleEdges[e][0]) + nodes.row(kTriangleEdges[e][1]));
-  return nodes;
+  if (space.curved()) {
+    Eigen::Matrix<double, Order::face_nodes, 3> nodes;
+    for (int i = 0; i < Order::face_nodes; ++i) nodes.row(i) = space.nodes.row(element[local[i]]);
+    return nodes;
+  }
+  Eigen::Matrix3d corners;
+  for (int i = 0; i < 3; ++i) corners.row(i) = space.nodes.row(element[local[i]]);
+  return straight_face_nodes<Order>(corners);
 }
 
 inline Error no_face_with_tag(const char* what, Index tag) {
