@@ -6888,18 +6888,26 @@ Eigen::Matrix<double, 3 * Order::face_nodes, 1> curved_face_traction_load(
   return f;
 }
 
+/// The face nodes (face node order, rows [m]) of the straight triangle with vertex rows `face`:
+/// the vertices, then (P2) the mid-edge points on the chords.
+template <class Order>
+Eigen::Matrix<double, Order::face_nodes, 3> straight_face_nodes(const Eigen::Matrix3d& face) {
+  Eigen::Matrix<double, Order::face_nodes, 3> nodes;
+  nodes.template topRows<3>() = face;
+  if constexpr (Order::face_nodes == 6)
+    for (int e = 0; e < 3; ++e)
+      nodes.row(3 + e) = 0.5 * (face.row(kTriangleEdges[e][0]) + face.row(kTriangleEdges[e][1]));
+  return nodes;
+}
+
 /// Face load int_face N_u' t(x, n) dS (3 * face_nodes) [N] on the straight triangle with vertex
 /// rows `face` (3x3, current geometry [m]) and the unit normal of its plane; otherwise as
 /// curved_face_traction_load (which it calls with the mid-edge nodes on the chords).
 template <class Order, class Traction>
 Eigen::Matrix<double, 3 * Order::face_nodes, 1> face_traction_load(
     const Eigen::Matrix3d& face, const Traction& traction, int quadrature_degree) {
-  Eigen::Matrix<double, Order::face_nodes, 3> nodes;
-  nodes.template topRows<3>() = face;
-  if constexpr (Order::face_nodes == 6)
-    for (int e = 0; e < 3; ++e)
-      nodes.row(3 + e) = 0.5 * (face.row(kTriangleEdges[e][0]) + face.row(kTriangleEdges[e][1]));
-  return curved_face_traction_load<Order>(nodes, traction, quadrature_degree);
+  return curved_face_traction_load<Order>(straight_face_nodes<Order>(face), traction,
+                                          quadrature_degree);
 }
 
 /// Face load of a constant traction t [Pa] (exact). For P2 the vertex entries are zero and the
@@ -6988,15 +6996,14 @@ Eigen::Matrix<double, Order::face_nodes, 3> current_face_nodes(const FeSpace<Ord
                                                                const BoundaryFace& face) {
   const auto& element = space.elements[static_cast<std::size_t>(face.element)];
   const auto local = tet_face_nodes<Order>(face.local_face);
-  Eigen::Matrix<double, Order::face_nodes, 3> nodes;
-  const int own = space.curved() ? Order::face_nodes : 3;
-  for (int i = 0; i < own; ++i) nodes.row(i) = space.nodes.row(element[local[i]]);
-  if constexpr (Order::face_nodes == 6)
-    if (!space.curved())
-      for (int e = 0; e < 3; ++e)
-        nodes.row(3 + e) =
-            0.5 * (nodes.row(kTriangleEdges[e][0]) + nodes.row(kTriangleEdges[e][1]));
-  return nodes;
+  if (space.curved()) {
+    Eigen::Matrix<double, Order::face_nodes, 3> nodes;
+    for (int i = 0; i < Order::face_nodes; ++i) nodes.row(i) = space.nodes.row(element[local[i]]);
+    return nodes;
+  }
+  Eigen::Matrix3d corners;
+  for (int i = 0; i < 3; ++i) corners.row(i) = space.nodes.row(element[local[i]]);
+  return straight_face_nodes<Order>(corners);
 }
 
 inline Error no_face_with_tag(const char* what, Index tag) {
