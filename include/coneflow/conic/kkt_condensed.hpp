@@ -24,11 +24,13 @@ namespace coneflow {
 namespace detail {
 
 /// Calls f(std::integral_constant<int, N>) with N = n for the block sizes of the common elements
-/// (P2P1: 24 stresses, 30 inertia variables), Eigen::Dynamic otherwise: fixed-size Eigen kernels
-/// unroll and vectorise the small per-block solves and products, dynamic ones run at ~0.6 GFlop/s.
+/// (P2P1: 24 stresses, 30 inertia variables, 10 per displacement component), Eigen::Dynamic
+/// otherwise: fixed-size Eigen kernels unroll and vectorise the small per-block solves and
+/// products, dynamic ones run at ~0.6 GFlop/s.
 template <class F>
 void dispatch_block_size(Index n, F&& f) {
   switch (n) {
+    case 10: f(std::integral_constant<int, 10>{}); break;
     case 24: f(std::integral_constant<int, 24>{}); break;
     case 30: f(std::integral_constant<int, 30>{}); break;
     default: f(std::integral_constant<int, Eigen::Dynamic>{}); break;
@@ -64,8 +66,8 @@ Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, N>> fixed_cols(const M& A
 /// `slots` (column-major over the ne x ne lower triangle) of `sv`, atomically: X = L^{-1} E',
 /// X'X. `X` (>= n x ne) and `M` (>= ne x ne) are the caller's per-thread scratch.
 template <int N>
-void add_gram(const DenseView& L, const DenseView& E, const std::vector<Index>& slots, Matrix& X,
-              Matrix& M, double* sv) {
+void add_gram(const DenseView& L, const DenseView& E, const Index* slots, Matrix& X, Matrix& M,
+              double* sv) {
   const Index n = L.rows(), ne = E.rows();
   if (ne == 0 || n == 0) return;
   auto Xb = X.topLeftCorner(n, ne);
@@ -192,113 +194,51 @@ class CondensedKkt {
     ng_ = structure.global_rows;
     const Index nb = structure.blocks();
     blocks_.assign(static_cast<std::size_t>(nb), Block{});
-    Index max_nv = 0, max_nr = 0, max_ne = 0;
-    std::size_t arena_size = 0;
     for (Index k = 0; k < nb; ++k) {
       Block& b = blocks_[static_cast<std::size_t>(k)];
       b.v0 = structure.variable_offsets[k];
       b.nv = structure.variable_offsets[k + 1] - b.v0;
       b.r0 = structure.row_offsets[k];
       b.nr = structure.row_offsets[k + 1] - b.r0;
-      // Cone-coupled variables (a cone row touches them) and free ones. When P does not couple
-      // the two sets, Q_k = diag(Q_c, Q_f) with Q_f = P_f + reg constant in the solve: only Q_c
-      // changes with the scaling (for the PFEM step: 24 stresses vs 30 inertia variables).
-      std::vector<char> coupled(static_cast<std::size_t>(b.nv), 0);
-      for (Index j = 0; j < b.nv; ++j) {
-        for (SparseMatrix::InnerIterator e(A, b.v0 + j); e; ++e) {
-          if (e.row() < ng_) {
-            b.global_rows.push_back(e.row());
-          } else if (e.value() != 0) {
-            coupled[static_cast<std::size_t>(j)] = 1;
-          }
-        }
-      }
-      bool separable = true;
-      for (Index j = 0; j < b.nv && separable; ++j)
-        for (SparseMatrix::InnerIterator e(P, b.v0 + j); e; ++e)
-          if (e.value() != 0 && coupled[static_cast<std::size_t>(e.row() - b.v0)] !=
-                                    coupled[static_cast<std::size_t>(j)]) {
-            separable = false;
-            break;
-          }
-      for (Index j = 0; j < b.nv; ++j)
-        (!separable || coupled[static_cast<std::size_t>(j)] ? b.cvar : b.fvar).push_back(j);
-      std::sort(b.global_rows.begin(), b.global_rows.end());
-      b.global_rows.erase(std::unique(b.global_rows.begin(), b.global_rows.end()),
-                          b.global_rows.end());
-      const Index nc = static_cast<Index>(b.cvar.size()), nf = static_cast<Index>(b.fvar.size());
-      const Index ne = static_cast<Index>(b.global_rows.size());
-      const std::size_t need =
-          static_cast<std::size_t>(2 * nc * nc + 2 * nf * nf + 2 * b.nr * nc + ne * (nc + nf));
-      b.arena_offset = arena_size;
-      arena_size += need;
-      max_nv = std::max(max_nv, b.nv);
-      max_nr = std::max(max_nr, b.nr);
-      max_ne = std::max(max_ne, ne);
     }
-    // The blocks' dense matrices, zero-initialised, in one buffer (PageBuffer: fresh pages are
-    // the cost of this setup, not the arithmetic), filled from P and A.
-    arena_.allocate(arena_size);
-    std::vector<Index> local;
-    std::vector<char> in_c;
+    // The scaled cones of each block.
+    for (const ConeProduct::ConeRef& ref : cones.cone_refs()) {
+      const Index k = static_cast<Index>(std::upper_bound(structure.row_offsets.begin(),
+                                                          structure.row_offsets.end(), ref.offset) -
+                                         structure.row_offsets.begin()) - 1;
+      ConeBlock cb;
+      cb.ref = ref;
+      blocks_[static_cast<std::size_t>(k)].cones.push_back(cb);
+    }
+    // Structure of every block, then one buffer for all their dense matrices. Only the nonzero
+    // sub-blocks are stored: a cone's rows touch few of the block's variables (a yield cone the
+    // six stresses of its node, of the element's 24), and P often splits the free variables
+    // into independent groups (a P2 mass matrix: one 10 x 10 block per displacement
+    // component). Storing the dense 28 x 24 G and 30 x 30 P_f would triple the bytes every
+    // Newton solve streams through (the solves are bound by memory, not flops).
+    Index max_nv = 0, max_nr = 0, max_ne = 0, max_cone = 0;
+    std::size_t arena_size = 0;
+    BlockScratch scratch;
     for (Index k = 0; k < nb; ++k) {
       Block& b = blocks_[static_cast<std::size_t>(k)];
-      const Index nc = static_cast<Index>(b.cvar.size()), nf = static_cast<Index>(b.fvar.size());
-      const Index ne = static_cast<Index>(b.global_rows.size());
-      double* at = arena_.data() + b.arena_offset;
-      auto take = [&at](Index rows, Index cols) {
-        DenseView v{at, rows, cols};
-        at += static_cast<std::ptrdiff_t>(rows) * cols;
-        return v;
-      };
-      b.Pc = take(nc, nc);
-      b.Pf = take(nf, nf);
-      b.G = take(b.nr, nc);
-      b.V = take(b.nr, nc);
-      b.Ec = take(ne, nc);
-      b.Ef = take(ne, nf);
-      b.Lc = take(nc, nc);
-      b.Lf = take(nf, nf);
-      local.assign(static_cast<std::size_t>(b.nv), 0);
-      in_c.assign(static_cast<std::size_t>(b.nv), 0);
-      for (Index i = 0; i < nc; ++i) {
-        local[static_cast<std::size_t>(b.cvar[static_cast<std::size_t>(i)])] = i;
-        in_c[static_cast<std::size_t>(b.cvar[static_cast<std::size_t>(i)])] = 1;
-      }
-      for (Index i = 0; i < nf; ++i)
-        local[static_cast<std::size_t>(b.fvar[static_cast<std::size_t>(i)])] = i;
-      for (Index j = 0; j < b.nv; ++j) {
-        const bool cj = in_c[static_cast<std::size_t>(j)];
-        const Index lj = local[static_cast<std::size_t>(j)];
-        for (SparseMatrix::InnerIterator e(P, b.v0 + j); e; ++e) {
-          const Index li = local[static_cast<std::size_t>(e.row() - b.v0)];
-          (cj ? b.Pc : b.Pf)(li, lj) = e.value();
-        }
-        for (SparseMatrix::InnerIterator e(A, b.v0 + j); e; ++e) {
-          if (e.row() < ng_) {
-            const Index g = static_cast<Index>(
-                std::lower_bound(b.global_rows.begin(), b.global_rows.end(), e.row()) -
-                b.global_rows.begin());
-            (cj ? b.Ec : b.Ef)(g, lj) = e.value();
-          } else {
-            b.G(e.row() - b.r0, lj) = e.value();  // cj holds: only coupled columns have cone rows
-          }
-        }
-      }
+      describe_block(P, A, b, scratch);
+      b.arena_offset = arena_size;
+      arena_size += b.arena_doubles;
+      max_nv = std::max(max_nv, b.nv);
+      max_nr = std::max(max_nr, b.nr);
+      max_ne = std::max(max_ne, static_cast<Index>(b.global_rows.size()));
+      for (const ConeBlock& cb : b.cones) max_cone = std::max(max_cone, cb.ref.rows);
     }
+    // Zero-initialised (PageBuffer: fresh pages are the cost of this setup, not the
+    // arithmetic), then filled from P and A.
+    arena_.allocate(arena_size);
+    for (Index k = 0; k < nb; ++k) fill_block(P, A, blocks_[static_cast<std::size_t>(k)], scratch);
     // Border: the global variables' columns on the equality rows (dense, few columns).
     n_ = static_cast<Index>(A.cols());
     nglob_ = structure.global_variables;
     F_ = Matrix::Zero(ng_, nglob_);
     for (Index j = 0; j < nglob_; ++j)
       for (SparseMatrix::InnerIterator e(A, n_ - nglob_ + j); e; ++e) F_(e.row(), j) = e.value();
-    // The scaled cones of each block.
-    for (const ConeProduct::ConeRef& ref : cones.cone_refs()) {
-      const Index k = static_cast<Index>(std::upper_bound(structure.row_offsets.begin(),
-                                                          structure.row_offsets.end(), ref.offset) -
-                                         structure.row_offsets.begin()) - 1;
-      blocks_[static_cast<std::size_t>(k)].cones.push_back(ref);
-    }
     // Pattern of S (lower triangle): the union of the blocks' cliques on their equality rows,
     // plus the diagonal; column j's rows are gathered from the blocks touching row j (no
     // triplet list of every clique entry, no sort of it).
@@ -348,6 +288,16 @@ class CondensedKkt {
       for (std::size_t jj = 0; jj < ne; ++jj)
         for (std::size_t ii = jj; ii < ne; ++ii)
           b.s_slots.push_back(slot(b.global_rows[ii], b.global_rows[jj]));
+      // The free groups' Gram matrices land on the lower triangles of their own rows.
+      b.group_slots.clear();
+      for (FreeGroup& g : b.groups) {
+        g.slots_begin = static_cast<Index>(b.group_slots.size());
+        const Index* rows = b.group_rows.data() + g.rows_begin;
+        for (Index jj = 0; jj < g.ne; ++jj)
+          for (Index ii = jj; ii < g.ne; ++ii)
+            b.group_slots.push_back(slot(b.global_rows[static_cast<std::size_t>(rows[ii])],
+                                         b.global_rows[static_cast<std::size_t>(rows[jj])]));
+      }
     }
     S0_.assign(static_cast<std::size_t>(S_.nonZeros()), 0.0);
     constant_valid_ = false;
@@ -359,10 +309,9 @@ class CondensedKkt {
     for (Work& w : work_) {
       w.a.resize(max_nv);
       w.b.resize(max_nv);
-      w.c.resize(max_nr);
-      w.d.resize(max_nr);
+      w.c.resize(std::max(max_nr, max_cone));
       w.e.resize(max_ne);
-      w.f.resize(max_nv);
+      w.f.resize(max_ne);
       w.X.resize(max_nv, std::max(max_nv, max_ne));
       w.M.resize(max_ne, max_ne);
     }
@@ -393,13 +342,12 @@ class CondensedKkt {
       // V = W^{-T} G_k, cone by cone (closed form): G'H^{-1}G = V'V is a Gram matrix, PSD in
       // floating point however ill-conditioned H = W'W is near the cone boundary, where forming
       // H and factoring it squares the condition number and fails (docs/performance.md).
-      for (const ConeProduct::ConeRef& ref : b.cones) {
-        const Index off = ref.offset - b.r0;
-        cones.visit(ref, [&](const auto& c) {
-          for (Index j = 0; j < nc; ++j)
-            c.mul_winvt(b.G.map().col(j).data() + off, b.V.map().col(j).data() + off);
+      // Only the columns a cone's rows touch are stored (ConeBlock).
+      for (ConeBlock& cb : b.cones)
+        cones.visit(cb.ref, [&](const auto& c) {
+          for (Index a = 0; a < cb.ncols; ++a)
+            c.mul_winvt(cb.G.data() + a * cb.ref.rows, cb.V.data() + a * cb.ref.rows);
         });
-      }
       // delta, but relative to a diagonal entry below 1: an absolute delta would perturb the
       // small compliance entries of a finite-element block (1e-9 after equilibration) by a
       // large relative amount, while a delta relative to large entries (V'V grows like 1/s
@@ -413,8 +361,7 @@ class CondensedKkt {
         Eigen::Map<Square> Lc(b.Lc.data(), nc, nc);
         for (int attempt = 0; attempt < 2 && !ok; ++attempt) {
           Lc = Eigen::Map<const Square>(b.Pc.data(), nc, nc);
-          if (b.nr > 0)
-            Lc.template selfadjointView<Eigen::Lower>().rankUpdate(fixed_cols<N>(b.V).transpose());
+          add_cone_grams(b, Lc);
           double max_diag = 0;
           for (Index i = 0; i < nc; ++i) {
             double& qii = Lc(i, i);
@@ -435,7 +382,7 @@ class CondensedKkt {
       }
       Work& w = work();
       dispatch_block_size(nc, [&](auto size) {
-        add_gram<decltype(size)::value>(b.Lc, b.Ec, b.s_slots, w.X, w.M, sv);
+        add_gram<decltype(size)::value>(b.Lc, b.Ec, b.s_slots.data(), w.X, w.M, sv);
       });
     }
     // The equality block's regularisation, by the same rule as Q's.
@@ -512,35 +459,48 @@ class CondensedKkt {
         Vector& x = *xs[col];
         Vector& rzw = rzw_[col];
         double* y = y_[col].data();
-        const Index nc = static_cast<Index>(b.cvar.size()), nf = static_cast<Index>(b.fvar.size());
+        const Index nc = static_cast<Index>(b.cvar.size());
         const Index ne = static_cast<Index>(b.global_rows.size());
-        if (b.nr > 0) {
-          // G'H^{-1} rz = V' (W^{-T} rz); W^{-T} rz is kept for z below.
-          for (const ConeProduct::ConeRef& ref : b.cones)
-            cones.visit(ref, [&](const auto& c) {
-              c.mul_winvt(rz.data() + ref.offset, rzw.data() + ref.offset);
-            });
-        }
+        // G'H^{-1} rz = V' (W^{-T} rz), cone by cone; W^{-T} rz is kept for z below.
+        for (const ConeBlock& cb : b.cones)
+          cones.visit(cb.ref, [&](const auto& c) {
+            c.mul_winvt(rz.data() + cb.ref.offset, rzw.data() + cb.ref.offset);
+          });
         auto et = w.e.head(ne);
         et.setZero();
         dispatch_block_size(nc, [&](auto size) {
           constexpr int N = decltype(size)::value;
           Eigen::Map<Eigen::Matrix<double, N, 1>> tc(w.a.data(), nc);
           for (Index i = 0; i < nc; ++i) tc[i] = rx[b.v0 + b.cvar[static_cast<std::size_t>(i)]];
-          if (b.nr > 0 && nc > 0)
-            tc.noalias() += fixed_cols<N>(b.V).transpose() * rzw.segment(b.r0, b.nr);
+          for (const ConeBlock& cb : b.cones) {
+            const Index* cc = b.cone_cols.data() + cb.cols_begin;
+            const double* r = rzw.data() + cb.ref.offset;
+            for (Index a = 0; a < cb.ncols; ++a) {
+              const double* v = cb.V.data() + a * cb.ref.rows;
+              double sum = 0;
+              for (Index i = 0; i < cb.ref.rows; ++i) sum += v[i] * r[i];
+              tc[cc[a]] += sum;
+            }
+          }
+          if (nc == 0) return;
           solve_cholesky<N>(b.Lc, tc);
           for (Index i = 0; i < nc; ++i) x[b.v0 + b.cvar[static_cast<std::size_t>(i)]] = tc[i];
-          if (ne > 0 && nc > 0) et.noalias() += fixed_cols<N>(b.Ec) * tc;
+          if (ne > 0) et.noalias() += fixed_cols<N>(b.Ec) * tc;
         });
-        dispatch_block_size(nf, [&](auto size) {
-          constexpr int N = decltype(size)::value;
-          Eigen::Map<Eigen::Matrix<double, N, 1>> tf(w.b.data(), nf);
-          for (Index i = 0; i < nf; ++i) tf[i] = rx[b.v0 + b.fvar[static_cast<std::size_t>(i)]];
-          solve_cholesky<N>(b.Lf, tf);
-          for (Index i = 0; i < nf; ++i) x[b.v0 + b.fvar[static_cast<std::size_t>(i)]] = tf[i];
-          if (ne > 0 && nf > 0) et.noalias() += fixed_cols<N>(b.Ef) * tf;
-        });
+        for (const FreeGroup& g : b.groups)
+          dispatch_block_size(g.n, [&](auto size) {
+            constexpr int N = decltype(size)::value;
+            const Index* vars = b.fvar.data() + g.vars_begin;
+            Eigen::Map<Eigen::Matrix<double, N, 1>> tf(w.b.data(), g.n);
+            for (Index i = 0; i < g.n; ++i) tf[i] = rx[b.v0 + vars[i]];
+            solve_cholesky<N>(g.L, tf);
+            for (Index i = 0; i < g.n; ++i) x[b.v0 + vars[i]] = tf[i];
+            if (g.ne == 0) return;
+            auto u = w.f.head(g.ne);
+            u.noalias() = fixed_cols<N>(g.E) * tf;
+            const Index* rows = b.group_rows.data() + g.rows_begin;
+            for (Index i = 0; i < g.ne; ++i) et[rows[i]] += u[i];
+          });
         for (Index i = 0; i < ne; ++i) {
 #pragma omp atomic
           y[b.global_rows[static_cast<std::size_t>(i)]] += et[i];
@@ -567,7 +527,7 @@ class CondensedKkt {
         Vector& z = *zs[col];
         const Vector& y = y_[col];
         const Vector& rzw = rzw_[col];
-        const Index nc = static_cast<Index>(b.cvar.size()), nf = static_cast<Index>(b.fvar.size());
+        const Index nc = static_cast<Index>(b.cvar.size());
         const Index ne = static_cast<Index>(b.global_rows.size());
         auto yl = w.e.head(ne);
         for (Index i = 0; i < ne; ++i) yl[i] = y[b.global_rows[static_cast<std::size_t>(i)]];
@@ -579,28 +539,33 @@ class CondensedKkt {
             solve_cholesky<N>(b.Lc, tc);
             for (Index i = 0; i < nc; ++i) x[b.v0 + b.cvar[static_cast<std::size_t>(i)]] -= tc[i];
           }
-          if (b.nr > 0) {
-            // z = H^{-1}(G x - rz) = W^{-1} (V x_c - W^{-T} rz).
-            for (Index i = 0; i < nc; ++i) tc[i] = x[b.v0 + b.cvar[static_cast<std::size_t>(i)]];
-            auto u = w.c.head(b.nr);
-            if (nc > 0)
-              u.noalias() = fixed_cols<N>(b.V) * tc;
-            else
-              u.setZero();
-            u -= rzw.segment(b.r0, b.nr);
-            for (const ConeProduct::ConeRef& ref : b.cones)
-              cones.visit(ref, [&](const auto& c) {
-                c.mul_winv(u.data() + (ref.offset - b.r0), z.data() + ref.offset);
-              });
+          // z = H^{-1}(G x - rz) = W^{-1} (V x_c - W^{-T} rz), cone by cone.
+          for (Index i = 0; i < nc; ++i) tc[i] = x[b.v0 + b.cvar[static_cast<std::size_t>(i)]];
+          for (const ConeBlock& cb : b.cones) {
+            const Index* cc = b.cone_cols.data() + cb.cols_begin;
+            const Index rows = cb.ref.rows;
+            double* u = w.c.data();
+            for (Index i = 0; i < rows; ++i) u[i] = -rzw[cb.ref.offset + i];
+            for (Index a = 0; a < cb.ncols; ++a) {
+              const double* v = cb.V.data() + a * rows;
+              const double xa = tc[cc[a]];
+              for (Index i = 0; i < rows; ++i) u[i] += v[i] * xa;
+            }
+            cones.visit(cb.ref, [&](const auto& c) { c.mul_winv(u, z.data() + cb.ref.offset); });
           }
         });
-        if (ne > 0 && nf > 0) {
-          dispatch_block_size(nf, [&](auto size) {
+        for (const FreeGroup& g : b.groups) {
+          if (g.ne == 0) continue;
+          dispatch_block_size(g.n, [&](auto size) {
             constexpr int N = decltype(size)::value;
-            Eigen::Map<Eigen::Matrix<double, N, 1>> tf(w.b.data(), nf);
-            tf.noalias() = fixed_cols<N>(b.Ef).transpose() * yl;
-            solve_cholesky<N>(b.Lf, tf);
-            for (Index i = 0; i < nf; ++i) x[b.v0 + b.fvar[static_cast<std::size_t>(i)]] -= tf[i];
+            const Index* rows = b.group_rows.data() + g.rows_begin;
+            auto yg = w.f.head(g.ne);
+            for (Index i = 0; i < g.ne; ++i) yg[i] = yl[rows[i]];
+            Eigen::Map<Eigen::Matrix<double, N, 1>> tf(w.b.data(), g.n);
+            tf.noalias() = fixed_cols<N>(g.E).transpose() * yg;
+            solve_cholesky<N>(g.L, tf);
+            const Index* vars = b.fvar.data() + g.vars_begin;
+            for (Index i = 0; i < g.n; ++i) x[b.v0 + vars[i]] -= tf[i];
           });
         }
       }
@@ -649,22 +614,44 @@ class CondensedKkt {
   const SparseMatrix& schur_complement() const { return S_; }
 
  private:
+  // One cone of a block: its rows and the cone-coupled variables they touch (ncols positions in
+  // cvar order, increasing, at Block::cone_cols[cols_begin]); G and V are rows x ncols.
+  struct ConeBlock {
+    ConeProduct::ConeRef ref;
+    Index cols_begin = 0, ncols = 0;
+    DenseView G, V;  // A's entries and V = W^{-T} G
+  };
+  // Free variables that P couples among themselves (a connected component of P_f's graph): n
+  // variables at Block::fvar[vars_begin], ne equality rows at Block::group_rows[rows_begin]
+  // (positions in global_rows, increasing), the Gram's ne(ne+1)/2 slots at group_slots[slots_begin].
+  struct FreeGroup {
+    Index vars_begin = 0, n = 0, rows_begin = 0, ne = 0, slots_begin = 0;
+    DenseView P, L, E;  // P (n x n), the Cholesky factor of P + reg, and E (ne x n)
+  };
   struct Block {
     Index v0 = 0, nv = 0, r0 = 0, nr = 0;
     std::vector<Index> global_rows;  // sorted equality rows this block touches
-    std::vector<Index> cvar, fvar;   // local indices of the cone-coupled and the free variables
-    // Views into arena_ (from arena_offset on, in this order):
-    DenseView Pc, Pf;                // P on cvar x cvar and fvar x fvar (no P between them)
-    DenseView G, V;                  // cone rows x cvar: A's block and V = W^{-T} G
-    DenseView Ec, Ef;                // equality rows x cvar / fvar
-    DenseView Lc, Lf;                // Cholesky factors (lower) of Q_c and Q_f
-    std::size_t arena_offset = 0;
-    std::vector<ConeProduct::ConeRef> cones;  // the scaled cones on this block's rows
-    std::vector<Index> s_slots;  // value slots in S of the lower triangle of E Q^{-1} E'
+    std::vector<Index> cvar, fvar;   // local indices of the cone-coupled and the free variables (by group)
+    // Views into arena_ (arena_doubles from arena_offset on):
+    DenseView Pc, Lc;                // P on cvar x cvar and the Cholesky factor (lower) of Q_c
+    DenseView Ec;                    // equality rows x cvar
+    std::size_t arena_offset = 0, arena_doubles = 0;
+    std::vector<ConeBlock> cones;    // the scaled cones on this block's rows
+    std::vector<Index> cone_cols;    // ConeBlock column lists
+    std::vector<FreeGroup> groups;
+    std::vector<Index> group_rows;   // FreeGroup row lists
+    std::vector<Index> s_slots;      // value slots in S of the lower triangle of E_c Q_c^{-1} E_c'
+    std::vector<Index> group_slots;  // the same for the free groups
   };
   struct Work {  // per-thread scratch, sized once in setup()
-    Vector a, b, c, d, e, f;
+    Vector a, b, c, e, f;
     Matrix X, M;
+  };
+  // Setup's reusable per-block index maps (sized to the block at hand).
+  struct BlockScratch {
+    std::vector<Index> local, group_of, parent, row_cone, last, col_pos, row_pos, rows;
+    std::vector<char> coupled, in_c;
+    std::vector<std::vector<Index>> cone_lists;
   };
 
   Work& work() {
@@ -675,7 +662,231 @@ class CondensedKkt {
 #endif
   }
 
-  // Q_f = P_f + reg, its Cholesky factor, and S0 = sum_k E_f Q_f^{-1} E_f' (lower, in S's slots).
+  // Block b's structure from P and A: its equality rows, the split of its variables into
+  // cone-coupled and free ones, each cone's columns, the free groups and their rows; sets
+  // b.arena_doubles.
+  void describe_block(const SparseMatrix& P, const SparseMatrix& A, Block& b, BlockScratch& s) const {
+    const std::size_t nv = static_cast<std::size_t>(b.nv);
+    s.coupled.assign(nv, 0);
+    b.global_rows.clear();
+    for (Index j = 0; j < b.nv; ++j)
+      for (SparseMatrix::InnerIterator e(A, b.v0 + j); e; ++e) {
+        if (e.row() < ng_)
+          b.global_rows.push_back(e.row());
+        else if (e.value() != 0)
+          s.coupled[static_cast<std::size_t>(j)] = 1;
+      }
+    std::sort(b.global_rows.begin(), b.global_rows.end());
+    b.global_rows.erase(std::unique(b.global_rows.begin(), b.global_rows.end()), b.global_rows.end());
+    // Cone-coupled variables (a cone row touches them) and free ones. When P does not couple
+    // the two sets, Q_k = diag(Q_c, Q_f) with Q_f = P_f + reg constant in the solve: only Q_c
+    // changes with the scaling (for the PFEM step: 24 stresses vs 30 inertia variables).
+    bool separable = true;
+    for (Index j = 0; j < b.nv && separable; ++j)
+      for (SparseMatrix::InnerIterator e(P, b.v0 + j); e; ++e)
+        if (e.value() != 0 && s.coupled[static_cast<std::size_t>(e.row() - b.v0)] !=
+                                  s.coupled[static_cast<std::size_t>(j)]) {
+          separable = false;
+          break;
+        }
+    b.cvar.clear();
+    b.fvar.clear();
+    for (Index j = 0; j < b.nv; ++j)
+      (!separable || s.coupled[static_cast<std::size_t>(j)] ? b.cvar : b.fvar).push_back(j);
+    const Index nc = static_cast<Index>(b.cvar.size()), nf = static_cast<Index>(b.fvar.size());
+    const Index ne = static_cast<Index>(b.global_rows.size());
+    std::size_t doubles = static_cast<std::size_t>(2 * nc * nc + ne * nc);
+
+    // Each cone's columns: the cvar positions its rows touch with a nonzero.
+    const Index ncones = static_cast<Index>(b.cones.size());
+    s.row_cone.assign(static_cast<std::size_t>(b.nr), -1);
+    for (Index ci = 0; ci < ncones; ++ci) {
+      const ConeProduct::ConeRef& ref = b.cones[static_cast<std::size_t>(ci)].ref;
+      for (Index r = 0; r < ref.rows; ++r) s.row_cone[static_cast<std::size_t>(ref.offset - b.r0 + r)] = ci;
+    }
+    if (static_cast<Index>(s.cone_lists.size()) < ncones) s.cone_lists.resize(static_cast<std::size_t>(ncones));
+    for (Index ci = 0; ci < ncones; ++ci) s.cone_lists[static_cast<std::size_t>(ci)].clear();
+    s.last.assign(static_cast<std::size_t>(ncones), -1);
+    for (Index i = 0; i < nc; ++i)
+      for (SparseMatrix::InnerIterator e(A, b.v0 + b.cvar[static_cast<std::size_t>(i)]); e; ++e) {
+        if (e.row() < ng_ || e.value() == 0) continue;
+        const Index ci = s.row_cone[static_cast<std::size_t>(e.row() - b.r0)];
+        if (ci < 0 || s.last[static_cast<std::size_t>(ci)] == i) continue;
+        s.last[static_cast<std::size_t>(ci)] = i;
+        s.cone_lists[static_cast<std::size_t>(ci)].push_back(i);
+      }
+    b.cone_cols.clear();
+    for (Index ci = 0; ci < ncones; ++ci) {
+      ConeBlock& cb = b.cones[static_cast<std::size_t>(ci)];
+      const std::vector<Index>& list = s.cone_lists[static_cast<std::size_t>(ci)];
+      cb.cols_begin = static_cast<Index>(b.cone_cols.size());
+      cb.ncols = static_cast<Index>(list.size());
+      b.cone_cols.insert(b.cone_cols.end(), list.begin(), list.end());
+      doubles += static_cast<std::size_t>(2 * cb.ref.rows * cb.ncols);
+    }
+
+    // Free groups: connected components of P's graph on the free variables (union-find).
+    s.local.assign(nv, -1);
+    for (Index i = 0; i < nf; ++i) s.local[static_cast<std::size_t>(b.fvar[static_cast<std::size_t>(i)])] = i;
+    s.parent.resize(static_cast<std::size_t>(nf));
+    for (Index i = 0; i < nf; ++i) s.parent[static_cast<std::size_t>(i)] = i;
+    auto root = [&s](Index i) {
+      while (s.parent[static_cast<std::size_t>(i)] != i)
+        i = s.parent[static_cast<std::size_t>(i)] = s.parent[static_cast<std::size_t>(s.parent[static_cast<std::size_t>(i)])];
+      return i;
+    };
+    for (Index i = 0; i < nf; ++i)
+      for (SparseMatrix::InnerIterator e(P, b.v0 + b.fvar[static_cast<std::size_t>(i)]); e; ++e) {
+        if (e.value() == 0) continue;
+        const Index a = root(i), c = root(s.local[static_cast<std::size_t>(e.row() - b.v0)]);
+        if (a != c) s.parent[static_cast<std::size_t>(std::max(a, c))] = std::min(a, c);
+      }
+    // Groups in order of their smallest member; fvar reordered group by group.
+    b.groups.clear();
+    b.group_rows.clear();
+    s.group_of.assign(static_cast<std::size_t>(nf), -1);
+    for (Index i = 0; i < nf; ++i) {
+      const Index r = root(i);
+      if (s.group_of[static_cast<std::size_t>(r)] < 0) {
+        s.group_of[static_cast<std::size_t>(r)] = static_cast<Index>(b.groups.size());
+        b.groups.emplace_back();
+      }
+      s.group_of[static_cast<std::size_t>(i)] = s.group_of[static_cast<std::size_t>(r)];
+      ++b.groups[static_cast<std::size_t>(s.group_of[static_cast<std::size_t>(i)])].n;
+    }
+    std::vector<Index>& ordered = s.rows;  // the reordered fvar, then reused for row lists
+    ordered.assign(static_cast<std::size_t>(nf), 0);
+    {
+      Index begin = 0;
+      for (FreeGroup& g : b.groups) {
+        g.vars_begin = begin;
+        begin += g.n;
+        g.n = 0;
+      }
+      for (Index i = 0; i < nf; ++i) {
+        FreeGroup& g = b.groups[static_cast<std::size_t>(s.group_of[static_cast<std::size_t>(i)])];
+        ordered[static_cast<std::size_t>(g.vars_begin + g.n++)] = b.fvar[static_cast<std::size_t>(i)];
+      }
+    }
+    b.fvar.assign(ordered.begin(), ordered.end());
+    for (FreeGroup& g : b.groups) {
+      std::vector<Index>& rows = s.rows;
+      rows.clear();
+      for (Index p = 0; p < g.n; ++p)
+        for (SparseMatrix::InnerIterator e(A, b.v0 + b.fvar[static_cast<std::size_t>(g.vars_begin + p)]); e; ++e)
+          if (e.row() < ng_)
+            rows.push_back(static_cast<Index>(
+                std::lower_bound(b.global_rows.begin(), b.global_rows.end(), e.row()) -
+                b.global_rows.begin()));
+      std::sort(rows.begin(), rows.end());
+      rows.erase(std::unique(rows.begin(), rows.end()), rows.end());
+      g.rows_begin = static_cast<Index>(b.group_rows.size());
+      g.ne = static_cast<Index>(rows.size());
+      b.group_rows.insert(b.group_rows.end(), rows.begin(), rows.end());
+      doubles += static_cast<std::size_t>(2 * g.n * g.n + g.ne * g.n);
+    }
+    b.arena_doubles = doubles;
+  }
+
+  // Places block b's matrices in arena_ (zeros) and copies P's and A's entries into them.
+  void fill_block(const SparseMatrix& P, const SparseMatrix& A, Block& b, BlockScratch& s) {
+    const Index nc = static_cast<Index>(b.cvar.size());
+    const Index ne = static_cast<Index>(b.global_rows.size());
+    const Index ncones = static_cast<Index>(b.cones.size());
+    const Index ngroups = static_cast<Index>(b.groups.size());
+    double* at = arena_.data() + b.arena_offset;
+    auto take = [&at](Index rows, Index cols) {
+      DenseView v{at, rows, cols};
+      at += static_cast<std::ptrdiff_t>(rows) * cols;
+      return v;
+    };
+    b.Pc = take(nc, nc);
+    b.Lc = take(nc, nc);
+    b.Ec = take(ne, nc);
+    for (ConeBlock& cb : b.cones) {
+      cb.G = take(cb.ref.rows, cb.ncols);
+      cb.V = take(cb.ref.rows, cb.ncols);
+    }
+    for (FreeGroup& g : b.groups) {
+      g.P = take(g.n, g.n);
+      g.L = take(g.n, g.n);
+      g.E = take(g.ne, g.n);
+    }
+    // Local position of every variable (in cvar, or in its group), its group (-1: coupled).
+    const std::size_t nv = static_cast<std::size_t>(b.nv);
+    s.local.assign(nv, 0);
+    s.group_of.assign(nv, -1);
+    for (Index i = 0; i < nc; ++i) s.local[static_cast<std::size_t>(b.cvar[static_cast<std::size_t>(i)])] = i;
+    for (Index gi = 0; gi < ngroups; ++gi) {
+      const FreeGroup& g = b.groups[static_cast<std::size_t>(gi)];
+      for (Index p = 0; p < g.n; ++p) {
+        const std::size_t j = static_cast<std::size_t>(b.fvar[static_cast<std::size_t>(g.vars_begin + p)]);
+        s.local[j] = p;
+        s.group_of[j] = gi;
+      }
+    }
+    s.row_cone.assign(static_cast<std::size_t>(b.nr), -1);
+    s.col_pos.assign(static_cast<std::size_t>(ncones * nc), -1);
+    for (Index ci = 0; ci < ncones; ++ci) {
+      const ConeBlock& cb = b.cones[static_cast<std::size_t>(ci)];
+      for (Index r = 0; r < cb.ref.rows; ++r) s.row_cone[static_cast<std::size_t>(cb.ref.offset - b.r0 + r)] = ci;
+      for (Index a = 0; a < cb.ncols; ++a)
+        s.col_pos[static_cast<std::size_t>(ci * nc + b.cone_cols[static_cast<std::size_t>(cb.cols_begin + a)])] = a;
+    }
+    s.row_pos.assign(static_cast<std::size_t>(ngroups * ne), -1);
+    for (Index gi = 0; gi < ngroups; ++gi) {
+      const FreeGroup& g = b.groups[static_cast<std::size_t>(gi)];
+      for (Index a = 0; a < g.ne; ++a)
+        s.row_pos[static_cast<std::size_t>(gi * ne + b.group_rows[static_cast<std::size_t>(g.rows_begin + a)])] = a;
+    }
+    for (Index j = 0; j < b.nv; ++j) {
+      const Index lj = s.local[static_cast<std::size_t>(j)];
+      const Index gj = s.group_of[static_cast<std::size_t>(j)];
+      // Zero entries are skipped: the split into coupled variables and groups ignored them.
+      for (SparseMatrix::InnerIterator e(P, b.v0 + j); e; ++e) {
+        if (e.value() == 0) continue;
+        const Index li = s.local[static_cast<std::size_t>(e.row() - b.v0)];
+        (gj < 0 ? b.Pc : b.groups[static_cast<std::size_t>(gj)].P)(li, lj) = e.value();
+      }
+      for (SparseMatrix::InnerIterator e(A, b.v0 + j); e; ++e) {
+        if (e.value() == 0) continue;
+        if (e.row() < ng_) {
+          const Index pos = static_cast<Index>(
+              std::lower_bound(b.global_rows.begin(), b.global_rows.end(), e.row()) -
+              b.global_rows.begin());
+          if (gj < 0)
+            b.Ec(pos, lj) = e.value();
+          else
+            b.groups[static_cast<std::size_t>(gj)].E(s.row_pos[static_cast<std::size_t>(gj * ne + pos)], lj) = e.value();
+        } else {  // a cone row: only coupled variables have nonzeros there
+          const Index r = e.row() - b.r0;
+          const Index ci = s.row_cone[static_cast<std::size_t>(r)];
+          ConeBlock& cb = b.cones[static_cast<std::size_t>(ci)];
+          cb.G(r - (cb.ref.offset - b.r0), s.col_pos[static_cast<std::size_t>(ci * nc + lj)]) = e.value();
+        }
+      }
+    }
+  }
+
+  // Q_c += G'H^{-1}G = sum over the block's cones of V'V, on each cone's columns (lower triangle).
+  template <class M>
+  static void add_cone_grams(const Block& b, M& Q) {
+    for (const ConeBlock& cb : b.cones) {
+      const Index* cc = b.cone_cols.data() + cb.cols_begin;
+      const Index rows = cb.ref.rows;
+      for (Index a2 = 0; a2 < cb.ncols; ++a2) {
+        const double* v2 = cb.V.data() + a2 * rows;
+        for (Index a1 = a2; a1 < cb.ncols; ++a1) {
+          const double* v1 = cb.V.data() + a1 * rows;
+          double sum = 0;
+          for (Index i = 0; i < rows; ++i) sum += v1[i] * v2[i];
+          Q(cc[a1], cc[a2]) += sum;
+        }
+      }
+    }
+  }
+
+  // Each free group: L = chol(P + reg), and S0 = sum of E Q^{-1} E' (lower, in S's slots).
   bool assemble_constant(double delta) {
     std::fill(S0_.begin(), S0_.end(), 0.0);
     int failed = 0;
@@ -684,24 +895,25 @@ class CondensedKkt {
 #pragma omp parallel for schedule(dynamic, 32)
     for (Index k = 0; k < nb; ++k) {
       Block& b = blocks_[static_cast<std::size_t>(k)];
-      const Index nf = static_cast<Index>(b.fvar.size());
-      if (nf == 0) continue;
-      Eigen::Map<Matrix> Lf = b.Lf.map();
-      Lf = b.Pf.map();
-      for (Index i = 0; i < nf; ++i) {
-        double& qii = Lf(i, i);
-        qii += delta * (qii > 0 ? std::min(1.0, qii) : 1.0);
-      }
-      Eigen::LLT<Eigen::Ref<Matrix>> llt(Lf);
-      if (llt.info() != Eigen::Success) {
+      for (FreeGroup& g : b.groups) {
+        Eigen::Map<Matrix> L = g.L.map();
+        L = g.P.map();
+        for (Index i = 0; i < g.n; ++i) {
+          double& qii = L(i, i);
+          qii += delta * (qii > 0 ? std::min(1.0, qii) : 1.0);
+        }
+        Eigen::LLT<Eigen::Ref<Matrix>> llt(L);
+        if (llt.info() != Eigen::Success) {
 #pragma omp atomic write
-        failed = 1;
-        continue;
+          failed = 1;
+          continue;
+        }
+        Work& w = work();
+        dispatch_block_size(g.n, [&](auto size) {
+          add_gram<decltype(size)::value>(g.L, g.E, b.group_slots.data() + g.slots_begin, w.X,
+                                          w.M, sv);
+        });
       }
-      Work& w = work();
-      dispatch_block_size(nf, [&](auto size) {
-        add_gram<decltype(size)::value>(b.Lf, b.Ef, b.s_slots, w.X, w.M, sv);
-      });
     }
     return failed == 0;
   }
