@@ -56,26 +56,21 @@ Eigen::Map<const Eigen::Matrix<double, N, N>> fixed_square(const M& L) {
   return Eigen::Map<const Eigen::Matrix<double, N, N>>(L.data(), L.rows(), L.cols());
 }
 
-/// r x n matrix `A` (a Matrix or DenseView) viewed with N columns.
-template <int N, class M>
-Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, N>> fixed_cols(const M& A) {
-  return Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, N>>(A.data(), A.rows(), A.cols());
-}
-
 /// Adds E Q^{-1} E' (Q = L L', L lower n x n, E ne x n) into S's lower-triangle value slots
-/// `slots` (column-major over the ne x ne lower triangle) of `sv`, atomically: X = L^{-1} E',
-/// X'X. `X` (>= n x ne) and `M` (>= ne x ne) are the caller's per-thread scratch.
+/// `slots` (column-major over the ne x ne lower triangle) of `sv`, atomically, as Y'Y with
+/// Y = L^{-1} E' (n x ne, kept: the solves apply E Q^{-1} as Y' L^{-1}). `M` (>= ne x ne) is the
+/// caller's per-thread scratch.
 template <int N>
-void add_gram(const DenseView& L, const DenseView& E, const Index* slots, Matrix& X, Matrix& M,
-              double* sv) {
+void add_gram(const DenseView& L, const DenseView& E, const Index* slots, const DenseView& Y,
+              Matrix& M, double* sv) {
   const Index n = L.rows(), ne = E.rows();
   if (ne == 0 || n == 0) return;
-  auto Xb = X.topLeftCorner(n, ne);
-  Xb = E.map().transpose();
-  fixed_square<N>(L).template triangularView<Eigen::Lower>().solveInPlace(Xb);
+  Eigen::Map<Eigen::Matrix<double, N, Eigen::Dynamic>> Yb(Y.data(), n, ne);
+  Yb = E.map().transpose();
+  fixed_square<N>(L).template triangularView<Eigen::Lower>().solveInPlace(Yb);
   auto Mb = M.topLeftCorner(ne, ne);
   Mb.template triangularView<Eigen::Lower>().setZero();
-  Mb.template selfadjointView<Eigen::Lower>().rankUpdate(Xb.transpose());
+  Mb.template selfadjointView<Eigen::Lower>().rankUpdate(Yb.transpose());
   std::size_t s = 0;
   for (Index jj = 0; jj < ne; ++jj)
     for (Index ii = jj; ii < ne; ++ii) {
@@ -86,13 +81,33 @@ void add_gram(const DenseView& L, const DenseView& E, const Index* slots, Matrix
     }
 }
 
-/// Solves L L' t = t in place (L lower n x n, viewed with size N).
+/// t = L^{-1} t (L lower n x n, viewed with size N).
 template <int N, class V>
-void solve_cholesky(const DenseView& L, V&& t) {
-  if (L.rows() == 0) return;
-  const auto Lf = fixed_square<N>(L);
-  Lf.template triangularView<Eigen::Lower>().solveInPlace(t);
-  Lf.transpose().template triangularView<Eigen::Upper>().solveInPlace(t);
+void solve_lower(const DenseView& L, V&& t) {
+  fixed_square<N>(L).template triangularView<Eigen::Lower>().solveInPlace(t);
+}
+
+/// t = L^{-T} t.
+template <int N, class V>
+void solve_lower_transpose(const DenseView& L, V&& t) {
+  fixed_square<N>(L).transpose().template triangularView<Eigen::Upper>().solveInPlace(t);
+}
+
+/// out[j] += Y(:, j)' t for the ne columns of Y (n x ne, column-major; n viewed as N): column
+/// dot products of fixed length, no general matrix-vector kernel for these small sizes.
+template <int N, class V>
+void add_transposed_product(const DenseView& Y, const V& t, double* out) {
+  const Index n = Y.rows();
+  for (Index j = 0; j < Y.cols(); ++j)
+    out[j] += Eigen::Map<const Eigen::Matrix<double, N, 1>>(Y.data() + j * n, n).dot(t);
+}
+
+/// t -= Y y (Y n x ne as above, y of length ne).
+template <int N, class V>
+void subtract_product(const DenseView& Y, const double* y, V& t) {
+  const Index n = Y.rows();
+  for (Index j = 0; j < Y.cols(); ++j)
+    t -= y[j] * Eigen::Map<const Eigen::Matrix<double, N, 1>>(Y.data() + j * n, n);
 }
 
 /// Solves (a regularised) [P, A'; A, -H] [x; z] = [rx; rz] for a problem whose variables and cone
@@ -312,7 +327,6 @@ class CondensedKkt {
       w.c.resize(std::max(max_nr, max_cone));
       w.e.resize(max_ne);
       w.f.resize(max_ne);
-      w.X.resize(max_nv, std::max(max_nv, max_ne));
       w.M.resize(max_ne, max_ne);
     }
     backend_.analyze_pattern(S_);
@@ -382,7 +396,7 @@ class CondensedKkt {
       }
       Work& w = work();
       dispatch_block_size(nc, [&](auto size) {
-        add_gram<decltype(size)::value>(b.Lc, b.Ec, b.s_slots.data(), w.X, w.M, sv);
+        add_gram<decltype(size)::value>(b.Lc, b.Ec, b.s_slots.data(), b.Y, w.M, sv);
       });
     }
     // The equality block's regularisation, by the same rule as Q's.
@@ -483,9 +497,14 @@ class CondensedKkt {
             }
           }
           if (nc == 0) return;
-          solve_cholesky<N>(b.Lc, tc);
+          // x_c = L^{-T}(u - Y y) with u = L^{-1} t and E_c x_c = Y'u - Y'Y y: this pass keeps u
+          // in x_c and adds Y'u to the right-hand side of S; the second pass finishes x_c.
+          solve_lower<N>(b.Lc, tc);
+          if (ne > 0)
+            add_transposed_product<N>(b.Y, tc, et.data());
+          else
+            solve_lower_transpose<N>(b.Lc, tc);
           for (Index i = 0; i < nc; ++i) x[b.v0 + b.cvar[static_cast<std::size_t>(i)]] = tc[i];
-          if (ne > 0) et.noalias() += fixed_cols<N>(b.Ec) * tc;
         });
         for (const FreeGroup& g : b.groups)
           dispatch_block_size(g.n, [&](auto size) {
@@ -493,13 +512,17 @@ class CondensedKkt {
             const Index* vars = b.fvar.data() + g.vars_begin;
             Eigen::Map<Eigen::Matrix<double, N, 1>> tf(w.b.data(), g.n);
             for (Index i = 0; i < g.n; ++i) tf[i] = rx[b.v0 + vars[i]];
-            solve_cholesky<N>(g.L, tf);
+            solve_lower<N>(g.L, tf);  // as for x_c
+            if (g.ne > 0) {
+              auto u = w.f.head(g.ne);
+              u.setZero();
+              add_transposed_product<N>(g.Y, tf, u.data());
+              const Index* rows = b.group_rows.data() + g.rows_begin;
+              for (Index i = 0; i < g.ne; ++i) et[rows[i]] += u[i];
+            } else {
+              solve_lower_transpose<N>(g.L, tf);
+            }
             for (Index i = 0; i < g.n; ++i) x[b.v0 + vars[i]] = tf[i];
-            if (g.ne == 0) return;
-            auto u = w.f.head(g.ne);
-            u.noalias() = fixed_cols<N>(g.E) * tf;
-            const Index* rows = b.group_rows.data() + g.rows_begin;
-            for (Index i = 0; i < g.ne; ++i) et[rows[i]] += u[i];
           });
         for (Index i = 0; i < ne; ++i) {
 #pragma omp atomic
@@ -534,13 +557,13 @@ class CondensedKkt {
         dispatch_block_size(nc, [&](auto size) {
           constexpr int N = decltype(size)::value;
           Eigen::Map<Eigen::Matrix<double, N, 1>> tc(w.a.data(), nc);
+          for (Index i = 0; i < nc; ++i) tc[i] = x[b.v0 + b.cvar[static_cast<std::size_t>(i)]];
           if (ne > 0 && nc > 0) {
-            tc.noalias() = fixed_cols<N>(b.Ec).transpose() * yl;
-            solve_cholesky<N>(b.Lc, tc);
-            for (Index i = 0; i < nc; ++i) x[b.v0 + b.cvar[static_cast<std::size_t>(i)]] -= tc[i];
+            subtract_product<N>(b.Y, yl.data(), tc);
+            solve_lower_transpose<N>(b.Lc, tc);
+            for (Index i = 0; i < nc; ++i) x[b.v0 + b.cvar[static_cast<std::size_t>(i)]] = tc[i];
           }
           // z = H^{-1}(G x - rz) = W^{-1} (V x_c - W^{-T} rz), cone by cone.
-          for (Index i = 0; i < nc; ++i) tc[i] = x[b.v0 + b.cvar[static_cast<std::size_t>(i)]];
           for (const ConeBlock& cb : b.cones) {
             const Index* cc = b.cone_cols.data() + cb.cols_begin;
             const Index rows = cb.ref.rows;
@@ -561,11 +584,12 @@ class CondensedKkt {
             const Index* rows = b.group_rows.data() + g.rows_begin;
             auto yg = w.f.head(g.ne);
             for (Index i = 0; i < g.ne; ++i) yg[i] = yl[rows[i]];
-            Eigen::Map<Eigen::Matrix<double, N, 1>> tf(w.b.data(), g.n);
-            tf.noalias() = fixed_cols<N>(g.E).transpose() * yg;
-            solve_cholesky<N>(g.L, tf);
             const Index* vars = b.fvar.data() + g.vars_begin;
-            for (Index i = 0; i < g.n; ++i) x[b.v0 + vars[i]] -= tf[i];
+            Eigen::Map<Eigen::Matrix<double, N, 1>> tf(w.b.data(), g.n);
+            for (Index i = 0; i < g.n; ++i) tf[i] = x[b.v0 + vars[i]];
+            subtract_product<N>(g.Y, yg.data(), tf);
+            solve_lower_transpose<N>(g.L, tf);
+            for (Index i = 0; i < g.n; ++i) x[b.v0 + vars[i]] = tf[i];
           });
         }
       }
@@ -626,7 +650,7 @@ class CondensedKkt {
   // (positions in global_rows, increasing), the Gram's ne(ne+1)/2 slots at group_slots[slots_begin].
   struct FreeGroup {
     Index vars_begin = 0, n = 0, rows_begin = 0, ne = 0, slots_begin = 0;
-    DenseView P, L, E;  // P (n x n), the Cholesky factor of P + reg, and E (ne x n)
+    DenseView P, L, E, Y;  // P (n x n), L = chol(P + reg), E (ne x n), Y = L^{-1} E' (n x ne)
   };
   struct Block {
     Index v0 = 0, nv = 0, r0 = 0, nr = 0;
@@ -634,7 +658,7 @@ class CondensedKkt {
     std::vector<Index> cvar, fvar;   // local indices of the cone-coupled and the free variables (by group)
     // Views into arena_ (arena_doubles from arena_offset on):
     DenseView Pc, Lc;                // P on cvar x cvar and the Cholesky factor (lower) of Q_c
-    DenseView Ec;                    // equality rows x cvar
+    DenseView Ec, Y;                 // equality rows x cvar, and Y = Lc^{-1} Ec' (add_gram)
     std::size_t arena_offset = 0, arena_doubles = 0;
     std::vector<ConeBlock> cones;    // the scaled cones on this block's rows
     std::vector<Index> cone_cols;    // ConeBlock column lists
@@ -645,7 +669,7 @@ class CondensedKkt {
   };
   struct Work {  // per-thread scratch, sized once in setup()
     Vector a, b, c, e, f;
-    Matrix X, M;
+    Matrix M;
   };
   // Setup's reusable per-block index maps (sized to the block at hand).
   struct BlockScratch {
@@ -695,7 +719,7 @@ class CondensedKkt {
       (!separable || s.coupled[static_cast<std::size_t>(j)] ? b.cvar : b.fvar).push_back(j);
     const Index nc = static_cast<Index>(b.cvar.size()), nf = static_cast<Index>(b.fvar.size());
     const Index ne = static_cast<Index>(b.global_rows.size());
-    std::size_t doubles = static_cast<std::size_t>(2 * nc * nc + ne * nc);
+    std::size_t doubles = static_cast<std::size_t>(2 * nc * nc + 2 * ne * nc);
 
     // Each cone's columns: the cvar positions its rows touch with a nonzero.
     const Index ncones = static_cast<Index>(b.cones.size());
@@ -783,7 +807,7 @@ class CondensedKkt {
       g.rows_begin = static_cast<Index>(b.group_rows.size());
       g.ne = static_cast<Index>(rows.size());
       b.group_rows.insert(b.group_rows.end(), rows.begin(), rows.end());
-      doubles += static_cast<std::size_t>(2 * g.n * g.n + g.ne * g.n);
+      doubles += static_cast<std::size_t>(2 * g.n * g.n + 2 * g.ne * g.n);
     }
     b.arena_doubles = doubles;
   }
@@ -803,6 +827,7 @@ class CondensedKkt {
     b.Pc = take(nc, nc);
     b.Lc = take(nc, nc);
     b.Ec = take(ne, nc);
+    b.Y = take(nc, ne);
     for (ConeBlock& cb : b.cones) {
       cb.G = take(cb.ref.rows, cb.ncols);
       cb.V = take(cb.ref.rows, cb.ncols);
@@ -811,6 +836,7 @@ class CondensedKkt {
       g.P = take(g.n, g.n);
       g.L = take(g.n, g.n);
       g.E = take(g.ne, g.n);
+      g.Y = take(g.n, g.ne);
     }
     // Local position of every variable (in cvar, or in its group), its group (-1: coupled).
     const std::size_t nv = static_cast<std::size_t>(b.nv);
@@ -910,7 +936,7 @@ class CondensedKkt {
         }
         Work& w = work();
         dispatch_block_size(g.n, [&](auto size) {
-          add_gram<decltype(size)::value>(g.L, g.E, b.group_slots.data() + g.slots_begin, w.X,
+          add_gram<decltype(size)::value>(g.L, g.E, b.group_slots.data() + g.slots_begin, g.Y,
                                           w.M, sv);
         });
       }
