@@ -21,6 +21,7 @@
 #include "coneflow/core/error.hpp"
 #include "coneflow/core/timer.hpp"
 #include "coneflow/linalg/default_backend.hpp"
+#include "coneflow/linalg/page_buffer.hpp"
 
 namespace coneflow {
 
@@ -33,6 +34,27 @@ struct Solution {
 };
 
 namespace detail {
+
+/// Huge-page advice (advise_huge_pages) for the index and value arrays of a compressed matrix
+/// just sized and not yet written.
+inline void advise_fresh_arrays(SparseMatrix& M) {
+  const std::size_t nnz = static_cast<std::size_t>(M.nonZeros());
+  advise_huge_pages(M.valuePtr(), nnz * sizeof(double));
+  advise_huge_pages(M.innerIndexPtr(), nnz * sizeof(Index));
+}
+
+/// A copy of the compressed matrix A whose arrays are advised for huge pages before they are
+/// written (A's operator= would allocate and copy in one go).
+inline SparseMatrix fresh_copy(const SparseMatrix& A) {
+  SparseMatrix C(A.rows(), A.cols());
+  C.makeCompressed();
+  C.resizeNonZeros(static_cast<Index>(A.nonZeros()));
+  advise_fresh_arrays(C);
+  std::copy(A.outerIndexPtr(), A.outerIndexPtr() + A.outerSize() + 1, C.outerIndexPtr());
+  std::copy(A.innerIndexPtr(), A.innerIndexPtr() + A.nonZeros(), C.innerIndexPtr());
+  std::copy(A.valuePtr(), A.valuePtr() + A.nonZeros(), C.valuePtr());
+  return C;
+}
 
 /// Orthogonal, symmetric map taking a rotated second-order cone {2 t v >= ||u||^2} onto the
 /// second-order cone: (t, v, u) -> ((t + v)/sqrt2, (t - v)/sqrt2, u). Applied to the rows of A and
@@ -53,7 +75,7 @@ inline void rotate_cone_rows(const std::vector<ConeSpec>& cones, Vector& v) {
 inline SparseMatrix rotate_cone_rows(const std::vector<ConeSpec>& cones, const SparseMatrix& A) {
   bool any = false;
   for (const ConeSpec& c : cones) any = any || c.kind == ConeKind::RotatedSecondOrder;
-  if (!any) return A;
+  if (!any) return A.isCompressed() ? fresh_copy(A) : SparseMatrix(A);
   std::vector<Triplet> t;
   Index offset = 0;
   const double r = 1 / std::sqrt(2.0);
@@ -93,6 +115,7 @@ inline std::vector<ConeSpec> without_rotated_cones(std::vector<ConeSpec> cones) 
 inline SparseMatrix symmetric_from_upper(const SparseMatrix& U, Index n) {
   SparseMatrix full(n, n);
   if (U.size() == 0) return full;
+  full.makeCompressed();
   std::vector<Index> count(static_cast<std::size_t>(n) + 1, 0);
   for (Index j = 0; j < n; ++j)
     for (SparseMatrix::InnerIterator e(U, j); e; ++e) {
@@ -102,6 +125,7 @@ inline SparseMatrix symmetric_from_upper(const SparseMatrix& U, Index n) {
     }
   for (Index j = 0; j < n; ++j) count[static_cast<std::size_t>(j) + 1] += count[static_cast<std::size_t>(j)];
   full.resizeNonZeros(count[static_cast<std::size_t>(n)]);
+  advise_fresh_arrays(full);
   std::copy(count.begin(), count.end(), full.outerIndexPtr());
   // Column j receives its upper entries (rows <= j, in order) while column j is visited, and its
   // mirrored lower entries (rows i > j) from the later columns i, in increasing i: sorted.
@@ -159,29 +183,33 @@ class InteriorPointSolver {
  public:
   InteriorPointSolver(const ConicProblem& problem, const Settings& settings = {})
       : settings_(settings) {
-    Timer timer;
+    Timer timer, phase;
     settings_.validate();
     problem.validate();
+    setup_phase_s_[0] = phase.seconds();
+    phase.restart();
     n_ = problem.variables();
     m_ = problem.rows();
     user_cones_ = problem.cones;
     cones_spec_ = detail::without_rotated_cones(problem.cones);
-    // Original data (rotated cones mapped), kept for residuals and certificates.
-    P_ = detail::symmetric_from_upper(problem.P, n_);
+    // The matrices are kept once, scaled: the residuals and certificates of the original
+    // problem are computed from them and the scalings (check_termination). Original q and b
+    // (rotated cones mapped) are kept as well.
+    // (Swapped in: Eigen 3.4's SparseMatrix has no move assignment, `Ps_ = f()` would copy.)
+    {
+      SparseMatrix full = detail::symmetric_from_upper(problem.P, n_);
+      Ps_.swap(full);
+      SparseMatrix rotated = detail::rotate_cone_rows(user_cones_, problem.A);
+      As_.swap(rotated);
+    }
     q_ = problem.q;
-    A_ = detail::rotate_cone_rows(user_cones_, problem.A);
     b_ = problem.b;
     detail::rotate_cone_rows(user_cones_, b_);
     constant_ = problem.objective_constant;
-
-    Ps_ = P_;
     qs_ = q_;
-    As_ = A_;
     bs_ = b_;
-    equil_.compute(Ps_, qs_, As_, bs_, cones_spec_, settings_);
-    mq_ = -qs_;
-    cones_ = detail::ConeProduct(cones_spec_);
-
+    setup_phase_s_[1] = phase.seconds();
+    phase.restart();
     use_condensed_ = settings_.kkt_method == KktMethod::Condensed ||
                      (settings_.kkt_method == KktMethod::Automatic && !problem.blocks.empty());
     if (use_condensed_) {
@@ -189,7 +217,19 @@ class InteriorPointSolver {
         throw Error(
             "Settings.kkt_method = Condensed needs ConicProblem.blocks (a BlockStructure); "
             "use Generic or Automatic for problems without one");
-      detail::CondensedKkt<Backend>::check_structure(P_, A_, cones_spec_, problem.blocks);
+      detail::CondensedKkt<Backend>::check_structure(Ps_, As_, cones_spec_, problem.blocks);
+    }
+    setup_phase_s_[3] = phase.seconds();
+    phase.restart();
+    equil_.compute(Ps_, qs_, As_, bs_, cones_spec_, settings_);
+    inv_d_ = equil_.D.cwiseInverse();
+    inv_e_ = equil_.E.cwiseInverse();
+    mq_ = -qs_;
+    cones_ = detail::ConeProduct(cones_spec_);
+    setup_phase_s_[2] = phase.seconds();
+    phase.restart();
+
+    if (use_condensed_) {
       condensed_ = std::make_unique<detail::CondensedKkt<Backend>>();
       condensed_->setup(Ps_, As_, cones_, problem.blocks);
       condensed_->set_triangular_solve(settings_.triangular_solve);
@@ -199,6 +239,7 @@ class InteriorPointSolver {
       generic_ = std::make_unique<detail::GenericKkt>();
       generic_->setup(Ps_, As_, cones_);
     }
+    setup_phase_s_[4] = phase.seconds();
     double max_diag = 0;
     for (Index j = 0; j < n_; ++j) max_diag = std::max(max_diag, std::abs(Ps_.coeff(j, j)));
     delta_ = settings_.static_regularization_constant +
@@ -213,8 +254,18 @@ class InteriorPointSolver {
       std::printf("coneflow ipm: n = %d, m = %d, nnz(A) = %d, nnz(P) = %d, kkt %s\n"
                   "equilibration: D in [%.2e, %.2e], E in [%.2e, %.2e], c = %.2e, beta = %.2e, "
                   "delta = %.2e\n",
-                  n_, m_, static_cast<int>(A_.nonZeros()), static_cast<int>(P_.nonZeros()),
+                  n_, m_, static_cast<int>(As_.nonZeros()), static_cast<int>(Ps_.nonZeros()),
                   use_condensed_ ? "condensed" : "generic", d0, d1, e0, e1, equil_.c, equil_.beta, delta_);
+      std::printf("setup %.3f s: validate %.3f, copies %.3f, structure check %.3f, equilibrate %.3f, "
+                  "kkt setup %.3f\n",
+                  setup_s_, setup_phase_s_[0], setup_phase_s_[1], setup_phase_s_[3],
+                  setup_phase_s_[2], setup_phase_s_[4]);
+      if (condensed_) {
+        const double* k = condensed_->setup_phase_seconds();
+        std::printf("kkt setup: block structure %.3f, block matrices %.3f (%.1f MB), pattern of S "
+                    "%.3f, symbolic analysis %.3f\n",
+                    k[0], k[1], static_cast<double>(condensed_->block_bytes()) / 1e6, k[2], k[3]);
+      }
     }
   }
 
@@ -731,8 +782,15 @@ class InteriorPointSolver {
     xb = x / tau;
     sb = s / tau;
     zb = z / tau;
+    // Products with the unscaled P and A from the scaled ones (P = D^-1 Ps D^-1 / c,
+    // A = E^-1 As D^-1) on the scaled iterate: P xb = beta/(c tau) D^-1 Ps xs,
+    // A xb = beta/tau E^-1 As xs, A'zb = beta/(c tau) D^-1 As'zs; the same for |P|, |A|.
+    const auto inv_d = inv_d_.array();
+    const auto inv_e = inv_e_.array();
+    const double bt = equil_.beta / tau, bct = equil_.beta / (equil_.c * tau);
     Vector& Pxb = ct_pxb_;
-    Pxb.noalias() = P_ * xb;
+    Pxb.noalias() = Ps_ * xs;
+    Pxb.array() *= bct * inv_d;
     const double xPx = xb.dot(Pxb);
     const double pobj = 0.5 * xPx + q_.dot(xb);
     const double dobj = -0.5 * xPx - b_.dot(zb);
@@ -742,15 +800,20 @@ class InteriorPointSolver {
     // and |A||x| keeps rows whose terms cancel exactly (b = 0) from reading as relative noise.
     Vector& Axb = ct_axb_;
     Vector& Atzb = ct_atzb_;
-    Axb.noalias() = A_ * xb;
-    Atzb.noalias() = A_.transpose() * zb;
+    Axb.noalias() = As_ * xs;
+    Axb.array() *= bt * inv_e;
+    Atzb.noalias() = As_.transpose() * zs;
+    Atzb.array() *= bct * inv_d;
     const double res_p = m_ ? (Axb + sb - b_).cwiseAbs().maxCoeff() : 0.0;
     const double res_d = n_ ? (Pxb + Atzb + q_).cwiseAbs().maxCoeff() : 0.0;
     // |A||x|, |P||x|, |A'||z| from A and P directly (no |A| copy), into the reused vectors.
-    detail::abs_product(A_, xb, Axb);
+    detail::abs_product(As_, xs, Axb);
+    Axb.array() *= bt * inv_e;
     double norm_p = std::max({detail::inf_norm(b_), detail::inf_norm(Axb), detail::inf_norm(sb), 1e-300});
-    detail::abs_product(P_, xb, Pxb);
-    detail::abs_transpose_product(A_, zb, Atzb);
+    detail::abs_product(Ps_, xs, Pxb);
+    Pxb.array() *= bct * inv_d;
+    detail::abs_transpose_product(As_, zs, Atzb);
+    Atzb.array() *= bct * inv_d;
     const double norm_d = std::max({detail::inf_norm(q_), detail::inf_norm(Pxb),
                                     detail::inf_norm(Atzb), 1e-300});
     const double gap_abs = std::abs(pobj - dobj);
@@ -779,14 +842,17 @@ class InteriorPointSolver {
       const double bz = b_.dot(z);
       const double z_norm = detail::inf_norm(z);
       if (bz < 0 && -bz > tol_inf_abs * std::max(1e-300, z_norm) &&
-          detail::inf_norm(A_.transpose() * z) <= -tol_inf_rel * bz)
+          detail::inf_norm(Vector((equil_.beta / equil_.c) * inv_d * (As_.transpose() * zs).array())) <=
+              -tol_inf_rel * bz)
         return reduced ? Status::AlmostPrimalInfeasible : Status::PrimalInfeasible;
       // Dual infeasibility: Px = 0, Ax + s = 0, q'x < 0.
       const double qx = q_.dot(x);
       const double x_norm = detail::inf_norm(x);
       if (qx < 0 && -qx > tol_inf_abs * std::max(1e-300, x_norm) &&
-          detail::inf_norm(P_ * x) <= -tol_inf_rel * qx &&
-          detail::inf_norm(A_ * x + s) <= -tol_inf_rel * qx)
+          detail::inf_norm(Vector((equil_.beta / equil_.c) * inv_d * (Ps_ * xs).array())) <=
+              -tol_inf_rel * qx &&
+          detail::inf_norm(Vector(equil_.beta * inv_e * (As_ * xs).array() + s.array())) <=
+              -tol_inf_rel * qx)
         return reduced ? Status::AlmostDualInfeasible : Status::DualInfeasible;
     }
     return Status::Unsolved;
@@ -847,7 +913,8 @@ class InteriorPointSolver {
   Settings settings_;
   Index n_ = 0, m_ = 0;
   std::vector<ConeSpec> user_cones_, cones_spec_;
-  SparseMatrix P_, A_, Ps_, As_;
+  SparseMatrix Ps_, As_;  // the equilibrated P (full symmetric) and A; no unscaled copies
+  Vector inv_d_, inv_e_;  // 1 / equil_.D, 1 / equil_.E (check_termination)
   Vector q_, b_, qs_, bs_;
   double constant_ = 0;
   detail::Equilibration equil_;
@@ -861,6 +928,7 @@ class InteriorPointSolver {
   double delta_ = 1e-8, current_delta_ = 1e-8;
   double refine_progress_tol_ = 0;  // this iteration's refinement tolerance from mu, residuals
   double setup_s_ = 0, generic_factor_s_ = 0, generic_solve_s_ = 0;
+  double setup_phase_s_[5] = {0, 0, 0, 0, 0};  // for the verbose report of the constructor
   int factorizations_ = 0;
   long kkt_solves_ = 0, refinement_sweeps_ = 0;
   Vector ct_x_, ct_s_, ct_z_, ct_xb_, ct_sb_, ct_zb_, ct_pxb_, ct_axb_, ct_atzb_;

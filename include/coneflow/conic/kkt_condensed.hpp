@@ -205,6 +205,7 @@ class CondensedKkt {
 
   void setup(const SparseMatrix& P, const SparseMatrix& A, ConeProduct& cones,
              const BlockStructure& structure) {
+    Timer phase;
     cones_ = &cones;
     ng_ = structure.global_rows;
     const Index nb = structure.blocks();
@@ -246,8 +247,12 @@ class CondensedKkt {
     }
     // Zero-initialised (PageBuffer: fresh pages are the cost of this setup, not the
     // arithmetic), then filled from P and A.
+    setup_phase_s_[0] = phase.seconds();
+    phase.restart();
     arena_.allocate(arena_size);
     for (Index k = 0; k < nb; ++k) fill_block(P, A, blocks_[static_cast<std::size_t>(k)], scratch);
+    setup_phase_s_[1] = phase.seconds();
+    phase.restart();
     // Border: the global variables' columns on the equality rows (dense, few columns).
     n_ = static_cast<Index>(A.cols());
     nglob_ = structure.global_variables;
@@ -329,8 +334,16 @@ class CondensedKkt {
       w.f.resize(max_ne);
       w.M.resize(max_ne, max_ne);
     }
+    setup_phase_s_[2] = phase.seconds();
+    phase.restart();
     backend_.analyze_pattern(S_);
+    setup_phase_s_[3] = phase.seconds();
   }
+
+  /// Seconds of setup()'s phases: block structure, block matrices (arena, filled), pattern of S,
+  /// the backend's symbolic analysis; and the arena's size in bytes.
+  const double* setup_phase_seconds() const { return setup_phase_s_; }
+  std::size_t block_bytes() const { return arena_.size() * sizeof(double); }
 
   bool factor(const ConeProduct& cones, double delta) {
     Timer timer;
@@ -999,6 +1012,7 @@ class CondensedKkt {
   Backend backend_;
   Vector y_[2], rzw_[2];  // per right-hand side column of solve_columns
   double assemble_s_ = 0, factor_s_ = 0, solve_s_ = 0;
+  double setup_phase_s_[4] = {0, 0, 0, 0};
   static constexpr int kTrialSolves = 3;  // timed solves per mode before choosing
   int parallel_solve_ = -1;               // -1: not chosen yet, 0: serial, 1: parallel
   TriangularSolve mode_ = TriangularSolve::Automatic;

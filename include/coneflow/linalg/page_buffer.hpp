@@ -15,6 +15,22 @@
 namespace coneflow {
 namespace detail {
 
+/// Advises the kernel to back the whole 2 MiB pages inside [p, p + bytes) with transparent huge
+/// pages, for memory not touched yet (a large fresh malloc or std::vector allocation, which
+/// glibc maps afresh): its first writes then fault once per 2 MiB instead of once per 4 KiB,
+/// the cost measured in docs/performance.md. Only a hint; a no-op off Linux.
+inline void advise_huge_pages(void* p, std::size_t bytes) {
+#if defined(__linux__) && defined(MADV_HUGEPAGE)
+  constexpr std::size_t huge = std::size_t{2} << 20;
+  const std::size_t begin = (reinterpret_cast<std::size_t>(p) + huge - 1) & ~(huge - 1);
+  const std::size_t end = (reinterpret_cast<std::size_t>(p) + bytes) & ~(huge - 1);
+  if (end > begin) madvise(reinterpret_cast<void*>(begin), end - begin, MADV_HUGEPAGE);
+#else
+  (void)p;
+  (void)bytes;
+#endif
+}
+
 /// A zero-initialised array of `size` doubles (move-only). Why: the first write to a fresh 4 KiB
 /// page costs a page fault (about 7-12 us on the virtual machines measured, docs/performance.md),
 /// more than the arithmetic done on it during setup; one buffer for all of a solver's small
@@ -71,6 +87,8 @@ class PageBuffer {
   }
 
   double* data() const { return data_; }
+  /// Doubles held (0 before allocate()).
+  std::size_t size() const { return bytes_ / sizeof(double); }
 
  private:
   void release() {

@@ -23,6 +23,7 @@
 #include "coneflow/linalg/amd_ordering.hpp"
 #include "coneflow/linalg/blas_kernels.hpp"
 #include "coneflow/linalg/nested_dissection.hpp"
+#include "coneflow/linalg/page_buffer.hpp"
 
 namespace coneflow {
 namespace backend {
@@ -237,8 +238,12 @@ class BasicSupernodal {
     const std::int64_t update_entries = schedule_tree(max_threads());
     // Uninitialised on purpose: factorize writes every entry before reading it, and zero-filling
     // here would touch (page-fault) hundreds of MB twice.
+    // Fresh memory, first written by factorize: huge-page advice makes those first writes cheap.
     lx_.reset(new double[static_cast<std::size_t>(lx_ptr_[ns])]);
-    stack_.reset(new double[static_cast<std::size_t>(std::max<std::int64_t>(update_entries, 1))]);
+    detail::advise_huge_pages(lx_.get(), static_cast<std::size_t>(lx_ptr_[ns]) * sizeof(double));
+    const std::size_t stack_size = static_cast<std::size_t>(std::max<std::int64_t>(update_entries, 1));
+    stack_.reset(new double[stack_size]);
+    detail::advise_huge_pages(stack_.get(), stack_size * sizeof(double));
     max_rows_ = static_cast<Index>(max_below);
     nnz_l_ = 0;
     flops_ = 0.0;
