@@ -99,8 +99,12 @@ struct CountingBackend {
     return ok;
   }
   void solve_in_place(Vector& x) const { inner.solve_in_place(x); }
-  // Forwarded so that the step is solved as with the bare backend (CondensedKkt times the
+  // Forwarded (several right-hand sides in one pass, parallel solve) so that the step is solved as with the bare backend (CondensedKkt times the
   // parallel triangular solve only for a backend that has one).
+  template <class B = Inner>
+  auto solve_in_place(Matrix& x) const -> decltype(std::declval<const B&>().solve_in_place(x)) {
+    inner.solve_in_place(x);
+  }
   template <class B = Inner>
   auto set_parallel_solve(bool on) -> decltype(std::declval<B&>().set_parallel_solve(on)) {
     inner.set_parallel_solve(on);

@@ -552,6 +552,26 @@ TEST_CASE("supernodal tree-parallel factorisation equals the serial one") {
         backend.set_parallel_solve(true);
         // the two solves differ only in the order the top columns' updates are summed
         CHECK((x - x_serial).norm() <= 1e-12 * x_serial.norm());
+        // Several right-hand sides in one pass, with either schedule: each column is its single
+        // solve up to the rounding of the blocked kernels (a misplaced column or top update
+        // would be O(1) off).
+        const Index n = static_cast<Index>(b.size());
+        Matrix B(n, 3);
+        B.col(0) = b;
+        B.col(1) = random_vector(n, 96);
+        B.col(2) = -3.0 * b + B.col(1);
+        for (bool parallel : {false, true}) {
+          CAPTURE(parallel);
+          backend.set_parallel_solve(parallel);
+          Matrix X = B;
+          backend.solve_in_place(X);
+          for (Index col = 0; col < 3; ++col) {
+            Vector xc = B.col(col);
+            backend.solve_in_place(xc);
+            CHECK((X.col(col) - xc).norm() <= 1e-13 * xc.norm());
+          }
+        }
+        backend.set_parallel_solve(true);
         MESSAGE(c.name, ", ", t, " thread(s), threshold ", threshold, ": residual ", residual,
                 ", subtrees ", backend.subtree_tasks(), ", top supernodes ", backend.top_supernodes());
         CHECK(residual <= 1e-12);

@@ -22,6 +22,9 @@
 #include "coneflow/core/timer.hpp"
 #include "coneflow/linalg/default_backend.hpp"
 #include "coneflow/linalg/page_buffer.hpp"
+#ifdef _OPENMP
+#include <omp.h>
+#endif
 
 namespace coneflow {
 
@@ -155,13 +158,70 @@ inline void abs_product(const SparseMatrix& M, const Vector& x, Vector& out) {
   }
 }
 
-/// out = |M|' |x| (entrywise absolute values), without forming |M|.
+/// out = |M|' |x| (entrywise absolute values), without forming |M|; columns over the threads.
 inline void abs_transpose_product(const SparseMatrix& M, const Vector& x, Vector& out) {
   out.resize(M.cols());
-  for (Index j = 0; j < M.outerSize(); ++j) {
+  const Index cols = M.outerSize();
+#pragma omp parallel for schedule(static) if (M.nonZeros() > 200000)
+  for (Index j = 0; j < cols; ++j) {
     double sum = 0;
     for (SparseMatrix::InnerIterator e(M, j); e; ++e) sum += std::abs(e.value()) * std::abs(x[e.row()]);
     out[j] = sum;
+  }
+}
+
+/// y = M x, or |M| |x| with `absolute`, for a compressed column-major M whose columns are split
+/// over the OpenMP threads in ranges of equal nonzeros: each thread adds into its own slice of
+/// `scratch` (rows x threads, grown once), and the slices are summed row-parallel. Why: Eigen's
+/// column-major product runs on one thread (its row-major one is parallel), and A x is a third of
+/// every KKT residual. Small matrices and one thread take the plain serial loop.
+inline void column_product(const SparseMatrix& M, const Vector& x, Vector& y, Vector& scratch,
+                           bool absolute = false) {
+  const Index rows = M.rows(), cols = M.cols();
+  int threads = 1;
+#ifdef _OPENMP
+  threads = omp_get_max_threads();
+#endif
+  if (threads <= 1 || M.nonZeros() < 200000 || !M.isCompressed()) {
+    if (absolute)
+      abs_product(M, x, y);
+    else
+      y.noalias() = M * x;
+    return;
+  }
+  y.resize(rows);
+  const std::ptrdiff_t stride = rows;
+  if (scratch.size() < stride * threads) scratch.resize(stride * threads);
+  const Index* outer = M.outerIndexPtr();
+  const Index* inner = M.innerIndexPtr();
+  const double* value = M.valuePtr();
+  const double nnz = static_cast<double>(M.nonZeros());
+#pragma omp parallel num_threads(threads)
+  {
+    int t = 0, nt = 1;
+#ifdef _OPENMP
+    t = omp_get_thread_num();
+    nt = omp_get_num_threads();
+#endif
+    auto first_column = [&](int share) {
+      const Index target = static_cast<Index>(nnz * share / nt);
+      return static_cast<Index>(std::lower_bound(outer, outer + cols, target) - outer);
+    };
+    const Index c0 = first_column(t), c1 = t + 1 == nt ? cols : first_column(t + 1);
+    double* yt = scratch.data() + stride * t;
+    std::fill(yt, yt + rows, 0.0);
+    for (Index j = c0; j < c1; ++j) {
+      const double xj = absolute ? std::abs(x[j]) : x[j];
+      for (Index p = outer[j]; p < outer[j + 1]; ++p)
+        yt[inner[p]] += (absolute ? std::abs(value[p]) : value[p]) * xj;
+    }
+#pragma omp barrier
+#pragma omp for schedule(static)
+    for (Index i = 0; i < rows; ++i) {
+      double sum = 0;
+      for (int u = 0; u < nt; ++u) sum += scratch[stride * u + i];
+      y[i] = sum;
+    }
   }
 }
 
@@ -300,10 +360,12 @@ class InteriorPointSolver {
     int iter = 0;
     for (;; ++iter) {
       // Residuals of the embedding at the current iterate (scaled space).
-      Px.noalias() = Ps_ * x;
+      Px.noalias() = Ps_.transpose() * x;  // symmetric: Eigen's row-parallel product
       const double xPx = x.dot(Px);
-      rx.noalias() = Px + As_.transpose() * z + qs_ * tau;
-      rz.noalias() = As_ * x + s - bs_ * tau;
+      rx.noalias() = As_.transpose() * z;
+      rx += Px + qs_ * tau;
+      a_product(x, rz);
+      rz += s - bs_ * tau;
       const double rtau = qs_.dot(x) + bs_.dot(z) + kappa + xPx / tau;
 
       status = check_termination(x, s, z, tau, kappa, info, false);
@@ -695,7 +757,7 @@ class InteriorPointSolver {
   // the refinement.
   void update_tau_row(const Vector& xi, const Vector& q2, const Vector& x2, const Vector& z2) {
     tr_xi_x2_ = xi - x2;
-    tr_p_.noalias() = Ps_ * tr_xi_x2_;
+    tr_p_.noalias() = Ps_.transpose() * tr_xi_x2_;
     cones_.mul_w(z2, tr_w_);
     tau_row_.denom = -tr_xi_x2_.dot(tr_p_) - tr_w_.squaredNorm() - tau_row_.kappa_over_tau;
     tau_row_.denom_factor = tau_row_.c_tau + q2.dot(x2) + bs_.dot(z2);
@@ -708,12 +770,13 @@ class InteriorPointSolver {
                            const Vector& dx, const Vector& dz, double dtau, Vector& ex, Vector& ez,
                            double& et) {
     ex = bx - dtau * qs_;
-    ex.noalias() -= Ps_ * dx;
+    ex.noalias() -= Ps_.transpose() * dx;
     ex.noalias() -= As_.transpose() * dz;
     cones_.mul_w(dz, res_wz_);
     cones_.mul_wt(res_wz_, res_hz_);
     ez = bz + dtau * bs_ + res_hz_;
-    ez.noalias() -= As_ * dx;
+    a_product(dx, res_ax_);
+    ez -= res_ax_;
     et = rhs_tau - q2.dot(dx) - bs_.dot(dz) - tau_row_.c_tau * dtau;
     return std::max({detail::inf_norm(ex), detail::inf_norm(ez), std::abs(et)});
   }
@@ -756,12 +819,13 @@ class InteriorPointSolver {
   double kkt_residual(const Vector& bx, const Vector& bz, const Vector& x, const Vector& z,
                       Vector& ex, Vector& ez) {
     ex = bx;
-    ex.noalias() -= Ps_ * x;
+    ex.noalias() -= Ps_.transpose() * x;
     ex.noalias() -= As_.transpose() * z;
     cones_.mul_w(z, res_wz_);
     cones_.mul_wt(res_wz_, res_hz_);
     ez = bz + res_hz_;
-    ez.noalias() -= As_ * x;
+    a_product(x, res_ax_);
+    ez -= res_ax_;
     return std::max(detail::inf_norm(ex), detail::inf_norm(ez));
   }
 
@@ -789,7 +853,7 @@ class InteriorPointSolver {
     const auto inv_e = inv_e_.array();
     const double bt = equil_.beta / tau, bct = equil_.beta / (equil_.c * tau);
     Vector& Pxb = ct_pxb_;
-    Pxb.noalias() = Ps_ * xs;
+    Pxb.noalias() = Ps_.transpose() * xs;
     Pxb.array() *= bct * inv_d;
     const double xPx = xb.dot(Pxb);
     const double pobj = 0.5 * xPx + q_.dot(xb);
@@ -800,17 +864,17 @@ class InteriorPointSolver {
     // and |A||x| keeps rows whose terms cancel exactly (b = 0) from reading as relative noise.
     Vector& Axb = ct_axb_;
     Vector& Atzb = ct_atzb_;
-    Axb.noalias() = As_ * xs;
+    a_product(xs, Axb);
     Axb.array() *= bt * inv_e;
     Atzb.noalias() = As_.transpose() * zs;
     Atzb.array() *= bct * inv_d;
     const double res_p = m_ ? (Axb + sb - b_).cwiseAbs().maxCoeff() : 0.0;
     const double res_d = n_ ? (Pxb + Atzb + q_).cwiseAbs().maxCoeff() : 0.0;
     // |A||x|, |P||x|, |A'||z| from A and P directly (no |A| copy), into the reused vectors.
-    detail::abs_product(As_, xs, Axb);
+    detail::column_product(As_, xs, Axb, spmv_scratch_, true);
     Axb.array() *= bt * inv_e;
     double norm_p = std::max({detail::inf_norm(b_), detail::inf_norm(Axb), detail::inf_norm(sb), 1e-300});
-    detail::abs_product(Ps_, xs, Pxb);
+    detail::abs_transpose_product(Ps_, xs, Pxb);  // |P| symmetric
     Pxb.array() *= bct * inv_d;
     detail::abs_transpose_product(As_, zs, Atzb);
     Atzb.array() *= bct * inv_d;
@@ -915,6 +979,10 @@ class InteriorPointSolver {
   std::vector<ConeSpec> user_cones_, cones_spec_;
   SparseMatrix Ps_, As_;  // the equilibrated P (full symmetric) and A; no unscaled copies
   Vector inv_d_, inv_e_;  // 1 / equil_.D, 1 / equil_.E (check_termination)
+  Vector res_ax_, spmv_scratch_;  // As x of the residuals; column_product's per-thread slices
+
+  // y = As x over the threads (detail::column_product).
+  void a_product(const Vector& x, Vector& y) { detail::column_product(As_, x, y, spmv_scratch_); }
   Vector q_, b_, qs_, bs_;
   double constant_ = 0;
   detail::Equilibration equil_;

@@ -318,50 +318,11 @@ class BasicSupernodal {
   bool ok() const { return ok_; }
 
   /// Overwrites rhs (size n) with the solution of A x = rhs; requires ok().
-  void solve_in_place(Vector& rhs) const {
-    if (!ok_) throw Error("backend::Supernodal::solve_in_place: no successful factorisation");
-    if (rhs.size() != n_)
-      detail::throw_invalid("backend::Supernodal::solve_in_place rhs size", rhs.size(),
-                            detail::concat("n = ", n_));
-    Vector y(n_);
-    for (Index k = 0; k < n_; ++k) y[k] = rhs[perm_[k]];
-    const int threads = max_threads();
-    if (!parallel_solve_ || tasks_.size() <= 1 || threads <= 1) {
-      Vector tmp(max_rows_);
-      for (Index s = 0; s < ns_; ++s) forward_node(s, y, tmp.data(), nullptr);
-      for (Index s = ns_ - 1; s >= 0; --s) backward_node(s, y, tmp.data());
-    } else {
-      // Same subtree schedule as factorize. Forward: a subtree writes its own columns and the
-      // top columns; the latter go to a buffer per task, summed in task order afterwards (no
-      // race, same result for any thread count). Backward: the top first, then every subtree
-      // reads the (final) top columns and writes only its own.
-      const std::size_t nt = top_cols_.size(), tasks = tasks_.size();
-      Vector tmp(static_cast<Index>(threads) * max_rows_);
-      Vector z = Vector::Zero(static_cast<Index>(tasks * nt));
-      const Index count = static_cast<Index>(tasks);
-#ifdef _OPENMP
-#pragma omp parallel for schedule(dynamic, 1)
-#endif
-      for (Index t = 0; t < count; ++t) {
-        double* scratch = tmp.data() + static_cast<std::ptrdiff_t>(thread_id()) * max_rows_;
-        double* zt = z.data() + static_cast<std::ptrdiff_t>(t) * static_cast<std::ptrdiff_t>(nt);
-        for (Index s = tasks_[t].first; s <= tasks_[t].last; ++s) forward_node(s, y, scratch, zt);
-      }
-      for (std::size_t t = 0; t < tasks; ++t)
-        for (std::size_t k = 0; k < nt; ++k) y[top_cols_[k]] -= z[static_cast<Index>(t * nt + k)];
-      for (Index s : top_nodes_) forward_node(s, y, tmp.data(), nullptr);
-      for (auto it = top_nodes_.rbegin(); it != top_nodes_.rend(); ++it)
-        backward_node(*it, y, tmp.data());
-#ifdef _OPENMP
-#pragma omp parallel for schedule(dynamic, 1)
-#endif
-      for (Index t = 0; t < count; ++t) {
-        double* scratch = tmp.data() + static_cast<std::ptrdiff_t>(thread_id()) * max_rows_;
-        for (Index s = tasks_[t].last; s >= tasks_[t].first; --s) backward_node(s, y, scratch);
-      }
-    }
-    for (Index k = 0; k < n_; ++k) rhs[perm_[k]] = y[k];
-  }
+  void solve_in_place(Vector& rhs) const { solve_columns(rhs); }
+
+  /// Solves L L' X = B in place for the columns of `rhs` (n x k): one pass over the factor for
+  /// all k columns (the solves are bound by reading L), each column as solve_in_place would.
+  void solve_in_place(Matrix& rhs) const { solve_columns(rhs); }
 
   /// Nonzeros of the factor L (diagonal included), excluding the explicit zeros of amalgamation.
   std::int64_t nnz_l() const { return nnz_l_; }
@@ -572,41 +533,104 @@ class BasicSupernodal {
 
   // Forward substitution with supernode s: y_s <- L_ss^-1 y_s, then the rows below get
   // -L_bs y_s, into y, or (z != nullptr, a subtree task) into z for the top columns.
-  void forward_node(Index s, Vector& y, double* tmp, double* z) const {
+  // solve_in_place for a Vector or an n x k Matrix `rhs` (Y).
+  template <class Y>
+  void solve_columns(Y& rhs) const {
+    if (!ok_) throw Error("backend::Supernodal::solve_in_place: no successful factorisation");
+    if (rhs.rows() != n_)
+      detail::throw_invalid("backend::Supernodal::solve_in_place rhs size", rhs.rows(),
+                            detail::concat("n = ", n_));
+    const Index k = static_cast<Index>(rhs.cols());
+    Y y(n_, k);
+    for (Index i = 0; i < n_; ++i) y.row(i) = rhs.row(perm_[i]);
+    const int threads = max_threads();
+    if (!parallel_solve_ || tasks_.size() <= 1 || threads <= 1) {
+      Vector tmp(max_rows_ * k);
+      for (Index s = 0; s < ns_; ++s) forward_node(s, y, tmp.data(), nullptr);
+      for (Index s = ns_ - 1; s >= 0; --s) backward_node(s, y, tmp.data());
+    } else {
+      // Same subtree schedule as factorize. Forward: a subtree writes its own columns and the
+      // top columns; the latter go to a buffer per task, summed in task order afterwards (no
+      // race, same result for any thread count). Backward: the top first, then every subtree
+      // reads the (final) top columns and writes only its own.
+      const std::size_t nt = top_cols_.size(), tasks = tasks_.size();
+      const std::ptrdiff_t per_thread = static_cast<std::ptrdiff_t>(max_rows_) * k;
+      const std::ptrdiff_t per_task = static_cast<std::ptrdiff_t>(nt) * k;
+      Vector tmp(static_cast<Index>(threads) * max_rows_ * k);
+      Vector z = Vector::Zero(static_cast<Index>(tasks) * static_cast<Index>(nt) * k);
+      const Index count = static_cast<Index>(tasks);
+#ifdef _OPENMP
+#pragma omp parallel for schedule(dynamic, 1)
+#endif
+      for (Index t = 0; t < count; ++t) {
+        double* scratch = tmp.data() + static_cast<std::ptrdiff_t>(thread_id()) * per_thread;
+        double* zt = z.data() + static_cast<std::ptrdiff_t>(t) * per_task;
+        for (Index s = tasks_[t].first; s <= tasks_[t].last; ++s) forward_node(s, y, scratch, zt);
+      }
+      // z of a task: nt x k, column-major (column c of the top entries at c * nt).
+      for (std::size_t t = 0; t < tasks; ++t)
+        for (Index c = 0; c < k; ++c)
+          for (std::size_t q = 0; q < nt; ++q)
+            y(top_cols_[q], c) -= z[static_cast<Index>(t * nt * k + c * nt + q)];
+      for (Index s : top_nodes_) forward_node(s, y, tmp.data(), nullptr);
+      for (auto it = top_nodes_.rbegin(); it != top_nodes_.rend(); ++it)
+        backward_node(*it, y, tmp.data());
+#ifdef _OPENMP
+#pragma omp parallel for schedule(dynamic, 1)
+#endif
+      for (Index t = 0; t < count; ++t) {
+        double* scratch = tmp.data() + static_cast<std::ptrdiff_t>(thread_id()) * per_thread;
+        for (Index s = tasks_[t].last; s >= tasks_[t].first; --s) backward_node(s, y, scratch);
+      }
+    }
+    for (Index i = 0; i < n_; ++i) rhs.row(perm_[i]) = y.row(i);
+  }
+
+  // Forward substitution through supernode s for the k columns of y (a Vector or n x k Matrix);
+  // updates below the supernode go to y, or for top columns (top_index_) to z (nt x k).
+  template <class Y>
+  void forward_node(Index s, Y& y, double* tmp, double* z) const {
     using CMap = Eigen::Map<const Matrix, 0, Eigen::OuterStride<>>;
+    using Panel = Eigen::Matrix<double, Eigen::Dynamic, Y::ColsAtCompileTime>;
     const Index first = sn_start_[s], w = sn_start_[s + 1] - first;
     const Index r = rows_ptr_[s + 1] - rows_ptr_[s], m = r - w;
+    const Index k = static_cast<Index>(y.cols());
     CMap f(lx_.get() + lx_ptr_[s], r, w, Eigen::OuterStride<>(r));
-    auto ys = y.segment(first, w);
+    auto ys = y.middleRows(first, w);
     f.topRows(w).template triangularView<Eigen::Lower>().solveInPlace(ys);
     if (m == 0) return;
-    Eigen::Map<Vector> t(tmp, m);
+    Eigen::Map<Panel> t(tmp, m, k);
     t.noalias() = f.bottomRows(m) * ys;
     const Index* rows = rows_.data() + rows_ptr_[s] + w;
-    if (z == nullptr) {
-      for (Index k = 0; k < m; ++k) y[rows[k]] -= t[k];
-    } else {
-      for (Index k = 0; k < m; ++k) {
-        const Index q = top_index_[rows[k]];
-        if (q >= 0)
-          z[q] += t[k];
-        else
-          y[rows[k]] -= t[k];
+    const std::ptrdiff_t nt = static_cast<std::ptrdiff_t>(top_cols_.size());
+    for (Index c = 0; c < k; ++c) {
+      if (z == nullptr) {
+        for (Index i = 0; i < m; ++i) y(rows[i], c) -= t(i, c);
+      } else {
+        double* zc = z + c * nt;
+        for (Index i = 0; i < m; ++i) {
+          const Index q = top_index_[rows[i]];
+          if (q >= 0)
+            zc[q] += t(i, c);
+          else
+            y(rows[i], c) -= t(i, c);
+        }
       }
     }
   }
-
-  // Backward substitution with supernode s: y_s <- L_ss^-T (y_s - L_bs' y_b).
-  void backward_node(Index s, Vector& y, double* tmp) const {
+  template <class Y>
+  void backward_node(Index s, Y& y, double* tmp) const {
     using CMap = Eigen::Map<const Matrix, 0, Eigen::OuterStride<>>;
+    using Panel = Eigen::Matrix<double, Eigen::Dynamic, Y::ColsAtCompileTime>;
     const Index first = sn_start_[s], w = sn_start_[s + 1] - first;
     const Index r = rows_ptr_[s + 1] - rows_ptr_[s], m = r - w;
+    const Index k = static_cast<Index>(y.cols());
     CMap f(lx_.get() + lx_ptr_[s], r, w, Eigen::OuterStride<>(r));
-    auto ys = y.segment(first, w);
+    auto ys = y.middleRows(first, w);
     if (m > 0) {
-      Eigen::Map<Vector> t(tmp, m);
+      Eigen::Map<Panel> t(tmp, m, k);
       const Index* rows = rows_.data() + rows_ptr_[s] + w;
-      for (Index k = 0; k < m; ++k) t[k] = y[rows[k]];
+      for (Index i = 0; i < m; ++i) t.row(i) = y.row(rows[i]);
       ys.noalias() -= f.bottomRows(m).transpose() * t;
     }
     f.topRows(w).transpose().template triangularView<Eigen::Upper>().solveInPlace(ys);
