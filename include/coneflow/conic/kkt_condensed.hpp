@@ -256,6 +256,7 @@ class CondensedKkt {
     // Border: the global variables' columns on the equality rows (dense, few columns).
     n_ = static_cast<Index>(A.cols());
     nglob_ = structure.global_variables;
+    border_g_.resize(nglob_);
     F_ = Matrix::Zero(ng_, nglob_);
     for (Index j = 0; j < nglob_; ++j)
       for (SparseMatrix::InnerIterator e(A, n_ - nglob_ + j); e; ++e) F_(e.row(), j) = e.value();
@@ -548,7 +549,10 @@ class CondensedKkt {
       backend_solve(y);
       if (nglob_ > 0) {
         // S y - F g = y0-rhs and F' y + delta g = rx_g:  T g = rx_g - F' y0,  y = y0 + W g.
-        const Vector g = T_llt_.solve(rxs[col]->tail(nglob_) - F_.transpose() * y);
+        Vector& g = border_g_;  // a member: no allocation per solve
+        g = rxs[col]->tail(nglob_);
+        g.noalias() -= F_.transpose() * y;
+        T_llt_.solveInPlace(g);
         y.noalias() += W_ * g;
         xs[col]->tail(nglob_) = g;
       }
@@ -1011,6 +1015,7 @@ class CondensedKkt {
   std::vector<Index> diag_slot_;
   Backend backend_;
   Vector y_[2], rzw_[2];  // per right-hand side column of solve_columns
+  Vector border_g_;       // the global variables' part of a solve (nglob_ > 0)
   double assemble_s_ = 0, factor_s_ = 0, solve_s_ = 0;
   double setup_phase_s_[4] = {0, 0, 0, 0};
   static constexpr int kTrialSolves = 3;  // timed solves per mode before choosing
