@@ -581,6 +581,119 @@ struct NestedDissectionOrdering {
 
 }  // namespace coneflow
 // ---- end coneflow/linalg/nested_dissection.hpp ----
+// ---- begin coneflow/linalg/page_buffer.hpp ----
+/// @file
+/// One zero-initialised buffer of doubles for many small dense matrices, on transparent huge
+/// pages where the system offers them.
+
+#include <cstddef>
+#include <cstdlib>
+#include <new>
+
+#if defined(__linux__)
+#include <sys/mman.h>
+#endif
+
+namespace coneflow {
+namespace detail {
+
+/// Advises the kernel to back the whole 2 MiB pages inside [p, p + bytes) with transparent huge
+/// pages, for memory not touched yet (a large fresh malloc or std::vector allocation, which
+/// glibc maps afresh): its first writes then fault once per 2 MiB instead of once per 4 KiB,
+/// the cost measured in docs/performance.md. Only a hint; a no-op off Linux.
+inline void advise_huge_pages(void* p, std::size_t bytes) {
+#if defined(__linux__) && defined(MADV_HUGEPAGE)
+  constexpr std::size_t huge = std::size_t{2} << 20;
+  const std::size_t begin = (reinterpret_cast<std::size_t>(p) + huge - 1) & ~(huge - 1);
+  const std::size_t end = (reinterpret_cast<std::size_t>(p) + bytes) & ~(huge - 1);
+  if (end > begin) madvise(reinterpret_cast<void*>(begin), end - begin, MADV_HUGEPAGE);
+#else
+  (void)p;
+  (void)bytes;
+#endif
+}
+
+/// A zero-initialised array of `size` doubles (move-only). Why: the first write to a fresh 4 KiB
+/// page costs a page fault (about 7-12 us on the virtual machines measured, docs/performance.md),
+/// more than the arithmetic done on it during setup; one buffer for all of a solver's small
+/// per-block matrices, advised for 2 MiB transparent huge pages on Linux (MADV_HUGEPAGE; the
+/// kernel's "madvise" mode honours it), takes a few hundred faults instead of thousands and
+/// replaces thousands of heap allocations by one. Elsewhere, or when the advice is refused, it
+/// is ordinary zeroed memory.
+class PageBuffer {
+ public:
+  PageBuffer() = default;
+  explicit PageBuffer(std::size_t size) { allocate(size); }
+  PageBuffer(const PageBuffer&) = delete;
+  PageBuffer& operator=(const PageBuffer&) = delete;
+  PageBuffer(PageBuffer&& o) noexcept : data_(o.data_), bytes_(o.bytes_), mapped_(o.mapped_) {
+    o.data_ = nullptr;
+    o.bytes_ = 0;
+  }
+  PageBuffer& operator=(PageBuffer&& o) noexcept {
+    if (this != &o) {
+      release();
+      data_ = o.data_;
+      bytes_ = o.bytes_;
+      mapped_ = o.mapped_;
+      o.data_ = nullptr;
+      o.bytes_ = 0;
+    }
+    return *this;
+  }
+  ~PageBuffer() { release(); }
+
+  /// Replaces the contents by `size` zeros (previous pointers become invalid).
+  void allocate(std::size_t size) {
+    release();
+    if (size == 0) return;
+    bytes_ = size * sizeof(double);
+#if defined(__linux__)
+    // Anonymous mappings are zero-filled by the kernel; only worth it above a few huge pages.
+    if (bytes_ >= (std::size_t{4} << 20)) {
+      void* p = mmap(nullptr, bytes_, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
+      if (p != MAP_FAILED) {
+#ifdef MADV_HUGEPAGE
+        madvise(p, bytes_, MADV_HUGEPAGE);  // a hint: refused advice leaves 4 KiB pages
+#endif
+        data_ = static_cast<double*>(p);
+        mapped_ = true;
+        return;
+      }
+    }
+#endif
+    data_ = static_cast<double*>(std::calloc(size, sizeof(double)));
+    mapped_ = false;
+    if (!data_)
+      throw Error(detail::concat("PageBuffer: cannot allocate ", bytes_, " bytes"));
+  }
+
+  double* data() const { return data_; }
+  /// Doubles held (0 before allocate()).
+  std::size_t size() const { return bytes_ / sizeof(double); }
+
+ private:
+  void release() {
+    if (!data_) return;
+#if defined(__linux__)
+    if (mapped_) {
+      munmap(data_, bytes_);
+      data_ = nullptr;
+      return;
+    }
+#endif
+    std::free(data_);
+    data_ = nullptr;
+  }
+
+  double* data_ = nullptr;
+  std::size_t bytes_ = 0;
+  bool mapped_ = false;
+};
+
+}  // namespace detail
+}  // namespace coneflow
+// ---- end coneflow/linalg/page_buffer.hpp ----
 
 namespace coneflow {
 namespace backend {
@@ -795,8 +908,12 @@ class BasicSupernodal {
     const std::int64_t update_entries = schedule_tree(max_threads());
     // Uninitialised on purpose: factorize writes every entry before reading it, and zero-filling
     // here would touch (page-fault) hundreds of MB twice.
+    // Fresh memory, first written by factorize: huge-page advice makes those first writes cheap.
     lx_.reset(new double[static_cast<std::size_t>(lx_ptr_[ns])]);
-    stack_.reset(new double[static_cast<std::size_t>(std::max<std::int64_t>(update_entries, 1))]);
+    detail::advise_huge_pages(lx_.get(), static_cast<std::size_t>(lx_ptr_[ns]) * sizeof(double));
+    const std::size_t stack_size = static_cast<std::size_t>(std::max<std::int64_t>(update_entries, 1));
+    stack_.reset(new double[stack_size]);
+    detail::advise_huge_pages(stack_.get(), stack_size * sizeof(double));
     max_rows_ = static_cast<Index>(max_below);
     nnz_l_ = 0;
     flops_ = 0.0;
@@ -871,50 +988,11 @@ class BasicSupernodal {
   bool ok() const { return ok_; }
 
   /// Overwrites rhs (size n) with the solution of A x = rhs; requires ok().
-  void solve_in_place(Vector& rhs) const {
-    if (!ok_) throw Error("backend::Supernodal::solve_in_place: no successful factorisation");
-    if (rhs.size() != n_)
-      detail::throw_invalid("backend::Supernodal::solve_in_place rhs size", rhs.size(),
-                            detail::concat("n = ", n_));
-    Vector y(n_);
-    for (Index k = 0; k < n_; ++k) y[k] = rhs[perm_[k]];
-    const int threads = max_threads();
-    if (!parallel_solve_ || tasks_.size() <= 1 || threads <= 1) {
-      Vector tmp(max_rows_);
-      for (Index s = 0; s < ns_; ++s) forward_node(s, y, tmp.data(), nullptr);
-      for (Index s = ns_ - 1; s >= 0; --s) backward_node(s, y, tmp.data());
-    } else {
-      // Same subtree schedule as factorize. Forward: a subtree writes its own columns and the
-      // top columns; the latter go to a buffer per task, summed in task order afterwards (no
-      // race, same result for any thread count). Backward: the top first, then every subtree
-      // reads the (final) top columns and writes only its own.
-      const std::size_t nt = top_cols_.size(), tasks = tasks_.size();
-      Vector tmp(static_cast<Index>(threads) * max_rows_);
-      Vector z = Vector::Zero(static_cast<Index>(tasks * nt));
-      const Index count = static_cast<Index>(tasks);
-#ifdef _OPENMP
-#pragma omp parallel for schedule(dynamic, 1)
-#endif
-      for (Index t = 0; t < count; ++t) {
-        double* scratch = tmp.data() + static_cast<std::ptrdiff_t>(thread_id()) * max_rows_;
-        double* zt = z.data() + static_cast<std::ptrdiff_t>(t) * static_cast<std::ptrdiff_t>(nt);
-        for (Index s = tasks_[t].first; s <= tasks_[t].last; ++s) forward_node(s, y, scratch, zt);
-      }
-      for (std::size_t t = 0; t < tasks; ++t)
-        for (std::size_t k = 0; k < nt; ++k) y[top_cols_[k]] -= z[static_cast<Index>(t * nt + k)];
-      for (Index s : top_nodes_) forward_node(s, y, tmp.data(), nullptr);
-      for (auto it = top_nodes_.rbegin(); it != top_nodes_.rend(); ++it)
-        backward_node(*it, y, tmp.data());
-#ifdef _OPENMP
-#pragma omp parallel for schedule(dynamic, 1)
-#endif
-      for (Index t = 0; t < count; ++t) {
-        double* scratch = tmp.data() + static_cast<std::ptrdiff_t>(thread_id()) * max_rows_;
-        for (Index s = tasks_[t].last; s >= tasks_[t].first; --s) backward_node(s, y, scratch);
-      }
-    }
-    for (Index k = 0; k < n_; ++k) rhs[perm_[k]] = y[k];
-  }
+  void solve_in_place(Vector& rhs) const { solve_columns(rhs); }
+
+  /// Solves L L' X = B in place for the columns of `rhs` (n x k): one pass over the factor for
+  /// all k columns (the solves are bound by reading L), each column as solve_in_place would.
+  void solve_in_place(Matrix& rhs) const { solve_columns(rhs); }
 
   /// Nonzeros of the factor L (diagonal included), excluding the explicit zeros of amalgamation.
   std::int64_t nnz_l() const { return nnz_l_; }
@@ -1125,41 +1203,104 @@ class BasicSupernodal {
 
   // Forward substitution with supernode s: y_s <- L_ss^-1 y_s, then the rows below get
   // -L_bs y_s, into y, or (z != nullptr, a subtree task) into z for the top columns.
-  void forward_node(Index s, Vector& y, double* tmp, double* z) const {
+  // solve_in_place for a Vector or an n x k Matrix `rhs` (Y).
+  template <class Y>
+  void solve_columns(Y& rhs) const {
+    if (!ok_) throw Error("backend::Supernodal::solve_in_place: no successful factorisation");
+    if (rhs.rows() != n_)
+      detail::throw_invalid("backend::Supernodal::solve_in_place rhs size", rhs.rows(),
+                            detail::concat("n = ", n_));
+    const Index k = static_cast<Index>(rhs.cols());
+    Y y(n_, k);
+    for (Index i = 0; i < n_; ++i) y.row(i) = rhs.row(perm_[i]);
+    const int threads = max_threads();
+    if (!parallel_solve_ || tasks_.size() <= 1 || threads <= 1) {
+      Vector tmp(max_rows_ * k);
+      for (Index s = 0; s < ns_; ++s) forward_node(s, y, tmp.data(), nullptr);
+      for (Index s = ns_ - 1; s >= 0; --s) backward_node(s, y, tmp.data());
+    } else {
+      // Same subtree schedule as factorize. Forward: a subtree writes its own columns and the
+      // top columns; the latter go to a buffer per task, summed in task order afterwards (no
+      // race, same result for any thread count). Backward: the top first, then every subtree
+      // reads the (final) top columns and writes only its own.
+      const std::size_t nt = top_cols_.size(), tasks = tasks_.size();
+      const std::ptrdiff_t per_thread = static_cast<std::ptrdiff_t>(max_rows_) * k;
+      const std::ptrdiff_t per_task = static_cast<std::ptrdiff_t>(nt) * k;
+      Vector tmp(static_cast<Index>(threads) * max_rows_ * k);
+      Vector z = Vector::Zero(static_cast<Index>(tasks) * static_cast<Index>(nt) * k);
+      const Index count = static_cast<Index>(tasks);
+#ifdef _OPENMP
+#pragma omp parallel for schedule(dynamic, 1)
+#endif
+      for (Index t = 0; t < count; ++t) {
+        double* scratch = tmp.data() + static_cast<std::ptrdiff_t>(thread_id()) * per_thread;
+        double* zt = z.data() + static_cast<std::ptrdiff_t>(t) * per_task;
+        for (Index s = tasks_[t].first; s <= tasks_[t].last; ++s) forward_node(s, y, scratch, zt);
+      }
+      // z of a task: nt x k, column-major (column c of the top entries at c * nt).
+      for (std::size_t t = 0; t < tasks; ++t)
+        for (Index c = 0; c < k; ++c)
+          for (std::size_t q = 0; q < nt; ++q)
+            y(top_cols_[q], c) -= z[static_cast<Index>(t * nt * k + c * nt + q)];
+      for (Index s : top_nodes_) forward_node(s, y, tmp.data(), nullptr);
+      for (auto it = top_nodes_.rbegin(); it != top_nodes_.rend(); ++it)
+        backward_node(*it, y, tmp.data());
+#ifdef _OPENMP
+#pragma omp parallel for schedule(dynamic, 1)
+#endif
+      for (Index t = 0; t < count; ++t) {
+        double* scratch = tmp.data() + static_cast<std::ptrdiff_t>(thread_id()) * per_thread;
+        for (Index s = tasks_[t].last; s >= tasks_[t].first; --s) backward_node(s, y, scratch);
+      }
+    }
+    for (Index i = 0; i < n_; ++i) rhs.row(perm_[i]) = y.row(i);
+  }
+
+  // Forward substitution through supernode s for the k columns of y (a Vector or n x k Matrix);
+  // updates below the supernode go to y, or for top columns (top_index_) to z (nt x k).
+  template <class Y>
+  void forward_node(Index s, Y& y, double* tmp, double* z) const {
     using CMap = Eigen::Map<const Matrix, 0, Eigen::OuterStride<>>;
+    using Panel = Eigen::Matrix<double, Eigen::Dynamic, Y::ColsAtCompileTime>;
     const Index first = sn_start_[s], w = sn_start_[s + 1] - first;
     const Index r = rows_ptr_[s + 1] - rows_ptr_[s], m = r - w;
+    const Index k = static_cast<Index>(y.cols());
     CMap f(lx_.get() + lx_ptr_[s], r, w, Eigen::OuterStride<>(r));
-    auto ys = y.segment(first, w);
+    auto ys = y.middleRows(first, w);
     f.topRows(w).template triangularView<Eigen::Lower>().solveInPlace(ys);
     if (m == 0) return;
-    Eigen::Map<Vector> t(tmp, m);
+    Eigen::Map<Panel> t(tmp, m, k);
     t.noalias() = f.bottomRows(m) * ys;
     const Index* rows = rows_.data() + rows_ptr_[s] + w;
-    if (z == nullptr) {
-      for (Index k = 0; k < m; ++k) y[rows[k]] -= t[k];
-    } else {
-      for (Index k = 0; k < m; ++k) {
-        const Index q = top_index_[rows[k]];
-        if (q >= 0)
-          z[q] += t[k];
-        else
-          y[rows[k]] -= t[k];
+    const std::ptrdiff_t nt = static_cast<std::ptrdiff_t>(top_cols_.size());
+    for (Index c = 0; c < k; ++c) {
+      if (z == nullptr) {
+        for (Index i = 0; i < m; ++i) y(rows[i], c) -= t(i, c);
+      } else {
+        double* zc = z + c * nt;
+        for (Index i = 0; i < m; ++i) {
+          const Index q = top_index_[rows[i]];
+          if (q >= 0)
+            zc[q] += t(i, c);
+          else
+            y(rows[i], c) -= t(i, c);
+        }
       }
     }
   }
-
-  // Backward substitution with supernode s: y_s <- L_ss^-T (y_s - L_bs' y_b).
-  void backward_node(Index s, Vector& y, double* tmp) const {
+  template <class Y>
+  void backward_node(Index s, Y& y, double* tmp) const {
     using CMap = Eigen::Map<const Matrix, 0, Eigen::OuterStride<>>;
+    using Panel = Eigen::Matrix<double, Eigen::Dynamic, Y::ColsAtCompileTime>;
     const Index first = sn_start_[s], w = sn_start_[s + 1] - first;
     const Index r = rows_ptr_[s + 1] - rows_ptr_[s], m = r - w;
+    const Index k = static_cast<Index>(y.cols());
     CMap f(lx_.get() + lx_ptr_[s], r, w, Eigen::OuterStride<>(r));
-    auto ys = y.segment(first, w);
+    auto ys = y.middleRows(first, w);
     if (m > 0) {
-      Eigen::Map<Vector> t(tmp, m);
+      Eigen::Map<Panel> t(tmp, m, k);
       const Index* rows = rows_.data() + rows_ptr_[s] + w;
-      for (Index k = 0; k < m; ++k) t[k] = y[rows[k]];
+      for (Index i = 0; i < m; ++i) t.row(i) = y.row(rows[i]);
       ys.noalias() -= f.bottomRows(m).transpose() * t;
     }
     f.topRows(w).transpose().template triangularView<Eigen::Upper>().solveInPlace(ys);
@@ -1489,101 +1630,6 @@ using Default = Supernodal;
 }  // namespace backend
 }  // namespace coneflow
 // ---- end coneflow/linalg/default_backend.hpp ----
-// ---- begin coneflow/linalg/page_buffer.hpp ----
-/// @file
-/// One zero-initialised buffer of doubles for many small dense matrices, on transparent huge
-/// pages where the system offers them.
-
-#include <cstddef>
-#include <cstdlib>
-#include <new>
-
-#if defined(__linux__)
-#include <sys/mman.h>
-#endif
-
-namespace coneflow {
-namespace detail {
-
-/// A zero-initialised array of `size` doubles (move-only). Why: the first write to a fresh 4 KiB
-/// page costs a page fault (about 7-12 us on the virtual machines measured, docs/performance.md),
-/// more than the arithmetic done on it during setup; one buffer for all of a solver's small
-/// per-block matrices, advised for 2 MiB transparent huge pages on Linux (MADV_HUGEPAGE; the
-/// kernel's "madvise" mode honours it), takes a few hundred faults instead of thousands and
-/// replaces thousands of heap allocations by one. Elsewhere, or when the advice is refused, it
-/// is ordinary zeroed memory.
-class PageBuffer {
- public:
-  PageBuffer() = default;
-  explicit PageBuffer(std::size_t size) { allocate(size); }
-  PageBuffer(const PageBuffer&) = delete;
-  PageBuffer& operator=(const PageBuffer&) = delete;
-  PageBuffer(PageBuffer&& o) noexcept : data_(o.data_), bytes_(o.bytes_), mapped_(o.mapped_) {
-    o.data_ = nullptr;
-    o.bytes_ = 0;
-  }
-  PageBuffer& operator=(PageBuffer&& o) noexcept {
-    if (this != &o) {
-      release();
-      data_ = o.data_;
-      bytes_ = o.bytes_;
-      mapped_ = o.mapped_;
-      o.data_ = nullptr;
-      o.bytes_ = 0;
-    }
-    return *this;
-  }
-  ~PageBuffer() { release(); }
-
-  /// Replaces the contents by `size` zeros (previous pointers become invalid).
-  void allocate(std::size_t size) {
-    release();
-    if (size == 0) return;
-    bytes_ = size * sizeof(double);
-#if defined(__linux__)
-    // Anonymous mappings are zero-filled by the kernel; only worth it above a few huge pages.
-    if (bytes_ >= (std::size_t{4} << 20)) {
-      void* p = mmap(nullptr, bytes_, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
-      if (p != MAP_FAILED) {
-#ifdef MADV_HUGEPAGE
-        madvise(p, bytes_, MADV_HUGEPAGE);  // a hint: refused advice leaves 4 KiB pages
-#endif
-        data_ = static_cast<double*>(p);
-        mapped_ = true;
-        return;
-      }
-    }
-#endif
-    data_ = static_cast<double*>(std::calloc(size, sizeof(double)));
-    mapped_ = false;
-    if (!data_)
-      throw Error(detail::concat("PageBuffer: cannot allocate ", bytes_, " bytes"));
-  }
-
-  double* data() const { return data_; }
-
- private:
-  void release() {
-    if (!data_) return;
-#if defined(__linux__)
-    if (mapped_) {
-      munmap(data_, bytes_);
-      data_ = nullptr;
-      return;
-    }
-#endif
-    std::free(data_);
-    data_ = nullptr;
-  }
-
-  double* data_ = nullptr;
-  std::size_t bytes_ = 0;
-  bool mapped_ = false;
-};
-
-}  // namespace detail
-}  // namespace coneflow
-// ---- end coneflow/linalg/page_buffer.hpp ----
 // ---- begin coneflow/linalg/simplicial.hpp ----
 /// @file
 /// Eigen's simplicial LL' as a LinearBackend: in-header, simple, slow on 3D P2 stiffness patterns.
@@ -3726,11 +3772,13 @@ namespace coneflow {
 namespace detail {
 
 /// Calls f(std::integral_constant<int, N>) with N = n for the block sizes of the common elements
-/// (P2P1: 24 stresses, 30 inertia variables), Eigen::Dynamic otherwise: fixed-size Eigen kernels
-/// unroll and vectorise the small per-block solves and products, dynamic ones run at ~0.6 GFlop/s.
+/// (P2P1: 24 stresses, 30 inertia variables, 10 per displacement component), Eigen::Dynamic
+/// otherwise: fixed-size Eigen kernels unroll and vectorise the small per-block solves and
+/// products, dynamic ones run at ~0.6 GFlop/s.
 template <class F>
 void dispatch_block_size(Index n, F&& f) {
   switch (n) {
+    case 10: f(std::integral_constant<int, 10>{}); break;
     case 24: f(std::integral_constant<int, 24>{}); break;
     case 30: f(std::integral_constant<int, 30>{}); break;
     default: f(std::integral_constant<int, Eigen::Dynamic>{}); break;
@@ -3756,26 +3804,21 @@ Eigen::Map<const Eigen::Matrix<double, N, N>> fixed_square(const M& L) {
   return Eigen::Map<const Eigen::Matrix<double, N, N>>(L.data(), L.rows(), L.cols());
 }
 
-/// r x n matrix `A` (a Matrix or DenseView) viewed with N columns.
-template <int N, class M>
-Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, N>> fixed_cols(const M& A) {
-  return Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, N>>(A.data(), A.rows(), A.cols());
-}
-
 /// Adds E Q^{-1} E' (Q = L L', L lower n x n, E ne x n) into S's lower-triangle value slots
-/// `slots` (column-major over the ne x ne lower triangle) of `sv`, atomically: X = L^{-1} E',
-/// X'X. `X` (>= n x ne) and `M` (>= ne x ne) are the caller's per-thread scratch.
+/// `slots` (column-major over the ne x ne lower triangle) of `sv`, atomically, as Y'Y with
+/// Y = L^{-1} E' (n x ne, kept: the solves apply E Q^{-1} as Y' L^{-1}). `M` (>= ne x ne) is the
+/// caller's per-thread scratch.
 template <int N>
-void add_gram(const DenseView& L, const DenseView& E, const std::vector<Index>& slots, Matrix& X,
+void add_gram(const DenseView& L, const DenseView& E, const Index* slots, const DenseView& Y,
               Matrix& M, double* sv) {
   const Index n = L.rows(), ne = E.rows();
   if (ne == 0 || n == 0) return;
-  auto Xb = X.topLeftCorner(n, ne);
-  Xb = E.map().transpose();
-  fixed_square<N>(L).template triangularView<Eigen::Lower>().solveInPlace(Xb);
+  Eigen::Map<Eigen::Matrix<double, N, Eigen::Dynamic>> Yb(Y.data(), n, ne);
+  Yb = E.map().transpose();
+  fixed_square<N>(L).template triangularView<Eigen::Lower>().solveInPlace(Yb);
   auto Mb = M.topLeftCorner(ne, ne);
   Mb.template triangularView<Eigen::Lower>().setZero();
-  Mb.template selfadjointView<Eigen::Lower>().rankUpdate(Xb.transpose());
+  Mb.template selfadjointView<Eigen::Lower>().rankUpdate(Yb.transpose());
   std::size_t s = 0;
   for (Index jj = 0; jj < ne; ++jj)
     for (Index ii = jj; ii < ne; ++ii) {
@@ -3786,13 +3829,33 @@ void add_gram(const DenseView& L, const DenseView& E, const std::vector<Index>& 
     }
 }
 
-/// Solves L L' t = t in place (L lower n x n, viewed with size N).
+/// t = L^{-1} t (L lower n x n, viewed with size N).
 template <int N, class V>
-void solve_cholesky(const DenseView& L, V&& t) {
-  if (L.rows() == 0) return;
-  const auto Lf = fixed_square<N>(L);
-  Lf.template triangularView<Eigen::Lower>().solveInPlace(t);
-  Lf.transpose().template triangularView<Eigen::Upper>().solveInPlace(t);
+void solve_lower(const DenseView& L, V&& t) {
+  fixed_square<N>(L).template triangularView<Eigen::Lower>().solveInPlace(t);
+}
+
+/// t = L^{-T} t.
+template <int N, class V>
+void solve_lower_transpose(const DenseView& L, V&& t) {
+  fixed_square<N>(L).transpose().template triangularView<Eigen::Upper>().solveInPlace(t);
+}
+
+/// out[j] += Y(:, j)' t for the ne columns of Y (n x ne, column-major; n viewed as N): column
+/// dot products of fixed length, no general matrix-vector kernel for these small sizes.
+template <int N, class V>
+void add_transposed_product(const DenseView& Y, const V& t, double* out) {
+  const Index n = Y.rows();
+  for (Index j = 0; j < Y.cols(); ++j)
+    out[j] += Eigen::Map<const Eigen::Matrix<double, N, 1>>(Y.data() + j * n, n).dot(t);
+}
+
+/// t -= Y y (Y n x ne as above, y of length ne).
+template <int N, class V>
+void subtract_product(const DenseView& Y, const double* y, V& t) {
+  const Index n = Y.rows();
+  for (Index j = 0; j < Y.cols(); ++j)
+    t -= y[j] * Eigen::Map<const Eigen::Matrix<double, N, 1>>(Y.data() + j * n, n);
 }
 
 /// Solves (a regularised) [P, A'; A, -H] [x; z] = [rx; rz] for a problem whose variables and cone
@@ -3890,117 +3953,61 @@ class CondensedKkt {
 
   void setup(const SparseMatrix& P, const SparseMatrix& A, ConeProduct& cones,
              const BlockStructure& structure) {
+    Timer phase;
     cones_ = &cones;
     ng_ = structure.global_rows;
     const Index nb = structure.blocks();
     blocks_.assign(static_cast<std::size_t>(nb), Block{});
-    Index max_nv = 0, max_nr = 0, max_ne = 0;
-    std::size_t arena_size = 0;
     for (Index k = 0; k < nb; ++k) {
       Block& b = blocks_[static_cast<std::size_t>(k)];
       b.v0 = structure.variable_offsets[k];
       b.nv = structure.variable_offsets[k + 1] - b.v0;
       b.r0 = structure.row_offsets[k];
       b.nr = structure.row_offsets[k + 1] - b.r0;
-      // Cone-coupled variables (a cone row touches them) and free ones. When P does not couple
-      // the two sets, Q_k = diag(Q_c, Q_f) with Q_f = P_f + reg constant in the solve: only Q_c
-      // changes with the scaling (for the PFEM step: 24 stresses vs 30 inertia variables).
-      std::vector<char> coupled(static_cast<std::size_t>(b.nv), 0);
-      for (Index j = 0; j < b.nv; ++j) {
-        for (SparseMatrix::InnerIterator e(A, b.v0 + j); e; ++e) {
-          if (e.row() < ng_) {
-            b.global_rows.push_back(e.row());
-          } else if (e.value() != 0) {
-            coupled[static_cast<std::size_t>(j)] = 1;
-          }
-        }
-      }
-      bool separable = true;
-      for (Index j = 0; j < b.nv && separable; ++j)
-        for (SparseMatrix::InnerIterator e(P, b.v0 + j); e; ++e)
-          if (e.value() != 0 && coupled[static_cast<std::size_t>(e.row() - b.v0)] !=
-                                    coupled[static_cast<std::size_t>(j)]) {
-            separable = false;
-            break;
-          }
-      for (Index j = 0; j < b.nv; ++j)
-        (!separable || coupled[static_cast<std::size_t>(j)] ? b.cvar : b.fvar).push_back(j);
-      std::sort(b.global_rows.begin(), b.global_rows.end());
-      b.global_rows.erase(std::unique(b.global_rows.begin(), b.global_rows.end()),
-                          b.global_rows.end());
-      const Index nc = static_cast<Index>(b.cvar.size()), nf = static_cast<Index>(b.fvar.size());
-      const Index ne = static_cast<Index>(b.global_rows.size());
-      const std::size_t need =
-          static_cast<std::size_t>(2 * nc * nc + 2 * nf * nf + 2 * b.nr * nc + ne * (nc + nf));
-      b.arena_offset = arena_size;
-      arena_size += need;
-      max_nv = std::max(max_nv, b.nv);
-      max_nr = std::max(max_nr, b.nr);
-      max_ne = std::max(max_ne, ne);
     }
-    // The blocks' dense matrices, zero-initialised, in one buffer (PageBuffer: fresh pages are
-    // the cost of this setup, not the arithmetic), filled from P and A.
-    arena_.allocate(arena_size);
-    std::vector<Index> local;
-    std::vector<char> in_c;
-    for (Index k = 0; k < nb; ++k) {
-      Block& b = blocks_[static_cast<std::size_t>(k)];
-      const Index nc = static_cast<Index>(b.cvar.size()), nf = static_cast<Index>(b.fvar.size());
-      const Index ne = static_cast<Index>(b.global_rows.size());
-      double* at = arena_.data() + b.arena_offset;
-      auto take = [&at](Index rows, Index cols) {
-        DenseView v{at, rows, cols};
-        at += static_cast<std::ptrdiff_t>(rows) * cols;
-        return v;
-      };
-      b.Pc = take(nc, nc);
-      b.Pf = take(nf, nf);
-      b.G = take(b.nr, nc);
-      b.V = take(b.nr, nc);
-      b.Ec = take(ne, nc);
-      b.Ef = take(ne, nf);
-      b.Lc = take(nc, nc);
-      b.Lf = take(nf, nf);
-      local.assign(static_cast<std::size_t>(b.nv), 0);
-      in_c.assign(static_cast<std::size_t>(b.nv), 0);
-      for (Index i = 0; i < nc; ++i) {
-        local[static_cast<std::size_t>(b.cvar[static_cast<std::size_t>(i)])] = i;
-        in_c[static_cast<std::size_t>(b.cvar[static_cast<std::size_t>(i)])] = 1;
-      }
-      for (Index i = 0; i < nf; ++i)
-        local[static_cast<std::size_t>(b.fvar[static_cast<std::size_t>(i)])] = i;
-      for (Index j = 0; j < b.nv; ++j) {
-        const bool cj = in_c[static_cast<std::size_t>(j)];
-        const Index lj = local[static_cast<std::size_t>(j)];
-        for (SparseMatrix::InnerIterator e(P, b.v0 + j); e; ++e) {
-          const Index li = local[static_cast<std::size_t>(e.row() - b.v0)];
-          (cj ? b.Pc : b.Pf)(li, lj) = e.value();
-        }
-        for (SparseMatrix::InnerIterator e(A, b.v0 + j); e; ++e) {
-          if (e.row() < ng_) {
-            const Index g = static_cast<Index>(
-                std::lower_bound(b.global_rows.begin(), b.global_rows.end(), e.row()) -
-                b.global_rows.begin());
-            (cj ? b.Ec : b.Ef)(g, lj) = e.value();
-          } else {
-            b.G(e.row() - b.r0, lj) = e.value();  // cj holds: only coupled columns have cone rows
-          }
-        }
-      }
-    }
-    // Border: the global variables' columns on the equality rows (dense, few columns).
-    n_ = static_cast<Index>(A.cols());
-    nglob_ = structure.global_variables;
-    F_ = Matrix::Zero(ng_, nglob_);
-    for (Index j = 0; j < nglob_; ++j)
-      for (SparseMatrix::InnerIterator e(A, n_ - nglob_ + j); e; ++e) F_(e.row(), j) = e.value();
     // The scaled cones of each block.
     for (const ConeProduct::ConeRef& ref : cones.cone_refs()) {
       const Index k = static_cast<Index>(std::upper_bound(structure.row_offsets.begin(),
                                                           structure.row_offsets.end(), ref.offset) -
                                          structure.row_offsets.begin()) - 1;
-      blocks_[static_cast<std::size_t>(k)].cones.push_back(ref);
+      ConeBlock cb;
+      cb.ref = ref;
+      blocks_[static_cast<std::size_t>(k)].cones.push_back(cb);
     }
+    // Structure of every block, then one buffer for all their dense matrices. Only the nonzero
+    // sub-blocks are stored: a cone's rows touch few of the block's variables (a yield cone the
+    // six stresses of its node, of the element's 24), and P often splits the free variables
+    // into independent groups (a P2 mass matrix: one 10 x 10 block per displacement
+    // component). Storing the dense 28 x 24 G and 30 x 30 P_f would triple the bytes every
+    // Newton solve streams through (the solves are bound by memory, not flops).
+    Index max_nv = 0, max_nr = 0, max_ne = 0, max_cone = 0;
+    std::size_t arena_size = 0;
+    BlockScratch scratch;
+    for (Index k = 0; k < nb; ++k) {
+      Block& b = blocks_[static_cast<std::size_t>(k)];
+      describe_block(P, A, b, scratch);
+      b.arena_offset = arena_size;
+      arena_size += b.arena_doubles;
+      max_nv = std::max(max_nv, b.nv);
+      max_nr = std::max(max_nr, b.nr);
+      max_ne = std::max(max_ne, static_cast<Index>(b.global_rows.size()));
+      for (const ConeBlock& cb : b.cones) max_cone = std::max(max_cone, cb.ref.rows);
+    }
+    // Zero-initialised (PageBuffer: fresh pages are the cost of this setup, not the
+    // arithmetic), then filled from P and A.
+    setup_phase_s_[0] = phase.seconds();
+    phase.restart();
+    arena_.allocate(arena_size);
+    for (Index k = 0; k < nb; ++k) fill_block(P, A, blocks_[static_cast<std::size_t>(k)], scratch);
+    setup_phase_s_[1] = phase.seconds();
+    phase.restart();
+    // Border: the global variables' columns on the equality rows (dense, few columns).
+    n_ = static_cast<Index>(A.cols());
+    nglob_ = structure.global_variables;
+    border_g_.resize(nglob_);
+    F_ = Matrix::Zero(ng_, nglob_);
+    for (Index j = 0; j < nglob_; ++j)
+      for (SparseMatrix::InnerIterator e(A, n_ - nglob_ + j); e; ++e) F_(e.row(), j) = e.value();
     // Pattern of S (lower triangle): the union of the blocks' cliques on their equality rows,
     // plus the diagonal; column j's rows are gathered from the blocks touching row j (no
     // triplet list of every clique entry, no sort of it).
@@ -4050,6 +4057,16 @@ class CondensedKkt {
       for (std::size_t jj = 0; jj < ne; ++jj)
         for (std::size_t ii = jj; ii < ne; ++ii)
           b.s_slots.push_back(slot(b.global_rows[ii], b.global_rows[jj]));
+      // The free groups' Gram matrices land on the lower triangles of their own rows.
+      b.group_slots.clear();
+      for (FreeGroup& g : b.groups) {
+        g.slots_begin = static_cast<Index>(b.group_slots.size());
+        const Index* rows = b.group_rows.data() + g.rows_begin;
+        for (Index jj = 0; jj < g.ne; ++jj)
+          for (Index ii = jj; ii < g.ne; ++ii)
+            b.group_slots.push_back(slot(b.global_rows[static_cast<std::size_t>(rows[ii])],
+                                         b.global_rows[static_cast<std::size_t>(rows[jj])]));
+      }
     }
     S0_.assign(static_cast<std::size_t>(S_.nonZeros()), 0.0);
     constant_valid_ = false;
@@ -4061,15 +4078,21 @@ class CondensedKkt {
     for (Work& w : work_) {
       w.a.resize(max_nv);
       w.b.resize(max_nv);
-      w.c.resize(max_nr);
-      w.d.resize(max_nr);
+      w.c.resize(std::max(max_nr, max_cone));
       w.e.resize(max_ne);
-      w.f.resize(max_nv);
-      w.X.resize(max_nv, std::max(max_nv, max_ne));
+      w.f.resize(max_ne);
       w.M.resize(max_ne, max_ne);
     }
+    setup_phase_s_[2] = phase.seconds();
+    phase.restart();
     backend_.analyze_pattern(S_);
+    setup_phase_s_[3] = phase.seconds();
   }
+
+  /// Seconds of setup()'s phases: block structure, block matrices (arena, filled), pattern of S,
+  /// the backend's symbolic analysis; and the arena's size in bytes.
+  const double* setup_phase_seconds() const { return setup_phase_s_; }
+  std::size_t block_bytes() const { return arena_.size() * sizeof(double); }
 
   bool factor(const ConeProduct& cones, double delta) {
     Timer timer;
@@ -4095,13 +4118,12 @@ class CondensedKkt {
       // V = W^{-T} G_k, cone by cone (closed form): G'H^{-1}G = V'V is a Gram matrix, PSD in
       // floating point however ill-conditioned H = W'W is near the cone boundary, where forming
       // H and factoring it squares the condition number and fails (docs/performance.md).
-      for (const ConeProduct::ConeRef& ref : b.cones) {
-        const Index off = ref.offset - b.r0;
-        cones.visit(ref, [&](const auto& c) {
-          for (Index j = 0; j < nc; ++j)
-            c.mul_winvt(b.G.map().col(j).data() + off, b.V.map().col(j).data() + off);
+      // Only the columns a cone's rows touch are stored (ConeBlock).
+      for (ConeBlock& cb : b.cones)
+        cones.visit(cb.ref, [&](const auto& c) {
+          for (Index a = 0; a < cb.ncols; ++a)
+            c.mul_winvt(cb.G.data() + a * cb.ref.rows, cb.V.data() + a * cb.ref.rows);
         });
-      }
       // delta, but relative to a diagonal entry below 1: an absolute delta would perturb the
       // small compliance entries of a finite-element block (1e-9 after equilibration) by a
       // large relative amount, while a delta relative to large entries (V'V grows like 1/s
@@ -4115,8 +4137,7 @@ class CondensedKkt {
         Eigen::Map<Square> Lc(b.Lc.data(), nc, nc);
         for (int attempt = 0; attempt < 2 && !ok; ++attempt) {
           Lc = Eigen::Map<const Square>(b.Pc.data(), nc, nc);
-          if (b.nr > 0)
-            Lc.template selfadjointView<Eigen::Lower>().rankUpdate(fixed_cols<N>(b.V).transpose());
+          add_cone_grams(b, Lc);
           double max_diag = 0;
           for (Index i = 0; i < nc; ++i) {
             double& qii = Lc(i, i);
@@ -4137,7 +4158,7 @@ class CondensedKkt {
       }
       Work& w = work();
       dispatch_block_size(nc, [&](auto size) {
-        add_gram<decltype(size)::value>(b.Lc, b.Ec, b.s_slots, w.X, w.M, sv);
+        add_gram<decltype(size)::value>(b.Lc, b.Ec, b.s_slots.data(), b.Y, w.M, sv);
       });
     }
     // The equality block's regularisation, by the same rule as Q's.
@@ -4214,35 +4235,57 @@ class CondensedKkt {
         Vector& x = *xs[col];
         Vector& rzw = rzw_[col];
         double* y = y_[col].data();
-        const Index nc = static_cast<Index>(b.cvar.size()), nf = static_cast<Index>(b.fvar.size());
+        const Index nc = static_cast<Index>(b.cvar.size());
         const Index ne = static_cast<Index>(b.global_rows.size());
-        if (b.nr > 0) {
-          // G'H^{-1} rz = V' (W^{-T} rz); W^{-T} rz is kept for z below.
-          for (const ConeProduct::ConeRef& ref : b.cones)
-            cones.visit(ref, [&](const auto& c) {
-              c.mul_winvt(rz.data() + ref.offset, rzw.data() + ref.offset);
-            });
-        }
+        // G'H^{-1} rz = V' (W^{-T} rz), cone by cone; W^{-T} rz is kept for z below.
+        for (const ConeBlock& cb : b.cones)
+          cones.visit(cb.ref, [&](const auto& c) {
+            c.mul_winvt(rz.data() + cb.ref.offset, rzw.data() + cb.ref.offset);
+          });
         auto et = w.e.head(ne);
         et.setZero();
         dispatch_block_size(nc, [&](auto size) {
           constexpr int N = decltype(size)::value;
           Eigen::Map<Eigen::Matrix<double, N, 1>> tc(w.a.data(), nc);
           for (Index i = 0; i < nc; ++i) tc[i] = rx[b.v0 + b.cvar[static_cast<std::size_t>(i)]];
-          if (b.nr > 0 && nc > 0)
-            tc.noalias() += fixed_cols<N>(b.V).transpose() * rzw.segment(b.r0, b.nr);
-          solve_cholesky<N>(b.Lc, tc);
+          for (const ConeBlock& cb : b.cones) {
+            const Index* cc = b.cone_cols.data() + cb.cols_begin;
+            const double* r = rzw.data() + cb.ref.offset;
+            for (Index a = 0; a < cb.ncols; ++a) {
+              const double* v = cb.V.data() + a * cb.ref.rows;
+              double sum = 0;
+              for (Index i = 0; i < cb.ref.rows; ++i) sum += v[i] * r[i];
+              tc[cc[a]] += sum;
+            }
+          }
+          if (nc == 0) return;
+          // x_c = L^{-T}(u - Y y) with u = L^{-1} t and E_c x_c = Y'u - Y'Y y: this pass keeps u
+          // in x_c and adds Y'u to the right-hand side of S; the second pass finishes x_c.
+          solve_lower<N>(b.Lc, tc);
+          if (ne > 0)
+            add_transposed_product<N>(b.Y, tc, et.data());
+          else
+            solve_lower_transpose<N>(b.Lc, tc);
           for (Index i = 0; i < nc; ++i) x[b.v0 + b.cvar[static_cast<std::size_t>(i)]] = tc[i];
-          if (ne > 0 && nc > 0) et.noalias() += fixed_cols<N>(b.Ec) * tc;
         });
-        dispatch_block_size(nf, [&](auto size) {
-          constexpr int N = decltype(size)::value;
-          Eigen::Map<Eigen::Matrix<double, N, 1>> tf(w.b.data(), nf);
-          for (Index i = 0; i < nf; ++i) tf[i] = rx[b.v0 + b.fvar[static_cast<std::size_t>(i)]];
-          solve_cholesky<N>(b.Lf, tf);
-          for (Index i = 0; i < nf; ++i) x[b.v0 + b.fvar[static_cast<std::size_t>(i)]] = tf[i];
-          if (ne > 0 && nf > 0) et.noalias() += fixed_cols<N>(b.Ef) * tf;
-        });
+        for (const FreeGroup& g : b.groups)
+          dispatch_block_size(g.n, [&](auto size) {
+            constexpr int N = decltype(size)::value;
+            const Index* vars = b.fvar.data() + g.vars_begin;
+            Eigen::Map<Eigen::Matrix<double, N, 1>> tf(w.b.data(), g.n);
+            for (Index i = 0; i < g.n; ++i) tf[i] = rx[b.v0 + vars[i]];
+            solve_lower<N>(g.L, tf);  // as for x_c
+            if (g.ne > 0) {
+              auto u = w.f.head(g.ne);
+              u.setZero();
+              add_transposed_product<N>(g.Y, tf, u.data());
+              const Index* rows = b.group_rows.data() + g.rows_begin;
+              for (Index i = 0; i < g.ne; ++i) et[rows[i]] += u[i];
+            } else {
+              solve_lower_transpose<N>(g.L, tf);
+            }
+            for (Index i = 0; i < g.n; ++i) x[b.v0 + vars[i]] = tf[i];
+          });
         for (Index i = 0; i < ne; ++i) {
 #pragma omp atomic
           y[b.global_rows[static_cast<std::size_t>(i)]] += et[i];
@@ -4254,7 +4297,10 @@ class CondensedKkt {
       backend_solve(y);
       if (nglob_ > 0) {
         // S y - F g = y0-rhs and F' y + delta g = rx_g:  T g = rx_g - F' y0,  y = y0 + W g.
-        const Vector g = T_llt_.solve(rxs[col]->tail(nglob_) - F_.transpose() * y);
+        Vector& g = border_g_;  // a member: no allocation per solve
+        g = rxs[col]->tail(nglob_);
+        g.noalias() -= F_.transpose() * y;
+        T_llt_.solveInPlace(g);
         y.noalias() += W_ * g;
         xs[col]->tail(nglob_) = g;
       }
@@ -4269,40 +4315,46 @@ class CondensedKkt {
         Vector& z = *zs[col];
         const Vector& y = y_[col];
         const Vector& rzw = rzw_[col];
-        const Index nc = static_cast<Index>(b.cvar.size()), nf = static_cast<Index>(b.fvar.size());
+        const Index nc = static_cast<Index>(b.cvar.size());
         const Index ne = static_cast<Index>(b.global_rows.size());
         auto yl = w.e.head(ne);
         for (Index i = 0; i < ne; ++i) yl[i] = y[b.global_rows[static_cast<std::size_t>(i)]];
         dispatch_block_size(nc, [&](auto size) {
           constexpr int N = decltype(size)::value;
           Eigen::Map<Eigen::Matrix<double, N, 1>> tc(w.a.data(), nc);
+          for (Index i = 0; i < nc; ++i) tc[i] = x[b.v0 + b.cvar[static_cast<std::size_t>(i)]];
           if (ne > 0 && nc > 0) {
-            tc.noalias() = fixed_cols<N>(b.Ec).transpose() * yl;
-            solve_cholesky<N>(b.Lc, tc);
-            for (Index i = 0; i < nc; ++i) x[b.v0 + b.cvar[static_cast<std::size_t>(i)]] -= tc[i];
+            subtract_product<N>(b.Y, yl.data(), tc);
+            solve_lower_transpose<N>(b.Lc, tc);
+            for (Index i = 0; i < nc; ++i) x[b.v0 + b.cvar[static_cast<std::size_t>(i)]] = tc[i];
           }
-          if (b.nr > 0) {
-            // z = H^{-1}(G x - rz) = W^{-1} (V x_c - W^{-T} rz).
-            for (Index i = 0; i < nc; ++i) tc[i] = x[b.v0 + b.cvar[static_cast<std::size_t>(i)]];
-            auto u = w.c.head(b.nr);
-            if (nc > 0)
-              u.noalias() = fixed_cols<N>(b.V) * tc;
-            else
-              u.setZero();
-            u -= rzw.segment(b.r0, b.nr);
-            for (const ConeProduct::ConeRef& ref : b.cones)
-              cones.visit(ref, [&](const auto& c) {
-                c.mul_winv(u.data() + (ref.offset - b.r0), z.data() + ref.offset);
-              });
+          // z = H^{-1}(G x - rz) = W^{-1} (V x_c - W^{-T} rz), cone by cone.
+          for (const ConeBlock& cb : b.cones) {
+            const Index* cc = b.cone_cols.data() + cb.cols_begin;
+            const Index rows = cb.ref.rows;
+            double* u = w.c.data();
+            for (Index i = 0; i < rows; ++i) u[i] = -rzw[cb.ref.offset + i];
+            for (Index a = 0; a < cb.ncols; ++a) {
+              const double* v = cb.V.data() + a * rows;
+              const double xa = tc[cc[a]];
+              for (Index i = 0; i < rows; ++i) u[i] += v[i] * xa;
+            }
+            cones.visit(cb.ref, [&](const auto& c) { c.mul_winv(u, z.data() + cb.ref.offset); });
           }
         });
-        if (ne > 0 && nf > 0) {
-          dispatch_block_size(nf, [&](auto size) {
+        for (const FreeGroup& g : b.groups) {
+          if (g.ne == 0) continue;
+          dispatch_block_size(g.n, [&](auto size) {
             constexpr int N = decltype(size)::value;
-            Eigen::Map<Eigen::Matrix<double, N, 1>> tf(w.b.data(), nf);
-            tf.noalias() = fixed_cols<N>(b.Ef).transpose() * yl;
-            solve_cholesky<N>(b.Lf, tf);
-            for (Index i = 0; i < nf; ++i) x[b.v0 + b.fvar[static_cast<std::size_t>(i)]] -= tf[i];
+            const Index* rows = b.group_rows.data() + g.rows_begin;
+            auto yg = w.f.head(g.ne);
+            for (Index i = 0; i < g.ne; ++i) yg[i] = yl[rows[i]];
+            const Index* vars = b.fvar.data() + g.vars_begin;
+            Eigen::Map<Eigen::Matrix<double, N, 1>> tf(w.b.data(), g.n);
+            for (Index i = 0; i < g.n; ++i) tf[i] = x[b.v0 + vars[i]];
+            subtract_product<N>(g.Y, yg.data(), tf);
+            solve_lower_transpose<N>(g.L, tf);
+            for (Index i = 0; i < g.n; ++i) x[b.v0 + vars[i]] = tf[i];
           });
         }
       }
@@ -4351,22 +4403,44 @@ class CondensedKkt {
   const SparseMatrix& schur_complement() const { return S_; }
 
  private:
+  // One cone of a block: its rows and the cone-coupled variables they touch (ncols positions in
+  // cvar order, increasing, at Block::cone_cols[cols_begin]); G and V are rows x ncols.
+  struct ConeBlock {
+    ConeProduct::ConeRef ref;
+    Index cols_begin = 0, ncols = 0;
+    DenseView G, V;  // A's entries and V = W^{-T} G
+  };
+  // Free variables that P couples among themselves (a connected component of P_f's graph): n
+  // variables at Block::fvar[vars_begin], ne equality rows at Block::group_rows[rows_begin]
+  // (positions in global_rows, increasing), the Gram's ne(ne+1)/2 slots at group_slots[slots_begin].
+  struct FreeGroup {
+    Index vars_begin = 0, n = 0, rows_begin = 0, ne = 0, slots_begin = 0;
+    DenseView P, L, E, Y;  // P (n x n), L = chol(P + reg), E (ne x n), Y = L^{-1} E' (n x ne)
+  };
   struct Block {
     Index v0 = 0, nv = 0, r0 = 0, nr = 0;
     std::vector<Index> global_rows;  // sorted equality rows this block touches
-    std::vector<Index> cvar, fvar;   // local indices of the cone-coupled and the free variables
-    // Views into arena_ (from arena_offset on, in this order):
-    DenseView Pc, Pf;                // P on cvar x cvar and fvar x fvar (no P between them)
-    DenseView G, V;                  // cone rows x cvar: A's block and V = W^{-T} G
-    DenseView Ec, Ef;                // equality rows x cvar / fvar
-    DenseView Lc, Lf;                // Cholesky factors (lower) of Q_c and Q_f
-    std::size_t arena_offset = 0;
-    std::vector<ConeProduct::ConeRef> cones;  // the scaled cones on this block's rows
-    std::vector<Index> s_slots;  // value slots in S of the lower triangle of E Q^{-1} E'
+    std::vector<Index> cvar, fvar;   // local indices of the cone-coupled and the free variables (by group)
+    // Views into arena_ (arena_doubles from arena_offset on):
+    DenseView Pc, Lc;                // P on cvar x cvar and the Cholesky factor (lower) of Q_c
+    DenseView Ec, Y;                 // equality rows x cvar, and Y = Lc^{-1} Ec' (add_gram)
+    std::size_t arena_offset = 0, arena_doubles = 0;
+    std::vector<ConeBlock> cones;    // the scaled cones on this block's rows
+    std::vector<Index> cone_cols;    // ConeBlock column lists
+    std::vector<FreeGroup> groups;
+    std::vector<Index> group_rows;   // FreeGroup row lists
+    std::vector<Index> s_slots;      // value slots in S of the lower triangle of E_c Q_c^{-1} E_c'
+    std::vector<Index> group_slots;  // the same for the free groups
   };
   struct Work {  // per-thread scratch, sized once in setup()
-    Vector a, b, c, d, e, f;
-    Matrix X, M;
+    Vector a, b, c, e, f;
+    Matrix M;
+  };
+  // Setup's reusable per-block index maps (sized to the block at hand).
+  struct BlockScratch {
+    std::vector<Index> local, group_of, parent, row_cone, last, col_pos, row_pos, rows;
+    std::vector<char> coupled, in_c;
+    std::vector<std::vector<Index>> cone_lists;
   };
 
   Work& work() {
@@ -4377,7 +4451,233 @@ class CondensedKkt {
 #endif
   }
 
-  // Q_f = P_f + reg, its Cholesky factor, and S0 = sum_k E_f Q_f^{-1} E_f' (lower, in S's slots).
+  // Block b's structure from P and A: its equality rows, the split of its variables into
+  // cone-coupled and free ones, each cone's columns, the free groups and their rows; sets
+  // b.arena_doubles.
+  void describe_block(const SparseMatrix& P, const SparseMatrix& A, Block& b, BlockScratch& s) const {
+    const std::size_t nv = static_cast<std::size_t>(b.nv);
+    s.coupled.assign(nv, 0);
+    b.global_rows.clear();
+    for (Index j = 0; j < b.nv; ++j)
+      for (SparseMatrix::InnerIterator e(A, b.v0 + j); e; ++e) {
+        if (e.row() < ng_)
+          b.global_rows.push_back(e.row());
+        else if (e.value() != 0)
+          s.coupled[static_cast<std::size_t>(j)] = 1;
+      }
+    std::sort(b.global_rows.begin(), b.global_rows.end());
+    b.global_rows.erase(std::unique(b.global_rows.begin(), b.global_rows.end()), b.global_rows.end());
+    // Cone-coupled variables (a cone row touches them) and free ones. When P does not couple
+    // the two sets, Q_k = diag(Q_c, Q_f) with Q_f = P_f + reg constant in the solve: only Q_c
+    // changes with the scaling (for the PFEM step: 24 stresses vs 30 inertia variables).
+    bool separable = true;
+    for (Index j = 0; j < b.nv && separable; ++j)
+      for (SparseMatrix::InnerIterator e(P, b.v0 + j); e; ++e)
+        if (e.value() != 0 && s.coupled[static_cast<std::size_t>(e.row() - b.v0)] !=
+                                  s.coupled[static_cast<std::size_t>(j)]) {
+          separable = false;
+          break;
+        }
+    b.cvar.clear();
+    b.fvar.clear();
+    for (Index j = 0; j < b.nv; ++j)
+      (!separable || s.coupled[static_cast<std::size_t>(j)] ? b.cvar : b.fvar).push_back(j);
+    const Index nc = static_cast<Index>(b.cvar.size()), nf = static_cast<Index>(b.fvar.size());
+    const Index ne = static_cast<Index>(b.global_rows.size());
+    std::size_t doubles = static_cast<std::size_t>(2 * nc * nc + 2 * ne * nc);
+
+    // Each cone's columns: the cvar positions its rows touch with a nonzero.
+    const Index ncones = static_cast<Index>(b.cones.size());
+    s.row_cone.assign(static_cast<std::size_t>(b.nr), -1);
+    for (Index ci = 0; ci < ncones; ++ci) {
+      const ConeProduct::ConeRef& ref = b.cones[static_cast<std::size_t>(ci)].ref;
+      for (Index r = 0; r < ref.rows; ++r) s.row_cone[static_cast<std::size_t>(ref.offset - b.r0 + r)] = ci;
+    }
+    if (static_cast<Index>(s.cone_lists.size()) < ncones) s.cone_lists.resize(static_cast<std::size_t>(ncones));
+    for (Index ci = 0; ci < ncones; ++ci) s.cone_lists[static_cast<std::size_t>(ci)].clear();
+    s.last.assign(static_cast<std::size_t>(ncones), -1);
+    for (Index i = 0; i < nc; ++i)
+      for (SparseMatrix::InnerIterator e(A, b.v0 + b.cvar[static_cast<std::size_t>(i)]); e; ++e) {
+        if (e.row() < ng_ || e.value() == 0) continue;
+        const Index ci = s.row_cone[static_cast<std::size_t>(e.row() - b.r0)];
+        if (ci < 0 || s.last[static_cast<std::size_t>(ci)] == i) continue;
+        s.last[static_cast<std::size_t>(ci)] = i;
+        s.cone_lists[static_cast<std::size_t>(ci)].push_back(i);
+      }
+    b.cone_cols.clear();
+    for (Index ci = 0; ci < ncones; ++ci) {
+      ConeBlock& cb = b.cones[static_cast<std::size_t>(ci)];
+      const std::vector<Index>& list = s.cone_lists[static_cast<std::size_t>(ci)];
+      cb.cols_begin = static_cast<Index>(b.cone_cols.size());
+      cb.ncols = static_cast<Index>(list.size());
+      b.cone_cols.insert(b.cone_cols.end(), list.begin(), list.end());
+      doubles += static_cast<std::size_t>(2 * cb.ref.rows * cb.ncols);
+    }
+
+    // Free groups: connected components of P's graph on the free variables (union-find).
+    s.local.assign(nv, -1);
+    for (Index i = 0; i < nf; ++i) s.local[static_cast<std::size_t>(b.fvar[static_cast<std::size_t>(i)])] = i;
+    s.parent.resize(static_cast<std::size_t>(nf));
+    for (Index i = 0; i < nf; ++i) s.parent[static_cast<std::size_t>(i)] = i;
+    auto root = [&s](Index i) {
+      while (s.parent[static_cast<std::size_t>(i)] != i)
+        i = s.parent[static_cast<std::size_t>(i)] = s.parent[static_cast<std::size_t>(s.parent[static_cast<std::size_t>(i)])];
+      return i;
+    };
+    for (Index i = 0; i < nf; ++i)
+      for (SparseMatrix::InnerIterator e(P, b.v0 + b.fvar[static_cast<std::size_t>(i)]); e; ++e) {
+        if (e.value() == 0) continue;
+        const Index a = root(i), c = root(s.local[static_cast<std::size_t>(e.row() - b.v0)]);
+        if (a != c) s.parent[static_cast<std::size_t>(std::max(a, c))] = std::min(a, c);
+      }
+    // Groups in order of their smallest member; fvar reordered group by group.
+    b.groups.clear();
+    b.group_rows.clear();
+    s.group_of.assign(static_cast<std::size_t>(nf), -1);
+    for (Index i = 0; i < nf; ++i) {
+      const Index r = root(i);
+      if (s.group_of[static_cast<std::size_t>(r)] < 0) {
+        s.group_of[static_cast<std::size_t>(r)] = static_cast<Index>(b.groups.size());
+        b.groups.emplace_back();
+      }
+      s.group_of[static_cast<std::size_t>(i)] = s.group_of[static_cast<std::size_t>(r)];
+      ++b.groups[static_cast<std::size_t>(s.group_of[static_cast<std::size_t>(i)])].n;
+    }
+    std::vector<Index>& ordered = s.rows;  // the reordered fvar, then reused for row lists
+    ordered.assign(static_cast<std::size_t>(nf), 0);
+    {
+      Index begin = 0;
+      for (FreeGroup& g : b.groups) {
+        g.vars_begin = begin;
+        begin += g.n;
+        g.n = 0;
+      }
+      for (Index i = 0; i < nf; ++i) {
+        FreeGroup& g = b.groups[static_cast<std::size_t>(s.group_of[static_cast<std::size_t>(i)])];
+        ordered[static_cast<std::size_t>(g.vars_begin + g.n++)] = b.fvar[static_cast<std::size_t>(i)];
+      }
+    }
+    b.fvar.assign(ordered.begin(), ordered.end());
+    for (FreeGroup& g : b.groups) {
+      std::vector<Index>& rows = s.rows;
+      rows.clear();
+      for (Index p = 0; p < g.n; ++p)
+        for (SparseMatrix::InnerIterator e(A, b.v0 + b.fvar[static_cast<std::size_t>(g.vars_begin + p)]); e; ++e)
+          if (e.row() < ng_)
+            rows.push_back(static_cast<Index>(
+                std::lower_bound(b.global_rows.begin(), b.global_rows.end(), e.row()) -
+                b.global_rows.begin()));
+      std::sort(rows.begin(), rows.end());
+      rows.erase(std::unique(rows.begin(), rows.end()), rows.end());
+      g.rows_begin = static_cast<Index>(b.group_rows.size());
+      g.ne = static_cast<Index>(rows.size());
+      b.group_rows.insert(b.group_rows.end(), rows.begin(), rows.end());
+      doubles += static_cast<std::size_t>(2 * g.n * g.n + 2 * g.ne * g.n);
+    }
+    b.arena_doubles = doubles;
+  }
+
+  // Places block b's matrices in arena_ (zeros) and copies P's and A's entries into them.
+  void fill_block(const SparseMatrix& P, const SparseMatrix& A, Block& b, BlockScratch& s) {
+    const Index nc = static_cast<Index>(b.cvar.size());
+    const Index ne = static_cast<Index>(b.global_rows.size());
+    const Index ncones = static_cast<Index>(b.cones.size());
+    const Index ngroups = static_cast<Index>(b.groups.size());
+    double* at = arena_.data() + b.arena_offset;
+    auto take = [&at](Index rows, Index cols) {
+      DenseView v{at, rows, cols};
+      at += static_cast<std::ptrdiff_t>(rows) * cols;
+      return v;
+    };
+    b.Pc = take(nc, nc);
+    b.Lc = take(nc, nc);
+    b.Ec = take(ne, nc);
+    b.Y = take(nc, ne);
+    for (ConeBlock& cb : b.cones) {
+      cb.G = take(cb.ref.rows, cb.ncols);
+      cb.V = take(cb.ref.rows, cb.ncols);
+    }
+    for (FreeGroup& g : b.groups) {
+      g.P = take(g.n, g.n);
+      g.L = take(g.n, g.n);
+      g.E = take(g.ne, g.n);
+      g.Y = take(g.n, g.ne);
+    }
+    // Local position of every variable (in cvar, or in its group), its group (-1: coupled).
+    const std::size_t nv = static_cast<std::size_t>(b.nv);
+    s.local.assign(nv, 0);
+    s.group_of.assign(nv, -1);
+    for (Index i = 0; i < nc; ++i) s.local[static_cast<std::size_t>(b.cvar[static_cast<std::size_t>(i)])] = i;
+    for (Index gi = 0; gi < ngroups; ++gi) {
+      const FreeGroup& g = b.groups[static_cast<std::size_t>(gi)];
+      for (Index p = 0; p < g.n; ++p) {
+        const std::size_t j = static_cast<std::size_t>(b.fvar[static_cast<std::size_t>(g.vars_begin + p)]);
+        s.local[j] = p;
+        s.group_of[j] = gi;
+      }
+    }
+    s.row_cone.assign(static_cast<std::size_t>(b.nr), -1);
+    s.col_pos.assign(static_cast<std::size_t>(ncones * nc), -1);
+    for (Index ci = 0; ci < ncones; ++ci) {
+      const ConeBlock& cb = b.cones[static_cast<std::size_t>(ci)];
+      for (Index r = 0; r < cb.ref.rows; ++r) s.row_cone[static_cast<std::size_t>(cb.ref.offset - b.r0 + r)] = ci;
+      for (Index a = 0; a < cb.ncols; ++a)
+        s.col_pos[static_cast<std::size_t>(ci * nc + b.cone_cols[static_cast<std::size_t>(cb.cols_begin + a)])] = a;
+    }
+    s.row_pos.assign(static_cast<std::size_t>(ngroups * ne), -1);
+    for (Index gi = 0; gi < ngroups; ++gi) {
+      const FreeGroup& g = b.groups[static_cast<std::size_t>(gi)];
+      for (Index a = 0; a < g.ne; ++a)
+        s.row_pos[static_cast<std::size_t>(gi * ne + b.group_rows[static_cast<std::size_t>(g.rows_begin + a)])] = a;
+    }
+    for (Index j = 0; j < b.nv; ++j) {
+      const Index lj = s.local[static_cast<std::size_t>(j)];
+      const Index gj = s.group_of[static_cast<std::size_t>(j)];
+      // Zero entries are skipped: the split into coupled variables and groups ignored them.
+      for (SparseMatrix::InnerIterator e(P, b.v0 + j); e; ++e) {
+        if (e.value() == 0) continue;
+        const Index li = s.local[static_cast<std::size_t>(e.row() - b.v0)];
+        (gj < 0 ? b.Pc : b.groups[static_cast<std::size_t>(gj)].P)(li, lj) = e.value();
+      }
+      for (SparseMatrix::InnerIterator e(A, b.v0 + j); e; ++e) {
+        if (e.value() == 0) continue;
+        if (e.row() < ng_) {
+          const Index pos = static_cast<Index>(
+              std::lower_bound(b.global_rows.begin(), b.global_rows.end(), e.row()) -
+              b.global_rows.begin());
+          if (gj < 0)
+            b.Ec(pos, lj) = e.value();
+          else
+            b.groups[static_cast<std::size_t>(gj)].E(s.row_pos[static_cast<std::size_t>(gj * ne + pos)], lj) = e.value();
+        } else {  // a cone row: only coupled variables have nonzeros there
+          const Index r = e.row() - b.r0;
+          const Index ci = s.row_cone[static_cast<std::size_t>(r)];
+          ConeBlock& cb = b.cones[static_cast<std::size_t>(ci)];
+          cb.G(r - (cb.ref.offset - b.r0), s.col_pos[static_cast<std::size_t>(ci * nc + lj)]) = e.value();
+        }
+      }
+    }
+  }
+
+  // Q_c += G'H^{-1}G = sum over the block's cones of V'V, on each cone's columns (lower triangle).
+  template <class M>
+  static void add_cone_grams(const Block& b, M& Q) {
+    for (const ConeBlock& cb : b.cones) {
+      const Index* cc = b.cone_cols.data() + cb.cols_begin;
+      const Index rows = cb.ref.rows;
+      for (Index a2 = 0; a2 < cb.ncols; ++a2) {
+        const double* v2 = cb.V.data() + a2 * rows;
+        for (Index a1 = a2; a1 < cb.ncols; ++a1) {
+          const double* v1 = cb.V.data() + a1 * rows;
+          double sum = 0;
+          for (Index i = 0; i < rows; ++i) sum += v1[i] * v2[i];
+          Q(cc[a1], cc[a2]) += sum;
+        }
+      }
+    }
+  }
+
+  // Each free group: L = chol(P + reg), and S0 = sum of E Q^{-1} E' (lower, in S's slots).
   bool assemble_constant(double delta) {
     std::fill(S0_.begin(), S0_.end(), 0.0);
     int failed = 0;
@@ -4386,24 +4686,25 @@ class CondensedKkt {
 #pragma omp parallel for schedule(dynamic, 32)
     for (Index k = 0; k < nb; ++k) {
       Block& b = blocks_[static_cast<std::size_t>(k)];
-      const Index nf = static_cast<Index>(b.fvar.size());
-      if (nf == 0) continue;
-      Eigen::Map<Matrix> Lf = b.Lf.map();
-      Lf = b.Pf.map();
-      for (Index i = 0; i < nf; ++i) {
-        double& qii = Lf(i, i);
-        qii += delta * (qii > 0 ? std::min(1.0, qii) : 1.0);
-      }
-      Eigen::LLT<Eigen::Ref<Matrix>> llt(Lf);
-      if (llt.info() != Eigen::Success) {
+      for (FreeGroup& g : b.groups) {
+        Eigen::Map<Matrix> L = g.L.map();
+        L = g.P.map();
+        for (Index i = 0; i < g.n; ++i) {
+          double& qii = L(i, i);
+          qii += delta * (qii > 0 ? std::min(1.0, qii) : 1.0);
+        }
+        Eigen::LLT<Eigen::Ref<Matrix>> llt(L);
+        if (llt.info() != Eigen::Success) {
 #pragma omp atomic write
-        failed = 1;
-        continue;
+          failed = 1;
+          continue;
+        }
+        Work& w = work();
+        dispatch_block_size(g.n, [&](auto size) {
+          add_gram<decltype(size)::value>(g.L, g.E, b.group_slots.data() + g.slots_begin, g.Y,
+                                          w.M, sv);
+        });
       }
-      Work& w = work();
-      dispatch_block_size(nf, [&](auto size) {
-        add_gram<decltype(size)::value>(b.Lf, b.Ef, b.s_slots, w.X, w.M, sv);
-      });
     }
     return failed == 0;
   }
@@ -4462,7 +4763,9 @@ class CondensedKkt {
   std::vector<Index> diag_slot_;
   Backend backend_;
   Vector y_[2], rzw_[2];  // per right-hand side column of solve_columns
+  Vector border_g_;       // the global variables' part of a solve (nglob_ > 0)
   double assemble_s_ = 0, factor_s_ = 0, solve_s_ = 0;
+  double setup_phase_s_[4] = {0, 0, 0, 0};
   static constexpr int kTrialSolves = 3;  // timed solves per mode before choosing
   int parallel_solve_ = -1;               // -1: not chosen yet, 0: serial, 1: parallel
   TriangularSolve mode_ = TriangularSolve::Automatic;
@@ -4584,6 +4887,9 @@ class GenericKkt {
 }  // namespace detail
 }  // namespace coneflow
 // ---- end coneflow/conic/kkt_generic.hpp ----
+#ifdef _OPENMP
+#include <omp.h>
+#endif
 
 namespace coneflow {
 
@@ -4596,6 +4902,27 @@ struct Solution {
 };
 
 namespace detail {
+
+/// Huge-page advice (advise_huge_pages) for the index and value arrays of a compressed matrix
+/// just sized and not yet written.
+inline void advise_fresh_arrays(SparseMatrix& M) {
+  const std::size_t nnz = static_cast<std::size_t>(M.nonZeros());
+  advise_huge_pages(M.valuePtr(), nnz * sizeof(double));
+  advise_huge_pages(M.innerIndexPtr(), nnz * sizeof(Index));
+}
+
+/// A copy of the compressed matrix A whose arrays are advised for huge pages before they are
+/// written (A's operator= would allocate and copy in one go).
+inline SparseMatrix fresh_copy(const SparseMatrix& A) {
+  SparseMatrix C(A.rows(), A.cols());
+  C.makeCompressed();
+  C.resizeNonZeros(static_cast<Index>(A.nonZeros()));
+  advise_fresh_arrays(C);
+  std::copy(A.outerIndexPtr(), A.outerIndexPtr() + A.outerSize() + 1, C.outerIndexPtr());
+  std::copy(A.innerIndexPtr(), A.innerIndexPtr() + A.nonZeros(), C.innerIndexPtr());
+  std::copy(A.valuePtr(), A.valuePtr() + A.nonZeros(), C.valuePtr());
+  return C;
+}
 
 /// Orthogonal, symmetric map taking a rotated second-order cone {2 t v >= ||u||^2} onto the
 /// second-order cone: (t, v, u) -> ((t + v)/sqrt2, (t - v)/sqrt2, u). Applied to the rows of A and
@@ -4616,7 +4943,7 @@ inline void rotate_cone_rows(const std::vector<ConeSpec>& cones, Vector& v) {
 inline SparseMatrix rotate_cone_rows(const std::vector<ConeSpec>& cones, const SparseMatrix& A) {
   bool any = false;
   for (const ConeSpec& c : cones) any = any || c.kind == ConeKind::RotatedSecondOrder;
-  if (!any) return A;
+  if (!any) return A.isCompressed() ? fresh_copy(A) : SparseMatrix(A);
   std::vector<Triplet> t;
   Index offset = 0;
   const double r = 1 / std::sqrt(2.0);
@@ -4656,6 +4983,7 @@ inline std::vector<ConeSpec> without_rotated_cones(std::vector<ConeSpec> cones) 
 inline SparseMatrix symmetric_from_upper(const SparseMatrix& U, Index n) {
   SparseMatrix full(n, n);
   if (U.size() == 0) return full;
+  full.makeCompressed();
   std::vector<Index> count(static_cast<std::size_t>(n) + 1, 0);
   for (Index j = 0; j < n; ++j)
     for (SparseMatrix::InnerIterator e(U, j); e; ++e) {
@@ -4665,6 +4993,7 @@ inline SparseMatrix symmetric_from_upper(const SparseMatrix& U, Index n) {
     }
   for (Index j = 0; j < n; ++j) count[static_cast<std::size_t>(j) + 1] += count[static_cast<std::size_t>(j)];
   full.resizeNonZeros(count[static_cast<std::size_t>(n)]);
+  advise_fresh_arrays(full);
   std::copy(count.begin(), count.end(), full.outerIndexPtr());
   // Column j receives its upper entries (rows <= j, in order) while column j is visited, and its
   // mirrored lower entries (rows i > j) from the later columns i, in increasing i: sorted.
@@ -4694,13 +5023,70 @@ inline void abs_product(const SparseMatrix& M, const Vector& x, Vector& out) {
   }
 }
 
-/// out = |M|' |x| (entrywise absolute values), without forming |M|.
+/// out = |M|' |x| (entrywise absolute values), without forming |M|; columns over the threads.
 inline void abs_transpose_product(const SparseMatrix& M, const Vector& x, Vector& out) {
   out.resize(M.cols());
-  for (Index j = 0; j < M.outerSize(); ++j) {
+  const Index cols = M.outerSize();
+#pragma omp parallel for schedule(static) if (M.nonZeros() > 200000)
+  for (Index j = 0; j < cols; ++j) {
     double sum = 0;
     for (SparseMatrix::InnerIterator e(M, j); e; ++e) sum += std::abs(e.value()) * std::abs(x[e.row()]);
     out[j] = sum;
+  }
+}
+
+/// y = M x, or |M| |x| with `absolute`, for a compressed column-major M whose columns are split
+/// over the OpenMP threads in ranges of equal nonzeros: each thread adds into its own slice of
+/// `scratch` (rows x threads, grown once), and the slices are summed row-parallel. Why: Eigen's
+/// column-major product runs on one thread (its row-major one is parallel), and A x is a third of
+/// every KKT residual. Small matrices and one thread take the plain serial loop.
+inline void column_product(const SparseMatrix& M, const Vector& x, Vector& y, Vector& scratch,
+                           bool absolute = false) {
+  const Index rows = M.rows(), cols = M.cols();
+  int threads = 1;
+#ifdef _OPENMP
+  threads = omp_get_max_threads();
+#endif
+  if (threads <= 1 || M.nonZeros() < 200000 || !M.isCompressed()) {
+    if (absolute)
+      abs_product(M, x, y);
+    else
+      y.noalias() = M * x;
+    return;
+  }
+  y.resize(rows);
+  const std::ptrdiff_t stride = rows;
+  if (scratch.size() < stride * threads) scratch.resize(stride * threads);
+  const Index* outer = M.outerIndexPtr();
+  const Index* inner = M.innerIndexPtr();
+  const double* value = M.valuePtr();
+  const double nnz = static_cast<double>(M.nonZeros());
+#pragma omp parallel num_threads(threads)
+  {
+    int t = 0, nt = 1;
+#ifdef _OPENMP
+    t = omp_get_thread_num();
+    nt = omp_get_num_threads();
+#endif
+    auto first_column = [&](int share) {
+      const Index target = static_cast<Index>(nnz * share / nt);
+      return static_cast<Index>(std::lower_bound(outer, outer + cols, target) - outer);
+    };
+    const Index c0 = first_column(t), c1 = t + 1 == nt ? cols : first_column(t + 1);
+    double* yt = scratch.data() + stride * t;
+    std::fill(yt, yt + rows, 0.0);
+    for (Index j = c0; j < c1; ++j) {
+      const double xj = absolute ? std::abs(x[j]) : x[j];
+      for (Index p = outer[j]; p < outer[j + 1]; ++p)
+        yt[inner[p]] += (absolute ? std::abs(value[p]) : value[p]) * xj;
+    }
+#pragma omp barrier
+#pragma omp for schedule(static)
+    for (Index i = 0; i < rows; ++i) {
+      double sum = 0;
+      for (int u = 0; u < nt; ++u) sum += scratch[stride * u + i];
+      y[i] = sum;
+    }
   }
 }
 
@@ -4722,29 +5108,33 @@ class InteriorPointSolver {
  public:
   InteriorPointSolver(const ConicProblem& problem, const Settings& settings = {})
       : settings_(settings) {
-    Timer timer;
+    Timer timer, phase;
     settings_.validate();
     problem.validate();
+    setup_phase_s_[0] = phase.seconds();
+    phase.restart();
     n_ = problem.variables();
     m_ = problem.rows();
     user_cones_ = problem.cones;
     cones_spec_ = detail::without_rotated_cones(problem.cones);
-    // Original data (rotated cones mapped), kept for residuals and certificates.
-    P_ = detail::symmetric_from_upper(problem.P, n_);
+    // The matrices are kept once, scaled: the residuals and certificates of the original
+    // problem are computed from them and the scalings (check_termination). Original q and b
+    // (rotated cones mapped) are kept as well.
+    // (Swapped in: Eigen 3.4's SparseMatrix has no move assignment, `Ps_ = f()` would copy.)
+    {
+      SparseMatrix full = detail::symmetric_from_upper(problem.P, n_);
+      Ps_.swap(full);
+      SparseMatrix rotated = detail::rotate_cone_rows(user_cones_, problem.A);
+      As_.swap(rotated);
+    }
     q_ = problem.q;
-    A_ = detail::rotate_cone_rows(user_cones_, problem.A);
     b_ = problem.b;
     detail::rotate_cone_rows(user_cones_, b_);
     constant_ = problem.objective_constant;
-
-    Ps_ = P_;
     qs_ = q_;
-    As_ = A_;
     bs_ = b_;
-    equil_.compute(Ps_, qs_, As_, bs_, cones_spec_, settings_);
-    mq_ = -qs_;
-    cones_ = detail::ConeProduct(cones_spec_);
-
+    setup_phase_s_[1] = phase.seconds();
+    phase.restart();
     use_condensed_ = settings_.kkt_method == KktMethod::Condensed ||
                      (settings_.kkt_method == KktMethod::Automatic && !problem.blocks.empty());
     if (use_condensed_) {
@@ -4752,7 +5142,19 @@ class InteriorPointSolver {
         throw Error(
             "Settings.kkt_method = Condensed needs ConicProblem.blocks (a BlockStructure); "
             "use Generic or Automatic for problems without one");
-      detail::CondensedKkt<Backend>::check_structure(P_, A_, cones_spec_, problem.blocks);
+      detail::CondensedKkt<Backend>::check_structure(Ps_, As_, cones_spec_, problem.blocks);
+    }
+    setup_phase_s_[3] = phase.seconds();
+    phase.restart();
+    equil_.compute(Ps_, qs_, As_, bs_, cones_spec_, settings_);
+    inv_d_ = equil_.D.cwiseInverse();
+    inv_e_ = equil_.E.cwiseInverse();
+    mq_ = -qs_;
+    cones_ = detail::ConeProduct(cones_spec_);
+    setup_phase_s_[2] = phase.seconds();
+    phase.restart();
+
+    if (use_condensed_) {
       condensed_ = std::make_unique<detail::CondensedKkt<Backend>>();
       condensed_->setup(Ps_, As_, cones_, problem.blocks);
       condensed_->set_triangular_solve(settings_.triangular_solve);
@@ -4762,6 +5164,7 @@ class InteriorPointSolver {
       generic_ = std::make_unique<detail::GenericKkt>();
       generic_->setup(Ps_, As_, cones_);
     }
+    setup_phase_s_[4] = phase.seconds();
     double max_diag = 0;
     for (Index j = 0; j < n_; ++j) max_diag = std::max(max_diag, std::abs(Ps_.coeff(j, j)));
     delta_ = settings_.static_regularization_constant +
@@ -4776,8 +5179,18 @@ class InteriorPointSolver {
       std::printf("coneflow ipm: n = %d, m = %d, nnz(A) = %d, nnz(P) = %d, kkt %s\n"
                   "equilibration: D in [%.2e, %.2e], E in [%.2e, %.2e], c = %.2e, beta = %.2e, "
                   "delta = %.2e\n",
-                  n_, m_, static_cast<int>(A_.nonZeros()), static_cast<int>(P_.nonZeros()),
+                  n_, m_, static_cast<int>(As_.nonZeros()), static_cast<int>(Ps_.nonZeros()),
                   use_condensed_ ? "condensed" : "generic", d0, d1, e0, e1, equil_.c, equil_.beta, delta_);
+      std::printf("setup %.3f s: validate %.3f, copies %.3f, structure check %.3f, equilibrate %.3f, "
+                  "kkt setup %.3f\n",
+                  setup_s_, setup_phase_s_[0], setup_phase_s_[1], setup_phase_s_[3],
+                  setup_phase_s_[2], setup_phase_s_[4]);
+      if (condensed_) {
+        const double* k = condensed_->setup_phase_seconds();
+        std::printf("kkt setup: block structure %.3f, block matrices %.3f (%.1f MB), pattern of S "
+                    "%.3f, symbolic analysis %.3f\n",
+                    k[0], k[1], static_cast<double>(condensed_->block_bytes()) / 1e6, k[2], k[3]);
+      }
     }
   }
 
@@ -4812,10 +5225,12 @@ class InteriorPointSolver {
     int iter = 0;
     for (;; ++iter) {
       // Residuals of the embedding at the current iterate (scaled space).
-      Px.noalias() = Ps_ * x;
+      Px.noalias() = Ps_.transpose() * x;  // symmetric: Eigen's row-parallel product
       const double xPx = x.dot(Px);
-      rx.noalias() = Px + As_.transpose() * z + qs_ * tau;
-      rz.noalias() = As_ * x + s - bs_ * tau;
+      rx.noalias() = As_.transpose() * z;
+      rx += Px + qs_ * tau;
+      a_product(x, rz);
+      rz += s - bs_ * tau;
       const double rtau = qs_.dot(x) + bs_.dot(z) + kappa + xPx / tau;
 
       status = check_termination(x, s, z, tau, kappa, info, false);
@@ -5207,7 +5622,7 @@ class InteriorPointSolver {
   // the refinement.
   void update_tau_row(const Vector& xi, const Vector& q2, const Vector& x2, const Vector& z2) {
     tr_xi_x2_ = xi - x2;
-    tr_p_.noalias() = Ps_ * tr_xi_x2_;
+    tr_p_.noalias() = Ps_.transpose() * tr_xi_x2_;
     cones_.mul_w(z2, tr_w_);
     tau_row_.denom = -tr_xi_x2_.dot(tr_p_) - tr_w_.squaredNorm() - tau_row_.kappa_over_tau;
     tau_row_.denom_factor = tau_row_.c_tau + q2.dot(x2) + bs_.dot(z2);
@@ -5220,12 +5635,13 @@ class InteriorPointSolver {
                            const Vector& dx, const Vector& dz, double dtau, Vector& ex, Vector& ez,
                            double& et) {
     ex = bx - dtau * qs_;
-    ex.noalias() -= Ps_ * dx;
+    ex.noalias() -= Ps_.transpose() * dx;
     ex.noalias() -= As_.transpose() * dz;
     cones_.mul_w(dz, res_wz_);
     cones_.mul_wt(res_wz_, res_hz_);
     ez = bz + dtau * bs_ + res_hz_;
-    ez.noalias() -= As_ * dx;
+    a_product(dx, res_ax_);
+    ez -= res_ax_;
     et = rhs_tau - q2.dot(dx) - bs_.dot(dz) - tau_row_.c_tau * dtau;
     return std::max({detail::inf_norm(ex), detail::inf_norm(ez), std::abs(et)});
   }
@@ -5268,12 +5684,13 @@ class InteriorPointSolver {
   double kkt_residual(const Vector& bx, const Vector& bz, const Vector& x, const Vector& z,
                       Vector& ex, Vector& ez) {
     ex = bx;
-    ex.noalias() -= Ps_ * x;
+    ex.noalias() -= Ps_.transpose() * x;
     ex.noalias() -= As_.transpose() * z;
     cones_.mul_w(z, res_wz_);
     cones_.mul_wt(res_wz_, res_hz_);
     ez = bz + res_hz_;
-    ez.noalias() -= As_ * x;
+    a_product(x, res_ax_);
+    ez -= res_ax_;
     return std::max(detail::inf_norm(ex), detail::inf_norm(ez));
   }
 
@@ -5294,8 +5711,15 @@ class InteriorPointSolver {
     xb = x / tau;
     sb = s / tau;
     zb = z / tau;
+    // Products with the unscaled P and A from the scaled ones (P = D^-1 Ps D^-1 / c,
+    // A = E^-1 As D^-1) on the scaled iterate: P xb = beta/(c tau) D^-1 Ps xs,
+    // A xb = beta/tau E^-1 As xs, A'zb = beta/(c tau) D^-1 As'zs; the same for |P|, |A|.
+    const auto inv_d = inv_d_.array();
+    const auto inv_e = inv_e_.array();
+    const double bt = equil_.beta / tau, bct = equil_.beta / (equil_.c * tau);
     Vector& Pxb = ct_pxb_;
-    Pxb.noalias() = P_ * xb;
+    Pxb.noalias() = Ps_.transpose() * xs;
+    Pxb.array() *= bct * inv_d;
     const double xPx = xb.dot(Pxb);
     const double pobj = 0.5 * xPx + q_.dot(xb);
     const double dobj = -0.5 * xPx - b_.dot(zb);
@@ -5305,15 +5729,20 @@ class InteriorPointSolver {
     // and |A||x| keeps rows whose terms cancel exactly (b = 0) from reading as relative noise.
     Vector& Axb = ct_axb_;
     Vector& Atzb = ct_atzb_;
-    Axb.noalias() = A_ * xb;
-    Atzb.noalias() = A_.transpose() * zb;
+    a_product(xs, Axb);
+    Axb.array() *= bt * inv_e;
+    Atzb.noalias() = As_.transpose() * zs;
+    Atzb.array() *= bct * inv_d;
     const double res_p = m_ ? (Axb + sb - b_).cwiseAbs().maxCoeff() : 0.0;
     const double res_d = n_ ? (Pxb + Atzb + q_).cwiseAbs().maxCoeff() : 0.0;
     // |A||x|, |P||x|, |A'||z| from A and P directly (no |A| copy), into the reused vectors.
-    detail::abs_product(A_, xb, Axb);
+    detail::column_product(As_, xs, Axb, spmv_scratch_, true);
+    Axb.array() *= bt * inv_e;
     double norm_p = std::max({detail::inf_norm(b_), detail::inf_norm(Axb), detail::inf_norm(sb), 1e-300});
-    detail::abs_product(P_, xb, Pxb);
-    detail::abs_transpose_product(A_, zb, Atzb);
+    detail::abs_transpose_product(Ps_, xs, Pxb);  // |P| symmetric
+    Pxb.array() *= bct * inv_d;
+    detail::abs_transpose_product(As_, zs, Atzb);
+    Atzb.array() *= bct * inv_d;
     const double norm_d = std::max({detail::inf_norm(q_), detail::inf_norm(Pxb),
                                     detail::inf_norm(Atzb), 1e-300});
     const double gap_abs = std::abs(pobj - dobj);
@@ -5342,14 +5771,17 @@ class InteriorPointSolver {
       const double bz = b_.dot(z);
       const double z_norm = detail::inf_norm(z);
       if (bz < 0 && -bz > tol_inf_abs * std::max(1e-300, z_norm) &&
-          detail::inf_norm(A_.transpose() * z) <= -tol_inf_rel * bz)
+          detail::inf_norm(Vector((equil_.beta / equil_.c) * inv_d * (As_.transpose() * zs).array())) <=
+              -tol_inf_rel * bz)
         return reduced ? Status::AlmostPrimalInfeasible : Status::PrimalInfeasible;
       // Dual infeasibility: Px = 0, Ax + s = 0, q'x < 0.
       const double qx = q_.dot(x);
       const double x_norm = detail::inf_norm(x);
       if (qx < 0 && -qx > tol_inf_abs * std::max(1e-300, x_norm) &&
-          detail::inf_norm(P_ * x) <= -tol_inf_rel * qx &&
-          detail::inf_norm(A_ * x + s) <= -tol_inf_rel * qx)
+          detail::inf_norm(Vector((equil_.beta / equil_.c) * inv_d * (Ps_ * xs).array())) <=
+              -tol_inf_rel * qx &&
+          detail::inf_norm(Vector(equil_.beta * inv_e * (As_ * xs).array() + s.array())) <=
+              -tol_inf_rel * qx)
         return reduced ? Status::AlmostDualInfeasible : Status::DualInfeasible;
     }
     return Status::Unsolved;
@@ -5410,7 +5842,12 @@ class InteriorPointSolver {
   Settings settings_;
   Index n_ = 0, m_ = 0;
   std::vector<ConeSpec> user_cones_, cones_spec_;
-  SparseMatrix P_, A_, Ps_, As_;
+  SparseMatrix Ps_, As_;  // the equilibrated P (full symmetric) and A; no unscaled copies
+  Vector inv_d_, inv_e_;  // 1 / equil_.D, 1 / equil_.E (check_termination)
+  Vector res_ax_, spmv_scratch_;  // As x of the residuals; column_product's per-thread slices
+
+  // y = As x over the threads (detail::column_product).
+  void a_product(const Vector& x, Vector& y) { detail::column_product(As_, x, y, spmv_scratch_); }
   Vector q_, b_, qs_, bs_;
   double constant_ = 0;
   detail::Equilibration equil_;
@@ -5424,6 +5861,7 @@ class InteriorPointSolver {
   double delta_ = 1e-8, current_delta_ = 1e-8;
   double refine_progress_tol_ = 0;  // this iteration's refinement tolerance from mu, residuals
   double setup_s_ = 0, generic_factor_s_ = 0, generic_solve_s_ = 0;
+  double setup_phase_s_[5] = {0, 0, 0, 0, 0};  // for the verbose report of the constructor
   int factorizations_ = 0;
   long kkt_solves_ = 0, refinement_sweeps_ = 0;
   Vector ct_x_, ct_s_, ct_z_, ct_xb_, ct_sb_, ct_zb_, ct_pxb_, ct_axb_, ct_atzb_;
