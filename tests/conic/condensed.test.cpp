@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdlib>
+#include <random>
 #include <string>
 #include <vector>
 
@@ -100,6 +101,87 @@ TEST_CASE("condensed and generic KKT paths agree on random block-separable probl
     REQUIRE(problem.blocks.global_rows > 0);
     check_same_optimum(solve_all_ways(problem));
   }
+}
+
+// The condensed path stores per block only each cone's columns and, for the variables no cone
+// touches, one small matrix per connected component of P (the P2 mass matrix: one per
+// displacement component). Blocks built so that both splits matter and stored zeros are present
+// where a dense block would have its structural zeros: interleaved coupled and free variables,
+// two free groups, explicit zeros in P between the groups and between the coupled and free
+// sets, and an explicit zero in a cone row on a free column (before a123f1a that zero was
+// written into G at the free column's local index, over coupled variable 0's -1: the SOC
+// lost x0). Against the generic path.
+TEST_CASE("condensed path with cone-column and P-group sub-blocks and stored zeros agrees with the generic path") {
+  using coneflow::Index;
+  using coneflow::Triplet;
+  constexpr Index nb = 30, nv = 10, nr = 5;  // per block: 10 variables, SOC(3) + nonnegative(2)
+  const Index coupled[4] = {0, 3, 5, 7};     // cone-coupled local variables
+  const Index group_a[3] = {1, 4, 8}, group_b[3] = {2, 6, 9};  // two P-components of the free ones
+  std::mt19937 rng(2026);
+  std::normal_distribution<double> normal;
+  ConicProblem problem;
+  const Index n = nb * nv, ng = nb;
+  std::vector<Triplet> p, a;
+  problem.q.resize(n);
+  for (Index j = 0; j < n; ++j) problem.q[j] = normal(rng);
+  coneflow::Vector x0 = coneflow::Vector::Zero(n);  // feasible: coupled part 0, free part random
+  for (Index e = 0; e < nb; ++e) {
+    const Index v0 = e * nv;
+    for (const Index* g : {group_a, group_b}) {
+      Eigen::Matrix3d B;
+      for (int i = 0; i < 9; ++i) B(i / 3, i % 3) = normal(rng);
+      const Eigen::Matrix3d M = B * B.transpose() + Eigen::Matrix3d::Identity();
+      for (int j = 0; j < 3; ++j) {
+        x0[v0 + g[j]] = normal(rng);
+        for (int i = 0; i < 3; ++i)
+          if (g[i] <= g[j]) p.emplace_back(v0 + g[i], v0 + g[j], M(i, j));
+      }
+    }
+    for (Index c : coupled) p.emplace_back(v0 + c, v0 + c, 1.0);
+    p.emplace_back(v0 + 0, v0 + 3, 0.1);
+    p.emplace_back(v0 + 1, v0 + 2, 0.0);  // stored zero between the two free groups
+    p.emplace_back(v0 + 0, v0 + 1, 0.0);  // stored zero between a coupled and a free variable
+    // Cone rows: ||(x0, x3)|| <= 1 and x5 <= 1, x7 <= 1 (A x + s = b, s in K).
+    const Index r0 = ng + e * nr;
+    a.emplace_back(r0 + 1, v0 + 0, -1.0);
+    a.emplace_back(r0 + 2, v0 + 3, -1.0);
+    a.emplace_back(r0 + 1, v0 + 1, 0.0);  // stored zero: a cone row on a free column
+    a.emplace_back(r0 + 3, v0 + 5, 1.0);
+    a.emplace_back(r0 + 4, v0 + 7, 1.0);
+    // Global equality e: free and coupled variables of blocks e, e + 1, e + 2.
+    a.emplace_back(e, v0 + 1, 1.0);
+    a.emplace_back(e, v0 + 5, 0.3);
+    if (e + 1 < nb) a.emplace_back(e, v0 + nv + 0, 0.5);
+    if (e + 2 < nb) a.emplace_back(e, v0 + 2 * nv + 2, -0.7);
+  }
+  problem.P.resize(n, n);
+  problem.P.setFromTriplets(p.begin(), p.end());
+  problem.A.resize(ng + nb * nr, n);
+  problem.A.setFromTriplets(a.begin(), a.end());
+  REQUIRE(problem.P.nonZeros() == static_cast<Index>(p.size()));  // the zeros are stored
+  REQUIRE(problem.A.nonZeros() == static_cast<Index>(a.size()));
+  problem.b = coneflow::Vector::Zero(ng + nb * nr);
+  problem.b.head(ng) = problem.A.topRows(ng) * x0;
+  problem.cones.push_back(coneflow::zero_cone(ng));
+  for (Index e = 0; e < nb; ++e) {
+    problem.b[ng + e * nr] = 1.0;
+    problem.b[ng + e * nr + 3] = problem.b[ng + e * nr + 4] = 1.0;
+    problem.cones.push_back(coneflow::second_order_cone(3));
+    problem.cones.push_back(coneflow::nonnegative_cone(2));
+  }
+  problem.blocks.global_rows = ng;
+  for (Index e = 0; e <= nb; ++e) {
+    problem.blocks.variable_offsets.push_back(e * nv);
+    problem.blocks.row_offsets.push_back(ng + e * nr);
+  }
+  const std::vector<Run> runs = solve_all_ways(problem);
+  check_same_optimum(runs);
+  // Some cone must be active, or the cone columns would not be tested.
+  const coneflow::Vector& x = runs[0].solution.x;
+  double largest = 0;
+  for (Index e = 0; e < nb; ++e) largest = std::max(largest, std::hypot(x[e * nv + 0], x[e * nv + 3]));
+  MESSAGE("largest ||(x0, x3)|| over the blocks: ", largest);
+  CHECK(largest >= 1 - 1e-6);
 }
 
 TEST_CASE("condensed path agrees when P_e = 0 in every block (cone rows alone make Q_e definite)") {
