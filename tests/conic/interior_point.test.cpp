@@ -5,8 +5,12 @@
 
 #include <Eigen/Eigenvalues>
 #include <cmath>
+#include <vector>
 
 #include "coneflow/conic/interior_point.hpp"
+#ifdef _OPENMP
+#include <omp.h>
+#endif
 
 using namespace coneflow;
 
@@ -259,6 +263,53 @@ TEST_CASE("The condensed path on a two-block problem equals the generic path") {
   CHECK(c.info.kkt_method == "condensed/" + std::string(backend::Default::name));
   CHECK((g.x - c.x).norm() <= 1e-7 * (1 + g.x.norm()));
   CHECK(g.info.primal_objective == doctest::Approx(c.info.primal_objective).epsilon(1e-9));
+}
+
+// The residuals' A x runs column ranges on the threads, each into its own slice (then summed):
+// against Eigen's serial product on a matrix large enough for the threaded path (>= 200k
+// nonzeros), with empty leading and trailing columns and a thread count that does not divide
+// the columns; the |A||x| variant against detail::abs_product. Rounding differs (order of the
+// two slices' sums), O(1) for a lost or doubled column range.
+TEST_CASE("column_product over the threads equals the serial product") {
+  using coneflow::Index;
+  const Index rows = 2500, cols = 4001;
+  std::vector<coneflow::Triplet> t;
+  unsigned state = 7;
+  auto next = [&state] {
+    state = state * 1664525u + 1013904223u;
+    return state;
+  };
+  for (Index j = 3; j < cols - 5; ++j)  // columns 0-2 and the last 5 stay empty
+    for (int k = 0; k < 60; ++k)
+      t.emplace_back(static_cast<Index>(next() % rows), j, static_cast<double>(next() % 2001) / 1000.0 - 1.0);
+  coneflow::SparseMatrix M(rows, cols);
+  M.setFromTriplets(t.begin(), t.end());
+  M.makeCompressed();
+  REQUIRE(M.nonZeros() > 200000);
+  coneflow::Vector x(cols);
+  for (Index j = 0; j < cols; ++j) x[j] = static_cast<double>(next() % 2001) / 1000.0 - 1.0;
+  const coneflow::Vector reference = M * x;
+  coneflow::Vector reference_abs;
+  coneflow::detail::abs_product(M, x, reference_abs);
+#ifdef _OPENMP
+  const int saved = omp_get_max_threads();
+  for (int threads : {1, 2, 3}) {
+    omp_set_num_threads(threads);
+#else
+  for (int threads : {1}) {
+#endif
+    CAPTURE(threads);
+    coneflow::Vector y, scratch;
+    for (int repeat = 0; repeat < 2; ++repeat) {  // the second call reuses the grown scratch
+      coneflow::detail::column_product(M, x, y, scratch);
+      CHECK((y - reference).lpNorm<Eigen::Infinity>() <= 1e-13 * reference.lpNorm<Eigen::Infinity>());
+      coneflow::detail::column_product(M, x, y, scratch, true);
+      CHECK((y - reference_abs).lpNorm<Eigen::Infinity>() <= 1e-13 * reference_abs.lpNorm<Eigen::Infinity>());
+    }
+  }
+#ifdef _OPENMP
+  omp_set_num_threads(saved);
+#endif
 }
 
 TEST_CASE("Bad input names the field and value") {
