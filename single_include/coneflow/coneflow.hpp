@@ -4451,6 +4451,16 @@ class CondensedKkt {
 #endif
   }
 
+  // s.row_cone[r] = the position in b.cones of the cone holding block row r.
+  static void map_cone_rows(const Block& b, BlockScratch& s) {
+    s.row_cone.assign(static_cast<std::size_t>(b.nr), -1);
+    for (std::size_t ci = 0; ci < b.cones.size(); ++ci) {
+      const ConeProduct::ConeRef& ref = b.cones[ci].ref;
+      for (Index r = 0; r < ref.rows; ++r)
+        s.row_cone[static_cast<std::size_t>(ref.offset - b.r0 + r)] = static_cast<Index>(ci);
+    }
+  }
+
   // Block b's structure from P and A: its equality rows, the split of its variables into
   // cone-coupled and free ones, each cone's columns, the free groups and their rows; sets
   // b.arena_doubles.
@@ -4488,11 +4498,7 @@ class CondensedKkt {
 
     // Each cone's columns: the cvar positions its rows touch with a nonzero.
     const Index ncones = static_cast<Index>(b.cones.size());
-    s.row_cone.assign(static_cast<std::size_t>(b.nr), -1);
-    for (Index ci = 0; ci < ncones; ++ci) {
-      const ConeProduct::ConeRef& ref = b.cones[static_cast<std::size_t>(ci)].ref;
-      for (Index r = 0; r < ref.rows; ++r) s.row_cone[static_cast<std::size_t>(ref.offset - b.r0 + r)] = ci;
-    }
+    map_cone_rows(b, s);
     if (static_cast<Index>(s.cone_lists.size()) < ncones) s.cone_lists.resize(static_cast<std::size_t>(ncones));
     for (Index ci = 0; ci < ncones; ++ci) s.cone_lists[static_cast<std::size_t>(ci)].clear();
     s.last.assign(static_cast<std::size_t>(ncones), -1);
@@ -4616,11 +4622,10 @@ class CondensedKkt {
         s.group_of[j] = gi;
       }
     }
-    s.row_cone.assign(static_cast<std::size_t>(b.nr), -1);
+    map_cone_rows(b, s);
     s.col_pos.assign(static_cast<std::size_t>(ncones * nc), -1);
     for (Index ci = 0; ci < ncones; ++ci) {
       const ConeBlock& cb = b.cones[static_cast<std::size_t>(ci)];
-      for (Index r = 0; r < cb.ref.rows; ++r) s.row_cone[static_cast<std::size_t>(cb.ref.offset - b.r0 + r)] = ci;
       for (Index a = 0; a < cb.ncols; ++a)
         s.col_pos[static_cast<std::size_t>(ci * nc + b.cone_cols[static_cast<std::size_t>(cb.cols_begin + a)])] = a;
     }
@@ -4758,7 +4763,6 @@ class CondensedKkt {
   Eigen::LLT<Matrix> T_llt_;
   std::vector<Block> blocks_;
   PageBuffer arena_;  // the blocks' dense matrices (Block's views)
-  std::vector<Index> cone_block_;
   SparseMatrix S_;
   std::vector<Index> diag_slot_;
   Backend backend_;
@@ -5144,14 +5148,14 @@ class InteriorPointSolver {
             "use Generic or Automatic for problems without one");
       detail::CondensedKkt<Backend>::check_structure(Ps_, As_, cones_spec_, problem.blocks);
     }
-    setup_phase_s_[3] = phase.seconds();
+    setup_phase_s_[2] = phase.seconds();
     phase.restart();
     equil_.compute(Ps_, qs_, As_, bs_, cones_spec_, settings_);
     inv_d_ = equil_.D.cwiseInverse();
     inv_e_ = equil_.E.cwiseInverse();
     mq_ = -qs_;
     cones_ = detail::ConeProduct(cones_spec_);
-    setup_phase_s_[2] = phase.seconds();
+    setup_phase_s_[3] = phase.seconds();
     phase.restart();
 
     if (use_condensed_) {
@@ -5183,8 +5187,8 @@ class InteriorPointSolver {
                   use_condensed_ ? "condensed" : "generic", d0, d1, e0, e1, equil_.c, equil_.beta, delta_);
       std::printf("setup %.3f s: validate %.3f, copies %.3f, structure check %.3f, equilibrate %.3f, "
                   "kkt setup %.3f\n",
-                  setup_s_, setup_phase_s_[0], setup_phase_s_[1], setup_phase_s_[3],
-                  setup_phase_s_[2], setup_phase_s_[4]);
+                  setup_s_, setup_phase_s_[0], setup_phase_s_[1], setup_phase_s_[2],
+                  setup_phase_s_[3], setup_phase_s_[4]);
       if (condensed_) {
         const double* k = condensed_->setup_phase_seconds();
         std::printf("kkt setup: block structure %.3f, block matrices %.3f (%.1f MB), pattern of S "
@@ -5861,7 +5865,9 @@ class InteriorPointSolver {
   double delta_ = 1e-8, current_delta_ = 1e-8;
   double refine_progress_tol_ = 0;  // this iteration's refinement tolerance from mu, residuals
   double setup_s_ = 0, generic_factor_s_ = 0, generic_solve_s_ = 0;
-  double setup_phase_s_[5] = {0, 0, 0, 0, 0};  // for the verbose report of the constructor
+  // Constructor phases in order (validate, copies, structure check, equilibrate, kkt setup),
+  // for the verbose report.
+  double setup_phase_s_[5] = {0, 0, 0, 0, 0};
   int factorizations_ = 0;
   long kkt_solves_ = 0, refinement_sweeps_ = 0;
   Vector ct_x_, ct_s_, ct_z_, ct_xb_, ct_sb_, ct_zb_, ct_pxb_, ct_axb_, ct_atzb_;

@@ -279,14 +279,14 @@ class InteriorPointSolver {
             "use Generic or Automatic for problems without one");
       detail::CondensedKkt<Backend>::check_structure(Ps_, As_, cones_spec_, problem.blocks);
     }
-    setup_phase_s_[3] = phase.seconds();
+    setup_phase_s_[2] = phase.seconds();
     phase.restart();
     equil_.compute(Ps_, qs_, As_, bs_, cones_spec_, settings_);
     inv_d_ = equil_.D.cwiseInverse();
     inv_e_ = equil_.E.cwiseInverse();
     mq_ = -qs_;
     cones_ = detail::ConeProduct(cones_spec_);
-    setup_phase_s_[2] = phase.seconds();
+    setup_phase_s_[3] = phase.seconds();
     phase.restart();
 
     if (use_condensed_) {
@@ -318,8 +318,8 @@ class InteriorPointSolver {
                   use_condensed_ ? "condensed" : "generic", d0, d1, e0, e1, equil_.c, equil_.beta, delta_);
       std::printf("setup %.3f s: validate %.3f, copies %.3f, structure check %.3f, equilibrate %.3f, "
                   "kkt setup %.3f\n",
-                  setup_s_, setup_phase_s_[0], setup_phase_s_[1], setup_phase_s_[3],
-                  setup_phase_s_[2], setup_phase_s_[4]);
+                  setup_s_, setup_phase_s_[0], setup_phase_s_[1], setup_phase_s_[2],
+                  setup_phase_s_[3], setup_phase_s_[4]);
       if (condensed_) {
         const double* k = condensed_->setup_phase_seconds();
         std::printf("kkt setup: block structure %.3f, block matrices %.3f (%.1f MB), pattern of S "
@@ -996,7 +996,9 @@ class InteriorPointSolver {
   double delta_ = 1e-8, current_delta_ = 1e-8;
   double refine_progress_tol_ = 0;  // this iteration's refinement tolerance from mu, residuals
   double setup_s_ = 0, generic_factor_s_ = 0, generic_solve_s_ = 0;
-  double setup_phase_s_[5] = {0, 0, 0, 0, 0};  // for the verbose report of the constructor
+  // Constructor phases in order (validate, copies, structure check, equilibrate, kkt setup),
+  // for the verbose report.
+  double setup_phase_s_[5] = {0, 0, 0, 0, 0};
   int factorizations_ = 0;
   long kkt_solves_ = 0, refinement_sweeps_ = 0;
   Vector ct_x_, ct_s_, ct_z_, ct_xb_, ct_sb_, ct_zb_, ct_pxb_, ct_axb_, ct_atzb_;

@@ -703,6 +703,16 @@ class CondensedKkt {
 #endif
   }
 
+  // s.row_cone[r] = the position in b.cones of the cone holding block row r.
+  static void map_cone_rows(const Block& b, BlockScratch& s) {
+    s.row_cone.assign(static_cast<std::size_t>(b.nr), -1);
+    for (std::size_t ci = 0; ci < b.cones.size(); ++ci) {
+      const ConeProduct::ConeRef& ref = b.cones[ci].ref;
+      for (Index r = 0; r < ref.rows; ++r)
+        s.row_cone[static_cast<std::size_t>(ref.offset - b.r0 + r)] = static_cast<Index>(ci);
+    }
+  }
+
   // Block b's structure from P and A: its equality rows, the split of its variables into
   // cone-coupled and free ones, each cone's columns, the free groups and their rows; sets
   // b.arena_doubles.
@@ -740,11 +750,7 @@ class CondensedKkt {
 
     // Each cone's columns: the cvar positions its rows touch with a nonzero.
     const Index ncones = static_cast<Index>(b.cones.size());
-    s.row_cone.assign(static_cast<std::size_t>(b.nr), -1);
-    for (Index ci = 0; ci < ncones; ++ci) {
-      const ConeProduct::ConeRef& ref = b.cones[static_cast<std::size_t>(ci)].ref;
-      for (Index r = 0; r < ref.rows; ++r) s.row_cone[static_cast<std::size_t>(ref.offset - b.r0 + r)] = ci;
-    }
+    map_cone_rows(b, s);
     if (static_cast<Index>(s.cone_lists.size()) < ncones) s.cone_lists.resize(static_cast<std::size_t>(ncones));
     for (Index ci = 0; ci < ncones; ++ci) s.cone_lists[static_cast<std::size_t>(ci)].clear();
     s.last.assign(static_cast<std::size_t>(ncones), -1);
@@ -868,11 +874,10 @@ class CondensedKkt {
         s.group_of[j] = gi;
       }
     }
-    s.row_cone.assign(static_cast<std::size_t>(b.nr), -1);
+    map_cone_rows(b, s);
     s.col_pos.assign(static_cast<std::size_t>(ncones * nc), -1);
     for (Index ci = 0; ci < ncones; ++ci) {
       const ConeBlock& cb = b.cones[static_cast<std::size_t>(ci)];
-      for (Index r = 0; r < cb.ref.rows; ++r) s.row_cone[static_cast<std::size_t>(cb.ref.offset - b.r0 + r)] = ci;
       for (Index a = 0; a < cb.ncols; ++a)
         s.col_pos[static_cast<std::size_t>(ci * nc + b.cone_cols[static_cast<std::size_t>(cb.cols_begin + a)])] = a;
     }
@@ -1010,7 +1015,6 @@ class CondensedKkt {
   Eigen::LLT<Matrix> T_llt_;
   std::vector<Block> blocks_;
   PageBuffer arena_;  // the blocks' dense matrices (Block's views)
-  std::vector<Index> cone_block_;
   SparseMatrix S_;
   std::vector<Index> diag_slot_;
   Backend backend_;
