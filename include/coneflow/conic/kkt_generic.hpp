@@ -50,12 +50,15 @@ class GenericKkt {
     for (Index j = 0; j < N; ++j) diag_slot_[static_cast<std::size_t>(j)] = slot(j, j);
     // Slots of each cone's lower-triangular H entries, in cone visiting order.
     h_slots_.clear();
+    Index max_rows = 0;
     cones.for_each([&](const auto& c) {
       const Index d = ConeProduct::rows_of(c);
+      max_rows = std::max(max_rows, d);
       for (Index jj = 0; jj < d; ++jj)
         for (Index ii = jj; ii < d; ++ii)
           h_slots_.push_back(slot(n_ + c.offset + ii, n_ + c.offset + jj));
     });
+    hessian_.resize(max_rows, max_rows);
     ldlt_.analyzePattern(K_);
   }
 
@@ -71,10 +74,9 @@ class GenericKkt {
     }
     for (Index i = 0; i < m_; ++i) v[diag_slot_[static_cast<std::size_t>(n_ + i)]] -= delta;
     std::size_t k = 0;
-    Matrix H;
     cones.for_each([&](const auto& c) {
       const Index d = ConeProduct::rows_of(c);
-      H.resize(d, d);
+      auto H = hessian_.topLeftCorner(d, d);
       c.hessian(H);
       for (Index jj = 0; jj < d; ++jj)
         for (Index ii = jj; ii < d; ++ii) v[h_slots_[k++]] -= H(ii, jj);
@@ -105,6 +107,7 @@ class GenericKkt {
   SparseMatrix K_;
   std::vector<double> base_values_;
   std::vector<Index> diag_slot_, h_slots_;
+  Matrix hessian_;  // one cone's H, in the top-left corner (sized for the largest cone)
   Eigen::SimplicialLDLT<SparseMatrix, Eigen::Lower, Eigen::AMDOrdering<Index>> ldlt_;
   Vector rhs_, sol_;
 };

@@ -289,24 +289,20 @@ class BasicSupernodal {
     // thread runs it, so the factor depends on the schedule only through the split kernels.
     for (Index s : top_nodes_)
       pending_[s].store(child_ptr_[s + 1] - child_ptr_[s], std::memory_order_relaxed);
+    // A dynamic loop over the tasks rather than OpenMP tasks: the same schedule (climb needs no
+    // task of its own), without the task descriptors the runtime allocates per factorisation.
     std::atomic<bool> failed{false};
+    const Index count = static_cast<Index>(tasks_.size());
 #ifdef _OPENMP
-#pragma omp parallel
-#pragma omp single
+#pragma omp parallel for schedule(dynamic, 1)
 #endif
-    {
-      for (std::size_t t = 0; t < tasks_.size(); ++t) {
-#ifdef _OPENMP
-#pragma omp task firstprivate(t) shared(failed, values)
-#endif
-        {
-          if (!failed.load(std::memory_order_relaxed)) {
-            if (factor_range(tasks_[t], values))
-              climb(tasks_[t].last, values, failed);
-            else
-              failed.store(true);
-          }
-        }
+    for (Index t = 0; t < count; ++t) {
+      const SubtreeTask& task = tasks_[static_cast<std::size_t>(t)];
+      if (!failed.load(std::memory_order_relaxed)) {
+        if (factor_range(task, values))
+          climb(task.last, values, failed);
+        else
+          failed.store(true);
       }
     }
     if (failed.load()) return false;
@@ -317,12 +313,21 @@ class BasicSupernodal {
   /// Whether the last factorisation succeeded.
   bool ok() const { return ok_; }
 
-  /// Overwrites rhs (size n) with the solution of A x = rhs; requires ok().
-  void solve_in_place(Vector& rhs) const { solve_columns(rhs); }
+  /// Overwrites rhs (size n) with the solution of A x = rhs; requires ok(). Works in scratch
+  /// vectors of the object, sized on the first call: no allocation per solve, but two threads
+  /// must not solve with the same object at once.
+  void solve_in_place(Vector& rhs) const {
+    solve_columns(rhs, solve_y_, solve_tmp_, solve_z_);
+  }
 
   /// Solves L L' X = B in place for the columns of `rhs` (n x k): one pass over the factor for
   /// all k columns (the solves are bound by reading L), each column as solve_in_place would.
-  void solve_in_place(Matrix& rhs) const { solve_columns(rhs); }
+  /// Allocates its n x k work matrix per call.
+  void solve_in_place(Matrix& rhs) const {
+    Matrix y;
+    Vector tmp, z;
+    solve_columns(rhs, y, tmp, z);
+  }
 
   /// Nonzeros of the factor L (diagonal included), excluding the explicit zeros of amalgamation.
   std::int64_t nnz_l() const { return nnz_l_; }
@@ -534,18 +539,19 @@ class BasicSupernodal {
   // Forward substitution with supernode s: y_s <- L_ss^-1 y_s, then the rows below get
   // -L_bs y_s, into y, or (z != nullptr, a subtree task) into z for the top columns.
   // solve_in_place for a Vector or an n x k Matrix `rhs` (Y).
+  // y, tmp, z: work storage, resized only when too small.
   template <class Y>
-  void solve_columns(Y& rhs) const {
+  void solve_columns(Y& rhs, Y& y, Vector& tmp, Vector& z) const {
     if (!ok_) throw Error("backend::Supernodal::solve_in_place: no successful factorisation");
     if (rhs.rows() != n_)
       detail::throw_invalid("backend::Supernodal::solve_in_place rhs size", rhs.rows(),
                             detail::concat("n = ", n_));
     const Index k = static_cast<Index>(rhs.cols());
-    Y y(n_, k);
+    y.resize(n_, k);
     for (Index i = 0; i < n_; ++i) y.row(i) = rhs.row(perm_[i]);
     const int threads = max_threads();
     if (!parallel_solve_ || tasks_.size() <= 1 || threads <= 1) {
-      Vector tmp(max_rows_ * k);
+      if (tmp.size() < max_rows_ * k) tmp.resize(max_rows_ * k);
       for (Index s = 0; s < ns_; ++s) forward_node(s, y, tmp.data(), nullptr);
       for (Index s = ns_ - 1; s >= 0; --s) backward_node(s, y, tmp.data());
     } else {
@@ -556,8 +562,9 @@ class BasicSupernodal {
       const std::size_t nt = top_cols_.size(), tasks = tasks_.size();
       const std::ptrdiff_t per_thread = static_cast<std::ptrdiff_t>(max_rows_) * k;
       const std::ptrdiff_t per_task = static_cast<std::ptrdiff_t>(nt) * k;
-      Vector tmp(static_cast<Index>(threads) * max_rows_ * k);
-      Vector z = Vector::Zero(static_cast<Index>(tasks) * static_cast<Index>(nt) * k);
+      if (tmp.size() < static_cast<Index>(threads) * max_rows_ * k)
+        tmp.resize(static_cast<Index>(threads) * max_rows_ * k);
+      z.setZero(static_cast<Index>(tasks) * static_cast<Index>(nt) * k);
       const Index count = static_cast<Index>(tasks);
 #ifdef _OPENMP
 #pragma omp parallel for schedule(dynamic, 1)
@@ -938,6 +945,9 @@ class BasicSupernodal {
   std::vector<Index> top_index_, top_cols_;  // per column: position among the top columns or -1
   std::unique_ptr<std::atomic<Index>[]> pending_;  // children not yet done, per top node
   std::int64_t update_entries_ = 0;
+  // solve_in_place(Vector&)'s work storage (permuted right-hand side, node scratch, top-column
+  // buffers of the parallel solve).
+  mutable Vector solve_y_, solve_tmp_, solve_z_;
 };
 
 /// The supernodal backend with the default ordering (nested dissection, AMD on small parts).
