@@ -3,13 +3,14 @@
 // the same run), the time split of an interior-point iteration, the time of a whole step, and the
 // same step solved by CVXOPT from its CBF export.
 //
-//   step [--sizes N,N,...] [--max-elements N] [--backend NAME[,NAME]] [--material dp|elastic]
+//   step [--sizes N,N,...] [--max-elements N] [--backend NAME[,NAME]] [--material dp|mc|elastic]
 //        [--initial k0|zero] [--skip-cvxopt] [--cvxopt-sizes N,N] [--cvxopt-timeout S] [--skip-step]
 //        [--skip-factor (no part (a): the whole step only)] [--step-max-elements N] [--simplicial-max-dofs N] [--json] [--verbose]
 //
 // The column: 4 m (x) x 0.5 m (y) x 2 m (z), box_mesh with cells as close to cubes as the element
 // target allows (6 tetrahedra per cell, nx:ny:nz ~ 8:1:4), P2P1; rho = 1850 kg/m^3, g = 9.81,
-// E = 1.8 MPa, nu = 0.3; Drucker-Prager (paper fit) c = 5 kPa, phi = 25 deg, psi = 0, or Elastic;
+// E = 1.8 MPa, nu = 0.3; Drucker-Prager (paper fit) or exact Mohr-Coulomb (--material mc, two PSD(3)
+// cones per stress node), c = 5 kPa, phi = 25 deg, psi = 0, or Elastic;
 // dt = 0.02 s, theta1 = theta2 = 1; x = 0 and z = 0 fixed, y = 0 and y = 0.5 rollers, x = 4 and
 // z = 2 free. Initial state: at rest, stress K0-geostatic (sigma_zz = -rho g (2 - z),
 // sigma_xx = sigma_yy = K0 sigma_zz, K0 = nu/(1 - nu)), i.e. the column the moment its right
@@ -45,6 +46,7 @@
 #include "coneflow/linalg/supernodal.hpp"
 #include "coneflow/material/drucker_prager.hpp"
 #include "coneflow/material/elastic.hpp"
+#include "coneflow/material/mohr_coulomb.hpp"
 #ifdef CONEFLOW_HAVE_CHOLMOD
 #include "coneflow/backends/cholmod.hpp"
 #endif
@@ -563,7 +565,7 @@ int main(int argc, char** argv) {
   auto usage = [&]() {
     std::fprintf(stderr,
                  "usage: %s [--sizes N,N,...] [--max-elements N] [--backend NAME[,NAME]] "
-                 "[--material dp|elastic] [--initial k0|zero] [--skip-cvxopt] "
+                 "[--material dp|mc|elastic] [--initial k0|zero] [--skip-cvxopt] "
                  "[--cvxopt-sizes N,N] [--cvxopt-timeout S] [--skip-step] [--skip-factor] [--refine-tol X] [--refine-fraction X] "
                  "[--step-max-elements N] "
                  "[--simplicial-max-dofs N] [--json] [--verbose]\n",
@@ -601,10 +603,12 @@ int main(int argc, char** argv) {
       if (s < 6) detail::throw_invalid("--sizes entry", s, ">= 6 elements");
     if (opt.material == "dp") {
       run_all(DruckerPrager<>(kYoung, kPoisson, kCohesion, kFriction, kDilation), opt);
+    } else if (opt.material == "mc") {
+      run_all(MohrCoulomb(kYoung, kPoisson, kCohesion, kFriction, kDilation), opt);
     } else if (opt.material == "elastic") {
       run_all(Elastic(kYoung, kPoisson), opt);
     } else {
-      detail::throw_invalid("--material", opt.material, "dp or elastic");
+      detail::throw_invalid("--material", opt.material, "dp, mc or elastic");
     }
   } catch (const std::exception& e) {
     std::fprintf(stderr, "step: %s\n", e.what());

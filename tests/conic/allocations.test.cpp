@@ -3,7 +3,11 @@
 // including PSD cones (Mohr-Coulomb's). Counted by replacing glibc's malloc family in this test
 // executable: a solve capped at 9 iterations must allocate exactly as often as one capped at 3,
 // since both do the same setup. Eigen's matrices and every std container reach malloc; the
-// supernodal factor's and the block buffer's mmap'ed pages are allocated in setup.
+// supernodal factor's and the block buffer's mmap'ed pages are allocated in setup. On large
+// problems the factorisation's split dense kernels do allocate, below coneflow's code: Eigen's
+// blocked products put their packing buffers on the heap above 128 KiB, and OpenMP's taskloops
+// allocate task descriptors (about 1000 per iteration on a 58,844-variable block problem whose S
+// has 20k rows; docs/concepts/linear_backend.md). This test's problem is below those sizes.
 
 #include <doctest/doctest.h>
 

@@ -3,6 +3,7 @@
 /// The product cone K = K_1 x ... x K_p over all rows, as the interior-point method sees it.
 
 #include <algorithm>
+#include <atomic>
 #include <limits>
 #include <vector>
 
@@ -60,6 +61,27 @@ class ConeProduct {
     for (const auto& c : nonneg_) f(c);
     for (const auto& c : soc_) f(c);
     for (const auto& c : psd_) f(c);
+  }
+
+  /// From this many cones of one kind on, the per-cone operations below (scalings, products,
+  /// step lengths) run over the OpenMP threads; fewer run serially, where a parallel region's
+  /// start-up would cost as much as the work. Each cone writes only its own rows and state, so
+  /// the results do not depend on the thread count (tests/conic/cone_product.test.cpp).
+  static constexpr Index kParallelCones = 1024;
+
+  /// for_each with the cones of each kind split over the threads (f must be safe to call on
+  /// different cones at once).
+  template <class F>
+  void parallel_for_each(F&& f) {
+    parallel_over(nonneg_, f);
+    parallel_over(soc_, f);
+    parallel_over(psd_, f);
+  }
+  template <class F>
+  void parallel_for_each(F&& f) const {
+    parallel_over(nonneg_, f);
+    parallel_over(soc_, f);
+    parallel_over(psd_, f);
   }
 
   /// Names one scaled cone: its kind (Nonnegative, SecondOrder or PositiveSemidefinite) and its
@@ -126,14 +148,18 @@ class ConeProduct {
   }
 
   bool update_scaling(const Vector& s, const Vector& z) {
-    bool ok = true;
-    for_each([&](auto& c) { ok = c.update_scaling(s.data() + c.offset, z.data() + c.offset) && ok; });
-    return ok;
+    // A cone that fails clears the flag; atomic because cones on several threads may.
+    std::atomic<bool> ok{true};
+    parallel_for_each([&](auto& c) {
+      if (!c.update_scaling(s.data() + c.offset, z.data() + c.offset))
+        ok.store(false, std::memory_order_relaxed);
+    });
+    return ok.load();
   }
 
   void lambda(Vector& out) const {
     out.setZero(rows_);
-    for_each([&](const auto& c) {
+    parallel_for_each([&](const auto& c) {
       out.segment(c.offset, rows_of(c)) = c.lambda;
     });
   }
@@ -141,7 +167,7 @@ class ConeProduct {
 #define CONEFLOW_CONE_MAP(name)                                                     \
   void name(const Vector& x, Vector& y) const {                                     \
     y.setZero(rows_);                                                               \
-    for_each([&](const auto& c) { c.name(x.data() + c.offset, y.data() + c.offset); }); \
+    parallel_for_each([&](const auto& c) { c.name(x.data() + c.offset, y.data() + c.offset); }); \
   }
   CONEFLOW_CONE_MAP(mul_w)
   CONEFLOW_CONE_MAP(mul_wt)
@@ -152,7 +178,7 @@ class ConeProduct {
 
   void circ(const Vector& x, const Vector& y, Vector& out) const {
     out.setZero(rows_);
-    for_each([&](const auto& c) {
+    parallel_for_each([&](const auto& c) {
       c.circ(x.data() + c.offset, y.data() + c.offset, out.data() + c.offset);
     });
   }
@@ -160,9 +186,19 @@ class ConeProduct {
   /// Largest alpha keeping x + alpha dx in K (zero-cone rows ignored).
   double step_length(const Vector& x, const Vector& dx) const {
     double a = std::numeric_limits<double>::infinity();
-    for_each([&](const auto& c) {
-      a = std::min(a, c.step_length(x.data() + c.offset, dx.data() + c.offset));
-    });
+    auto over = [&](const auto& cones) {
+      const Index count = static_cast<Index>(cones.size());
+      double kind_min = std::numeric_limits<double>::infinity();
+#pragma omp parallel for schedule(static) reduction(min : kind_min) if (count >= kParallelCones)
+      for (Index i = 0; i < count; ++i) {
+        const auto& c = cones[static_cast<std::size_t>(i)];
+        kind_min = std::min(kind_min, c.step_length(x.data() + c.offset, dx.data() + c.offset));
+      }
+      a = std::min(a, kind_min);
+    };
+    over(nonneg_);
+    over(soc_);
+    over(psd_);
     return a;
   }
 
@@ -171,6 +207,13 @@ class ConeProduct {
   static Index rows_of(const PsdCone& c) { return c.rows; }
 
  private:
+  template <class Cones, class F>
+  static void parallel_over(Cones& cones, F& f) {
+    const Index count = static_cast<Index>(cones.size());
+#pragma omp parallel for schedule(static) if (count >= kParallelCones)
+    for (Index i = 0; i < count; ++i) f(cones[static_cast<std::size_t>(i)]);
+  }
+
   Index rows_ = 0;
   std::vector<ZeroBlock> zero_;
   std::vector<NonnegativeCone> nonneg_;

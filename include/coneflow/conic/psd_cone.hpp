@@ -29,10 +29,12 @@ struct PsdCone {
       Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::ColMajor, kStackOrder, kStackOrder>;
 
  private:
-  // Calls f(M()) with M = StackMatrix for orders up to kStackOrder, Matrix otherwise: the
-  // operations above are written once for both.
+  // Calls f(M()) with M = Matrix3d for order 3 (Mohr-Coulomb's cones: fixed-size,
+  // unrolled kernels), StackMatrix for the other orders up to kStackOrder, Matrix above: the
+  // operations below are written once for all three.
   template <class F>
   decltype(auto) with_matrix_type(F&& f) const {
+    if (n == 3) return f(Eigen::Matrix3d());
     return n <= kStackOrder ? f(StackMatrix()) : f(Matrix());
   }
 

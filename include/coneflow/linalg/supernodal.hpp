@@ -38,8 +38,9 @@ namespace backend {
 /// tree schedule for the OpenMP threads and the update-matrix storage. factorize: per supernode,
 /// assemble A's columns and the children's update matrices (extend-add), dense LL' of the
 /// diagonal block, triangular solve of the rows below, rank update of the new update matrix; no
-/// allocation. With more than one thread at analyze_pattern, the supernodal tree is split into
-/// independent subtrees (each an OpenMP task on its own update-matrix stack, in postorder) and
+/// allocation of its own. With more than one thread at analyze_pattern, the supernodal tree is
+/// split into independent subtrees (shared by a dynamic loop, each on its own update-matrix
+/// stack, in postorder) and
 /// the top separators above them (each with its own update-matrix slot, run when its last child
 /// finishes; their big dense kernels are split over the idle threads by taskloops). The factor
 /// is the serial one up to the rounding of the split kernels. solve_in_place: forward and
@@ -283,7 +284,7 @@ class BasicSupernodal {
       ok_ = factor_range(tasks_[0], values);
       return ok_;
     }
-    // Subtrees are independent tasks; a separator (top node) runs, in the task of whichever of
+    // Subtrees are independent tasks; a separator (top node) runs, on the thread of whichever of
     // its children finishes last, once its children counter reaches zero. Every node does the
     // same arithmetic in the same order (children's updates added in ascending order) whatever
     // thread runs it, so the factor depends on the schedule only through the split kernels.
@@ -340,7 +341,7 @@ class BasicSupernodal {
   Index supernodes() const { return ns_; }
   /// The fill-reducing permutation used, perm[new] = old (after postordering).
   const std::vector<Index>& permutation() const { return perm_; }
-  /// Independent subtrees that factorize runs as OpenMP tasks (1 when analyze_pattern saw one
+  /// Independent subtrees that factorize shares over the threads (1 when analyze_pattern saw one
   /// thread: the serial postorder). Chosen in analyze_pattern for omp_get_max_threads() threads.
   std::size_t subtree_tasks() const { return tasks_.size(); }
   /// Supernodes above the subtrees (the top separators), factored once their children are done.
