@@ -708,8 +708,9 @@ namespace backend {
 /// tree schedule for the OpenMP threads and the update-matrix storage. factorize: per supernode,
 /// assemble A's columns and the children's update matrices (extend-add), dense LL' of the
 /// diagonal block, triangular solve of the rows below, rank update of the new update matrix; no
-/// allocation. With more than one thread at analyze_pattern, the supernodal tree is split into
-/// independent subtrees (each an OpenMP task on its own update-matrix stack, in postorder) and
+/// allocation of its own. With more than one thread at analyze_pattern, the supernodal tree is
+/// split into independent subtrees (shared by a dynamic loop, each on its own update-matrix
+/// stack, in postorder) and
 /// the top separators above them (each with its own update-matrix slot, run when its last child
 /// finishes; their big dense kernels are split over the idle threads by taskloops). The factor
 /// is the serial one up to the rounding of the split kernels. solve_in_place: forward and
@@ -953,30 +954,26 @@ class BasicSupernodal {
       ok_ = factor_range(tasks_[0], values);
       return ok_;
     }
-    // Subtrees are independent tasks; a separator (top node) runs, in the task of whichever of
+    // Subtrees are independent tasks; a separator (top node) runs, on the thread of whichever of
     // its children finishes last, once its children counter reaches zero. Every node does the
     // same arithmetic in the same order (children's updates added in ascending order) whatever
     // thread runs it, so the factor depends on the schedule only through the split kernels.
     for (Index s : top_nodes_)
       pending_[s].store(child_ptr_[s + 1] - child_ptr_[s], std::memory_order_relaxed);
+    // A dynamic loop over the tasks rather than OpenMP tasks: the same schedule (climb needs no
+    // task of its own), without the task descriptors the runtime allocates per factorisation.
     std::atomic<bool> failed{false};
+    const Index count = static_cast<Index>(tasks_.size());
 #ifdef _OPENMP
-#pragma omp parallel
-#pragma omp single
+#pragma omp parallel for schedule(dynamic, 1)
 #endif
-    {
-      for (std::size_t t = 0; t < tasks_.size(); ++t) {
-#ifdef _OPENMP
-#pragma omp task firstprivate(t) shared(failed, values)
-#endif
-        {
-          if (!failed.load(std::memory_order_relaxed)) {
-            if (factor_range(tasks_[t], values))
-              climb(tasks_[t].last, values, failed);
-            else
-              failed.store(true);
-          }
-        }
+    for (Index t = 0; t < count; ++t) {
+      const SubtreeTask& task = tasks_[static_cast<std::size_t>(t)];
+      if (!failed.load(std::memory_order_relaxed)) {
+        if (factor_range(task, values))
+          climb(task.last, values, failed);
+        else
+          failed.store(true);
       }
     }
     if (failed.load()) return false;
@@ -987,12 +984,21 @@ class BasicSupernodal {
   /// Whether the last factorisation succeeded.
   bool ok() const { return ok_; }
 
-  /// Overwrites rhs (size n) with the solution of A x = rhs; requires ok().
-  void solve_in_place(Vector& rhs) const { solve_columns(rhs); }
+  /// Overwrites rhs (size n) with the solution of A x = rhs; requires ok(). Works in scratch
+  /// vectors of the object, sized on the first call: no allocation per solve, but two threads
+  /// must not solve with the same object at once.
+  void solve_in_place(Vector& rhs) const {
+    solve_columns(rhs, solve_y_, solve_tmp_, solve_z_);
+  }
 
   /// Solves L L' X = B in place for the columns of `rhs` (n x k): one pass over the factor for
   /// all k columns (the solves are bound by reading L), each column as solve_in_place would.
-  void solve_in_place(Matrix& rhs) const { solve_columns(rhs); }
+  /// Allocates its n x k work matrix per call.
+  void solve_in_place(Matrix& rhs) const {
+    Matrix y;
+    Vector tmp, z;
+    solve_columns(rhs, y, tmp, z);
+  }
 
   /// Nonzeros of the factor L (diagonal included), excluding the explicit zeros of amalgamation.
   std::int64_t nnz_l() const { return nnz_l_; }
@@ -1005,7 +1011,7 @@ class BasicSupernodal {
   Index supernodes() const { return ns_; }
   /// The fill-reducing permutation used, perm[new] = old (after postordering).
   const std::vector<Index>& permutation() const { return perm_; }
-  /// Independent subtrees that factorize runs as OpenMP tasks (1 when analyze_pattern saw one
+  /// Independent subtrees that factorize shares over the threads (1 when analyze_pattern saw one
   /// thread: the serial postorder). Chosen in analyze_pattern for omp_get_max_threads() threads.
   std::size_t subtree_tasks() const { return tasks_.size(); }
   /// Supernodes above the subtrees (the top separators), factored once their children are done.
@@ -1204,18 +1210,19 @@ class BasicSupernodal {
   // Forward substitution with supernode s: y_s <- L_ss^-1 y_s, then the rows below get
   // -L_bs y_s, into y, or (z != nullptr, a subtree task) into z for the top columns.
   // solve_in_place for a Vector or an n x k Matrix `rhs` (Y).
+  // y, tmp, z: work storage, resized only when too small.
   template <class Y>
-  void solve_columns(Y& rhs) const {
+  void solve_columns(Y& rhs, Y& y, Vector& tmp, Vector& z) const {
     if (!ok_) throw Error("backend::Supernodal::solve_in_place: no successful factorisation");
     if (rhs.rows() != n_)
       detail::throw_invalid("backend::Supernodal::solve_in_place rhs size", rhs.rows(),
                             detail::concat("n = ", n_));
     const Index k = static_cast<Index>(rhs.cols());
-    Y y(n_, k);
+    y.resize(n_, k);
     for (Index i = 0; i < n_; ++i) y.row(i) = rhs.row(perm_[i]);
     const int threads = max_threads();
     if (!parallel_solve_ || tasks_.size() <= 1 || threads <= 1) {
-      Vector tmp(max_rows_ * k);
+      if (tmp.size() < max_rows_ * k) tmp.resize(max_rows_ * k);
       for (Index s = 0; s < ns_; ++s) forward_node(s, y, tmp.data(), nullptr);
       for (Index s = ns_ - 1; s >= 0; --s) backward_node(s, y, tmp.data());
     } else {
@@ -1226,8 +1233,9 @@ class BasicSupernodal {
       const std::size_t nt = top_cols_.size(), tasks = tasks_.size();
       const std::ptrdiff_t per_thread = static_cast<std::ptrdiff_t>(max_rows_) * k;
       const std::ptrdiff_t per_task = static_cast<std::ptrdiff_t>(nt) * k;
-      Vector tmp(static_cast<Index>(threads) * max_rows_ * k);
-      Vector z = Vector::Zero(static_cast<Index>(tasks) * static_cast<Index>(nt) * k);
+      if (tmp.size() < static_cast<Index>(threads) * max_rows_ * k)
+        tmp.resize(static_cast<Index>(threads) * max_rows_ * k);
+      z.setZero(static_cast<Index>(tasks) * static_cast<Index>(nt) * k);
       const Index count = static_cast<Index>(tasks);
 #ifdef _OPENMP
 #pragma omp parallel for schedule(dynamic, 1)
@@ -1608,6 +1616,9 @@ class BasicSupernodal {
   std::vector<Index> top_index_, top_cols_;  // per column: position among the top columns or -1
   std::unique_ptr<std::atomic<Index>[]> pending_;  // children not yet done, per top node
   std::int64_t update_entries_ = 0;
+  // solve_in_place(Vector&)'s work storage (permuted right-hand side, node scratch, top-column
+  // buffers of the parallel solve).
+  mutable Vector solve_y_, solve_tmp_, solve_z_;
 };
 
 /// The supernodal backend with the default ordering (nested dissection, AMD on small parts).
@@ -2874,6 +2885,7 @@ inline void write_cbf(const ConicProblem& problem, const std::string& path) {
 /// The product cone K = K_1 x ... x K_p over all rows, as the interior-point method sees it.
 
 #include <algorithm>
+#include <atomic>
 #include <limits>
 #include <vector>
 
@@ -2976,8 +2988,26 @@ namespace detail {
 /// svec order of conic/cone.hpp. NT scaling: with S = L_s L_s', Z = L_z L_z' and the SVD
 /// L_z' L_s = U Lambda V', R = L_s V Lambda^{-1/2} gives R' Z R = R^{-1} S R^{-T} = Lambda, so
 /// W(X) = R' X R, W^{-T}(X) = R^{-1} X R^{-T}, lambda = svec(Lambda) (diagonal).
-/// Meant for small orders (Mohr-Coulomb uses n = 3): every operation is dense.
+/// Meant for small orders (Mohr-Coulomb uses n = 3): every operation is dense. Orders up to
+/// kStackOrder work in matrices on the stack, so the interior-point loop allocates nothing for
+/// them (a heap matrix per operation cost more than the 3 x 3 arithmetic); larger orders (a
+/// CBF file's PSD cone) use heap matrices.
 struct PsdCone {
+  static constexpr int kStackOrder = 6;
+  using StackMatrix =
+      Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::ColMajor, kStackOrder, kStackOrder>;
+
+ private:
+  // Calls f(M()) with M = Matrix3d for order 3 (Mohr-Coulomb's cones: fixed-size,
+  // unrolled kernels), StackMatrix for the other orders up to kStackOrder, Matrix above: the
+  // operations below are written once for all three.
+  template <class F>
+  decltype(auto) with_matrix_type(F&& f) const {
+    if (n == 3) return f(Eigen::Matrix3d());
+    return n <= kStackOrder ? f(StackMatrix()) : f(Matrix());
+  }
+
+ public:
   Index offset = 0;
   Index n = 0;
   Index rows = 0;
@@ -2989,27 +3019,13 @@ struct PsdCone {
       : offset(off), n(order), rows(order * (order + 1) / 2), R(order, order),
         Rinv(order, order), lambda_diag(order), lambda(rows) {}
 
-  Matrix unpack(const double* x) const {
-    Matrix X(n, n);
-    const double r2 = std::sqrt(2.0);
-    for (Index j = 0; j < n; ++j)
-      for (Index i = j; i < n; ++i) {
-        const double v = x[svec_index(n, i, j)];
-        X(i, j) = X(j, i) = i == j ? v : v / r2;
-      }
-    return X;
-  }
-  void pack(const Matrix& X, double* x) const {
-    const double r2 = std::sqrt(2.0);
-    for (Index j = 0; j < n; ++j)
-      for (Index i = j; i < n; ++i)
-        x[svec_index(n, i, j)] = i == j ? X(i, j) : r2 * 0.5 * (X(i, j) + X(j, i));
-  }
-
   double degree() const { return static_cast<double>(n); }
   double margin(const double* s) const {
-    Eigen::SelfAdjointEigenSolver<Matrix> eig(unpack(s), Eigen::EigenvaluesOnly);
-    return eig.eigenvalues()(0);
+    return with_matrix_type([&](auto proto) {
+      using M = decltype(proto);
+      Eigen::SelfAdjointEigenSolver<M> eig(unpack<M>(s), Eigen::EigenvaluesOnly);
+      return eig.eigenvalues()(0);
+    });
   }
   void add_identity(double* s, double a) const {
     for (Index i = 0; i < n; ++i) s[svec_index(n, i, i)] += a;
@@ -3020,19 +3036,26 @@ struct PsdCone {
   }
 
   bool update_scaling(const double* s, const double* z) {
-    Eigen::LLT<Matrix> ls(unpack(s)), lz(unpack(z));
-    if (ls.info() != Eigen::Success || lz.info() != Eigen::Success) return false;
-    const Matrix Ls = ls.matrixL(), Lz = lz.matrixL();
-    Eigen::JacobiSVD<Matrix> svd(Lz.transpose() * Ls, Eigen::ComputeFullU | Eigen::ComputeFullV);
-    lambda_diag = svd.singularValues();
-    if (!(lambda_diag.minCoeff() > 0)) return false;
-    const Vector inv_sqrt = lambda_diag.cwiseSqrt().cwiseInverse();
-    R = Ls * svd.matrixV() * inv_sqrt.asDiagonal();
-    // R^{-1} = Lambda^{-1/2} U' Lz' (from R' Z R = Lambda).
-    Rinv = inv_sqrt.asDiagonal() * svd.matrixU().transpose() * Lz.transpose();
-    for (Index i = 0; i < rows; ++i) lambda[i] = 0;
-    for (Index i = 0; i < n; ++i) lambda[svec_index(n, i, i)] = lambda_diag[i];
-    return R.allFinite() && Rinv.allFinite();
+    return with_matrix_type([&](auto proto) {
+      using M = decltype(proto);
+      using V = Eigen::Matrix<double, Eigen::Dynamic, 1, 0, M::MaxRowsAtCompileTime, 1>;
+      Eigen::LLT<M> ls(unpack<M>(s)), lz(unpack<M>(z));
+      if (ls.info() != Eigen::Success || lz.info() != Eigen::Success) return false;
+      const M Ls = ls.matrixL(), Lz = lz.matrixL();
+      const M LzLs = Lz.transpose() * Ls;
+      Eigen::JacobiSVD<M> svd(LzLs, Eigen::ComputeFullU | Eigen::ComputeFullV);
+      lambda_diag = svd.singularValues();
+      if (!(lambda_diag.minCoeff() > 0)) return false;
+      const V inv_sqrt = svd.singularValues().cwiseSqrt().cwiseInverse();
+      const M LsV = Ls * svd.matrixV();
+      R = LsV * inv_sqrt.asDiagonal();
+      // R^{-1} = Lambda^{-1/2} U' Lz' (from R' Z R = Lambda).
+      const M ULz = svd.matrixU().transpose() * Lz.transpose();
+      Rinv = inv_sqrt.asDiagonal() * ULz;
+      for (Index i = 0; i < rows; ++i) lambda[i] = 0;
+      for (Index i = 0; i < n; ++i) lambda[svec_index(n, i, i)] = lambda_diag[i];
+      return R.allFinite() && Rinv.allFinite();
+    });
   }
 
   void set_identity_scaling() {
@@ -3043,50 +3066,104 @@ struct PsdCone {
     for (Index i = 0; i < n; ++i) lambda[svec_index(n, i, i)] = 1;
   }
 
-  // H = W'W: X -> R R' X R R'. Built column by column from the svec basis.
+  // H = W'W: X -> R R' X R R'. Built column by column from the svec basis: column k is
+  // svec(RR' E_k RR') for the k-th basis matrix E_k (entry (i, j) and its mirror).
   template <class Block>
   void hessian(Block&& H) const {
-    const Matrix RRt = R * R.transpose();
-    Vector e = Vector::Zero(rows), col(rows);
-    for (Index k = 0; k < rows; ++k) {
-      e.setZero();
-      e[k] = 1;
-      pack(RRt * unpack(e.data()) * RRt, col.data());
-      H.col(k) = col;
-    }
+    with_matrix_type([&](auto proto) {
+      using M = decltype(proto);
+      const M r = R;
+      const M RRt = r * r.transpose();
+      const double r2 = std::sqrt(2.0);
+      for (Index j = 0; j < n; ++j)
+        for (Index i = j; i < n; ++i) {
+          // RR' E RR' with E = e_i e_j' + e_j e_i' (scaled) is a sum of two outer products.
+          const double w = i == j ? 1.0 : 1.0 / r2;
+          M X = w * RRt.col(i) * RRt.col(j).transpose();
+          if (i != j) X += w * RRt.col(j) * RRt.col(i).transpose();
+          const Index k = svec_index(n, i, j);
+          for (Index jj = 0; jj < n; ++jj)
+            for (Index ii = jj; ii < n; ++ii)
+              H(svec_index(n, ii, jj), k) = ii == jj ? X(ii, jj) : r2 * 0.5 * (X(ii, jj) + X(jj, ii));
+        }
+    });
   }
-  void mul_w(const double* x, double* y) const { pack(R.transpose() * unpack(x) * R, y); }
-  void mul_wt(const double* x, double* y) const { pack(R * unpack(x) * R.transpose(), y); }
-  void mul_winv(const double* x, double* y) const {
-    pack(Rinv.transpose() * unpack(x) * Rinv, y);
-  }
-  void mul_winvt(const double* x, double* y) const {
-    pack(Rinv * unpack(x) * Rinv.transpose(), y);
-  }
+  void mul_w(const double* x, double* y) const { congruence(R, x, y, true); }
+  void mul_wt(const double* x, double* y) const { congruence(R, x, y, false); }
+  void mul_winv(const double* x, double* y) const { congruence(Rinv, x, y, true); }
+  void mul_winvt(const double* x, double* y) const { congruence(Rinv, x, y, false); }
   /// Jordan product (XY + YX)/2.
   void circ(const double* x, const double* y, double* out) const {
-    const Matrix X = unpack(x), Y = unpack(y);
-    pack(0.5 * (X * Y + Y * X), out);
+    with_matrix_type([&](auto proto) {
+      using M = decltype(proto);
+      const M X = unpack<M>(x), Y = unpack<M>(y);
+      M XY = X * Y;
+      const M sym = 0.5 * (XY + XY.transpose());  // YX = (XY)' for symmetric X, Y
+      pack(sym, out);
+    });
   }
   /// Solves (Lambda U + U Lambda)/2 = D for the diagonal Lambda of the current scaling.
   void lambda_inv_circ(const double* d, double* u) const {
-    Matrix D = unpack(d);
-    for (Index j = 0; j < n; ++j)
-      for (Index i = 0; i < n; ++i) D(i, j) *= 2 / (lambda_diag[i] + lambda_diag[j]);
-    pack(D, u);
+    with_matrix_type([&](auto proto) {
+      using M = decltype(proto);
+      M D = unpack<M>(d);
+      for (Index j = 0; j < n; ++j)
+        for (Index i = 0; i < n; ++i) D(i, j) *= 2 / (lambda_diag[i] + lambda_diag[j]);
+      pack(D, u);
+    });
   }
   /// Largest alpha with X + alpha dX PSD, for X positive definite.
   double step_length(const double* x, const double* dx) const {
-    Eigen::LLT<Matrix> lx(unpack(x));
-    if (lx.info() != Eigen::Success) return 0;
-    Matrix M = unpack(dx);
-    // L^{-1} dX L^{-T}
-    lx.matrixL().solveInPlace(M);
-    Matrix Mt = M.transpose();
-    lx.matrixL().solveInPlace(Mt);
-    Eigen::SelfAdjointEigenSolver<Matrix> eig(0.5 * (Mt + Mt.transpose()), Eigen::EigenvaluesOnly);
-    const double lmin = eig.eigenvalues()(0);
-    return lmin < 0 ? -1 / lmin : std::numeric_limits<double>::infinity();
+    return with_matrix_type([&](auto proto) {
+      using M = decltype(proto);
+      Eigen::LLT<M> lx(unpack<M>(x));
+      if (lx.info() != Eigen::Success) return 0.0;
+      M Md = unpack<M>(dx);
+      // L^{-1} dX L^{-T}
+      lx.matrixL().solveInPlace(Md);
+      M Mt = Md.transpose();
+      lx.matrixL().solveInPlace(Mt);
+      const M sym = 0.5 * (Mt + Mt.transpose());
+      Eigen::SelfAdjointEigenSolver<M> eig(sym, Eigen::EigenvaluesOnly);
+      const double lmin = eig.eigenvalues()(0);
+      return lmin < 0 ? -1 / lmin : std::numeric_limits<double>::infinity();
+    });
+  }
+
+ private:
+  template <class M>
+  M unpack(const double* x) const {
+    M X(n, n);
+    const double r2 = std::sqrt(2.0);
+    for (Index j = 0; j < n; ++j)
+      for (Index i = j; i < n; ++i) {
+        const double v = x[svec_index(n, i, j)];
+        X(i, j) = X(j, i) = i == j ? v : v / r2;
+      }
+    return X;
+  }
+  template <class M>
+  void pack(const M& X, double* x) const {
+    const double r2 = std::sqrt(2.0);
+    for (Index j = 0; j < n; ++j)
+      for (Index i = j; i < n; ++i)
+        x[svec_index(n, i, j)] = i == j ? X(i, j) : r2 * 0.5 * (X(i, j) + X(j, i));
+  }
+  // y = svec(T' X T) (transpose_left) or svec(T X T') for X = smat(x).
+  void congruence(const Matrix& T, const double* x, double* y, bool transpose_left) const {
+    with_matrix_type([&](auto proto) {
+      using M = decltype(proto);
+      const M t = T, X = unpack<M>(x);
+      M TX, Y;
+      if (transpose_left) {
+        TX.noalias() = t.transpose() * X;
+        Y.noalias() = TX * t;
+      } else {
+        TX.noalias() = t * X;
+        Y.noalias() = TX * t.transpose();
+      }
+      pack(Y, y);
+    });
   }
 };
 
@@ -3289,6 +3366,27 @@ class ConeProduct {
     for (const auto& c : psd_) f(c);
   }
 
+  /// From this many cones of one kind on, the per-cone operations below (scalings, products,
+  /// step lengths) run over the OpenMP threads; fewer run serially, where a parallel region's
+  /// start-up would cost as much as the work. Each cone writes only its own rows and state, so
+  /// the results do not depend on the thread count (tests/conic/cone_product.test.cpp).
+  static constexpr Index kParallelCones = 1024;
+
+  /// for_each with the cones of each kind split over the threads (f must be safe to call on
+  /// different cones at once).
+  template <class F>
+  void parallel_for_each(F&& f) {
+    parallel_over(nonneg_, f);
+    parallel_over(soc_, f);
+    parallel_over(psd_, f);
+  }
+  template <class F>
+  void parallel_for_each(F&& f) const {
+    parallel_over(nonneg_, f);
+    parallel_over(soc_, f);
+    parallel_over(psd_, f);
+  }
+
   /// Names one scaled cone: its kind (Nonnegative, SecondOrder or PositiveSemidefinite) and its
   /// position among the cones of that kind. Lets a caller (CondensedKkt) reach the cones of one
   /// block from parallel code without visiting all of them.
@@ -3353,14 +3451,18 @@ class ConeProduct {
   }
 
   bool update_scaling(const Vector& s, const Vector& z) {
-    bool ok = true;
-    for_each([&](auto& c) { ok = c.update_scaling(s.data() + c.offset, z.data() + c.offset) && ok; });
-    return ok;
+    // A cone that fails clears the flag; atomic because cones on several threads may.
+    std::atomic<bool> ok{true};
+    parallel_for_each([&](auto& c) {
+      if (!c.update_scaling(s.data() + c.offset, z.data() + c.offset))
+        ok.store(false, std::memory_order_relaxed);
+    });
+    return ok.load();
   }
 
   void lambda(Vector& out) const {
     out.setZero(rows_);
-    for_each([&](const auto& c) {
+    parallel_for_each([&](const auto& c) {
       out.segment(c.offset, rows_of(c)) = c.lambda;
     });
   }
@@ -3368,7 +3470,7 @@ class ConeProduct {
 #define CONEFLOW_CONE_MAP(name)                                                     \
   void name(const Vector& x, Vector& y) const {                                     \
     y.setZero(rows_);                                                               \
-    for_each([&](const auto& c) { c.name(x.data() + c.offset, y.data() + c.offset); }); \
+    parallel_for_each([&](const auto& c) { c.name(x.data() + c.offset, y.data() + c.offset); }); \
   }
   CONEFLOW_CONE_MAP(mul_w)
   CONEFLOW_CONE_MAP(mul_wt)
@@ -3379,7 +3481,7 @@ class ConeProduct {
 
   void circ(const Vector& x, const Vector& y, Vector& out) const {
     out.setZero(rows_);
-    for_each([&](const auto& c) {
+    parallel_for_each([&](const auto& c) {
       c.circ(x.data() + c.offset, y.data() + c.offset, out.data() + c.offset);
     });
   }
@@ -3387,9 +3489,19 @@ class ConeProduct {
   /// Largest alpha keeping x + alpha dx in K (zero-cone rows ignored).
   double step_length(const Vector& x, const Vector& dx) const {
     double a = std::numeric_limits<double>::infinity();
-    for_each([&](const auto& c) {
-      a = std::min(a, c.step_length(x.data() + c.offset, dx.data() + c.offset));
-    });
+    auto over = [&](const auto& cones) {
+      const Index count = static_cast<Index>(cones.size());
+      double kind_min = std::numeric_limits<double>::infinity();
+#pragma omp parallel for schedule(static) reduction(min : kind_min) if (count >= kParallelCones)
+      for (Index i = 0; i < count; ++i) {
+        const auto& c = cones[static_cast<std::size_t>(i)];
+        kind_min = std::min(kind_min, c.step_length(x.data() + c.offset, dx.data() + c.offset));
+      }
+      a = std::min(a, kind_min);
+    };
+    over(nonneg_);
+    over(soc_);
+    over(psd_);
     return a;
   }
 
@@ -3398,6 +3510,13 @@ class ConeProduct {
   static Index rows_of(const PsdCone& c) { return c.rows; }
 
  private:
+  template <class Cones, class F>
+  static void parallel_over(Cones& cones, F& f) {
+    const Index count = static_cast<Index>(cones.size());
+#pragma omp parallel for schedule(static) if (count >= kParallelCones)
+    for (Index i = 0; i < count; ++i) f(cones[static_cast<std::size_t>(i)]);
+  }
+
   Index rows_ = 0;
   std::vector<ZeroBlock> zero_;
   std::vector<NonnegativeCone> nonneg_;
@@ -4829,12 +4948,15 @@ class GenericKkt {
     for (Index j = 0; j < N; ++j) diag_slot_[static_cast<std::size_t>(j)] = slot(j, j);
     // Slots of each cone's lower-triangular H entries, in cone visiting order.
     h_slots_.clear();
+    Index max_rows = 0;
     cones.for_each([&](const auto& c) {
       const Index d = ConeProduct::rows_of(c);
+      max_rows = std::max(max_rows, d);
       for (Index jj = 0; jj < d; ++jj)
         for (Index ii = jj; ii < d; ++ii)
           h_slots_.push_back(slot(n_ + c.offset + ii, n_ + c.offset + jj));
     });
+    hessian_.resize(max_rows, max_rows);
     ldlt_.analyzePattern(K_);
   }
 
@@ -4850,10 +4972,9 @@ class GenericKkt {
     }
     for (Index i = 0; i < m_; ++i) v[diag_slot_[static_cast<std::size_t>(n_ + i)]] -= delta;
     std::size_t k = 0;
-    Matrix H;
     cones.for_each([&](const auto& c) {
       const Index d = ConeProduct::rows_of(c);
-      H.resize(d, d);
+      auto H = hessian_.topLeftCorner(d, d);
       c.hessian(H);
       for (Index jj = 0; jj < d; ++jj)
         for (Index ii = jj; ii < d; ++ii) v[h_slots_[k++]] -= H(ii, jj);
@@ -4884,6 +5005,7 @@ class GenericKkt {
   SparseMatrix K_;
   std::vector<double> base_values_;
   std::vector<Index> diag_slot_, h_slots_;
+  Matrix hessian_;  // one cone's H, in the top-left corner (sized for the largest cone)
   Eigen::SimplicialLDLT<SparseMatrix, Eigen::Lower, Eigen::AMDOrdering<Index>> ldlt_;
   Vector rhs_, sol_;
 };
