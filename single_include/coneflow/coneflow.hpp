@@ -710,9 +710,9 @@ namespace backend {
 /// diagonal block, triangular solve of the rows below, rank update of the new update matrix; no
 /// allocation of its own. With more than one thread at analyze_pattern, the supernodal tree is
 /// split into independent subtrees (shared by a dynamic loop, each on its own update-matrix
-/// stack, in postorder) and
-/// the top separators above them (each with its own update-matrix slot, run when its last child
-/// finishes; their big dense kernels are split over the idle threads by taskloops). The factor
+/// stack, in postorder) and the top separators above them (each with its own update-matrix
+/// slot, run when its last child finishes; their big dense kernels are split over the idle
+/// threads by taskloops). The factor
 /// is the serial one up to the rounding of the split kernels. solve_in_place: forward and
 /// backward substitution by supernodes.
 ///
@@ -2990,8 +2990,7 @@ namespace detail {
 /// W(X) = R' X R, W^{-T}(X) = R^{-1} X R^{-T}, lambda = svec(Lambda) (diagonal).
 /// Meant for small orders (Mohr-Coulomb uses n = 3): every operation is dense. Orders up to
 /// kStackOrder work in matrices on the stack, so the interior-point loop allocates nothing for
-/// them (a heap matrix per operation cost more than the 3 x 3 arithmetic); larger orders (a
-/// CBF file's PSD cone) use heap matrices.
+/// them; larger orders (a CBF file's PSD cone) use heap matrices.
 struct PsdCone {
   static constexpr int kStackOrder = 6;
   using StackMatrix =

@@ -13,6 +13,7 @@
 
 #include <atomic>
 #include <cstddef>
+#include <vector>
 
 #include "coneflow/conic/interior_point.hpp"
 #include "coneflow/linalg/supernodal.hpp"
@@ -72,12 +73,14 @@ void* realloc(void* p, std::size_t n) {
 TEST_CASE("the counter sees Eigen's and the standard library's allocations" *
           doctest::skip(!CONEFLOW_TEST_COUNT_ALLOCATIONS)) {
   // The detector itself: a test that could not fail would be worthless.
-  const long n = allocations_during([] {
+  double sum = 0;
+  const long n = allocations_during([&] {
     coneflow::Vector v(1000);
     v.setOnes();
     std::vector<int> w(10, 1);
-    CHECK(v.sum() + w.size() == 1010);
+    sum = v.sum() + static_cast<double>(w.size());
   });
+  CHECK(sum == 1010);
   CHECK(n == 2);
 }
 

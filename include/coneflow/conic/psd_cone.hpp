@@ -21,8 +21,7 @@ namespace detail {
 /// W(X) = R' X R, W^{-T}(X) = R^{-1} X R^{-T}, lambda = svec(Lambda) (diagonal).
 /// Meant for small orders (Mohr-Coulomb uses n = 3): every operation is dense. Orders up to
 /// kStackOrder work in matrices on the stack, so the interior-point loop allocates nothing for
-/// them (a heap matrix per operation cost more than the 3 x 3 arithmetic); larger orders (a
-/// CBF file's PSD cone) use heap matrices.
+/// them; larger orders (a CBF file's PSD cone) use heap matrices.
 struct PsdCone {
   static constexpr int kStackOrder = 6;
   using StackMatrix =

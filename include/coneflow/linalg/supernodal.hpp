@@ -40,9 +40,9 @@ namespace backend {
 /// diagonal block, triangular solve of the rows below, rank update of the new update matrix; no
 /// allocation of its own. With more than one thread at analyze_pattern, the supernodal tree is
 /// split into independent subtrees (shared by a dynamic loop, each on its own update-matrix
-/// stack, in postorder) and
-/// the top separators above them (each with its own update-matrix slot, run when its last child
-/// finishes; their big dense kernels are split over the idle threads by taskloops). The factor
+/// stack, in postorder) and the top separators above them (each with its own update-matrix
+/// slot, run when its last child finishes; their big dense kernels are split over the idle
+/// threads by taskloops). The factor
 /// is the serial one up to the rounding of the split kernels. solve_in_place: forward and
 /// backward substitution by supernodes.
 ///
