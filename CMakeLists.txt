@@ -16,14 +16,17 @@ option(CONEFLOW_HEADER_CHECK "Compile every public header on its own (target hea
 option(CONEFLOW_TEST_SINGLE_INCLUDE
        "Also build test executables against single_include/ (areas in CONEFLOW_SINGLE_INCLUDE_AREAS)"
        OFF)
+option(CONEFLOW_UNITY_TESTS "Compile each test area as one translation unit (CMake unity build)"
+       ON)
 set(CONEFLOW_SINGLE_INCLUDE_AREAS "conic" CACHE STRING
     "Test areas rebuilt against the amalgamated header when CONEFLOW_TEST_SINGLE_INCLUDE is ON")
 option(CONEFLOW_SANITIZE "Build tests, examples and bench with AddressSanitizer and UBSan" OFF)
 option(CONEFLOW_INSTALL "Generate the install rules and the package config" ${CONEFLOW_TOP_LEVEL})
 # Off by default so test/CI binaries run on any x86-64; the library target never carries it (a
-# header-only library is compiled by its users: build your own program with -march=native, which
-# makes Eigen's dense kernels, and so backend::Supernodal, ~2x faster; see
-# docs/concepts/linear_backend.md). ON compiles our tests, examples and bench/ for this machine.
+# header-only library is compiled by its users. backend::Supernodal's big products pick their
+# AVX2/AVX-512 kernels at run time anyway (SimdKernels); -march=native vectorises the rest (Eigen's
+# small kernels, solves, vector arithmetic); see docs/concepts/linear_backend.md. ON compiles our
+# tests, examples and bench/ for this machine.
 option(CONEFLOW_NATIVE "Compile tests, examples and bench/ with -march=native (not portable)" OFF)
 
 if(CONEFLOW_TOP_LEVEL AND NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)

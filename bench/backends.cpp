@@ -13,6 +13,9 @@
 // BLAS it needs minutes at 20k elements). --parallel-solve: supernodal(nd) solves over the
 // subtree schedule too (Supernodal::set_parallel_solve).
 //
+// For backends with a multi-column solve (Supernodal) "pair/2x" is one 2-column solve over two
+// single solves (the IPM's paired solve), both best of 3 in the same process.
+//
 // Prints nnz(L) and flops (sum of squared column counts, CHOLMOD's Common::fl convention) of every
 // backend, so a slower factorisation can be told apart as more fill (ordering) or slower dense
 // kernels (GFlop/s), and the SIMD instruction set Eigen was compiled for (CONEFLOW_NATIVE).
@@ -26,6 +29,8 @@
 #include <cstring>
 #include <random>
 #include <string>
+#include <type_traits>
+#include <utility>
 #include <vector>
 #ifdef _OPENMP
 #include <omp.h>
@@ -83,6 +88,7 @@ struct Result {
   std::string name;
   bool run = false;
   double symbolic_s = 0, factor_s = 0, solve_s = 0, nnz_l = -1, flops = -1, residual = 0;
+  double pair_solve_s = -1;  // backends with a multi-column solve: one 2-column solve
   std::string load;  // the first three fields of /proc/loadavg after the measurement
   long subtrees = -1;  // Supernodal: subtree tasks of the tree schedule
   double update_mb = -1;  // Supernodal: memory of the update matrices (update_storage), MB
@@ -94,6 +100,13 @@ std::string loadavg() {
   if (!(f >> a >> b >> c)) return "n/a";
   return a + " " + b + " " + c;
 }
+
+template <class B, class = void>
+struct has_multi_column_solve : std::false_type {};
+template <class B>
+struct has_multi_column_solve<
+    B, std::void_t<decltype(std::declval<const B&>().solve_in_place(std::declval<coneflow::Matrix&>()))>>
+    : std::true_type {};
 
 template <class Backend>
 Result measure(const char* label, const SparseMatrix& a, Backend& backend) {
@@ -127,6 +140,20 @@ Result measure(const char* label, const SparseMatrix& a, Backend& backend) {
     best_solve = std::min(best_solve, timer.seconds());
   }
   r.solve_s = best_solve;
+  if constexpr (has_multi_column_solve<Backend>::value) {
+    // The IPM's paired solve (constant system and predictor): both columns in one pass over L,
+    // against two single solves (2 solve_s) in the same process.
+    coneflow::Matrix pair(a.rows(), 2);
+    double best_pair = 1e300;
+    for (int rep = 0; rep < 3; ++rep) {
+      pair.col(0) = rhs;
+      pair.col(1) = 2.0 * rhs;
+      timer.restart();
+      backend.solve_in_place(pair);
+      best_pair = std::min(best_pair, timer.seconds());
+    }
+    r.pair_solve_s = best_pair;
+  }
   r.load = loadavg();
   r.residual = (Vector(a.selfadjointView<Eigen::Lower>() * x) - rhs).norm() / rhs.norm();
   return r;
@@ -175,14 +202,18 @@ int main(int argc, char** argv) {
   blas = blas && coneflow::detail::blas_api().ok();
   const char* blas_source = coneflow::detail::blas_api().source.c_str();
   if (json)
-    std::printf("{\"simd\": \"%s\", \"threads\": %d, \"blas\": \"%s\"}\n",
-                Eigen::SimdInstructionSetsInUse(), used_threads, blas_source);
+    std::printf("{\"simd\": \"%s\", \"supernodal_kernels\": \"%s\", \"threads\": %d, \"blas\": \"%s\"}\n",
+                Eigen::SimdInstructionSetsInUse(),
+                coneflow::detail::simd::to_string(coneflow::detail::simd::best_isa()), used_threads,
+                blas_source);
   else
-    std::printf("# Eigen SIMD: %s, OpenMP threads: %d, BLAS for supernodal-blas: %s\n%8s %8s  %-15s %10s %10s %9s %12s %9s %8s "
-                "%9s %9s  %s\n",
-                Eigen::SimdInstructionSetsInUse(), used_threads, blas_source, "elements", "dofs", "backend",
+    std::printf("# Eigen SIMD: %s, supernodal(nd) products: %s, OpenMP threads: %d, BLAS for supernodal-blas: %s\n%8s %8s  %-15s %10s %10s %9s %12s %9s %8s "
+                "%9s %9s %9s  %s\n",
+                Eigen::SimdInstructionSetsInUse(),
+                coneflow::detail::simd::to_string(coneflow::detail::simd::best_isa()), used_threads,
+                blas_source, "elements", "dofs", "backend",
                 "symbolic_s", "factor_s", "solve_s", "nnz(L)", "flops", "GFlop/s", "/cholmod",
-                "residual", "loadavg");
+                "residual", "pair/2x", "loadavg");
   for (const Case& c : cases) {
     const long count = 6L * c.nx * c.ny * c.nz;
     if (count > max_elements || count < min_elements) continue;
@@ -206,6 +237,13 @@ int main(int argc, char** argv) {
       results.back().flops = b.flops();
       results.back().subtrees = static_cast<long>(b.subtree_tasks());
       results.back().update_mb = static_cast<double>(b.update_storage()) * 8e-6;
+    }
+    {
+      // Eigen's kernels in the same process: the gain of the SIMD kernels (supernodal(nd)).
+      coneflow::backend::SupernodalEigen b;
+      results.push_back(measure("supernodal-eigen", a, b));
+      results.back().nnz_l = static_cast<double>(b.nnz_l());
+      results.back().flops = b.flops();
     }
 #ifdef _OPENMP
     if (used_threads > 1) {
@@ -258,6 +296,9 @@ int main(int argc, char** argv) {
         // price of the tree schedule next to L's nnz_l * 8 bytes.
         if (r.update_mb >= 0) std::printf(", \"update_storage_mb\": %.1f", r.update_mb);
         if (base > 0) std::printf(", \"ratio_to_cholmod\": %.3f", r.factor_s / base);
+        if (r.pair_solve_s >= 0)
+          std::printf(", \"pair_solve_s\": %.4f, \"pair_over_two_solves\": %.3f", r.pair_solve_s,
+                      r.pair_solve_s / (2 * r.solve_s));
         std::printf("}");
       }
       std::printf("}\n");
@@ -268,10 +309,13 @@ int main(int argc, char** argv) {
                       dofs, r.name.c_str());
           continue;
         }
-        std::printf("%8d %8d  %-15s %10.3f %10.3f %9.4f %12.0f %9.2e %8.2f %9.2f %9.1e  %s\n",
+        char pair[16] = "-";
+        if (r.pair_solve_s >= 0)
+          std::snprintf(pair, sizeof pair, "%.2f", r.pair_solve_s / (2 * r.solve_s));
+        std::printf("%8d %8d  %-15s %10.3f %10.3f %9.4f %12.0f %9.2e %8.2f %9.2f %9.1e %9s  %s\n",
                     elements, dofs, r.name.c_str(), r.symbolic_s, r.factor_s, r.solve_s, r.nnz_l,
                     r.flops, r.flops > 0 ? r.flops / r.factor_s * 1e-9 : 0.0,
-                    base > 0 ? r.factor_s / base : 0.0, r.residual, r.load.c_str());
+                    base > 0 ? r.factor_s / base : 0.0, r.residual, pair, r.load.c_str());
       }
     }
     std::fflush(stdout);

@@ -82,6 +82,12 @@ foreach(area ${areas})
     target_compile_definitions(${target} PRIVATE
       CONEFLOW_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
       CONEFLOW_PYTHON="/usr/bin/python3")
+    if(CONEFLOW_UNITY_TESTS)
+      # One translation unit per area: the Eigen/CGAL headers and the library's templates are
+      # parsed and instantiated once per executable, not once per file (a third of the CPU time
+      # for test_conic + test_fem, measured in docs/building.md).
+      set_target_properties(${target} PROPERTIES UNITY_BUILD ON UNITY_BUILD_BATCH_SIZE 0)
+    endif()
     add_test(NAME ${test_name} COMMAND ${target})
     set_tests_properties(${test_name} PROPERTIES LABELS "unit;${area}")
   endforeach()

@@ -18,6 +18,7 @@
 #include "coneflow/linalg/default_backend.hpp"
 #include "coneflow/linalg/nested_dissection.hpp"
 #include "coneflow/linalg/page_buffer.hpp"
+#include "coneflow/linalg/simd_gemm.hpp"
 #include "coneflow/linalg/simplicial.hpp"
 #include "coneflow/linalg/supernodal.hpp"
 

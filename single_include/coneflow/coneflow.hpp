@@ -1,7 +1,7 @@
 // coneflow 0.1.0: single-header distribution.
 //
 // GENERATED FILE, DO NOT EDIT. Made by tools/amalgamate.py from include/coneflow/
-// coneflow.hpp and the 66 headers it reaches; edit those and rerun the script.
+// coneflow.hpp and the 67 headers it reaches; edit those and rerun the script.
 // Needs Eigen 3.4 (and CGAL 5.5 for the mesh/pfem parts) on the include path.
 // The opt-in backends (coneflow/backends/*.hpp) are not part of it.
 #pragma once
@@ -694,6 +694,251 @@ class PageBuffer {
 }  // namespace detail
 }  // namespace coneflow
 // ---- end coneflow/linalg/page_buffer.hpp ----
+// ---- begin coneflow/linalg/simd_gemm.hpp ----
+/// @file
+/// C -= A B' for column-major double matrices with micro-kernels for AVX2+FMA and AVX-512,
+/// chosen at run time from the CPU (CPUID), so a binary built for baseline x86-64 (SSE2, what
+/// Eigen's kernels are compiled for without -march) still gets the machine's vector units. The
+/// dense updates of backend::Supernodal (SimdKernels policy) are this product.
+///
+/// The scheme is the usual one of optimised BLAS (Goto & van de Geijn, ACM TOMS 34(3), 2008):
+/// B's depth panel is packed into slivers of NR rows, A's into slivers of MR rows, and a
+/// register-blocked MR x NR micro-kernel runs over the packed slivers. Packing buffers are
+/// per thread and grow only (no allocation once they reached the largest panel).
+
+#include <algorithm>
+#include <cstddef>
+#include <cstdlib>
+#include <cstring>
+#include <vector>
+
+
+#if (defined(__x86_64__) || defined(_M_X64)) && (defined(__GNUC__) || defined(__clang__))
+#include <immintrin.h>
+#define CONEFLOW_DETAIL_SIMD_GEMM 1
+#endif
+
+namespace coneflow {
+
+/// Instruction sets the SIMD kernels (SimdKernels) exist for, best last. None: the portable
+/// product of the caller (Eigen's kernels, compiled for the build's instruction set).
+enum class SimdIsa { None, Avx2, Avx512 };
+
+/// Kernel policy of backend::BasicSupernodal (the default): the rank updates and the bulk of
+/// the triangular solves are detail::simd::gemm_nt_sub, whose micro-kernel is chosen at run time
+/// for the CPU (AVX-512, else AVX2+FMA); the small diagonal LL' and triangular blocks, and every
+/// kernel on a CPU with neither instruction set, are Eigen's (as EigenKernels).
+struct SimdKernels {
+  static constexpr const char* name = "simd";
+};
+
+namespace detail {
+namespace simd {
+
+using Isa = SimdIsa;
+
+inline const char* to_string(Isa isa) {
+  switch (isa) {
+    case Isa::Avx2: return "avx2+fma";
+    case Isa::Avx512: return "avx512f";
+    default: return "none";
+  }
+}
+
+/// Whether this CPU (and compiler) can run the kernels for `isa`.
+inline bool supported(Isa isa) {
+#ifdef CONEFLOW_DETAIL_SIMD_GEMM
+  __builtin_cpu_init();  // needed when first called from a static initialiser
+  switch (isa) {
+    case Isa::Avx2: return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+    case Isa::Avx512: return __builtin_cpu_supports("avx512f");
+    default: return true;
+  }
+#else
+  return isa == Isa::None;
+#endif
+}
+
+/// The best instruction set of this CPU, detected once.
+inline Isa best_isa() {
+  static const Isa isa = supported(Isa::Avx512) ? Isa::Avx512
+                         : supported(Isa::Avx2) ? Isa::Avx2
+                                                : Isa::None;
+  return isa;
+}
+
+#ifdef CONEFLOW_DETAIL_SIMD_GEMM
+
+constexpr Index kDepth = 256;    // KC: depth of a packed panel (A sliver + B sliver fit L1)
+constexpr Index kRowBlock = 96;  // MC: rows of A packed at once (96 x 256 doubles: 192 KiB, L2)
+constexpr Index kColBlock = 2048;  // NC: rows of B packed at once (4 MiB)
+
+// Per-thread packing storage, grown to the largest request and then reused.
+inline double* pack_buffer(int which, std::size_t doubles) {
+  thread_local std::vector<double> buffers[2];
+  std::vector<double>& b = buffers[which];
+  if (b.size() < doubles) b.resize(doubles);
+  return b.data();
+}
+
+// Rows [r0, r0 + rows) of the columns [p0, p0 + depth) of M (column-major, leading dimension
+// ld), packed into slivers of R rows: sliver s holds, for p = 0..depth-1, its R rows of column
+// p0 + p (zero beyond the last row).
+template <int R>
+void pack_slivers(const double* M, Index ld, Index r0, Index rows, Index p0, Index depth,
+                  double* out) {
+  for (Index s = 0; s < rows; s += R) {
+    const Index valid = std::min<Index>(R, rows - s);
+    const double* src = M + (r0 + s) + p0 * ld;
+    if (valid == R) {
+      for (Index p = 0; p < depth; ++p, out += R) std::memcpy(out, src + p * ld, sizeof(double) * R);
+    } else {
+      for (Index p = 0; p < depth; ++p, out += R) {
+        Index i = 0;
+        for (; i < valid; ++i) out[i] = src[p * ld + i];
+        for (; i < R; ++i) out[i] = 0.0;
+      }
+    }
+  }
+}
+
+// C(0:mr, 0:nr) -= tile (MR x NR, column-major) for an edge tile.
+template <int MR, int NR>
+void subtract_tile(const double* tile, double* c, Index ldc, Index mr, Index nr) {
+  for (Index j = 0; j < nr; ++j)
+    for (Index i = 0; i < mr; ++i) c[i + j * ldc] -= tile[i + j * MR];
+}
+
+// AVX-512 micro-kernel: C (24 x 8) -= a-sliver (24 x depth) * b-sliver' (depth x 8); 24 of the
+// 32 zmm registers hold C.
+constexpr int kMr512 = 24, kNr512 = 8;
+__attribute__((target("avx512f"))) inline void kernel_avx512(Index depth, const double* a,
+                                                              const double* b, double* c,
+                                                              Index ldc, Index mr, Index nr) {
+  __m512d c0[kNr512], c1[kNr512], c2[kNr512];
+  for (int j = 0; j < kNr512; ++j) c0[j] = c1[j] = c2[j] = _mm512_setzero_pd();
+  for (Index p = 0; p < depth; ++p, a += kMr512, b += kNr512) {
+    const __m512d a0 = _mm512_loadu_pd(a), a1 = _mm512_loadu_pd(a + 8),
+                  a2 = _mm512_loadu_pd(a + 16);
+    for (int j = 0; j < kNr512; ++j) {
+      const __m512d bj = _mm512_set1_pd(b[j]);
+      c0[j] = _mm512_fmadd_pd(a0, bj, c0[j]);
+      c1[j] = _mm512_fmadd_pd(a1, bj, c1[j]);
+      c2[j] = _mm512_fmadd_pd(a2, bj, c2[j]);
+    }
+  }
+  if (mr == kMr512 && nr == kNr512) {
+    for (int j = 0; j < kNr512; ++j) {
+      double* cj = c + j * ldc;
+      _mm512_storeu_pd(cj, _mm512_sub_pd(_mm512_loadu_pd(cj), c0[j]));
+      _mm512_storeu_pd(cj + 8, _mm512_sub_pd(_mm512_loadu_pd(cj + 8), c1[j]));
+      _mm512_storeu_pd(cj + 16, _mm512_sub_pd(_mm512_loadu_pd(cj + 16), c2[j]));
+    }
+    return;
+  }
+  alignas(64) double tile[kMr512 * kNr512];
+  for (int j = 0; j < kNr512; ++j) {
+    _mm512_store_pd(tile + j * kMr512, c0[j]);
+    _mm512_store_pd(tile + j * kMr512 + 8, c1[j]);
+    _mm512_store_pd(tile + j * kMr512 + 16, c2[j]);
+  }
+  subtract_tile<kMr512, kNr512>(tile, c, ldc, mr, nr);
+}
+
+// AVX2 + FMA micro-kernel: C (12 x 4) -= a-sliver (12 x depth) * b-sliver' (depth x 4); 12 of
+// the 16 ymm registers hold C.
+constexpr int kMr256 = 12, kNr256 = 4;
+__attribute__((target("avx2,fma"))) inline void kernel_avx2(Index depth, const double* a,
+                                                             const double* b, double* c,
+                                                             Index ldc, Index mr, Index nr) {
+  __m256d c0[kNr256], c1[kNr256], c2[kNr256];
+  for (int j = 0; j < kNr256; ++j) c0[j] = c1[j] = c2[j] = _mm256_setzero_pd();
+  for (Index p = 0; p < depth; ++p, a += kMr256, b += kNr256) {
+    const __m256d a0 = _mm256_loadu_pd(a), a1 = _mm256_loadu_pd(a + 4),
+                  a2 = _mm256_loadu_pd(a + 8);
+    for (int j = 0; j < kNr256; ++j) {
+      const __m256d bj = _mm256_broadcast_sd(b + j);
+      c0[j] = _mm256_fmadd_pd(a0, bj, c0[j]);
+      c1[j] = _mm256_fmadd_pd(a1, bj, c1[j]);
+      c2[j] = _mm256_fmadd_pd(a2, bj, c2[j]);
+    }
+  }
+  if (mr == kMr256 && nr == kNr256) {
+    for (int j = 0; j < kNr256; ++j) {
+      double* cj = c + j * ldc;
+      _mm256_storeu_pd(cj, _mm256_sub_pd(_mm256_loadu_pd(cj), c0[j]));
+      _mm256_storeu_pd(cj + 4, _mm256_sub_pd(_mm256_loadu_pd(cj + 4), c1[j]));
+      _mm256_storeu_pd(cj + 8, _mm256_sub_pd(_mm256_loadu_pd(cj + 8), c2[j]));
+    }
+    return;
+  }
+  alignas(32) double tile[kMr256 * kNr256];
+  for (int j = 0; j < kNr256; ++j) {
+    _mm256_store_pd(tile + j * kMr256, c0[j]);
+    _mm256_store_pd(tile + j * kMr256 + 4, c1[j]);
+    _mm256_store_pd(tile + j * kMr256 + 8, c2[j]);
+  }
+  subtract_tile<kMr256, kNr256>(tile, c, ldc, mr, nr);
+}
+
+// The blocked loops around a micro-kernel of MR x NR.
+template <int MR, int NR, class Kernel>
+void gemm_nt_sub_blocked(Index m, Index n, Index k, const double* A, Index lda, const double* B,
+                         Index ldb, double* C, Index ldc, Kernel kernel) {
+  const Index nc_max = std::min(n, kColBlock), kc_max = std::min(k, kDepth);
+  const Index mc_max = std::min(m, kRowBlock);
+  double* bpack = pack_buffer(0, static_cast<std::size_t>((nc_max + NR - 1) / NR * NR * kc_max));
+  double* apack = pack_buffer(1, static_cast<std::size_t>((mc_max + MR - 1) / MR * MR * kc_max));
+  for (Index jc = 0; jc < n; jc += kColBlock) {
+    const Index nc = std::min(kColBlock, n - jc);
+    for (Index pc = 0; pc < k; pc += kDepth) {
+      const Index kc = std::min(kDepth, k - pc);
+      pack_slivers<NR>(B, ldb, jc, nc, pc, kc, bpack);
+      for (Index ic = 0; ic < m; ic += kRowBlock) {
+        const Index mc = std::min(kRowBlock, m - ic);
+        pack_slivers<MR>(A, lda, ic, mc, pc, kc, apack);
+        for (Index jr = 0; jr < nc; jr += NR) {
+          const Index nr = std::min<Index>(NR, nc - jr);
+          const double* bs = bpack + jr * kc;
+          for (Index ir = 0; ir < mc; ir += MR) {
+            const Index mr = std::min<Index>(MR, mc - ir);
+            kernel(kc, apack + ir * kc, bs, C + (ic + ir) + (jc + jr) * ldc, ldc, mr, nr);
+          }
+        }
+      }
+    }
+  }
+}
+
+#endif  // CONEFLOW_DETAIL_SIMD_GEMM
+
+/// C -= A B' with C m x n, A m x k, B n x k, all column-major with the given leading dimensions,
+/// by the kernels of `isa`. Returns false (C untouched) when `isa` is None or not available
+/// here: the caller then uses its portable product.
+inline bool gemm_nt_sub(Isa isa, Index m, Index n, Index k, const double* A, Index lda,
+                        const double* B, Index ldb, double* C, Index ldc) {
+  if (m <= 0 || n <= 0) return true;
+  if (k <= 0) return true;
+#ifdef CONEFLOW_DETAIL_SIMD_GEMM
+  if (isa == Isa::Avx512 && supported(Isa::Avx512)) {
+    gemm_nt_sub_blocked<kMr512, kNr512>(m, n, k, A, lda, B, ldb, C, ldc, kernel_avx512);
+    return true;
+  }
+  if (isa == Isa::Avx2 && supported(Isa::Avx2)) {
+    gemm_nt_sub_blocked<kMr256, kNr256>(m, n, k, A, lda, B, ldb, C, ldc, kernel_avx2);
+    return true;
+  }
+#else
+  (void)A, (void)lda, (void)B, (void)ldb, (void)C, (void)ldc;
+#endif
+  (void)isa;
+  return false;
+}
+
+}  // namespace simd
+}  // namespace detail
+}  // namespace coneflow
+// ---- end coneflow/linalg/simd_gemm.hpp ----
 
 namespace coneflow {
 namespace backend {
@@ -717,16 +962,35 @@ namespace backend {
 /// backward substitution by supernodes.
 ///
 /// Takes the lower triangle (diagonal included) of an SPD matrix in CSC form (n x n).
-/// Kernels: EigenKernels (default) or BlasKernels (the process's BLAS/LAPACK, linalg/blas_kernels.hpp).
-template <class Ordering = NestedDissectionOrdering, class Kernels = EigenKernels>
+/// Kernels: SimdKernels (default: our AVX2/AVX-512 product chosen at run time for the CPU,
+/// linalg/simd_gemm.hpp), EigenKernels (Eigen's, compiled for the build's instruction set) or
+/// BlasKernels (the process's BLAS/LAPACK, linalg/blas_kernels.hpp).
+template <class Ordering = NestedDissectionOrdering, class Kernels = SimdKernels>
 class BasicSupernodal {
   static constexpr bool use_blas = std::is_same<Kernels, BlasKernels>::value;
+  static constexpr bool use_simd = std::is_same<Kernels, SimdKernels>::value;
 
  public:
-  static constexpr const char* name = use_blas ? "supernodal-blas" : "supernodal";
+  static constexpr const char* name = use_blas   ? "supernodal-blas"
+                                      : use_simd ? "supernodal"
+                                                 : "supernodal-eigen";
 
   BasicSupernodal() = default;
   explicit BasicSupernodal(Ordering ordering) : ordering_(std::move(ordering)) {}
+
+  /// SimdKernels only: the instruction set of the dense products, by default the best this CPU
+  /// has (SimdIsa::None on a CPU without AVX2+FMA: Eigen's kernels throughout). A lower one can
+  /// be chosen (tests, benchmarks); one the CPU lacks is an Error.
+  void set_instruction_set(SimdIsa isa) {
+    if (!detail::simd::supported(isa))
+      throw Error(detail::concat("backend::Supernodal::set_instruction_set: ",
+                                 detail::simd::to_string(isa),
+                                 " is not supported by this CPU or compiler (allowed: none up to ",
+                                 detail::simd::to_string(detail::simd::best_isa()), ")"));
+    isa_ = isa;
+  }
+  /// The instruction set the dense products use (None for EigenKernels and BlasKernels).
+  SimdIsa instruction_set() const { return use_simd ? isa_ : SimdIsa::None; }
 
   /// The ordering policy (settable before analyze_pattern, e.g. leaf size of nested dissection).
   Ordering& ordering() { return ordering_; }
@@ -1512,6 +1776,23 @@ class BasicSupernodal {
       detail::blas_api().dsyrk("L", "N", &m, &k, &alpha, a.data(), &lda, &beta, c.data(), &ldc);
       return;
     }
+    if (simd_pays(m, m, k)) {
+      // Column blocks of c, each with the rows from its diagonal down as one product (the
+      // upper half of the diagonal block is computed too and never read: nb/2 of m columns).
+      constexpr Index nb = 96;
+      const Index lda = static_cast<Index>(a.outerStride()), ldc = static_cast<Index>(c.outerStride());
+      const auto block = [&](Index b) {
+        const Index j0 = b * nb, jw = std::min(nb, m - j0);
+        detail::simd::gemm_nt_sub(isa_, m - j0, jw, k, a.data() + j0, lda, a.data() + j0, lda,
+                                  c.data() + j0 + j0 * ldc, ldc);
+      };
+      const Index nblocks = (m + nb - 1) / nb;
+      if (parallel_pays(static_cast<double>(m) * m * k))
+        parallel_blocks(nblocks, block);
+      else
+        for (Index b = 0; b < nblocks; ++b) block(b);
+      return;
+    }
     if (!parallel_pays(static_cast<double>(m) * m * k)) {
       c.template selfadjointView<Eigen::Lower>().rankUpdate(a, -1.0);
       return;
@@ -1533,6 +1814,19 @@ class BasicSupernodal {
       const int ldl = static_cast<int>(l.outerStride()), ldb = static_cast<int>(b.outerStride());
       const double one = 1.0;
       detail::blas_api().dtrsm("R", "L", "T", "N", &m, &w, &one, l.data(), &ldl, b.data(), &ldb);
+      return;
+    }
+    if (simd_pays(m, w, w)) {
+      const Index ldl = static_cast<Index>(l.outerStride()), ldb = static_cast<Index>(b.outerStride());
+      constexpr Index nb = 128;
+      if (!parallel_pays(static_cast<double>(m) * w * w)) {
+        solve_right_lower_transpose_simd(l.data(), ldl, w, b.data(), ldb, m);
+        return;
+      }
+      parallel_blocks((m + nb - 1) / nb, [&](Index q) {
+        const Index r0 = q * nb, rh = std::min(nb, m - r0);
+        solve_right_lower_transpose_simd(l.data(), ldl, w, b.data() + r0, ldb, rh);
+      });
       return;
     }
     if (!parallel_pays(static_cast<double>(m) * w * w)) {
@@ -1558,8 +1852,11 @@ class BasicSupernodal {
       detail::blas_api().dpotrf("L", &w, a.data(), &lda, &info);
       return info == 0;
     }
-    constexpr Index nb = 192;
-    if (w <= 2 * nb || !parallel_pays(static_cast<double>(w) * w * w / 3.0)) {
+    // With the SIMD products the blocked form pays on one thread too: its solve and update are
+    // most of the work, Eigen's LL' only the nb x nb diagonal blocks.
+    const bool simd = simd_pays(w, w, w);
+    const Index nb = simd ? 96 : 192;
+    if (w <= 2 * nb || (!simd && !parallel_pays(static_cast<double>(w) * w * w / 3.0))) {
       Eigen::LLT<Block> llt(a);
       return llt.info() == Eigen::Success;
     }
@@ -1575,6 +1872,33 @@ class BasicSupernodal {
       lower_rank_update(a22, a21);
     }
     return true;
+  }
+
+  // Whether a product of m x n x k multiply-adds goes to the SIMD kernels: SimdKernels on a CPU
+  // with them, and big enough for the packing to pay (below, Eigen's small-product paths).
+  bool simd_pays(Index m, Index n, Index k) const {
+    if (!use_simd || isa_ == SimdIsa::None) return false;
+    return k >= 4 && static_cast<double>(m) * n * k >= kSimdMinMultiplyAdds;
+  }
+  static constexpr double kSimdMinMultiplyAdds = 32768;
+
+  // b <- b l^-T for l lower triangular (w x w, leading dimension ldl) and b (rows x w, ldb), by
+  // halves: b1 <- b1 l11^-T, b2 -= b1 l21', b2 <- b2 l22^-T; the product is the SIMD one, Eigen's
+  // triangular solve does blocks of at most 48 columns.
+  void solve_right_lower_transpose_simd(const double* l, Index ldl, Index w, double* b, Index ldb,
+                                        Index rows) const {
+    if (w <= 48) {
+      using ConstMap = Eigen::Map<const Matrix, 0, Eigen::OuterStride<>>;
+      using Map = Eigen::Map<Matrix, 0, Eigen::OuterStride<>>;
+      ConstMap lm(l, w, w, Eigen::OuterStride<>(ldl));
+      Map bm(b, rows, w, Eigen::OuterStride<>(ldb));
+      lm.transpose().template triangularView<Eigen::Upper>().template solveInPlace<Eigen::OnTheRight>(bm);
+      return;
+    }
+    const Index h = w / 2;
+    solve_right_lower_transpose_simd(l, ldl, h, b, ldb, rows);
+    detail::simd::gemm_nt_sub(isa_, rows, w - h, h, b, ldb, l + h, ldl, b + h * ldb, ldb);
+    solve_right_lower_transpose_simd(l + h + h * ldl, ldl, w - h, b + h * ldb, ldb, rows);
   }
 
   // Adds child ch's update matrix (lower triangle) into the parent's panel (columns < w) and
@@ -1599,6 +1923,7 @@ class BasicSupernodal {
   }
 
   Ordering ordering_{};
+  SimdIsa isa_ = use_simd ? detail::simd::best_isa() : SimdIsa::None;
   double parallel_flops_ = 5e7;
   bool parallel_solve_ = false;
   Index n_ = 0, ns_ = 0, max_rows_ = 0;
@@ -1623,6 +1948,9 @@ class BasicSupernodal {
 
 /// The supernodal backend with the default ordering (nested dissection, AMD on small parts).
 using Supernodal = BasicSupernodal<NestedDissectionOrdering>;
+/// Supernodal with Eigen's dense kernels only (compiled for the build's instruction set): the
+/// baseline of the SIMD kernels in bench/backends and the tests.
+using SupernodalEigen = BasicSupernodal<NestedDissectionOrdering, EigenKernels>;
 /// The supernodal backend ordered by AMD.
 using SupernodalAmd = BasicSupernodal<AmdOrdering>;
 /// The supernodal backend on the process's BLAS/LAPACK (for an optimised BLAS; see BlasKernels).
@@ -3080,10 +3408,7 @@ struct PsdCone {
           const double w = i == j ? 1.0 : 1.0 / r2;
           M X = w * RRt.col(i) * RRt.col(j).transpose();
           if (i != j) X += w * RRt.col(j) * RRt.col(i).transpose();
-          const Index k = svec_index(n, i, j);
-          for (Index jj = 0; jj < n; ++jj)
-            for (Index ii = jj; ii < n; ++ii)
-              H(svec_index(n, ii, jj), k) = ii == jj ? X(ii, jj) : r2 * 0.5 * (X(ii, jj) + X(jj, ii));
+          pack(X, H.col(svec_index(n, i, j)));
         }
     });
   }
@@ -3141,8 +3466,9 @@ struct PsdCone {
       }
     return X;
   }
-  template <class M>
-  void pack(const M& X, double* x) const {
+  // svec(X) into x[0..rows): a double* or a column of a matrix block.
+  template <class M, class Out>
+  void pack(const M& X, Out&& x) const {
     const double r2 = std::sqrt(2.0);
     for (Index j = 0; j < n; ++j)
       for (Index i = j; i < n; ++i)

@@ -13,12 +13,13 @@
 #include "coneflow/material/tresca.hpp"
 #include "coneflow/material/von_mises.hpp"
 #include "coneflow/mesh/box.hpp"
+#include "support/math_constants.hpp"
 
 using namespace coneflow;
 
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
+using coneflow_test::kPi;
 
 // m cells under the half footing, 3m beside it, 2m in depth; power-2 grading towards x = B/2
 // and the top (B = 1): equal cells of size 1/(2 m^2) on both sides of the edge.

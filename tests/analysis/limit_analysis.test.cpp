@@ -12,12 +12,13 @@
 #include "coneflow/material/drucker_prager.hpp"
 #include "coneflow/material/mohr_coulomb.hpp"
 #include "coneflow/mesh/box.hpp"
+#include "support/math_constants.hpp"
 
 using namespace coneflow;
 
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
+using coneflow_test::kPi;
 
 // Unit cube, rollers on x = 0, y = 0, z = 0; pressure p0 on x = 1, y = 1 (dead) and on z = 1 the
 // dead p0 plus lambda times a unit axial traction: compression pushes (-z), extension pulls (+z).

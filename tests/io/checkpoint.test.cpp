@@ -14,12 +14,13 @@
 #include "coneflow/io/checkpoint.hpp"
 #include "coneflow/material/drucker_prager.hpp"
 #include "coneflow/mesh/box.hpp"
+#include "support/math_constants.hpp"
 
 using namespace coneflow;
 
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
+using coneflow_test::kPi;
 using Model = DruckerPrager<DruckerPragerFit::Extension>;
 using Body = IncrementalSolver<P2P1, Model>;
 

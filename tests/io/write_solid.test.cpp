@@ -23,13 +23,14 @@
 #include "coneflow/material/von_mises.hpp"
 #include "coneflow/mesh/box.hpp"
 #include "support/compress_unit_cube.hpp"
+#include "support/math_constants.hpp"
 
 using namespace coneflow;
 namespace fs = std::filesystem;
 
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
+using coneflow_test::kPi;
 
 struct VtuArrays {
   Index points = 0, cells = 0;
@@ -116,14 +117,14 @@ constexpr double kE = 1e7, kNu = 0.3, kShear = 1e4;  // von Mises: sqrt(J2) <= k
 // Unit cube of 6 P2P1 tetrahedra on rollers (u_x = 0 on x = 0, u_y = 0 on y = 0, u_z = 0 on
 // z = 0), top face pushed down by `delta` per static step, sides free: homogeneous uniaxial
 // compression, exact in the discretisation.
-using Body = IncrementalSolver<P2P1, VonMises>;
-Body uniaxial_cube() {
-  Body body(make_fe_space<P2P1>(box_mesh(Eigen::Vector3d::Zero(), Eigen::Vector3d::Ones(), 1, 1, 1)),
+using VonMisesBody = IncrementalSolver<P2P1, VonMises>;
+VonMisesBody uniaxial_cube() {
+  VonMisesBody body(make_fe_space<P2P1>(box_mesh(Eigen::Vector3d::Zero(), Eigen::Vector3d::Ones(), 1, 1, 1)),
             VonMises(kE, kNu, kShear));
   return body;
 }
 
-void compress(Body& body, double delta) {
+void compress(VonMisesBody& body, double delta) {
   const StepReport r = test::compress_unit_cube(body, delta);
   INFO(r.info.brief_report());
   REQUIRE(r.advanced);
@@ -137,7 +138,7 @@ double kuhn_min_dihedral(const Eigen::Vector3d& sides) {
   return std::atan(sides.minCoeff() / sides.maxCoeff()) * 180 / kPi;
 }
 
-Eigen::Vector3d box_sides(const Body& body) {
+Eigen::Vector3d box_sides(const VonMisesBody& body) {
   const auto& x = body.space().mesh.vertices;
   return (x.colwise().maxCoeff() - x.colwise().minCoeff()).transpose();
 }
@@ -147,7 +148,7 @@ Eigen::Vector3d box_sides(const Body& body) {
 TEST_CASE("write_solid: plastic strain, equivalent plastic strain, utilisation, element quality") {
   const double sigma_y = std::sqrt(3.0) * kShear, eps_y = sigma_y / kE;  // uniaxial yield
   const double delta = 1e-3;
-  Body body = uniaxial_cube();
+  VonMisesBody body = uniaxial_cube();
 
   // Before any step: zero plastic strain and utilisation, the cube's Kuhn tetrahedra at 45 deg.
   {
@@ -256,17 +257,17 @@ TEST_CASE("write_solid: no utilisation without a strength; mismatched or non-fin
   const fs::path path = scratch("broken");
   using doctest::Contains;
   {
-    Body body = uniaxial_cube();
+    VonMisesBody body = uniaxial_cube();
     body.state().stress.pop_back();
     CHECK_THROWS_WITH_AS(write_solid(path.string(), body), Contains("stress elements = 5"), Error);
   }
   {
-    Body body = uniaxial_cube();
+    VonMisesBody body = uniaxial_cube();
     body.state().velocity.resize(7);
     CHECK_THROWS_WITH_AS(write_solid(path.string(), body), Contains("velocity size = 7"), Error);
   }
   {
-    Body body = uniaxial_cube();
+    VonMisesBody body = uniaxial_cube();
     body.restore_history(body.displacement(), {}, {});
     body.state().stress[2][4] = std::nan("");
     CHECK_THROWS_AS(write_solid(path.string(), body), Error);

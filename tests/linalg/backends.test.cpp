@@ -18,6 +18,7 @@
 #include "coneflow/linalg/blas_kernels.hpp"
 #include "coneflow/linalg/default_backend.hpp"
 #include "coneflow/linalg/nested_dissection.hpp"
+#include "coneflow/linalg/simd_gemm.hpp"
 #include "coneflow/linalg/simplicial.hpp"
 #include "coneflow/linalg/supernodal.hpp"
 #ifdef CONEFLOW_HAVE_CHOLMOD
@@ -206,9 +207,11 @@ std::vector<Pattern> conformance_patterns() {
 #ifdef CONEFLOW_HAVE_CHOLMOD
 // CHOLMOD pulls a BLAS/LAPACK into the process, so SupernodalBlas finds its routines there.
 #define CONEFLOW_BACKENDS coneflow::backend::Simplicial, coneflow::backend::Supernodal, \
-                          coneflow::backend::SupernodalBlas, coneflow::backend::Cholmod
+                          coneflow::backend::SupernodalEigen, coneflow::backend::SupernodalBlas, \
+                          coneflow::backend::Cholmod
 #else
-#define CONEFLOW_BACKENDS coneflow::backend::Simplicial, coneflow::backend::Supernodal
+#define CONEFLOW_BACKENDS coneflow::backend::Simplicial, coneflow::backend::Supernodal, \
+                          coneflow::backend::SupernodalEigen
 #endif
 
 // Tolerance 1e-10: Cholesky is backward stable, ||A x - b|| <= c n eps ||A|| ||x||, and with
@@ -431,7 +434,7 @@ TEST_CASE("supernodal gives the same solution with 1 and 2 threads") {
 TEST_CASE("supernodal on the BLAS matches the Eigen kernels") {
   REQUIRE(coneflow::detail::blas_api().ok());
   const SparseMatrix a = dominant_lower(grid3_pattern(10, 84), 920);
-  coneflow::backend::Supernodal eigen_kernels;
+  coneflow::backend::SupernodalEigen eigen_kernels;
   coneflow::backend::SupernodalBlas blas_kernels;
   eigen_kernels.analyze_pattern(a);
   blas_kernels.analyze_pattern(a);
@@ -618,4 +621,120 @@ TEST_CASE("supernodal tree-parallel factorisation reports indefinite matrices") 
 #else
   MESSAGE("built without OpenMP: one thread only");
 #endif
+}
+
+namespace {
+
+// The instruction sets of the SIMD kernels this CPU runs, None (Eigen's kernels) first.
+std::vector<coneflow::SimdIsa> runnable_isas() {
+  std::vector<coneflow::SimdIsa> isas;
+  for (coneflow::SimdIsa isa :
+       {coneflow::SimdIsa::None, coneflow::SimdIsa::Avx2, coneflow::SimdIsa::Avx512})
+    if (coneflow::detail::simd::supported(isa)) isas.push_back(isa);
+  return isas;
+}
+
+}  // namespace
+
+// The micro-kernels against Eigen's product, on sizes that end inside and on the edges of the
+// register tiles (24 x 8, 12 x 4), the row block (96) and the depth panel (256), with leading
+// dimensions larger than the rows. A misplaced tile, a lost edge or a wrong panel offset is an
+// O(1) error; rounding is ~k eps.
+TEST_CASE("SIMD products equal Eigen's C -= A B' on every tile edge") {
+  const std::vector<coneflow::SimdIsa> isas = runnable_isas();
+  MESSAGE("best instruction set here: ",
+          coneflow::detail::simd::to_string(coneflow::detail::simd::best_isa()));
+  std::mt19937 rng(31);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  auto random = [&](Index rows, Index cols) {
+    Matrix x(rows, cols);
+    for (Index j = 0; j < cols; ++j)
+      for (Index i = 0; i < rows; ++i) x(i, j) = u(rng);
+    return x;
+  };
+  int products = 0;
+  for (coneflow::SimdIsa isa : isas) {
+    if (isa == coneflow::SimdIsa::None) {
+      Matrix c = random(3, 3);
+      const Matrix c0 = c;
+      CHECK_FALSE(coneflow::detail::simd::gemm_nt_sub(isa, 3, 3, 3, c.data(), 3, c.data(), 3,
+                                                      c.data(), 3));
+      CHECK(c == c0);  // None leaves the product to the caller
+      continue;
+    }
+    CAPTURE(coneflow::detail::simd::to_string(isa));
+    for (Index m : {1, 11, 12, 13, 24, 25, 97, 200})
+      for (Index n : {1, 4, 7, 8, 9, 33})
+        for (Index k : {1, 5, 256, 300}) {
+          CAPTURE(m);
+          CAPTURE(n);
+          CAPTURE(k);
+          const Matrix a = random(m + 3, k), b = random(n + 2, k);
+          Matrix c = random(m + 5, n);
+          Matrix expected = c;
+          expected.topRows(m).noalias() -= a.topRows(m) * b.topRows(n).transpose();
+          REQUIRE(coneflow::detail::simd::gemm_nt_sub(isa, m, n, k, a.data(), a.rows(), b.data(),
+                                                      b.rows(), c.data(), c.rows()));
+          CHECK((c - expected).cwiseAbs().maxCoeff() <= 1e-13 * static_cast<double>(k));
+          CHECK(c.bottomRows(5) == expected.bottomRows(5));  // rows beyond m untouched
+          ++products;
+        }
+  }
+  if (isas.size() == 1) MESSAGE("no AVX2/AVX-512 here: only the portable path was checked");
+  MESSAGE(products, " products checked");
+}
+
+// The whole factorisation with each instruction set against Eigen's kernels: a P2-like
+// stiffness (supernodes of all sizes), and a dense 600 x 600 matrix (one supernode: the blocked
+// LL' with its halving triangular solve and rank updates), on 1 and 2 threads, with the kernels
+// split over the threads (threshold 0) and not. The factors are the same up to the rounding of
+// a different summation order.
+TEST_CASE("supernodal with the SIMD kernels matches Eigen's kernels") {
+#ifdef _OPENMP
+  const int saved = omp_get_max_threads();
+  const std::vector<int> thread_counts = {1, 2};
+#else
+  const std::vector<int> thread_counts = {1};
+#endif
+  const SparseMatrix matrices[2] = {assembled_q2_grid_lower(4, 41),
+                                    dominant_lower(dense_pattern(600), 42)};
+  for (const SparseMatrix& a : matrices) {
+    CAPTURE(a.rows());
+    for (int threads : thread_counts) {
+      CAPTURE(threads);
+#ifdef _OPENMP
+      omp_set_num_threads(threads);
+#endif
+      for (double threshold : {5e7, 0.0}) {
+        CAPTURE(threshold);
+        coneflow::backend::SupernodalEigen reference;
+        reference.set_parallel_threshold(threshold);
+        reference.analyze_pattern(a);
+        REQUIRE(reference.factorize(a));
+        const SparseMatrix l_ref = reference.factor_l();
+        CHECK(reference.instruction_set() == coneflow::SimdIsa::None);
+        for (coneflow::SimdIsa isa : runnable_isas()) {
+          CAPTURE(coneflow::detail::simd::to_string(isa));
+          coneflow::backend::Supernodal backend;
+          backend.set_instruction_set(isa);
+          CHECK(backend.instruction_set() == isa);
+          backend.set_parallel_threshold(threshold);
+          backend.analyze_pattern(a);
+          REQUIRE(backend.factorize(a));
+          const double diff = (backend.factor_l() - l_ref).norm() / l_ref.norm();
+          CHECK(diff <= 1e-12);  // as the tree-parallel factor against the serial one
+          CHECK(relative_residual(backend, a, 43) <= 1e-12);
+          // an indefinite matrix is still reported with these kernels
+          SparseMatrix bad = a;
+          bad.coeffRef(a.rows() - 1, a.rows() - 1) = -1e3 * std::abs(a.coeff(a.rows() - 1, a.rows() - 1));
+          CHECK_FALSE(backend.factorize(bad));
+        }
+      }
+    }
+  }
+#ifdef _OPENMP
+  omp_set_num_threads(saved);
+#endif
+  CHECK(coneflow::backend::Supernodal::name == std::string("supernodal"));
+  CHECK(coneflow::backend::SupernodalEigen::name == std::string("supernodal-eigen"));
 }

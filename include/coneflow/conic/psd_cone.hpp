@@ -111,10 +111,7 @@ struct PsdCone {
           const double w = i == j ? 1.0 : 1.0 / r2;
           M X = w * RRt.col(i) * RRt.col(j).transpose();
           if (i != j) X += w * RRt.col(j) * RRt.col(i).transpose();
-          const Index k = svec_index(n, i, j);
-          for (Index jj = 0; jj < n; ++jj)
-            for (Index ii = jj; ii < n; ++ii)
-              H(svec_index(n, ii, jj), k) = ii == jj ? X(ii, jj) : r2 * 0.5 * (X(ii, jj) + X(jj, ii));
+          pack(X, H.col(svec_index(n, i, j)));
         }
     });
   }
@@ -172,8 +169,9 @@ struct PsdCone {
       }
     return X;
   }
-  template <class M>
-  void pack(const M& X, double* x) const {
+  // svec(X) into x[0..rows): a double* or a column of a matrix block.
+  template <class M, class Out>
+  void pack(const M& X, Out&& x) const {
     const double r2 = std::sqrt(2.0);
     for (Index j = 0; j < n; ++j)
       for (Index i = j; i < n; ++i)

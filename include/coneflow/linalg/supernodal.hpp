@@ -24,6 +24,7 @@
 #include "coneflow/linalg/blas_kernels.hpp"
 #include "coneflow/linalg/nested_dissection.hpp"
 #include "coneflow/linalg/page_buffer.hpp"
+#include "coneflow/linalg/simd_gemm.hpp"
 
 namespace coneflow {
 namespace backend {
@@ -47,16 +48,35 @@ namespace backend {
 /// backward substitution by supernodes.
 ///
 /// Takes the lower triangle (diagonal included) of an SPD matrix in CSC form (n x n).
-/// Kernels: EigenKernels (default) or BlasKernels (the process's BLAS/LAPACK, linalg/blas_kernels.hpp).
-template <class Ordering = NestedDissectionOrdering, class Kernels = EigenKernels>
+/// Kernels: SimdKernels (default: our AVX2/AVX-512 product chosen at run time for the CPU,
+/// linalg/simd_gemm.hpp), EigenKernels (Eigen's, compiled for the build's instruction set) or
+/// BlasKernels (the process's BLAS/LAPACK, linalg/blas_kernels.hpp).
+template <class Ordering = NestedDissectionOrdering, class Kernels = SimdKernels>
 class BasicSupernodal {
   static constexpr bool use_blas = std::is_same<Kernels, BlasKernels>::value;
+  static constexpr bool use_simd = std::is_same<Kernels, SimdKernels>::value;
 
  public:
-  static constexpr const char* name = use_blas ? "supernodal-blas" : "supernodal";
+  static constexpr const char* name = use_blas   ? "supernodal-blas"
+                                      : use_simd ? "supernodal"
+                                                 : "supernodal-eigen";
 
   BasicSupernodal() = default;
   explicit BasicSupernodal(Ordering ordering) : ordering_(std::move(ordering)) {}
+
+  /// SimdKernels only: the instruction set of the dense products, by default the best this CPU
+  /// has (SimdIsa::None on a CPU without AVX2+FMA: Eigen's kernels throughout). A lower one can
+  /// be chosen (tests, benchmarks); one the CPU lacks is an Error.
+  void set_instruction_set(SimdIsa isa) {
+    if (!detail::simd::supported(isa))
+      throw Error(detail::concat("backend::Supernodal::set_instruction_set: ",
+                                 detail::simd::to_string(isa),
+                                 " is not supported by this CPU or compiler (allowed: none up to ",
+                                 detail::simd::to_string(detail::simd::best_isa()), ")"));
+    isa_ = isa;
+  }
+  /// The instruction set the dense products use (None for EigenKernels and BlasKernels).
+  SimdIsa instruction_set() const { return use_simd ? isa_ : SimdIsa::None; }
 
   /// The ordering policy (settable before analyze_pattern, e.g. leaf size of nested dissection).
   Ordering& ordering() { return ordering_; }
@@ -842,6 +862,23 @@ class BasicSupernodal {
       detail::blas_api().dsyrk("L", "N", &m, &k, &alpha, a.data(), &lda, &beta, c.data(), &ldc);
       return;
     }
+    if (simd_pays(m, m, k)) {
+      // Column blocks of c, each with the rows from its diagonal down as one product (the
+      // upper half of the diagonal block is computed too and never read: nb/2 of m columns).
+      constexpr Index nb = 96;
+      const Index lda = static_cast<Index>(a.outerStride()), ldc = static_cast<Index>(c.outerStride());
+      const auto block = [&](Index b) {
+        const Index j0 = b * nb, jw = std::min(nb, m - j0);
+        detail::simd::gemm_nt_sub(isa_, m - j0, jw, k, a.data() + j0, lda, a.data() + j0, lda,
+                                  c.data() + j0 + j0 * ldc, ldc);
+      };
+      const Index nblocks = (m + nb - 1) / nb;
+      if (parallel_pays(static_cast<double>(m) * m * k))
+        parallel_blocks(nblocks, block);
+      else
+        for (Index b = 0; b < nblocks; ++b) block(b);
+      return;
+    }
     if (!parallel_pays(static_cast<double>(m) * m * k)) {
       c.template selfadjointView<Eigen::Lower>().rankUpdate(a, -1.0);
       return;
@@ -863,6 +900,19 @@ class BasicSupernodal {
       const int ldl = static_cast<int>(l.outerStride()), ldb = static_cast<int>(b.outerStride());
       const double one = 1.0;
       detail::blas_api().dtrsm("R", "L", "T", "N", &m, &w, &one, l.data(), &ldl, b.data(), &ldb);
+      return;
+    }
+    if (simd_pays(m, w, w)) {
+      const Index ldl = static_cast<Index>(l.outerStride()), ldb = static_cast<Index>(b.outerStride());
+      constexpr Index nb = 128;
+      if (!parallel_pays(static_cast<double>(m) * w * w)) {
+        solve_right_lower_transpose_simd(l.data(), ldl, w, b.data(), ldb, m);
+        return;
+      }
+      parallel_blocks((m + nb - 1) / nb, [&](Index q) {
+        const Index r0 = q * nb, rh = std::min(nb, m - r0);
+        solve_right_lower_transpose_simd(l.data(), ldl, w, b.data() + r0, ldb, rh);
+      });
       return;
     }
     if (!parallel_pays(static_cast<double>(m) * w * w)) {
@@ -888,8 +938,11 @@ class BasicSupernodal {
       detail::blas_api().dpotrf("L", &w, a.data(), &lda, &info);
       return info == 0;
     }
-    constexpr Index nb = 192;
-    if (w <= 2 * nb || !parallel_pays(static_cast<double>(w) * w * w / 3.0)) {
+    // With the SIMD products the blocked form pays on one thread too: its solve and update are
+    // most of the work, Eigen's LL' only the nb x nb diagonal blocks.
+    const bool simd = simd_pays(w, w, w);
+    const Index nb = simd ? 96 : 192;
+    if (w <= 2 * nb || (!simd && !parallel_pays(static_cast<double>(w) * w * w / 3.0))) {
       Eigen::LLT<Block> llt(a);
       return llt.info() == Eigen::Success;
     }
@@ -905,6 +958,33 @@ class BasicSupernodal {
       lower_rank_update(a22, a21);
     }
     return true;
+  }
+
+  // Whether a product of m x n x k multiply-adds goes to the SIMD kernels: SimdKernels on a CPU
+  // with them, and big enough for the packing to pay (below, Eigen's small-product paths).
+  bool simd_pays(Index m, Index n, Index k) const {
+    if (!use_simd || isa_ == SimdIsa::None) return false;
+    return k >= 4 && static_cast<double>(m) * n * k >= kSimdMinMultiplyAdds;
+  }
+  static constexpr double kSimdMinMultiplyAdds = 32768;
+
+  // b <- b l^-T for l lower triangular (w x w, leading dimension ldl) and b (rows x w, ldb), by
+  // halves: b1 <- b1 l11^-T, b2 -= b1 l21', b2 <- b2 l22^-T; the product is the SIMD one, Eigen's
+  // triangular solve does blocks of at most 48 columns.
+  void solve_right_lower_transpose_simd(const double* l, Index ldl, Index w, double* b, Index ldb,
+                                        Index rows) const {
+    if (w <= 48) {
+      using ConstMap = Eigen::Map<const Matrix, 0, Eigen::OuterStride<>>;
+      using Map = Eigen::Map<Matrix, 0, Eigen::OuterStride<>>;
+      ConstMap lm(l, w, w, Eigen::OuterStride<>(ldl));
+      Map bm(b, rows, w, Eigen::OuterStride<>(ldb));
+      lm.transpose().template triangularView<Eigen::Upper>().template solveInPlace<Eigen::OnTheRight>(bm);
+      return;
+    }
+    const Index h = w / 2;
+    solve_right_lower_transpose_simd(l, ldl, h, b, ldb, rows);
+    detail::simd::gemm_nt_sub(isa_, rows, w - h, h, b, ldb, l + h, ldl, b + h * ldb, ldb);
+    solve_right_lower_transpose_simd(l + h + h * ldl, ldl, w - h, b + h * ldb, ldb, rows);
   }
 
   // Adds child ch's update matrix (lower triangle) into the parent's panel (columns < w) and
@@ -929,6 +1009,7 @@ class BasicSupernodal {
   }
 
   Ordering ordering_{};
+  SimdIsa isa_ = use_simd ? detail::simd::best_isa() : SimdIsa::None;
   double parallel_flops_ = 5e7;
   bool parallel_solve_ = false;
   Index n_ = 0, ns_ = 0, max_rows_ = 0;
@@ -953,6 +1034,9 @@ class BasicSupernodal {
 
 /// The supernodal backend with the default ordering (nested dissection, AMD on small parts).
 using Supernodal = BasicSupernodal<NestedDissectionOrdering>;
+/// Supernodal with Eigen's dense kernels only (compiled for the build's instruction set): the
+/// baseline of the SIMD kernels in bench/backends and the tests.
+using SupernodalEigen = BasicSupernodal<NestedDissectionOrdering, EigenKernels>;
 /// The supernodal backend ordered by AMD.
 using SupernodalAmd = BasicSupernodal<AmdOrdering>;
 /// The supernodal backend on the process's BLAS/LAPACK (for an optimised BLAS; see BlasKernels).
