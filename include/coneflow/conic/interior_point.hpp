@@ -421,7 +421,7 @@ class InteriorPointSolver {
       iteration_residual_ = 0;
       // The predictor's right-hand side does not depend on x2: its first solve with the factor
       // and the constant system's are one two-column solve (raw_solve_pair), each column with
-      // the arithmetic of a single solve.
+      // the operations of a single solve.
       cones_.circ(lam, lam, lam2);
       direction_rhs(1.0, lam2, rx, rz, tmp, tmp2);
       raw_solve_pair(mq_, bs_, x2, z2, dir_bx_, dir_bz_, dir_x1_, dir_z1_);

@@ -453,9 +453,11 @@ class CondensedKkt {
     solve_columns(1, rxs, rzs, xs, zs);
   }
 
-  /// Two independent right-hand sides with the same factors, in one pass over the blocks: the
-  /// blocks' matrices (tens of MB at 1k elements, more than the caches) are read once for both
-  /// columns, each column with exactly the arithmetic of solve() (same results bit for bit).
+  /// Two independent right-hand sides with the same factors, in one pass over the blocks and,
+  /// with a backend that has a multi-column solve (Supernodal), one pass over its factor: the
+  /// blocks' matrices (tens of MB at 1k elements, more than the caches) and L are read from
+  /// memory once for both columns. Each column gets the operations of solve(); the blocks' part
+  /// is bit for bit the same, the backend's equal up to rounding.
   void solve(const Vector& rx0, const Vector& rz0, Vector& x0, Vector& z0, const Vector& rx1,
              const Vector& rz1, Vector& x1, Vector& z1) {
     const Vector* rxs[2] = {&rx0, &rx1};
@@ -544,9 +546,10 @@ class CondensedKkt {
         }
       }
     }
+    const bool paired = cols == 2 && backend_pair_solve();
     for (int col = 0; col < cols; ++col) {
       Vector& y = y_[col];
-      backend_solve(y);
+      if (!paired) backend_solve(y);
       if (nglob_ > 0) {
         // S y - F g = y0-rhs and F' y + delta g = rx_g:  T g = rx_g - F' y0,  y = y0 + W g.
         Vector& g = border_g_;  // a member: no allocation per solve
@@ -999,6 +1002,39 @@ class CondensedKkt {
     backend_.solve_in_place(rhs);
   }
 
+  template <class B, class = void>
+  struct has_multi_column_solve : std::false_type {};
+  template <class B>
+  struct has_multi_column_solve<
+      B, std::void_t<decltype(std::declval<const B&>().solve_in_place(std::declval<Matrix&>()))>>
+      : std::true_type {};
+
+  // S [y0 y1] = [rhs0 rhs1] in one pass over the factor (Supernodal::solve_in_place(Matrix&):
+  // L is read from memory once for both columns). Returns false, having done nothing, when the
+  // backend has no multi-column solve or the serial/parallel trial of backend_solve is still
+  // running (its timings are per single solve).
+  bool backend_pair_solve() {
+    if constexpr (has_multi_column_solve<Backend>::value) {
+      if constexpr (has_parallel_solve<Backend>::value) {
+        int threads = 1;
+#ifdef _OPENMP
+        threads = omp_get_max_threads();
+#endif
+        if (parallel_solve_ < 0 && threads > 1) return false;
+      }
+      const Index n = y_[0].size();
+      pair_y_.resize(n, 2);
+      pair_y_.col(0) = y_[0];
+      pair_y_.col(1) = y_[1];
+      backend_.solve_in_place(pair_y_);
+      y_[0] = pair_y_.col(0);
+      y_[1] = pair_y_.col(1);
+      return true;
+    } else {
+      return false;
+    }
+  }
+
   Index slot(Index row, Index col) const {
     const Index* begin = S_.innerIndexPtr() + S_.outerIndexPtr()[col];
     const Index* end = S_.innerIndexPtr() + S_.outerIndexPtr()[col + 1];
@@ -1019,6 +1055,7 @@ class CondensedKkt {
   std::vector<Index> diag_slot_;
   Backend backend_;
   Vector y_[2], rzw_[2];  // per right-hand side column of solve_columns
+  Matrix pair_y_;         // both columns of y_ for backend_pair_solve
   Vector border_g_;       // the global variables' part of a solve (nglob_ > 0)
   double assemble_s_ = 0, factor_s_ = 0, solve_s_ = 0;
   double setup_phase_s_[4] = {0, 0, 0, 0};

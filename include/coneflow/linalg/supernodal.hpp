@@ -341,13 +341,13 @@ class BasicSupernodal {
     solve_columns(rhs, solve_y_, solve_tmp_, solve_z_);
   }
 
-  /// Solves L L' X = B in place for the columns of `rhs` (n x k): one pass over the factor for
-  /// all k columns (the solves are bound by reading L), each column as solve_in_place would.
-  /// Allocates its n x k work matrix per call.
+  /// Solves L L' X = B in place for the columns of `rhs` (n x k): the factor is read from memory
+  /// once for all k columns (the solves are bound by reading L), in column blocks of about
+  /// 256 KiB whose products for every column run while the block is in cache; each column equals
+  /// its solve_in_place(Vector&) up to rounding. Same scratch rules as that overload: sized on
+  /// the first call with k columns, not reentrant.
   void solve_in_place(Matrix& rhs) const {
-    Matrix y;
-    Vector tmp, z;
-    solve_columns(rhs, y, tmp, z);
+    solve_columns(rhs, solve_ym_, solve_tmp_, solve_z_);
   }
 
   /// Nonzeros of the factor L (diagonal included), excluding the explicit zeros of amalgamation.
@@ -585,7 +585,9 @@ class BasicSupernodal {
       const std::ptrdiff_t per_task = static_cast<std::ptrdiff_t>(nt) * k;
       if (tmp.size() < static_cast<Index>(threads) * max_rows_ * k)
         tmp.resize(static_cast<Index>(threads) * max_rows_ * k);
-      z.setZero(static_cast<Index>(tasks) * static_cast<Index>(nt) * k);
+      const Index z_size = static_cast<Index>(tasks) * static_cast<Index>(nt) * k;
+      if (z.size() < z_size) z.resize(z_size);  // shared by the 1- and k-column solves
+      z.head(z_size).setZero();
       const Index count = static_cast<Index>(tasks);
 #ifdef _OPENMP
 #pragma omp parallel for schedule(dynamic, 1)
@@ -618,6 +620,7 @@ class BasicSupernodal {
   // updates below the supernode go to y, or for top columns (top_index_) to z (nt x k).
   template <class Y>
   void forward_node(Index s, Y& y, double* tmp, double* z) const {
+    if (y.cols() > 1) return forward_node_blocked(s, y, tmp, z);
     using CMap = Eigen::Map<const Matrix, 0, Eigen::OuterStride<>>;
     using Panel = Eigen::Matrix<double, Eigen::Dynamic, Y::ColsAtCompileTime>;
     const Index first = sn_start_[s], w = sn_start_[s + 1] - first;
@@ -648,6 +651,7 @@ class BasicSupernodal {
   }
   template <class Y>
   void backward_node(Index s, Y& y, double* tmp) const {
+    if (y.cols() > 1) return backward_node_blocked(s, y, tmp);
     using CMap = Eigen::Map<const Matrix, 0, Eigen::OuterStride<>>;
     using Panel = Eigen::Matrix<double, Eigen::Dynamic, Y::ColsAtCompileTime>;
     const Index first = sn_start_[s], w = sn_start_[s + 1] - first;
@@ -662,6 +666,80 @@ class BasicSupernodal {
       ys.noalias() -= f.bottomRows(m).transpose() * t;
     }
     f.topRows(w).transpose().template triangularView<Eigen::Upper>().solveInPlace(ys);
+  }
+
+  // Columns of supernode s taken together by the multi-column solve: about 256 KiB of the factor
+  // (r rows of it), at least 8. Each column's products then read that block from cache, so L
+  // comes from memory once for all of them. (For one column the unblocked form is faster: one
+  // GEMV over the whole panel, 0.083 against 0.111 s at 20k elements.)
+  static Index solve_block_width(Index r, Index w) {
+    constexpr Index kBlockDoubles = 32768;
+    return std::min(w, std::max<Index>(8, kBlockDoubles / std::max<Index>(r, 1)));
+  }
+
+  // forward_node for k > 1 columns, column block by column block (solve_block_width).
+  template <class Y>
+  void forward_node_blocked(Index s, Y& y, double* tmp, double* z) const {
+    using CMap = Eigen::Map<const Matrix, 0, Eigen::OuterStride<>>;
+    using Panel = Eigen::Matrix<double, Eigen::Dynamic, Y::ColsAtCompileTime>;
+    const Index first = sn_start_[s], w = sn_start_[s + 1] - first;
+    const Index r = rows_ptr_[s + 1] - rows_ptr_[s], m = r - w;
+    const Index k = static_cast<Index>(y.cols());
+    CMap f(lx_.get() + lx_ptr_[s], r, w, Eigen::OuterStride<>(r));
+    Eigen::Map<Panel> t(tmp, m, k);
+    t.setZero();
+    const Index bw = solve_block_width(r, w);
+    for (Index j0 = 0; j0 < w; j0 += bw) {
+      const Index b = std::min(bw, w - j0), rest = w - j0 - b;
+      for (Index c = 0; c < k; ++c) {
+        auto ys = y.col(c).segment(first, w);
+        auto yb = ys.segment(j0, b);
+        f.block(j0, j0, b, b).template triangularView<Eigen::Lower>().solveInPlace(yb);
+        if (rest > 0) ys.tail(rest).noalias() -= f.block(j0 + b, j0, rest, b) * yb;
+        if (m > 0) t.col(c).noalias() += f.block(w, j0, m, b) * yb;
+      }
+    }
+    if (m == 0) return;
+    const Index* rows = rows_.data() + rows_ptr_[s] + w;
+    const std::ptrdiff_t nt = static_cast<std::ptrdiff_t>(top_cols_.size());
+    for (Index c = 0; c < k; ++c) {
+      if (z == nullptr) {
+        for (Index i = 0; i < m; ++i) y(rows[i], c) -= t(i, c);
+      } else {
+        double* zc = z + c * nt;
+        for (Index i = 0; i < m; ++i) {
+          const Index q = top_index_[rows[i]];
+          if (q >= 0)
+            zc[q] += t(i, c);
+          else
+            y(rows[i], c) -= t(i, c);
+        }
+      }
+    }
+  }
+  // backward_node for k > 1 columns, in the column blocks of forward_node_blocked, last first.
+  template <class Y>
+  void backward_node_blocked(Index s, Y& y, double* tmp) const {
+    using CMap = Eigen::Map<const Matrix, 0, Eigen::OuterStride<>>;
+    using Panel = Eigen::Matrix<double, Eigen::Dynamic, Y::ColsAtCompileTime>;
+    const Index first = sn_start_[s], w = sn_start_[s + 1] - first;
+    const Index r = rows_ptr_[s + 1] - rows_ptr_[s], m = r - w;
+    const Index k = static_cast<Index>(y.cols());
+    CMap f(lx_.get() + lx_ptr_[s], r, w, Eigen::OuterStride<>(r));
+    Eigen::Map<Panel> t(tmp, m, k);
+    const Index* rows = rows_.data() + rows_ptr_[s] + w;
+    for (Index i = 0; i < m; ++i) t.row(i) = y.row(rows[i]);
+    const Index bw = solve_block_width(r, w);
+    for (Index j0 = (w - 1) / bw * bw; j0 >= 0; j0 -= bw) {
+      const Index b = std::min(bw, w - j0), rest = w - j0 - b;
+      for (Index c = 0; c < k; ++c) {
+        auto ys = y.col(c).segment(first, w);
+        auto yb = ys.segment(j0, b);
+        if (m > 0) yb.noalias() -= f.block(w, j0, m, b).transpose() * t.col(c);
+        if (rest > 0) yb.noalias() -= f.block(j0 + b, j0, rest, b).transpose() * ys.tail(rest);
+        f.block(j0, j0, b, b).transpose().template triangularView<Eigen::Upper>().solveInPlace(yb);
+      }
+    }
   }
 
   // Peak of the update-matrix stack when supernodes [first, last] (a union of whole subtrees) are
@@ -1030,6 +1108,7 @@ class BasicSupernodal {
   // solve_in_place(Vector&)'s work storage (permuted right-hand side, node scratch, top-column
   // buffers of the parallel solve).
   mutable Vector solve_y_, solve_tmp_, solve_z_;
+  mutable Matrix solve_ym_;  // the permuted right-hand sides of solve_in_place(Matrix&)
 };
 
 /// The supernodal backend with the default ordering (nested dissection, AMD on small parts).
