@@ -1255,13 +1255,13 @@ class BasicSupernodal {
     solve_columns(rhs, solve_y_, solve_tmp_, solve_z_);
   }
 
-  /// Solves L L' X = B in place for the columns of `rhs` (n x k): one pass over the factor for
-  /// all k columns (the solves are bound by reading L), each column as solve_in_place would.
-  /// Allocates its n x k work matrix per call.
+  /// Solves L L' X = B in place for the columns of `rhs` (n x k): the factor is read from memory
+  /// once for all k columns (the solves are bound by reading L), in column blocks of about
+  /// 256 KiB whose products for every column run while the block is in cache; each column equals
+  /// its solve_in_place(Vector&) up to rounding. Same scratch rules as that overload: sized on
+  /// the first call with k columns, not reentrant.
   void solve_in_place(Matrix& rhs) const {
-    Matrix y;
-    Vector tmp, z;
-    solve_columns(rhs, y, tmp, z);
+    solve_columns(rhs, solve_ym_, solve_tmp_, solve_z_);
   }
 
   /// Nonzeros of the factor L (diagonal included), excluding the explicit zeros of amalgamation.
@@ -1499,7 +1499,9 @@ class BasicSupernodal {
       const std::ptrdiff_t per_task = static_cast<std::ptrdiff_t>(nt) * k;
       if (tmp.size() < static_cast<Index>(threads) * max_rows_ * k)
         tmp.resize(static_cast<Index>(threads) * max_rows_ * k);
-      z.setZero(static_cast<Index>(tasks) * static_cast<Index>(nt) * k);
+      const Index z_size = static_cast<Index>(tasks) * static_cast<Index>(nt) * k;
+      if (z.size() < z_size) z.resize(z_size);  // shared by the 1- and k-column solves
+      z.head(z_size).setZero();
       const Index count = static_cast<Index>(tasks);
 #ifdef _OPENMP
 #pragma omp parallel for schedule(dynamic, 1)
@@ -1532,6 +1534,7 @@ class BasicSupernodal {
   // updates below the supernode go to y, or for top columns (top_index_) to z (nt x k).
   template <class Y>
   void forward_node(Index s, Y& y, double* tmp, double* z) const {
+    if (y.cols() > 1) return forward_node_blocked(s, y, tmp, z);
     using CMap = Eigen::Map<const Matrix, 0, Eigen::OuterStride<>>;
     using Panel = Eigen::Matrix<double, Eigen::Dynamic, Y::ColsAtCompileTime>;
     const Index first = sn_start_[s], w = sn_start_[s + 1] - first;
@@ -1562,6 +1565,7 @@ class BasicSupernodal {
   }
   template <class Y>
   void backward_node(Index s, Y& y, double* tmp) const {
+    if (y.cols() > 1) return backward_node_blocked(s, y, tmp);
     using CMap = Eigen::Map<const Matrix, 0, Eigen::OuterStride<>>;
     using Panel = Eigen::Matrix<double, Eigen::Dynamic, Y::ColsAtCompileTime>;
     const Index first = sn_start_[s], w = sn_start_[s + 1] - first;
@@ -1576,6 +1580,80 @@ class BasicSupernodal {
       ys.noalias() -= f.bottomRows(m).transpose() * t;
     }
     f.topRows(w).transpose().template triangularView<Eigen::Upper>().solveInPlace(ys);
+  }
+
+  // Columns of supernode s taken together by the multi-column solve: about 256 KiB of the factor
+  // (r rows of it), at least 8. Each column's products then read that block from cache, so L
+  // comes from memory once for all of them. (For one column the unblocked form is faster: one
+  // GEMV over the whole panel, 0.083 against 0.111 s at 20k elements.)
+  static Index solve_block_width(Index r, Index w) {
+    constexpr Index kBlockDoubles = 32768;
+    return std::min(w, std::max<Index>(8, kBlockDoubles / std::max<Index>(r, 1)));
+  }
+
+  // forward_node for k > 1 columns, column block by column block (solve_block_width).
+  template <class Y>
+  void forward_node_blocked(Index s, Y& y, double* tmp, double* z) const {
+    using CMap = Eigen::Map<const Matrix, 0, Eigen::OuterStride<>>;
+    using Panel = Eigen::Matrix<double, Eigen::Dynamic, Y::ColsAtCompileTime>;
+    const Index first = sn_start_[s], w = sn_start_[s + 1] - first;
+    const Index r = rows_ptr_[s + 1] - rows_ptr_[s], m = r - w;
+    const Index k = static_cast<Index>(y.cols());
+    CMap f(lx_.get() + lx_ptr_[s], r, w, Eigen::OuterStride<>(r));
+    Eigen::Map<Panel> t(tmp, m, k);
+    t.setZero();
+    const Index bw = solve_block_width(r, w);
+    for (Index j0 = 0; j0 < w; j0 += bw) {
+      const Index b = std::min(bw, w - j0), rest = w - j0 - b;
+      for (Index c = 0; c < k; ++c) {
+        auto ys = y.col(c).segment(first, w);
+        auto yb = ys.segment(j0, b);
+        f.block(j0, j0, b, b).template triangularView<Eigen::Lower>().solveInPlace(yb);
+        if (rest > 0) ys.tail(rest).noalias() -= f.block(j0 + b, j0, rest, b) * yb;
+        if (m > 0) t.col(c).noalias() += f.block(w, j0, m, b) * yb;
+      }
+    }
+    if (m == 0) return;
+    const Index* rows = rows_.data() + rows_ptr_[s] + w;
+    const std::ptrdiff_t nt = static_cast<std::ptrdiff_t>(top_cols_.size());
+    for (Index c = 0; c < k; ++c) {
+      if (z == nullptr) {
+        for (Index i = 0; i < m; ++i) y(rows[i], c) -= t(i, c);
+      } else {
+        double* zc = z + c * nt;
+        for (Index i = 0; i < m; ++i) {
+          const Index q = top_index_[rows[i]];
+          if (q >= 0)
+            zc[q] += t(i, c);
+          else
+            y(rows[i], c) -= t(i, c);
+        }
+      }
+    }
+  }
+  // backward_node for k > 1 columns, in the column blocks of forward_node_blocked, last first.
+  template <class Y>
+  void backward_node_blocked(Index s, Y& y, double* tmp) const {
+    using CMap = Eigen::Map<const Matrix, 0, Eigen::OuterStride<>>;
+    using Panel = Eigen::Matrix<double, Eigen::Dynamic, Y::ColsAtCompileTime>;
+    const Index first = sn_start_[s], w = sn_start_[s + 1] - first;
+    const Index r = rows_ptr_[s + 1] - rows_ptr_[s], m = r - w;
+    const Index k = static_cast<Index>(y.cols());
+    CMap f(lx_.get() + lx_ptr_[s], r, w, Eigen::OuterStride<>(r));
+    Eigen::Map<Panel> t(tmp, m, k);
+    const Index* rows = rows_.data() + rows_ptr_[s] + w;
+    for (Index i = 0; i < m; ++i) t.row(i) = y.row(rows[i]);
+    const Index bw = solve_block_width(r, w);
+    for (Index j0 = (w - 1) / bw * bw; j0 >= 0; j0 -= bw) {
+      const Index b = std::min(bw, w - j0), rest = w - j0 - b;
+      for (Index c = 0; c < k; ++c) {
+        auto ys = y.col(c).segment(first, w);
+        auto yb = ys.segment(j0, b);
+        if (m > 0) yb.noalias() -= f.block(w, j0, m, b).transpose() * t.col(c);
+        if (rest > 0) yb.noalias() -= f.block(j0 + b, j0, rest, b).transpose() * ys.tail(rest);
+        f.block(j0, j0, b, b).transpose().template triangularView<Eigen::Upper>().solveInPlace(yb);
+      }
+    }
   }
 
   // Peak of the update-matrix stack when supernodes [first, last] (a union of whole subtrees) are
@@ -1944,6 +2022,7 @@ class BasicSupernodal {
   // solve_in_place(Vector&)'s work storage (permuted right-hand side, node scratch, top-column
   // buffers of the parallel solve).
   mutable Vector solve_y_, solve_tmp_, solve_z_;
+  mutable Matrix solve_ym_;  // the permuted right-hand sides of solve_in_place(Matrix&)
 };
 
 /// The supernodal backend with the default ordering (nested dissection, AMD on small parts).
@@ -4645,9 +4724,11 @@ class CondensedKkt {
     solve_columns(1, rxs, rzs, xs, zs);
   }
 
-  /// Two independent right-hand sides with the same factors, in one pass over the blocks: the
-  /// blocks' matrices (tens of MB at 1k elements, more than the caches) are read once for both
-  /// columns, each column with exactly the arithmetic of solve() (same results bit for bit).
+  /// Two independent right-hand sides with the same factors, in one pass over the blocks and,
+  /// with a backend that has a multi-column solve (Supernodal), one pass over its factor: the
+  /// blocks' matrices (tens of MB at 1k elements, more than the caches) and L are read from
+  /// memory once for both columns. Each column gets the operations of solve(); the blocks' part
+  /// is bit for bit the same, the backend's equal up to rounding.
   void solve(const Vector& rx0, const Vector& rz0, Vector& x0, Vector& z0, const Vector& rx1,
              const Vector& rz1, Vector& x1, Vector& z1) {
     const Vector* rxs[2] = {&rx0, &rx1};
@@ -4736,9 +4817,10 @@ class CondensedKkt {
         }
       }
     }
+    const bool paired = cols == 2 && backend_pair_solve();
     for (int col = 0; col < cols; ++col) {
       Vector& y = y_[col];
-      backend_solve(y);
+      if (!paired) backend_solve(y);
       if (nglob_ > 0) {
         // S y - F g = y0-rhs and F' y + delta g = rx_g:  T g = rx_g - F' y0,  y = y0 + W g.
         Vector& g = border_g_;  // a member: no allocation per solve
@@ -5191,6 +5273,39 @@ class CondensedKkt {
     backend_.solve_in_place(rhs);
   }
 
+  template <class B, class = void>
+  struct has_multi_column_solve : std::false_type {};
+  template <class B>
+  struct has_multi_column_solve<
+      B, std::void_t<decltype(std::declval<const B&>().solve_in_place(std::declval<Matrix&>()))>>
+      : std::true_type {};
+
+  // S [y0 y1] = [rhs0 rhs1] in one pass over the factor (Supernodal::solve_in_place(Matrix&):
+  // L is read from memory once for both columns). Returns false, having done nothing, when the
+  // backend has no multi-column solve or the serial/parallel trial of backend_solve is still
+  // running (its timings are per single solve).
+  bool backend_pair_solve() {
+    if constexpr (has_multi_column_solve<Backend>::value) {
+      if constexpr (has_parallel_solve<Backend>::value) {
+        int threads = 1;
+#ifdef _OPENMP
+        threads = omp_get_max_threads();
+#endif
+        if (parallel_solve_ < 0 && threads > 1) return false;
+      }
+      const Index n = y_[0].size();
+      pair_y_.resize(n, 2);
+      pair_y_.col(0) = y_[0];
+      pair_y_.col(1) = y_[1];
+      backend_.solve_in_place(pair_y_);
+      y_[0] = pair_y_.col(0);
+      y_[1] = pair_y_.col(1);
+      return true;
+    } else {
+      return false;
+    }
+  }
+
   Index slot(Index row, Index col) const {
     const Index* begin = S_.innerIndexPtr() + S_.outerIndexPtr()[col];
     const Index* end = S_.innerIndexPtr() + S_.outerIndexPtr()[col + 1];
@@ -5211,6 +5326,7 @@ class CondensedKkt {
   std::vector<Index> diag_slot_;
   Backend backend_;
   Vector y_[2], rzw_[2];  // per right-hand side column of solve_columns
+  Matrix pair_y_;         // both columns of y_ for backend_pair_solve
   Vector border_g_;       // the global variables' part of a solve (nglob_ > 0)
   double assemble_s_ = 0, factor_s_ = 0, solve_s_ = 0;
   double setup_phase_s_[4] = {0, 0, 0, 0};
@@ -5737,7 +5853,7 @@ class InteriorPointSolver {
       iteration_residual_ = 0;
       // The predictor's right-hand side does not depend on x2: its first solve with the factor
       // and the constant system's are one two-column solve (raw_solve_pair), each column with
-      // the arithmetic of a single solve.
+      // the operations of a single solve.
       cones_.circ(lam, lam, lam2);
       direction_rhs(1.0, lam2, rx, rz, tmp, tmp2);
       raw_solve_pair(mq_, bs_, x2, z2, dir_bx_, dir_bz_, dir_x1_, dir_z1_);
