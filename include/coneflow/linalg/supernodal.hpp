@@ -616,59 +616,7 @@ class BasicSupernodal {
     for (Index i = 0; i < n_; ++i) rhs.row(perm_[i]) = y.row(i);
   }
 
-  // Forward substitution through supernode s for the k columns of y (a Vector or n x k Matrix);
-  // updates below the supernode go to y, or for top columns (top_index_) to z (nt x k).
-  template <class Y>
-  void forward_node(Index s, Y& y, double* tmp, double* z) const {
-    if (y.cols() > 1) return forward_node_blocked(s, y, tmp, z);
-    using CMap = Eigen::Map<const Matrix, 0, Eigen::OuterStride<>>;
-    using Panel = Eigen::Matrix<double, Eigen::Dynamic, Y::ColsAtCompileTime>;
-    const Index first = sn_start_[s], w = sn_start_[s + 1] - first;
-    const Index r = rows_ptr_[s + 1] - rows_ptr_[s], m = r - w;
-    const Index k = static_cast<Index>(y.cols());
-    CMap f(lx_.get() + lx_ptr_[s], r, w, Eigen::OuterStride<>(r));
-    auto ys = y.middleRows(first, w);
-    f.topRows(w).template triangularView<Eigen::Lower>().solveInPlace(ys);
-    if (m == 0) return;
-    Eigen::Map<Panel> t(tmp, m, k);
-    t.noalias() = f.bottomRows(m) * ys;
-    const Index* rows = rows_.data() + rows_ptr_[s] + w;
-    const std::ptrdiff_t nt = static_cast<std::ptrdiff_t>(top_cols_.size());
-    for (Index c = 0; c < k; ++c) {
-      if (z == nullptr) {
-        for (Index i = 0; i < m; ++i) y(rows[i], c) -= t(i, c);
-      } else {
-        double* zc = z + c * nt;
-        for (Index i = 0; i < m; ++i) {
-          const Index q = top_index_[rows[i]];
-          if (q >= 0)
-            zc[q] += t(i, c);
-          else
-            y(rows[i], c) -= t(i, c);
-        }
-      }
-    }
-  }
-  template <class Y>
-  void backward_node(Index s, Y& y, double* tmp) const {
-    if (y.cols() > 1) return backward_node_blocked(s, y, tmp);
-    using CMap = Eigen::Map<const Matrix, 0, Eigen::OuterStride<>>;
-    using Panel = Eigen::Matrix<double, Eigen::Dynamic, Y::ColsAtCompileTime>;
-    const Index first = sn_start_[s], w = sn_start_[s + 1] - first;
-    const Index r = rows_ptr_[s + 1] - rows_ptr_[s], m = r - w;
-    const Index k = static_cast<Index>(y.cols());
-    CMap f(lx_.get() + lx_ptr_[s], r, w, Eigen::OuterStride<>(r));
-    auto ys = y.middleRows(first, w);
-    if (m > 0) {
-      Eigen::Map<Panel> t(tmp, m, k);
-      const Index* rows = rows_.data() + rows_ptr_[s] + w;
-      for (Index i = 0; i < m; ++i) t.row(i) = y.row(rows[i]);
-      ys.noalias() -= f.bottomRows(m).transpose() * t;
-    }
-    f.topRows(w).transpose().template triangularView<Eigen::Upper>().solveInPlace(ys);
-  }
-
-  // Columns of supernode s taken together by the multi-column solve: about 256 KiB of the factor
+  // Columns of supernode s taken together by a multi-column solve: about 256 KiB of the factor
   // (r rows of it), at least 8. Each column's products then read that block from cache, so L
   // comes from memory once for all of them. (For one column the unblocked form is faster: one
   // GEMV over the whole panel, 0.083 against 0.111 s at 20k elements.)
@@ -677,9 +625,12 @@ class BasicSupernodal {
     return std::min(w, std::max<Index>(8, kBlockDoubles / std::max<Index>(r, 1)));
   }
 
-  // forward_node for k > 1 columns, column block by column block (solve_block_width).
+  // Forward substitution through supernode s for the k columns of y (a Vector or n x k Matrix):
+  // y_s <- L_ss^-1 y_s and t = L_bs y_s, in one pass over the panel for one column, by column
+  // blocks (solve_block_width) for several; the rows below get -t in y or, for top columns
+  // (top_index_), +t in z (nt x k).
   template <class Y>
-  void forward_node_blocked(Index s, Y& y, double* tmp, double* z) const {
+  void forward_node(Index s, Y& y, double* tmp, double* z) const {
     using CMap = Eigen::Map<const Matrix, 0, Eigen::OuterStride<>>;
     using Panel = Eigen::Matrix<double, Eigen::Dynamic, Y::ColsAtCompileTime>;
     const Index first = sn_start_[s], w = sn_start_[s + 1] - first;
@@ -687,16 +638,22 @@ class BasicSupernodal {
     const Index k = static_cast<Index>(y.cols());
     CMap f(lx_.get() + lx_ptr_[s], r, w, Eigen::OuterStride<>(r));
     Eigen::Map<Panel> t(tmp, m, k);
-    t.setZero();
-    const Index bw = solve_block_width(r, w);
-    for (Index j0 = 0; j0 < w; j0 += bw) {
-      const Index b = std::min(bw, w - j0), rest = w - j0 - b;
-      for (Index c = 0; c < k; ++c) {
-        auto ys = y.col(c).segment(first, w);
-        auto yb = ys.segment(j0, b);
-        f.block(j0, j0, b, b).template triangularView<Eigen::Lower>().solveInPlace(yb);
-        if (rest > 0) ys.tail(rest).noalias() -= f.block(j0 + b, j0, rest, b) * yb;
-        if (m > 0) t.col(c).noalias() += f.block(w, j0, m, b) * yb;
+    if (k == 1) {
+      auto ys = y.middleRows(first, w);
+      f.topRows(w).template triangularView<Eigen::Lower>().solveInPlace(ys);
+      if (m > 0) t.noalias() = f.bottomRows(m) * ys;
+    } else {
+      t.setZero();
+      const Index bw = solve_block_width(r, w);
+      for (Index j0 = 0; j0 < w; j0 += bw) {
+        const Index b = std::min(bw, w - j0), rest = w - j0 - b;
+        for (Index c = 0; c < k; ++c) {
+          auto ys = y.col(c).segment(first, w);
+          auto yb = ys.segment(j0, b);
+          f.block(j0, j0, b, b).template triangularView<Eigen::Lower>().solveInPlace(yb);
+          if (rest > 0) ys.tail(rest).noalias() -= f.block(j0 + b, j0, rest, b) * yb;
+          if (m > 0) t.col(c).noalias() += f.block(w, j0, m, b) * yb;
+        }
       }
     }
     if (m == 0) return;
@@ -717,9 +674,10 @@ class BasicSupernodal {
       }
     }
   }
-  // backward_node for k > 1 columns, in the column blocks of forward_node_blocked, last first.
+  // Backward substitution through supernode s: y_s <- L_ss^-T (y_s - L_bs' y_b), with the
+  // column blocks of forward_node (last block first) for several columns.
   template <class Y>
-  void backward_node_blocked(Index s, Y& y, double* tmp) const {
+  void backward_node(Index s, Y& y, double* tmp) const {
     using CMap = Eigen::Map<const Matrix, 0, Eigen::OuterStride<>>;
     using Panel = Eigen::Matrix<double, Eigen::Dynamic, Y::ColsAtCompileTime>;
     const Index first = sn_start_[s], w = sn_start_[s + 1] - first;
@@ -729,6 +687,12 @@ class BasicSupernodal {
     Eigen::Map<Panel> t(tmp, m, k);
     const Index* rows = rows_.data() + rows_ptr_[s] + w;
     for (Index i = 0; i < m; ++i) t.row(i) = y.row(rows[i]);
+    if (k == 1) {
+      auto ys = y.middleRows(first, w);
+      if (m > 0) ys.noalias() -= f.bottomRows(m).transpose() * t;
+      f.topRows(w).transpose().template triangularView<Eigen::Upper>().solveInPlace(ys);
+      return;
+    }
     const Index bw = solve_block_width(r, w);
     for (Index j0 = (w - 1) / bw * bw; j0 >= 0; j0 -= bw) {
       const Index b = std::min(bw, w - j0), rest = w - j0 - b;
