@@ -37,6 +37,7 @@
 #endif
 
 #include "coneflow/core/timer.hpp"
+#include "coneflow/linalg/backend_traits.hpp"
 #include "coneflow/linalg/simplicial.hpp"
 #include "coneflow/linalg/supernodal.hpp"
 #include "coneflow/mesh/box.hpp"
@@ -101,13 +102,6 @@ std::string loadavg() {
   return a + " " + b + " " + c;
 }
 
-template <class B, class = void>
-struct has_multi_column_solve : std::false_type {};
-template <class B>
-struct has_multi_column_solve<
-    B, std::void_t<decltype(std::declval<const B&>().solve_in_place(std::declval<coneflow::Matrix&>()))>>
-    : std::true_type {};
-
 template <class Backend>
 Result measure(const char* label, const SparseMatrix& a, Backend& backend) {
   Result r;
@@ -140,7 +134,7 @@ Result measure(const char* label, const SparseMatrix& a, Backend& backend) {
     best_solve = std::min(best_solve, timer.seconds());
   }
   r.solve_s = best_solve;
-  if constexpr (has_multi_column_solve<Backend>::value) {
+  if constexpr (coneflow::detail::has_multi_column_solve<Backend>::value) {
     // The IPM's paired solve (constant system and predictor): both columns in one pass over L,
     // against two single solves (2 solve_s) in the same process.
     coneflow::Matrix pair(a.rows(), 2);

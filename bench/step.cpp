@@ -271,6 +271,7 @@ struct Column {
 double g_refine_tol = -1;
 // --refine-fraction X: Settings::iterative_refinement_progress_fraction (negative = default).
 double g_refine_fraction = -1;
+double g_static_reg = -1;  // --static-reg: Settings::static_regularization_constant
 
 template <class Backend>
 StepResult solve_step(const char* name, const ConicProblem& problem, bool verbose) {
@@ -280,6 +281,7 @@ StepResult solve_step(const char* name, const ConicProblem& problem, bool verbos
   ipm.verbose = verbose;
   if (g_refine_tol > 0) ipm.iterative_refinement_abstol = ipm.iterative_refinement_reltol = g_refine_tol;
   if (g_refine_fraction >= 0) ipm.iterative_refinement_progress_fraction = g_refine_fraction;
+  if (g_static_reg >= 0) ipm.static_regularization_constant = g_static_reg;
   using Counted = CountingBackend<Backend>;
   Counted::calls = Counted::failures = 0;
   InteriorPointSolver<Counted> solver(problem, ipm);
@@ -566,7 +568,7 @@ int main(int argc, char** argv) {
     std::fprintf(stderr,
                  "usage: %s [--sizes N,N,...] [--max-elements N] [--backend NAME[,NAME]] "
                  "[--material dp|mc|elastic] [--initial k0|zero] [--skip-cvxopt] "
-                 "[--cvxopt-sizes N,N] [--cvxopt-timeout S] [--skip-step] [--skip-factor] [--refine-tol X] [--refine-fraction X] "
+                 "[--cvxopt-sizes N,N] [--cvxopt-timeout S] [--skip-step] [--skip-factor] [--refine-tol X] [--refine-fraction X] [--static-reg X] "
                  "[--step-max-elements N] "
                  "[--simplicial-max-dofs N] [--json] [--verbose]\n",
                  argv[0]);
@@ -580,6 +582,7 @@ int main(int argc, char** argv) {
     else if (!std::strcmp(argv[i], "--skip-step")) opt.skip_step = true;
     else if (!std::strcmp(argv[i], "--skip-factor")) opt.skip_factor = true;
     else if (!std::strcmp(argv[i], "--refine-tol") && has) g_refine_tol = std::atof(argv[++i]);
+    else if (!std::strcmp(argv[i], "--static-reg") && has) g_static_reg = std::atof(argv[++i]);
     else if (!std::strcmp(argv[i], "--refine-fraction") && has)
       g_refine_fraction = std::atof(argv[++i]);
     else if (!std::strcmp(argv[i], "--sizes") && has) opt.sizes = parse_list(argv[++i]);

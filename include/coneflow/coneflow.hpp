@@ -14,6 +14,7 @@
 
 // linalg
 #include "coneflow/linalg/amd_ordering.hpp"
+#include "coneflow/linalg/backend_traits.hpp"
 #include "coneflow/linalg/blas_kernels.hpp"
 #include "coneflow/linalg/default_backend.hpp"
 #include "coneflow/linalg/nested_dissection.hpp"

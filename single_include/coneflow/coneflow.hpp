@@ -1,7 +1,7 @@
 // coneflow 0.1.0: single-header distribution.
 //
 // GENERATED FILE, DO NOT EDIT. Made by tools/amalgamate.py from include/coneflow/
-// coneflow.hpp and the 67 headers it reaches; edit those and rerun the script.
+// coneflow.hpp and the 68 headers it reaches; edit those and rerun the script.
 // Needs Eigen 3.4 (and CGAL 5.5 for the mesh/pfem parts) on the include path.
 // The opt-in backends (coneflow/backends/*.hpp) are not part of it.
 #pragma once
@@ -138,6 +138,38 @@ struct AmdOrdering {
 
 }  // namespace coneflow
 // ---- end coneflow/linalg/amd_ordering.hpp ----
+// ---- begin coneflow/linalg/backend_traits.hpp ----
+/// @file
+/// Optional capabilities of a LinearBackend (docs/concepts/linear_backend.md), detected at
+/// compile time so that callers use them where a backend has them and fall back where not.
+
+#include <type_traits>
+#include <utility>
+
+
+namespace coneflow {
+namespace detail {
+
+/// Whether B has set_parallel_solve(bool): a triangular solve that can run on the OpenMP threads
+/// (backend::Supernodal).
+template <class B, class = void>
+struct has_parallel_solve : std::false_type {};
+template <class B>
+struct has_parallel_solve<B, std::void_t<decltype(std::declval<B&>().set_parallel_solve(true))>>
+    : std::true_type {};
+
+/// Whether B has solve_in_place(Matrix&): several right-hand sides in one pass over the factor
+/// (backend::Supernodal).
+template <class B, class = void>
+struct has_multi_column_solve : std::false_type {};
+template <class B>
+struct has_multi_column_solve<
+    B, std::void_t<decltype(std::declval<const B&>().solve_in_place(std::declval<Matrix&>()))>>
+    : std::true_type {};
+
+}  // namespace detail
+}  // namespace coneflow
+// ---- end coneflow/linalg/backend_traits.hpp ----
 // ---- begin coneflow/linalg/blas_kernels.hpp ----
 /// @file
 /// Dense-kernel policies of backend::BasicSupernodal: Eigen's own kernels (compiled for the
@@ -708,7 +740,6 @@ class PageBuffer {
 
 #include <algorithm>
 #include <cstddef>
-#include <cstdlib>
 #include <cstring>
 #include <vector>
 
@@ -809,6 +840,13 @@ void subtract_tile(const double* tile, double* c, Index ldc, Index mr, Index nr)
     for (Index i = 0; i < mr; ++i) c[i + j * ldc] -= tile[i + j * MR];
 }
 
+// The accumulators of both micro-kernels must live in registers for the whole depth loop. GCC
+// keeps an array of vector accumulators in memory (a store per FMA, measured 12 GFlop/s instead
+// of 28-31 for AVX2 on a Zen 3 core) unless every access to it has a constant index after full
+// unrolling: hence the unroll pragmas on the AVX-512 kernel's column loops (its 24 accumulators,
+// checked in the disassembly: no stack access in the loop) and named accumulators in the AVX2
+// one, for which the pragmas did not suffice.
+
 // AVX-512 micro-kernel: C (24 x 8) -= a-sliver (24 x depth) * b-sliver' (depth x 8); 24 of the
 // 32 zmm registers hold C.
 constexpr int kMr512 = 24, kNr512 = 8;
@@ -816,10 +854,12 @@ __attribute__((target("avx512f"))) inline void kernel_avx512(Index depth, const 
                                                               const double* b, double* c,
                                                               Index ldc, Index mr, Index nr) {
   __m512d c0[kNr512], c1[kNr512], c2[kNr512];
+#pragma GCC unroll 8
   for (int j = 0; j < kNr512; ++j) c0[j] = c1[j] = c2[j] = _mm512_setzero_pd();
   for (Index p = 0; p < depth; ++p, a += kMr512, b += kNr512) {
     const __m512d a0 = _mm512_loadu_pd(a), a1 = _mm512_loadu_pd(a + 8),
                   a2 = _mm512_loadu_pd(a + 16);
+#pragma GCC unroll 8
     for (int j = 0; j < kNr512; ++j) {
       const __m512d bj = _mm512_set1_pd(b[j]);
       c0[j] = _mm512_fmadd_pd(a0, bj, c0[j]);
@@ -828,6 +868,7 @@ __attribute__((target("avx512f"))) inline void kernel_avx512(Index depth, const 
     }
   }
   if (mr == kMr512 && nr == kNr512) {
+#pragma GCC unroll 8
     for (int j = 0; j < kNr512; ++j) {
       double* cj = c + j * ldc;
       _mm512_storeu_pd(cj, _mm512_sub_pd(_mm512_loadu_pd(cj), c0[j]));
@@ -837,6 +878,7 @@ __attribute__((target("avx512f"))) inline void kernel_avx512(Index depth, const 
     return;
   }
   alignas(64) double tile[kMr512 * kNr512];
+#pragma GCC unroll 8
   for (int j = 0; j < kNr512; ++j) {
     _mm512_store_pd(tile + j * kMr512, c0[j]);
     _mm512_store_pd(tile + j * kMr512 + 8, c1[j]);
@@ -846,37 +888,49 @@ __attribute__((target("avx512f"))) inline void kernel_avx512(Index depth, const 
 }
 
 // AVX2 + FMA micro-kernel: C (12 x 4) -= a-sliver (12 x depth) * b-sliver' (depth x 4); 12 of
-// the 16 ymm registers hold C.
+// the 16 ymm registers hold C, accumulator cIJ for rows 4I..4I+3 of column J.
 constexpr int kMr256 = 12, kNr256 = 4;
 __attribute__((target("avx2,fma"))) inline void kernel_avx2(Index depth, const double* a,
                                                              const double* b, double* c,
                                                              Index ldc, Index mr, Index nr) {
-  __m256d c0[kNr256], c1[kNr256], c2[kNr256];
-  for (int j = 0; j < kNr256; ++j) c0[j] = c1[j] = c2[j] = _mm256_setzero_pd();
+  __m256d c00 = _mm256_setzero_pd(), c10 = c00, c20 = c00, c01 = c00, c11 = c00, c21 = c00,
+          c02 = c00, c12 = c00, c22 = c00, c03 = c00, c13 = c00, c23 = c00;
   for (Index p = 0; p < depth; ++p, a += kMr256, b += kNr256) {
     const __m256d a0 = _mm256_loadu_pd(a), a1 = _mm256_loadu_pd(a + 4),
                   a2 = _mm256_loadu_pd(a + 8);
-    for (int j = 0; j < kNr256; ++j) {
-      const __m256d bj = _mm256_broadcast_sd(b + j);
-      c0[j] = _mm256_fmadd_pd(a0, bj, c0[j]);
-      c1[j] = _mm256_fmadd_pd(a1, bj, c1[j]);
-      c2[j] = _mm256_fmadd_pd(a2, bj, c2[j]);
-    }
+    __m256d bj = _mm256_broadcast_sd(b);
+    c00 = _mm256_fmadd_pd(a0, bj, c00);
+    c10 = _mm256_fmadd_pd(a1, bj, c10);
+    c20 = _mm256_fmadd_pd(a2, bj, c20);
+    bj = _mm256_broadcast_sd(b + 1);
+    c01 = _mm256_fmadd_pd(a0, bj, c01);
+    c11 = _mm256_fmadd_pd(a1, bj, c11);
+    c21 = _mm256_fmadd_pd(a2, bj, c21);
+    bj = _mm256_broadcast_sd(b + 2);
+    c02 = _mm256_fmadd_pd(a0, bj, c02);
+    c12 = _mm256_fmadd_pd(a1, bj, c12);
+    c22 = _mm256_fmadd_pd(a2, bj, c22);
+    bj = _mm256_broadcast_sd(b + 3);
+    c03 = _mm256_fmadd_pd(a0, bj, c03);
+    c13 = _mm256_fmadd_pd(a1, bj, c13);
+    c23 = _mm256_fmadd_pd(a2, bj, c23);
   }
+  const __m256d columns[kNr256][3] = {
+      {c00, c10, c20}, {c01, c11, c21}, {c02, c12, c22}, {c03, c13, c23}};
   if (mr == kMr256 && nr == kNr256) {
     for (int j = 0; j < kNr256; ++j) {
       double* cj = c + j * ldc;
-      _mm256_storeu_pd(cj, _mm256_sub_pd(_mm256_loadu_pd(cj), c0[j]));
-      _mm256_storeu_pd(cj + 4, _mm256_sub_pd(_mm256_loadu_pd(cj + 4), c1[j]));
-      _mm256_storeu_pd(cj + 8, _mm256_sub_pd(_mm256_loadu_pd(cj + 8), c2[j]));
+      _mm256_storeu_pd(cj, _mm256_sub_pd(_mm256_loadu_pd(cj), columns[j][0]));
+      _mm256_storeu_pd(cj + 4, _mm256_sub_pd(_mm256_loadu_pd(cj + 4), columns[j][1]));
+      _mm256_storeu_pd(cj + 8, _mm256_sub_pd(_mm256_loadu_pd(cj + 8), columns[j][2]));
     }
     return;
   }
   alignas(32) double tile[kMr256 * kNr256];
   for (int j = 0; j < kNr256; ++j) {
-    _mm256_store_pd(tile + j * kMr256, c0[j]);
-    _mm256_store_pd(tile + j * kMr256 + 4, c1[j]);
-    _mm256_store_pd(tile + j * kMr256 + 8, c2[j]);
+    _mm256_store_pd(tile + j * kMr256, columns[j][0]);
+    _mm256_store_pd(tile + j * kMr256 + 4, columns[j][1]);
+    _mm256_store_pd(tile + j * kMr256 + 8, columns[j][2]);
   }
   subtract_tile<kMr256, kNr256>(tile, c, ldc, mr, nr);
 }
@@ -917,8 +971,7 @@ void gemm_nt_sub_blocked(Index m, Index n, Index k, const double* A, Index lda, 
 /// here: the caller then uses its portable product.
 inline bool gemm_nt_sub(Isa isa, Index m, Index n, Index k, const double* A, Index lda,
                         const double* B, Index ldb, double* C, Index ldc) {
-  if (m <= 0 || n <= 0) return true;
-  if (k <= 0) return true;
+  if (m <= 0 || n <= 0 || k <= 0) return true;  // nothing to subtract
 #ifdef CONEFLOW_DETAIL_SIMD_GEMM
   if (isa == Isa::Avx512 && supported(Isa::Avx512)) {
     gemm_nt_sub_blocked<kMr512, kNr512>(m, n, k, A, lda, B, ldb, C, ldc, kernel_avx512);
@@ -981,7 +1034,14 @@ class BasicSupernodal {
   /// SimdKernels only: the instruction set of the dense products, by default the best this CPU
   /// has (SimdIsa::None on a CPU without AVX2+FMA: Eigen's kernels throughout). A lower one can
   /// be chosen (tests, benchmarks); one the CPU lacks is an Error.
+  /// With EigenKernels or BlasKernels only None is allowed: those kernels have no instruction
+  /// set to choose, and a request they would silently ignore is an Error.
   void set_instruction_set(SimdIsa isa) {
+    if (!use_simd && isa != SimdIsa::None)
+      throw Error(detail::concat("backend::", name, "::set_instruction_set: ",
+                                 detail::simd::to_string(isa),
+                                 " has no effect on this backend's kernels (allowed: none; the "
+                                 "SIMD kernels are backend::Supernodal's)"));
     if (!detail::simd::supported(isa))
       throw Error(detail::concat("backend::Supernodal::set_instruction_set: ",
                                  detail::simd::to_string(isa),
@@ -5204,11 +5264,19 @@ class CondensedKkt {
     return failed == 0;
   }
 
-  template <class B, class = void>
-  struct has_parallel_solve : std::false_type {};
-  template <class B>
-  struct has_parallel_solve<B, std::void_t<decltype(std::declval<B&>().set_parallel_solve(true))>>
-      : std::true_type {};
+  // Whether backend_solve is still timing the serial and parallel triangular solves (a backend
+  // with a parallel solve, more than one thread, mode not fixed by set_triangular_solve).
+  bool trial_running() const {
+    if constexpr (has_parallel_solve<Backend>::value) {
+      int threads = 1;
+#ifdef _OPENMP
+      threads = omp_get_max_threads();
+#endif
+      return parallel_solve_ < 0 && threads > 1;
+    } else {
+      return false;
+    }
+  }
 
   // S y = rhs with the backend. A backend with a parallel triangular solve
   // (Supernodal::set_parallel_solve) is timed inside the solve itself: the first
@@ -5217,11 +5285,7 @@ class CondensedKkt {
   // this S, rather than fixed (docs/performance.md).
   void backend_solve(Vector& rhs) {
     if constexpr (has_parallel_solve<Backend>::value) {
-      int threads = 1;
-#ifdef _OPENMP
-      threads = omp_get_max_threads();
-#endif
-      if (parallel_solve_ < 0 && threads > 1) {
+      if (trial_running()) {
         const bool parallel = trial_solves_ >= kTrialSolves;
         backend_.set_parallel_solve(parallel);
         Timer t;
@@ -5237,26 +5301,13 @@ class CondensedKkt {
     backend_.solve_in_place(rhs);
   }
 
-  template <class B, class = void>
-  struct has_multi_column_solve : std::false_type {};
-  template <class B>
-  struct has_multi_column_solve<
-      B, std::void_t<decltype(std::declval<const B&>().solve_in_place(std::declval<Matrix&>()))>>
-      : std::true_type {};
-
   // S [y0 y1] = [rhs0 rhs1] in one pass over the factor (Supernodal::solve_in_place(Matrix&):
   // L is read from memory once for both columns). Returns false, having done nothing, when the
   // backend has no multi-column solve or the serial/parallel trial of backend_solve is still
   // running (its timings are per single solve).
   bool backend_pair_solve() {
     if constexpr (has_multi_column_solve<Backend>::value) {
-      if constexpr (has_parallel_solve<Backend>::value) {
-        int threads = 1;
-#ifdef _OPENMP
-        threads = omp_get_max_threads();
-#endif
-        if (parallel_solve_ < 0 && threads > 1) return false;
-      }
+      if (trial_running()) return false;
       const Index n = y_[0].size();
       pair_y_.resize(n, 2);
       pair_y_.col(0) = y_[0];

@@ -738,3 +738,28 @@ TEST_CASE("supernodal with the SIMD kernels matches Eigen's kernels") {
   CHECK(coneflow::backend::Supernodal::name == std::string("supernodal"));
   CHECK(coneflow::backend::SupernodalEigen::name == std::string("supernodal-eigen"));
 }
+
+// An instruction set the kernels cannot use is an Error naming the backend, the value and what
+// is allowed, never a silent no-op.
+TEST_CASE("set_instruction_set refuses what the kernels cannot run") {
+  coneflow::backend::SupernodalEigen eigen_kernels;
+  eigen_kernels.set_instruction_set(coneflow::SimdIsa::None);  // the only allowed value
+  try {
+    eigen_kernels.set_instruction_set(coneflow::SimdIsa::Avx2);
+    FAIL("no Error for AVX2 on Eigen's kernels");
+  } catch (const coneflow::Error& e) {
+    const std::string what = e.what();
+    CHECK(what.find("supernodal-eigen") != std::string::npos);
+    CHECK(what.find("avx2") != std::string::npos);
+    CHECK(what.find("allowed: none") != std::string::npos);
+  }
+  CHECK(eigen_kernels.instruction_set() == coneflow::SimdIsa::None);
+  coneflow::backend::Supernodal simd_kernels;
+  const coneflow::SimdIsa best = simd_kernels.instruction_set();
+  if (best != coneflow::SimdIsa::Avx512) {  // a CPU without AVX-512: asking for it is refused
+    CHECK_THROWS_AS(simd_kernels.set_instruction_set(coneflow::SimdIsa::Avx512), coneflow::Error);
+    CHECK(simd_kernels.instruction_set() == best);
+  }
+  simd_kernels.set_instruction_set(coneflow::SimdIsa::None);
+  CHECK(simd_kernels.instruction_set() == coneflow::SimdIsa::None);
+}

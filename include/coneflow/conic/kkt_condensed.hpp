@@ -15,6 +15,7 @@
 #include "coneflow/core/error.hpp"
 #include "coneflow/core/timer.hpp"
 #include "coneflow/core/types.hpp"
+#include "coneflow/linalg/backend_traits.hpp"
 #include "coneflow/linalg/page_buffer.hpp"
 #ifdef _OPENMP
 #include <omp.h>
@@ -969,11 +970,19 @@ class CondensedKkt {
     return failed == 0;
   }
 
-  template <class B, class = void>
-  struct has_parallel_solve : std::false_type {};
-  template <class B>
-  struct has_parallel_solve<B, std::void_t<decltype(std::declval<B&>().set_parallel_solve(true))>>
-      : std::true_type {};
+  // Whether backend_solve is still timing the serial and parallel triangular solves (a backend
+  // with a parallel solve, more than one thread, mode not fixed by set_triangular_solve).
+  bool trial_running() const {
+    if constexpr (has_parallel_solve<Backend>::value) {
+      int threads = 1;
+#ifdef _OPENMP
+      threads = omp_get_max_threads();
+#endif
+      return parallel_solve_ < 0 && threads > 1;
+    } else {
+      return false;
+    }
+  }
 
   // S y = rhs with the backend. A backend with a parallel triangular solve
   // (Supernodal::set_parallel_solve) is timed inside the solve itself: the first
@@ -982,11 +991,7 @@ class CondensedKkt {
   // this S, rather than fixed (docs/performance.md).
   void backend_solve(Vector& rhs) {
     if constexpr (has_parallel_solve<Backend>::value) {
-      int threads = 1;
-#ifdef _OPENMP
-      threads = omp_get_max_threads();
-#endif
-      if (parallel_solve_ < 0 && threads > 1) {
+      if (trial_running()) {
         const bool parallel = trial_solves_ >= kTrialSolves;
         backend_.set_parallel_solve(parallel);
         Timer t;
@@ -1002,26 +1007,13 @@ class CondensedKkt {
     backend_.solve_in_place(rhs);
   }
 
-  template <class B, class = void>
-  struct has_multi_column_solve : std::false_type {};
-  template <class B>
-  struct has_multi_column_solve<
-      B, std::void_t<decltype(std::declval<const B&>().solve_in_place(std::declval<Matrix&>()))>>
-      : std::true_type {};
-
   // S [y0 y1] = [rhs0 rhs1] in one pass over the factor (Supernodal::solve_in_place(Matrix&):
   // L is read from memory once for both columns). Returns false, having done nothing, when the
   // backend has no multi-column solve or the serial/parallel trial of backend_solve is still
   // running (its timings are per single solve).
   bool backend_pair_solve() {
     if constexpr (has_multi_column_solve<Backend>::value) {
-      if constexpr (has_parallel_solve<Backend>::value) {
-        int threads = 1;
-#ifdef _OPENMP
-        threads = omp_get_max_threads();
-#endif
-        if (parallel_solve_ < 0 && threads > 1) return false;
-      }
+      if (trial_running()) return false;
       const Index n = y_[0].size();
       pair_y_.resize(n, 2);
       pair_y_.col(0) = y_[0];

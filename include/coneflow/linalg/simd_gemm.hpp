@@ -12,7 +12,6 @@
 
 #include <algorithm>
 #include <cstddef>
-#include <cstdlib>
 #include <cstring>
 #include <vector>
 
@@ -114,6 +113,13 @@ void subtract_tile(const double* tile, double* c, Index ldc, Index mr, Index nr)
     for (Index i = 0; i < mr; ++i) c[i + j * ldc] -= tile[i + j * MR];
 }
 
+// The accumulators of both micro-kernels must live in registers for the whole depth loop. GCC
+// keeps an array of vector accumulators in memory (a store per FMA, measured 12 GFlop/s instead
+// of 28-31 for AVX2 on a Zen 3 core) unless every access to it has a constant index after full
+// unrolling: hence the unroll pragmas on the AVX-512 kernel's column loops (its 24 accumulators,
+// checked in the disassembly: no stack access in the loop) and named accumulators in the AVX2
+// one, for which the pragmas did not suffice.
+
 // AVX-512 micro-kernel: C (24 x 8) -= a-sliver (24 x depth) * b-sliver' (depth x 8); 24 of the
 // 32 zmm registers hold C.
 constexpr int kMr512 = 24, kNr512 = 8;
@@ -121,10 +127,12 @@ __attribute__((target("avx512f"))) inline void kernel_avx512(Index depth, const 
                                                               const double* b, double* c,
                                                               Index ldc, Index mr, Index nr) {
   __m512d c0[kNr512], c1[kNr512], c2[kNr512];
+#pragma GCC unroll 8
   for (int j = 0; j < kNr512; ++j) c0[j] = c1[j] = c2[j] = _mm512_setzero_pd();
   for (Index p = 0; p < depth; ++p, a += kMr512, b += kNr512) {
     const __m512d a0 = _mm512_loadu_pd(a), a1 = _mm512_loadu_pd(a + 8),
                   a2 = _mm512_loadu_pd(a + 16);
+#pragma GCC unroll 8
     for (int j = 0; j < kNr512; ++j) {
       const __m512d bj = _mm512_set1_pd(b[j]);
       c0[j] = _mm512_fmadd_pd(a0, bj, c0[j]);
@@ -133,6 +141,7 @@ __attribute__((target("avx512f"))) inline void kernel_avx512(Index depth, const 
     }
   }
   if (mr == kMr512 && nr == kNr512) {
+#pragma GCC unroll 8
     for (int j = 0; j < kNr512; ++j) {
       double* cj = c + j * ldc;
       _mm512_storeu_pd(cj, _mm512_sub_pd(_mm512_loadu_pd(cj), c0[j]));
@@ -142,6 +151,7 @@ __attribute__((target("avx512f"))) inline void kernel_avx512(Index depth, const 
     return;
   }
   alignas(64) double tile[kMr512 * kNr512];
+#pragma GCC unroll 8
   for (int j = 0; j < kNr512; ++j) {
     _mm512_store_pd(tile + j * kMr512, c0[j]);
     _mm512_store_pd(tile + j * kMr512 + 8, c1[j]);
@@ -151,37 +161,49 @@ __attribute__((target("avx512f"))) inline void kernel_avx512(Index depth, const 
 }
 
 // AVX2 + FMA micro-kernel: C (12 x 4) -= a-sliver (12 x depth) * b-sliver' (depth x 4); 12 of
-// the 16 ymm registers hold C.
+// the 16 ymm registers hold C, accumulator cIJ for rows 4I..4I+3 of column J.
 constexpr int kMr256 = 12, kNr256 = 4;
 __attribute__((target("avx2,fma"))) inline void kernel_avx2(Index depth, const double* a,
                                                              const double* b, double* c,
                                                              Index ldc, Index mr, Index nr) {
-  __m256d c0[kNr256], c1[kNr256], c2[kNr256];
-  for (int j = 0; j < kNr256; ++j) c0[j] = c1[j] = c2[j] = _mm256_setzero_pd();
+  __m256d c00 = _mm256_setzero_pd(), c10 = c00, c20 = c00, c01 = c00, c11 = c00, c21 = c00,
+          c02 = c00, c12 = c00, c22 = c00, c03 = c00, c13 = c00, c23 = c00;
   for (Index p = 0; p < depth; ++p, a += kMr256, b += kNr256) {
     const __m256d a0 = _mm256_loadu_pd(a), a1 = _mm256_loadu_pd(a + 4),
                   a2 = _mm256_loadu_pd(a + 8);
-    for (int j = 0; j < kNr256; ++j) {
-      const __m256d bj = _mm256_broadcast_sd(b + j);
-      c0[j] = _mm256_fmadd_pd(a0, bj, c0[j]);
-      c1[j] = _mm256_fmadd_pd(a1, bj, c1[j]);
-      c2[j] = _mm256_fmadd_pd(a2, bj, c2[j]);
-    }
+    __m256d bj = _mm256_broadcast_sd(b);
+    c00 = _mm256_fmadd_pd(a0, bj, c00);
+    c10 = _mm256_fmadd_pd(a1, bj, c10);
+    c20 = _mm256_fmadd_pd(a2, bj, c20);
+    bj = _mm256_broadcast_sd(b + 1);
+    c01 = _mm256_fmadd_pd(a0, bj, c01);
+    c11 = _mm256_fmadd_pd(a1, bj, c11);
+    c21 = _mm256_fmadd_pd(a2, bj, c21);
+    bj = _mm256_broadcast_sd(b + 2);
+    c02 = _mm256_fmadd_pd(a0, bj, c02);
+    c12 = _mm256_fmadd_pd(a1, bj, c12);
+    c22 = _mm256_fmadd_pd(a2, bj, c22);
+    bj = _mm256_broadcast_sd(b + 3);
+    c03 = _mm256_fmadd_pd(a0, bj, c03);
+    c13 = _mm256_fmadd_pd(a1, bj, c13);
+    c23 = _mm256_fmadd_pd(a2, bj, c23);
   }
+  const __m256d columns[kNr256][3] = {
+      {c00, c10, c20}, {c01, c11, c21}, {c02, c12, c22}, {c03, c13, c23}};
   if (mr == kMr256 && nr == kNr256) {
     for (int j = 0; j < kNr256; ++j) {
       double* cj = c + j * ldc;
-      _mm256_storeu_pd(cj, _mm256_sub_pd(_mm256_loadu_pd(cj), c0[j]));
-      _mm256_storeu_pd(cj + 4, _mm256_sub_pd(_mm256_loadu_pd(cj + 4), c1[j]));
-      _mm256_storeu_pd(cj + 8, _mm256_sub_pd(_mm256_loadu_pd(cj + 8), c2[j]));
+      _mm256_storeu_pd(cj, _mm256_sub_pd(_mm256_loadu_pd(cj), columns[j][0]));
+      _mm256_storeu_pd(cj + 4, _mm256_sub_pd(_mm256_loadu_pd(cj + 4), columns[j][1]));
+      _mm256_storeu_pd(cj + 8, _mm256_sub_pd(_mm256_loadu_pd(cj + 8), columns[j][2]));
     }
     return;
   }
   alignas(32) double tile[kMr256 * kNr256];
   for (int j = 0; j < kNr256; ++j) {
-    _mm256_store_pd(tile + j * kMr256, c0[j]);
-    _mm256_store_pd(tile + j * kMr256 + 4, c1[j]);
-    _mm256_store_pd(tile + j * kMr256 + 8, c2[j]);
+    _mm256_store_pd(tile + j * kMr256, columns[j][0]);
+    _mm256_store_pd(tile + j * kMr256 + 4, columns[j][1]);
+    _mm256_store_pd(tile + j * kMr256 + 8, columns[j][2]);
   }
   subtract_tile<kMr256, kNr256>(tile, c, ldc, mr, nr);
 }
@@ -222,8 +244,7 @@ void gemm_nt_sub_blocked(Index m, Index n, Index k, const double* A, Index lda, 
 /// here: the caller then uses its portable product.
 inline bool gemm_nt_sub(Isa isa, Index m, Index n, Index k, const double* A, Index lda,
                         const double* B, Index ldb, double* C, Index ldc) {
-  if (m <= 0 || n <= 0) return true;
-  if (k <= 0) return true;
+  if (m <= 0 || n <= 0 || k <= 0) return true;  // nothing to subtract
 #ifdef CONEFLOW_DETAIL_SIMD_GEMM
   if (isa == Isa::Avx512 && supported(Isa::Avx512)) {
     gemm_nt_sub_blocked<kMr512, kNr512>(m, n, k, A, lda, B, ldb, C, ldc, kernel_avx512);

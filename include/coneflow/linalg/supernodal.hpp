@@ -67,7 +67,14 @@ class BasicSupernodal {
   /// SimdKernels only: the instruction set of the dense products, by default the best this CPU
   /// has (SimdIsa::None on a CPU without AVX2+FMA: Eigen's kernels throughout). A lower one can
   /// be chosen (tests, benchmarks); one the CPU lacks is an Error.
+  /// With EigenKernels or BlasKernels only None is allowed: those kernels have no instruction
+  /// set to choose, and a request they would silently ignore is an Error.
   void set_instruction_set(SimdIsa isa) {
+    if (!use_simd && isa != SimdIsa::None)
+      throw Error(detail::concat("backend::", name, "::set_instruction_set: ",
+                                 detail::simd::to_string(isa),
+                                 " has no effect on this backend's kernels (allowed: none; the "
+                                 "SIMD kernels are backend::Supernodal's)"));
     if (!detail::simd::supported(isa))
       throw Error(detail::concat("backend::Supernodal::set_instruction_set: ",
                                  detail::simd::to_string(isa),
