@@ -265,12 +265,13 @@ TEST_CASE("The condensed path on a two-block problem equals the generic path") {
   CHECK(g.info.primal_objective == doctest::Approx(c.info.primal_objective).epsilon(1e-9));
 }
 
-// The residuals' A x runs column ranges on the threads, each into its own slice (then summed):
-// against Eigen's serial product on a matrix large enough for the threaded path (>= 200k
-// nonzeros), with empty leading and trailing columns and a thread count that does not divide
-// the columns; the |A||x| variant against detail::abs_product. Rounding differs (order of the
-// two slices' sums), O(1) for a lost or doubled column range.
-TEST_CASE("column_product over the threads equals the serial product") {
+// The residuals' A x and A'z in one pass, column ranges on the threads, A x into a slice per
+// thread (then summed): against Eigen's serial products on a matrix large enough for the
+// threaded path (>= 200k nonzeros), with empty leading and trailing columns and a thread count
+// that does not divide the columns; the |A||x|, |A|'|z| variant against detail::abs_product and
+// abs_transpose_product. Rounding differs (order of the slices' sums), O(1) for a lost or
+// doubled column range.
+TEST_CASE("column_products over the threads equal the serial products") {
   using coneflow::Index;
   const Index rows = 2500, cols = 4001;
   std::vector<coneflow::Triplet> t;
@@ -288,9 +289,17 @@ TEST_CASE("column_product over the threads equals the serial product") {
   REQUIRE(M.nonZeros() > 200000);
   coneflow::Vector x(cols);
   for (Index j = 0; j < cols; ++j) x[j] = static_cast<double>(next() % 2001) / 1000.0 - 1.0;
+  coneflow::Vector z(rows);
+  for (Index i = 0; i < rows; ++i) z[i] = static_cast<double>(next() % 2001) / 1000.0 - 1.0;
   const coneflow::Vector reference = M * x;
-  coneflow::Vector reference_abs;
+  const coneflow::Vector reference_t = M.transpose() * z;
+  coneflow::Vector reference_abs, reference_abs_t;
   coneflow::detail::abs_product(M, x, reference_abs);
+  coneflow::detail::abs_transpose_product(M, z, reference_abs_t);
+  auto close = [](const coneflow::Vector& a, const coneflow::Vector& b) {
+    return a.size() == b.size() &&
+           (a - b).lpNorm<Eigen::Infinity>() <= 1e-13 * b.lpNorm<Eigen::Infinity>();
+  };
 #ifdef _OPENMP
   const int saved = omp_get_max_threads();
   for (int threads : {1, 2, 3}) {
@@ -299,14 +308,27 @@ TEST_CASE("column_product over the threads equals the serial product") {
   for (int threads : {1}) {
 #endif
     CAPTURE(threads);
-    coneflow::Vector y, scratch;
+    coneflow::Vector y, yt, ya, yta, scratch;
     for (int repeat = 0; repeat < 2; ++repeat) {  // the second call reuses the grown scratch
-      coneflow::detail::column_product(M, x, y, scratch);
-      CHECK((y - reference).lpNorm<Eigen::Infinity>() <= 1e-13 * reference.lpNorm<Eigen::Infinity>());
-      coneflow::detail::column_product(M, x, y, scratch, true);
-      CHECK((y - reference_abs).lpNorm<Eigen::Infinity>() <= 1e-13 * reference_abs.lpNorm<Eigen::Infinity>());
+      coneflow::detail::column_products(M, x, z, y, yt, scratch);
+      CHECK(close(y, reference));
+      CHECK(close(yt, reference_t));
+      coneflow::detail::column_products(M, x, z, y, yt, scratch, &ya, &yta);
+      CHECK(close(y, reference));
+      CHECK(close(yt, reference_t));
+      CHECK(close(ya, reference_abs));
+      CHECK(close(yta, reference_abs_t));
     }
   }
+  // An uncompressed matrix takes Eigen's products, with the same results.
+  coneflow::SparseMatrix loose = M;
+  loose.uncompress();
+  coneflow::Vector y, yt, ya, yta, scratch;
+  coneflow::detail::column_products(loose, x, z, y, yt, scratch, &ya, &yta);
+  CHECK(close(y, reference));
+  CHECK(close(yt, reference_t));
+  CHECK(close(ya, reference_abs));
+  CHECK(close(yta, reference_abs_t));
 #ifdef _OPENMP
   omp_set_num_threads(saved);
 #endif

@@ -170,33 +170,48 @@ inline void abs_transpose_product(const SparseMatrix& M, const Vector& x, Vector
   }
 }
 
-/// y = M x, or |M| |x| with `absolute`, for a compressed column-major M whose columns are split
-/// over the OpenMP threads in ranges of equal nonzeros: each thread adds into its own slice of
-/// `scratch` (rows x threads, grown once), and the slices are summed row-parallel. Why: Eigen's
-/// column-major product runs on one thread (its row-major one is parallel), and A x is a third of
-/// every KKT residual. Small matrices and one thread take the plain serial loop.
-inline void column_product(const SparseMatrix& M, const Vector& x, Vector& y, Vector& scratch,
-                           bool absolute = false) {
+/// Both products of a compressed column-major M with one pass over it: Mx = M x and Mtz = M' z,
+/// and with `absolute` also abs_Mx = |M||x| and abs_Mtz = |M|'|z|. Why: every KKT residual and
+/// every termination test needs M x and M' z of the same vectors, and for a finite-element step
+/// M (the equilibrated A: ~270 MB at 22k elements) is read from memory once instead of two or
+/// four times. Columns are split over the OpenMP threads in ranges of equal nonzeros; M' z is
+/// written per column, M x (and |M||x|) is added into per-thread slices of `scratch` (grown
+/// once) and summed row-parallel. Column j's
+/// entries are summed in storage order, whether or not the absolute values are formed too.
+inline void column_products(const SparseMatrix& M, const Vector& x, const Vector& z, Vector& Mx,
+                            Vector& Mtz, Vector& scratch, Vector* abs_Mx = nullptr,
+                            Vector* abs_Mtz = nullptr) {
   const Index rows = M.rows(), cols = M.cols();
-  int threads = 1;
-#ifdef _OPENMP
-  threads = omp_get_max_threads();
-#endif
-  if (threads <= 1 || M.nonZeros() < 200000 || !M.isCompressed()) {
-    if (absolute)
-      abs_product(M, x, y);
-    else
-      y.noalias() = M * x;
+  const bool absolute = abs_Mx != nullptr && abs_Mtz != nullptr;
+  Mx.resize(rows);
+  Mtz.resize(cols);
+  if (absolute) {
+    abs_Mx->resize(rows);
+    abs_Mtz->resize(cols);
+  }
+  if (!M.isCompressed()) {  // not the IPM's matrices; kept correct for any caller
+    Mx.noalias() = M * x;
+    Mtz.noalias() = M.transpose() * z;
+    if (absolute) {
+      abs_product(M, x, *abs_Mx);
+      abs_transpose_product(M, z, *abs_Mtz);
+    }
     return;
   }
-  y.resize(rows);
+  int threads = 1;
+#ifdef _OPENMP
+  threads = M.nonZeros() < 200000 ? 1 : omp_get_max_threads();
+#endif
+  const int per_thread = absolute ? 2 : 1;  // slices per thread: M x, and |M||x|
   const std::ptrdiff_t stride = rows;
-  if (scratch.size() < stride * threads) scratch.resize(stride * threads);
+  if (scratch.size() < stride * threads * per_thread) scratch.resize(stride * threads * per_thread);
   const Index* outer = M.outerIndexPtr();
   const Index* inner = M.innerIndexPtr();
   const double* value = M.valuePtr();
   const double nnz = static_cast<double>(M.nonZeros());
-#pragma omp parallel num_threads(threads)
+  double* mtz = Mtz.data();
+  double* abs_mtz = absolute ? abs_Mtz->data() : nullptr;
+#pragma omp parallel num_threads(threads) if (threads > 1)
   {
     int t = 0, nt = 1;
 #ifdef _OPENMP
@@ -207,20 +222,44 @@ inline void column_product(const SparseMatrix& M, const Vector& x, Vector& y, Ve
       const Index target = static_cast<Index>(nnz * share / nt);
       return static_cast<Index>(std::lower_bound(outer, outer + cols, target) - outer);
     };
-    const Index c0 = first_column(t), c1 = t + 1 == nt ? cols : first_column(t + 1);
-    double* yt = scratch.data() + stride * t;
-    std::fill(yt, yt + rows, 0.0);
+    const Index c0 = t == 0 ? 0 : first_column(t), c1 = t + 1 == nt ? cols : first_column(t + 1);
+    double* yt = scratch.data() + stride * per_thread * t;
+    double* at = absolute ? yt + stride : nullptr;
+    std::fill(yt, yt + rows * per_thread, 0.0);
     for (Index j = c0; j < c1; ++j) {
-      const double xj = absolute ? std::abs(x[j]) : x[j];
-      for (Index p = outer[j]; p < outer[j + 1]; ++p)
-        yt[inner[p]] += (absolute ? std::abs(value[p]) : value[p]) * xj;
+      const double xj = x[j];
+      double sum = 0;
+      if (absolute) {
+        const double axj = std::abs(xj);
+        double abs_sum = 0;
+        for (Index p = outer[j]; p < outer[j + 1]; ++p) {
+          const Index i = inner[p];
+          const double v = value[p], av = std::abs(v);
+          yt[i] += v * xj;
+          at[i] += av * axj;
+          sum += v * z[i];
+          abs_sum += av * std::abs(z[i]);
+        }
+        abs_mtz[j] = abs_sum;
+      } else {
+        for (Index p = outer[j]; p < outer[j + 1]; ++p) {
+          const Index i = inner[p];
+          yt[i] += value[p] * xj;
+          sum += value[p] * z[i];
+        }
+      }
+      mtz[j] = sum;
     }
 #pragma omp barrier
 #pragma omp for schedule(static)
     for (Index i = 0; i < rows; ++i) {
-      double sum = 0;
-      for (int u = 0; u < nt; ++u) sum += scratch[stride * u + i];
-      y[i] = sum;
+      double sum = 0, abs_sum = 0;
+      for (int u = 0; u < nt; ++u) {
+        sum += scratch[stride * per_thread * u + i];
+        if (absolute) abs_sum += scratch[stride * (per_thread * u + 1) + i];
+      }
+      Mx[i] = sum;
+      if (absolute) (*abs_Mx)[i] = abs_sum;
     }
   }
 }
@@ -359,17 +398,15 @@ class InteriorPointSolver {
     double last_step = 1;
     int iter = 0;
     for (;; ++iter) {
-      // Residuals of the embedding at the current iterate (scaled space).
-      Px.noalias() = Ps_.transpose() * x;  // symmetric: Eigen's row-parallel product
-      const double xPx = x.dot(Px);
-      rx.noalias() = As_.transpose() * z;
-      rx += Px + qs_ * tau;
-      a_product(x, rz);
-      rz += s - bs_ * tau;
-      const double rtau = qs_.dot(x) + bs_.dot(z) + kappa + xPx / tau;
-
       status = check_termination(x, s, z, tau, kappa, info, false);
       if (status != Status::Unsolved) break;
+      // Residuals of the embedding at the current iterate (scaled space), from the products
+      // check_termination just formed of this iterate (Ps x, As x, As'z: one pass over As).
+      Px = prod_px_;
+      const double xPx = x.dot(Px);
+      rx = prod_atz_ + Px + qs_ * tau;
+      rz = prod_ax_ + s - bs_ * tau;
+      const double rtau = qs_.dot(x) + bs_.dot(z) + kappa + xPx / tau;
       // Keep the best iterate: near the optimum an ill-conditioned KKT system can make later
       // iterates worse, and the best one may still meet the reduced tolerances.
       const double merit = std::max({info.primal_residual, info.dual_residual, info.gap});
@@ -769,13 +806,13 @@ class InteriorPointSolver {
   double embedded_residual(const Vector& bx, const Vector& bz, double rhs_tau, const Vector& q2,
                            const Vector& dx, const Vector& dz, double dtau, Vector& ex, Vector& ez,
                            double& et) {
+    detail::column_products(As_, dx, dz, res_ax_, res_atz_, spmv_scratch_);
     ex = bx - dtau * qs_;
     ex.noalias() -= Ps_.transpose() * dx;
-    ex.noalias() -= As_.transpose() * dz;
+    ex -= res_atz_;
     cones_.mul_w(dz, res_wz_);
     cones_.mul_wt(res_wz_, res_hz_);
     ez = bz + dtau * bs_ + res_hz_;
-    a_product(dx, res_ax_);
     ez -= res_ax_;
     et = rhs_tau - q2.dot(dx) - bs_.dot(dz) - tau_row_.c_tau * dtau;
     return std::max({detail::inf_norm(ex), detail::inf_norm(ez), std::abs(et)});
@@ -818,13 +855,13 @@ class InteriorPointSolver {
   // e = b - K [x; z] with K = [P A'; A -H] unregularised; returns max(|ex|, |ez|).
   double kkt_residual(const Vector& bx, const Vector& bz, const Vector& x, const Vector& z,
                       Vector& ex, Vector& ez) {
+    detail::column_products(As_, x, z, res_ax_, res_atz_, spmv_scratch_);
     ex = bx;
     ex.noalias() -= Ps_.transpose() * x;
-    ex.noalias() -= As_.transpose() * z;
+    ex -= res_atz_;
     cones_.mul_w(z, res_wz_);
     cones_.mul_wt(res_wz_, res_hz_);
     ez = bz + res_hz_;
-    a_product(x, res_ax_);
     ez -= res_ax_;
     return std::max(detail::inf_norm(ex), detail::inf_norm(ez));
   }
@@ -852,8 +889,13 @@ class InteriorPointSolver {
     const auto inv_d = inv_d_.array();
     const auto inv_e = inv_e_.array();
     const double bt = equil_.beta / tau, bct = equil_.beta / (equil_.c * tau);
+    // The products of the scaled iterate, kept (prod_*) for the iteration's residuals: Ps xs,
+    // and As xs, As'zs, |As||xs|, |As|'|zs| in one pass over As.
+    prod_px_.noalias() = Ps_.transpose() * xs;  // symmetric: Eigen's row-parallel product
+    detail::column_products(As_, xs, zs, prod_ax_, prod_atz_, spmv_scratch_, &prod_abs_ax_,
+                            &prod_abs_atz_);
     Vector& Pxb = ct_pxb_;
-    Pxb.noalias() = Ps_.transpose() * xs;
+    Pxb = prod_px_;
     Pxb.array() *= bct * inv_d;
     const double xPx = xb.dot(Pxb);
     const double pobj = 0.5 * xPx + q_.dot(xb);
@@ -864,19 +906,19 @@ class InteriorPointSolver {
     // and |A||x| keeps rows whose terms cancel exactly (b = 0) from reading as relative noise.
     Vector& Axb = ct_axb_;
     Vector& Atzb = ct_atzb_;
-    a_product(xs, Axb);
+    Axb = prod_ax_;
     Axb.array() *= bt * inv_e;
-    Atzb.noalias() = As_.transpose() * zs;
+    Atzb = prod_atz_;
     Atzb.array() *= bct * inv_d;
     const double res_p = m_ ? (Axb + sb - b_).cwiseAbs().maxCoeff() : 0.0;
     const double res_d = n_ ? (Pxb + Atzb + q_).cwiseAbs().maxCoeff() : 0.0;
     // |A||x|, |P||x|, |A'||z| from A and P directly (no |A| copy), into the reused vectors.
-    detail::column_product(As_, xs, Axb, spmv_scratch_, true);
+    Axb = prod_abs_ax_;
     Axb.array() *= bt * inv_e;
     double norm_p = std::max({detail::inf_norm(b_), detail::inf_norm(Axb), detail::inf_norm(sb), 1e-300});
     detail::abs_transpose_product(Ps_, xs, Pxb);  // |P| symmetric
     Pxb.array() *= bct * inv_d;
-    detail::abs_transpose_product(As_, zs, Atzb);
+    Atzb = prod_abs_atz_;
     Atzb.array() *= bct * inv_d;
     const double norm_d = std::max({detail::inf_norm(q_), detail::inf_norm(Pxb),
                                     detail::inf_norm(Atzb), 1e-300});
@@ -906,16 +948,16 @@ class InteriorPointSolver {
       const double bz = b_.dot(z);
       const double z_norm = detail::inf_norm(z);
       if (bz < 0 && -bz > tol_inf_abs * std::max(1e-300, z_norm) &&
-          detail::inf_norm(Vector((equil_.beta / equil_.c) * inv_d * (As_.transpose() * zs).array())) <=
+          detail::inf_norm(Vector((equil_.beta / equil_.c) * inv_d * prod_atz_.array())) <=
               -tol_inf_rel * bz)
         return reduced ? Status::AlmostPrimalInfeasible : Status::PrimalInfeasible;
       // Dual infeasibility: Px = 0, Ax + s = 0, q'x < 0.
       const double qx = q_.dot(x);
       const double x_norm = detail::inf_norm(x);
       if (qx < 0 && -qx > tol_inf_abs * std::max(1e-300, x_norm) &&
-          detail::inf_norm(Vector((equil_.beta / equil_.c) * inv_d * (Ps_ * xs).array())) <=
+          detail::inf_norm(Vector((equil_.beta / equil_.c) * inv_d * prod_px_.array())) <=
               -tol_inf_rel * qx &&
-          detail::inf_norm(Vector(equil_.beta * inv_e * (As_ * xs).array() + s.array())) <=
+          detail::inf_norm(Vector(equil_.beta * inv_e * prod_ax_.array() + s.array())) <=
               -tol_inf_rel * qx)
         return reduced ? Status::AlmostDualInfeasible : Status::DualInfeasible;
     }
@@ -979,10 +1021,10 @@ class InteriorPointSolver {
   std::vector<ConeSpec> user_cones_, cones_spec_;
   SparseMatrix Ps_, As_;  // the equilibrated P (full symmetric) and A; no unscaled copies
   Vector inv_d_, inv_e_;  // 1 / equil_.D, 1 / equil_.E (check_termination)
-  Vector res_ax_, spmv_scratch_;  // As x of the residuals; column_product's per-thread slices
+  Vector res_ax_, res_atz_, spmv_scratch_;  // As x, As'z of the residuals; column_products' slices
+  // Products of the iterate of the last check_termination (scaled space), reused by the loop.
+  Vector prod_px_, prod_ax_, prod_atz_, prod_abs_ax_, prod_abs_atz_;
 
-  // y = As x over the threads (detail::column_product).
-  void a_product(const Vector& x, Vector& y) { detail::column_product(As_, x, y, spmv_scratch_); }
   Vector q_, b_, qs_, bs_;
   double constant_ = 0;
   detail::Equilibration equil_;
