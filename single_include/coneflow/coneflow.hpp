@@ -731,7 +731,8 @@ class PageBuffer {
 /// C -= A B' for column-major double matrices with micro-kernels for AVX2+FMA and AVX-512,
 /// chosen at run time from the CPU (CPUID), so a binary built for baseline x86-64 (SSE2, what
 /// Eigen's kernels are compiled for without -march) still gets the machine's vector units. The
-/// dense updates of backend::Supernodal (SimdKernels policy) are this product.
+/// dense updates of backend::Supernodal (SimdKernels policy) are this product; its triangular
+/// solves use the matrix-vector products y = A x and y -= A' x at the end of this file.
 ///
 /// The scheme is the usual one of optimised BLAS (Goto & van de Geijn, ACM TOMS 34(3), 2008):
 /// B's depth panel is packed into slivers of NR rows, A's into slivers of MR rows, and a
@@ -964,7 +965,120 @@ void gemm_nt_sub_blocked(Index m, Index n, Index k, const double* A, Index lda, 
   }
 }
 
+// Matrix-vector products for AVX2+FMA (also what an AVX-512 CPU runs: they stream the matrix
+// from memory or L2, where 512-bit registers gain little). Four columns at a time: y += alpha A x
+// adds their four products into y in one load and store of y (two independent sums, so one FMA
+// chain is not the bound); y -= A'x keeps two 4-wide partial sums per column over 8 rows.
+__attribute__((target("avx2,fma"))) inline double horizontal_sum(__m256d v) {
+  const __m128d lo = _mm256_castpd256_pd128(v), hi = _mm256_extractf128_pd(v, 1);
+  const __m128d pair = _mm_add_pd(lo, hi);
+  return _mm_cvtsd_f64(_mm_add_sd(pair, _mm_unpackhi_pd(pair, pair)));
+}
+
+__attribute__((target("avx2,fma"))) inline void gemv_n_avx2(Index m, Index n, double alpha,
+                                                             const double* A, Index lda,
+                                                             const double* x, double* y) {
+  Index j = 0;
+  for (; j + 4 <= n; j += 4) {
+    const double* a0 = A + static_cast<std::ptrdiff_t>(j) * lda;
+    const double *a1 = a0 + lda, *a2 = a1 + lda, *a3 = a2 + lda;
+    const double s0 = alpha * x[j], s1 = alpha * x[j + 1], s2 = alpha * x[j + 2],
+                 s3 = alpha * x[j + 3];
+    const __m256d x0 = _mm256_set1_pd(s0), x1 = _mm256_set1_pd(s1), x2 = _mm256_set1_pd(s2),
+                  x3 = _mm256_set1_pd(s3);
+    Index i = 0;
+    for (; i + 4 <= m; i += 4) {
+      __m256d u = _mm256_mul_pd(_mm256_loadu_pd(a0 + i), x0);
+      __m256d v = _mm256_mul_pd(_mm256_loadu_pd(a1 + i), x1);
+      u = _mm256_fmadd_pd(_mm256_loadu_pd(a2 + i), x2, u);
+      v = _mm256_fmadd_pd(_mm256_loadu_pd(a3 + i), x3, v);
+      _mm256_storeu_pd(y + i, _mm256_add_pd(_mm256_loadu_pd(y + i), _mm256_add_pd(u, v)));
+    }
+    for (; i < m; ++i) y[i] += (a0[i] * s0 + a1[i] * s1) + (a2[i] * s2 + a3[i] * s3);
+  }
+  for (; j < n; ++j) {
+    const double* a = A + static_cast<std::ptrdiff_t>(j) * lda;
+    const double xj = alpha * x[j];
+    for (Index i = 0; i < m; ++i) y[i] += a[i] * xj;
+  }
+}
+
+__attribute__((target("avx2,fma"))) inline void gemv_t_sub_avx2(Index m, Index n, const double* A,
+                                                                 Index lda, const double* x,
+                                                                 double* y) {
+  Index j = 0;
+  for (; j + 4 <= n; j += 4) {
+    const double* a0 = A + static_cast<std::ptrdiff_t>(j) * lda;
+    const double *a1 = a0 + lda, *a2 = a1 + lda, *a3 = a2 + lda;
+    __m256d s0 = _mm256_setzero_pd(), s1 = s0, s2 = s0, s3 = s0, t0 = s0, t1 = s0, t2 = s0,
+            t3 = s0;
+    Index i = 0;
+    for (; i + 8 <= m; i += 8) {
+      const __m256d xa = _mm256_loadu_pd(x + i), xb = _mm256_loadu_pd(x + i + 4);
+      s0 = _mm256_fmadd_pd(_mm256_loadu_pd(a0 + i), xa, s0);
+      s1 = _mm256_fmadd_pd(_mm256_loadu_pd(a1 + i), xa, s1);
+      s2 = _mm256_fmadd_pd(_mm256_loadu_pd(a2 + i), xa, s2);
+      s3 = _mm256_fmadd_pd(_mm256_loadu_pd(a3 + i), xa, s3);
+      t0 = _mm256_fmadd_pd(_mm256_loadu_pd(a0 + i + 4), xb, t0);
+      t1 = _mm256_fmadd_pd(_mm256_loadu_pd(a1 + i + 4), xb, t1);
+      t2 = _mm256_fmadd_pd(_mm256_loadu_pd(a2 + i + 4), xb, t2);
+      t3 = _mm256_fmadd_pd(_mm256_loadu_pd(a3 + i + 4), xb, t3);
+    }
+    double r0 = horizontal_sum(_mm256_add_pd(s0, t0)), r1 = horizontal_sum(_mm256_add_pd(s1, t1));
+    double r2 = horizontal_sum(_mm256_add_pd(s2, t2)), r3 = horizontal_sum(_mm256_add_pd(s3, t3));
+    for (; i < m; ++i) {
+      r0 += a0[i] * x[i];
+      r1 += a1[i] * x[i];
+      r2 += a2[i] * x[i];
+      r3 += a3[i] * x[i];
+    }
+    y[j] -= r0;
+    y[j + 1] -= r1;
+    y[j + 2] -= r2;
+    y[j + 3] -= r3;
+  }
+  for (; j < n; ++j) {
+    const double* a = A + static_cast<std::ptrdiff_t>(j) * lda;
+    double r = 0;
+    for (Index i = 0; i < m; ++i) r += a[i] * x[i];
+    y[j] -= r;
+  }
+}
+
 #endif  // CONEFLOW_DETAIL_SIMD_GEMM
+
+/// y += alpha A x with A m x n column-major (leading dimension lda), y of m entries, for `isa`
+/// (AVX2 and AVX-512 both run the AVX2+FMA kernel). Returns false (y untouched) when `isa` is
+/// None or not available here: the caller then uses its portable product.
+inline bool gemv_n_add(Isa isa, Index m, Index n, double alpha, const double* A, Index lda,
+                       const double* x, double* y) {
+#ifdef CONEFLOW_DETAIL_SIMD_GEMM
+  if (isa != Isa::None && supported(Isa::Avx2)) {
+    gemv_n_avx2(m, n, alpha, A, lda, x, y);
+    return true;
+  }
+#else
+  (void)m, (void)n, (void)alpha, (void)A, (void)lda, (void)x, (void)y;
+#endif
+  (void)isa;
+  return false;
+}
+
+/// y -= A' x with A m x n column-major (leading dimension lda), x of m and y of n entries; the
+/// kernels and the return value as for gemv_n_add.
+inline bool gemv_t_sub(Isa isa, Index m, Index n, const double* A, Index lda, const double* x,
+                       double* y) {
+#ifdef CONEFLOW_DETAIL_SIMD_GEMM
+  if (isa != Isa::None && supported(Isa::Avx2)) {
+    gemv_t_sub_avx2(m, n, A, lda, x, y);
+    return true;
+  }
+#else
+  (void)m, (void)n, (void)A, (void)lda, (void)x, (void)y;
+#endif
+  (void)isa;
+  return false;
+}
 
 /// C -= A B' with C m x n, A m x k, B n x k, all column-major with the given leading dimensions,
 /// by the kernels of `isa`. Returns false (C untouched) when `isa` is None or not available
@@ -1615,7 +1729,11 @@ class BasicSupernodal {
     if (k == 1) {
       auto ys = y.middleRows(first, w);
       f.topRows(w).template triangularView<Eigen::Lower>().solveInPlace(ys);
-      if (m > 0) t.noalias() = f.bottomRows(m) * ys;
+      if (m > 0) {
+        t.setZero();
+        if (!simd_gemv_add(m, w, 1.0, f.data() + w, r, ys.data(), t.data()))
+          t.noalias() = f.bottomRows(m) * ys;
+      }
     } else {
       t.setZero();
       const Index bw = solve_block_width(r, w);
@@ -1625,8 +1743,12 @@ class BasicSupernodal {
           auto ys = y.col(c).segment(first, w);
           auto yb = ys.segment(j0, b);
           f.block(j0, j0, b, b).template triangularView<Eigen::Lower>().solveInPlace(yb);
-          if (rest > 0) ys.tail(rest).noalias() -= f.block(j0 + b, j0, rest, b) * yb;
-          if (m > 0) t.col(c).noalias() += f.block(w, j0, m, b) * yb;
+          const double* below = f.data() + j0 * r;  // column j0 of the panel
+          if (rest > 0 &&
+              !simd_gemv_add(rest, b, -1.0, below + j0 + b, r, yb.data(), ys.data() + j0 + b))
+            ys.tail(rest).noalias() -= f.block(j0 + b, j0, rest, b) * yb;
+          if (m > 0 && !simd_gemv_add(m, b, 1.0, below + w, r, yb.data(), t.col(c).data()))
+            t.col(c).noalias() += f.block(w, j0, m, b) * yb;
         }
       }
     }
@@ -1663,7 +1785,8 @@ class BasicSupernodal {
     for (Index i = 0; i < m; ++i) t.row(i) = y.row(rows[i]);
     if (k == 1) {
       auto ys = y.middleRows(first, w);
-      if (m > 0) ys.noalias() -= f.bottomRows(m).transpose() * t;
+      if (m > 0 && !simd_gemv_t_sub(m, w, f.data() + w, r, t.data(), ys.data()))
+        ys.noalias() -= f.bottomRows(m).transpose() * t;
       f.topRows(w).transpose().template triangularView<Eigen::Upper>().solveInPlace(ys);
       return;
     }
@@ -1673,8 +1796,12 @@ class BasicSupernodal {
       for (Index c = 0; c < k; ++c) {
         auto ys = y.col(c).segment(first, w);
         auto yb = ys.segment(j0, b);
-        if (m > 0) yb.noalias() -= f.block(w, j0, m, b).transpose() * t.col(c);
-        if (rest > 0) yb.noalias() -= f.block(j0 + b, j0, rest, b).transpose() * ys.tail(rest);
+        const double* below = f.data() + j0 * r;  // column j0 of the panel
+        if (m > 0 && !simd_gemv_t_sub(m, b, below + w, r, t.col(c).data(), yb.data()))
+          yb.noalias() -= f.block(w, j0, m, b).transpose() * t.col(c);
+        if (rest > 0 &&
+            !simd_gemv_t_sub(rest, b, below + j0 + b, r, ys.data() + j0 + b, yb.data()))
+          yb.noalias() -= f.block(j0 + b, j0, rest, b).transpose() * ys.tail(rest);
         f.block(j0, j0, b, b).transpose().template triangularView<Eigen::Upper>().solveInPlace(yb);
       }
     }
@@ -1983,6 +2110,18 @@ class BasicSupernodal {
     return k >= 4 && static_cast<double>(m) * n * k >= kSimdMinMultiplyAdds;
   }
   static constexpr double kSimdMinMultiplyAdds = 32768;
+
+  // The triangular solves' matrix-vector products with the SIMD kernels (y += alpha A x and
+  // y -= A' x, A m x n with leading dimension lda); false when this backend has none to run, the
+  // caller then takes Eigen's product. Every size: the kernels have no packing to amortise.
+  bool simd_gemv_add(Index m, Index n, double alpha, const double* a, Index lda, const double* x,
+                     double* y) const {
+    return use_simd && detail::simd::gemv_n_add(isa_, m, n, alpha, a, lda, x, y);
+  }
+  bool simd_gemv_t_sub(Index m, Index n, const double* a, Index lda, const double* x,
+                       double* y) const {
+    return use_simd && detail::simd::gemv_t_sub(isa_, m, n, a, lda, x, y);
+  }
 
   // b <- b l^-T for l lower triangular (w x w, leading dimension ldl) and b (rows x w, ldb), by
   // halves: b1 <- b1 l11^-T, b2 -= b1 l21', b2 <- b2 l22^-T; the product is the SIMD one, Eigen's

@@ -684,6 +684,54 @@ TEST_CASE("SIMD products equal Eigen's C -= A B' on every tile edge") {
   MESSAGE(products, " products checked");
 }
 
+// The triangular solves' matrix-vector products y += alpha A x (alpha = -1 here: the sign must
+// reach every column group and the remainder) and y -= A' x against Eigen's, on
+// sizes around the kernels' 4-column groups and 4- and 8-row steps, with a leading dimension
+// larger than the rows (as a supernode's panel below its diagonal block).
+TEST_CASE("SIMD matrix-vector products equal Eigen's") {
+  std::mt19937 rng(37);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  auto random = [&](Index rows, Index cols) {
+    Matrix x(rows, cols);
+    for (Index j = 0; j < cols; ++j)
+      for (Index i = 0; i < rows; ++i) x(i, j) = u(rng);
+    return x;
+  };
+  int products = 0;
+  for (coneflow::SimdIsa isa : runnable_isas()) {
+    CAPTURE(coneflow::detail::simd::to_string(isa));
+    for (Index m : {1, 3, 4, 7, 8, 9, 17, 250})
+      for (Index n : {1, 3, 4, 5, 8, 13}) {
+        CAPTURE(m);
+        CAPTURE(n);
+        const Matrix a = random(m + 6, n);  // rows m.. m+5 are not part of the product
+        const Matrix x = random(n, 1), xt = random(m, 1);
+        Matrix y = random(m + 2, 1), yt = random(n + 2, 1);
+        const Matrix y0 = y, yt0 = yt;
+        const bool ran = coneflow::detail::simd::gemv_n_add(isa, m, n, -1.0, a.data(), a.rows(),
+                                                            x.data(), y.data());
+        const bool ran_t = coneflow::detail::simd::gemv_t_sub(isa, m, n, a.data(), a.rows(),
+                                                              xt.data(), yt.data());
+        CHECK(ran == (isa != coneflow::SimdIsa::None));
+        CHECK(ran_t == ran);
+        if (!ran) {
+          CHECK(y == y0);  // None leaves the product to the caller
+          CHECK(yt == yt0);
+          continue;
+        }
+        const Matrix expected = y0.topRows(m) - a.topRows(m) * x;
+        const Matrix expected_t = yt0.topRows(n) - a.topRows(m).transpose() * xt;
+        CHECK((y.topRows(m) - expected).cwiseAbs().maxCoeff() <= 1e-14 * static_cast<double>(n));
+        CHECK((yt.topRows(n) - expected_t).cwiseAbs().maxCoeff() <=
+              1e-14 * static_cast<double>(m + 1));
+        CHECK(y.bottomRows(2) == y0.bottomRows(2));  // entries beyond m untouched
+        CHECK(yt.bottomRows(2) == yt0.bottomRows(2));
+        ++products;
+      }
+  }
+  MESSAGE(products, " matrix-vector product pairs checked");
+}
+
 // The whole factorisation with each instruction set against Eigen's kernels: a P2-like
 // stiffness (supernodes of all sizes), and a dense 600 x 600 matrix (one supernode: the blocked
 // LL' with its halving triangular solve and rank updates), on 1 and 2 threads, with the kernels

@@ -3,7 +3,8 @@
 /// C -= A B' for column-major double matrices with micro-kernels for AVX2+FMA and AVX-512,
 /// chosen at run time from the CPU (CPUID), so a binary built for baseline x86-64 (SSE2, what
 /// Eigen's kernels are compiled for without -march) still gets the machine's vector units. The
-/// dense updates of backend::Supernodal (SimdKernels policy) are this product.
+/// dense updates of backend::Supernodal (SimdKernels policy) are this product; its triangular
+/// solves use the matrix-vector products y = A x and y -= A' x at the end of this file.
 ///
 /// The scheme is the usual one of optimised BLAS (Goto & van de Geijn, ACM TOMS 34(3), 2008):
 /// B's depth panel is packed into slivers of NR rows, A's into slivers of MR rows, and a
@@ -237,7 +238,120 @@ void gemm_nt_sub_blocked(Index m, Index n, Index k, const double* A, Index lda, 
   }
 }
 
+// Matrix-vector products for AVX2+FMA (also what an AVX-512 CPU runs: they stream the matrix
+// from memory or L2, where 512-bit registers gain little). Four columns at a time: y += alpha A x
+// adds their four products into y in one load and store of y (two independent sums, so one FMA
+// chain is not the bound); y -= A'x keeps two 4-wide partial sums per column over 8 rows.
+__attribute__((target("avx2,fma"))) inline double horizontal_sum(__m256d v) {
+  const __m128d lo = _mm256_castpd256_pd128(v), hi = _mm256_extractf128_pd(v, 1);
+  const __m128d pair = _mm_add_pd(lo, hi);
+  return _mm_cvtsd_f64(_mm_add_sd(pair, _mm_unpackhi_pd(pair, pair)));
+}
+
+__attribute__((target("avx2,fma"))) inline void gemv_n_avx2(Index m, Index n, double alpha,
+                                                             const double* A, Index lda,
+                                                             const double* x, double* y) {
+  Index j = 0;
+  for (; j + 4 <= n; j += 4) {
+    const double* a0 = A + static_cast<std::ptrdiff_t>(j) * lda;
+    const double *a1 = a0 + lda, *a2 = a1 + lda, *a3 = a2 + lda;
+    const double s0 = alpha * x[j], s1 = alpha * x[j + 1], s2 = alpha * x[j + 2],
+                 s3 = alpha * x[j + 3];
+    const __m256d x0 = _mm256_set1_pd(s0), x1 = _mm256_set1_pd(s1), x2 = _mm256_set1_pd(s2),
+                  x3 = _mm256_set1_pd(s3);
+    Index i = 0;
+    for (; i + 4 <= m; i += 4) {
+      __m256d u = _mm256_mul_pd(_mm256_loadu_pd(a0 + i), x0);
+      __m256d v = _mm256_mul_pd(_mm256_loadu_pd(a1 + i), x1);
+      u = _mm256_fmadd_pd(_mm256_loadu_pd(a2 + i), x2, u);
+      v = _mm256_fmadd_pd(_mm256_loadu_pd(a3 + i), x3, v);
+      _mm256_storeu_pd(y + i, _mm256_add_pd(_mm256_loadu_pd(y + i), _mm256_add_pd(u, v)));
+    }
+    for (; i < m; ++i) y[i] += (a0[i] * s0 + a1[i] * s1) + (a2[i] * s2 + a3[i] * s3);
+  }
+  for (; j < n; ++j) {
+    const double* a = A + static_cast<std::ptrdiff_t>(j) * lda;
+    const double xj = alpha * x[j];
+    for (Index i = 0; i < m; ++i) y[i] += a[i] * xj;
+  }
+}
+
+__attribute__((target("avx2,fma"))) inline void gemv_t_sub_avx2(Index m, Index n, const double* A,
+                                                                 Index lda, const double* x,
+                                                                 double* y) {
+  Index j = 0;
+  for (; j + 4 <= n; j += 4) {
+    const double* a0 = A + static_cast<std::ptrdiff_t>(j) * lda;
+    const double *a1 = a0 + lda, *a2 = a1 + lda, *a3 = a2 + lda;
+    __m256d s0 = _mm256_setzero_pd(), s1 = s0, s2 = s0, s3 = s0, t0 = s0, t1 = s0, t2 = s0,
+            t3 = s0;
+    Index i = 0;
+    for (; i + 8 <= m; i += 8) {
+      const __m256d xa = _mm256_loadu_pd(x + i), xb = _mm256_loadu_pd(x + i + 4);
+      s0 = _mm256_fmadd_pd(_mm256_loadu_pd(a0 + i), xa, s0);
+      s1 = _mm256_fmadd_pd(_mm256_loadu_pd(a1 + i), xa, s1);
+      s2 = _mm256_fmadd_pd(_mm256_loadu_pd(a2 + i), xa, s2);
+      s3 = _mm256_fmadd_pd(_mm256_loadu_pd(a3 + i), xa, s3);
+      t0 = _mm256_fmadd_pd(_mm256_loadu_pd(a0 + i + 4), xb, t0);
+      t1 = _mm256_fmadd_pd(_mm256_loadu_pd(a1 + i + 4), xb, t1);
+      t2 = _mm256_fmadd_pd(_mm256_loadu_pd(a2 + i + 4), xb, t2);
+      t3 = _mm256_fmadd_pd(_mm256_loadu_pd(a3 + i + 4), xb, t3);
+    }
+    double r0 = horizontal_sum(_mm256_add_pd(s0, t0)), r1 = horizontal_sum(_mm256_add_pd(s1, t1));
+    double r2 = horizontal_sum(_mm256_add_pd(s2, t2)), r3 = horizontal_sum(_mm256_add_pd(s3, t3));
+    for (; i < m; ++i) {
+      r0 += a0[i] * x[i];
+      r1 += a1[i] * x[i];
+      r2 += a2[i] * x[i];
+      r3 += a3[i] * x[i];
+    }
+    y[j] -= r0;
+    y[j + 1] -= r1;
+    y[j + 2] -= r2;
+    y[j + 3] -= r3;
+  }
+  for (; j < n; ++j) {
+    const double* a = A + static_cast<std::ptrdiff_t>(j) * lda;
+    double r = 0;
+    for (Index i = 0; i < m; ++i) r += a[i] * x[i];
+    y[j] -= r;
+  }
+}
+
 #endif  // CONEFLOW_DETAIL_SIMD_GEMM
+
+/// y += alpha A x with A m x n column-major (leading dimension lda), y of m entries, for `isa`
+/// (AVX2 and AVX-512 both run the AVX2+FMA kernel). Returns false (y untouched) when `isa` is
+/// None or not available here: the caller then uses its portable product.
+inline bool gemv_n_add(Isa isa, Index m, Index n, double alpha, const double* A, Index lda,
+                       const double* x, double* y) {
+#ifdef CONEFLOW_DETAIL_SIMD_GEMM
+  if (isa != Isa::None && supported(Isa::Avx2)) {
+    gemv_n_avx2(m, n, alpha, A, lda, x, y);
+    return true;
+  }
+#else
+  (void)m, (void)n, (void)alpha, (void)A, (void)lda, (void)x, (void)y;
+#endif
+  (void)isa;
+  return false;
+}
+
+/// y -= A' x with A m x n column-major (leading dimension lda), x of m and y of n entries; the
+/// kernels and the return value as for gemv_n_add.
+inline bool gemv_t_sub(Isa isa, Index m, Index n, const double* A, Index lda, const double* x,
+                       double* y) {
+#ifdef CONEFLOW_DETAIL_SIMD_GEMM
+  if (isa != Isa::None && supported(Isa::Avx2)) {
+    gemv_t_sub_avx2(m, n, A, lda, x, y);
+    return true;
+  }
+#else
+  (void)m, (void)n, (void)A, (void)lda, (void)x, (void)y;
+#endif
+  (void)isa;
+  return false;
+}
 
 /// C -= A B' with C m x n, A m x k, B n x k, all column-major with the given leading dimensions,
 /// by the kernels of `isa`. Returns false (C untouched) when `isa` is None or not available

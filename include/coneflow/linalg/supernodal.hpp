@@ -648,7 +648,11 @@ class BasicSupernodal {
     if (k == 1) {
       auto ys = y.middleRows(first, w);
       f.topRows(w).template triangularView<Eigen::Lower>().solveInPlace(ys);
-      if (m > 0) t.noalias() = f.bottomRows(m) * ys;
+      if (m > 0) {
+        t.setZero();
+        if (!simd_gemv_add(m, w, 1.0, f.data() + w, r, ys.data(), t.data()))
+          t.noalias() = f.bottomRows(m) * ys;
+      }
     } else {
       t.setZero();
       const Index bw = solve_block_width(r, w);
@@ -658,8 +662,12 @@ class BasicSupernodal {
           auto ys = y.col(c).segment(first, w);
           auto yb = ys.segment(j0, b);
           f.block(j0, j0, b, b).template triangularView<Eigen::Lower>().solveInPlace(yb);
-          if (rest > 0) ys.tail(rest).noalias() -= f.block(j0 + b, j0, rest, b) * yb;
-          if (m > 0) t.col(c).noalias() += f.block(w, j0, m, b) * yb;
+          const double* below = f.data() + j0 * r;  // column j0 of the panel
+          if (rest > 0 &&
+              !simd_gemv_add(rest, b, -1.0, below + j0 + b, r, yb.data(), ys.data() + j0 + b))
+            ys.tail(rest).noalias() -= f.block(j0 + b, j0, rest, b) * yb;
+          if (m > 0 && !simd_gemv_add(m, b, 1.0, below + w, r, yb.data(), t.col(c).data()))
+            t.col(c).noalias() += f.block(w, j0, m, b) * yb;
         }
       }
     }
@@ -696,7 +704,8 @@ class BasicSupernodal {
     for (Index i = 0; i < m; ++i) t.row(i) = y.row(rows[i]);
     if (k == 1) {
       auto ys = y.middleRows(first, w);
-      if (m > 0) ys.noalias() -= f.bottomRows(m).transpose() * t;
+      if (m > 0 && !simd_gemv_t_sub(m, w, f.data() + w, r, t.data(), ys.data()))
+        ys.noalias() -= f.bottomRows(m).transpose() * t;
       f.topRows(w).transpose().template triangularView<Eigen::Upper>().solveInPlace(ys);
       return;
     }
@@ -706,8 +715,12 @@ class BasicSupernodal {
       for (Index c = 0; c < k; ++c) {
         auto ys = y.col(c).segment(first, w);
         auto yb = ys.segment(j0, b);
-        if (m > 0) yb.noalias() -= f.block(w, j0, m, b).transpose() * t.col(c);
-        if (rest > 0) yb.noalias() -= f.block(j0 + b, j0, rest, b).transpose() * ys.tail(rest);
+        const double* below = f.data() + j0 * r;  // column j0 of the panel
+        if (m > 0 && !simd_gemv_t_sub(m, b, below + w, r, t.col(c).data(), yb.data()))
+          yb.noalias() -= f.block(w, j0, m, b).transpose() * t.col(c);
+        if (rest > 0 &&
+            !simd_gemv_t_sub(rest, b, below + j0 + b, r, ys.data() + j0 + b, yb.data()))
+          yb.noalias() -= f.block(j0 + b, j0, rest, b).transpose() * ys.tail(rest);
         f.block(j0, j0, b, b).transpose().template triangularView<Eigen::Upper>().solveInPlace(yb);
       }
     }
@@ -1016,6 +1029,18 @@ class BasicSupernodal {
     return k >= 4 && static_cast<double>(m) * n * k >= kSimdMinMultiplyAdds;
   }
   static constexpr double kSimdMinMultiplyAdds = 32768;
+
+  // The triangular solves' matrix-vector products with the SIMD kernels (y += alpha A x and
+  // y -= A' x, A m x n with leading dimension lda); false when this backend has none to run, the
+  // caller then takes Eigen's product. Every size: the kernels have no packing to amortise.
+  bool simd_gemv_add(Index m, Index n, double alpha, const double* a, Index lda, const double* x,
+                     double* y) const {
+    return use_simd && detail::simd::gemv_n_add(isa_, m, n, alpha, a, lda, x, y);
+  }
+  bool simd_gemv_t_sub(Index m, Index n, const double* a, Index lda, const double* x,
+                       double* y) const {
+    return use_simd && detail::simd::gemv_t_sub(isa_, m, n, a, lda, x, y);
+  }
 
   // b <- b l^-T for l lower triangular (w x w, leading dimension ldl) and b (rows x w, ldb), by
   // halves: b1 <- b1 l11^-T, b2 -= b1 l21', b2 <- b2 l22^-T; the product is the SIMD one, Eigen's
