@@ -6071,10 +6071,11 @@ class InteriorPointSolver {
       // One Newton direction for targets (eta, d_s, d_kappa); returns dtau. With `have_raw`,
       // direction_rhs and the first solve (dir_x1_, dir_z1_) were done already.
       auto direction = [&](double eta, const Vector& d_s, double d_kappa, Vector& ddx, Vector& ddz,
-                           Vector& dds, double& dtau, double& dkappa, bool have_raw) -> bool {
+                           Vector& dds, double& dtau, double& dkappa, bool have_raw,
+                           double part_rel) -> bool {
         if (!have_raw) direction_rhs(eta, d_s, rx, rz, tmp, tmp2);
         if (!embedded_solve(dir_bx_, dir_bz_, -eta * rtau + d_kappa / tau, xi, q2, x2, z2, ddx,
-                            ddz, dtau, have_raw))
+                            ddz, dtau, have_raw, part_rel))
           return false;
         // ds = -W'(lambda \ d_s + W dz)
         cones_.mul_w(ddz, ws);
@@ -6093,7 +6094,8 @@ class InteriorPointSolver {
 
       // Predictor (affine scaling); its right-hand side and first solve are above.
       double dtau_a = 0, dkappa_a = 0;
-      if (!direction(1.0, lam2, kappa * tau, dxa, dza, dsa, dtau_a, dkappa_a, true)) {
+      if (!direction(1.0, lam2, kappa * tau, dxa, dza, dsa, dtau_a, dkappa_a, true,
+                     kPredictorReltol)) {
         if (switch_to_generic("the condensed predictor was not finite", iter)) continue;
         status = Status::NumericalError;
         break;
@@ -6108,7 +6110,7 @@ class InteriorPointSolver {
       target_s += lam2 - sigma * mu * e;
       const double d_kappa = kappa * tau + dkappa_a * dtau_a - sigma * mu;
       double dtau = 0, dkappa = 0;
-      if (!direction(1 - sigma, target_s, d_kappa, dx, dz, ds, dtau, dkappa, false)) {
+      if (!direction(1 - sigma, target_s, d_kappa, dx, dz, ds, dtau, dkappa, false, 0.0)) {
         if (switch_to_generic("the condensed corrector was not finite", iter)) continue;
         status = Status::NumericalError;
         break;
@@ -6191,6 +6193,12 @@ class InteriorPointSolver {
   // bordered refinement's preconditioner: it then stalls. 1e-2 sufficed on the tests and the
   // PFEM step (same iterates as refining x2 fully); 1e-4 keeps a margin and costs no sweep there.
   static constexpr double kPartReltol = 1e-4;
+  // Relative bordered residual to which the predictor (affine) direction is refined. It only
+  // sets the centring sigma (through its step length) and the corrector's second-order term;
+  // the step itself is the corrector, refined to the full tolerance against its own right-hand
+  // side. An error of 1e-8 changes sigma = (1 - alpha_a)^3 by far less than its own
+  // heuristic slack, and saves the late predictors' sweeps (their raw residual is 1e-12 - 1e-9).
+  static constexpr double kPredictorReltol = 1e-8;
   // Relative bordered residual above which a direction that missed its refinement tolerance is
   // also computed from separately refined parts (embedded_solve). Below 1e-8 (the default
   // tolerances) the direction is as good as the stopping test can tell; the PFEM step's late
@@ -6308,7 +6316,7 @@ class InteriorPointSolver {
   // With `have_raw`, dir_x1_, dir_z1_ already hold the factor's solve of [bx; bz].
   bool embedded_solve(const Vector& bx, const Vector& bz, double rhs_tau, const Vector& xi,
                       const Vector& q2, Vector& x2, Vector& z2, Vector& dx, Vector& dz,
-                      double& dtau, bool have_raw = false) {
+                      double& dtau, bool have_raw = false, double part_rel = 0) {
     const double denom = tau_row_.denom;
     if (!have_raw) {
       raw_solve(bx, bz, dir_x1_, dir_z1_);
@@ -6321,9 +6329,9 @@ class InteriorPointSolver {
       const double norm_b = std::max({detail::inf_norm(bx), detail::inf_norm(bz), std::abs(rhs_tau),
                                       std::abs(dtau) * std::max(detail::inf_norm(qs_),
                                                                 detail::inf_norm(bs_))});
-      const double tol = std::max(settings_.iterative_refinement_abstol +
-                                      settings_.iterative_refinement_reltol * norm_b,
-                                  refine_progress_tol_);
+      const double tol = std::max({settings_.iterative_refinement_abstol +
+                                       settings_.iterative_refinement_reltol * norm_b,
+                                   refine_progress_tol_, part_rel * norm_b});
       double et = 0;
       double err = embedded_residual(bx, bz, rhs_tau, q2, dx, dz, dtau, ref_ex_, ref_ez_, et);
       const double err0 = err;
