@@ -5762,8 +5762,8 @@ inline void abs_transpose_product(const SparseMatrix& M, const Vector& x, Vector
 /// M (the equilibrated A: ~270 MB at 22k elements) is read from memory once instead of two or
 /// four times. Columns are split over the OpenMP threads in ranges of equal nonzeros; M' z is
 /// written per column, M x (and |M||x|) is added into per-thread slices of `scratch` (grown
-/// once) and summed row-parallel. Column j's
-/// entries are summed in storage order, whether or not the absolute values are formed too.
+/// once) and summed row-parallel. Column j's entries are summed in storage order, whether or
+/// not the absolute values are formed too, so both calls give the same M x and M' z.
 inline void column_products(const SparseMatrix& M, const Vector& x, const Vector& z, Vector& Mx,
                             Vector& Mtz, Vector& scratch, Vector* abs_Mx = nullptr,
                             Vector* abs_Mtz = nullptr) {
@@ -5808,7 +5808,7 @@ inline void column_products(const SparseMatrix& M, const Vector& x, const Vector
       const Index target = static_cast<Index>(nnz * share / nt);
       return static_cast<Index>(std::lower_bound(outer, outer + cols, target) - outer);
     };
-    const Index c0 = t == 0 ? 0 : first_column(t), c1 = t + 1 == nt ? cols : first_column(t + 1);
+    const Index c0 = first_column(t), c1 = t + 1 == nt ? cols : first_column(t + 1);
     double* yt = scratch.data() + stride * per_thread * t;
     double* at = absolute ? yt + stride : nullptr;
     std::fill(yt, yt + rows * per_thread, 0.0);
