@@ -634,6 +634,15 @@ std::vector<coneflow::SimdIsa> runnable_isas() {
   return isas;
 }
 
+// A rows x cols matrix of uniform entries in [-1, 1], column by column from rng.
+Matrix uniform_matrix(std::mt19937& rng, Index rows, Index cols) {
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  Matrix x(rows, cols);
+  for (Index j = 0; j < cols; ++j)
+    for (Index i = 0; i < rows; ++i) x(i, j) = u(rng);
+  return x;
+}
+
 }  // namespace
 
 // The micro-kernels against Eigen's product, on sizes that end inside and on the edges of the
@@ -645,13 +654,7 @@ TEST_CASE("SIMD products equal Eigen's C -= A B' on every tile edge") {
   MESSAGE("best instruction set here: ",
           coneflow::detail::simd::to_string(coneflow::detail::simd::best_isa()));
   std::mt19937 rng(31);
-  std::uniform_real_distribution<double> u(-1.0, 1.0);
-  auto random = [&](Index rows, Index cols) {
-    Matrix x(rows, cols);
-    for (Index j = 0; j < cols; ++j)
-      for (Index i = 0; i < rows; ++i) x(i, j) = u(rng);
-    return x;
-  };
+  auto random = [&rng](Index rows, Index cols) { return uniform_matrix(rng, rows, cols); };
   int products = 0;
   for (coneflow::SimdIsa isa : isas) {
     if (isa == coneflow::SimdIsa::None) {
@@ -690,13 +693,7 @@ TEST_CASE("SIMD products equal Eigen's C -= A B' on every tile edge") {
 // larger than the rows (as a supernode's panel below its diagonal block).
 TEST_CASE("SIMD matrix-vector products equal Eigen's") {
   std::mt19937 rng(37);
-  std::uniform_real_distribution<double> u(-1.0, 1.0);
-  auto random = [&](Index rows, Index cols) {
-    Matrix x(rows, cols);
-    for (Index j = 0; j < cols; ++j)
-      for (Index i = 0; i < rows; ++i) x(i, j) = u(rng);
-    return x;
-  };
+  auto random = [&rng](Index rows, Index cols) { return uniform_matrix(rng, rows, cols); };
   int products = 0;
   for (coneflow::SimdIsa isa : runnable_isas()) {
     CAPTURE(coneflow::detail::simd::to_string(isa));
