@@ -888,6 +888,16 @@ __attribute__((target("avx512f"))) inline void kernel_avx512(Index depth, const 
   subtract_tile<kMr512, kNr512>(tile, c, ldc, mr, nr);
 }
 
+// One column of the AVX2 tile: c0..c2 (rows 0-3, 4-7, 8-11) += a0..a2 * b. Inlined into the
+// kernel, where c0..c2 are its named accumulators (registers, see above).
+__attribute__((target("avx2,fma"), always_inline)) inline void tile_column_avx2(
+    __m256d a0, __m256d a1, __m256d a2, const double* b, __m256d& c0, __m256d& c1, __m256d& c2) {
+  const __m256d bj = _mm256_broadcast_sd(b);
+  c0 = _mm256_fmadd_pd(a0, bj, c0);
+  c1 = _mm256_fmadd_pd(a1, bj, c1);
+  c2 = _mm256_fmadd_pd(a2, bj, c2);
+}
+
 // AVX2 + FMA micro-kernel: C (12 x 4) -= a-sliver (12 x depth) * b-sliver' (depth x 4); 12 of
 // the 16 ymm registers hold C, accumulator cIJ for rows 4I..4I+3 of column J.
 constexpr int kMr256 = 12, kNr256 = 4;
@@ -899,22 +909,10 @@ __attribute__((target("avx2,fma"))) inline void kernel_avx2(Index depth, const d
   for (Index p = 0; p < depth; ++p, a += kMr256, b += kNr256) {
     const __m256d a0 = _mm256_loadu_pd(a), a1 = _mm256_loadu_pd(a + 4),
                   a2 = _mm256_loadu_pd(a + 8);
-    __m256d bj = _mm256_broadcast_sd(b);
-    c00 = _mm256_fmadd_pd(a0, bj, c00);
-    c10 = _mm256_fmadd_pd(a1, bj, c10);
-    c20 = _mm256_fmadd_pd(a2, bj, c20);
-    bj = _mm256_broadcast_sd(b + 1);
-    c01 = _mm256_fmadd_pd(a0, bj, c01);
-    c11 = _mm256_fmadd_pd(a1, bj, c11);
-    c21 = _mm256_fmadd_pd(a2, bj, c21);
-    bj = _mm256_broadcast_sd(b + 2);
-    c02 = _mm256_fmadd_pd(a0, bj, c02);
-    c12 = _mm256_fmadd_pd(a1, bj, c12);
-    c22 = _mm256_fmadd_pd(a2, bj, c22);
-    bj = _mm256_broadcast_sd(b + 3);
-    c03 = _mm256_fmadd_pd(a0, bj, c03);
-    c13 = _mm256_fmadd_pd(a1, bj, c13);
-    c23 = _mm256_fmadd_pd(a2, bj, c23);
+    tile_column_avx2(a0, a1, a2, b, c00, c10, c20);
+    tile_column_avx2(a0, a1, a2, b + 1, c01, c11, c21);
+    tile_column_avx2(a0, a1, a2, b + 2, c02, c12, c22);
+    tile_column_avx2(a0, a1, a2, b + 3, c03, c13, c23);
   }
   const __m256d columns[kNr256][3] = {
       {c00, c10, c20}, {c01, c11, c21}, {c02, c12, c22}, {c03, c13, c23}};
