@@ -732,7 +732,7 @@ class PageBuffer {
 /// chosen at run time from the CPU (CPUID), so a binary built for baseline x86-64 (SSE2, what
 /// Eigen's kernels are compiled for without -march) still gets the machine's vector units. The
 /// dense updates of backend::Supernodal (SimdKernels policy) are this product; its triangular
-/// solves use the matrix-vector products y = A x and y -= A' x at the end of this file.
+/// solves use the matrix-vector products y += alpha A x and y -= A' x at the end of this file.
 ///
 /// The scheme is the usual one of optimised BLAS (Goto & van de Geijn, ACM TOMS 34(3), 2008):
 /// B's depth panel is packed into slivers of NR rows, A's into slivers of MR rows, and a
@@ -777,13 +777,16 @@ inline const char* to_string(Isa isa) {
   }
 }
 
-/// Whether this CPU (and compiler) can run the kernels for `isa`.
+/// Whether this CPU (and compiler) can run the kernels for `isa`. CPUID is read once: the
+/// dispatchers below ask on every call, once per supernode in the triangular solves.
 inline bool supported(Isa isa) {
 #ifdef CONEFLOW_DETAIL_SIMD_GEMM
-  __builtin_cpu_init();  // needed when first called from a static initialiser
+  static const bool avx2 = (__builtin_cpu_init(),  // needed when first called from a static
+                            __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma"));
+  static const bool avx512 = (__builtin_cpu_init(), __builtin_cpu_supports("avx512f") != 0);
   switch (isa) {
-    case Isa::Avx2: return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
-    case Isa::Avx512: return __builtin_cpu_supports("avx512f");
+    case Isa::Avx2: return avx2;
+    case Isa::Avx512: return avx512;
     default: return true;
   }
 #else
@@ -842,11 +845,11 @@ void subtract_tile(const double* tile, double* c, Index ldc, Index mr, Index nr)
 }
 
 // The accumulators of both micro-kernels must live in registers for the whole depth loop. GCC
-// keeps an array of vector accumulators in memory (a store per FMA, measured 12 GFlop/s instead
-// of 28-31 for AVX2 on a Zen 3 core) unless every access to it has a constant index after full
-// unrolling: hence the unroll pragmas on the AVX-512 kernel's column loops (its 24 accumulators,
-// checked in the disassembly: no stack access in the loop) and named accumulators in the AVX2
-// one, for which the pragmas did not suffice.
+// keeps an array of vector accumulators in memory (a store per FMA, measured 11-13 GFlop/s
+// instead of 26-44 for AVX2 on a Zen 3 core) unless every access to it has a constant index
+// after full unrolling: hence the unroll pragmas on the AVX-512 kernel's column loops (its 24
+// accumulators, checked in the disassembly: no stack access in the loop) and named accumulators
+// in the AVX2 one, for which the pragmas did not suffice.
 
 // AVX-512 micro-kernel: C (24 x 8) -= a-sliver (24 x depth) * b-sliver' (depth x 8); 24 of the
 // 32 zmm registers hold C.
@@ -1045,13 +1048,16 @@ __attribute__((target("avx2,fma"))) inline void gemv_t_sub_avx2(Index m, Index n
 
 #endif  // CONEFLOW_DETAIL_SIMD_GEMM
 
+// Whether the matrix-vector kernels run for `isa`: any SIMD set (an AVX-512 CPU has AVX2+FMA).
+inline bool gemv_kernels_run(Isa isa) { return isa != Isa::None && supported(Isa::Avx2); }
+
 /// y += alpha A x with A m x n column-major (leading dimension lda), y of m entries, for `isa`
 /// (AVX2 and AVX-512 both run the AVX2+FMA kernel). Returns false (y untouched) when `isa` is
 /// None or not available here: the caller then uses its portable product.
 inline bool gemv_n_add(Isa isa, Index m, Index n, double alpha, const double* A, Index lda,
                        const double* x, double* y) {
 #ifdef CONEFLOW_DETAIL_SIMD_GEMM
-  if (isa != Isa::None && supported(Isa::Avx2)) {
+  if (gemv_kernels_run(isa)) {
     gemv_n_avx2(m, n, alpha, A, lda, x, y);
     return true;
   }
@@ -1067,7 +1073,7 @@ inline bool gemv_n_add(Isa isa, Index m, Index n, double alpha, const double* A,
 inline bool gemv_t_sub(Isa isa, Index m, Index n, const double* A, Index lda, const double* x,
                        double* y) {
 #ifdef CONEFLOW_DETAIL_SIMD_GEMM
-  if (isa != Isa::None && supported(Isa::Avx2)) {
+  if (gemv_kernels_run(isa)) {
     gemv_t_sub_avx2(m, n, A, lda, x, y);
     return true;
   }
@@ -5760,7 +5766,7 @@ inline void abs_transpose_product(const SparseMatrix& M, const Vector& x, Vector
 /// M (the equilibrated A: ~270 MB at 22k elements) is read from memory once instead of two or
 /// four times. Columns are split over the OpenMP threads in ranges of equal nonzeros; M' z is
 /// written per column, M x (and |M||x|) is added into per-thread slices of `scratch` (grown
-/// once) and summed row-parallel. Column j's entries are summed in storage order, whether or
+/// once) and summed row-parallel; on one thread straight into the results. Column j's entries are summed in storage order, whether or
 /// not the absolute values are formed too, so both calls give the same M x and M' z.
 inline void column_products(const SparseMatrix& M, const Vector& x, const Vector& z, Vector& Mx,
                             Vector& Mtz, Vector& scratch, Vector* abs_Mx = nullptr,
@@ -5788,7 +5794,9 @@ inline void column_products(const SparseMatrix& M, const Vector& x, const Vector
 #endif
   const int per_thread = absolute ? 2 : 1;  // slices per thread: M x, and |M||x|
   const std::ptrdiff_t stride = rows;
-  if (scratch.size() < stride * threads * per_thread) scratch.resize(stride * threads * per_thread);
+  const bool direct = threads == 1;  // one thread adds into the results: no slices to sum
+  if (!direct && scratch.size() < stride * threads * per_thread)
+    scratch.resize(stride * threads * per_thread);
   const Index* outer = M.outerIndexPtr();
   const Index* inner = M.innerIndexPtr();
   const double* value = M.valuePtr();
@@ -5807,9 +5815,10 @@ inline void column_products(const SparseMatrix& M, const Vector& x, const Vector
       return static_cast<Index>(std::lower_bound(outer, outer + cols, target) - outer);
     };
     const Index c0 = first_column(t), c1 = t + 1 == nt ? cols : first_column(t + 1);
-    double* yt = scratch.data() + stride * per_thread * t;
-    double* at = absolute ? yt + stride : nullptr;
-    std::fill(yt, yt + rows * per_thread, 0.0);
+    double* yt = direct ? Mx.data() : scratch.data() + stride * per_thread * t;
+    double* at = !absolute ? nullptr : direct ? abs_Mx->data() : yt + stride;
+    std::fill(yt, yt + rows, 0.0);
+    if (absolute) std::fill(at, at + rows, 0.0);
     for (Index j = c0; j < c1; ++j) {
       const double xj = x[j];
       double sum = 0;
@@ -5834,16 +5843,18 @@ inline void column_products(const SparseMatrix& M, const Vector& x, const Vector
       }
       mtz[j] = sum;
     }
+    if (!direct) {  // the same branch on every thread of the team
 #pragma omp barrier
 #pragma omp for schedule(static)
-    for (Index i = 0; i < rows; ++i) {
-      double sum = 0, abs_sum = 0;
-      for (int u = 0; u < nt; ++u) {
-        sum += scratch[stride * per_thread * u + i];
-        if (absolute) abs_sum += scratch[stride * (per_thread * u + 1) + i];
+      for (Index i = 0; i < rows; ++i) {
+        double sum = 0, abs_sum = 0;
+        for (int u = 0; u < nt; ++u) {
+          sum += scratch[stride * per_thread * u + i];
+          if (absolute) abs_sum += scratch[stride * (per_thread * u + 1) + i];
+        }
+        Mx[i] = sum;
+        if (absolute) (*abs_Mx)[i] = abs_sum;
       }
-      Mx[i] = sum;
-      if (absolute) (*abs_Mx)[i] = abs_sum;
     }
   }
 }

@@ -176,7 +176,7 @@ inline void abs_transpose_product(const SparseMatrix& M, const Vector& x, Vector
 /// M (the equilibrated A: ~270 MB at 22k elements) is read from memory once instead of two or
 /// four times. Columns are split over the OpenMP threads in ranges of equal nonzeros; M' z is
 /// written per column, M x (and |M||x|) is added into per-thread slices of `scratch` (grown
-/// once) and summed row-parallel. Column j's entries are summed in storage order, whether or
+/// once) and summed row-parallel; on one thread straight into the results. Column j's entries are summed in storage order, whether or
 /// not the absolute values are formed too, so both calls give the same M x and M' z.
 inline void column_products(const SparseMatrix& M, const Vector& x, const Vector& z, Vector& Mx,
                             Vector& Mtz, Vector& scratch, Vector* abs_Mx = nullptr,
@@ -204,7 +204,9 @@ inline void column_products(const SparseMatrix& M, const Vector& x, const Vector
 #endif
   const int per_thread = absolute ? 2 : 1;  // slices per thread: M x, and |M||x|
   const std::ptrdiff_t stride = rows;
-  if (scratch.size() < stride * threads * per_thread) scratch.resize(stride * threads * per_thread);
+  const bool direct = threads == 1;  // one thread adds into the results: no slices to sum
+  if (!direct && scratch.size() < stride * threads * per_thread)
+    scratch.resize(stride * threads * per_thread);
   const Index* outer = M.outerIndexPtr();
   const Index* inner = M.innerIndexPtr();
   const double* value = M.valuePtr();
@@ -223,9 +225,10 @@ inline void column_products(const SparseMatrix& M, const Vector& x, const Vector
       return static_cast<Index>(std::lower_bound(outer, outer + cols, target) - outer);
     };
     const Index c0 = first_column(t), c1 = t + 1 == nt ? cols : first_column(t + 1);
-    double* yt = scratch.data() + stride * per_thread * t;
-    double* at = absolute ? yt + stride : nullptr;
-    std::fill(yt, yt + rows * per_thread, 0.0);
+    double* yt = direct ? Mx.data() : scratch.data() + stride * per_thread * t;
+    double* at = !absolute ? nullptr : direct ? abs_Mx->data() : yt + stride;
+    std::fill(yt, yt + rows, 0.0);
+    if (absolute) std::fill(at, at + rows, 0.0);
     for (Index j = c0; j < c1; ++j) {
       const double xj = x[j];
       double sum = 0;
@@ -250,16 +253,18 @@ inline void column_products(const SparseMatrix& M, const Vector& x, const Vector
       }
       mtz[j] = sum;
     }
+    if (!direct) {  // the same branch on every thread of the team
 #pragma omp barrier
 #pragma omp for schedule(static)
-    for (Index i = 0; i < rows; ++i) {
-      double sum = 0, abs_sum = 0;
-      for (int u = 0; u < nt; ++u) {
-        sum += scratch[stride * per_thread * u + i];
-        if (absolute) abs_sum += scratch[stride * (per_thread * u + 1) + i];
+      for (Index i = 0; i < rows; ++i) {
+        double sum = 0, abs_sum = 0;
+        for (int u = 0; u < nt; ++u) {
+          sum += scratch[stride * per_thread * u + i];
+          if (absolute) abs_sum += scratch[stride * (per_thread * u + 1) + i];
+        }
+        Mx[i] = sum;
+        if (absolute) (*abs_Mx)[i] = abs_sum;
       }
-      Mx[i] = sum;
-      if (absolute) (*abs_Mx)[i] = abs_sum;
     }
   }
 }

@@ -4,7 +4,7 @@
 /// chosen at run time from the CPU (CPUID), so a binary built for baseline x86-64 (SSE2, what
 /// Eigen's kernels are compiled for without -march) still gets the machine's vector units. The
 /// dense updates of backend::Supernodal (SimdKernels policy) are this product; its triangular
-/// solves use the matrix-vector products y = A x and y -= A' x at the end of this file.
+/// solves use the matrix-vector products y += alpha A x and y -= A' x at the end of this file.
 ///
 /// The scheme is the usual one of optimised BLAS (Goto & van de Geijn, ACM TOMS 34(3), 2008):
 /// B's depth panel is packed into slivers of NR rows, A's into slivers of MR rows, and a
@@ -50,13 +50,16 @@ inline const char* to_string(Isa isa) {
   }
 }
 
-/// Whether this CPU (and compiler) can run the kernels for `isa`.
+/// Whether this CPU (and compiler) can run the kernels for `isa`. CPUID is read once: the
+/// dispatchers below ask on every call, once per supernode in the triangular solves.
 inline bool supported(Isa isa) {
 #ifdef CONEFLOW_DETAIL_SIMD_GEMM
-  __builtin_cpu_init();  // needed when first called from a static initialiser
+  static const bool avx2 = (__builtin_cpu_init(),  // needed when first called from a static
+                            __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma"));
+  static const bool avx512 = (__builtin_cpu_init(), __builtin_cpu_supports("avx512f") != 0);
   switch (isa) {
-    case Isa::Avx2: return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
-    case Isa::Avx512: return __builtin_cpu_supports("avx512f");
+    case Isa::Avx2: return avx2;
+    case Isa::Avx512: return avx512;
     default: return true;
   }
 #else
@@ -115,11 +118,11 @@ void subtract_tile(const double* tile, double* c, Index ldc, Index mr, Index nr)
 }
 
 // The accumulators of both micro-kernels must live in registers for the whole depth loop. GCC
-// keeps an array of vector accumulators in memory (a store per FMA, measured 12 GFlop/s instead
-// of 28-31 for AVX2 on a Zen 3 core) unless every access to it has a constant index after full
-// unrolling: hence the unroll pragmas on the AVX-512 kernel's column loops (its 24 accumulators,
-// checked in the disassembly: no stack access in the loop) and named accumulators in the AVX2
-// one, for which the pragmas did not suffice.
+// keeps an array of vector accumulators in memory (a store per FMA, measured 11-13 GFlop/s
+// instead of 26-44 for AVX2 on a Zen 3 core) unless every access to it has a constant index
+// after full unrolling: hence the unroll pragmas on the AVX-512 kernel's column loops (its 24
+// accumulators, checked in the disassembly: no stack access in the loop) and named accumulators
+// in the AVX2 one, for which the pragmas did not suffice.
 
 // AVX-512 micro-kernel: C (24 x 8) -= a-sliver (24 x depth) * b-sliver' (depth x 8); 24 of the
 // 32 zmm registers hold C.
@@ -318,13 +321,16 @@ __attribute__((target("avx2,fma"))) inline void gemv_t_sub_avx2(Index m, Index n
 
 #endif  // CONEFLOW_DETAIL_SIMD_GEMM
 
+// Whether the matrix-vector kernels run for `isa`: any SIMD set (an AVX-512 CPU has AVX2+FMA).
+inline bool gemv_kernels_run(Isa isa) { return isa != Isa::None && supported(Isa::Avx2); }
+
 /// y += alpha A x with A m x n column-major (leading dimension lda), y of m entries, for `isa`
 /// (AVX2 and AVX-512 both run the AVX2+FMA kernel). Returns false (y untouched) when `isa` is
 /// None or not available here: the caller then uses its portable product.
 inline bool gemv_n_add(Isa isa, Index m, Index n, double alpha, const double* A, Index lda,
                        const double* x, double* y) {
 #ifdef CONEFLOW_DETAIL_SIMD_GEMM
-  if (isa != Isa::None && supported(Isa::Avx2)) {
+  if (gemv_kernels_run(isa)) {
     gemv_n_avx2(m, n, alpha, A, lda, x, y);
     return true;
   }
@@ -340,7 +346,7 @@ inline bool gemv_n_add(Isa isa, Index m, Index n, double alpha, const double* A,
 inline bool gemv_t_sub(Isa isa, Index m, Index n, const double* A, Index lda, const double* x,
                        double* y) {
 #ifdef CONEFLOW_DETAIL_SIMD_GEMM
-  if (isa != Isa::None && supported(Isa::Avx2)) {
+  if (gemv_kernels_run(isa)) {
     gemv_t_sub_avx2(m, n, A, lda, x, y);
     return true;
   }
