@@ -184,6 +184,89 @@ TEST_CASE("condensed path with cone-column and P-group sub-blocks and stored zer
   CHECK(largest >= 1 - 1e-6);
 }
 
+namespace {
+
+/// Blocks of 10 variables: 4 cone-coupled ones (SOC(3) + nonnegative(2) rows) and two free
+/// P-groups of 3, {1, 4, 8} and {2, 6, 9}, on the same two equality rows of their block with
+/// the same coefficients. With `equal_groups` the two groups' P blocks are equal too (as the
+/// displacement components of a mass matrix are); otherwise group b's diagonal is shifted.
+ConicProblem twin_group_problem(bool equal_groups) {
+  using coneflow::Index;
+  using coneflow::Triplet;
+  constexpr Index nb = 20, nv = 10, nr = 5;
+  const Index coupled[4] = {0, 3, 5, 7};
+  const Index groups[2][3] = {{1, 4, 8}, {2, 6, 9}};
+  const double coefficient[3] = {1.0, 0.5, -0.3};
+  const Index eq_row[3] = {0, 1, 0};  // the group members' equality rows (2e + this)
+  std::mt19937 rng(77);
+  std::normal_distribution<double> normal;
+  ConicProblem problem;
+  const Index n = nb * nv, ng = 2 * nb;
+  std::vector<Triplet> p, a;
+  problem.q.resize(n);
+  for (Index j = 0; j < n; ++j) problem.q[j] = normal(rng);
+  coneflow::Vector x0 = coneflow::Vector::Zero(n);
+  for (Index e = 0; e < nb; ++e) {
+    const Index v0 = e * nv;
+    Eigen::Matrix3d B;
+    for (int i = 0; i < 9; ++i) B(i / 3, i % 3) = normal(rng);
+    const Eigen::Matrix3d M = B * B.transpose() + Eigen::Matrix3d::Identity();
+    for (int gi = 0; gi < 2; ++gi) {
+      const Index* g = groups[gi];
+      for (int j = 0; j < 3; ++j) {
+        x0[v0 + g[j]] = normal(rng);
+        for (int i = 0; i <= j; ++i)  // upper triangle (g is increasing)
+          p.emplace_back(v0 + g[i], v0 + g[j],
+                         M(i, j) + (gi == 1 && i == j && !equal_groups ? 0.25 : 0.0));
+        a.emplace_back(2 * e + eq_row[j], v0 + g[j], coefficient[j]);
+      }
+    }
+    for (Index c : coupled) p.emplace_back(v0 + c, v0 + c, 1.0);
+    const Index r0 = ng + e * nr;
+    a.emplace_back(r0 + 1, v0 + 0, -1.0);
+    a.emplace_back(r0 + 2, v0 + 3, -1.0);
+    a.emplace_back(r0 + 3, v0 + 5, 1.0);
+    a.emplace_back(r0 + 4, v0 + 7, 1.0);
+    a.emplace_back(2 * e, v0 + 5, 0.3);
+    if (e + 1 < nb) a.emplace_back(2 * e + 1, v0 + nv + 0, 0.5);  // couples the blocks
+  }
+  problem.P.resize(n, n);
+  problem.P.setFromTriplets(p.begin(), p.end());
+  problem.A.resize(ng + nb * nr, n);
+  problem.A.setFromTriplets(a.begin(), a.end());
+  problem.b = coneflow::Vector::Zero(ng + nb * nr);
+  problem.b.head(ng) = problem.A.topRows(ng) * x0;
+  problem.cones.push_back(coneflow::zero_cone(ng));
+  for (Index e = 0; e < nb; ++e) {
+    problem.b[ng + e * nr] = 1.0;
+    problem.b[ng + e * nr + 3] = problem.b[ng + e * nr + 4] = 1.0;
+    problem.cones.push_back(coneflow::second_order_cone(3));
+    problem.cones.push_back(coneflow::nonnegative_cone(2));
+  }
+  problem.blocks.global_rows = ng;
+  for (Index e = 0; e <= nb; ++e) {
+    problem.blocks.variable_offsets.push_back(e * nv);
+    problem.blocks.row_offsets.push_back(ng + e * nr);
+  }
+  return problem;
+}
+
+}  // namespace
+
+TEST_CASE("free groups with equal P and E values share one copy of their matrices, same optimum") {
+  const ConicProblem twins = twin_group_problem(true), distinct = twin_group_problem(false);
+  const std::vector<Run> twin_runs = solve_all_ways(twins), distinct_runs = solve_all_ways(distinct);
+  check_same_optimum(twin_runs);
+  check_same_optimum(distinct_runs);
+  // A shared group saves its P, L (3 x 3 each), E and Y (2 x 3 and 3 x 2): 30 doubles per block.
+  const std::size_t twin_bytes = twin_runs[1].solution.info.condensed_block_bytes;
+  const std::size_t distinct_bytes = distinct_runs[1].solution.info.condensed_block_bytes;
+  INFO("block bytes: twins ", twin_bytes, ", distinct ", distinct_bytes);
+  CHECK(twin_bytes > 0);
+  CHECK(distinct_bytes - twin_bytes == 20 * 30 * sizeof(double));
+  CHECK(twin_runs[0].solution.info.condensed_block_bytes == 0);  // the generic path has no blocks
+}
+
 TEST_CASE("condensed path agrees when P_e = 0 in every block (cone rows alone make Q_e definite)") {
   coneflow::test::BlockProblemOptions options;
   options.zero_p_fraction = 1.0;

@@ -2,6 +2,7 @@
 /// @file
 /// What an interior-point solve reports: status, iterations, residuals, gap, objective, times.
 
+#include <cstddef>
 #include <cstdio>
 #include <string>
 
@@ -44,6 +45,11 @@ struct Info {
   /// trial solves was kept), "serial (one thread)", "trial unfinished" (fewer than 6 solves),
   /// "serial (backend has no parallel solve)", or "" on the generic path.
   std::string triangular_solve;
+  /// Bytes of the condensed path's per-block dense matrices (KktMethod::Condensed or Automatic;
+  /// 0 on the generic path). Every KKT solve reads most of them twice, so they bound its speed;
+  /// free groups with equal P and E values (a mass matrix's displacement components) are
+  /// stored once.
+  std::size_t condensed_block_bytes = 0;
 
   /// One line: status, iterations, objective, residuals, gap and the time split.
   std::string brief_report() const {

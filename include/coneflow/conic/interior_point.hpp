@@ -1023,6 +1023,7 @@ class InteriorPointSolver {
     info.kkt_fallback_iteration = fallback_iteration_;
     info.kkt_method = kkt_method_name();
     info.triangular_solve = condensed_ ? condensed_->triangular_solve_report() : std::string();
+    info.condensed_block_bytes = condensed_ ? condensed_->block_bytes() : 0;
     // After a fall-back both paths have run: their times add up.
     info.assemble_time_s = condensed_ ? condensed_->assemble_seconds() : 0.0;
     info.factor_time_s = (condensed_ ? condensed_->factor_seconds() : 0.0) + generic_factor_s_;
