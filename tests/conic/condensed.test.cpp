@@ -265,6 +265,11 @@ TEST_CASE("free groups with equal P and E values share one copy of their matrice
   CHECK(twin_bytes > 0);
   CHECK(distinct_bytes - twin_bytes == 20 * 30 * sizeof(double));
   CHECK(twin_runs[0].solution.info.condensed_block_bytes == 0);  // the generic path has no blocks
+  // The triangular solves with S are part of the KKT solve time; the generic path has none.
+  const coneflow::Info& info = twin_runs[1].solution.info;
+  CHECK(info.kkt_triangular_time_s > 0);
+  CHECK(info.kkt_triangular_time_s < info.kkt_solve_time_s);
+  CHECK(twin_runs[0].solution.info.kkt_triangular_time_s == 0);
 }
 
 TEST_CASE("condensed path agrees when P_e = 0 in every block (cone rows alone make Q_e definite)") {

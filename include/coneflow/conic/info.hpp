@@ -27,6 +27,9 @@ struct Info {
   double assemble_time_s = 0;    ///< KKT values (condensation, Schur assembly)
   double factor_time_s = 0;      ///< numeric factorisations
   double kkt_solve_time_s = 0;   ///< the KKT solves with the factor (incl. refinement sweeps), not residuals
+  /// Of kkt_solve_time_s, the condensed path's solves with the factor of S (the LinearBackend's
+  /// triangular solves); the rest of it is the two passes over the blocks. 0 on the generic path.
+  double kkt_triangular_time_s = 0;
   int factorizations = 0;        ///< numeric factorisations performed
   /// Newton-system solves with the factor before refinement: 3 per iteration (constant system,
   /// predictor, corrector) + the start. Refinement runs on the start and on the two combined

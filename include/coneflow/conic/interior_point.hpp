@@ -1028,6 +1028,7 @@ class InteriorPointSolver {
     info.assemble_time_s = condensed_ ? condensed_->assemble_seconds() : 0.0;
     info.factor_time_s = (condensed_ ? condensed_->factor_seconds() : 0.0) + generic_factor_s_;
     info.kkt_solve_time_s = (condensed_ ? condensed_->solve_seconds() : 0.0) + generic_solve_s_;
+    info.kkt_triangular_time_s = condensed_ ? condensed_->triangular_seconds() : 0.0;
   }
 
   Settings settings_;

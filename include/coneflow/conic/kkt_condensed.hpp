@@ -579,6 +579,7 @@ class CondensedKkt {
         }
       }
     }
+    Timer triangular;
     const bool paired = cols == 2 && backend_pair_solve();
     for (int col = 0; col < cols; ++col) {
       Vector& y = y_[col];
@@ -594,6 +595,7 @@ class CondensedKkt {
       }
       zs[col]->head(ng_) = y;
     }
+    triangular_s_ += triangular.seconds();
 #pragma omp parallel for schedule(dynamic, 32)
     for (Index k = 0; k < nb; ++k) {
       const Block& b = blocks_[static_cast<std::size_t>(k)];
@@ -688,6 +690,9 @@ class CondensedKkt {
   double assemble_seconds() const { return assemble_s_; }
   double factor_seconds() const { return factor_s_; }
   double solve_seconds() const { return solve_s_; }
+  /// The part of solve_seconds() in the backend's solves with S (and the border's), the rest
+  /// being the two passes over the blocks.
+  double triangular_seconds() const { return triangular_s_; }
   const SparseMatrix& schur_complement() const { return S_; }
 
  private:
@@ -708,7 +713,8 @@ class CondensedKkt {
   struct FreeGroup {
     Index vars_begin = 0, n = 0, rows_begin = 0, ne = 0, slots_begin = 0;
     Index owner = -1;
-    DenseView P, L, E, Y;  // P (n x n), L = chol(P + reg) (L' mirrored above), E (ne x n), Y = L^{-1} E' (n x ne)
+    // P (n x n), L = chol(P + reg) (L' mirrored above), E (ne x n), Y = L^{-1} E' (n x ne)
+    DenseView P, L, E, Y;
   };
   struct Block {
     Index v0 = 0, nv = 0, r0 = 0, nr = 0;
@@ -1153,7 +1159,7 @@ class CondensedKkt {
   Vector y_[2], rzw_[2];  // per right-hand side column of solve_columns
   Matrix pair_y_;         // both columns of y_ for backend_pair_solve
   Vector border_g_;       // the global variables' part of a solve (nglob_ > 0)
-  double assemble_s_ = 0, factor_s_ = 0, solve_s_ = 0;
+  double assemble_s_ = 0, factor_s_ = 0, solve_s_ = 0, triangular_s_ = 0;
   double setup_phase_s_[4] = {0, 0, 0, 0};
   static constexpr int kTrialSolves = 3;  // timed solves per mode before choosing
   int parallel_solve_ = -1;               // -1: not chosen yet, 0: serial, 1: parallel
