@@ -549,8 +549,33 @@ std::vector<std::string> parse_names(const char* s) {
   return v;
 }
 
+// The rate at which this machine reads memory now (GB/s), over the bench's threads: the baseline
+// for the block passes' and triangular solves' bytes per second (docs/performance.md). A 256 MB
+// buffer, eight independent sums per thread, the best of three reads.
+double read_rate_gbs() {
+  const std::size_t n = std::size_t{32} << 20;  // doubles
+  std::vector<double> buffer(n, 1.0);
+  double best = 0, checksum = 0;
+  for (int rep = 0; rep < 3; ++rep) {
+    Timer timer;
+    double total = 0;
+#pragma omp parallel for schedule(static) reduction(+ : total)
+    for (std::size_t chunk = 0; chunk < n / 8; ++chunk) {
+      const double* v = buffer.data() + 8 * chunk;
+      total += ((v[0] + v[1]) + (v[2] + v[3])) + ((v[4] + v[5]) + (v[6] + v[7]));
+    }
+    best = std::max(best, 8.0 * static_cast<double>(n) / 1e9 / timer.seconds());
+    checksum += total;
+  }
+  if (checksum != 3.0 * static_cast<double>(n)) std::fprintf(stderr, "read_rate_gbs: bad sum\n");
+  return best;
+}
+
 template <class Material>
 void run_all(const Material& material, const Options& opt) {
+  if (!opt.json)
+    std::printf("memory read rate: %.1f GB/s on %d threads (256 MB, best of 3)\n",
+                read_rate_gbs(), threads());
   std::vector<long> sizes = opt.sizes;
   for (long c : opt.cvxopt_sizes)
     if (!opt.skip_cvxopt && std::find(sizes.begin(), sizes.end(), c) == sizes.end())

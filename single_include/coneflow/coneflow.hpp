@@ -4328,6 +4328,7 @@ struct Equilibration {
 /// @file
 /// What an interior-point solve reports: status, iterations, residuals, gap, objective, times.
 
+#include <cstddef>
 #include <cstdio>
 #include <string>
 
@@ -4394,6 +4395,9 @@ struct Info {
   double assemble_time_s = 0;    ///< KKT values (condensation, Schur assembly)
   double factor_time_s = 0;      ///< numeric factorisations
   double kkt_solve_time_s = 0;   ///< the KKT solves with the factor (incl. refinement sweeps), not residuals
+  /// Of kkt_solve_time_s, the condensed path's solves with the factor of S (the LinearBackend's
+  /// triangular solves); the rest of it is the two passes over the blocks. 0 on the generic path.
+  double kkt_triangular_time_s = 0;
   int factorizations = 0;        ///< numeric factorisations performed
   /// Newton-system solves with the factor before refinement: 3 per iteration (constant system,
   /// predictor, corrector) + the start. Refinement runs on the start and on the two combined
@@ -4412,6 +4416,11 @@ struct Info {
   /// trial solves was kept), "serial (one thread)", "trial unfinished" (fewer than 6 solves),
   /// "serial (backend has no parallel solve)", or "" on the generic path.
   std::string triangular_solve;
+  /// Bytes of the condensed path's per-block dense matrices (KktMethod::Condensed or Automatic;
+  /// 0 on the generic path). Every KKT solve reads most of them twice, so they bound its speed;
+  /// free groups with equal P and E values (a mass matrix's displacement components) are
+  /// stored once.
+  std::size_t condensed_block_bytes = 0;
 
   /// One line: status, iterations, objective, residuals, gap and the time split.
   std::string brief_report() const {
@@ -4463,8 +4472,8 @@ namespace detail {
 
 /// Calls f(std::integral_constant<int, N>) with N = n for the block sizes of the common elements
 /// (P2P1: 24 stresses, 30 inertia variables, 10 per displacement component), Eigen::Dynamic
-/// otherwise: fixed-size Eigen kernels unroll and vectorise the small per-block solves and
-/// products, dynamic ones run at ~0.6 GFlop/s.
+/// otherwise: with the size known at compile time the small per-block solves and products
+/// unroll and vectorise; Eigen's dynamic-size kernels run at ~0.6 GFlop/s on them.
 template <class F>
 void dispatch_block_size(Index n, F&& f) {
   switch (n) {
@@ -4497,15 +4506,18 @@ Eigen::Map<const Eigen::Matrix<double, N, N>> fixed_square(const M& L) {
 /// Adds E Q^{-1} E' (Q = L L', L lower n x n, E ne x n) into S's lower-triangle value slots
 /// `slots` (column-major over the ne x ne lower triangle) of `sv`, atomically, as Y'Y with
 /// Y = L^{-1} E' (n x ne, kept: the solves apply E Q^{-1} as Y' L^{-1}). `M` (>= ne x ne) is the
-/// caller's per-thread scratch.
+/// caller's per-thread scratch. With `y_ready`, Y already holds L^{-1} E' (a free group that
+/// shares its matrices with an earlier one) and only its Gram is added.
 template <int N>
 void add_gram(const DenseView& L, const DenseView& E, const Index* slots, const DenseView& Y,
-              Matrix& M, double* sv) {
+              Matrix& M, double* sv, bool y_ready = false) {
   const Index n = L.rows(), ne = E.rows();
   if (ne == 0 || n == 0) return;
   Eigen::Map<Eigen::Matrix<double, N, Eigen::Dynamic>> Yb(Y.data(), n, ne);
-  Yb = E.map().transpose();
-  fixed_square<N>(L).template triangularView<Eigen::Lower>().solveInPlace(Yb);
+  if (!y_ready) {
+    Yb = E.map().transpose();
+    fixed_square<N>(L).template triangularView<Eigen::Lower>().solveInPlace(Yb);
+  }
   auto Mb = M.topLeftCorner(ne, ne);
   Mb.template triangularView<Eigen::Lower>().setZero();
   Mb.template selfadjointView<Eigen::Lower>().rankUpdate(Yb.transpose());
@@ -4519,16 +4531,44 @@ void add_gram(const DenseView& L, const DenseView& E, const Index* slots, const 
     }
 }
 
-/// t = L^{-1} t (L lower n x n, viewed with size N).
-template <int N, class V>
-void solve_lower(const DenseView& L, V&& t) {
-  fixed_square<N>(L).template triangularView<Eigen::Lower>().solveInPlace(t);
+/// Copies the strictly lower triangle of the n x n L into the strictly upper one (L' there), for
+/// solve_lower_transpose. The factorisations only read and write the lower triangle.
+inline void mirror_lower(const DenseView& L) {
+  const Index n = L.rows();
+  double* l = L.data();
+  for (Index j = 0; j < n; ++j)
+    for (Index i = j + 1; i < n; ++i) l[j + i * n] = l[i + j * n];
 }
 
-/// t = L^{-T} t.
+/// t = L^{-1} t (L lower n x n, N = n or Eigen::Dynamic), column by column: the column updates
+/// are independent multiply-adds. For these sizes this beats Eigen's blocked triangular solver,
+/// which splits the solve into 8-column panels and matrix-vector calls.
+template <int N, class V>
+void solve_lower(const DenseView& L, V&& t) {
+  const Index n = N == Eigen::Dynamic ? L.rows() : N;
+  const double* l = L.data();
+  double* x = t.data();
+  for (Index j = 0; j < n; ++j) {
+    const double xj = x[j] / l[j + j * n];
+    x[j] = xj;
+    for (Index i = j + 1; i < n; ++i) x[i] -= l[i + j * n] * xj;
+  }
+}
+
+/// t = L^{-T} t, read from the strictly upper triangle, which must hold L' (mirror_lower): its
+/// column i is row i of L, contiguous, so the back substitution is column updates as well. Read
+/// from the lower triangle it is a dot product per row, each waiting on the previous one's
+/// horizontal sum (Eigen's form, several times slower at N = 24).
 template <int N, class V>
 void solve_lower_transpose(const DenseView& L, V&& t) {
-  fixed_square<N>(L).transpose().template triangularView<Eigen::Upper>().solveInPlace(t);
+  const Index n = N == Eigen::Dynamic ? L.rows() : N;
+  const double* l = L.data();
+  double* x = t.data();
+  for (Index i = n - 1; i >= 0; --i) {
+    const double xi = x[i] / l[i + i * n];
+    x[i] = xi;
+    for (Index r = 0; r < i; ++r) x[r] -= l[r + i * n] * xi;
+  }
 }
 
 /// out[j] += Y(:, j)' t for the ne columns of Y (n x ne, column-major; n viewed as N): column
@@ -4841,6 +4881,7 @@ class CondensedKkt {
           ok = llt.info() == Eigen::Success;
         }
       });
+      if (ok) mirror_lower(b.Lc);
       if (!ok) {
 #pragma omp atomic write
         failed = 1;
@@ -4984,6 +5025,7 @@ class CondensedKkt {
         }
       }
     }
+    Timer triangular;
     const bool paired = cols == 2 && backend_pair_solve();
     for (int col = 0; col < cols; ++col) {
       Vector& y = y_[col];
@@ -4999,6 +5041,7 @@ class CondensedKkt {
       }
       zs[col]->head(ng_) = y;
     }
+    triangular_s_ += triangular.seconds();
 #pragma omp parallel for schedule(dynamic, 32)
     for (Index k = 0; k < nb; ++k) {
       const Block& b = blocks_[static_cast<std::size_t>(k)];
@@ -5093,6 +5136,9 @@ class CondensedKkt {
   double assemble_seconds() const { return assemble_s_; }
   double factor_seconds() const { return factor_s_; }
   double solve_seconds() const { return solve_s_; }
+  /// The part of solve_seconds() in the backend's solves with S (and the border's), the rest
+  /// being the two passes over the blocks.
+  double triangular_seconds() const { return triangular_s_; }
   const SparseMatrix& schur_complement() const { return S_; }
 
  private:
@@ -5106,16 +5152,22 @@ class CondensedKkt {
   // Free variables that P couples among themselves (a connected component of P_f's graph): n
   // variables at Block::fvar[vars_begin], ne equality rows at Block::group_rows[rows_begin]
   // (positions in global_rows, increasing), the Gram's ne(ne+1)/2 slots at group_slots[slots_begin].
+  // A group whose P and E equal an earlier group's of the same block (`owner`, its index in
+  // Block::groups; -1: none) shares that group's four matrices instead of storing copies: a P2
+  // mass matrix gives three equal 10 x 10 groups per element, one per displacement component,
+  // and each solve then streams one copy of L and Y where it streamed three.
   struct FreeGroup {
     Index vars_begin = 0, n = 0, rows_begin = 0, ne = 0, slots_begin = 0;
-    DenseView P, L, E, Y;  // P (n x n), L = chol(P + reg), E (ne x n), Y = L^{-1} E' (n x ne)
+    Index owner = -1;
+    // P (n x n), L = chol(P + reg) (L' mirrored above), E (ne x n), Y = L^{-1} E' (n x ne)
+    DenseView P, L, E, Y;
   };
   struct Block {
     Index v0 = 0, nv = 0, r0 = 0, nr = 0;
     std::vector<Index> global_rows;  // sorted equality rows this block touches
     std::vector<Index> cvar, fvar;   // local indices of the cone-coupled and the free variables (by group)
     // Views into arena_ (arena_doubles from arena_offset on):
-    DenseView Pc, Lc;                // P on cvar x cvar and the Cholesky factor (lower) of Q_c
+    DenseView Pc, Lc;                // P on cvar x cvar; Q_c = L L' (L lower, L' mirrored above)
     DenseView Ec, Y;                 // equality rows x cvar, and Y = Lc^{-1} Ec' (add_gram)
     std::size_t arena_offset = 0, arena_doubles = 0;
     std::vector<ConeBlock> cones;    // the scaled cones on this block's rows
@@ -5132,6 +5184,8 @@ class CondensedKkt {
   // Setup's reusable per-block index maps (sized to the block at hand).
   struct BlockScratch {
     std::vector<Index> local, group_of, parent, row_cone, last, col_pos, row_pos, rows;
+    std::vector<Index> group_pos, value_begin;
+    std::vector<double> group_values;
     std::vector<char> coupled, in_c;
     std::vector<std::vector<Index>> cone_lists;
   };
@@ -5271,9 +5325,58 @@ class CondensedKkt {
       g.rows_begin = static_cast<Index>(b.group_rows.size());
       g.ne = static_cast<Index>(rows.size());
       b.group_rows.insert(b.group_rows.end(), rows.begin(), rows.end());
-      doubles += static_cast<std::size_t>(2 * g.n * g.n + 2 * g.ne * g.n);
     }
+    find_shared_groups(P, A, b, s);
+    for (const FreeGroup& g : b.groups)
+      if (g.owner < 0) doubles += static_cast<std::size_t>(2 * g.n * g.n + 2 * g.ne * g.n);
     b.arena_doubles = doubles;
+  }
+
+  // Sets FreeGroup::owner: each group's P (n x n) and E (ne x n, on its own rows in order) are
+  // written densely into scratch and compared, exactly, with the earlier groups' of the same
+  // sizes. Equal values give equal factors and Y bit for bit, so sharing changes no result.
+  void find_shared_groups(const SparseMatrix& P, const SparseMatrix& A, Block& b,
+                          BlockScratch& s) const {
+    const std::size_t ngroups = b.groups.size();
+    if (ngroups < 2) return;
+    s.group_pos.assign(static_cast<std::size_t>(b.nv), -1);
+    s.value_begin.assign(ngroups + 1, 0);
+    for (std::size_t gi = 0; gi < ngroups; ++gi) {
+      const FreeGroup& g = b.groups[gi];
+      for (Index p = 0; p < g.n; ++p)
+        s.group_pos[static_cast<std::size_t>(b.fvar[static_cast<std::size_t>(g.vars_begin + p)])] = p;
+      s.value_begin[gi + 1] = s.value_begin[gi] + g.n * g.n + g.ne * g.n;
+    }
+    s.group_values.assign(static_cast<std::size_t>(s.value_begin[ngroups]), 0.0);
+    for (std::size_t gi = 0; gi < ngroups; ++gi) {
+      const FreeGroup& g = b.groups[gi];
+      double* pv = s.group_values.data() + s.value_begin[gi];
+      double* ev = pv + g.n * g.n;
+      const Index* rows = b.group_rows.data() + g.rows_begin;
+      for (Index p = 0; p < g.n; ++p) {
+        const Index col = b.v0 + b.fvar[static_cast<std::size_t>(g.vars_begin + p)];
+        // P couples a free variable only with its own group (groups are P's components).
+        for (SparseMatrix::InnerIterator e(P, col); e; ++e)
+          if (e.value() != 0)
+            pv[s.group_pos[static_cast<std::size_t>(e.row() - b.v0)] + p * g.n] = e.value();
+        for (SparseMatrix::InnerIterator e(A, col); e; ++e) {
+          if (e.row() >= ng_ || e.value() == 0) continue;
+          const Index pos = static_cast<Index>(
+              std::lower_bound(b.global_rows.begin(), b.global_rows.end(), e.row()) -
+              b.global_rows.begin());
+          ev[(std::lower_bound(rows, rows + g.ne, pos) - rows) + p * g.ne] = e.value();
+        }
+      }
+      for (std::size_t hi = 0; hi < gi; ++hi) {
+        const FreeGroup& h = b.groups[hi];
+        if (h.owner >= 0 || h.n != g.n || h.ne != g.ne) continue;
+        if (std::equal(pv, pv + (g.n * g.n + g.ne * g.n),
+                       s.group_values.data() + s.value_begin[hi])) {
+          b.groups[gi].owner = static_cast<Index>(hi);
+          break;
+        }
+      }
+    }
   }
 
   // Places block b's matrices in arena_ (zeros) and copies P's and A's entries into them.
@@ -5297,6 +5400,14 @@ class CondensedKkt {
       cb.V = take(cb.ref.rows, cb.ncols);
     }
     for (FreeGroup& g : b.groups) {
+      if (g.owner >= 0) {  // owners come first (owner < own index): their views are set
+        const FreeGroup& o = b.groups[static_cast<std::size_t>(g.owner)];
+        g.P = o.P;
+        g.L = o.L;
+        g.E = o.E;
+        g.Y = o.Y;
+        continue;
+      }
       g.P = take(g.n, g.n);
       g.L = take(g.n, g.n);
       g.E = take(g.ne, g.n);
@@ -5385,6 +5496,14 @@ class CondensedKkt {
     for (Index k = 0; k < nb; ++k) {
       Block& b = blocks_[static_cast<std::size_t>(k)];
       for (FreeGroup& g : b.groups) {
+        Work& w = work();
+        if (g.owner >= 0) {  // L and Y are its owner's, computed above in this loop
+          dispatch_block_size(g.n, [&](auto size) {
+            add_gram<decltype(size)::value>(g.L, g.E, b.group_slots.data() + g.slots_begin, g.Y,
+                                            w.M, sv, true);
+          });
+          continue;
+        }
         Eigen::Map<Matrix> L = g.L.map();
         L = g.P.map();
         for (Index i = 0; i < g.n; ++i) {
@@ -5397,7 +5516,7 @@ class CondensedKkt {
           failed = 1;
           continue;
         }
-        Work& w = work();
+        mirror_lower(g.L);
         dispatch_block_size(g.n, [&](auto size) {
           add_gram<decltype(size)::value>(g.L, g.E, b.group_slots.data() + g.slots_begin, g.Y,
                                           w.M, sv);
@@ -5486,7 +5605,7 @@ class CondensedKkt {
   Vector y_[2], rzw_[2];  // per right-hand side column of solve_columns
   Matrix pair_y_;         // both columns of y_ for backend_pair_solve
   Vector border_g_;       // the global variables' part of a solve (nglob_ > 0)
-  double assemble_s_ = 0, factor_s_ = 0, solve_s_ = 0;
+  double assemble_s_ = 0, factor_s_ = 0, solve_s_ = 0, triangular_s_ = 0;
   double setup_phase_s_[4] = {0, 0, 0, 0};
   static constexpr int kTrialSolves = 3;  // timed solves per mode before choosing
   int parallel_solve_ = -1;               // -1: not chosen yet, 0: serial, 1: parallel
@@ -6613,10 +6732,12 @@ class InteriorPointSolver {
     info.kkt_fallback_iteration = fallback_iteration_;
     info.kkt_method = kkt_method_name();
     info.triangular_solve = condensed_ ? condensed_->triangular_solve_report() : std::string();
+    info.condensed_block_bytes = condensed_ ? condensed_->block_bytes() : 0;
     // After a fall-back both paths have run: their times add up.
     info.assemble_time_s = condensed_ ? condensed_->assemble_seconds() : 0.0;
     info.factor_time_s = (condensed_ ? condensed_->factor_seconds() : 0.0) + generic_factor_s_;
     info.kkt_solve_time_s = (condensed_ ? condensed_->solve_seconds() : 0.0) + generic_solve_s_;
+    info.kkt_triangular_time_s = condensed_ ? condensed_->triangular_seconds() : 0.0;
   }
 
   Settings settings_;

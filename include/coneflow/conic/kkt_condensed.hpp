@@ -26,8 +26,8 @@ namespace detail {
 
 /// Calls f(std::integral_constant<int, N>) with N = n for the block sizes of the common elements
 /// (P2P1: 24 stresses, 30 inertia variables, 10 per displacement component), Eigen::Dynamic
-/// otherwise: fixed-size Eigen kernels unroll and vectorise the small per-block solves and
-/// products, dynamic ones run at ~0.6 GFlop/s.
+/// otherwise: with the size known at compile time the small per-block solves and products
+/// unroll and vectorise; Eigen's dynamic-size kernels run at ~0.6 GFlop/s on them.
 template <class F>
 void dispatch_block_size(Index n, F&& f) {
   switch (n) {
