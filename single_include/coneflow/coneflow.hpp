@@ -4417,9 +4417,9 @@ struct Info {
   /// "serial (backend has no parallel solve)", or "" on the generic path.
   std::string triangular_solve;
   /// Bytes of the condensed path's per-block dense matrices (KktMethod::Condensed or Automatic;
-  /// 0 on the generic path). Every KKT solve reads most of them twice, so they bound its speed;
-  /// free groups with equal P and E values (a mass matrix's displacement components) are
-  /// stored once.
+  /// 0 on the generic path). Each of a KKT solve's two passes over the blocks reads about half
+  /// of them (the factors, not the copies of P and A); free groups with equal P and E values (a
+  /// mass matrix's displacement components) are stored once.
   std::size_t condensed_block_bytes = 0;
 
   /// One line: status, iterations, objective, residuals, gap and the time split.

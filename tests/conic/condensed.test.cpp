@@ -85,6 +85,29 @@ void check_same_optimum(const std::vector<Run>& runs) {
   }
 }
 
+/// The cones, right-hand side and block structure shared by the block problems below: ng
+/// equality rows (b = A x0 on them) and, per block of nv variables, five cone rows, SOC(3) with
+/// b = (1, 0, 0) and nonnegative(2) with b = (1, 1). P and A must be set.
+void finish_cone_blocks(ConicProblem& problem, const coneflow::Vector& x0, coneflow::Index ng,
+                        coneflow::Index nb, coneflow::Index nv) {
+  using coneflow::Index;
+  constexpr Index nr = 5;
+  problem.b = coneflow::Vector::Zero(ng + nb * nr);
+  problem.b.head(ng) = problem.A.topRows(ng) * x0;
+  problem.cones.push_back(coneflow::zero_cone(ng));
+  for (Index e = 0; e < nb; ++e) {
+    problem.b[ng + e * nr] = 1.0;
+    problem.b[ng + e * nr + 3] = problem.b[ng + e * nr + 4] = 1.0;
+    problem.cones.push_back(coneflow::second_order_cone(3));
+    problem.cones.push_back(coneflow::nonnegative_cone(2));
+  }
+  problem.blocks.global_rows = ng;
+  for (Index e = 0; e <= nb; ++e) {
+    problem.blocks.variable_offsets.push_back(e * nv);
+    problem.blocks.row_offsets.push_back(ng + e * nr);
+  }
+}
+
 }  // namespace
 
 TEST_CASE("condensed and generic KKT paths agree on random block-separable problems") {
@@ -160,20 +183,7 @@ TEST_CASE("condensed path with cone-column and P-group sub-blocks and stored zer
   problem.A.setFromTriplets(a.begin(), a.end());
   REQUIRE(problem.P.nonZeros() == static_cast<Index>(p.size()));  // the zeros are stored
   REQUIRE(problem.A.nonZeros() == static_cast<Index>(a.size()));
-  problem.b = coneflow::Vector::Zero(ng + nb * nr);
-  problem.b.head(ng) = problem.A.topRows(ng) * x0;
-  problem.cones.push_back(coneflow::zero_cone(ng));
-  for (Index e = 0; e < nb; ++e) {
-    problem.b[ng + e * nr] = 1.0;
-    problem.b[ng + e * nr + 3] = problem.b[ng + e * nr + 4] = 1.0;
-    problem.cones.push_back(coneflow::second_order_cone(3));
-    problem.cones.push_back(coneflow::nonnegative_cone(2));
-  }
-  problem.blocks.global_rows = ng;
-  for (Index e = 0; e <= nb; ++e) {
-    problem.blocks.variable_offsets.push_back(e * nv);
-    problem.blocks.row_offsets.push_back(ng + e * nr);
-  }
+  finish_cone_blocks(problem, x0, ng, nb, nv);
   const std::vector<Run> runs = solve_all_ways(problem);
   check_same_optimum(runs);
   // Some cone must be active, or the cone columns would not be tested.
@@ -234,20 +244,7 @@ ConicProblem twin_group_problem(bool equal_groups) {
   problem.P.setFromTriplets(p.begin(), p.end());
   problem.A.resize(ng + nb * nr, n);
   problem.A.setFromTriplets(a.begin(), a.end());
-  problem.b = coneflow::Vector::Zero(ng + nb * nr);
-  problem.b.head(ng) = problem.A.topRows(ng) * x0;
-  problem.cones.push_back(coneflow::zero_cone(ng));
-  for (Index e = 0; e < nb; ++e) {
-    problem.b[ng + e * nr] = 1.0;
-    problem.b[ng + e * nr + 3] = problem.b[ng + e * nr + 4] = 1.0;
-    problem.cones.push_back(coneflow::second_order_cone(3));
-    problem.cones.push_back(coneflow::nonnegative_cone(2));
-  }
-  problem.blocks.global_rows = ng;
-  for (Index e = 0; e <= nb; ++e) {
-    problem.blocks.variable_offsets.push_back(e * nv);
-    problem.blocks.row_offsets.push_back(ng + e * nr);
-  }
+  finish_cone_blocks(problem, x0, ng, nb, nv);
   return problem;
 }
 
