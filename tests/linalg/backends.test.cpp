@@ -20,6 +20,7 @@
 #include "coneflow/linalg/nested_dissection.hpp"
 #include "coneflow/linalg/simd_gemm.hpp"
 #include "coneflow/linalg/simplicial.hpp"
+#include "coneflow/linalg/small_dense.hpp"
 #include "coneflow/linalg/supernodal.hpp"
 #ifdef CONEFLOW_HAVE_CHOLMOD
 #include "coneflow/backends/cholmod.hpp"
@@ -727,6 +728,68 @@ TEST_CASE("SIMD matrix-vector products equal Eigen's") {
       }
   }
   MESSAGE(products, " matrix-vector product pairs checked");
+}
+
+// The condensed KKT's small-block kernels (linalg/small_dense.hpp), portable and AVX2+FMA forms
+// (wide = false, true; true only where the CPU has them), against Eigen on an SPD matrix's
+// factor: sizes with and without a compile-time N, around the 4-column panels (n = 1..9, 10,
+// 13, 24, 30) and with 1..7 columns of Y. The solves must use the factor in prepare_solves
+// form (mirrored L', inverted diagonal): the upper triangle starts as 7s, so a kernel that read
+// the plain diagonal or an unmirrored upper triangle would miss by O(1).
+template <int N>
+void check_small_kernels(Index n, bool wide, int& checked) {
+  namespace small = coneflow::detail::small;
+  std::mt19937 rng(static_cast<unsigned>(41 + n));
+  const Matrix b = uniform_matrix(rng, n, n);
+  const Matrix q = b * b.transpose() + static_cast<double>(n) * Matrix::Identity(n, n);
+  const Matrix l = q.llt().matrixL();
+  Matrix prepared = l;
+  prepared.triangularView<Eigen::StrictlyUpper>().setConstant(7.0);
+  small::prepare_solves(prepared.data(), n);
+  const Matrix rhs = uniform_matrix(rng, n, 1);
+  Matrix x = rhs;
+  small::solve_lower<N>(wide, prepared.data(), n, x.data());
+  const Matrix forward = l.triangularView<Eigen::Lower>().solve(rhs);
+  CHECK((x - forward).cwiseAbs().maxCoeff() <= 1e-13 * (1 + forward.cwiseAbs().maxCoeff()));
+  x = rhs;
+  small::solve_lower_transpose<N>(wide, prepared.data(), n, x.data());
+  const Matrix backward = l.transpose().triangularView<Eigen::Upper>().solve(rhs);
+  CHECK((x - backward).cwiseAbs().maxCoeff() <= 1e-13 * (1 + backward.cwiseAbs().maxCoeff()));
+  for (Index ne = 1; ne <= 7; ++ne) {
+    const Matrix y = uniform_matrix(rng, n, ne), t = uniform_matrix(rng, n, 1);
+    const Matrix yy = uniform_matrix(rng, ne, 1);
+    Matrix out = uniform_matrix(rng, ne + 1, 1), tt = t;  // out's last entry must stay
+    const Matrix out0 = out;
+    small::add_transposed_product<N>(wide, y.data(), n, ne, t.data(), out.data());
+    small::subtract_product<N>(wide, y.data(), n, ne, yy.data(), tt.data());
+    const Matrix expected = out0.topRows(ne) + y.transpose() * t;
+    const Matrix expected_t = t - y * yy;
+    CHECK((out.topRows(ne) - expected).cwiseAbs().maxCoeff() <=
+          1e-14 * static_cast<double>(n + 1));
+    CHECK(out(ne, 0) == out0(ne, 0));
+    CHECK((tt - expected_t).cwiseAbs().maxCoeff() <= 1e-14 * static_cast<double>(ne + 1));
+    ++checked;
+  }
+}
+
+TEST_CASE("small-block kernels equal Eigen's triangular solves and products") {
+  std::vector<bool> forms = {false};
+  if (coneflow::detail::small::wide_kernels()) forms.push_back(true);
+  int checked = 0;
+  for (bool wide : forms) {
+    CAPTURE(wide);
+    for (Index n = 1; n <= 9; ++n) {
+      CAPTURE(n);
+      check_small_kernels<Eigen::Dynamic>(n, wide, checked);
+    }
+    check_small_kernels<10>(10, wide, checked);
+    check_small_kernels<24>(24, wide, checked);
+    check_small_kernels<30>(30, wide, checked);
+    check_small_kernels<Eigen::Dynamic>(13, wide, checked);
+    check_small_kernels<Eigen::Dynamic>(24, wide, checked);
+  }
+  MESSAGE(checked, " kernel sets checked, wide forms ", forms.size() > 1 ? "run" : "not run (CPU)");
+  CHECK(checked == 7 * 14 * static_cast<int>(forms.size()));
 }
 
 // The whole factorisation with each instruction set against Eigen's kernels: a P2-like

@@ -17,6 +17,7 @@
 #include "coneflow/core/types.hpp"
 #include "coneflow/linalg/backend_traits.hpp"
 #include "coneflow/linalg/page_buffer.hpp"
+#include "coneflow/linalg/small_dense.hpp"
 #ifdef _OPENMP
 #include <omp.h>
 #endif
@@ -83,63 +84,6 @@ void add_gram(const DenseView& L, const DenseView& E, const Index* slots, const 
       sv[slots[s]] += v;
       ++s;
     }
-}
-
-/// Copies the strictly lower triangle of the n x n L into the strictly upper one (L' there), for
-/// solve_lower_transpose. The factorisations only read and write the lower triangle.
-inline void mirror_lower(const DenseView& L) {
-  const Index n = L.rows();
-  double* l = L.data();
-  for (Index j = 0; j < n; ++j)
-    for (Index i = j + 1; i < n; ++i) l[j + i * n] = l[i + j * n];
-}
-
-/// t = L^{-1} t (L lower n x n, N = n or Eigen::Dynamic), column by column: the column updates
-/// are independent multiply-adds. For these sizes this beats Eigen's blocked triangular solver,
-/// which splits the solve into 8-column panels and matrix-vector calls.
-template <int N, class V>
-void solve_lower(const DenseView& L, V&& t) {
-  const Index n = N == Eigen::Dynamic ? L.rows() : N;
-  const double* l = L.data();
-  double* x = t.data();
-  for (Index j = 0; j < n; ++j) {
-    const double xj = x[j] / l[j + j * n];
-    x[j] = xj;
-    for (Index i = j + 1; i < n; ++i) x[i] -= l[i + j * n] * xj;
-  }
-}
-
-/// t = L^{-T} t, read from the strictly upper triangle, which must hold L' (mirror_lower): its
-/// column i is row i of L, contiguous, so the back substitution is column updates as well. Read
-/// from the lower triangle it is a dot product per row, each waiting on the previous one's
-/// horizontal sum (Eigen's form, several times slower at N = 24).
-template <int N, class V>
-void solve_lower_transpose(const DenseView& L, V&& t) {
-  const Index n = N == Eigen::Dynamic ? L.rows() : N;
-  const double* l = L.data();
-  double* x = t.data();
-  for (Index i = n - 1; i >= 0; --i) {
-    const double xi = x[i] / l[i + i * n];
-    x[i] = xi;
-    for (Index r = 0; r < i; ++r) x[r] -= l[r + i * n] * xi;
-  }
-}
-
-/// out[j] += Y(:, j)' t for the ne columns of Y (n x ne, column-major; n viewed as N): column
-/// dot products of fixed length, no general matrix-vector kernel for these small sizes.
-template <int N, class V>
-void add_transposed_product(const DenseView& Y, const V& t, double* out) {
-  const Index n = Y.rows();
-  for (Index j = 0; j < Y.cols(); ++j)
-    out[j] += Eigen::Map<const Eigen::Matrix<double, N, 1>>(Y.data() + j * n, n).dot(t);
-}
-
-/// t -= Y y (Y n x ne as above, y of length ne).
-template <int N, class V>
-void subtract_product(const DenseView& Y, const double* y, V& t) {
-  const Index n = Y.rows();
-  for (Index j = 0; j < Y.cols(); ++j)
-    t -= y[j] * Eigen::Map<const Eigen::Matrix<double, N, 1>>(Y.data() + j * n, n);
 }
 
 /// Solves (a regularised) [P, A'; A, -H] [x; z] = [rx; rz] for a problem whose variables and cone
@@ -264,14 +208,18 @@ class CondensedKkt {
     // into independent groups (a P2 mass matrix: one 10 x 10 block per displacement
     // component). Storing the dense 28 x 24 G and 30 x 30 P_f would triple the bytes every
     // Newton solve streams through (the solves are bound by memory, not flops).
+    // The matrices the solves read (Block::hot_offset) come first, block after block, the ones
+    // only factor() reads after them: a solve pass streams one contiguous region.
     Index max_nv = 0, max_nr = 0, max_ne = 0, max_cone = 0;
-    std::size_t arena_size = 0;
+    std::size_t hot_size = 0, cold_size = 0;
     BlockScratch scratch;
     for (Index k = 0; k < nb; ++k) {
       Block& b = blocks_[static_cast<std::size_t>(k)];
       describe_block(P, A, b, scratch);
-      b.arena_offset = arena_size;
-      arena_size += b.arena_doubles;
+      b.hot_offset = hot_size;
+      hot_size += b.hot_doubles;
+      b.cold_offset = cold_size;
+      cold_size += b.cold_doubles;
       max_nv = std::max(max_nv, b.nv);
       max_nr = std::max(max_nr, b.nr);
       max_ne = std::max(max_ne, static_cast<Index>(b.global_rows.size()));
@@ -281,7 +229,8 @@ class CondensedKkt {
     // arithmetic), then filled from P and A.
     setup_phase_s_[0] = phase.seconds();
     phase.restart();
-    arena_.allocate(arena_size);
+    for (Block& b : blocks_) b.cold_offset += hot_size;
+    arena_.allocate(hot_size + cold_size);
     for (Index k = 0; k < nb; ++k) fill_block(P, A, blocks_[static_cast<std::size_t>(k)], scratch);
     setup_phase_s_[1] = phase.seconds();
     phase.restart();
@@ -435,7 +384,6 @@ class CondensedKkt {
           ok = llt.info() == Eigen::Success;
         }
       });
-      if (ok) mirror_lower(b.Lc);
       if (!ok) {
 #pragma omp atomic write
         failed = 1;
@@ -445,6 +393,7 @@ class CondensedKkt {
       dispatch_block_size(nc, [&](auto size) {
         add_gram<decltype(size)::value>(b.Lc, b.Ec, b.s_slots.data(), b.Y, w.M, sv);
       });
+      small::prepare_solves(b.Lc.data(), nc);  // after add_gram, which reads the plain factor
     }
     // The equality block's regularisation, by the same rule as Q's.
     for (Index i = 0; i < ng_; ++i) {
@@ -506,6 +455,7 @@ class CondensedKkt {
     Timer timer;
     const Index nb = static_cast<Index>(blocks_.size());
     const ConeProduct& cones = *cones_;
+    const bool wide = small::wide_kernels();
     for (int col = 0; col < cols; ++col) {
       xs[col]->resize(rxs[col]->size());
       zs[col]->resize(rzs[col]->size());
@@ -548,11 +498,11 @@ class CondensedKkt {
           if (nc == 0) return;
           // x_c = L^{-T}(u - Y y) with u = L^{-1} t and E_c x_c = Y'u - Y'Y y: this pass keeps u
           // in x_c and adds Y'u to the right-hand side of S; the second pass finishes x_c.
-          solve_lower<N>(b.Lc, tc);
+          small::solve_lower<N>(wide, b.Lc.data(), nc, tc.data());
           if (ne > 0)
-            add_transposed_product<N>(b.Y, tc, et.data());
+            small::add_transposed_product<N>(wide, b.Y.data(), nc, ne, tc.data(), et.data());
           else
-            solve_lower_transpose<N>(b.Lc, tc);
+            small::solve_lower_transpose<N>(wide, b.Lc.data(), nc, tc.data());
           for (Index i = 0; i < nc; ++i) x[b.v0 + b.cvar[static_cast<std::size_t>(i)]] = tc[i];
         });
         for (const FreeGroup& g : b.groups)
@@ -561,15 +511,15 @@ class CondensedKkt {
             const Index* vars = b.fvar.data() + g.vars_begin;
             Eigen::Map<Eigen::Matrix<double, N, 1>> tf(w.b.data(), g.n);
             for (Index i = 0; i < g.n; ++i) tf[i] = rx[b.v0 + vars[i]];
-            solve_lower<N>(g.L, tf);  // as for x_c
+            small::solve_lower<N>(wide, g.L.data(), g.n, tf.data());  // as for x_c
             if (g.ne > 0) {
               auto u = w.f.head(g.ne);
               u.setZero();
-              add_transposed_product<N>(g.Y, tf, u.data());
+              small::add_transposed_product<N>(wide, g.Y.data(), g.n, g.ne, tf.data(), u.data());
               const Index* rows = b.group_rows.data() + g.rows_begin;
               for (Index i = 0; i < g.ne; ++i) et[rows[i]] += u[i];
             } else {
-              solve_lower_transpose<N>(g.L, tf);
+              small::solve_lower_transpose<N>(wide, g.L.data(), g.n, tf.data());
             }
             for (Index i = 0; i < g.n; ++i) x[b.v0 + vars[i]] = tf[i];
           });
@@ -614,8 +564,8 @@ class CondensedKkt {
           Eigen::Map<Eigen::Matrix<double, N, 1>> tc(w.a.data(), nc);
           for (Index i = 0; i < nc; ++i) tc[i] = x[b.v0 + b.cvar[static_cast<std::size_t>(i)]];
           if (ne > 0 && nc > 0) {
-            subtract_product<N>(b.Y, yl.data(), tc);
-            solve_lower_transpose<N>(b.Lc, tc);
+            small::subtract_product<N>(wide, b.Y.data(), nc, ne, yl.data(), tc.data());
+            small::solve_lower_transpose<N>(wide, b.Lc.data(), nc, tc.data());
             for (Index i = 0; i < nc; ++i) x[b.v0 + b.cvar[static_cast<std::size_t>(i)]] = tc[i];
           }
           // z = H^{-1}(G x - rz) = W^{-1} (V x_c - W^{-T} rz), cone by cone.
@@ -642,8 +592,8 @@ class CondensedKkt {
             const Index* vars = b.fvar.data() + g.vars_begin;
             Eigen::Map<Eigen::Matrix<double, N, 1>> tf(w.b.data(), g.n);
             for (Index i = 0; i < g.n; ++i) tf[i] = x[b.v0 + vars[i]];
-            subtract_product<N>(g.Y, yg.data(), tf);
-            solve_lower_transpose<N>(g.L, tf);
+            small::subtract_product<N>(wide, g.Y.data(), g.n, g.ne, yg.data(), tf.data());
+            small::solve_lower_transpose<N>(wide, g.L.data(), g.n, tf.data());
             for (Index i = 0; i < g.n; ++i) x[b.v0 + vars[i]] = tf[i];
           });
         }
@@ -713,17 +663,19 @@ class CondensedKkt {
   struct FreeGroup {
     Index vars_begin = 0, n = 0, rows_begin = 0, ne = 0, slots_begin = 0;
     Index owner = -1;
-    // P (n x n), L = chol(P + reg) (L' mirrored above), E (ne x n), Y = L^{-1} E' (n x ne)
+    // P (n x n), L = chol(P + reg) (in small::prepare_solves form), E (ne x n), Y = L^{-1} E'
     DenseView P, L, E, Y;
   };
   struct Block {
     Index v0 = 0, nv = 0, r0 = 0, nr = 0;
     std::vector<Index> global_rows;  // sorted equality rows this block touches
     std::vector<Index> cvar, fvar;   // local indices of the cone-coupled and the free variables (by group)
-    // Views into arena_ (arena_doubles from arena_offset on):
-    DenseView Pc, Lc;                // P on cvar x cvar; Q_c = L L' (L lower, L' mirrored above)
+    // Views into arena_: Lc, Y, the cones' V and the groups' L and Y (what the solves read,
+    // hot_doubles from hot_offset on); Pc, Ec, the cones' G and the groups' P and E (what only
+    // factor() reads, cold_doubles from cold_offset on).
+    DenseView Pc, Lc;                // P on cvar x cvar; Q_c = L L' (small::prepare_solves form)
     DenseView Ec, Y;                 // equality rows x cvar, and Y = Lc^{-1} Ec' (add_gram)
-    std::size_t arena_offset = 0, arena_doubles = 0;
+    std::size_t hot_offset = 0, hot_doubles = 0, cold_offset = 0, cold_doubles = 0;
     std::vector<ConeBlock> cones;    // the scaled cones on this block's rows
     std::vector<Index> cone_cols;    // ConeBlock column lists
     std::vector<FreeGroup> groups;
@@ -764,7 +716,7 @@ class CondensedKkt {
 
   // Block b's structure from P and A: its equality rows, the split of its variables into
   // cone-coupled and free ones, each cone's columns, the free groups and their rows; sets
-  // b.arena_doubles.
+  // b.hot_doubles and b.cold_doubles.
   void describe_block(const SparseMatrix& P, const SparseMatrix& A, Block& b, BlockScratch& s) const {
     const std::size_t nv = static_cast<std::size_t>(b.nv);
     s.coupled.assign(nv, 0);
@@ -795,7 +747,7 @@ class CondensedKkt {
       (!separable || s.coupled[static_cast<std::size_t>(j)] ? b.cvar : b.fvar).push_back(j);
     const Index nc = static_cast<Index>(b.cvar.size()), nf = static_cast<Index>(b.fvar.size());
     const Index ne = static_cast<Index>(b.global_rows.size());
-    std::size_t doubles = static_cast<std::size_t>(2 * nc * nc + 2 * ne * nc);
+    std::size_t doubles = static_cast<std::size_t>(nc * nc + ne * nc);  // each region's share
 
     // Each cone's columns: the cvar positions its rows touch with a nonzero.
     const Index ncones = static_cast<Index>(b.cones.size());
@@ -818,7 +770,7 @@ class CondensedKkt {
       cb.cols_begin = static_cast<Index>(b.cone_cols.size());
       cb.ncols = static_cast<Index>(list.size());
       b.cone_cols.insert(b.cone_cols.end(), list.begin(), list.end());
-      doubles += static_cast<std::size_t>(2 * cb.ref.rows * cb.ncols);
+      doubles += static_cast<std::size_t>(cb.ref.rows * cb.ncols);
     }
 
     // Free groups: connected components of P's graph on the free variables (union-find).
@@ -882,8 +834,9 @@ class CondensedKkt {
     }
     find_shared_groups(P, A, b, s);
     for (const FreeGroup& g : b.groups)
-      if (g.owner < 0) doubles += static_cast<std::size_t>(2 * g.n * g.n + 2 * g.ne * g.n);
-    b.arena_doubles = doubles;
+      if (g.owner < 0) doubles += static_cast<std::size_t>(g.n * g.n + g.ne * g.n);
+    // Every hot matrix has a cold one of the same size (L for P, Y' for E, V for G).
+    b.hot_doubles = b.cold_doubles = doubles;
   }
 
   // Sets FreeGroup::owner: each group's P (n x n) and E (ne x n, on its own rows in order) are
@@ -939,20 +892,22 @@ class CondensedKkt {
     const Index ne = static_cast<Index>(b.global_rows.size());
     const Index ncones = static_cast<Index>(b.cones.size());
     const Index ngroups = static_cast<Index>(b.groups.size());
-    double* at = arena_.data() + b.arena_offset;
-    auto take = [&at](Index rows, Index cols) {
+    double* hot = arena_.data() + b.hot_offset;
+    double* cold = arena_.data() + b.cold_offset;
+    auto take = [](double*& at, Index rows, Index cols) {
       DenseView v{at, rows, cols};
       at += static_cast<std::ptrdiff_t>(rows) * cols;
       return v;
     };
-    b.Pc = take(nc, nc);
-    b.Lc = take(nc, nc);
-    b.Ec = take(ne, nc);
-    b.Y = take(nc, ne);
+    // In the order the first solve pass reads them.
     for (ConeBlock& cb : b.cones) {
-      cb.G = take(cb.ref.rows, cb.ncols);
-      cb.V = take(cb.ref.rows, cb.ncols);
+      cb.G = take(cold, cb.ref.rows, cb.ncols);
+      cb.V = take(hot, cb.ref.rows, cb.ncols);
     }
+    b.Pc = take(cold, nc, nc);
+    b.Lc = take(hot, nc, nc);
+    b.Ec = take(cold, ne, nc);
+    b.Y = take(hot, nc, ne);
     for (FreeGroup& g : b.groups) {
       if (g.owner >= 0) {  // owners come first (owner < own index): their views are set
         const FreeGroup& o = b.groups[static_cast<std::size_t>(g.owner)];
@@ -962,10 +917,10 @@ class CondensedKkt {
         g.Y = o.Y;
         continue;
       }
-      g.P = take(g.n, g.n);
-      g.L = take(g.n, g.n);
-      g.E = take(g.ne, g.n);
-      g.Y = take(g.n, g.ne);
+      g.P = take(cold, g.n, g.n);
+      g.L = take(hot, g.n, g.n);
+      g.E = take(cold, g.ne, g.n);
+      g.Y = take(hot, g.n, g.ne);
     }
     // Local position of every variable (in cvar, or in its group), its group (-1: coupled).
     const std::size_t nv = static_cast<std::size_t>(b.nv);
@@ -1070,11 +1025,11 @@ class CondensedKkt {
           failed = 1;
           continue;
         }
-        mirror_lower(g.L);
         dispatch_block_size(g.n, [&](auto size) {
           add_gram<decltype(size)::value>(g.L, g.E, b.group_slots.data() + g.slots_begin, g.Y,
                                           w.M, sv);
         });
+        small::prepare_solves(g.L.data(), g.n);
       }
     }
     return failed == 0;
