@@ -21,6 +21,7 @@
 #include "coneflow/linalg/page_buffer.hpp"
 #include "coneflow/linalg/simd_gemm.hpp"
 #include "coneflow/linalg/simplicial.hpp"
+#include "coneflow/linalg/small_dense.hpp"
 #include "coneflow/linalg/supernodal.hpp"
 
 // conic

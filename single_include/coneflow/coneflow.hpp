@@ -1,7 +1,7 @@
 // coneflow 0.1.0: single-header distribution.
 //
 // GENERATED FILE, DO NOT EDIT. Made by tools/amalgamate.py from include/coneflow/
-// coneflow.hpp and the 68 headers it reaches; edit those and rerun the script.
+// coneflow.hpp and the 69 headers it reaches; edit those and rerun the script.
 // Needs Eigen 3.4 (and CGAL 5.5 for the mesh/pfem parts) on the include path.
 // The opt-in backends (coneflow/backends/*.hpp) are not part of it.
 #pragma once
@@ -2262,6 +2262,271 @@ class Simplicial {
 }  // namespace backend
 }  // namespace coneflow
 // ---- end coneflow/linalg/simplicial.hpp ----
+// ---- begin coneflow/linalg/small_dense.hpp ----
+/// @file
+/// Kernels for the small dense matrices of the condensed KKT solves (one element's stresses and
+/// inertia variables: n = 10, 24, 30): triangular solves with a lower Cholesky factor and the
+/// products with a tall Y (n x ne), each in a portable form and an AVX2+FMA form chosen per call
+/// (`wide`, from simd::supported). A build for baseline x86-64 compiles the portable forms for
+/// SSE2, two doubles per instruction and no fused multiply-add, and Eigen's fixed-size kernels
+/// likewise; these passes are bound by their arithmetic, not by memory (docs/performance.md,
+/// session 10), so the machine's 4-wide FMA units are worth the second form.
+///
+/// Storage: column-major, leading dimension n. A factor is n x n, prepared for the solves by
+/// prepare_solves: L's strictly lower triangle, L' mirrored into the strictly upper one, and
+/// 1 / L(j, j) on the diagonal. Both substitutions are then column updates (contiguous loads,
+/// independent multiply-adds), and the chain from one unknown to the next is a multiply and a
+/// multiply-add instead of a division (13-20 cycles of latency each, 24 in a row for n = 24).
+/// N is n when known at compile time, else Eigen::Dynamic (-1) and the run-time n is used.
+
+#include <algorithm>
+#include <cstddef>
+
+
+namespace coneflow {
+namespace detail {
+namespace small {
+
+template <int N>
+constexpr Index size_of(Index n) {
+  return N > 0 ? static_cast<Index>(N) : n;
+}
+
+/// Turns the lower Cholesky factor in the n x n `l` (upper triangle unused) into the solves'
+/// form: the strictly lower triangle copied into the strictly upper one, the diagonal inverted.
+inline void prepare_solves(double* l, Index n) {
+  for (Index j = 0; j < n; ++j) {
+    for (Index i = j + 1; i < n; ++i) l[j + i * n] = l[i + j * n];
+    l[j + j * n] = 1.0 / l[j + j * n];
+  }
+}
+
+// ---- portable forms --------------------------------------------------------------------------
+
+template <int N>
+void solve_lower_portable(const double* l, Index n_, double* x) {
+  const Index n = size_of<N>(n_);
+  for (Index j = 0; j < n; ++j) {
+    const double xj = x[j] * l[j + j * n];
+    x[j] = xj;
+    for (Index i = j + 1; i < n; ++i) x[i] -= l[i + j * n] * xj;
+  }
+}
+
+template <int N>
+void solve_lower_transpose_portable(const double* l, Index n_, double* x) {
+  const Index n = size_of<N>(n_);
+  for (Index i = n - 1; i >= 0; --i) {
+    const double xi = x[i] * l[i + i * n];
+    x[i] = xi;
+    for (Index r = 0; r < i; ++r) x[r] -= l[r + i * n] * xi;
+  }
+}
+
+template <int N>
+void add_transposed_product_portable(const double* Y, Index n_, Index ne, const double* t,
+                                     double* out) {
+  const Index n = size_of<N>(n_);
+  for (Index j = 0; j < ne; ++j) {
+    const double* y = Y + static_cast<std::ptrdiff_t>(j) * n;
+    double sum = 0;
+    for (Index i = 0; i < n; ++i) sum += y[i] * t[i];
+    out[j] += sum;
+  }
+}
+
+template <int N>
+void subtract_product_portable(const double* Y, Index n_, Index ne, const double* y, double* t) {
+  const Index n = size_of<N>(n_);
+  for (Index j = 0; j < ne; ++j) {
+    const double* c = Y + static_cast<std::ptrdiff_t>(j) * n;
+    const double yj = y[j];
+    for (Index i = 0; i < n; ++i) t[i] -= c[i] * yj;
+  }
+}
+
+// ---- AVX2+FMA forms --------------------------------------------------------------------------
+
+#ifdef CONEFLOW_DETAIL_SIMD_GEMM
+
+// x[i] -= sum_c cols[c][i] * xs[c] for i in [begin, end), nc <= 4 columns; begin + 4k rows in
+// vectors, the rest scalar.
+__attribute__((target("avx2,fma"))) inline void update_rows_avx2(const double* const* cols,
+                                                                  const double* xs, Index nc,
+                                                                  Index begin, Index end,
+                                                                  double* x) {
+  Index i = begin;
+  if (nc == 4) {
+    const __m256d x0 = _mm256_set1_pd(xs[0]), x1 = _mm256_set1_pd(xs[1]),
+                  x2 = _mm256_set1_pd(xs[2]), x3 = _mm256_set1_pd(xs[3]);
+    for (; i + 4 <= end; i += 4) {
+      __m256d u = _mm256_mul_pd(_mm256_loadu_pd(cols[0] + i), x0);
+      __m256d v = _mm256_mul_pd(_mm256_loadu_pd(cols[1] + i), x1);
+      u = _mm256_fmadd_pd(_mm256_loadu_pd(cols[2] + i), x2, u);
+      v = _mm256_fmadd_pd(_mm256_loadu_pd(cols[3] + i), x3, v);
+      _mm256_storeu_pd(x + i, _mm256_sub_pd(_mm256_loadu_pd(x + i), _mm256_add_pd(u, v)));
+    }
+    for (; i < end; ++i)
+      x[i] -= (cols[0][i] * xs[0] + cols[1][i] * xs[1]) + (cols[2][i] * xs[2] + cols[3][i] * xs[3]);
+    return;
+  }
+  for (; i + 4 <= end; i += 4) {
+    __m256d u = _mm256_loadu_pd(x + i);
+    for (Index c = 0; c < nc; ++c)
+      u = _mm256_fnmadd_pd(_mm256_loadu_pd(cols[c] + i), _mm256_set1_pd(xs[c]), u);
+    _mm256_storeu_pd(x + i, u);
+  }
+  for (; i < end; ++i)
+    for (Index c = 0; c < nc; ++c) x[i] -= cols[c][i] * xs[c];
+}
+
+// Forward substitution in panels of four columns: the 4 x 4 diagonal block scalar, the rows
+// below it in one 4-column update.
+template <int N>
+__attribute__((target("avx2,fma"))) void solve_lower_avx2(const double* l, Index n_, double* x) {
+  const Index n = size_of<N>(n_);
+  for (Index j0 = 0; j0 < n; j0 += 4) {
+    const Index j1 = std::min<Index>(j0 + 4, n);
+    for (Index j = j0; j < j1; ++j) {
+      const double xj = x[j] * l[j + j * n];
+      x[j] = xj;
+      for (Index i = j + 1; i < j1; ++i) x[i] -= l[i + j * n] * xj;
+    }
+    if (j1 == n) break;
+    const double* cols[4];
+    for (Index c = 0; c < j1 - j0; ++c) cols[c] = l + static_cast<std::ptrdiff_t>(j0 + c) * n;
+    update_rows_avx2(cols, x + j0, j1 - j0, j1, n, x);
+  }
+}
+
+// Back substitution with L' from the strictly upper triangle, in panels of four columns aligned
+// at 0 (the last one may be narrower): its diagonal block scalar, then the rows above it.
+template <int N>
+__attribute__((target("avx2,fma"))) void solve_lower_transpose_avx2(const double* l, Index n_,
+                                                                    double* x) {
+  const Index n = size_of<N>(n_);
+  if (n == 0) return;
+  for (Index b0 = ((n - 1) / 4) * 4; b0 >= 0; b0 -= 4) {
+    const Index b1 = std::min<Index>(b0 + 4, n);
+    for (Index i = b1 - 1; i >= b0; --i) {
+      const double xi = x[i] * l[i + i * n];
+      x[i] = xi;
+      for (Index r = b0; r < i; ++r) x[r] -= l[r + i * n] * xi;
+    }
+    if (b0 == 0) break;
+    const double* cols[4];
+    for (Index c = 0; c < b1 - b0; ++c) cols[c] = l + static_cast<std::ptrdiff_t>(b0 + c) * n;
+    update_rows_avx2(cols, x + b0, b1 - b0, 0, b0, x);
+  }
+}
+
+// Four columns at a time: one 4-wide partial sum per column over the rows, the four reduced
+// together (two horizontal adds and a lane swap) and added to out[j..j+3] in one store.
+template <int N>
+__attribute__((target("avx2,fma"))) void add_transposed_product_avx2(const double* Y, Index n_,
+                                                                     Index ne, const double* t,
+                                                                     double* out) {
+  const Index n = size_of<N>(n_);
+  const Index n4 = n - n % 4;
+  Index j = 0;
+  for (; j + 4 <= ne; j += 4) {
+    const double* y0 = Y + static_cast<std::ptrdiff_t>(j) * n;
+    const double *y1 = y0 + n, *y2 = y1 + n, *y3 = y2 + n;
+    __m256d s0 = _mm256_setzero_pd(), s1 = s0, s2 = s0, s3 = s0;
+    for (Index i = 0; i < n4; i += 4) {
+      const __m256d tv = _mm256_loadu_pd(t + i);
+      s0 = _mm256_fmadd_pd(_mm256_loadu_pd(y0 + i), tv, s0);
+      s1 = _mm256_fmadd_pd(_mm256_loadu_pd(y1 + i), tv, s1);
+      s2 = _mm256_fmadd_pd(_mm256_loadu_pd(y2 + i), tv, s2);
+      s3 = _mm256_fmadd_pd(_mm256_loadu_pd(y3 + i), tv, s3);
+    }
+    const __m256d h01 = _mm256_hadd_pd(s0, s1), h23 = _mm256_hadd_pd(s2, s3);
+    __m256d sum = _mm256_add_pd(_mm256_permute2f128_pd(h01, h23, 0x20),
+                                _mm256_permute2f128_pd(h01, h23, 0x31));
+    if (n4 < n) {
+      double tail[4] = {0, 0, 0, 0};
+      for (Index i = n4; i < n; ++i) {
+        tail[0] += y0[i] * t[i];
+        tail[1] += y1[i] * t[i];
+        tail[2] += y2[i] * t[i];
+        tail[3] += y3[i] * t[i];
+      }
+      sum = _mm256_add_pd(sum, _mm256_loadu_pd(tail));
+    }
+    _mm256_storeu_pd(out + j, _mm256_add_pd(_mm256_loadu_pd(out + j), sum));
+  }
+  for (; j < ne; ++j) {
+    const double* y = Y + static_cast<std::ptrdiff_t>(j) * n;
+    double sum = 0;
+    for (Index i = 0; i < n; ++i) sum += y[i] * t[i];
+    out[j] += sum;
+  }
+}
+
+template <int N>
+__attribute__((target("avx2,fma"))) void subtract_product_avx2(const double* Y, Index n_, Index ne,
+                                                               const double* y, double* t) {
+  const Index n = size_of<N>(n_);
+  const double* cols[4];
+  for (Index j = 0; j < ne; j += 4) {
+    const Index nc = std::min<Index>(4, ne - j);
+    for (Index c = 0; c < nc; ++c) cols[c] = Y + static_cast<std::ptrdiff_t>(j + c) * n;
+    update_rows_avx2(cols, y + j, nc, 0, n, t);
+  }
+}
+
+#endif  // CONEFLOW_DETAIL_SIMD_GEMM
+
+// ---- dispatch --------------------------------------------------------------------------------
+
+/// Whether this CPU runs the AVX2+FMA forms (read once).
+inline bool wide_kernels() { return simd::supported(simd::Isa::Avx2); }
+
+/// x = L^{-1} x (a factor in prepare_solves form).
+template <int N>
+void solve_lower(bool wide, const double* l, Index n, double* x) {
+#ifdef CONEFLOW_DETAIL_SIMD_GEMM
+  if (wide) return solve_lower_avx2<N>(l, n, x);
+#endif
+  (void)wide;
+  solve_lower_portable<N>(l, n, x);
+}
+
+/// x = L^{-T} x (a factor in prepare_solves form).
+template <int N>
+void solve_lower_transpose(bool wide, const double* l, Index n, double* x) {
+#ifdef CONEFLOW_DETAIL_SIMD_GEMM
+  if (wide) return solve_lower_transpose_avx2<N>(l, n, x);
+#endif
+  (void)wide;
+  solve_lower_transpose_portable<N>(l, n, x);
+}
+
+/// out[j] += Y(:, j)' t for the ne columns of Y (n x ne).
+template <int N>
+void add_transposed_product(bool wide, const double* Y, Index n, Index ne, const double* t,
+                            double* out) {
+#ifdef CONEFLOW_DETAIL_SIMD_GEMM
+  if (wide) return add_transposed_product_avx2<N>(Y, n, ne, t, out);
+#endif
+  (void)wide;
+  add_transposed_product_portable<N>(Y, n, ne, t, out);
+}
+
+/// t -= Y y (Y n x ne, y of length ne).
+template <int N>
+void subtract_product(bool wide, const double* Y, Index n, Index ne, const double* y, double* t) {
+#ifdef CONEFLOW_DETAIL_SIMD_GEMM
+  if (wide) return subtract_product_avx2<N>(Y, n, ne, y, t);
+#endif
+  (void)wide;
+  subtract_product_portable<N>(Y, n, ne, y, t);
+}
+
+}  // namespace small
+}  // namespace detail
+}  // namespace coneflow
+// ---- end coneflow/linalg/small_dense.hpp ----
 
 // conic
 // ---- begin coneflow/conic/cbf.hpp ----
@@ -4531,63 +4796,6 @@ void add_gram(const DenseView& L, const DenseView& E, const Index* slots, const 
     }
 }
 
-/// Copies the strictly lower triangle of the n x n L into the strictly upper one (L' there), for
-/// solve_lower_transpose. The factorisations only read and write the lower triangle.
-inline void mirror_lower(const DenseView& L) {
-  const Index n = L.rows();
-  double* l = L.data();
-  for (Index j = 0; j < n; ++j)
-    for (Index i = j + 1; i < n; ++i) l[j + i * n] = l[i + j * n];
-}
-
-/// t = L^{-1} t (L lower n x n, N = n or Eigen::Dynamic), column by column: the column updates
-/// are independent multiply-adds. For these sizes this beats Eigen's blocked triangular solver,
-/// which splits the solve into 8-column panels and matrix-vector calls.
-template <int N, class V>
-void solve_lower(const DenseView& L, V&& t) {
-  const Index n = N == Eigen::Dynamic ? L.rows() : N;
-  const double* l = L.data();
-  double* x = t.data();
-  for (Index j = 0; j < n; ++j) {
-    const double xj = x[j] / l[j + j * n];
-    x[j] = xj;
-    for (Index i = j + 1; i < n; ++i) x[i] -= l[i + j * n] * xj;
-  }
-}
-
-/// t = L^{-T} t, read from the strictly upper triangle, which must hold L' (mirror_lower): its
-/// column i is row i of L, contiguous, so the back substitution is column updates as well. Read
-/// from the lower triangle it is a dot product per row, each waiting on the previous one's
-/// horizontal sum (Eigen's form, several times slower at N = 24).
-template <int N, class V>
-void solve_lower_transpose(const DenseView& L, V&& t) {
-  const Index n = N == Eigen::Dynamic ? L.rows() : N;
-  const double* l = L.data();
-  double* x = t.data();
-  for (Index i = n - 1; i >= 0; --i) {
-    const double xi = x[i] / l[i + i * n];
-    x[i] = xi;
-    for (Index r = 0; r < i; ++r) x[r] -= l[r + i * n] * xi;
-  }
-}
-
-/// out[j] += Y(:, j)' t for the ne columns of Y (n x ne, column-major; n viewed as N): column
-/// dot products of fixed length, no general matrix-vector kernel for these small sizes.
-template <int N, class V>
-void add_transposed_product(const DenseView& Y, const V& t, double* out) {
-  const Index n = Y.rows();
-  for (Index j = 0; j < Y.cols(); ++j)
-    out[j] += Eigen::Map<const Eigen::Matrix<double, N, 1>>(Y.data() + j * n, n).dot(t);
-}
-
-/// t -= Y y (Y n x ne as above, y of length ne).
-template <int N, class V>
-void subtract_product(const DenseView& Y, const double* y, V& t) {
-  const Index n = Y.rows();
-  for (Index j = 0; j < Y.cols(); ++j)
-    t -= y[j] * Eigen::Map<const Eigen::Matrix<double, N, 1>>(Y.data() + j * n, n);
-}
-
 /// Solves (a regularised) [P, A'; A, -H] [x; z] = [rx; rz] for a problem whose variables and cone
 /// rows split into blocks (BlockStructure) and whose only coupling rows are the leading equality
 /// rows E. Per block k, with G_k its cone rows and E_k its columns of the equality rows:
@@ -4710,14 +4918,18 @@ class CondensedKkt {
     // into independent groups (a P2 mass matrix: one 10 x 10 block per displacement
     // component). Storing the dense 28 x 24 G and 30 x 30 P_f would triple the bytes every
     // Newton solve streams through (the solves are bound by memory, not flops).
+    // The matrices the solves read (Block::hot_offset) come first, block after block, the ones
+    // only factor() reads after them: a solve pass streams one contiguous region.
     Index max_nv = 0, max_nr = 0, max_ne = 0, max_cone = 0;
-    std::size_t arena_size = 0;
+    std::size_t hot_size = 0, cold_size = 0;
     BlockScratch scratch;
     for (Index k = 0; k < nb; ++k) {
       Block& b = blocks_[static_cast<std::size_t>(k)];
       describe_block(P, A, b, scratch);
-      b.arena_offset = arena_size;
-      arena_size += b.arena_doubles;
+      b.hot_offset = hot_size;
+      hot_size += b.hot_doubles;
+      b.cold_offset = cold_size;
+      cold_size += b.cold_doubles;
       max_nv = std::max(max_nv, b.nv);
       max_nr = std::max(max_nr, b.nr);
       max_ne = std::max(max_ne, static_cast<Index>(b.global_rows.size()));
@@ -4727,7 +4939,8 @@ class CondensedKkt {
     // arithmetic), then filled from P and A.
     setup_phase_s_[0] = phase.seconds();
     phase.restart();
-    arena_.allocate(arena_size);
+    for (Block& b : blocks_) b.cold_offset += hot_size;
+    arena_.allocate(hot_size + cold_size);
     for (Index k = 0; k < nb; ++k) fill_block(P, A, blocks_[static_cast<std::size_t>(k)], scratch);
     setup_phase_s_[1] = phase.seconds();
     phase.restart();
@@ -4881,7 +5094,6 @@ class CondensedKkt {
           ok = llt.info() == Eigen::Success;
         }
       });
-      if (ok) mirror_lower(b.Lc);
       if (!ok) {
 #pragma omp atomic write
         failed = 1;
@@ -4891,6 +5103,7 @@ class CondensedKkt {
       dispatch_block_size(nc, [&](auto size) {
         add_gram<decltype(size)::value>(b.Lc, b.Ec, b.s_slots.data(), b.Y, w.M, sv);
       });
+      small::prepare_solves(b.Lc.data(), nc);  // after add_gram, which reads the plain factor
     }
     // The equality block's regularisation, by the same rule as Q's.
     for (Index i = 0; i < ng_; ++i) {
@@ -4952,6 +5165,7 @@ class CondensedKkt {
     Timer timer;
     const Index nb = static_cast<Index>(blocks_.size());
     const ConeProduct& cones = *cones_;
+    const bool wide = small::wide_kernels();
     for (int col = 0; col < cols; ++col) {
       xs[col]->resize(rxs[col]->size());
       zs[col]->resize(rzs[col]->size());
@@ -4994,11 +5208,11 @@ class CondensedKkt {
           if (nc == 0) return;
           // x_c = L^{-T}(u - Y y) with u = L^{-1} t and E_c x_c = Y'u - Y'Y y: this pass keeps u
           // in x_c and adds Y'u to the right-hand side of S; the second pass finishes x_c.
-          solve_lower<N>(b.Lc, tc);
+          small::solve_lower<N>(wide, b.Lc.data(), nc, tc.data());
           if (ne > 0)
-            add_transposed_product<N>(b.Y, tc, et.data());
+            small::add_transposed_product<N>(wide, b.Y.data(), nc, ne, tc.data(), et.data());
           else
-            solve_lower_transpose<N>(b.Lc, tc);
+            small::solve_lower_transpose<N>(wide, b.Lc.data(), nc, tc.data());
           for (Index i = 0; i < nc; ++i) x[b.v0 + b.cvar[static_cast<std::size_t>(i)]] = tc[i];
         });
         for (const FreeGroup& g : b.groups)
@@ -5007,15 +5221,15 @@ class CondensedKkt {
             const Index* vars = b.fvar.data() + g.vars_begin;
             Eigen::Map<Eigen::Matrix<double, N, 1>> tf(w.b.data(), g.n);
             for (Index i = 0; i < g.n; ++i) tf[i] = rx[b.v0 + vars[i]];
-            solve_lower<N>(g.L, tf);  // as for x_c
+            small::solve_lower<N>(wide, g.L.data(), g.n, tf.data());  // as for x_c
             if (g.ne > 0) {
               auto u = w.f.head(g.ne);
               u.setZero();
-              add_transposed_product<N>(g.Y, tf, u.data());
+              small::add_transposed_product<N>(wide, g.Y.data(), g.n, g.ne, tf.data(), u.data());
               const Index* rows = b.group_rows.data() + g.rows_begin;
               for (Index i = 0; i < g.ne; ++i) et[rows[i]] += u[i];
             } else {
-              solve_lower_transpose<N>(g.L, tf);
+              small::solve_lower_transpose<N>(wide, g.L.data(), g.n, tf.data());
             }
             for (Index i = 0; i < g.n; ++i) x[b.v0 + vars[i]] = tf[i];
           });
@@ -5060,8 +5274,8 @@ class CondensedKkt {
           Eigen::Map<Eigen::Matrix<double, N, 1>> tc(w.a.data(), nc);
           for (Index i = 0; i < nc; ++i) tc[i] = x[b.v0 + b.cvar[static_cast<std::size_t>(i)]];
           if (ne > 0 && nc > 0) {
-            subtract_product<N>(b.Y, yl.data(), tc);
-            solve_lower_transpose<N>(b.Lc, tc);
+            small::subtract_product<N>(wide, b.Y.data(), nc, ne, yl.data(), tc.data());
+            small::solve_lower_transpose<N>(wide, b.Lc.data(), nc, tc.data());
             for (Index i = 0; i < nc; ++i) x[b.v0 + b.cvar[static_cast<std::size_t>(i)]] = tc[i];
           }
           // z = H^{-1}(G x - rz) = W^{-1} (V x_c - W^{-T} rz), cone by cone.
@@ -5088,8 +5302,8 @@ class CondensedKkt {
             const Index* vars = b.fvar.data() + g.vars_begin;
             Eigen::Map<Eigen::Matrix<double, N, 1>> tf(w.b.data(), g.n);
             for (Index i = 0; i < g.n; ++i) tf[i] = x[b.v0 + vars[i]];
-            subtract_product<N>(g.Y, yg.data(), tf);
-            solve_lower_transpose<N>(g.L, tf);
+            small::subtract_product<N>(wide, g.Y.data(), g.n, g.ne, yg.data(), tf.data());
+            small::solve_lower_transpose<N>(wide, g.L.data(), g.n, tf.data());
             for (Index i = 0; i < g.n; ++i) x[b.v0 + vars[i]] = tf[i];
           });
         }
@@ -5159,17 +5373,19 @@ class CondensedKkt {
   struct FreeGroup {
     Index vars_begin = 0, n = 0, rows_begin = 0, ne = 0, slots_begin = 0;
     Index owner = -1;
-    // P (n x n), L = chol(P + reg) (L' mirrored above), E (ne x n), Y = L^{-1} E' (n x ne)
+    // P (n x n), L = chol(P + reg) (in small::prepare_solves form), E (ne x n), Y = L^{-1} E'
     DenseView P, L, E, Y;
   };
   struct Block {
     Index v0 = 0, nv = 0, r0 = 0, nr = 0;
     std::vector<Index> global_rows;  // sorted equality rows this block touches
     std::vector<Index> cvar, fvar;   // local indices of the cone-coupled and the free variables (by group)
-    // Views into arena_ (arena_doubles from arena_offset on):
-    DenseView Pc, Lc;                // P on cvar x cvar; Q_c = L L' (L lower, L' mirrored above)
+    // Views into arena_: Lc, Y, the cones' V and the groups' L and Y (what the solves read,
+    // hot_doubles from hot_offset on); Pc, Ec, the cones' G and the groups' P and E (what only
+    // factor() reads, cold_doubles from cold_offset on).
+    DenseView Pc, Lc;                // P on cvar x cvar; Q_c = L L' (small::prepare_solves form)
     DenseView Ec, Y;                 // equality rows x cvar, and Y = Lc^{-1} Ec' (add_gram)
-    std::size_t arena_offset = 0, arena_doubles = 0;
+    std::size_t hot_offset = 0, hot_doubles = 0, cold_offset = 0, cold_doubles = 0;
     std::vector<ConeBlock> cones;    // the scaled cones on this block's rows
     std::vector<Index> cone_cols;    // ConeBlock column lists
     std::vector<FreeGroup> groups;
@@ -5210,7 +5426,7 @@ class CondensedKkt {
 
   // Block b's structure from P and A: its equality rows, the split of its variables into
   // cone-coupled and free ones, each cone's columns, the free groups and their rows; sets
-  // b.arena_doubles.
+  // b.hot_doubles and b.cold_doubles.
   void describe_block(const SparseMatrix& P, const SparseMatrix& A, Block& b, BlockScratch& s) const {
     const std::size_t nv = static_cast<std::size_t>(b.nv);
     s.coupled.assign(nv, 0);
@@ -5241,7 +5457,7 @@ class CondensedKkt {
       (!separable || s.coupled[static_cast<std::size_t>(j)] ? b.cvar : b.fvar).push_back(j);
     const Index nc = static_cast<Index>(b.cvar.size()), nf = static_cast<Index>(b.fvar.size());
     const Index ne = static_cast<Index>(b.global_rows.size());
-    std::size_t doubles = static_cast<std::size_t>(2 * nc * nc + 2 * ne * nc);
+    std::size_t doubles = static_cast<std::size_t>(nc * nc + ne * nc);  // each region's share
 
     // Each cone's columns: the cvar positions its rows touch with a nonzero.
     const Index ncones = static_cast<Index>(b.cones.size());
@@ -5264,7 +5480,7 @@ class CondensedKkt {
       cb.cols_begin = static_cast<Index>(b.cone_cols.size());
       cb.ncols = static_cast<Index>(list.size());
       b.cone_cols.insert(b.cone_cols.end(), list.begin(), list.end());
-      doubles += static_cast<std::size_t>(2 * cb.ref.rows * cb.ncols);
+      doubles += static_cast<std::size_t>(cb.ref.rows * cb.ncols);
     }
 
     // Free groups: connected components of P's graph on the free variables (union-find).
@@ -5328,8 +5544,9 @@ class CondensedKkt {
     }
     find_shared_groups(P, A, b, s);
     for (const FreeGroup& g : b.groups)
-      if (g.owner < 0) doubles += static_cast<std::size_t>(2 * g.n * g.n + 2 * g.ne * g.n);
-    b.arena_doubles = doubles;
+      if (g.owner < 0) doubles += static_cast<std::size_t>(g.n * g.n + g.ne * g.n);
+    // Every hot matrix has a cold one of the same size (L for P, Y' for E, V for G).
+    b.hot_doubles = b.cold_doubles = doubles;
   }
 
   // Sets FreeGroup::owner: each group's P (n x n) and E (ne x n, on its own rows in order) are
@@ -5385,20 +5602,22 @@ class CondensedKkt {
     const Index ne = static_cast<Index>(b.global_rows.size());
     const Index ncones = static_cast<Index>(b.cones.size());
     const Index ngroups = static_cast<Index>(b.groups.size());
-    double* at = arena_.data() + b.arena_offset;
-    auto take = [&at](Index rows, Index cols) {
+    double* hot = arena_.data() + b.hot_offset;
+    double* cold = arena_.data() + b.cold_offset;
+    auto take = [](double*& at, Index rows, Index cols) {
       DenseView v{at, rows, cols};
       at += static_cast<std::ptrdiff_t>(rows) * cols;
       return v;
     };
-    b.Pc = take(nc, nc);
-    b.Lc = take(nc, nc);
-    b.Ec = take(ne, nc);
-    b.Y = take(nc, ne);
+    // In the order the first solve pass reads them.
     for (ConeBlock& cb : b.cones) {
-      cb.G = take(cb.ref.rows, cb.ncols);
-      cb.V = take(cb.ref.rows, cb.ncols);
+      cb.G = take(cold, cb.ref.rows, cb.ncols);
+      cb.V = take(hot, cb.ref.rows, cb.ncols);
     }
+    b.Pc = take(cold, nc, nc);
+    b.Lc = take(hot, nc, nc);
+    b.Ec = take(cold, ne, nc);
+    b.Y = take(hot, nc, ne);
     for (FreeGroup& g : b.groups) {
       if (g.owner >= 0) {  // owners come first (owner < own index): their views are set
         const FreeGroup& o = b.groups[static_cast<std::size_t>(g.owner)];
@@ -5408,10 +5627,10 @@ class CondensedKkt {
         g.Y = o.Y;
         continue;
       }
-      g.P = take(g.n, g.n);
-      g.L = take(g.n, g.n);
-      g.E = take(g.ne, g.n);
-      g.Y = take(g.n, g.ne);
+      g.P = take(cold, g.n, g.n);
+      g.L = take(hot, g.n, g.n);
+      g.E = take(cold, g.ne, g.n);
+      g.Y = take(hot, g.n, g.ne);
     }
     // Local position of every variable (in cvar, or in its group), its group (-1: coupled).
     const std::size_t nv = static_cast<std::size_t>(b.nv);
@@ -5516,11 +5735,11 @@ class CondensedKkt {
           failed = 1;
           continue;
         }
-        mirror_lower(g.L);
         dispatch_block_size(g.n, [&](auto size) {
           add_gram<decltype(size)::value>(g.L, g.E, b.group_slots.data() + g.slots_begin, g.Y,
                                           w.M, sv);
         });
+        small::prepare_solves(g.L.data(), g.n);
       }
     }
     return failed == 0;
