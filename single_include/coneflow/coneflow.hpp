@@ -2285,7 +2285,7 @@ class Simplicial {
 
 namespace coneflow {
 namespace detail {
-namespace small {
+namespace small_dense {
 
 template <int N>
 constexpr Index size_of(Index n) {
@@ -2523,7 +2523,7 @@ void subtract_product(bool wide, const double* Y, Index n, Index ne, const doubl
   subtract_product_portable<N>(Y, n, ne, y, t);
 }
 
-}  // namespace small
+}  // namespace small_dense
 }  // namespace detail
 }  // namespace coneflow
 // ---- end coneflow/linalg/small_dense.hpp ----
@@ -5103,7 +5103,7 @@ class CondensedKkt {
       dispatch_block_size(nc, [&](auto size) {
         add_gram<decltype(size)::value>(b.Lc, b.Ec, b.s_slots.data(), b.Y, w.M, sv);
       });
-      small::prepare_solves(b.Lc.data(), nc);  // after add_gram, which reads the plain factor
+      small_dense::prepare_solves(b.Lc.data(), nc);  // after add_gram, which reads the plain factor
     }
     // The equality block's regularisation, by the same rule as Q's.
     for (Index i = 0; i < ng_; ++i) {
@@ -5165,7 +5165,7 @@ class CondensedKkt {
     Timer timer;
     const Index nb = static_cast<Index>(blocks_.size());
     const ConeProduct& cones = *cones_;
-    const bool wide = small::wide_kernels();
+    const bool wide = small_dense::wide_kernels();
     for (int col = 0; col < cols; ++col) {
       xs[col]->resize(rxs[col]->size());
       zs[col]->resize(rzs[col]->size());
@@ -5208,11 +5208,11 @@ class CondensedKkt {
           if (nc == 0) return;
           // x_c = L^{-T}(u - Y y) with u = L^{-1} t and E_c x_c = Y'u - Y'Y y: this pass keeps u
           // in x_c and adds Y'u to the right-hand side of S; the second pass finishes x_c.
-          small::solve_lower<N>(wide, b.Lc.data(), nc, tc.data());
+          small_dense::solve_lower<N>(wide, b.Lc.data(), nc, tc.data());
           if (ne > 0)
-            small::add_transposed_product<N>(wide, b.Y.data(), nc, ne, tc.data(), et.data());
+            small_dense::add_transposed_product<N>(wide, b.Y.data(), nc, ne, tc.data(), et.data());
           else
-            small::solve_lower_transpose<N>(wide, b.Lc.data(), nc, tc.data());
+            small_dense::solve_lower_transpose<N>(wide, b.Lc.data(), nc, tc.data());
           for (Index i = 0; i < nc; ++i) x[b.v0 + b.cvar[static_cast<std::size_t>(i)]] = tc[i];
         });
         for (const FreeGroup& g : b.groups)
@@ -5221,15 +5221,15 @@ class CondensedKkt {
             const Index* vars = b.fvar.data() + g.vars_begin;
             Eigen::Map<Eigen::Matrix<double, N, 1>> tf(w.b.data(), g.n);
             for (Index i = 0; i < g.n; ++i) tf[i] = rx[b.v0 + vars[i]];
-            small::solve_lower<N>(wide, g.L.data(), g.n, tf.data());  // as for x_c
+            small_dense::solve_lower<N>(wide, g.L.data(), g.n, tf.data());  // as for x_c
             if (g.ne > 0) {
               auto u = w.f.head(g.ne);
               u.setZero();
-              small::add_transposed_product<N>(wide, g.Y.data(), g.n, g.ne, tf.data(), u.data());
+              small_dense::add_transposed_product<N>(wide, g.Y.data(), g.n, g.ne, tf.data(), u.data());
               const Index* rows = b.group_rows.data() + g.rows_begin;
               for (Index i = 0; i < g.ne; ++i) et[rows[i]] += u[i];
             } else {
-              small::solve_lower_transpose<N>(wide, g.L.data(), g.n, tf.data());
+              small_dense::solve_lower_transpose<N>(wide, g.L.data(), g.n, tf.data());
             }
             for (Index i = 0; i < g.n; ++i) x[b.v0 + vars[i]] = tf[i];
           });
@@ -5274,8 +5274,8 @@ class CondensedKkt {
           Eigen::Map<Eigen::Matrix<double, N, 1>> tc(w.a.data(), nc);
           for (Index i = 0; i < nc; ++i) tc[i] = x[b.v0 + b.cvar[static_cast<std::size_t>(i)]];
           if (ne > 0 && nc > 0) {
-            small::subtract_product<N>(wide, b.Y.data(), nc, ne, yl.data(), tc.data());
-            small::solve_lower_transpose<N>(wide, b.Lc.data(), nc, tc.data());
+            small_dense::subtract_product<N>(wide, b.Y.data(), nc, ne, yl.data(), tc.data());
+            small_dense::solve_lower_transpose<N>(wide, b.Lc.data(), nc, tc.data());
             for (Index i = 0; i < nc; ++i) x[b.v0 + b.cvar[static_cast<std::size_t>(i)]] = tc[i];
           }
           // z = H^{-1}(G x - rz) = W^{-1} (V x_c - W^{-T} rz), cone by cone.
@@ -5302,8 +5302,8 @@ class CondensedKkt {
             const Index* vars = b.fvar.data() + g.vars_begin;
             Eigen::Map<Eigen::Matrix<double, N, 1>> tf(w.b.data(), g.n);
             for (Index i = 0; i < g.n; ++i) tf[i] = x[b.v0 + vars[i]];
-            small::subtract_product<N>(wide, g.Y.data(), g.n, g.ne, yg.data(), tf.data());
-            small::solve_lower_transpose<N>(wide, g.L.data(), g.n, tf.data());
+            small_dense::subtract_product<N>(wide, g.Y.data(), g.n, g.ne, yg.data(), tf.data());
+            small_dense::solve_lower_transpose<N>(wide, g.L.data(), g.n, tf.data());
             for (Index i = 0; i < g.n; ++i) x[b.v0 + vars[i]] = tf[i];
           });
         }
@@ -5373,7 +5373,7 @@ class CondensedKkt {
   struct FreeGroup {
     Index vars_begin = 0, n = 0, rows_begin = 0, ne = 0, slots_begin = 0;
     Index owner = -1;
-    // P (n x n), L = chol(P + reg) (in small::prepare_solves form), E (ne x n), Y = L^{-1} E'
+    // P (n x n), L = chol(P + reg) (in small_dense::prepare_solves form), E (ne x n), Y = L^{-1} E'
     DenseView P, L, E, Y;
   };
   struct Block {
@@ -5383,7 +5383,7 @@ class CondensedKkt {
     // Views into arena_: Lc, Y, the cones' V and the groups' L and Y (what the solves read,
     // hot_doubles from hot_offset on); Pc, Ec, the cones' G and the groups' P and E (what only
     // factor() reads, cold_doubles from cold_offset on).
-    DenseView Pc, Lc;                // P on cvar x cvar; Q_c = L L' (small::prepare_solves form)
+    DenseView Pc, Lc;                // P on cvar x cvar; Q_c = L L' (small_dense::prepare_solves form)
     DenseView Ec, Y;                 // equality rows x cvar, and Y = Lc^{-1} Ec' (add_gram)
     std::size_t hot_offset = 0, hot_doubles = 0, cold_offset = 0, cold_doubles = 0;
     std::vector<ConeBlock> cones;    // the scaled cones on this block's rows
@@ -5739,7 +5739,7 @@ class CondensedKkt {
           add_gram<decltype(size)::value>(g.L, g.E, b.group_slots.data() + g.slots_begin, g.Y,
                                           w.M, sv);
         });
-        small::prepare_solves(g.L.data(), g.n);
+        small_dense::prepare_solves(g.L.data(), g.n);
       }
     }
     return failed == 0;
@@ -6104,8 +6104,9 @@ inline void abs_transpose_product(const SparseMatrix& M, const Vector& x, Vector
 /// M (the equilibrated A: ~270 MB at 22k elements) is read from memory once instead of two or
 /// four times. Columns are split over the OpenMP threads in ranges of equal nonzeros; M' z is
 /// written per column, M x (and |M||x|) is added into per-thread slices of `scratch` (grown
-/// once) and summed row-parallel; on one thread straight into the results. Column j's entries are summed in storage order, whether or
-/// not the absolute values are formed too, so both calls give the same M x and M' z.
+/// once) and summed row-parallel; on one thread straight into the results. Column j's entries
+/// are summed in storage order, whether or not the absolute values are formed too, so both
+/// calls give the same M x and M' z.
 inline void column_products(const SparseMatrix& M, const Vector& x, const Vector& z, Vector& Mx,
                             Vector& Mtz, Vector& scratch, Vector* abs_Mx = nullptr,
                             Vector* abs_Mtz = nullptr) {

@@ -738,21 +738,21 @@ TEST_CASE("SIMD matrix-vector products equal Eigen's") {
 // the plain diagonal or an unmirrored upper triangle would miss by O(1).
 template <int N>
 void check_small_kernels(Index n, bool wide, int& checked) {
-  namespace small = coneflow::detail::small;
+  namespace small_dense = coneflow::detail::small_dense;
   std::mt19937 rng(static_cast<unsigned>(41 + n));
   const Matrix b = uniform_matrix(rng, n, n);
   const Matrix q = b * b.transpose() + static_cast<double>(n) * Matrix::Identity(n, n);
   const Matrix l = q.llt().matrixL();
   Matrix prepared = l;
   prepared.triangularView<Eigen::StrictlyUpper>().setConstant(7.0);
-  small::prepare_solves(prepared.data(), n);
+  small_dense::prepare_solves(prepared.data(), n);
   const Matrix rhs = uniform_matrix(rng, n, 1);
   Matrix x = rhs;
-  small::solve_lower<N>(wide, prepared.data(), n, x.data());
+  small_dense::solve_lower<N>(wide, prepared.data(), n, x.data());
   const Matrix forward = l.triangularView<Eigen::Lower>().solve(rhs);
   CHECK((x - forward).cwiseAbs().maxCoeff() <= 1e-13 * (1 + forward.cwiseAbs().maxCoeff()));
   x = rhs;
-  small::solve_lower_transpose<N>(wide, prepared.data(), n, x.data());
+  small_dense::solve_lower_transpose<N>(wide, prepared.data(), n, x.data());
   const Matrix backward = l.transpose().triangularView<Eigen::Upper>().solve(rhs);
   CHECK((x - backward).cwiseAbs().maxCoeff() <= 1e-13 * (1 + backward.cwiseAbs().maxCoeff()));
   for (Index ne = 1; ne <= 7; ++ne) {
@@ -760,8 +760,8 @@ void check_small_kernels(Index n, bool wide, int& checked) {
     const Matrix yy = uniform_matrix(rng, ne, 1);
     Matrix out = uniform_matrix(rng, ne + 1, 1), tt = t;  // out's last entry must stay
     const Matrix out0 = out;
-    small::add_transposed_product<N>(wide, y.data(), n, ne, t.data(), out.data());
-    small::subtract_product<N>(wide, y.data(), n, ne, yy.data(), tt.data());
+    small_dense::add_transposed_product<N>(wide, y.data(), n, ne, t.data(), out.data());
+    small_dense::subtract_product<N>(wide, y.data(), n, ne, yy.data(), tt.data());
     const Matrix expected = out0.topRows(ne) + y.transpose() * t;
     const Matrix expected_t = t - y * yy;
     CHECK((out.topRows(ne) - expected).cwiseAbs().maxCoeff() <=
@@ -774,7 +774,7 @@ void check_small_kernels(Index n, bool wide, int& checked) {
 
 TEST_CASE("small-block kernels equal Eigen's triangular solves and products") {
   std::vector<bool> forms = {false};
-  if (coneflow::detail::small::wide_kernels()) forms.push_back(true);
+  if (coneflow::detail::small_dense::wide_kernels()) forms.push_back(true);
   int checked = 0;
   for (bool wide : forms) {
     CAPTURE(wide);

@@ -176,8 +176,9 @@ inline void abs_transpose_product(const SparseMatrix& M, const Vector& x, Vector
 /// M (the equilibrated A: ~270 MB at 22k elements) is read from memory once instead of two or
 /// four times. Columns are split over the OpenMP threads in ranges of equal nonzeros; M' z is
 /// written per column, M x (and |M||x|) is added into per-thread slices of `scratch` (grown
-/// once) and summed row-parallel; on one thread straight into the results. Column j's entries are summed in storage order, whether or
-/// not the absolute values are formed too, so both calls give the same M x and M' z.
+/// once) and summed row-parallel; on one thread straight into the results. Column j's entries
+/// are summed in storage order, whether or not the absolute values are formed too, so both
+/// calls give the same M x and M' z.
 inline void column_products(const SparseMatrix& M, const Vector& x, const Vector& z, Vector& Mx,
                             Vector& Mtz, Vector& scratch, Vector* abs_Mx = nullptr,
                             Vector* abs_Mtz = nullptr) {

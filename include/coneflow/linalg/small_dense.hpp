@@ -23,7 +23,7 @@
 
 namespace coneflow {
 namespace detail {
-namespace small {
+namespace small_dense {
 
 template <int N>
 constexpr Index size_of(Index n) {
@@ -261,6 +261,6 @@ void subtract_product(bool wide, const double* Y, Index n, Index ne, const doubl
   subtract_product_portable<N>(Y, n, ne, y, t);
 }
 
-}  // namespace small
+}  // namespace small_dense
 }  // namespace detail
 }  // namespace coneflow
