@@ -2267,10 +2267,12 @@ class Simplicial {
 /// Kernels for the small dense matrices of the condensed KKT solves (one element's stresses and
 /// inertia variables: n = 10, 24, 30): triangular solves with a lower Cholesky factor and the
 /// products with a tall Y (n x ne), each in a portable form and an AVX2+FMA form chosen per call
-/// (`wide`, from simd::supported). A build for baseline x86-64 compiles the portable forms for
-/// SSE2, two doubles per instruction and no fused multiply-add, and Eigen's fixed-size kernels
-/// likewise; these passes are bound by their arithmetic, not by memory (docs/performance.md,
-/// session 10), so the machine's 4-wide FMA units are worth the second form.
+/// (`wide`, from simd::supported). Y y and the substitutions' panel updates are simd_gemm.hpp's
+/// y += alpha A x kernel (gemv_n_avx2); Y't has a kernel of its own (below). A build for
+/// baseline x86-64 compiles the portable forms for SSE2, two doubles per instruction and no
+/// fused multiply-add, and Eigen's fixed-size kernels likewise; these passes are bound by their
+/// per-block work, not by memory bandwidth (docs/performance.md, sessions 10 and 11), so the
+/// machine's 4-wide FMA units are worth the second form.
 ///
 /// Storage: column-major, leading dimension n. A factor is n x n, prepared for the solves by
 /// prepare_solves: L's strictly lower triangle, L' mirrored into the strictly upper one, and
@@ -2349,39 +2351,8 @@ void subtract_product_portable(const double* Y, Index n_, Index ne, const double
 
 #ifdef CONEFLOW_DETAIL_SIMD_GEMM
 
-// x[i] -= sum_c cols[c][i] * xs[c] for i in [begin, end), nc <= 4 columns; begin + 4k rows in
-// vectors, the rest scalar.
-__attribute__((target("avx2,fma"))) inline void update_rows_avx2(const double* const* cols,
-                                                                  const double* xs, Index nc,
-                                                                  Index begin, Index end,
-                                                                  double* x) {
-  Index i = begin;
-  if (nc == 4) {
-    const __m256d x0 = _mm256_set1_pd(xs[0]), x1 = _mm256_set1_pd(xs[1]),
-                  x2 = _mm256_set1_pd(xs[2]), x3 = _mm256_set1_pd(xs[3]);
-    for (; i + 4 <= end; i += 4) {
-      __m256d u = _mm256_mul_pd(_mm256_loadu_pd(cols[0] + i), x0);
-      __m256d v = _mm256_mul_pd(_mm256_loadu_pd(cols[1] + i), x1);
-      u = _mm256_fmadd_pd(_mm256_loadu_pd(cols[2] + i), x2, u);
-      v = _mm256_fmadd_pd(_mm256_loadu_pd(cols[3] + i), x3, v);
-      _mm256_storeu_pd(x + i, _mm256_sub_pd(_mm256_loadu_pd(x + i), _mm256_add_pd(u, v)));
-    }
-    for (; i < end; ++i)
-      x[i] -= (cols[0][i] * xs[0] + cols[1][i] * xs[1]) + (cols[2][i] * xs[2] + cols[3][i] * xs[3]);
-    return;
-  }
-  for (; i + 4 <= end; i += 4) {
-    __m256d u = _mm256_loadu_pd(x + i);
-    for (Index c = 0; c < nc; ++c)
-      u = _mm256_fnmadd_pd(_mm256_loadu_pd(cols[c] + i), _mm256_set1_pd(xs[c]), u);
-    _mm256_storeu_pd(x + i, u);
-  }
-  for (; i < end; ++i)
-    for (Index c = 0; c < nc; ++c) x[i] -= cols[c][i] * xs[c];
-}
-
 // Forward substitution in panels of four columns: the 4 x 4 diagonal block scalar, the rows
-// below it in one 4-column update.
+// below it in one 4-column update (simd::gemv_n_avx2, y -= A x).
 template <int N>
 __attribute__((target("avx2,fma"))) void solve_lower_avx2(const double* l, Index n_, double* x) {
   const Index n = size_of<N>(n_);
@@ -2393,9 +2364,8 @@ __attribute__((target("avx2,fma"))) void solve_lower_avx2(const double* l, Index
       for (Index i = j + 1; i < j1; ++i) x[i] -= l[i + j * n] * xj;
     }
     if (j1 == n) break;
-    const double* cols[4];
-    for (Index c = 0; c < j1 - j0; ++c) cols[c] = l + static_cast<std::ptrdiff_t>(j0 + c) * n;
-    update_rows_avx2(cols, x + j0, j1 - j0, j1, n, x);
+    simd::gemv_n_avx2(n - j1, j1 - j0, -1.0, l + j1 + static_cast<std::ptrdiff_t>(j0) * n, n,
+                      x + j0, x + j1);
   }
 }
 
@@ -2414,14 +2384,15 @@ __attribute__((target("avx2,fma"))) void solve_lower_transpose_avx2(const double
       for (Index r = b0; r < i; ++r) x[r] -= l[r + i * n] * xi;
     }
     if (b0 == 0) break;
-    const double* cols[4];
-    for (Index c = 0; c < b1 - b0; ++c) cols[c] = l + static_cast<std::ptrdiff_t>(b0 + c) * n;
-    update_rows_avx2(cols, x + b0, b1 - b0, 0, b0, x);
+    simd::gemv_n_avx2(b0, b1 - b0, -1.0, l + static_cast<std::ptrdiff_t>(b0) * n, n, x + b0, x);
   }
 }
 
 // Four columns at a time: one 4-wide partial sum per column over the rows, the four reduced
-// together (two horizontal adds and a lane swap) and added to out[j..j+3] in one store.
+// together (two horizontal adds and a lane swap) and added to out[j..j+3] in one store. Not
+// simd::gemv_t_sub_avx2 (y -= A'x, the supernodal solves'): that one reduces each column on its
+// own and steps 8 rows, leaving n = 10 and 30 partly scalar; the block passes were about 5%
+// slower on it (same-time pairs, session 11).
 template <int N>
 __attribute__((target("avx2,fma"))) void add_transposed_product_avx2(const double* Y, Index n_,
                                                                      Index ne, const double* t,
@@ -2460,18 +2431,6 @@ __attribute__((target("avx2,fma"))) void add_transposed_product_avx2(const doubl
     double sum = 0;
     for (Index i = 0; i < n; ++i) sum += y[i] * t[i];
     out[j] += sum;
-  }
-}
-
-template <int N>
-__attribute__((target("avx2,fma"))) void subtract_product_avx2(const double* Y, Index n_, Index ne,
-                                                               const double* y, double* t) {
-  const Index n = size_of<N>(n_);
-  const double* cols[4];
-  for (Index j = 0; j < ne; j += 4) {
-    const Index nc = std::min<Index>(4, ne - j);
-    for (Index c = 0; c < nc; ++c) cols[c] = Y + static_cast<std::ptrdiff_t>(j + c) * n;
-    update_rows_avx2(cols, y + j, nc, 0, n, t);
   }
 }
 
@@ -2517,7 +2476,7 @@ void add_transposed_product(bool wide, const double* Y, Index n, Index ne, const
 template <int N>
 void subtract_product(bool wide, const double* Y, Index n, Index ne, const double* y, double* t) {
 #ifdef CONEFLOW_DETAIL_SIMD_GEMM
-  if (wide) return subtract_product_avx2<N>(Y, n, ne, y, t);
+  if (wide) return simd::gemv_n_avx2(size_of<N>(n), ne, -1.0, Y, size_of<N>(n), y, t);
 #endif
   (void)wide;
   subtract_product_portable<N>(Y, n, ne, y, t);
@@ -4917,7 +4876,7 @@ class CondensedKkt {
     // six stresses of its node, of the element's 24), and P often splits the free variables
     // into independent groups (a P2 mass matrix: one 10 x 10 block per displacement
     // component). Storing the dense 28 x 24 G and 30 x 30 P_f would triple the bytes every
-    // Newton solve streams through (the solves are bound by memory, not flops).
+    // Newton solve streams through, and the work of every pass over them.
     // The matrices the solves read (Block::hot_offset) come first, block after block, the ones
     // only factor() reads after them: a solve pass streams one contiguous region.
     Index max_nv = 0, max_nr = 0, max_ne = 0, max_cone = 0;

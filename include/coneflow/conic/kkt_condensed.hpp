@@ -207,7 +207,7 @@ class CondensedKkt {
     // six stresses of its node, of the element's 24), and P often splits the free variables
     // into independent groups (a P2 mass matrix: one 10 x 10 block per displacement
     // component). Storing the dense 28 x 24 G and 30 x 30 P_f would triple the bytes every
-    // Newton solve streams through (the solves are bound by memory, not flops).
+    // Newton solve streams through, and the work of every pass over them.
     // The matrices the solves read (Block::hot_offset) come first, block after block, the ones
     // only factor() reads after them: a solve pass streams one contiguous region.
     Index max_nv = 0, max_nr = 0, max_ne = 0, max_cone = 0;
