@@ -424,7 +424,8 @@ void run_size(long target, const Material& material, const Options& opt, bool cv
                     "\"ipm_iteration_s\": %.4f, \"assemble_per_factorization_s\": %.4f, "
                     "\"factor_per_factorization_s\": %.4f, \"kkt_solve_per_iteration_s\": %.4f, "
                     "\"kkt_triangular_per_iteration_s\": %.4f, \"block_bytes\": %zu, "
-                    "\"other_per_iteration_s\": %.4f, \"objective\": %.12g, "
+                    "\"other_per_iteration_s\": %.4f, \"residual_per_iteration_s\": %.4f, "
+                    "\"objective\": %.12g, "
                     "\"primal_residual\": %.3e, \"dual_residual\": %.3e, \"gap\": %.3e, "
                     "\"kkt_solves\": %d, \"refinement_sweeps\": %d, "
                     "\"iteration_over_factor\": %.3f}",
@@ -436,7 +437,7 @@ void run_size(long target, const Material& material, const Options& opt, bool cv
                     in.kkt_triangular_time_s / it, in.condensed_block_bytes,
                     (in.solve_time_s - in.assemble_time_s - in.factor_time_s -
                      in.kkt_solve_time_s) / it,
-                    in.primal_objective, in.primal_residual, in.dual_residual, in.gap,
+                    in.residual_time_s / it, in.primal_objective, in.primal_residual, in.dual_residual, in.gap,
                     in.kkt_solves, in.refinement_sweeps,
                     in.factor_time_s > 0 ? (in.solve_time_s / it) / (in.factor_time_s / nf) : 0.0);
       }
@@ -493,13 +494,15 @@ void run_size(long target, const Material& material, const Options& opt, bool cv
                   in.factorizations, s.s_factorizations, s.s_failures, in.setup_time_s + in.solve_time_s, in.setup_time_s,
                   paper_time(target));
       std::printf("        per iteration %.3f s: assemble %.3f + factor %.3f (per factorisation), "
-                  "kkt solves %.3f (triangular %.3f, blocks %.3f; %.1f MB of blocks), other %.3f\n",
+                  "kkt solves %.3f (triangular %.3f, blocks %.3f; %.1f MB of blocks), other %.3f "
+                  "(residuals %.3f)\n",
                   in.solve_time_s / it, in.assemble_time_s / nf, in.factor_time_s / nf,
                   in.kkt_solve_time_s / it, in.kkt_triangular_time_s / it,
                   (in.kkt_solve_time_s - in.kkt_triangular_time_s) / it,
                   static_cast<double>(in.condensed_block_bytes) / 1e6,
                   (in.solve_time_s - in.assemble_time_s - in.factor_time_s - in.kkt_solve_time_s) /
-                      it);
+                      it,
+                  in.residual_time_s / it);
       std::printf("        %d kkt solves, %d refinement sweeps; iteration / factorisation %.2f\n",
                   in.kkt_solves, in.refinement_sweeps,
                   in.factor_time_s > 0 ? (in.solve_time_s / it) / (in.factor_time_s / nf) : 0.0);

@@ -21,7 +21,7 @@ using coneflow::detail::ConeProduct;
 
 struct Results {
   bool scaled = false;
-  Vector lambda, w, wt, winv, winvt, inv_circ, circ;
+  Vector lambda, w, wt, winv, winvt, inv_circ, circ, h;
   double step = 0;
 };
 
@@ -44,6 +44,9 @@ Results run_all(const std::vector<coneflow::ConeSpec>& specs, const Vector& s, c
   cones.mul_winvt(d, r.winvt);
   cones.lambda_inv_circ(d, r.inv_circ);
   cones.circ(s, d, r.circ);
+  Vector wd;
+  r.h = Vector::Constant(cones.rows(), 7.0);  // zero-cone rows must be overwritten with 0
+  cones.mul_h(d, wd, r.h);
   r.step = cones.step_length(s, d);
 #ifdef _OPENMP
   omp_set_num_threads(saved);
@@ -58,6 +61,7 @@ TEST_CASE("cone operations over the threads equal the serial ones bit for bit") 
   // PSD(3) and 1030 PSD(4) cones; interior s and z, a random direction d.
   std::vector<coneflow::ConeSpec> specs;
   coneflow::test::Random rng(7);
+  specs.push_back(coneflow::zero_cone(4));
   for (int i = 0; i < 1500; ++i) specs.push_back(coneflow::nonnegative_cone(1 + i % 3));
   for (int i = 0; i < 3000; ++i) specs.push_back(coneflow::second_order_cone(3 + i % 5));
   for (int i = 0; i < 1100; ++i) specs.push_back(coneflow::psd_cone(3));
@@ -76,6 +80,15 @@ TEST_CASE("cone operations over the threads equal the serial ones bit for bit") 
 
   const Results serial = run_all(specs, s, z, d, 1);
   REQUIRE(serial.scaled);
+  {  // H d in one pass (the residuals' mul_h) is W'(W d) to the last bit, 0 on zero-cone rows
+    ConeProduct cones(specs);
+    REQUIRE(cones.update_scaling(s, z));
+    Vector wd, wtwd;
+    cones.mul_w(d, wd);
+    cones.mul_wt(wd, wtwd);
+    CHECK(serial.h == wtwd);
+    CHECK(serial.h.head(4).isZero(0.0));
+  }
   CHECK(serial.step > 0);
   CHECK(serial.step < 1e300);  // some cone limits the step (d is random, not a recession direction)
   for (int threads : {2, 3}) {
@@ -90,6 +103,7 @@ TEST_CASE("cone operations over the threads equal the serial ones bit for bit") 
     CHECK(par.winvt == serial.winvt);
     CHECK(par.inv_circ == serial.inv_circ);
     CHECK(par.circ == serial.circ);
+    CHECK(par.h == serial.h);
   }
 
   // A PSD cone near the end whose s is not positive definite: the scaling fails on one thread

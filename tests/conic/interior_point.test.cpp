@@ -4,7 +4,10 @@
 #include <doctest/doctest.h>
 
 #include <Eigen/Eigenvalues>
+#include <algorithm>
+#include <atomic>
 #include <cmath>
+#include <limits>
 #include <vector>
 
 #include "coneflow/conic/interior_point.hpp"
@@ -265,41 +268,78 @@ TEST_CASE("The condensed path on a two-block problem equals the generic path") {
   CHECK(g.info.primal_objective == doctest::Approx(c.info.primal_objective).epsilon(1e-9));
 }
 
-// The residuals' A x and A'z in one pass, column ranges on the threads, A x into a slice per
-// thread (then summed): against Eigen's serial products on a matrix large enough for the
-// threaded path (>= 200k nonzeros), with empty leading and trailing columns and a thread count
-// that does not divide the columns; the |A||x|, |A|'|z| variant against detail::abs_product and
-// abs_transpose_product. Rounding differs (order of the slices' sums), O(1) for a lost or
-// doubled column range.
-TEST_CASE("column_products over the threads equal the serial products") {
+namespace {
+// |M| |x| and |M|' |x| (entrywise absolute values), serial references for product_pass.
+Vector abs_product(const SparseMatrix& M, const Vector& x) {
+  Vector out = Vector::Zero(M.rows());
+  for (Index j = 0; j < M.outerSize(); ++j)
+    for (SparseMatrix::InnerIterator e(M, j); e; ++e) out[e.row()] += std::abs(e.value()) * std::abs(x[j]);
+  return out;
+}
+Vector abs_transpose_product(const SparseMatrix& M, const Vector& x) {
+  Vector out(M.cols());
+  for (Index j = 0; j < M.outerSize(); ++j) {
+    double sum = 0;
+    for (SparseMatrix::InnerIterator e(M, j); e; ++e) sum += std::abs(e.value()) * std::abs(x[e.row()]);
+    out[j] = sum;
+  }
+  return out;
+}
+}  // namespace
+
+// The pass the residuals and the termination test are built on (conic/product_pass.hpp), on a
+// matrix large enough for the threaded path (>= 200k nonzeros), with empty leading and trailing
+// columns and a thread count (3) that does not divide the columns: each column's and each row's
+// callback runs exactly once, every column before any row, from a thread numbered below
+// product_pass_threads. A'z, P x (symmetric P) and |P||x| equal Eigen's products
+// (A.transpose() * z, P.transpose() * x) and the serial reference to the last bit on any thread
+// count, A x does on one thread; A x, |A||x| and |A|'|z| match to rounding (order of the
+// per-thread slices' sums), which a lost or doubled column range misses by O(1). The same on
+// the uncompressed matrices (the pass reads their columns' nonzero counts).
+TEST_CASE("product_pass hands each column and row to its callback once, with Eigen's sums") {
   using coneflow::Index;
-  const Index rows = 2500, cols = 4001;
-  std::vector<coneflow::Triplet> t;
-  unsigned state = 7;
+  const Index rows = 2300, cols = 3001;
+  std::vector<coneflow::Triplet> t, tp;
+  unsigned state = 11;
   auto next = [&state] {
     state = state * 1664525u + 1013904223u;
     return state;
   };
-  for (Index j = 3; j < cols - 5; ++j)  // columns 0-2 and the last 5 stay empty
-    for (int k = 0; k < 60; ++k)
-      t.emplace_back(static_cast<Index>(next() % rows), j, static_cast<double>(next() % 2001) / 1000.0 - 1.0);
-  coneflow::SparseMatrix M(rows, cols);
-  M.setFromTriplets(t.begin(), t.end());
-  M.makeCompressed();
-  REQUIRE(M.nonZeros() > 200000);
-  coneflow::Vector x(cols);
-  for (Index j = 0; j < cols; ++j) x[j] = static_cast<double>(next() % 2001) / 1000.0 - 1.0;
-  coneflow::Vector z(rows);
-  for (Index i = 0; i < rows; ++i) z[i] = static_cast<double>(next() % 2001) / 1000.0 - 1.0;
-  const coneflow::Vector reference = M * x;
-  const coneflow::Vector reference_t = M.transpose() * z;
-  coneflow::Vector reference_abs, reference_abs_t;
-  coneflow::detail::abs_product(M, x, reference_abs);
-  coneflow::detail::abs_transpose_product(M, z, reference_abs_t);
+  auto value = [&] { return static_cast<double>(next() % 2001) / 1000.0 - 1.0; };
+  for (Index j = 2; j < cols - 3; ++j)
+    for (int k = 0; k < 70; ++k) t.emplace_back(static_cast<Index>(next() % rows), j, value());
+  for (Index j = 0; j < cols; ++j) {  // symmetric P: a diagonal and pairs (j, j + d)
+    tp.emplace_back(j, j, 1 + std::abs(value()));
+    for (Index d : {1, 7, 40})
+      if (j + d < cols) {
+        const double v = value();
+        tp.emplace_back(j, j + d, v);
+        tp.emplace_back(j + d, j, v);
+      }
+  }
+  coneflow::SparseMatrix A(rows, cols), P(cols, cols);
+  A.setFromTriplets(t.begin(), t.end());
+  P.setFromTriplets(tp.begin(), tp.end());
+  A.makeCompressed();
+  P.makeCompressed();
+  REQUIRE(A.nonZeros() > 200000);
+  coneflow::Vector x(cols), z(rows);
+  for (Index j = 0; j < cols; ++j) x[j] = value();
+  for (Index i = 0; i < rows; ++i) z[i] = value();
+  x[5] = -0.0;
+  const coneflow::Vector ax_ref = A * x;
+  const coneflow::Vector atz_ref = A.transpose() * z;
+  const coneflow::Vector px_ref = P.transpose() * x;
+  const coneflow::Vector abs_px_ref = abs_transpose_product(P, x);
+  const coneflow::Vector abs_ax_ref = abs_product(A, x);
+  const coneflow::Vector abs_atz_ref = abs_transpose_product(A, z);
   auto close = [](const coneflow::Vector& a, const coneflow::Vector& b) {
     return a.size() == b.size() &&
            (a - b).lpNorm<Eigen::Infinity>() <= 1e-13 * b.lpNorm<Eigen::Infinity>();
   };
+  coneflow::SparseMatrix loose_a = A, loose_p = P;
+  loose_a.uncompress();
+  loose_p.uncompress();
 #ifdef _OPENMP
   const int saved = omp_get_max_threads();
   for (int threads : {1, 2, 3}) {
@@ -308,30 +348,73 @@ TEST_CASE("column_products over the threads equal the serial products") {
   for (int threads : {1}) {
 #endif
     CAPTURE(threads);
-    coneflow::Vector y, yt, ya, yta, scratch;
-    for (int repeat = 0; repeat < 2; ++repeat) {  // the second call reuses the grown scratch
-      coneflow::detail::column_products(M, x, z, y, yt, scratch);
-      CHECK(close(y, reference));
-      CHECK(close(yt, reference_t));
-      coneflow::detail::column_products(M, x, z, y, yt, scratch, &ya, &yta);
-      CHECK(close(y, reference));
-      CHECK(close(yt, reference_t));
-      CHECK(close(ya, reference_abs));
-      CHECK(close(yta, reference_abs_t));
+    coneflow::Vector scratch;
+    for (int variant = 0; variant < 3; ++variant) {  // compressed twice (scratch reused), loose
+      CAPTURE(variant);
+      const coneflow::SparseMatrix& AA = variant < 2 ? A : loose_a;
+      const coneflow::SparseMatrix& PP = variant < 2 ? P : loose_p;
+      const int pass_threads = coneflow::detail::product_pass_threads(AA);
+      coneflow::Vector atz(cols), abs_atz(cols), px(cols), abs_px(cols), ax(rows), abs_ax(rows);
+      std::vector<int> column_calls(static_cast<std::size_t>(cols), 0);
+      std::vector<int> row_calls(static_cast<std::size_t>(rows), 0);
+      std::atomic<long> rows_seen{0};
+      std::atomic<bool> column_after_row{false}, bad_thread{false};
+      coneflow::detail::product_pass<true>(
+          AA, &PP, x, z, scratch,
+          [&](int thread, Index j, const coneflow::detail::ColumnProducts& c) {
+            if (thread < 0 || thread >= pass_threads) bad_thread = true;
+            if (rows_seen.load() > 0) column_after_row = true;
+            ++column_calls[static_cast<std::size_t>(j)];
+            atz[j] = c.atz;
+            abs_atz[j] = c.abs_atz;
+            px[j] = c.px;
+            abs_px[j] = c.abs_px;
+          },
+          [&](int thread, Index i, double a, double abs_a) {
+            if (thread < 0 || thread >= pass_threads) bad_thread = true;
+            ++rows_seen;
+            ++row_calls[static_cast<std::size_t>(i)];
+            ax[i] = a;
+            abs_ax[i] = abs_a;
+          });
+      CHECK(std::count(column_calls.begin(), column_calls.end(), 1) == cols);
+      CHECK(std::count(row_calls.begin(), row_calls.end(), 1) == rows);
+      CHECK_FALSE(column_after_row.load());
+      CHECK_FALSE(bad_thread.load());
+      CHECK((atz.array() == atz_ref.array()).all());
+      CHECK((px.array() == px_ref.array()).all());
+      CHECK((abs_px.array() == abs_px_ref.array()).all());
+      if (threads == 1) CHECK((ax.array() == ax_ref.array()).all());
+      CHECK(close(ax, ax_ref));
+      CHECK(close(abs_ax, abs_ax_ref));
+      CHECK(close(abs_atz, abs_atz_ref));
     }
   }
-  // An uncompressed matrix takes Eigen's products, with the same results.
-  coneflow::SparseMatrix loose = M;
-  loose.uncompress();
-  coneflow::Vector y, yt, ya, yta, scratch;
-  coneflow::detail::column_products(loose, x, z, y, yt, scratch, &ya, &yta);
-  CHECK(close(y, reference));
-  CHECK(close(yt, reference_t));
-  CHECK(close(ya, reference_abs));
-  CHECK(close(yta, reference_abs_t));
 #ifdef _OPENMP
   omp_set_num_threads(saved);
 #endif
+}
+
+// The residuals' norm: a NaN anywhere in the stream survives any later value, so a residual
+// with a NaN never passes a tolerance; infinities and signed values count by magnitude.
+TEST_CASE("MaxAbs is NaN-sticky and takes magnitudes") {
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  coneflow::detail::MaxAbs m;
+  CHECK(m.result() == 0.0);
+  m.add(-3.0);
+  m.add(2.0);
+  CHECK(m.result() == 3.0);
+  m.add(nan);
+  m.add(5.0);
+  CHECK(std::isnan(m.result()));
+  coneflow::detail::MaxAbs first_nan, merged;
+  first_nan.add(nan);
+  first_nan.add(1.0);
+  CHECK(std::isnan(first_nan.result()));
+  merged.add(-std::numeric_limits<double>::infinity());
+  CHECK(merged.result() == std::numeric_limits<double>::infinity());
+  merged.merge(first_nan);
+  CHECK(std::isnan(merged.result()));
 }
 
 TEST_CASE("Bad input names the field and value") {

@@ -158,7 +158,7 @@ class ConeProduct {
   }
 
   void lambda(Vector& out) const {
-    out.setZero(rows_);
+    prepare_output(out);
     parallel_for_each([&](const auto& c) {
       out.segment(c.offset, rows_of(c)) = c.lambda;
     });
@@ -166,7 +166,7 @@ class ConeProduct {
 
 #define CONEFLOW_CONE_MAP(name)                                                     \
   void name(const Vector& x, Vector& y) const {                                     \
-    y.setZero(rows_);                                                               \
+    prepare_output(y);                                                              \
     parallel_for_each([&](const auto& c) { c.name(x.data() + c.offset, y.data() + c.offset); }); \
   }
   CONEFLOW_CONE_MAP(mul_w)
@@ -176,8 +176,20 @@ class ConeProduct {
   CONEFLOW_CONE_MAP(lambda_inv_circ)
 #undef CONEFLOW_CONE_MAP
 
+  /// y = H x = W'W x, cone by cone, with W x in `wx`: mul_w then mul_wt, to the last bit, in one
+  /// parallel pass (each cone's rows are still in cache for the second product). Zero-cone rows
+  /// of y are 0; those of wx are left as they were.
+  void mul_h(const Vector& x, Vector& wx, Vector& y) const {
+    wx.resize(rows_);
+    prepare_output(y);
+    parallel_for_each([&](const auto& c) {
+      c.mul_w(x.data() + c.offset, wx.data() + c.offset);
+      c.mul_wt(wx.data() + c.offset, y.data() + c.offset);
+    });
+  }
+
   void circ(const Vector& x, const Vector& y, Vector& out) const {
-    out.setZero(rows_);
+    prepare_output(out);
     parallel_for_each([&](const auto& c) {
       c.circ(x.data() + c.offset, y.data() + c.offset, out.data() + c.offset);
     });
@@ -207,6 +219,13 @@ class ConeProduct {
   static Index rows_of(const PsdCone& c) { return c.rows; }
 
  private:
+  // Sizes an output of the per-cone maps above and zeroes its zero-cone rows; every cone writes
+  // all of its own rows, so a full setZero would be one more serial pass over the vector.
+  void prepare_output(Vector& y) const {
+    if (y.size() != rows_) y.resize(rows_);
+    for (const auto& z : zero_) y.segment(z.offset, z.dim).setZero();
+  }
+
   template <class Cones, class F>
   static void parallel_over(Cones& cones, F& f) {
     const Index count = static_cast<Index>(cones.size());

@@ -30,6 +30,10 @@ struct Info {
   /// Of kkt_solve_time_s, the condensed path's solves with the factor of S (the LinearBackend's
   /// triangular solves); the rest of it is the two passes over the blocks. 0 on the generic path.
   double kkt_triangular_time_s = 0;
+  /// KKT residuals (of the solves and their refinement) and termination tests: the passes over
+  /// A and P and the arithmetic done in them (conic/product_pass.hpp). Outside the four times
+  /// above; the rest of solve_time_s is the cones' operations and the loop's vector arithmetic.
+  double residual_time_s = 0;
   int factorizations = 0;        ///< numeric factorisations performed
   /// Newton-system solves with the factor before refinement: 3 per iteration (constant system,
   /// predictor, corrector) + the start. Refinement runs on the start and on the two combined

@@ -4,6 +4,7 @@
 /// predictor-corrector, quadratic objective native.
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdio>
 #include <limits>
@@ -16,15 +17,14 @@
 #include "coneflow/conic/info.hpp"
 #include "coneflow/conic/kkt_condensed.hpp"
 #include "coneflow/conic/kkt_generic.hpp"
+#include "coneflow/conic/product_pass.hpp"
 #include "coneflow/conic/problem.hpp"
 #include "coneflow/conic/settings.hpp"
 #include "coneflow/core/error.hpp"
 #include "coneflow/core/timer.hpp"
 #include "coneflow/linalg/default_backend.hpp"
 #include "coneflow/linalg/page_buffer.hpp"
-#ifdef _OPENMP
-#include <omp.h>
-#endif
+#include "coneflow/linalg/parallel_vector.hpp"
 
 namespace coneflow {
 
@@ -149,128 +149,8 @@ inline SparseMatrix symmetric_from_upper(const SparseMatrix& U, Index n) {
   return full;
 }
 
-/// out = |M| |x| (entrywise absolute values), without forming |M|.
-inline void abs_product(const SparseMatrix& M, const Vector& x, Vector& out) {
-  out.setZero(M.rows());
-  for (Index j = 0; j < M.outerSize(); ++j) {
-    const double xj = std::abs(x[j]);
-    for (SparseMatrix::InnerIterator e(M, j); e; ++e) out[e.row()] += std::abs(e.value()) * xj;
-  }
-}
-
-/// out = |M|' |x| (entrywise absolute values), without forming |M|; columns over the threads.
-inline void abs_transpose_product(const SparseMatrix& M, const Vector& x, Vector& out) {
-  out.resize(M.cols());
-  const Index cols = M.outerSize();
-#pragma omp parallel for schedule(static) if (M.nonZeros() > 200000)
-  for (Index j = 0; j < cols; ++j) {
-    double sum = 0;
-    for (SparseMatrix::InnerIterator e(M, j); e; ++e) sum += std::abs(e.value()) * std::abs(x[e.row()]);
-    out[j] = sum;
-  }
-}
-
-/// Both products of a compressed column-major M with one pass over it: Mx = M x and Mtz = M' z,
-/// and with `absolute` also abs_Mx = |M||x| and abs_Mtz = |M|'|z|. Why: every KKT residual and
-/// every termination test needs M x and M' z of the same vectors, and for a finite-element step
-/// M (the equilibrated A: ~270 MB at 22k elements) is read from memory once instead of two or
-/// four times. Columns are split over the OpenMP threads in ranges of equal nonzeros; M' z is
-/// written per column, M x (and |M||x|) is added into per-thread slices of `scratch` (grown
-/// once) and summed row-parallel; on one thread straight into the results. Column j's entries
-/// are summed in storage order, whether or not the absolute values are formed too, so both
-/// calls give the same M x and M' z.
-inline void column_products(const SparseMatrix& M, const Vector& x, const Vector& z, Vector& Mx,
-                            Vector& Mtz, Vector& scratch, Vector* abs_Mx = nullptr,
-                            Vector* abs_Mtz = nullptr) {
-  const Index rows = M.rows(), cols = M.cols();
-  const bool absolute = abs_Mx != nullptr && abs_Mtz != nullptr;
-  Mx.resize(rows);
-  Mtz.resize(cols);
-  if (absolute) {
-    abs_Mx->resize(rows);
-    abs_Mtz->resize(cols);
-  }
-  if (!M.isCompressed()) {  // not the IPM's matrices; kept correct for any caller
-    Mx.noalias() = M * x;
-    Mtz.noalias() = M.transpose() * z;
-    if (absolute) {
-      abs_product(M, x, *abs_Mx);
-      abs_transpose_product(M, z, *abs_Mtz);
-    }
-    return;
-  }
-  int threads = 1;
-#ifdef _OPENMP
-  threads = M.nonZeros() < 200000 ? 1 : omp_get_max_threads();
-#endif
-  const int per_thread = absolute ? 2 : 1;  // slices per thread: M x, and |M||x|
-  const std::ptrdiff_t stride = rows;
-  const bool direct = threads == 1;  // one thread adds into the results: no slices to sum
-  if (!direct && scratch.size() < stride * threads * per_thread)
-    scratch.resize(stride * threads * per_thread);
-  const Index* outer = M.outerIndexPtr();
-  const Index* inner = M.innerIndexPtr();
-  const double* value = M.valuePtr();
-  const double nnz = static_cast<double>(M.nonZeros());
-  double* mtz = Mtz.data();
-  double* abs_mtz = absolute ? abs_Mtz->data() : nullptr;
-#pragma omp parallel num_threads(threads) if (threads > 1)
-  {
-    int t = 0, nt = 1;
-#ifdef _OPENMP
-    t = omp_get_thread_num();
-    nt = omp_get_num_threads();
-#endif
-    auto first_column = [&](int share) {
-      const Index target = static_cast<Index>(nnz * share / nt);
-      return static_cast<Index>(std::lower_bound(outer, outer + cols, target) - outer);
-    };
-    const Index c0 = first_column(t), c1 = t + 1 == nt ? cols : first_column(t + 1);
-    double* yt = direct ? Mx.data() : scratch.data() + stride * per_thread * t;
-    double* at = !absolute ? nullptr : direct ? abs_Mx->data() : yt + stride;
-    std::fill(yt, yt + rows, 0.0);
-    if (absolute) std::fill(at, at + rows, 0.0);
-    for (Index j = c0; j < c1; ++j) {
-      const double xj = x[j];
-      double sum = 0;
-      if (absolute) {
-        const double axj = std::abs(xj);
-        double abs_sum = 0;
-        for (Index p = outer[j]; p < outer[j + 1]; ++p) {
-          const Index i = inner[p];
-          const double v = value[p], av = std::abs(v);
-          yt[i] += v * xj;
-          at[i] += av * axj;
-          sum += v * z[i];
-          abs_sum += av * std::abs(z[i]);
-        }
-        abs_mtz[j] = abs_sum;
-      } else {
-        for (Index p = outer[j]; p < outer[j + 1]; ++p) {
-          const Index i = inner[p];
-          yt[i] += value[p] * xj;
-          sum += value[p] * z[i];
-        }
-      }
-      mtz[j] = sum;
-    }
-    if (!direct) {  // the same branch on every thread of the team
-#pragma omp barrier
-#pragma omp for schedule(static)
-      for (Index i = 0; i < rows; ++i) {
-        double sum = 0, abs_sum = 0;
-        for (int u = 0; u < nt; ++u) {
-          sum += scratch[stride * per_thread * u + i];
-          if (absolute) abs_sum += scratch[stride * (per_thread * u + 1) + i];
-        }
-        Mx[i] = sum;
-        if (absolute) (*abs_Mx)[i] = abs_sum;
-      }
-    }
-  }
-}
-
-inline double inf_norm(const Vector& v) { return v.size() ? v.cwiseAbs().maxCoeff() : 0.0; }
+/// max |v_i| (NaN if any entry is NaN), over the threads on long vectors.
+inline double inf_norm(const Vector& v) { return parallel_inf_norm(v); }
 
 }  // namespace detail
 
@@ -330,6 +210,8 @@ class InteriorPointSolver {
     inv_d_ = equil_.D.cwiseInverse();
     inv_e_ = equil_.E.cwiseInverse();
     mq_ = -qs_;
+    norm_qs_ = detail::inf_norm(qs_);
+    norm_bs_ = detail::inf_norm(bs_);
     cones_ = detail::ConeProduct(cones_spec_);
     setup_phase_s_[3] = phase.seconds();
     phase.restart();
@@ -384,7 +266,7 @@ class InteriorPointSolver {
     Vector x(n_), z(m_), s(m_);
     double tau = 1, kappa = 1;
     Vector rx(n_), rz(m_), dx(n_), dz(m_), ds(m_), x2, z2;
-    Vector lam, lam2, tmp(m_), tmp2(m_), e, ws(m_), wz(m_), dsa(m_), dza(m_), dxa(n_), Px(n_);
+    Vector lam, lam2, tmp(m_), tmp2(m_), e, ws(m_), wz(m_), dsa(m_), dza(m_), dxa(n_);
     // Loop work vectors, allocated once (style.md: no allocation inside the iterations).
     Vector xi(n_), q2(n_), target_s(m_);
     cones_.identity(e);
@@ -408,10 +290,12 @@ class InteriorPointSolver {
       if (status != Status::Unsolved) break;
       // Residuals of the embedding at the current iterate (scaled space), from the products
       // check_termination just formed of this iterate (Ps x, As x, As'z: one pass over As).
-      Px = prod_px_;
+      // The loop's vector arithmetic runs over the threads (parallel_assign: each entry as the
+      // serial expression computes it); dot products stay with Eigen.
+      const Vector& Px = prod_px_;
       const double xPx = x.dot(Px);
-      rx = prod_atz_ + Px + qs_ * tau;
-      rz = prod_ax_ + s - bs_ * tau;
+      detail::parallel_assign(rx, prod_atz_ + Px + qs_ * tau);
+      detail::parallel_assign(rz, prod_ax_ + s - bs_ * tau);
       const double rtau = qs_.dot(x) + bs_.dot(z) + kappa + xPx / tau;
       // Keep the best iterate: near the optimum an ill-conditioned KKT system can make later
       // iterates worse, and the best one may still meet the reduced tolerances.
@@ -419,9 +303,9 @@ class InteriorPointSolver {
       if (merit < best.merit) {
         best.merit = merit;
         best.iteration = iter;
-        best.x = x;
-        best.s = s;
-        best.z = z;
+        detail::parallel_assign(best.x, x);
+        detail::parallel_assign(best.s, s);
+        detail::parallel_assign(best.z, z);
         best.tau = tau;
         best.kappa = kappa;
       } else if (iter - best.iteration > 10 && best.merit <= settings_.reduced_tol_feas) {
@@ -477,12 +361,12 @@ class InteriorPointSolver {
         status = Status::NumericalError;
         break;
       }
-      xi = x / tau;
+      detail::parallel_assign(xi, x / tau);
       // The tau row of the embedding's Newton system, eliminated through (x2, z2):
       //   q2'dx + b'dz + c_tau dtau = rhs_tau,  q2 = q + 2 P x / tau,  c_tau = -kappa/tau - xi'P xi,
       // and the stable form of its Schur complement, -(xi - x2)'P(xi - x2) - z2'H z2 - kappa/tau
       // (< 0; equal to q2'x2 + b'z2 + c_tau for an exact x2).
-      q2 = qs_ + 2 * (Px / tau);
+      detail::parallel_assign(q2, qs_ + 2 * (Px / tau));
       tau_row_.kappa_over_tau = kappa / tau;
       tau_row_.c_tau = -kappa / tau - xPx / (tau * tau);
       tau_row_.x2_refined = false;
@@ -499,9 +383,9 @@ class InteriorPointSolver {
           return false;
         // ds = -W'(lambda \ d_s + W dz)
         cones_.mul_w(ddz, ws);
-        tmp += ws;
+        detail::parallel_assign(tmp, tmp + ws);
         cones_.mul_wt(tmp, dds);
-        dds = -dds;
+        detail::parallel_assign(dds, -dds);
         dkappa = -(d_kappa + kappa * dtau) / tau;
         return std::isfinite(dtau) && std::isfinite(dkappa);
       };
@@ -527,7 +411,7 @@ class InteriorPointSolver {
       cones_.mul_winvt(dsa, ws);
       cones_.mul_w(dza, wz);
       cones_.circ(ws, wz, target_s);
-      target_s += lam2 - sigma * mu * e;
+      detail::parallel_assign(target_s, target_s + (lam2 - sigma * mu * e));
       const double d_kappa = kappa * tau + dkappa_a * dtau_a - sigma * mu;
       double dtau = 0, dkappa = 0;
       if (!direction(1 - sigma, target_s, d_kappa, dx, dz, ds, dtau, dkappa, false, 0.0)) {
@@ -546,12 +430,13 @@ class InteriorPointSolver {
                     "sigma %.2e  step %.3f\n",
                     iter, info.primal_objective, info.dual_objective, info.primal_residual,
                     info.dual_residual, info.gap, mu, sigma, alpha);
-      x += alpha * dx;
-      z += alpha * dz;
-      s += alpha * ds;
+      detail::parallel_assign(x, x + alpha * dx);
+      detail::parallel_assign(z, z + alpha * dz);
+      detail::parallel_assign(s, s + alpha * ds);
       tau += alpha * dtau;
       kappa += alpha * dkappa;
-      if (!(x.allFinite() && z.allFinite() && s.allFinite() && std::isfinite(tau) &&
+      if (!(detail::parallel_all_finite(x) && detail::parallel_all_finite(z) &&
+            detail::parallel_all_finite(s) && std::isfinite(tau) &&
             std::isfinite(kappa))) {
         status = Status::NumericalError;
         break;
@@ -682,8 +567,8 @@ class InteriorPointSolver {
       const double err0 = err;
       const long sweeps0 = refinement_sweeps_;
       err = refinement_sweeps(x, z, err, tol, [&] {
-        ref_x_ = x + ref_cx_;
-        ref_z_ = z + ref_cz_;
+        detail::parallel_assign(ref_x_, x + ref_cx_);
+        detail::parallel_assign(ref_z_, z + ref_cz_);
         return kkt_residual(bx, bz, ref_x_, ref_z_, ref_ex2_, ref_ez2_);
       }, [] {});
       if (settings_.verbose)
@@ -695,7 +580,7 @@ class InteriorPointSolver {
         iteration_residual_ = std::max(iteration_residual_, relative);
       }
     }
-    return x.allFinite() && z.allFinite();
+    return detail::parallel_all_finite(x) && detail::parallel_all_finite(z);
   }
 
   // The refinement loop of kkt_solve and embedded_solve (D19). Starts from (x, z) with residual
@@ -743,12 +628,11 @@ class InteriorPointSolver {
       ++kkt_solves_;
     }
     dtau = (rhs_tau - q2.dot(dir_x1_) - bs_.dot(dir_z1_)) / denom;
-    dx = dir_x1_ + dtau * x2;
-    dz = dir_z1_ + dtau * z2;
+    detail::parallel_assign(dx, dir_x1_ + dtau * x2);
+    detail::parallel_assign(dz, dir_z1_ + dtau * z2);
     if (settings_.iterative_refinement_enable) {
       const double norm_b = std::max({detail::inf_norm(bx), detail::inf_norm(bz), std::abs(rhs_tau),
-                                      std::abs(dtau) * std::max(detail::inf_norm(qs_),
-                                                                detail::inf_norm(bs_))});
+                                      std::abs(dtau) * std::max(norm_qs_, norm_bs_)});
       const double tol = std::max({settings_.iterative_refinement_abstol +
                                        settings_.iterative_refinement_reltol * norm_b,
                                    refine_progress_tol_, part_rel * norm_b});
@@ -759,8 +643,8 @@ class InteriorPointSolver {
       double next_tau = 0, next_et = 0;
       err = refinement_sweeps(dx, dz, err, tol, [&] {
         const double ctau = (et - q2.dot(ref_cx_) - bs_.dot(ref_cz_)) / tau_row_.denom_factor;
-        ref_x_ = dx + ref_cx_ + ctau * x2;
-        ref_z_ = dz + ref_cz_ + ctau * z2;
+        detail::parallel_assign(ref_x_, dx + ref_cx_ + ctau * x2);
+        detail::parallel_assign(ref_z_, dz + ref_cz_ + ctau * z2);
         next_tau = dtau + ctau;
         return embedded_residual(bx, bz, rhs_tau, q2, ref_x_, ref_z_, next_tau, ref_ex2_,
                                  ref_ez2_, next_et);
@@ -786,8 +670,8 @@ class InteriorPointSolver {
         }
         if (!kkt_solve(bx, bz, dir_x1_, dir_z1_, 0.0, true)) return false;
         const double t2 = (rhs_tau - q2.dot(dir_x1_) - bs_.dot(dir_z1_)) / tau_row_.denom;
-        ref_x_ = dir_x1_ + t2 * x2;
-        ref_z_ = dir_z1_ + t2 * z2;
+        detail::parallel_assign(ref_x_, dir_x1_ + t2 * x2);
+        detail::parallel_assign(ref_z_, dir_z1_ + t2 * z2);
         double et2 = 0;
         const double err2 = embedded_residual(bx, bz, rhs_tau, q2, ref_x_, ref_z_, t2, ref_ex2_,
                                               ref_ez2_, et2);
@@ -799,7 +683,8 @@ class InteriorPointSolver {
         ++direction_fallbacks_;
       }
     }
-    return dx.allFinite() && dz.allFinite() && std::isfinite(dtau);
+    return detail::parallel_all_finite(dx) && detail::parallel_all_finite(dz) &&
+           std::isfinite(dtau);
   }
 
   // The tau row's Schur complement, stable form (denom) and the factor's (denom_factor), from
@@ -807,7 +692,7 @@ class InteriorPointSolver {
   // matrix, else the mismatch (large relative to a small complement late in the solve) stalls
   // the refinement.
   void update_tau_row(const Vector& xi, const Vector& q2, const Vector& x2, const Vector& z2) {
-    tr_xi_x2_ = xi - x2;
+    detail::parallel_assign(tr_xi_x2_, xi - x2);
     tr_p_.noalias() = Ps_.transpose() * tr_xi_x2_;
     cones_.mul_w(z2, tr_w_);
     tau_row_.denom = -tr_xi_x2_.dot(tr_p_) - tr_w_.squaredNorm() - tau_row_.kappa_over_tau;
@@ -820,16 +705,9 @@ class InteriorPointSolver {
   double embedded_residual(const Vector& bx, const Vector& bz, double rhs_tau, const Vector& q2,
                            const Vector& dx, const Vector& dz, double dtau, Vector& ex, Vector& ez,
                            double& et) {
-    detail::column_products(As_, dx, dz, res_ax_, res_atz_, spmv_scratch_);
-    ex = bx - dtau * qs_;
-    ex.noalias() -= Ps_.transpose() * dx;
-    ex -= res_atz_;
-    cones_.mul_w(dz, res_wz_);
-    cones_.mul_wt(res_wz_, res_hz_);
-    ez = bz + dtau * bs_ + res_hz_;
-    ez -= res_ax_;
+    const double err = kkt_rows_residual(bx, bz, dx, dz, ex, ez, dtau);
     et = rhs_tau - q2.dot(dx) - bs_.dot(dz) - tau_row_.c_tau * dtau;
-    return std::max({detail::inf_norm(ex), detail::inf_norm(ez), std::abs(et)});
+    return std::isnan(err) ? err : std::max(err, std::abs(et));
   }
 
   // One solve with the current (regularised) factor; the generic path's time is counted here,
@@ -862,80 +740,121 @@ class InteriorPointSolver {
                      Vector& t2) {
     cones_.lambda_inv_circ(d_s, t);   // lambda \ d_s
     cones_.mul_wt(t, t2);             // W'(lambda \ d_s)
-    dir_bx_ = -eta * rx;
-    dir_bz_ = t2 - eta * rz;
+    detail::parallel_assign(dir_bx_, -eta * rx);
+    detail::parallel_assign(dir_bz_, t2 - eta * rz);
   }
 
   // e = b - K [x; z] with K = [P A'; A -H] unregularised; returns max(|ex|, |ez|).
   double kkt_residual(const Vector& bx, const Vector& bz, const Vector& x, const Vector& z,
                       Vector& ex, Vector& ez) {
-    detail::column_products(As_, x, z, res_ax_, res_atz_, spmv_scratch_);
-    ex = bx;
-    ex.noalias() -= Ps_.transpose() * x;
-    ex -= res_atz_;
-    cones_.mul_w(z, res_wz_);
-    cones_.mul_wt(res_wz_, res_hz_);
-    ez = bz + res_hz_;
-    ez -= res_ax_;
-    return std::max(detail::inf_norm(ex), detail::inf_norm(ez));
+    return kkt_rows_residual(bx, bz, x, z, ex, ez, 0.0);
+  }
+
+  // The K rows of the residuals above, with the tau column's terms when dtau != 0:
+  //   ex = bx - dtau q - P x - A'z,   ez = bz + dtau b + H z - A x,
+  // in one product_pass over A and P (H z before it, cone by cone); returns max(|ex|, |ez|),
+  // NaN if either has a NaN. Each entry is formed in the order of the vector expressions it
+  // replaces ((bx - dtau q) - P x) - A'z, so the residuals are those of separate Eigen passes.
+  double kkt_rows_residual(const Vector& bx, const Vector& bz, const Vector& x, const Vector& z,
+                           Vector& ex, Vector& ez, double dtau) {
+    const Timer timer;
+    cones_.mul_h(z, res_wz_, res_hz_);
+    ex.resize(n_);
+    ez.resize(m_);
+    std::array<detail::MaxAbs, detail::kMaxPassThreads> max_x{}, max_z{};
+    const bool border = dtau != 0;
+    detail::product_pass<false>(
+        As_, &Ps_, x, z, spmv_scratch_,
+        [&](int t, Index j, const detail::ColumnProducts& c) {
+          const double b = border ? bx[j] - dtau * qs_[j] : bx[j];
+          ex[j] = (b - c.px) - c.atz;
+          max_x[static_cast<std::size_t>(t)].add(ex[j]);
+        },
+        [&](int t, Index i, double ax, double) {
+          const double b = border ? bz[i] + dtau * bs_[i] : bz[i];
+          ez[i] = (b + res_hz_[i]) - ax;
+          max_z[static_cast<std::size_t>(t)].add(ez[i]);
+        });
+    detail::MaxAbs all;
+    for (std::size_t t = 0; t < max_x.size(); ++t) {
+      all.merge(max_x[t]);
+      all.merge(max_z[t]);
+    }
+    residual_s_ += timer.seconds();
+    return all.result();
   }
 
   // Termination tests on the unscaled iterate. With `reduced`, the looser tolerances apply and
   // the 'Almost' statuses are returned.
   Status check_termination(const Vector& xs, const Vector& ss, const Vector& zs, double tau,
                            double kappa, Info& info, bool reduced) {
-    // Member work vectors: this runs every iteration on vectors of the problem's size.
-    Vector& x = ct_x_;
-    Vector& s = ct_s_;
-    Vector& z = ct_z_;
-    Vector& xb = ct_xb_;
-    Vector& sb = ct_sb_;
-    Vector& zb = ct_zb_;
-    x = equil_.beta * equil_.D.cwiseProduct(xs);
-    s = equil_.beta * ss.cwiseQuotient(equil_.E);
-    z = (equil_.beta / equil_.c) * equil_.E.cwiseProduct(zs);
-    xb = x / tau;
-    sb = s / tau;
-    zb = z / tau;
-    // Products with the unscaled P and A from the scaled ones (P = D^-1 Ps D^-1 / c,
-    // A = E^-1 As D^-1) on the scaled iterate: P xb = beta/(c tau) D^-1 Ps xs,
-    // A xb = beta/tau E^-1 As xs, A'zb = beta/(c tau) D^-1 As'zs; the same for |P|, |A|.
-    const auto inv_d = inv_d_.array();
-    const auto inv_e = inv_e_.array();
-    const double bt = equil_.beta / tau, bct = equil_.beta / (equil_.c * tau);
+    const Timer timer;
     // The products of the scaled iterate, kept (prod_*) for the iteration's residuals: Ps xs,
-    // and As xs, As'zs, |As||xs|, |As|'|zs| in one pass over As.
-    prod_px_.noalias() = Ps_.transpose() * xs;  // symmetric: Eigen's row-parallel product
-    detail::column_products(As_, xs, zs, prod_ax_, prod_atz_, spmv_scratch_, &prod_abs_ax_,
-                            &prod_abs_atz_);
-    Vector& Pxb = ct_pxb_;
-    Pxb = prod_px_;
-    Pxb.array() *= bct * inv_d;
-    const double xPx = xb.dot(Pxb);
-    const double pobj = 0.5 * xPx + q_.dot(xb);
-    const double dobj = -0.5 * xPx - b_.dot(zb);
+    // As xs, As'zs. Products with the unscaled P and A come from the scaled ones (P = D^-1 Ps
+    // D^-1 / c, A = E^-1 As D^-1) on the scaled iterate: P xb = beta/(c tau) D^-1 Ps xs,
+    // A xb = beta/tau E^-1 As xs, A'zb = beta/(c tau) D^-1 As'zs; the same for |P|, |A|. All of
+    // it, and the sums and norms below, in one product_pass over As and Ps: this runs every
+    // iteration, on vectors of the problem's size.
+    //
     // Residuals relative to the size of the terms they balance, |A||x| rather than |Ax|: the
     // variables of a finite-element step mix units (stresses in Pa, multipliers in m), so a norm
     // that adds |x| to |q| (Clarabel's) would hide a residual that is large against the physics,
     // and |A||x| keeps rows whose terms cancel exactly (b = 0) from reading as relative noise.
-    Vector& Axb = ct_axb_;
-    Vector& Atzb = ct_atzb_;
-    Axb = prod_ax_;
-    Axb.array() *= bt * inv_e;
-    Atzb = prod_atz_;
-    Atzb.array() *= bct * inv_d;
-    const double res_p = m_ ? (Axb + sb - b_).cwiseAbs().maxCoeff() : 0.0;
-    const double res_d = n_ ? (Pxb + Atzb + q_).cwiseAbs().maxCoeff() : 0.0;
-    // |A||x|, |P||x|, |A'||z| from A and P directly (no |A| copy), into the reused vectors.
-    Axb = prod_abs_ax_;
-    Axb.array() *= bt * inv_e;
-    double norm_p = std::max({detail::inf_norm(b_), detail::inf_norm(Axb), detail::inf_norm(sb), 1e-300});
-    detail::abs_transpose_product(Ps_, xs, Pxb);  // |P| symmetric
-    Pxb.array() *= bct * inv_d;
-    Atzb = prod_abs_atz_;
-    Atzb.array() *= bct * inv_d;
-    const double norm_d = std::max({detail::inf_norm(q_), detail::inf_norm(Pxb),
-                                    detail::inf_norm(Atzb), 1e-300});
+    const double bt = equil_.beta / tau, bct = equil_.beta / (equil_.c * tau);
+    const double beta = equil_.beta, beta_c = equil_.beta / equil_.c;
+    struct alignas(64) Partial {
+      double xPx = 0, qx = 0, bz = 0;  // xb'P xb, q'xb, b'zb
+      detail::MaxAbs res_d, norm_d, res_p, norm_p;
+    };
+    std::array<Partial, detail::kMaxPassThreads> part{};
+    prod_px_.resize(n_);
+    prod_atz_.resize(n_);
+    prod_ax_.resize(m_);
+    detail::product_pass<true>(
+        As_, &Ps_, xs, zs, spmv_scratch_,
+        [&](int t, Index j, const detail::ColumnProducts& c) {
+          Partial& p = part[static_cast<std::size_t>(t)];
+          prod_px_[j] = c.px;
+          prod_atz_[j] = c.atz;
+          const double scale = bct * inv_d_[j];
+          const double xb = beta * (equil_.D[j] * xs[j]) / tau;
+          const double pxb = c.px * scale;
+          p.xPx += xb * pxb;
+          p.qx += q_[j] * xb;
+          p.res_d.add((pxb + c.atz * scale) + q_[j]);
+          p.norm_d.add(q_[j]);
+          p.norm_d.add(c.abs_px * scale);
+          p.norm_d.add(c.abs_atz * scale);
+        },
+        [&](int t, Index i, double ax, double abs_ax) {
+          Partial& p = part[static_cast<std::size_t>(t)];
+          prod_ax_[i] = ax;
+          const double scale = bt * inv_e_[i];
+          const double sb = beta * (ss[i] / equil_.E[i]) / tau;
+          const double zb = beta_c * (equil_.E[i] * zs[i]) / tau;
+          p.bz += b_[i] * zb;
+          p.res_p.add((ax * scale + sb) - b_[i]);
+          p.norm_p.add(b_[i]);
+          p.norm_p.add(abs_ax * scale);
+          p.norm_p.add(sb);
+        });
+    double xPx = 0, qx = 0, bz = 0;
+    detail::MaxAbs res_d_max, norm_d_max, res_p_max, norm_p_max;
+    for (const Partial& p : part) {  // in thread order: the same sums for the same thread count
+      xPx += p.xPx;
+      qx += p.qx;
+      bz += p.bz;
+      res_d_max.merge(p.res_d);
+      norm_d_max.merge(p.norm_d);
+      res_p_max.merge(p.res_p);
+      norm_p_max.merge(p.norm_p);
+    }
+    const double pobj = 0.5 * xPx + qx;
+    const double dobj = -0.5 * xPx - bz;
+    const double res_p = res_p_max.result(), res_d = res_d_max.result();
+    const double norm_p = std::max(norm_p_max.result(), 1e-300);
+    const double norm_d = std::max(norm_d_max.result(), 1e-300);
+    residual_s_ += timer.seconds();
     const double gap_abs = std::abs(pobj - dobj);
     const double gap_rel = gap_abs / std::max(1e-300, std::min(std::abs(pobj), std::abs(dobj)));
     info.primal_objective = pobj + constant_;
@@ -958,21 +877,26 @@ class InteriorPointSolver {
     // Certificates only once tau is small against kappa (the embedding's sign of infeasibility):
     // at the start (tau = kappa = 1) a solvable step in SI units can pass the ratio tests below.
     if (kappa > tau) {
+      // The unscaled iterate (not divided by tau): a certificate's scale is its own.
+      Vector& x = ct_x_;
+      Vector& s = ct_s_;
+      Vector& z = ct_z_;
+      x = beta * equil_.D.cwiseProduct(xs);
+      s = beta * ss.cwiseQuotient(equil_.E);
+      z = beta_c * equil_.E.cwiseProduct(zs);
+      auto max_abs = [](const auto& expr) { return expr.size() ? expr.abs().maxCoeff() : 0.0; };
       // Primal infeasibility: A'z = 0, b'z < 0.
-      const double bz = b_.dot(z);
+      const double b_z = b_.dot(z);
       const double z_norm = detail::inf_norm(z);
-      if (bz < 0 && -bz > tol_inf_abs * std::max(1e-300, z_norm) &&
-          detail::inf_norm(Vector((equil_.beta / equil_.c) * inv_d * prod_atz_.array())) <=
-              -tol_inf_rel * bz)
+      if (b_z < 0 && -b_z > tol_inf_abs * std::max(1e-300, z_norm) &&
+          max_abs(beta_c * inv_d_.array() * prod_atz_.array()) <= -tol_inf_rel * b_z)
         return reduced ? Status::AlmostPrimalInfeasible : Status::PrimalInfeasible;
       // Dual infeasibility: Px = 0, Ax + s = 0, q'x < 0.
-      const double qx = q_.dot(x);
+      const double q_x = q_.dot(x);
       const double x_norm = detail::inf_norm(x);
-      if (qx < 0 && -qx > tol_inf_abs * std::max(1e-300, x_norm) &&
-          detail::inf_norm(Vector((equil_.beta / equil_.c) * inv_d * prod_px_.array())) <=
-              -tol_inf_rel * qx &&
-          detail::inf_norm(Vector(equil_.beta * inv_e * prod_ax_.array() + s.array())) <=
-              -tol_inf_rel * qx)
+      if (q_x < 0 && -q_x > tol_inf_abs * std::max(1e-300, x_norm) &&
+          max_abs(beta_c * inv_d_.array() * prod_px_.array()) <= -tol_inf_rel * q_x &&
+          max_abs(beta * inv_e_.array() * prod_ax_.array() + s.array()) <= -tol_inf_rel * q_x)
         return reduced ? Status::AlmostDualInfeasible : Status::DualInfeasible;
     }
     return Status::Unsolved;
@@ -1030,6 +954,7 @@ class InteriorPointSolver {
     info.factor_time_s = (condensed_ ? condensed_->factor_seconds() : 0.0) + generic_factor_s_;
     info.kkt_solve_time_s = (condensed_ ? condensed_->solve_seconds() : 0.0) + generic_solve_s_;
     info.kkt_triangular_time_s = condensed_ ? condensed_->triangular_seconds() : 0.0;
+    info.residual_time_s = residual_s_;
   }
 
   Settings settings_;
@@ -1039,7 +964,7 @@ class InteriorPointSolver {
   Vector inv_d_, inv_e_;  // 1 / equil_.D, 1 / equil_.E (check_termination)
   Vector res_ax_, res_atz_, spmv_scratch_;  // As x, As'z of the residuals; column_products' slices
   // Products of the iterate of the last check_termination (scaled space), reused by the loop.
-  Vector prod_px_, prod_ax_, prod_atz_, prod_abs_ax_, prod_abs_atz_;
+  Vector prod_px_, prod_ax_, prod_atz_;
 
   Vector q_, b_, qs_, bs_;
   double constant_ = 0;
@@ -1054,14 +979,16 @@ class InteriorPointSolver {
   double delta_ = 1e-8, current_delta_ = 1e-8;
   double refine_progress_tol_ = 0;  // this iteration's refinement tolerance from mu, residuals
   double setup_s_ = 0, generic_factor_s_ = 0, generic_solve_s_ = 0;
+  double residual_s_ = 0;  // kkt_rows_residual and check_termination (Info::residual_time_s)
   // Constructor phases in order (validate, copies, structure check, equilibrate, kkt setup),
   // for the verbose report.
   double setup_phase_s_[5] = {0, 0, 0, 0, 0};
   int factorizations_ = 0;
   long kkt_solves_ = 0, refinement_sweeps_ = 0;
-  Vector ct_x_, ct_s_, ct_z_, ct_xb_, ct_sb_, ct_zb_, ct_pxb_, ct_axb_, ct_atzb_;
+  Vector ct_x_, ct_s_, ct_z_;  // check_termination: the unscaled iterate (certificates only)
   Vector ref_ex_, ref_ez_, ref_ex2_, ref_ez2_, ref_cx_, ref_cz_, ref_x_, ref_z_, res_wz_, res_hz_;
   Vector mq_, dir_bx_, dir_bz_;  // -q (scaled) and a direction's K-row right-hand side
+  double norm_qs_ = 0, norm_bs_ = 0;  // |qs|_inf, |bs|_inf (embedded_solve's tolerance)
   Vector dir_x1_, dir_z1_;       // a direction's part K^{-1} [bx; bz]
   Vector tr_xi_x2_, tr_p_, tr_w_;
   long direction_fallbacks_ = 0; // directions whose bordered refinement missed its tolerance
