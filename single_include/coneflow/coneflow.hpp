@@ -6447,7 +6447,7 @@ class InteriorPointSolver {
       status = check_termination(x, s, z, tau, kappa, info, false);
       if (status != Status::Unsolved) break;
       // Residuals of the embedding at the current iterate (scaled space), from the products
-      // check_termination just formed of this iterate (Ps x, As x, As'z: one pass over As).
+      // check_termination just formed of this iterate (Ps x, As x, As'z: one pass over As, Ps).
       // The loop's vector arithmetic runs over the threads (parallel_assign: each entry as the
       // serial expression computes it); dot products stay with Eigen.
       const Vector& Px = prod_px_;
@@ -6865,6 +6865,7 @@ class InteriorPointSolver {
                            double& et) {
     const double err = kkt_rows_residual(bx, bz, dx, dz, ex, ez, dtau);
     et = rhs_tau - q2.dot(dx) - bs_.dot(dz) - tau_row_.c_tau * dtau;
+    if (std::isnan(et)) return et;  // std::max would drop it
     return std::isnan(err) ? err : std::max(err, std::abs(et));
   }
 
@@ -7120,7 +7121,7 @@ class InteriorPointSolver {
   std::vector<ConeSpec> user_cones_, cones_spec_;
   SparseMatrix Ps_, As_;  // the equilibrated P (full symmetric) and A; no unscaled copies
   Vector inv_d_, inv_e_;  // 1 / equil_.D, 1 / equil_.E (check_termination)
-  Vector res_ax_, res_atz_, spmv_scratch_;  // As x, As'z of the residuals; column_products' slices
+  Vector spmv_scratch_;  // product_pass's per-thread slices of A x (grown once)
   // Products of the iterate of the last check_termination (scaled space), reused by the loop.
   Vector prod_px_, prod_ax_, prod_atz_;
 
