@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "coneflow/conic/interior_point.hpp"
+#include "support/thread_counts.hpp"
 #ifdef _OPENMP
 #include <omp.h>
 #endif
@@ -340,13 +341,7 @@ TEST_CASE("product_pass hands each column and row to its callback once, with Eig
   coneflow::SparseMatrix loose_a = A, loose_p = P;
   loose_a.uncompress();
   loose_p.uncompress();
-#ifdef _OPENMP
-  const int saved = omp_get_max_threads();
-  for (int threads : {1, 2, 3}) {
-    omp_set_num_threads(threads);
-#else
-  for (int threads : {1}) {
-#endif
+  coneflow::test::for_each_thread_count({1, 2, 3}, [&](int threads) {
     CAPTURE(threads);
     coneflow::Vector scratch;
     for (int variant = 0; variant < 3; ++variant) {  // compressed twice (scratch reused), loose
@@ -389,10 +384,7 @@ TEST_CASE("product_pass hands each column and row to its callback once, with Eig
       CHECK(close(abs_ax, abs_ax_ref));
       CHECK(close(abs_atz, abs_atz_ref));
     }
-  }
-#ifdef _OPENMP
-  omp_set_num_threads(saved);
-#endif
+  });
 }
 
 // The residuals' norm: a NaN anywhere in the stream survives any later value, so a residual

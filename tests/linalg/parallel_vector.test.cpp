@@ -9,9 +9,7 @@
 #include <limits>
 
 #include "coneflow/linalg/parallel_vector.hpp"
-#ifdef _OPENMP
-#include <omp.h>
-#endif
+#include "support/thread_counts.hpp"
 
 using coneflow::Index;
 using coneflow::Vector;
@@ -30,13 +28,7 @@ Vector pattern(Index n, double phase) {
 TEST_CASE("parallel_assign, parallel_inf_norm and parallel_all_finite equal the serial forms") {
   const double nan = std::numeric_limits<double>::quiet_NaN();
   const double inf = std::numeric_limits<double>::infinity();
-#ifdef _OPENMP
-  const int saved = omp_get_max_threads();
-  for (int threads : {1, 2, 3}) {
-    omp_set_num_threads(threads);
-#else
-  for (int threads : {1}) {
-#endif
+  coneflow::test::for_each_thread_count({1, 2, 3}, [&](int threads) {
     CAPTURE(threads);
     for (Index n : {Index(0), Index(5), cd::kParallelVectorSize - 1, cd::kParallelVectorSize,
                     3 * cd::kParallelVectorSize + 13}) {
@@ -71,8 +63,5 @@ TEST_CASE("parallel_assign, parallel_inf_norm and parallel_all_finite equal the 
         CHECK(cd::parallel_inf_norm(v) == 1e6);
       }
     }
-  }
-#ifdef _OPENMP
-  omp_set_num_threads(saved);
-#endif
+  });
 }
