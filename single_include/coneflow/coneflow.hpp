@@ -2239,6 +2239,26 @@ namespace detail {
 /// a parallel region's start-up (microseconds) would cost as much as the loop.
 constexpr Index kParallelVectorSize = Index(1) << 16;
 
+/// The largest |v| of a stream of values, NaN-sticky: a NaN anywhere makes the result NaN, so
+/// that a residual with a NaN can never pass a tolerance (Eigen's maxCoeff leaves NaN
+/// unspecified). Padded to a cache line: one per thread, side by side in an array.
+struct alignas(64) MaxAbs {
+  double value = 0;
+  bool nan = false;
+  void add(double v) {
+    const double a = std::abs(v);
+    if (a > value)
+      value = a;
+    else if (a != a)
+      nan = true;
+  }
+  void merge(const MaxAbs& other) {
+    value = std::max(value, other.value);
+    nan = nan || other.nan;
+  }
+  double result() const { return nan ? std::numeric_limits<double>::quiet_NaN() : value; }
+};
+
 /// Calls f(begin, end) on contiguous ranges covering [0, n), one per thread (range starts a
 /// multiple of 8 coefficients, so Eigen's aligned packets line up), or once on [0, n) when n is
 /// small. f must only write coefficients of its own range.
@@ -2275,19 +2295,16 @@ void parallel_assign(Vector& dst, const Eigen::MatrixBase<Expr>& expr) {
 /// with a NaN never passes a tolerance).
 inline double parallel_inf_norm(const Vector& v) {
   const Index n = v.size();
-  if (n == 0) return 0.0;
-  double norm = 0;
-  bool nan = false;
-#pragma omp parallel for schedule(static) reduction(max : norm) reduction(|| : nan) \
-    if (n >= kParallelVectorSize)
-  for (Index i = 0; i < n; ++i) {
-    const double a = std::abs(v[i]);
-    if (a > norm)
-      norm = a;
-    else if (a != a)
-      nan = true;
+  MaxAbs all;
+#pragma omp parallel if (n >= kParallelVectorSize)
+  {
+    MaxAbs mine;
+#pragma omp for schedule(static) nowait
+    for (Index i = 0; i < n; ++i) mine.add(v[i]);
+#pragma omp critical(coneflow_parallel_inf_norm)
+    all.merge(mine);  // a maximum: the order of the merges does not matter
   }
-  return nan ? std::numeric_limits<double>::quiet_NaN() : norm;
+  return all.result();
 }
 
 /// Whether every entry of v is finite, over the threads.
@@ -6043,26 +6060,6 @@ class GenericKkt {
 
 namespace coneflow {
 namespace detail {
-
-/// The largest |v| of a stream of values, NaN-sticky: a NaN anywhere makes the result NaN, so
-/// that a residual with a NaN can never pass a tolerance (Eigen's maxCoeff leaves NaN
-/// unspecified). Padded to a cache line: one per thread, side by side in an array.
-struct alignas(64) MaxAbs {
-  double value = 0;
-  bool nan = false;
-  void add(double v) {
-    const double a = std::abs(v);
-    if (a > value)
-      value = a;
-    else if (a != a)
-      nan = true;
-  }
-  void merge(const MaxAbs& other) {
-    value = std::max(value, other.value);
-    nan = nan || other.nan;
-  }
-  double result() const { return nan ? std::numeric_limits<double>::quiet_NaN() : value; }
-};
 
 /// Most threads a product pass runs on; the callers' per-thread partial results are fixed-size
 /// arrays of this length (no allocation inside the iterations).

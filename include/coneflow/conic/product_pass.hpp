@@ -19,29 +19,10 @@
 #endif
 
 #include "coneflow/core/types.hpp"
+#include "coneflow/linalg/parallel_vector.hpp"
 
 namespace coneflow {
 namespace detail {
-
-/// The largest |v| of a stream of values, NaN-sticky: a NaN anywhere makes the result NaN, so
-/// that a residual with a NaN can never pass a tolerance (Eigen's maxCoeff leaves NaN
-/// unspecified). Padded to a cache line: one per thread, side by side in an array.
-struct alignas(64) MaxAbs {
-  double value = 0;
-  bool nan = false;
-  void add(double v) {
-    const double a = std::abs(v);
-    if (a > value)
-      value = a;
-    else if (a != a)
-      nan = true;
-  }
-  void merge(const MaxAbs& other) {
-    value = std::max(value, other.value);
-    nan = nan || other.nan;
-  }
-  double result() const { return nan ? std::numeric_limits<double>::quiet_NaN() : value; }
-};
 
 /// Most threads a product pass runs on; the callers' per-thread partial results are fixed-size
 /// arrays of this length (no allocation inside the iterations).
