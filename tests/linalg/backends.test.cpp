@@ -7,6 +7,7 @@
 #include <Eigen/OrderingMethods>
 #include <Eigen/SparseCholesky>
 #include <algorithm>
+#include <cmath>
 #include <random>
 #include <string>
 #include <utility>
@@ -772,6 +773,81 @@ void check_small_kernels(Index n, bool wide, int& checked) {
   }
 }
 
+// cholesky_prepared and solve_gram (the assembly of S's E Q^{-1} E'), portable and AVX2+FMA:
+// the factor in the solves' form, and Y = L^{-1} E' and the lower triangle of Y'Y
+// against Eigen's, for ne across the 4-row vectors and the 8-vector chunks (1..9, 16, 29..33,
+// 40 = one chunk of 8 vectors and one of 2), and with y_ready (Y given, only its Gram). Y
+// starts as 7s and must be written whole; with y_ready it must stay as given.
+template <int N>
+void check_solve_gram(Index n, bool wide, int& checked) {
+  namespace small_dense = coneflow::detail::small_dense;
+  std::mt19937 rng(static_cast<unsigned>(43 + n));
+  const Matrix b = uniform_matrix(rng, n, n);
+  const Matrix q = b * b.transpose() + static_cast<double>(n) * Matrix::Identity(n, n);
+  const Matrix l = q.llt().matrixL();
+  Matrix prepared = l;
+  small_dense::prepare_solves(prepared.data(), n);
+  // cholesky_prepared gives that form straight from Q's lower triangle (the upper one is 7s,
+  // so a kernel that read it would miss by O(1)), and refuses a pivot <= 0 or NaN.
+  Matrix own = q;
+  own.triangularView<Eigen::StrictlyUpper>().setConstant(7.0);
+  REQUIRE(small_dense::cholesky_prepared<N>(wide, own.data(), n));
+  CHECK((own - prepared).cwiseAbs().maxCoeff() <= 1e-13 * (1 + prepared.cwiseAbs().maxCoeff()));
+  Matrix indefinite = q;
+  indefinite(n - 1, n - 1) = -1.0;
+  CHECK_FALSE(small_dense::cholesky_prepared<N>(wide, indefinite.data(), n));
+  Matrix not_finite = q;
+  not_finite(n - 1, 0) = std::nan("");
+  CHECK_FALSE(small_dense::cholesky_prepared<N>(wide, not_finite.data(), n));
+  for (Index ne : {1, 2, 3, 4, 5, 6, 7, 8, 9, 16, 29, 30, 31, 32, 33, 40}) {
+    CAPTURE(ne);
+    const Matrix e = uniform_matrix(rng, ne, n);
+    const Matrix y_ref = l.triangularView<Eigen::Lower>().solve(e.transpose());
+    const Matrix gram_ref = y_ref.transpose() * y_ref;
+    const Index ld = small_dense::padded_rows(ne);
+    const double scale = 1 + y_ref.cwiseAbs().maxCoeff();
+    for (bool y_ready : {false, true}) {
+      CAPTURE(y_ready);
+      Matrix y = y_ready ? y_ref : Matrix::Constant(n, ne, 7.0);
+      std::vector<double> z(static_cast<std::size_t>(ld * n), std::nan("")),
+          m(static_cast<std::size_t>(ld * ld), std::nan(""));
+      small_dense::solve_gram<N>(wide, prepared.data(), n, e.data(), ne, y.data(), y_ready,
+                                 z.data(), m.data());
+      if (y_ready)
+        CHECK(y == y_ref);
+      else
+        CHECK((y - y_ref).cwiseAbs().maxCoeff() <= 1e-13 * scale);
+      double worst = 0;
+      for (Index c = 0; c < ne; ++c)
+        for (Index i = c; i < ne; ++i)
+          worst = std::max(worst,
+                           std::abs(m[static_cast<std::size_t>(i + c * ld)] - gram_ref(i, c)));
+      CHECK(worst <= 1e-13 * scale * scale * static_cast<double>(n));
+      ++checked;
+    }
+  }
+}
+
+TEST_CASE("cholesky_prepared and solve_gram equal Eigen's factor, triangular solve and Gram") {
+  std::vector<bool> forms = {false};
+  if (coneflow::detail::small_dense::wide_kernels()) forms.push_back(true);
+  int checked = 0;
+  for (bool wide : forms) {
+    CAPTURE(wide);
+    for (Index n = 1; n <= 5; ++n) {
+      CAPTURE(n);
+      check_solve_gram<Eigen::Dynamic>(n, wide, checked);
+    }
+    check_solve_gram<10>(10, wide, checked);
+    check_solve_gram<24>(24, wide, checked);
+    check_solve_gram<30>(30, wide, checked);
+    check_solve_gram<Eigen::Dynamic>(24, wide, checked);
+  }
+  MESSAGE(checked, " solve_gram cases checked, wide forms ",
+          std::string(forms.size() > 1 ? "run" : "not run (CPU)"));
+  CHECK(checked == 9 * 16 * 2 * static_cast<int>(forms.size()));
+}
+
 TEST_CASE("small-block kernels equal Eigen's triangular solves and products") {
   std::vector<bool> forms = {false};
   if (coneflow::detail::small_dense::wide_kernels()) forms.push_back(true);
@@ -788,7 +864,8 @@ TEST_CASE("small-block kernels equal Eigen's triangular solves and products") {
     check_small_kernels<Eigen::Dynamic>(13, wide, checked);
     check_small_kernels<Eigen::Dynamic>(24, wide, checked);
   }
-  MESSAGE(checked, " kernel sets checked, wide forms ", forms.size() > 1 ? "run" : "not run (CPU)");
+  MESSAGE(checked, " kernel sets checked, wide forms ",
+          std::string(forms.size() > 1 ? "run" : "not run (CPU)"));
   CHECK(checked == 7 * 14 * static_cast<int>(forms.size()));
 }
 

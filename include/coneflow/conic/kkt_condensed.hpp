@@ -58,28 +58,24 @@ Eigen::Map<const Eigen::Matrix<double, N, N>> fixed_square(const M& L) {
   return Eigen::Map<const Eigen::Matrix<double, N, N>>(L.data(), L.rows(), L.cols());
 }
 
-/// Adds E Q^{-1} E' (Q = L L', L lower n x n, E ne x n) into S's lower-triangle value slots
-/// `slots` (column-major over the ne x ne lower triangle) of `sv`, atomically, as Y'Y with
-/// Y = L^{-1} E' (n x ne, kept: the solves apply E Q^{-1} as Y' L^{-1}). `M` (>= ne x ne) is the
-/// caller's per-thread scratch. With `y_ready`, Y already holds L^{-1} E' (a free group that
-/// shares its matrices with an earlier one) and only its Gram is added.
+/// Adds E Q^{-1} E' (Q = L L', L n x n in small_dense::prepare_solves form, E ne x n) into S's
+/// lower-triangle value slots `slots` (column-major over the ne x ne lower triangle) of `sv`,
+/// atomically, as Y'Y with Y = L^{-1} E' (n x ne, kept: the solves apply E Q^{-1} as
+/// Y' L^{-1}), by small_dense::solve_gram. `z` and `m` are the caller's per-thread scratch
+/// (padded_rows(ne) x n and padded_rows(ne)^2 doubles). With `y_ready`, Y already holds
+/// L^{-1} E' (a free group that shares its matrices with an earlier one) and only its Gram is
+/// added.
 template <int N>
-void add_gram(const DenseView& L, const DenseView& E, const Index* slots, const DenseView& Y,
-              Matrix& M, double* sv, bool y_ready = false) {
+void add_gram(bool wide, const DenseView& L, const DenseView& E, const Index* slots,
+              const DenseView& Y, double* z, double* m, double* sv, bool y_ready = false) {
   const Index n = L.rows(), ne = E.rows();
   if (ne == 0 || n == 0) return;
-  Eigen::Map<Eigen::Matrix<double, N, Eigen::Dynamic>> Yb(Y.data(), n, ne);
-  if (!y_ready) {
-    Yb = E.map().transpose();
-    fixed_square<N>(L).template triangularView<Eigen::Lower>().solveInPlace(Yb);
-  }
-  auto Mb = M.topLeftCorner(ne, ne);
-  Mb.template triangularView<Eigen::Lower>().setZero();
-  Mb.template selfadjointView<Eigen::Lower>().rankUpdate(Yb.transpose());
+  small_dense::solve_gram<N>(wide, L.data(), n, E.data(), ne, Y.data(), y_ready, z, m);
+  const Index ld = small_dense::padded_rows(ne);
   std::size_t s = 0;
   for (Index jj = 0; jj < ne; ++jj)
     for (Index ii = jj; ii < ne; ++ii) {
-      const double v = Mb(ii, jj);
+      const double v = m[ii + static_cast<std::ptrdiff_t>(jj) * ld];
 #pragma omp atomic
       sv[slots[s]] += v;
       ++s;
@@ -314,7 +310,9 @@ class CondensedKkt {
       w.c.resize(std::max(max_nr, max_cone));
       w.e.resize(max_ne);
       w.f.resize(max_ne);
-      w.M.resize(max_ne, max_ne);
+      const std::size_t padded = static_cast<std::size_t>(small_dense::padded_rows(max_ne));
+      w.z.assign(padded * static_cast<std::size_t>(max_nv), 0.0);
+      w.m.assign(padded * padded, 0.0);
     }
     setup_phase_s_[2] = phase.seconds();
     phase.restart();
@@ -331,6 +329,7 @@ class CondensedKkt {
     Timer timer;
     cones_ = &cones;
     int failed = 0;
+    const bool wide = small_dense::wide_kernels();
     // The constant part (free variables): Q_f's Cholesky and E_f Q_f^{-1} E_f' in S, once per delta.
     if (!constant_valid_ || delta != constant_delta_) {
       constant_valid_ = assemble_constant(delta);
@@ -363,7 +362,8 @@ class CondensedKkt {
       // near the cone boundary) would swamp the small eigenvalues of an ill-conditioned Q.
       bool ok = false;
       // Fixed-size kernels for the common block sizes (dispatch_block_size): Q_c = P_c + V'V
-      // and its Cholesky factor in place, in b.Lc's storage.
+      // and its Cholesky factor in place, in b.Lc's storage, in the solves' form
+      // (small_dense::cholesky_prepared).
       dispatch_block_size(nc, [&](auto size) {
         constexpr int N = decltype(size)::value;
         using Square = Eigen::Matrix<double, N, N>;
@@ -380,8 +380,7 @@ class CondensedKkt {
           // Fallback: a shift of eps-relative size, only for a block that lost definiteness to
           // round-off (P_c singular on the cone's null space with a rank-deficient V).
           if (attempt == 1) Lc.diagonal().array() += 1e-14 * max_diag + delta;
-          Eigen::LLT<Eigen::Ref<Square>> llt(Lc);
-          ok = llt.info() == Eigen::Success;
+          ok = small_dense::cholesky_prepared<N>(wide, b.Lc.data(), nc);
         }
       });
       if (!ok) {
@@ -391,9 +390,9 @@ class CondensedKkt {
       }
       Work& w = work();
       dispatch_block_size(nc, [&](auto size) {
-        add_gram<decltype(size)::value>(b.Lc, b.Ec, b.s_slots.data(), b.Y, w.M, sv);
+        add_gram<decltype(size)::value>(wide, b.Lc, b.Ec, b.s_slots.data(), b.Y, w.z.data(),
+                                        w.m.data(), sv);
       });
-      small_dense::prepare_solves(b.Lc.data(), nc);  // after add_gram, which reads the plain factor
     }
     // The equality block's regularisation, by the same rule as Q's.
     for (Index i = 0; i < ng_; ++i) {
@@ -685,7 +684,7 @@ class CondensedKkt {
   };
   struct Work {  // per-thread scratch, sized once in setup()
     Vector a, b, c, e, f;
-    Matrix M;
+    std::vector<double> z, m;  // add_gram's (small_dense::solve_gram)
   };
   // Setup's reusable per-block index maps (sized to the block at hand).
   struct BlockScratch {
@@ -999,6 +998,7 @@ class CondensedKkt {
   bool assemble_constant(double delta) {
     std::fill(S0_.begin(), S0_.end(), 0.0);
     int failed = 0;
+    const bool wide = small_dense::wide_kernels();
     const Index nb = static_cast<Index>(blocks_.size());
     double* sv = S0_.data();
 #pragma omp parallel for schedule(dynamic, 32)
@@ -1008,8 +1008,8 @@ class CondensedKkt {
         Work& w = work();
         if (g.owner >= 0) {  // L and Y are its owner's, computed above in this loop
           dispatch_block_size(g.n, [&](auto size) {
-            add_gram<decltype(size)::value>(g.L, g.E, b.group_slots.data() + g.slots_begin, g.Y,
-                                            w.M, sv, true);
+            add_gram<decltype(size)::value>(wide, g.L, g.E, b.group_slots.data() + g.slots_begin,
+                                            g.Y, w.z.data(), w.m.data(), sv, true);
           });
           continue;
         }
@@ -1019,17 +1019,19 @@ class CondensedKkt {
           double& qii = L(i, i);
           qii += delta * (qii > 0 ? std::min(1.0, qii) : 1.0);
         }
-        Eigen::LLT<Eigen::Ref<Matrix>> llt(L);
-        if (llt.info() != Eigen::Success) {
+        bool ok = false;
+        dispatch_block_size(g.n, [&](auto size) {
+          constexpr int N = decltype(size)::value;
+          ok = small_dense::cholesky_prepared<N>(wide, g.L.data(), g.n);
+          if (ok)
+            add_gram<N>(wide, g.L, g.E, b.group_slots.data() + g.slots_begin, g.Y, w.z.data(),
+                        w.m.data(), sv);
+        });
+        if (!ok) {
 #pragma omp atomic write
           failed = 1;
           continue;
         }
-        dispatch_block_size(g.n, [&](auto size) {
-          add_gram<decltype(size)::value>(g.L, g.E, b.group_slots.data() + g.slots_begin, g.Y,
-                                          w.M, sv);
-        });
-        small_dense::prepare_solves(g.L.data(), g.n);
       }
     }
     return failed == 0;

@@ -18,7 +18,10 @@
 /// N is n when known at compile time, else Eigen::Dynamic (-1) and the run-time n is used.
 
 #include <algorithm>
+#include <cmath>
 #include <cstddef>
+#include <limits>
+#include <type_traits>
 
 #include "coneflow/core/types.hpp"
 #include "coneflow/linalg/simd_gemm.hpp"
@@ -39,6 +42,29 @@ inline void prepare_solves(double* l, Index n) {
     for (Index i = j + 1; i < n; ++i) l[j + i * n] = l[i + j * n];
     l[j + j * n] = 1.0 / l[j + j * n];
   }
+}
+
+// Cholesky factorisation into the prepare_solves form, left-looking: column j of L is
+// (Q(j:n, j) - L(j:n, 0:j) L(j, 0:j)') / L(j, j), where L(j, 0:j) is the mirrored, contiguous
+// column j above the diagonal (written as each earlier column finished). `update` is the
+// column update y -= A x (the portable loop or simd::gemv_n_avx2). False when a pivot is not
+// positive and finite (NaN included), the rest of l then unspecified.
+template <class Update>
+bool cholesky_prepared_with(double* l, Index n, Update&& update) {
+  for (Index j = 0; j < n; ++j) {
+    double* col = l + static_cast<std::ptrdiff_t>(j) * n;
+    update(n - j, j, l + j, n, col, col + j);
+    const double pivot = col[j];
+    if (!(pivot > 0) || !(pivot < std::numeric_limits<double>::infinity())) return false;
+    const double inv = 1.0 / std::sqrt(pivot);
+    col[j] = inv;
+    for (Index i = j + 1; i < n; ++i) {
+      const double lij = col[i] * inv;
+      col[i] = lij;
+      l[j + static_cast<std::ptrdiff_t>(i) * n] = lij;
+    }
+  }
+  return true;
 }
 
 // ---- portable forms --------------------------------------------------------------------------
@@ -83,6 +109,57 @@ void subtract_product_portable(const double* Y, Index n_, Index ne, const double
     const double yj = y[j];
     for (Index i = 0; i < n; ++i) t[i] -= c[i] * yj;
   }
+}
+
+/// Rows of the scratch that solve_gram works in: ne rounded up to whole 4-wide vectors.
+inline Index padded_rows(Index ne) { return (ne + 3) / 4 * 4; }
+
+// Z(:, j) = E(:, j) (or, with y_ready, the row j of Y', i.e. Y's column entries Y(j, :)) for the
+// n columns of the padded scratch z (ld = padded_rows(ne)), zeros below row ne.
+inline void load_gram_scratch(const double* E, Index n, Index ne, const double* Y, bool y_ready,
+                              double* z) {
+  const Index ld = padded_rows(ne);
+  for (Index j = 0; j < n; ++j) {
+    double* zj = z + static_cast<std::ptrdiff_t>(j) * ld;
+    if (y_ready)
+      for (Index i = 0; i < ne; ++i) zj[i] = Y[j + static_cast<std::ptrdiff_t>(i) * n];
+    else
+      std::copy(E + static_cast<std::ptrdiff_t>(j) * ne,
+                E + static_cast<std::ptrdiff_t>(j + 1) * ne, zj);
+    std::fill(zj + ne, zj + ld, 0.0);
+  }
+}
+
+// Y = Z' (n x ne, leading dimension n) from the padded scratch.
+inline void store_gram_solution(const double* z, Index n, Index ne, double* Y) {
+  const Index ld = padded_rows(ne);
+  for (Index i = 0; i < ne; ++i)
+    for (Index j = 0; j < n; ++j)
+      Y[j + static_cast<std::ptrdiff_t>(i) * n] = z[i + static_cast<std::ptrdiff_t>(j) * ld];
+}
+
+template <int N>
+void solve_gram_portable(const double* l, Index n_, Index ne, bool solve, double* z, double* m) {
+  const Index n = size_of<N>(n_), ld = padded_rows(ne);
+  for (Index j = 0; solve && j < n; ++j) {
+    double* zj = z + static_cast<std::ptrdiff_t>(j) * ld;
+    const double* u = l + static_cast<std::ptrdiff_t>(j) * n;  // L(j, 0:j), mirrored
+    for (Index k = 0; k < j; ++k) {
+      const double* zk = z + static_cast<std::ptrdiff_t>(k) * ld;
+      const double ujk = u[k];
+      for (Index i = 0; i < ld; ++i) zj[i] -= zk[i] * ujk;
+    }
+    const double inv = l[j + static_cast<std::ptrdiff_t>(j) * n];
+    for (Index i = 0; i < ld; ++i) zj[i] *= inv;
+  }
+  for (Index c = 0; c < ne; ++c)
+    for (Index i = c; i < ne; ++i) {
+      double sum = 0;
+      for (Index k = 0; k < n; ++k)
+        sum += z[i + static_cast<std::ptrdiff_t>(k) * ld] *
+               z[c + static_cast<std::ptrdiff_t>(k) * ld];
+      m[i + static_cast<std::ptrdiff_t>(c) * ld] = sum;
+    }
 }
 
 // ---- AVX2+FMA forms --------------------------------------------------------------------------
@@ -172,6 +249,74 @@ __attribute__((target("avx2,fma"))) void add_transposed_product_avx2(const doubl
   }
 }
 
+// Rows [0, 4V) of solve_gram's triangular solve, z offset to the first of them: V 4-wide
+// accumulators per column of Z (V <= 8 keeps them and the broadcast in the 16 registers), the
+// columns in order, each against all the earlier ones.
+template <int V>
+__attribute__((target("avx2,fma"))) void solve_gram_rows_avx2(const double* l, Index n, double* z,
+                                                              Index ld) {
+  for (Index j = 0; j < n; ++j) {
+    double* zj = z + static_cast<std::ptrdiff_t>(j) * ld;
+    const double* u = l + static_cast<std::ptrdiff_t>(j) * n;
+    __m256d acc[V];
+    for (int v = 0; v < V; ++v) acc[v] = _mm256_loadu_pd(zj + 4 * v);
+    for (Index k = 0; k < j; ++k) {
+      const __m256d s = _mm256_broadcast_sd(u + k);
+      const double* zk = z + static_cast<std::ptrdiff_t>(k) * ld;
+      for (int v = 0; v < V; ++v) acc[v] = _mm256_fnmadd_pd(_mm256_loadu_pd(zk + 4 * v), s, acc[v]);
+    }
+    const __m256d inv = _mm256_broadcast_sd(l + j + static_cast<std::ptrdiff_t>(j) * n);
+    for (int v = 0; v < V; ++v) _mm256_storeu_pd(zj + 4 * v, _mm256_mul_pd(acc[v], inv));
+  }
+}
+
+// Rows [0, 4V) of column c of the Gram Z Z' (z offset to the first row, zc = &Z(c, 0)).
+template <int V>
+__attribute__((target("avx2,fma"))) void gram_rows_avx2(const double* z, Index ld, Index n,
+                                                        const double* zc, double* out) {
+  __m256d acc[V];
+  for (int v = 0; v < V; ++v) acc[v] = _mm256_setzero_pd();
+  for (Index k = 0; k < n; ++k) {
+    const __m256d s = _mm256_broadcast_sd(zc + static_cast<std::ptrdiff_t>(k) * ld);
+    const double* zk = z + static_cast<std::ptrdiff_t>(k) * ld;
+    for (int v = 0; v < V; ++v) acc[v] = _mm256_fmadd_pd(_mm256_loadu_pd(zk + 4 * v), s, acc[v]);
+  }
+  for (int v = 0; v < V; ++v) _mm256_storeu_pd(out + 4 * v, acc[v]);
+}
+
+// Calls f(std::integral_constant<int, V>) for the chunks of up to 8 vectors covering rows
+// [r0, ld), with the chunk's first row.
+template <class F>
+void for_each_row_chunk(Index r0, Index ld, F&& f) {
+  for (; r0 < ld; r0 += 32) {
+    switch (std::min<Index>(8, (ld - r0) / 4)) {
+      case 1: f(std::integral_constant<int, 1>{}, r0); break;
+      case 2: f(std::integral_constant<int, 2>{}, r0); break;
+      case 3: f(std::integral_constant<int, 3>{}, r0); break;
+      case 4: f(std::integral_constant<int, 4>{}, r0); break;
+      case 5: f(std::integral_constant<int, 5>{}, r0); break;
+      case 6: f(std::integral_constant<int, 6>{}, r0); break;
+      case 7: f(std::integral_constant<int, 7>{}, r0); break;
+      default: f(std::integral_constant<int, 8>{}, r0); break;
+    }
+  }
+}
+
+template <int N>
+__attribute__((target("avx2,fma"))) void solve_gram_avx2(const double* l, Index n_, Index ne,
+                                                         bool solve, double* z, double* m) {
+  const Index n = size_of<N>(n_), ld = padded_rows(ne);
+  if (solve)
+    for_each_row_chunk(0, ld, [&](auto v, Index r0) {
+      solve_gram_rows_avx2<decltype(v)::value>(l, n, z + r0, ld);
+    });
+  for (Index c = 0; c < ne; ++c)
+    for_each_row_chunk(c / 4 * 4, ld, [&](auto v, Index r0) {
+      gram_rows_avx2<decltype(v)::value>(z + r0, ld, n, z + c,
+                                         m + r0 + static_cast<std::ptrdiff_t>(c) * ld);
+    });
+}
+
 #endif  // CONEFLOW_DETAIL_SIMD_GEMM
 
 // ---- dispatch --------------------------------------------------------------------------------
@@ -218,6 +363,58 @@ void subtract_product(bool wide, const double* Y, Index n, Index ne, const doubl
 #endif
   (void)wide;
   subtract_product_portable<N>(Y, n, ne, y, t);
+}
+
+/// Factors the SPD matrix Q in `l` (n x n, its lower triangle with the diagonal read, the
+/// upper triangle overwritten) as Q = L L' straight into the prepare_solves form (the solves'
+/// and solve_gram's input). Eigen's LLT on the fixed-size 24 x 24 took 1.9 us, its column
+/// updates being dynamic-size products; this one's are the AVX2 gemv (wide) or a plain loop.
+/// False when Q is not numerically positive definite (a pivot <= 0, inf or NaN).
+template <int N>
+bool cholesky_prepared(bool wide, double* l, Index n) {
+  const Index nn = size_of<N>(n);
+#ifdef CONEFLOW_DETAIL_SIMD_GEMM
+  if (wide)
+    return cholesky_prepared_with(l, nn, [](Index m, Index k, const double* A, Index lda,
+                                            const double* x, double* y) {
+      simd::gemv_n_avx2(m, k, -1.0, A, lda, x, y);
+    });
+#endif
+  (void)wide;
+  return cholesky_prepared_with(l, nn, [](Index m, Index k, const double* A, Index lda,
+                                          const double* x, double* y) {
+    for (Index c = 0; c < k; ++c) {
+      const double* a = A + static_cast<std::ptrdiff_t>(c) * lda;
+      const double xc = x[c];
+      for (Index i = 0; i < m; ++i) y[i] -= a[i] * xc;
+    }
+  });
+}
+
+/// Y = L^{-1} E' and the lower triangle of Y'Y, the condensed KKT's E Q^{-1} E' for Q = L L'
+/// (a factor in prepare_solves form, n x n; E ne x n and Y n x ne, column-major with leading
+/// dimensions ne and n). Computed as Z = Y' = E L^{-T} in the scratch `z` (padded_rows(ne) x n,
+/// the rows padded with zeros to whole 4-wide vectors): the rows of Z are independent
+/// substitutions, so each column j, (E(:, j) - Z(:, 0:j) L(j, 0:j)') / L(j, j), is a handful of
+/// vector multiply-adds per earlier column, L's row j being the mirrored, contiguous column j
+/// of the prepared form. Then Y'Y = Z Z'. Eigen's triangular solve and rank update took 9 us
+/// on n = 24, ne = 30 (their blocking and packing are for large matrices). With y_ready, Y is
+/// given (a free group sharing an earlier one's matrices) and only its Gram is formed. The
+/// Gram's lower triangle (rows i >= c of column c, i < ne) goes to `m`, leading dimension
+/// padded_rows(ne); `m` needs padded_rows(ne)^2 doubles.
+template <int N>
+void solve_gram(bool wide, const double* l, Index n, const double* E, Index ne, double* Y,
+                bool y_ready, double* z, double* m) {
+  const Index nn = size_of<N>(n);
+  load_gram_scratch(E, nn, ne, Y, y_ready, z);
+#ifdef CONEFLOW_DETAIL_SIMD_GEMM
+  if (wide)
+    solve_gram_avx2<N>(l, nn, ne, !y_ready, z, m);
+  else
+#endif
+    solve_gram_portable<N>(l, nn, ne, !y_ready, z, m);
+  (void)wide;
+  if (!y_ready) store_gram_solution(z, nn, ne, Y);
 }
 
 }  // namespace small_dense
