@@ -208,10 +208,16 @@ class CondensedKkt {
     // only factor() reads after them: a solve pass streams one contiguous region.
     Index max_nv = 0, max_nr = 0, max_ne = 0, max_cone = 0;
     std::size_t hot_size = 0, cold_size = 0;
-    BlockScratch scratch;
+    // Each block's structure and, below, its matrices depend only on its own columns: both
+    // loops run over the threads, each thread with its own scratch.
+#pragma omp parallel
+    {
+      BlockScratch scratch;
+#pragma omp for schedule(dynamic, 64)
+      for (Index k = 0; k < nb; ++k) describe_block(P, A, blocks_[static_cast<std::size_t>(k)], scratch);
+    }
     for (Index k = 0; k < nb; ++k) {
       Block& b = blocks_[static_cast<std::size_t>(k)];
-      describe_block(P, A, b, scratch);
       b.hot_offset = hot_size;
       hot_size += b.hot_doubles;
       b.cold_offset = cold_size;
@@ -227,7 +233,12 @@ class CondensedKkt {
     phase.restart();
     for (Block& b : blocks_) b.cold_offset += hot_size;
     arena_.allocate(hot_size + cold_size);
-    for (Index k = 0; k < nb; ++k) fill_block(P, A, blocks_[static_cast<std::size_t>(k)], scratch);
+#pragma omp parallel
+    {
+      BlockScratch scratch;
+#pragma omp for schedule(dynamic, 64)
+      for (Index k = 0; k < nb; ++k) fill_block(P, A, blocks_[static_cast<std::size_t>(k)], scratch);
+    }
     setup_phase_s_[1] = phase.seconds();
     phase.restart();
     // Border: the global variables' columns on the equality rows (dense, few columns).
