@@ -2386,7 +2386,10 @@ class Simplicial {
 /// N is n when known at compile time, else Eigen::Dynamic (-1) and the run-time n is used.
 
 #include <algorithm>
+#include <cmath>
 #include <cstddef>
+#include <limits>
+#include <type_traits>
 
 
 namespace coneflow {
@@ -2405,6 +2408,29 @@ inline void prepare_solves(double* l, Index n) {
     for (Index i = j + 1; i < n; ++i) l[j + i * n] = l[i + j * n];
     l[j + j * n] = 1.0 / l[j + j * n];
   }
+}
+
+// Cholesky factorisation into the prepare_solves form, left-looking: column j of L is
+// (Q(j:n, j) - L(j:n, 0:j) L(j, 0:j)') / L(j, j), where L(j, 0:j) is the mirrored, contiguous
+// column j above the diagonal (written as each earlier column finished). `update` is the
+// column update y -= A x (the portable loop or simd::gemv_n_avx2). False when a pivot is not
+// positive and finite (NaN included), the rest of l then unspecified.
+template <class Update>
+bool cholesky_prepared_with(double* l, Index n, Update&& update) {
+  for (Index j = 0; j < n; ++j) {
+    double* col = l + static_cast<std::ptrdiff_t>(j) * n;
+    update(n - j, j, l + j, n, col, col + j);
+    const double pivot = col[j];
+    if (!(pivot > 0) || !(pivot < std::numeric_limits<double>::infinity())) return false;
+    const double inv = 1.0 / std::sqrt(pivot);
+    col[j] = inv;
+    for (Index i = j + 1; i < n; ++i) {
+      const double lij = col[i] * inv;
+      col[i] = lij;
+      l[j + static_cast<std::ptrdiff_t>(i) * n] = lij;
+    }
+  }
+  return true;
 }
 
 // ---- portable forms --------------------------------------------------------------------------
@@ -2449,6 +2475,57 @@ void subtract_product_portable(const double* Y, Index n_, Index ne, const double
     const double yj = y[j];
     for (Index i = 0; i < n; ++i) t[i] -= c[i] * yj;
   }
+}
+
+/// Rows of the scratch that solve_gram works in: ne rounded up to whole 4-wide vectors.
+inline Index padded_rows(Index ne) { return (ne + 3) / 4 * 4; }
+
+// Z(:, j) = E(:, j) (or, with y_ready, the row j of Y', i.e. Y's column entries Y(j, :)) for the
+// n columns of the padded scratch z (ld = padded_rows(ne)), zeros below row ne.
+inline void load_gram_scratch(const double* E, Index n, Index ne, const double* Y, bool y_ready,
+                              double* z) {
+  const Index ld = padded_rows(ne);
+  for (Index j = 0; j < n; ++j) {
+    double* zj = z + static_cast<std::ptrdiff_t>(j) * ld;
+    if (y_ready)
+      for (Index i = 0; i < ne; ++i) zj[i] = Y[j + static_cast<std::ptrdiff_t>(i) * n];
+    else
+      std::copy(E + static_cast<std::ptrdiff_t>(j) * ne,
+                E + static_cast<std::ptrdiff_t>(j + 1) * ne, zj);
+    std::fill(zj + ne, zj + ld, 0.0);
+  }
+}
+
+// Y = Z' (n x ne, leading dimension n) from the padded scratch.
+inline void store_gram_solution(const double* z, Index n, Index ne, double* Y) {
+  const Index ld = padded_rows(ne);
+  for (Index i = 0; i < ne; ++i)
+    for (Index j = 0; j < n; ++j)
+      Y[j + static_cast<std::ptrdiff_t>(i) * n] = z[i + static_cast<std::ptrdiff_t>(j) * ld];
+}
+
+template <int N>
+void solve_gram_portable(const double* l, Index n_, Index ne, bool solve, double* z, double* m) {
+  const Index n = size_of<N>(n_), ld = padded_rows(ne);
+  for (Index j = 0; solve && j < n; ++j) {
+    double* zj = z + static_cast<std::ptrdiff_t>(j) * ld;
+    const double* u = l + static_cast<std::ptrdiff_t>(j) * n;  // L(j, 0:j), mirrored
+    for (Index k = 0; k < j; ++k) {
+      const double* zk = z + static_cast<std::ptrdiff_t>(k) * ld;
+      const double ujk = u[k];
+      for (Index i = 0; i < ld; ++i) zj[i] -= zk[i] * ujk;
+    }
+    const double inv = l[j + static_cast<std::ptrdiff_t>(j) * n];
+    for (Index i = 0; i < ld; ++i) zj[i] *= inv;
+  }
+  for (Index c = 0; c < ne; ++c)
+    for (Index i = c; i < ne; ++i) {
+      double sum = 0;
+      for (Index k = 0; k < n; ++k)
+        sum += z[i + static_cast<std::ptrdiff_t>(k) * ld] *
+               z[c + static_cast<std::ptrdiff_t>(k) * ld];
+      m[i + static_cast<std::ptrdiff_t>(c) * ld] = sum;
+    }
 }
 
 // ---- AVX2+FMA forms --------------------------------------------------------------------------
@@ -2538,6 +2615,74 @@ __attribute__((target("avx2,fma"))) void add_transposed_product_avx2(const doubl
   }
 }
 
+// Rows [0, 4V) of solve_gram's triangular solve, z offset to the first of them: V 4-wide
+// accumulators per column of Z (V <= 8 keeps them and the broadcast in the 16 registers), the
+// columns in order, each against all the earlier ones.
+template <int V>
+__attribute__((target("avx2,fma"))) void solve_gram_rows_avx2(const double* l, Index n, double* z,
+                                                              Index ld) {
+  for (Index j = 0; j < n; ++j) {
+    double* zj = z + static_cast<std::ptrdiff_t>(j) * ld;
+    const double* u = l + static_cast<std::ptrdiff_t>(j) * n;
+    __m256d acc[V];
+    for (int v = 0; v < V; ++v) acc[v] = _mm256_loadu_pd(zj + 4 * v);
+    for (Index k = 0; k < j; ++k) {
+      const __m256d s = _mm256_broadcast_sd(u + k);
+      const double* zk = z + static_cast<std::ptrdiff_t>(k) * ld;
+      for (int v = 0; v < V; ++v) acc[v] = _mm256_fnmadd_pd(_mm256_loadu_pd(zk + 4 * v), s, acc[v]);
+    }
+    const __m256d inv = _mm256_broadcast_sd(l + j + static_cast<std::ptrdiff_t>(j) * n);
+    for (int v = 0; v < V; ++v) _mm256_storeu_pd(zj + 4 * v, _mm256_mul_pd(acc[v], inv));
+  }
+}
+
+// Rows [0, 4V) of column c of the Gram Z Z' (z offset to the first row, zc = &Z(c, 0)).
+template <int V>
+__attribute__((target("avx2,fma"))) void gram_rows_avx2(const double* z, Index ld, Index n,
+                                                        const double* zc, double* out) {
+  __m256d acc[V];
+  for (int v = 0; v < V; ++v) acc[v] = _mm256_setzero_pd();
+  for (Index k = 0; k < n; ++k) {
+    const __m256d s = _mm256_broadcast_sd(zc + static_cast<std::ptrdiff_t>(k) * ld);
+    const double* zk = z + static_cast<std::ptrdiff_t>(k) * ld;
+    for (int v = 0; v < V; ++v) acc[v] = _mm256_fmadd_pd(_mm256_loadu_pd(zk + 4 * v), s, acc[v]);
+  }
+  for (int v = 0; v < V; ++v) _mm256_storeu_pd(out + 4 * v, acc[v]);
+}
+
+// Calls f(std::integral_constant<int, V>) for the chunks of up to 8 vectors covering rows
+// [r0, ld), with the chunk's first row.
+template <class F>
+void for_each_row_chunk(Index r0, Index ld, F&& f) {
+  for (; r0 < ld; r0 += 32) {
+    switch (std::min<Index>(8, (ld - r0) / 4)) {
+      case 1: f(std::integral_constant<int, 1>{}, r0); break;
+      case 2: f(std::integral_constant<int, 2>{}, r0); break;
+      case 3: f(std::integral_constant<int, 3>{}, r0); break;
+      case 4: f(std::integral_constant<int, 4>{}, r0); break;
+      case 5: f(std::integral_constant<int, 5>{}, r0); break;
+      case 6: f(std::integral_constant<int, 6>{}, r0); break;
+      case 7: f(std::integral_constant<int, 7>{}, r0); break;
+      default: f(std::integral_constant<int, 8>{}, r0); break;
+    }
+  }
+}
+
+template <int N>
+__attribute__((target("avx2,fma"))) void solve_gram_avx2(const double* l, Index n_, Index ne,
+                                                         bool solve, double* z, double* m) {
+  const Index n = size_of<N>(n_), ld = padded_rows(ne);
+  if (solve)
+    for_each_row_chunk(0, ld, [&](auto v, Index r0) {
+      solve_gram_rows_avx2<decltype(v)::value>(l, n, z + r0, ld);
+    });
+  for (Index c = 0; c < ne; ++c)
+    for_each_row_chunk(c / 4 * 4, ld, [&](auto v, Index r0) {
+      gram_rows_avx2<decltype(v)::value>(z + r0, ld, n, z + c,
+                                         m + r0 + static_cast<std::ptrdiff_t>(c) * ld);
+    });
+}
+
 #endif  // CONEFLOW_DETAIL_SIMD_GEMM
 
 // ---- dispatch --------------------------------------------------------------------------------
@@ -2584,6 +2729,58 @@ void subtract_product(bool wide, const double* Y, Index n, Index ne, const doubl
 #endif
   (void)wide;
   subtract_product_portable<N>(Y, n, ne, y, t);
+}
+
+/// Factors the SPD matrix Q in `l` (n x n, its lower triangle with the diagonal read, the
+/// upper triangle overwritten) as Q = L L' straight into the prepare_solves form (the solves'
+/// and solve_gram's input). Eigen's LLT on the fixed-size 24 x 24 took 1.9 us, its column
+/// updates being dynamic-size products; this one's are the AVX2 gemv (wide) or a plain loop.
+/// False when Q is not numerically positive definite (a pivot <= 0, inf or NaN).
+template <int N>
+bool cholesky_prepared(bool wide, double* l, Index n) {
+  const Index nn = size_of<N>(n);
+#ifdef CONEFLOW_DETAIL_SIMD_GEMM
+  if (wide)
+    return cholesky_prepared_with(l, nn, [](Index m, Index k, const double* A, Index lda,
+                                            const double* x, double* y) {
+      simd::gemv_n_avx2(m, k, -1.0, A, lda, x, y);
+    });
+#endif
+  (void)wide;
+  return cholesky_prepared_with(l, nn, [](Index m, Index k, const double* A, Index lda,
+                                          const double* x, double* y) {
+    for (Index c = 0; c < k; ++c) {
+      const double* a = A + static_cast<std::ptrdiff_t>(c) * lda;
+      const double xc = x[c];
+      for (Index i = 0; i < m; ++i) y[i] -= a[i] * xc;
+    }
+  });
+}
+
+/// Y = L^{-1} E' and the lower triangle of Y'Y, the condensed KKT's E Q^{-1} E' for Q = L L'
+/// (a factor in prepare_solves form, n x n; E ne x n and Y n x ne, column-major with leading
+/// dimensions ne and n). Computed as Z = Y' = E L^{-T} in the scratch `z` (padded_rows(ne) x n,
+/// the rows padded with zeros to whole 4-wide vectors): the rows of Z are independent
+/// substitutions, so each column j, (E(:, j) - Z(:, 0:j) L(j, 0:j)') / L(j, j), is a handful of
+/// vector multiply-adds per earlier column, L's row j being the mirrored, contiguous column j
+/// of the prepared form. Then Y'Y = Z Z'. Eigen's triangular solve and rank update took 9 us
+/// on n = 24, ne = 30 (their blocking and packing are for large matrices). With y_ready, Y is
+/// given (a free group sharing an earlier one's matrices) and only its Gram is formed. The
+/// Gram's lower triangle (rows i >= c of column c, i < ne) goes to `m`, leading dimension
+/// padded_rows(ne); `m` needs padded_rows(ne)^2 doubles.
+template <int N>
+void solve_gram(bool wide, const double* l, Index n, const double* E, Index ne, double* Y,
+                bool y_ready, double* z, double* m) {
+  const Index nn = size_of<N>(n);
+  load_gram_scratch(E, nn, ne, Y, y_ready, z);
+#ifdef CONEFLOW_DETAIL_SIMD_GEMM
+  if (wide)
+    solve_gram_avx2<N>(l, nn, ne, !y_ready, z, m);
+  else
+#endif
+    solve_gram_portable<N>(l, nn, ne, !y_ready, z, m);
+  (void)wide;
+  if (!y_ready) store_gram_solution(z, nn, ne, Y);
 }
 
 }  // namespace small_dense
@@ -4602,29 +4799,29 @@ struct Equilibration {
     c = 1;
     beta = 1;
     if (!settings.equilibrate_enable) return;
+    P.makeCompressed();  // measure_and_scale walks the compressed arrays
+    A.makeCompressed();
     const double lo = settings.equilibrate_min_scaling, hi = settings.equilibrate_max_scaling;
     auto clamp_inv_sqrt = [&](double v) {
       if (!(v > 0)) return 1.0;
       return std::clamp(1 / std::sqrt(v), lo, hi);
     };
-    Vector dx(n), dz(m);
-    for (int it = 0; it < settings.equilibrate_max_iter; ++it) {
-      dx.setZero();
-      dz.setZero();
-      for (Index j = 0; j < n; ++j) {
-        for (SparseMatrix::InnerIterator e(P, j); e; ++e) dx[j] = std::max(dx[j], std::abs(e.value()));
-        for (SparseMatrix::InnerIterator e(A, j); e; ++e) {
-          dx[j] = std::max(dx[j], std::abs(e.value()));
-          dz[e.row()] = std::max(dz[e.row()], std::abs(e.value()));
-        }
-      }
-      for (Index j = 0; j < n; ++j) dx[j] = clamp_inv_sqrt(dx[j]);
-      for (Index i = 0; i < m; ++i) dz[i] = clamp_inv_sqrt(dz[i]);
-      average_over_cones(dz, cones);
-      scale(P, dx, dx);
-      scale(A, dz, dx);
-      D.array() *= dx.array();
-      E.array() *= dz.array();
+    // Each pass over P and A scales them by the previous pass's factors and takes the maxima
+    // of the scaled entries for the next factors (measure_and_scale): max_iter + 1 passes
+    // instead of a norm pass and a scaling pass per iteration, on all threads. The same
+    // arithmetic as one after the other, so the result does not depend on the thread count.
+    Vector fx = Vector::Ones(n), fz = Vector::Ones(m), dx(n), dz(m), p_max(n);
+    std::vector<Vector> dz_thread;
+    const int passes = settings.equilibrate_max_iter;
+    for (int it = 0; it <= passes; ++it) {
+      const bool measure = it < passes;
+      measure_and_scale(P, A, fz, fx, it > 0, measure, dx, dz, p_max, dz_thread);
+      if (!measure) break;
+      for (Index j = 0; j < n; ++j) fx[j] = clamp_inv_sqrt(dx[j]);
+      for (Index i = 0; i < m; ++i) fz[i] = clamp_inv_sqrt(dz[i]);
+      average_over_cones(fz, cones);
+      D.array() *= fx.array();
+      E.array() *= fz.array();
     }
     q.array() *= D.array();
     b.array() *= E.array();
@@ -4634,19 +4831,89 @@ struct Equilibration {
       b /= beta;
       q /= beta;
     }
-    // Cost scaling: bring the objective's typical magnitude to 1.
+    // Cost scaling: bring the objective's typical magnitude to 1 (P's column maxima are the
+    // last pass's, summed in column order).
     double p_mean = 0;
-    for (Index j = 0; j < n; ++j) {
-      double col = 0;
-      for (SparseMatrix::InnerIterator e(P, j); e; ++e) col = std::max(col, std::abs(e.value()));
-      p_mean += col;
-    }
+    for (Index j = 0; j < n; ++j) p_mean += p_max[j];
     p_mean = n > 0 ? p_mean / n : 0;
     const double q_norm = n > 0 ? q.cwiseAbs().maxCoeff() : 0;
     const double magnitude = std::max(p_mean, q_norm);
     c = magnitude > 0 ? std::clamp(1 / magnitude, lo, hi) : 1.0;
-    P *= c;
+    double* pv = P.valuePtr();
+    for_each_range(static_cast<Index>(P.nonZeros()), [&](Index begin, Index end) {
+      for (Index k = begin; k < end; ++k) pv[k] *= c;
+    });
     q *= c;
+  }
+
+  /// One pass over the columns of P and A (compressed), on the threads: with `apply`, each entry
+  /// M(i, j) *= row_scale[i] * col_scale[j] (P: col_scale on both sides); then, of the entries
+  /// as they are now, p_max[j] = max |P(:, j)| always and, with `measure`, dx[j] = max of
+  /// |P(:, j)| and |A(:, j)|, dz[i] = max |A(i, :)| (a NaN entry is passed over, as std::max
+  /// does). The row maxima are taken per thread (dz_thread) and merged: a maximum, so the
+  /// same for any thread count.
+  static void measure_and_scale(SparseMatrix& P, SparseMatrix& A, const Vector& row_scale,
+                                const Vector& col_scale, bool apply, bool measure, Vector& dx,
+                                Vector& dz, Vector& p_max, std::vector<Vector>& dz_thread) {
+    const Index n = static_cast<Index>(A.cols()), m = static_cast<Index>(A.rows());
+    int threads = 1;
+#ifdef _OPENMP
+    threads = std::max(1, omp_get_max_threads());
+#endif
+    if (measure && dz_thread.size() != static_cast<std::size_t>(threads))
+      dz_thread.assign(static_cast<std::size_t>(threads), Vector());
+    std::vector<char> used(static_cast<std::size_t>(threads), 0);
+    using StorageIndex = SparseMatrix::StorageIndex;
+    const StorageIndex* p_outer = P.outerIndexPtr();
+    const StorageIndex* p_inner = P.innerIndexPtr();
+    double* p_value = P.valuePtr();
+    const StorageIndex* a_outer = A.outerIndexPtr();
+    const StorageIndex* a_inner = A.innerIndexPtr();
+    double* a_value = A.valuePtr();
+    for_each_range(n, [&](Index begin, Index end) {
+      int t = 0;
+#ifdef _OPENMP
+      t = omp_get_thread_num();
+#endif
+      Vector* rows = nullptr;
+      if (measure) {
+        rows = &dz_thread[static_cast<std::size_t>(t)];
+        rows->setZero(m);
+        used[static_cast<std::size_t>(t)] = 1;
+      }
+      for (Index j = begin; j < end; ++j) {
+        double col = 0;
+        for (StorageIndex k = p_outer[j]; k < p_outer[j + 1]; ++k) {
+          if (apply) p_value[k] *= col_scale[p_inner[k]] * col_scale[j];
+          col = std::max(col, std::abs(p_value[k]));
+        }
+        p_max[j] = col;
+        if (!measure) {
+          if (apply)
+            for (StorageIndex k = a_outer[j]; k < a_outer[j + 1]; ++k)
+              a_value[k] *= row_scale[a_inner[k]] * col_scale[j];
+          continue;
+        }
+        for (StorageIndex k = a_outer[j]; k < a_outer[j + 1]; ++k) {
+          if (apply) a_value[k] *= row_scale[a_inner[k]] * col_scale[j];
+          const double v = std::abs(a_value[k]);
+          col = std::max(col, v);
+          double& r = (*rows)[a_inner[k]];
+          r = std::max(r, v);
+        }
+        dx[j] = col;
+      }
+    });
+    if (!measure) return;
+    for_each_range(m, [&](Index begin, Index end) {
+      for (Index i = begin; i < end; ++i) {
+        double r = 0;
+        for (int t = 0; t < threads; ++t)
+          if (used[static_cast<std::size_t>(t)])
+            r = std::max(r, dz_thread[static_cast<std::size_t>(t)][i]);
+        dz[i] = r;
+      }
+    });
   }
 
   static void average_over_cones(Vector& dz, const std::vector<ConeSpec>& cones) {
@@ -4661,11 +4928,6 @@ struct Equilibration {
     }
   }
 
-  static void scale(SparseMatrix& M, const Vector& row_scale, const Vector& col_scale) {
-    for (Index j = 0; j < M.outerSize(); ++j)
-      for (SparseMatrix::InnerIterator e(M, j); e; ++e)
-        e.valueRef() *= row_scale[e.row()] * col_scale[j];
-  }
 };
 
 }  // namespace detail
@@ -4855,28 +5117,24 @@ Eigen::Map<const Eigen::Matrix<double, N, N>> fixed_square(const M& L) {
   return Eigen::Map<const Eigen::Matrix<double, N, N>>(L.data(), L.rows(), L.cols());
 }
 
-/// Adds E Q^{-1} E' (Q = L L', L lower n x n, E ne x n) into S's lower-triangle value slots
-/// `slots` (column-major over the ne x ne lower triangle) of `sv`, atomically, as Y'Y with
-/// Y = L^{-1} E' (n x ne, kept: the solves apply E Q^{-1} as Y' L^{-1}). `M` (>= ne x ne) is the
-/// caller's per-thread scratch. With `y_ready`, Y already holds L^{-1} E' (a free group that
-/// shares its matrices with an earlier one) and only its Gram is added.
+/// Adds E Q^{-1} E' (Q = L L', L n x n in small_dense::prepare_solves form, E ne x n) into S's
+/// lower-triangle value slots `slots` (column-major over the ne x ne lower triangle) of `sv`,
+/// atomically, as Y'Y with Y = L^{-1} E' (n x ne, kept: the solves apply E Q^{-1} as
+/// Y' L^{-1}), by small_dense::solve_gram. `z` and `m` are the caller's per-thread scratch
+/// (padded_rows(ne) x n and padded_rows(ne)^2 doubles). With `y_ready`, Y already holds
+/// L^{-1} E' (a free group that shares its matrices with an earlier one) and only its Gram is
+/// added.
 template <int N>
-void add_gram(const DenseView& L, const DenseView& E, const Index* slots, const DenseView& Y,
-              Matrix& M, double* sv, bool y_ready = false) {
+void add_gram(bool wide, const DenseView& L, const DenseView& E, const Index* slots,
+              const DenseView& Y, double* z, double* m, double* sv, bool y_ready = false) {
   const Index n = L.rows(), ne = E.rows();
   if (ne == 0 || n == 0) return;
-  Eigen::Map<Eigen::Matrix<double, N, Eigen::Dynamic>> Yb(Y.data(), n, ne);
-  if (!y_ready) {
-    Yb = E.map().transpose();
-    fixed_square<N>(L).template triangularView<Eigen::Lower>().solveInPlace(Yb);
-  }
-  auto Mb = M.topLeftCorner(ne, ne);
-  Mb.template triangularView<Eigen::Lower>().setZero();
-  Mb.template selfadjointView<Eigen::Lower>().rankUpdate(Yb.transpose());
+  small_dense::solve_gram<N>(wide, L.data(), n, E.data(), ne, Y.data(), y_ready, z, m);
+  const Index ld = small_dense::padded_rows(ne);
   std::size_t s = 0;
   for (Index jj = 0; jj < ne; ++jj)
     for (Index ii = jj; ii < ne; ++ii) {
-      const double v = Mb(ii, jj);
+      const double v = m[ii + static_cast<std::ptrdiff_t>(jj) * ld];
 #pragma omp atomic
       sv[slots[s]] += v;
       ++s;
@@ -5009,10 +5267,16 @@ class CondensedKkt {
     // only factor() reads after them: a solve pass streams one contiguous region.
     Index max_nv = 0, max_nr = 0, max_ne = 0, max_cone = 0;
     std::size_t hot_size = 0, cold_size = 0;
-    BlockScratch scratch;
+    // Each block's structure and, below, its matrices depend only on its own columns: both
+    // loops run over the threads, each thread with its own scratch.
+#pragma omp parallel
+    {
+      BlockScratch scratch;
+#pragma omp for schedule(dynamic, 64)
+      for (Index k = 0; k < nb; ++k) describe_block(P, A, blocks_[static_cast<std::size_t>(k)], scratch);
+    }
     for (Index k = 0; k < nb; ++k) {
       Block& b = blocks_[static_cast<std::size_t>(k)];
-      describe_block(P, A, b, scratch);
       b.hot_offset = hot_size;
       hot_size += b.hot_doubles;
       b.cold_offset = cold_size;
@@ -5028,7 +5292,12 @@ class CondensedKkt {
     phase.restart();
     for (Block& b : blocks_) b.cold_offset += hot_size;
     arena_.allocate(hot_size + cold_size);
-    for (Index k = 0; k < nb; ++k) fill_block(P, A, blocks_[static_cast<std::size_t>(k)], scratch);
+#pragma omp parallel
+    {
+      BlockScratch scratch;
+#pragma omp for schedule(dynamic, 64)
+      for (Index k = 0; k < nb; ++k) fill_block(P, A, blocks_[static_cast<std::size_t>(k)], scratch);
+    }
     setup_phase_s_[1] = phase.seconds();
     phase.restart();
     // Border: the global variables' columns on the equality rows (dense, few columns).
@@ -5111,7 +5380,9 @@ class CondensedKkt {
       w.c.resize(std::max(max_nr, max_cone));
       w.e.resize(max_ne);
       w.f.resize(max_ne);
-      w.M.resize(max_ne, max_ne);
+      const std::size_t padded = static_cast<std::size_t>(small_dense::padded_rows(max_ne));
+      w.z.assign(padded * static_cast<std::size_t>(max_nv), 0.0);
+      w.m.assign(padded * padded, 0.0);
     }
     setup_phase_s_[2] = phase.seconds();
     phase.restart();
@@ -5128,6 +5399,7 @@ class CondensedKkt {
     Timer timer;
     cones_ = &cones;
     int failed = 0;
+    const bool wide = small_dense::wide_kernels();
     // The constant part (free variables): Q_f's Cholesky and E_f Q_f^{-1} E_f' in S, once per delta.
     if (!constant_valid_ || delta != constant_delta_) {
       constant_valid_ = assemble_constant(delta);
@@ -5160,7 +5432,8 @@ class CondensedKkt {
       // near the cone boundary) would swamp the small eigenvalues of an ill-conditioned Q.
       bool ok = false;
       // Fixed-size kernels for the common block sizes (dispatch_block_size): Q_c = P_c + V'V
-      // and its Cholesky factor in place, in b.Lc's storage.
+      // and its Cholesky factor in place, in b.Lc's storage, in the solves' form
+      // (small_dense::cholesky_prepared).
       dispatch_block_size(nc, [&](auto size) {
         constexpr int N = decltype(size)::value;
         using Square = Eigen::Matrix<double, N, N>;
@@ -5177,8 +5450,7 @@ class CondensedKkt {
           // Fallback: a shift of eps-relative size, only for a block that lost definiteness to
           // round-off (P_c singular on the cone's null space with a rank-deficient V).
           if (attempt == 1) Lc.diagonal().array() += 1e-14 * max_diag + delta;
-          Eigen::LLT<Eigen::Ref<Square>> llt(Lc);
-          ok = llt.info() == Eigen::Success;
+          ok = small_dense::cholesky_prepared<N>(wide, b.Lc.data(), nc);
         }
       });
       if (!ok) {
@@ -5188,9 +5460,9 @@ class CondensedKkt {
       }
       Work& w = work();
       dispatch_block_size(nc, [&](auto size) {
-        add_gram<decltype(size)::value>(b.Lc, b.Ec, b.s_slots.data(), b.Y, w.M, sv);
+        add_gram<decltype(size)::value>(wide, b.Lc, b.Ec, b.s_slots.data(), b.Y, w.z.data(),
+                                        w.m.data(), sv);
       });
-      small_dense::prepare_solves(b.Lc.data(), nc);  // after add_gram, which reads the plain factor
     }
     // The equality block's regularisation, by the same rule as Q's.
     for (Index i = 0; i < ng_; ++i) {
@@ -5482,7 +5754,7 @@ class CondensedKkt {
   };
   struct Work {  // per-thread scratch, sized once in setup()
     Vector a, b, c, e, f;
-    Matrix M;
+    std::vector<double> z, m;  // add_gram's (small_dense::solve_gram)
   };
   // Setup's reusable per-block index maps (sized to the block at hand).
   struct BlockScratch {
@@ -5796,6 +6068,7 @@ class CondensedKkt {
   bool assemble_constant(double delta) {
     std::fill(S0_.begin(), S0_.end(), 0.0);
     int failed = 0;
+    const bool wide = small_dense::wide_kernels();
     const Index nb = static_cast<Index>(blocks_.size());
     double* sv = S0_.data();
 #pragma omp parallel for schedule(dynamic, 32)
@@ -5805,8 +6078,8 @@ class CondensedKkt {
         Work& w = work();
         if (g.owner >= 0) {  // L and Y are its owner's, computed above in this loop
           dispatch_block_size(g.n, [&](auto size) {
-            add_gram<decltype(size)::value>(g.L, g.E, b.group_slots.data() + g.slots_begin, g.Y,
-                                            w.M, sv, true);
+            add_gram<decltype(size)::value>(wide, g.L, g.E, b.group_slots.data() + g.slots_begin,
+                                            g.Y, w.z.data(), w.m.data(), sv, true);
           });
           continue;
         }
@@ -5816,17 +6089,19 @@ class CondensedKkt {
           double& qii = L(i, i);
           qii += delta * (qii > 0 ? std::min(1.0, qii) : 1.0);
         }
-        Eigen::LLT<Eigen::Ref<Matrix>> llt(L);
-        if (llt.info() != Eigen::Success) {
+        bool ok = false;
+        dispatch_block_size(g.n, [&](auto size) {
+          constexpr int N = decltype(size)::value;
+          ok = small_dense::cholesky_prepared<N>(wide, g.L.data(), g.n);
+          if (ok)
+            add_gram<N>(wide, g.L, g.E, b.group_slots.data() + g.slots_begin, g.Y, w.z.data(),
+                        w.m.data(), sv);
+        });
+        if (!ok) {
 #pragma omp atomic write
           failed = 1;
           continue;
         }
-        dispatch_block_size(g.n, [&](auto size) {
-          add_gram<decltype(size)::value>(g.L, g.E, b.group_slots.data() + g.slots_begin, g.Y,
-                                          w.M, sv);
-        });
-        small_dense::prepare_solves(g.L.data(), g.n);
       }
     }
     return failed == 0;
