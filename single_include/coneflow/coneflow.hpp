@@ -2368,10 +2368,11 @@ class Simplicial {
 // ---- end coneflow/linalg/simplicial.hpp ----
 // ---- begin coneflow/linalg/small_dense.hpp ----
 /// @file
-/// Kernels for the small dense matrices of the condensed KKT solves (one element's stresses and
-/// inertia variables: n = 10, 24, 30): triangular solves with a lower Cholesky factor and the
-/// products with a tall Y (n x ne), each in a portable form and an AVX2+FMA form chosen per call
-/// (`wide`, from simd::supported). Y y and the substitutions' panel updates are simd_gemm.hpp's
+/// Kernels for the small dense matrices of the condensed KKT system (one element's stresses and
+/// inertia variables: n = 10, 24, 30): in the assembly of S, the Cholesky factor of each block
+/// (cholesky_prepared) and its E Q^{-1} E' (solve_gram); in the solves, triangular solves with
+/// that factor and the products with a tall Y (n x ne). Each in a portable form and an AVX2+FMA
+/// form chosen per call (`wide`, from simd::supported). Y y and the substitutions' panel updates are simd_gemm.hpp's
 /// y += alpha A x kernel (gemv_n_avx2); Y't has a kernel of its own (below). A build for
 /// baseline x86-64 compiles the portable forms for SSE2, two doubles per instruction and no
 /// fused multiply-add, and Eigen's fixed-size kernels likewise; these passes are bound by their
@@ -4790,7 +4791,7 @@ struct Equilibration {
   Vector unscale_s(const Vector& ss) const { return beta * ss.cwiseQuotient(E); }
   Vector unscale_z(const Vector& zs) const { return (beta / c) * E.cwiseProduct(zs); }
 
-  /// Scales P (full symmetric), q, A, b in place.
+  /// Scales P (full symmetric), q, A, b in place (P and A are made compressed first).
   void compute(SparseMatrix& P, Vector& q, SparseMatrix& A, Vector& b,
                const std::vector<ConeSpec>& cones, const Settings& settings) {
     const Index n = static_cast<Index>(q.size()), m = static_cast<Index>(b.size());
@@ -4799,7 +4800,7 @@ struct Equilibration {
     c = 1;
     beta = 1;
     if (!settings.equilibrate_enable) return;
-    P.makeCompressed();  // measure_and_scale walks the compressed arrays
+    P.makeCompressed();  // scale_and_measure walks the compressed arrays
     A.makeCompressed();
     const double lo = settings.equilibrate_min_scaling, hi = settings.equilibrate_max_scaling;
     auto clamp_inv_sqrt = [&](double v) {
@@ -4807,7 +4808,7 @@ struct Equilibration {
       return std::clamp(1 / std::sqrt(v), lo, hi);
     };
     // Each pass over P and A scales them by the previous pass's factors and takes the maxima
-    // of the scaled entries for the next factors (measure_and_scale): max_iter + 1 passes
+    // of the scaled entries for the next factors (scale_and_measure): max_iter + 1 passes
     // instead of a norm pass and a scaling pass per iteration, on all threads. The same
     // arithmetic as one after the other, so the result does not depend on the thread count.
     Vector fx = Vector::Ones(n), fz = Vector::Ones(m), dx(n), dz(m), p_max(n);
@@ -4815,7 +4816,7 @@ struct Equilibration {
     const int passes = settings.equilibrate_max_iter;
     for (int it = 0; it <= passes; ++it) {
       const bool measure = it < passes;
-      measure_and_scale(P, A, fz, fx, it > 0, measure, dx, dz, p_max, dz_thread);
+      scale_and_measure(P, A, fz, fx, it > 0, measure, dx, dz, p_max, dz_thread);
       if (!measure) break;
       for (Index j = 0; j < n; ++j) fx[j] = clamp_inv_sqrt(dx[j]);
       for (Index i = 0; i < m; ++i) fz[i] = clamp_inv_sqrt(dz[i]);
@@ -4852,7 +4853,7 @@ struct Equilibration {
   /// |P(:, j)| and |A(:, j)|, dz[i] = max |A(i, :)| (a NaN entry is passed over, as std::max
   /// does). The row maxima are taken per thread (dz_thread) and merged: a maximum, so the
   /// same for any thread count.
-  static void measure_and_scale(SparseMatrix& P, SparseMatrix& A, const Vector& row_scale,
+  static void scale_and_measure(SparseMatrix& P, SparseMatrix& A, const Vector& row_scale,
                                 const Vector& col_scale, bool apply, bool measure, Vector& dx,
                                 Vector& dz, Vector& p_max, std::vector<Vector>& dz_thread) {
     const Index n = static_cast<Index>(A.cols()), m = static_cast<Index>(A.rows());
@@ -5111,12 +5112,6 @@ struct DenseView {
   Eigen::Map<Matrix> map() const { return Eigen::Map<Matrix>(ptr, r, c); }
 };
 
-/// n x n lower Cholesky factor stored in `L` (a Matrix or DenseView, n x n), viewed with size N.
-template <int N, class M>
-Eigen::Map<const Eigen::Matrix<double, N, N>> fixed_square(const M& L) {
-  return Eigen::Map<const Eigen::Matrix<double, N, N>>(L.data(), L.rows(), L.cols());
-}
-
 /// Adds E Q^{-1} E' (Q = L L', L n x n in small_dense::prepare_solves form, E ne x n) into S's
 /// lower-triangle value slots `slots` (column-major over the ne x ne lower triangle) of `sv`,
 /// atomically, as Y'Y with Y = L^{-1} E' (n x ne, kept: the solves apply E Q^{-1} as
@@ -5349,7 +5344,10 @@ class CondensedKkt {
     std::fill(S_.valuePtr(), S_.valuePtr() + inner.size(), 0.0);
     diag_slot_.resize(static_cast<std::size_t>(ng_));
     for (Index i = 0; i < ng_; ++i) diag_slot_[static_cast<std::size_t>(i)] = slot(i, i);
-    for (Block& b : blocks_) {
+    // Each block's slots in S (binary searches in S's columns) on the threads.
+#pragma omp parallel for schedule(dynamic, 64)
+    for (Index k = 0; k < nb; ++k) {
+      Block& b = blocks_[static_cast<std::size_t>(k)];
       const std::size_t ne = b.global_rows.size();
       b.s_slots.clear();
       b.s_slots.reserve(ne * (ne + 1) / 2);

@@ -30,7 +30,7 @@ struct Equilibration {
   Vector unscale_s(const Vector& ss) const { return beta * ss.cwiseQuotient(E); }
   Vector unscale_z(const Vector& zs) const { return (beta / c) * E.cwiseProduct(zs); }
 
-  /// Scales P (full symmetric), q, A, b in place.
+  /// Scales P (full symmetric), q, A, b in place (P and A are made compressed first).
   void compute(SparseMatrix& P, Vector& q, SparseMatrix& A, Vector& b,
                const std::vector<ConeSpec>& cones, const Settings& settings) {
     const Index n = static_cast<Index>(q.size()), m = static_cast<Index>(b.size());
@@ -39,7 +39,7 @@ struct Equilibration {
     c = 1;
     beta = 1;
     if (!settings.equilibrate_enable) return;
-    P.makeCompressed();  // measure_and_scale walks the compressed arrays
+    P.makeCompressed();  // scale_and_measure walks the compressed arrays
     A.makeCompressed();
     const double lo = settings.equilibrate_min_scaling, hi = settings.equilibrate_max_scaling;
     auto clamp_inv_sqrt = [&](double v) {
@@ -47,7 +47,7 @@ struct Equilibration {
       return std::clamp(1 / std::sqrt(v), lo, hi);
     };
     // Each pass over P and A scales them by the previous pass's factors and takes the maxima
-    // of the scaled entries for the next factors (measure_and_scale): max_iter + 1 passes
+    // of the scaled entries for the next factors (scale_and_measure): max_iter + 1 passes
     // instead of a norm pass and a scaling pass per iteration, on all threads. The same
     // arithmetic as one after the other, so the result does not depend on the thread count.
     Vector fx = Vector::Ones(n), fz = Vector::Ones(m), dx(n), dz(m), p_max(n);
@@ -55,7 +55,7 @@ struct Equilibration {
     const int passes = settings.equilibrate_max_iter;
     for (int it = 0; it <= passes; ++it) {
       const bool measure = it < passes;
-      measure_and_scale(P, A, fz, fx, it > 0, measure, dx, dz, p_max, dz_thread);
+      scale_and_measure(P, A, fz, fx, it > 0, measure, dx, dz, p_max, dz_thread);
       if (!measure) break;
       for (Index j = 0; j < n; ++j) fx[j] = clamp_inv_sqrt(dx[j]);
       for (Index i = 0; i < m; ++i) fz[i] = clamp_inv_sqrt(dz[i]);
@@ -92,7 +92,7 @@ struct Equilibration {
   /// |P(:, j)| and |A(:, j)|, dz[i] = max |A(i, :)| (a NaN entry is passed over, as std::max
   /// does). The row maxima are taken per thread (dz_thread) and merged: a maximum, so the
   /// same for any thread count.
-  static void measure_and_scale(SparseMatrix& P, SparseMatrix& A, const Vector& row_scale,
+  static void scale_and_measure(SparseMatrix& P, SparseMatrix& A, const Vector& row_scale,
                                 const Vector& col_scale, bool apply, bool measure, Vector& dx,
                                 Vector& dz, Vector& p_max, std::vector<Vector>& dz_thread) {
     const Index n = static_cast<Index>(A.cols()), m = static_cast<Index>(A.rows());

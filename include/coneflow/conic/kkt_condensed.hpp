@@ -52,12 +52,6 @@ struct DenseView {
   Eigen::Map<Matrix> map() const { return Eigen::Map<Matrix>(ptr, r, c); }
 };
 
-/// n x n lower Cholesky factor stored in `L` (a Matrix or DenseView, n x n), viewed with size N.
-template <int N, class M>
-Eigen::Map<const Eigen::Matrix<double, N, N>> fixed_square(const M& L) {
-  return Eigen::Map<const Eigen::Matrix<double, N, N>>(L.data(), L.rows(), L.cols());
-}
-
 /// Adds E Q^{-1} E' (Q = L L', L n x n in small_dense::prepare_solves form, E ne x n) into S's
 /// lower-triangle value slots `slots` (column-major over the ne x ne lower triangle) of `sv`,
 /// atomically, as Y'Y with Y = L^{-1} E' (n x ne, kept: the solves apply E Q^{-1} as
@@ -290,7 +284,10 @@ class CondensedKkt {
     std::fill(S_.valuePtr(), S_.valuePtr() + inner.size(), 0.0);
     diag_slot_.resize(static_cast<std::size_t>(ng_));
     for (Index i = 0; i < ng_; ++i) diag_slot_[static_cast<std::size_t>(i)] = slot(i, i);
-    for (Block& b : blocks_) {
+    // Each block's slots in S (binary searches in S's columns) on the threads.
+#pragma omp parallel for schedule(dynamic, 64)
+    for (Index k = 0; k < nb; ++k) {
+      Block& b = blocks_[static_cast<std::size_t>(k)];
       const std::size_t ne = b.global_rows.size();
       b.s_slots.clear();
       b.s_slots.reserve(ne * (ne + 1) / 2);

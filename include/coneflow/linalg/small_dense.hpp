@@ -1,9 +1,10 @@
 #pragma once
 /// @file
-/// Kernels for the small dense matrices of the condensed KKT solves (one element's stresses and
-/// inertia variables: n = 10, 24, 30): triangular solves with a lower Cholesky factor and the
-/// products with a tall Y (n x ne), each in a portable form and an AVX2+FMA form chosen per call
-/// (`wide`, from simd::supported). Y y and the substitutions' panel updates are simd_gemm.hpp's
+/// Kernels for the small dense matrices of the condensed KKT system (one element's stresses and
+/// inertia variables: n = 10, 24, 30): in the assembly of S, the Cholesky factor of each block
+/// (cholesky_prepared) and its E Q^{-1} E' (solve_gram); in the solves, triangular solves with
+/// that factor and the products with a tall Y (n x ne). Each in a portable form and an AVX2+FMA
+/// form chosen per call (`wide`, from simd::supported). Y y and the substitutions' panel updates are simd_gemm.hpp's
 /// y += alpha A x kernel (gemv_n_avx2); Y't has a kernel of its own (below). A build for
 /// baseline x86-64 compiles the portable forms for SSE2, two doubles per instruction and no
 /// fused multiply-add, and Eigen's fixed-size kernels likewise; these passes are bound by their
