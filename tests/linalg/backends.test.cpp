@@ -8,8 +8,10 @@
 #include <Eigen/SparseCholesky>
 #include <algorithm>
 #include <cmath>
+#include <initializer_list>
 #include <random>
 #include <string>
+#include <type_traits>
 #include <utility>
 #include <vector>
 #ifdef _OPENMP
@@ -828,45 +830,47 @@ void check_solve_gram(Index n, bool wide, int& checked) {
   }
 }
 
-TEST_CASE("cholesky_prepared and solve_gram equal Eigen's factor, triangular solve and Gram") {
+// Runs check(size, n, wide, checked) for the portable and, where the CPU has it, the AVX2 form
+// (wide = false, true) of the small-block kernels: n = 1..max_dynamic and `more_dynamic` without
+// a compile-time size (size = Eigen::Dynamic), and 10, 24, 30 with one. Returns the forms run.
+template <class Check>
+int for_each_small_block_size(Index max_dynamic, std::initializer_list<Index> more_dynamic,
+                              int& checked, Check&& check) {
   std::vector<bool> forms = {false};
   if (coneflow::detail::small_dense::wide_kernels()) forms.push_back(true);
-  int checked = 0;
   for (bool wide : forms) {
     CAPTURE(wide);
-    for (Index n = 1; n <= 5; ++n) {
+    for (Index n = 1; n <= max_dynamic; ++n) {
       CAPTURE(n);
-      check_solve_gram<Eigen::Dynamic>(n, wide, checked);
+      check(std::integral_constant<int, Eigen::Dynamic>{}, n, wide, checked);
     }
-    check_solve_gram<10>(10, wide, checked);
-    check_solve_gram<24>(24, wide, checked);
-    check_solve_gram<30>(30, wide, checked);
-    check_solve_gram<Eigen::Dynamic>(24, wide, checked);
+    check(std::integral_constant<int, 10>{}, 10, wide, checked);
+    check(std::integral_constant<int, 24>{}, 24, wide, checked);
+    check(std::integral_constant<int, 30>{}, 30, wide, checked);
+    for (Index n : more_dynamic)
+      check(std::integral_constant<int, Eigen::Dynamic>{}, n, wide, checked);
   }
-  MESSAGE(checked, " solve_gram cases checked, wide forms ",
+  MESSAGE(checked, " kernel cases checked, wide forms ",
           std::string(forms.size() > 1 ? "run" : "not run (CPU)"));
-  CHECK(checked == 9 * 16 * 2 * static_cast<int>(forms.size()));
+  return static_cast<int>(forms.size());
+}
+
+TEST_CASE("cholesky_prepared and solve_gram equal Eigen's factor, triangular solve and Gram") {
+  int checked = 0;
+  auto check = [](auto size, Index n, bool wide, int& count) {
+    check_solve_gram<decltype(size)::value>(n, wide, count);
+  };
+  const int forms = for_each_small_block_size(5, {24}, checked, check);
+  CHECK(checked == 9 * 16 * 2 * forms);
 }
 
 TEST_CASE("small-block kernels equal Eigen's triangular solves and products") {
-  std::vector<bool> forms = {false};
-  if (coneflow::detail::small_dense::wide_kernels()) forms.push_back(true);
   int checked = 0;
-  for (bool wide : forms) {
-    CAPTURE(wide);
-    for (Index n = 1; n <= 9; ++n) {
-      CAPTURE(n);
-      check_small_kernels<Eigen::Dynamic>(n, wide, checked);
-    }
-    check_small_kernels<10>(10, wide, checked);
-    check_small_kernels<24>(24, wide, checked);
-    check_small_kernels<30>(30, wide, checked);
-    check_small_kernels<Eigen::Dynamic>(13, wide, checked);
-    check_small_kernels<Eigen::Dynamic>(24, wide, checked);
-  }
-  MESSAGE(checked, " kernel sets checked, wide forms ",
-          std::string(forms.size() > 1 ? "run" : "not run (CPU)"));
-  CHECK(checked == 7 * 14 * static_cast<int>(forms.size()));
+  auto check = [](auto size, Index n, bool wide, int& count) {
+    check_small_kernels<decltype(size)::value>(n, wide, count);
+  };
+  const int forms = for_each_small_block_size(9, {13, 24}, checked, check);
+  CHECK(checked == 7 * 14 * forms);
 }
 
 // The whole factorisation with each instruction set against Eigen's kernels: a P2-like
