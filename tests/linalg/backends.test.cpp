@@ -733,6 +733,22 @@ TEST_CASE("SIMD matrix-vector products equal Eigen's") {
   MESSAGE(products, " matrix-vector product pairs checked");
 }
 
+// An SPD test matrix q = b b' + n I (b uniform in [-1, 1], from `rng`), its lower Cholesky factor
+// l by Eigen, and l in the small-block kernels' prepare_solves form.
+struct SmallFactor {
+  Matrix q, l, prepared;
+};
+SmallFactor small_factor(std::mt19937& rng, Index n) {
+  const Matrix b = uniform_matrix(rng, n, n);
+  SmallFactor f;
+  f.q = b * b.transpose() + static_cast<double>(n) * Matrix::Identity(n, n);
+  f.l = f.q.llt().matrixL();
+  f.prepared = f.l;
+  f.prepared.triangularView<Eigen::StrictlyUpper>().setConstant(7.0);
+  coneflow::detail::small_dense::prepare_solves(f.prepared.data(), n);
+  return f;
+}
+
 // The condensed KKT's small-block kernels (linalg/small_dense.hpp), portable and AVX2+FMA forms
 // (wide = false, true; true only where the CPU has them), against Eigen on an SPD matrix's
 // factor: sizes with and without a compile-time N, around the 4-column panels (n = 1..9, 10,
@@ -743,12 +759,9 @@ template <int N>
 void check_small_kernels(Index n, bool wide, int& checked) {
   namespace small_dense = coneflow::detail::small_dense;
   std::mt19937 rng(static_cast<unsigned>(41 + n));
-  const Matrix b = uniform_matrix(rng, n, n);
-  const Matrix q = b * b.transpose() + static_cast<double>(n) * Matrix::Identity(n, n);
-  const Matrix l = q.llt().matrixL();
-  Matrix prepared = l;
-  prepared.triangularView<Eigen::StrictlyUpper>().setConstant(7.0);
-  small_dense::prepare_solves(prepared.data(), n);
+  const SmallFactor f = small_factor(rng, n);
+  const Matrix& l = f.l;
+  const Matrix& prepared = f.prepared;
   const Matrix rhs = uniform_matrix(rng, n, 1);
   Matrix x = rhs;
   small_dense::solve_lower<N>(wide, prepared.data(), n, x.data());
@@ -784,11 +797,8 @@ template <int N>
 void check_solve_gram(Index n, bool wide, int& checked) {
   namespace small_dense = coneflow::detail::small_dense;
   std::mt19937 rng(static_cast<unsigned>(43 + n));
-  const Matrix b = uniform_matrix(rng, n, n);
-  const Matrix q = b * b.transpose() + static_cast<double>(n) * Matrix::Identity(n, n);
-  const Matrix l = q.llt().matrixL();
-  Matrix prepared = l;
-  small_dense::prepare_solves(prepared.data(), n);
+  const SmallFactor f = small_factor(rng, n);
+  const Matrix &q = f.q, &l = f.l, &prepared = f.prepared;
   // cholesky_prepared gives that form straight from Q's lower triangle (the upper one is 7s,
   // so a kernel that read it would miss by O(1)), and refuses a pivot <= 0 or NaN.
   Matrix own = q;
