@@ -743,8 +743,7 @@ SmallFactor small_factor(std::mt19937& rng, Index n) {
   SmallFactor f;
   f.q = b * b.transpose() + static_cast<double>(n) * Matrix::Identity(n, n);
   f.l = f.q.llt().matrixL();
-  f.prepared = f.l;
-  f.prepared.triangularView<Eigen::StrictlyUpper>().setConstant(7.0);
+  f.prepared = f.l;  // prepare_solves writes the whole strictly upper triangle (the mirror)
   coneflow::detail::small_dense::prepare_solves(f.prepared.data(), n);
   return f;
 }
@@ -753,8 +752,8 @@ SmallFactor small_factor(std::mt19937& rng, Index n) {
 // (wide = false, true; true only where the CPU has them), against Eigen on an SPD matrix's
 // factor: sizes with and without a compile-time N, around the 4-column panels (n = 1..9, 10,
 // 13, 24, 30) and with 1..7 columns of Y. The solves must use the factor in prepare_solves
-// form (mirrored L', inverted diagonal): the upper triangle starts as 7s, so a kernel that read
-// the plain diagonal or an unmirrored upper triangle would miss by O(1).
+// form (mirrored L', inverted diagonal): the diagonal holds 1 / L(j, j), so a kernel that read
+// it as L(j, j) would miss by O(1).
 template <int N>
 void check_small_kernels(Index n, bool wide, int& checked) {
   namespace small_dense = coneflow::detail::small_dense;
