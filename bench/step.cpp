@@ -111,6 +111,11 @@ struct CountingBackend {
   auto set_parallel_solve(bool on) -> decltype(std::declval<B&>().set_parallel_solve(on)) {
     inner.set_parallel_solve(on);
   }
+  // Forwarded so that the solver counts the triangular solves' bytes (Info::triangular_bytes).
+  template <class B = Inner>
+  auto stored_l() const -> decltype(std::declval<const B&>().stored_l()) {
+    return inner.stored_l();
+  }
 };
 
 double load_average() {
@@ -311,6 +316,46 @@ StepResult solve_step_by_name(const std::string& name, const ConicProblem& probl
 
 bool solved(Status s) { return s == Status::Solved || s == Status::AlmostSolved; }
 
+// The machine's memory read rate (GB/s), measured at the start of the run (read_rate_gbs).
+double g_read_rate_gbs = 0;
+
+// One step's time split per IPM iteration and per factorisation (the table's and the JSON's).
+struct IterationSplit {
+  double iteration = 0, assemble = 0, factor = 0, kkt = 0, triangular = 0, blocks = 0;
+  double residuals = 0, other = 0;  // other: not assembly, factorisation or KKT solves
+  double ratio = 0;                 // iteration / factorisation
+  // The passes the solver counts bytes for (Info::*_bytes), in GB per iteration.
+  double block_gb = 0, triangular_gb = 0, residual_gb = 0;
+  // Iteration / factorisation with those three passes at the read rate and everything else as
+  // measured; and from the factorisation and those bytes alone (no assembly, no vector work).
+  double ratio_at_read_rate = 0, ratio_bytes_only = 0;
+  static double rate(double gb, double s) { return s > 0 ? gb / s : 0.0; }
+};
+
+IterationSplit split_of(const Info& in) {
+  IterationSplit r;
+  const double it = std::max(1, in.iterations), nf = std::max(1, in.factorizations);
+  r.iteration = in.solve_time_s / it;
+  r.assemble = in.assemble_time_s / nf;
+  r.factor = in.factor_time_s / nf;
+  r.kkt = in.kkt_solve_time_s / it;
+  r.triangular = in.kkt_triangular_time_s / it;
+  r.blocks = r.kkt - r.triangular;
+  r.residuals = in.residual_time_s / it;
+  r.other = (in.solve_time_s - in.assemble_time_s - in.factor_time_s - in.kkt_solve_time_s) / it;
+  r.ratio = r.factor > 0 ? r.iteration / r.factor : 0.0;
+  r.block_gb = in.block_pass_bytes / 1e9 / it;
+  r.triangular_gb = in.triangular_bytes / 1e9 / it;
+  r.residual_gb = in.residual_bytes / 1e9 / it;
+  if (r.factor > 0 && g_read_rate_gbs > 0) {
+    const double streamed = (r.block_gb + r.triangular_gb + r.residual_gb) / g_read_rate_gbs;
+    const double measured = r.blocks + (in.triangular_bytes > 0 ? r.triangular : 0.0) + r.residuals;
+    r.ratio_at_read_rate = (r.iteration - measured + streamed) / r.factor;
+    r.ratio_bytes_only = (r.factor + streamed) / r.factor;
+  }
+  return r;
+}
+
 // Paper, Fig. 9 text: one step takes 10 s at 1097 elements and 465 s at 43,499 (i7-9700).
 const char* paper_time(long target) {
   if (target == 1097) return "10";
@@ -417,7 +462,7 @@ void run_size(long target, const Material& material, const Options& opt, bool cv
       std::printf(", \"steps\": [");
       for (std::size_t i = 0; i < steps.size(); ++i) {
         const Info& in = steps[i].info;
-        const int it = std::max(1, in.iterations), nf = std::max(1, in.factorizations);
+        const IterationSplit split = split_of(in);
         std::printf("%s{\"backend\": \"%s\", \"status\": \"%s\", \"ipm_iterations\": %d, "
                     "\"factorizations\": %d, \"s_factorizations\": %d, \"s_failures\": %d, "
                     "\"step_s\": %.4f, \"setup_s\": %.4f, "
@@ -428,18 +473,18 @@ void run_size(long target, const Material& material, const Options& opt, bool cv
                     "\"objective\": %.12g, "
                     "\"primal_residual\": %.3e, \"dual_residual\": %.3e, \"gap\": %.3e, "
                     "\"kkt_solves\": %d, \"refinement_sweeps\": %d, "
-                    "\"iteration_over_factor\": %.3f}",
+                    "\"iteration_over_factor\": %.3f, \"block_pass_gb_per_iteration\": %.4f, "
+                    "\"triangular_gb_per_iteration\": %.4f, \"residual_gb_per_iteration\": %.4f, "
+                    "\"read_rate_gbs\": %.2f, \"iteration_over_factor_at_read_rate\": %.3f, "
+                    "\"iteration_over_factor_bytes_only\": %.3f}",
                     i ? ", " : "", steps[i].backend.c_str(), to_string(in.status).c_str(),
                     in.iterations, in.factorizations, steps[i].s_factorizations,
                     steps[i].s_failures, in.setup_time_s + in.solve_time_s,
-                    in.setup_time_s, in.solve_time_s / it, in.assemble_time_s / nf,
-                    in.factor_time_s / nf, in.kkt_solve_time_s / it,
-                    in.kkt_triangular_time_s / it, in.condensed_block_bytes,
-                    (in.solve_time_s - in.assemble_time_s - in.factor_time_s -
-                     in.kkt_solve_time_s) / it,
-                    in.residual_time_s / it, in.primal_objective, in.primal_residual, in.dual_residual, in.gap,
-                    in.kkt_solves, in.refinement_sweeps,
-                    in.factor_time_s > 0 ? (in.solve_time_s / it) / (in.factor_time_s / nf) : 0.0);
+                    in.setup_time_s, split.iteration, split.assemble, split.factor, split.kkt, split.triangular,
+                    in.condensed_block_bytes, split.other, split.residuals, in.primal_objective,
+                    in.primal_residual, in.dual_residual, in.gap, in.kkt_solves,
+                    in.refinement_sweeps, split.ratio, split.block_gb, split.triangular_gb, split.residual_gb,
+                    g_read_rate_gbs, split.ratio_at_read_rate, split.ratio_bytes_only);
       }
       std::printf("]");
       const Info& in = steps.front().info;
@@ -487,7 +532,7 @@ void run_size(long target, const Material& material, const Options& opt, bool cv
     }
     for (const StepResult& s : steps) {
       const Info& in = s.info;
-      const int it = std::max(1, in.iterations), nf = std::max(1, in.factorizations);
+      const IterationSplit split = split_of(in);
       std::printf("  (b,c) step [%s]: %s, %d iterations, %d factorisations (S reached the backend "
                   "%d times, %d not positive definite), step %.2f s (setup %.2f) [paper: %s s]\n",
                   s.backend.c_str(), to_string(in.status).c_str(), in.iterations,
@@ -496,16 +541,18 @@ void run_size(long target, const Material& material, const Options& opt, bool cv
       std::printf("        per iteration %.3f s: assemble %.3f + factor %.3f (per factorisation), "
                   "kkt solves %.3f (triangular %.3f, blocks %.3f; %.1f MB of blocks), other %.3f "
                   "(residuals %.3f)\n",
-                  in.solve_time_s / it, in.assemble_time_s / nf, in.factor_time_s / nf,
-                  in.kkt_solve_time_s / it, in.kkt_triangular_time_s / it,
-                  (in.kkt_solve_time_s - in.kkt_triangular_time_s) / it,
-                  static_cast<double>(in.condensed_block_bytes) / 1e6,
-                  (in.solve_time_s - in.assemble_time_s - in.factor_time_s - in.kkt_solve_time_s) /
-                      it,
-                  in.residual_time_s / it);
+                  split.iteration, split.assemble, split.factor, split.kkt, split.triangular, split.blocks,
+                  static_cast<double>(in.condensed_block_bytes) / 1e6, split.other, split.residuals);
       std::printf("        %d kkt solves, %d refinement sweeps; iteration / factorisation %.2f\n",
-                  in.kkt_solves, in.refinement_sweeps,
-                  in.factor_time_s > 0 ? (in.solve_time_s / it) / (in.factor_time_s / nf) : 0.0);
+                  in.kkt_solves, in.refinement_sweeps, split.ratio);
+      std::printf("        bytes per iteration (counted): blocks %.2f GB at %.1f GB/s, triangular "
+                  "%.2f GB at %.1f GB/s, residuals %.2f GB at %.1f GB/s; with these at the read "
+                  "rate (%.1f GB/s) iteration / factorisation %.2f, from the factorisation and "
+                  "these bytes alone %.2f\n",
+                  split.block_gb, IterationSplit::rate(split.block_gb, split.blocks), split.triangular_gb,
+                  IterationSplit::rate(split.triangular_gb, split.triangular), split.residual_gb,
+                  IterationSplit::rate(split.residual_gb, split.residuals), g_read_rate_gbs,
+                  split.ratio_at_read_rate, split.ratio_bytes_only);
       std::printf("        %s\n", in.brief_report().c_str());
       std::printf("        digest: objective %.17g, |x| %.17g, |z| %.17g\n", in.primal_objective,
                   s.x_norm, s.z_norm);
@@ -553,19 +600,29 @@ std::vector<std::string> parse_names(const char* s) {
 }
 
 // The rate at which this machine reads memory now (GB/s), over the bench's threads: the baseline
-// for the block passes' and triangular solves' bytes per second (docs/performance.md). A 256 MB
-// buffer, eight independent sums per thread, the best of three reads.
+// for the block passes', triangular solves' and residual passes' bytes per second
+// (docs/performance.md). A 256 MB buffer, each thread summing its own contiguous part into 16
+// independent accumulators (no dependency chain holds the loads back; the compiler vectorises
+// it), the best of three reads.
 double read_rate_gbs() {
-  const std::size_t n = std::size_t{32} << 20;  // doubles
+  const std::size_t n = std::size_t{32} << 20;  // doubles, a multiple of 16 per thread
   std::vector<double> buffer(n, 1.0);
   double best = 0, checksum = 0;
   for (int rep = 0; rep < 3; ++rep) {
     Timer timer;
     double total = 0;
-#pragma omp parallel for schedule(static) reduction(+ : total)
-    for (std::size_t chunk = 0; chunk < n / 8; ++chunk) {
-      const double* v = buffer.data() + 8 * chunk;
-      total += ((v[0] + v[1]) + (v[2] + v[3])) + ((v[4] + v[5]) + (v[6] + v[7]));
+#pragma omp parallel reduction(+ : total)
+    {
+      std::size_t id = 0, count = 1;
+#ifdef _OPENMP
+      id = static_cast<std::size_t>(omp_get_thread_num());
+      count = static_cast<std::size_t>(omp_get_num_threads());
+#endif
+      const std::size_t begin = n / 16 * id / count * 16, end = n / 16 * (id + 1) / count * 16;
+      double acc[16] = {};
+      for (std::size_t i = begin; i < end; i += 16)
+        for (int k = 0; k < 16; ++k) acc[k] += buffer[i + static_cast<std::size_t>(k)];
+      for (double a : acc) total += a;
     }
     best = std::max(best, 8.0 * static_cast<double>(n) / 1e9 / timer.seconds());
     checksum += total;
@@ -576,9 +633,10 @@ double read_rate_gbs() {
 
 template <class Material>
 void run_all(const Material& material, const Options& opt) {
+  g_read_rate_gbs = read_rate_gbs();
   if (!opt.json)
     std::printf("memory read rate: %.1f GB/s on %d threads (256 MB, best of 3)\n",
-                read_rate_gbs(), threads());
+                g_read_rate_gbs, threads());
   std::vector<long> sizes = opt.sizes;
   for (long c : opt.cvxopt_sizes)
     if (!opt.skip_cvxopt && std::find(sizes.begin(), sizes.end(), c) == sizes.end())

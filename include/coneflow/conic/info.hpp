@@ -57,6 +57,16 @@ struct Info {
   /// of them (the factors, not the copies of P and A); free groups with equal P and E values (a
   /// mass matrix's displacement components) are stored once.
   std::size_t condensed_block_bytes = 0;
+  /// Memory traffic in bytes, counted from the sizes of what each pass reads and writes (not
+  /// measured): the condensed KKT solves' two passes over the blocks per solve
+  /// (`kkt_block_time` = kkt_solve_time_s - kkt_triangular_time_s); the backend's triangular
+  /// solves (stored factor, forward and backward; 0 on the generic path and for a backend that
+  /// does not report its factor's size); the residual passes over A and P with their vectors
+  /// (residual_time_s). Divided by the matching times they give each pass's rate, to set against
+  /// the machine's memory read rate (bench/step, docs/performance.md).
+  double block_pass_bytes = 0;
+  double triangular_bytes = 0;
+  double residual_bytes = 0;
 
   /// One line: status, iterations, objective, residuals, gap and the time split.
   std::string brief_report() const {

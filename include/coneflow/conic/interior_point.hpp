@@ -776,6 +776,8 @@ class InteriorPointSolver {
           ez[i] = (b + res_hz_[i]) - ax;
           max_z[static_cast<std::size_t>(t)].add(ez[i]);
         });
+    // x, bx, ex and z, bz, H z, ez; mul_h's pass over the cones before it: z in, W z and H z out.
+    count_residual_pass(3 * n_ + 7 * m_);
     detail::MaxAbs all;
     for (std::size_t t = 0; t < max_x.size(); ++t) {
       all.merge(max_x[t]);
@@ -839,6 +841,8 @@ class InteriorPointSolver {
           p.norm_p.add(abs_ax * scale);
           p.norm_p.add(sb);
         });
+    // xs, D, 1/D, q and the kept P xs, A'zs; zs, ss, E, 1/E, b and the kept A xs.
+    count_residual_pass(6 * n_ + 6 * m_);
     double xPx = 0, qx = 0, bz = 0;
     detail::MaxAbs res_d_max, norm_d_max, res_p_max, norm_p_max;
     for (const Partial& p : part) {  // in thread order: the same sums for the same thread count
@@ -939,6 +943,16 @@ class InteriorPointSolver {
     return sol;
   }
 
+  // Adds one product_pass's bytes to residual_bytes_: A and P (values, row indices, column
+  // starts) and `vectors` doubles of vectors (Info::residual_bytes).
+  void count_residual_pass(Index vectors) {
+    auto matrix = [](const SparseMatrix& M) {
+      return static_cast<double>(M.nonZeros()) * (sizeof(double) + sizeof(Index)) +
+             static_cast<double>(M.outerSize() + 1) * sizeof(Index);
+    };
+    residual_bytes_ += matrix(As_) + matrix(Ps_) + static_cast<double>(vectors) * sizeof(double);
+  }
+
   void record_times(Info& info, const Timer& timer) {
     info.solve_time_s = timer.seconds();
     info.setup_time_s = setup_s_;
@@ -956,6 +970,11 @@ class InteriorPointSolver {
     info.kkt_solve_time_s = (condensed_ ? condensed_->solve_seconds() : 0.0) + generic_solve_s_;
     info.kkt_triangular_time_s = condensed_ ? condensed_->triangular_seconds() : 0.0;
     info.residual_time_s = residual_s_;
+    info.residual_bytes = residual_bytes_;
+    if (condensed_) {
+      info.block_pass_bytes = condensed_->traffic().blocks;
+      info.triangular_bytes = condensed_->traffic().triangular;
+    }
   }
 
   Settings settings_;
@@ -981,6 +1000,7 @@ class InteriorPointSolver {
   double refine_progress_tol_ = 0;  // this iteration's refinement tolerance from mu, residuals
   double setup_s_ = 0, generic_factor_s_ = 0, generic_solve_s_ = 0;
   double residual_s_ = 0;  // kkt_rows_residual and check_termination (Info::residual_time_s)
+  double residual_bytes_ = 0;  // their passes' bytes (Info::residual_bytes)
   // Constructor phases in order (validate, copies, structure check, equilibrate, kkt setup),
   // for the verbose report.
   double setup_phase_s_[5] = {0, 0, 0, 0, 0};

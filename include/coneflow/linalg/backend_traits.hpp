@@ -28,5 +28,13 @@ struct has_multi_column_solve<
     B, std::void_t<decltype(std::declval<const B&>().solve_in_place(std::declval<Matrix&>()))>>
     : std::true_type {};
 
+/// Whether B has stored_l(): the entries its factor stores, which each triangular solve reads
+/// (backend::Supernodal). CondensedKkt counts the solves' memory traffic from it.
+template <class B, class = void>
+struct has_stored_factor_size : std::false_type {};
+template <class B>
+struct has_stored_factor_size<B, std::void_t<decltype(std::declval<const B&>().stored_l())>>
+    : std::true_type {};
+
 }  // namespace detail
 }  // namespace coneflow
