@@ -167,6 +167,14 @@ struct has_multi_column_solve<
     B, std::void_t<decltype(std::declval<const B&>().solve_in_place(std::declval<Matrix&>()))>>
     : std::true_type {};
 
+/// Whether B has stored_l(): the entries its factor stores, which each triangular solve reads
+/// (backend::Supernodal). CondensedKkt counts the solves' memory traffic from it.
+template <class B, class = void>
+struct has_stored_factor_size : std::false_type {};
+template <class B>
+struct has_stored_factor_size<B, std::void_t<decltype(std::declval<const B&>().stored_l())>>
+    : std::true_type {};
+
 }  // namespace detail
 }  // namespace coneflow
 // ---- end coneflow/linalg/backend_traits.hpp ----
@@ -5035,6 +5043,16 @@ struct Info {
   /// of them (the factors, not the copies of P and A); free groups with equal P and E values (a
   /// mass matrix's displacement components) are stored once.
   std::size_t condensed_block_bytes = 0;
+  /// Memory traffic in bytes, counted from the sizes of what each pass reads and writes (not
+  /// measured): the condensed KKT solves' two passes over the blocks per solve
+  /// (`kkt_block_time` = kkt_solve_time_s - kkt_triangular_time_s); the backend's triangular
+  /// solves (stored factor, forward and backward; 0 on the generic path and for a backend that
+  /// does not report its factor's size); the residual passes over A and P with their vectors
+  /// (residual_time_s). Divided by the matching times they give each pass's rate, to set against
+  /// the machine's memory read rate (bench/step, docs/performance.md).
+  double block_pass_bytes = 0;
+  double triangular_bytes = 0;
+  double residual_bytes = 0;
 
   /// One line: status, iterations, objective, residuals, gap and the time split.
   std::string brief_report() const {
@@ -5270,10 +5288,15 @@ class CondensedKkt {
 #pragma omp for schedule(dynamic, 64)
       for (Index k = 0; k < nb; ++k) describe_block(P, A, blocks_[static_cast<std::size_t>(k)], scratch);
     }
+    pass_index_bytes_ = 0;
     for (Index k = 0; k < nb; ++k) {
       Block& b = blocks_[static_cast<std::size_t>(k)];
       b.hot_offset = hot_size;
       hot_size += b.hot_doubles;
+      pass_index_bytes_ += sizeof(Block) + b.cones.size() * sizeof(ConeBlock) +
+                           b.groups.size() * sizeof(FreeGroup) +
+                           sizeof(Index) * (b.global_rows.size() + b.cvar.size() + b.fvar.size() +
+                                            b.cone_cols.size() + b.group_rows.size());
       b.cold_offset = cold_size;
       cold_size += b.cold_doubles;
       max_nv = std::max(max_nv, b.nv);
@@ -5286,6 +5309,8 @@ class CondensedKkt {
     setup_phase_s_[0] = phase.seconds();
     phase.restart();
     for (Block& b : blocks_) b.cold_offset += hot_size;
+    hot_bytes_ = hot_size * sizeof(double);
+    traffic_ = Traffic{};
     arena_.allocate(hot_size + cold_size);
 #pragma omp parallel
     {
@@ -5365,6 +5390,7 @@ class CondensedKkt {
                                          b.global_rows[static_cast<std::size_t>(rows[jj])]));
       }
     }
+    relocate_lists_in_block_order();  // last: nothing below reallocates them
     S0_.assign(static_cast<std::size_t>(S_.nonZeros()), 0.0);
     constant_valid_ = false;
     Index threads = 1;
@@ -5378,6 +5404,7 @@ class CondensedKkt {
       w.c.resize(std::max(max_nr, max_cone));
       w.e.resize(max_ne);
       w.f.resize(max_ne);
+      for (Vector& yc : w.y) yc.resize(ng_);
       const std::size_t padded = static_cast<std::size_t>(small_dense::padded_rows(max_ne));
       w.z.assign(padded * static_cast<std::size_t>(max_nv), 0.0);
       w.m.assign(padded * padded, 0.0);
@@ -5392,6 +5419,17 @@ class CondensedKkt {
   /// the backend's symbolic analysis; and the arena's size in bytes.
   const double* setup_phase_seconds() const { return setup_phase_s_; }
   std::size_t block_bytes() const { return arena_.size() * sizeof(double); }
+
+  /// Bytes the solves have streamed since setup(), counted, not measured: `blocks`, the two
+  /// passes over the blocks per solve (the matrices they read, the blocks' index lists and the
+  /// right-hand side, solution and cone vectors, once each per pass); `triangular`, the
+  /// backend's stored factor, forward and backward per solve with S (two columns paired in one
+  /// pass count once; 0 for a backend without stored_l()). Divided by the matching times, they
+  /// give each pass's rate, to compare with the machine's memory read rate (bench/step).
+  struct Traffic {
+    double blocks = 0, triangular = 0;
+  };
+  const Traffic& traffic() const { return traffic_; }
 
   bool factor(const ConeProduct& cones, double delta) {
     Timer timer;
@@ -5529,75 +5567,91 @@ class CondensedKkt {
       y_[col] = -rzs[col]->head(ng_);
       rzw_[col].resize(rzs[col]->size());
     }
-#pragma omp parallel for schedule(dynamic, 32)
-    for (Index k = 0; k < nb; ++k) {
-      const Block& b = blocks_[static_cast<std::size_t>(k)];
-      Work& w = work();
-      for (int col = 0; col < cols; ++col) {
-        const Vector& rx = *rxs[col];
-        const Vector& rz = *rzs[col];
-        Vector& x = *xs[col];
-        Vector& rzw = rzw_[col];
-        double* y = y_[col].data();
-        const Index nc = static_cast<Index>(b.cvar.size());
-        const Index ne = static_cast<Index>(b.global_rows.size());
-        // G'H^{-1} rz = V' (W^{-T} rz), cone by cone; W^{-T} rz is kept for z below.
-        for (const ConeBlock& cb : b.cones)
-          cones.visit(cb.ref, [&](const auto& c) {
-            c.mul_winvt(rz.data() + cb.ref.offset, rzw.data() + cb.ref.offset);
-          });
-        auto et = w.e.head(ne);
-        et.setZero();
-        dispatch_block_size(nc, [&](auto size) {
-          constexpr int N = decltype(size)::value;
-          Eigen::Map<Eigen::Matrix<double, N, 1>> tc(w.a.data(), nc);
-          for (Index i = 0; i < nc; ++i) tc[i] = rx[b.v0 + b.cvar[static_cast<std::size_t>(i)]];
-          for (const ConeBlock& cb : b.cones) {
-            const Index* cc = b.cone_cols.data() + cb.cols_begin;
-            const double* r = rzw.data() + cb.ref.offset;
-            for (Index a = 0; a < cb.ncols; ++a) {
-              const double* v = cb.V.data() + a * cb.ref.rows;
-              double sum = 0;
-              for (Index i = 0; i < cb.ref.rows; ++i) sum += v[i] * r[i];
-              tc[cc[a]] += sum;
-            }
-          }
-          if (nc == 0) return;
-          // x_c = L^{-T}(u - Y y) with u = L^{-1} t and E_c x_c = Y'u - Y'Y y: this pass keeps u
-          // in x_c and adds Y'u to the right-hand side of S; the second pass finishes x_c.
-          small_dense::solve_lower<N>(wide, b.Lc.data(), nc, tc.data());
-          if (ne > 0)
-            small_dense::add_transposed_product<N>(wide, b.Y.data(), nc, ne, tc.data(), et.data());
-          else
-            small_dense::solve_lower_transpose<N>(wide, b.Lc.data(), nc, tc.data());
-          for (Index i = 0; i < nc; ++i) x[b.v0 + b.cvar[static_cast<std::size_t>(i)]] = tc[i];
-        });
-        for (const FreeGroup& g : b.groups)
-          dispatch_block_size(g.n, [&](auto size) {
+    // Each thread adds its blocks' E_c x_c terms into its own copy of y (Work::y), summed into
+    // y_ in thread order below: no atomic read-modify-write per row and block.
+    std::size_t team = 1;
+#pragma omp parallel
+    {
+      Work& wt = work();
+      for (int col = 0; col < cols; ++col) wt.y[col].setZero();
+#ifdef _OPENMP
+#pragma omp single nowait
+      team = static_cast<std::size_t>(omp_get_num_threads());
+#endif
+#pragma omp for schedule(dynamic, 32)
+      for (Index k = 0; k < nb; ++k) {
+        const Block& b = blocks_[static_cast<std::size_t>(k)];
+        Work& w = work();
+        for (int col = 0; col < cols; ++col) {
+          const Vector& rx = *rxs[col];
+          const Vector& rz = *rzs[col];
+          Vector& x = *xs[col];
+          Vector& rzw = rzw_[col];
+          double* y = w.y[col].data();
+          const Index nc = static_cast<Index>(b.cvar.size());
+          const Index ne = static_cast<Index>(b.global_rows.size());
+          // G'H^{-1} rz = V' (W^{-T} rz), cone by cone; W^{-T} rz is kept for z below.
+          for (const ConeBlock& cb : b.cones)
+            cones.visit(cb.ref, [&](const auto& c) {
+              c.mul_winvt(rz.data() + cb.ref.offset, rzw.data() + cb.ref.offset);
+            });
+          auto et = w.e.head(ne);
+          et.setZero();
+          dispatch_block_size(nc, [&](auto size) {
             constexpr int N = decltype(size)::value;
-            const Index* vars = b.fvar.data() + g.vars_begin;
-            Eigen::Map<Eigen::Matrix<double, N, 1>> tf(w.b.data(), g.n);
-            for (Index i = 0; i < g.n; ++i) tf[i] = rx[b.v0 + vars[i]];
-            small_dense::solve_lower<N>(wide, g.L.data(), g.n, tf.data());  // as for x_c
-            if (g.ne > 0) {
-              auto u = w.f.head(g.ne);
-              u.setZero();
-              small_dense::add_transposed_product<N>(wide, g.Y.data(), g.n, g.ne, tf.data(), u.data());
-              const Index* rows = b.group_rows.data() + g.rows_begin;
-              for (Index i = 0; i < g.ne; ++i) et[rows[i]] += u[i];
-            } else {
-              small_dense::solve_lower_transpose<N>(wide, g.L.data(), g.n, tf.data());
+            Eigen::Map<Eigen::Matrix<double, N, 1>> tc(w.a.data(), nc);
+            for (Index i = 0; i < nc; ++i) tc[i] = rx[b.v0 + b.cvar[static_cast<std::size_t>(i)]];
+            for (const ConeBlock& cb : b.cones) {
+              const Index* cc = b.cone_cols.data() + cb.cols_begin;
+              const double* r = rzw.data() + cb.ref.offset;
+              for (Index a = 0; a < cb.ncols; ++a) {
+                const double* v = cb.V.data() + a * cb.ref.rows;
+                double sum = 0;
+                for (Index i = 0; i < cb.ref.rows; ++i) sum += v[i] * r[i];
+                tc[cc[a]] += sum;
+              }
             }
-            for (Index i = 0; i < g.n; ++i) x[b.v0 + vars[i]] = tf[i];
+            if (nc == 0) return;
+            // x_c = L^{-T}(u - Y y) with u = L^{-1} t and E_c x_c = Y'u - Y'Y y: this pass keeps u
+            // in x_c and adds Y'u to the right-hand side of S; the second pass finishes x_c.
+            small_dense::solve_lower<N>(wide, b.Lc.data(), nc, tc.data());
+            if (ne > 0)
+              small_dense::add_transposed_product<N>(wide, b.Y.data(), nc, ne, tc.data(), et.data());
+            else
+              small_dense::solve_lower_transpose<N>(wide, b.Lc.data(), nc, tc.data());
+            for (Index i = 0; i < nc; ++i) x[b.v0 + b.cvar[static_cast<std::size_t>(i)]] = tc[i];
           });
-        for (Index i = 0; i < ne; ++i) {
-#pragma omp atomic
-          y[b.global_rows[static_cast<std::size_t>(i)]] += et[i];
+          for (const FreeGroup& g : b.groups)
+            dispatch_block_size(g.n, [&](auto size) {
+              constexpr int N = decltype(size)::value;
+              const Index* vars = b.fvar.data() + g.vars_begin;
+              Eigen::Map<Eigen::Matrix<double, N, 1>> tf(w.b.data(), g.n);
+              for (Index i = 0; i < g.n; ++i) tf[i] = rx[b.v0 + vars[i]];
+              small_dense::solve_lower<N>(wide, g.L.data(), g.n, tf.data());  // as for x_c
+              if (g.ne > 0) {
+                auto u = w.f.head(g.ne);
+                u.setZero();
+                small_dense::add_transposed_product<N>(wide, g.Y.data(), g.n, g.ne, tf.data(), u.data());
+                const Index* rows = b.group_rows.data() + g.rows_begin;
+                for (Index i = 0; i < g.ne; ++i) et[rows[i]] += u[i];
+              } else {
+                small_dense::solve_lower_transpose<N>(wide, g.L.data(), g.n, tf.data());
+              }
+              for (Index i = 0; i < g.n; ++i) x[b.v0 + vars[i]] = tf[i];
+            });
+          for (Index i = 0; i < ne; ++i) y[b.global_rows[static_cast<std::size_t>(i)]] += et[i];
         }
       }
     }
+    for (int col = 0; col < cols; ++col) {
+      double* y = y_[col].data();
+#pragma omp parallel for schedule(static)
+      for (Index i = 0; i < ng_; ++i)
+        for (std::size_t t = 0; t < team; ++t) y[i] += work_[t].y[col][i];
+    }
     Timer triangular;
     const bool paired = cols == 2 && backend_pair_solve();
+    count_traffic(cols, paired);
     for (int col = 0; col < cols; ++col) {
       Vector& y = y_[col];
       if (!paired) backend_solve(y);
@@ -5752,6 +5806,7 @@ class CondensedKkt {
   };
   struct Work {  // per-thread scratch, sized once in setup()
     Vector a, b, c, e, f;
+    Vector y[2];  // solve_columns' per-thread sums into y_, one per right-hand side column
     std::vector<double> z, m;  // add_gram's (small_dense::solve_gram)
   };
   // Setup's reusable per-block index maps (sized to the block at hand).
@@ -6105,6 +6160,54 @@ class CondensedKkt {
     return failed == 0;
   }
 
+  // The index lists the solves' passes read, copied block after block into fresh storage (the
+  // old copies freed only after all are made), so that they lie in memory in the order the
+  // passes read them. describe_block built them on the threads, interleaved with its scratch,
+  // and a pass then waited on a scattered heap line per list and block: this cut the block
+  // passes' time by 12% at 9450 elements (docs/performance.md, session 14). It relies on the
+  // allocator placing consecutive allocations next to each other, as glibc's does; with one
+  // that does not, the lists are as before.
+  void relocate_lists_in_block_order() {
+    struct Lists {
+      std::vector<Index> global_rows, cvar, fvar;
+      std::vector<ConeBlock> cones;
+      std::vector<Index> cone_cols;
+      std::vector<FreeGroup> groups;
+      std::vector<Index> group_rows;
+    };
+    std::vector<Lists> fresh(blocks_.size());
+    for (std::size_t k = 0; k < blocks_.size(); ++k) {
+      const Block& b = blocks_[k];
+      fresh[k] = Lists{b.global_rows, b.cvar, b.fvar, b.cones, b.cone_cols, b.groups, b.group_rows};
+    }
+    for (std::size_t k = 0; k < blocks_.size(); ++k) {
+      Block& b = blocks_[k];
+      Lists& f = fresh[k];
+      b.global_rows.swap(f.global_rows);
+      b.cvar.swap(f.cvar);
+      b.fvar.swap(f.fvar);
+      b.cones.swap(f.cones);
+      b.cone_cols.swap(f.cone_cols);
+      b.groups.swap(f.groups);
+      b.group_rows.swap(f.group_rows);
+    }
+  }
+
+  // Adds one solve_columns call's bytes to traffic_ (see traffic()).
+  void count_traffic(int cols, bool paired) {
+    // Per column: x and the right-hand side's two parts read or written once in each pass, the
+    // cones' W^{-T} rz written in the first and read in the second; the cones' scalings (wbar,
+    // lambda) read once per pass.
+    const double n = static_cast<double>(n_), m = static_cast<double>(cones_->rows());
+    const double vectors = static_cast<double>(sizeof(double)) * (cols * 4.0 * (n + m) + 2.0 * m);
+    traffic_.blocks += 2.0 * static_cast<double>(hot_bytes_ + pass_index_bytes_) + vectors;
+    if constexpr (has_stored_factor_size<Backend>::value) {
+      const double factor = 2.0 * static_cast<double>(sizeof(double)) *
+                            static_cast<double>(backend_.stored_l());
+      traffic_.triangular += (paired ? 1 : cols) * factor;
+    }
+  }
+
   // Whether backend_solve is still timing the serial and parallel triangular solves (a backend
   // with a parallel solve, more than one thread, mode not fixed by set_triangular_solve).
   bool trial_running() const {
@@ -6185,6 +6288,8 @@ class CondensedKkt {
   Matrix pair_y_;         // both columns of y_ for backend_pair_solve
   Vector border_g_;       // the global variables' part of a solve (nglob_ > 0)
   double assemble_s_ = 0, factor_s_ = 0, solve_s_ = 0, triangular_s_ = 0;
+  std::size_t hot_bytes_ = 0, pass_index_bytes_ = 0;  // what one block pass reads (traffic())
+  Traffic traffic_;
   double setup_phase_s_[4] = {0, 0, 0, 0};
   static constexpr int kTrialSolves = 3;  // timed solves per mode before choosing
   int parallel_solve_ = -1;               // -1: not chosen yet, 0: serial, 1: parallel
@@ -7204,6 +7309,8 @@ class InteriorPointSolver {
           ez[i] = (b + res_hz_[i]) - ax;
           max_z[static_cast<std::size_t>(t)].add(ez[i]);
         });
+    // x, bx, ex and z, bz, H z, ez; mul_h's pass over the cones before it: z in, W z and H z out.
+    count_residual_pass(3 * n_ + 7 * m_);
     detail::MaxAbs all;
     for (std::size_t t = 0; t < max_x.size(); ++t) {
       all.merge(max_x[t]);
@@ -7267,6 +7374,8 @@ class InteriorPointSolver {
           p.norm_p.add(abs_ax * scale);
           p.norm_p.add(sb);
         });
+    // xs, D, 1/D, q and the kept P xs, A'zs; zs, ss, E, 1/E, b and the kept A xs.
+    count_residual_pass(6 * n_ + 6 * m_);
     double xPx = 0, qx = 0, bz = 0;
     detail::MaxAbs res_d_max, norm_d_max, res_p_max, norm_p_max;
     for (const Partial& p : part) {  // in thread order: the same sums for the same thread count
@@ -7367,6 +7476,16 @@ class InteriorPointSolver {
     return sol;
   }
 
+  // Adds one product_pass's bytes to residual_bytes_: A and P (values, row indices, column
+  // starts) and `vectors` doubles of vectors (Info::residual_bytes).
+  void count_residual_pass(Index vectors) {
+    auto matrix = [](const SparseMatrix& M) {
+      return static_cast<double>(M.nonZeros()) * (sizeof(double) + sizeof(Index)) +
+             static_cast<double>(M.outerSize() + 1) * sizeof(Index);
+    };
+    residual_bytes_ += matrix(As_) + matrix(Ps_) + static_cast<double>(vectors) * sizeof(double);
+  }
+
   void record_times(Info& info, const Timer& timer) {
     info.solve_time_s = timer.seconds();
     info.setup_time_s = setup_s_;
@@ -7384,6 +7503,11 @@ class InteriorPointSolver {
     info.kkt_solve_time_s = (condensed_ ? condensed_->solve_seconds() : 0.0) + generic_solve_s_;
     info.kkt_triangular_time_s = condensed_ ? condensed_->triangular_seconds() : 0.0;
     info.residual_time_s = residual_s_;
+    info.residual_bytes = residual_bytes_;
+    if (condensed_) {
+      info.block_pass_bytes = condensed_->traffic().blocks;
+      info.triangular_bytes = condensed_->traffic().triangular;
+    }
   }
 
   Settings settings_;
@@ -7409,6 +7533,7 @@ class InteriorPointSolver {
   double refine_progress_tol_ = 0;  // this iteration's refinement tolerance from mu, residuals
   double setup_s_ = 0, generic_factor_s_ = 0, generic_solve_s_ = 0;
   double residual_s_ = 0;  // kkt_rows_residual and check_termination (Info::residual_time_s)
+  double residual_bytes_ = 0;  // their passes' bytes (Info::residual_bytes)
   // Constructor phases in order (validate, copies, structure check, equilibrate, kkt setup),
   // for the verbose report.
   double setup_phase_s_[5] = {0, 0, 0, 0, 0};
