@@ -84,6 +84,9 @@
 #include "coneflow/mesh/p2_numbering.hpp"
 #include "coneflow/mesh/tetra_mesh.hpp"
 
+// pfem
+#include "coneflow/pfem/alpha_shape.hpp"
+
 // analysis
 #include "coneflow/analysis/limit_analysis.hpp"
 

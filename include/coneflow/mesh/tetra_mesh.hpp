@@ -7,6 +7,7 @@
 #include <vector>
 
 #include <Eigen/Core>
+#include <Eigen/Geometry>  // cross(): declared in Core, defined here
 
 #include "coneflow/core/error.hpp"
 #include "coneflow/core/types.hpp"
