@@ -86,6 +86,7 @@
 
 // pfem
 #include "coneflow/pfem/alpha_shape.hpp"
+#include "coneflow/pfem/point_location.hpp"
 
 // analysis
 #include "coneflow/analysis/limit_analysis.hpp"
