@@ -4,7 +4,6 @@
 #include <cmath>
 #include <limits>
 #include <numeric>
-#include <string>
 #include <vector>
 
 #include "coneflow/pfem/alpha_shape.hpp"
@@ -155,30 +154,21 @@ TEST_CASE("alpha_shape: errors name the field and the value; flat clouds give no
   std::vector<Eigen::Vector3d> p;
   add_lattice(p, 1, 1, 1, 1.0, Eigen::Vector3d::Zero(), [](int, int, int) { return true; });
   Points m = to_matrix(p);
-  auto message = [](auto&& f) {
-    try {
-      f();
-    } catch (const Error& e) {
-      return std::string(e.what());
-    }
-    return std::string("no error");
-  };
   AlphaShapeSettings bad;
   bad.alpha = 0;
-  CHECK(message([&] { alpha_shape(m, bad); }).find("AlphaShapeSettings.alpha = 0") != std::string::npos);
+  CHECK_THROWS_WITH_AS(alpha_shape(m, bad), doctest::Contains("AlphaShapeSettings.alpha = 0"), Error);
   bad = {};
   bad.characteristic_length = -1;
-  CHECK(message([&] { alpha_shape(m, bad); }).find("AlphaShapeSettings.characteristic_length = -1") !=
-        std::string::npos);
+  CHECK_THROWS_WITH_AS(alpha_shape(m, bad),
+                       doctest::Contains("AlphaShapeSettings.characteristic_length = -1"), Error);
   bad.characteristic_length = std::numeric_limits<double>::infinity();
-  CHECK(message([&] { alpha_shape(m, bad); }).find("characteristic_length = inf") != std::string::npos);
+  CHECK_THROWS_WITH_AS(alpha_shape(m, bad), doctest::Contains("characteristic_length = inf"), Error);
   Points nan = m;
   nan(3, 1) = std::numeric_limits<double>::quiet_NaN();
-  CHECK(message([&] { alpha_shape(nan); }).find("points row 3") != std::string::npos);
+  CHECK_THROWS_WITH_AS(alpha_shape(nan), doctest::Contains("points row 3"), Error);
   Points twin(m.rows() + 1, 3);
   twin << m, m.row(5);
-  const std::string coincide = message([&] { alpha_shape(twin); });
-  CHECK(coincide.find("rows 5 and 8 coincide") != std::string::npos);
+  CHECK_THROWS_WITH_AS(alpha_shape(twin), doctest::Contains("rows 5 and 8 coincide"), Error);
   // Four points on a plane, and three points: no tetrahedron, every particle isolated.
   Points flat(4, 3);
   flat << 0, 0, 0, 1, 0, 0, 0, 1, 0, 1, 1, 0;

@@ -4,7 +4,6 @@
 #include <cmath>
 #include <limits>
 #include <random>
-#include <string>
 
 #include "coneflow/fem/reference_tetrahedron.hpp"
 #include "coneflow/mesh/box.hpp"
@@ -174,19 +173,11 @@ TEST_CASE("PointLocator's closest point for points around two separate boxes is 
 
 TEST_CASE("PointLocator: errors name the element or the point") {
   TetraMesh mesh = box_mesh(Eigen::Vector3d(0, 0, 0), Eigen::Vector3d(1, 1, 1), 1, 1, 1);
-  auto message = [](auto&& f) {
-    try {
-      f();
-    } catch (const Error& e) {
-      return std::string(e.what());
-    }
-    return std::string("no error");
-  };
   const PointLocator ok(mesh);
-  CHECK(message([&] { ok.locate(Eigen::Vector3d(0, std::nan(""), 0)); }).find("must be finite") !=
-        std::string::npos);
+  CHECK_THROWS_WITH_AS(ok.locate(Eigen::Vector3d(0, std::nan(""), 0)), doctest::Contains("must be finite"),
+                       Error);
   std::swap(mesh.tetrahedra[2][0], mesh.tetrahedra[2][1]);  // inverted
-  CHECK(message([&] { PointLocator bad(mesh); }).find("tetrahedron 2 has volume -") != std::string::npos);
+  CHECK_THROWS_WITH_AS(PointLocator{mesh}, doctest::Contains("tetrahedron 2 has volume -"), Error);
   const TetraMesh empty;
   CHECK(PointLocator(empty).locate(Eigen::Vector3d::Zero()).tetrahedron == -1);
 }
