@@ -421,3 +421,27 @@ TEST_CASE("Settings.triangular_solve forces the backend's serial or parallel sol
   generic.kkt_method = KktMethod::Generic;
   CHECK(coneflow::solve(problem, generic).info.triangular_solve.empty());
 }
+
+// CondensedKkt keeps one scratch per thread, made in setup for OpenMP's count then. A caller
+// that raises the count before solve() must not get threads without scratch: the parallel
+// regions that use it take at most that many threads.
+TEST_CASE("a condensed solver set up on one thread solves with three") {
+#ifdef _OPENMP
+  const ConicProblem problem = coneflow::test::random_block_problem(12, {});
+  Settings condensed;
+  condensed.kkt_method = KktMethod::Condensed;
+  const Solution reference = coneflow::solve<coneflow::backend::Supernodal>(problem, condensed);
+  REQUIRE(reference.info.status == Status::Solved);
+  const int saved = omp_get_max_threads();
+  omp_set_num_threads(1);
+  coneflow::InteriorPointSolver<coneflow::backend::Supernodal> solver(problem, condensed);
+  omp_set_num_threads(3);
+  const Solution sol = solver.solve();
+  omp_set_num_threads(saved);
+  CHECK(sol.info.status == Status::Solved);
+  CHECK(std::abs(sol.info.primal_objective - reference.info.primal_objective) /
+            std::max(1.0, std::abs(reference.info.primal_objective)) <=
+        1e-8);
+  CHECK(relative_difference(sol.x, reference.x) <= 1e-6);
+#endif
+}

@@ -370,7 +370,7 @@ class CondensedKkt {
     std::copy(S0_.begin(), S0_.end(), S_.valuePtr());
     double* sv = S_.valuePtr();
     const Index nb = static_cast<Index>(blocks_.size());
-#pragma omp parallel for schedule(dynamic, 32)
+#pragma omp parallel for num_threads(work_threads()) schedule(dynamic, 32)
     for (Index k = 0; k < nb; ++k) {
       Block& b = blocks_[static_cast<std::size_t>(k)];
       const Index nc = static_cast<Index>(b.cvar.size());
@@ -492,7 +492,7 @@ class CondensedKkt {
     // Each thread adds its blocks' E_c x_c terms into its own copy of y (Work::y), summed into
     // y_ in thread order below: no atomic read-modify-write per row and block.
     std::size_t team = 1;
-#pragma omp parallel
+#pragma omp parallel num_threads(work_threads())
     {
       Work& wt = work();
       for (int col = 0; col < cols; ++col) wt.y[col].setZero();
@@ -589,7 +589,7 @@ class CondensedKkt {
       zs[col]->head(ng_) = y;
     }
     triangular_s_ += triangular.seconds();
-#pragma omp parallel for schedule(dynamic, 32)
+#pragma omp parallel for num_threads(work_threads()) schedule(dynamic, 32)
     for (Index k = 0; k < nb; ++k) {
       const Block& b = blocks_[static_cast<std::size_t>(k)];
       Work& w = work();
@@ -739,6 +739,16 @@ class CondensedKkt {
     std::vector<char> coupled, in_c;
     std::vector<std::vector<Index>> cone_lists;
   };
+
+  // Threads for a parallel region that uses work(): OpenMP's current count, but no more than
+  // the scratch setup() made (a caller may raise the count between setup and solve).
+  int work_threads() const {
+#ifdef _OPENMP
+    return std::max(1, std::min(omp_get_max_threads(), static_cast<int>(work_.size())));
+#else
+    return 1;
+#endif
+  }
 
   Work& work() {
 #ifdef _OPENMP
@@ -1046,7 +1056,7 @@ class CondensedKkt {
     const bool wide = small_dense::wide_kernels();
     const Index nb = static_cast<Index>(blocks_.size());
     double* sv = S0_.data();
-#pragma omp parallel for schedule(dynamic, 32)
+#pragma omp parallel for num_threads(work_threads()) schedule(dynamic, 32)
     for (Index k = 0; k < nb; ++k) {
       Block& b = blocks_[static_cast<std::size_t>(k)];
       for (FreeGroup& g : b.groups) {
