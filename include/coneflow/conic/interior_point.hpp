@@ -777,7 +777,7 @@ class InteriorPointSolver {
           max_z[static_cast<std::size_t>(t)].add(ez[i]);
         });
     // x, bx, ex and z, bz, H z, ez; mul_h's pass over the cones before it: z in, W z and H z out.
-    count_residual_pass(3 * n_ + 7 * m_);
+    count_residual_pass(3.0 * n_ + 7.0 * m_);
     detail::MaxAbs all;
     for (std::size_t t = 0; t < max_x.size(); ++t) {
       all.merge(max_x[t]);
@@ -842,7 +842,7 @@ class InteriorPointSolver {
           p.norm_p.add(sb);
         });
     // xs, D, 1/D, q and the kept P xs, A'zs; zs, ss, E, 1/E, b and the kept A xs.
-    count_residual_pass(6 * n_ + 6 * m_);
+    count_residual_pass(6.0 * n_ + 6.0 * m_);
     double xPx = 0, qx = 0, bz = 0;
     detail::MaxAbs res_d_max, norm_d_max, res_p_max, norm_p_max;
     for (const Partial& p : part) {  // in thread order: the same sums for the same thread count
@@ -945,12 +945,12 @@ class InteriorPointSolver {
 
   // Adds one product_pass's bytes to residual_bytes_: A and P (values, row indices, column
   // starts) and `vectors` doubles of vectors (Info::residual_bytes).
-  void count_residual_pass(Index vectors) {
+  void count_residual_pass(double vectors) {
     auto matrix = [](const SparseMatrix& M) {
       return static_cast<double>(M.nonZeros()) * (sizeof(double) + sizeof(Index)) +
              static_cast<double>(M.outerSize() + 1) * sizeof(Index);
     };
-    residual_bytes_ += matrix(As_) + matrix(Ps_) + static_cast<double>(vectors) * sizeof(double);
+    residual_bytes_ += matrix(As_) + matrix(Ps_) + vectors * sizeof(double);
   }
 
   void record_times(Info& info, const Timer& timer) {
