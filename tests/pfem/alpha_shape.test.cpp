@@ -112,11 +112,13 @@ TEST_CASE("the alpha shape separates two bodies and finds a free particle") {
   CHECK(pieces(shape.mesh) == 2);
   for (std::size_t i = 0; i + 1 < p.size(); ++i) REQUIRE(shape.isolated[i] == 0);
   CHECK(shape.isolated.back() == 1);
-  // With the mean circumdiameter instead, the long hull tetrahedra raise h_e: the criterion
-  // then keeps some of them, which is why a fixed h_e is offered.
+  // With the mean circumdiameter instead, the long hull tetrahedra raise h_e (here to about
+  // 0.51 against the lattice's 0.17): the criterion then keeps most of them and the two bodies
+  // merge into one. A cloud with large voids needs the fixed h_e.
   const AlphaShape by_mean = alpha_shape(to_matrix(p));
-  CHECK(by_mean.characteristic_length > settings.characteristic_length);
-  CHECK(by_mean.mesh.num_tetrahedra() >= shape.mesh.num_tetrahedra());
+  CHECK(by_mean.characteristic_length > 2 * settings.characteristic_length);
+  CHECK(by_mean.mesh.num_tetrahedra() > shape.mesh.num_tetrahedra());
+  CHECK(pieces(by_mean.mesh) == 1);
 }
 
 TEST_CASE("the alpha shape of an L-shaped cloud leaves the notch open but for the corner fillet") {

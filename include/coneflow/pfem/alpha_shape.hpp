@@ -35,8 +35,11 @@ struct AlphaShapeSettings {
   /// quotes 1.2–1.6 from the PFEM literature; 1.4 is design.md's default. Must be > 0.
   double alpha = 1.4;
   /// The characteristic length h_e [m]. 0 (the default): the mean circumdiameter of all finite
-  /// Delaunay tetrahedra, the paper's choice. Set it (e.g. to the initial mesh's circumdiameter)
-  /// to keep the criterion fixed while the cloud deforms. Must be >= 0 and finite.
+  /// Delaunay tetrahedra, the paper's choice. That mean includes the convex hull's long
+  /// tetrahedra: for a cloud with large voids or separate bodies it grows until they are kept
+  /// (tests/pfem: two boxes 3 h apart merge, h_e 0.51 against 0.17). Set it (e.g. to the initial
+  /// mesh's circumdiameter) to keep the criterion fixed while the cloud deforms. Must be >= 0
+  /// and finite.
   double characteristic_length = 0;
 };
 
