@@ -5572,8 +5572,8 @@ class CondensedKkt {
     std::size_t team = 1;
 #pragma omp parallel num_threads(work_threads())
     {
-      Work& wt = work();
-      for (int col = 0; col < cols; ++col) wt.y[col].setZero();
+      Work& w = work();
+      for (int col = 0; col < cols; ++col) w.y[col].setZero();
 #ifdef _OPENMP
 #pragma omp single nowait
       team = static_cast<std::size_t>(omp_get_num_threads());
@@ -5581,7 +5581,6 @@ class CondensedKkt {
 #pragma omp for schedule(dynamic, 32)
       for (Index k = 0; k < nb; ++k) {
         const Block& b = blocks_[static_cast<std::size_t>(k)];
-        Work& w = work();
         for (int col = 0; col < cols; ++col) {
           const Vector& rx = *rxs[col];
           const Vector& rz = *rzs[col];
@@ -11752,38 +11751,19 @@ struct Location {
 /// closer. The locator copies what it needs: the mesh may change or go afterwards.
 class PointLocator {
  public:
-  /// Throws Error for an element with non-positive volume (the mesh's validate() and
-  /// fix_orientation() come first) or non-finite coordinates.
+  /// Throws Error (tet_geometry's) for an inverted or degenerate element or a non-finite
+  /// coordinate: the mesh's validate() and fix_orientation() come first.
   explicit PointLocator(const TetraMesh& mesh) {
     const Index nt = mesh.num_tetrahedra();
-    for (Index v = 0; v < mesh.num_vertices(); ++v)
-      if (!mesh.vertices.row(v).allFinite())
-        throw Error(detail::concat("PointLocator: mesh vertex ", v, " = (", mesh.vertices.row(v),
-                                   "): coordinates must be finite"));
-    origin_.resize(static_cast<std::size_t>(nt));
-    inverse_.resize(static_cast<std::size_t>(nt));
-    corners_.resize(static_cast<std::size_t>(nt));
+    geometry_.reserve(static_cast<std::size_t>(nt));
     std::vector<Eigen::Vector3d> lo(static_cast<std::size_t>(nt)), hi(static_cast<std::size_t>(nt));
     if (nt == 0) return;
     box_lo_ = Eigen::Vector3d::Constant(std::numeric_limits<double>::infinity());
     box_hi_ = -box_lo_;
     for (Index t = 0; t < nt; ++t) {
-      const auto& tet = mesh.tetrahedra[static_cast<std::size_t>(t)];
-      std::array<Eigen::Vector3d, 4>& x = corners_[static_cast<std::size_t>(t)];
-      for (int i = 0; i < 4; ++i) x[static_cast<std::size_t>(i)] = mesh.vertices.row(tet[i]).transpose();
-      Eigen::Matrix3d jac;
-      for (int i = 0; i < 3; ++i) jac.col(i) = x[static_cast<std::size_t>(i) + 1] - x[0];
-      const double volume = jac.determinant() / 6.0;
-      if (!(volume > 0))
-        throw Error(detail::concat("PointLocator: tetrahedron ", t, " has volume ", volume,
-                                   ": elements must be positively oriented and not flat"));
-      origin_[static_cast<std::size_t>(t)] = x[0];
-      inverse_[static_cast<std::size_t>(t)] = jac.inverse();
-      Eigen::Vector3d l = x[0], h = x[0];
-      for (int i = 1; i < 4; ++i) {
-        l = l.cwiseMin(x[static_cast<std::size_t>(i)]);
-        h = h.cwiseMax(x[static_cast<std::size_t>(i)]);
-      }
+      geometry_.push_back(tet_geometry(mesh.tet_vertices(t), t));
+      const TetVertices& x = geometry_.back().vertices;
+      const Eigen::Vector3d l = x.colwise().minCoeff().transpose(), h = x.colwise().maxCoeff().transpose();
       lo[static_cast<std::size_t>(t)] = l;
       hi[static_cast<std::size_t>(t)] = h;
       box_lo_ = box_lo_.cwiseMin(l);
@@ -11828,7 +11808,7 @@ class PointLocator {
       throw Error(detail::concat("PointLocator::locate: point (", p.transpose(),
                                  "): coordinates must be finite"));
     Location best;
-    if (origin_.empty()) return best;
+    if (geometry_.empty()) return best;
     const std::array<Index, 3> home = cell_of(p);
     // Inside: every element holding p overlaps p's bucket.
     double best_depth = -std::numeric_limits<double>::infinity();
@@ -11886,18 +11866,17 @@ class PointLocator {
   static constexpr double kInsideTolerance = 1e-12;
 
   std::array<double, 4> barycentric(Index t, const Eigen::Vector3d& p) const {
-    const Eigen::Vector3d l = inverse_[static_cast<std::size_t>(t)] * (p - origin_[static_cast<std::size_t>(t)]);
+    const TetGeometry& g = geometry_[static_cast<std::size_t>(t)];
+    const Eigen::Vector3d l = g.inverse_jacobian * (p - g.vertices.row(0).transpose());
     return {1.0 - l.sum(), l[0], l[1], l[2]};
   }
 
   // Closest point of element t to p (outside the element): the closest of its four faces'.
   void consider_outside(Index t, const Eigen::Vector3d& p, Location& best) const {
-    const std::array<Eigen::Vector3d, 4>& x = corners_[static_cast<std::size_t>(t)];
-    static constexpr int kFace[4][3] = {{1, 2, 3}, {0, 2, 3}, {0, 1, 3}, {0, 1, 2}};
-    for (const auto& f : kFace) {
-      const Eigen::Vector3d q = closest_on_triangle(p, x[static_cast<std::size_t>(f[0])],
-                                                    x[static_cast<std::size_t>(f[1])],
-                                                    x[static_cast<std::size_t>(f[2])]);
+    const TetVertices& x = geometry_[static_cast<std::size_t>(t)].vertices;
+    for (const auto& f : kTetrahedronFaces) {
+      const Eigen::Vector3d q = closest_on_triangle(p, x.row(f[0]).transpose(), x.row(f[1]).transpose(),
+                                                    x.row(f[2]).transpose());
       const double d = (p - q).norm();
       if (d < best.distance || (d == best.distance && t < best.tetrahedron)) {
         best.distance = d;
@@ -11951,9 +11930,7 @@ class PointLocator {
                (static_cast<std::size_t>(j) + static_cast<std::size_t>(dims_[1]) * static_cast<std::size_t>(k));
   }
 
-  std::vector<Eigen::Vector3d> origin_;
-  std::vector<Eigen::Matrix3d> inverse_;  // of [x1 - x0, x2 - x0, x3 - x0]
-  std::vector<std::array<Eigen::Vector3d, 4>> corners_;
+  std::vector<TetGeometry> geometry_;  // per element: vertices, J^{-1} (checked by tet_geometry)
   Eigen::Vector3d box_lo_ = Eigen::Vector3d::Zero(), box_hi_ = Eigen::Vector3d::Zero();
   Eigen::Vector3d cell_ = Eigen::Vector3d::Ones();
   double min_cell_ = 1;

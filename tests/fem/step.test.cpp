@@ -14,28 +14,16 @@
 #include "coneflow/fem/incremental_solver.hpp"
 #include "coneflow/material/elastic.hpp"
 #include "coneflow/mesh/box.hpp"
+#include "support/distorted_box.hpp"
 #include "support/failing_backend.hpp"
 
 using namespace coneflow;
 
 namespace {
 
-// A box mesh whose interior vertices are displaced randomly by up to 20% of a cell: the patch
-// test must hold on distorted elements, not only on the regular split.
+// The patch test must hold on distorted elements, not only on the regular split.
 TetraMesh distorted_box(int n) {
-  TetraMesh mesh = box_mesh(Eigen::Vector3d(0, 0, 0), Eigen::Vector3d(1, 1, 1), n, n, n);
-  const double h = 1.0 / n;
-  unsigned seed = 12345;
-  auto rnd = [&]() {
-    seed = seed * 1103515245u + 12345u;
-    return ((seed >> 8) & 0xFFFF) / 65535.0 - 0.5;
-  };
-  for (Index v = 0; v < mesh.num_vertices(); ++v) {
-    const Eigen::Vector3d x = mesh.vertices.row(v).transpose();
-    const bool interior = (x.array() > 1e-9).all() && (x.array() < 1 - 1e-9).all();
-    if (interior) mesh.vertices.row(v) += 0.4 * h * Eigen::RowVector3d(rnd(), rnd(), rnd());
-  }
-  return mesh;
+  return test::distorted_box(Eigen::Vector3d(0, 0, 0), Eigen::Vector3d(1, 1, 1), n, n, n);
 }
 
 template <class Order>

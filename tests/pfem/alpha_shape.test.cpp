@@ -31,9 +31,8 @@ Points to_matrix(const std::vector<Eigen::Vector3d>& p) {
 }
 
 double total_volume(const TetraMesh& mesh) {
-  double v = 0;
-  for (Index t = 0; t < mesh.num_tetrahedra(); ++t) v += tetra_volume(mesh, t);
-  return v;
+  const std::vector<double> v = tetra_volumes(mesh);
+  return std::accumulate(v.begin(), v.end(), 0.0);
 }
 
 double boundary_area(const TetraMesh& mesh) {

@@ -9,25 +9,14 @@
 #include "coneflow/mesh/box.hpp"
 #include "coneflow/mesh/p2_numbering.hpp"
 #include "coneflow/pfem/point_location.hpp"
+#include "support/distorted_box.hpp"
 
 using namespace coneflow;
 
 namespace {
 
-// A box mesh with its interior vertices moved by up to a fifth of a cell: no element is
-// axis-aligned, and the buckets cut elements everywhere.
-TetraMesh distorted_box(std::mt19937& rng) {
-  const Index nx = 6, ny = 4, nz = 5;
-  TetraMesh mesh = box_mesh(Eigen::Vector3d(-1, 0, 2), Eigen::Vector3d(2, 1, 4.5), nx, ny, nz);
-  std::uniform_real_distribution<double> shift(-0.2, 0.2);
-  const Eigen::Vector3d cell(3.0 / nx, 1.0 / ny, 2.5 / nz);
-  for (Index k = 1; k < nz; ++k)
-    for (Index j = 1; j < ny; ++j)
-      for (Index i = 1; i < nx; ++i) {
-        const Index v = i + (nx + 1) * (j + (ny + 1) * k);
-        for (int a = 0; a < 3; ++a) mesh.vertices(v, a) += shift(rng) * cell[a];
-      }
-  return mesh;
+TetraMesh distorted_box() {
+  return test::distorted_box(Eigen::Vector3d(-1, 0, 2), Eigen::Vector3d(2, 1, 4.5), 6, 4, 5);
 }
 
 // The element holding p most deeply, by trying every element (the locator's rule).
@@ -59,7 +48,7 @@ Eigen::Vector3d point_of(const TetraMesh& mesh, const Location& loc) {
 
 TEST_CASE("PointLocator finds the element that holds a point, as a search of every element does") {
   std::mt19937 rng(11);
-  const TetraMesh mesh = distorted_box(rng);
+  const TetraMesh mesh = distorted_box();
   const PointLocator locator(mesh);
   std::uniform_real_distribution<double> ux(-1, 2), uy(0, 1), uz(2, 4.5);
   Eigen::Matrix<double, Eigen::Dynamic, 3> points(400, 3);
@@ -83,7 +72,7 @@ TEST_CASE("PointLocator finds the element that holds a point, as a search of eve
 
 TEST_CASE("fields interpolated at located points: linear by P1, quadratic by P2, exactly") {
   std::mt19937 rng(5);
-  const TetraMesh mesh = distorted_box(rng);
+  const TetraMesh mesh = distorted_box();
   const PointLocator locator(mesh);
   const P2Numbering p2 = p2_numbering(mesh);
   auto linear = [](const Eigen::Vector3d& x) { return 0.3 - 1.5 * x[0] + 2.0 * x[1] + 0.7 * x[2]; };
@@ -177,7 +166,7 @@ TEST_CASE("PointLocator: errors name the element or the point") {
   CHECK_THROWS_WITH_AS(ok.locate(Eigen::Vector3d(0, std::nan(""), 0)), doctest::Contains("must be finite"),
                        Error);
   std::swap(mesh.tetrahedra[2][0], mesh.tetrahedra[2][1]);  // inverted
-  CHECK_THROWS_WITH_AS(PointLocator{mesh}, doctest::Contains("tetrahedron 2 has volume -"), Error);
+  CHECK_THROWS_WITH_AS(PointLocator{mesh}, doctest::Contains("tetrahedron 2 is inverted"), Error);
   const TetraMesh empty;
   CHECK(PointLocator(empty).locate(Eigen::Vector3d::Zero()).tetrahedron == -1);
 }

@@ -494,8 +494,8 @@ class CondensedKkt {
     std::size_t team = 1;
 #pragma omp parallel num_threads(work_threads())
     {
-      Work& wt = work();
-      for (int col = 0; col < cols; ++col) wt.y[col].setZero();
+      Work& w = work();
+      for (int col = 0; col < cols; ++col) w.y[col].setZero();
 #ifdef _OPENMP
 #pragma omp single nowait
       team = static_cast<std::size_t>(omp_get_num_threads());
@@ -503,7 +503,6 @@ class CondensedKkt {
 #pragma omp for schedule(dynamic, 32)
       for (Index k = 0; k < nb; ++k) {
         const Block& b = blocks_[static_cast<std::size_t>(k)];
-        Work& w = work();
         for (int col = 0; col < cols; ++col) {
           const Vector& rx = *rxs[col];
           const Vector& rz = *rzs[col];
