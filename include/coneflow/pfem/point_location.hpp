@@ -158,16 +158,19 @@ class PointLocator {
   /// Buckets per axis of the grid.
   std::array<Index, 3> grid() const { return dims_; }
 
- private:
-  // A point counts as inside an element when no barycentric coordinate is below -1e-12: the
-  // coordinates of a point on a face computed in two neighbours differ by rounding.
-  static constexpr double kInsideTolerance = 1e-12;
-
+  /// Barycentric coordinates (summing to 1) of any point p in element t's affine map, with the
+  /// arithmetic locate() uses; outside the element some are negative. The field mapping
+  /// evaluates an element's linear field a little beyond it this way (pfem/field_mapping.hpp).
   std::array<double, 4> barycentric(Index t, const Eigen::Vector3d& p) const {
     const TetGeometry& g = geometry_[static_cast<std::size_t>(t)];
     const Eigen::Vector3d l = g.inverse_jacobian * (p - g.vertices.row(0).transpose());
     return {1.0 - l.sum(), l[0], l[1], l[2]};
   }
+
+ private:
+  // A point counts as inside an element when no barycentric coordinate is below -1e-12: the
+  // coordinates of a point on a face computed in two neighbours differ by rounding.
+  static constexpr double kInsideTolerance = 1e-12;
 
   // Closest point of element t to p (outside the element): the closest of its four faces'.
   void consider_outside(Index t, const Eigen::Vector3d& p, Location& best) const {
