@@ -12,9 +12,11 @@
 
 #include "coneflow/conic/interior_point.hpp"
 #include "coneflow/core/error.hpp"
+#include "coneflow/fem/contact.hpp"
 #include "coneflow/fem/loads.hpp"
 #include "coneflow/fem/step_problem.hpp"
 #include "coneflow/fem/strain_displacement.hpp"
+#include "coneflow/fem/support_forces.hpp"
 
 namespace coneflow {
 
@@ -57,6 +59,17 @@ struct StepReport {
   /// du's largest entry (StepSettings::corrector_tolerance) [-]; 0 for a Start step.
   int corrector_passes = 0;
   double corrector_change = 0;
+  /// Per contact candidate (IncrementalSolver::set_contacts, in its order): the force its wall
+  /// took from the body over the step, -theta1 p n (the step's mean force: fem/contact.hpp) [N].
+  std::vector<Eigen::Vector3d> contact_forces;
+  /// Per held no-slip node: the force its wall took from the body, minus the support reaction
+  /// at its three dofs (support_forces) [N].
+  std::vector<Eigen::Vector3d> held_forces;
+  /// Per wall index 0..(largest index of a candidate or held node): the sum of both [N].
+  std::vector<Eigen::Vector3d> wall_forces;
+  /// Held nodes whose wall pulled them, released within this step (the step was solved again
+  /// with them as NoSlip candidates): IncrementalSolver::set_release_pulling.
+  std::vector<Index> released_nodes;
 };
 
 /// A solid body discretised with element order `Order`, material `Yield` (a YieldCone) and
@@ -110,6 +123,41 @@ class IncrementalSolver {
     assemble_follower_couple(space_, couple);  // validates tag and moment now, not mid-run
     couples_.push_back(couple);
   }
+  /// Sets the rigid-wall contacts of the coming steps (fem/contact.hpp): unilateral candidates
+  /// (one contact pressure each in the step problem) and nodes held by no-slip walls (their three
+  /// components prescribed to zero on top of dirichlet(), which is not changed). Both lists stay
+  /// until set again; after each advanced step every candidate's gap is advanced by n.du of its
+  /// node, exact for a plane at rest, so on a fixed mesh the list need not be rebuilt (a PFEM
+  /// loop rebuilds it from the walls every step anyway). Throws Error for an invalid entry.
+  void set_contacts(std::vector<NodeContact> contacts, std::vector<HeldNode> held = {}) {
+    validate_contacts(contacts, space_.num_nodes());
+    validate_held_nodes(held, space_.num_nodes());
+    contacts_ = std::move(contacts);
+    held_ = std::move(held);
+  }
+  /// Lift-off of held nodes (default on): when a solved step's support reaction at a held node
+  /// pulls it towards the wall (its force on the wall has a normal component above `tolerance`
+  /// times the largest held force), the node is released, i.e. moved to the candidates as a
+  /// NoSlip one (unilateral and frictionless within the step), and the step is solved again,
+  /// until no held node is pulled: a no-slip wall never holds a node by adhesion. Each release
+  /// costs a solve. Off: held nodes stay held whatever their reaction (a glued base).
+  void set_release_pulling(bool on, double tolerance = 1e-6) {
+    if (!(tolerance >= 0 && tolerance < 1))
+      detail::throw_invalid("release tolerance", tolerance, "in [0, 1) (of the largest held force)");
+    release_pulling_ = on;
+    release_tolerance_ = tolerance;
+  }
+  const std::vector<NodeContact>& contacts() const { return contacts_; }
+  const std::vector<HeldNode>& held_nodes() const { return held_; }
+
+  /// The Dirichlet conditions of the coming step: dirichlet() plus the held nodes.
+  DirichletConditions step_conditions() const {
+    if (held_.empty()) return dirichlet_;
+    DirichletConditions bc = dirichlet_;
+    hold_nodes(bc, held_);
+    return bc;
+  }
+
   /// Toggles the objective (Hughes-Winget) stress rotation.
   void set_objective_stress_update(bool on) { objective_ = on; }
 
@@ -120,73 +168,53 @@ class IncrementalSolver {
   /// Builds the coming step's conic problem on the current geometry (for export or an external
   /// solver; a Midpoint step's predictor).
   StepProblem build(const StepSettings& step, double load_factor) const {
-    return build_step_problem(space_, material_, density_, state_, dirichlet_,
-                              external_forces(load_factor), step);
+    return build_step_problem(space_, material_, density_, state_, step_conditions(),
+                              external_forces(load_factor), step, contacts_);
   }
 
   /// Advances one step at `load_factor` on the surface loads. The state is changed only if the
   /// step problem is solved (Solved or AlmostSolved; every pass of a Midpoint step); otherwise
   /// the report tells why. The report's info is the last pass's, its iterations and times the
-  /// sums over the passes.
+  /// sums over the passes. With contacts (set_contacts) the report has the walls' forces; a
+  /// held node its wall pulls is released and the step solved again (set_release_pulling).
   StepReport step(const StepSettings& step, double load_factor = 1,
                   const Settings& ipm = Settings{}) {
     StepReport report;
     const bool midpoint = step.geometry == StepGeometry::Midpoint;
-    StepProblem sp = build(step, load_factor);
+    StepProblem sp;
     Solution sol;
-    if (!solve_pass(sp, ipm, report, sol)) return report;
-    // Midpoint correctors: the step rebuilt on x_n + du/2 (B, volumes, loads) with sigma_n
-    // turned into the midpoint frame, du from the previous pass.
     FeSpace<Order> mid;
     StepState<Order> start;
-    if (midpoint) {
-      step.validate();
-      // The passes solve the fixed point du = Phi(du) (Phi: the step built on x_n + du/2 with
-      // sigma_n turned by du's half rotation). With corrector_acceleration = m > 0 the next
-      // guess is Anderson's mixture of the last m + 1 passes: the combination of their outputs
-      // whose residuals Phi(x) - x combine to the least-squares smallest one. The accepted du
-      // is always a pass's own output, so state and solution stay one solve's.
-      Vector guess = report.displacement_increment;
-      Vector residual_previous, output_previous;
-      std::vector<Vector> residual_changes, output_changes;
-      for (int pass = 0; pass < step.corrector_passes; ++pass) {
-        mid = space_;
-        mid.displace(0.5 * guess);
-        start = state_;
-        if (objective_) rotate_stresses(node_rotations(mid, guess, 0.5), start.stress);
-        sp = build_step_problem(mid, material_, density_, start, dirichlet_,
-                                forces_on(mid, load_factor), step);
-        if (!solve_pass(sp, ipm, report, sol)) return report;
-        ++report.corrector_passes;
-        const Vector& output = report.displacement_increment;
-        const Vector residual = output - guess;
-        const double scale = output.cwiseAbs().maxCoeff();
-        report.corrector_change = scale > 0 ? residual.cwiseAbs().maxCoeff() / scale : 0;
-        if (report.corrector_change <= step.corrector_tolerance) break;
-        guess = output;
-        if (step.corrector_acceleration > 0) {
-          if (pass > 0) {
-            residual_changes.push_back(residual - residual_previous);
-            output_changes.push_back(output - output_previous);
-            if (static_cast<int>(residual_changes.size()) > step.corrector_acceleration) {
-              residual_changes.erase(residual_changes.begin());
-              output_changes.erase(output_changes.begin());
-            }
-            const Index m = static_cast<Index>(residual_changes.size());
-            Matrix dr(residual.size(), m);
-            for (Index j = 0; j < m; ++j) dr.col(j) = residual_changes[static_cast<std::size_t>(j)];
-            const Vector gamma = dr.colPivHouseholderQr().solve(residual);
-            if (gamma.allFinite())
-              for (Index j = 0; j < m; ++j)
-                guess -= gamma[j] * output_changes[static_cast<std::size_t>(j)];
-          }
-          residual_previous = residual;
-          output_previous = output;
-        }
+    // Lift-off changes the lists within the step; a step that fails leaves them as they were.
+    const std::vector<NodeContact> contacts_before = contacts_;
+    const std::vector<HeldNode> held_before = held_;
+    for (;;) {
+      if (!solve_passes(step, load_factor, ipm, report, sp, sol, mid, start)) {
+        contacts_ = contacts_before;
+        held_ = held_before;
+        return report;
       }
+      // Wall forces, from the pass that was accepted (its geometry and start state).
+      report.contact_forces = contact_forces(sp.layout.contact, sol.x);
+      report.held_forces.clear();
+      if (held_.empty()) break;
+      const FeSpace<Order>& geometry = midpoint ? mid : space_;
+      report.held_forces = held_node_forces(
+          held_, support_forces(geometry, density_, midpoint ? start : state_,
+                                forces_on(geometry, load_factor), step, sp.layout, sol.x));
+      if (!release_pulling_ || !release_pulling(report)) break;
     }
     const Vector& du = report.displacement_increment;
     constexpr int SD = Order::stress_dofs;
+    {
+      std::vector<Eigen::Vector3d> forces = report.contact_forces;
+      forces.insert(forces.end(), report.held_forces.begin(), report.held_forces.end());
+      std::vector<Index> walls;
+      for (const NodeContact& c : contacts_) walls.push_back(c.wall);
+      for (const HeldNode& h : held_) walls.push_back(h.wall);
+      report.wall_forces = sum_per_wall(forces, walls);
+    }
+    for (NodeContact& c : contacts_) c.gap += c.normal.dot(du.segment<3>(3 * c.node));
     accumulate_plastic_strain(midpoint ? mid : space_, midpoint ? start : state_, sp, sol);
     for (Index e = 0; e < space_.num_elements(); ++e)
       state_.stress[static_cast<std::size_t>(e)] = sol.x.segment<SD>(e * sp.layout.block_variables);
@@ -258,8 +286,95 @@ class IncrementalSolver {
   }
 
  private:
+  /// The solves of one step on the current contacts (a Start step's one pass, a Midpoint step's
+  /// predictor and correctors); false if a pass was not solved. `mid` and `start` are the
+  /// accepted pass's geometry and start state (Midpoint only).
+  bool solve_passes(const StepSettings& step, double load_factor, const Settings& ipm,
+                    StepReport& report, StepProblem& sp, Solution& sol, FeSpace<Order>& mid,
+                    StepState<Order>& start) {
+    const bool midpoint = step.geometry == StepGeometry::Midpoint;
+    const DirichletConditions bc = step_conditions();
+    report.corrector_passes = 0;
+    report.corrector_change = 0;
+    sp = build_step_problem(space_, material_, density_, state_, bc,
+                            external_forces(load_factor), step, contacts_);
+    if (!solve_pass(sp, bc, ipm, report, sol)) return false;
+    // Midpoint correctors: the step rebuilt on x_n + du/2 (B, volumes, loads) with sigma_n
+    // turned into the midpoint frame, du from the previous pass.
+    if (midpoint) {
+      step.validate();
+      // The passes solve the fixed point du = Phi(du) (Phi: the step built on x_n + du/2 with
+      // sigma_n turned by du's half rotation). With corrector_acceleration = m > 0 the next
+      // guess is Anderson's mixture of the last m + 1 passes: the combination of their outputs
+      // whose residuals Phi(x) - x combine to the least-squares smallest one. The accepted du
+      // is always a pass's own output, so state and solution stay one solve's.
+      Vector guess = report.displacement_increment;
+      Vector residual_previous, output_previous;
+      std::vector<Vector> residual_changes, output_changes;
+      for (int pass = 0; pass < step.corrector_passes; ++pass) {
+        mid = space_;
+        mid.displace(0.5 * guess);
+        start = state_;
+        if (objective_) rotate_stresses(node_rotations(mid, guess, 0.5), start.stress);
+        sp = build_step_problem(mid, material_, density_, start, bc,
+                                forces_on(mid, load_factor), step, contacts_);
+        if (!solve_pass(sp, bc, ipm, report, sol)) return false;
+        ++report.corrector_passes;
+        const Vector& output = report.displacement_increment;
+        const Vector residual = output - guess;
+        const double scale = output.cwiseAbs().maxCoeff();
+        report.corrector_change = scale > 0 ? residual.cwiseAbs().maxCoeff() / scale : 0;
+        if (report.corrector_change <= step.corrector_tolerance) break;
+        guess = output;
+        if (step.corrector_acceleration > 0) {
+          if (pass > 0) {
+            residual_changes.push_back(residual - residual_previous);
+            output_changes.push_back(output - output_previous);
+            if (static_cast<int>(residual_changes.size()) > step.corrector_acceleration) {
+              residual_changes.erase(residual_changes.begin());
+              output_changes.erase(output_changes.begin());
+            }
+            const Index m = static_cast<Index>(residual_changes.size());
+            Matrix dr(residual.size(), m);
+            for (Index j = 0; j < m; ++j) dr.col(j) = residual_changes[static_cast<std::size_t>(j)];
+            const Vector gamma = dr.colPivHouseholderQr().solve(residual);
+            if (gamma.allFinite())
+              for (Index j = 0; j < m; ++j)
+                guess -= gamma[j] * output_changes[static_cast<std::size_t>(j)];
+          }
+          residual_previous = residual;
+          output_previous = output;
+        }
+      }
+    }
+    return true;
+  }
+
+  /// Moves the held nodes whose wall pulled them in the step just solved (force on the wall
+  /// along +n above release_tolerance_ times the largest held force) to the candidates, as
+  /// NoSlip ones with their gap; returns whether any moved (the step is then solved again).
+  bool release_pulling(StepReport& report) {
+    double scale = 0;
+    for (const Eigen::Vector3d& f : report.held_forces) scale = std::max(scale, f.norm());
+    std::vector<HeldNode> kept;
+    bool any = false;
+    for (std::size_t i = 0; i < held_.size(); ++i) {
+      const HeldNode& h = held_[i];
+      if (report.held_forces[i].dot(h.normal) > release_tolerance_ * scale) {
+        contacts_.push_back(NodeContact{h.node, h.normal, h.gap, ContactKind::NoSlip, h.wall});
+        report.released_nodes.push_back(h.node);
+        any = true;
+      } else {
+        kept.push_back(h);
+      }
+    }
+    held_ = std::move(kept);
+    return any;
+  }
+
   /// Solves one pass; on success stores its du in the report and adds its iterations/times.
-  bool solve_pass(const StepProblem& sp, const Settings& ipm, StepReport& report, Solution& sol) {
+  bool solve_pass(const StepProblem& sp, const DirichletConditions& bc, const Settings& ipm,
+                  StepReport& report, Solution& sol) {
     {
       InteriorPointSolver<Backend> solver(sp.problem, ipm);
       sol = solver.solve();
@@ -272,7 +387,7 @@ class IncrementalSolver {
     report.info.solve_time_s = solve_time;
     if (sol.info.status != Status::Solved && sol.info.status != Status::AlmostSolved)
       return false;
-    report.displacement_increment = step_displacement(sp.layout, dirichlet_, sol.z);
+    report.displacement_increment = step_displacement(sp.layout, bc, sol.z);
     return true;
   }
 
@@ -363,6 +478,10 @@ class IncrementalSolver {
   bool objective_ = true;
   Solution last_solution_;
   StepLayout last_layout_;
+  std::vector<NodeContact> contacts_;
+  std::vector<HeldNode> held_;
+  bool release_pulling_ = true;
+  double release_tolerance_ = 1e-6;
   std::vector<Eigen::Matrix<double, Order::stress_dofs, 1>> plastic_strain_;
   std::vector<Eigen::Matrix<double, Order::stress_nodes, 1>> equivalent_plastic_strain_;
 };
