@@ -1,0 +1,280 @@
+#pragma once
+/// @file
+/// Rigid planar walls of a PFEM simulation: which nodes of the current mesh are contact
+/// candidates of the coming step (chosen from geometry and motion, never by node number, so the
+/// same walls apply to every new mesh), the nodes a no-slip wall holds, the check for a node
+/// that crossed a wall anyway, and the projection of free particles back onto the admissible
+/// side. The contact itself is solved in the step problem (fem/contact.hpp).
+
+#include <algorithm>
+#include <cmath>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "coneflow/core/error.hpp"
+#include "coneflow/core/types.hpp"
+#include "coneflow/fem/contact.hpp"
+#include "coneflow/fem/fe_space.hpp"
+
+namespace coneflow {
+
+/// What a wall does to the material touching it (fem/contact.hpp's ContactKind). Coulomb
+/// friction comes later as a third kind.
+enum class WallKind {
+  Frictionless,  ///< unilateral normal contact, tangential motion free
+  NoSlip,        ///< a node in contact is held: no slip, no penetration, lift-off allowed
+};
+
+/// A rigid plane at rest: the material stays on the side `normal` points to, gap(x) =
+/// normal.(x - point) >= 0. `name` is for reports. (Moving walls come later: their
+/// displacement in a step enters the candidates' gaps.)
+struct RigidWall {
+  Eigen::Vector3d point = Eigen::Vector3d::Zero();   ///< a point of the plane [m]
+  Eigen::Vector3d normal = Eigen::Vector3d::UnitZ(); ///< unit normal, from the wall into the body
+  WallKind kind = WallKind::Frictionless;
+  std::string name;
+
+  /// Signed distance of x from the plane, positive on the material's side [m].
+  double gap(const Eigen::Vector3d& x) const { return normal.dot(x - point); }
+
+  /// Throws Error for a non-finite point, a zero or non-finite normal, or a normal that is not
+  /// of unit length (to 1e-9: normalise it first, the gaps are distances).
+  void validate() const {
+    const std::string at = detail::concat("RigidWall '", name, "'");
+    if (!point.allFinite())
+      throw Error(detail::concat(at, ".point = (", point.transpose(), ") is invalid: finite [m]"));
+    if (!normal.allFinite() || normal.norm() == 0)
+      throw Error(detail::concat(at, ".normal = (", normal.transpose(),
+                                 ") is invalid: a finite non-zero unit vector"));
+    if (!(std::abs(normal.norm() - 1) <= 1e-9))
+      detail::throw_invalid(at + ".normal norm", normal.norm(),
+                            "1 to 1e-9 (pass normal.normalized())");
+  }
+};
+
+/// How wall_contacts() chooses the candidates and the held nodes.
+struct WallContactSettings {
+  /// Factor on the node's expected motion in the step, |v| dt + 1/2 a dt^2: a node within that
+  /// many expected motions of a wall is a candidate. > 0.
+  double safety = 2;
+  /// The body's largest acceleration a [m/s^2] in the expected motion (|g| for gravity-driven
+  /// flow), >= 0.
+  double acceleration = 0;
+  /// A node within this fraction of its element size h of a wall is a candidate whatever its
+  /// velocity (a node at rest next to a wall can be pushed onto it). h is the longest edge of
+  /// the elements around the node. >= 0.
+  double size_fraction = 0.5;
+  /// A node of a no-slip wall with |gap| <= contact_tolerance * h is in contact: held. >= 0.
+  double contact_tolerance = 1e-6;
+
+  void validate() const {
+    if (!(safety > 0 && std::isfinite(safety)))
+      detail::throw_invalid("WallContactSettings.safety", safety, "finite and > 0");
+    if (!(acceleration >= 0 && std::isfinite(acceleration)))
+      detail::throw_invalid("WallContactSettings.acceleration", acceleration, "finite and >= 0 [m/s^2]");
+    if (!(size_fraction >= 0 && std::isfinite(size_fraction)))
+      detail::throw_invalid("WallContactSettings.size_fraction", size_fraction, "finite and >= 0");
+    if (!(contact_tolerance >= 0 && contact_tolerance < 1))
+      detail::throw_invalid("WallContactSettings.contact_tolerance", contact_tolerance, "in [0, 1)");
+  }
+};
+
+/// The walls' contacts for one step: unilateral candidates (IncrementalSolver::set_contacts'
+/// first list) and nodes held by no-slip walls (its second list, Dirichlet du = 0). A held
+/// node has no candidate entries: its three components are prescribed.
+struct WallContacts {
+  std::vector<NodeContact> contacts;
+  std::vector<HeldNode> held;
+};
+
+/// The longest edge of the elements around each displacement node (num_nodes) [m]: the local
+/// element size of the candidates' size floor.
+template <class Order>
+Vector node_element_sizes(const FeSpace<Order>& space) {
+  Vector h = Vector::Zero(space.num_nodes());
+  for (Index e = 0; e < space.num_elements(); ++e) {
+    const TetVertices x = space.element_vertices(e);
+    double longest = 0;
+    for (int i = 0; i < 4; ++i)
+      for (int j = i + 1; j < 4; ++j) longest = std::max(longest, (x.row(i) - x.row(j)).norm());
+    for (Index a : space.elements[static_cast<std::size_t>(e)]) h[a] = std::max(h[a], longest);
+  }
+  return h;
+}
+
+namespace detail {
+inline void validate_walls(const std::vector<RigidWall>& walls) {
+  for (const RigidWall& w : walls) w.validate();
+}
+inline ContactKind contact_kind(WallKind kind) {
+  return kind == WallKind::NoSlip ? ContactKind::NoSlip : ContactKind::Frictionless;
+}
+}  // namespace detail
+
+/// The contacts of the coming step on the current geometry of `space`, its nodal `velocity`
+/// (num_dofs, or empty for a body at rest) [m/s] and the step `dt` [s]. Node a is a candidate
+/// of wall w when
+///
+///     gap_w(x_a) <= safety (|v_a| dt + 1/2 acceleration dt^2) + size_fraction h_a
+///
+/// (h_a: node_element_sizes), a test on geometry and motion only: a node that could reach the
+/// wall within the step is in the list, a far one is not, whatever the numbering. A node that
+/// already crossed (gap < 0) is a candidate too: the step puts it back on the wall. On a no-slip
+/// wall a node with |gap| <= contact_tolerance h_a is held instead (HeldNode, all components
+/// prescribed), and then takes no candidate entry of any wall; a held node that its wall pulls
+/// is released within the step by IncrementalSolver. `walls[i]` is wall index i of the
+/// NodeContacts and of StepReport::wall_forces.
+template <class Order>
+WallContacts wall_contacts(const FeSpace<Order>& space, const Vector& velocity, double dt,
+                           const std::vector<RigidWall>& walls,
+                           const WallContactSettings& settings = WallContactSettings{}) {
+  settings.validate();
+  detail::validate_walls(walls);
+  if (!(dt > 0 && std::isfinite(dt))) detail::throw_invalid("wall_contacts: dt", dt, "finite and > 0 [s]");
+  const Index nn = space.num_nodes();
+  if (velocity.size() != 0 && velocity.size() != space.num_dofs())
+    throw Error(detail::concat("wall_contacts: velocity has ", velocity.size(),
+                               " entries: it needs 0 (at rest) or ", space.num_dofs()));
+  if (velocity.size() != 0 && !velocity.allFinite())
+    throw Error("wall_contacts: velocity has a non-finite entry");
+  const Vector h = node_element_sizes(space);
+  WallContacts out;
+  for (Index a = 0; a < nn; ++a) {
+    const Eigen::Vector3d x = space.nodes.row(a).transpose();
+    const double speed = velocity.size() ? velocity.segment<3>(3 * a).norm() : 0.0;
+    const double reach = settings.safety * (speed * dt + 0.5 * settings.acceleration * dt * dt) +
+                         settings.size_fraction * h[a];
+    const std::size_t first = out.contacts.size();
+    bool held = false;
+    for (std::size_t w = 0; w < walls.size() && !held; ++w) {
+      const RigidWall& wall = walls[w];
+      const double g = wall.gap(x);
+      if (wall.kind == WallKind::NoSlip && std::abs(g) <= settings.contact_tolerance * h[a]) {
+        out.held.push_back(HeldNode{a, wall.normal, static_cast<Index>(w), g});
+        held = true;
+      } else if (g <= reach) {
+        out.contacts.push_back(
+            NodeContact{a, wall.normal, g, detail::contact_kind(wall.kind), static_cast<Index>(w)});
+      }
+    }
+    if (held) out.contacts.resize(first);  // prescribed components take no contact pressure
+  }
+  return out;
+}
+
+/// The deepest crossing of a wall: `depth` = -gap > 0 of point `point` below wall `wall`, or
+/// depth 0 and point = wall = -1 when every point is on the admissible side of every wall.
+struct WallPenetration {
+  double depth = 0;  ///< [m]
+  Index point = -1;
+  Index wall = -1;
+};
+
+/// The deepest crossing of `walls` by `points` (rows [m]): after a step the simulation checks
+/// its nodes with it and redoes the step with the crossing nodes added (add_candidates).
+inline WallPenetration max_penetration(const Eigen::Matrix<double, Eigen::Dynamic, 3>& points,
+                                       const std::vector<RigidWall>& walls) {
+  detail::validate_walls(walls);
+  WallPenetration worst;
+  for (Index i = 0; i < static_cast<Index>(points.rows()); ++i)
+    for (std::size_t w = 0; w < walls.size(); ++w) {
+      const double depth = -walls[w].gap(points.row(i).transpose());
+      if (depth > worst.depth) worst = WallPenetration{depth, i, static_cast<Index>(w)};
+    }
+  return worst;
+}
+
+/// max_penetration of the space's displacement nodes.
+template <class Order>
+WallPenetration max_penetration(const FeSpace<Order>& space, const std::vector<RigidWall>& walls) {
+  return max_penetration(space.nodes, walls);
+}
+
+/// Every (point, wall) pair with the point more than `tolerance` [m] below the wall.
+inline std::vector<WallPenetration> penetrations(
+    const Eigen::Matrix<double, Eigen::Dynamic, 3>& points, const std::vector<RigidWall>& walls,
+    double tolerance = 0) {
+  detail::validate_walls(walls);
+  if (!(tolerance >= 0)) detail::throw_invalid("penetrations: tolerance", tolerance, ">= 0 [m]");
+  std::vector<WallPenetration> out;
+  for (Index i = 0; i < static_cast<Index>(points.rows()); ++i)
+    for (std::size_t w = 0; w < walls.size(); ++w) {
+      const double depth = -walls[w].gap(points.row(i).transpose());
+      if (depth > tolerance) out.push_back(WallPenetration{depth, i, static_cast<Index>(w)});
+    }
+  return out;
+}
+
+/// Adds the (node, wall) pairs of `crossed` (penetrations() of the step's end positions) to the
+/// candidates, with their gaps on `space`, the geometry the step is redone from. Pairs already
+/// listed and held nodes are left alone. Returns how many were added (0: nothing to redo).
+template <class Order>
+Index add_candidates(WallContacts& contacts, const FeSpace<Order>& space,
+                     const std::vector<RigidWall>& walls,
+                     const std::vector<WallPenetration>& crossed) {
+  detail::validate_walls(walls);
+  Index added = 0;
+  for (const WallPenetration& p : crossed) {
+    if (p.point < 0 || p.point >= space.num_nodes())
+      detail::throw_invalid("add_candidates: node", p.point, detail::concat("0..", space.num_nodes() - 1));
+    if (p.wall < 0 || p.wall >= static_cast<Index>(walls.size()))
+      detail::throw_invalid("add_candidates: wall", p.wall, detail::concat("0..", walls.size() - 1));
+    const bool listed =
+        std::any_of(contacts.contacts.begin(), contacts.contacts.end(),
+                    [&](const NodeContact& c) { return c.node == p.point && c.wall == p.wall; }) ||
+        std::any_of(contacts.held.begin(), contacts.held.end(),
+                    [&](const HeldNode& c) { return c.node == p.point; });
+    if (listed) continue;
+    const RigidWall& wall = walls[static_cast<std::size_t>(p.wall)];
+    contacts.contacts.push_back(NodeContact{p.point, wall.normal,
+                                            wall.gap(space.nodes.row(p.point).transpose()),
+                                            detail::contact_kind(wall.kind), p.wall});
+    ++added;
+  }
+  return added;
+}
+
+/// Puts free points (ballistic particles, rows [m]) that crossed a wall back onto it and takes
+/// their velocity into the wall away (rows [m/s]): the normal component if it points into the
+/// wall (Frictionless), all of it (NoSlip). Corners of several walls are handled by repeated
+/// projection (the admissible region, an intersection of half-spaces, is convex, so alternating
+/// projections converge; at most 50 sweeps, then the point is left within 1e-12 relative).
+/// Returns how many points were moved.
+inline Index project_onto_walls(Eigen::Matrix<double, Eigen::Dynamic, 3>& points,
+                                Eigen::Matrix<double, Eigen::Dynamic, 3>& velocities,
+                                const std::vector<RigidWall>& walls) {
+  detail::validate_walls(walls);
+  if (velocities.rows() != points.rows())
+    throw Error(detail::concat("project_onto_walls: ", velocities.rows(), " velocities for ",
+                               points.rows(), " points"));
+  Index moved = 0;
+  for (Index i = 0; i < static_cast<Index>(points.rows()); ++i) {
+    Eigen::Vector3d x = points.row(i).transpose(), v = velocities.row(i).transpose();
+    bool any = false;
+    for (int sweep = 0; sweep < 50; ++sweep) {
+      bool crossed = false;
+      for (const RigidWall& w : walls) {
+        const double g = w.gap(x);
+        if (g >= 0) continue;
+        crossed = any = true;
+        x -= g * w.normal;
+        if (w.kind == WallKind::NoSlip) {
+          v.setZero();
+        } else if (w.normal.dot(v) < 0) {
+          v -= w.normal.dot(v) * w.normal;
+        }
+      }
+      if (!crossed) break;
+    }
+    if (any) {
+      points.row(i) = x.transpose();
+      velocities.row(i) = v.transpose();
+      ++moved;
+    }
+  }
+  return moved;
+}
+
+}  // namespace coneflow
