@@ -67,8 +67,10 @@ double remesh_volume(const TetraMesh& mesh) {
   return v;
 }
 
-// Everything remesh() promises for a domain without boundary slivers (nothing peeled).
-void check_remeshed(const AlphaShape& shape, const RemeshedDomain& out) {
+// Everything remesh() promises. Without peeling (a domain with planar or spherical faces has no
+// boundary caps) the boundary is the same triangles and the volume the same; with peeling, the
+// volume lost is the caps' and every boundary particle is still a vertex.
+void check_remeshed(const AlphaShape& shape, const RemeshedDomain& out, bool peels = false) {
   const TetraMesh& mesh = out.mesh;
   const RemeshReport& r = out.report;
   mesh.validate();
@@ -128,19 +130,27 @@ void check_remeshed(const AlphaShape& shape, const RemeshedDomain& out) {
     std::sort(key.begin(), key.end());
     after.insert(key);
   }
-  CHECK(after == before);
-  CHECK(mesh.boundary_faces.size() == shape.mesh.boundary_faces.size());
   CHECK(mesh.boundary_tags == std::vector<Index>(mesh.boundary_faces.size(), 0));
 
   // The same surface encloses the same volume: equal to round-off (sums of ~1e4 terms of
-  // size V/1e4 in double: well inside 1e-9 relative).
-  CHECK(r.peeled_elements == 0);
-  CHECK(r.peeled_volume == 0);
+  // size V/1e4 in double: well inside 1e-9 relative). Peeling removes the caps' volume.
   const double recognised = remesh_volume(shape.mesh);
   CHECK(r.recognised_volume == doctest::Approx(recognised).epsilon(1e-12));
-  CHECK(remesh_volume(mesh) == doctest::Approx(recognised).epsilon(1e-9));
-  CHECK(r.mesh_volume == doctest::Approx(recognised).epsilon(1e-9));
-  CHECK(remesh_boundary_area(mesh) == doctest::Approx(remesh_boundary_area(shape.mesh)).epsilon(1e-9));
+  CHECK(r.mesh_volume == doctest::Approx(remesh_volume(mesh)).epsilon(1e-12));
+  CHECK(remesh_volume(mesh) + r.peeled_volume == doctest::Approx(recognised).epsilon(1e-9));
+  if (!peels) {
+    CHECK(after == before);
+    CHECK(mesh.boundary_faces.size() == shape.mesh.boundary_faces.size());
+    CHECK(r.peeled_elements == 0);
+    CHECK(r.peeled_volume == 0);
+    CHECK(remesh_volume(mesh) == doctest::Approx(recognised).epsilon(1e-9));
+    CHECK(remesh_boundary_area(mesh) == doctest::Approx(remesh_boundary_area(shape.mesh)).epsilon(1e-9));
+  } else {
+    // Caps are flat: what they hold is a sliver of the volume.
+    CHECK(r.peeled_elements > 0);
+    CHECK(r.peeled_volume > 0);
+    CHECK(r.peeled_volume < 1e-3 * recognised);
+  }
 
   // The report's counts add up.
   Index domain_particles = 0;
@@ -151,6 +161,36 @@ void check_remeshed(const AlphaShape& shape, const RemeshedDomain& out) {
   CHECK(r.vertices == r.kept_particles + r.moved_vertices + r.inserted_vertices);
   CHECK(domain_particles == r.kept_particles + r.moved_vertices + r.removed_vertices);
   CHECK(r.seconds > 0);
+  if (r.method == RemeshMethod::keep_particles) {
+    // Every particle stays a vertex; only the few freeing a sliver move (here under 2%).
+    CHECK(r.inserted_vertices == 0);
+    CHECK(r.removed_vertices == 0);
+    CHECK(r.moved_vertices <= domain_particles / 50);
+    CHECK(r.target_edge_length == 0);
+  } else {
+    REQUIRE(r.method == RemeshMethod::isotropic);
+    CHECK(r.flips >= 0);
+    CHECK(r.target_edge_length > 0);
+  }
+}
+
+// remesh() by both methods, each checked; returns the keep_particles result.
+RemeshedDomain remesh_both_ways(const AlphaShape& shape, bool peels = false) {
+  RemeshSettings isotropic;
+  isotropic.method = RemeshMethod::isotropic;
+  const RemeshedDomain iso = remesh(shape, isotropic);
+  CHECK(iso.report.method == RemeshMethod::isotropic);
+  check_remeshed(shape, iso, peels && iso.report.peeled_elements > 0);
+  RemeshSettings keep;
+  keep.method = RemeshMethod::keep_particles;
+  RemeshedDomain kept = remesh(shape, keep);
+  CHECK(kept.report.method == RemeshMethod::keep_particles);
+  check_remeshed(shape, kept, peels);
+  // automatic takes keep_particles when it leaves nothing below 5 degrees, as here.
+  const RemeshedDomain automatic = remesh(shape);
+  CHECK(automatic.report.method == RemeshMethod::keep_particles);
+  CHECK(automatic.mesh.tetrahedra == kept.mesh.tetrahedra);
+  return kept;
 }
 
 }  // namespace
@@ -165,20 +205,37 @@ TEST_CASE("remesh: a jittered box lattice keeps its boundary and loses its slive
         return c == 0 || c == n;
       });
   const AlphaShape shape = alpha_shape(remesh_points(p));
-  const RemeshedDomain out = remesh(shape);
-  check_remeshed(shape, out);
+  const RemeshedDomain out = remesh_both_ways(shape);
   // The box is whole: its volume and surface in closed form.
   const double l = n * h;
   CHECK(out.report.mesh_volume == doctest::Approx(l * l * l).epsilon(1e-9));
   CHECK(remesh_boundary_area(out.mesh) == doctest::Approx(6 * l * l).epsilon(1e-9));
+  // Flips only merge (3-2) or split (2-3) a few elements.
+  CHECK(out.report.flips > 0);
+  CHECK(out.report.elements > shape.mesh.num_tetrahedra() * 9 / 10);
+  CHECK(out.report.elements <= shape.mesh.num_tetrahedra());
+
+  RemeshSettings isotropic;
+  isotropic.method = RemeshMethod::isotropic;
+  const RemeshedDomain iso = remesh(shape, isotropic);
   // The default target is the domain's mean edge length: about h (lattice edges h, face
   // diagonals sqrt(2) h, a few body diagonals), so the element count stays about the same.
-  CHECK(out.report.target_edge_length > h);
-  CHECK(out.report.target_edge_length < std::sqrt(2.0) * h);
-  CHECK(out.report.elements > shape.mesh.num_tetrahedra() / 2);
-  CHECK(out.report.elements < 2 * shape.mesh.num_tetrahedra());
+  CHECK(iso.report.target_edge_length > h);
+  CHECK(iso.report.target_edge_length < std::sqrt(2.0) * h);
+  CHECK(iso.report.elements > shape.mesh.num_tetrahedra() / 2);
+  CHECK(iso.report.elements < 2 * shape.mesh.num_tetrahedra());
   // Every particle of the six faces is a boundary particle (the lattice's surface count).
-  CHECK(out.report.kept_particles >= (n + 1) * (n + 1) * (n + 1) - (n - 1) * (n - 1) * (n - 1));
+  CHECK(iso.report.kept_particles >= (n + 1) * (n + 1) * (n + 1) - (n - 1) * (n - 1) * (n - 1));
+  // A coarser target gives fewer elements, the boundary still the same. (Its quality is not
+  // asserted: elements between a coarse interior and the protected fine boundary are poor,
+  // 1.2 degrees at twice the mean edge length.)
+  isotropic.target_edge_length = 2 * iso.report.target_edge_length;
+  const RemeshedDomain coarse = remesh(shape, isotropic);
+  coarse.mesh.validate();
+  CHECK(coarse.report.target_edge_length == isotropic.target_edge_length);
+  CHECK(coarse.report.elements < iso.report.elements / 2);
+  CHECK(coarse.report.mesh_volume == doctest::Approx(l * l * l).epsilon(1e-9));
+  CHECK(coarse.report.kept_particles == iso.report.kept_particles);
 }
 
 TEST_CASE("remesh: an L-shaped block keeps its notch and its boundary") {
@@ -195,8 +252,7 @@ TEST_CASE("remesh: an L-shaped block keeps its notch and its boundary") {
   AlphaShapeSettings alpha;
   alpha.characteristic_length = std::sqrt(3.0) * h;  // the lattice's; keeps the notch open
   const AlphaShape shape = alpha_shape(remesh_points(p), alpha);
-  const RemeshedDomain out = remesh(shape);
-  check_remeshed(shape, out);
+  const RemeshedDomain out = remesh_both_ways(shape);
   // The notch stays open: no vertex of the new mesh lies deep inside it (the alpha shape keeps
   // at most a fillet of about one spacing at the reentrant edge).
   for (Index v = 0; v < out.mesh.num_vertices(); ++v) {
@@ -234,8 +290,7 @@ TEST_CASE("remesh: a ball of particles with a surface layer, and a free particle
   alpha.characteristic_length = 1.2 * std::sqrt(3.0) * h;  // fixed: the free particle stays free
   const AlphaShape shape = alpha_shape(remesh_points(p), alpha);
   REQUIRE(shape.isolated.back() == 1);
-  const RemeshedDomain out = remesh(shape);
-  check_remeshed(shape, out);
+  const RemeshedDomain out = remesh_both_ways(shape);
   // The free particle is no vertex of the new mesh, and nothing reaches out to it.
   for (Index v = 0; v < out.mesh.num_vertices(); ++v)
     REQUIRE(out.mesh.vertices.row(v).norm() <= radius * (1 + 1e-12));
@@ -243,6 +298,37 @@ TEST_CASE("remesh: a ball of particles with a surface layer, and a free particle
   const double ball = 4.0 / 3.0 * coneflow_test::kPi * radius * radius * radius;
   CHECK(out.report.mesh_volume < ball);
   CHECK(out.report.mesh_volume > 0.95 * ball);
+}
+
+TEST_CASE("remesh: a box with rough faces loses its flat boundary caps, and little volume") {
+  // Every coordinate jittered, the faces too: the alpha shape keeps flat tetrahedra on the
+  // faces (two boundary faces each, all four vertices on the boundary), which no interior
+  // operation can reach. They are peeled.
+  const int n = 10;
+  const double h = 0.1;
+  const auto p = jittered_lattice(
+      n, h, 0.4, [](int, int, int) { return true; }, [](int, int, int, int) { return false; });
+  AlphaShapeSettings alpha;
+  alpha.characteristic_length = 1.2 * std::sqrt(3.0) * h;
+  const AlphaShape shape = alpha_shape(remesh_points(p), alpha);
+  const RemeshedDomain out = remesh_both_ways(shape, true);
+  MESSAGE("rough box: peeled ", out.report.peeled_elements, " caps, ",
+          out.report.peeled_volume / out.report.recognised_volume, " of the volume");
+
+  // Without peeling keep_particles leaves the caps (its flips are 2-3 and 3-2 only); automatic
+  // then takes isotropic, whose edge flips of any degree remove them here, the boundary and the
+  // volume exact.
+  RemeshSettings no_peel;
+  no_peel.peel_below_deg = 0;
+  no_peel.method = RemeshMethod::keep_particles;
+  const RemeshedDomain kept = remesh(shape, no_peel);
+  CHECK(kept.report.below_5_deg >= out.report.peeled_elements);
+  CHECK(kept.report.peeled_elements == 0);
+  CHECK(kept.report.mesh_volume == doctest::Approx(kept.report.recognised_volume).epsilon(1e-9));
+  no_peel.method = RemeshMethod::automatic;
+  const RemeshedDomain fallback = remesh(shape, no_peel);
+  CHECK(fallback.report.method == RemeshMethod::isotropic);
+  check_remeshed(shape, fallback);
 }
 
 TEST_CASE("remesh: errors name the field and the value; an empty domain is an error") {
@@ -255,6 +341,14 @@ TEST_CASE("remesh: errors name the field and the value; an empty domain is an er
       });
   const AlphaShape shape = alpha_shape(remesh_points(p));
   RemeshSettings bad;
+  bad.method = static_cast<RemeshMethod>(7);
+  CHECK_THROWS_WITH_AS(remesh(shape, bad), doctest::Contains("RemeshSettings.method = 7"), Error);
+  bad = {};
+  bad.flip_goal_deg = 0;
+  CHECK_THROWS_WITH_AS(remesh(shape, bad), doctest::Contains("RemeshSettings.flip_goal_deg = 0"), Error);
+  bad.flip_goal_deg = 61;
+  CHECK_THROWS_WITH_AS(remesh(shape, bad), doctest::Contains("RemeshSettings.flip_goal_deg = 61"), Error);
+  bad = {};
   bad.target_edge_length = -1;
   CHECK_THROWS_WITH_AS(remesh(shape, bad), doctest::Contains("RemeshSettings.target_edge_length = -1"), Error);
   bad.target_edge_length = std::numeric_limits<double>::quiet_NaN();
