@@ -11,6 +11,7 @@
 #include "coneflow/fem/element_order.hpp"
 #include "coneflow/fem/fe_space.hpp"
 #include "coneflow/mesh/box.hpp"
+#include "coneflow/pfem/alpha_shape.hpp"
 #include "coneflow/pfem/element_stress_at.hpp"
 #include "coneflow/pfem/field_mapping.hpp"
 #include "support/distorted_box.hpp"
@@ -211,6 +212,67 @@ TEST_CASE("map_fields onto the same mesh returns the fields bit for bit, also a 
   };
   check(P2P1{});
   check(P1P0{});
+}
+
+TEST_CASE("map_fields onto a new mesh of the same particles: each new vertex value is one of the old ones there") {
+  // The PFEM's case: the new mesh is built on the particles the old one moved, here the
+  // Delaunay tetrahedralisation of the distorted box's vertices (alpha large: nothing removed;
+  // vertices in input order), which joins them differently. A stress node of the new mesh then
+  // takes, bit for bit, the value one old element has at that particle: nothing is averaged.
+  const TetraMesh old_mesh = test::distorted_box(kLo, kHi, 4, 3, 3);
+  AlphaShapeSettings settings;
+  settings.alpha = 1e6;
+  const TetraMesh new_mesh = alpha_shape(old_mesh.vertices, settings).mesh;
+  const FeSpace<P2P1> from = make_fe_space<P2P1>(old_mesh), to = make_fe_space<P2P1>(new_mesh);
+  // The meshes must differ for the test to mean anything: count new elements not in the old.
+  std::map<std::array<Index, 4>, Index> old_elements;
+  for (Index t = 0; t < from.num_elements(); ++t) {
+    std::array<Index, 4> key{};
+    for (int i = 0; i < 4; ++i) key[static_cast<std::size_t>(i)] = from.elements[static_cast<std::size_t>(t)][i];
+    std::sort(key.begin(), key.end());
+    old_elements[key] = t;
+  }
+  Index changed = 0;
+  for (const auto& nodes : to.elements) {
+    std::array<Index, 4> key{{nodes[0], nodes[1], nodes[2], nodes[3]}};
+    std::sort(key.begin(), key.end());
+    changed += old_elements.count(key) == 0 ? 1 : 0;
+  }
+  CHECK(changed > to.num_elements() / 4);
+  const BodyFields<P2P1> f = random_fields(from, 11);
+  MappingReport r;
+  const BodyFields<P2P1> m = map_fields(from, f, to, 1.0, &r);
+  CHECK(r.nodes_outside == 0);
+  for (Index e = 0; e < to.num_elements(); ++e)
+    for (int v = 0; v < 4; ++v) {
+      const Index particle = to.elements[static_cast<std::size_t>(e)][v];
+      const auto mapped = m.state.stress[static_cast<std::size_t>(e)].segment<6>(6 * v);
+      bool found = false;
+      for (Index t = 0; t < from.num_elements() && !found; ++t)
+        for (int i = 0; i < 4; ++i)
+          if (from.elements[static_cast<std::size_t>(t)][i] == particle &&
+              f.state.stress[static_cast<std::size_t>(t)].segment<6>(6 * i) == mapped)
+            found = true;
+      REQUIRE(found);
+    }
+  for (Index a = 0; a < to.num_vertices(); ++a)
+    REQUIRE(m.state.velocity.segment<3>(3 * a) == f.state.velocity.segment<3>(3 * a));
+}
+
+TEST_CASE("map_fields keeps the equivalent plastic strain >= 0 where rounding would dip below") {
+  // A field that is 0 but at some element nodes: at a new vertex on an old face (every new
+  // boundary vertex is on the old boundary) the face's opposite barycentric coordinate comes
+  // out ~ -1e-17, and without the floor the value ~ -1e-16 (a new vertex within ~1e-6 h of an
+  // old face, seen from the element beyond it, would give ~ -1e-7).
+  const FeSpace<P2P1> from = make_fe_space<P2P1>(test::distorted_box(kLo, kHi, 6, 4, 5));
+  const FeSpace<P2P1> to = make_fe_space<P2P1>(test::distorted_box(kLo, kHi, 4, 5, 3));
+  BodyFields<P2P1> f = random_fields(from, 5);
+  for (auto& q : f.equivalent_plastic_strain)
+    for (int v = 0; v < 4; ++v) q[v] = q[v] > 1.5 ? q[v] : 0.0;  // a quarter of the nodes
+  const BodyFields<P2P1> m = map_fields(from, f, to, 1.0);
+  double smallest = 1;
+  for (const auto& q : m.equivalent_plastic_strain) smallest = std::min(smallest, q.minCoeff());
+  CHECK(smallest == 0);
 }
 
 TEST_CASE("map_fields' report: mass follows the volume, momentum is kept for a field both meshes hold") {

@@ -31,8 +31,9 @@
 ///   stress inside a yield cone stays inside it, and repeated remeshing adds no diffusion;
 /// - a new stress node outside the old mesh (its inside point outside) takes the old field at
 ///   the closest point of the old mesh, a convex combination of one old element's values.
-/// The equivalent plastic strain follows the same rule, floored at 0 (extrapolation could dip
-/// below it where the old field is not linear).
+/// The equivalent plastic strain follows the same rule, floored at 0: at a new vertex on an old
+/// face (the new boundary on the old one) a barycentric coordinate rounds to ~ -1e-17, and a
+/// field that is 0 at the other nodes would come out ~ -1e-16.
 ///
 /// Non-associated Drucker-Prager reads the previous step's I1 from the stress itself
 /// (build_step_problem sets NodeContext::sigma_previous to the state's stress at the node, and
