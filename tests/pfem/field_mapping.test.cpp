@@ -352,19 +352,31 @@ TEST_CASE("map_fields onto a mesh that sticks out: nodes outside, their distance
   }
 }
 
-TEST_CASE("map_fields on one thread and on two gives the same fields") {
+TEST_CASE("map_fields on one, two or three threads gives the same fields and sums") {
   const FeSpace<P2P1> from = make_fe_space<P2P1>(test::distorted_box(kLo, kHi, 5, 4, 4));
   const FeSpace<P2P1> to = make_fe_space<P2P1>(test::distorted_box(kLo, kHi, 4, 4, 5));
   const BodyFields<P2P1> f = random_fields(from, 3);
   BodyFields<P2P1> serial;
-  test::for_each_thread_count({1, 2}, [&](int threads) {
-    const BodyFields<P2P1> m = map_fields(from, f, to, 1.0);
+  MappingReport serial_report;
+  test::for_each_thread_count({1, 2, 3}, [&](int threads) {
+    MappingReport r;
+    const BodyFields<P2P1> m = map_fields(from, f, to, 1.0, &r);
     if (threads == 1) {
       serial = m;
+      serial_report = r;
       return;
     }
     CHECK(m.state.velocity == serial.state.velocity);
-    for (std::size_t e = 0; e < m.state.stress.size(); ++e) REQUIRE(m.state.stress[e] == serial.state.stress[e]);
+    CHECK(m.displacement == serial.displacement);
+    for (std::size_t e = 0; e < m.state.stress.size(); ++e) {
+      REQUIRE(m.state.stress[e] == serial.state.stress[e]);
+      REQUIRE(m.plastic_strain[e] == serial.plastic_strain[e]);
+      REQUIRE(m.equivalent_plastic_strain[e] == serial.equivalent_plastic_strain[e]);
+    }
+    // The report's sums run in element order whatever the thread count.
+    CHECK(r.mass_after == serial_report.mass_after);
+    CHECK(r.momentum_after == serial_report.momentum_after);
+    CHECK(r.momentum_before == serial_report.momentum_before);
   });
 }
 
@@ -418,6 +430,11 @@ TEST_CASE("map_fields: invalid fields are named") {
   const BodyFields<P2P1> mapped = map_fields(space, bare, space, 1.0);
   CHECK(mapped.plastic_strain.empty());
   CHECK(mapped.equivalent_plastic_strain.empty());
+  // Inverted elements, old (the locator's check) or new (the report's pass over them).
+  FeSpace<P2P1> inverted = space;
+  std::swap(inverted.elements[3][0], inverted.elements[3][1]);
+  CHECK_THROWS_WITH_AS(map_fields(space, good, inverted, 1.0), doctest::Contains("tetrahedron 3 is inverted"), Error);
+  CHECK_THROWS_WITH_AS(map_fields(inverted, good, space, 1.0), doctest::Contains("tetrahedron 3 is inverted"), Error);
   // No old elements to map from.
   FeSpace<P2P1> none;
   const BodyFields<P2P1> nothing;

@@ -12,7 +12,8 @@
 /// Nodal fields (velocity, total displacement; P2 or P1): each new node is located in the old
 /// mesh (PointLocator: the element that holds it most deeply, or the old mesh's closest point
 /// for a node outside it) and takes the old element's displacement interpolation there. The
-/// fields are continuous, so the element chosen only matters for rounding.
+/// fields are continuous, so the element chosen only matters for rounding; a node both meshes
+/// have (a particle, the midpoint of an edge both have) takes the old nodal value bit for bit.
 ///
 /// Element fields (stress, plastic strain, equivalent plastic strain; discontinuous, at the
 /// element's stress nodes: the 4 vertices for P2P1, the centroid for P1P0): the fields jump
@@ -21,14 +22,15 @@
 /// point is the new element's corner seen from inside the new element: for new element e and
 /// its stress node x_v, the old element is the one holding x_v + 1e-6 (c_e - x_v) (c_e the
 /// centroid), and that old element's linear field is evaluated AT x_v (its barycentric
-/// coordinates of x_v may leave [0, 1] by ~1e-6: linear extrapolation within one element, exact
-/// for a linear field). Hence:
+/// coordinates of x_v may leave [0, 1] by ~1e-6 times the ratio of the new element's size to
+/// the old one's: linear extrapolation within one element, exact for a linear field). Hence:
 /// - an element present unchanged in both meshes gets exactly its own values, and the old
 ///   discontinuities survive wherever the meshes agree (giving every element at x_v the value
 ///   of one old element would smear each jump over the new elements around the vertex);
-/// - at a particle (a vertex of both meshes) the new value is bit for bit one of the old
-///   element-vertex values there (detail::snapped_shape_values): nothing is averaged, so a
-///   stress inside a yield cone stays inside it, and repeated remeshing adds no diffusion;
+/// - at a particle (a vertex of both meshes) whose inside point is in the old mesh, the new
+///   value is bit for bit one of the old element-vertex values there
+///   (detail::snapped_shape_values): nothing is averaged, so a stress inside a yield cone stays
+///   inside it, and remeshing the same particles again and again adds no diffusion;
 /// - a new stress node outside the old mesh (its inside point outside) takes the old field at
 ///   the closest point of the old mesh, a convex combination of one old element's values.
 /// The equivalent plastic strain follows the same rule, floored at 0: at a new vertex on an old
@@ -185,30 +187,48 @@ Eigen::Matrix<double, Eigen::Dynamic, 3> straight_node_positions(const FeSpace<O
 /// Mass (density times volume) [kg] and momentum (integral of density times velocity) [kg m/s]
 /// of a space, each element on its own map with a rule exact for the velocity's interpolation
 /// (degree 2 for P2 on a straight element, the degree-5 rule on a curved one: 2 + 3 for det J).
+/// Elements in parallel, summed in element order (the same sums on any thread count). Throws
+/// the Error of the first inverted or degenerate element (its map's check).
 template <class Order>
 void mass_and_momentum(const FeSpace<Order>& space, const Vector& velocity, double density,
                        double& mass, Eigen::Vector3d& momentum) {
   constexpr int N = Order::displacement_nodes;
-  double volume = 0;
-  Eigen::Vector3d integral = Eigen::Vector3d::Zero();
-  for (Index e = 0; e < space.num_elements(); ++e) {
+  const Index ne = space.num_elements();
+  std::vector<double> volume(static_cast<std::size_t>(ne));
+  std::vector<Eigen::Vector3d> integral(static_cast<std::size_t>(ne));
+  Index failed = ne;  // an Error must not leave an OpenMP region: the first bad element, rethrown
+#pragma omp parallel for schedule(static) reduction(min : failed)
+  for (Index e = 0; e < ne; ++e) {
     const auto& nodes = space.elements[static_cast<std::size_t>(e)];
     Eigen::Matrix<double, 3, N> v;
     for (int a = 0; a < N; ++a) v.col(a) = velocity.segment<3>(3 * nodes[a]);
-    space.with_geometry(e, [&](const auto& g) {
-      constexpr bool affine = std::decay_t<decltype(g)>::affine;
-      const QuadratureRule<3>& rule = tetrahedron_quadrature(
-          affine ? Order::displacement_degree : Order::curved_body_force_quadrature_degree);
-      for (int q = 0; q < rule.size(); ++q) {
-        const Eigen::Vector3d& xi = rule.points[static_cast<std::size_t>(q)];
-        integral += (rule.weights[static_cast<std::size_t>(q)] * g.det_jacobian_at(xi)) *
-                    (v * Order::DisplacementShape::values(xi));
-      }
-      volume += g.volume;
-    });
+    try {
+      space.with_geometry(e, [&](const auto& g) {
+        constexpr bool affine = std::decay_t<decltype(g)>::affine;
+        const QuadratureRule<3>& rule = tetrahedron_quadrature(
+            affine ? Order::displacement_degree : Order::curved_body_force_quadrature_degree);
+        Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+        for (int q = 0; q < rule.size(); ++q) {
+          const Eigen::Vector3d& xi = rule.points[static_cast<std::size_t>(q)];
+          sum += (rule.weights[static_cast<std::size_t>(q)] * g.det_jacobian_at(xi)) *
+                 (v * Order::DisplacementShape::values(xi));
+        }
+        integral[static_cast<std::size_t>(e)] = sum;
+        volume[static_cast<std::size_t>(e)] = g.volume;
+      });
+    } catch (const Error&) {
+      failed = std::min(failed, e);
+    }
   }
-  mass = density * volume;
-  momentum = density * integral;
+  if (failed < ne) space.element_volume(failed);  // throws that element's Error
+  double total = 0;
+  Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+  for (Index e = 0; e < ne; ++e) {
+    total += volume[static_cast<std::size_t>(e)];
+    sum += integral[static_cast<std::size_t>(e)];
+  }
+  mass = density * total;
+  momentum = density * sum;
 }
 
 }  // namespace detail
@@ -270,17 +290,17 @@ BodyFields<Order> map_fields(const FeSpace<Order>& from, const BodyFields<Order>
 
   // Element fields: each new stress node from the old element holding its inside point.
   static_assert(SN == 4 || SN == 1, "stress nodes at the vertices (P1) or the centroid (P0)");
-  Eigen::Matrix<double, Eigen::Dynamic, 3> stress_x(static_cast<Index>(ne) * SN, 3);
+  auto stress_node = [](const TetVertices& xv, int s) -> Eigen::RowVector3d {
+    return SN == 4 ? Eigen::RowVector3d(xv.row(s)) : Eigen::RowVector3d(0.25 * xv.colwise().sum());
+  };
   Eigen::Matrix<double, Eigen::Dynamic, 3> inside_x(static_cast<Index>(ne) * SN, 3);
 #pragma omp parallel for schedule(static)
   for (Index e = 0; e < ne; ++e) {
     const TetVertices xv = to.element_vertices(e);
     const Eigen::RowVector3d centroid = 0.25 * xv.colwise().sum();
-    for (int s = 0; s < SN; ++s) {
-      const Eigen::RowVector3d x = SN == 4 ? Eigen::RowVector3d(xv.row(s)) : centroid;
-      stress_x.row(e * SN + s) = x;
-      inside_x.row(e * SN + s) = x + detail::kMappingInset * (centroid - x);
-    }
+    for (int s = 0; s < SN; ++s)
+      inside_x.row(e * SN + s) =
+          stress_node(xv, s) + detail::kMappingInset * (centroid - stress_node(xv, s));
   }
   const std::vector<Location> at_stress = locator.locate_all(inside_x);
   const bool plastic = !fields.plastic_strain.empty();
@@ -291,10 +311,11 @@ BodyFields<Order> map_fields(const FeSpace<Order>& from, const BodyFields<Order>
 #pragma omp parallel for schedule(static)
   for (Index e = 0; e < ne; ++e) {
     const std::size_t se = static_cast<std::size_t>(e);
+    const TetVertices xv = to.element_vertices(e);
     for (int s = 0; s < SN; ++s) {
       const Location& loc = at_stress[static_cast<std::size_t>(e * SN + s)];
       const std::size_t t = static_cast<std::size_t>(loc.tetrahedron);
-      const Eigen::Vector3d x = stress_x.row(e * SN + s).transpose();
+      const Eigen::Vector3d x = stress_node(xv, s).transpose();
       const bool inside = loc.distance == 0;
       const std::array<double, 4> lambda =
           inside ? locator.barycentric(loc.tetrahedron, x) : loc.barycentric;
@@ -311,14 +332,14 @@ BodyFields<Order> map_fields(const FeSpace<Order>& from, const BodyFields<Order>
     }
   }
 
-  if (report) {
-    detail::mass_and_momentum(from, old_velocity, density, measured.mass_before,
-                              measured.momentum_before);
-    detail::mass_and_momentum(to, out.state.velocity, density, measured.mass_after,
-                              measured.momentum_after);
-    measured.seconds = timer.seconds();
-    *report = measured;
-  }
+  // Always measured: the pass over the new elements is also their check (an inverted element
+  // throws here), and costs little next to the location.
+  detail::mass_and_momentum(from, old_velocity, density, measured.mass_before,
+                            measured.momentum_before);
+  detail::mass_and_momentum(to, out.state.velocity, density, measured.mass_after,
+                            measured.momentum_after);
+  measured.seconds = timer.seconds();
+  if (report) *report = measured;
   return out;
 }
 
