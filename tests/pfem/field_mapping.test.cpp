@@ -11,6 +11,7 @@
 #include "coneflow/fem/element_order.hpp"
 #include "coneflow/fem/fe_space.hpp"
 #include "coneflow/mesh/box.hpp"
+#include "coneflow/pfem/alpha_shape.hpp"
 #include "coneflow/pfem/element_stress_at.hpp"
 #include "coneflow/pfem/field_mapping.hpp"
 #include "support/distorted_box.hpp"
@@ -213,6 +214,67 @@ TEST_CASE("map_fields onto the same mesh returns the fields bit for bit, also a 
   check(P1P0{});
 }
 
+TEST_CASE("map_fields onto a new mesh of the same particles: each new vertex value is one of the old ones there") {
+  // The PFEM's case: the new mesh is built on the particles the old one moved, here the
+  // Delaunay tetrahedralisation of the distorted box's vertices (alpha large: nothing removed;
+  // vertices in input order), which joins them differently. A stress node of the new mesh then
+  // takes, bit for bit, the value one old element has at that particle: nothing is averaged.
+  const TetraMesh old_mesh = test::distorted_box(kLo, kHi, 4, 3, 3);
+  AlphaShapeSettings settings;
+  settings.alpha = 1e6;
+  const TetraMesh new_mesh = alpha_shape(old_mesh.vertices, settings).mesh;
+  const FeSpace<P2P1> from = make_fe_space<P2P1>(old_mesh), to = make_fe_space<P2P1>(new_mesh);
+  // The meshes must differ for the test to mean anything: count new elements not in the old.
+  std::map<std::array<Index, 4>, Index> old_elements;
+  for (Index t = 0; t < from.num_elements(); ++t) {
+    std::array<Index, 4> key{};
+    for (int i = 0; i < 4; ++i) key[static_cast<std::size_t>(i)] = from.elements[static_cast<std::size_t>(t)][i];
+    std::sort(key.begin(), key.end());
+    old_elements[key] = t;
+  }
+  Index changed = 0;
+  for (const auto& nodes : to.elements) {
+    std::array<Index, 4> key{{nodes[0], nodes[1], nodes[2], nodes[3]}};
+    std::sort(key.begin(), key.end());
+    changed += old_elements.count(key) == 0 ? 1 : 0;
+  }
+  CHECK(changed > to.num_elements() / 4);
+  const BodyFields<P2P1> f = random_fields(from, 11);
+  MappingReport r;
+  const BodyFields<P2P1> m = map_fields(from, f, to, 1.0, &r);
+  CHECK(r.nodes_outside == 0);
+  for (Index e = 0; e < to.num_elements(); ++e)
+    for (int v = 0; v < 4; ++v) {
+      const Index particle = to.elements[static_cast<std::size_t>(e)][v];
+      const auto mapped = m.state.stress[static_cast<std::size_t>(e)].segment<6>(6 * v);
+      bool found = false;
+      for (Index t = 0; t < from.num_elements() && !found; ++t)
+        for (int i = 0; i < 4; ++i)
+          if (from.elements[static_cast<std::size_t>(t)][i] == particle &&
+              f.state.stress[static_cast<std::size_t>(t)].segment<6>(6 * i) == mapped)
+            found = true;
+      REQUIRE(found);
+    }
+  for (Index a = 0; a < to.num_vertices(); ++a)
+    REQUIRE(m.state.velocity.segment<3>(3 * a) == f.state.velocity.segment<3>(3 * a));
+}
+
+TEST_CASE("map_fields keeps the equivalent plastic strain >= 0 where rounding would dip below") {
+  // A field that is 0 but at some element nodes: at a new vertex on an old face (every new
+  // boundary vertex is on the old boundary) the face's opposite barycentric coordinate comes
+  // out ~ -1e-17, and without the floor the value ~ -1e-16 (a new vertex within ~1e-6 h of an
+  // old face, seen from the element beyond it, would give ~ -1e-7).
+  const FeSpace<P2P1> from = make_fe_space<P2P1>(test::distorted_box(kLo, kHi, 6, 4, 5));
+  const FeSpace<P2P1> to = make_fe_space<P2P1>(test::distorted_box(kLo, kHi, 4, 5, 3));
+  BodyFields<P2P1> f = random_fields(from, 5);
+  for (auto& q : f.equivalent_plastic_strain)
+    for (int v = 0; v < 4; ++v) q[v] = q[v] > 1.5 ? q[v] : 0.0;  // a quarter of the nodes
+  const BodyFields<P2P1> m = map_fields(from, f, to, 1.0);
+  double smallest = 1;
+  for (const auto& q : m.equivalent_plastic_strain) smallest = std::min(smallest, q.minCoeff());
+  CHECK(smallest == 0);
+}
+
 TEST_CASE("map_fields' report: mass follows the volume, momentum is kept for a field both meshes hold") {
   const double rho = 1800;
   const Eigen::Vector3d lo(0, 0, 0), hi(1, 1, 1);
@@ -290,19 +352,31 @@ TEST_CASE("map_fields onto a mesh that sticks out: nodes outside, their distance
   }
 }
 
-TEST_CASE("map_fields on one thread and on two gives the same fields") {
+TEST_CASE("map_fields on one, two or three threads gives the same fields and sums") {
   const FeSpace<P2P1> from = make_fe_space<P2P1>(test::distorted_box(kLo, kHi, 5, 4, 4));
   const FeSpace<P2P1> to = make_fe_space<P2P1>(test::distorted_box(kLo, kHi, 4, 4, 5));
   const BodyFields<P2P1> f = random_fields(from, 3);
   BodyFields<P2P1> serial;
-  test::for_each_thread_count({1, 2}, [&](int threads) {
-    const BodyFields<P2P1> m = map_fields(from, f, to, 1.0);
+  MappingReport serial_report;
+  test::for_each_thread_count({1, 2, 3}, [&](int threads) {
+    MappingReport r;
+    const BodyFields<P2P1> m = map_fields(from, f, to, 1.0, &r);
     if (threads == 1) {
       serial = m;
+      serial_report = r;
       return;
     }
     CHECK(m.state.velocity == serial.state.velocity);
-    for (std::size_t e = 0; e < m.state.stress.size(); ++e) REQUIRE(m.state.stress[e] == serial.state.stress[e]);
+    CHECK(m.displacement == serial.displacement);
+    for (std::size_t e = 0; e < m.state.stress.size(); ++e) {
+      REQUIRE(m.state.stress[e] == serial.state.stress[e]);
+      REQUIRE(m.plastic_strain[e] == serial.plastic_strain[e]);
+      REQUIRE(m.equivalent_plastic_strain[e] == serial.equivalent_plastic_strain[e]);
+    }
+    // The report's sums run in element order whatever the thread count.
+    CHECK(r.mass_after == serial_report.mass_after);
+    CHECK(r.momentum_after == serial_report.momentum_after);
+    CHECK(r.momentum_before == serial_report.momentum_before);
   });
 }
 
@@ -356,6 +430,11 @@ TEST_CASE("map_fields: invalid fields are named") {
   const BodyFields<P2P1> mapped = map_fields(space, bare, space, 1.0);
   CHECK(mapped.plastic_strain.empty());
   CHECK(mapped.equivalent_plastic_strain.empty());
+  // Inverted elements, old (the locator's check) or new (the report's pass over them).
+  FeSpace<P2P1> inverted = space;
+  std::swap(inverted.elements[3][0], inverted.elements[3][1]);
+  CHECK_THROWS_WITH_AS(map_fields(space, good, inverted, 1.0), doctest::Contains("tetrahedron 3 is inverted"), Error);
+  CHECK_THROWS_WITH_AS(map_fields(inverted, good, space, 1.0), doctest::Contains("tetrahedron 3 is inverted"), Error);
   // No old elements to map from.
   FeSpace<P2P1> none;
   const BodyFields<P2P1> nothing;
