@@ -158,10 +158,12 @@ struct RemeshedDomain {
 
 namespace detail {
 
-/// Vertex info of the remeshing triangulation: the particle's row, -1 for an inserted vertex
-/// (a struct so that CGAL's default-constructed vertices get -1, not an indeterminate int).
+/// Vertex info of the remeshing triangulation: the particle's row, -1 for an inserted vertex (a
+/// struct so that CGAL's default-constructed vertices get -1, not an indeterminate int), and the
+/// vertex's row in the extracted mesh (set by inside_mesh()).
 struct RemeshParticle {
   Index row = -1;
+  Index number = -1;
 };
 
 /// A stream buffer that swallows everything: CGAL 5.5's remesher prints "Resolution reached" to
@@ -199,24 +201,6 @@ struct TetKeyHash {
   }
 };
 
-struct FaceKeyHash {
-  std::size_t operator()(const std::array<Index, 3>& a) const {
-    std::size_t h = 0;
-    for (Index v : a) h = h * 0x9E3779B97F4A7C15ull + static_cast<std::size_t>(v) + 1;
-    return h;
-  }
-};
-
-/// Sorted vertices of face f (the face opposite local vertex f) of tetrahedron t.
-inline std::array<Index, 3> sorted_face(const std::array<Index, 4>& t, int f) {
-  std::array<Index, 3> face{};
-  std::size_t j = 0;
-  for (int v = 0; v < 4; ++v)
-    if (v != f) face[j++] = t[static_cast<std::size_t>(v)];
-  std::sort(face.begin(), face.end());
-  return face;
-}
-
 /// Smallest dihedral angle of tetrahedron t [degrees] (0 for a degenerate one).
 inline double min_dihedral(const TetraMesh& mesh, Index t) {
   const auto x = mesh.tet_vertices(t);
@@ -242,80 +226,6 @@ inline double mean_edge_length(const TetraMesh& mesh) {
   for (const auto& e : edges) sum += (mesh.vertices.row(e.first) - mesh.vertices.row(e.second)).norm();
   return sum / static_cast<double>(edges.size());
 }
-
-/// Removes boundary slivers (RemeshSettings::peel_below_deg) from `mesh` until none is left;
-/// returns how many and their volume. A removal exposes faces, so a cap under a cap goes too.
-inline std::pair<Index, double> peel_boundary_slivers(TetraMesh& mesh, double below_deg) {
-  if (below_deg <= 0) return {0, 0.0};
-  const std::size_t nt = mesh.tetrahedra.size();
-  std::unordered_map<std::array<Index, 3>, int, FaceKeyHash> face_count;
-  face_count.reserve(4 * nt);
-  for (const auto& t : mesh.tetrahedra)
-    for (int f = 0; f < 4; ++f) ++face_count[sorted_face(t, f)];
-  std::vector<Index> vertex_cells(static_cast<std::size_t>(mesh.num_vertices()), 0);
-  for (const auto& t : mesh.tetrahedra)
-    for (Index v : t) ++vertex_cells[static_cast<std::size_t>(v)];
-
-  std::vector<char> removed(nt, 0);
-  std::vector<double> angle(nt, -1);  // computed on demand: most tetrahedra are never asked
-  Index count = 0;
-  double volume = 0;
-  for (bool changed = true; changed;) {
-    changed = false;
-    for (std::size_t t = 0; t < nt; ++t) {
-      if (removed[t]) continue;
-      const auto& tet = mesh.tetrahedra[t];
-      int on_boundary = 0;
-      for (int f = 0; f < 4; ++f) on_boundary += face_count[sorted_face(tet, f)] == 1;
-      // Four boundary faces: a lone tetrahedron, a body of its own; peeling would erase it.
-      if (on_boundary < 2 || on_boundary > 3) continue;
-      bool orphans = false;
-      for (Index v : tet) orphans = orphans || vertex_cells[static_cast<std::size_t>(v)] < 2;
-      if (orphans) continue;
-      if (angle[t] < 0) angle[t] = min_dihedral(mesh, static_cast<Index>(t));
-      if (angle[t] >= below_deg) continue;
-      removed[t] = 1;
-      ++count;
-      volume += tetra_volume(mesh, static_cast<Index>(t));
-      for (int f = 0; f < 4; ++f) --face_count[sorted_face(tet, f)];
-      for (Index v : tet) --vertex_cells[static_cast<std::size_t>(v)];
-      changed = true;
-    }
-  }
-  if (count > 0) {
-    std::size_t k = 0;
-    for (std::size_t t = 0; t < nt; ++t)
-      if (!removed[t]) mesh.tetrahedra[k++] = mesh.tetrahedra[t];
-    mesh.tetrahedra.resize(k);
-  }
-  return {count, volume};
-}
-
-/// The faces only one tetrahedron has, as boundary_faces with tag 0.
-inline void fill_boundary_faces(TetraMesh& mesh) {
-  std::unordered_map<std::array<Index, 3>, std::array<Index, 2>, FaceKeyHash> faces;
-  faces.reserve(4 * mesh.tetrahedra.size());
-  for (const auto& t : mesh.tetrahedra)
-    for (int f = 0; f < 4; ++f) {
-      auto it = faces.emplace(sorted_face(t, f), std::array<Index, 2>{0, 0}).first;
-      ++it->second[0];
-    }
-  mesh.boundary_faces.clear();
-  mesh.boundary_tags.clear();
-  // In tetrahedron order, so the result does not depend on the hash table's iteration order.
-  for (const auto& t : mesh.tetrahedra)
-    for (int f = 0; f < 4; ++f) {
-      const auto key = sorted_face(t, f);
-      if (faces[key][0] != 1) continue;
-      std::array<Index, 3> face{};
-      std::size_t j = 0;
-      for (int v = 0; v < 4; ++v)
-        if (v != f) face[j++] = t[static_cast<std::size_t>(v)];
-      mesh.boundary_faces.push_back(face);
-      mesh.boundary_tags.push_back(0);
-    }
-}
-
 
 using RemeshKernel = CGAL::Exact_predicates_inexact_constructions_kernel;
 using RemeshVertexBase = CGAL::Tetrahedral_remeshing::Remeshing_vertex_base_3<
@@ -545,27 +455,73 @@ inline std::vector<RemeshVertex> relocate_sliver_vertices(RemeshTriangulation& t
   return moved;
 }
 
-/// The mesh of the inside cells: vertices numbered in order of first use, each with the
-/// particle it carries (-1 for an inserted vertex), positively oriented.
-inline TetraMesh inside_mesh(const RemeshTriangulation& tr, std::vector<Index>& carried) {
+/// Peels boundary slivers (RemeshSettings::peel_below_deg) off the inside: an inside cell below
+/// `below_deg` degrees with two or three outside neighbours, none of whose vertices would be left
+/// without an inside cell, becomes outside. A peel exposes faces, so a cap under a cap goes too.
+/// Returns the peeled cells (to undo) and adds their volume to `volume`.
+inline std::vector<RemeshCell> peel_boundary_slivers(RemeshTriangulation& tr, double below_deg,
+                                                     double& volume) {
+  std::vector<RemeshCell> peeled;
+  if (below_deg <= 0) return peeled;
+  const auto inside = [&](RemeshCell c) { return !tr.is_infinite(c) && c->subdomain_index() == 1; };
+  std::vector<RemeshCell> work;
+  for (RemeshCell c : tr.finite_cell_handles())
+    if (c->subdomain_index() == 1) work.push_back(c);
+  std::vector<RemeshCell> star;
+  while (!work.empty()) {
+    const RemeshCell c = work.back();
+    work.pop_back();
+    if (!inside(c)) continue;
+    int outside = 0;
+    for (int i = 0; i < 4; ++i) outside += !inside(c->neighbor(i));
+    // Four outside neighbours: a lone tetrahedron, a body of its own; peeling would erase it.
+    if (outside < 2 || outside > 3 || min_dihedral(c) >= below_deg) continue;
+    bool orphans = false;
+    for (int i = 0; i < 4 && !orphans; ++i) {
+      star.clear();
+      tr.finite_incident_cells(c->vertex(i), std::back_inserter(star));
+      orphans = std::count_if(star.begin(), star.end(), inside) < 2;
+    }
+    if (orphans) continue;
+    c->set_subdomain_index(0);
+    peeled.push_back(c);
+    volume += std::abs(CGAL::volume(c->vertex(0)->point(), c->vertex(1)->point(),
+                                    c->vertex(2)->point(), c->vertex(3)->point()));
+    for (int i = 0; i < 4; ++i)
+      if (inside(c->neighbor(i))) work.push_back(c->neighbor(i));
+  }
+  return peeled;
+}
+
+/// The mesh of the inside cells, positively oriented, its boundary faces (an inside cell's
+/// faces towards an outside one, tag 0) filled; vertices numbered in order of first use, each
+/// with the particle it carries in `carried` (-1 for an inserted vertex).
+inline TetraMesh inside_mesh(RemeshTriangulation& tr, std::vector<Index>& carried) {
+  for (RemeshVertex v : tr.finite_vertex_handles()) v->info().number = -1;
   TetraMesh mesh;
-  std::unordered_map<RemeshVertex, Index> number;
   std::vector<Eigen::Vector3d> position;
   carried.clear();
-  for (auto c = tr.finite_cells_begin(); c != tr.finite_cells_end(); ++c) {
+  const auto number = [&](RemeshVertex v) {
+    if (v->info().number < 0) {
+      v->info().number = static_cast<Index>(position.size());
+      position.push_back(to_eigen(v->point()));
+      carried.push_back(v->info().row);
+    }
+    return v->info().number;
+  };
+  for (RemeshCell c : tr.finite_cell_handles()) {
     if (c->subdomain_index() == 0) continue;
     std::array<Index, 4> tet{};
-    for (int i = 0; i < 4; ++i) {
-      const RemeshVertex v = c->vertex(i);
-      auto it = number.find(v);
-      if (it == number.end()) {
-        it = number.emplace(v, static_cast<Index>(position.size())).first;
-        position.push_back(to_eigen(v->point()));
-        carried.push_back(v->info().row);
-      }
-      tet[static_cast<std::size_t>(i)] = it->second;
-    }
+    for (int i = 0; i < 4; ++i) tet[static_cast<std::size_t>(i)] = number(c->vertex(i));
     mesh.tetrahedra.push_back(tet);
+    for (int i = 0; i < 4; ++i) {
+      const RemeshCell d = c->neighbor(i);
+      if (!tr.is_infinite(d) && d->subdomain_index() != 0) continue;
+      mesh.boundary_faces.push_back({tet[static_cast<std::size_t>((i + 1) & 3)],
+                                     tet[static_cast<std::size_t>((i + 2) & 3)],
+                                     tet[static_cast<std::size_t>((i + 3) & 3)]});
+      mesh.boundary_tags.push_back(0);
+    }
   }
   mesh.vertices.resize(static_cast<Index>(position.size()), 3);
   for (std::size_t v = 0; v < position.size(); ++v)
@@ -573,6 +529,7 @@ inline TetraMesh inside_mesh(const RemeshTriangulation& tr, std::vector<Index>& 
   fix_orientation(mesh);
   return mesh;
 }
+
 }  // namespace detail
 
 /// Remeshes the domain alpha_shape() recognised into a quality tetrahedral mesh of the same
@@ -617,34 +574,47 @@ inline RemeshedDomain remesh(const AlphaShape& domain, const RemeshSettings& set
   Delaunay delaunay(points.begin(), points.end());
 
   // Inside: subdomain 1, outside (removed by the alpha criterion, or infinite): 0. Both methods
-  // take the faces between them as the boundary they must not change.
-  std::unordered_map<std::array<Index, 4>, char, detail::TetKeyHash> kept;
-  kept.reserve(input.tetrahedra.size());
-  for (const auto& t : input.tetrahedra) kept.emplace(detail::sorted_tet(t), 0);
-  for (auto c = delaunay.all_cells_begin(); c != delaunay.all_cells_end(); ++c) {
+  // take the faces between them as the boundary they must not change. The same construction
+  // visits the cells in the same order as alpha_shape() did, which listed the kept ones in that
+  // order: a walk in step finds them without a search. Only if that fails (an AlphaShape from
+  // elsewhere) a hash table of the tetrahedra decides.
+  for (auto c = delaunay.all_cells_begin(); c != delaunay.all_cells_end(); ++c)
     c->set_subdomain_index(0);
-    if (delaunay.is_infinite(c)) continue;
-    const auto it = kept.find(detail::sorted_tet({c->vertex(0)->info().row, c->vertex(1)->info().row,
-                                                  c->vertex(2)->info().row, c->vertex(3)->info().row}));
-    if (it == kept.end()) continue;
-    it->second = 1;
-    c->set_subdomain_index(1);
+  const auto key_of = [](auto c) {
+    return detail::sorted_tet({c->vertex(0)->info().row, c->vertex(1)->info().row,
+                               c->vertex(2)->info().row, c->vertex(3)->info().row});
+  };
+  std::size_t next = 0;
+  for (auto c = delaunay.finite_cells_begin(); c != delaunay.finite_cells_end(); ++c)
+    if (next < input.tetrahedra.size() && key_of(c) == detail::sorted_tet(input.tetrahedra[next])) {
+      c->set_subdomain_index(1);
+      ++next;
+    }
+  if (next != input.tetrahedra.size()) {
+    std::unordered_map<std::array<Index, 4>, char, detail::TetKeyHash> kept;
+    kept.reserve(input.tetrahedra.size());
+    for (const auto& t : input.tetrahedra) kept.emplace(detail::sorted_tet(t), 0);
+    for (auto c = delaunay.finite_cells_begin(); c != delaunay.finite_cells_end(); ++c) {
+      const auto it = kept.find(key_of(c));
+      c->set_subdomain_index(it == kept.end() ? 0 : 1);
+      if (it != kept.end()) it->second = 1;
+    }
+    for (std::size_t t = 0; t < input.tetrahedra.size(); ++t)
+      if (!kept[detail::sorted_tet(input.tetrahedra[t])])
+        throw Error(detail::concat("remesh: tetrahedron ", t, " of the recognised domain (vertices ",
+                                   input.tetrahedra[t][0], ", ", input.tetrahedra[t][1], ", ",
+                                   input.tetrahedra[t][2], ", ", input.tetrahedra[t][3],
+                                   ") is not a Delaunay tetrahedron of the particles: the domain "
+                                   "must be alpha_shape()'s, unmodified"));
   }
-  for (std::size_t t = 0; t < input.tetrahedra.size(); ++t)
-    if (!kept[detail::sorted_tet(input.tetrahedra[t])])
-      throw Error(detail::concat("remesh: tetrahedron ", t, " of the recognised domain (vertices ",
-                                 input.tetrahedra[t][0], ", ", input.tetrahedra[t][1], ", ",
-                                 input.tetrahedra[t][2], ", ", input.tetrahedra[t][3],
-                                 ") is not a Delaunay tetrahedron of the particles: the domain "
-                                 "must be alpha_shape()'s, unmodified"));
   detail::RemeshTriangulation triangulation;
   triangulation.swap(delaunay);
 
   std::vector<Index> carried;  // per vertex of the mesh: the particle it carries, -1 if inserted
   TetraMesh& mesh = result.mesh;
-  std::pair<Index, double> peeled{0, 0.0};
-  report.method = RemeshMethod::keep_particles;
-  if (settings.method != RemeshMethod::isotropic) {
+  report.method = settings.method == RemeshMethod::isotropic ? RemeshMethod::isotropic
+                                                             : RemeshMethod::keep_particles;
+  if (report.method == RemeshMethod::keep_particles) {
     report.flips = detail::flip_slivers(triangulation, settings.flip_goal_deg);
     // Relocation rounds: each moves the interior vertices of what is left below 5 degrees and
     // lets the flips use the new positions. Three suffice on the measured clouds; more find
@@ -653,15 +623,23 @@ inline RemeshedDomain remesh(const AlphaShape& domain, const RemeshSettings& set
       if (detail::relocate_sliver_vertices(triangulation, 5.0).empty()) break;
       report.flips += detail::flip_slivers(triangulation, settings.flip_goal_deg);
     }
-    mesh = detail::inside_mesh(triangulation, carried);
-    peeled = detail::peel_boundary_slivers(mesh, settings.peel_below_deg);
+    const std::vector<detail::RemeshCell> peeled =
+        detail::peel_boundary_slivers(triangulation, settings.peel_below_deg, report.peeled_volume);
+    report.peeled_elements = static_cast<Index>(peeled.size());
     bool sliver_left = false;
-    for (Index t = 0; t < mesh.num_tetrahedra() && !sliver_left; ++t)
-      sliver_left = detail::min_dihedral(mesh, t) < 5;
-    if (settings.method == RemeshMethod::automatic && sliver_left)
-      report.method = RemeshMethod::isotropic;  // from the flipped triangulation, no worse a start
-  } else {
-    report.method = RemeshMethod::isotropic;
+    for (detail::RemeshCell c : triangulation.finite_cell_handles())
+      if (c->subdomain_index() == 1 && detail::min_dihedral(c) < 5) {
+        sliver_left = true;
+        break;
+      }
+    if (settings.method == RemeshMethod::automatic && sliver_left) {
+      // isotropic from the flipped triangulation (no worse a start), the caps put back: it
+      // remeshes the domain as recognised and may flip them away without peeling.
+      for (detail::RemeshCell c : peeled) c->set_subdomain_index(1);
+      report.peeled_elements = 0;
+      report.peeled_volume = 0;
+      report.method = RemeshMethod::isotropic;
+    }
   }
   if (report.method == RemeshMethod::isotropic) {
     report.target_edge_length = settings.target_edge_length > 0 ? settings.target_edge_length
@@ -673,12 +651,11 @@ inline RemeshedDomain remesh(const AlphaShape& domain, const RemeshSettings& set
           CGAL::parameters::remesh_boundaries(false).number_of_iterations(
               static_cast<unsigned>(settings.iterations)));
     }
-    mesh = detail::inside_mesh(triangulation, carried);
-    peeled = detail::peel_boundary_slivers(mesh, settings.peel_below_deg);
+    report.peeled_elements = static_cast<Index>(
+        detail::peel_boundary_slivers(triangulation, settings.peel_below_deg, report.peeled_volume)
+            .size());
   }
-  report.peeled_elements = peeled.first;
-  report.peeled_volume = peeled.second;
-  detail::fill_boundary_faces(mesh);
+  mesh = detail::inside_mesh(triangulation, carried);
 
   result.source_particle.assign(carried.size(), -1);
   Index domain_particles = 0;
