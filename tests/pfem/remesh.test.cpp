@@ -84,8 +84,8 @@ void check_remeshed(const AlphaShape& shape, const RemeshedDomain& out, bool pee
   Index below = 0;
   for (Index t = 0; t < mesh.num_tetrahedra(); ++t) {
     const auto x = mesh.tet_vertices(t);
-    const auto a = dihedral_angles(x.row(0).transpose(), x.row(1).transpose(),
-                                   x.row(2).transpose(), x.row(3).transpose());
+    const auto a = dihedral_angles(x.row(0).transpose(), x.row(1).transpose(), x.row(2).transpose(),
+                                   x.row(3).transpose());
     below += *std::min_element(a.begin(), a.end()) < 5;
   }
   CHECK(below == 0);
@@ -124,7 +124,8 @@ void check_remeshed(const AlphaShape& shape, const RemeshedDomain& out, bool pee
   for (const auto& f : mesh.boundary_faces) {
     std::array<Index, 3> key{};
     for (int i = 0; i < 3; ++i) {
-      key[static_cast<std::size_t>(i)] = out.source_particle[static_cast<std::size_t>(f[static_cast<std::size_t>(i)])];
+      key[static_cast<std::size_t>(i)] =
+          out.source_particle[static_cast<std::size_t>(f[static_cast<std::size_t>(i)])];
       REQUIRE(key[static_cast<std::size_t>(i)] >= 0);
     }
     std::sort(key.begin(), key.end());
@@ -144,7 +145,8 @@ void check_remeshed(const AlphaShape& shape, const RemeshedDomain& out, bool pee
     CHECK(r.peeled_elements == 0);
     CHECK(r.peeled_volume == 0);
     CHECK(remesh_volume(mesh) == doctest::Approx(recognised).epsilon(1e-9));
-    CHECK(remesh_boundary_area(mesh) == doctest::Approx(remesh_boundary_area(shape.mesh)).epsilon(1e-9));
+    CHECK(remesh_boundary_area(mesh) ==
+          doctest::Approx(remesh_boundary_area(shape.mesh)).epsilon(1e-9));
   } else {
     // Caps are flat: what they hold is a sliver of the volume.
     CHECK(r.peeled_elements > 0);
@@ -279,7 +281,8 @@ TEST_CASE("remesh: a ball of particles with a surface layer, and a free particle
         for (int a = 0; a < 3; ++a) x[a] += 0.2 * h * unit(rng);
         if (x.norm() < radius - 0.5 * h) p.push_back(x);
       }
-  const int surface = static_cast<int>(std::lround(4 * coneflow_test::kPi * radius * radius / (0.866 * h * h)));
+  const int surface =
+      static_cast<int>(std::lround(4 * coneflow_test::kPi * radius * radius / (0.866 * h * h)));
   const double golden = coneflow_test::kPi * (3 - std::sqrt(5.0));
   for (int s = 0; s < surface; ++s) {
     const double z = 1 - (s + 0.5) * 2.0 / surface, r = std::sqrt(1 - z * z);
@@ -345,22 +348,29 @@ TEST_CASE("remesh: errors name the field and the value; an empty domain is an er
   CHECK_THROWS_WITH_AS(remesh(shape, bad), doctest::Contains("RemeshSettings.method = 7"), Error);
   bad = {};
   bad.flip_goal_deg = 0;
-  CHECK_THROWS_WITH_AS(remesh(shape, bad), doctest::Contains("RemeshSettings.flip_goal_deg = 0"), Error);
+  CHECK_THROWS_WITH_AS(remesh(shape, bad), doctest::Contains("RemeshSettings.flip_goal_deg = 0"),
+                       Error);
   bad.flip_goal_deg = 61;
-  CHECK_THROWS_WITH_AS(remesh(shape, bad), doctest::Contains("RemeshSettings.flip_goal_deg = 61"), Error);
+  CHECK_THROWS_WITH_AS(remesh(shape, bad), doctest::Contains("RemeshSettings.flip_goal_deg = 61"),
+                       Error);
   bad = {};
   bad.target_edge_length = -1;
-  CHECK_THROWS_WITH_AS(remesh(shape, bad), doctest::Contains("RemeshSettings.target_edge_length = -1"), Error);
+  CHECK_THROWS_WITH_AS(remesh(shape, bad),
+                       doctest::Contains("RemeshSettings.target_edge_length = -1"), Error);
   bad.target_edge_length = std::numeric_limits<double>::quiet_NaN();
-  CHECK_THROWS_WITH_AS(remesh(shape, bad), doctest::Contains("RemeshSettings.target_edge_length = nan"), Error);
+  CHECK_THROWS_WITH_AS(remesh(shape, bad),
+                       doctest::Contains("RemeshSettings.target_edge_length = nan"), Error);
   bad = {};
   bad.iterations = 0;
-  CHECK_THROWS_WITH_AS(remesh(shape, bad), doctest::Contains("RemeshSettings.iterations = 0"), Error);
+  CHECK_THROWS_WITH_AS(remesh(shape, bad), doctest::Contains("RemeshSettings.iterations = 0"),
+                       Error);
   bad = {};
   bad.peel_below_deg = 61;
-  CHECK_THROWS_WITH_AS(remesh(shape, bad), doctest::Contains("RemeshSettings.peel_below_deg = 61"), Error);
+  CHECK_THROWS_WITH_AS(remesh(shape, bad), doctest::Contains("RemeshSettings.peel_below_deg = 61"),
+                       Error);
   bad.peel_below_deg = -1;
-  CHECK_THROWS_WITH_AS(remesh(shape, bad), doctest::Contains("RemeshSettings.peel_below_deg = -1"), Error);
+  CHECK_THROWS_WITH_AS(remesh(shape, bad), doctest::Contains("RemeshSettings.peel_below_deg = -1"),
+                       Error);
   CHECK_NOTHROW(RemeshSettings{}.validate());
 
   // Four particles on a plane: no tetrahedron recognised.

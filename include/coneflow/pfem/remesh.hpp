@@ -7,7 +7,7 @@
 /// tetrahedralisation of well-spaced points still has slivers (four nearly cospherical
 /// vertices, dihedral angles near 0 and 180 degrees): a jittered lattice of 1000 particles gives
 /// about 1% of its tetrahedra below 5 degrees, some below 0.3. Those elements ruin the step
-/// problem, so the domain is improved with its boundary kept. Two methods:
+/// problem, so the domain is improved with its boundary kept. Three methods:
 ///
 /// - keep_particles: every particle stays a vertex where it is. Worst element first, an element
 ///   below RemeshSettings::flip_goal_deg is replaced by the best of its 2-3 flips (through a
@@ -16,25 +16,28 @@
 ///   at nearby positions (a pattern search on the smallest angle of their elements), and the
 ///   flips run again. Only those few vertices move.
 /// - isotropic: CGAL's isotropic tetrahedral remeshing (Tetrahedral_remeshing package) with the
-///   boundary protected: edge splits and collapses towards a target edge length, edge flips,
-///   Laplacian smoothing of every interior vertex. Better angles, and the element size follows
-///   the target whatever the particles did, but every interior particle moves.
+///   boundary protected: edge splits and collapses towards a target edge length, edge flips of
+///   any degree, Laplacian smoothing of every interior vertex. Better angles on average, and the
+///   element size follows the target whatever the particles did, but every interior particle
+///   moves (the paper erases the interior particles and remeshes with TetGen: this is that in
+///   effect).
 /// - automatic (the default): keep_particles, and isotropic on its result when it leaves an
 ///   element below 5 degrees.
 ///
-/// Measured (jittered lattice box, ball with a surface layer, box with rough faces; 3500 to
-/// 34000 tetrahedra): keep_particles leaves none below 5 degrees on the smooth-boundary clouds
-/// with a smallest angle of 5.0 to 6.2 degrees, moves 0 to 18 particles and takes 0.03 to 0.3 s;
-/// near rough boundaries (boundary triangles that force flat elements) it leaves a few (1 to 7
-/// below 5, smallest 2.8). isotropic leaves none on all of them (smallest 6 to 20 degrees) but
-/// moves 55 to 70% of the particles (every interior one) and takes 5 to 10 times longer. The
-/// paper erases the interior particles and remeshes with TetGen: isotropic is that in effect.
-/// automatic keeps the particles, and so the mapping's diffusion low, whenever that is enough.
+/// Why automatic, measured on jittered lattice clouds (0.3 spacing; box 1400 to 18000
+/// tetrahedra, ball with a surface layer 3500 to 62000, boxes with rough faces 7000 to 34000):
+/// keep_particles left no element below 5 degrees on every box and ball (smallest 5.2 to 10.7),
+/// moved 0 to 10 particles of 343 to 10658 and took 0.003, 0.026 and 0.11 s at 1400, 4900 and
+/// 18000 tetrahedra; isotropic reached 10 to 15 degrees but left one ball at 0.45, moved every
+/// interior particle (45 to 75% of them all) and took 0.08, 0.29 and 1.4 s. Keeping the
+/// particles keeps the mapping's diffusion away from all but a handful of nodes, at a tenth of
+/// the time; where it cannot clear a sliver (1 of 34000 on a rough-faced box) isotropic can.
 ///
 /// In every method the boundary vertices and boundary faces are never touched, so every boundary
 /// particle stays where it is and the volume is the recognised one to round-off, except for
 /// boundary slivers no interior operation can reach, which are peeled
-/// (RemeshSettings::peel_below_deg, RemeshReport::peeled_volume).
+/// (RemeshSettings::peel_below_deg, RemeshReport::peeled_volume: on the rough-faced boxes 0 to 6
+/// caps, at most 1e-4 of the volume).
 ///
 /// CGAL's remeshing packages are GPL-3.0-or-later.
 
@@ -83,17 +86,22 @@ struct RemeshSettings {
   double flip_goal_deg = 15;
   /// isotropic: the edge length aimed at [m]: interior edges longer than 4/3 of it are split,
   /// shorter than 4/5 of it collapsed. 0 (the default): the mean edge length of the recognised
-  /// domain, which keeps the element count about the same from step to step. Must be >= 0 and
-  /// finite. (Uniform only: CGAL 5.5's remeshing reads its sizing field at one point.)
+  /// domain, which keeps the element count about the same from step to step. A target well
+  /// above the boundary's spacing leaves poor elements against the protected boundary (twice
+  /// the mean on the test box: 1.2 degrees). Must be >= 0 and finite. (Uniform only: CGAL
+  /// 5.5's remeshing reads its sizing field at one point.)
   double target_edge_length = 0;
   /// isotropic: rounds of split, collapse, flip and smooth; CGAL follows them with 3 rounds of
   /// flip and smooth. More rounds raise the smallest angle and cost time. Must be >= 1.
   int iterations = 1;
   /// Boundary slivers below this smallest dihedral angle [degrees] are peeled off: a tetrahedron
   /// with two or three faces on the boundary (so all its vertices on it) whose removal leaves
-  /// every vertex in some other tetrahedron. Such a cap is flat, and the boundary protection
-  /// keeps any interior operation from reaching it. Peeling changes the boundary and the volume
-  /// by the caps' volume (RemeshReport::peeled_volume). 0 turns it off. Must be in [0, 60].
+  /// every vertex in some other tetrahedron. Such a cap is flat and sits on the protected
+  /// boundary, where keep_particles' flips cannot reach it (isotropic's flips of any degree
+  /// sometimes can). Peeling changes the boundary and the volume by the caps' volume
+  /// (RemeshReport::peeled_volume); automatic peels before it decides, so caps alone do not
+  /// send it to isotropic. 0 turns peeling off: the volume is then exact, and automatic falls
+  /// back to isotropic where caps are left. Must be in [0, 60].
   double peel_below_deg = 5;
 
   /// Throws Error naming the first invalid field, its value and what is allowed.
@@ -120,16 +128,16 @@ struct RemeshSettings {
 struct RemeshReport {
   /// The method that made the mesh: keep_particles or isotropic (automatic reports which).
   RemeshMethod method = RemeshMethod::keep_particles;
-  double min_dihedral_deg = 0;  ///< smallest dihedral angle of the new mesh [degrees]
-  double max_dihedral_deg = 0;  ///< largest dihedral angle of the new mesh [degrees]
-  Index below_5_deg = 0;        ///< new tetrahedra with a dihedral angle below 5 degrees
+  double min_dihedral_deg = 0;        ///< smallest dihedral angle of the new mesh [degrees]
+  double max_dihedral_deg = 0;        ///< largest dihedral angle of the new mesh [degrees]
+  Index below_5_deg = 0;              ///< new tetrahedra with a dihedral angle below 5 degrees
   double input_min_dihedral_deg = 0;  ///< smallest dihedral angle of the recognised domain
   Index input_below_5_deg = 0;        ///< recognised tetrahedra with an angle below 5 degrees
-  double recognised_volume = 0;  ///< volume of the alpha shape's tetrahedra [m^3]
-  double mesh_volume = 0;        ///< volume of the new mesh [m^3] (= recognised - peeled)
-  double peeled_volume = 0;      ///< volume of the peeled boundary slivers [m^3]
-  Index peeled_elements = 0;     ///< boundary slivers peeled off
-  Index flips = 0;               ///< keep_particles: 2-3 and 3-2 flips made
+  double recognised_volume = 0;       ///< volume of the alpha shape's tetrahedra [m^3]
+  double mesh_volume = 0;             ///< volume of the new mesh [m^3] (= recognised - peeled)
+  double peeled_volume = 0;           ///< volume of the peeled boundary slivers [m^3]
+  Index peeled_elements = 0;          ///< boundary slivers peeled off
+  Index flips = 0;  ///< 2-3 and 3-2 flips keep_particles made (also before a fallback)
   double target_edge_length = 0;  ///< isotropic: the edge length aimed at [m] (else 0)
   Index elements = 0;             ///< tetrahedra of the new mesh
   Index vertices = 0;             ///< vertices of the new mesh = kept + moved + inserted
@@ -218,12 +226,14 @@ inline double mean_edge_length(const TetraMesh& mesh) {
   for (const auto& t : mesh.tetrahedra)
     for (int i = 0; i < 4; ++i)
       for (int j = i + 1; j < 4; ++j)
-        edges.emplace_back(std::min(t[static_cast<std::size_t>(i)], t[static_cast<std::size_t>(j)]),
-                           std::max(t[static_cast<std::size_t>(i)], t[static_cast<std::size_t>(j)]));
+        edges.emplace_back(
+            std::min(t[static_cast<std::size_t>(i)], t[static_cast<std::size_t>(j)]),
+            std::max(t[static_cast<std::size_t>(i)], t[static_cast<std::size_t>(j)]));
   std::sort(edges.begin(), edges.end());
   edges.erase(std::unique(edges.begin(), edges.end()), edges.end());
   double sum = 0;
-  for (const auto& e : edges) sum += (mesh.vertices.row(e.first) - mesh.vertices.row(e.second)).norm();
+  for (const auto& e : edges)
+    sum += (mesh.vertices.row(e.first) - mesh.vertices.row(e.second)).norm();
   return sum / static_cast<double>(edges.size());
 }
 
@@ -233,8 +243,9 @@ using RemeshVertexBase = CGAL::Tetrahedral_remeshing::Remeshing_vertex_base_3<
 using RemeshCellBase = CGAL::Tetrahedral_remeshing::Remeshing_cell_base_3<RemeshKernel>;
 /// The triangulation both methods work on: a CGAL Triangulation_3 whose cells carry a subdomain
 /// index (1 inside the domain, 0 outside) and whose vertices carry their particle.
-using RemeshTriangulation = CGAL::Tetrahedral_remeshing::Remeshing_triangulation_3<
-    RemeshKernel, CGAL::Sequential_tag, RemeshVertexBase, RemeshCellBase>;
+using RemeshTriangulation =
+    CGAL::Tetrahedral_remeshing::Remeshing_triangulation_3<RemeshKernel, CGAL::Sequential_tag,
+                                                           RemeshVertexBase, RemeshCellBase>;
 using RemeshPoint = RemeshKernel::Point_3;
 using RemeshCell = RemeshTriangulation::Cell_handle;
 using RemeshVertex = RemeshTriangulation::Vertex_handle;
@@ -269,7 +280,8 @@ inline Index flip_slivers(RemeshTriangulation& tr, double goal) {
         const double q = min_dihedral(c);
         if (q < goal) bad.emplace_back(q, c);
       }
-    std::sort(bad.begin(), bad.end(), [](const auto& x, const auto& y) { return x.first < y.first; });
+    std::sort(bad.begin(), bad.end(),
+              [](const auto& x, const auto& y) { return x.first < y.first; });
     // Cells a flip of this pass destroyed (their handles may be reused by new cells: those wait
     // for the next pass).
     std::set<RemeshCell> gone;
@@ -294,8 +306,8 @@ inline Index flip_slivers(RemeshTriangulation& tr, double goal) {
             CGAL::orientation(a, e, f2, f0) != o)
           continue;  // the segment a-e misses the face: not flippable
         const double now = std::min(own, min_dihedral(d));
-        const double after = std::min({min_dihedral(a, e, f0, f1), min_dihedral(a, e, f1, f2),
-                                       min_dihedral(a, e, f2, f0)});
+        const double after = std::min(
+            {min_dihedral(a, e, f0, f1), min_dihedral(a, e, f1, f2), min_dihedral(a, e, f2, f0)});
         if (after > now && after > best) {
           best = after;
           kind = 23;
@@ -410,7 +422,8 @@ inline std::vector<RemeshVertex> relocate_sliver_vertices(RemeshTriangulation& t
     star.clear();
     tr.incident_cells(v, std::back_inserter(star));
     bool interior = true;
-    for (RemeshCell c : star) interior = interior && !tr.is_infinite(c) && c->subdomain_index() == 1;
+    for (RemeshCell c : star)
+      interior = interior && !tr.is_infinite(c) && c->subdomain_index() == 1;
     if (!interior) continue;
     const auto star_quality = [&]() {
       double m = 180;
@@ -425,7 +438,8 @@ inline std::vector<RemeshVertex> relocate_sliver_vertices(RemeshTriangulation& t
     neighbours.clear();
     tr.finite_adjacent_vertices(v, std::back_inserter(neighbours));
     double length = 0;
-    for (RemeshVertex w : neighbours) length += std::sqrt(CGAL::squared_distance(v->point(), w->point()));
+    for (RemeshVertex w : neighbours)
+      length += std::sqrt(CGAL::squared_distance(v->point(), w->point()));
     length /= static_cast<double>(neighbours.size());
     const RemeshPoint start = v->point();
     RemeshPoint best_point = start;
@@ -440,7 +454,8 @@ inline std::vector<RemeshVertex> relocate_sliver_vertices(RemeshTriangulation& t
             const double norm = std::sqrt(static_cast<double>(dx * dx + dy * dy + dz * dz));
             for (double step : {0.05, 0.15, 0.3}) {
               const double s = scale * step * length / norm;
-              v->set_point(RemeshPoint(centre.x() + s * dx, centre.y() + s * dy, centre.z() + s * dz));
+              v->set_point(
+                  RemeshPoint(centre.x() + s * dx, centre.y() + s * dy, centre.z() + s * dz));
               const double q = star_quality();
               if (q > best) {
                 best = q;
@@ -549,8 +564,8 @@ inline RemeshedDomain remesh(const AlphaShape& domain, const RemeshSettings& set
         "remesh: the recognised domain has no tetrahedra (all particles isolated, or fewer than "
         "four not on one plane): there is nothing to remesh");
   // The Delaunay tetrahedralisation on the remesher's data structure, so it can be handed over.
-  using Delaunay = CGAL::Delaunay_triangulation_3<detail::RemeshKernel,
-                                                  detail::RemeshTriangulation::Tds>;
+  using Delaunay =
+      CGAL::Delaunay_triangulation_3<detail::RemeshKernel, detail::RemeshTriangulation::Tds>;
 
   RemeshedDomain result;
   RemeshReport& report = result.report;
@@ -601,9 +616,10 @@ inline RemeshedDomain remesh(const AlphaShape& domain, const RemeshSettings& set
     }
     for (std::size_t t = 0; t < input.tetrahedra.size(); ++t)
       if (!kept[detail::sorted_tet(input.tetrahedra[t])])
-        throw Error(detail::concat("remesh: tetrahedron ", t, " of the recognised domain (vertices ",
-                                   input.tetrahedra[t][0], ", ", input.tetrahedra[t][1], ", ",
-                                   input.tetrahedra[t][2], ", ", input.tetrahedra[t][3],
+        throw Error(detail::concat("remesh: tetrahedron ", t,
+                                   " of the recognised domain (vertices ", input.tetrahedra[t][0],
+                                   ", ", input.tetrahedra[t][1], ", ", input.tetrahedra[t][2], ", ",
+                                   input.tetrahedra[t][3],
                                    ") is not a Delaunay tetrahedron of the particles: the domain "
                                    "must be alpha_shape()'s, unmodified"));
   }
@@ -643,7 +659,7 @@ inline RemeshedDomain remesh(const AlphaShape& domain, const RemeshSettings& set
   }
   if (report.method == RemeshMethod::isotropic) {
     report.target_edge_length = settings.target_edge_length > 0 ? settings.target_edge_length
-                                                                 : detail::mean_edge_length(input);
+                                                                : detail::mean_edge_length(input);
     {
       const detail::ScopedSilentCout silence;
       CGAL::tetrahedral_isotropic_remeshing(
