@@ -280,8 +280,8 @@ inline Index flip_slivers(RemeshTriangulation& tr, double goal) {
         const double q = min_dihedral(c);
         if (q < goal) bad.emplace_back(q, c);
       }
-    std::sort(bad.begin(), bad.end(),
-              [](const auto& x, const auto& y) { return x.first < y.first; });
+    std::stable_sort(bad.begin(), bad.end(),
+                     [](const auto& x, const auto& y) { return x.first < y.first; });
     // Cells a flip of this pass destroyed (their handles may be reused by new cells: those wait
     // for the next pass).
     std::set<RemeshCell> gone;
@@ -411,10 +411,13 @@ inline Index flip_slivers(RemeshTriangulation& tr, double goal) {
 /// third of the steps) and kept at the position that most raises the smallest angle of its
 /// cells with none inverted. Deterministic. Returns the vertices moved.
 inline std::vector<RemeshVertex> relocate_sliver_vertices(RemeshTriangulation& tr, double bound) {
-  std::set<RemeshVertex> candidates;
+  // In the cells' order, not the handles' (addresses differ from run to run).
+  std::vector<RemeshVertex> candidates;
+  std::set<RemeshVertex> seen;
   for (RemeshCell c : tr.finite_cell_handles())
     if (c->subdomain_index() == 1 && min_dihedral(c) < bound)
-      for (int i = 0; i < 4; ++i) candidates.insert(c->vertex(i));
+      for (int i = 0; i < 4; ++i)
+        if (seen.insert(c->vertex(i)).second) candidates.push_back(c->vertex(i));
   std::vector<RemeshVertex> moved;
   std::vector<RemeshCell> star;
   std::vector<RemeshVertex> neighbours;
