@@ -7,7 +7,7 @@
 /// tetrahedralisation of well-spaced points still has slivers (four nearly cospherical
 /// vertices, dihedral angles near 0 and 180 degrees): a jittered lattice of 1000 particles gives
 /// about 1% of its tetrahedra below 5 degrees, some below 0.3. Those elements ruin the step
-/// problem, so the domain is improved with its boundary kept. Two methods:
+/// problem, so the domain is improved with its boundary kept. Three methods:
 ///
 /// - keep_particles: every particle stays a vertex where it is. Worst element first, an element
 ///   below RemeshSettings::flip_goal_deg is replaced by the best of its 2-3 flips (through a
@@ -16,25 +16,28 @@
 ///   at nearby positions (a pattern search on the smallest angle of their elements), and the
 ///   flips run again. Only those few vertices move.
 /// - isotropic: CGAL's isotropic tetrahedral remeshing (Tetrahedral_remeshing package) with the
-///   boundary protected: edge splits and collapses towards a target edge length, edge flips,
-///   Laplacian smoothing of every interior vertex. Better angles, and the element size follows
-///   the target whatever the particles did, but every interior particle moves.
+///   boundary protected: edge splits and collapses towards a target edge length, edge flips of
+///   any degree, Laplacian smoothing of every interior vertex. Better angles on average, and the
+///   element size follows the target whatever the particles did, but every interior particle
+///   moves (the paper erases the interior particles and remeshes with TetGen: this is that in
+///   effect).
 /// - automatic (the default): keep_particles, and isotropic on its result when it leaves an
 ///   element below 5 degrees.
 ///
-/// Measured (jittered lattice box, ball with a surface layer, box with rough faces; 3500 to
-/// 34000 tetrahedra): keep_particles leaves none below 5 degrees on the smooth-boundary clouds
-/// with a smallest angle of 5.0 to 6.2 degrees, moves 0 to 18 particles and takes 0.03 to 0.3 s;
-/// near rough boundaries (boundary triangles that force flat elements) it leaves a few (1 to 7
-/// below 5, smallest 2.8). isotropic leaves none on all of them (smallest 6 to 20 degrees) but
-/// moves 55 to 70% of the particles (every interior one) and takes 5 to 10 times longer. The
-/// paper erases the interior particles and remeshes with TetGen: isotropic is that in effect.
-/// automatic keeps the particles, and so the mapping's diffusion low, whenever that is enough.
+/// Why automatic, measured on jittered lattice clouds (0.3 spacing; box 1400 to 18000
+/// tetrahedra, ball with a surface layer 3500 to 62000, boxes with rough faces 7000 to 34000):
+/// keep_particles left no element below 5 degrees on every box and ball (smallest 5.2 to 10.7),
+/// moved 0 to 10 particles of 343 to 10658 and took 0.003, 0.026 and 0.11 s at 1400, 4900 and
+/// 18000 tetrahedra; isotropic reached 10 to 15 degrees but left one ball at 0.45, moved every
+/// interior particle (45 to 75% of them all) and took 0.08, 0.29 and 1.4 s. Keeping the
+/// particles keeps the mapping's diffusion away from all but a handful of nodes, at a tenth of
+/// the time; where it cannot clear a sliver (1 of 34000 on a rough-faced box) isotropic can.
 ///
 /// In every method the boundary vertices and boundary faces are never touched, so every boundary
 /// particle stays where it is and the volume is the recognised one to round-off, except for
 /// boundary slivers no interior operation can reach, which are peeled
-/// (RemeshSettings::peel_below_deg, RemeshReport::peeled_volume).
+/// (RemeshSettings::peel_below_deg, RemeshReport::peeled_volume: on the rough-faced boxes 0 to 6
+/// caps, at most 1e-4 of the volume).
 ///
 /// CGAL's remeshing packages are GPL-3.0-or-later.
 
@@ -83,17 +86,22 @@ struct RemeshSettings {
   double flip_goal_deg = 15;
   /// isotropic: the edge length aimed at [m]: interior edges longer than 4/3 of it are split,
   /// shorter than 4/5 of it collapsed. 0 (the default): the mean edge length of the recognised
-  /// domain, which keeps the element count about the same from step to step. Must be >= 0 and
-  /// finite. (Uniform only: CGAL 5.5's remeshing reads its sizing field at one point.)
+  /// domain, which keeps the element count about the same from step to step. A target well
+  /// above the boundary's spacing leaves poor elements against the protected boundary (twice
+  /// the mean on the test box: 1.2 degrees). Must be >= 0 and finite. (Uniform only: CGAL
+  /// 5.5's remeshing reads its sizing field at one point.)
   double target_edge_length = 0;
   /// isotropic: rounds of split, collapse, flip and smooth; CGAL follows them with 3 rounds of
   /// flip and smooth. More rounds raise the smallest angle and cost time. Must be >= 1.
   int iterations = 1;
   /// Boundary slivers below this smallest dihedral angle [degrees] are peeled off: a tetrahedron
   /// with two or three faces on the boundary (so all its vertices on it) whose removal leaves
-  /// every vertex in some other tetrahedron. Such a cap is flat, and the boundary protection
-  /// keeps any interior operation from reaching it. Peeling changes the boundary and the volume
-  /// by the caps' volume (RemeshReport::peeled_volume). 0 turns it off. Must be in [0, 60].
+  /// every vertex in some other tetrahedron. Such a cap is flat and sits on the protected
+  /// boundary, where keep_particles' flips cannot reach it (isotropic's flips of any degree
+  /// sometimes can). Peeling changes the boundary and the volume by the caps' volume
+  /// (RemeshReport::peeled_volume); automatic peels before it decides, so caps alone do not
+  /// send it to isotropic. 0 turns peeling off: the volume is then exact, and automatic falls
+  /// back to isotropic where caps are left. Must be in [0, 60].
   double peel_below_deg = 5;
 
   /// Throws Error naming the first invalid field, its value and what is allowed.
@@ -120,16 +128,16 @@ struct RemeshSettings {
 struct RemeshReport {
   /// The method that made the mesh: keep_particles or isotropic (automatic reports which).
   RemeshMethod method = RemeshMethod::keep_particles;
-  double min_dihedral_deg = 0;  ///< smallest dihedral angle of the new mesh [degrees]
-  double max_dihedral_deg = 0;  ///< largest dihedral angle of the new mesh [degrees]
-  Index below_5_deg = 0;        ///< new tetrahedra with a dihedral angle below 5 degrees
+  double min_dihedral_deg = 0;        ///< smallest dihedral angle of the new mesh [degrees]
+  double max_dihedral_deg = 0;        ///< largest dihedral angle of the new mesh [degrees]
+  Index below_5_deg = 0;              ///< new tetrahedra with a dihedral angle below 5 degrees
   double input_min_dihedral_deg = 0;  ///< smallest dihedral angle of the recognised domain
   Index input_below_5_deg = 0;        ///< recognised tetrahedra with an angle below 5 degrees
-  double recognised_volume = 0;  ///< volume of the alpha shape's tetrahedra [m^3]
-  double mesh_volume = 0;        ///< volume of the new mesh [m^3] (= recognised - peeled)
-  double peeled_volume = 0;      ///< volume of the peeled boundary slivers [m^3]
-  Index peeled_elements = 0;     ///< boundary slivers peeled off
-  Index flips = 0;               ///< keep_particles: 2-3 and 3-2 flips made
+  double recognised_volume = 0;       ///< volume of the alpha shape's tetrahedra [m^3]
+  double mesh_volume = 0;             ///< volume of the new mesh [m^3] (= recognised - peeled)
+  double peeled_volume = 0;           ///< volume of the peeled boundary slivers [m^3]
+  Index peeled_elements = 0;          ///< boundary slivers peeled off
+  Index flips = 0;  ///< 2-3 and 3-2 flips keep_particles made (also before a fallback)
   double target_edge_length = 0;  ///< isotropic: the edge length aimed at [m] (else 0)
   Index elements = 0;             ///< tetrahedra of the new mesh
   Index vertices = 0;             ///< vertices of the new mesh = kept + moved + inserted
@@ -158,10 +166,12 @@ struct RemeshedDomain {
 
 namespace detail {
 
-/// Vertex info of the remeshing triangulation: the particle's row, -1 for an inserted vertex
-/// (a struct so that CGAL's default-constructed vertices get -1, not an indeterminate int).
+/// Vertex info of the remeshing triangulation: the particle's row, -1 for an inserted vertex (a
+/// struct so that CGAL's default-constructed vertices get -1, not an indeterminate int), and the
+/// vertex's row in the extracted mesh (set by inside_mesh()).
 struct RemeshParticle {
   Index row = -1;
+  Index number = -1;
 };
 
 /// A stream buffer that swallows everything: CGAL 5.5's remesher prints "Resolution reached" to
@@ -199,24 +209,6 @@ struct TetKeyHash {
   }
 };
 
-struct FaceKeyHash {
-  std::size_t operator()(const std::array<Index, 3>& a) const {
-    std::size_t h = 0;
-    for (Index v : a) h = h * 0x9E3779B97F4A7C15ull + static_cast<std::size_t>(v) + 1;
-    return h;
-  }
-};
-
-/// Sorted vertices of face f (the face opposite local vertex f) of tetrahedron t.
-inline std::array<Index, 3> sorted_face(const std::array<Index, 4>& t, int f) {
-  std::array<Index, 3> face{};
-  std::size_t j = 0;
-  for (int v = 0; v < 4; ++v)
-    if (v != f) face[j++] = t[static_cast<std::size_t>(v)];
-  std::sort(face.begin(), face.end());
-  return face;
-}
-
 /// Smallest dihedral angle of tetrahedron t [degrees] (0 for a degenerate one).
 inline double min_dihedral(const TetraMesh& mesh, Index t) {
   const auto x = mesh.tet_vertices(t);
@@ -234,88 +226,16 @@ inline double mean_edge_length(const TetraMesh& mesh) {
   for (const auto& t : mesh.tetrahedra)
     for (int i = 0; i < 4; ++i)
       for (int j = i + 1; j < 4; ++j)
-        edges.emplace_back(std::min(t[static_cast<std::size_t>(i)], t[static_cast<std::size_t>(j)]),
-                           std::max(t[static_cast<std::size_t>(i)], t[static_cast<std::size_t>(j)]));
+        edges.emplace_back(
+            std::min(t[static_cast<std::size_t>(i)], t[static_cast<std::size_t>(j)]),
+            std::max(t[static_cast<std::size_t>(i)], t[static_cast<std::size_t>(j)]));
   std::sort(edges.begin(), edges.end());
   edges.erase(std::unique(edges.begin(), edges.end()), edges.end());
   double sum = 0;
-  for (const auto& e : edges) sum += (mesh.vertices.row(e.first) - mesh.vertices.row(e.second)).norm();
+  for (const auto& e : edges)
+    sum += (mesh.vertices.row(e.first) - mesh.vertices.row(e.second)).norm();
   return sum / static_cast<double>(edges.size());
 }
-
-/// Removes boundary slivers (RemeshSettings::peel_below_deg) from `mesh` until none is left;
-/// returns how many and their volume. A removal exposes faces, so a cap under a cap goes too.
-inline std::pair<Index, double> peel_boundary_slivers(TetraMesh& mesh, double below_deg) {
-  if (below_deg <= 0) return {0, 0.0};
-  const std::size_t nt = mesh.tetrahedra.size();
-  std::unordered_map<std::array<Index, 3>, int, FaceKeyHash> face_count;
-  face_count.reserve(4 * nt);
-  for (const auto& t : mesh.tetrahedra)
-    for (int f = 0; f < 4; ++f) ++face_count[sorted_face(t, f)];
-  std::vector<Index> vertex_cells(static_cast<std::size_t>(mesh.num_vertices()), 0);
-  for (const auto& t : mesh.tetrahedra)
-    for (Index v : t) ++vertex_cells[static_cast<std::size_t>(v)];
-
-  std::vector<char> removed(nt, 0);
-  std::vector<double> angle(nt, -1);  // computed on demand: most tetrahedra are never asked
-  Index count = 0;
-  double volume = 0;
-  for (bool changed = true; changed;) {
-    changed = false;
-    for (std::size_t t = 0; t < nt; ++t) {
-      if (removed[t]) continue;
-      const auto& tet = mesh.tetrahedra[t];
-      int on_boundary = 0;
-      for (int f = 0; f < 4; ++f) on_boundary += face_count[sorted_face(tet, f)] == 1;
-      // Four boundary faces: a lone tetrahedron, a body of its own; peeling would erase it.
-      if (on_boundary < 2 || on_boundary > 3) continue;
-      bool orphans = false;
-      for (Index v : tet) orphans = orphans || vertex_cells[static_cast<std::size_t>(v)] < 2;
-      if (orphans) continue;
-      if (angle[t] < 0) angle[t] = min_dihedral(mesh, static_cast<Index>(t));
-      if (angle[t] >= below_deg) continue;
-      removed[t] = 1;
-      ++count;
-      volume += tetra_volume(mesh, static_cast<Index>(t));
-      for (int f = 0; f < 4; ++f) --face_count[sorted_face(tet, f)];
-      for (Index v : tet) --vertex_cells[static_cast<std::size_t>(v)];
-      changed = true;
-    }
-  }
-  if (count > 0) {
-    std::size_t k = 0;
-    for (std::size_t t = 0; t < nt; ++t)
-      if (!removed[t]) mesh.tetrahedra[k++] = mesh.tetrahedra[t];
-    mesh.tetrahedra.resize(k);
-  }
-  return {count, volume};
-}
-
-/// The faces only one tetrahedron has, as boundary_faces with tag 0.
-inline void fill_boundary_faces(TetraMesh& mesh) {
-  std::unordered_map<std::array<Index, 3>, std::array<Index, 2>, FaceKeyHash> faces;
-  faces.reserve(4 * mesh.tetrahedra.size());
-  for (const auto& t : mesh.tetrahedra)
-    for (int f = 0; f < 4; ++f) {
-      auto it = faces.emplace(sorted_face(t, f), std::array<Index, 2>{0, 0}).first;
-      ++it->second[0];
-    }
-  mesh.boundary_faces.clear();
-  mesh.boundary_tags.clear();
-  // In tetrahedron order, so the result does not depend on the hash table's iteration order.
-  for (const auto& t : mesh.tetrahedra)
-    for (int f = 0; f < 4; ++f) {
-      const auto key = sorted_face(t, f);
-      if (faces[key][0] != 1) continue;
-      std::array<Index, 3> face{};
-      std::size_t j = 0;
-      for (int v = 0; v < 4; ++v)
-        if (v != f) face[j++] = t[static_cast<std::size_t>(v)];
-      mesh.boundary_faces.push_back(face);
-      mesh.boundary_tags.push_back(0);
-    }
-}
-
 
 using RemeshKernel = CGAL::Exact_predicates_inexact_constructions_kernel;
 using RemeshVertexBase = CGAL::Tetrahedral_remeshing::Remeshing_vertex_base_3<
@@ -323,8 +243,9 @@ using RemeshVertexBase = CGAL::Tetrahedral_remeshing::Remeshing_vertex_base_3<
 using RemeshCellBase = CGAL::Tetrahedral_remeshing::Remeshing_cell_base_3<RemeshKernel>;
 /// The triangulation both methods work on: a CGAL Triangulation_3 whose cells carry a subdomain
 /// index (1 inside the domain, 0 outside) and whose vertices carry their particle.
-using RemeshTriangulation = CGAL::Tetrahedral_remeshing::Remeshing_triangulation_3<
-    RemeshKernel, CGAL::Sequential_tag, RemeshVertexBase, RemeshCellBase>;
+using RemeshTriangulation =
+    CGAL::Tetrahedral_remeshing::Remeshing_triangulation_3<RemeshKernel, CGAL::Sequential_tag,
+                                                           RemeshVertexBase, RemeshCellBase>;
 using RemeshPoint = RemeshKernel::Point_3;
 using RemeshCell = RemeshTriangulation::Cell_handle;
 using RemeshVertex = RemeshTriangulation::Vertex_handle;
@@ -359,7 +280,8 @@ inline Index flip_slivers(RemeshTriangulation& tr, double goal) {
         const double q = min_dihedral(c);
         if (q < goal) bad.emplace_back(q, c);
       }
-    std::sort(bad.begin(), bad.end(), [](const auto& x, const auto& y) { return x.first < y.first; });
+    std::stable_sort(bad.begin(), bad.end(),
+                     [](const auto& x, const auto& y) { return x.first < y.first; });
     // Cells a flip of this pass destroyed (their handles may be reused by new cells: those wait
     // for the next pass).
     std::set<RemeshCell> gone;
@@ -384,8 +306,8 @@ inline Index flip_slivers(RemeshTriangulation& tr, double goal) {
             CGAL::orientation(a, e, f2, f0) != o)
           continue;  // the segment a-e misses the face: not flippable
         const double now = std::min(own, min_dihedral(d));
-        const double after = std::min({min_dihedral(a, e, f0, f1), min_dihedral(a, e, f1, f2),
-                                       min_dihedral(a, e, f2, f0)});
+        const double after = std::min(
+            {min_dihedral(a, e, f0, f1), min_dihedral(a, e, f1, f2), min_dihedral(a, e, f2, f0)});
         if (after > now && after > best) {
           best = after;
           kind = 23;
@@ -489,10 +411,13 @@ inline Index flip_slivers(RemeshTriangulation& tr, double goal) {
 /// third of the steps) and kept at the position that most raises the smallest angle of its
 /// cells with none inverted. Deterministic. Returns the vertices moved.
 inline std::vector<RemeshVertex> relocate_sliver_vertices(RemeshTriangulation& tr, double bound) {
-  std::set<RemeshVertex> candidates;
+  // In the cells' order, not the handles' (addresses differ from run to run).
+  std::vector<RemeshVertex> candidates;
+  std::set<RemeshVertex> seen;
   for (RemeshCell c : tr.finite_cell_handles())
     if (c->subdomain_index() == 1 && min_dihedral(c) < bound)
-      for (int i = 0; i < 4; ++i) candidates.insert(c->vertex(i));
+      for (int i = 0; i < 4; ++i)
+        if (seen.insert(c->vertex(i)).second) candidates.push_back(c->vertex(i));
   std::vector<RemeshVertex> moved;
   std::vector<RemeshCell> star;
   std::vector<RemeshVertex> neighbours;
@@ -500,7 +425,8 @@ inline std::vector<RemeshVertex> relocate_sliver_vertices(RemeshTriangulation& t
     star.clear();
     tr.incident_cells(v, std::back_inserter(star));
     bool interior = true;
-    for (RemeshCell c : star) interior = interior && !tr.is_infinite(c) && c->subdomain_index() == 1;
+    for (RemeshCell c : star)
+      interior = interior && !tr.is_infinite(c) && c->subdomain_index() == 1;
     if (!interior) continue;
     const auto star_quality = [&]() {
       double m = 180;
@@ -515,7 +441,8 @@ inline std::vector<RemeshVertex> relocate_sliver_vertices(RemeshTriangulation& t
     neighbours.clear();
     tr.finite_adjacent_vertices(v, std::back_inserter(neighbours));
     double length = 0;
-    for (RemeshVertex w : neighbours) length += std::sqrt(CGAL::squared_distance(v->point(), w->point()));
+    for (RemeshVertex w : neighbours)
+      length += std::sqrt(CGAL::squared_distance(v->point(), w->point()));
     length /= static_cast<double>(neighbours.size());
     const RemeshPoint start = v->point();
     RemeshPoint best_point = start;
@@ -530,7 +457,8 @@ inline std::vector<RemeshVertex> relocate_sliver_vertices(RemeshTriangulation& t
             const double norm = std::sqrt(static_cast<double>(dx * dx + dy * dy + dz * dz));
             for (double step : {0.05, 0.15, 0.3}) {
               const double s = scale * step * length / norm;
-              v->set_point(RemeshPoint(centre.x() + s * dx, centre.y() + s * dy, centre.z() + s * dz));
+              v->set_point(
+                  RemeshPoint(centre.x() + s * dx, centre.y() + s * dy, centre.z() + s * dz));
               const double q = star_quality();
               if (q > best) {
                 best = q;
@@ -545,27 +473,73 @@ inline std::vector<RemeshVertex> relocate_sliver_vertices(RemeshTriangulation& t
   return moved;
 }
 
-/// The mesh of the inside cells: vertices numbered in order of first use, each with the
-/// particle it carries (-1 for an inserted vertex), positively oriented.
-inline TetraMesh inside_mesh(const RemeshTriangulation& tr, std::vector<Index>& carried) {
+/// Peels boundary slivers (RemeshSettings::peel_below_deg) off the inside: an inside cell below
+/// `below_deg` degrees with two or three outside neighbours, none of whose vertices would be left
+/// without an inside cell, becomes outside. A peel exposes faces, so a cap under a cap goes too.
+/// Returns the peeled cells (to undo) and adds their volume to `volume`.
+inline std::vector<RemeshCell> peel_boundary_slivers(RemeshTriangulation& tr, double below_deg,
+                                                     double& volume) {
+  std::vector<RemeshCell> peeled;
+  if (below_deg <= 0) return peeled;
+  const auto inside = [&](RemeshCell c) { return !tr.is_infinite(c) && c->subdomain_index() == 1; };
+  std::vector<RemeshCell> work;
+  for (RemeshCell c : tr.finite_cell_handles())
+    if (c->subdomain_index() == 1) work.push_back(c);
+  std::vector<RemeshCell> star;
+  while (!work.empty()) {
+    const RemeshCell c = work.back();
+    work.pop_back();
+    if (!inside(c)) continue;
+    int outside = 0;
+    for (int i = 0; i < 4; ++i) outside += !inside(c->neighbor(i));
+    // Four outside neighbours: a lone tetrahedron, a body of its own; peeling would erase it.
+    if (outside < 2 || outside > 3 || min_dihedral(c) >= below_deg) continue;
+    bool orphans = false;
+    for (int i = 0; i < 4 && !orphans; ++i) {
+      star.clear();
+      tr.finite_incident_cells(c->vertex(i), std::back_inserter(star));
+      orphans = std::count_if(star.begin(), star.end(), inside) < 2;
+    }
+    if (orphans) continue;
+    c->set_subdomain_index(0);
+    peeled.push_back(c);
+    volume += std::abs(CGAL::volume(c->vertex(0)->point(), c->vertex(1)->point(),
+                                    c->vertex(2)->point(), c->vertex(3)->point()));
+    for (int i = 0; i < 4; ++i)
+      if (inside(c->neighbor(i))) work.push_back(c->neighbor(i));
+  }
+  return peeled;
+}
+
+/// The mesh of the inside cells, positively oriented, its boundary faces (an inside cell's
+/// faces towards an outside one, tag 0) filled; vertices numbered in order of first use, each
+/// with the particle it carries in `carried` (-1 for an inserted vertex).
+inline TetraMesh inside_mesh(RemeshTriangulation& tr, std::vector<Index>& carried) {
+  for (RemeshVertex v : tr.finite_vertex_handles()) v->info().number = -1;
   TetraMesh mesh;
-  std::unordered_map<RemeshVertex, Index> number;
   std::vector<Eigen::Vector3d> position;
   carried.clear();
-  for (auto c = tr.finite_cells_begin(); c != tr.finite_cells_end(); ++c) {
+  const auto number = [&](RemeshVertex v) {
+    if (v->info().number < 0) {
+      v->info().number = static_cast<Index>(position.size());
+      position.push_back(to_eigen(v->point()));
+      carried.push_back(v->info().row);
+    }
+    return v->info().number;
+  };
+  for (RemeshCell c : tr.finite_cell_handles()) {
     if (c->subdomain_index() == 0) continue;
     std::array<Index, 4> tet{};
-    for (int i = 0; i < 4; ++i) {
-      const RemeshVertex v = c->vertex(i);
-      auto it = number.find(v);
-      if (it == number.end()) {
-        it = number.emplace(v, static_cast<Index>(position.size())).first;
-        position.push_back(to_eigen(v->point()));
-        carried.push_back(v->info().row);
-      }
-      tet[static_cast<std::size_t>(i)] = it->second;
-    }
+    for (int i = 0; i < 4; ++i) tet[static_cast<std::size_t>(i)] = number(c->vertex(i));
     mesh.tetrahedra.push_back(tet);
+    for (int i = 0; i < 4; ++i) {
+      const RemeshCell d = c->neighbor(i);
+      if (!tr.is_infinite(d) && d->subdomain_index() != 0) continue;
+      mesh.boundary_faces.push_back({tet[static_cast<std::size_t>((i + 1) & 3)],
+                                     tet[static_cast<std::size_t>((i + 2) & 3)],
+                                     tet[static_cast<std::size_t>((i + 3) & 3)]});
+      mesh.boundary_tags.push_back(0);
+    }
   }
   mesh.vertices.resize(static_cast<Index>(position.size()), 3);
   for (std::size_t v = 0; v < position.size(); ++v)
@@ -573,6 +547,7 @@ inline TetraMesh inside_mesh(const RemeshTriangulation& tr, std::vector<Index>& 
   fix_orientation(mesh);
   return mesh;
 }
+
 }  // namespace detail
 
 /// Remeshes the domain alpha_shape() recognised into a quality tetrahedral mesh of the same
@@ -592,8 +567,8 @@ inline RemeshedDomain remesh(const AlphaShape& domain, const RemeshSettings& set
         "remesh: the recognised domain has no tetrahedra (all particles isolated, or fewer than "
         "four not on one plane): there is nothing to remesh");
   // The Delaunay tetrahedralisation on the remesher's data structure, so it can be handed over.
-  using Delaunay = CGAL::Delaunay_triangulation_3<detail::RemeshKernel,
-                                                  detail::RemeshTriangulation::Tds>;
+  using Delaunay =
+      CGAL::Delaunay_triangulation_3<detail::RemeshKernel, detail::RemeshTriangulation::Tds>;
 
   RemeshedDomain result;
   RemeshReport& report = result.report;
@@ -617,34 +592,48 @@ inline RemeshedDomain remesh(const AlphaShape& domain, const RemeshSettings& set
   Delaunay delaunay(points.begin(), points.end());
 
   // Inside: subdomain 1, outside (removed by the alpha criterion, or infinite): 0. Both methods
-  // take the faces between them as the boundary they must not change.
-  std::unordered_map<std::array<Index, 4>, char, detail::TetKeyHash> kept;
-  kept.reserve(input.tetrahedra.size());
-  for (const auto& t : input.tetrahedra) kept.emplace(detail::sorted_tet(t), 0);
-  for (auto c = delaunay.all_cells_begin(); c != delaunay.all_cells_end(); ++c) {
+  // take the faces between them as the boundary they must not change. The same construction
+  // visits the cells in the same order as alpha_shape() did, which listed the kept ones in that
+  // order: a walk in step finds them without a search. Only if that fails (an AlphaShape from
+  // elsewhere) a hash table of the tetrahedra decides.
+  for (auto c = delaunay.all_cells_begin(); c != delaunay.all_cells_end(); ++c)
     c->set_subdomain_index(0);
-    if (delaunay.is_infinite(c)) continue;
-    const auto it = kept.find(detail::sorted_tet({c->vertex(0)->info().row, c->vertex(1)->info().row,
-                                                  c->vertex(2)->info().row, c->vertex(3)->info().row}));
-    if (it == kept.end()) continue;
-    it->second = 1;
-    c->set_subdomain_index(1);
+  const auto key_of = [](auto c) {
+    return detail::sorted_tet({c->vertex(0)->info().row, c->vertex(1)->info().row,
+                               c->vertex(2)->info().row, c->vertex(3)->info().row});
+  };
+  std::size_t next = 0;
+  for (auto c = delaunay.finite_cells_begin(); c != delaunay.finite_cells_end(); ++c)
+    if (next < input.tetrahedra.size() && key_of(c) == detail::sorted_tet(input.tetrahedra[next])) {
+      c->set_subdomain_index(1);
+      ++next;
+    }
+  if (next != input.tetrahedra.size()) {
+    std::unordered_map<std::array<Index, 4>, char, detail::TetKeyHash> kept;
+    kept.reserve(input.tetrahedra.size());
+    for (const auto& t : input.tetrahedra) kept.emplace(detail::sorted_tet(t), 0);
+    for (auto c = delaunay.finite_cells_begin(); c != delaunay.finite_cells_end(); ++c) {
+      const auto it = kept.find(key_of(c));
+      c->set_subdomain_index(it == kept.end() ? 0 : 1);
+      if (it != kept.end()) it->second = 1;
+    }
+    for (std::size_t t = 0; t < input.tetrahedra.size(); ++t)
+      if (!kept[detail::sorted_tet(input.tetrahedra[t])])
+        throw Error(detail::concat("remesh: tetrahedron ", t,
+                                   " of the recognised domain (vertices ", input.tetrahedra[t][0],
+                                   ", ", input.tetrahedra[t][1], ", ", input.tetrahedra[t][2], ", ",
+                                   input.tetrahedra[t][3],
+                                   ") is not a Delaunay tetrahedron of the particles: the domain "
+                                   "must be alpha_shape()'s, unmodified"));
   }
-  for (std::size_t t = 0; t < input.tetrahedra.size(); ++t)
-    if (!kept[detail::sorted_tet(input.tetrahedra[t])])
-      throw Error(detail::concat("remesh: tetrahedron ", t, " of the recognised domain (vertices ",
-                                 input.tetrahedra[t][0], ", ", input.tetrahedra[t][1], ", ",
-                                 input.tetrahedra[t][2], ", ", input.tetrahedra[t][3],
-                                 ") is not a Delaunay tetrahedron of the particles: the domain "
-                                 "must be alpha_shape()'s, unmodified"));
   detail::RemeshTriangulation triangulation;
   triangulation.swap(delaunay);
 
   std::vector<Index> carried;  // per vertex of the mesh: the particle it carries, -1 if inserted
   TetraMesh& mesh = result.mesh;
-  std::pair<Index, double> peeled{0, 0.0};
-  report.method = RemeshMethod::keep_particles;
-  if (settings.method != RemeshMethod::isotropic) {
+  report.method = settings.method == RemeshMethod::isotropic ? RemeshMethod::isotropic
+                                                             : RemeshMethod::keep_particles;
+  if (report.method == RemeshMethod::keep_particles) {
     report.flips = detail::flip_slivers(triangulation, settings.flip_goal_deg);
     // Relocation rounds: each moves the interior vertices of what is left below 5 degrees and
     // lets the flips use the new positions. Three suffice on the measured clouds; more find
@@ -653,19 +642,27 @@ inline RemeshedDomain remesh(const AlphaShape& domain, const RemeshSettings& set
       if (detail::relocate_sliver_vertices(triangulation, 5.0).empty()) break;
       report.flips += detail::flip_slivers(triangulation, settings.flip_goal_deg);
     }
-    mesh = detail::inside_mesh(triangulation, carried);
-    peeled = detail::peel_boundary_slivers(mesh, settings.peel_below_deg);
+    const std::vector<detail::RemeshCell> peeled =
+        detail::peel_boundary_slivers(triangulation, settings.peel_below_deg, report.peeled_volume);
+    report.peeled_elements = static_cast<Index>(peeled.size());
     bool sliver_left = false;
-    for (Index t = 0; t < mesh.num_tetrahedra() && !sliver_left; ++t)
-      sliver_left = detail::min_dihedral(mesh, t) < 5;
-    if (settings.method == RemeshMethod::automatic && sliver_left)
-      report.method = RemeshMethod::isotropic;  // from the flipped triangulation, no worse a start
-  } else {
-    report.method = RemeshMethod::isotropic;
+    for (detail::RemeshCell c : triangulation.finite_cell_handles())
+      if (c->subdomain_index() == 1 && detail::min_dihedral(c) < 5) {
+        sliver_left = true;
+        break;
+      }
+    if (settings.method == RemeshMethod::automatic && sliver_left) {
+      // isotropic from the flipped triangulation (no worse a start), the caps put back: it
+      // remeshes the domain as recognised and may flip them away without peeling.
+      for (detail::RemeshCell c : peeled) c->set_subdomain_index(1);
+      report.peeled_elements = 0;
+      report.peeled_volume = 0;
+      report.method = RemeshMethod::isotropic;
+    }
   }
   if (report.method == RemeshMethod::isotropic) {
     report.target_edge_length = settings.target_edge_length > 0 ? settings.target_edge_length
-                                                                 : detail::mean_edge_length(input);
+                                                                : detail::mean_edge_length(input);
     {
       const detail::ScopedSilentCout silence;
       CGAL::tetrahedral_isotropic_remeshing(
@@ -673,12 +670,11 @@ inline RemeshedDomain remesh(const AlphaShape& domain, const RemeshSettings& set
           CGAL::parameters::remesh_boundaries(false).number_of_iterations(
               static_cast<unsigned>(settings.iterations)));
     }
-    mesh = detail::inside_mesh(triangulation, carried);
-    peeled = detail::peel_boundary_slivers(mesh, settings.peel_below_deg);
+    report.peeled_elements = static_cast<Index>(
+        detail::peel_boundary_slivers(triangulation, settings.peel_below_deg, report.peeled_volume)
+            .size());
   }
-  report.peeled_elements = peeled.first;
-  report.peeled_volume = peeled.second;
-  detail::fill_boundary_faces(mesh);
+  mesh = detail::inside_mesh(triangulation, carried);
 
   result.source_particle.assign(carried.size(), -1);
   Index domain_particles = 0;
