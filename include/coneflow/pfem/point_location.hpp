@@ -161,6 +161,7 @@ class PointLocator {
   /// Barycentric coordinates (summing to 1) of any point p in element t's affine map, with the
   /// arithmetic locate() uses; outside the element some are negative. The field mapping
   /// evaluates an element's linear field a little beyond it this way (pfem/field_mapping.hpp).
+  /// t must be an element of the mesh (0..elements - 1): not checked, it runs once per point.
   std::array<double, 4> barycentric(Index t, const Eigen::Vector3d& p) const {
     const TetGeometry& g = geometry_[static_cast<std::size_t>(t)];
     const Eigen::Vector3d l = g.inverse_jacobian * (p - g.vertices.row(0).transpose());
