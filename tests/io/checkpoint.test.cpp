@@ -3,13 +3,17 @@
 // the file and the field, and leave the body untouched.
 #include <doctest/doctest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
+#include <filesystem>
 #include <fstream>
 #include <iterator>
 #include <limits>
 #include <string>
+
+#include <unistd.h>
 
 #include "coneflow/io/checkpoint.hpp"
 #include "coneflow/material/drucker_prager.hpp"
@@ -27,8 +31,8 @@ using Body = IncrementalSolver<P2P1, Model>;
 // A 1 m cube of soil standing on a fixed base with its x = 0 face held, released with a
 // geostatic stress (K0 = 0.5) that its free faces cannot carry: it yields in the first steps,
 // so velocity, stress, geometry and plastic strains all change from step to step.
-Body make_block() {
-  Body body(make_fe_space<P2P1>(box_mesh(Eigen::Vector3d::Zero(), Eigen::Vector3d::Ones(), 2, 1, 2)),
+Body make_block(int cells = 2) {
+  Body body(make_fe_space<P2P1>(box_mesh(Eigen::Vector3d::Zero(), Eigen::Vector3d::Ones(), cells, 1, cells)),
             Model(1e6, 0.3, 2e3, 30 * kPi / 180), 1800);
   add_clamp(body.dirichlet(), body.space(), 2, 0.0);
   add_clamp(body.dirichlet(), body.space(), 0, 0.0);
@@ -145,12 +149,13 @@ TEST_CASE("checkpoint: damaged or foreign files are refused and leave the body u
   write_bytes(path, good.substr(0, good.size() - 17));
   refused("run A", "truncated");
   write_bytes(path, good + "x");
-  refused("run A", "trailing");
+  refused("run A", "no seal");
   write_bytes(path, "not a checkpoint at all, just text that is long enough");
   refused("run A", "not a coneflow checkpoint");
-  // A NaN planted in the stored stress array (the last 8 bytes before the velocity are stress).
+  // A NaN planted in the stored stress array (the last 8 bytes before the velocity are stress),
+  // in a file sealed again so that it passes the checksum: the reader's own checks still hold.
   {
-    std::string bad = good;
+    std::string bad = detail::unseal(path, good);
     const double nan = std::numeric_limits<double>::quiet_NaN();
     const std::size_t velocity_values = static_cast<std::size_t>(written.space().num_dofs());
     // Layout from the end: plastic flag + 2 arrays (each: count + values), displacement,
@@ -159,7 +164,7 @@ TEST_CASE("checkpoint: damaged or foreign files are refused and leave the body u
     const std::size_t tail = 8 + (8 + ne * P2P1::stress_dofs * 8) + (8 + ne * P2P1::stress_nodes * 8) +
                              2 * (8 + velocity_values * 8);
     std::memcpy(&bad[bad.size() - tail - 8], &nan, 8);
-    write_bytes(path, bad);
+    write_bytes(path, detail::seal(bad));
     refused("run A", "not finite");
   }
   // A checkpoint of another mesh.
@@ -190,4 +195,142 @@ TEST_CASE("checkpoint: a non-finite state is not written and the previous checkp
   body.state().velocity[3] = 0;
   CHECK_THROWS_AS(write_checkpoint(path, body, CheckpointInfo{"run", -1, 0, ""}), Error);
   std::remove(path.c_str());
+}
+
+TEST_CASE("checkpoint: one flipped bit anywhere in the file is refused, never loaded") {
+  // The smallest block (one cell, 4.5 kB after a step with plastic strains), so that every
+  // byte can be tried through the file in well under a second.
+  const std::string path = "coneflow_test_checkpoint_flip.bin";
+  Body written = make_block(1);
+  advance(written, 1);
+  REQUIRE(!written.plastic_strain().empty());
+  write_checkpoint(path, written, CheckpointInfo{"run A", 1, 0.02, "payload"});
+  const std::string good = read_bytes(path);
+  REQUIRE(good.size() > 1000);
+  Body target = make_block(1);
+  const Vector before = flat_stress(target);
+  // The 8 tag bytes of the trailer mark a sealed file; a changed tag reads as "no seal" (an
+  // unsealed or foreign file), every other byte as a checksum mismatch.
+  const std::size_t tag_begin = good.size() - detail::seal_trailer_size;
+  std::size_t refused_count = 0;
+  for (std::size_t i = 0; i < good.size(); ++i) {
+    std::string bad = good;
+    bad[i] = static_cast<char>(bad[i] ^ (1 << (i % 8)));
+    // A new file each time: rewriting one in place makes ext4 flush it at every close (its
+    // guard for truncate-and-rewrite), 4 ms a time.
+    std::remove(path.c_str());
+    write_bytes(path, bad);
+    std::string message;
+    try {
+      read_checkpoint(path, "run A", target);
+    } catch (const Error& e) {
+      message = e.what();
+    }
+    const bool in_tag = i >= tag_begin && i < tag_begin + sizeof detail::seal_tag;
+    const bool named = message.find(in_tag ? "no seal" : "checksum mismatch") != std::string::npos;
+    if (named) ++refused_count;
+    if (!named) {  // one message per failure, not one CHECK per byte
+      INFO("byte ", i, " of ", good.size(), ": ", message);
+      CHECK(named);
+    }
+  }
+  CHECK(refused_count == good.size());
+  CHECK(flat_stress(target) == before);
+  // The untouched file still loads (the flips above were the only reason for refusal).
+  write_bytes(path, good);
+  CHECK(read_checkpoint(path, "run A", target).payload == "payload");
+  std::remove(path.c_str());
+}
+
+TEST_CASE("checkpoint: a file of the other byte order or an older unsealed version is named") {
+  const std::string path = "coneflow_test_checkpoint_order.bin";
+  Body written = make_block();
+  write_checkpoint(path, written, CheckpointInfo{"run A", 0, 0, ""});
+  const std::string good = read_bytes(path);
+  Body target = make_block();
+
+  // What a machine of the other byte order writes: every multi-byte field swapped. Only the
+  // trailer's fields matter for the refusal (marker, length, CRC), so swap those.
+  std::string swapped = good;
+  const std::size_t t = good.size() - detail::seal_trailer_size;
+  std::reverse(swapped.begin() + static_cast<std::ptrdiff_t>(t + 8),
+               swapped.begin() + static_cast<std::ptrdiff_t>(t + 12));
+  std::reverse(swapped.begin() + static_cast<std::ptrdiff_t>(t + 12),
+               swapped.begin() + static_cast<std::ptrdiff_t>(t + 20));
+  std::reverse(swapped.begin() + static_cast<std::ptrdiff_t>(t + 20), swapped.end());
+  write_bytes(path, swapped);
+  CHECK_THROWS_WITH_AS(read_checkpoint(path, "run A", target),
+                       doctest::Contains("big-endian machine and this one is little-endian"), Error);
+
+  // Version 1 wrote the same fields without a seal.
+  write_bytes(path, detail::unseal(path, good));
+  CHECK_THROWS_WITH_AS(read_checkpoint(path, "run A", target), doctest::Contains("no seal"), Error);
+  // A sealed file of someone else's format.
+  write_bytes(path, detail::seal("coneflow-simulation, other fields"));
+  CHECK_THROWS_WITH_AS(read_checkpoint(path, "run A", target),
+                       doctest::Contains("not a coneflow checkpoint"), Error);
+  std::remove(path.c_str());
+}
+
+TEST_CASE("checkpoint: the seal is CRC-32 and gives back the payload exactly") {
+  // The catalogued check value of CRC-32/ISO-HDLC (zip, PNG): "123456789" -> 0xCBF43926.
+  CHECK(detail::crc32("123456789", 9) == 0xCBF43926u);
+  // Continuing a CRC over a second part equals the CRC of the whole.
+  CHECK(detail::crc32("6789", 4, detail::crc32("12345", 5)) == 0xCBF43926u);
+  // Slicing by 8 against the byte-wise definition, at every length and alignment up to 40.
+  auto bytewise = [](const std::string& s) {
+    std::uint32_t c = 0xFFFFFFFFu;
+    for (unsigned char b : s) {
+      c ^= b;
+      for (int k = 0; k < 8; ++k) c = (c & 1u) ? 0xEDB88320u ^ (c >> 1) : c >> 1;
+    }
+    return ~c;
+  };
+  std::string text;
+  for (int i = 0; i < 48; ++i) text += static_cast<char>((i * 97 + 13) & 0xFF);
+  for (std::size_t start = 0; start < 8; ++start)
+    for (std::size_t n = 0; n <= 40; ++n)
+      CHECK(detail::crc32(text.data() + start, n) == bytewise(text.substr(start, n)));
+  for (const std::string payload : {std::string(), std::string("x"), std::string(1000, '\0')}) {
+    const std::string sealed = detail::seal(payload);
+    CHECK(sealed.size() == payload.size() + detail::seal_trailer_size);
+    CHECK(detail::unseal("p", sealed) == payload);
+  }
+  CHECK_THROWS_WITH_AS(detail::unseal("short.bin", "abc", "simulation checkpoint"),
+                       doctest::Contains("simulation checkpoint 'short.bin' (3 bytes) has no seal"),
+                       Error);
+}
+
+TEST_CASE("checkpoint: a failed write keeps the previous checkpoint; a resume clears leftovers") {
+  namespace cfs = std::filesystem;
+  const cfs::path dir = cfs::temp_directory_path() /
+                        ("coneflow_checkpoint_test_" + std::to_string(::getpid()));
+  cfs::remove_all(dir);
+  cfs::create_directories(dir);
+  const std::string path = (dir / "checkpoint.bin").string();
+  Body body = make_block();
+  write_checkpoint(path, body, CheckpointInfo{"run", 0, 0, ""});
+  const std::string before = read_bytes(path);
+
+  // A directory that does not exist: the error names the path.
+  const std::string nowhere = (dir / "missing" / "checkpoint.bin").string();
+  CHECK_THROWS_WITH_AS(write_checkpoint(nowhere, body, CheckpointInfo{"run", 1, 0.02, ""}),
+                       doctest::Contains(nowhere.c_str()), Error);
+  // The path taken by a directory: the rename fails, the directory stays.
+  const std::string taken = (dir / "taken").string();
+  cfs::create_directories(taken);
+  CHECK_THROWS_AS(write_checkpoint(taken, body, CheckpointInfo{"run", 1, 0.02, ""}), Error);
+  CHECK(cfs::is_directory(taken));
+  CHECK(read_bytes(path) == before);
+
+  // A writer killed mid-file left its temporary (any pid not alive, or ours but not a live
+  // write); resuming removes it and reads the checkpoint.
+  const std::string leftover = path + ".tmp." + std::to_string(::getpid()) + ".3000000000";
+  write_bytes(leftover, before.substr(0, before.size() / 2));
+  CHECK(read_checkpoint(path, "run", body).step == 0);
+  CHECK(!cfs::exists(leftover));
+  std::size_t files = 0;
+  for (const auto& e : cfs::directory_iterator(dir)) files += e.is_regular_file() ? 1 : 0;
+  CHECK(files == 1);
+  cfs::remove_all(dir);
 }

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdlib>
 #include <cstring>
+#include <filesystem>
 #include <fstream>
 #include <limits>
 #include <sstream>
@@ -32,8 +33,12 @@ class PvdWriter {
  public:
   /// Opens the series at `path`. With resume and an existing file, reads its <DataSet> entries
   /// (throws Error naming the path and the entry if one is malformed); otherwise starts empty
-  /// (nothing is written until the first add()).
+  /// (nothing is written until the first add()). Either way it first removes the temporary files
+  /// a killed run left in the series' directory (remove_stale_temporaries): a series is where a
+  /// run's output starts.
   explicit PvdWriter(std::string path, bool resume = true) : path_(std::move(path)) {
+    std::string directory = std::filesystem::path(path_).parent_path().string();
+    remove_stale_temporaries(directory.empty() ? "." : directory);
     if (!resume) return;
     std::ifstream in(path_);
     if (!in) return;
