@@ -1,6 +1,6 @@
 // cbf_solve: solves a Conic Benchmark Format (CBF v3) file with coneflow's interior-point method.
 //
-//   cbf_solve FILE.cbf [--json] [--kkt generic|condensed] [--verbose]
+//   cbf_solve FILE.cbf [--json] [--kkt generic|condensed] [--max-iterations N] [--verbose]
 //
 // Without --json it prints Info::brief_report() (the objective there is the minimised one: for an
 // OBJSENSE MAX file it is the negated objective; a second line gives the file's objective). With
@@ -8,8 +8,15 @@
 //   {"status": ..., "objective": <in the file's sense, constant included, null unless solved>,
 //    "iterations", "primal_residual", "dual_residual", "gap", "solve_time_s",
 //    "variables": <our variables, PSD svec entries included>, "constraints": <our rows>}
-// Exit code 0 for any solver status (the status is the answer), 2 for bad usage or input, with
-// "error: <message>" on stderr.
+//
+// Exit code (the report above is printed in every case the solver ran):
+//   0  the solver reached a verdict: optimal, or a certificate of primal or dual infeasibility
+//      (also their 'almost' forms, which hold to the reduced tolerances only: the status says so);
+//   2  bad usage (with the usage line) or bad input (a file that cannot be read or is not valid
+//      CBF), with "error: <message>" on stderr;
+//   3  no verdict: the solver stopped without a solution or a certificate (iteration or time
+//      limit, numerical trouble, no progress), with "no verdict: <status>: <why>" on stderr.
+// Scripts can thus tell a problem's answer (0, read the status) from a failure to find one (3).
 //
 // Try: cbf_solve tests/data/cbf/demo_socp.cbf   (objective 1 + 7/sqrt(2) = 5.94974746830583)
 
@@ -20,10 +27,20 @@
 
 #include "coneflow/conic/cbf.hpp"
 #include "coneflow/conic/interior_point.hpp"
+#include "support/cli.hpp"
 
 namespace {
 
-const char* const usage = "usage: cbf_solve FILE.cbf [--json] [--kkt generic|condensed] [--verbose]";
+const char* const usage =
+    "usage: cbf_solve FILE.cbf [--json] [--kkt generic|condensed] [--max-iterations N] [--verbose]";
+
+/// A mistake in the command line: reported with the usage line (exit code 2).
+struct UsageError : coneflow::Error {
+  using coneflow::Error::Error;
+};
+
+/// The exit code of a run that reached no verdict.
+constexpr int kNoVerdict = 3;
 
 /// A JSON number, or null for what JSON cannot hold.
 std::string json_number(double v) {
@@ -35,6 +52,32 @@ std::string json_number(double v) {
 
 bool solved(coneflow::Status s) {
   return s == coneflow::Status::Solved || s == coneflow::Status::AlmostSolved;
+}
+
+/// Whether the status answers the question: an optimum or a certificate of infeasibility.
+bool verdict(coneflow::Status s) {
+  using coneflow::Status;
+  return solved(s) || s == Status::PrimalInfeasible || s == Status::DualInfeasible ||
+         s == Status::AlmostPrimalInfeasible || s == Status::AlmostDualInfeasible;
+}
+
+/// Why a status without a verdict came about, and what the user may try.
+std::string no_verdict_reason(coneflow::Status s, const coneflow::Settings& settings) {
+  using coneflow::Status;
+  switch (s) {
+    case Status::MaxIterations:
+      return coneflow::detail::concat("the iteration limit (", settings.max_iterations,
+                                      ") was reached before an optimum or a certificate; raise "
+                                      "--max-iterations");
+    case Status::MaxTime: return "the time limit was reached before an optimum or a certificate";
+    case Status::NumericalError:
+      return "the Newton (KKT) system could not be factored or solved accurately (a badly scaled "
+             "or degenerate problem; --kkt generic may help)";
+    case Status::InsufficientProgress:
+      return "the steps became too short to make progress (a badly scaled problem, or one on "
+             "the edge of feasibility)";
+    default: return "the solver did not finish";
+  }
 }
 
 }  // namespace
@@ -51,29 +94,35 @@ int main(int argc, char** argv) {
       } else if (arg == "--verbose") {
         settings.verbose = true;
       } else if (arg == "--kkt") {
-        if (i + 1 == argc) throw coneflow::Error("--kkt needs a value: generic or condensed");
+        if (i + 1 == argc) throw UsageError("--kkt needs a value: generic or condensed");
         const std::string method = argv[++i];
         if (method == "generic") settings.kkt_method = coneflow::KktMethod::Generic;
         else if (method == "condensed") settings.kkt_method = coneflow::KktMethod::Condensed;
-        else coneflow::detail::throw_invalid("--kkt", method, "generic or condensed");
+        else throw UsageError("--kkt = " + method + " is invalid: generic or condensed");
+      } else if (arg == "--max-iterations") {
+        if (i + 1 == argc) throw UsageError("--max-iterations needs a value");
+        try {
+          settings.max_iterations = coneflow::examples::parse_int(arg, argv[++i], 1);
+        } catch (const coneflow::Error& e) {
+          throw UsageError(e.what());
+        }
       } else if (arg == "--help" || arg == "-h") {
         std::puts(usage);
         return 0;
       } else if (!arg.empty() && arg[0] == '-') {
-        throw coneflow::Error("unknown option '" + arg + "'\n" + usage);
+        throw UsageError("unknown option '" + arg + "'");
       } else if (path.empty()) {
         path = arg;
       } else {
-        throw coneflow::Error("more than one file given ('" + path + "', '" + arg + "')\n" +
-                              usage);
+        throw UsageError("more than one file given ('" + path + "', '" + arg + "')");
       }
     }
-    if (path.empty()) throw coneflow::Error(std::string("no CBF file given\n") + usage);
-
-    const coneflow::CbfModel model = coneflow::read_cbf_model(path);
+    if (path.empty()) throw UsageError("no CBF file given");
     // The solver's iteration log goes to stdout, where --json promises one JSON object only.
     if (json && settings.verbose)
-      throw coneflow::Error("--verbose and --json cannot be combined (both write to stdout)");
+      throw UsageError("--verbose and --json cannot be combined (both write to stdout)");
+
+    const coneflow::CbfModel model = coneflow::read_cbf_model(path);
     const coneflow::Solution solution = coneflow::solve(model.problem, settings);
     const coneflow::Info& info = solution.info;
     const double objective = solved(info.status)
@@ -94,7 +143,16 @@ int main(int argc, char** argv) {
       if (model.maximize && solved(info.status))
         std::printf("objective (OBJSENSE MAX, as in the file): %.10g\n", objective);
     }
+    if (!verdict(info.status)) {
+      std::fflush(stdout);
+      std::fprintf(stderr, "no verdict: %s: %s\n", coneflow::to_string(info.status).c_str(),
+                   no_verdict_reason(info.status, settings).c_str());
+      return kNoVerdict;
+    }
     return 0;
+  } catch (const UsageError& e) {
+    std::fprintf(stderr, "error: %s\n%s\n", e.what(), usage);
+    return 2;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "error: %s\n", e.what());
     return 2;
