@@ -31,10 +31,11 @@ struct DirichletConditions {
 
   /// Prescribes dof 3 node + component with the given increment per step [m].
   void fix(Index node, int component, double step_increment = 0) {
-    const Index dof = 3 * node + component;
     if (component < 0 || component > 2) detail::throw_invalid("component", component, "0, 1 or 2");
-    if (dof < 0 || dof >= num_dofs())
+    // The node is checked before 3 node + component is formed: a huge node number overflowed it.
+    if (node < 0 || node >= num_dofs() / 3)
       detail::throw_invalid("node", node, detail::concat("0..", num_dofs() / 3 - 1));
+    const Index dof = 3 * node + component;
     if (!std::isfinite(step_increment))
       detail::throw_invalid("prescribed increment", step_increment, "finite [m]");
     fixed[static_cast<std::size_t>(dof)] = 1;
