@@ -1,5 +1,5 @@
 // libFuzzer target: the CBF reader. Any input must parse into a valid problem or throw
-// coneflow::Error; a problem that parses must survive a write and read back unchanged in size.
+// coneflow::Error; a problem that parses must be written and read back bit for bit.
 #include <cstddef>
 #include <cstdint>
 #include <cstdlib>
@@ -23,8 +23,19 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   coneflow::write_cbf(model.problem, out);
   std::istringstream again(out.str());
   const coneflow::ConicProblem back = coneflow::parse_cbf(again, "fuzz-roundtrip.cbf", options);
-  if (back.variables() != model.problem.variables() || back.rows() != model.problem.rows() ||
-      back.cones.size() != model.problem.cones.size())
+  // The reader's promise: read(write(read(file))) == read(file), to the last bit.
+  const coneflow::ConicProblem& p = model.problem;
+  if (back.variables() != p.variables() || back.rows() != p.rows() ||
+      back.cones.size() != p.cones.size() || back.objective_constant != p.objective_constant)
     std::abort();
+  for (std::size_t i = 0; i < p.cones.size(); ++i)
+    if (back.cones[i].kind != p.cones[i].kind || back.cones[i].dim != p.cones[i].dim) std::abort();
+  for (coneflow::Index i = 0; i < p.rows(); ++i)
+    if (back.b[i] != p.b[i]) std::abort();
+  for (coneflow::Index j = 0; j < p.variables(); ++j)
+    if (back.q[j] != p.q[j]) std::abort();
+  coneflow::SparseMatrix difference = back.A - p.A;
+  difference.prune(0.0);
+  if (difference.nonZeros() != 0) std::abort();
   return 0;
 }
