@@ -396,13 +396,17 @@ TEST_CASE("Contact: wall forces agree with the support forces and the momentum b
   // Summed over the body the step's balance reads rho M (v_{n+1} - v_n) / dt = f_ext + F_wall,
   // which the test checks with the wall force reported, and the independent support_forces
   // (theta1 (B'sigma + A'r - f~) from the element matrices) gives the same force node by node.
+  // Two backward Euler steps first land the block (it hits at 0.5 m/s), so the theta step
+  // starts from a stressed, moving state (its (1 - theta1) B'sigma_n and velocity terms count).
   const Eigen::Vector3d n = Eigen::Vector3d::UnitZ();
   WallBody body = wall_block(0, 0.001);
   for (Index a = 0; a < body.space().num_nodes(); ++a) body.state().velocity[3 * a + 2] = -0.5;
   body.set_contacts(plane_candidates(body.space(), n));
+  const Settings ipm = tight_ipm();
+  for (int k = 0; k < 2; ++k) REQUIRE(body.step(backward_euler(), 1, ipm).advanced);
+  REQUIRE(body.state().stress[0].norm() > 1e3);
   StepSettings step = backward_euler();
   step.theta1 = step.theta2 = 0.5;
-  const Settings ipm = tight_ipm();
   const FeSpace<P2P1> start_space = body.space();
   const StepState<P2P1> start_state = body.state();
   const Vector fext = body.external_forces(1);
@@ -416,8 +420,8 @@ TEST_CASE("Contact: wall forces agree with the support forces and the momentum b
   // Force on the body = minus the force on the wall.
   const Eigen::Vector3d momentum_rate = kRho * w.sum() * (after - before) / kDtWall;
   const Eigen::Vector3d on_body = -r.wall_forces[0];
-  MESSAGE("landing at theta = 1/2: wall force " << r.wall_forces[0].transpose() << " N");
-  CHECK(on_body[2] > 0.5 * total_ext.norm());  // it lands: the floor pushes harder than gravity
+  MESSAGE("theta = 1/2 step after landing: wall force " << r.wall_forces[0].transpose() << " N");
+  CHECK(on_body.norm() > 0.1 * total_ext.norm());  // the floor pushes
   CHECK((momentum_rate - total_ext - on_body).norm() <= 1e-7 * on_body.norm());
   const Vector support = support_forces(start_space, kRho, start_state, fext, step,
                                         body.last_layout(), body.last_solution().x);
@@ -425,6 +429,33 @@ TEST_CASE("Contact: wall forces agree with the support forces and the momentum b
   for (std::size_t c = 0; c < body.contacts().size(); ++c)
     worst = std::max(worst, (support.segment<3>(3 * body.contacts()[c].node) + r.contact_forces[c]).norm());
   CHECK(worst <= 1e-7 * on_body.norm());
+}
+
+TEST_CASE("Contact: a prescribed component of a contact node enters its gap") {
+  // The block rests on the 30 degree incline (normal (sin, 0, cos)), no body force, and every
+  // node's x is prescribed to move by -d = -1 mm, towards the wall: the gap would close by
+  // d sin(theta) unless z rises. The x rows do not exist, so the contact acts through z alone,
+  // and its cost must hold n_x du_p: then the wall lifts the block by d tan(theta) and the base
+  // ends on the plane. (Dropping that term lets the base sink by d sin(theta) = 0.5 mm.)
+  const double angle = coneflow_test::kPi / 6, d = 1e-3;
+  const Eigen::Vector3d n(std::sin(angle), 0, std::cos(angle));
+  WallBody body = wall_block(angle, 0);
+  body.set_body_force(Eigen::Vector3d::Zero());
+  fix_nodes(body.dirichlet(), body.space(), [](const Eigen::Vector3d&) { return true; },
+            {true, false, false}, Eigen::Vector3d(-d, 0, 0));
+  body.set_contacts(plane_candidates(body.space(), n));
+  const StepReport r = body.step(backward_euler(), 1, tight_ipm());
+  REQUIRE(r.advanced);
+  const double lowest = lowest_gap(body.space(), n);
+  MESSAGE("prescribed push: lowest end gap " << lowest << " m, base lift "
+                                             << r.displacement_increment[2] << " m");
+  CHECK(lowest >= -1e-9 * kSide);
+  CHECK(lowest <= 1e-9 * kSide);  // it touches
+  // The force on the wall has no x part (x is the supports'), a z part pushing it down.
+  CHECK(r.wall_forces[0][0] == 0);
+  CHECK(r.wall_forces[0][2] < 0);
+  // Node 0 sits on the base: lifted by d tan(theta) to within the block's elastic give.
+  CHECK(r.displacement_increment[2] == doctest::Approx(d * std::tan(angle)).epsilon(1e-3));
 }
 
 TEST_CASE("Contact: invalid candidates are reported") {
