@@ -458,6 +458,39 @@ TEST_CASE("Contact: a prescribed component of a contact node enters its gap") {
   CHECK(r.displacement_increment[2] == doctest::Approx(d * std::tan(angle)).epsilon(1e-3));
 }
 
+TEST_CASE("Contact: Midpoint steps land and rest on walls too") {
+  // The Midpoint step solves on x_n + du/2, the gaps and the held reactions stay those of the
+  // whole step: a block dropped 5 mm onto a frictionless floor, and one on a no-slip base.
+  const Eigen::Vector3d n = Eigen::Vector3d::UnitZ();
+  StepSettings step = backward_euler();
+  step.geometry = StepGeometry::Midpoint;
+  for (bool no_slip : {false, true}) {
+    WallBody body = wall_block(0, no_slip ? 0.0 : 0.005);
+    std::vector<HeldNode> held;
+    std::vector<NodeContact> contacts;
+    for (const NodeContact& c : plane_candidates(body.space(), n)) {
+      if (no_slip && c.gap == 0)
+        held.push_back(HeldNode{c.node, n, 0, 0});
+      else
+        contacts.push_back(c);
+    }
+    body.set_contacts(contacts, held);
+    double worst_gap = 1;
+    StepReport r;
+    for (int k = 1; k <= 15; ++k) {
+      r = body.step(step, 1, tight_ipm());
+      INFO("step " << k << ": " << r.info.brief_report());
+      REQUIRE(r.advanced);
+      worst_gap = std::min(worst_gap, lowest_gap(body.space(), n));
+    }
+    const double weight = kRho * kGravity * body_volume(body.space());
+    MESSAGE("Midpoint, " << (no_slip ? "no-slip" : "frictionless") << ": lowest gap " << worst_gap
+                         << " m, force " << r.wall_forces[0].transpose() << " N");
+    CHECK(worst_gap >= -1e-9 * kSide);
+    CHECK((r.wall_forces[0] - Eigen::Vector3d(0, 0, -weight)).norm() <= 1e-6 * weight);
+  }
+}
+
 TEST_CASE("Contact: invalid candidates are reported") {
   WallBody body = wall_block(0, 0);
   CHECK_THROWS_WITH_AS(body.set_contacts({NodeContact{-1, Eigen::Vector3d::UnitZ(), 0, ContactKind::Frictionless, 0}}),
