@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <string>
 #include <vector>
 
 #include <Eigen/Geometry>
@@ -484,7 +485,7 @@ TEST_CASE("Contact: Midpoint steps land and rest on walls too") {
       worst_gap = std::min(worst_gap, lowest_gap(body.space(), n));
     }
     const double weight = kRho * kGravity * body_volume(body.space());
-    MESSAGE("Midpoint, " << (no_slip ? "no-slip" : "frictionless") << ": lowest gap " << worst_gap
+    MESSAGE("Midpoint, " << std::string(no_slip ? "no-slip" : "frictionless") << ": lowest gap " << worst_gap
                          << " m, force " << r.wall_forces[0].transpose() << " N");
     CHECK(worst_gap >= -1e-9 * kSide);
     CHECK((r.wall_forces[0] - Eigen::Vector3d(0, 0, -weight)).norm() <= 1e-6 * weight);
