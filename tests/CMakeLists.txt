@@ -89,7 +89,11 @@ foreach(area ${areas})
       set_target_properties(${target} PROPERTIES UNITY_BUILD ON UNITY_BUILD_BATCH_SIZE 0)
     endif()
     add_test(NAME ${test_name} COMMAND ${target})
-    set_tests_properties(${test_name} PROPERTIES LABELS "unit;${area}")
+    # Passive waiting: ctest -j2 runs two test programs on the two cores, each with OpenMP's
+    # default team; spinning idle threads then steal the other program's core (small solves
+    # were measured 30x slower that way).
+    set_tests_properties(${test_name} PROPERTIES LABELS "unit;${area}"
+                         ENVIRONMENT "OMP_WAIT_POLICY=PASSIVE")
   endforeach()
 endforeach()
 

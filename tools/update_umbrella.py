@@ -6,8 +6,8 @@ Every header under include/coneflow is listed, except
   - backends/ (external libraries such as CHOLMOD stay opt-in: include them yourself),
   - detail-only headers: any path with a `detail` folder, or a file named `detail_*.hpp`
     (they are reached through the public headers that need them).
-Headers are grouped by layer, bottom up: core, linalg, conic, fem, material, mesh, pfem,
-analysis, io (a folder outside that list goes last, with a warning), alphabetical in a layer.
+Headers are grouped by layer, bottom up: core, linalg, conic, mesh, material, fem, io, pfem,
+analysis (a folder outside that list goes last, with a warning), alphabetical in a layer.
 
 Only the lines between the BEGIN/END markers are rewritten; the rest of the file (its
 documentation) is kept. Standard library only; runs with any python3.
@@ -23,7 +23,7 @@ import sys
 
 from generated_file import check_or_write, read_or_empty, repo_root
 
-LAYERS = ["core", "linalg", "conic", "fem", "material", "mesh", "pfem", "analysis", "io"]
+LAYERS = ["core", "linalg", "conic", "mesh", "material", "fem", "io", "pfem", "analysis"]
 EXCLUDED_FOLDERS = {"backends"}
 BEGIN = "// BEGIN generated include list (tools/update_umbrella.py)"
 END = "// END generated include list"

@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstddef>
+#include <vector>
 
 #include <Eigen/Core>
 
@@ -16,6 +17,7 @@
 #include "coneflow/fem/fe_space.hpp"
 #include "coneflow/fem/incremental_solver.hpp"
 #include "coneflow/mesh/box.hpp"
+#include "coneflow/pfem/rigid_wall.hpp"
 
 namespace coneflow::examples {
 
@@ -96,6 +98,35 @@ void set_geostatic_stress(IncrementalSolver<Order, Yield, Backend>& body, double
       s[6 * v + 2] = szz;
     }
   }
+}
+
+/// The column's walls for a PFEM Simulation, as planes (re-applied to every new mesh): the base
+/// z = 0 and the back x = 0 no-slip (the paper's fixed surfaces; the base reaches beyond the
+/// column, so soil that runs out is held on it), the faces y = 0 and y = 0.5 m rollers (the
+/// paper's rollers).
+inline std::vector<RigidWall> column_walls() {
+  using namespace soil_column;
+  auto wall = [](const char* name, Eigen::Vector3d point, Eigen::Vector3d normal, WallKind kind) {
+    RigidWall w;
+    w.name = name;
+    w.point = point;
+    w.normal = normal;
+    w.kind = kind;
+    return w;
+  };
+  return {wall("base", {0, 0, 0}, {0, 0, 1}, WallKind::NoSlip),
+          wall("back", {0, 0, 0}, {1, 0, 0}, WallKind::NoSlip),
+          wall("front", {0, 0, 0}, {0, 1, 0}, WallKind::Roller),
+          wall("rear", {0, kWidth, 0}, {0, -1, 0}, WallKind::Roller)};
+}
+
+/// The geostatic stress at x [Pa]: sigma_zz = -rho g (H - z), sigma_xx = sigma_yy = k0 sigma_zz.
+inline Eigen::Matrix<double, 6, 1> column_geostatic_stress(const Eigen::Vector3d& x, double k0) {
+  using namespace soil_column;
+  Eigen::Matrix<double, 6, 1> s = Eigen::Matrix<double, 6, 1>::Zero();
+  s[2] = -kDensity * kGravity * (kHeight - x[2]);
+  s[0] = s[1] = k0 * s[2];
+  return s;
 }
 
 }  // namespace coneflow::examples

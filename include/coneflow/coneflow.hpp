@@ -44,22 +44,13 @@
 #include "coneflow/conic/settings.hpp"
 #include "coneflow/conic/status.hpp"
 
-// fem
-#include "coneflow/fem/curved_tet_geometry.hpp"
-#include "coneflow/fem/dirichlet.hpp"
-#include "coneflow/fem/elasticity.hpp"
-#include "coneflow/fem/element_matrices.hpp"
-#include "coneflow/fem/element_order.hpp"
-#include "coneflow/fem/face_load.hpp"
-#include "coneflow/fem/fe_space.hpp"
-#include "coneflow/fem/incremental_solver.hpp"
-#include "coneflow/fem/loads.hpp"
-#include "coneflow/fem/quadrature.hpp"
-#include "coneflow/fem/reference_tetrahedron.hpp"
-#include "coneflow/fem/reference_triangle.hpp"
-#include "coneflow/fem/step_problem.hpp"
-#include "coneflow/fem/strain_displacement.hpp"
-#include "coneflow/fem/tet_geometry.hpp"
+// mesh
+#include "coneflow/mesh/boundary_faces.hpp"
+#include "coneflow/mesh/box.hpp"
+#include "coneflow/mesh/gmsh_reader.hpp"
+#include "coneflow/mesh/mesh_quality.hpp"
+#include "coneflow/mesh/p2_numbering.hpp"
+#include "coneflow/mesh/tetra_mesh.hpp"
 
 // material
 #include "coneflow/material/bingham.hpp"
@@ -76,25 +67,44 @@
 #include "coneflow/material/von_mises.hpp"
 #include "coneflow/material/yield_cone.hpp"
 
-// mesh
-#include "coneflow/mesh/boundary_faces.hpp"
-#include "coneflow/mesh/box.hpp"
-#include "coneflow/mesh/gmsh_reader.hpp"
-#include "coneflow/mesh/mesh_quality.hpp"
-#include "coneflow/mesh/p2_numbering.hpp"
-#include "coneflow/mesh/tetra_mesh.hpp"
-
-// pfem
-#include "coneflow/pfem/alpha_shape.hpp"
-#include "coneflow/pfem/point_location.hpp"
-
-// analysis
-#include "coneflow/analysis/limit_analysis.hpp"
+// fem
+#include "coneflow/fem/contact.hpp"
+#include "coneflow/fem/curved_tet_geometry.hpp"
+#include "coneflow/fem/dirichlet.hpp"
+#include "coneflow/fem/elasticity.hpp"
+#include "coneflow/fem/element_matrices.hpp"
+#include "coneflow/fem/element_order.hpp"
+#include "coneflow/fem/face_load.hpp"
+#include "coneflow/fem/fe_space.hpp"
+#include "coneflow/fem/incremental_solver.hpp"
+#include "coneflow/fem/loads.hpp"
+#include "coneflow/fem/quadrature.hpp"
+#include "coneflow/fem/reference_tetrahedron.hpp"
+#include "coneflow/fem/reference_triangle.hpp"
+#include "coneflow/fem/step_problem.hpp"
+#include "coneflow/fem/strain_displacement.hpp"
+#include "coneflow/fem/support_forces.hpp"
+#include "coneflow/fem/tet_geometry.hpp"
 
 // io
 #include "coneflow/io/atomic_file.hpp"
 #include "coneflow/io/checkpoint.hpp"
+#include "coneflow/io/json_writer.hpp"
 #include "coneflow/io/pvd_writer.hpp"
 #include "coneflow/io/vtu_writer.hpp"
 #include "coneflow/io/write_solid.hpp"
+
+// pfem
+#include "coneflow/pfem/alpha_shape.hpp"
+#include "coneflow/pfem/element_stress_at.hpp"
+#include "coneflow/pfem/field_mapping.hpp"
+#include "coneflow/pfem/point_location.hpp"
+#include "coneflow/pfem/remesh.hpp"
+#include "coneflow/pfem/rigid_wall.hpp"
+#include "coneflow/pfem/simulation.hpp"
+#include "coneflow/pfem/simulation_settings.hpp"
+#include "coneflow/pfem/step_record.hpp"
+
+// analysis
+#include "coneflow/analysis/limit_analysis.hpp"
 // END generated include list

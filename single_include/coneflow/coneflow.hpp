@@ -1,7 +1,7 @@
 // coneflow 0.1.0: single-header distribution.
 //
 // GENERATED FILE, DO NOT EDIT. Made by tools/amalgamate.py from include/coneflow/
-// coneflow.hpp and the 73 headers it reaches; edit those and rerun the script.
+// coneflow.hpp and the 83 headers it reaches; edit those and rerun the script.
 // Needs Eigen 3.4 (and CGAL 5.5 for the mesh/pfem parts) on the include path.
 // The opt-in backends (coneflow/backends/*.hpp) are not part of it.
 #pragma once
@@ -7573,576 +7573,7 @@ Solution solve(const ConicProblem& problem, const Settings& settings = {}) {
 }  // namespace coneflow
 // ---- end coneflow/conic/interior_point.hpp ----
 
-// fem
-// ---- begin coneflow/fem/curved_tet_geometry.hpp ----
-/// @file
-/// The isoparametric (curved) map of a 10-node tetrahedron, x(xi) = sum_a N_a(xi) x_a over the
-/// quadratic shape functions, and its validity check.
-///
-/// Why: in an updated-Lagrangian P2 step the mid-edge nodes move with the quadratic displacement.
-/// A straight-sided element (TetGeometry) keeps only the chord of each curved edge, so every step
-/// drops the part of the deformation that curved the element; in bending, where each element
-/// turns by a different angle at its two ends, that is a geometric error of first order in the
-/// element length that the next step's strains inherit. The curved map keeps it.
-
-#include <cmath>
-
-#include <Eigen/Core>
-#include <Eigen/LU>
-
-// ---- begin coneflow/fem/quadrature.hpp ----
-/// @file
-/// Symmetric quadrature rules with positive weights on the reference tetrahedron (volume 1/6)
-/// and the reference triangle (area 1/2).
-///
-/// Tetrahedron: degree 1 (1 point), 2 (4), 3 (8), 4 and 5 (14, one rule); triangle: degree 1 (1),
-/// 2 (3), 3 and 4 (6, one rule), 5 (7). Rules with negative weights (Keast's 5- and 11-point)
-/// are avoided on purpose: a negative weight can make a consistent mass matrix indefinite for
-/// a non-polynomial integrand. The numbers are the classical S31/S22 (tetrahedron) and S21
-/// (triangle) orbit rules, refined to full double precision by solving the moment equations.
-
-#include <vector>
-
-#include <Eigen/Core>
-
-
-namespace coneflow {
-
-/// A quadrature rule on a reference simplex of dimension Dim: sum_q weights[q] f(points[q])
-/// approximates the integral of f over the reference simplex; exact for polynomials of total
-/// degree <= `degree`.
-template <int Dim>
-struct QuadratureRule {
-  int degree = 0;
-  std::vector<Eigen::Matrix<double, Dim, 1>> points;
-  std::vector<double> weights;
-  int size() const { return static_cast<int>(weights.size()); }
-};
-
-namespace detail {
-
-/// Appends the orbit of barycentric point (a, a, a, 1 - 3a) (4 points) with weight w.
-inline void add_s31(QuadratureRule<3>& r, double a, double w) {
-  const double c = 1.0 - 3.0 * a;
-  const double l[4][4] = {{c, a, a, a}, {a, c, a, a}, {a, a, c, a}, {a, a, a, c}};
-  for (const auto& b : l) {
-    r.points.emplace_back(b[1], b[2], b[3]);
-    r.weights.push_back(w);
-  }
-}
-
-/// Appends the orbit of barycentric point (b, b, 1/2 - b, 1/2 - b) (6 points) with weight w.
-inline void add_s22(QuadratureRule<3>& r, double b, double w) {
-  const double c = 0.5 - b;
-  const int pairs[6][2] = {{0, 1}, {0, 2}, {0, 3}, {1, 2}, {1, 3}, {2, 3}};
-  for (const auto& p : pairs) {
-    double l[4] = {c, c, c, c};
-    l[p[0]] = b;
-    l[p[1]] = b;
-    r.points.emplace_back(l[1], l[2], l[3]);
-    r.weights.push_back(w);
-  }
-}
-
-/// Appends the orbit of barycentric point (a, a, 1 - 2a) (3 points) with weight w.
-inline void add_s21(QuadratureRule<2>& r, double a, double w) {
-  const double c = 1.0 - 2.0 * a;
-  const double l[3][3] = {{c, a, a}, {a, c, a}, {a, a, c}};
-  for (const auto& b : l) {
-    r.points.emplace_back(b[1], b[2]);
-    r.weights.push_back(w);
-  }
-}
-
-inline QuadratureRule<3> make_tetrahedron_rule(int degree) {
-  QuadratureRule<3> r;
-  if (degree <= 1) {
-    r.degree = 1;
-    r.points.emplace_back(0.25, 0.25, 0.25);
-    r.weights.push_back(1.0 / 6.0);
-  } else if (degree == 2) {
-    r.degree = 2;
-    add_s31(r, 0.13819660112501051518, 1.0 / 24.0);
-  } else if (degree == 3) {
-    r.degree = 3;
-    add_s31(r, 0.32816330251638168504, 0.022702973756181232054);
-    add_s31(r, 0.10804724989842858764, 0.018963692910485434613);
-  } else {
-    r.degree = 5;
-    add_s31(r, 0.092735250310891226402, 0.012248840519393658257);
-    add_s31(r, 0.3108859192633006098, 0.0187813209530026418);
-    add_s22(r, 0.045503704125649649492, 0.007091003462846911073);
-  }
-  return r;
-}
-
-inline QuadratureRule<2> make_triangle_rule(int degree) {
-  QuadratureRule<2> r;
-  if (degree <= 1) {
-    r.degree = 1;
-    r.points.emplace_back(1.0 / 3.0, 1.0 / 3.0);
-    r.weights.push_back(0.5);
-  } else if (degree == 2) {
-    r.degree = 2;
-    add_s21(r, 1.0 / 6.0, 1.0 / 6.0);
-  } else if (degree <= 4) {
-    r.degree = 4;
-    add_s21(r, 0.44594849091596488632, 0.11169079483900573285);
-    add_s21(r, 0.09157621350977074346, 0.054975871827660933819);
-  } else {
-    r.degree = 5;
-    r.points.emplace_back(1.0 / 3.0, 1.0 / 3.0);
-    r.weights.push_back(0.1125);
-    add_s21(r, 0.1012865073234563388, 0.062969590272413576298);
-    add_s21(r, 0.47014206410511508977, 0.066197076394253090369);
-  }
-  return r;
-}
-
-}  // namespace detail
-
-/// The cheapest stored tetrahedron rule exact for total degree `degree` (0..5); throws Error
-/// for a degree outside 0..5. The rules are built once and shared (thread-safe).
-inline const QuadratureRule<3>& tetrahedron_quadrature(int degree) {
-  static const QuadratureRule<3> rules[6] = {
-      detail::make_tetrahedron_rule(1), detail::make_tetrahedron_rule(1),
-      detail::make_tetrahedron_rule(2), detail::make_tetrahedron_rule(3),
-      detail::make_tetrahedron_rule(4), detail::make_tetrahedron_rule(5)};
-  if (degree < 0 || degree > 5)
-    detail::throw_invalid("tetrahedron_quadrature degree", degree, "0..5");
-  return rules[degree];
-}
-
-/// The cheapest stored triangle rule exact for total degree `degree` (0..5); throws Error
-/// for a degree outside 0..5.
-inline const QuadratureRule<2>& triangle_quadrature(int degree) {
-  static const QuadratureRule<2> rules[6] = {
-      detail::make_triangle_rule(1), detail::make_triangle_rule(1), detail::make_triangle_rule(2),
-      detail::make_triangle_rule(3), detail::make_triangle_rule(4), detail::make_triangle_rule(5)};
-  if (degree < 0 || degree > 5) detail::throw_invalid("triangle_quadrature degree", degree, "0..5");
-  return rules[degree];
-}
-
-}  // namespace coneflow
-// ---- end coneflow/fem/quadrature.hpp ----
-// ---- begin coneflow/fem/reference_tetrahedron.hpp ----
-/// @file
-/// Lagrange shape functions of degree 0, 1 and 2 on the reference tetrahedron
-/// {xi, eta, zeta >= 0, xi + eta + zeta <= 1} (volume 1/6).
-///
-/// Node order is the paper's Fig. 1 (0-based here):
-///   vertices 0 (0,0,0), 1 (1,0,0), 2 (0,1,0), 3 (0,0,1);
-///   mid-edge 4 [0-1], 5 [0-2], 6 [0-3], 7 [1-2], 8 [1-3], 9 [2-3].
-/// Degree 0 has one node at the centroid (the constant stress of P1P0).
-
-#include <array>
-
-#include <Eigen/Core>
-
-// ---- begin coneflow/fem/reference_triangle.hpp ----
-/// @file
-/// Lagrange shape functions of degree 1 and 2 on the reference triangle
-/// {s, t >= 0, s + t <= 1} (area 1/2), used for face (traction) integrals.
-///
-/// Node order: vertices 0 (0,0), 1 (1,0), 2 (0,1); mid-edge 3 [0-1], 4 [1-2], 5 [2-0].
-
-#include <array>
-
-#include <Eigen/Core>
-
-namespace coneflow {
-
-/// The three edges of a triangle as local vertex pairs, in the order of mid-edge nodes 3..5.
-inline constexpr std::array<std::array<int, 2>, 3> kTriangleEdges = {
-    {{{0, 1}}, {{1, 2}}, {{2, 0}}}};
-
-namespace detail {
-
-/// Quadratic Lagrange shape functions on a simplex with V vertices from its barycentric
-/// coordinates l (V): vertex functions l_i (2 l_i - 1), then edge functions 4 l_i l_j in the order
-/// of `edges` (E local vertex pairs). Shared by the reference triangle and tetrahedron.
-template <int V, int E>
-Eigen::Matrix<double, V + E, 1> quadratic_simplex_values(
-    const Eigen::Matrix<double, V, 1>& l, const std::array<std::array<int, 2>, E>& edges) {
-  Eigen::Matrix<double, V + E, 1> n;
-  for (int i = 0; i < V; ++i) n(i) = l(i) * (2.0 * l(i) - 1.0);
-  for (int e = 0; e < E; ++e) n(V + e) = 4.0 * l(edges[e][0]) * l(edges[e][1]);
-  return n;
-}
-
-/// Their gradients ((V + E) x D) from l and the barycentric gradients dl (V x D, constant on the
-/// simplex): (4 l_i - 1) grad l_i and 4 (l_j grad l_i + l_i grad l_j).
-template <int V, int E, int D>
-Eigen::Matrix<double, V + E, D> quadratic_simplex_gradients(
-    const Eigen::Matrix<double, V, 1>& l, const Eigen::Matrix<double, V, D>& dl,
-    const std::array<std::array<int, 2>, E>& edges) {
-  Eigen::Matrix<double, V + E, D> g;
-  for (int i = 0; i < V; ++i) g.row(i) = (4.0 * l(i) - 1.0) * dl.row(i);
-  for (int e = 0; e < E; ++e) {
-    const int i = edges[e][0], j = edges[e][1];
-    g.row(V + e) = 4.0 * (l(j) * dl.row(i) + l(i) * dl.row(j));
-  }
-  return g;
-}
-
-}  // namespace detail
-
-/// Lagrange shape functions of the given degree (1 or 2) on the reference triangle;
-/// `values(s)` is N (nodes x 1), `gradients(s)` is dN/ds (nodes x 2).
-template <int Degree>
-struct LagrangeTriangle;
-
-/// Degree 1: N_0 = 1 - s - t, N_1 = s, N_2 = t.
-template <>
-struct LagrangeTriangle<1> {
-  static constexpr int degree = 1;
-  static constexpr int nodes = 3;
-  using Values = Eigen::Matrix<double, 3, 1>;
-  using Gradients = Eigen::Matrix<double, 3, 2>;
-  static Values values(const Eigen::Vector2d& s) {
-    Values n;
-    n << 1.0 - s(0) - s(1), s(0), s(1);
-    return n;
-  }
-  static Gradients gradients(const Eigen::Vector2d& /*s*/) {
-    Gradients g;
-    g << -1, -1, 1, 0, 0, 1;
-    return g;
-  }
-};
-
-/// Degree 2: vertex functions L_i (2 L_i - 1), edge functions 4 L_i L_j.
-template <>
-struct LagrangeTriangle<2> {
-  static constexpr int degree = 2;
-  static constexpr int nodes = 6;
-  using Values = Eigen::Matrix<double, 6, 1>;
-  using Gradients = Eigen::Matrix<double, 6, 2>;
-  static Values values(const Eigen::Vector2d& s) {
-    return detail::quadratic_simplex_values<3, 3>(LagrangeTriangle<1>::values(s), kTriangleEdges);
-  }
-  static Gradients gradients(const Eigen::Vector2d& s) {
-    return detail::quadratic_simplex_gradients<3, 3, 2>(
-        LagrangeTriangle<1>::values(s), LagrangeTriangle<1>::gradients(s), kTriangleEdges);
-  }
-};
-
-}  // namespace coneflow
-// ---- end coneflow/fem/reference_triangle.hpp ----
-
-namespace coneflow {
-
-/// The six edges of a tetrahedron as local vertex pairs, in the order of the mid-edge nodes
-/// 4..9 of the quadratic element (paper Fig. 1).
-inline constexpr std::array<std::array<int, 2>, 6> kTetrahedronEdges = {
-    {{{0, 1}}, {{0, 2}}, {{0, 3}}, {{1, 2}}, {{1, 3}}, {{2, 3}}}};
-
-/// Lagrange shape functions of the given degree (0, 1 or 2) on the reference tetrahedron.
-///
-/// `values(xi)` is the vector N (nodes x 1) at reference point xi; `gradients(xi)` is dN/dxi
-/// (nodes x 3, row a = gradient of N_a with respect to (xi, eta, zeta)); `node(a)` is the
-/// reference position of node a.
-template <int Degree>
-struct LagrangeTetrahedron;
-
-/// Degree 0: one node at the centroid, N = 1.
-template <>
-struct LagrangeTetrahedron<0> {
-  static constexpr int degree = 0;
-  static constexpr int nodes = 1;
-  using Values = Eigen::Matrix<double, 1, 1>;
-  using Gradients = Eigen::Matrix<double, 1, 3>;
-  static Values values(const Eigen::Vector3d& /*xi*/) { return Values::Ones(); }
-  static Gradients gradients(const Eigen::Vector3d& /*xi*/) { return Gradients::Zero(); }
-  static Eigen::Vector3d node(int /*a*/) { return Eigen::Vector3d::Constant(0.25); }
-};
-
-/// Degree 1: the barycentric coordinates, N_0 = 1 - xi - eta - zeta, N_1 = xi, N_2 = eta,
-/// N_3 = zeta.
-template <>
-struct LagrangeTetrahedron<1> {
-  static constexpr int degree = 1;
-  static constexpr int nodes = 4;
-  using Values = Eigen::Matrix<double, 4, 1>;
-  using Gradients = Eigen::Matrix<double, 4, 3>;
-  static Values values(const Eigen::Vector3d& xi) {
-    Values n;
-    n << 1.0 - xi(0) - xi(1) - xi(2), xi(0), xi(1), xi(2);
-    return n;
-  }
-  static Gradients gradients(const Eigen::Vector3d& /*xi*/) {
-    Gradients g;
-    g << -1, -1, -1,  //
-        1, 0, 0,      //
-        0, 1, 0,      //
-        0, 0, 1;
-    return g;
-  }
-  static Eigen::Vector3d node(int a) {
-    Eigen::Vector3d p = Eigen::Vector3d::Zero();
-    if (a > 0) p(a - 1) = 1.0;
-    return p;
-  }
-};
-
-/// Degree 2: vertex functions L_i (2 L_i - 1), edge functions 4 L_i L_j (L = barycentric).
-template <>
-struct LagrangeTetrahedron<2> {
-  static constexpr int degree = 2;
-  static constexpr int nodes = 10;
-  using Values = Eigen::Matrix<double, 10, 1>;
-  using Gradients = Eigen::Matrix<double, 10, 3>;
-  static Values values(const Eigen::Vector3d& xi) {
-    return detail::quadratic_simplex_values<4, 6>(LagrangeTetrahedron<1>::values(xi),
-                                                  kTetrahedronEdges);
-  }
-  static Gradients gradients(const Eigen::Vector3d& xi) {
-    return detail::quadratic_simplex_gradients<4, 6, 3>(LagrangeTetrahedron<1>::values(xi),
-                                                        LagrangeTetrahedron<1>::gradients(xi),
-                                                        kTetrahedronEdges);
-  }
-  static Eigen::Vector3d node(int a) {
-    if (a < 4) return LagrangeTetrahedron<1>::node(a);
-    const auto& e = kTetrahedronEdges[a - 4];
-    return 0.5 * (LagrangeTetrahedron<1>::node(e[0]) + LagrangeTetrahedron<1>::node(e[1]));
-  }
-};
-
-}  // namespace coneflow
-// ---- end coneflow/fem/reference_tetrahedron.hpp ----
-// ---- begin coneflow/fem/tet_geometry.hpp ----
-/// @file
-/// The affine map of a straight-sided tetrahedron and its validity check.
-
-#include <algorithm>
-#include <cmath>
-#include <string>
-
-#include <Eigen/Core>
-#include <Eigen/LU>
-
-
-namespace coneflow {
-
-/// Vertex coordinates of one tetrahedron, row i = vertex i (x, y, z) [m].
-using TetVertices = Eigen::Matrix<double, 4, 3>;
-
-/// The affine map x(xi) = x_0 + J xi of a straight-sided tetrahedron (mid-edge nodes at edge
-/// midpoints). J's column k is x_{k+1} - x_0; det J = 6 * volume > 0 for a valid element.
-/// Physical gradients of shape functions are G_x = G_xi * J^-1 (rows = nodes).
-struct TetGeometry {
-  /// The map is affine: J is the same at every point (CurvedTetGeometry is not).
-  static constexpr bool affine = true;
-
-  TetVertices vertices;
-  Eigen::Matrix3d jacobian;
-  Eigen::Matrix3d inverse_jacobian;
-  double det_jacobian = 0;  ///< 6 * volume [m^3]
-  double volume = 0;        ///< [m^3]
-
-  /// Physical point of reference point xi.
-  Eigen::Vector3d map(const Eigen::Vector3d& xi) const {
-    return vertices.row(0).transpose() + jacobian * xi;
-  }
-  /// The interface shared with CurvedTetGeometry (constant here).
-  double det_jacobian_at(const Eigen::Vector3d& /*xi*/) const { return det_jacobian; }
-  const Eigen::Matrix3d& inverse_jacobian_at(const Eigen::Vector3d& /*xi*/) const {
-    return inverse_jacobian;
-  }
-};
-
-namespace detail {
-inline std::string describe_vertices(const TetVertices& x) {
-  std::string s;
-  for (int i = 0; i < 4; ++i)
-    s += concat(i ? ", " : "", "(", x(i, 0), ", ", x(i, 1), ", ", x(i, 2), ")");
-  return s;
-}
-}  // namespace detail
-
-/// Builds the affine map of a tetrahedron and checks it. Throws Error naming the element (when
-/// `element` >= 0), its vertices and its signed volume if a coordinate is not finite, the volume
-/// is negative (inverted: vertex order not positively oriented) or the volume is below
-/// `relative_tolerance` * (longest edge)^3 (degenerate: J cannot be inverted reliably).
-inline TetGeometry tet_geometry(const TetVertices& x, Index element = -1,
-                                double relative_tolerance = 1e-12) {
-  TetGeometry g;
-  g.vertices = x;
-  if (!x.allFinite())
-    throw Error(detail::concat("tetrahedron ", element, " has a non-finite vertex coordinate: ",
-                               detail::describe_vertices(x)));
-  for (int k = 0; k < 3; ++k) g.jacobian.col(k) = (x.row(k + 1) - x.row(0)).transpose();
-  g.det_jacobian = g.jacobian.determinant();
-  g.volume = g.det_jacobian / 6.0;
-  double longest = 0;
-  for (int i = 0; i < 4; ++i)
-    for (int j = i + 1; j < 4; ++j) longest = std::max(longest, (x.row(i) - x.row(j)).norm());
-  const double min_volume = relative_tolerance * longest * longest * longest;
-  if (g.volume < 0)
-    throw Error(detail::concat("tetrahedron ", element, " is inverted: vertices ",
-                               detail::describe_vertices(x), " give volume ", g.volume,
-                               " [m^3]; it must be > 0 (reorder the vertices)"));
-  if (!(g.volume > min_volume))
-    throw Error(detail::concat("tetrahedron ", element, " is degenerate: vertices ",
-                               detail::describe_vertices(x), " give volume ", g.volume,
-                               " [m^3]; it must exceed ", min_volume,
-                               " (relative tolerance times longest edge cubed)"));
-  g.inverse_jacobian = g.jacobian.inverse();
-  return g;
-}
-
-}  // namespace coneflow
-// ---- end coneflow/fem/tet_geometry.hpp ----
-
-namespace coneflow {
-
-/// Node coordinates of one 10-node tetrahedron, row a = node a (reference_tetrahedron.hpp order:
-/// vertices 0..3, then mid-edge nodes 4..9) [m].
-using Tet10Nodes = Eigen::Matrix<double, 10, 3>;
-
-/// The quadratic map of a 10-node tetrahedron. J(xi) = X' dN/dxi is linear in xi, det J cubic,
-/// so volume and the element matrices of P2P1 stay polynomial integrands up to degree 5 once
-/// multiplied by det J (see ElementOrder's curved_* quadrature degrees).
-struct CurvedTetGeometry {
-  static constexpr bool affine = false;
-
-  Tet10Nodes nodes;
-  double volume = 0;  ///< int det J dxi [m^3] (exact: degree-3 rule)
-
-  /// dx/dxi at reference point xi (column k = dx/dxi_k).
-  Eigen::Matrix3d jacobian_at(const Eigen::Vector3d& xi) const {
-    return nodes.transpose() * LagrangeTetrahedron<2>::gradients(xi);
-  }
-  double det_jacobian_at(const Eigen::Vector3d& xi) const { return jacobian_at(xi).determinant(); }
-  Eigen::Matrix3d inverse_jacobian_at(const Eigen::Vector3d& xi) const {
-    return jacobian_at(xi).inverse();
-  }
-  /// Physical point of reference point xi.
-  Eigen::Vector3d map(const Eigen::Vector3d& xi) const {
-    return nodes.transpose() * LagrangeTetrahedron<2>::values(xi);
-  }
-};
-
-/// Builds the curved map of a 10-node tetrahedron and checks it. Throws Error naming the element
-/// (when `element` >= 0) if a coordinate is not finite, the chord tetrahedron of its vertices is
-/// inverted or degenerate (tet_geometry()), or det J is not positive at a vertex, at the
-/// centroid or at a point of the degree-5 rule (the element folds over itself: its mid-edge
-/// nodes moved too far from the chords). det J > `relative_tolerance` * (chord det J) is asked
-/// for, so that J can be inverted reliably.
-inline CurvedTetGeometry curved_tet_geometry(const Tet10Nodes& x, Index element = -1,
-                                             double relative_tolerance = 1e-3) {
-  if (!x.allFinite())
-    throw Error(detail::concat("tetrahedron ", element,
-                               " has a non-finite node coordinate (10-node element)"));
-  const TetGeometry chord = tet_geometry(x.topRows<4>(), element);
-  CurvedTetGeometry g;
-  g.nodes = x;
-  const double floor = relative_tolerance * chord.det_jacobian;
-  auto check = [&](const Eigen::Vector3d& xi) {
-    const double d = g.det_jacobian_at(xi);
-    if (!(d > floor))
-      throw Error(detail::concat(
-          "tetrahedron ", element, " (curved, 10 nodes) has det J = ", d, " at reference point (",
-          xi.transpose(), "), against ", chord.det_jacobian,
-          " for the chord of its vertices; it must exceed ", floor,
-          " (the mid-edge nodes have moved so far off the chords that the element folds)"));
-  };
-  for (int a = 0; a < 4; ++a) check(LagrangeTetrahedron<2>::node(a));
-  check(Eigen::Vector3d::Constant(0.25));
-  const auto& rule5 = tetrahedron_quadrature(5);
-  for (int q = 0; q < rule5.size(); ++q) check(rule5.points[q]);
-  const auto& rule3 = tetrahedron_quadrature(3);
-  for (int q = 0; q < rule3.size(); ++q) g.volume += rule3.weights[q] * g.det_jacobian_at(rule3.points[q]);
-  return g;
-}
-
-}  // namespace coneflow
-// ---- end coneflow/fem/curved_tet_geometry.hpp ----
-// ---- begin coneflow/fem/dirichlet.hpp ----
-/// @file
-/// Dirichlet conditions per dof: fixed, rollers on axis-aligned planes, prescribed increments.
-
-#include <array>
-#include <cmath>
-#include <vector>
-
-// ---- begin coneflow/fem/fe_space.hpp ----
-/// @file
-/// The displacement space of a tetrahedral mesh for one element order: node coordinates, element
-/// connectivity and boundary faces.
-
-#include <array>
-#include <vector>
-
-// ---- begin coneflow/fem/element_order.hpp ----
-/// @file
-/// Element-order policies: which interpolation the displacement/inertia and the stress use.
-/// Element code is written once against these compile-time constants.
-
-
-namespace coneflow {
-
-/// Mixed tetrahedron with Lagrange displacement/inertia of degree DisplacementDegree and
-/// element-wise (discontinuous) Lagrange stress of degree StressDegree = DisplacementDegree - 1.
-///
-/// Dof counts are per element: displacement/inertia 3 * displacement_nodes (node-major,
-/// (x, y, z) per node), stress 6 * stress_nodes (node-major, Voigt (xx, yy, zz, xy, xz, yz)).
-/// The quadrature degrees are those that integrate the element matrices exactly on a
-/// straight-sided tetrahedron (affine map, constant Jacobian).
-template <int DisplacementDegree, int StressDegree>
-struct ElementOrder {
-  static_assert(DisplacementDegree >= 1 && DisplacementDegree <= 2, "P1 or P2 displacement");
-  static_assert(StressDegree == DisplacementDegree - 1, "stress one degree below displacement");
-
-  using DisplacementShape = LagrangeTetrahedron<DisplacementDegree>;
-  using StressShape = LagrangeTetrahedron<StressDegree>;
-  /// Shape functions of the displacement trace on a face (3- or 6-node triangle).
-  using FaceShape = LagrangeTriangle<DisplacementDegree>;
-
-  static constexpr int displacement_degree = DisplacementDegree;
-  static constexpr int stress_degree = StressDegree;
-  static constexpr int displacement_nodes = DisplacementShape::nodes;  ///< 10 or 4
-  static constexpr int stress_nodes = StressShape::nodes;              ///< 4 or 1
-  static constexpr int face_nodes = FaceShape::nodes;                  ///< 6 or 3
-  static constexpr int displacement_dofs = 3 * displacement_nodes;     ///< 30 or 12
-  static constexpr int inertia_dofs = displacement_dofs;               ///< r uses N_u
-  static constexpr int stress_dofs = 6 * stress_nodes;                 ///< 24 or 6
-  /// B_e = int N_sigma' B_u: degree stress + (displacement - 1).
-  static constexpr int coupling_quadrature_degree = StressDegree + DisplacementDegree - 1;
-  /// C_e = int N_sigma' Cmat N_sigma.
-  static constexpr int compliance_quadrature_degree = 2 * StressDegree;
-  /// M_e, A_e, D_e = int N_u' N_u (constant density).
-  static constexpr int mass_quadrature_degree = 2 * DisplacementDegree;
-  /// Body force / traction that is linear in space against N_u.
-  static constexpr int load_quadrature_degree = DisplacementDegree + 1;
-
-  /// On a curved (isoparametric, CurvedTetGeometry) element J is of degree D - 1 in xi, det J of
-  /// degree 3 (D - 1), and grad_x N det J = grad_xi N adj(J) of degree (D - 1) + 2 (D - 1): the
-  /// integrands times det J stay polynomials. Degrees capped at 5, the highest stored rule.
-  static constexpr int curved_degree(int degree) { return degree < 5 ? degree : 5; }
-  /// B_e on a curved element: N_sigma (S) grad_xi N (D - 1) adj J (2 (D - 1)); exact (4 for P2P1).
-  static constexpr int curved_coupling_quadrature_degree =
-      curved_degree(StressDegree + 3 * (DisplacementDegree - 1));
-  /// C_e on a curved element: 2 S + 3 (D - 1); exact (5 for P2P1).
-  static constexpr int curved_compliance_quadrature_degree =
-      curved_degree(2 * StressDegree + 3 * (DisplacementDegree - 1));
-  /// M_e on a curved element: 2 D + 3 (D - 1) = 7 for P2, integrated with the degree-5 rule (not
-  /// exact: the mass of a curved element is off by the curvature's square, a small term).
-  static constexpr int curved_mass_quadrature_degree =
-      curved_degree(2 * DisplacementDegree + 3 * (DisplacementDegree - 1));
-  /// A constant body force against N_u on a curved element: D + 3 (D - 1); exact (5 for P2).
-  static constexpr int curved_body_force_quadrature_degree =
-      curved_degree(DisplacementDegree + 3 * (DisplacementDegree - 1));
-};
-
-/// The paper's element: quadratic displacement and inertia (10 nodes), linear discontinuous
-/// stress (4 stress nodes at the vertices).
-using P2P1 = ElementOrder<2, 1>;
-/// The cheap element: linear displacement and inertia (4 nodes), constant stress (1 node).
-using P1P0 = ElementOrder<1, 0>;
-
-}  // namespace coneflow
-// ---- end coneflow/fem/element_order.hpp ----
+// mesh
 // ---- begin coneflow/mesh/boundary_faces.hpp ----
 /// @file
 /// Extraction of the boundary triangles (faces that belong to exactly one tetrahedron).
@@ -8342,6 +7773,605 @@ inline std::vector<BoundaryFace> extract_boundary_faces(const TetraMesh& mesh) {
 
 }  // namespace coneflow
 // ---- end coneflow/mesh/boundary_faces.hpp ----
+// ---- begin coneflow/mesh/box.hpp ----
+/// @file
+/// Structured tetrahedral mesh of a box.
+
+#include <array>
+#include <cmath>
+
+
+namespace coneflow {
+
+/// Boundary tags of box_mesh(): the side of the box a boundary face lies on.
+enum BoxSide : Index { kBoxXMin = 1, kBoxXMax = 2, kBoxYMin = 3, kBoxYMax = 4, kBoxZMin = 5, kBoxZMax = 6 };
+
+/// Mesh of the box [lo.x, hi.x] x [lo.y, hi.y] x [lo.z, hi.z] [m] with nx x ny x nz cells, each
+/// cube split into 6 tetrahedra around its main diagonal (Kuhn/Freudenthal split, which is
+/// conforming across cells because every cube face is cut along the diagonal through its
+/// lowest corner). Vertex (i, j, k) has index i + (nx+1) (j + (ny+1) k). All tetrahedra are
+/// positively oriented; the boundary faces are filled in and tagged xmin = 1, xmax = 2,
+/// ymin = 3, ymax = 4, zmin = 5, zmax = 6 (BoxSide). Throws Error for n < 1, non-finite
+/// bounds or hi <= lo.
+inline TetraMesh box_mesh(const Eigen::Vector3d& lo, const Eigen::Vector3d& hi, Index nx, Index ny,
+                          Index nz) {
+  const Index n[3] = {nx, ny, nz};
+  const char* names[3] = {"nx", "ny", "nz"};
+  for (int d = 0; d < 3; ++d) {
+    if (n[d] < 1) detail::throw_invalid(std::string("box_mesh ") + names[d], n[d], ">= 1");
+    if (!(std::isfinite(lo(d)) && std::isfinite(hi(d)) && hi(d) > lo(d)))
+      throw Error(detail::concat("box_mesh bounds [", lo(d), ", ", hi(d), "] in direction ", d,
+                                 ": they must be finite with hi > lo"));
+  }
+  if (static_cast<double>(nx) * ny * nz * 6 > 2e9)
+    throw Error(detail::concat("box_mesh with ", nx, " x ", ny, " x ", nz,
+                               " cells exceeds the index range"));
+  TetraMesh mesh;
+  mesh.vertices.resize((nx + 1) * (ny + 1) * (nz + 1), 3);
+  auto id = [&](Index i, Index j, Index k) { return i + (nx + 1) * (j + (ny + 1) * k); };
+  for (Index k = 0; k <= nz; ++k)
+    for (Index j = 0; j <= ny; ++j)
+      for (Index i = 0; i <= nx; ++i) {
+        // Exact end points (no lo + n h rounding) so side classification below is robust.
+        const Index c[3] = {i, j, k};
+        for (int d = 0; d < 3; ++d)
+          mesh.vertices(id(i, j, k), d) =
+              c[d] == n[d] ? hi(d) : lo(d) + (hi(d) - lo(d)) * static_cast<double>(c[d]) / n[d];
+      }
+  static constexpr int perms[6][3] = {{0, 1, 2}, {0, 2, 1}, {1, 0, 2},
+                                      {1, 2, 0}, {2, 0, 1}, {2, 1, 0}};
+  mesh.tetrahedra.reserve(static_cast<std::size_t>(6 * nx * ny * nz));
+  for (Index k = 0; k < nz; ++k)
+    for (Index j = 0; j < ny; ++j)
+      for (Index i = 0; i < nx; ++i)
+        for (const auto& p : perms) {
+          // Monotone lattice path from the cell's lowest to its highest corner.
+          Index c[3] = {i, j, k};
+          std::array<Index, 4> tet{};
+          tet[0] = id(c[0], c[1], c[2]);
+          for (int s = 0; s < 3; ++s) {
+            ++c[p[s]];
+            tet[s + 1] = id(c[0], c[1], c[2]);
+          }
+          // Odd permutations of the axes give negative orientation.
+          const bool odd = (p[0] == 0 && p[1] == 2) || (p[0] == 1 && p[1] == 0) ||
+                           (p[0] == 2 && p[1] == 1);
+          if (odd) std::swap(tet[1], tet[2]);
+          mesh.tetrahedra.push_back(tet);
+        }
+  for (const BoundaryFace& f : extract_boundary_faces(mesh)) {
+    Index tag = 0;
+    for (int d = 0; d < 3 && tag == 0; ++d) {
+      bool at_lo = true, at_hi = true;
+      for (Index v : f.vertices) {
+        at_lo = at_lo && mesh.vertices(v, d) == lo(d);
+        at_hi = at_hi && mesh.vertices(v, d) == hi(d);
+      }
+      if (at_lo) tag = 2 * d + 1;
+      if (at_hi) tag = 2 * d + 2;
+    }
+    mesh.boundary_faces.push_back(f.vertices);
+    mesh.boundary_tags.push_back(tag);
+  }
+  return mesh;
+}
+
+}  // namespace coneflow
+// ---- end coneflow/mesh/box.hpp ----
+// ---- begin coneflow/mesh/gmsh_reader.hpp ----
+/// @file
+/// Reader of Gmsh .msh version 4.1 ASCII files (tetrahedral volume meshes with tagged boundary
+/// triangles).
+
+#include <algorithm>
+#include <array>
+#include <charconv>
+#include <cmath>
+#include <fstream>
+#include <istream>
+#include <map>
+#include <string>
+#include <unordered_map>
+#include <utility>
+#include <vector>
+
+
+namespace coneflow {
+
+/// Options of read_gmsh().
+struct GmshReadOptions {
+  /// Inverted tetrahedra (negative volume) are an error by default (they usually mean a broken
+  /// export); with true they are reoriented by swapping their vertices 1 and 2.
+  bool reorient_inverted = false;
+  /// A 10-node tetrahedron's mid-edge node must lie within this distance, relative to the
+  /// element's longest edge, of its edge's midpoint (coneflow's P2 elements are straight-sided).
+  double midpoint_tolerance = 1e-6;
+};
+
+/// What read_gmsh() returns: the mesh plus the Gmsh bookkeeping needed to map results back.
+///
+/// mesh.tetrahedron_tags holds the first physical tag of each tetrahedron's volume entity (the
+/// entity tag if the entity has no physical tag); mesh.boundary_faces/boundary_tags hold the
+/// 3- and 6-node triangles with the same rule for surface entities. Only nodes used by
+/// tetrahedra become mesh vertices, in file order; 10-node tetrahedra keep their 4 vertices.
+struct GmshMesh {
+  TetraMesh mesh;
+  /// (dimension, physical tag) -> name, from $PhysicalNames.
+  std::map<std::pair<int, int>, std::string> physical_names;
+  /// Gmsh node tag of each mesh vertex.
+  std::vector<long long> vertex_node_tags;
+  /// Gmsh element tag of each tetrahedron.
+  std::vector<long long> element_tags;
+  /// Number of tetrahedra reoriented (only with GmshReadOptions::reorient_inverted).
+  Index reoriented = 0;
+};
+
+namespace detail {
+
+class GmshParser {
+ public:
+  GmshParser(std::istream& in, std::string source) : in_(in), source_(std::move(source)) {}
+
+  [[noreturn]] void fail(const std::string& what) const {
+    throw Error(concat(source_, ":", line_number_, ": ", what));
+  }
+  [[noreturn]] void fail_at(long long line, const std::string& what) const {
+    throw Error(concat(source_, ":", line, ": ", what));
+  }
+
+  /// Next non-blank line split into tokens; false at end of file.
+  bool next(std::vector<std::string>& tokens) {
+    std::string line;
+    while (std::getline(in_, line)) {
+      ++line_number_;
+      tokens.clear();
+      std::size_t i = 0;
+      while (i < line.size()) {
+        while (i < line.size() && is_space(line[i])) ++i;
+        if (i >= line.size()) break;
+        std::size_t j = i;
+        if (line[i] == '"') {  // quoted name, may contain spaces
+          j = line.find('"', i + 1);
+          if (j == std::string::npos) fail("unterminated quoted string");
+          ++j;
+        } else {
+          while (j < line.size() && !is_space(line[j])) ++j;
+        }
+        tokens.push_back(line.substr(i, j - i));
+        i = j;
+      }
+      if (!tokens.empty()) return true;
+    }
+    return false;
+  }
+
+  /// Next line inside section `section`; end of file is an error.
+  void require(std::vector<std::string>& tokens, const char* section, const char* expecting) {
+    if (!next(tokens))
+      fail(concat("unexpected end of file in section $", section, " (expecting ", expecting, ")"));
+    if (tokens[0].size() > 0 && tokens[0][0] == '$')
+      fail(concat("found '", tokens[0], "' inside section $", section, " while expecting ",
+                  expecting, " (section too short)"));
+  }
+
+  void expect_count(const std::vector<std::string>& tokens, std::size_t min, std::size_t max,
+                    const char* what) const {
+    if (tokens.size() < min || tokens.size() > max)
+      fail(concat(what, ": found ", tokens.size(), " fields, expected ",
+                  min == max ? concat(min) : concat(min, " to ", max)));
+  }
+
+  long long integer(const std::string& token, const char* what) const {
+    long long v = 0;
+    const char* end = token.data() + token.size();
+    const auto r = std::from_chars(token.data(), end, v);
+    if (r.ec != std::errc() || r.ptr != end)
+      fail(concat(what, " = '", token, "' is not an integer"));
+    return v;
+  }
+  long long count(const std::string& token, const char* what) const {
+    const long long v = integer(token, what);
+    if (v < 0) fail(concat(what, " = ", v, " must be >= 0"));
+    return v;
+  }
+  double real(const std::string& token, const char* what) const {
+    double v = 0;
+    const char* end = token.data() + token.size();
+    const auto r = std::from_chars(token.data(), end, v);
+    if (r.ec != std::errc() || r.ptr != end) fail(concat(what, " = '", token, "' is not a number"));
+    if (!std::isfinite(v)) fail(concat(what, " = ", token, " is not finite"));
+    return v;
+  }
+
+  void end_section(const char* section) {
+    std::vector<std::string> t;
+    if (!next(t)) fail(concat("unexpected end of file: missing $End", section));
+    if (t.size() != 1 || t[0] != std::string("$End") + section)
+      fail(concat("expected $End", section, ", found '", t[0], "' (section longer than its counts)"));
+  }
+
+  long long line() const { return line_number_; }
+
+ private:
+  static bool is_space(char c) { return c == ' ' || c == '\t' || c == '\r' || c == '\n'; }
+  std::istream& in_;
+  std::string source_;
+  long long line_number_ = 0;
+};
+
+struct GmshElement {
+  long long tag;
+  long long line;
+  int entity_dim;
+  long long entity_tag;
+  std::vector<long long> nodes;
+};
+
+}  // namespace detail
+
+/// Parses a Gmsh 4.1 ASCII mesh from a stream. `source` names the input in error messages.
+///
+/// Reads $MeshFormat (must be 4.1, ASCII), $PhysicalNames, $Entities, $Nodes and $Elements; other
+/// sections are skipped. Element types 4 (4-node tet), 11 (10-node tet), 2 (3-node triangle) and
+/// 9 (6-node triangle) are used; other element types are ignored. Every malformed input throws
+/// Error as "<source>:<line>: <what was wrong>"; inverted tetrahedra throw with their element tag
+/// unless options.reorient_inverted; degenerate (zero-volume) ones always throw.
+inline GmshMesh parse_gmsh(std::istream& in, const GmshReadOptions& options = {},
+                           const std::string& source = "<gmsh>") {
+  using detail::concat;
+  detail::GmshParser p(in, source);
+  GmshMesh out;
+  std::vector<std::string> t;
+  bool have_format = false, have_nodes = false, have_elements = false, have_entities = false;
+  // Physical tags of surface (dim 2) and volume (dim 3) entities.
+  std::map<std::pair<int, long long>, std::vector<long long>> entity_physicals;
+  std::unordered_map<long long, std::size_t> node_index;  // node tag -> position in node_xyz
+  std::vector<Eigen::Vector3d> node_xyz;
+  std::vector<long long> node_tags;
+  std::vector<detail::GmshElement> tets, tris;
+
+  while (p.next(t)) {
+    const std::string head = t[0];
+    if (head.empty() || head[0] != '$' || t.size() != 1)
+      p.fail(concat("expected a section header such as $MeshFormat, found '", head, "'"));
+    const std::string name = head.substr(1);
+    if (name == "MeshFormat") {
+      p.require(t, "MeshFormat", "'version file-type data-size'");
+      p.expect_count(t, 3, 3, "$MeshFormat line");
+      if (t[0] != "4.1")
+        p.fail(concat("mesh format version ", t[0], " is not supported: only 4.1 is (gmsh -format msh41)"));
+      if (t[1] != "0")
+        p.fail(concat("file-type ", t[1], " is not supported: only ASCII (0) is (gmsh -bin 0)"));
+      p.end_section("MeshFormat");
+      have_format = true;
+      continue;
+    }
+    if (!have_format) p.fail(concat("section ", head, " before $MeshFormat"));
+    if (name == "PhysicalNames") {
+      p.require(t, "PhysicalNames", "the number of names");
+      p.expect_count(t, 1, 1, "$PhysicalNames count line");
+      const long long n = p.count(t[0], "numPhysicalNames");
+      for (long long i = 0; i < n; ++i) {
+        p.require(t, "PhysicalNames", "'dimension physicalTag \"name\"'");
+        p.expect_count(t, 3, 3, "physical name line");
+        const long long dim = p.integer(t[0], "physical name dimension");
+        const long long tag = p.integer(t[1], "physical tag");
+        if (dim < 0 || dim > 3) p.fail(concat("physical name dimension = ", dim, " must be 0..3"));
+        std::string nm = t[2];
+        if (nm.size() >= 2 && nm.front() == '"' && nm.back() == '"') nm = nm.substr(1, nm.size() - 2);
+        out.physical_names[{static_cast<int>(dim), static_cast<int>(tag)}] = nm;
+      }
+      p.end_section("PhysicalNames");
+    } else if (name == "Entities") {
+      if (have_entities) p.fail("a second $Entities section");
+      have_entities = true;
+      p.require(t, "Entities", "'numPoints numCurves numSurfaces numVolumes'");
+      p.expect_count(t, 4, 4, "$Entities count line");
+      long long counts[4];
+      for (int d = 0; d < 4; ++d) counts[d] = p.count(t[static_cast<std::size_t>(d)], "entity count");
+      for (int d = 0; d < 4; ++d)
+        for (long long i = 0; i < counts[d]; ++i) {
+          p.require(t, "Entities", d == 0 ? "a point entity" : "a curve/surface/volume entity");
+          // point: tag x y z nphys phys...; others: tag 6 bounds nphys phys... nbound bound...
+          const std::size_t first_phys = d == 0 ? 5 : 8;
+          if (t.size() < first_phys)
+            p.fail(concat("entity line has ", t.size(), " fields, expected at least ", first_phys));
+          const long long tag = p.integer(t[0], "entity tag");
+          for (std::size_t k = 1; k + 1 < first_phys; ++k) p.real(t[k], "entity coordinate");
+          const long long nphys = p.count(t[first_phys - 1], "numPhysicalTags");
+          if (static_cast<long long>(t.size()) < static_cast<long long>(first_phys) + nphys)
+            p.fail(concat("entity ", tag, " announces ", nphys, " physical tags but the line has only ",
+                          static_cast<long long>(t.size()) - static_cast<long long>(first_phys)));
+          std::vector<long long> phys;
+          for (long long k = 0; k < nphys; ++k)
+            phys.push_back(p.integer(t[first_phys + static_cast<std::size_t>(k)], "physical tag"));
+          std::size_t used = first_phys + static_cast<std::size_t>(nphys);
+          if (d > 0) {
+            if (t.size() <= used) p.fail(concat("entity ", tag, ": missing numBounding count"));
+            const long long nb = p.count(t[used], "numBounding");
+            if (static_cast<long long>(t.size()) != static_cast<long long>(used) + 1 + nb)
+              p.fail(concat("entity ", tag, " announces ", nb, " bounding entities but the line has ",
+                            static_cast<long long>(t.size()) - static_cast<long long>(used) - 1));
+            for (std::size_t k = used + 1; k < t.size(); ++k) p.integer(t[k], "bounding entity tag");
+          } else if (t.size() != used) {
+            p.fail(concat("point entity ", tag, " has ", t.size() - used, " extra fields"));
+          }
+          if (d >= 2) entity_physicals[{d, tag}] = std::move(phys);
+        }
+      p.end_section("Entities");
+    } else if (name == "Nodes") {
+      if (have_nodes) p.fail("a second $Nodes section");
+      have_nodes = true;
+      p.require(t, "Nodes", "'numEntityBlocks numNodes minNodeTag maxNodeTag'");
+      p.expect_count(t, 4, 4, "$Nodes header");
+      const long long blocks = p.count(t[0], "numEntityBlocks");
+      const long long total = p.count(t[1], "numNodes");
+      long long seen = 0;
+      for (long long b = 0; b < blocks; ++b) {
+        p.require(t, "Nodes", "'entityDim entityTag parametric numNodesInBlock'");
+        p.expect_count(t, 4, 4, "node block header");
+        const long long dim = p.integer(t[0], "entityDim");
+        if (dim < 0 || dim > 3) p.fail(concat("entityDim = ", dim, " must be 0..3"));
+        p.integer(t[1], "entityTag");
+        const long long parametric = p.integer(t[2], "parametric");
+        if (parametric != 0 && parametric != 1) p.fail(concat("parametric = ", parametric, " must be 0 or 1"));
+        const long long n = p.count(t[3], "numNodesInBlock");
+        if (seen + n > total)
+          p.fail(concat("node blocks hold more than the ", total, " nodes announced in the header"));
+        for (long long i = 0; i < n; ++i) {
+          p.require(t, "Nodes", "a node tag");
+          p.expect_count(t, 1, 1, "node tag line");
+          const long long tag = p.integer(t[0], "node tag");
+          if (tag <= 0) p.fail(concat("node tag = ", tag, " must be > 0"));
+          if (!node_index.emplace(tag, node_tags.size()).second)
+            p.fail(concat("node tag ", tag, " appears twice"));
+          node_tags.push_back(tag);
+        }
+        const std::size_t want = parametric ? static_cast<std::size_t>(3 + dim) : 3;
+        for (long long i = 0; i < n; ++i) {
+          p.require(t, "Nodes", "node coordinates 'x y z'");
+          p.expect_count(t, want, want, "node coordinate line");
+          node_xyz.emplace_back(p.real(t[0], "x"), p.real(t[1], "y"), p.real(t[2], "z"));
+        }
+        seen += n;
+      }
+      if (seen != total)
+        p.fail(concat("node blocks hold ", seen, " nodes but the header announced ", total));
+      p.end_section("Nodes");
+    } else if (name == "Elements") {
+      if (have_elements) p.fail("a second $Elements section");
+      have_elements = true;
+      p.require(t, "Elements", "'numEntityBlocks numElements minElementTag maxElementTag'");
+      p.expect_count(t, 4, 4, "$Elements header");
+      const long long blocks = p.count(t[0], "numEntityBlocks");
+      const long long total = p.count(t[1], "numElements");
+      long long seen = 0;
+      for (long long b = 0; b < blocks; ++b) {
+        p.require(t, "Elements", "'entityDim entityTag elementType numElementsInBlock'");
+        p.expect_count(t, 4, 4, "element block header");
+        const long long dim = p.integer(t[0], "entityDim");
+        if (dim < 0 || dim > 3) p.fail(concat("entityDim = ", dim, " must be 0..3"));
+        const long long entity = p.integer(t[1], "entityTag");
+        const long long type = p.integer(t[2], "elementType");
+        const long long n = p.count(t[3], "numElementsInBlock");
+        if (seen + n > total)
+          p.fail(concat("element blocks hold more than the ", total, " elements announced"));
+        const int nodes = type == 4 ? 4 : type == 11 ? 10 : type == 2 ? 3 : type == 9 ? 6 : -1;
+        const int expected_dim = (type == 4 || type == 11) ? 3 : 2;
+        if (nodes > 0 && dim != expected_dim)
+          p.fail(concat("element type ", type, " in a block of entity dimension ", dim,
+                        ": it must be ", expected_dim));
+        for (long long i = 0; i < n; ++i) {
+          p.require(t, "Elements", "'elementTag nodeTag...'");
+          if (nodes < 0) continue;  // element type we do not use (points, lines, ...)
+          p.expect_count(t, static_cast<std::size_t>(nodes) + 1, static_cast<std::size_t>(nodes) + 1,
+                         concat("element of type ", type, " line").c_str());
+          detail::GmshElement e{p.integer(t[0], "element tag"), p.line(), static_cast<int>(dim),
+                                entity, {}};
+          for (int k = 1; k <= nodes; ++k) e.nodes.push_back(p.integer(t[static_cast<std::size_t>(k)], "node tag"));
+          (expected_dim == 3 ? tets : tris).push_back(std::move(e));
+        }
+        seen += n;
+      }
+      if (seen != total)
+        p.fail(concat("element blocks hold ", seen, " elements but the header announced ", total));
+      p.end_section("Elements");
+    } else {
+      // Unknown section: skip to its end marker.
+      const std::string end = "$End" + name;
+      const long long start = p.line();
+      bool closed = false;
+      while (p.next(t))
+        if (t[0] == end) {
+          closed = true;
+          break;
+        }
+      if (!closed) p.fail_at(start, concat("section ", head, " is never closed by ", end));
+    }
+  }
+  if (!have_format) p.fail("no $MeshFormat section (not a Gmsh file?)");
+  if (!have_nodes) p.fail("no $Nodes section");
+  if (!have_elements) p.fail("no $Elements section");
+  if (tets.empty()) p.fail("the file has no tetrahedra (element types 4 or 11)");
+
+  auto lookup = [&](const detail::GmshElement& e, long long tag) -> std::size_t {
+    const auto it = node_index.find(tag);
+    if (it == node_index.end())
+      p.fail_at(e.line, concat("element ", e.tag, " references node ", tag,
+                               ", which is not in $Nodes"));
+    return it->second;
+  };
+  auto region_tag = [&](int dim, long long entity) -> Index {
+    const auto it = entity_physicals.find({dim, entity});
+    const long long v = (it != entity_physicals.end() && !it->second.empty()) ? it->second[0] : entity;
+    return static_cast<Index>(v);
+  };
+  // Vertices: nodes used as tetrahedron vertices, in file order.
+  std::vector<char> used(node_xyz.size(), 0);
+  for (const auto& e : tets)
+    for (int k = 0; k < 4; ++k) used[lookup(e, e.nodes[static_cast<std::size_t>(k)])] = 1;
+  std::vector<Index> vertex_of(node_xyz.size(), -1);
+  Index nv = 0;
+  for (std::size_t i = 0; i < node_xyz.size(); ++i)
+    if (used[i]) vertex_of[i] = nv++;
+  out.mesh.vertices.resize(nv, 3);
+  out.vertex_node_tags.resize(static_cast<std::size_t>(nv));
+  for (std::size_t i = 0; i < node_xyz.size(); ++i)
+    if (used[i]) {
+      out.mesh.vertices.row(vertex_of[i]) = node_xyz[i].transpose();
+      out.vertex_node_tags[static_cast<std::size_t>(vertex_of[i])] = node_tags[i];
+    }
+  static constexpr int edges[6][2] = {{0, 1}, {0, 2}, {0, 3}, {1, 2}, {1, 3}, {2, 3}};
+  for (const auto& e : tets) {
+    std::array<Index, 4> tet{};
+    Eigen::Vector3d x[4];
+    for (int k = 0; k < 4; ++k) {
+      const std::size_t i = lookup(e, e.nodes[static_cast<std::size_t>(k)]);
+      tet[k] = vertex_of[i];
+      x[k] = node_xyz[i];
+    }
+    for (int k = 0; k < 4; ++k)
+      for (int j = 0; j < k; ++j)
+        if (tet[k] == tet[j])
+          p.fail_at(e.line, concat("tetrahedron ", e.tag, " repeats node ", e.nodes[static_cast<std::size_t>(k)]));
+    double longest = 0;
+    for (const auto& ed : edges) longest = std::max(longest, (x[ed[0]] - x[ed[1]]).norm());
+    if (e.nodes.size() == 10) {
+      // Match each mid-node to an edge midpoint by position (independent of the node order).
+      bool matched[6] = {false, false, false, false, false, false};
+      for (int k = 4; k < 10; ++k) {
+        const Eigen::Vector3d m = node_xyz[lookup(e, e.nodes[static_cast<std::size_t>(k)])];
+        int hit = -1;
+        for (int ed = 0; ed < 6; ++ed)
+          if (!matched[ed] && (m - 0.5 * (x[edges[ed][0]] + x[edges[ed][1]])).norm() <=
+                                  options.midpoint_tolerance * longest)
+            hit = ed;
+        if (hit < 0)
+          p.fail_at(e.line, concat("10-node tetrahedron ", e.tag, ": node ", e.nodes[static_cast<std::size_t>(k)],
+                                   " at (", m.transpose(), ") is not at an edge midpoint",
+                                   " (curved elements are not supported)"));
+        matched[hit] = true;
+      }
+    }
+    const double vol = signed_volume(x[0], x[1], x[2], x[3]);
+    if (std::abs(vol) <= 1e-12 * longest * longest * longest)
+      p.fail_at(e.line, concat("tetrahedron ", e.tag, " is degenerate: volume ", vol, " [m^3]"));
+    if (vol < 0) {
+      if (!options.reorient_inverted)
+        p.fail_at(e.line, concat("tetrahedron ", e.tag, " is inverted: volume ", vol,
+                                 " [m^3] < 0 (set GmshReadOptions::reorient_inverted to fix)"));
+      std::swap(tet[1], tet[2]);
+      ++out.reoriented;
+    }
+    out.mesh.tetrahedra.push_back(tet);
+    out.mesh.tetrahedron_tags.push_back(region_tag(3, e.entity_tag));
+    out.element_tags.push_back(e.tag);
+  }
+  for (const auto& e : tris) {
+    std::array<Index, 3> f{};
+    for (int k = 0; k < 3; ++k) {
+      const std::size_t i = lookup(e, e.nodes[static_cast<std::size_t>(k)]);
+      if (vertex_of[i] < 0)
+        p.fail_at(e.line, concat("triangle ", e.tag, " uses node ", e.nodes[static_cast<std::size_t>(k)],
+                                 ", which is not a vertex of any tetrahedron"));
+      f[k] = vertex_of[i];
+    }
+    out.mesh.boundary_faces.push_back(f);
+    out.mesh.boundary_tags.push_back(region_tag(2, e.entity_tag));
+  }
+  return out;
+}
+
+/// Reads a Gmsh 4.1 ASCII file; see parse_gmsh(). Throws Error if the file cannot be opened.
+inline GmshMesh read_gmsh(const std::string& path, const GmshReadOptions& options = {}) {
+  std::ifstream in(path);
+  if (!in) throw Error(detail::concat("cannot open Gmsh file '", path, "'"));
+  return parse_gmsh(in, options, path);
+}
+
+}  // namespace coneflow
+// ---- end coneflow/mesh/gmsh_reader.hpp ----
+// ---- begin coneflow/mesh/mesh_quality.hpp ----
+/// @file
+/// Element quality of a tetrahedral mesh: dihedral angles and volumes.
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <limits>
+
+#include <Eigen/Geometry>
+
+
+namespace coneflow {
+
+/// The six dihedral angles [degrees] of tetrahedron (p0..p3), one per edge in the order
+/// (0,1), (0,2), (0,3), (1,2), (1,3), (2,3). A regular tetrahedron has 70.53 degrees everywhere;
+/// slivers have angles near 0 and 180. Degenerate faces give NaN.
+inline std::array<double, 6> dihedral_angles(const Eigen::Vector3d& p0, const Eigen::Vector3d& p1,
+                                             const Eigen::Vector3d& p2, const Eigen::Vector3d& p3) {
+  const Eigen::Vector3d p[4] = {p0, p1, p2, p3};
+  // Unit normal of the face opposite vertex k, pointing away from vertex k.
+  Eigen::Vector3d n[4];
+  for (int k = 0; k < 4; ++k) {
+    const int a = (k + 1) % 4, b = (k + 2) % 4, c = (k + 3) % 4;
+    Eigen::Vector3d m = (p[b] - p[a]).cross(p[c] - p[a]);
+    if (m.dot(p[k] - p[a]) > 0) m = -m;
+    n[k] = m / m.norm();
+  }
+  // The edge (i, j) is shared by the faces opposite the two other vertices k, l.
+  const int edges[6][4] = {{0, 1, 2, 3}, {0, 2, 1, 3}, {0, 3, 1, 2},
+                           {1, 2, 0, 3}, {1, 3, 0, 2}, {2, 3, 0, 1}};
+  std::array<double, 6> angles{};
+  const double pi = 3.14159265358979323846;
+  for (int e = 0; e < 6; ++e) {
+    const double c = std::clamp(n[edges[e][2]].dot(n[edges[e][3]]), -1.0, 1.0);
+    angles[e] = (pi - std::acos(c)) * 180.0 / pi;
+  }
+  return angles;
+}
+
+/// Summary quality of a mesh.
+struct MeshQuality {
+  double min_dihedral = 0;  ///< smallest dihedral angle over all elements [degrees]
+  double max_dihedral = 0;  ///< largest dihedral angle over all elements [degrees]
+  double min_volume = 0;    ///< smallest signed volume [m^3] (<= 0: inverted/degenerate)
+  double max_volume = 0;    ///< largest signed volume [m^3]
+  double total_volume = 0;  ///< sum of signed volumes [m^3]
+  Index worst_element = -1; ///< element with the smallest dihedral angle
+};
+
+/// Dihedral-angle and volume summary of all tetrahedra. An empty mesh gives zeros and
+/// worst_element = -1.
+inline MeshQuality mesh_quality(const TetraMesh& mesh) {
+  MeshQuality q;
+  if (mesh.tetrahedra.empty()) return q;
+  q.min_dihedral = std::numeric_limits<double>::infinity();
+  q.max_dihedral = -q.min_dihedral;
+  q.min_volume = q.min_dihedral;
+  q.max_volume = -q.min_dihedral;
+  for (Index t = 0; t < mesh.num_tetrahedra(); ++t) {
+    const auto x = mesh.tet_vertices(t);
+    const auto a = dihedral_angles(x.row(0).transpose(), x.row(1).transpose(),
+                                   x.row(2).transpose(), x.row(3).transpose());
+    for (double angle : a) {
+      const double v = std::isnan(angle) ? 0.0 : angle;  // degenerate counts as the worst
+      if (v < q.min_dihedral) {
+        q.min_dihedral = v;
+        q.worst_element = t;
+      }
+      q.max_dihedral = std::max(q.max_dihedral, std::isnan(angle) ? 180.0 : angle);
+    }
+    const double vol = tetra_volume(mesh, t);
+    q.min_volume = std::min(q.min_volume, vol);
+    q.max_volume = std::max(q.max_volume, vol);
+    q.total_volume += vol;
+  }
+  return q;
+}
+
+}  // namespace coneflow
+// ---- end coneflow/mesh/mesh_quality.hpp ----
 // ---- begin coneflow/mesh/p2_numbering.hpp ----
 /// @file
 /// Numbering of the quadratic (mid-edge) nodes of a tetrahedral mesh.
@@ -8413,193 +8443,14 @@ inline Eigen::Matrix<Scalar, Eigen::Dynamic, 3> p2_node_coordinates(const TetraM
 }  // namespace coneflow
 // ---- end coneflow/mesh/p2_numbering.hpp ----
 
-namespace coneflow {
-
-/// How an element's geometry follows its nodes.
-enum class ElementMap {
-  /// The affine map of the four vertices (TetGeometry); mid-edge nodes carry displacement and
-  /// move with it (for output) but do not curve the element. The paper's choice, and what a
-  /// PFEM remeshing gives anyway (new mid-edge nodes sit on the chords).
-  Straight,
-  /// The isoparametric map of all ten nodes (CurvedTetGeometry, P2 only; P1 elements are affine
-  /// either way): the geometry keeps the curvature the quadratic displacement gave the element.
-  /// Needed where elements bend through large rotations on a fixed mesh (the paper's beams,
-  /// docs/examples/cantilever.md): with Straight, every step drops that curvature, an error of
-  /// first order in the element length.
-  Curved,
-};
-
-/// Displacement nodes of a mesh for element order `Order`: the mesh vertices first, then (P2)
-/// one node per edge. Global dof of node a, component k is 3a + k. An element's geometry is the
-/// map chosen by `element_map` (Straight by default): use with_geometry() to get it.
-template <class Order>
-struct FeSpace {
-  static constexpr int nodes_per_element = Order::displacement_nodes;
-  using ElementNodes = Eigen::Matrix<double, nodes_per_element, 3>;
-
-  TetraMesh mesh;                                     ///< topology and tags (vertices kept in sync)
-  Eigen::Matrix<Scalar, Eigen::Dynamic, 3> nodes;     ///< current node coordinates [m]
-  std::vector<std::array<Index, nodes_per_element>> elements;  ///< element node ids
-  std::vector<BoundaryFace> boundary;                 ///< boundary faces with their tags
-  ElementMap element_map = ElementMap::Straight;      ///< straight or curved elements (P2)
-
-  Index num_nodes() const { return static_cast<Index>(nodes.rows()); }
-  Index num_dofs() const { return 3 * num_nodes(); }
-  Index num_elements() const { return static_cast<Index>(elements.size()); }
-  Index num_vertices() const { return mesh.num_vertices(); }
-
-  /// Current vertex coordinates of element e (4 x 3) [m].
-  TetVertices element_vertices(Index e) const {
-    TetVertices x;
-    for (int i = 0; i < 4; ++i) x.row(i) = nodes.row(elements[static_cast<std::size_t>(e)][i]);
-    return x;
-  }
-
-  /// Current coordinates of all nodes of element e (nodes_per_element x 3) [m].
-  ElementNodes element_nodes(Index e) const {
-    ElementNodes x;
-    for (int a = 0; a < nodes_per_element; ++a)
-      x.row(a) = nodes.row(elements[static_cast<std::size_t>(e)][a]);
-    return x;
-  }
-
-  /// Whether elements use the curved map (element_map == Curved and quadratic elements).
-  bool curved() const { return nodes_per_element == 10 && element_map == ElementMap::Curved; }
-
-  /// Calls f(geometry) with element e's map, a TetGeometry or (curved()) a CurvedTetGeometry,
-  /// validated (tet_geometry(), curved_tet_geometry() throw Error for an inverted, degenerate or
-  /// folded element), and returns what f returns. f is typically a generic lambda: element code
-  /// is written once for both maps.
-  template <class F>
-  decltype(auto) with_geometry(Index e, F&& f) const {
-    if constexpr (nodes_per_element == 10) {
-      if (element_map == ElementMap::Curved) return f(curved_tet_geometry(element_nodes(e), e));
-    }
-    return f(tet_geometry(element_vertices(e), e));
-  }
-
-  /// Volume of element e on its map [m^3].
-  double element_volume(Index e) const {
-    return with_geometry(e, [](const auto& g) { return g.volume; });
-  }
-
-  /// Moves every node by its displacement increment (size num_dofs(), node-major) [m].
-  void displace(const Vector& du) {
-    for (Index a = 0; a < num_nodes(); ++a) nodes.row(a) += du.segment<3>(3 * a).transpose();
-    mesh.vertices = nodes.topRows(mesh.num_vertices());
-  }
-};
-
-/// Builds the space of `mesh` (validated, positively oriented) for element order `Order`.
-template <class Order>
-FeSpace<Order> make_fe_space(const TetraMesh& mesh) {
-  mesh.validate();
-  FeSpace<Order> space;
-  space.mesh = mesh;
-  space.boundary = extract_boundary_faces(mesh);
-  if constexpr (Order::displacement_nodes == 10) {
-    const P2Numbering p2 = p2_numbering(mesh);
-    space.nodes = p2_node_coordinates(mesh, p2);
-    space.elements = p2.element_nodes;
-  } else {
-    space.nodes = mesh.vertices;
-    space.elements = mesh.tetrahedra;
-  }
-  for (Index e = 0; e < space.num_elements(); ++e) tet_geometry(space.element_vertices(e), e);
-  return space;
-}
-
-}  // namespace coneflow
-// ---- end coneflow/fem/fe_space.hpp ----
-
-namespace coneflow {
-
-/// Which dofs (3 node + component) are prescribed and by how much they move in the coming step.
-/// Prescribed dofs carry no equilibrium row; their increment enters the step's objective.
-struct DirichletConditions {
-  std::vector<char> fixed;  ///< 1 if prescribed
-  Vector increment;         ///< prescribed displacement increment of the coming step [m]
-
-  DirichletConditions() = default;
-  explicit DirichletConditions(Index dofs)
-      : fixed(static_cast<std::size_t>(dofs), 0), increment(Vector::Zero(dofs)) {}
-
-  Index num_dofs() const { return static_cast<Index>(fixed.size()); }
-  Index num_fixed() const {
-    Index n = 0;
-    for (char f : fixed) n += f;
-    return n;
-  }
-
-  /// Prescribes dof 3 node + component with the given increment per step [m].
-  void fix(Index node, int component, double step_increment = 0) {
-    const Index dof = 3 * node + component;
-    if (component < 0 || component > 2) detail::throw_invalid("component", component, "0, 1 or 2");
-    if (dof < 0 || dof >= num_dofs())
-      detail::throw_invalid("node", node, detail::concat("0..", num_dofs() / 3 - 1));
-    if (!std::isfinite(step_increment))
-      detail::throw_invalid("prescribed increment", step_increment, "finite [m]");
-    fixed[static_cast<std::size_t>(dof)] = 1;
-    increment[dof] = step_increment;
-  }
-};
-
-/// Prescribes the given components of every node for which `where(x)` is true; returns how many
-/// nodes matched. `increment` is the per-step displacement of those components [m].
-template <class Order, class Predicate>
-Index fix_nodes(DirichletConditions& bc, const FeSpace<Order>& space, Predicate where,
-                std::array<bool, 3> components = {true, true, true},
-                const Eigen::Vector3d& increment = Eigen::Vector3d::Zero()) {
-  Index matched = 0;
-  for (Index a = 0; a < space.num_nodes(); ++a) {
-    const Eigen::Vector3d x = space.nodes.row(a).transpose();
-    if (!where(x)) continue;
-    ++matched;
-    for (int k = 0; k < 3; ++k)
-      if (components[static_cast<std::size_t>(k)]) bc.fix(a, k, increment[k]);
-  }
-  return matched;
-}
-
-/// Roller on the plane x_axis = value: fixes the normal component `axis` of the nodes within
-/// `tolerance` of the plane. Throws Error if no node lies on it (a misplaced plane).
-template <class Order>
-Index add_roller(DirichletConditions& bc, const FeSpace<Order>& space, int axis, double value,
-                 double tolerance = 1e-9) {
-  if (axis < 0 || axis > 2) detail::throw_invalid("roller axis", axis, "0 (x), 1 (y) or 2 (z)");
-  std::array<bool, 3> comp{false, false, false};
-  comp[static_cast<std::size_t>(axis)] = true;
-  const Index n = fix_nodes(
-      bc, space, [&](const Eigen::Vector3d& x) { return std::abs(x[axis] - value) <= tolerance; },
-      comp);
-  if (n == 0)
-    throw Error(detail::concat("roller plane x_", axis, " = ", value,
-                               " contains no node (tolerance ", tolerance, ")"));
-  return n;
-}
-
-/// Clamp on the plane x_axis = value: all three components of the nodes on it are fixed.
-template <class Order>
-Index add_clamp(DirichletConditions& bc, const FeSpace<Order>& space, int axis, double value,
-                double tolerance = 1e-9) {
-  if (axis < 0 || axis > 2) detail::throw_invalid("clamp axis", axis, "0 (x), 1 (y) or 2 (z)");
-  const Index n = fix_nodes(bc, space, [&](const Eigen::Vector3d& x) {
-    return std::abs(x[axis] - value) <= tolerance;
-  });
-  if (n == 0)
-    throw Error(detail::concat("clamp plane x_", axis, " = ", value,
-                               " contains no node (tolerance ", tolerance, ")"));
-  return n;
-}
-
-}  // namespace coneflow
-// ---- end coneflow/fem/dirichlet.hpp ----
-// ---- begin coneflow/fem/elasticity.hpp ----
+// material
+// ---- begin coneflow/material/bingham.hpp ----
 /// @file
-/// Isotropic linear elasticity in Voigt form: stress (xx, yy, zz, xy, xz, yz), strain with
-/// engineering shears (exx, eyy, ezz, 2exy, 2exz, 2eyz), the paper's eqs. (2)-(3).
+/// Bingham viscoplastic fluid as a yield cone plus a viscous cost (design.md section 4).
 
+#include <array>
 #include <cmath>
+#include <limits>
 
 #include <Eigen/Core>
 
@@ -8645,630 +8496,6 @@ inline Eigen::Matrix<double, 6, 6> isotropic_compliance(double young, double poi
 
 }  // namespace coneflow
 // ---- end coneflow/material/isotropic_compliance.hpp ----
-
-namespace coneflow {
-
-/// 6x6 symmetric matrix acting on Voigt stress/strain vectors.
-using VoigtMatrix = Eigen::Matrix<double, 6, 6>;
-/// Voigt stress (xx, yy, zz, xy, xz, yz) [Pa] or engineering strain [-].
-using VoigtVector = Eigen::Matrix<double, 6, 1>;
-
-/// Elasticity (stiffness) matrix D with sigma = D eps (engineering shear strains): normal block
-/// lambda + 2 mu on the diagonal and lambda off it, mu on the shear diagonal. E [Pa], nu in
-/// (-1, 0.5). Throws Error otherwise.
-inline VoigtMatrix elasticity_matrix(double young, double poisson) {
-  detail::require_positive("Young's modulus E", young, "[Pa]");
-  if (!(std::isfinite(poisson) && poisson > -1.0 && poisson < 0.5))
-    detail::throw_invalid("Poisson's ratio nu", poisson, "-1 < nu < 0.5 (D is infinite at 0.5)");
-  const double mu = young / (2.0 * (1.0 + poisson));
-  const double lambda = young * poisson / ((1.0 + poisson) * (1.0 - 2.0 * poisson));
-  VoigtMatrix d = VoigtMatrix::Zero();
-  d.topLeftCorner<3, 3>().setConstant(lambda);
-  for (int i = 0; i < 3; ++i) {
-    d(i, i) = lambda + 2.0 * mu;
-    d(3 + i, 3 + i) = mu;
-  }
-  return d;
-}
-
-/// Compliance matrix Cmat = D^-1 with eps = Cmat sigma (the paper's eq. 7), E [Pa], nu in
-/// (-1, 0.5]: material's isotropic_compliance() (material/isotropic_compliance.hpp), under the
-/// name fem has always used. Finite and singular at nu = 0.5 (unlike D), which is why the mixed
-/// formulation works with it. Throws Error otherwise.
-inline VoigtMatrix compliance_matrix(double young, double poisson) {
-  return isotropic_compliance(young, poisson);
-}
-
-}  // namespace coneflow
-// ---- end coneflow/fem/elasticity.hpp ----
-// ---- begin coneflow/fem/element_matrices.hpp ----
-/// @file
-/// Element matrices of the mixed (Hellinger-Reissner) tetrahedron, the paper's eqs. (27)-(31).
-///
-/// Dof ordering (all per element, node order of reference_tetrahedron.hpp):
-///  - displacement / inertia r: node-major, index 3a + k for node a, component k in (x, y, z);
-///  - stress: node-major, index 6s + c for stress node s, Voigt component c in
-///    (xx, yy, zz, xy, xz, yz).
-/// Every function takes the element's map: a straight-sided TetGeometry (mid-edge nodes at edge
-/// midpoints; every matrix integrated exactly by the rule of degree given in the ElementOrder
-/// policy) or a CurvedTetGeometry (the isoparametric 10-node map; the curved_* degrees, exact but
-/// for the mass, see ElementOrder).
-
-#include <Eigen/Core>
-
-// ---- begin coneflow/fem/strain_displacement.hpp ----
-/// @file
-/// The strain-displacement matrix B_u of the paper's eq. (25).
-
-#include <Eigen/Core>
-
-
-namespace coneflow {
-
-/// B_u (6 x 3n) from physical shape-function gradients G (n x 3, row a = grad N_a [1/m]):
-/// eps = B_u u_hat with u_hat node-major (u_x, u_y, u_z of node 0, then node 1, ...) and eps in
-/// Voigt order with engineering shears (exx, eyy, ezz, 2exy, 2exz, 2eyz).
-template <int N>
-Eigen::Matrix<double, 6, 3 * N> strain_displacement(const Eigen::Matrix<double, N, 3>& grad) {
-  Eigen::Matrix<double, 6, 3 * N> b = Eigen::Matrix<double, 6, 3 * N>::Zero();
-  for (int a = 0; a < N; ++a) {
-    const double gx = grad(a, 0), gy = grad(a, 1), gz = grad(a, 2);
-    b(0, 3 * a) = gx;
-    b(1, 3 * a + 1) = gy;
-    b(2, 3 * a + 2) = gz;
-    b(3, 3 * a) = gy;  // 2 eps_xy = du_x/dy + du_y/dx
-    b(3, 3 * a + 1) = gx;
-    b(4, 3 * a) = gz;  // 2 eps_xz = du_x/dz + du_z/dx
-    b(4, 3 * a + 2) = gx;
-    b(5, 3 * a + 1) = gz;  // 2 eps_yz = du_y/dz + du_z/dy
-    b(5, 3 * a + 2) = gy;
-  }
-  return b;
-}
-
-/// Physical gradients (displacement_nodes x 3) [1/m] of the displacement shape functions at
-/// reference point xi of a TetGeometry or CurvedTetGeometry.
-template <class Order, class Geometry>
-Eigen::Matrix<double, Order::displacement_nodes, 3> displacement_gradients(
-    const Geometry& geometry, const Eigen::Vector3d& xi) {
-  return Order::DisplacementShape::gradients(xi) * geometry.inverse_jacobian_at(xi);
-}
-
-/// B_u (6 x displacement_dofs) [1/m] of element order `Order` at reference point xi.
-template <class Order, class Geometry>
-Eigen::Matrix<double, 6, Order::displacement_dofs> strain_displacement(
-    const Geometry& geometry, const Eigen::Vector3d& xi) {
-  return strain_displacement<Order::displacement_nodes>(
-      displacement_gradients<Order>(geometry, xi));
-}
-
-}  // namespace coneflow
-// ---- end coneflow/fem/strain_displacement.hpp ----
-
-namespace coneflow {
-
-namespace detail {
-/// The quadrature degree for a map: the straight one when it is affine, else the curved one.
-template <class Geometry>
-constexpr int degree_for(int straight, int curved) {
-  return Geometry::affine ? straight : curved;
-}
-}  // namespace detail
-
-/// B_e = int N_sigma' B_u dV, (stress_dofs x displacement_dofs) [m^2]. B_e' sigma_hat are the
-/// internal nodal forces of the (discontinuous) element stress sigma_hat.
-template <class Order, class Geometry>
-Eigen::Matrix<double, Order::stress_dofs, Order::displacement_dofs> element_coupling(
-    const Geometry& g) {
-  Eigen::Matrix<double, Order::stress_dofs, Order::displacement_dofs> b;
-  b.setZero();
-  const auto& rule = tetrahedron_quadrature(detail::degree_for<Geometry>(
-      Order::coupling_quadrature_degree, Order::curved_coupling_quadrature_degree));
-  for (int q = 0; q < rule.size(); ++q) {
-    const auto bu = strain_displacement<Order>(g, rule.points[q]);
-    const auto ns = Order::StressShape::values(rule.points[q]);
-    const double w = rule.weights[q] * g.det_jacobian_at(rule.points[q]);
-    for (int s = 0; s < Order::stress_nodes; ++s)
-      b.template middleRows<6>(6 * s) += (w * ns(s)) * bu;
-  }
-  return b;
-}
-
-/// Scalar stress-node mass int N_sigma_s N_sigma_t dV, (stress_nodes x stress_nodes) [m^3].
-template <class Order, class Geometry>
-Eigen::Matrix<double, Order::stress_nodes, Order::stress_nodes> element_stress_mass(
-    const Geometry& g) {
-  Eigen::Matrix<double, Order::stress_nodes, Order::stress_nodes> m;
-  m.setZero();
-  const auto& rule = tetrahedron_quadrature(detail::degree_for<Geometry>(
-      Order::compliance_quadrature_degree, Order::curved_compliance_quadrature_degree));
-  for (int q = 0; q < rule.size(); ++q) {
-    const auto n = Order::StressShape::values(rule.points[q]);
-    m += (rule.weights[q] * g.det_jacobian_at(rule.points[q])) * (n * n.transpose());
-  }
-  return m;
-}
-
-/// C_e = int N_sigma' Cmat N_sigma dV (stress_dofs x stress_dofs) [m^3/Pa], Cmat the 6x6
-/// compliance (compliance_matrix()); equals (stress mass) kron Cmat for a constant Cmat.
-template <class Order, class Geometry>
-Eigen::Matrix<double, Order::stress_dofs, Order::stress_dofs> element_compliance(
-    const Geometry& g, const VoigtMatrix& compliance) {
-  const auto ms = element_stress_mass<Order>(g);
-  Eigen::Matrix<double, Order::stress_dofs, Order::stress_dofs> c;
-  for (int s = 0; s < Order::stress_nodes; ++s)
-    for (int t = 0; t < Order::stress_nodes; ++t)
-      c.template block<6, 6>(6 * s, 6 * t) = ms(s, t) * compliance;
-  return c;
-}
-
-/// Scalar consistent mass int N_a N_b dV (displacement_nodes x displacement_nodes) [m^3],
-/// without density.
-template <class Order, class Geometry>
-Eigen::Matrix<double, Order::displacement_nodes, Order::displacement_nodes> element_scalar_mass(
-    const Geometry& g) {
-  Eigen::Matrix<double, Order::displacement_nodes, Order::displacement_nodes> m;
-  m.setZero();
-  const auto& rule = tetrahedron_quadrature(detail::degree_for<Geometry>(
-      Order::mass_quadrature_degree, Order::curved_mass_quadrature_degree));
-  for (int q = 0; q < rule.size(); ++q) {
-    const auto n = Order::DisplacementShape::values(rule.points[q]);
-    m += (rule.weights[q] * g.det_jacobian_at(rule.points[q])) * (n * n.transpose());
-  }
-  return m;
-}
-
-/// Expands a scalar nodal matrix (n x n) to the 3-component node-major form (3n x 3n):
-/// entry (3a + k, 3b + k) = s(a, b).
-template <int N>
-Eigen::Matrix<double, 3 * N, 3 * N> expand_to_vector(const Eigen::Matrix<double, N, N>& s) {
-  Eigen::Matrix<double, 3 * N, 3 * N> v;
-  v.setZero();
-  for (int a = 0; a < N; ++a)
-    for (int b = 0; b < N; ++b)
-      for (int k = 0; k < 3; ++k) v(3 * a + k, 3 * b + k) = s(a, b);
-  return v;
-}
-
-/// Vector consistent mass M_e = int N_u' N_u dV (displacement_dofs square) [m^3], no density.
-template <class Order, class Geometry>
-Eigen::Matrix<double, Order::displacement_dofs, Order::displacement_dofs> element_mass(
-    const Geometry& g) {
-  return expand_to_vector<Order::displacement_nodes>(element_scalar_mass<Order>(g));
-}
-
-/// A_e = int N_r' N_u dV (inertia_dofs x displacement_dofs) [m^3]. r is interpolated with the
-/// displacement shape functions, discontinuous per element (design.md §3), so A_e = M_e.
-template <class Order, class Geometry>
-Eigen::Matrix<double, Order::inertia_dofs, Order::displacement_dofs> element_inertia_coupling(
-    const Geometry& g) {
-  return element_mass<Order>(g);
-}
-
-/// D_e = int N_r' (1/density) N_r dV (inertia_dofs square) [m^3 / (kg/m^3)] for a density
-/// constant in the element (pass the step's rho~ = rho / (theta1 theta2)). Throws Error if
-/// density is not finite and > 0.
-template <class Order, class Geometry>
-Eigen::Matrix<double, Order::inertia_dofs, Order::inertia_dofs> element_inertia_compliance(
-    const Geometry& g, double density) {
-  if (!(std::isfinite(density) && density > 0))
-    detail::throw_invalid("density", density, "finite and > 0 [kg/m^3]");
-  return element_mass<Order>(g) / density;
-}
-
-/// Body-force load int N_u' b dV (displacement_dofs) [N] of a constant body force b [N/m^3].
-/// For P2 the vertex entries are -V/20 b and the mid-edge entries V/5 b (they sum to V b).
-template <class Order, class Geometry>
-Eigen::Matrix<double, Order::displacement_dofs, 1> element_body_force(const Geometry& g,
-                                                                       const Eigen::Vector3d& b) {
-  Eigen::Matrix<double, Order::displacement_dofs, 1> f;
-  f.setZero();
-  const auto& rule = tetrahedron_quadrature(detail::degree_for<Geometry>(
-      Order::displacement_degree, Order::curved_body_force_quadrature_degree));
-  for (int q = 0; q < rule.size(); ++q) {
-    const auto n = Order::DisplacementShape::values(rule.points[q]);
-    const double w = rule.weights[q] * g.det_jacobian_at(rule.points[q]);
-    for (int a = 0; a < Order::displacement_nodes; ++a) f.template segment<3>(3 * a) += w * n(a) * b;
-  }
-  return f;
-}
-
-/// Body-force load int N_u' b(x) dV for a position-dependent body force: `body(x)` returns the
-/// force density [N/m^3] at physical point x; the rule is exact when b is a polynomial of degree
-/// <= quadrature_degree - displacement_degree (on a curved element, minus 3 (D - 1) more).
-template <class Order, class Geometry, class BodyForce>
-Eigen::Matrix<double, Order::displacement_dofs, 1> element_body_force(const Geometry& g,
-                                                                       const BodyForce& body,
-                                                                       int quadrature_degree) {
-  Eigen::Matrix<double, Order::displacement_dofs, 1> f;
-  f.setZero();
-  const auto& rule = tetrahedron_quadrature(quadrature_degree);
-  for (int q = 0; q < rule.size(); ++q) {
-    const auto n = Order::DisplacementShape::values(rule.points[q]);
-    const Eigen::Vector3d b = body(g.map(rule.points[q]));
-    const double w = rule.weights[q] * g.det_jacobian_at(rule.points[q]);
-    for (int a = 0; a < Order::displacement_nodes; ++a) f.template segment<3>(3 * a) += w * n(a) * b;
-  }
-  return f;
-}
-
-/// All element matrices of one tetrahedron for one element order, computed together.
-template <class Order>
-struct ElementMatrices {
-  double volume = 0;  ///< [m^3]
-  Eigen::Matrix<double, Order::stress_dofs, Order::displacement_dofs> coupling;    ///< B_e
-  Eigen::Matrix<double, Order::stress_dofs, Order::stress_dofs> compliance;        ///< C_e
-  Eigen::Matrix<double, Order::displacement_nodes, Order::displacement_nodes> mass;  ///< scalar M_e
-};
-
-/// Computes B_e, C_e and the scalar M_e (A_e = expand_to_vector(M_e), D_e = A_e / rho~) on the
-/// element map g (TetGeometry or CurvedTetGeometry) with compliance Cmat. A step that needs no
-/// compliance (rigid-plastic) or no mass (static) passes false for it: that matrix is then zero.
-template <class Order, class Geometry>
-ElementMatrices<Order> element_matrices_on(const Geometry& g, const VoigtMatrix& compliance,
-                                           bool with_compliance = true, bool with_mass = true) {
-  ElementMatrices<Order> m;
-  m.volume = g.volume;
-  m.coupling = element_coupling<Order>(g);
-  if (with_compliance)
-    m.compliance = element_compliance<Order>(g, compliance);
-  else
-    m.compliance.setZero();
-  if (with_mass)
-    m.mass = element_scalar_mass<Order>(g);
-  else
-    m.mass.setZero();
-  return m;
-}
-
-/// The same for the straight tetrahedron with vertices x (row i = vertex i). Throws Error for an
-/// inverted or degenerate element (see tet_geometry()).
-template <class Order>
-ElementMatrices<Order> element_matrices(const TetVertices& x, const VoigtMatrix& compliance,
-                                        Index element = -1) {
-  return element_matrices_on<Order>(tet_geometry(x, element), compliance);
-}
-
-}  // namespace coneflow
-// ---- end coneflow/fem/element_matrices.hpp ----
-// ---- begin coneflow/fem/face_load.hpp ----
-/// @file
-/// Face (traction) loads int_face N_u' t dS on a triangular face of a tetrahedron (straight or,
-/// for P2, curved through its mid-edge nodes),
-/// and the map from a tetrahedron's local faces to its element nodes.
-///
-/// Face node order: vertices 0, 1, 2 then mid-edge nodes [0-1], [1-2], [2-0] (P2 only), dofs
-/// node-major (x, y, z per node). The unit normal of a face (a, b, c) is
-/// (b - a) x (c - a) / |...|; for the faces returned by tet_face_nodes() it points outward.
-
-#include <algorithm>
-#include <array>
-#include <cmath>
-
-#include <Eigen/Core>
-#include <Eigen/Geometry>
-
-
-namespace coneflow {
-
-/// Element-local node indices (into the displacement nodes of Order) of local face f (0..3) in
-/// face node order: the vertices of kTetrahedronFaces[f] (mesh/boundary_faces.hpp, so that a
-/// BoundaryFace's local_face and its load agree by construction), then its edge midpoints. Throws Error for f outside 0..3.
-template <class Order>
-std::array<int, Order::face_nodes> tet_face_nodes(int face) {
-  if (face < 0 || face > 3) detail::throw_invalid("local face", face, "0..3");
-  std::array<int, Order::face_nodes> nodes{};
-  const auto& v = kTetrahedronFaces[face];
-  for (int i = 0; i < 3; ++i) nodes[i] = v[i];
-  if constexpr (Order::face_nodes == 6) {
-    for (int e = 0; e < 3; ++e) {
-      const int a = v[kTriangleEdges[e][0]], b = v[kTriangleEdges[e][1]];
-      for (int k = 0; k < 6; ++k) {
-        const auto& te = kTetrahedronEdges[k];
-        if ((te[0] == a && te[1] == b) || (te[0] == b && te[1] == a)) nodes[3 + e] = 4 + k;
-      }
-    }
-  }
-  return nodes;
-}
-
-/// Face load int_face N_u' t(x, n) dS (3 * face_nodes) [N] on the face whose nodes (face node
-/// order, rows = current coordinates [m]) are `nodes`, mapped isoparametrically: x(s) =
-/// sum N_a(s) x_a, so a P2 face with mid-edge nodes off its chords is curved, and the unit normal
-/// n(s) = x_s x x_t / |x_s x x_t| turns over it. `traction(x, n)` returns the traction [Pa] at
-/// physical point x given the unit normal n there (follower loads such as pressure use the
-/// current orientation). Exact for a flat face and t a polynomial of degree <=
-/// quadrature_degree - degree. Throws Error for a degenerate face (zero area element at a
-/// quadrature point) or a non-finite traction.
-template <class Order, class Traction>
-Eigen::Matrix<double, 3 * Order::face_nodes, 1> curved_face_traction_load(
-    const Eigen::Matrix<double, Order::face_nodes, 3>& nodes, const Traction& traction,
-    int quadrature_degree) {
-  const double scale = std::max((nodes.row(1) - nodes.row(0)).squaredNorm(),
-                                (nodes.row(2) - nodes.row(0)).squaredNorm());
-  Eigen::Matrix<double, 3 * Order::face_nodes, 1> f;
-  f.setZero();
-  const auto& rule = triangle_quadrature(quadrature_degree);
-  for (int q = 0; q < rule.size(); ++q) {
-    const Eigen::Vector2d& s = rule.points[q];
-    const auto nv = Order::FaceShape::values(s);
-    const Eigen::Matrix<double, 3, 2> tangents =
-        nodes.transpose() * Order::FaceShape::gradients(s);
-    const Eigen::Vector3d cross = tangents.col(0).cross(tangents.col(1));
-    const double area2 = cross.norm();  // |dx/ds x dx/dt|: twice the area for a flat face
-    if (!(area2 > 1e-14 * scale))
-      throw Error(detail::concat("face traction load: face (", nodes.row(0), "), (", nodes.row(1),
-                                 "), (", nodes.row(2), ") has area element ", 0.5 * area2,
-                                 " [m^2] at reference point (", s.transpose(),
-                                 "); it must be > 0"));
-    const Eigen::Vector3d x = nodes.transpose() * nv;
-    const Eigen::Vector3d t = traction(x, Eigen::Vector3d(cross / area2));
-    if (!t.allFinite())
-      throw Error(detail::concat("face traction load: traction at (", x.transpose(), ") is (",
-                                 t.transpose(), "): it must be finite"));
-    const double w = rule.weights[q] * area2;
-    for (int i = 0; i < Order::face_nodes; ++i) f.template segment<3>(3 * i) += w * nv(i) * t;
-  }
-  return f;
-}
-
-/// The face nodes (face node order, rows [m]) of the straight triangle with vertex rows `face`:
-/// the vertices, then (P2) the mid-edge points on the chords.
-template <class Order>
-Eigen::Matrix<double, Order::face_nodes, 3> straight_face_nodes(const Eigen::Matrix3d& face) {
-  Eigen::Matrix<double, Order::face_nodes, 3> nodes;
-  nodes.template topRows<3>() = face;
-  if constexpr (Order::face_nodes == 6)
-    for (int e = 0; e < 3; ++e)
-      nodes.row(3 + e) = 0.5 * (face.row(kTriangleEdges[e][0]) + face.row(kTriangleEdges[e][1]));
-  return nodes;
-}
-
-/// Face load int_face N_u' t(x, n) dS (3 * face_nodes) [N] on the straight triangle with vertex
-/// rows `face` (3x3, current geometry [m]) and the unit normal of its plane; otherwise as
-/// curved_face_traction_load (which it calls with the mid-edge nodes on the chords).
-template <class Order, class Traction>
-Eigen::Matrix<double, 3 * Order::face_nodes, 1> face_traction_load(
-    const Eigen::Matrix3d& face, const Traction& traction, int quadrature_degree) {
-  return curved_face_traction_load<Order>(straight_face_nodes<Order>(face), traction,
-                                          quadrature_degree);
-}
-
-/// Face load of a constant traction t [Pa] (exact). For P2 the vertex entries are zero and the
-/// mid-edge entries A/3 t.
-template <class Order>
-Eigen::Matrix<double, 3 * Order::face_nodes, 1> face_traction_load(const Eigen::Matrix3d& face,
-                                                                  const Eigen::Vector3d& t) {
-  return face_traction_load<Order>(
-      face, [&t](const Eigen::Vector3d&, const Eigen::Vector3d&) { return t; },
-      Order::displacement_degree);
-}
-
-/// Follower pressure load: traction -p n with n the unit normal of the current face geometry
-/// (p > 0 pushes against the normal, i.e. into the body for an outward face) [Pa].
-template <class Order>
-Eigen::Matrix<double, 3 * Order::face_nodes, 1> face_pressure_load(const Eigen::Matrix3d& face,
-                                                                  double pressure) {
-  return face_traction_load<Order>(
-      face,
-      [pressure](const Eigen::Vector3d&, const Eigen::Vector3d& n) -> Eigen::Vector3d {
-        return -pressure * n;
-      },
-      Order::displacement_degree);
-}
-
-}  // namespace coneflow
-// ---- end coneflow/fem/face_load.hpp ----
-// ---- begin coneflow/fem/incremental_solver.hpp ----
-/// @file
-/// A body advanced step by step with the Hellinger-Reissner step problem: loads, solve, velocity
-/// and stress updates, objective stress rotation, updated geometry.
-
-#include <array>
-#include <cmath>
-#include <utility>
-#include <vector>
-
-#include <Eigen/Geometry>
-
-// ---- begin coneflow/fem/loads.hpp ----
-/// @file
-/// Assembled load vectors: body forces over the elements, tractions over tagged boundary faces.
-
-#include <cmath>
-#include <functional>
-
-#include <Eigen/Cholesky>
-#include <Eigen/Geometry>
-
-
-namespace coneflow {
-
-/// A traction on the boundary faces carrying `tag`: `traction(x, n)` [Pa] at point x with unit
-/// outward normal n. A dead load is integrated once on the initial geometry and keeps its nodal
-/// forces; a follower load is integrated on the current geometry every step, so it turns and
-/// stretches with the face (pressure, an end moment that follows the section).
-struct SurfaceLoad {
-  Index tag = 0;
-  std::function<Eigen::Vector3d(const Eigen::Vector3d&, const Eigen::Vector3d&)> traction;
-  bool follower = false;
-  int quadrature_degree = 4;  ///< exact for tractions of degree <= 4 - displacement degree
-};
-
-/// Nodal forces [N] of a constant body force b [N/m^3] on the current geometry (size num_dofs).
-template <class Order>
-Vector assemble_body_force(const FeSpace<Order>& space, const Eigen::Vector3d& b) {
-  if (!b.allFinite()) throw Error("body force has a non-finite component");
-  Vector f = Vector::Zero(space.num_dofs());
-  for (Index e = 0; e < space.num_elements(); ++e) {
-    const auto fe = space.with_geometry(
-        e, [&b](const auto& g) { return element_body_force<Order>(g, b); });
-    const auto& nodes = space.elements[static_cast<std::size_t>(e)];
-    for (int a = 0; a < Order::displacement_nodes; ++a)
-      f.segment<3>(3 * nodes[a]) += fe.template segment<3>(3 * a);
-  }
-  return f;
-}
-
-namespace detail {
-
-/// The current nodes of boundary face `face` in face node order (rows [m]): all of them for a
-/// curved space; for a straight one the vertices with the mid-edge points on the chords (the
-/// face the affine element map sees).
-template <class Order>
-Eigen::Matrix<double, Order::face_nodes, 3> current_face_nodes(const FeSpace<Order>& space,
-                                                               const BoundaryFace& face) {
-  const auto& element = space.elements[static_cast<std::size_t>(face.element)];
-  const auto local = tet_face_nodes<Order>(face.local_face);
-  if (space.curved()) {
-    Eigen::Matrix<double, Order::face_nodes, 3> nodes;
-    for (int i = 0; i < Order::face_nodes; ++i) nodes.row(i) = space.nodes.row(element[local[i]]);
-    return nodes;
-  }
-  Eigen::Matrix3d corners;
-  for (int i = 0; i < 3; ++i) corners.row(i) = space.nodes.row(element[local[i]]);
-  return straight_face_nodes<Order>(corners);
-}
-
-inline Error no_face_with_tag(const char* what, Index tag) {
-  return Error(concat(what, ".tag = ", tag, ": no boundary face carries this tag"));
-}
-
-}  // namespace detail
-
-/// Nodal forces [N] of a surface load on the current geometry (size num_dofs). Throws Error if
-/// no boundary face carries the load's tag.
-template <class Order>
-Vector assemble_surface_load(const FeSpace<Order>& space, const SurfaceLoad& load) {
-  if (!load.traction) throw Error("SurfaceLoad.traction is empty: give a function (x, n) -> t");
-  Vector f = Vector::Zero(space.num_dofs());
-  Index faces = 0;
-  for (const BoundaryFace& face : space.boundary) {
-    if (face.tag != load.tag) continue;
-    ++faces;
-    const auto& element = space.elements[static_cast<std::size_t>(face.element)];
-    const auto local = tet_face_nodes<Order>(face.local_face);
-    const Eigen::Matrix<double, 3 * Order::face_nodes, 1> fe = curved_face_traction_load<Order>(
-        detail::current_face_nodes(space, face), load.traction, load.quadrature_degree);
-    for (int a = 0; a < Order::face_nodes; ++a)
-      f.segment<3>(3 * element[local[a]]) += fe.template segment<3>(3 * a);
-  }
-  if (faces == 0) throw detail::no_face_with_tag("SurfaceLoad", load.tag);
-  return f;
-}
-
-/// Area, centroid, mean normal and second moment of the boundary faces carrying one tag, on the
-/// current geometry, integrated over the same face maps and quadrature points as the loads.
-struct FaceSection {
-  double area = 0;                                          ///< [m^2]
-  Eigen::Vector3d centroid = Eigen::Vector3d::Zero();       ///< area centroid [m]
-  Eigen::Vector3d normal = Eigen::Vector3d::Zero();         ///< int n dS / |int n dS| (outward)
-  Eigen::Matrix3d second_moment = Eigen::Matrix3d::Zero();  ///< int (x-c)(x-c)' dS [m^4]
-};
-
-/// The FaceSection of the faces carrying `tag` (quadrature of `degree` on each face; the same
-/// rule as a SurfaceLoad of that quadrature_degree). Throws Error if no face carries the tag.
-template <class Order>
-FaceSection face_section(const FeSpace<Order>& space, Index tag, int degree = 4) {
-  const auto& rule = triangle_quadrature(degree);
-  FaceSection s;
-  Eigen::Vector3d first = Eigen::Vector3d::Zero(), normal = Eigen::Vector3d::Zero();
-  Eigen::Matrix3d second = Eigen::Matrix3d::Zero();
-  Index faces = 0;
-  for (const BoundaryFace& face : space.boundary) {
-    if (face.tag != tag) continue;
-    ++faces;
-    const auto nodes = detail::current_face_nodes(space, face);
-    for (int q = 0; q < rule.size(); ++q) {
-      const Eigen::Vector2d& p = rule.points[q];
-      const Eigen::Vector3d x = nodes.transpose() * Order::FaceShape::values(p);
-      const Eigen::Matrix<double, 3, 2> tangents =
-          nodes.transpose() * Order::FaceShape::gradients(p);
-      const Eigen::Vector3d da = rule.weights[q] * tangents.col(0).cross(tangents.col(1));
-      const double w = da.norm();
-      s.area += w;
-      first += w * x;
-      second += w * x * x.transpose();
-      normal += da;
-    }
-  }
-  if (faces == 0) throw detail::no_face_with_tag("face_section", tag);
-  if (!(s.area > 0) || !(normal.norm() > 0))
-    throw Error(detail::concat("face_section: the faces of tag ", tag, " have area ", s.area,
-                               " [m^2] and mean normal ", normal.norm(), "; both must be > 0"));
-  s.centroid = first / s.area;
-  s.normal = normal.normalized();
-  s.second_moment = second - s.area * s.centroid * s.centroid.transpose();
-  return s;
-}
-
-/// A couple that follows the faces carrying `tag` (an end moment on a beam's section): on the
-/// current faces, the traction sigma(x) nbar with nbar their mean unit normal and sigma linear
-/// in x about their area centroid, sigma = k.(x - c), k in the faces' plane chosen from their
-/// second moment so that the traction's resultant is exactly `moment` and no force, however
-/// the faces warp or thin. `moment` [N m] is a fixed vector (the bending axis of a planar
-/// problem); a linear normal traction makes no torque, so its component along nbar must be
-/// negligible (it is dropped; follower_couple_gradient).
-struct FollowerCouple {
-  Index tag = 0;
-  Eigen::Vector3d moment = Eigen::Vector3d::Zero();
-  int quadrature_degree = 4;
-};
-
-/// The stress gradient k [Pa/m] of a FollowerCouple on section `s`: k in the plane normal to
-/// s.normal with (P J P) k = nbar x moment, J the second moment, P the projector on the plane.
-/// The component of `moment` along the normal is dropped (a mesh that is not exactly symmetric
-/// tilts the faces by ~1e-4); Error if it exceeds 1e-2 of the norm
-/// (a torque the traction cannot make).
-inline Eigen::Vector3d follower_couple_gradient(const FaceSection& s,
-                                                const Eigen::Vector3d& moment) {
-  const Eigen::Vector3d& n = s.normal;
-  if (std::abs(moment.dot(n)) > 1e-2 * moment.norm())
-    throw Error(detail::concat("FollowerCouple.moment = (", moment.transpose(),
-                               ") has a component ", moment.dot(n), " along the faces' normal (",
-                               n.transpose(), "): a linear normal traction makes no torque; ",
-                               "the moment must lie in the faces' plane"));
-  // An orthonormal basis (e1, e2) of the plane.
-  const Eigen::Vector3d e1 = n.unitOrthogonal(), e2 = n.cross(e1);
-  Eigen::Matrix<double, 3, 2> basis;
-  basis << e1, e2;
-  const Eigen::Matrix2d j = basis.transpose() * s.second_moment * basis;
-  const Eigen::Vector2d k = j.ldlt().solve(basis.transpose() * n.cross(moment - moment.dot(n) * n));
-  if (!k.allFinite() || j.determinant() <= 0)
-    throw Error(detail::concat("FollowerCouple: the faces' second moment in their plane is "
-                               "singular (det ", j.determinant(), " [m^8]): a couple needs "
-                               "faces spread in two directions"));
-  return basis * k;
-}
-
-/// Nodal forces [N] of a FollowerCouple on the current geometry (size num_dofs).
-template <class Order>
-Vector assemble_follower_couple(const FeSpace<Order>& space, const FollowerCouple& couple) {
-  if (!couple.moment.allFinite())
-    detail::throw_invalid("FollowerCouple.moment", couple.moment.transpose(), "finite values");
-  if (couple.moment.isZero()) return Vector::Zero(space.num_dofs());
-  const FaceSection s = face_section(space, couple.tag, couple.quadrature_degree);
-  const Eigen::Vector3d k = follower_couple_gradient(s, couple.moment);
-  SurfaceLoad load;
-  load.tag = couple.tag;
-  load.quadrature_degree = couple.quadrature_degree;
-  load.traction = [&](const Eigen::Vector3d& x, const Eigen::Vector3d&) {
-    return Eigen::Vector3d(k.dot(x - s.centroid) * s.normal);
-  };
-  return assemble_surface_load(space, load);
-}
-
-}  // namespace coneflow
-// ---- end coneflow/fem/loads.hpp ----
-// ---- begin coneflow/fem/step_problem.hpp ----
-/// @file
-/// One time step of the generalised Hellinger-Reissner principle (paper eqs. 26-35) as a
-/// block-separable conic problem, and the extraction of its solution.
-
-#include <array>
-#include <cmath>
-#include <vector>
-
 // ---- begin coneflow/material/node_context.hpp ----
 /// @file
 /// What a yield cone may know about the stress node it is applied to.
@@ -9288,666 +8515,6 @@ struct NodeContext {
 
 }  // namespace coneflow
 // ---- end coneflow/material/node_context.hpp ----
-
-namespace coneflow {
-
-/// The configuration on which IncrementalSolver builds a step (B, element volumes, loads).
-///
-/// `Start`: the geometry x_n at the start of the step (the paper's scheme). A rigid rotation by
-/// dtheta then shows a strain sym(grad_{x_n} du) = (cos dtheta - 1) ~ -dtheta^2/2, so every
-/// step creates a spurious stretch (K steps to an angle theta: ~theta^2 / (2K), first order in
-/// the step size).
-/// `Midpoint`: a predictor on x_n, then correctors on x_n + du/2 with du from the previous pass
-/// (Hughes-Winget): the gradient of a rigid rotation on the midpoint configuration is exactly
-/// skew (Cayley transform), so it gives no strain, and equilibrium on the midpoint lags the
-/// load by half a step instead of a whole one. Costs 1 + corrector_passes solves per step.
-enum class StepGeometry { Start, Midpoint };
-
-/// Time-integration settings of a step (paper section 2.2).
-struct StepSettings {
-  double dt = 1;          ///< time step [s]
-  double theta1 = 1;      ///< stress weight in the theta-method, in [0.5, 1] for stability
-  double theta2 = 1;      ///< velocity weight, in [0.5, 1]
-  bool inertia = true;    ///< false: static step (no r, no velocity), theta1 = theta2 = 1 implied
-  bool elastic = true;    ///< false: rigid-plastic (no compliance term), as in limit analysis
-  /// Configuration of the step (IncrementalSolver::step; build_step_problem uses the geometry
-  /// it is given).
-  StepGeometry geometry = StepGeometry::Start;
-  /// Midpoint only: the most solves on the midpoint after the predictor, 1..50.
-  int corrector_passes = 1;
-  /// Midpoint only: the passes stop once the largest change of du between two passes is at
-  /// most this fraction of du's largest entry; 0: always run all corrector_passes. The passes
-  /// solve a fixed point (du places the midpoint and turns sigma_n); a pass short of it leaves
-  /// each step the change of the internal forces with the geometry one pass late, an explicit
-  /// initial-stress (geometric) stiffness whose gain does not shrink with the step: a bar
-  /// pulled by a follower traction to 15% strain inverts an element after 100 one-pass steps
-  /// (tests/fem/step.test.cpp). Converged passes are the implicit midpoint rule.
-  double corrector_tolerance = 1e-4;
-  /// Midpoint only: Anderson acceleration of the passes over the last m of them (0: plain
-  /// passes, each guess the previous output), 0..10. Plain passes stall or alternate between
-  /// two iterates when the stress that turns is large (a slender beam bent to a circle, a
-  /// stretched bar); remembering 2-3 passes makes them converge in a few.
-  int corrector_acceleration = 3;
-
-  void validate() const {
-    if (!(dt > 0) || !std::isfinite(dt)) detail::throw_invalid("StepSettings.dt", dt, "> 0 [s]");
-    if (!(theta1 > 0 && theta1 <= 1))
-      detail::throw_invalid("StepSettings.theta1", theta1, "in (0, 1]; >= 0.5 for stability");
-    if (!(theta2 > 0 && theta2 <= 1))
-      detail::throw_invalid("StepSettings.theta2", theta2, "in (0, 1]; >= 0.5 for stability");
-    if (corrector_passes < 1 || corrector_passes > 50)
-      detail::throw_invalid("StepSettings.corrector_passes", corrector_passes, "1..50");
-    if (!(corrector_tolerance >= 0 && corrector_tolerance < 1))
-      detail::throw_invalid("StepSettings.corrector_tolerance", corrector_tolerance, "in [0, 1)");
-    if (corrector_acceleration < 0 || corrector_acceleration > 10)
-      detail::throw_invalid("StepSettings.corrector_acceleration", corrector_acceleration, "0..10");
-  }
-};
-
-/// The state a step starts from: stresses at the stress nodes of every element (discontinuous,
-/// node-major Voigt, 6 * stress_nodes per element) [Pa] and nodal velocities (num_dofs) [m/s].
-template <class Order>
-struct StepState {
-  using ElementStress = Eigen::Matrix<double, Order::stress_dofs, 1>;
-  std::vector<ElementStress> stress;
-  Vector velocity;
-
-  static StepState zero(Index elements, Index dofs) {
-    StepState s;
-    s.stress.assign(static_cast<std::size_t>(elements), ElementStress::Zero());
-    s.velocity = Vector::Zero(dofs);
-    return s;
-  }
-};
-
-/// Where each unknown of the step lives in the conic problem. Per element block e, variables are
-/// [sigma_e (stress_dofs) | r_e (inertia_dofs, dynamic only) | xi_e (Yield::extra per stress
-/// node)], cone rows are Yield::rows per stress node; the leading rows are equilibrium, one per
-/// free dof, whose multipliers are -du.
-struct StepLayout {
-  std::vector<Index> dof_row;  ///< equilibrium row of each dof, -1 for prescribed dofs
-  Index stress_dofs = 0, inertia_dofs = 0, extra_per_node = 0, rows_per_node = 0;
-  Index block_variables = 0;
-  Index equilibrium_rows = 0;
-  bool inertia = false;
-};
-
-/// The step's conic problem and its layout.
-struct StepProblem {
-  ConicProblem problem;
-  StepLayout layout;
-};
-
-/// Builds the step problem (35) as a minimisation:
-///
-///   min  sum_e 1/2 (sigma_e - sigma_n,e)' C_e (sigma_e - sigma_n,e) + (dt^2/2) r_e' D_e r_e
-///          - (B_p du_p)' sigma - (A_p du_p)' r + extra costs
-///   s.t. sum_e L_e' (B_e' sigma_e + A_e' r_e) = f~     (free dofs; multiplier -du)
-///        H sigma_e(v) + H_x xi_e(v) + d in K           (every stress node v: the yield cone)
-///
-/// with D_e = M_e / rho~, rho~ = rho/(theta1 theta2), f~ from (31):
-///   f~ = f_ext/theta1 + M_rho~ v_n/dt - (1 - theta1)/theta1 B' sigma_n,
-/// f_ext the external nodal forces (body forces and tractions) [N]. Prescribed increments du_p
-/// enter through the linear terms (their virtual work). The compliance is the material's unless
-/// `settings.elastic` is false. The constant 1/2 sigma_n'C sigma_n is kept in objective_constant
-/// so the objective is the step's complementary energy.
-template <class Order, class Yield>
-StepProblem build_step_problem(const FeSpace<Order>& space, const Yield& material, double density,
-                               const StepState<Order>& state, const DirichletConditions& bc,
-                               const Vector& external_forces, const StepSettings& settings) {
-  settings.validate();
-  constexpr int SD = Order::stress_dofs, UD = Order::displacement_dofs, SN = Order::stress_nodes;
-  constexpr int NR = Yield::rows, NX = Yield::extra;
-  const Index ne = space.num_elements(), nd = space.num_dofs();
-  if (bc.num_dofs() != nd)
-    throw Error(detail::concat("DirichletConditions cover ", bc.num_dofs(),
-                               " dofs: the space has ", nd));
-  if (external_forces.size() != nd || !external_forces.allFinite())
-    throw Error(detail::concat("external_forces has ", external_forces.size(),
-                               " entries (or a non-finite one): it needs ", nd, " finite values"));
-  if (static_cast<Index>(state.stress.size()) != ne)
-    throw Error(detail::concat("StepState.stress has ", state.stress.size(), " elements: the space has ", ne));
-  const bool inertia = settings.inertia;
-  if (inertia && !(density > 0 && std::isfinite(density)))
-    detail::throw_invalid("density", density, "finite and > 0 [kg/m^3] for a dynamic step");
-  if (inertia && state.velocity.size() != nd)
-    throw Error(detail::concat("StepState.velocity has ", state.velocity.size(),
-                               " entries: it needs ", nd));
-  const double theta1 = inertia ? settings.theta1 : 1.0;
-  const double theta2 = inertia ? settings.theta2 : 1.0;
-  const double dt = settings.dt;
-  const double rho_tilde = inertia ? density / (theta1 * theta2) : 0;
-
-  StepProblem out;
-  StepLayout& L = out.layout;
-  L.inertia = inertia;
-  L.stress_dofs = SD;
-  L.inertia_dofs = inertia ? UD : 0;
-  L.extra_per_node = NX;
-  L.rows_per_node = NR;
-  L.block_variables = SD + L.inertia_dofs + SN * NX;
-  L.dof_row.assign(static_cast<std::size_t>(nd), -1);
-  Index rows = 0;
-  for (Index d = 0; d < nd; ++d)
-    if (!bc.fixed[static_cast<std::size_t>(d)]) L.dof_row[static_cast<std::size_t>(d)] = rows++;
-  L.equilibrium_rows = rows;
-
-  ConicProblem& p = out.problem;
-  const Index nv = ne * L.block_variables;
-  const Index nrows = rows + ne * SN * NR;
-  p.q = Vector::Zero(nv);
-  p.b = Vector::Zero(nrows);
-  p.cones.clear();
-  p.cones.push_back(zero_cone(rows));
-  const auto layout = Yield::cone_layout();
-  for (Index e = 0; e < ne * SN; ++e)
-    for (const ConeSpec& c : layout) p.cones.push_back(c);
-  if (rows == 0) p.cones.erase(p.cones.begin());
-
-  // Right-hand side f~ on the free dofs: external forces and the theta-terms.
-  Vector rhs = external_forces / theta1;
-  std::vector<Triplet> a_trip, p_trip;
-  a_trip.reserve(static_cast<std::size_t>(ne) * (SD + L.inertia_dofs) * UD / 2 +
-                 static_cast<std::size_t>(ne * SN * NR * (6 + NX)));
-  p_trip.reserve(static_cast<std::size_t>(ne) * (SD * SD + L.inertia_dofs * L.inertia_dofs) / 2);
-  const Eigen::Matrix<double, 6, 6> compliance =
-      settings.elastic ? Eigen::Matrix<double, 6, 6>(material.compliance())
-                       : Eigen::Matrix<double, 6, 6>::Zero();
-  double constant = 0;
-
-  Eigen::Matrix<double, NR, 6> Hs;
-  Eigen::Matrix<double, NR, NX> Hx;
-  Eigen::Matrix<double, NR, 1> dv;
-  Eigen::Matrix<double, NX, NX> Px;
-  Eigen::Matrix<double, NX, 1> qx;
-
-  for (Index e = 0; e < ne; ++e) {
-    // B_e, C_e, M_e on the element's map (straight or curved: FeSpace::element_map).
-    const ElementMatrices<Order> em = space.with_geometry(e, [&](const auto& g) {
-      return element_matrices_on<Order>(g, compliance, settings.elastic, inertia);
-    });
-    const auto& nodes = space.elements[static_cast<std::size_t>(e)];
-    const Index v0 = e * L.block_variables;
-    const Index sigma0 = v0, r0 = v0 + SD, xi0 = v0 + SD + L.inertia_dofs;
-    const auto& Be = em.coupling;  // SD x UD
-    const auto& sn = state.stress[static_cast<std::size_t>(e)];
-    if (!sn.allFinite())
-      throw Error(detail::concat("StepState.stress of element ", e, " is not finite"));
-
-    // Compliance term.
-    if (settings.elastic) {
-      const auto& Ce = em.compliance;
-      const Eigen::Matrix<double, SD, 1> Csn = Ce * sn;
-      p.q.segment<SD>(sigma0) -= Csn;
-      constant += 0.5 * sn.dot(Csn);
-      for (int j = 0; j < SD; ++j)
-        for (int i = 0; i <= j; ++i)
-          if (Ce(i, j) != 0) p_trip.emplace_back(sigma0 + i, sigma0 + j, Ce(i, j));
-    }
-    // Equilibrium columns of sigma_e: B_e' (UD x SD); prescribed dofs go to the objective.
-    Eigen::Matrix<double, UD, 1> du_p;
-    for (int a = 0; a < UD; ++a)
-      du_p[a] = bc.increment[3 * nodes[a / 3] + a % 3] *
-                (bc.fixed[static_cast<std::size_t>(3 * nodes[a / 3] + a % 3)] ? 1.0 : 0.0);
-    for (int a = 0; a < UD; ++a) {
-      const Index row = L.dof_row[static_cast<std::size_t>(3 * nodes[a / 3] + a % 3)];
-      if (row < 0) continue;
-      for (int i = 0; i < SD; ++i)
-        if (Be(i, a) != 0) a_trip.emplace_back(row, sigma0 + i, Be(i, a));
-    }
-    p.q.segment<SD>(sigma0) -= Be * du_p;
-    if (theta1 != 1) {
-      const Eigen::Matrix<double, UD, 1> Bsn = Be.transpose() * sn;
-      for (int a = 0; a < UD; ++a)
-        rhs[3 * nodes[a / 3] + a % 3] -= (1 - theta1) / theta1 * Bsn[a];
-    }
-    // Inertia: r_e (discontinuous, N_u interpolation), A_e = M_e, D_e = M_e / rho~.
-    if (inertia) {
-      const auto Me = expand_to_vector<Order::displacement_nodes>(em.mass);
-      const double dscale = dt * dt / rho_tilde;
-      for (int j = 0; j < UD; ++j)
-        for (int i = 0; i <= j; ++i)
-          if (Me(i, j) != 0) p_trip.emplace_back(r0 + i, r0 + j, dscale * Me(i, j));
-      for (int a = 0; a < UD; ++a) {
-        const Index row = L.dof_row[static_cast<std::size_t>(3 * nodes[a / 3] + a % 3)];
-        if (row < 0) continue;
-        for (int i = 0; i < UD; ++i)
-          if (Me(i, a) != 0) a_trip.emplace_back(row, r0 + i, Me(i, a));
-      }
-      p.q.segment<UD>(r0) -= Me * du_p;
-      Eigen::Matrix<double, UD, 1> ve;
-      for (int a = 0; a < UD; ++a) ve[a] = state.velocity[3 * nodes[a / 3] + a % 3];
-      const Eigen::Matrix<double, UD, 1> mv = (rho_tilde / dt) * (Me * ve);
-      for (int a = 0; a < UD; ++a) rhs[3 * nodes[a / 3] + a % 3] += mv[a];
-    }
-    // Yield cones at the stress nodes: s = Hs sigma_v + Hx xi_v + d in K.
-    if constexpr (NR > 0) {
-      NodeContext ctx;
-      ctx.weight = em.volume / SN;
-      ctx.dt = dt;
-      for (int v = 0; v < SN; ++v) {
-        ctx.sigma_previous = sn.template segment<6>(6 * v);
-        material.node_map(ctx, Hs, Hx, dv);
-        const Index row0 = rows + (e * SN + v) * NR;
-        for (int r = 0; r < NR; ++r) {
-          p.b[row0 + r] = dv[r];
-          for (int c = 0; c < 6; ++c)
-            if (Hs(r, c) != 0) a_trip.emplace_back(row0 + r, sigma0 + 6 * v + c, -Hs(r, c));
-          for (int c = 0; c < NX; ++c)
-            if (Hx(r, c) != 0) a_trip.emplace_back(row0 + r, xi0 + NX * v + c, -Hx(r, c));
-        }
-        if constexpr (NX > 0) {
-          material.extra_cost(ctx, Px, qx);
-          p.q.segment<NX>(xi0 + NX * v) += qx;
-          for (int j = 0; j < NX; ++j)
-            for (int i = 0; i <= j; ++i)
-              if (Px(i, j) != 0) p_trip.emplace_back(xi0 + NX * v + i, xi0 + NX * v + j, Px(i, j));
-        }
-      }
-    }
-  }
-  for (Index d = 0; d < nd; ++d) {
-    const Index row = L.dof_row[static_cast<std::size_t>(d)];
-    if (row >= 0) p.b[row] = rhs[d];
-  }
-  p.A.resize(nrows, nv);
-  p.A.setFromTriplets(a_trip.begin(), a_trip.end());
-  p.A.makeCompressed();
-  p.P.resize(nv, nv);
-  p.P.setFromTriplets(p_trip.begin(), p_trip.end());
-  p.P.makeCompressed();
-  p.objective_constant = constant;
-  p.blocks.global_rows = rows;
-  p.blocks.variable_offsets.resize(static_cast<std::size_t>(ne + 1));
-  p.blocks.row_offsets.resize(static_cast<std::size_t>(ne + 1));
-  for (Index e = 0; e <= ne; ++e) {
-    p.blocks.variable_offsets[static_cast<std::size_t>(e)] = e * L.block_variables;
-    p.blocks.row_offsets[static_cast<std::size_t>(e)] = rows + e * SN * NR;
-  }
-  return out;
-}
-
-/// The displacement increment of every dof from the step's solution: -z on free dofs, the
-/// prescribed increment on the others [m].
-inline Vector step_displacement(const StepLayout& layout, const DirichletConditions& bc,
-                                const Vector& z) {
-  const Index nd = static_cast<Index>(layout.dof_row.size());
-  Vector du(nd);
-  for (Index d = 0; d < nd; ++d) {
-    const Index row = layout.dof_row[static_cast<std::size_t>(d)];
-    du[d] = row >= 0 ? -z[row] : bc.increment[d];
-  }
-  return du;
-}
-
-}  // namespace coneflow
-// ---- end coneflow/fem/step_problem.hpp ----
-
-namespace coneflow {
-
-namespace detail {
-
-inline Eigen::Matrix3d voigt_to_tensor(const Eigen::Matrix<double, 6, 1>& s) {
-  Eigen::Matrix3d t;
-  t << s[0], s[3], s[4], s[3], s[1], s[5], s[4], s[5], s[2];
-  return t;
-}
-inline Eigen::Matrix<double, 6, 1> tensor_to_voigt(const Eigen::Matrix3d& t) {
-  Eigen::Matrix<double, 6, 1> s;
-  s << t(0, 0), t(1, 1), t(2, 2), 0.5 * (t(0, 1) + t(1, 0)), 0.5 * (t(0, 2) + t(2, 0)),
-      0.5 * (t(1, 2) + t(2, 1));
-  return s;
-}
-
-/// The rotation of angle `fraction` * 2 atan(|w|/2) about w, w the axial vector of the skew
-/// matrix W. fraction = 1 is the Cayley transform (I - W/2)^{-1} (I + W/2) (Hughes-Winget);
-/// fraction = 1/2 its exact square root (the rotation to the step's midpoint).
-inline Eigen::Matrix3d cayley_rotation(const Eigen::Matrix3d& W, double fraction) {
-  const Eigen::Vector3d w(W(2, 1), W(0, 2), W(1, 0));
-  const double n = w.norm();
-  if (!(n > 0)) return Eigen::Matrix3d::Identity();
-  return Eigen::AngleAxisd(fraction * 2 * std::atan(0.5 * n), w / n).toRotationMatrix();
-}
-
-}  // namespace detail
-
-/// The outcome of one step: the solver report, the displacement increment (num_dofs) [m] and
-/// whether the state was advanced (only when the step problem was solved).
-struct StepReport {
-  Info info;
-  Vector displacement_increment;
-  bool advanced = false;
-  /// Solves (passes) of this step in which the interior-point method left the condensed
-  /// Newton-system path for the generic one (Info::kkt_fallbacks; KktMethod::Automatic).
-  int kkt_fallbacks = 0;
-  /// Midpoint steps: corrector passes solved, and the last pass's largest change of du over
-  /// du's largest entry (StepSettings::corrector_tolerance) [-]; 0 for a Start step.
-  int corrector_passes = 0;
-  double corrector_change = 0;
-};
-
-/// A solid body discretised with element order `Order`, material `Yield` (a YieldCone) and
-/// linear-algebra backend `Backend`, advanced by load or time steps. Each step builds the step
-/// problem on the current geometry, solves it with the interior-point method (condensed path,
-/// which itself switches to the generic path when the condensed solves fail:
-/// StepReport::kkt_fallbacks), then updates velocity (15), stress and geometry.
-///
-/// Large rotations: the paper's updated-geometry small-strain scheme carries the stress
-/// unrotated and loses accuracy when the body turns. With `objective_stress_update` (default),
-/// every stress node's stress is rotated by the Hughes-Winget incremental rotation
-/// R = (I - W/2)^{-1}(I + W/2) of the step, W the skew part of grad(du) at the node.
-/// StepSettings.geometry = Start: grad on x_n, sigma_{n+1} rotated by R (rotating the whole
-/// sigma_{n+1} keeps its invariants, so a stress on the yield surface stays admissible).
-/// Midpoint: grad on the midpoint x_n + du/2; sigma_n is rotated by R^{1/2} into the midpoint
-/// frame before the step (the strain increment is measured there) and sigma_{n+1} by R^{1/2}
-/// after it, so a rigid rotation turns the stress exactly and strains nothing.
-template <class Order, class Yield, class Backend = backend::Default>
-class IncrementalSolver {
- public:
-  IncrementalSolver(FeSpace<Order> space, Yield material, double density = 0)
-      : space_(std::move(space)), material_(std::move(material)), density_(density),
-        dirichlet_(space_.num_dofs()),
-        state_(StepState<Order>::zero(space_.num_elements(), space_.num_dofs())),
-        displacement_(Vector::Zero(space_.num_dofs())),
-        body_force_(Eigen::Vector3d::Zero()) {}
-
-  FeSpace<Order>& space() { return space_; }
-  const FeSpace<Order>& space() const { return space_; }
-  StepState<Order>& state() { return state_; }
-  const StepState<Order>& state() const { return state_; }
-  DirichletConditions& dirichlet() { return dirichlet_; }
-  const Yield& material() const { return material_; }
-  /// Total displacement since construction (num_dofs) [m].
-  const Vector& displacement() const { return displacement_; }
-
-  /// Constant body force [N/m^3] (e.g. rho g), integrated on the current geometry each step.
-  void set_body_force(const Eigen::Vector3d& b) { body_force_ = b; }
-  /// Adds a traction; dead loads are integrated now, on the current geometry, once.
-  void add_surface_load(const SurfaceLoad& load) {
-    if (load.follower) {
-      followers_.push_back(load);
-    } else {
-      const Vector f = assemble_surface_load(space_, load);
-      dead_ = dead_.size() ? Vector(dead_ + f) : f;
-    }
-  }
-  /// Adds a follower couple (fem/loads.hpp): its traction is rebuilt on every configuration the
-  /// loads are integrated on (x_n, or a Midpoint step's x_n + du/2), scaled by the load factor.
-  void add_follower_couple(const FollowerCouple& couple) {
-    assemble_follower_couple(space_, couple);  // validates tag and moment now, not mid-run
-    couples_.push_back(couple);
-  }
-  /// Toggles the objective (Hughes-Winget) stress rotation.
-  void set_objective_stress_update(bool on) { objective_ = on; }
-
-  /// External nodal forces of the coming step on the current geometry [N]: body force +
-  /// load_factor * surface loads.
-  Vector external_forces(double load_factor) const { return forces_on(space_, load_factor); }
-
-  /// Builds the coming step's conic problem on the current geometry (for export or an external
-  /// solver; a Midpoint step's predictor).
-  StepProblem build(const StepSettings& step, double load_factor) const {
-    return build_step_problem(space_, material_, density_, state_, dirichlet_,
-                              external_forces(load_factor), step);
-  }
-
-  /// Advances one step at `load_factor` on the surface loads. The state is changed only if the
-  /// step problem is solved (Solved or AlmostSolved; every pass of a Midpoint step); otherwise
-  /// the report tells why. The report's info is the last pass's, its iterations and times the
-  /// sums over the passes.
-  StepReport step(const StepSettings& step, double load_factor = 1,
-                  const Settings& ipm = Settings{}) {
-    StepReport report;
-    const bool midpoint = step.geometry == StepGeometry::Midpoint;
-    StepProblem sp = build(step, load_factor);
-    Solution sol;
-    if (!solve_pass(sp, ipm, report, sol)) return report;
-    // Midpoint correctors: the step rebuilt on x_n + du/2 (B, volumes, loads) with sigma_n
-    // turned into the midpoint frame, du from the previous pass.
-    FeSpace<Order> mid;
-    StepState<Order> start;
-    if (midpoint) {
-      step.validate();
-      // The passes solve the fixed point du = Phi(du) (Phi: the step built on x_n + du/2 with
-      // sigma_n turned by du's half rotation). With corrector_acceleration = m > 0 the next
-      // guess is Anderson's mixture of the last m + 1 passes: the combination of their outputs
-      // whose residuals Phi(x) - x combine to the least-squares smallest one. The accepted du
-      // is always a pass's own output, so state and solution stay one solve's.
-      Vector guess = report.displacement_increment;
-      Vector residual_previous, output_previous;
-      std::vector<Vector> residual_changes, output_changes;
-      for (int pass = 0; pass < step.corrector_passes; ++pass) {
-        mid = space_;
-        mid.displace(0.5 * guess);
-        start = state_;
-        if (objective_) rotate_stresses(node_rotations(mid, guess, 0.5), start.stress);
-        sp = build_step_problem(mid, material_, density_, start, dirichlet_,
-                                forces_on(mid, load_factor), step);
-        if (!solve_pass(sp, ipm, report, sol)) return report;
-        ++report.corrector_passes;
-        const Vector& output = report.displacement_increment;
-        const Vector residual = output - guess;
-        const double scale = output.cwiseAbs().maxCoeff();
-        report.corrector_change = scale > 0 ? residual.cwiseAbs().maxCoeff() / scale : 0;
-        if (report.corrector_change <= step.corrector_tolerance) break;
-        guess = output;
-        if (step.corrector_acceleration > 0) {
-          if (pass > 0) {
-            residual_changes.push_back(residual - residual_previous);
-            output_changes.push_back(output - output_previous);
-            if (static_cast<int>(residual_changes.size()) > step.corrector_acceleration) {
-              residual_changes.erase(residual_changes.begin());
-              output_changes.erase(output_changes.begin());
-            }
-            const Index m = static_cast<Index>(residual_changes.size());
-            Matrix dr(residual.size(), m);
-            for (Index j = 0; j < m; ++j) dr.col(j) = residual_changes[static_cast<std::size_t>(j)];
-            const Vector gamma = dr.colPivHouseholderQr().solve(residual);
-            if (gamma.allFinite())
-              for (Index j = 0; j < m; ++j)
-                guess -= gamma[j] * output_changes[static_cast<std::size_t>(j)];
-          }
-          residual_previous = residual;
-          output_previous = output;
-        }
-      }
-    }
-    const Vector& du = report.displacement_increment;
-    constexpr int SD = Order::stress_dofs;
-    accumulate_plastic_strain(midpoint ? mid : space_, midpoint ? start : state_, sp, sol);
-    for (Index e = 0; e < space_.num_elements(); ++e)
-      state_.stress[static_cast<std::size_t>(e)] = sol.x.segment<SD>(e * sp.layout.block_variables);
-    if (step.inertia)
-      state_.velocity = (du / step.dt - (1 - step.theta2) * state_.velocity) / step.theta2;
-    if (objective_) {
-      if (midpoint) {
-        rotate_stresses(node_rotations(mid, du, 0.5), state_.stress);
-      } else {
-        rotate_stresses(node_rotations(space_, du, 1.0), state_.stress);
-      }
-    }
-    space_.displace(du);
-    displacement_ += du;
-    last_solution_ = std::move(sol);
-    last_layout_ = sp.layout;
-    report.advanced = true;
-    return report;
-  }
-
-  /// Restores the accumulated history of a checkpointed run (sizes as returned by
-  /// displacement(), plastic_strain(), equivalent_plastic_strain(); empty plastic vectors mean
-  /// none accumulated yet). Geometry (space().nodes) and state() are restored directly.
-  void restore_history(
-      Vector displacement,
-      std::vector<Eigen::Matrix<double, Order::stress_dofs, 1>> plastic_strain,
-      std::vector<Eigen::Matrix<double, Order::stress_nodes, 1>> equivalent_plastic_strain) {
-    const auto ne = static_cast<std::size_t>(space_.num_elements());
-    if (displacement.size() != space_.num_dofs() || !displacement.allFinite())
-      detail::throw_invalid("restore_history: displacement size", displacement.size(),
-                            detail::concat(space_.num_dofs(), " finite values"));
-    if (plastic_strain.size() != equivalent_plastic_strain.size() ||
-        (!plastic_strain.empty() && plastic_strain.size() != ne))
-      detail::throw_invalid("restore_history: plastic strain elements", plastic_strain.size(),
-                            detail::concat("0 or ", ne, " (equal for both plastic fields)"));
-    displacement_ = std::move(displacement);
-    plastic_strain_ = std::move(plastic_strain);
-    equivalent_plastic_strain_ = std::move(equivalent_plastic_strain);
-  }
-
-  /// Nodal forces [N] of body force + load_factor * surface loads on configuration `geometry`
-  /// (dead loads keep the forces integrated when they were added).
-  Vector forces_on(const FeSpace<Order>& geometry, double load_factor) const {
-    Vector f = body_force_.isZero() ? Vector(Vector::Zero(geometry.num_dofs()))
-                                    : assemble_body_force(geometry, body_force_);
-    if (dead_.size()) f += load_factor * dead_;
-    for (const SurfaceLoad& l : followers_) f += load_factor * assemble_surface_load(geometry, l);
-    for (const FollowerCouple& c : couples_) f += load_factor * assemble_follower_couple(geometry, c);
-    return f;
-  }
-
-  /// The last solved step's solution and layout (duals of the cone rows are plastic multipliers).
-  const Solution& last_solution() const { return last_solution_; }
-  const StepLayout& last_layout() const { return last_layout_; }
-
-  /// Accumulated plastic strain per element (stress_dofs: node-major Voigt, engineering shear)
-  /// [-], from the yield cones' duals: the step's stationarity in sigma reads
-  /// C (sigma - sigma_n) = B du + H' z, so the plastic part of the node's strain increment is
-  /// -H' z divided by the node's weight (volume / stress nodes). For Bingham it includes the
-  /// viscous strain.
-  const std::vector<Eigen::Matrix<double, Order::stress_dofs, 1>>& plastic_strain() const {
-    return plastic_strain_;
-  }
-  /// Accumulated equivalent plastic strain per element and stress node (sum over steps of
-  /// sqrt(2/3 de:de) with de the tensor plastic strain increment) [-].
-  const std::vector<Eigen::Matrix<double, Order::stress_nodes, 1>>& equivalent_plastic_strain()
-      const {
-    return equivalent_plastic_strain_;
-  }
-
- private:
-  /// Solves one pass; on success stores its du in the report and adds its iterations/times.
-  bool solve_pass(const StepProblem& sp, const Settings& ipm, StepReport& report, Solution& sol) {
-    {
-      InteriorPointSolver<Backend> solver(sp.problem, ipm);
-      sol = solver.solve();
-    }
-    report.kkt_fallbacks += sol.info.kkt_fallbacks;
-    const int iterations = report.info.iterations + sol.info.iterations;
-    const double solve_time = report.info.solve_time_s + sol.info.solve_time_s;
-    report.info = sol.info;
-    report.info.iterations = iterations;
-    report.info.solve_time_s = solve_time;
-    if (sol.info.status != Status::Solved && sol.info.status != Status::AlmostSolved)
-      return false;
-    report.displacement_increment = step_displacement(sp.layout, dirichlet_, sol.z);
-    return true;
-  }
-
-  /// Adds the plastic strain of the solved step (problem sp built on `geometry` from `start`).
-  void accumulate_plastic_strain(const FeSpace<Order>& geometry, const StepState<Order>& start,
-                                 const StepProblem& sp, const Solution& sol) {
-    constexpr int SN = Order::stress_nodes, NR = Yield::rows, NX = Yield::extra;
-    const Index ne = space_.num_elements();
-    if (plastic_strain_.size() != static_cast<std::size_t>(ne)) {
-      plastic_strain_.assign(static_cast<std::size_t>(ne),
-                             Eigen::Matrix<double, Order::stress_dofs, 1>::Zero());
-      equivalent_plastic_strain_.assign(static_cast<std::size_t>(ne),
-                                        Eigen::Matrix<double, SN, 1>::Zero());
-    }
-    if constexpr (NR > 0) {
-      Eigen::Matrix<double, NR, 6> Hs;
-      Eigen::Matrix<double, NR, NX> Hx;
-      Eigen::Matrix<double, NR, 1> d;
-      NodeContext ctx;
-      for (Index e = 0; e < ne; ++e) {
-        ctx.weight = geometry.element_volume(e) / SN;
-        for (int v = 0; v < SN; ++v) {
-          ctx.sigma_previous = start.stress[static_cast<std::size_t>(e)].template segment<6>(6 * v);
-          material_.node_map(ctx, Hs, Hx, d);
-          const Index row0 = sp.layout.equilibrium_rows + (e * SN + v) * NR;
-          const Eigen::Matrix<double, 6, 1> de =
-              -(Hs.transpose() * sol.z.template segment<NR>(row0)) / ctx.weight;
-          plastic_strain_[static_cast<std::size_t>(e)].template segment<6>(6 * v) += de;
-          const double dd = de.template head<3>().squaredNorm() +
-                            0.5 * de.template tail<3>().squaredNorm();
-          equivalent_plastic_strain_[static_cast<std::size_t>(e)][v] += std::sqrt(2.0 / 3.0 * dd);
-        }
-      }
-    }
-  }
-
-  /// One rotation per stress node, per element.
-  using NodeRotations = std::vector<std::array<Eigen::Matrix3d, Order::stress_nodes>>;
-
-  /// The Hughes-Winget rotation of du to the power `fraction` (1: the whole step, 1/2: to or
-  /// from the midpoint) at every stress node, W the skew part of du's gradient on configuration
-  /// `geometry`.
-  NodeRotations node_rotations(const FeSpace<Order>& geometry, const Vector& du,
-                               double fraction) const {
-    constexpr int N = Order::displacement_nodes, SN = Order::stress_nodes;
-    NodeRotations rotations(static_cast<std::size_t>(geometry.num_elements()));
-    for (Index e = 0; e < geometry.num_elements(); ++e) {
-      const auto& nodes = geometry.elements[static_cast<std::size_t>(e)];
-      Eigen::Matrix<double, N, 3> U;
-      for (int a = 0; a < N; ++a) U.row(a) = du.segment<3>(3 * nodes[a]).transpose();
-      auto& r = rotations[static_cast<std::size_t>(e)];
-      geometry.with_geometry(e, [&](const auto& g) {
-        for (int v = 0; v < SN; ++v) {
-          // grad(du)_{ij} = d du_i / d x_j at the stress node
-          const Eigen::Matrix3d grad =
-              U.transpose() * displacement_gradients<Order>(g, Order::StressShape::node(v));
-          r[static_cast<std::size_t>(v)] =
-              detail::cayley_rotation(0.5 * (grad - grad.transpose()), fraction);
-        }
-      });
-    }
-    return rotations;
-  }
-
-  /// sigma -> R sigma R' at every stress node.
-  template <class Stresses>
-  static void rotate_stresses(const NodeRotations& rotations, Stresses& stress) {
-    for (std::size_t e = 0; e < rotations.size(); ++e) {
-      auto& s = stress[e];
-      for (int v = 0; v < Order::stress_nodes; ++v) {
-        const Eigen::Matrix3d& R = rotations[e][static_cast<std::size_t>(v)];
-        const Eigen::Matrix3d t = detail::voigt_to_tensor(s.template segment<6>(6 * v));
-        s.template segment<6>(6 * v) = detail::tensor_to_voigt(R * t * R.transpose());
-      }
-    }
-  }
-
-  FeSpace<Order> space_;
-  Yield material_;
-  double density_;
-  DirichletConditions dirichlet_;
-  StepState<Order> state_;
-  Vector displacement_;
-  Eigen::Vector3d body_force_;
-  Vector dead_;
-  std::vector<SurfaceLoad> followers_;
-  std::vector<FollowerCouple> couples_;
-  bool objective_ = true;
-  Solution last_solution_;
-  StepLayout last_layout_;
-  std::vector<Eigen::Matrix<double, Order::stress_dofs, 1>> plastic_strain_;
-  std::vector<Eigen::Matrix<double, Order::stress_nodes, 1>> equivalent_plastic_strain_;
-};
-
-}  // namespace coneflow
-// ---- end coneflow/fem/incremental_solver.hpp ----
-
-// material
-// ---- begin coneflow/material/bingham.hpp ----
-/// @file
-/// Bingham viscoplastic fluid as a yield cone plus a viscous cost (design.md section 4).
-
-#include <array>
-#include <cmath>
-#include <limits>
-
-#include <Eigen/Core>
-
 // ---- begin coneflow/material/stress_invariants.hpp ----
 /// @file
 /// Stress invariants in Voigt form (xx, yy, zz, xy, xz, yz; tension positive) and the rows that
@@ -10943,783 +9510,474 @@ using NodeExtraGradient = Eigen::Matrix<double, Y::extra, 1>;
 }  // namespace coneflow
 // ---- end coneflow/material/yield_cone.hpp ----
 
-// mesh
-// ---- begin coneflow/mesh/box.hpp ----
+// fem
+// ---- begin coneflow/fem/contact.hpp ----
 /// @file
-/// Structured tetrahedral mesh of a box.
+/// Unilateral contact of displacement nodes with rigid planes in the step problem: the contact
+/// candidates a step receives (NodeContact), where their variables and cone rows sit in the
+/// conic problem (ContactLayout), the forces read back from the solution, and the nodes a
+/// no-slip wall holds (HeldNode, as Dirichlet conditions).
+///
+/// How a wall enters the step. The step problem minimises the complementary energy over the
+/// stresses; its equilibrium rows' multipliers are -du. A candidate node a with the wall's unit
+/// normal n (pointing from the wall into the body) and gap g_a = n.(x_a - p0) >= 0 at the start
+/// of the step gets one variable, the contact pressure p_a >= 0 (a one-row nonnegative cone),
+/// its force on the body p_a n in the node's equilibrium rows and the cost g_a p_a:
+///
+///     B'sigma + A'r - n p_a = f~     (the node's rows)
+///
+/// Stationarity in p_a reads g_a + n.du_a = z_a, z_a the multiplier of the cone row: z_a is the
+/// gap at the end of the step, z_a >= 0 and p_a z_a = 0. Non-penetration and no adhesion hold
+/// exactly, without penalty or regularisation; tangential motion is free (frictionless). Each
+/// candidate is its own block of the BlockStructure (one variable, one cone row, Q = P + w^-2 =
+/// w^-2 > 0), appended after the element blocks, so the condensed Newton-system path applies
+/// unchanged.
+///
+/// No-slip walls. A node in contact with a no-slip wall (gap within a contact tolerance) is
+/// held: its three displacement components are prescribed (du = 0 for a wall at rest, a
+/// HeldNode turned into Dirichlet conditions by hold_nodes), and the wall's force on it is the
+/// support reaction, internal minus external forces at its dofs (support_forces.hpp). No slip
+/// and no penetration are then exact. Lift-off: a reaction that pulls the node towards the wall
+/// would be adhesion; IncrementalSolver releases such a node within the step (it becomes a
+/// unilateral candidate) and solves the step again. Nodes approaching a no-slip wall are
+/// unilateral candidates within the step they arrive in and are held from the next step on.
+/// Why not the convex law with a free tangential force (|t| unbounded, the mu -> infinity
+/// Coulomb cone): a free variable without a cone or a quadratic cost makes the contact block's
+/// Q singular, which the condensed path cannot factor; the held set keeps every block SPD.
 
-#include <array>
 #include <cmath>
-
-
-namespace coneflow {
-
-/// Boundary tags of box_mesh(): the side of the box a boundary face lies on.
-enum BoxSide : Index { kBoxXMin = 1, kBoxXMax = 2, kBoxYMin = 3, kBoxYMax = 4, kBoxZMin = 5, kBoxZMax = 6 };
-
-/// Mesh of the box [lo.x, hi.x] x [lo.y, hi.y] x [lo.z, hi.z] [m] with nx x ny x nz cells, each
-/// cube split into 6 tetrahedra around its main diagonal (Kuhn/Freudenthal split, which is
-/// conforming across cells because every cube face is cut along the diagonal through its
-/// lowest corner). Vertex (i, j, k) has index i + (nx+1) (j + (ny+1) k). All tetrahedra are
-/// positively oriented; the boundary faces are filled in and tagged xmin = 1, xmax = 2,
-/// ymin = 3, ymax = 4, zmin = 5, zmax = 6 (BoxSide). Throws Error for n < 1, non-finite
-/// bounds or hi <= lo.
-inline TetraMesh box_mesh(const Eigen::Vector3d& lo, const Eigen::Vector3d& hi, Index nx, Index ny,
-                          Index nz) {
-  const Index n[3] = {nx, ny, nz};
-  const char* names[3] = {"nx", "ny", "nz"};
-  for (int d = 0; d < 3; ++d) {
-    if (n[d] < 1) detail::throw_invalid(std::string("box_mesh ") + names[d], n[d], ">= 1");
-    if (!(std::isfinite(lo(d)) && std::isfinite(hi(d)) && hi(d) > lo(d)))
-      throw Error(detail::concat("box_mesh bounds [", lo(d), ", ", hi(d), "] in direction ", d,
-                                 ": they must be finite with hi > lo"));
-  }
-  if (static_cast<double>(nx) * ny * nz * 6 > 2e9)
-    throw Error(detail::concat("box_mesh with ", nx, " x ", ny, " x ", nz,
-                               " cells exceeds the index range"));
-  TetraMesh mesh;
-  mesh.vertices.resize((nx + 1) * (ny + 1) * (nz + 1), 3);
-  auto id = [&](Index i, Index j, Index k) { return i + (nx + 1) * (j + (ny + 1) * k); };
-  for (Index k = 0; k <= nz; ++k)
-    for (Index j = 0; j <= ny; ++j)
-      for (Index i = 0; i <= nx; ++i) {
-        // Exact end points (no lo + n h rounding) so side classification below is robust.
-        const Index c[3] = {i, j, k};
-        for (int d = 0; d < 3; ++d)
-          mesh.vertices(id(i, j, k), d) =
-              c[d] == n[d] ? hi(d) : lo(d) + (hi(d) - lo(d)) * static_cast<double>(c[d]) / n[d];
-      }
-  static constexpr int perms[6][3] = {{0, 1, 2}, {0, 2, 1}, {1, 0, 2},
-                                      {1, 2, 0}, {2, 0, 1}, {2, 1, 0}};
-  mesh.tetrahedra.reserve(static_cast<std::size_t>(6 * nx * ny * nz));
-  for (Index k = 0; k < nz; ++k)
-    for (Index j = 0; j < ny; ++j)
-      for (Index i = 0; i < nx; ++i)
-        for (const auto& p : perms) {
-          // Monotone lattice path from the cell's lowest to its highest corner.
-          Index c[3] = {i, j, k};
-          std::array<Index, 4> tet{};
-          tet[0] = id(c[0], c[1], c[2]);
-          for (int s = 0; s < 3; ++s) {
-            ++c[p[s]];
-            tet[s + 1] = id(c[0], c[1], c[2]);
-          }
-          // Odd permutations of the axes give negative orientation.
-          const bool odd = (p[0] == 0 && p[1] == 2) || (p[0] == 1 && p[1] == 0) ||
-                           (p[0] == 2 && p[1] == 1);
-          if (odd) std::swap(tet[1], tet[2]);
-          mesh.tetrahedra.push_back(tet);
-        }
-  for (const BoundaryFace& f : extract_boundary_faces(mesh)) {
-    Index tag = 0;
-    for (int d = 0; d < 3 && tag == 0; ++d) {
-      bool at_lo = true, at_hi = true;
-      for (Index v : f.vertices) {
-        at_lo = at_lo && mesh.vertices(v, d) == lo(d);
-        at_hi = at_hi && mesh.vertices(v, d) == hi(d);
-      }
-      if (at_lo) tag = 2 * d + 1;
-      if (at_hi) tag = 2 * d + 2;
-    }
-    mesh.boundary_faces.push_back(f.vertices);
-    mesh.boundary_tags.push_back(tag);
-  }
-  return mesh;
-}
-
-}  // namespace coneflow
-// ---- end coneflow/mesh/box.hpp ----
-// ---- begin coneflow/mesh/gmsh_reader.hpp ----
-/// @file
-/// Reader of Gmsh .msh version 4.1 ASCII files (tetrahedral volume meshes with tagged boundary
-/// triangles).
-
-#include <algorithm>
-#include <array>
-#include <charconv>
-#include <cmath>
-#include <fstream>
-#include <istream>
-#include <map>
-#include <string>
-#include <unordered_map>
-#include <utility>
 #include <vector>
 
+#include <Eigen/Core>
+
+// ---- begin coneflow/fem/dirichlet.hpp ----
+/// @file
+/// Dirichlet conditions per dof: fixed, rollers on axis-aligned planes, prescribed increments.
+
+#include <array>
+#include <cmath>
+#include <vector>
+
+// ---- begin coneflow/fem/fe_space.hpp ----
+/// @file
+/// The displacement space of a tetrahedral mesh for one element order: node coordinates, element
+/// connectivity and boundary faces.
+
+#include <array>
+#include <vector>
+
+// ---- begin coneflow/fem/element_order.hpp ----
+/// @file
+/// Element-order policies: which interpolation the displacement/inertia and the stress use.
+/// Element code is written once against these compile-time constants.
+
+// ---- begin coneflow/fem/reference_tetrahedron.hpp ----
+/// @file
+/// Lagrange shape functions of degree 0, 1 and 2 on the reference tetrahedron
+/// {xi, eta, zeta >= 0, xi + eta + zeta <= 1} (volume 1/6).
+///
+/// Node order is the paper's Fig. 1 (0-based here):
+///   vertices 0 (0,0,0), 1 (1,0,0), 2 (0,1,0), 3 (0,0,1);
+///   mid-edge 4 [0-1], 5 [0-2], 6 [0-3], 7 [1-2], 8 [1-3], 9 [2-3].
+/// Degree 0 has one node at the centroid (the constant stress of P1P0).
+
+#include <array>
+
+#include <Eigen/Core>
+
+// ---- begin coneflow/fem/reference_triangle.hpp ----
+/// @file
+/// Lagrange shape functions of degree 1 and 2 on the reference triangle
+/// {s, t >= 0, s + t <= 1} (area 1/2), used for face (traction) integrals.
+///
+/// Node order: vertices 0 (0,0), 1 (1,0), 2 (0,1); mid-edge 3 [0-1], 4 [1-2], 5 [2-0].
+
+#include <array>
+
+#include <Eigen/Core>
 
 namespace coneflow {
 
-/// Options of read_gmsh().
-struct GmshReadOptions {
-  /// Inverted tetrahedra (negative volume) are an error by default (they usually mean a broken
-  /// export); with true they are reoriented by swapping their vertices 1 and 2.
-  bool reorient_inverted = false;
-  /// A 10-node tetrahedron's mid-edge node must lie within this distance, relative to the
-  /// element's longest edge, of its edge's midpoint (coneflow's P2 elements are straight-sided).
-  double midpoint_tolerance = 1e-6;
-};
-
-/// What read_gmsh() returns: the mesh plus the Gmsh bookkeeping needed to map results back.
-///
-/// mesh.tetrahedron_tags holds the first physical tag of each tetrahedron's volume entity (the
-/// entity tag if the entity has no physical tag); mesh.boundary_faces/boundary_tags hold the
-/// 3- and 6-node triangles with the same rule for surface entities. Only nodes used by
-/// tetrahedra become mesh vertices, in file order; 10-node tetrahedra keep their 4 vertices.
-struct GmshMesh {
-  TetraMesh mesh;
-  /// (dimension, physical tag) -> name, from $PhysicalNames.
-  std::map<std::pair<int, int>, std::string> physical_names;
-  /// Gmsh node tag of each mesh vertex.
-  std::vector<long long> vertex_node_tags;
-  /// Gmsh element tag of each tetrahedron.
-  std::vector<long long> element_tags;
-  /// Number of tetrahedra reoriented (only with GmshReadOptions::reorient_inverted).
-  Index reoriented = 0;
-};
+/// The three edges of a triangle as local vertex pairs, in the order of mid-edge nodes 3..5.
+inline constexpr std::array<std::array<int, 2>, 3> kTriangleEdges = {
+    {{{0, 1}}, {{1, 2}}, {{2, 0}}}};
 
 namespace detail {
 
-class GmshParser {
- public:
-  GmshParser(std::istream& in, std::string source) : in_(in), source_(std::move(source)) {}
+/// Quadratic Lagrange shape functions on a simplex with V vertices from its barycentric
+/// coordinates l (V): vertex functions l_i (2 l_i - 1), then edge functions 4 l_i l_j in the order
+/// of `edges` (E local vertex pairs). Shared by the reference triangle and tetrahedron.
+template <int V, int E>
+Eigen::Matrix<double, V + E, 1> quadratic_simplex_values(
+    const Eigen::Matrix<double, V, 1>& l, const std::array<std::array<int, 2>, E>& edges) {
+  Eigen::Matrix<double, V + E, 1> n;
+  for (int i = 0; i < V; ++i) n(i) = l(i) * (2.0 * l(i) - 1.0);
+  for (int e = 0; e < E; ++e) n(V + e) = 4.0 * l(edges[e][0]) * l(edges[e][1]);
+  return n;
+}
 
-  [[noreturn]] void fail(const std::string& what) const {
-    throw Error(concat(source_, ":", line_number_, ": ", what));
+/// Their gradients ((V + E) x D) from l and the barycentric gradients dl (V x D, constant on the
+/// simplex): (4 l_i - 1) grad l_i and 4 (l_j grad l_i + l_i grad l_j).
+template <int V, int E, int D>
+Eigen::Matrix<double, V + E, D> quadratic_simplex_gradients(
+    const Eigen::Matrix<double, V, 1>& l, const Eigen::Matrix<double, V, D>& dl,
+    const std::array<std::array<int, 2>, E>& edges) {
+  Eigen::Matrix<double, V + E, D> g;
+  for (int i = 0; i < V; ++i) g.row(i) = (4.0 * l(i) - 1.0) * dl.row(i);
+  for (int e = 0; e < E; ++e) {
+    const int i = edges[e][0], j = edges[e][1];
+    g.row(V + e) = 4.0 * (l(j) * dl.row(i) + l(i) * dl.row(j));
   }
-  [[noreturn]] void fail_at(long long line, const std::string& what) const {
-    throw Error(concat(source_, ":", line, ": ", what));
-  }
-
-  /// Next non-blank line split into tokens; false at end of file.
-  bool next(std::vector<std::string>& tokens) {
-    std::string line;
-    while (std::getline(in_, line)) {
-      ++line_number_;
-      tokens.clear();
-      std::size_t i = 0;
-      while (i < line.size()) {
-        while (i < line.size() && is_space(line[i])) ++i;
-        if (i >= line.size()) break;
-        std::size_t j = i;
-        if (line[i] == '"') {  // quoted name, may contain spaces
-          j = line.find('"', i + 1);
-          if (j == std::string::npos) fail("unterminated quoted string");
-          ++j;
-        } else {
-          while (j < line.size() && !is_space(line[j])) ++j;
-        }
-        tokens.push_back(line.substr(i, j - i));
-        i = j;
-      }
-      if (!tokens.empty()) return true;
-    }
-    return false;
-  }
-
-  /// Next line inside section `section`; end of file is an error.
-  void require(std::vector<std::string>& tokens, const char* section, const char* expecting) {
-    if (!next(tokens))
-      fail(concat("unexpected end of file in section $", section, " (expecting ", expecting, ")"));
-    if (tokens[0].size() > 0 && tokens[0][0] == '$')
-      fail(concat("found '", tokens[0], "' inside section $", section, " while expecting ",
-                  expecting, " (section too short)"));
-  }
-
-  void expect_count(const std::vector<std::string>& tokens, std::size_t min, std::size_t max,
-                    const char* what) const {
-    if (tokens.size() < min || tokens.size() > max)
-      fail(concat(what, ": found ", tokens.size(), " fields, expected ",
-                  min == max ? concat(min) : concat(min, " to ", max)));
-  }
-
-  long long integer(const std::string& token, const char* what) const {
-    long long v = 0;
-    const char* end = token.data() + token.size();
-    const auto r = std::from_chars(token.data(), end, v);
-    if (r.ec != std::errc() || r.ptr != end)
-      fail(concat(what, " = '", token, "' is not an integer"));
-    return v;
-  }
-  long long count(const std::string& token, const char* what) const {
-    const long long v = integer(token, what);
-    if (v < 0) fail(concat(what, " = ", v, " must be >= 0"));
-    return v;
-  }
-  double real(const std::string& token, const char* what) const {
-    double v = 0;
-    const char* end = token.data() + token.size();
-    const auto r = std::from_chars(token.data(), end, v);
-    if (r.ec != std::errc() || r.ptr != end) fail(concat(what, " = '", token, "' is not a number"));
-    if (!std::isfinite(v)) fail(concat(what, " = ", token, " is not finite"));
-    return v;
-  }
-
-  void end_section(const char* section) {
-    std::vector<std::string> t;
-    if (!next(t)) fail(concat("unexpected end of file: missing $End", section));
-    if (t.size() != 1 || t[0] != std::string("$End") + section)
-      fail(concat("expected $End", section, ", found '", t[0], "' (section longer than its counts)"));
-  }
-
-  long long line() const { return line_number_; }
-
- private:
-  static bool is_space(char c) { return c == ' ' || c == '\t' || c == '\r' || c == '\n'; }
-  std::istream& in_;
-  std::string source_;
-  long long line_number_ = 0;
-};
-
-struct GmshElement {
-  long long tag;
-  long long line;
-  int entity_dim;
-  long long entity_tag;
-  std::vector<long long> nodes;
-};
+  return g;
+}
 
 }  // namespace detail
 
-/// Parses a Gmsh 4.1 ASCII mesh from a stream. `source` names the input in error messages.
-///
-/// Reads $MeshFormat (must be 4.1, ASCII), $PhysicalNames, $Entities, $Nodes and $Elements; other
-/// sections are skipped. Element types 4 (4-node tet), 11 (10-node tet), 2 (3-node triangle) and
-/// 9 (6-node triangle) are used; other element types are ignored. Every malformed input throws
-/// Error as "<source>:<line>: <what was wrong>"; inverted tetrahedra throw with their element tag
-/// unless options.reorient_inverted; degenerate (zero-volume) ones always throw.
-inline GmshMesh parse_gmsh(std::istream& in, const GmshReadOptions& options = {},
-                           const std::string& source = "<gmsh>") {
-  using detail::concat;
-  detail::GmshParser p(in, source);
-  GmshMesh out;
-  std::vector<std::string> t;
-  bool have_format = false, have_nodes = false, have_elements = false, have_entities = false;
-  // Physical tags of surface (dim 2) and volume (dim 3) entities.
-  std::map<std::pair<int, long long>, std::vector<long long>> entity_physicals;
-  std::unordered_map<long long, std::size_t> node_index;  // node tag -> position in node_xyz
-  std::vector<Eigen::Vector3d> node_xyz;
-  std::vector<long long> node_tags;
-  std::vector<detail::GmshElement> tets, tris;
+/// Lagrange shape functions of the given degree (1 or 2) on the reference triangle;
+/// `values(s)` is N (nodes x 1), `gradients(s)` is dN/ds (nodes x 2).
+template <int Degree>
+struct LagrangeTriangle;
 
-  while (p.next(t)) {
-    const std::string head = t[0];
-    if (head.empty() || head[0] != '$' || t.size() != 1)
-      p.fail(concat("expected a section header such as $MeshFormat, found '", head, "'"));
-    const std::string name = head.substr(1);
-    if (name == "MeshFormat") {
-      p.require(t, "MeshFormat", "'version file-type data-size'");
-      p.expect_count(t, 3, 3, "$MeshFormat line");
-      if (t[0] != "4.1")
-        p.fail(concat("mesh format version ", t[0], " is not supported: only 4.1 is (gmsh -format msh41)"));
-      if (t[1] != "0")
-        p.fail(concat("file-type ", t[1], " is not supported: only ASCII (0) is (gmsh -bin 0)"));
-      p.end_section("MeshFormat");
-      have_format = true;
-      continue;
-    }
-    if (!have_format) p.fail(concat("section ", head, " before $MeshFormat"));
-    if (name == "PhysicalNames") {
-      p.require(t, "PhysicalNames", "the number of names");
-      p.expect_count(t, 1, 1, "$PhysicalNames count line");
-      const long long n = p.count(t[0], "numPhysicalNames");
-      for (long long i = 0; i < n; ++i) {
-        p.require(t, "PhysicalNames", "'dimension physicalTag \"name\"'");
-        p.expect_count(t, 3, 3, "physical name line");
-        const long long dim = p.integer(t[0], "physical name dimension");
-        const long long tag = p.integer(t[1], "physical tag");
-        if (dim < 0 || dim > 3) p.fail(concat("physical name dimension = ", dim, " must be 0..3"));
-        std::string nm = t[2];
-        if (nm.size() >= 2 && nm.front() == '"' && nm.back() == '"') nm = nm.substr(1, nm.size() - 2);
-        out.physical_names[{static_cast<int>(dim), static_cast<int>(tag)}] = nm;
-      }
-      p.end_section("PhysicalNames");
-    } else if (name == "Entities") {
-      if (have_entities) p.fail("a second $Entities section");
-      have_entities = true;
-      p.require(t, "Entities", "'numPoints numCurves numSurfaces numVolumes'");
-      p.expect_count(t, 4, 4, "$Entities count line");
-      long long counts[4];
-      for (int d = 0; d < 4; ++d) counts[d] = p.count(t[static_cast<std::size_t>(d)], "entity count");
-      for (int d = 0; d < 4; ++d)
-        for (long long i = 0; i < counts[d]; ++i) {
-          p.require(t, "Entities", d == 0 ? "a point entity" : "a curve/surface/volume entity");
-          // point: tag x y z nphys phys...; others: tag 6 bounds nphys phys... nbound bound...
-          const std::size_t first_phys = d == 0 ? 5 : 8;
-          if (t.size() < first_phys)
-            p.fail(concat("entity line has ", t.size(), " fields, expected at least ", first_phys));
-          const long long tag = p.integer(t[0], "entity tag");
-          for (std::size_t k = 1; k + 1 < first_phys; ++k) p.real(t[k], "entity coordinate");
-          const long long nphys = p.count(t[first_phys - 1], "numPhysicalTags");
-          if (static_cast<long long>(t.size()) < static_cast<long long>(first_phys) + nphys)
-            p.fail(concat("entity ", tag, " announces ", nphys, " physical tags but the line has only ",
-                          static_cast<long long>(t.size()) - static_cast<long long>(first_phys)));
-          std::vector<long long> phys;
-          for (long long k = 0; k < nphys; ++k)
-            phys.push_back(p.integer(t[first_phys + static_cast<std::size_t>(k)], "physical tag"));
-          std::size_t used = first_phys + static_cast<std::size_t>(nphys);
-          if (d > 0) {
-            if (t.size() <= used) p.fail(concat("entity ", tag, ": missing numBounding count"));
-            const long long nb = p.count(t[used], "numBounding");
-            if (static_cast<long long>(t.size()) != static_cast<long long>(used) + 1 + nb)
-              p.fail(concat("entity ", tag, " announces ", nb, " bounding entities but the line has ",
-                            static_cast<long long>(t.size()) - static_cast<long long>(used) - 1));
-            for (std::size_t k = used + 1; k < t.size(); ++k) p.integer(t[k], "bounding entity tag");
-          } else if (t.size() != used) {
-            p.fail(concat("point entity ", tag, " has ", t.size() - used, " extra fields"));
-          }
-          if (d >= 2) entity_physicals[{d, tag}] = std::move(phys);
-        }
-      p.end_section("Entities");
-    } else if (name == "Nodes") {
-      if (have_nodes) p.fail("a second $Nodes section");
-      have_nodes = true;
-      p.require(t, "Nodes", "'numEntityBlocks numNodes minNodeTag maxNodeTag'");
-      p.expect_count(t, 4, 4, "$Nodes header");
-      const long long blocks = p.count(t[0], "numEntityBlocks");
-      const long long total = p.count(t[1], "numNodes");
-      long long seen = 0;
-      for (long long b = 0; b < blocks; ++b) {
-        p.require(t, "Nodes", "'entityDim entityTag parametric numNodesInBlock'");
-        p.expect_count(t, 4, 4, "node block header");
-        const long long dim = p.integer(t[0], "entityDim");
-        if (dim < 0 || dim > 3) p.fail(concat("entityDim = ", dim, " must be 0..3"));
-        p.integer(t[1], "entityTag");
-        const long long parametric = p.integer(t[2], "parametric");
-        if (parametric != 0 && parametric != 1) p.fail(concat("parametric = ", parametric, " must be 0 or 1"));
-        const long long n = p.count(t[3], "numNodesInBlock");
-        if (seen + n > total)
-          p.fail(concat("node blocks hold more than the ", total, " nodes announced in the header"));
-        for (long long i = 0; i < n; ++i) {
-          p.require(t, "Nodes", "a node tag");
-          p.expect_count(t, 1, 1, "node tag line");
-          const long long tag = p.integer(t[0], "node tag");
-          if (tag <= 0) p.fail(concat("node tag = ", tag, " must be > 0"));
-          if (!node_index.emplace(tag, node_tags.size()).second)
-            p.fail(concat("node tag ", tag, " appears twice"));
-          node_tags.push_back(tag);
-        }
-        const std::size_t want = parametric ? static_cast<std::size_t>(3 + dim) : 3;
-        for (long long i = 0; i < n; ++i) {
-          p.require(t, "Nodes", "node coordinates 'x y z'");
-          p.expect_count(t, want, want, "node coordinate line");
-          node_xyz.emplace_back(p.real(t[0], "x"), p.real(t[1], "y"), p.real(t[2], "z"));
-        }
-        seen += n;
-      }
-      if (seen != total)
-        p.fail(concat("node blocks hold ", seen, " nodes but the header announced ", total));
-      p.end_section("Nodes");
-    } else if (name == "Elements") {
-      if (have_elements) p.fail("a second $Elements section");
-      have_elements = true;
-      p.require(t, "Elements", "'numEntityBlocks numElements minElementTag maxElementTag'");
-      p.expect_count(t, 4, 4, "$Elements header");
-      const long long blocks = p.count(t[0], "numEntityBlocks");
-      const long long total = p.count(t[1], "numElements");
-      long long seen = 0;
-      for (long long b = 0; b < blocks; ++b) {
-        p.require(t, "Elements", "'entityDim entityTag elementType numElementsInBlock'");
-        p.expect_count(t, 4, 4, "element block header");
-        const long long dim = p.integer(t[0], "entityDim");
-        if (dim < 0 || dim > 3) p.fail(concat("entityDim = ", dim, " must be 0..3"));
-        const long long entity = p.integer(t[1], "entityTag");
-        const long long type = p.integer(t[2], "elementType");
-        const long long n = p.count(t[3], "numElementsInBlock");
-        if (seen + n > total)
-          p.fail(concat("element blocks hold more than the ", total, " elements announced"));
-        const int nodes = type == 4 ? 4 : type == 11 ? 10 : type == 2 ? 3 : type == 9 ? 6 : -1;
-        const int expected_dim = (type == 4 || type == 11) ? 3 : 2;
-        if (nodes > 0 && dim != expected_dim)
-          p.fail(concat("element type ", type, " in a block of entity dimension ", dim,
-                        ": it must be ", expected_dim));
-        for (long long i = 0; i < n; ++i) {
-          p.require(t, "Elements", "'elementTag nodeTag...'");
-          if (nodes < 0) continue;  // element type we do not use (points, lines, ...)
-          p.expect_count(t, static_cast<std::size_t>(nodes) + 1, static_cast<std::size_t>(nodes) + 1,
-                         concat("element of type ", type, " line").c_str());
-          detail::GmshElement e{p.integer(t[0], "element tag"), p.line(), static_cast<int>(dim),
-                                entity, {}};
-          for (int k = 1; k <= nodes; ++k) e.nodes.push_back(p.integer(t[static_cast<std::size_t>(k)], "node tag"));
-          (expected_dim == 3 ? tets : tris).push_back(std::move(e));
-        }
-        seen += n;
-      }
-      if (seen != total)
-        p.fail(concat("element blocks hold ", seen, " elements but the header announced ", total));
-      p.end_section("Elements");
-    } else {
-      // Unknown section: skip to its end marker.
-      const std::string end = "$End" + name;
-      const long long start = p.line();
-      bool closed = false;
-      while (p.next(t))
-        if (t[0] == end) {
-          closed = true;
-          break;
-        }
-      if (!closed) p.fail_at(start, concat("section ", head, " is never closed by ", end));
-    }
+/// Degree 1: N_0 = 1 - s - t, N_1 = s, N_2 = t.
+template <>
+struct LagrangeTriangle<1> {
+  static constexpr int degree = 1;
+  static constexpr int nodes = 3;
+  using Values = Eigen::Matrix<double, 3, 1>;
+  using Gradients = Eigen::Matrix<double, 3, 2>;
+  static Values values(const Eigen::Vector2d& s) {
+    Values n;
+    n << 1.0 - s(0) - s(1), s(0), s(1);
+    return n;
   }
-  if (!have_format) p.fail("no $MeshFormat section (not a Gmsh file?)");
-  if (!have_nodes) p.fail("no $Nodes section");
-  if (!have_elements) p.fail("no $Elements section");
-  if (tets.empty()) p.fail("the file has no tetrahedra (element types 4 or 11)");
+  static Gradients gradients(const Eigen::Vector2d& /*s*/) {
+    Gradients g;
+    g << -1, -1, 1, 0, 0, 1;
+    return g;
+  }
+};
 
-  auto lookup = [&](const detail::GmshElement& e, long long tag) -> std::size_t {
-    const auto it = node_index.find(tag);
-    if (it == node_index.end())
-      p.fail_at(e.line, concat("element ", e.tag, " references node ", tag,
-                               ", which is not in $Nodes"));
-    return it->second;
-  };
-  auto region_tag = [&](int dim, long long entity) -> Index {
-    const auto it = entity_physicals.find({dim, entity});
-    const long long v = (it != entity_physicals.end() && !it->second.empty()) ? it->second[0] : entity;
-    return static_cast<Index>(v);
-  };
-  // Vertices: nodes used as tetrahedron vertices, in file order.
-  std::vector<char> used(node_xyz.size(), 0);
-  for (const auto& e : tets)
-    for (int k = 0; k < 4; ++k) used[lookup(e, e.nodes[static_cast<std::size_t>(k)])] = 1;
-  std::vector<Index> vertex_of(node_xyz.size(), -1);
-  Index nv = 0;
-  for (std::size_t i = 0; i < node_xyz.size(); ++i)
-    if (used[i]) vertex_of[i] = nv++;
-  out.mesh.vertices.resize(nv, 3);
-  out.vertex_node_tags.resize(static_cast<std::size_t>(nv));
-  for (std::size_t i = 0; i < node_xyz.size(); ++i)
-    if (used[i]) {
-      out.mesh.vertices.row(vertex_of[i]) = node_xyz[i].transpose();
-      out.vertex_node_tags[static_cast<std::size_t>(vertex_of[i])] = node_tags[i];
-    }
-  static constexpr int edges[6][2] = {{0, 1}, {0, 2}, {0, 3}, {1, 2}, {1, 3}, {2, 3}};
-  for (const auto& e : tets) {
-    std::array<Index, 4> tet{};
-    Eigen::Vector3d x[4];
-    for (int k = 0; k < 4; ++k) {
-      const std::size_t i = lookup(e, e.nodes[static_cast<std::size_t>(k)]);
-      tet[k] = vertex_of[i];
-      x[k] = node_xyz[i];
-    }
-    for (int k = 0; k < 4; ++k)
-      for (int j = 0; j < k; ++j)
-        if (tet[k] == tet[j])
-          p.fail_at(e.line, concat("tetrahedron ", e.tag, " repeats node ", e.nodes[static_cast<std::size_t>(k)]));
-    double longest = 0;
-    for (const auto& ed : edges) longest = std::max(longest, (x[ed[0]] - x[ed[1]]).norm());
-    if (e.nodes.size() == 10) {
-      // Match each mid-node to an edge midpoint by position (independent of the node order).
-      bool matched[6] = {false, false, false, false, false, false};
-      for (int k = 4; k < 10; ++k) {
-        const Eigen::Vector3d m = node_xyz[lookup(e, e.nodes[static_cast<std::size_t>(k)])];
-        int hit = -1;
-        for (int ed = 0; ed < 6; ++ed)
-          if (!matched[ed] && (m - 0.5 * (x[edges[ed][0]] + x[edges[ed][1]])).norm() <=
-                                  options.midpoint_tolerance * longest)
-            hit = ed;
-        if (hit < 0)
-          p.fail_at(e.line, concat("10-node tetrahedron ", e.tag, ": node ", e.nodes[static_cast<std::size_t>(k)],
-                                   " at (", m.transpose(), ") is not at an edge midpoint",
-                                   " (curved elements are not supported)"));
-        matched[hit] = true;
-      }
-    }
-    const double vol = signed_volume(x[0], x[1], x[2], x[3]);
-    if (std::abs(vol) <= 1e-12 * longest * longest * longest)
-      p.fail_at(e.line, concat("tetrahedron ", e.tag, " is degenerate: volume ", vol, " [m^3]"));
-    if (vol < 0) {
-      if (!options.reorient_inverted)
-        p.fail_at(e.line, concat("tetrahedron ", e.tag, " is inverted: volume ", vol,
-                                 " [m^3] < 0 (set GmshReadOptions::reorient_inverted to fix)"));
-      std::swap(tet[1], tet[2]);
-      ++out.reoriented;
-    }
-    out.mesh.tetrahedra.push_back(tet);
-    out.mesh.tetrahedron_tags.push_back(region_tag(3, e.entity_tag));
-    out.element_tags.push_back(e.tag);
+/// Degree 2: vertex functions L_i (2 L_i - 1), edge functions 4 L_i L_j.
+template <>
+struct LagrangeTriangle<2> {
+  static constexpr int degree = 2;
+  static constexpr int nodes = 6;
+  using Values = Eigen::Matrix<double, 6, 1>;
+  using Gradients = Eigen::Matrix<double, 6, 2>;
+  static Values values(const Eigen::Vector2d& s) {
+    return detail::quadratic_simplex_values<3, 3>(LagrangeTriangle<1>::values(s), kTriangleEdges);
   }
-  for (const auto& e : tris) {
-    std::array<Index, 3> f{};
-    for (int k = 0; k < 3; ++k) {
-      const std::size_t i = lookup(e, e.nodes[static_cast<std::size_t>(k)]);
-      if (vertex_of[i] < 0)
-        p.fail_at(e.line, concat("triangle ", e.tag, " uses node ", e.nodes[static_cast<std::size_t>(k)],
-                                 ", which is not a vertex of any tetrahedron"));
-      f[k] = vertex_of[i];
-    }
-    out.mesh.boundary_faces.push_back(f);
-    out.mesh.boundary_tags.push_back(region_tag(2, e.entity_tag));
+  static Gradients gradients(const Eigen::Vector2d& s) {
+    return detail::quadratic_simplex_gradients<3, 3, 2>(
+        LagrangeTriangle<1>::values(s), LagrangeTriangle<1>::gradients(s), kTriangleEdges);
   }
-  return out;
-}
-
-/// Reads a Gmsh 4.1 ASCII file; see parse_gmsh(). Throws Error if the file cannot be opened.
-inline GmshMesh read_gmsh(const std::string& path, const GmshReadOptions& options = {}) {
-  std::ifstream in(path);
-  if (!in) throw Error(detail::concat("cannot open Gmsh file '", path, "'"));
-  return parse_gmsh(in, options, path);
-}
+};
 
 }  // namespace coneflow
-// ---- end coneflow/mesh/gmsh_reader.hpp ----
-// ---- begin coneflow/mesh/mesh_quality.hpp ----
-/// @file
-/// Element quality of a tetrahedral mesh: dihedral angles and volumes.
-
-#include <algorithm>
-#include <array>
-#include <cmath>
-#include <limits>
-
-#include <Eigen/Geometry>
-
+// ---- end coneflow/fem/reference_triangle.hpp ----
 
 namespace coneflow {
 
-/// The six dihedral angles [degrees] of tetrahedron (p0..p3), one per edge in the order
-/// (0,1), (0,2), (0,3), (1,2), (1,3), (2,3). A regular tetrahedron has 70.53 degrees everywhere;
-/// slivers have angles near 0 and 180. Degenerate faces give NaN.
-inline std::array<double, 6> dihedral_angles(const Eigen::Vector3d& p0, const Eigen::Vector3d& p1,
-                                             const Eigen::Vector3d& p2, const Eigen::Vector3d& p3) {
-  const Eigen::Vector3d p[4] = {p0, p1, p2, p3};
-  // Unit normal of the face opposite vertex k, pointing away from vertex k.
-  Eigen::Vector3d n[4];
-  for (int k = 0; k < 4; ++k) {
-    const int a = (k + 1) % 4, b = (k + 2) % 4, c = (k + 3) % 4;
-    Eigen::Vector3d m = (p[b] - p[a]).cross(p[c] - p[a]);
-    if (m.dot(p[k] - p[a]) > 0) m = -m;
-    n[k] = m / m.norm();
-  }
-  // The edge (i, j) is shared by the faces opposite the two other vertices k, l.
-  const int edges[6][4] = {{0, 1, 2, 3}, {0, 2, 1, 3}, {0, 3, 1, 2},
-                           {1, 2, 0, 3}, {1, 3, 0, 2}, {2, 3, 0, 1}};
-  std::array<double, 6> angles{};
-  const double pi = 3.14159265358979323846;
-  for (int e = 0; e < 6; ++e) {
-    const double c = std::clamp(n[edges[e][2]].dot(n[edges[e][3]]), -1.0, 1.0);
-    angles[e] = (pi - std::acos(c)) * 180.0 / pi;
-  }
-  return angles;
-}
+/// The six edges of a tetrahedron as local vertex pairs, in the order of the mid-edge nodes
+/// 4..9 of the quadratic element (paper Fig. 1).
+inline constexpr std::array<std::array<int, 2>, 6> kTetrahedronEdges = {
+    {{{0, 1}}, {{0, 2}}, {{0, 3}}, {{1, 2}}, {{1, 3}}, {{2, 3}}}};
 
-/// Summary quality of a mesh.
-struct MeshQuality {
-  double min_dihedral = 0;  ///< smallest dihedral angle over all elements [degrees]
-  double max_dihedral = 0;  ///< largest dihedral angle over all elements [degrees]
-  double min_volume = 0;    ///< smallest signed volume [m^3] (<= 0: inverted/degenerate)
-  double max_volume = 0;    ///< largest signed volume [m^3]
-  double total_volume = 0;  ///< sum of signed volumes [m^3]
-  Index worst_element = -1; ///< element with the smallest dihedral angle
+/// Lagrange shape functions of the given degree (0, 1 or 2) on the reference tetrahedron.
+///
+/// `values(xi)` is the vector N (nodes x 1) at reference point xi; `gradients(xi)` is dN/dxi
+/// (nodes x 3, row a = gradient of N_a with respect to (xi, eta, zeta)); `node(a)` is the
+/// reference position of node a.
+template <int Degree>
+struct LagrangeTetrahedron;
+
+/// Degree 0: one node at the centroid, N = 1.
+template <>
+struct LagrangeTetrahedron<0> {
+  static constexpr int degree = 0;
+  static constexpr int nodes = 1;
+  using Values = Eigen::Matrix<double, 1, 1>;
+  using Gradients = Eigen::Matrix<double, 1, 3>;
+  static Values values(const Eigen::Vector3d& /*xi*/) { return Values::Ones(); }
+  static Gradients gradients(const Eigen::Vector3d& /*xi*/) { return Gradients::Zero(); }
+  static Eigen::Vector3d node(int /*a*/) { return Eigen::Vector3d::Constant(0.25); }
 };
 
-/// Dihedral-angle and volume summary of all tetrahedra. An empty mesh gives zeros and
-/// worst_element = -1.
-inline MeshQuality mesh_quality(const TetraMesh& mesh) {
-  MeshQuality q;
-  if (mesh.tetrahedra.empty()) return q;
-  q.min_dihedral = std::numeric_limits<double>::infinity();
-  q.max_dihedral = -q.min_dihedral;
-  q.min_volume = q.min_dihedral;
-  q.max_volume = -q.min_dihedral;
-  for (Index t = 0; t < mesh.num_tetrahedra(); ++t) {
-    const auto x = mesh.tet_vertices(t);
-    const auto a = dihedral_angles(x.row(0).transpose(), x.row(1).transpose(),
-                                   x.row(2).transpose(), x.row(3).transpose());
-    for (double angle : a) {
-      const double v = std::isnan(angle) ? 0.0 : angle;  // degenerate counts as the worst
-      if (v < q.min_dihedral) {
-        q.min_dihedral = v;
-        q.worst_element = t;
-      }
-      q.max_dihedral = std::max(q.max_dihedral, std::isnan(angle) ? 180.0 : angle);
-    }
-    const double vol = tetra_volume(mesh, t);
-    q.min_volume = std::min(q.min_volume, vol);
-    q.max_volume = std::max(q.max_volume, vol);
-    q.total_volume += vol;
+/// Degree 1: the barycentric coordinates, N_0 = 1 - xi - eta - zeta, N_1 = xi, N_2 = eta,
+/// N_3 = zeta.
+template <>
+struct LagrangeTetrahedron<1> {
+  static constexpr int degree = 1;
+  static constexpr int nodes = 4;
+  using Values = Eigen::Matrix<double, 4, 1>;
+  using Gradients = Eigen::Matrix<double, 4, 3>;
+  static Values values(const Eigen::Vector3d& xi) {
+    Values n;
+    n << 1.0 - xi(0) - xi(1) - xi(2), xi(0), xi(1), xi(2);
+    return n;
   }
-  return q;
-}
+  static Gradients gradients(const Eigen::Vector3d& /*xi*/) {
+    Gradients g;
+    g << -1, -1, -1,  //
+        1, 0, 0,      //
+        0, 1, 0,      //
+        0, 0, 1;
+    return g;
+  }
+  static Eigen::Vector3d node(int a) {
+    Eigen::Vector3d p = Eigen::Vector3d::Zero();
+    if (a > 0) p(a - 1) = 1.0;
+    return p;
+  }
+};
+
+/// Degree 2: vertex functions L_i (2 L_i - 1), edge functions 4 L_i L_j (L = barycentric).
+template <>
+struct LagrangeTetrahedron<2> {
+  static constexpr int degree = 2;
+  static constexpr int nodes = 10;
+  using Values = Eigen::Matrix<double, 10, 1>;
+  using Gradients = Eigen::Matrix<double, 10, 3>;
+  static Values values(const Eigen::Vector3d& xi) {
+    return detail::quadratic_simplex_values<4, 6>(LagrangeTetrahedron<1>::values(xi),
+                                                  kTetrahedronEdges);
+  }
+  static Gradients gradients(const Eigen::Vector3d& xi) {
+    return detail::quadratic_simplex_gradients<4, 6, 3>(LagrangeTetrahedron<1>::values(xi),
+                                                        LagrangeTetrahedron<1>::gradients(xi),
+                                                        kTetrahedronEdges);
+  }
+  static Eigen::Vector3d node(int a) {
+    if (a < 4) return LagrangeTetrahedron<1>::node(a);
+    const auto& e = kTetrahedronEdges[a - 4];
+    return 0.5 * (LagrangeTetrahedron<1>::node(e[0]) + LagrangeTetrahedron<1>::node(e[1]));
+  }
+};
 
 }  // namespace coneflow
-// ---- end coneflow/mesh/mesh_quality.hpp ----
+// ---- end coneflow/fem/reference_tetrahedron.hpp ----
 
-// pfem
-// ---- begin coneflow/pfem/alpha_shape.hpp ----
-/// @file
-/// Boundary recognition of a particle cloud by the alpha-shape method (paper §3 and Fig. 2,
-/// design.md §5 step 2): the Delaunay tetrahedralisation of the particles, less every
-/// tetrahedron whose circumscribed sphere has a diameter above alpha h_e. What is left is the
-/// domain the particles occupy, with its boundary, including the voids and separate bodies the
-/// convex hull of the cloud would fill or join.
+namespace coneflow {
+
+/// Mixed tetrahedron with Lagrange displacement/inertia of degree DisplacementDegree and
+/// element-wise (discontinuous) Lagrange stress of degree StressDegree = DisplacementDegree - 1.
 ///
-/// This is the first stage of the PFEM remeshing. The quality remeshing of that domain, the
-/// mapping of the fields and the time loop around it are not part of coneflow yet.
+/// Dof counts are per element: displacement/inertia 3 * displacement_nodes (node-major,
+/// (x, y, z) per node), stress 6 * stress_nodes (node-major, Voigt (xx, yy, zz, xy, xz, yz)).
+/// The quadrature degrees are those that integrate the element matrices exactly on a
+/// straight-sided tetrahedron (affine map, constant Jacobian).
+template <int DisplacementDegree, int StressDegree>
+struct ElementOrder {
+  static_assert(DisplacementDegree >= 1 && DisplacementDegree <= 2, "P1 or P2 displacement");
+  static_assert(StressDegree == DisplacementDegree - 1, "stress one degree below displacement");
 
-#include <array>
+  using DisplacementShape = LagrangeTetrahedron<DisplacementDegree>;
+  using StressShape = LagrangeTetrahedron<StressDegree>;
+  /// Shape functions of the displacement trace on a face (3- or 6-node triangle).
+  using FaceShape = LagrangeTriangle<DisplacementDegree>;
+
+  static constexpr int displacement_degree = DisplacementDegree;
+  static constexpr int stress_degree = StressDegree;
+  static constexpr int displacement_nodes = DisplacementShape::nodes;  ///< 10 or 4
+  static constexpr int stress_nodes = StressShape::nodes;              ///< 4 or 1
+  static constexpr int face_nodes = FaceShape::nodes;                  ///< 6 or 3
+  static constexpr int displacement_dofs = 3 * displacement_nodes;     ///< 30 or 12
+  static constexpr int inertia_dofs = displacement_dofs;               ///< r uses N_u
+  static constexpr int stress_dofs = 6 * stress_nodes;                 ///< 24 or 6
+  /// B_e = int N_sigma' B_u: degree stress + (displacement - 1).
+  static constexpr int coupling_quadrature_degree = StressDegree + DisplacementDegree - 1;
+  /// C_e = int N_sigma' Cmat N_sigma.
+  static constexpr int compliance_quadrature_degree = 2 * StressDegree;
+  /// M_e, A_e, D_e = int N_u' N_u (constant density).
+  static constexpr int mass_quadrature_degree = 2 * DisplacementDegree;
+  /// Body force / traction that is linear in space against N_u.
+  static constexpr int load_quadrature_degree = DisplacementDegree + 1;
+
+  /// On a curved (isoparametric, CurvedTetGeometry) element J is of degree D - 1 in xi, det J of
+  /// degree 3 (D - 1), and grad_x N det J = grad_xi N adj(J) of degree (D - 1) + 2 (D - 1): the
+  /// integrands times det J stay polynomials. Degrees capped at 5, the highest stored rule.
+  static constexpr int curved_degree(int degree) { return degree < 5 ? degree : 5; }
+  /// B_e on a curved element: N_sigma (S) grad_xi N (D - 1) adj J (2 (D - 1)); exact (4 for P2P1).
+  static constexpr int curved_coupling_quadrature_degree =
+      curved_degree(StressDegree + 3 * (DisplacementDegree - 1));
+  /// C_e on a curved element: 2 S + 3 (D - 1); exact (5 for P2P1).
+  static constexpr int curved_compliance_quadrature_degree =
+      curved_degree(2 * StressDegree + 3 * (DisplacementDegree - 1));
+  /// M_e on a curved element: 2 D + 3 (D - 1) = 7 for P2, integrated with the degree-5 rule (not
+  /// exact: the mass of a curved element is off by the curvature's square, a small term).
+  static constexpr int curved_mass_quadrature_degree =
+      curved_degree(2 * DisplacementDegree + 3 * (DisplacementDegree - 1));
+  /// A constant body force against N_u on a curved element: D + 3 (D - 1); exact (5 for P2).
+  static constexpr int curved_body_force_quadrature_degree =
+      curved_degree(DisplacementDegree + 3 * (DisplacementDegree - 1));
+};
+
+/// The paper's element: quadratic displacement and inertia (10 nodes), linear discontinuous
+/// stress (4 stress nodes at the vertices).
+using P2P1 = ElementOrder<2, 1>;
+/// The cheap element: linear displacement and inertia (4 nodes), constant stress (1 node).
+using P1P0 = ElementOrder<1, 0>;
+
+}  // namespace coneflow
+// ---- end coneflow/fem/element_order.hpp ----
+// ---- begin coneflow/fem/curved_tet_geometry.hpp ----
+/// @file
+/// The isoparametric (curved) map of a 10-node tetrahedron, x(xi) = sum_a N_a(xi) x_a over the
+/// quadratic shape functions, and its validity check.
+///
+/// Why: in an updated-Lagrangian P2 step the mid-edge nodes move with the quadratic displacement.
+/// A straight-sided element (TetGeometry) keeps only the chord of each curved edge, so every step
+/// drops the part of the deformation that curved the element; in bending, where each element
+/// turns by a different angle at its two ends, that is a geometric error of first order in the
+/// element length that the next step's strains inherit. The curved map keeps it.
+
 #include <cmath>
-#include <limits>
-#include <utility>
-#include <vector>
 
-#include <CGAL/Delaunay_triangulation_3.h>
-#include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
-#include <CGAL/Triangulation_cell_base_with_info_3.h>
-#include <CGAL/Triangulation_data_structure_3.h>
-#include <CGAL/Triangulation_vertex_base_with_info_3.h>
+#include <Eigen/Core>
+#include <Eigen/LU>
+
+// ---- begin coneflow/fem/quadrature.hpp ----
+/// @file
+/// Symmetric quadrature rules with positive weights on the reference tetrahedron (volume 1/6)
+/// and the reference triangle (area 1/2).
+///
+/// Tetrahedron: degree 1 (1 point), 2 (4), 3 (8), 4 and 5 (14, one rule); triangle: degree 1 (1),
+/// 2 (3), 3 and 4 (6, one rule), 5 (7). Rules with negative weights (Keast's 5- and 11-point)
+/// are avoided on purpose: a negative weight can make a consistent mass matrix indefinite for
+/// a non-polynomial integrand. The numbers are the classical S31/S22 (tetrahedron) and S21
+/// (triangle) orbit rules, refined to full double precision by solving the moment equations.
+
+#include <vector>
 
 #include <Eigen/Core>
 
 
 namespace coneflow {
 
-/// Settings of alpha_shape().
-struct AlphaShapeSettings {
-  /// Tetrahedra whose circumscribed sphere's diameter exceeds alpha h_e are removed. The paper
-  /// quotes 1.2–1.6 from the PFEM literature; 1.4 is design.md's default. Must be > 0.
-  double alpha = 1.4;
-  /// The characteristic length h_e [m]. 0 (the default): the mean circumdiameter of all finite
-  /// Delaunay tetrahedra, the paper's choice. That mean includes the convex hull's long
-  /// tetrahedra: for a cloud with large voids or separate bodies it grows until they are kept
-  /// (tests/pfem: two boxes 3 h apart merge, h_e 0.51 against 0.17). Set it (e.g. to the initial
-  /// mesh's circumdiameter) to keep the criterion fixed while the cloud deforms. Must be >= 0
-  /// and finite.
-  double characteristic_length = 0;
+/// A quadrature rule on a reference simplex of dimension Dim: sum_q weights[q] f(points[q])
+/// approximates the integral of f over the reference simplex; exact for polynomials of total
+/// degree <= `degree`.
+template <int Dim>
+struct QuadratureRule {
+  int degree = 0;
+  std::vector<Eigen::Matrix<double, Dim, 1>> points;
+  std::vector<double> weights;
+  int size() const { return static_cast<int>(weights.size()); }
 };
 
-/// The domain alpha_shape() recognised.
-struct AlphaShape {
-  /// vertices: all particles, in input order (row i = particle i); tetrahedra: the kept Delaunay
-  /// tetrahedra, positively oriented; boundary_faces: the faces of kept tetrahedra that no other
-  /// kept tetrahedron shares (tag 0). A valid TetraMesh.
-  TetraMesh mesh;
-  /// h_e that was used [m] (the mean circumdiameter when the setting was 0).
-  double characteristic_length = 0;
-  /// Finite tetrahedra of the Delaunay tetrahedralisation (kept and removed).
-  Index delaunay_tetrahedra = 0;
-  /// Per particle: 1 if no kept tetrahedron has it as a vertex (a particle flying free).
-  std::vector<char> isolated;
-};
+namespace detail {
 
-/// The alpha shape of `points` (N x 3 particle coordinates [m]). Throws Error for a coordinate
-/// that is not finite, two particles at the same position (a Delaunay tetrahedralisation has
-/// one vertex there, so one of them would silently belong to no element), or an invalid
-/// setting. Fewer than four particles, or all on one plane, give no tetrahedra and every
-/// particle isolated.
-inline AlphaShape alpha_shape(const Eigen::Matrix<double, Eigen::Dynamic, 3>& points,
-                              const AlphaShapeSettings& settings = {}) {
-  if (!(settings.alpha > 0) || !std::isfinite(settings.alpha))
-    detail::throw_invalid("AlphaShapeSettings.alpha", settings.alpha, "a finite number > 0");
-  if (!(settings.characteristic_length >= 0) || !std::isfinite(settings.characteristic_length))
-    detail::throw_invalid("AlphaShapeSettings.characteristic_length",
-                          settings.characteristic_length,
-                          "a finite length >= 0 (0: the mean circumdiameter)");
-  const Index n = static_cast<Index>(points.rows());
-  for (Index i = 0; i < n; ++i)
-    if (!points.row(i).allFinite())
-      throw Error(detail::concat("alpha_shape: points row ", i, " = (", points.row(i),
-                                 "): coordinates must be finite"));
-
-  using Kernel = CGAL::Exact_predicates_inexact_constructions_kernel;
-  // Vertex info: the particle's row. Cell info: the kept tetrahedron's index, -1 if removed
-  // or infinite.
-  using VertexBase = CGAL::Triangulation_vertex_base_with_info_3<Index, Kernel>;
-  using CellBase = CGAL::Triangulation_cell_base_with_info_3<
-      Index, Kernel, CGAL::Delaunay_triangulation_cell_base_3<Kernel>>;
-  using DataStructure = CGAL::Triangulation_data_structure_3<VertexBase, CellBase>;
-  using Delaunay = CGAL::Delaunay_triangulation_3<Kernel, DataStructure>;
-  using Point = Kernel::Point_3;
-
-  AlphaShape result;
-  result.mesh.vertices = points;
-  result.isolated.assign(static_cast<std::size_t>(n), 1);
-
-  std::vector<std::pair<Point, Index>> input;
-  input.reserve(static_cast<std::size_t>(n));
-  for (Index i = 0; i < n; ++i) input.emplace_back(Point(points(i, 0), points(i, 1), points(i, 2)), i);
-  Delaunay delaunay(input.begin(), input.end());  // spatially sorted insertion
-  if (static_cast<Index>(delaunay.number_of_vertices()) != n) {
-    // A duplicate was merged into an earlier vertex: find the pair to name it.
-    std::vector<char> seen(static_cast<std::size_t>(n), 0);
-    for (auto v = delaunay.finite_vertices_begin(); v != delaunay.finite_vertices_end(); ++v)
-      seen[static_cast<std::size_t>(v->info())] = 1;
-    for (Index i = 0; i < n; ++i)
-      if (!seen[static_cast<std::size_t>(i)]) {
-        const auto twin = delaunay.nearest_vertex(input[static_cast<std::size_t>(i)].first);
-        throw Error(detail::concat("alpha_shape: points rows ", twin->info(), " and ", i,
-                                   " coincide at (", points.row(i),
-                                   "): particles must be at distinct positions"));
-      }
+/// Appends the orbit of barycentric point (a, a, a, 1 - 3a) (4 points) with weight w.
+inline void add_s31(QuadratureRule<3>& r, double a, double w) {
+  const double c = 1.0 - 3.0 * a;
+  const double l[4][4] = {{c, a, a, a}, {a, c, a, a}, {a, a, c, a}, {a, a, a, c}};
+  for (const auto& b : l) {
+    r.points.emplace_back(b[1], b[2], b[3]);
+    r.weights.push_back(w);
   }
-  if (delaunay.dimension() < 3) return result;
+}
 
-  // Circumdiameters of the finite cells, in the triangulation's cell order.
-  std::vector<double> diameter;
-  diameter.reserve(delaunay.number_of_finite_cells());
-  double sum = 0;
-  for (auto c = delaunay.finite_cells_begin(); c != delaunay.finite_cells_end(); ++c) {
-    const double d = 2.0 * std::sqrt(CGAL::squared_radius(c->vertex(0)->point(), c->vertex(1)->point(),
-                                                          c->vertex(2)->point(), c->vertex(3)->point()));
-    diameter.push_back(d);
-    sum += d;
+/// Appends the orbit of barycentric point (b, b, 1/2 - b, 1/2 - b) (6 points) with weight w.
+inline void add_s22(QuadratureRule<3>& r, double b, double w) {
+  const double c = 0.5 - b;
+  const int pairs[6][2] = {{0, 1}, {0, 2}, {0, 3}, {1, 2}, {1, 3}, {2, 3}};
+  for (const auto& p : pairs) {
+    double l[4] = {c, c, c, c};
+    l[p[0]] = b;
+    l[p[1]] = b;
+    r.points.emplace_back(l[1], l[2], l[3]);
+    r.weights.push_back(w);
   }
-  result.delaunay_tetrahedra = static_cast<Index>(diameter.size());
-  result.characteristic_length = settings.characteristic_length > 0
-                                     ? settings.characteristic_length
-                                     : sum / static_cast<double>(diameter.size());
-  const double limit = settings.alpha * result.characteristic_length;
+}
 
-  // Keep a cell when its diameter is within the limit; number the kept cells.
-  for (auto c = delaunay.all_cells_begin(); c != delaunay.all_cells_end(); ++c) c->info() = -1;
-  std::size_t k = 0;
-  for (auto c = delaunay.finite_cells_begin(); c != delaunay.finite_cells_end(); ++c, ++k) {
-    if (diameter[k] > limit) continue;
-    c->info() = result.mesh.num_tetrahedra();
-    std::array<Index, 4> tet{};
-    for (int i = 0; i < 4; ++i) {
-      tet[static_cast<std::size_t>(i)] = c->vertex(i)->info();
-      result.isolated[static_cast<std::size_t>(c->vertex(i)->info())] = 0;
-    }
-    // CGAL orients its cells positively in its own convention; the signed volume decides ours.
-    if (signed_volume(points.row(tet[0]).transpose(), points.row(tet[1]).transpose(),
-                      points.row(tet[2]).transpose(), points.row(tet[3]).transpose()) < 0)
-      std::swap(tet[2], tet[3]);
-    result.mesh.tetrahedra.push_back(tet);
+/// Appends the orbit of barycentric point (a, a, 1 - 2a) (3 points) with weight w.
+inline void add_s21(QuadratureRule<2>& r, double a, double w) {
+  const double c = 1.0 - 2.0 * a;
+  const double l[3][3] = {{c, a, a}, {a, c, a}, {a, a, c}};
+  for (const auto& b : l) {
+    r.points.emplace_back(b[1], b[2]);
+    r.weights.push_back(w);
   }
+}
 
-  // Boundary faces: a kept cell's face whose neighbour is infinite or removed.
-  for (auto c = delaunay.finite_cells_begin(); c != delaunay.finite_cells_end(); ++c) {
-    if (c->info() < 0) continue;
-    for (int f = 0; f < 4; ++f) {
-      if (c->neighbor(f)->info() >= 0) continue;
-      std::array<Index, 3> face{};
-      std::size_t j = 0;
-      for (int v = 0; v < 4; ++v)
-        if (v != f) face[j++] = c->vertex(v)->info();
-      result.mesh.boundary_faces.push_back(face);
-      result.mesh.boundary_tags.push_back(0);
-    }
+inline QuadratureRule<3> make_tetrahedron_rule(int degree) {
+  QuadratureRule<3> r;
+  if (degree <= 1) {
+    r.degree = 1;
+    r.points.emplace_back(0.25, 0.25, 0.25);
+    r.weights.push_back(1.0 / 6.0);
+  } else if (degree == 2) {
+    r.degree = 2;
+    add_s31(r, 0.13819660112501051518, 1.0 / 24.0);
+  } else if (degree == 3) {
+    r.degree = 3;
+    add_s31(r, 0.32816330251638168504, 0.022702973756181232054);
+    add_s31(r, 0.10804724989842858764, 0.018963692910485434613);
+  } else {
+    r.degree = 5;
+    add_s31(r, 0.092735250310891226402, 0.012248840519393658257);
+    add_s31(r, 0.3108859192633006098, 0.0187813209530026418);
+    add_s22(r, 0.045503704125649649492, 0.007091003462846911073);
   }
-  return result;
+  return r;
+}
+
+inline QuadratureRule<2> make_triangle_rule(int degree) {
+  QuadratureRule<2> r;
+  if (degree <= 1) {
+    r.degree = 1;
+    r.points.emplace_back(1.0 / 3.0, 1.0 / 3.0);
+    r.weights.push_back(0.5);
+  } else if (degree == 2) {
+    r.degree = 2;
+    add_s21(r, 1.0 / 6.0, 1.0 / 6.0);
+  } else if (degree <= 4) {
+    r.degree = 4;
+    add_s21(r, 0.44594849091596488632, 0.11169079483900573285);
+    add_s21(r, 0.09157621350977074346, 0.054975871827660933819);
+  } else {
+    r.degree = 5;
+    r.points.emplace_back(1.0 / 3.0, 1.0 / 3.0);
+    r.weights.push_back(0.1125);
+    add_s21(r, 0.1012865073234563388, 0.062969590272413576298);
+    add_s21(r, 0.47014206410511508977, 0.066197076394253090369);
+  }
+  return r;
+}
+
+}  // namespace detail
+
+/// The cheapest stored tetrahedron rule exact for total degree `degree` (0..5); throws Error
+/// for a degree outside 0..5. The rules are built once and shared (thread-safe).
+inline const QuadratureRule<3>& tetrahedron_quadrature(int degree) {
+  static const QuadratureRule<3> rules[6] = {
+      detail::make_tetrahedron_rule(1), detail::make_tetrahedron_rule(1),
+      detail::make_tetrahedron_rule(2), detail::make_tetrahedron_rule(3),
+      detail::make_tetrahedron_rule(4), detail::make_tetrahedron_rule(5)};
+  if (degree < 0 || degree > 5)
+    detail::throw_invalid("tetrahedron_quadrature degree", degree, "0..5");
+  return rules[degree];
+}
+
+/// The cheapest stored triangle rule exact for total degree `degree` (0..5); throws Error
+/// for a degree outside 0..5.
+inline const QuadratureRule<2>& triangle_quadrature(int degree) {
+  static const QuadratureRule<2> rules[6] = {
+      detail::make_triangle_rule(1), detail::make_triangle_rule(1), detail::make_triangle_rule(2),
+      detail::make_triangle_rule(3), detail::make_triangle_rule(4), detail::make_triangle_rule(5)};
+  if (degree < 0 || degree > 5) detail::throw_invalid("triangle_quadrature degree", degree, "0..5");
+  return rules[degree];
 }
 
 }  // namespace coneflow
-// ---- end coneflow/pfem/alpha_shape.hpp ----
-// ---- begin coneflow/pfem/point_location.hpp ----
+// ---- end coneflow/fem/quadrature.hpp ----
+// ---- begin coneflow/fem/tet_geometry.hpp ----
 /// @file
-/// Where points lie in a tetrahedral mesh: the element that holds each one and its barycentric
-/// coordinates there, or, for a point outside the mesh, the closest point of the mesh. The PFEM
-/// maps its fields from the old mesh to the new one this way (design.md §5 step 4, the Unique
-/// Element Method): every new node takes its values from one old element.
-///
-/// Elements are taken as straight-sided: the affine map of their four vertices. A curved
-/// (isoparametric) P2 element is located by its vertices' tetrahedron.
+/// The affine map of a straight-sided tetrahedron and its validity check.
 
 #include <algorithm>
-#include <array>
 #include <cmath>
-#include <limits>
-#include <vector>
+#include <string>
 
 #include <Eigen/Core>
 #include <Eigen/LU>
@@ -11727,344 +9985,2267 @@ inline AlphaShape alpha_shape(const Eigen::Matrix<double, Eigen::Dynamic, 3>& po
 
 namespace coneflow {
 
-/// The result of PointLocator::locate().
-struct Location {
-  /// The element (-1 only for a mesh without elements).
-  Index tetrahedron = -1;
-  /// Barycentric coordinates (lambda_0..lambda_3, summing to 1) of the point in the element, or,
-  /// outside the mesh, of its closest point in the element (each then in [0, 1]).
-  std::array<double, 4> barycentric{};
-  /// 0 for a point in the mesh, else its distance to the mesh [m].
-  double distance = 0;
-  /// The reference coordinates (xi, eta, zeta) = (lambda_1, lambda_2, lambda_3), for the shape
-  /// functions of fem/reference_tetrahedron.hpp.
-  Eigen::Vector3d reference() const { return {barycentric[1], barycentric[2], barycentric[3]}; }
+/// Vertex coordinates of one tetrahedron, row i = vertex i (x, y, z) [m].
+using TetVertices = Eigen::Matrix<double, 4, 3>;
+
+/// The affine map x(xi) = x_0 + J xi of a straight-sided tetrahedron (mid-edge nodes at edge
+/// midpoints). J's column k is x_{k+1} - x_0; det J = 6 * volume > 0 for a valid element.
+/// Physical gradients of shape functions are G_x = G_xi * J^-1 (rows = nodes).
+struct TetGeometry {
+  /// The map is affine: J is the same at every point (CurvedTetGeometry is not).
+  static constexpr bool affine = true;
+
+  TetVertices vertices;
+  Eigen::Matrix3d jacobian;
+  Eigen::Matrix3d inverse_jacobian;
+  double det_jacobian = 0;  ///< 6 * volume [m^3]
+  double volume = 0;        ///< [m^3]
+
+  /// Physical point of reference point xi.
+  Eigen::Vector3d map(const Eigen::Vector3d& xi) const {
+    return vertices.row(0).transpose() + jacobian * xi;
+  }
+  /// The interface shared with CurvedTetGeometry (constant here).
+  double det_jacobian_at(const Eigen::Vector3d& /*xi*/) const { return det_jacobian; }
+  const Eigen::Matrix3d& inverse_jacobian_at(const Eigen::Vector3d& /*xi*/) const {
+    return inverse_jacobian;
+  }
 };
 
-/// Locates points in a mesh through a uniform grid of buckets over its bounding box, each
-/// element listed in the buckets its bounding box overlaps (about one element per bucket).
-///
-/// A point inside goes to the element that holds it most deeply (the largest smallest
-/// barycentric coordinate; the lower index on a tie), so that a point on a shared face, edge or
-/// vertex gets one element, the same every time. A point outside goes to the element with the
-/// closest point, found by searching rings of buckets outward until no unsearched bucket can be
-/// closer. The locator copies what it needs: the mesh may change or go afterwards.
-class PointLocator {
- public:
-  /// Throws Error (tet_geometry's) for an inverted or degenerate element or a non-finite
-  /// coordinate: the mesh's validate() and fix_orientation() come first.
-  explicit PointLocator(const TetraMesh& mesh) {
-    const Index nt = mesh.num_tetrahedra();
-    geometry_.reserve(static_cast<std::size_t>(nt));
-    std::vector<Eigen::Vector3d> lo(static_cast<std::size_t>(nt)), hi(static_cast<std::size_t>(nt));
-    if (nt == 0) return;
-    box_lo_ = Eigen::Vector3d::Constant(std::numeric_limits<double>::infinity());
-    box_hi_ = -box_lo_;
-    for (Index t = 0; t < nt; ++t) {
-      geometry_.push_back(tet_geometry(mesh.tet_vertices(t), t));
-      const TetVertices& x = geometry_.back().vertices;
-      const Eigen::Vector3d l = x.colwise().minCoeff().transpose(), h = x.colwise().maxCoeff().transpose();
-      lo[static_cast<std::size_t>(t)] = l;
-      hi[static_cast<std::size_t>(t)] = h;
-      box_lo_ = box_lo_.cwiseMin(l);
-      box_hi_ = box_hi_.cwiseMax(h);
-    }
-    // About one element per bucket, buckets as cubic as the box allows.
-    const Eigen::Vector3d extent = (box_hi_ - box_lo_).cwiseMax(1e-300);
-    const double side = std::cbrt(extent.prod() / static_cast<double>(nt));
-    for (int a = 0; a < 3; ++a) {
-      dims_[a] = static_cast<Index>(std::clamp(std::ceil(extent[a] / side), 1.0, 1024.0));
-      cell_[a] = extent[a] / static_cast<double>(dims_[a]);
-    }
-    min_cell_ = cell_.minCoeff();
-    const std::size_t cells = static_cast<std::size_t>(dims_[0]) * dims_[1] * dims_[2];
-    start_.assign(cells + 1, 0);
-    for (int pass = 0; pass < 2; ++pass) {  // count, then fill
-      std::vector<Index> fill;
-      if (pass == 1) {
-        for (std::size_t c = 0; c < cells; ++c) start_[c + 1] += start_[c];
-        members_.resize(static_cast<std::size_t>(start_[cells]));
-        fill.assign(start_.begin(), start_.end() - 1);
-      }
-      for (Index t = 0; t < nt; ++t) {
-        const std::array<Index, 3> c0 = cell_of(lo[static_cast<std::size_t>(t)]);
-        const std::array<Index, 3> c1 = cell_of(hi[static_cast<std::size_t>(t)]);
-        for (Index k = c0[2]; k <= c1[2]; ++k)
-          for (Index j = c0[1]; j <= c1[1]; ++j)
-            for (Index i = c0[0]; i <= c1[0]; ++i) {
-              const std::size_t c = flat(i, j, k);
-              if (pass == 0)
-                ++start_[c + 1];
-              else
-                members_[static_cast<std::size_t>(fill[c]++)] = t;
-            }
-      }
-    }
-  }
+namespace detail {
+inline std::string describe_vertices(const TetVertices& x) {
+  std::string s;
+  for (int i = 0; i < 4; ++i)
+    s += concat(i ? ", " : "", "(", x(i, 0), ", ", x(i, 1), ", ", x(i, 2), ")");
+  return s;
+}
+}  // namespace detail
 
-  /// The location of p (see the class). Throws Error for a non-finite point.
-  Location locate(const Eigen::Vector3d& p) const {
-    if (!p.allFinite())
-      throw Error(detail::concat("PointLocator::locate: point (", p.transpose(),
-                                 "): coordinates must be finite"));
-    Location best;
-    if (geometry_.empty()) return best;
-    const std::array<Index, 3> home = cell_of(p);
-    // Inside: every element holding p overlaps p's bucket.
-    double best_depth = -std::numeric_limits<double>::infinity();
-    const std::size_t c = flat(home[0], home[1], home[2]);
-    for (Index m = start_[c]; m < start_[c + 1]; ++m) {
-      const Index t = members_[static_cast<std::size_t>(m)];
-      const std::array<double, 4> lambda = barycentric(t, p);
-      const double depth = *std::min_element(lambda.begin(), lambda.end());
-      if (depth >= -kInsideTolerance && (depth > best_depth || (depth == best_depth && t < best.tetrahedron))) {
-        best_depth = depth;
-        best.tetrahedron = t;
-        best.barycentric = lambda;
-      }
-    }
-    if (best.tetrahedron >= 0) return best;
-    // Outside: rings of buckets around p's (clamped) bucket. An element listed only in buckets
-    // beyond ring r is at least r * min_cell_ away, so the search stops once the best is closer.
-    best.distance = std::numeric_limits<double>::infinity();
-    const Index max_ring = std::max({dims_[0], dims_[1], dims_[2]});
-    for (Index r = 0; r <= max_ring; ++r) {
-      for (Index k = home[2] - r; k <= home[2] + r; ++k)
-        for (Index j = home[1] - r; j <= home[1] + r; ++j)
-          for (Index i = home[0] - r; i <= home[0] + r; ++i) {
-            if (std::max({std::abs(i - home[0]), std::abs(j - home[1]), std::abs(k - home[2])}) != r)
-              continue;  // not on ring r
-            if (i < 0 || j < 0 || k < 0 || i >= dims_[0] || j >= dims_[1] || k >= dims_[2]) continue;
-            const std::size_t cc = flat(i, j, k);
-            for (Index m = start_[cc]; m < start_[cc + 1]; ++m)
-              consider_outside(members_[static_cast<std::size_t>(m)], p, best);
-          }
-      if (best.distance <= static_cast<double>(r) * min_cell_) break;
-    }
-    return best;
-  }
-
-  /// locate() for each row of `points` (N x 3), on the OpenMP threads.
-  std::vector<Location> locate_all(const Eigen::Matrix<double, Eigen::Dynamic, 3>& points) const {
-    const Index n = static_cast<Index>(points.rows());
-    for (Index i = 0; i < n; ++i)
-      if (!points.row(i).allFinite())
-        throw Error(detail::concat("PointLocator::locate_all: points row ", i, " = (",
-                                   points.row(i), "): coordinates must be finite"));
-    std::vector<Location> out(static_cast<std::size_t>(n));
-#pragma omp parallel for schedule(dynamic, 256)
-    for (Index i = 0; i < n; ++i) out[static_cast<std::size_t>(i)] = locate(points.row(i).transpose());
-    return out;
-  }
-
-  /// Buckets per axis of the grid.
-  std::array<Index, 3> grid() const { return dims_; }
-
- private:
-  // A point counts as inside an element when no barycentric coordinate is below -1e-12: the
-  // coordinates of a point on a face computed in two neighbours differ by rounding.
-  static constexpr double kInsideTolerance = 1e-12;
-
-  std::array<double, 4> barycentric(Index t, const Eigen::Vector3d& p) const {
-    const TetGeometry& g = geometry_[static_cast<std::size_t>(t)];
-    const Eigen::Vector3d l = g.inverse_jacobian * (p - g.vertices.row(0).transpose());
-    return {1.0 - l.sum(), l[0], l[1], l[2]};
-  }
-
-  // Closest point of element t to p (outside the element): the closest of its four faces'.
-  void consider_outside(Index t, const Eigen::Vector3d& p, Location& best) const {
-    const TetVertices& x = geometry_[static_cast<std::size_t>(t)].vertices;
-    for (const auto& f : kTetrahedronFaces) {
-      const Eigen::Vector3d q = closest_on_triangle(p, x.row(f[0]).transpose(), x.row(f[1]).transpose(),
-                                                    x.row(f[2]).transpose());
-      const double d = (p - q).norm();
-      if (d < best.distance || (d == best.distance && t < best.tetrahedron)) {
-        best.distance = d;
-        best.tetrahedron = t;
-        std::array<double, 4> lambda = barycentric(t, q);
-        double sum = 0;
-        for (double& v : lambda) sum += (v = std::max(v, 0.0));  // rounding below 0 on the face
-        for (double& v : lambda) v /= sum;
-        best.barycentric = lambda;
-      }
-    }
-  }
-
-  // The point of triangle (a, b, c) closest to p, by the region of the triangle's plane p
-  // projects into (vertex, edge or face).
-  static Eigen::Vector3d closest_on_triangle(const Eigen::Vector3d& p, const Eigen::Vector3d& a,
-                                             const Eigen::Vector3d& b, const Eigen::Vector3d& c) {
-    const Eigen::Vector3d ab = b - a, ac = c - a, ap = p - a;
-    const double d1 = ab.dot(ap), d2 = ac.dot(ap);
-    if (d1 <= 0 && d2 <= 0) return a;
-    const Eigen::Vector3d bp = p - b;
-    const double d3 = ab.dot(bp), d4 = ac.dot(bp);
-    if (d3 >= 0 && d4 <= d3) return b;
-    const double vc = d1 * d4 - d3 * d2;
-    if (vc <= 0 && d1 >= 0 && d3 <= 0) return a + (d1 / (d1 - d3)) * ab;
-    const Eigen::Vector3d cp = p - c;
-    const double d5 = ab.dot(cp), d6 = ac.dot(cp);
-    if (d6 >= 0 && d5 <= d6) return c;
-    const double vb = d5 * d2 - d1 * d6;
-    if (vb <= 0 && d2 >= 0 && d6 <= 0) return a + (d2 / (d2 - d6)) * ac;
-    const double va = d3 * d6 - d5 * d4;
-    if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0)
-      return b + ((d4 - d3) / ((d4 - d3) + (d5 - d6))) * (c - b);
-    const double denom = 1.0 / (va + vb + vc);
-    return a + ab * (vb * denom) + ac * (vc * denom);
-  }
-
-  // The bucket of p, clamped into the grid.
-  std::array<Index, 3> cell_of(const Eigen::Vector3d& p) const {
-    std::array<Index, 3> c{};
-    for (int a = 0; a < 3; ++a) {
-      const double u = std::floor((p[a] - box_lo_[a]) / cell_[a]);
-      c[static_cast<std::size_t>(a)] =
-          static_cast<Index>(std::clamp(u, 0.0, static_cast<double>(dims_[a] - 1)));
-    }
-    return c;
-  }
-  std::size_t flat(Index i, Index j, Index k) const {
-    return static_cast<std::size_t>(i) +
-           static_cast<std::size_t>(dims_[0]) *
-               (static_cast<std::size_t>(j) + static_cast<std::size_t>(dims_[1]) * static_cast<std::size_t>(k));
-  }
-
-  std::vector<TetGeometry> geometry_;  // per element: vertices, J^{-1} (checked by tet_geometry)
-  Eigen::Vector3d box_lo_ = Eigen::Vector3d::Zero(), box_hi_ = Eigen::Vector3d::Zero();
-  Eigen::Vector3d cell_ = Eigen::Vector3d::Ones();
-  double min_cell_ = 1;
-  std::array<Index, 3> dims_{{1, 1, 1}};
-  std::vector<Index> start_, members_;  // CSR: bucket -> elements
-};
+/// Builds the affine map of a tetrahedron and checks it. Throws Error naming the element (when
+/// `element` >= 0), its vertices and its signed volume if a coordinate is not finite, the volume
+/// is negative (inverted: vertex order not positively oriented) or the volume is below
+/// `relative_tolerance` * (longest edge)^3 (degenerate: J cannot be inverted reliably).
+inline TetGeometry tet_geometry(const TetVertices& x, Index element = -1,
+                                double relative_tolerance = 1e-12) {
+  TetGeometry g;
+  g.vertices = x;
+  if (!x.allFinite())
+    throw Error(detail::concat("tetrahedron ", element, " has a non-finite vertex coordinate: ",
+                               detail::describe_vertices(x)));
+  for (int k = 0; k < 3; ++k) g.jacobian.col(k) = (x.row(k + 1) - x.row(0)).transpose();
+  g.det_jacobian = g.jacobian.determinant();
+  g.volume = g.det_jacobian / 6.0;
+  double longest = 0;
+  for (int i = 0; i < 4; ++i)
+    for (int j = i + 1; j < 4; ++j) longest = std::max(longest, (x.row(i) - x.row(j)).norm());
+  const double min_volume = relative_tolerance * longest * longest * longest;
+  if (g.volume < 0)
+    throw Error(detail::concat("tetrahedron ", element, " is inverted: vertices ",
+                               detail::describe_vertices(x), " give volume ", g.volume,
+                               " [m^3]; it must be > 0 (reorder the vertices)"));
+  if (!(g.volume > min_volume))
+    throw Error(detail::concat("tetrahedron ", element, " is degenerate: vertices ",
+                               detail::describe_vertices(x), " give volume ", g.volume,
+                               " [m^3]; it must exceed ", min_volume,
+                               " (relative tolerance times longest edge cubed)"));
+  g.inverse_jacobian = g.jacobian.inverse();
+  return g;
+}
 
 }  // namespace coneflow
-// ---- end coneflow/pfem/point_location.hpp ----
+// ---- end coneflow/fem/tet_geometry.hpp ----
 
-// analysis
-// ---- begin coneflow/analysis/limit_analysis.hpp ----
+namespace coneflow {
+
+/// Node coordinates of one 10-node tetrahedron, row a = node a (reference_tetrahedron.hpp order:
+/// vertices 0..3, then mid-edge nodes 4..9) [m].
+using Tet10Nodes = Eigen::Matrix<double, 10, 3>;
+
+/// The quadratic map of a 10-node tetrahedron. J(xi) = X' dN/dxi is linear in xi, det J cubic,
+/// so volume and the element matrices of P2P1 stay polynomial integrands up to degree 5 once
+/// multiplied by det J (see ElementOrder's curved_* quadrature degrees).
+struct CurvedTetGeometry {
+  static constexpr bool affine = false;
+
+  Tet10Nodes nodes;
+  double volume = 0;  ///< int det J dxi [m^3] (exact: degree-3 rule)
+
+  /// dx/dxi at reference point xi (column k = dx/dxi_k).
+  Eigen::Matrix3d jacobian_at(const Eigen::Vector3d& xi) const {
+    return nodes.transpose() * LagrangeTetrahedron<2>::gradients(xi);
+  }
+  double det_jacobian_at(const Eigen::Vector3d& xi) const { return jacobian_at(xi).determinant(); }
+  Eigen::Matrix3d inverse_jacobian_at(const Eigen::Vector3d& xi) const {
+    return jacobian_at(xi).inverse();
+  }
+  /// Physical point of reference point xi.
+  Eigen::Vector3d map(const Eigen::Vector3d& xi) const {
+    return nodes.transpose() * LagrangeTetrahedron<2>::values(xi);
+  }
+};
+
+/// Builds the curved map of a 10-node tetrahedron and checks it. Throws Error naming the element
+/// (when `element` >= 0) if a coordinate is not finite, the chord tetrahedron of its vertices is
+/// inverted or degenerate (tet_geometry()), or det J is not positive at a vertex, at the
+/// centroid or at a point of the degree-5 rule (the element folds over itself: its mid-edge
+/// nodes moved too far from the chords). det J > `relative_tolerance` * (chord det J) is asked
+/// for, so that J can be inverted reliably.
+inline CurvedTetGeometry curved_tet_geometry(const Tet10Nodes& x, Index element = -1,
+                                             double relative_tolerance = 1e-3) {
+  if (!x.allFinite())
+    throw Error(detail::concat("tetrahedron ", element,
+                               " has a non-finite node coordinate (10-node element)"));
+  const TetGeometry chord = tet_geometry(x.topRows<4>(), element);
+  CurvedTetGeometry g;
+  g.nodes = x;
+  const double floor = relative_tolerance * chord.det_jacobian;
+  auto check = [&](const Eigen::Vector3d& xi) {
+    const double d = g.det_jacobian_at(xi);
+    if (!(d > floor))
+      throw Error(detail::concat(
+          "tetrahedron ", element, " (curved, 10 nodes) has det J = ", d, " at reference point (",
+          xi.transpose(), "), against ", chord.det_jacobian,
+          " for the chord of its vertices; it must exceed ", floor,
+          " (the mid-edge nodes have moved so far off the chords that the element folds)"));
+  };
+  for (int a = 0; a < 4; ++a) check(LagrangeTetrahedron<2>::node(a));
+  check(Eigen::Vector3d::Constant(0.25));
+  const auto& rule5 = tetrahedron_quadrature(5);
+  for (int q = 0; q < rule5.size(); ++q) check(rule5.points[q]);
+  const auto& rule3 = tetrahedron_quadrature(3);
+  for (int q = 0; q < rule3.size(); ++q) g.volume += rule3.weights[q] * g.det_jacobian_at(rule3.points[q]);
+  return g;
+}
+
+}  // namespace coneflow
+// ---- end coneflow/fem/curved_tet_geometry.hpp ----
+
+namespace coneflow {
+
+/// How an element's geometry follows its nodes.
+enum class ElementMap {
+  /// The affine map of the four vertices (TetGeometry); mid-edge nodes carry displacement and
+  /// move with it (for output) but do not curve the element. The paper's choice, and what a
+  /// PFEM remeshing gives anyway (new mid-edge nodes sit on the chords).
+  Straight,
+  /// The isoparametric map of all ten nodes (CurvedTetGeometry, P2 only; P1 elements are affine
+  /// either way): the geometry keeps the curvature the quadratic displacement gave the element.
+  /// Needed where elements bend through large rotations on a fixed mesh (the paper's beams,
+  /// docs/examples/cantilever.md): with Straight, every step drops that curvature, an error of
+  /// first order in the element length.
+  Curved,
+};
+
+/// Displacement nodes of a mesh for element order `Order`: the mesh vertices first, then (P2)
+/// one node per edge. Global dof of node a, component k is 3a + k. An element's geometry is the
+/// map chosen by `element_map` (Straight by default): use with_geometry() to get it.
+template <class Order>
+struct FeSpace {
+  static constexpr int nodes_per_element = Order::displacement_nodes;
+  using ElementNodes = Eigen::Matrix<double, nodes_per_element, 3>;
+
+  TetraMesh mesh;                                     ///< topology and tags (vertices kept in sync)
+  Eigen::Matrix<Scalar, Eigen::Dynamic, 3> nodes;     ///< current node coordinates [m]
+  std::vector<std::array<Index, nodes_per_element>> elements;  ///< element node ids
+  std::vector<BoundaryFace> boundary;                 ///< boundary faces with their tags
+  ElementMap element_map = ElementMap::Straight;      ///< straight or curved elements (P2)
+
+  Index num_nodes() const { return static_cast<Index>(nodes.rows()); }
+  Index num_dofs() const { return 3 * num_nodes(); }
+  Index num_elements() const { return static_cast<Index>(elements.size()); }
+  Index num_vertices() const { return mesh.num_vertices(); }
+
+  /// Current vertex coordinates of element e (4 x 3) [m].
+  TetVertices element_vertices(Index e) const {
+    TetVertices x;
+    for (int i = 0; i < 4; ++i) x.row(i) = nodes.row(elements[static_cast<std::size_t>(e)][i]);
+    return x;
+  }
+
+  /// Current coordinates of all nodes of element e (nodes_per_element x 3) [m].
+  ElementNodes element_nodes(Index e) const {
+    ElementNodes x;
+    for (int a = 0; a < nodes_per_element; ++a)
+      x.row(a) = nodes.row(elements[static_cast<std::size_t>(e)][a]);
+    return x;
+  }
+
+  /// Whether elements use the curved map (element_map == Curved and quadratic elements).
+  bool curved() const { return nodes_per_element == 10 && element_map == ElementMap::Curved; }
+
+  /// Calls f(geometry) with element e's map, a TetGeometry or (curved()) a CurvedTetGeometry,
+  /// validated (tet_geometry(), curved_tet_geometry() throw Error for an inverted, degenerate or
+  /// folded element), and returns what f returns. f is typically a generic lambda: element code
+  /// is written once for both maps.
+  template <class F>
+  decltype(auto) with_geometry(Index e, F&& f) const {
+    if constexpr (nodes_per_element == 10) {
+      if (element_map == ElementMap::Curved) return f(curved_tet_geometry(element_nodes(e), e));
+    }
+    return f(tet_geometry(element_vertices(e), e));
+  }
+
+  /// Volume of element e on its map [m^3].
+  double element_volume(Index e) const {
+    return with_geometry(e, [](const auto& g) { return g.volume; });
+  }
+
+  /// Moves every node by its displacement increment (size num_dofs(), node-major) [m].
+  void displace(const Vector& du) {
+    for (Index a = 0; a < num_nodes(); ++a) nodes.row(a) += du.segment<3>(3 * a).transpose();
+    mesh.vertices = nodes.topRows(mesh.num_vertices());
+  }
+};
+
+/// Builds the space of `mesh` (validated, positively oriented) for element order `Order`.
+template <class Order>
+FeSpace<Order> make_fe_space(const TetraMesh& mesh) {
+  mesh.validate();
+  FeSpace<Order> space;
+  space.mesh = mesh;
+  space.boundary = extract_boundary_faces(mesh);
+  if constexpr (Order::displacement_nodes == 10) {
+    const P2Numbering p2 = p2_numbering(mesh);
+    space.nodes = p2_node_coordinates(mesh, p2);
+    space.elements = p2.element_nodes;
+  } else {
+    space.nodes = mesh.vertices;
+    space.elements = mesh.tetrahedra;
+  }
+  for (Index e = 0; e < space.num_elements(); ++e) tet_geometry(space.element_vertices(e), e);
+  return space;
+}
+
+}  // namespace coneflow
+// ---- end coneflow/fem/fe_space.hpp ----
+
+namespace coneflow {
+
+/// Which dofs (3 node + component) are prescribed and by how much they move in the coming step.
+/// Prescribed dofs carry no equilibrium row; their increment enters the step's objective.
+struct DirichletConditions {
+  std::vector<char> fixed;  ///< 1 if prescribed
+  Vector increment;         ///< prescribed displacement increment of the coming step [m]
+
+  DirichletConditions() = default;
+  explicit DirichletConditions(Index dofs)
+      : fixed(static_cast<std::size_t>(dofs), 0), increment(Vector::Zero(dofs)) {}
+
+  Index num_dofs() const { return static_cast<Index>(fixed.size()); }
+  Index num_fixed() const {
+    Index n = 0;
+    for (char f : fixed) n += f;
+    return n;
+  }
+
+  /// Prescribes dof 3 node + component with the given increment per step [m].
+  void fix(Index node, int component, double step_increment = 0) {
+    if (component < 0 || component > 2) detail::throw_invalid("component", component, "0, 1 or 2");
+    // The node is checked before 3 node + component is formed: a huge node number overflowed it.
+    if (node < 0 || node >= num_dofs() / 3)
+      detail::throw_invalid("node", node, detail::concat("0..", num_dofs() / 3 - 1));
+    const Index dof = 3 * node + component;
+    if (!std::isfinite(step_increment))
+      detail::throw_invalid("prescribed increment", step_increment, "finite [m]");
+    fixed[static_cast<std::size_t>(dof)] = 1;
+    increment[dof] = step_increment;
+  }
+};
+
+/// Prescribes the given components of every node for which `where(x)` is true; returns how many
+/// nodes matched. `increment` is the per-step displacement of those components [m].
+template <class Order, class Predicate>
+Index fix_nodes(DirichletConditions& bc, const FeSpace<Order>& space, Predicate where,
+                std::array<bool, 3> components = {true, true, true},
+                const Eigen::Vector3d& increment = Eigen::Vector3d::Zero()) {
+  Index matched = 0;
+  for (Index a = 0; a < space.num_nodes(); ++a) {
+    const Eigen::Vector3d x = space.nodes.row(a).transpose();
+    if (!where(x)) continue;
+    ++matched;
+    for (int k = 0; k < 3; ++k)
+      if (components[static_cast<std::size_t>(k)]) bc.fix(a, k, increment[k]);
+  }
+  return matched;
+}
+
+/// Roller on the plane x_axis = value: fixes the normal component `axis` of the nodes within
+/// `tolerance` of the plane. Throws Error if no node lies on it (a misplaced plane).
+template <class Order>
+Index add_roller(DirichletConditions& bc, const FeSpace<Order>& space, int axis, double value,
+                 double tolerance = 1e-9) {
+  if (axis < 0 || axis > 2) detail::throw_invalid("roller axis", axis, "0 (x), 1 (y) or 2 (z)");
+  std::array<bool, 3> comp{false, false, false};
+  comp[static_cast<std::size_t>(axis)] = true;
+  const Index n = fix_nodes(
+      bc, space, [&](const Eigen::Vector3d& x) { return std::abs(x[axis] - value) <= tolerance; },
+      comp);
+  if (n == 0)
+    throw Error(detail::concat("roller plane x_", axis, " = ", value,
+                               " contains no node (tolerance ", tolerance, ")"));
+  return n;
+}
+
+/// Clamp on the plane x_axis = value: all three components of the nodes on it are fixed.
+template <class Order>
+Index add_clamp(DirichletConditions& bc, const FeSpace<Order>& space, int axis, double value,
+                double tolerance = 1e-9) {
+  if (axis < 0 || axis > 2) detail::throw_invalid("clamp axis", axis, "0 (x), 1 (y) or 2 (z)");
+  const Index n = fix_nodes(bc, space, [&](const Eigen::Vector3d& x) {
+    return std::abs(x[axis] - value) <= tolerance;
+  });
+  if (n == 0)
+    throw Error(detail::concat("clamp plane x_", axis, " = ", value,
+                               " contains no node (tolerance ", tolerance, ")"));
+  return n;
+}
+
+}  // namespace coneflow
+// ---- end coneflow/fem/dirichlet.hpp ----
+
+namespace coneflow {
+
+/// What a wall does to a node in contact with it.
+///
+/// `Frictionless`: unilateral normal contact, tangential motion free.
+/// `NoSlip`: a node in contact is held (no slip, no penetration). In the step problem a
+/// NodeContact of this kind is a node approaching the wall: within the step it is unilateral and
+/// frictionless like a Frictionless one (it reaches the wall during the step), and it is held
+/// from the next step on, by a HeldNode (Dirichlet du = 0 on its three components), or a held
+/// node released because its wall pulled it.
+///
+/// Coulomb friction |t| <= mu p comes later as a third kind: its block is [p, t1, t2] with the
+/// second-order cone (mu p, t) and the two tangential force components in the equilibrium rows.
+/// ContactLayout already gives each contact its own variable and row offsets for that.
+enum class ContactKind { Frictionless, NoSlip };
+
+/// One contact candidate of a step: displacement node `node`, the wall's unit normal `normal`
+/// (from the wall into the body), the gap `gap` = normal.(x_node - wall point) at the start of
+/// the step [m] and the index `wall` of the wall it belongs to (for the per-wall force sums).
+///
+/// A gap slightly below zero (a node that crossed within round-off or a tolerance) is allowed:
+/// the step then moves the node back onto the wall (end gap >= 0). A moving wall (later) enters
+/// as a change of this number: its normal advance in the step is subtracted from the gap.
+struct NodeContact {
+  Index node = 0;
+  Eigen::Vector3d normal = Eigen::Vector3d::UnitZ();
+  double gap = 0;
+  ContactKind kind = ContactKind::Frictionless;
+  Index wall = 0;
+};
+
+/// A node held by a no-slip wall during the coming step: all three displacement components
+/// prescribed to zero (the wall's increment once walls move), the wall's force on it being the
+/// support reaction. `normal` is the wall's unit normal (from the wall into the body), used to
+/// tell a pressing reaction from a pulling one (IncrementalSolver::set_release_pulling); `gap`
+/// its gap [m] (within the contact tolerance of zero), kept for the node's release into a
+/// NoSlip candidate.
+struct HeldNode {
+  Index node = 0;
+  Eigen::Vector3d normal = Eigen::Vector3d::UnitZ();
+  Index wall = 0;
+  double gap = 0;
+};
+
+/// Where the contact candidates sit in the step's conic problem. Contact c owns the variables
+/// [variable[c], variable[c] + variables(c)) and the cone rows [row[c], row[c] + rows(c)): for
+/// the kinds of now one variable (p) and one nonnegative row each. A candidate whose node has
+/// every component of the normal on Dirichlet-fixed dofs has no equilibrium entry and is
+/// skipped (variable = row = -1): the supports carry its wall's force.
+struct ContactLayout {
+  Index first_variable = 0;       ///< first contact variable (after the element blocks)
+  Index first_row = 0;            ///< first contact cone row (after the element cone rows)
+  std::vector<Index> variable;    ///< per candidate: its first variable, -1 if skipped
+  std::vector<Index> row;         ///< per candidate: its first cone row, -1 if skipped
+  /// Per candidate: the direction of p in the node's equilibrium rows, the normal with its
+  /// components on fixed dofs removed (on those the support reaction takes the force).
+  std::vector<Eigen::Vector3d> direction;
+  /// The step's theta1: the force of p on the body over the step is theta1 p direction.
+  double theta1 = 1;
+
+  Index num_contacts() const { return static_cast<Index>(variable.size()); }
+  Index num_variables() const {
+    Index n = 0;
+    for (Index v : variable) n += v >= 0 ? 1 : 0;
+    return n;
+  }
+};
+
+/// Checks a candidate list against a space of `num_nodes` displacement nodes: node in range,
+/// finite gap, finite unit normal (|n| = 1 to 1e-9), wall >= 0. Throws Error naming the entry.
+inline void validate_contacts(const std::vector<NodeContact>& contacts, Index num_nodes) {
+  for (std::size_t c = 0; c < contacts.size(); ++c) {
+    const NodeContact& k = contacts[c];
+    const std::string at = detail::concat("NodeContact[", c, "]");
+    if (k.node < 0 || k.node >= num_nodes)
+      detail::throw_invalid(at + ".node", k.node, detail::concat("0..", num_nodes - 1));
+    if (!std::isfinite(k.gap)) detail::throw_invalid(at + ".gap", k.gap, "finite [m]");
+    if (!k.normal.allFinite() || !(std::abs(k.normal.norm() - 1) <= 1e-9))
+      detail::throw_invalid(at + ".normal norm", k.normal.norm(), "1 (a finite unit vector)");
+    if (k.wall < 0) detail::throw_invalid(at + ".wall", k.wall, ">= 0");
+  }
+}
+
+/// Checks a held-node list like validate_contacts (node in range, unit normal, wall >= 0).
+inline void validate_held_nodes(const std::vector<HeldNode>& held, Index num_nodes) {
+  for (std::size_t c = 0; c < held.size(); ++c) {
+    const HeldNode& k = held[c];
+    const std::string at = detail::concat("HeldNode[", c, "]");
+    if (k.node < 0 || k.node >= num_nodes)
+      detail::throw_invalid(at + ".node", k.node, detail::concat("0..", num_nodes - 1));
+    if (!k.normal.allFinite() || !(std::abs(k.normal.norm() - 1) <= 1e-9))
+      detail::throw_invalid(at + ".normal norm", k.normal.norm(), "1 (a finite unit vector)");
+    if (k.wall < 0) detail::throw_invalid(at + ".wall", k.wall, ">= 0");
+    if (!std::isfinite(k.gap)) detail::throw_invalid(at + ".gap", k.gap, "finite [m]");
+  }
+}
+
+/// Prescribes du = 0 on the three components of every held node (a no-slip wall at rest).
+inline void hold_nodes(DirichletConditions& bc, const std::vector<HeldNode>& held) {
+  validate_held_nodes(held, bc.num_dofs() / 3);
+  for (const HeldNode& h : held)
+    for (int k = 0; k < 3; ++k) bc.fix(h.node, k, 0.0);
+}
+
+/// The force each candidate's wall takes from the body over the solved step, -theta1 p
+/// direction [N] (one 3-vector per candidate, zero for skipped ones and for p = 0), from the
+/// solution's x.
+///
+/// Why theta1: the equilibrium rows are the theta-method's balance divided by theta1 (f~ holds
+/// f_ext / theta1), so p n stands for a force / theta1. Summing the rows over a body gives
+/// rho M (v_{n+1} - v_n) / dt = f_ext + theta1 p n: theta1 p n is the step's mean contact force
+/// (its impulse over dt) for every theta1; for theta1 = 1 it is p n itself.
+inline std::vector<Eigen::Vector3d> contact_forces(const ContactLayout& layout, const Vector& x) {
+  std::vector<Eigen::Vector3d> out(static_cast<std::size_t>(layout.num_contacts()),
+                                   Eigen::Vector3d::Zero());
+  for (Index c = 0; c < layout.num_contacts(); ++c) {
+    const Index v = layout.variable[static_cast<std::size_t>(c)];
+    if (v < 0) continue;
+    if (v >= x.size())
+      throw Error(detail::concat("contact_forces: the solution has ", x.size(),
+                                 " variables, contact ", c, " is variable ", v));
+    out[static_cast<std::size_t>(c)] =
+        -layout.theta1 * x[v] * layout.direction[static_cast<std::size_t>(c)];
+  }
+  return out;
+}
+
+/// Sums per-candidate forces (forces[c] belongs to wall walls_of[c]) into one 3-vector per wall
+/// index 0..num_walls-1 [N]; num_walls is raised to cover the largest index seen.
+inline std::vector<Eigen::Vector3d> sum_per_wall(const std::vector<Eigen::Vector3d>& forces,
+                                                 const std::vector<Index>& walls_of,
+                                                 Index num_walls = 0) {
+  if (forces.size() != walls_of.size())
+    throw Error(detail::concat("sum_per_wall: ", forces.size(), " forces for ", walls_of.size(),
+                               " wall indices"));
+  for (Index w : walls_of) num_walls = std::max(num_walls, w + 1);
+  std::vector<Eigen::Vector3d> out(static_cast<std::size_t>(num_walls), Eigen::Vector3d::Zero());
+  for (std::size_t c = 0; c < forces.size(); ++c) {
+    if (walls_of[c] < 0) detail::throw_invalid("sum_per_wall: wall index", walls_of[c], ">= 0");
+    out[static_cast<std::size_t>(walls_of[c])] += forces[c];
+  }
+  return out;
+}
+
+}  // namespace coneflow
+// ---- end coneflow/fem/contact.hpp ----
+// ---- begin coneflow/fem/elasticity.hpp ----
 /// @file
-/// Limit analysis on the step machinery: rigid-plastic stresses, maximise the multiplier of a
-/// load pattern (one bordered global unknown).
+/// Isotropic linear elasticity in Voigt form: stress (xx, yy, zz, xy, xz, yz), strain with
+/// engineering shears (exx, eyy, ezz, 2exy, 2exz, 2eyz), the paper's eqs. (2)-(3).
 
 #include <cmath>
+
+#include <Eigen/Core>
 
 
 namespace coneflow {
 
-/// Result of a limit analysis: the collapse multiplier, the mechanism (velocity field of the
-/// collapse, num_dofs, normalised to unit maximum component; zero on prescribed dofs), the
-/// stresses at collapse (per element, node-major Voigt) and the solver report.
-template <class Order>
-struct LimitAnalysisResult {
-  double multiplier = 0;
-  Vector mechanism;
-  std::vector<Eigen::Matrix<double, Order::stress_dofs, 1>> stress;
-  Info info;
-};
+/// 6x6 symmetric matrix acting on Voigt stress/strain vectors.
+using VoigtMatrix = Eigen::Matrix<double, 6, 6>;
+/// Voigt stress (xx, yy, zz, xy, xz, yz) [Pa] or engineering strain [-].
+using VoigtVector = Eigen::Matrix<double, 6, 1>;
 
-/// Lower-bound limit analysis with the mixed elements: find the largest lambda such that a stress
-/// field in the yield cones (at every stress node) equilibrates dead_load + lambda * reference_load
-/// (nodal forces [N], num_dofs each), with the prescribed dofs of `bc` (their increments ignored).
-/// The conic problem is the step problem with C = 0 (rigid-plastic, StepSettings::elastic = false)
-/// and no inertia, bordered by the single global unknown lambda:
-///   min -lambda  s.t.  B'sigma - lambda f_ref = f_dead,  sigma(v) in K_yield.
-/// Its equality duals are the collapse velocities (the mechanism). A status other than Solved /
-/// AlmostSolved is reported in `info`: PrimalInfeasible means even lambda alone cannot be carried
-/// (the dead load exceeds the capacity), DualInfeasible an unbounded multiplier (a load pattern
-/// the supports carry without stressing the material).
-template <class Order, class Yield, class Backend = backend::Default>
-LimitAnalysisResult<Order> limit_analysis(const FeSpace<Order>& space, const Yield& material,
-                                          const DirichletConditions& bc, const Vector& dead_load,
-                                          const Vector& reference_load,
-                                          const Settings& settings = Settings{}) {
-  static_assert(Yield::rows > 0, "limit analysis needs a yield cone (an elastic material has none)");
-  if (reference_load.size() != space.num_dofs() || !reference_load.allFinite())
-    throw Error(detail::concat("reference_load has ", reference_load.size(),
-                               " entries (or a non-finite one): it needs ", space.num_dofs()));
-  StepSettings step;
-  step.inertia = false;
-  step.elastic = false;
-  const auto state = StepState<Order>::zero(space.num_elements(), space.num_dofs());
-  DirichletConditions fixed = bc;
-  fixed.increment.setZero();
-  StepProblem sp = build_step_problem(space, material, 0.0, state, fixed, dead_load, step);
-  ConicProblem& p = sp.problem;
-  const Index n = p.variables();
-  // Append lambda as the last variable: column -f_ref on the equilibrium rows, cost -1.
-  std::vector<Triplet> t;
-  t.reserve(static_cast<std::size_t>(p.A.nonZeros() + space.num_dofs()));
-  for (Index j = 0; j < n; ++j)
-    for (SparseMatrix::InnerIterator e(p.A, j); e; ++e) t.emplace_back(e.row(), j, e.value());
-  double ref_norm = 0;
-  for (Index d = 0; d < space.num_dofs(); ++d) {
-    const Index row = sp.layout.dof_row[static_cast<std::size_t>(d)];
-    if (row >= 0 && reference_load[d] != 0) {
-      t.emplace_back(row, n, -reference_load[d]);
-      ref_norm = std::max(ref_norm, std::abs(reference_load[d]));
-    }
+/// Elasticity (stiffness) matrix D with sigma = D eps (engineering shear strains): normal block
+/// lambda + 2 mu on the diagonal and lambda off it, mu on the shear diagonal. E [Pa], nu in
+/// (-1, 0.5). Throws Error otherwise.
+inline VoigtMatrix elasticity_matrix(double young, double poisson) {
+  detail::require_positive("Young's modulus E", young, "[Pa]");
+  if (!(std::isfinite(poisson) && poisson > -1.0 && poisson < 0.5))
+    detail::throw_invalid("Poisson's ratio nu", poisson, "-1 < nu < 0.5 (D is infinite at 0.5)");
+  const double mu = young / (2.0 * (1.0 + poisson));
+  const double lambda = young * poisson / ((1.0 + poisson) * (1.0 - 2.0 * poisson));
+  VoigtMatrix d = VoigtMatrix::Zero();
+  d.topLeftCorner<3, 3>().setConstant(lambda);
+  for (int i = 0; i < 3; ++i) {
+    d(i, i) = lambda + 2.0 * mu;
+    d(3 + i, 3 + i) = mu;
   }
-  if (ref_norm == 0)
-    throw Error("reference_load is zero on every free dof: there is no load pattern to scale");
-  SparseMatrix A(p.rows(), n + 1);
-  A.setFromTriplets(t.begin(), t.end());
-  p.A = std::move(A);
-  p.P.conservativeResize(n + 1, n + 1);
-  p.q.conservativeResize(n + 1);
-  p.q[n] = -1;
-  p.blocks.global_variables = 1;
+  return d;
+}
 
-  InteriorPointSolver<Backend> solver(p, settings);
-  const Solution sol = solver.solve();
-  LimitAnalysisResult<Order> result;
-  result.info = sol.info;
-  if (sol.info.status != Status::Solved && sol.info.status != Status::AlmostSolved) return result;
-  result.multiplier = sol.x[n];
-  result.mechanism = step_displacement(sp.layout, fixed, sol.z);
-  const double peak = result.mechanism.cwiseAbs().maxCoeff();
-  if (peak > 0) result.mechanism /= peak;
-  result.stress.resize(static_cast<std::size_t>(space.num_elements()));
-  for (Index e = 0; e < space.num_elements(); ++e)
-    result.stress[static_cast<std::size_t>(e)] =
-        sol.x.template segment<Order::stress_dofs>(e * sp.layout.block_variables);
-  return result;
+/// Compliance matrix Cmat = D^-1 with eps = Cmat sigma (the paper's eq. 7), E [Pa], nu in
+/// (-1, 0.5]: material's isotropic_compliance() (material/isotropic_compliance.hpp), under the
+/// name fem has always used. Finite and singular at nu = 0.5 (unlike D), which is why the mixed
+/// formulation works with it. Throws Error otherwise.
+inline VoigtMatrix compliance_matrix(double young, double poisson) {
+  return isotropic_compliance(young, poisson);
 }
 
 }  // namespace coneflow
-// ---- end coneflow/analysis/limit_analysis.hpp ----
+// ---- end coneflow/fem/elasticity.hpp ----
+// ---- begin coneflow/fem/element_matrices.hpp ----
+/// @file
+/// Element matrices of the mixed (Hellinger-Reissner) tetrahedron, the paper's eqs. (27)-(31).
+///
+/// Dof ordering (all per element, node order of reference_tetrahedron.hpp):
+///  - displacement / inertia r: node-major, index 3a + k for node a, component k in (x, y, z);
+///  - stress: node-major, index 6s + c for stress node s, Voigt component c in
+///    (xx, yy, zz, xy, xz, yz).
+/// Every function takes the element's map: a straight-sided TetGeometry (mid-edge nodes at edge
+/// midpoints; every matrix integrated exactly by the rule of degree given in the ElementOrder
+/// policy) or a CurvedTetGeometry (the isoparametric 10-node map; the curved_* degrees, exact but
+/// for the mass, see ElementOrder).
+
+#include <Eigen/Core>
+
+// ---- begin coneflow/fem/strain_displacement.hpp ----
+/// @file
+/// The strain-displacement matrix B_u of the paper's eq. (25).
+
+#include <Eigen/Core>
+
+
+namespace coneflow {
+
+/// B_u (6 x 3n) from physical shape-function gradients G (n x 3, row a = grad N_a [1/m]):
+/// eps = B_u u_hat with u_hat node-major (u_x, u_y, u_z of node 0, then node 1, ...) and eps in
+/// Voigt order with engineering shears (exx, eyy, ezz, 2exy, 2exz, 2eyz).
+template <int N>
+Eigen::Matrix<double, 6, 3 * N> strain_displacement(const Eigen::Matrix<double, N, 3>& grad) {
+  Eigen::Matrix<double, 6, 3 * N> b = Eigen::Matrix<double, 6, 3 * N>::Zero();
+  for (int a = 0; a < N; ++a) {
+    const double gx = grad(a, 0), gy = grad(a, 1), gz = grad(a, 2);
+    b(0, 3 * a) = gx;
+    b(1, 3 * a + 1) = gy;
+    b(2, 3 * a + 2) = gz;
+    b(3, 3 * a) = gy;  // 2 eps_xy = du_x/dy + du_y/dx
+    b(3, 3 * a + 1) = gx;
+    b(4, 3 * a) = gz;  // 2 eps_xz = du_x/dz + du_z/dx
+    b(4, 3 * a + 2) = gx;
+    b(5, 3 * a + 1) = gz;  // 2 eps_yz = du_y/dz + du_z/dy
+    b(5, 3 * a + 2) = gy;
+  }
+  return b;
+}
+
+/// Physical gradients (displacement_nodes x 3) [1/m] of the displacement shape functions at
+/// reference point xi of a TetGeometry or CurvedTetGeometry.
+template <class Order, class Geometry>
+Eigen::Matrix<double, Order::displacement_nodes, 3> displacement_gradients(
+    const Geometry& geometry, const Eigen::Vector3d& xi) {
+  return Order::DisplacementShape::gradients(xi) * geometry.inverse_jacobian_at(xi);
+}
+
+/// B_u (6 x displacement_dofs) [1/m] of element order `Order` at reference point xi.
+template <class Order, class Geometry>
+Eigen::Matrix<double, 6, Order::displacement_dofs> strain_displacement(
+    const Geometry& geometry, const Eigen::Vector3d& xi) {
+  return strain_displacement<Order::displacement_nodes>(
+      displacement_gradients<Order>(geometry, xi));
+}
+
+}  // namespace coneflow
+// ---- end coneflow/fem/strain_displacement.hpp ----
+
+namespace coneflow {
+
+namespace detail {
+/// The quadrature degree for a map: the straight one when it is affine, else the curved one.
+template <class Geometry>
+constexpr int degree_for(int straight, int curved) {
+  return Geometry::affine ? straight : curved;
+}
+}  // namespace detail
+
+/// B_e = int N_sigma' B_u dV, (stress_dofs x displacement_dofs) [m^2]. B_e' sigma_hat are the
+/// internal nodal forces of the (discontinuous) element stress sigma_hat.
+template <class Order, class Geometry>
+Eigen::Matrix<double, Order::stress_dofs, Order::displacement_dofs> element_coupling(
+    const Geometry& g) {
+  Eigen::Matrix<double, Order::stress_dofs, Order::displacement_dofs> b;
+  b.setZero();
+  const auto& rule = tetrahedron_quadrature(detail::degree_for<Geometry>(
+      Order::coupling_quadrature_degree, Order::curved_coupling_quadrature_degree));
+  for (int q = 0; q < rule.size(); ++q) {
+    const auto bu = strain_displacement<Order>(g, rule.points[q]);
+    const auto ns = Order::StressShape::values(rule.points[q]);
+    const double w = rule.weights[q] * g.det_jacobian_at(rule.points[q]);
+    for (int s = 0; s < Order::stress_nodes; ++s)
+      b.template middleRows<6>(6 * s) += (w * ns(s)) * bu;
+  }
+  return b;
+}
+
+/// Scalar stress-node mass int N_sigma_s N_sigma_t dV, (stress_nodes x stress_nodes) [m^3].
+template <class Order, class Geometry>
+Eigen::Matrix<double, Order::stress_nodes, Order::stress_nodes> element_stress_mass(
+    const Geometry& g) {
+  Eigen::Matrix<double, Order::stress_nodes, Order::stress_nodes> m;
+  m.setZero();
+  const auto& rule = tetrahedron_quadrature(detail::degree_for<Geometry>(
+      Order::compliance_quadrature_degree, Order::curved_compliance_quadrature_degree));
+  for (int q = 0; q < rule.size(); ++q) {
+    const auto n = Order::StressShape::values(rule.points[q]);
+    m += (rule.weights[q] * g.det_jacobian_at(rule.points[q])) * (n * n.transpose());
+  }
+  return m;
+}
+
+/// C_e = int N_sigma' Cmat N_sigma dV (stress_dofs x stress_dofs) [m^3/Pa], Cmat the 6x6
+/// compliance (compliance_matrix()); equals (stress mass) kron Cmat for a constant Cmat.
+template <class Order, class Geometry>
+Eigen::Matrix<double, Order::stress_dofs, Order::stress_dofs> element_compliance(
+    const Geometry& g, const VoigtMatrix& compliance) {
+  const auto ms = element_stress_mass<Order>(g);
+  Eigen::Matrix<double, Order::stress_dofs, Order::stress_dofs> c;
+  for (int s = 0; s < Order::stress_nodes; ++s)
+    for (int t = 0; t < Order::stress_nodes; ++t)
+      c.template block<6, 6>(6 * s, 6 * t) = ms(s, t) * compliance;
+  return c;
+}
+
+/// Scalar consistent mass int N_a N_b dV (displacement_nodes x displacement_nodes) [m^3],
+/// without density.
+template <class Order, class Geometry>
+Eigen::Matrix<double, Order::displacement_nodes, Order::displacement_nodes> element_scalar_mass(
+    const Geometry& g) {
+  Eigen::Matrix<double, Order::displacement_nodes, Order::displacement_nodes> m;
+  m.setZero();
+  const auto& rule = tetrahedron_quadrature(detail::degree_for<Geometry>(
+      Order::mass_quadrature_degree, Order::curved_mass_quadrature_degree));
+  for (int q = 0; q < rule.size(); ++q) {
+    const auto n = Order::DisplacementShape::values(rule.points[q]);
+    m += (rule.weights[q] * g.det_jacobian_at(rule.points[q])) * (n * n.transpose());
+  }
+  return m;
+}
+
+/// Expands a scalar nodal matrix (n x n) to the 3-component node-major form (3n x 3n):
+/// entry (3a + k, 3b + k) = s(a, b).
+template <int N>
+Eigen::Matrix<double, 3 * N, 3 * N> expand_to_vector(const Eigen::Matrix<double, N, N>& s) {
+  Eigen::Matrix<double, 3 * N, 3 * N> v;
+  v.setZero();
+  for (int a = 0; a < N; ++a)
+    for (int b = 0; b < N; ++b)
+      for (int k = 0; k < 3; ++k) v(3 * a + k, 3 * b + k) = s(a, b);
+  return v;
+}
+
+/// Vector consistent mass M_e = int N_u' N_u dV (displacement_dofs square) [m^3], no density.
+template <class Order, class Geometry>
+Eigen::Matrix<double, Order::displacement_dofs, Order::displacement_dofs> element_mass(
+    const Geometry& g) {
+  return expand_to_vector<Order::displacement_nodes>(element_scalar_mass<Order>(g));
+}
+
+/// A_e = int N_r' N_u dV (inertia_dofs x displacement_dofs) [m^3]. r is interpolated with the
+/// displacement shape functions, discontinuous per element (design.md §3), so A_e = M_e.
+template <class Order, class Geometry>
+Eigen::Matrix<double, Order::inertia_dofs, Order::displacement_dofs> element_inertia_coupling(
+    const Geometry& g) {
+  return element_mass<Order>(g);
+}
+
+/// D_e = int N_r' (1/density) N_r dV (inertia_dofs square) [m^3 / (kg/m^3)] for a density
+/// constant in the element (pass the step's rho~ = rho / (theta1 theta2)). Throws Error if
+/// density is not finite and > 0.
+template <class Order, class Geometry>
+Eigen::Matrix<double, Order::inertia_dofs, Order::inertia_dofs> element_inertia_compliance(
+    const Geometry& g, double density) {
+  if (!(std::isfinite(density) && density > 0))
+    detail::throw_invalid("density", density, "finite and > 0 [kg/m^3]");
+  return element_mass<Order>(g) / density;
+}
+
+/// Body-force load int N_u' b dV (displacement_dofs) [N] of a constant body force b [N/m^3].
+/// For P2 the vertex entries are -V/20 b and the mid-edge entries V/5 b (they sum to V b).
+template <class Order, class Geometry>
+Eigen::Matrix<double, Order::displacement_dofs, 1> element_body_force(const Geometry& g,
+                                                                       const Eigen::Vector3d& b) {
+  Eigen::Matrix<double, Order::displacement_dofs, 1> f;
+  f.setZero();
+  const auto& rule = tetrahedron_quadrature(detail::degree_for<Geometry>(
+      Order::displacement_degree, Order::curved_body_force_quadrature_degree));
+  for (int q = 0; q < rule.size(); ++q) {
+    const auto n = Order::DisplacementShape::values(rule.points[q]);
+    const double w = rule.weights[q] * g.det_jacobian_at(rule.points[q]);
+    for (int a = 0; a < Order::displacement_nodes; ++a) f.template segment<3>(3 * a) += w * n(a) * b;
+  }
+  return f;
+}
+
+/// Body-force load int N_u' b(x) dV for a position-dependent body force: `body(x)` returns the
+/// force density [N/m^3] at physical point x; the rule is exact when b is a polynomial of degree
+/// <= quadrature_degree - displacement_degree (on a curved element, minus 3 (D - 1) more).
+template <class Order, class Geometry, class BodyForce>
+Eigen::Matrix<double, Order::displacement_dofs, 1> element_body_force(const Geometry& g,
+                                                                       const BodyForce& body,
+                                                                       int quadrature_degree) {
+  Eigen::Matrix<double, Order::displacement_dofs, 1> f;
+  f.setZero();
+  const auto& rule = tetrahedron_quadrature(quadrature_degree);
+  for (int q = 0; q < rule.size(); ++q) {
+    const auto n = Order::DisplacementShape::values(rule.points[q]);
+    const Eigen::Vector3d b = body(g.map(rule.points[q]));
+    const double w = rule.weights[q] * g.det_jacobian_at(rule.points[q]);
+    for (int a = 0; a < Order::displacement_nodes; ++a) f.template segment<3>(3 * a) += w * n(a) * b;
+  }
+  return f;
+}
+
+/// All element matrices of one tetrahedron for one element order, computed together.
+template <class Order>
+struct ElementMatrices {
+  double volume = 0;  ///< [m^3]
+  Eigen::Matrix<double, Order::stress_dofs, Order::displacement_dofs> coupling;    ///< B_e
+  Eigen::Matrix<double, Order::stress_dofs, Order::stress_dofs> compliance;        ///< C_e
+  Eigen::Matrix<double, Order::displacement_nodes, Order::displacement_nodes> mass;  ///< scalar M_e
+};
+
+/// Computes B_e, C_e and the scalar M_e (A_e = expand_to_vector(M_e), D_e = A_e / rho~) on the
+/// element map g (TetGeometry or CurvedTetGeometry) with compliance Cmat. A step that needs no
+/// compliance (rigid-plastic) or no mass (static) passes false for it: that matrix is then zero.
+template <class Order, class Geometry>
+ElementMatrices<Order> element_matrices_on(const Geometry& g, const VoigtMatrix& compliance,
+                                           bool with_compliance = true, bool with_mass = true) {
+  ElementMatrices<Order> m;
+  m.volume = g.volume;
+  m.coupling = element_coupling<Order>(g);
+  if (with_compliance)
+    m.compliance = element_compliance<Order>(g, compliance);
+  else
+    m.compliance.setZero();
+  if (with_mass)
+    m.mass = element_scalar_mass<Order>(g);
+  else
+    m.mass.setZero();
+  return m;
+}
+
+/// The same for the straight tetrahedron with vertices x (row i = vertex i). Throws Error for an
+/// inverted or degenerate element (see tet_geometry()).
+template <class Order>
+ElementMatrices<Order> element_matrices(const TetVertices& x, const VoigtMatrix& compliance,
+                                        Index element = -1) {
+  return element_matrices_on<Order>(tet_geometry(x, element), compliance);
+}
+
+}  // namespace coneflow
+// ---- end coneflow/fem/element_matrices.hpp ----
+// ---- begin coneflow/fem/face_load.hpp ----
+/// @file
+/// Face (traction) loads int_face N_u' t dS on a triangular face of a tetrahedron (straight or,
+/// for P2, curved through its mid-edge nodes),
+/// and the map from a tetrahedron's local faces to its element nodes.
+///
+/// Face node order: vertices 0, 1, 2 then mid-edge nodes [0-1], [1-2], [2-0] (P2 only), dofs
+/// node-major (x, y, z per node). The unit normal of a face (a, b, c) is
+/// (b - a) x (c - a) / |...|; for the faces returned by tet_face_nodes() it points outward.
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+
+
+namespace coneflow {
+
+/// Element-local node indices (into the displacement nodes of Order) of local face f (0..3) in
+/// face node order: the vertices of kTetrahedronFaces[f] (mesh/boundary_faces.hpp, so that a
+/// BoundaryFace's local_face and its load agree by construction), then its edge midpoints. Throws Error for f outside 0..3.
+template <class Order>
+std::array<int, Order::face_nodes> tet_face_nodes(int face) {
+  if (face < 0 || face > 3) detail::throw_invalid("local face", face, "0..3");
+  std::array<int, Order::face_nodes> nodes{};
+  const auto& v = kTetrahedronFaces[face];
+  for (int i = 0; i < 3; ++i) nodes[i] = v[i];
+  if constexpr (Order::face_nodes == 6) {
+    for (int e = 0; e < 3; ++e) {
+      const int a = v[kTriangleEdges[e][0]], b = v[kTriangleEdges[e][1]];
+      for (int k = 0; k < 6; ++k) {
+        const auto& te = kTetrahedronEdges[k];
+        if ((te[0] == a && te[1] == b) || (te[0] == b && te[1] == a)) nodes[3 + e] = 4 + k;
+      }
+    }
+  }
+  return nodes;
+}
+
+/// Face load int_face N_u' t(x, n) dS (3 * face_nodes) [N] on the face whose nodes (face node
+/// order, rows = current coordinates [m]) are `nodes`, mapped isoparametrically: x(s) =
+/// sum N_a(s) x_a, so a P2 face with mid-edge nodes off its chords is curved, and the unit normal
+/// n(s) = x_s x x_t / |x_s x x_t| turns over it. `traction(x, n)` returns the traction [Pa] at
+/// physical point x given the unit normal n there (follower loads such as pressure use the
+/// current orientation). Exact for a flat face and t a polynomial of degree <=
+/// quadrature_degree - degree. Throws Error for a degenerate face (zero area element at a
+/// quadrature point) or a non-finite traction.
+template <class Order, class Traction>
+Eigen::Matrix<double, 3 * Order::face_nodes, 1> curved_face_traction_load(
+    const Eigen::Matrix<double, Order::face_nodes, 3>& nodes, const Traction& traction,
+    int quadrature_degree) {
+  const double scale = std::max((nodes.row(1) - nodes.row(0)).squaredNorm(),
+                                (nodes.row(2) - nodes.row(0)).squaredNorm());
+  Eigen::Matrix<double, 3 * Order::face_nodes, 1> f;
+  f.setZero();
+  const auto& rule = triangle_quadrature(quadrature_degree);
+  for (int q = 0; q < rule.size(); ++q) {
+    const Eigen::Vector2d& s = rule.points[q];
+    const auto nv = Order::FaceShape::values(s);
+    const Eigen::Matrix<double, 3, 2> tangents =
+        nodes.transpose() * Order::FaceShape::gradients(s);
+    const Eigen::Vector3d cross = tangents.col(0).cross(tangents.col(1));
+    const double area2 = cross.norm();  // |dx/ds x dx/dt|: twice the area for a flat face
+    if (!(area2 > 1e-14 * scale))
+      throw Error(detail::concat("face traction load: face (", nodes.row(0), "), (", nodes.row(1),
+                                 "), (", nodes.row(2), ") has area element ", 0.5 * area2,
+                                 " [m^2] at reference point (", s.transpose(),
+                                 "); it must be > 0"));
+    const Eigen::Vector3d x = nodes.transpose() * nv;
+    const Eigen::Vector3d t = traction(x, Eigen::Vector3d(cross / area2));
+    if (!t.allFinite())
+      throw Error(detail::concat("face traction load: traction at (", x.transpose(), ") is (",
+                                 t.transpose(), "): it must be finite"));
+    const double w = rule.weights[q] * area2;
+    for (int i = 0; i < Order::face_nodes; ++i) f.template segment<3>(3 * i) += w * nv(i) * t;
+  }
+  return f;
+}
+
+/// The face nodes (face node order, rows [m]) of the straight triangle with vertex rows `face`:
+/// the vertices, then (P2) the mid-edge points on the chords.
+template <class Order>
+Eigen::Matrix<double, Order::face_nodes, 3> straight_face_nodes(const Eigen::Matrix3d& face) {
+  Eigen::Matrix<double, Order::face_nodes, 3> nodes;
+  nodes.template topRows<3>() = face;
+  if constexpr (Order::face_nodes == 6)
+    for (int e = 0; e < 3; ++e)
+      nodes.row(3 + e) = 0.5 * (face.row(kTriangleEdges[e][0]) + face.row(kTriangleEdges[e][1]));
+  return nodes;
+}
+
+/// Face load int_face N_u' t(x, n) dS (3 * face_nodes) [N] on the straight triangle with vertex
+/// rows `face` (3x3, current geometry [m]) and the unit normal of its plane; otherwise as
+/// curved_face_traction_load (which it calls with the mid-edge nodes on the chords).
+template <class Order, class Traction>
+Eigen::Matrix<double, 3 * Order::face_nodes, 1> face_traction_load(
+    const Eigen::Matrix3d& face, const Traction& traction, int quadrature_degree) {
+  return curved_face_traction_load<Order>(straight_face_nodes<Order>(face), traction,
+                                          quadrature_degree);
+}
+
+/// Face load of a constant traction t [Pa] (exact). For P2 the vertex entries are zero and the
+/// mid-edge entries A/3 t.
+template <class Order>
+Eigen::Matrix<double, 3 * Order::face_nodes, 1> face_traction_load(const Eigen::Matrix3d& face,
+                                                                  const Eigen::Vector3d& t) {
+  return face_traction_load<Order>(
+      face, [&t](const Eigen::Vector3d&, const Eigen::Vector3d&) { return t; },
+      Order::displacement_degree);
+}
+
+/// Follower pressure load: traction -p n with n the unit normal of the current face geometry
+/// (p > 0 pushes against the normal, i.e. into the body for an outward face) [Pa].
+template <class Order>
+Eigen::Matrix<double, 3 * Order::face_nodes, 1> face_pressure_load(const Eigen::Matrix3d& face,
+                                                                  double pressure) {
+  return face_traction_load<Order>(
+      face,
+      [pressure](const Eigen::Vector3d&, const Eigen::Vector3d& n) -> Eigen::Vector3d {
+        return -pressure * n;
+      },
+      Order::displacement_degree);
+}
+
+}  // namespace coneflow
+// ---- end coneflow/fem/face_load.hpp ----
+// ---- begin coneflow/fem/incremental_solver.hpp ----
+/// @file
+/// A body advanced step by step with the Hellinger-Reissner step problem: loads, solve, velocity
+/// and stress updates, objective stress rotation, updated geometry.
+
+#include <array>
+#include <cmath>
+#include <utility>
+#include <vector>
+
+#include <Eigen/Geometry>
+
+// ---- begin coneflow/fem/loads.hpp ----
+/// @file
+/// Assembled load vectors: body forces over the elements, tractions over tagged boundary faces.
+
+#include <cmath>
+#include <functional>
+
+#include <Eigen/Cholesky>
+#include <Eigen/Geometry>
+
+
+namespace coneflow {
+
+/// A traction on the boundary faces carrying `tag`: `traction(x, n)` [Pa] at point x with unit
+/// outward normal n. A dead load is integrated once on the initial geometry and keeps its nodal
+/// forces; a follower load is integrated on the current geometry every step, so it turns and
+/// stretches with the face (pressure, an end moment that follows the section).
+struct SurfaceLoad {
+  Index tag = 0;
+  std::function<Eigen::Vector3d(const Eigen::Vector3d&, const Eigen::Vector3d&)> traction;
+  bool follower = false;
+  int quadrature_degree = 4;  ///< exact for tractions of degree <= 4 - displacement degree
+};
+
+/// Nodal forces [N] of a constant body force b [N/m^3] on the current geometry (size num_dofs).
+template <class Order>
+Vector assemble_body_force(const FeSpace<Order>& space, const Eigen::Vector3d& b) {
+  if (!b.allFinite()) throw Error("body force has a non-finite component");
+  Vector f = Vector::Zero(space.num_dofs());
+  for (Index e = 0; e < space.num_elements(); ++e) {
+    const auto fe = space.with_geometry(
+        e, [&b](const auto& g) { return element_body_force<Order>(g, b); });
+    const auto& nodes = space.elements[static_cast<std::size_t>(e)];
+    for (int a = 0; a < Order::displacement_nodes; ++a)
+      f.segment<3>(3 * nodes[a]) += fe.template segment<3>(3 * a);
+  }
+  return f;
+}
+
+namespace detail {
+
+/// The current nodes of boundary face `face` in face node order (rows [m]): all of them for a
+/// curved space; for a straight one the vertices with the mid-edge points on the chords (the
+/// face the affine element map sees).
+template <class Order>
+Eigen::Matrix<double, Order::face_nodes, 3> current_face_nodes(const FeSpace<Order>& space,
+                                                               const BoundaryFace& face) {
+  const auto& element = space.elements[static_cast<std::size_t>(face.element)];
+  const auto local = tet_face_nodes<Order>(face.local_face);
+  if (space.curved()) {
+    Eigen::Matrix<double, Order::face_nodes, 3> nodes;
+    for (int i = 0; i < Order::face_nodes; ++i) nodes.row(i) = space.nodes.row(element[local[i]]);
+    return nodes;
+  }
+  Eigen::Matrix3d corners;
+  for (int i = 0; i < 3; ++i) corners.row(i) = space.nodes.row(element[local[i]]);
+  return straight_face_nodes<Order>(corners);
+}
+
+inline Error no_face_with_tag(const char* what, Index tag) {
+  return Error(concat(what, ".tag = ", tag, ": no boundary face carries this tag"));
+}
+
+}  // namespace detail
+
+/// Nodal forces [N] of a surface load on the current geometry (size num_dofs). Throws Error if
+/// no boundary face carries the load's tag.
+template <class Order>
+Vector assemble_surface_load(const FeSpace<Order>& space, const SurfaceLoad& load) {
+  if (!load.traction) throw Error("SurfaceLoad.traction is empty: give a function (x, n) -> t");
+  Vector f = Vector::Zero(space.num_dofs());
+  Index faces = 0;
+  for (const BoundaryFace& face : space.boundary) {
+    if (face.tag != load.tag) continue;
+    ++faces;
+    const auto& element = space.elements[static_cast<std::size_t>(face.element)];
+    const auto local = tet_face_nodes<Order>(face.local_face);
+    const Eigen::Matrix<double, 3 * Order::face_nodes, 1> fe = curved_face_traction_load<Order>(
+        detail::current_face_nodes(space, face), load.traction, load.quadrature_degree);
+    for (int a = 0; a < Order::face_nodes; ++a)
+      f.segment<3>(3 * element[local[a]]) += fe.template segment<3>(3 * a);
+  }
+  if (faces == 0) throw detail::no_face_with_tag("SurfaceLoad", load.tag);
+  return f;
+}
+
+/// Area, centroid, mean normal and second moment of the boundary faces carrying one tag, on the
+/// current geometry, integrated over the same face maps and quadrature points as the loads.
+struct FaceSection {
+  double area = 0;                                          ///< [m^2]
+  Eigen::Vector3d centroid = Eigen::Vector3d::Zero();       ///< area centroid [m]
+  Eigen::Vector3d normal = Eigen::Vector3d::Zero();         ///< int n dS / |int n dS| (outward)
+  Eigen::Matrix3d second_moment = Eigen::Matrix3d::Zero();  ///< int (x-c)(x-c)' dS [m^4]
+};
+
+/// The FaceSection of the faces carrying `tag` (quadrature of `degree` on each face; the same
+/// rule as a SurfaceLoad of that quadrature_degree). Throws Error if no face carries the tag.
+template <class Order>
+FaceSection face_section(const FeSpace<Order>& space, Index tag, int degree = 4) {
+  const auto& rule = triangle_quadrature(degree);
+  FaceSection s;
+  Eigen::Vector3d first = Eigen::Vector3d::Zero(), normal = Eigen::Vector3d::Zero();
+  Eigen::Matrix3d second = Eigen::Matrix3d::Zero();
+  Index faces = 0;
+  for (const BoundaryFace& face : space.boundary) {
+    if (face.tag != tag) continue;
+    ++faces;
+    const auto nodes = detail::current_face_nodes(space, face);
+    for (int q = 0; q < rule.size(); ++q) {
+      const Eigen::Vector2d& p = rule.points[q];
+      const Eigen::Vector3d x = nodes.transpose() * Order::FaceShape::values(p);
+      const Eigen::Matrix<double, 3, 2> tangents =
+          nodes.transpose() * Order::FaceShape::gradients(p);
+      const Eigen::Vector3d da = rule.weights[q] * tangents.col(0).cross(tangents.col(1));
+      const double w = da.norm();
+      s.area += w;
+      first += w * x;
+      second += w * x * x.transpose();
+      normal += da;
+    }
+  }
+  if (faces == 0) throw detail::no_face_with_tag("face_section", tag);
+  if (!(s.area > 0) || !(normal.norm() > 0))
+    throw Error(detail::concat("face_section: the faces of tag ", tag, " have area ", s.area,
+                               " [m^2] and mean normal ", normal.norm(), "; both must be > 0"));
+  s.centroid = first / s.area;
+  s.normal = normal.normalized();
+  s.second_moment = second - s.area * s.centroid * s.centroid.transpose();
+  return s;
+}
+
+/// A couple that follows the faces carrying `tag` (an end moment on a beam's section): on the
+/// current faces, the traction sigma(x) nbar with nbar their mean unit normal and sigma linear
+/// in x about their area centroid, sigma = k.(x - c), k in the faces' plane chosen from their
+/// second moment so that the traction's resultant is exactly `moment` and no force, however
+/// the faces warp or thin. `moment` [N m] is a fixed vector (the bending axis of a planar
+/// problem); a linear normal traction makes no torque, so its component along nbar must be
+/// negligible (it is dropped; follower_couple_gradient).
+struct FollowerCouple {
+  Index tag = 0;
+  Eigen::Vector3d moment = Eigen::Vector3d::Zero();
+  int quadrature_degree = 4;
+};
+
+/// The stress gradient k [Pa/m] of a FollowerCouple on section `s`: k in the plane normal to
+/// s.normal with (P J P) k = nbar x moment, J the second moment, P the projector on the plane.
+/// The component of `moment` along the normal is dropped (a mesh that is not exactly symmetric
+/// tilts the faces by ~1e-4); Error if it exceeds 1e-2 of the norm
+/// (a torque the traction cannot make).
+inline Eigen::Vector3d follower_couple_gradient(const FaceSection& s,
+                                                const Eigen::Vector3d& moment) {
+  const Eigen::Vector3d& n = s.normal;
+  if (std::abs(moment.dot(n)) > 1e-2 * moment.norm())
+    throw Error(detail::concat("FollowerCouple.moment = (", moment.transpose(),
+                               ") has a component ", moment.dot(n), " along the faces' normal (",
+                               n.transpose(), "): a linear normal traction makes no torque; ",
+                               "the moment must lie in the faces' plane"));
+  // An orthonormal basis (e1, e2) of the plane.
+  const Eigen::Vector3d e1 = n.unitOrthogonal(), e2 = n.cross(e1);
+  Eigen::Matrix<double, 3, 2> basis;
+  basis << e1, e2;
+  const Eigen::Matrix2d j = basis.transpose() * s.second_moment * basis;
+  const Eigen::Vector2d k = j.ldlt().solve(basis.transpose() * n.cross(moment - moment.dot(n) * n));
+  if (!k.allFinite() || j.determinant() <= 0)
+    throw Error(detail::concat("FollowerCouple: the faces' second moment in their plane is "
+                               "singular (det ", j.determinant(), " [m^8]): a couple needs "
+                               "faces spread in two directions"));
+  return basis * k;
+}
+
+/// Nodal forces [N] of a FollowerCouple on the current geometry (size num_dofs).
+template <class Order>
+Vector assemble_follower_couple(const FeSpace<Order>& space, const FollowerCouple& couple) {
+  if (!couple.moment.allFinite())
+    detail::throw_invalid("FollowerCouple.moment", couple.moment.transpose(), "finite values");
+  if (couple.moment.isZero()) return Vector::Zero(space.num_dofs());
+  const FaceSection s = face_section(space, couple.tag, couple.quadrature_degree);
+  const Eigen::Vector3d k = follower_couple_gradient(s, couple.moment);
+  SurfaceLoad load;
+  load.tag = couple.tag;
+  load.quadrature_degree = couple.quadrature_degree;
+  load.traction = [&](const Eigen::Vector3d& x, const Eigen::Vector3d&) {
+    return Eigen::Vector3d(k.dot(x - s.centroid) * s.normal);
+  };
+  return assemble_surface_load(space, load);
+}
+
+}  // namespace coneflow
+// ---- end coneflow/fem/loads.hpp ----
+// ---- begin coneflow/fem/step_problem.hpp ----
+/// @file
+/// One time step of the generalised Hellinger-Reissner principle (paper eqs. 26-35) as a
+/// block-separable conic problem, and the extraction of its solution.
+
+#include <array>
+#include <cmath>
+#include <vector>
+
+
+namespace coneflow {
+
+/// The configuration on which IncrementalSolver builds a step (B, element volumes, loads).
+///
+/// `Start`: the geometry x_n at the start of the step (the paper's scheme). A rigid rotation by
+/// dtheta then shows a strain sym(grad_{x_n} du) = (cos dtheta - 1) ~ -dtheta^2/2, so every
+/// step creates a spurious stretch (K steps to an angle theta: ~theta^2 / (2K), first order in
+/// the step size).
+/// `Midpoint`: a predictor on x_n, then correctors on x_n + du/2 with du from the previous pass
+/// (Hughes-Winget): the gradient of a rigid rotation on the midpoint configuration is exactly
+/// skew (Cayley transform), so it gives no strain, and equilibrium on the midpoint lags the
+/// load by half a step instead of a whole one. Costs 1 + corrector_passes solves per step.
+enum class StepGeometry { Start, Midpoint };
+
+/// Time-integration settings of a step (paper section 2.2).
+struct StepSettings {
+  double dt = 1;          ///< time step [s]
+  double theta1 = 1;      ///< stress weight in the theta-method, in [0.5, 1] for stability
+  double theta2 = 1;      ///< velocity weight, in [0.5, 1]
+  bool inertia = true;    ///< false: static step (no r, no velocity), theta1 = theta2 = 1 implied
+  bool elastic = true;    ///< false: rigid-plastic (no compliance term), as in limit analysis
+  /// Configuration of the step (IncrementalSolver::step; build_step_problem uses the geometry
+  /// it is given).
+  StepGeometry geometry = StepGeometry::Start;
+  /// Midpoint only: the most solves on the midpoint after the predictor, 1..50.
+  int corrector_passes = 1;
+  /// Midpoint only: the passes stop once the largest change of du between two passes is at
+  /// most this fraction of du's largest entry; 0: always run all corrector_passes. The passes
+  /// solve a fixed point (du places the midpoint and turns sigma_n); a pass short of it leaves
+  /// each step the change of the internal forces with the geometry one pass late, an explicit
+  /// initial-stress (geometric) stiffness whose gain does not shrink with the step: a bar
+  /// pulled by a follower traction to 15% strain inverts an element after 100 one-pass steps
+  /// (tests/fem/step.test.cpp). Converged passes are the implicit midpoint rule.
+  double corrector_tolerance = 1e-4;
+  /// Midpoint only: Anderson acceleration of the passes over the last m of them (0: plain
+  /// passes, each guess the previous output), 0..10. Plain passes stall or alternate between
+  /// two iterates when the stress that turns is large (a slender beam bent to a circle, a
+  /// stretched bar); remembering 2-3 passes makes them converge in a few.
+  int corrector_acceleration = 3;
+
+  void validate() const {
+    if (!(dt > 0) || !std::isfinite(dt)) detail::throw_invalid("StepSettings.dt", dt, "> 0 [s]");
+    if (!(theta1 > 0 && theta1 <= 1))
+      detail::throw_invalid("StepSettings.theta1", theta1, "in (0, 1]; >= 0.5 for stability");
+    if (!(theta2 > 0 && theta2 <= 1))
+      detail::throw_invalid("StepSettings.theta2", theta2, "in (0, 1]; >= 0.5 for stability");
+    if (corrector_passes < 1 || corrector_passes > 50)
+      detail::throw_invalid("StepSettings.corrector_passes", corrector_passes, "1..50");
+    if (!(corrector_tolerance >= 0 && corrector_tolerance < 1))
+      detail::throw_invalid("StepSettings.corrector_tolerance", corrector_tolerance, "in [0, 1)");
+    if (corrector_acceleration < 0 || corrector_acceleration > 10)
+      detail::throw_invalid("StepSettings.corrector_acceleration", corrector_acceleration, "0..10");
+  }
+};
+
+/// The state a step starts from: stresses at the stress nodes of every element (discontinuous,
+/// node-major Voigt, 6 * stress_nodes per element) [Pa] and nodal velocities (num_dofs) [m/s].
+template <class Order>
+struct StepState {
+  using ElementStress = Eigen::Matrix<double, Order::stress_dofs, 1>;
+  std::vector<ElementStress> stress;
+  Vector velocity;
+
+  static StepState zero(Index elements, Index dofs) {
+    StepState s;
+    s.stress.assign(static_cast<std::size_t>(elements), ElementStress::Zero());
+    s.velocity = Vector::Zero(dofs);
+    return s;
+  }
+};
+
+/// Where each unknown of the step lives in the conic problem. Per element block e, variables are
+/// [sigma_e (stress_dofs) | r_e (inertia_dofs, dynamic only) | xi_e (Yield::extra per stress
+/// node)], cone rows are Yield::rows per stress node; the leading rows are equilibrium, one per
+/// free dof, whose multipliers are -du. Contact candidates (fem/contact.hpp) follow the element
+/// blocks, one block each: `contact`.
+struct StepLayout {
+  std::vector<Index> dof_row;  ///< equilibrium row of each dof, -1 for prescribed dofs
+  Index stress_dofs = 0, inertia_dofs = 0, extra_per_node = 0, rows_per_node = 0;
+  Index block_variables = 0;
+  Index equilibrium_rows = 0;
+  bool inertia = false;
+  ContactLayout contact;  ///< the contact candidates' variables and rows (none by default)
+};
+
+/// The step's conic problem and its layout.
+struct StepProblem {
+  ConicProblem problem;
+  StepLayout layout;
+};
+
+/// Builds the step problem (35) as a minimisation:
+///
+///   min  sum_e 1/2 (sigma_e - sigma_n,e)' C_e (sigma_e - sigma_n,e) + (dt^2/2) r_e' D_e r_e
+///          - (B_p du_p)' sigma - (A_p du_p)' r + extra costs
+///   s.t. sum_e L_e' (B_e' sigma_e + A_e' r_e) = f~     (free dofs; multiplier -du)
+///        H sigma_e(v) + H_x xi_e(v) + d in K           (every stress node v: the yield cone)
+///
+/// with D_e = M_e / rho~, rho~ = rho/(theta1 theta2), f~ from (31):
+///   f~ = f_ext/theta1 + M_rho~ v_n/dt - (1 - theta1)/theta1 B' sigma_n,
+/// f_ext the external nodal forces (body forces and tractions) [N]. Prescribed increments du_p
+/// enter through the linear terms (their virtual work). The compliance is the material's unless
+/// `settings.elastic` is false. The constant 1/2 sigma_n'C sigma_n is kept in objective_constant
+/// so the objective is the step's complementary energy.
+///
+/// `contacts` (default none): rigid-wall contact candidates, each a contact pressure p >= 0 with
+/// its force p n in the node's equilibrium rows and the cost (gap + n.du_p) p, du_p the node's
+/// prescribed increment on fixed components (whose rows do not exist: the normal's components
+/// there are dropped). The cone row's multiplier is then the node's gap at the end of the step,
+/// complementary to p (fem/contact.hpp). One block per candidate, after the element blocks.
+template <class Order, class Yield>
+StepProblem build_step_problem(const FeSpace<Order>& space, const Yield& material, double density,
+                               const StepState<Order>& state, const DirichletConditions& bc,
+                               const Vector& external_forces, const StepSettings& settings,
+                               const std::vector<NodeContact>& contacts = {}) {
+  settings.validate();
+  constexpr int SD = Order::stress_dofs, UD = Order::displacement_dofs, SN = Order::stress_nodes;
+  constexpr int NR = Yield::rows, NX = Yield::extra;
+  const Index ne = space.num_elements(), nd = space.num_dofs();
+  if (bc.num_dofs() != nd)
+    throw Error(detail::concat("DirichletConditions cover ", bc.num_dofs(),
+                               " dofs: the space has ", nd));
+  if (external_forces.size() != nd || !external_forces.allFinite())
+    throw Error(detail::concat("external_forces has ", external_forces.size(),
+                               " entries (or a non-finite one): it needs ", nd, " finite values"));
+  if (static_cast<Index>(state.stress.size()) != ne)
+    throw Error(detail::concat("StepState.stress has ", state.stress.size(), " elements: the space has ", ne));
+  const bool inertia = settings.inertia;
+  if (inertia && !(density > 0 && std::isfinite(density)))
+    detail::throw_invalid("density", density, "finite and > 0 [kg/m^3] for a dynamic step");
+  if (inertia && state.velocity.size() != nd)
+    throw Error(detail::concat("StepState.velocity has ", state.velocity.size(),
+                               " entries: it needs ", nd));
+  const double theta1 = inertia ? settings.theta1 : 1.0;
+  const double theta2 = inertia ? settings.theta2 : 1.0;
+  const double dt = settings.dt;
+  const double rho_tilde = inertia ? density / (theta1 * theta2) : 0;
+
+  StepProblem out;
+  StepLayout& L = out.layout;
+  L.inertia = inertia;
+  L.stress_dofs = SD;
+  L.inertia_dofs = inertia ? UD : 0;
+  L.extra_per_node = NX;
+  L.rows_per_node = NR;
+  L.block_variables = SD + L.inertia_dofs + SN * NX;
+  L.dof_row.assign(static_cast<std::size_t>(nd), -1);
+  Index rows = 0;
+  for (Index d = 0; d < nd; ++d)
+    if (!bc.fixed[static_cast<std::size_t>(d)]) L.dof_row[static_cast<std::size_t>(d)] = rows++;
+  L.equilibrium_rows = rows;
+
+  // Contact candidates: one variable and one cone row each, after the element blocks; the
+  // normal's components on fixed dofs are dropped (no row to put them in).
+  validate_contacts(contacts, space.num_nodes());
+  ContactLayout& CL = L.contact;
+  CL.theta1 = theta1;
+  CL.first_variable = ne * L.block_variables;
+  CL.first_row = rows + ne * SN * NR;
+  const std::size_t ncand = contacts.size();
+  CL.variable.assign(ncand, -1);
+  CL.row.assign(ncand, -1);
+  CL.direction.assign(ncand, Eigen::Vector3d::Zero());
+  Index ncontact = 0;
+  for (std::size_t c = 0; c < ncand; ++c) {
+    Eigen::Vector3d dir = Eigen::Vector3d::Zero();
+    for (int k = 0; k < 3; ++k)
+      if (L.dof_row[static_cast<std::size_t>(3 * contacts[c].node + k)] >= 0)
+        dir[k] = contacts[c].normal[k];
+    if (dir.isZero(0)) continue;
+    CL.direction[c] = dir;
+    CL.variable[c] = CL.first_variable + ncontact;
+    CL.row[c] = CL.first_row + ncontact;
+    ++ncontact;
+  }
+
+  ConicProblem& p = out.problem;
+  const Index nv = ne * L.block_variables + ncontact;
+  const Index nrows = rows + ne * SN * NR + ncontact;
+  p.q = Vector::Zero(nv);
+  p.b = Vector::Zero(nrows);
+  p.cones.clear();
+  p.cones.push_back(zero_cone(rows));
+  const auto layout = Yield::cone_layout();
+  for (Index e = 0; e < ne * SN; ++e)
+    for (const ConeSpec& c : layout) p.cones.push_back(c);
+  for (Index c = 0; c < ncontact; ++c) p.cones.push_back(nonnegative_cone(1));
+  if (rows == 0) p.cones.erase(p.cones.begin());
+
+  // Right-hand side f~ on the free dofs: external forces and the theta-terms.
+  Vector rhs = external_forces / theta1;
+  std::vector<Triplet> a_trip, p_trip;
+  a_trip.reserve(static_cast<std::size_t>(ne) * (SD + L.inertia_dofs) * UD / 2 +
+                 static_cast<std::size_t>(ne * SN * NR * (6 + NX)));
+  p_trip.reserve(static_cast<std::size_t>(ne) * (SD * SD + L.inertia_dofs * L.inertia_dofs) / 2);
+  const Eigen::Matrix<double, 6, 6> compliance =
+      settings.elastic ? Eigen::Matrix<double, 6, 6>(material.compliance())
+                       : Eigen::Matrix<double, 6, 6>::Zero();
+  double constant = 0;
+
+  Eigen::Matrix<double, NR, 6> Hs;
+  Eigen::Matrix<double, NR, NX> Hx;
+  Eigen::Matrix<double, NR, 1> dv;
+  Eigen::Matrix<double, NX, NX> Px;
+  Eigen::Matrix<double, NX, 1> qx;
+
+  for (Index e = 0; e < ne; ++e) {
+    // B_e, C_e, M_e on the element's map (straight or curved: FeSpace::element_map).
+    const ElementMatrices<Order> em = space.with_geometry(e, [&](const auto& g) {
+      return element_matrices_on<Order>(g, compliance, settings.elastic, inertia);
+    });
+    const auto& nodes = space.elements[static_cast<std::size_t>(e)];
+    const Index v0 = e * L.block_variables;
+    const Index sigma0 = v0, r0 = v0 + SD, xi0 = v0 + SD + L.inertia_dofs;
+    const auto& Be = em.coupling;  // SD x UD
+    const auto& sn = state.stress[static_cast<std::size_t>(e)];
+    if (!sn.allFinite())
+      throw Error(detail::concat("StepState.stress of element ", e, " is not finite"));
+
+    // Compliance term.
+    if (settings.elastic) {
+      const auto& Ce = em.compliance;
+      const Eigen::Matrix<double, SD, 1> Csn = Ce * sn;
+      p.q.segment<SD>(sigma0) -= Csn;
+      constant += 0.5 * sn.dot(Csn);
+      for (int j = 0; j < SD; ++j)
+        for (int i = 0; i <= j; ++i)
+          if (Ce(i, j) != 0) p_trip.emplace_back(sigma0 + i, sigma0 + j, Ce(i, j));
+    }
+    // Equilibrium columns of sigma_e: B_e' (UD x SD); prescribed dofs go to the objective.
+    Eigen::Matrix<double, UD, 1> du_p;
+    for (int a = 0; a < UD; ++a)
+      du_p[a] = bc.increment[3 * nodes[a / 3] + a % 3] *
+                (bc.fixed[static_cast<std::size_t>(3 * nodes[a / 3] + a % 3)] ? 1.0 : 0.0);
+    for (int a = 0; a < UD; ++a) {
+      const Index row = L.dof_row[static_cast<std::size_t>(3 * nodes[a / 3] + a % 3)];
+      if (row < 0) continue;
+      for (int i = 0; i < SD; ++i)
+        if (Be(i, a) != 0) a_trip.emplace_back(row, sigma0 + i, Be(i, a));
+    }
+    p.q.segment<SD>(sigma0) -= Be * du_p;
+    if (theta1 != 1) {
+      const Eigen::Matrix<double, UD, 1> Bsn = Be.transpose() * sn;
+      for (int a = 0; a < UD; ++a)
+        rhs[3 * nodes[a / 3] + a % 3] -= (1 - theta1) / theta1 * Bsn[a];
+    }
+    // Inertia: r_e (discontinuous, N_u interpolation), A_e = M_e, D_e = M_e / rho~.
+    if (inertia) {
+      const auto Me = expand_to_vector<Order::displacement_nodes>(em.mass);
+      const double dscale = dt * dt / rho_tilde;
+      for (int j = 0; j < UD; ++j)
+        for (int i = 0; i <= j; ++i)
+          if (Me(i, j) != 0) p_trip.emplace_back(r0 + i, r0 + j, dscale * Me(i, j));
+      for (int a = 0; a < UD; ++a) {
+        const Index row = L.dof_row[static_cast<std::size_t>(3 * nodes[a / 3] + a % 3)];
+        if (row < 0) continue;
+        for (int i = 0; i < UD; ++i)
+          if (Me(i, a) != 0) a_trip.emplace_back(row, r0 + i, Me(i, a));
+      }
+      p.q.segment<UD>(r0) -= Me * du_p;
+      Eigen::Matrix<double, UD, 1> ve;
+      for (int a = 0; a < UD; ++a) ve[a] = state.velocity[3 * nodes[a / 3] + a % 3];
+      const Eigen::Matrix<double, UD, 1> mv = (rho_tilde / dt) * (Me * ve);
+      for (int a = 0; a < UD; ++a) rhs[3 * nodes[a / 3] + a % 3] += mv[a];
+    }
+    // Yield cones at the stress nodes: s = Hs sigma_v + Hx xi_v + d in K.
+    if constexpr (NR > 0) {
+      NodeContext ctx;
+      ctx.weight = em.volume / SN;
+      ctx.dt = dt;
+      for (int v = 0; v < SN; ++v) {
+        ctx.sigma_previous = sn.template segment<6>(6 * v);
+        material.node_map(ctx, Hs, Hx, dv);
+        const Index row0 = rows + (e * SN + v) * NR;
+        for (int r = 0; r < NR; ++r) {
+          p.b[row0 + r] = dv[r];
+          for (int c = 0; c < 6; ++c)
+            if (Hs(r, c) != 0) a_trip.emplace_back(row0 + r, sigma0 + 6 * v + c, -Hs(r, c));
+          for (int c = 0; c < NX; ++c)
+            if (Hx(r, c) != 0) a_trip.emplace_back(row0 + r, xi0 + NX * v + c, -Hx(r, c));
+        }
+        if constexpr (NX > 0) {
+          material.extra_cost(ctx, Px, qx);
+          p.q.segment<NX>(xi0 + NX * v) += qx;
+          for (int j = 0; j < NX; ++j)
+            for (int i = 0; i <= j; ++i)
+              if (Px(i, j) != 0) p_trip.emplace_back(xi0 + NX * v + i, xi0 + NX * v + j, Px(i, j));
+        }
+      }
+    }
+  }
+  for (Index d = 0; d < nd; ++d) {
+    const Index row = L.dof_row[static_cast<std::size_t>(d)];
+    if (row >= 0) p.b[row] = rhs[d];
+  }
+  // Contacts: B'sigma + A'r - n p = f~ on the node's free rows; the cone row -p + s = 0 makes
+  // s = p >= 0; cost (gap + n.du_p) p, so the cone row's multiplier is the end-of-step gap.
+  for (std::size_t c = 0; c < ncand; ++c) {
+    const Index v = CL.variable[c];
+    if (v < 0) continue;
+    const NodeContact& k = contacts[c];
+    double cost = k.gap;
+    for (int j = 0; j < 3; ++j) {
+      const auto dof = static_cast<std::size_t>(3 * k.node + j);
+      const Index row = L.dof_row[dof];
+      if (row >= 0) {
+        if (k.normal[j] != 0) a_trip.emplace_back(row, v, -k.normal[j]);
+      } else {
+        cost += k.normal[j] * bc.increment[static_cast<Index>(dof)];
+      }
+    }
+    p.q[v] = cost;
+    a_trip.emplace_back(CL.row[c], v, -1.0);
+  }
+  p.A.resize(nrows, nv);
+  p.A.setFromTriplets(a_trip.begin(), a_trip.end());
+  p.A.makeCompressed();
+  p.P.resize(nv, nv);
+  p.P.setFromTriplets(p_trip.begin(), p_trip.end());
+  p.P.makeCompressed();
+  p.objective_constant = constant;
+  p.blocks.global_rows = rows;
+  p.blocks.variable_offsets.resize(static_cast<std::size_t>(ne + 1 + ncontact));
+  p.blocks.row_offsets.resize(static_cast<std::size_t>(ne + 1 + ncontact));
+  for (Index e = 0; e <= ne; ++e) {
+    p.blocks.variable_offsets[static_cast<std::size_t>(e)] = e * L.block_variables;
+    p.blocks.row_offsets[static_cast<std::size_t>(e)] = rows + e * SN * NR;
+  }
+  for (Index c = 1; c <= ncontact; ++c) {
+    p.blocks.variable_offsets[static_cast<std::size_t>(ne + c)] = CL.first_variable + c;
+    p.blocks.row_offsets[static_cast<std::size_t>(ne + c)] = CL.first_row + c;
+  }
+  return out;
+}
+
+/// The displacement increment of every dof from the step's solution: -z on free dofs, the
+/// prescribed increment on the others [m].
+inline Vector step_displacement(const StepLayout& layout, const DirichletConditions& bc,
+                                const Vector& z) {
+  const Index nd = static_cast<Index>(layout.dof_row.size());
+  Vector du(nd);
+  for (Index d = 0; d < nd; ++d) {
+    const Index row = layout.dof_row[static_cast<std::size_t>(d)];
+    du[d] = row >= 0 ? -z[row] : bc.increment[d];
+  }
+  return du;
+}
+
+}  // namespace coneflow
+// ---- end coneflow/fem/step_problem.hpp ----
+// ---- begin coneflow/fem/support_forces.hpp ----
+/// @file
+/// The force the supports (Dirichlet conditions, held no-slip nodes) and the walls exert on the
+/// body over a solved step, at every dof, from the step's solution.
+
+#include <vector>
+
+
+namespace coneflow {
+
+/// theta1 (B'sigma + A'r - f~) at every dof (size num_dofs) [N]: internal minus external forces
+/// of the solved step, in the theta-method's balance. At a prescribed dof this is the support's
+/// reaction on the body, at a contact candidate's free dofs its wall's force theta1 p n, at
+/// every other dof the equilibrium residual (zero to the solver's tolerance). As for the contact
+/// forces (contact_forces), it is the step's mean force (impulse over dt) for every theta1:
+/// summed over a body, rho M (v_{n+1} - v_n) / dt = f_ext + these forces.
+///
+/// The arguments are those the step problem was built with (geometry `space`, the start state,
+/// the external forces on that geometry, the settings) and its solution's x with the layout.
+template <class Order>
+Vector support_forces(const FeSpace<Order>& space, double density, const StepState<Order>& state,
+                      const Vector& external_forces, const StepSettings& settings,
+                      const StepLayout& layout, const Vector& x) {
+  constexpr int SD = Order::stress_dofs, UD = Order::displacement_dofs;
+  const Index ne = space.num_elements(), nd = space.num_dofs();
+  if (external_forces.size() != nd)
+    throw Error(detail::concat("support_forces: external_forces has ", external_forces.size(),
+                               " entries, the space ", nd, " dofs"));
+  if (x.size() < ne * layout.block_variables)
+    throw Error(detail::concat("support_forces: the solution has ", x.size(),
+                               " variables, the elements need ", ne * layout.block_variables));
+  if (static_cast<Index>(state.stress.size()) != ne)
+    throw Error(detail::concat("support_forces: StepState.stress has ", state.stress.size(),
+                               " elements: the space has ", ne));
+  const bool inertia = settings.inertia;
+  if (inertia && state.velocity.size() != nd)
+    throw Error(detail::concat("support_forces: StepState.velocity has ", state.velocity.size(),
+                               " entries: it needs ", nd));
+  const double theta1 = inertia ? settings.theta1 : 1.0;
+  const double theta2 = inertia ? settings.theta2 : 1.0;
+  const double rho_tilde = inertia ? density / (theta1 * theta2) : 0;
+  // residual = B'sigma + A'r - f~, f~ = f_ext / theta1 + rho~ M v_n / dt - (1 - theta1) /
+  // theta1 B'sigma_n, as build_step_problem assembles it.
+  Vector residual = -external_forces / theta1;
+  const Eigen::Matrix<double, 6, 6> no_compliance = Eigen::Matrix<double, 6, 6>::Zero();
+  for (Index e = 0; e < ne; ++e) {
+    const ElementMatrices<Order> em = space.with_geometry(e, [&](const auto& g) {
+      return element_matrices_on<Order>(g, no_compliance, false, inertia);
+    });
+    const auto& nodes = space.elements[static_cast<std::size_t>(e)];
+    const Index v0 = e * layout.block_variables;
+    Eigen::Matrix<double, SD, 1> sigma = x.segment<SD>(v0);
+    if (theta1 != 1) sigma += (1 - theta1) / theta1 * state.stress[static_cast<std::size_t>(e)];
+    Eigen::Matrix<double, UD, 1> fe = em.coupling.transpose() * sigma;
+    if (inertia) {
+      const auto Me = expand_to_vector<Order::displacement_nodes>(em.mass);
+      Eigen::Matrix<double, UD, 1> ve;
+      for (int a = 0; a < UD; ++a) ve[a] = state.velocity[3 * nodes[a / 3] + a % 3];
+      fe += Me * (x.segment<UD>(v0 + SD) - (rho_tilde / settings.dt) * ve);
+    }
+    for (int a = 0; a < UD; ++a) residual[3 * nodes[a / 3] + a % 3] += fe[a];
+  }
+  return theta1 * residual;
+}
+
+/// The force each held node's wall takes from the body over the solved step [N]: minus the
+/// support force (support_forces) at its three dofs.
+inline std::vector<Eigen::Vector3d> held_node_forces(const std::vector<HeldNode>& held,
+                                                     const Vector& support) {
+  std::vector<Eigen::Vector3d> out;
+  out.reserve(held.size());
+  for (const HeldNode& h : held) {
+    if (3 * h.node + 2 >= support.size())
+      detail::throw_invalid("held_node_forces: HeldNode.node", h.node,
+                            detail::concat("0..", support.size() / 3 - 1));
+    out.push_back(-support.segment<3>(3 * h.node));
+  }
+  return out;
+}
+
+}  // namespace coneflow
+// ---- end coneflow/fem/support_forces.hpp ----
+
+namespace coneflow {
+
+namespace detail {
+
+inline Eigen::Matrix3d voigt_to_tensor(const Eigen::Matrix<double, 6, 1>& s) {
+  Eigen::Matrix3d t;
+  t << s[0], s[3], s[4], s[3], s[1], s[5], s[4], s[5], s[2];
+  return t;
+}
+inline Eigen::Matrix<double, 6, 1> tensor_to_voigt(const Eigen::Matrix3d& t) {
+  Eigen::Matrix<double, 6, 1> s;
+  s << t(0, 0), t(1, 1), t(2, 2), 0.5 * (t(0, 1) + t(1, 0)), 0.5 * (t(0, 2) + t(2, 0)),
+      0.5 * (t(1, 2) + t(2, 1));
+  return s;
+}
+
+/// The rotation of angle `fraction` * 2 atan(|w|/2) about w, w the axial vector of the skew
+/// matrix W. fraction = 1 is the Cayley transform (I - W/2)^{-1} (I + W/2) (Hughes-Winget);
+/// fraction = 1/2 its exact square root (the rotation to the step's midpoint).
+inline Eigen::Matrix3d cayley_rotation(const Eigen::Matrix3d& W, double fraction) {
+  const Eigen::Vector3d w(W(2, 1), W(0, 2), W(1, 0));
+  const double n = w.norm();
+  if (!(n > 0)) return Eigen::Matrix3d::Identity();
+  return Eigen::AngleAxisd(fraction * 2 * std::atan(0.5 * n), w / n).toRotationMatrix();
+}
+
+}  // namespace detail
+
+/// The outcome of one step: the solver report, the displacement increment (num_dofs) [m] and
+/// whether the state was advanced (only when the step problem was solved).
+struct StepReport {
+  Info info;
+  Vector displacement_increment;
+  bool advanced = false;
+  /// Solves (passes) of this step in which the interior-point method left the condensed
+  /// Newton-system path for the generic one (Info::kkt_fallbacks; KktMethod::Automatic).
+  int kkt_fallbacks = 0;
+  /// Midpoint steps: corrector passes solved, and the last pass's largest change of du over
+  /// du's largest entry (StepSettings::corrector_tolerance) [-]; 0 for a Start step.
+  int corrector_passes = 0;
+  double corrector_change = 0;
+  /// Per contact candidate (IncrementalSolver::set_contacts, in its order): the force its wall
+  /// took from the body over the step, -theta1 p n (the step's mean force: fem/contact.hpp) [N].
+  std::vector<Eigen::Vector3d> contact_forces;
+  /// Per held no-slip node: the force its wall took from the body, minus the support reaction
+  /// at its three dofs (support_forces) [N].
+  std::vector<Eigen::Vector3d> held_forces;
+  /// Per wall index 0..(largest index of a candidate or held node): the sum of both [N].
+  std::vector<Eigen::Vector3d> wall_forces;
+  /// Held nodes whose wall pulled them, released within this step (the step was solved again
+  /// with them as NoSlip candidates): IncrementalSolver::set_release_pulling.
+  std::vector<Index> released_nodes;
+};
+
+/// A solid body discretised with element order `Order`, material `Yield` (a YieldCone) and
+/// linear-algebra backend `Backend`, advanced by load or time steps. Each step builds the step
+/// problem on the current geometry, solves it with the interior-point method (condensed path,
+/// which itself switches to the generic path when the condensed solves fail:
+/// StepReport::kkt_fallbacks), then updates velocity (15), stress and geometry.
+///
+/// Large rotations: the paper's updated-geometry small-strain scheme carries the stress
+/// unrotated and loses accuracy when the body turns. With `objective_stress_update` (default),
+/// every stress node's stress is rotated by the Hughes-Winget incremental rotation
+/// R = (I - W/2)^{-1}(I + W/2) of the step, W the skew part of grad(du) at the node.
+/// StepSettings.geometry = Start: grad on x_n, sigma_{n+1} rotated by R (rotating the whole
+/// sigma_{n+1} keeps its invariants, so a stress on the yield surface stays admissible).
+/// Midpoint: grad on the midpoint x_n + du/2; sigma_n is rotated by R^{1/2} into the midpoint
+/// frame before the step (the strain increment is measured there) and sigma_{n+1} by R^{1/2}
+/// after it, so a rigid rotation turns the stress exactly and strains nothing.
+template <class Order, class Yield, class Backend = backend::Default>
+class IncrementalSolver {
+ public:
+  IncrementalSolver(FeSpace<Order> space, Yield material, double density = 0)
+      : space_(std::move(space)), material_(std::move(material)), density_(density),
+        dirichlet_(space_.num_dofs()),
+        state_(StepState<Order>::zero(space_.num_elements(), space_.num_dofs())),
+        displacement_(Vector::Zero(space_.num_dofs())),
+        body_force_(Eigen::Vector3d::Zero()) {}
+
+  FeSpace<Order>& space() { return space_; }
+  const FeSpace<Order>& space() const { return space_; }
+  StepState<Order>& state() { return state_; }
+  const StepState<Order>& state() const { return state_; }
+  DirichletConditions& dirichlet() { return dirichlet_; }
+  const Yield& material() const { return material_; }
+  /// Total displacement since construction (num_dofs) [m].
+  const Vector& displacement() const { return displacement_; }
+
+  /// Constant body force [N/m^3] (e.g. rho g), integrated on the current geometry each step.
+  void set_body_force(const Eigen::Vector3d& b) { body_force_ = b; }
+  /// Adds a traction; dead loads are integrated now, on the current geometry, once.
+  void add_surface_load(const SurfaceLoad& load) {
+    if (load.follower) {
+      followers_.push_back(load);
+    } else {
+      const Vector f = assemble_surface_load(space_, load);
+      dead_ = dead_.size() ? Vector(dead_ + f) : f;
+    }
+  }
+  /// Adds a follower couple (fem/loads.hpp): its traction is rebuilt on every configuration the
+  /// loads are integrated on (x_n, or a Midpoint step's x_n + du/2), scaled by the load factor.
+  void add_follower_couple(const FollowerCouple& couple) {
+    assemble_follower_couple(space_, couple);  // validates tag and moment now, not mid-run
+    couples_.push_back(couple);
+  }
+  /// Sets the rigid-wall contacts of the coming steps (fem/contact.hpp): unilateral candidates
+  /// (one contact pressure each in the step problem) and nodes held by no-slip walls (their three
+  /// components prescribed to zero on top of dirichlet(), which is not changed). Both lists stay
+  /// until set again; after each advanced step every candidate's gap is advanced by n.du of its
+  /// node, exact for a plane at rest, so on a fixed mesh the list need not be rebuilt (a PFEM
+  /// loop rebuilds it from the walls every step anyway). Throws Error for an invalid entry.
+  void set_contacts(std::vector<NodeContact> contacts, std::vector<HeldNode> held = {}) {
+    validate_contacts(contacts, space_.num_nodes());
+    validate_held_nodes(held, space_.num_nodes());
+    contacts_ = std::move(contacts);
+    held_ = std::move(held);
+  }
+  /// Lift-off of held nodes (default on): when a solved step's support reaction at a held node
+  /// pulls it towards the wall (its force on the wall has a normal component above `tolerance`
+  /// times the largest held force), the node is released, i.e. moved to the candidates as a
+  /// NoSlip one (unilateral and frictionless within the step), and the step is solved again,
+  /// until no held node is pulled: a no-slip wall never holds a node by adhesion. Each release
+  /// costs a solve. Off: held nodes stay held whatever their reaction (a glued base).
+  void set_release_pulling(bool on, double tolerance = 1e-6) {
+    if (!(tolerance >= 0 && tolerance < 1))
+      detail::throw_invalid("release tolerance", tolerance, "in [0, 1) (of the largest held force)");
+    release_pulling_ = on;
+    release_tolerance_ = tolerance;
+  }
+  const std::vector<NodeContact>& contacts() const { return contacts_; }
+  const std::vector<HeldNode>& held_nodes() const { return held_; }
+
+  /// The Dirichlet conditions of the coming step: dirichlet() plus the held nodes.
+  DirichletConditions step_conditions() const {
+    if (held_.empty()) return dirichlet_;
+    DirichletConditions bc = dirichlet_;
+    hold_nodes(bc, held_);
+    return bc;
+  }
+
+  /// Toggles the objective (Hughes-Winget) stress rotation.
+  void set_objective_stress_update(bool on) { objective_ = on; }
+
+  /// External nodal forces of the coming step on the current geometry [N]: body force +
+  /// load_factor * surface loads.
+  Vector external_forces(double load_factor) const { return forces_on(space_, load_factor); }
+
+  /// Builds the coming step's conic problem on the current geometry (for export or an external
+  /// solver; a Midpoint step's predictor).
+  StepProblem build(const StepSettings& step, double load_factor) const {
+    return build_step_problem(space_, material_, density_, state_, step_conditions(),
+                              external_forces(load_factor), step, contacts_);
+  }
+
+  /// Advances one step at `load_factor` on the surface loads. The state is changed only if the
+  /// step problem is solved (Solved or AlmostSolved; every pass of a Midpoint step); otherwise
+  /// the report tells why. The report's info is the last pass's, its iterations and times the
+  /// sums over the passes. With contacts (set_contacts) the report has the walls' forces; a
+  /// held node its wall pulls is released and the step solved again (set_release_pulling).
+  StepReport step(const StepSettings& step, double load_factor = 1,
+                  const Settings& ipm = Settings{}) {
+    StepReport report;
+    const bool midpoint = step.geometry == StepGeometry::Midpoint;
+    StepProblem sp;
+    Solution sol;
+    FeSpace<Order> mid;
+    StepState<Order> start;
+    // Lift-off changes the lists within the step; a step that fails leaves them as they were.
+    const std::vector<NodeContact> contacts_before = contacts_;
+    const std::vector<HeldNode> held_before = held_;
+    for (;;) {
+      if (!solve_passes(step, load_factor, ipm, report, sp, sol, mid, start)) {
+        contacts_ = contacts_before;
+        held_ = held_before;
+        return report;
+      }
+      // Wall forces, from the pass that was accepted (its geometry and start state).
+      report.contact_forces = contact_forces(sp.layout.contact, sol.x);
+      report.held_forces.clear();
+      if (held_.empty()) break;
+      const FeSpace<Order>& geometry = midpoint ? mid : space_;
+      report.held_forces = held_node_forces(
+          held_, support_forces(geometry, density_, midpoint ? start : state_,
+                                forces_on(geometry, load_factor), step, sp.layout, sol.x));
+      if (!release_pulling_ || !release_pulling(report)) break;
+    }
+    const Vector& du = report.displacement_increment;
+    constexpr int SD = Order::stress_dofs;
+    {
+      std::vector<Eigen::Vector3d> forces = report.contact_forces;
+      forces.insert(forces.end(), report.held_forces.begin(), report.held_forces.end());
+      std::vector<Index> walls;
+      for (const NodeContact& c : contacts_) walls.push_back(c.wall);
+      for (const HeldNode& h : held_) walls.push_back(h.wall);
+      report.wall_forces = sum_per_wall(forces, walls);
+    }
+    for (NodeContact& c : contacts_) c.gap += c.normal.dot(du.segment<3>(3 * c.node));
+    accumulate_plastic_strain(midpoint ? mid : space_, midpoint ? start : state_, sp, sol);
+    for (Index e = 0; e < space_.num_elements(); ++e)
+      state_.stress[static_cast<std::size_t>(e)] = sol.x.segment<SD>(e * sp.layout.block_variables);
+    if (step.inertia)
+      state_.velocity = (du / step.dt - (1 - step.theta2) * state_.velocity) / step.theta2;
+    if (objective_) {
+      if (midpoint) {
+        rotate_stresses(node_rotations(mid, du, 0.5), state_.stress);
+      } else {
+        rotate_stresses(node_rotations(space_, du, 1.0), state_.stress);
+      }
+    }
+    space_.displace(du);
+    displacement_ += du;
+    last_solution_ = std::move(sol);
+    last_layout_ = sp.layout;
+    report.advanced = true;
+    return report;
+  }
+
+  /// Restores the accumulated history of a checkpointed run (sizes as returned by
+  /// displacement(), plastic_strain(), equivalent_plastic_strain(); empty plastic vectors mean
+  /// none accumulated yet). Geometry (space().nodes) and state() are restored directly.
+  void restore_history(
+      Vector displacement,
+      std::vector<Eigen::Matrix<double, Order::stress_dofs, 1>> plastic_strain,
+      std::vector<Eigen::Matrix<double, Order::stress_nodes, 1>> equivalent_plastic_strain) {
+    const auto ne = static_cast<std::size_t>(space_.num_elements());
+    if (displacement.size() != space_.num_dofs() || !displacement.allFinite())
+      detail::throw_invalid("restore_history: displacement size", displacement.size(),
+                            detail::concat(space_.num_dofs(), " finite values"));
+    if (plastic_strain.size() != equivalent_plastic_strain.size() ||
+        (!plastic_strain.empty() && plastic_strain.size() != ne))
+      detail::throw_invalid("restore_history: plastic strain elements", plastic_strain.size(),
+                            detail::concat("0 or ", ne, " (equal for both plastic fields)"));
+    displacement_ = std::move(displacement);
+    plastic_strain_ = std::move(plastic_strain);
+    equivalent_plastic_strain_ = std::move(equivalent_plastic_strain);
+  }
+
+  /// Nodal forces [N] of body force + load_factor * surface loads on configuration `geometry`
+  /// (dead loads keep the forces integrated when they were added).
+  Vector forces_on(const FeSpace<Order>& geometry, double load_factor) const {
+    Vector f = body_force_.isZero() ? Vector(Vector::Zero(geometry.num_dofs()))
+                                    : assemble_body_force(geometry, body_force_);
+    if (dead_.size()) f += load_factor * dead_;
+    for (const SurfaceLoad& l : followers_) f += load_factor * assemble_surface_load(geometry, l);
+    for (const FollowerCouple& c : couples_) f += load_factor * assemble_follower_couple(geometry, c);
+    return f;
+  }
+
+  /// The last solved step's solution and layout (duals of the cone rows are plastic multipliers).
+  const Solution& last_solution() const { return last_solution_; }
+  const StepLayout& last_layout() const { return last_layout_; }
+
+  /// Accumulated plastic strain per element (stress_dofs: node-major Voigt, engineering shear)
+  /// [-], from the yield cones' duals: the step's stationarity in sigma reads
+  /// C (sigma - sigma_n) = B du + H' z, so the plastic part of the node's strain increment is
+  /// -H' z divided by the node's weight (volume / stress nodes). For Bingham it includes the
+  /// viscous strain.
+  const std::vector<Eigen::Matrix<double, Order::stress_dofs, 1>>& plastic_strain() const {
+    return plastic_strain_;
+  }
+  /// Accumulated equivalent plastic strain per element and stress node (sum over steps of
+  /// sqrt(2/3 de:de) with de the tensor plastic strain increment) [-].
+  const std::vector<Eigen::Matrix<double, Order::stress_nodes, 1>>& equivalent_plastic_strain()
+      const {
+    return equivalent_plastic_strain_;
+  }
+
+ private:
+  /// The solves of one step on the current contacts (a Start step's one pass, a Midpoint step's
+  /// predictor and correctors); false if a pass was not solved. `mid` and `start` are the
+  /// accepted pass's geometry and start state (Midpoint only).
+  bool solve_passes(const StepSettings& step, double load_factor, const Settings& ipm,
+                    StepReport& report, StepProblem& sp, Solution& sol, FeSpace<Order>& mid,
+                    StepState<Order>& start) {
+    const bool midpoint = step.geometry == StepGeometry::Midpoint;
+    const DirichletConditions bc = step_conditions();
+    report.corrector_passes = 0;
+    report.corrector_change = 0;
+    sp = build_step_problem(space_, material_, density_, state_, bc,
+                            external_forces(load_factor), step, contacts_);
+    if (!solve_pass(sp, bc, ipm, report, sol)) return false;
+    // Midpoint correctors: the step rebuilt on x_n + du/2 (B, volumes, loads) with sigma_n
+    // turned into the midpoint frame, du from the previous pass.
+    if (midpoint) {
+      step.validate();
+      // The passes solve the fixed point du = Phi(du) (Phi: the step built on x_n + du/2 with
+      // sigma_n turned by du's half rotation). With corrector_acceleration = m > 0 the next
+      // guess is Anderson's mixture of the last m + 1 passes: the combination of their outputs
+      // whose residuals Phi(x) - x combine to the least-squares smallest one. The accepted du
+      // is always a pass's own output, so state and solution stay one solve's.
+      Vector guess = report.displacement_increment;
+      Vector residual_previous, output_previous;
+      std::vector<Vector> residual_changes, output_changes;
+      for (int pass = 0; pass < step.corrector_passes; ++pass) {
+        mid = space_;
+        mid.displace(0.5 * guess);
+        start = state_;
+        if (objective_) rotate_stresses(node_rotations(mid, guess, 0.5), start.stress);
+        sp = build_step_problem(mid, material_, density_, start, bc,
+                                forces_on(mid, load_factor), step, contacts_);
+        if (!solve_pass(sp, bc, ipm, report, sol)) return false;
+        ++report.corrector_passes;
+        const Vector& output = report.displacement_increment;
+        const Vector residual = output - guess;
+        const double scale = output.cwiseAbs().maxCoeff();
+        report.corrector_change = scale > 0 ? residual.cwiseAbs().maxCoeff() / scale : 0;
+        if (report.corrector_change <= step.corrector_tolerance) break;
+        guess = output;
+        if (step.corrector_acceleration > 0) {
+          if (pass > 0) {
+            residual_changes.push_back(residual - residual_previous);
+            output_changes.push_back(output - output_previous);
+            if (static_cast<int>(residual_changes.size()) > step.corrector_acceleration) {
+              residual_changes.erase(residual_changes.begin());
+              output_changes.erase(output_changes.begin());
+            }
+            const Index m = static_cast<Index>(residual_changes.size());
+            Matrix dr(residual.size(), m);
+            for (Index j = 0; j < m; ++j) dr.col(j) = residual_changes[static_cast<std::size_t>(j)];
+            const Vector gamma = dr.colPivHouseholderQr().solve(residual);
+            if (gamma.allFinite())
+              for (Index j = 0; j < m; ++j)
+                guess -= gamma[j] * output_changes[static_cast<std::size_t>(j)];
+          }
+          residual_previous = residual;
+          output_previous = output;
+        }
+      }
+    }
+    return true;
+  }
+
+  /// Moves the held nodes whose wall pulled them in the step just solved (force on the wall
+  /// along +n above release_tolerance_ times the largest held force) to the candidates, as
+  /// NoSlip ones with their gap; returns whether any moved (the step is then solved again).
+  bool release_pulling(StepReport& report) {
+    double scale = 0;
+    for (const Eigen::Vector3d& f : report.held_forces) scale = std::max(scale, f.norm());
+    std::vector<HeldNode> kept;
+    bool any = false;
+    for (std::size_t i = 0; i < held_.size(); ++i) {
+      const HeldNode& h = held_[i];
+      if (report.held_forces[i].dot(h.normal) > release_tolerance_ * scale) {
+        contacts_.push_back(NodeContact{h.node, h.normal, h.gap, ContactKind::NoSlip, h.wall});
+        report.released_nodes.push_back(h.node);
+        any = true;
+      } else {
+        kept.push_back(h);
+      }
+    }
+    held_ = std::move(kept);
+    return any;
+  }
+
+  /// Solves one pass; on success stores its du in the report and adds its iterations/times.
+  bool solve_pass(const StepProblem& sp, const DirichletConditions& bc, const Settings& ipm,
+                  StepReport& report, Solution& sol) {
+    {
+      InteriorPointSolver<Backend> solver(sp.problem, ipm);
+      sol = solver.solve();
+    }
+    report.kkt_fallbacks += sol.info.kkt_fallbacks;
+    const int iterations = report.info.iterations + sol.info.iterations;
+    const double solve_time = report.info.solve_time_s + sol.info.solve_time_s;
+    report.info = sol.info;
+    report.info.iterations = iterations;
+    report.info.solve_time_s = solve_time;
+    if (sol.info.status != Status::Solved && sol.info.status != Status::AlmostSolved)
+      return false;
+    report.displacement_increment = step_displacement(sp.layout, bc, sol.z);
+    return true;
+  }
+
+  /// Adds the plastic strain of the solved step (problem sp built on `geometry` from `start`).
+  void accumulate_plastic_strain(const FeSpace<Order>& geometry, const StepState<Order>& start,
+                                 const StepProblem& sp, const Solution& sol) {
+    constexpr int SN = Order::stress_nodes, NR = Yield::rows, NX = Yield::extra;
+    const Index ne = space_.num_elements();
+    if (plastic_strain_.size() != static_cast<std::size_t>(ne)) {
+      plastic_strain_.assign(static_cast<std::size_t>(ne),
+                             Eigen::Matrix<double, Order::stress_dofs, 1>::Zero());
+      equivalent_plastic_strain_.assign(static_cast<std::size_t>(ne),
+                                        Eigen::Matrix<double, SN, 1>::Zero());
+    }
+    if constexpr (NR > 0) {
+      Eigen::Matrix<double, NR, 6> Hs;
+      Eigen::Matrix<double, NR, NX> Hx;
+      Eigen::Matrix<double, NR, 1> d;
+      NodeContext ctx;
+      for (Index e = 0; e < ne; ++e) {
+        ctx.weight = geometry.element_volume(e) / SN;
+        for (int v = 0; v < SN; ++v) {
+          ctx.sigma_previous = start.stress[static_cast<std::size_t>(e)].template segment<6>(6 * v);
+          material_.node_map(ctx, Hs, Hx, d);
+          const Index row0 = sp.layout.equilibrium_rows + (e * SN + v) * NR;
+          const Eigen::Matrix<double, 6, 1> de =
+              -(Hs.transpose() * sol.z.template segment<NR>(row0)) / ctx.weight;
+          plastic_strain_[static_cast<std::size_t>(e)].template segment<6>(6 * v) += de;
+          const double dd = de.template head<3>().squaredNorm() +
+                            0.5 * de.template tail<3>().squaredNorm();
+          equivalent_plastic_strain_[static_cast<std::size_t>(e)][v] += std::sqrt(2.0 / 3.0 * dd);
+        }
+      }
+    }
+  }
+
+  /// One rotation per stress node, per element.
+  using NodeRotations = std::vector<std::array<Eigen::Matrix3d, Order::stress_nodes>>;
+
+  /// The Hughes-Winget rotation of du to the power `fraction` (1: the whole step, 1/2: to or
+  /// from the midpoint) at every stress node, W the skew part of du's gradient on configuration
+  /// `geometry`.
+  NodeRotations node_rotations(const FeSpace<Order>& geometry, const Vector& du,
+                               double fraction) const {
+    constexpr int N = Order::displacement_nodes, SN = Order::stress_nodes;
+    NodeRotations rotations(static_cast<std::size_t>(geometry.num_elements()));
+    for (Index e = 0; e < geometry.num_elements(); ++e) {
+      const auto& nodes = geometry.elements[static_cast<std::size_t>(e)];
+      Eigen::Matrix<double, N, 3> U;
+      for (int a = 0; a < N; ++a) U.row(a) = du.segment<3>(3 * nodes[a]).transpose();
+      auto& r = rotations[static_cast<std::size_t>(e)];
+      geometry.with_geometry(e, [&](const auto& g) {
+        for (int v = 0; v < SN; ++v) {
+          // grad(du)_{ij} = d du_i / d x_j at the stress node
+          const Eigen::Matrix3d grad =
+              U.transpose() * displacement_gradients<Order>(g, Order::StressShape::node(v));
+          r[static_cast<std::size_t>(v)] =
+              detail::cayley_rotation(0.5 * (grad - grad.transpose()), fraction);
+        }
+      });
+    }
+    return rotations;
+  }
+
+  /// sigma -> R sigma R' at every stress node.
+  template <class Stresses>
+  static void rotate_stresses(const NodeRotations& rotations, Stresses& stress) {
+    for (std::size_t e = 0; e < rotations.size(); ++e) {
+      auto& s = stress[e];
+      for (int v = 0; v < Order::stress_nodes; ++v) {
+        const Eigen::Matrix3d& R = rotations[e][static_cast<std::size_t>(v)];
+        const Eigen::Matrix3d t = detail::voigt_to_tensor(s.template segment<6>(6 * v));
+        s.template segment<6>(6 * v) = detail::tensor_to_voigt(R * t * R.transpose());
+      }
+    }
+  }
+
+  FeSpace<Order> space_;
+  Yield material_;
+  double density_;
+  DirichletConditions dirichlet_;
+  StepState<Order> state_;
+  Vector displacement_;
+  Eigen::Vector3d body_force_;
+  Vector dead_;
+  std::vector<SurfaceLoad> followers_;
+  std::vector<FollowerCouple> couples_;
+  bool objective_ = true;
+  Solution last_solution_;
+  StepLayout last_layout_;
+  std::vector<NodeContact> contacts_;
+  std::vector<HeldNode> held_;
+  bool release_pulling_ = true;
+  double release_tolerance_ = 1e-6;
+  std::vector<Eigen::Matrix<double, Order::stress_dofs, 1>> plastic_strain_;
+  std::vector<Eigen::Matrix<double, Order::stress_nodes, 1>> equivalent_plastic_strain_;
+};
+
+}  // namespace coneflow
+// ---- end coneflow/fem/incremental_solver.hpp ----
 
 // io
 // ---- begin coneflow/io/atomic_file.hpp ----
 /// @file
-/// Writing a file atomically: readers (ParaView, a restarted run) see the old file or the new
-/// one, never half of one.
+/// Writing a file atomically and durably: readers (ParaView, a restarted run) see the old file or
+/// the new one, never half of one, also after a power cut; and the temporary files a killed run
+/// leaves behind are removed by the next run.
 
 #include <atomic>
+#include <cerrno>
 #include <cstdio>
+#include <filesystem>
 #include <fstream>
 #include <functional>
+#include <limits>
+#include <mutex>
 #include <ostream>
+#include <set>
+#include <streambuf>
 #include <string>
+#include <system_error>
+#include <vector>
 
 #if defined(__unix__) || defined(__APPLE__)
+#define CONEFLOW_POSIX_FILES 1
+#include <fcntl.h>
+#include <signal.h>
+#include <sys/stat.h>
+#include <sys/types.h>
 #include <unistd.h>
 #endif
 
 
 namespace coneflow {
+namespace detail {
+
+/// The temporaries this process is writing right now, by their counter value n (the last part
+/// of "<path>.tmp.<pid>.<n>"), so that remove_stale_temporaries() can tell a file of a killed
+/// earlier run that had our pid (PID namespaces of containers restart at the same numbers) from
+/// one another thread of this run is writing.
+struct TemporaryRegistry {
+  std::mutex mutex;
+  std::set<unsigned long> live;
+  unsigned long next = 0;
+};
+
+inline TemporaryRegistry& temporary_registry() {
+  static TemporaryRegistry registry;
+  return registry;
+}
+
+inline long current_pid() {
+#ifdef CONEFLOW_POSIX_FILES
+  return static_cast<long>(::getpid());
+#else
+  return 0;
+#endif
+}
+
+/// Holds one counter value in the registry for the lifetime of one write.
+class TemporaryTicket {
+ public:
+  TemporaryTicket() {
+    auto& r = temporary_registry();
+    std::lock_guard<std::mutex> lock(r.mutex);
+    n_ = r.next++;
+    r.live.insert(n_);
+  }
+  ~TemporaryTicket() {
+    auto& r = temporary_registry();
+    std::lock_guard<std::mutex> lock(r.mutex);
+    r.live.erase(n_);
+  }
+  TemporaryTicket(const TemporaryTicket&) = delete;
+  TemporaryTicket& operator=(const TemporaryTicket&) = delete;
+  unsigned long n() const { return n_; }
+
+ private:
+  unsigned long n_ = 0;
+};
+
+/// Splits a file name "<base>.tmp.<pid>.<n>" (pid and n decimal digits); false if it is not one.
+inline bool parse_temporary_name(const std::string& name, std::string& base, long& pid,
+                                 unsigned long& n) {
+  const std::size_t last = name.rfind('.');
+  if (last == std::string::npos || last + 1 >= name.size()) return false;
+  const std::size_t middle = last == 0 ? std::string::npos : name.rfind('.', last - 1);
+  if (middle == std::string::npos || middle + 1 >= last) return false;
+  static const std::string tag = ".tmp";
+  if (middle < tag.size() + 1 || name.compare(middle - tag.size(), tag.size(), tag) != 0)
+    return false;
+  auto digits = [](const std::string& s, unsigned long long limit, unsigned long long& value) {
+    if (s.empty() || s.size() > 19) return false;
+    value = 0;
+    for (char c : s) {
+      if (c < '0' || c > '9') return false;
+      value = value * 10 + static_cast<unsigned long long>(c - '0');
+    }
+    return value <= limit;
+  };
+  unsigned long long p = 0, k = 0;
+  if (!digits(name.substr(middle + 1, last - middle - 1),
+              static_cast<unsigned long long>(std::numeric_limits<long>::max()), p) ||
+      !digits(name.substr(last + 1), std::numeric_limits<unsigned long>::max(), k))
+    return false;
+  base = name.substr(0, middle - tag.size());
+  pid = static_cast<long>(p);
+  n = static_cast<unsigned long>(k);
+  return true;
+}
+
+/// True if the temporary of process `pid` with counter `n` can no longer be written by anyone:
+/// our own pid but not one of our live writes (a killed earlier run that had the same pid), or
+/// a process that does not exist. A pid that exists (perhaps reused by an unrelated process) is
+/// kept: a leftover that survives is clutter, a removed live temporary would fail a write.
+inline bool temporary_is_stale(long pid, unsigned long n) {
+  if (pid == current_pid()) {
+    auto& r = temporary_registry();
+    std::lock_guard<std::mutex> lock(r.mutex);
+    return r.live.count(n) == 0;
+  }
+#ifdef CONEFLOW_POSIX_FILES
+  // pid 0 or a value pid_t cannot hold was not written by a POSIX run of ours (kill(0, 0) would
+  // probe our own process group, not a process).
+  if (pid <= 0 || pid > static_cast<long>(std::numeric_limits<pid_t>::max())) return true;
+  return ::kill(static_cast<pid_t>(pid), 0) != 0 && errno == ESRCH;
+#else
+  return false;  // no portable liveness test: keep
+#endif
+}
+
+inline std::string errno_text(int error) { return std::system_category().message(error); }
+
+#ifdef CONEFLOW_POSIX_FILES
+/// A stream buffer that writes to a POSIX file descriptor (so that the file can be fsync'ed,
+/// which std::ofstream cannot do) and remembers the first error instead of hiding it.
+class FdOutBuffer : public std::streambuf {
+ public:
+  explicit FdOutBuffer(int fd) : fd_(fd), buffer_(1 << 16) {
+    setp(buffer_.data(), buffer_.data() + buffer_.size());
+  }
+  /// errno of the first failed write, 0 if none.
+  int error() const { return error_; }
+
+ protected:
+  int_type overflow(int_type c) override {
+    if (!drain()) return traits_type::eof();
+    if (!traits_type::eq_int_type(c, traits_type::eof())) {
+      *pptr() = traits_type::to_char_type(c);
+      pbump(1);
+    }
+    return traits_type::not_eof(c);
+  }
+  std::streamsize xsputn(const char* s, std::streamsize n) override {
+    if (n <= epptr() - pptr()) {
+      traits_type::copy(pptr(), s, static_cast<std::size_t>(n));
+      pbump(static_cast<int>(n));
+      return n;
+    }
+    // Large blocks (the arrays of a checkpoint) go straight to the file, not through the buffer.
+    if (!drain() || !write_all(s, static_cast<std::size_t>(n))) return 0;
+    return n;
+  }
+  int sync() override { return drain() ? 0 : -1; }
+
+ private:
+  bool drain() {
+    const std::size_t n = static_cast<std::size_t>(pptr() - pbase());
+    setp(buffer_.data(), buffer_.data() + buffer_.size());
+    return write_all(buffer_.data(), n);
+  }
+  bool write_all(const char* p, std::size_t n) {
+    if (error_) return false;
+    while (n > 0) {
+      const ssize_t w = ::write(fd_, p, n);
+      if (w < 0) {
+        if (errno == EINTR) continue;
+        error_ = errno;
+        return false;
+      }
+      p += w;
+      n -= static_cast<std::size_t>(w);
+    }
+    return true;
+  }
+
+  int fd_;
+  std::vector<char> buffer_;
+  int error_ = 0;
+};
+#endif
+
+}  // namespace detail
 
 /// Writes `path` by calling `write` on a stream to a temporary file next to it
-/// ("<path>.tmp.<pid>.<n>") and renaming that over `path` (atomic on POSIX file systems).
-/// If `write` throws or the stream fails, the temporary file is removed and `path` is left
-/// untouched; stream failures throw Error naming the path.
+/// ("<path>.tmp.<pid>.<n>"), flushing it to the disk (fsync), checking that every write and the
+/// close succeeded, renaming it over `path` (atomic on POSIX file systems) and flushing the
+/// directory, so that after a crash or power cut `path` is the old file or the complete new one.
+/// If `write` throws (the exception is passed on) or any step fails (Error naming `path` and the
+/// system's reason, e.g. "No space left on device"), the temporary is removed and an existing
+/// `path` is left untouched. One exception: if only the final flush of the directory fails, the
+/// new file is already in place and the Error says so.
 inline void write_file_atomically(const std::string& path,
                                   const std::function<void(std::ostream&)>& write) {
-  static std::atomic<unsigned long> counter{0};
-  long pid = 0;
-#if defined(__unix__) || defined(__APPLE__)
-  pid = static_cast<long>(::getpid());
-#endif
-  const std::string tmp = detail::concat(path, ".tmp.", pid, ".", counter++);
+  detail::TemporaryTicket ticket;
+  const std::string tmp = detail::concat(path, ".tmp.", detail::current_pid(), ".", ticket.n());
+#ifdef CONEFLOW_POSIX_FILES
+  int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0666);
+  if (fd < 0)
+    throw Error(detail::concat("cannot create '", tmp, "' (writing '", path,
+                               "'): ", detail::errno_text(errno)));
+  auto discard = [&]() {
+    if (fd >= 0) ::close(fd);
+    fd = -1;
+    ::unlink(tmp.c_str());
+  };
+  auto fail = [&](const char* step, int error) {
+    discard();
+    throw Error(detail::concat("writing '", path, "' failed (", step, ": ", detail::errno_text(error),
+                               "); '", path, "' unchanged"));
+  };
+  {
+    detail::FdOutBuffer buffer(fd);
+    std::ostream out(&buffer);
+    try {
+      write(out);
+      out.flush();
+    } catch (...) {
+      discard();
+      throw;
+    }
+    if (buffer.error()) fail("write", buffer.error());
+    if (!out) fail("stream", EIO);
+  }
+  if (::fsync(fd) != 0) fail("fsync", errno);
+  const int closed = ::close(fd);
+  fd = -1;
+  if (closed != 0) fail("close", errno);
+  if (std::rename(tmp.c_str(), path.c_str()) != 0) {
+    const int error = errno;
+    ::unlink(tmp.c_str());
+    throw Error(detail::concat("cannot rename '", tmp, "' to '", path,
+                               "': ", detail::errno_text(error), "; '", path, "' unchanged"));
+  }
+  // The rename is durable only once the directory entry is on the disk. A directory we may not
+  // open for reading, or a file system without directory fsync (EINVAL), cannot be flushed: the
+  // rename stands, as it would without this step.
+  std::string directory = std::filesystem::path(path).parent_path().string();
+  if (directory.empty()) directory = ".";
+  const int dir = ::open(directory.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+  if (dir >= 0) {
+    const int synced = ::fsync(dir);
+    const int error = errno;
+    ::close(dir);
+    if (synced != 0 && error != EINVAL && error != EROFS)
+      throw Error(detail::concat("'", path, "' was written, but flushing its directory '", directory,
+                                 "' failed (", detail::errno_text(error),
+                                 "): after a power cut it may be the old file"));
+  }
+#else
   {
     std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
     if (!out) throw Error(detail::concat("cannot create '", tmp, "' (writing '", path, "')"));
@@ -12076,16 +12257,59 @@ inline void write_file_atomically(const std::string& path,
       std::remove(tmp.c_str());
       throw;
     }
+    out.close();
     if (!out) {
-      out.close();
       std::remove(tmp.c_str());
-      throw Error(detail::concat("writing '", tmp, "' failed (disk full?); '", path, "' unchanged"));
+      throw Error(detail::concat("writing '", path, "' failed (disk full?); '", path, "' unchanged"));
     }
   }
   if (std::rename(tmp.c_str(), path.c_str()) != 0) {
     std::remove(tmp.c_str());
     throw Error(detail::concat("cannot rename '", tmp, "' to '", path, "'"));
   }
+#endif
+}
+
+/// Removes the temporary files that write_file_atomically() calls of killed runs left behind
+/// ("<name>.tmp.<pid>.<n>"), and returns how many it removed. Given a directory, it looks at
+/// every file of that pattern in it; given a file path (existing or not), only at that file's
+/// temporaries ("<path>.tmp.<pid>.<n>"). A temporary is removed only if no one can be writing
+/// it: its process no longer exists, or it carries this process's pid but is not one of this
+/// process's writes in progress (a killed earlier run with the same pid, as in containers).
+/// Temporaries of a live process (another run writing into the same directory) are kept; so is
+/// a leftover whose pid was reused by an unrelated process (harmless clutter). Errors (a missing
+/// or unreadable directory, a file that cannot be removed) are not raised: the clean-up must
+/// never stop a run. Call it once where a run starts writing (PvdWriter's constructor and
+/// read_checkpoint() do; a driver that writes other files should call it on its output directory).
+inline std::size_t remove_stale_temporaries(const std::string& directory_or_path) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  fs::path directory(directory_or_path);
+  std::string only_base;  // empty: every temporary in the directory
+  if (!fs::is_directory(directory, ec)) {
+    only_base = directory.filename().string();
+    if (only_base.empty()) return 0;
+    directory = directory.parent_path();
+    if (directory.empty()) directory = ".";
+  }
+  std::vector<fs::path> stale;
+  fs::directory_iterator it(directory, ec), end;
+  for (; !ec && it != end; it.increment(ec)) {
+    std::error_code type_ec;
+    if (!it->is_regular_file(type_ec)) continue;
+    std::string base;
+    long pid = 0;
+    unsigned long n = 0;
+    if (!detail::parse_temporary_name(it->path().filename().string(), base, pid, n)) continue;
+    if (!only_base.empty() && base != only_base) continue;
+    if (detail::temporary_is_stale(pid, n)) stale.push_back(it->path());
+  }
+  std::size_t removed = 0;
+  for (const fs::path& p : stale) {
+    std::error_code remove_ec;
+    if (fs::remove(p, remove_ec)) ++removed;
+  }
+  return removed;
 }
 
 }  // namespace coneflow
@@ -12095,10 +12319,12 @@ inline void write_file_atomically(const std::string& path,
 /// Checkpoints of a body advanced by IncrementalSolver: everything a killed run needs to go on
 /// from its last completed step and give the same results as an uninterrupted run.
 
+#include <array>
 #include <cmath>
 #include <cstdint>
 #include <cstring>
 #include <fstream>
+#include <functional>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -12121,7 +12347,140 @@ struct CheckpointInfo {
 namespace detail {
 
 constexpr char checkpoint_magic[] = "coneflow-checkpoint";
-constexpr std::uint32_t checkpoint_version = 1;
+/// 2: sealed (byte-order marker and CRC-32 at the end, see seal()); 1 was unsealed.
+constexpr std::uint32_t checkpoint_version = 2;
+
+/// CRC-32 (IEEE 802.3, reflected polynomial 0xEDB88320, the checksum of zip and PNG) of
+/// `n` bytes, continuing from `crc` (0 to start). It finds every error of up to 3 bits and
+/// every burst of up to 32 bits anywhere in a file, which is what a flipped bit on a disk or in
+/// a copy is; it is no protection against deliberate tampering.
+inline std::uint32_t crc32(const void* data, std::size_t n, std::uint32_t crc = 0) {
+  // Slicing by 8 (eight tables, eight bytes per step, ~5x the speed of the byte-wise loop:
+  // a checkpoint of 100 MB is checked in well under a second). The bytes are combined one by
+  // one, so the result does not depend on the host's byte order.
+  using Tables = std::array<std::array<std::uint32_t, 256>, 8>;
+  static const Tables t = [] {
+    Tables tables{};
+    for (std::uint32_t i = 0; i < 256; ++i) {
+      std::uint32_t c = i;
+      for (int k = 0; k < 8; ++k) c = (c & 1u) ? 0xEDB88320u ^ (c >> 1) : c >> 1;
+      tables[0][i] = c;
+    }
+    for (std::size_t k = 1; k < 8; ++k)
+      for (std::size_t i = 0; i < 256; ++i)
+        tables[k][i] = (tables[k - 1][i] >> 8) ^ tables[0][tables[k - 1][i] & 0xFFu];
+    return tables;
+  }();
+  const auto* p = static_cast<const unsigned char*>(data);
+  crc = ~crc;
+  for (; n >= 8; n -= 8, p += 8) {
+    const std::uint32_t low = crc ^ (std::uint32_t{p[0]} | std::uint32_t{p[1]} << 8 |
+                                     std::uint32_t{p[2]} << 16 | std::uint32_t{p[3]} << 24);
+    crc = t[7][low & 0xFFu] ^ t[6][(low >> 8) & 0xFFu] ^ t[5][(low >> 16) & 0xFFu] ^
+          t[4][low >> 24] ^ t[3][p[4]] ^ t[2][p[5]] ^ t[1][p[6]] ^ t[0][p[7]];
+  }
+  for (; n > 0; --n, ++p) crc = t[0][(crc ^ *p) & 0xFFu] ^ (crc >> 8);
+  return ~crc;
+}
+
+/// The seal's trailer: 8 tag bytes, a 32-bit byte-order marker, the 64-bit payload length and
+/// the CRC-32 of everything before the CRC (payload, tag, marker, length), 24 bytes in all.
+constexpr char seal_tag[8] = {'c', 'f', 's', 'e', 'a', 'l', '0', '1'};
+constexpr std::uint32_t seal_byte_order_marker = 0x01020304u;
+constexpr std::size_t seal_trailer_size = 8 + 4 + 8 + 4;
+
+inline std::uint32_t byte_swapped(std::uint32_t v) {
+  return (v >> 24) | ((v >> 8) & 0xFF00u) | ((v << 8) & 0xFF0000u) | (v << 24);
+}
+
+/// Seals `payload` (any bytes: the caller's own magic, version and fields) for writing: appends
+/// the 24-byte trailer described at seal_tag. unseal() gives back exactly `payload`, or throws
+/// if a bit of the file changed. The trailer is in the host's byte order, like the payloads our
+/// writers produce, and records that order so that a foreign file is named as such.
+inline std::string seal(std::string payload) {
+  const std::uint64_t length = payload.size();
+  payload.append(seal_tag, sizeof seal_tag);
+  payload.append(reinterpret_cast<const char*>(&seal_byte_order_marker), 4);
+  payload.append(reinterpret_cast<const char*>(&length), 8);
+  const std::uint32_t crc = crc32(payload.data(), payload.size());
+  payload.append(reinterpret_cast<const char*>(&crc), 4);
+  return payload;
+}
+
+/// True if `bytes` end with a seal trailer's tag (it may still fail unseal()'s checks). Lets a
+/// reader tell a foreign, truncated or older unsealed file from a damaged sealed one.
+inline bool is_sealed(const std::string& bytes) {
+  return bytes.size() >= seal_trailer_size &&
+         std::memcmp(bytes.data() + bytes.size() - seal_trailer_size, seal_tag, sizeof seal_tag) == 0;
+}
+
+/// Checks and removes the seal of the bytes read from `path` and returns the payload given to
+/// seal(). Throws Error naming `path` (as "<what> '<path>'") if the file has no seal (truncated,
+/// extended, another format), was written on a machine of the other byte order, or if any bit
+/// of payload or trailer changed ("checksum mismatch"). Nothing of a refused file is returned.
+inline std::string unseal(const std::string& path, std::string bytes,
+                          const std::string& what = "file") {
+  if (!is_sealed(bytes))
+    throw Error(concat(what, " '", path, "' (", bytes.size(),
+                       " bytes) has no seal at its end: it is truncated, has bytes appended, is "
+                       "of another format, or was written by a coneflow too old to seal its files"));
+  const char* trailer = bytes.data() + bytes.size() - seal_trailer_size;
+  std::uint32_t marker = 0, stored_crc = 0;
+  std::uint64_t length = 0;
+  std::memcpy(&marker, trailer + 8, 4);
+  std::memcpy(&length, trailer + 12, 8);
+  std::memcpy(&stored_crc, trailer + 20, 4);
+  const bool little = [] {
+    const std::uint32_t one = 1;
+    unsigned char first = 0;
+    std::memcpy(&first, &one, 1);
+    return first == 1;
+  }();
+  // Checked before the checksum: in a file of the other byte order the stored CRC is swapped
+  // too, and "checksum mismatch" would wrongly call an intact file damaged.
+  if (marker == byte_swapped(seal_byte_order_marker))
+    throw Error(concat(what, " '", path, "' was written on a ", little ? "big" : "little",
+                       "-endian machine and this one is ", little ? "little" : "big",
+                       "-endian: the binary format is for restarts on the same kind of machine, "
+                       "not portable between byte orders"));
+  const std::uint32_t crc = crc32(bytes.data(), bytes.size() - 4);
+  if (crc != stored_crc)
+    throw Error(concat(what, " '", path, "': checksum mismatch (CRC-32 stored ", std::hex,
+                       stored_crc, ", computed ", crc, std::dec,
+                       "): the file is damaged (a changed bit, a partial copy); not loaded"));
+  // The CRC covers the marker and the length, so with a matching CRC these hold for every file
+  // seal() wrote; a file that passes the CRC but not these was made to fail.
+  if (marker != seal_byte_order_marker || length != bytes.size() - seal_trailer_size)
+    throw Error(concat(what, " '", path, "': the seal's byte-order marker or length is wrong (",
+                       "length ", length, " for ", bytes.size() - seal_trailer_size,
+                       " payload bytes); not loaded"));
+  bytes.resize(bytes.size() - seal_trailer_size);
+  return bytes;
+}
+
+/// Writes `path` atomically (write_file_atomically) with the bytes `write` puts on the stream,
+/// sealed (seal()). Use with put_u64 / put_doubles / put_string for a checkpoint format of one's
+/// own; read it back with read_sealed_file(). The payload is held in memory once.
+inline void write_sealed_file(const std::string& path,
+                              const std::function<void(std::ostream&)>& write) {
+  std::ostringstream payload(std::ios::binary);
+  write(payload);
+  if (!payload) throw Error(concat("writing '", path, "': building its contents failed"));
+  const std::string sealed = seal(payload.str());
+  write_file_atomically(path, [&](std::ostream& out) {
+    out.write(sealed.data(), static_cast<std::streamsize>(sealed.size()));
+  });
+}
+
+/// Reads the whole file at `path` (Error "cannot open <what> '<path>'" if it cannot) and
+/// returns its payload after unseal()'s checks; parse it with CheckpointReader(path, payload).
+inline std::string read_sealed_file(const std::string& path, const std::string& what = "file") {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw Error(concat("cannot open ", what, " '", path, "'"));
+  std::stringstream buffer;
+  buffer << in.rdbuf();
+  return unseal(path, buffer.str(), what);
+}
 
 inline void put_u64(std::ostream& out, std::uint64_t v) {
   out.write(reinterpret_cast<const char*>(&v), sizeof v);
@@ -12192,7 +12551,9 @@ class CheckpointReader {
 /// Writes a checkpoint of `body` (geometry, stress, velocity, total displacement, plastic
 /// strains) and `info` to `path`, atomically: a run killed while writing leaves the previous
 /// checkpoint intact. The format is binary in the host's byte order (a restart on the same kind
-/// of machine, not an archive format). Throws Error if a value is not finite or on I/O failure.
+/// of machine, not an archive format), sealed with a byte-order marker and a CRC-32 of the whole
+/// file (detail::seal), so that a damaged or foreign file is refused by read_checkpoint().
+/// Throws Error if a value is not finite or on I/O failure.
 template <class Order, class Yield, class Backend>
 void write_checkpoint(const std::string& path, const IncrementalSolver<Order, Yield, Backend>& body,
                       const CheckpointInfo& info) {
@@ -12232,7 +12593,7 @@ void write_checkpoint(const std::string& path, const IncrementalSolver<Order, Yi
                                "': the state has non-finite values; not written (the previous "
                                "checkpoint is kept)"));
 
-  write_file_atomically(path, [&](std::ostream& out) {
+  detail::write_sealed_file(path, [&](std::ostream& out) {
     out.write(detail::checkpoint_magic, sizeof detail::checkpoint_magic);
     detail::put_u64(out, detail::checkpoint_version);
     detail::put_string(out, info.fingerprint);
@@ -12257,16 +12618,26 @@ void write_checkpoint(const std::string& path, const IncrementalSolver<Order, Yi
 /// Reads the checkpoint at `path` into `body`, which must have been set up exactly as the run
 /// that wrote it (same mesh, element order, material, boundary conditions and loads: those are
 /// not stored) and whose fingerprint is `fingerprint`. Returns the stored CheckpointInfo. Throws
-/// Error naming the file and the field on a missing, truncated, corrupted or foreign file or a
-/// fingerprint/size mismatch; `body` is changed only when the whole file has been validated.
+/// Error naming the file and the field on a missing, truncated, corrupted (any changed bit:
+/// "checksum mismatch") or foreign file (another format or byte order) or a fingerprint/size
+/// mismatch; `body` is changed only when the whole file has been validated. It first removes
+/// the temporaries a killed writer of `path` left (remove_stale_temporaries).
 template <class Order, class Yield, class Backend>
 CheckpointInfo read_checkpoint(const std::string& path, const std::string& fingerprint,
                                IncrementalSolver<Order, Yield, Backend>& body) {
+  // A resumed run is where the temporaries of the killed one are found.
+  remove_stale_temporaries(path);
   std::ifstream in(path, std::ios::binary);
   if (!in) throw Error(detail::concat("cannot open checkpoint '", path, "'"));
   std::stringstream buffer;
   buffer << in.rdbuf();
-  detail::CheckpointReader r(path, buffer.str());
+  std::string bytes = buffer.str();
+  // Named before unsealing, so that a foreign file is not reported as a damaged checkpoint.
+  if (!detail::is_sealed(bytes) &&
+      bytes.compare(0, sizeof detail::checkpoint_magic,
+                    std::string(detail::checkpoint_magic, sizeof detail::checkpoint_magic)) != 0)
+    throw Error(detail::concat("'", path, "' is not a coneflow checkpoint"));
+  detail::CheckpointReader r(path, detail::unseal(path, std::move(bytes), "checkpoint"));
 
   char magic[sizeof detail::checkpoint_magic] = {};
   r.take(magic, sizeof magic, "magic");
@@ -12333,6 +12704,54 @@ CheckpointInfo read_checkpoint(const std::string& path, const std::string& finge
 
 }  // namespace coneflow
 // ---- end coneflow/io/checkpoint.hpp ----
+// ---- begin coneflow/io/json_writer.hpp ----
+/// @file
+/// The few pieces of JSON that coneflow's summaries need: numbers that stay valid JSON whatever
+/// their value, and escaped strings.
+
+#include <cmath>
+#include <cstdio>
+#include <string>
+
+namespace coneflow {
+
+/// `v` as a JSON number with 17 significant digits (enough to read back the same double), or
+/// `null` when it is not finite: JSON has no NaN or infinity, and a summary with a bare `nan` is
+/// not JSON at all.
+inline std::string json_number(double v) {
+  if (!std::isfinite(v)) return "null";
+  char text[40];
+  std::snprintf(text, sizeof text, "%.17g", v);
+  return text;
+}
+
+/// `s` as a JSON string literal, quotes included: backslash, quote and control characters
+/// escaped.
+inline std::string json_string(const std::string& s) {
+  std::string out = "\"";
+  for (const char ch : s) {
+    const auto c = static_cast<unsigned char>(ch);
+    switch (ch) {
+      case '"': out += "\\\""; break;
+      case '\\': out += "\\\\"; break;
+      case '\n': out += "\\n"; break;
+      case '\t': out += "\\t"; break;
+      case '\r': out += "\\r"; break;
+      default:
+        if (c < 0x20) {
+          char esc[8];
+          std::snprintf(esc, sizeof esc, "\\u%04x", c);
+          out += esc;
+        } else {
+          out += ch;
+        }
+    }
+  }
+  return out + "\"";
+}
+
+}  // namespace coneflow
+// ---- end coneflow/io/json_writer.hpp ----
 // ---- begin coneflow/io/pvd_writer.hpp ----
 /// @file
 /// ParaView .pvd collection of a time series of .vtu files, resumable after a restart.
@@ -12340,6 +12759,7 @@ CheckpointInfo read_checkpoint(const std::string& path, const std::string& finge
 #include <cmath>
 #include <cstdlib>
 #include <cstring>
+#include <filesystem>
 #include <fstream>
 #include <limits>
 #include <sstream>
@@ -12603,8 +13023,12 @@ class PvdWriter {
  public:
   /// Opens the series at `path`. With resume and an existing file, reads its <DataSet> entries
   /// (throws Error naming the path and the entry if one is malformed); otherwise starts empty
-  /// (nothing is written until the first add()).
+  /// (nothing is written until the first add()). Either way it first removes the temporary files
+  /// a killed run left in the series' directory (remove_stale_temporaries): a series is where a
+  /// run's output starts.
   explicit PvdWriter(std::string path, bool resume = true) : path_(std::move(path)) {
+    std::string directory = std::filesystem::path(path_).parent_path().string();
+    remove_stale_temporaries(directory.empty() ? "." : directory);
     if (!resume) return;
     std::ifstream in(path_);
     if (!in) return;
@@ -12916,5 +13340,3180 @@ void write_solid(const std::string& path, const IncrementalSolver<Order, Yield, 
 
 }  // namespace coneflow
 // ---- end coneflow/io/write_solid.hpp ----
+
+// pfem
+// ---- begin coneflow/pfem/alpha_shape.hpp ----
+/// @file
+/// Boundary recognition of a particle cloud by the alpha-shape method (paper §3 and Fig. 2,
+/// design.md §5 step 2): the Delaunay tetrahedralisation of the particles, less every
+/// tetrahedron whose circumscribed sphere has a diameter above alpha h_e. What is left is the
+/// domain the particles occupy, with its boundary, including the voids and separate bodies the
+/// convex hull of the cloud would fill or join.
+///
+/// This is the first stage of the PFEM remeshing; pfem/remesh.hpp improves the recognised domain,
+/// pfem/field_mapping.hpp maps the fields onto it and pfem/simulation.hpp runs the loop.
+
+#include <array>
+#include <cmath>
+#include <limits>
+#include <utility>
+#include <vector>
+
+#include <CGAL/Delaunay_triangulation_3.h>
+#include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
+#include <CGAL/Triangulation_cell_base_with_info_3.h>
+#include <CGAL/Triangulation_data_structure_3.h>
+#include <CGAL/Triangulation_vertex_base_with_info_3.h>
+
+#include <Eigen/Core>
+
+
+namespace coneflow {
+
+/// Settings of alpha_shape().
+struct AlphaShapeSettings {
+  /// Tetrahedra whose circumscribed sphere's diameter exceeds alpha h_e are removed. The paper
+  /// quotes 1.2–1.6 from the PFEM literature; 1.4 is design.md's default. Must be > 0.
+  double alpha = 1.4;
+  /// The characteristic length h_e [m]. 0 (the default): the mean circumdiameter of all finite
+  /// Delaunay tetrahedra, the paper's choice. That mean includes the convex hull's long
+  /// tetrahedra: for a cloud with large voids or separate bodies it grows until they are kept
+  /// (tests/pfem: two boxes 3 h apart merge, h_e 0.51 against 0.17). Set it (e.g. to the initial
+  /// mesh's circumdiameter) to keep the criterion fixed while the cloud deforms. Must be >= 0
+  /// and finite.
+  double characteristic_length = 0;
+};
+
+/// The domain alpha_shape() recognised.
+struct AlphaShape {
+  /// vertices: all particles, in input order (row i = particle i); tetrahedra: the kept Delaunay
+  /// tetrahedra, positively oriented; boundary_faces: the faces of kept tetrahedra that no other
+  /// kept tetrahedron shares (tag 0). A valid TetraMesh.
+  TetraMesh mesh;
+  /// h_e that was used [m] (the mean circumdiameter when the setting was 0).
+  double characteristic_length = 0;
+  /// Finite tetrahedra of the Delaunay tetrahedralisation (kept and removed).
+  Index delaunay_tetrahedra = 0;
+  /// Per particle: 1 if no kept tetrahedron has it as a vertex (a particle flying free).
+  std::vector<char> isolated;
+};
+
+/// The alpha shape of `points` (N x 3 particle coordinates [m]). Throws Error for a coordinate
+/// that is not finite, two particles at the same position (a Delaunay tetrahedralisation has
+/// one vertex there, so one of them would silently belong to no element), or an invalid
+/// setting. Fewer than four particles, or all on one plane, give no tetrahedra and every
+/// particle isolated.
+inline AlphaShape alpha_shape(const Eigen::Matrix<double, Eigen::Dynamic, 3>& points,
+                              const AlphaShapeSettings& settings = {}) {
+  if (!(settings.alpha > 0) || !std::isfinite(settings.alpha))
+    detail::throw_invalid("AlphaShapeSettings.alpha", settings.alpha, "a finite number > 0");
+  if (!(settings.characteristic_length >= 0) || !std::isfinite(settings.characteristic_length))
+    detail::throw_invalid("AlphaShapeSettings.characteristic_length",
+                          settings.characteristic_length,
+                          "a finite length >= 0 (0: the mean circumdiameter)");
+  const Index n = static_cast<Index>(points.rows());
+  for (Index i = 0; i < n; ++i)
+    if (!points.row(i).allFinite())
+      throw Error(detail::concat("alpha_shape: points row ", i, " = (", points.row(i),
+                                 "): coordinates must be finite"));
+
+  using Kernel = CGAL::Exact_predicates_inexact_constructions_kernel;
+  // Vertex info: the particle's row. Cell info: the kept tetrahedron's index, -1 if removed
+  // or infinite.
+  using VertexBase = CGAL::Triangulation_vertex_base_with_info_3<Index, Kernel>;
+  using CellBase = CGAL::Triangulation_cell_base_with_info_3<
+      Index, Kernel, CGAL::Delaunay_triangulation_cell_base_3<Kernel>>;
+  using DataStructure = CGAL::Triangulation_data_structure_3<VertexBase, CellBase>;
+  using Delaunay = CGAL::Delaunay_triangulation_3<Kernel, DataStructure>;
+  using Point = Kernel::Point_3;
+
+  AlphaShape result;
+  result.mesh.vertices = points;
+  result.isolated.assign(static_cast<std::size_t>(n), 1);
+
+  std::vector<std::pair<Point, Index>> input;
+  input.reserve(static_cast<std::size_t>(n));
+  for (Index i = 0; i < n; ++i) input.emplace_back(Point(points(i, 0), points(i, 1), points(i, 2)), i);
+  Delaunay delaunay(input.begin(), input.end());  // spatially sorted insertion
+  if (static_cast<Index>(delaunay.number_of_vertices()) != n) {
+    // A duplicate was merged into an earlier vertex: find the pair to name it.
+    std::vector<char> seen(static_cast<std::size_t>(n), 0);
+    for (auto v = delaunay.finite_vertices_begin(); v != delaunay.finite_vertices_end(); ++v)
+      seen[static_cast<std::size_t>(v->info())] = 1;
+    for (Index i = 0; i < n; ++i)
+      if (!seen[static_cast<std::size_t>(i)]) {
+        const auto twin = delaunay.nearest_vertex(input[static_cast<std::size_t>(i)].first);
+        throw Error(detail::concat("alpha_shape: points rows ", twin->info(), " and ", i,
+                                   " coincide at (", points.row(i),
+                                   "): particles must be at distinct positions"));
+      }
+  }
+  if (delaunay.dimension() < 3) return result;
+
+  // Circumdiameters of the finite cells, in the triangulation's cell order.
+  std::vector<double> diameter;
+  diameter.reserve(delaunay.number_of_finite_cells());
+  double sum = 0;
+  Index flat_cells = 0;
+  for (auto c = delaunay.finite_cells_begin(); c != delaunay.finite_cells_end(); ++c) {
+    const Point& p0 = c->vertex(0)->point();
+    const Point& p1 = c->vertex(1)->point();
+    const Point& p2 = c->vertex(2)->point();
+    const Point& p3 = c->vertex(3)->point();
+    // Cospherical particles (a lattice, or one turned by round-off) can give a Delaunay cell
+    // whose four vertices are exactly coplanar: its circumsphere is infinite and CGAL's
+    // squared_radius would divide by zero. Such a cell holds no volume: it is removed.
+    if (CGAL::orientation(p0, p1, p2, p3) == CGAL::COPLANAR) {
+      diameter.push_back(std::numeric_limits<double>::infinity());
+      ++flat_cells;
+      continue;
+    }
+    const double d = 2.0 * std::sqrt(CGAL::squared_radius(p0, p1, p2, p3));
+    diameter.push_back(d);
+    sum += d;
+  }
+  result.delaunay_tetrahedra = static_cast<Index>(diameter.size());
+  const Index measured = result.delaunay_tetrahedra - flat_cells;
+  result.characteristic_length =
+      settings.characteristic_length > 0 ? settings.characteristic_length
+      : measured > 0                     ? sum / static_cast<double>(measured)
+                                         : 0.0;
+  const double limit = settings.alpha * result.characteristic_length;
+
+  // Keep a cell when its diameter is within the limit; number the kept cells.
+  for (auto c = delaunay.all_cells_begin(); c != delaunay.all_cells_end(); ++c) c->info() = -1;
+  std::size_t k = 0;
+  for (auto c = delaunay.finite_cells_begin(); c != delaunay.finite_cells_end(); ++c, ++k) {
+    if (diameter[k] > limit) continue;
+    c->info() = result.mesh.num_tetrahedra();
+    std::array<Index, 4> tet{};
+    for (int i = 0; i < 4; ++i) {
+      tet[static_cast<std::size_t>(i)] = c->vertex(i)->info();
+      result.isolated[static_cast<std::size_t>(c->vertex(i)->info())] = 0;
+    }
+    // CGAL orients its cells positively in its own convention; the signed volume decides ours.
+    if (signed_volume(points.row(tet[0]).transpose(), points.row(tet[1]).transpose(),
+                      points.row(tet[2]).transpose(), points.row(tet[3]).transpose()) < 0)
+      std::swap(tet[2], tet[3]);
+    result.mesh.tetrahedra.push_back(tet);
+  }
+
+  // Boundary faces: a kept cell's face whose neighbour is infinite or removed.
+  for (auto c = delaunay.finite_cells_begin(); c != delaunay.finite_cells_end(); ++c) {
+    if (c->info() < 0) continue;
+    for (int f = 0; f < 4; ++f) {
+      if (c->neighbor(f)->info() >= 0) continue;
+      std::array<Index, 3> face{};
+      std::size_t j = 0;
+      for (int v = 0; v < 4; ++v)
+        if (v != f) face[j++] = c->vertex(v)->info();
+      result.mesh.boundary_faces.push_back(face);
+      result.mesh.boundary_tags.push_back(0);
+    }
+  }
+  return result;
+}
+
+}  // namespace coneflow
+// ---- end coneflow/pfem/alpha_shape.hpp ----
+// ---- begin coneflow/pfem/element_stress_at.hpp ----
+/// @file
+/// One element's stress (or any field with the stress interpolation) at a point, through the
+/// element's straight-sided map, and the shape-function weights behind it, shared with the
+/// field mapping (pfem/field_mapping.hpp).
+
+#include <array>
+#include <vector>
+
+#include <Eigen/Core>
+
+
+namespace coneflow {
+namespace detail {
+
+/// The Lagrange shape functions of degree `Degree` (0, 1, 2) of a straight-sided tetrahedron
+/// with vertices `x` at the point `p` whose barycentric coordinates there are `lambda`.
+///
+/// With `snap`, a p that is bit for bit one of the element's nodes (a vertex, or for degree 2
+/// the midpoint 0.5 (x_i + x_j) of an edge) gets that node's unit weight, not the rounded
+/// values of lambda: a point the old and the new mesh share (a particle, the middle of an edge
+/// both meshes have) then takes the old node's value exactly, and repeated remeshing adds no
+/// rounding noise to the values it keeps.
+template <int Degree>
+Eigen::Matrix<double, LagrangeTetrahedron<Degree>::nodes, 1> snapped_shape_values(
+    const std::array<double, 4>& lambda, const TetVertices& x, const Eigen::Vector3d& p,
+    bool snap) {
+  using Shape = LagrangeTetrahedron<Degree>;
+  using Values = Eigen::Matrix<double, Shape::nodes, 1>;
+  if constexpr (Degree == 0) {
+    return Values::Ones();
+  } else {
+    if (snap) {
+      for (int i = 0; i < 4; ++i)
+        if (x.row(i).transpose() == p) return Values::Unit(i);
+      if constexpr (Degree == 2) {
+        for (int k = 0; k < 6; ++k) {
+          const auto& edge = kTetrahedronEdges[static_cast<std::size_t>(k)];
+          if ((0.5 * (x.row(edge[0]) + x.row(edge[1]))).transpose() == p)
+            return Values::Unit(4 + k);
+        }
+      }
+    }
+    return Shape::values(Eigen::Vector3d(lambda[1], lambda[2], lambda[3]));
+  }
+}
+
+/// sum_a w_a f_a for a node-major field f with `Components` values per node (Nodes nodes).
+template <int Components, int Nodes, class Field>
+Eigen::Matrix<double, Components, 1> combine_nodes(const Eigen::Matrix<double, Nodes, 1>& w,
+                                                   const Field& f) {
+  Eigen::Matrix<double, Components, 1> out = Eigen::Matrix<double, Components, 1>::Zero();
+  for (int a = 0; a < Nodes; ++a) out += w[a] * f.template segment<Components>(Components * a);
+  return out;
+}
+
+}  // namespace detail
+
+/// The stress [Pa] (Voigt xx, yy, zz, xy, xz, yz) of element `element` of `space` at the point
+/// `x` [m]: the element's stress field (Order::StressShape: linear in its 4 vertex values for
+/// P2P1, the constant for P1P0) through the straight map of its four vertices. x may lie
+/// outside the element: the linear field is then extrapolated (exact for a field that is
+/// linear across the element). `stress` is per element, node-major Voigt (StepState::stress).
+/// A Curved space is evaluated on its vertices' straight map as well, as the mapping does.
+/// Throws Error for an element out of range, a stress vector of the wrong size, a non-finite x
+/// or an inverted or degenerate element (tet_geometry()).
+template <class Order>
+Eigen::Matrix<double, 6, 1> element_stress_at(
+    const FeSpace<Order>& space,
+    const std::vector<Eigen::Matrix<double, Order::stress_dofs, 1>>& stress, Index element,
+    const Eigen::Vector3d& x) {
+  if (element < 0 || element >= space.num_elements())
+    detail::throw_invalid("element_stress_at element", element,
+                          detail::concat("0..", space.num_elements() - 1));
+  if (static_cast<Index>(stress.size()) != space.num_elements())
+    throw Error(detail::concat("element_stress_at: stress has ", stress.size(),
+                               " elements: the space has ", space.num_elements()));
+  if (!x.allFinite())
+    throw Error(detail::concat("element_stress_at: point (", x.transpose(),
+                               "): coordinates must be finite"));
+  const TetGeometry g = tet_geometry(space.element_vertices(element), element);
+  const Eigen::Vector3d l = g.inverse_jacobian * (x - g.vertices.row(0).transpose());
+  const std::array<double, 4> lambda{{1.0 - l.sum(), l[0], l[1], l[2]}};
+  const auto w =
+      detail::snapped_shape_values<Order::stress_degree>(lambda, g.vertices, x, /*snap=*/true);
+  return detail::combine_nodes<6>(w, stress[static_cast<std::size_t>(element)]);
+}
+
+}  // namespace coneflow
+// ---- end coneflow/pfem/element_stress_at.hpp ----
+// ---- begin coneflow/pfem/field_mapping.hpp ----
+/// @file
+/// The PFEM's transfer of a body's fields from the old mesh to the new one built on the
+/// particles where the last step left them (the Unique Element Method: every new value is read
+/// from one old element).
+///
+/// Both spaces are on the current configuration, and their elements are taken as straight:
+/// the affine map of the four vertices (a P2 dof lives at its edge's chord midpoint, wherever
+/// the mid-edge node itself has moved). A Curved old space is located and evaluated on its
+/// vertices' tetrahedra too, so its mapping is exact only up to the curvature.
+///
+/// Nodal fields (velocity, total displacement; P2 or P1): each new node is located in the old
+/// mesh (PointLocator: the element that holds it most deeply, or the old mesh's closest point
+/// for a node outside it) and takes the old element's displacement interpolation there. The
+/// fields are continuous, so the element chosen only matters for rounding; a node both meshes
+/// have (a particle, the midpoint of an edge both have) takes the old nodal value bit for bit.
+///
+/// Element fields (stress, plastic strain, equivalent plastic strain; discontinuous, at the
+/// element's stress nodes: the 4 vertices for P2P1, the centroid for P1P0): the fields jump
+/// between elements, so a point on a shared vertex has as many values as elements around it,
+/// and the Unique Element Method's one element per point must be chosen with care. Here the
+/// point is the new element's corner seen from inside the new element: for new element e and
+/// its stress node x_v, the old element is the one holding x_v + 1e-6 (c_e - x_v) (c_e the
+/// centroid), and that old element's linear field is evaluated AT x_v (its barycentric
+/// coordinates of x_v may leave [0, 1] by ~1e-6 times the ratio of the new element's size to
+/// the old one's: linear extrapolation within one element, exact for a linear field). Hence:
+/// - an element present unchanged in both meshes gets exactly its own values, and the old
+///   discontinuities survive wherever the meshes agree (giving every element at x_v the value
+///   of one old element would smear each jump over the new elements around the vertex);
+/// - at a particle (a vertex of both meshes) whose inside point is in the old mesh, the new
+///   value is bit for bit one of the old element-vertex values there
+///   (detail::snapped_shape_values): nothing is averaged, so a stress inside a yield cone stays
+///   inside it, and remeshing the same particles again and again adds no diffusion;
+/// - a new stress node outside the old mesh (its inside point outside) takes the old field at
+///   the closest point of the old mesh, a convex combination of one old element's values.
+/// The equivalent plastic strain follows the same rule, floored at 0: at a new vertex on an old
+/// face (the new boundary on the old one) a barycentric coordinate rounds to ~ -1e-17, and a
+/// field that is 0 at the other nodes would come out ~ -1e-16.
+///
+/// Non-associated Drucker-Prager reads the previous step's I1 from the stress itself
+/// (build_step_problem sets NodeContext::sigma_previous to the state's stress at the node, and
+/// DruckerPrager::k_tilde and near_apex read I1 only from it), so mapping the stress maps it:
+/// there is no separate history to carry.
+///
+/// Nothing here conserves mass or momentum by construction: the mass changes with the meshed
+/// volume (rho times the new volume), and the momentum is conserved where the new velocity is
+/// the old field, e.g. a velocity quadratic (P2; linear for P1) over the old mesh on a new mesh
+/// of the same volume. MappingReport says how far both moved.
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <type_traits>
+#include <vector>
+
+#include <Eigen/Core>
+
+// ---- begin coneflow/pfem/point_location.hpp ----
+/// @file
+/// Where points lie in a tetrahedral mesh: the element that holds each one and its barycentric
+/// coordinates there, or, for a point outside the mesh, the closest point of the mesh. The PFEM
+/// maps its fields from the old mesh to the new one this way (design.md §5 step 4, the Unique
+/// Element Method): every new node takes its values from one old element.
+///
+/// Elements are taken as straight-sided: the affine map of their four vertices. A curved
+/// (isoparametric) P2 element is located by its vertices' tetrahedron.
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <limits>
+#include <vector>
+
+#include <Eigen/Core>
+#include <Eigen/LU>
+
+
+namespace coneflow {
+
+/// The result of PointLocator::locate().
+struct Location {
+  /// The element (-1 only for a mesh without elements).
+  Index tetrahedron = -1;
+  /// Barycentric coordinates (lambda_0..lambda_3, summing to 1) of the point in the element, or,
+  /// outside the mesh, of its closest point in the element (each then in [0, 1]).
+  std::array<double, 4> barycentric{};
+  /// 0 for a point in the mesh, else its distance to the mesh [m].
+  double distance = 0;
+  /// The reference coordinates (xi, eta, zeta) = (lambda_1, lambda_2, lambda_3), for the shape
+  /// functions of fem/reference_tetrahedron.hpp.
+  Eigen::Vector3d reference() const { return {barycentric[1], barycentric[2], barycentric[3]}; }
+};
+
+/// Locates points in a mesh through a uniform grid of buckets over its bounding box, each
+/// element listed in the buckets its bounding box overlaps (about one element per bucket).
+///
+/// A point inside goes to the element that holds it most deeply (the largest smallest
+/// barycentric coordinate; the lower index on a tie), so that a point on a shared face, edge or
+/// vertex gets one element, the same every time. A point outside goes to the element with the
+/// closest point, found by searching rings of buckets outward until no unsearched bucket can be
+/// closer. The locator copies what it needs: the mesh may change or go afterwards.
+class PointLocator {
+ public:
+  /// Throws Error (tet_geometry's) for an inverted or degenerate element or a non-finite
+  /// coordinate: the mesh's validate() and fix_orientation() come first.
+  explicit PointLocator(const TetraMesh& mesh) {
+    const Index nt = mesh.num_tetrahedra();
+    geometry_.reserve(static_cast<std::size_t>(nt));
+    std::vector<Eigen::Vector3d> lo(static_cast<std::size_t>(nt)), hi(static_cast<std::size_t>(nt));
+    if (nt == 0) return;
+    box_lo_ = Eigen::Vector3d::Constant(std::numeric_limits<double>::infinity());
+    box_hi_ = -box_lo_;
+    for (Index t = 0; t < nt; ++t) {
+      geometry_.push_back(tet_geometry(mesh.tet_vertices(t), t));
+      const TetVertices& x = geometry_.back().vertices;
+      const Eigen::Vector3d l = x.colwise().minCoeff().transpose(), h = x.colwise().maxCoeff().transpose();
+      lo[static_cast<std::size_t>(t)] = l;
+      hi[static_cast<std::size_t>(t)] = h;
+      box_lo_ = box_lo_.cwiseMin(l);
+      box_hi_ = box_hi_.cwiseMax(h);
+    }
+    // About one element per bucket, buckets as cubic as the box allows.
+    const Eigen::Vector3d extent = (box_hi_ - box_lo_).cwiseMax(1e-300);
+    const double side = std::cbrt(extent.prod() / static_cast<double>(nt));
+    for (int a = 0; a < 3; ++a) {
+      dims_[a] = static_cast<Index>(std::clamp(std::ceil(extent[a] / side), 1.0, 1024.0));
+      cell_[a] = extent[a] / static_cast<double>(dims_[a]);
+    }
+    min_cell_ = cell_.minCoeff();
+    const std::size_t cells = static_cast<std::size_t>(dims_[0]) * dims_[1] * dims_[2];
+    start_.assign(cells + 1, 0);
+    for (int pass = 0; pass < 2; ++pass) {  // count, then fill
+      std::vector<Index> fill;
+      if (pass == 1) {
+        for (std::size_t c = 0; c < cells; ++c) start_[c + 1] += start_[c];
+        members_.resize(static_cast<std::size_t>(start_[cells]));
+        fill.assign(start_.begin(), start_.end() - 1);
+      }
+      for (Index t = 0; t < nt; ++t) {
+        const std::array<Index, 3> c0 = cell_of(lo[static_cast<std::size_t>(t)]);
+        const std::array<Index, 3> c1 = cell_of(hi[static_cast<std::size_t>(t)]);
+        for (Index k = c0[2]; k <= c1[2]; ++k)
+          for (Index j = c0[1]; j <= c1[1]; ++j)
+            for (Index i = c0[0]; i <= c1[0]; ++i) {
+              const std::size_t c = flat(i, j, k);
+              if (pass == 0)
+                ++start_[c + 1];
+              else
+                members_[static_cast<std::size_t>(fill[c]++)] = t;
+            }
+      }
+    }
+  }
+
+  /// The location of p (see the class). Throws Error for a non-finite point.
+  Location locate(const Eigen::Vector3d& p) const {
+    if (!p.allFinite())
+      throw Error(detail::concat("PointLocator::locate: point (", p.transpose(),
+                                 "): coordinates must be finite"));
+    Location best;
+    if (geometry_.empty()) return best;
+    const std::array<Index, 3> home = cell_of(p);
+    // Inside: every element holding p overlaps p's bucket.
+    double best_depth = -std::numeric_limits<double>::infinity();
+    const std::size_t c = flat(home[0], home[1], home[2]);
+    for (Index m = start_[c]; m < start_[c + 1]; ++m) {
+      const Index t = members_[static_cast<std::size_t>(m)];
+      const std::array<double, 4> lambda = barycentric(t, p);
+      const double depth = *std::min_element(lambda.begin(), lambda.end());
+      if (depth >= -kInsideTolerance && (depth > best_depth || (depth == best_depth && t < best.tetrahedron))) {
+        best_depth = depth;
+        best.tetrahedron = t;
+        best.barycentric = lambda;
+      }
+    }
+    if (best.tetrahedron >= 0) return best;
+    // Outside: rings of buckets around p's (clamped) bucket. An element listed only in buckets
+    // beyond ring r is at least r * min_cell_ away, so the search stops once the best is closer.
+    best.distance = std::numeric_limits<double>::infinity();
+    const Index max_ring = std::max({dims_[0], dims_[1], dims_[2]});
+    for (Index r = 0; r <= max_ring; ++r) {
+      for (Index k = home[2] - r; k <= home[2] + r; ++k)
+        for (Index j = home[1] - r; j <= home[1] + r; ++j)
+          for (Index i = home[0] - r; i <= home[0] + r; ++i) {
+            if (std::max({std::abs(i - home[0]), std::abs(j - home[1]), std::abs(k - home[2])}) != r)
+              continue;  // not on ring r
+            if (i < 0 || j < 0 || k < 0 || i >= dims_[0] || j >= dims_[1] || k >= dims_[2]) continue;
+            const std::size_t cc = flat(i, j, k);
+            for (Index m = start_[cc]; m < start_[cc + 1]; ++m)
+              consider_outside(members_[static_cast<std::size_t>(m)], p, best);
+          }
+      if (best.distance <= static_cast<double>(r) * min_cell_) break;
+    }
+    return best;
+  }
+
+  /// locate() for each row of `points` (N x 3), on the OpenMP threads.
+  std::vector<Location> locate_all(const Eigen::Matrix<double, Eigen::Dynamic, 3>& points) const {
+    const Index n = static_cast<Index>(points.rows());
+    for (Index i = 0; i < n; ++i)
+      if (!points.row(i).allFinite())
+        throw Error(detail::concat("PointLocator::locate_all: points row ", i, " = (",
+                                   points.row(i), "): coordinates must be finite"));
+    std::vector<Location> out(static_cast<std::size_t>(n));
+#pragma omp parallel for schedule(dynamic, 256)
+    for (Index i = 0; i < n; ++i) out[static_cast<std::size_t>(i)] = locate(points.row(i).transpose());
+    return out;
+  }
+
+  /// Buckets per axis of the grid.
+  std::array<Index, 3> grid() const { return dims_; }
+
+  /// Barycentric coordinates (summing to 1) of any point p in element t's affine map, with the
+  /// arithmetic locate() uses; outside the element some are negative. The field mapping
+  /// evaluates an element's linear field a little beyond it this way (pfem/field_mapping.hpp).
+  /// t must be an element of the mesh (0..elements - 1): not checked, it runs once per point.
+  std::array<double, 4> barycentric(Index t, const Eigen::Vector3d& p) const {
+    const TetGeometry& g = geometry_[static_cast<std::size_t>(t)];
+    const Eigen::Vector3d l = g.inverse_jacobian * (p - g.vertices.row(0).transpose());
+    return {1.0 - l.sum(), l[0], l[1], l[2]};
+  }
+
+ private:
+  // A point counts as inside an element when no barycentric coordinate is below -1e-12: the
+  // coordinates of a point on a face computed in two neighbours differ by rounding.
+  static constexpr double kInsideTolerance = 1e-12;
+
+  // Closest point of element t to p (outside the element): the closest of its four faces'.
+  void consider_outside(Index t, const Eigen::Vector3d& p, Location& best) const {
+    const TetVertices& x = geometry_[static_cast<std::size_t>(t)].vertices;
+    for (const auto& f : kTetrahedronFaces) {
+      const Eigen::Vector3d q = closest_on_triangle(p, x.row(f[0]).transpose(), x.row(f[1]).transpose(),
+                                                    x.row(f[2]).transpose());
+      const double d = (p - q).norm();
+      if (d < best.distance || (d == best.distance && t < best.tetrahedron)) {
+        best.distance = d;
+        best.tetrahedron = t;
+        std::array<double, 4> lambda = barycentric(t, q);
+        double sum = 0;
+        for (double& v : lambda) sum += (v = std::max(v, 0.0));  // rounding below 0 on the face
+        for (double& v : lambda) v /= sum;
+        best.barycentric = lambda;
+      }
+    }
+  }
+
+  // The point of triangle (a, b, c) closest to p, by the region of the triangle's plane p
+  // projects into (vertex, edge or face).
+  static Eigen::Vector3d closest_on_triangle(const Eigen::Vector3d& p, const Eigen::Vector3d& a,
+                                             const Eigen::Vector3d& b, const Eigen::Vector3d& c) {
+    const Eigen::Vector3d ab = b - a, ac = c - a, ap = p - a;
+    const double d1 = ab.dot(ap), d2 = ac.dot(ap);
+    if (d1 <= 0 && d2 <= 0) return a;
+    const Eigen::Vector3d bp = p - b;
+    const double d3 = ab.dot(bp), d4 = ac.dot(bp);
+    if (d3 >= 0 && d4 <= d3) return b;
+    const double vc = d1 * d4 - d3 * d2;
+    if (vc <= 0 && d1 >= 0 && d3 <= 0) return a + (d1 / (d1 - d3)) * ab;
+    const Eigen::Vector3d cp = p - c;
+    const double d5 = ab.dot(cp), d6 = ac.dot(cp);
+    if (d6 >= 0 && d5 <= d6) return c;
+    const double vb = d5 * d2 - d1 * d6;
+    if (vb <= 0 && d2 >= 0 && d6 <= 0) return a + (d2 / (d2 - d6)) * ac;
+    const double va = d3 * d6 - d5 * d4;
+    if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0)
+      return b + ((d4 - d3) / ((d4 - d3) + (d5 - d6))) * (c - b);
+    const double denom = 1.0 / (va + vb + vc);
+    return a + ab * (vb * denom) + ac * (vc * denom);
+  }
+
+  // The bucket of p, clamped into the grid.
+  std::array<Index, 3> cell_of(const Eigen::Vector3d& p) const {
+    std::array<Index, 3> c{};
+    for (int a = 0; a < 3; ++a) {
+      const double u = std::floor((p[a] - box_lo_[a]) / cell_[a]);
+      c[static_cast<std::size_t>(a)] =
+          static_cast<Index>(std::clamp(u, 0.0, static_cast<double>(dims_[a] - 1)));
+    }
+    return c;
+  }
+  std::size_t flat(Index i, Index j, Index k) const {
+    return static_cast<std::size_t>(i) +
+           static_cast<std::size_t>(dims_[0]) *
+               (static_cast<std::size_t>(j) + static_cast<std::size_t>(dims_[1]) * static_cast<std::size_t>(k));
+  }
+
+  std::vector<TetGeometry> geometry_;  // per element: vertices, J^{-1} (checked by tet_geometry)
+  Eigen::Vector3d box_lo_ = Eigen::Vector3d::Zero(), box_hi_ = Eigen::Vector3d::Zero();
+  Eigen::Vector3d cell_ = Eigen::Vector3d::Ones();
+  double min_cell_ = 1;
+  std::array<Index, 3> dims_{{1, 1, 1}};
+  std::vector<Index> start_, members_;  // CSR: bucket -> elements
+};
+
+}  // namespace coneflow
+// ---- end coneflow/pfem/point_location.hpp ----
+
+namespace coneflow {
+
+/// Everything a body carries from one mesh to the next: the step state (stress per element,
+/// velocity per dof), the total displacement and the accumulated plastic strains (as
+/// IncrementalSolver holds them: state(), displacement(), plastic_strain(),
+/// equivalent_plastic_strain()).
+template <class Order>
+struct BodyFields {
+  /// Stress per element (Order::stress_dofs: node-major Voigt) [Pa] and velocity per dof [m/s].
+  StepState<Order> state;
+  /// Total displacement per dof (node-major) [m]; carried for output only.
+  Vector displacement;
+  /// Accumulated plastic strain per element (node-major Voigt, engineering shear) [-]; empty
+  /// (none accumulated yet) or one per element.
+  std::vector<Eigen::Matrix<double, Order::stress_dofs, 1>> plastic_strain;
+  /// Accumulated equivalent plastic strain per element and stress node [-]; empty or one per
+  /// element, each >= 0.
+  std::vector<Eigen::Matrix<double, Order::stress_nodes, 1>> equivalent_plastic_strain;
+
+  /// Checks the fields against `space`: stress one per element, velocity and displacement one
+  /// value per dof, plastic fields empty or one per element, every value finite (equivalent
+  /// plastic strain also >= 0). Throws Error naming the field, the element or dof and the value.
+  void validate_for(const FeSpace<Order>& space) const {
+    const std::size_t ne = static_cast<std::size_t>(space.num_elements());
+    const Index nd = space.num_dofs();
+    if (state.stress.size() != ne)
+      throw Error(detail::concat("BodyFields.state.stress has ", state.stress.size(),
+                                 " elements: the space has ", ne));
+    check_elements("BodyFields.state.stress", state.stress);
+    check_dofs("BodyFields.state.velocity", state.velocity, nd);
+    check_dofs("BodyFields.displacement", displacement, nd);
+    if (!plastic_strain.empty() && plastic_strain.size() != ne)
+      throw Error(detail::concat("BodyFields.plastic_strain has ", plastic_strain.size(),
+                                 " elements: it must be empty or have the space's ", ne));
+    check_elements("BodyFields.plastic_strain", plastic_strain);
+    if (!equivalent_plastic_strain.empty() && equivalent_plastic_strain.size() != ne)
+      throw Error(detail::concat("BodyFields.equivalent_plastic_strain has ",
+                                 equivalent_plastic_strain.size(),
+                                 " elements: it must be empty or have the space's ", ne));
+    check_elements("BodyFields.equivalent_plastic_strain", equivalent_plastic_strain);
+    for (std::size_t e = 0; e < equivalent_plastic_strain.size(); ++e)
+      if (equivalent_plastic_strain[e].minCoeff() < 0)
+        throw Error(detail::concat("BodyFields.equivalent_plastic_strain of element ", e, " = (",
+                                   equivalent_plastic_strain[e].transpose(),
+                                   ") is invalid: it must be >= 0"));
+  }
+
+ private:
+  template <class Values>
+  static void check_elements(const char* field, const std::vector<Values>& values) {
+    for (std::size_t e = 0; e < values.size(); ++e)
+      if (!values[e].allFinite())
+        throw Error(detail::concat(field, " of element ", e, " = (", values[e].transpose(),
+                                   ") is invalid: values must be finite"));
+  }
+  static void check_dofs(const char* field, const Vector& values, Index dofs) {
+    if (values.size() != dofs)
+      throw Error(detail::concat(field, " has ", values.size(), " entries: the space has ", dofs,
+                                 " dofs"));
+    for (Index d = 0; d < dofs; ++d)
+      if (!std::isfinite(values[d]))
+        throw Error(detail::concat(field, "[", d, "] = ", values[d],
+                                   " is invalid: values must be finite"));
+  }
+};
+
+/// What map_fields() measured.
+struct MappingReport {
+  /// density times the volume of the old and of the new mesh [kg].
+  double mass_before = 0, mass_after = 0;
+  /// The integral of density times velocity over the old and the new mesh, with the velocity's
+  /// own (P2 or P1, consistent) interpolation, exact quadrature [kg m/s].
+  Eigen::Vector3d momentum_before = Eigen::Vector3d::Zero(),
+                  momentum_after = Eigen::Vector3d::Zero();
+  /// New displacement nodes outside the old mesh, and the largest distance of one from it [m]
+  /// (0 when none): where the nodal fields were extended from the old boundary.
+  Index nodes_outside = 0;
+  double max_outside_distance = 0;
+  /// Wall-clock time of map_fields() [s].
+  double seconds = 0;
+};
+
+namespace detail {
+
+/// A new stress node's inside point is x_v + kMappingInset (c_e - x_v): deep enough that the
+/// locator's 1e-12 inside tolerance cannot take a neighbour of e (its depth in e is
+/// kMappingInset / 4), close enough that the old element's barycentric coordinates of x_v stay
+/// within ~1e-6 of [0, 1].
+inline constexpr double kMappingInset = 1e-6;
+
+/// The straight-sided tetrahedra of a space's vertices, as a mesh for the PointLocator: the
+/// current vertex coordinates (the first num_vertices() nodes) and each element's four
+/// vertex nodes, so the locator sees exactly the geometry the fields live on.
+template <class Order>
+TetraMesh vertex_mesh(const FeSpace<Order>& space) {
+  TetraMesh mesh;
+  mesh.vertices = space.nodes.topRows(space.num_vertices());
+  mesh.tetrahedra.resize(space.elements.size());
+  for (std::size_t e = 0; e < space.elements.size(); ++e)
+    for (int i = 0; i < 4; ++i) mesh.tetrahedra[e][static_cast<std::size_t>(i)] = space.elements[e][i];
+  return mesh;
+}
+
+/// Where each node's dof lives on the straight map: a vertex where it is, a P2 mid-edge node at
+/// its edge's chord midpoint 0.5 (x_i + x_j) (num_nodes x 3) [m].
+template <class Order>
+Eigen::Matrix<double, Eigen::Dynamic, 3> straight_node_positions(const FeSpace<Order>& space) {
+  Eigen::Matrix<double, Eigen::Dynamic, 3> x = space.nodes;
+  if constexpr (Order::displacement_nodes == 10) {
+    for (const auto& nodes : space.elements)
+      for (int k = 0; k < 6; ++k) {
+        const auto& edge = kTetrahedronEdges[static_cast<std::size_t>(k)];
+        x.row(nodes[4 + k]) = 0.5 * (space.nodes.row(nodes[edge[0]]) + space.nodes.row(nodes[edge[1]]));
+      }
+  }
+  return x;
+}
+
+/// Mass (density times volume) [kg] and momentum (integral of density times velocity) [kg m/s]
+/// of a space, each element on its own map with a rule exact for the velocity's interpolation
+/// (degree 2 for P2 on a straight element, the degree-5 rule on a curved one: 2 + 3 for det J).
+/// Elements in parallel, summed in element order (the same sums on any thread count). Throws
+/// the Error of the first inverted or degenerate element (its map's check).
+template <class Order>
+void mass_and_momentum(const FeSpace<Order>& space, const Vector& velocity, double density,
+                       double& mass, Eigen::Vector3d& momentum) {
+  constexpr int N = Order::displacement_nodes;
+  const Index ne = space.num_elements();
+  std::vector<double> volume(static_cast<std::size_t>(ne));
+  std::vector<Eigen::Vector3d> integral(static_cast<std::size_t>(ne));
+  Index failed = ne;  // an Error must not leave an OpenMP region: the first bad element, rethrown
+#pragma omp parallel for schedule(static) reduction(min : failed)
+  for (Index e = 0; e < ne; ++e) {
+    const auto& nodes = space.elements[static_cast<std::size_t>(e)];
+    Eigen::Matrix<double, 3, N> v;
+    for (int a = 0; a < N; ++a) v.col(a) = velocity.segment<3>(3 * nodes[a]);
+    try {
+      space.with_geometry(e, [&](const auto& g) {
+        constexpr bool affine = std::decay_t<decltype(g)>::affine;
+        const QuadratureRule<3>& rule = tetrahedron_quadrature(
+            affine ? Order::displacement_degree : Order::curved_body_force_quadrature_degree);
+        Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+        for (int q = 0; q < rule.size(); ++q) {
+          const Eigen::Vector3d& xi = rule.points[static_cast<std::size_t>(q)];
+          sum += (rule.weights[static_cast<std::size_t>(q)] * g.det_jacobian_at(xi)) *
+                 (v * Order::DisplacementShape::values(xi));
+        }
+        integral[static_cast<std::size_t>(e)] = sum;
+        volume[static_cast<std::size_t>(e)] = g.volume;
+      });
+    } catch (const Error&) {
+      failed = std::min(failed, e);
+    }
+  }
+  if (failed < ne) space.element_volume(failed);  // throws that element's Error
+  double total = 0;
+  Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+  for (Index e = 0; e < ne; ++e) {
+    total += volume[static_cast<std::size_t>(e)];
+    sum += integral[static_cast<std::size_t>(e)];
+  }
+  mass = density * total;
+  momentum = density * sum;
+}
+
+}  // namespace detail
+
+/// Maps `fields` of the old space `from` onto the new space `to` (both on the current
+/// configuration, same Order): nodal fields by interpolation at each new node in the old
+/// element that holds it, element fields at each new stress node from the old element that
+/// holds the node's inside point (see the file comment for the rules and why). Plastic fields
+/// that are empty stay empty. `density` [kg/m^3] (finite, >= 0) only scales the report's
+/// mass and momentum; `report` (optional) receives them, the new nodes outside the old mesh
+/// and the time. Location and evaluation run on the OpenMP threads. Throws Error for invalid
+/// fields (BodyFields::validate_for), a bad density, an old space without elements when the
+/// new one has some, or an inverted or degenerate element (tet_geometry()).
+template <class Order>
+BodyFields<Order> map_fields(const FeSpace<Order>& from, const BodyFields<Order>& fields,
+                             const FeSpace<Order>& to, double density,
+                             MappingReport* report = nullptr) {
+  constexpr int N = Order::displacement_nodes, SN = Order::stress_nodes;
+  const Timer timer;
+  fields.validate_for(from);
+  if (!(density >= 0) || !std::isfinite(density))
+    detail::throw_invalid("map_fields density", density, "finite and >= 0 [kg/m^3]");
+  const Index nn = to.num_nodes(), ne = to.num_elements();
+  if (from.num_elements() == 0 && (nn > 0 || ne > 0))
+    throw Error(detail::concat("map_fields: the old space has no elements; the new one has ", ne,
+                               " elements and ", nn, " nodes to map onto"));
+  const PointLocator locator(detail::vertex_mesh(from));
+  const Vector& old_velocity = fields.state.velocity;
+  const Vector& old_displacement = fields.displacement;
+
+  BodyFields<Order> out;
+  MappingReport measured;
+
+  // Nodal fields: each new node in the old element that holds it (or its closest point).
+  const Eigen::Matrix<double, Eigen::Dynamic, 3> node_x = detail::straight_node_positions(to);
+  const std::vector<Location> at_nodes = locator.locate_all(node_x);
+  out.state.velocity.resize(to.num_dofs());
+  out.displacement.resize(to.num_dofs());
+#pragma omp parallel for schedule(static)
+  for (Index a = 0; a < nn; ++a) {
+    const Location& loc = at_nodes[static_cast<std::size_t>(a)];
+    const auto& old_nodes = from.elements[static_cast<std::size_t>(loc.tetrahedron)];
+    const auto w = detail::snapped_shape_values<Order::displacement_degree>(
+        loc.barycentric, from.element_vertices(loc.tetrahedron), node_x.row(a).transpose(),
+        loc.distance == 0);
+    Eigen::Vector3d v = Eigen::Vector3d::Zero(), u = Eigen::Vector3d::Zero();
+    for (int b = 0; b < N; ++b) {
+      v += w[b] * old_velocity.segment<3>(3 * old_nodes[b]);
+      u += w[b] * old_displacement.segment<3>(3 * old_nodes[b]);
+    }
+    out.state.velocity.template segment<3>(3 * a) = v;
+    out.displacement.template segment<3>(3 * a) = u;
+  }
+  for (const Location& loc : at_nodes)
+    if (loc.distance > 0) {
+      ++measured.nodes_outside;
+      measured.max_outside_distance = std::max(measured.max_outside_distance, loc.distance);
+    }
+
+  // Element fields: each new stress node from the old element holding its inside point.
+  static_assert(SN == 4 || SN == 1, "stress nodes at the vertices (P1) or the centroid (P0)");
+  auto stress_node = [](const TetVertices& xv, int s) -> Eigen::RowVector3d {
+    return SN == 4 ? Eigen::RowVector3d(xv.row(s)) : Eigen::RowVector3d(0.25 * xv.colwise().sum());
+  };
+  Eigen::Matrix<double, Eigen::Dynamic, 3> inside_x(static_cast<Index>(ne) * SN, 3);
+#pragma omp parallel for schedule(static)
+  for (Index e = 0; e < ne; ++e) {
+    const TetVertices xv = to.element_vertices(e);
+    const Eigen::RowVector3d centroid = 0.25 * xv.colwise().sum();
+    for (int s = 0; s < SN; ++s)
+      inside_x.row(e * SN + s) =
+          stress_node(xv, s) + detail::kMappingInset * (centroid - stress_node(xv, s));
+  }
+  const std::vector<Location> at_stress = locator.locate_all(inside_x);
+  const bool plastic = !fields.plastic_strain.empty();
+  const bool equivalent = !fields.equivalent_plastic_strain.empty();
+  out.state.stress.resize(static_cast<std::size_t>(ne));
+  if (plastic) out.plastic_strain.resize(static_cast<std::size_t>(ne));
+  if (equivalent) out.equivalent_plastic_strain.resize(static_cast<std::size_t>(ne));
+#pragma omp parallel for schedule(static)
+  for (Index e = 0; e < ne; ++e) {
+    const std::size_t se = static_cast<std::size_t>(e);
+    const TetVertices xv = to.element_vertices(e);
+    for (int s = 0; s < SN; ++s) {
+      const Location& loc = at_stress[static_cast<std::size_t>(e * SN + s)];
+      const std::size_t t = static_cast<std::size_t>(loc.tetrahedron);
+      const Eigen::Vector3d x = stress_node(xv, s).transpose();
+      const bool inside = loc.distance == 0;
+      const std::array<double, 4> lambda =
+          inside ? locator.barycentric(loc.tetrahedron, x) : loc.barycentric;
+      const auto w = detail::snapped_shape_values<Order::stress_degree>(
+          lambda, from.element_vertices(loc.tetrahedron), x, inside);
+      out.state.stress[se].template segment<6>(6 * s) =
+          detail::combine_nodes<6>(w, fields.state.stress[t]);
+      if (plastic)
+        out.plastic_strain[se].template segment<6>(6 * s) =
+            detail::combine_nodes<6>(w, fields.plastic_strain[t]);
+      if (equivalent)
+        out.equivalent_plastic_strain[se][s] =
+            std::max(0.0, w.dot(fields.equivalent_plastic_strain[t]));
+    }
+  }
+
+  // Always measured: the pass over the new elements is also their check (an inverted element
+  // throws here), and costs little next to the location.
+  detail::mass_and_momentum(from, old_velocity, density, measured.mass_before,
+                            measured.momentum_before);
+  detail::mass_and_momentum(to, out.state.velocity, density, measured.mass_after,
+                            measured.momentum_after);
+  measured.seconds = timer.seconds();
+  if (report) *report = measured;
+  return out;
+}
+
+}  // namespace coneflow
+// ---- end coneflow/pfem/field_mapping.hpp ----
+// ---- begin coneflow/pfem/remesh.hpp ----
+/// @file
+/// Quality remeshing of the domain alpha_shape() recognised: the second stage of the PFEM
+/// remeshing (after boundary recognition, before the mapping of the fields).
+///
+/// The alpha shape's tetrahedra are the Delaunay tetrahedra of the particles, and a Delaunay
+/// tetrahedralisation of well-spaced points still has slivers (four nearly cospherical
+/// vertices, dihedral angles near 0 and 180 degrees): a jittered lattice of 1000 particles gives
+/// about 1% of its tetrahedra below 5 degrees, some below 0.3. Those elements ruin the step
+/// problem, so the domain is improved with its boundary kept. Three methods:
+///
+/// - keep_particles: every particle stays a vertex where it is. Worst element first, an element
+///   below RemeshSettings::flip_goal_deg is replaced by the best of its 2-3 flips (through a
+///   face) and 3-2 flips (of an edge with three elements) that raises the smallest angle of the
+///   elements involved; an element still below 5 degrees then has its interior vertices tried
+///   at nearby positions (a pattern search on the smallest angle of their elements), and the
+///   flips run again. Only those few vertices move.
+/// - isotropic: CGAL's isotropic tetrahedral remeshing (Tetrahedral_remeshing package) with the
+///   boundary protected: edge splits and collapses towards a target edge length, edge flips of
+///   any degree, Laplacian smoothing of every interior vertex. Better angles on average, and the
+///   element size follows the target whatever the particles did, but every interior particle
+///   moves (the paper erases the interior particles and remeshes with TetGen: this is that in
+///   effect).
+/// - automatic (the default): keep_particles, and isotropic on its result when it leaves an
+///   element below 5 degrees.
+///
+/// Why automatic, measured on jittered lattice clouds (0.3 spacing; box 1400 to 18000
+/// tetrahedra, ball with a surface layer 3500 to 62000, boxes with rough faces 7000 to 34000):
+/// keep_particles left no element below 5 degrees on every box and ball (smallest 5.2 to 10.7),
+/// moved 0 to 10 particles of 343 to 10658 and took 0.003, 0.026 and 0.11 s at 1400, 4900 and
+/// 18000 tetrahedra; isotropic reached 10 to 15 degrees but left one ball at 0.45, moved every
+/// interior particle (45 to 75% of them all) and took 0.08, 0.29 and 1.4 s. Keeping the
+/// particles keeps the mapping's diffusion away from all but a handful of nodes, at a tenth of
+/// the time; where it cannot clear a sliver (1 of 34000 on a rough-faced box) isotropic can.
+///
+/// In every method the boundary vertices and boundary faces are never touched, so every boundary
+/// particle stays where it is and the volume is the recognised one to round-off, except for
+/// boundary slivers no interior operation can reach, which are peeled
+/// (RemeshSettings::peel_below_deg, RemeshReport::peeled_volume: on the rough-faced boxes 0 to 6
+/// caps, at most 1e-4 of the volume).
+///
+/// CGAL's remeshing packages are GPL-3.0-or-later.
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <iostream>
+#include <limits>
+#include <set>
+#include <streambuf>
+#include <unordered_map>
+#include <utility>
+#include <vector>
+
+#include <CGAL/Delaunay_triangulation_3.h>
+#include <CGAL/Exact_predicates_inexact_constructions_kernel.h>
+#include <CGAL/Tetrahedral_remeshing/Remeshing_triangulation_3.h>
+#include <CGAL/Triangulation_vertex_base_with_info_3.h>
+#include <CGAL/tetrahedral_remeshing.h>
+
+#include <Eigen/Core>
+
+
+namespace coneflow {
+
+/// How remesh() improves the domain (see the file comment for what each does and costs).
+enum class RemeshMethod {
+  keep_particles,  ///< flips, and a few vertices moved: the particles stay
+  isotropic,       ///< CGAL's isotropic remeshing: every interior particle moves
+  automatic        ///< keep_particles, then isotropic if an element below 5 degrees is left
+};
+
+/// Settings of remesh().
+struct RemeshSettings {
+  /// The method; automatic by default.
+  RemeshMethod method = RemeshMethod::automatic;
+  /// keep_particles: elements whose smallest dihedral angle is below this [degrees] are
+  /// flipped when a flip raises it. Higher removes more 5-15 degree elements (and a few more
+  /// elements merge: a 3-2 flip makes two of three). Must be in (0, 60].
+  double flip_goal_deg = 15;
+  /// isotropic: the edge length aimed at [m]: interior edges longer than 4/3 of it are split,
+  /// shorter than 4/5 of it collapsed. 0 (the default): the mean edge length of the recognised
+  /// domain, which keeps the element count about the same from step to step. A target well
+  /// above the boundary's spacing leaves poor elements against the protected boundary (twice
+  /// the mean on the test box: 1.2 degrees). Must be >= 0 and finite. (Uniform only: CGAL
+  /// 5.5's remeshing reads its sizing field at one point.)
+  double target_edge_length = 0;
+  /// isotropic: rounds of split, collapse, flip and smooth; CGAL follows them with 3 rounds of
+  /// flip and smooth. More rounds raise the smallest angle and cost time. Must be >= 1.
+  int iterations = 1;
+  /// Boundary slivers below this smallest dihedral angle [degrees] are peeled off: a tetrahedron
+  /// with two or three faces on the boundary (so all its vertices on it) whose removal leaves
+  /// every vertex in some other tetrahedron. Such a cap is flat and sits on the protected
+  /// boundary, where keep_particles' flips cannot reach it (isotropic's flips of any degree
+  /// sometimes can). Peeling changes the boundary and the volume by the caps' volume
+  /// (RemeshReport::peeled_volume); automatic peels before it decides, so caps alone do not
+  /// send it to isotropic. 0 turns peeling off: the volume is then exact, and automatic falls
+  /// back to isotropic where caps are left. Must be in [0, 60].
+  double peel_below_deg = 5;
+
+  /// Throws Error naming the first invalid field, its value and what is allowed.
+  void validate() const {
+    if (method != RemeshMethod::keep_particles && method != RemeshMethod::isotropic &&
+        method != RemeshMethod::automatic)
+      detail::throw_invalid("RemeshSettings.method", static_cast<int>(method),
+                            "keep_particles, isotropic or automatic");
+    if (!(flip_goal_deg > 0 && flip_goal_deg <= 60))
+      detail::throw_invalid("RemeshSettings.flip_goal_deg", flip_goal_deg,
+                            "an angle in (0, 60] degrees");
+    if (!(target_edge_length >= 0) || !std::isfinite(target_edge_length))
+      detail::throw_invalid("RemeshSettings.target_edge_length", target_edge_length,
+                            "a finite length >= 0 (0: the mean edge length of the domain)");
+    if (iterations < 1)
+      detail::throw_invalid("RemeshSettings.iterations", iterations, "an integer >= 1");
+    if (!(peel_below_deg >= 0 && peel_below_deg <= 60))
+      detail::throw_invalid("RemeshSettings.peel_below_deg", peel_below_deg,
+                            "an angle in [0, 60] degrees (0: no peeling)");
+  }
+};
+
+/// What remesh() did and the quality of the new mesh.
+struct RemeshReport {
+  /// The method that made the mesh: keep_particles or isotropic (automatic reports which).
+  RemeshMethod method = RemeshMethod::keep_particles;
+  double min_dihedral_deg = 0;        ///< smallest dihedral angle of the new mesh [degrees]
+  double max_dihedral_deg = 0;        ///< largest dihedral angle of the new mesh [degrees]
+  Index below_5_deg = 0;              ///< new tetrahedra with a dihedral angle below 5 degrees
+  double input_min_dihedral_deg = 0;  ///< smallest dihedral angle of the recognised domain
+  Index input_below_5_deg = 0;        ///< recognised tetrahedra with an angle below 5 degrees
+  double recognised_volume = 0;       ///< volume of the alpha shape's tetrahedra [m^3]
+  double mesh_volume = 0;             ///< volume of the new mesh [m^3] (= recognised - peeled)
+  double peeled_volume = 0;           ///< volume of the peeled boundary slivers [m^3]
+  Index peeled_elements = 0;          ///< boundary slivers peeled off
+  Index flips = 0;  ///< 2-3 and 3-2 flips keep_particles made (also before a fallback)
+  double target_edge_length = 0;  ///< isotropic: the edge length aimed at [m] (else 0)
+  Index elements = 0;             ///< tetrahedra of the new mesh
+  Index vertices = 0;             ///< vertices of the new mesh = kept + moved + inserted
+  Index kept_particles = 0;       ///< vertices that are a particle at its position
+  /// Particles that were moved (keep_particles: to free a sliver; isotropic: by the smoothing).
+  /// Their vertices have source_particle -1: the fields must be mapped to them like to an
+  /// inserted vertex.
+  Index moved_vertices = 0;
+  Index inserted_vertices = 0;  ///< vertices the isotropic remeshing's edge splits created
+  /// Domain particles (not isolated) dropped by the isotropic remeshing's edge collapses;
+  /// domain particles = kept + moved + removed.
+  Index removed_vertices = 0;
+  double seconds = 0;  ///< wall-clock time of remesh() [s]
+};
+
+/// The remeshed domain.
+struct RemeshedDomain {
+  /// Valid, positively oriented tetrahedra; boundary_faces: the faces that only one tetrahedron
+  /// has (tag 0).
+  TetraMesh mesh;
+  /// Per vertex of `mesh`: the row of the input particle it is (same position, bit for bit), or
+  /// -1 for a vertex the remeshing inserted or moved.
+  std::vector<Index> source_particle;
+  RemeshReport report;
+};
+
+namespace detail {
+
+/// Vertex info of the remeshing triangulation: the particle's row, -1 for an inserted vertex (a
+/// struct so that CGAL's default-constructed vertices get -1, not an indeterminate int), and the
+/// vertex's row in the extracted mesh (set by inside_mesh()).
+struct RemeshParticle {
+  Index row = -1;
+  Index number = -1;
+};
+
+/// A stream buffer that swallows everything: CGAL 5.5's remesher prints "Resolution reached" to
+/// std::cout unconditionally, which would land in every time step's output.
+class NullBuffer : public std::streambuf {
+ protected:
+  int overflow(int c) override { return traits_type::not_eof(c); }
+  std::streamsize xsputn(const char*, std::streamsize n) override { return n; }
+};
+
+/// Silences std::cout while alive (restored also when the remesher throws).
+class ScopedSilentCout {
+ public:
+  ScopedSilentCout() : old_(std::cout.rdbuf(&null_)) {}
+  ~ScopedSilentCout() { std::cout.rdbuf(old_); }
+  ScopedSilentCout(const ScopedSilentCout&) = delete;
+  ScopedSilentCout& operator=(const ScopedSilentCout&) = delete;
+
+ private:
+  NullBuffer null_;
+  std::streambuf* old_;
+};
+
+/// Sorted vertex quadruple of a tetrahedron, the key that finds it in another triangulation.
+inline std::array<Index, 4> sorted_tet(std::array<Index, 4> t) {
+  std::sort(t.begin(), t.end());
+  return t;
+}
+
+struct TetKeyHash {
+  std::size_t operator()(const std::array<Index, 4>& a) const {
+    std::size_t h = 0;
+    for (Index v : a) h = h * 0x9E3779B97F4A7C15ull + static_cast<std::size_t>(v) + 1;
+    return h;
+  }
+};
+
+/// Smallest dihedral angle of tetrahedron t [degrees] (0 for a degenerate one).
+inline double min_dihedral(const TetraMesh& mesh, Index t) {
+  const auto x = mesh.tet_vertices(t);
+  const auto a = dihedral_angles(x.row(0).transpose(), x.row(1).transpose(), x.row(2).transpose(),
+                                 x.row(3).transpose());
+  double m = 180;
+  for (double angle : a) m = std::min(m, std::isnan(angle) ? 0.0 : angle);
+  return m;
+}
+
+/// Mean length of the distinct edges of the mesh's tetrahedra [m].
+inline double mean_edge_length(const TetraMesh& mesh) {
+  std::vector<std::pair<Index, Index>> edges;
+  edges.reserve(6 * mesh.tetrahedra.size());
+  for (const auto& t : mesh.tetrahedra)
+    for (int i = 0; i < 4; ++i)
+      for (int j = i + 1; j < 4; ++j)
+        edges.emplace_back(
+            std::min(t[static_cast<std::size_t>(i)], t[static_cast<std::size_t>(j)]),
+            std::max(t[static_cast<std::size_t>(i)], t[static_cast<std::size_t>(j)]));
+  std::sort(edges.begin(), edges.end());
+  edges.erase(std::unique(edges.begin(), edges.end()), edges.end());
+  double sum = 0;
+  for (const auto& e : edges)
+    sum += (mesh.vertices.row(e.first) - mesh.vertices.row(e.second)).norm();
+  return sum / static_cast<double>(edges.size());
+}
+
+using RemeshKernel = CGAL::Exact_predicates_inexact_constructions_kernel;
+using RemeshVertexBase = CGAL::Tetrahedral_remeshing::Remeshing_vertex_base_3<
+    RemeshKernel, CGAL::Triangulation_vertex_base_with_info_3<RemeshParticle, RemeshKernel>>;
+using RemeshCellBase = CGAL::Tetrahedral_remeshing::Remeshing_cell_base_3<RemeshKernel>;
+/// The triangulation both methods work on: a CGAL Triangulation_3 whose cells carry a subdomain
+/// index (1 inside the domain, 0 outside) and whose vertices carry their particle.
+using RemeshTriangulation =
+    CGAL::Tetrahedral_remeshing::Remeshing_triangulation_3<RemeshKernel, CGAL::Sequential_tag,
+                                                           RemeshVertexBase, RemeshCellBase>;
+using RemeshPoint = RemeshKernel::Point_3;
+using RemeshCell = RemeshTriangulation::Cell_handle;
+using RemeshVertex = RemeshTriangulation::Vertex_handle;
+
+inline Eigen::Vector3d to_eigen(const RemeshPoint& p) { return {p.x(), p.y(), p.z()}; }
+
+/// Smallest dihedral angle of the tetrahedron (a, b, c, d) [degrees], 0 if degenerate.
+inline double min_dihedral(const RemeshPoint& a, const RemeshPoint& b, const RemeshPoint& c,
+                           const RemeshPoint& d) {
+  const auto angles = dihedral_angles(to_eigen(a), to_eigen(b), to_eigen(c), to_eigen(d));
+  double m = 180;
+  for (double angle : angles) m = std::min(m, std::isnan(angle) ? 0.0 : angle);
+  return m;
+}
+
+inline double min_dihedral(RemeshCell c) {
+  return min_dihedral(c->vertex(0)->point(), c->vertex(1)->point(), c->vertex(2)->point(),
+                      c->vertex(3)->point());
+}
+
+/// The keep_particles method's flips: worst element first, each element below `goal` degrees
+/// takes the best 2-3 or 3-2 flip that raises the smallest angle of the elements it replaces,
+/// pass after pass until a pass flips nothing. Only flips among inside cells, whose union is
+/// unchanged: the boundary cannot move. Returns the number of flips.
+inline Index flip_slivers(RemeshTriangulation& tr, double goal) {
+  const auto inside = [&](RemeshCell c) { return !tr.is_infinite(c) && c->subdomain_index() == 1; };
+  Index flips = 0;
+  for (int pass = 0; pass < 50; ++pass) {
+    std::vector<std::pair<double, RemeshCell>> bad;
+    for (RemeshCell c : tr.finite_cell_handles())
+      if (c->subdomain_index() == 1) {
+        const double q = min_dihedral(c);
+        if (q < goal) bad.emplace_back(q, c);
+      }
+    std::stable_sort(bad.begin(), bad.end(),
+                     [](const auto& x, const auto& y) { return x.first < y.first; });
+    // Cells a flip of this pass destroyed (their handles may be reused by new cells: those wait
+    // for the next pass).
+    std::set<RemeshCell> gone;
+    Index done = 0;
+    for (const auto& entry : bad) {
+      const RemeshCell c = entry.second;
+      if (gone.count(c)) continue;
+      const double own = entry.first;
+      double best = own;
+      int kind = 0, bi = -1, bj = -1;
+      // 2-3: through face i, the new edge joins the two apexes.
+      for (int i = 0; i < 4; ++i) {
+        const RemeshCell d = c->neighbor(i);
+        if (!inside(d)) continue;
+        const RemeshPoint& a = c->vertex(i)->point();
+        const RemeshPoint& e = d->vertex(d->index(c))->point();
+        const RemeshPoint& f0 = c->vertex((i + 1) & 3)->point();
+        const RemeshPoint& f1 = c->vertex((i + 2) & 3)->point();
+        const RemeshPoint& f2 = c->vertex((i + 3) & 3)->point();
+        const auto o = CGAL::orientation(a, e, f0, f1);
+        if (o == CGAL::COPLANAR || CGAL::orientation(a, e, f1, f2) != o ||
+            CGAL::orientation(a, e, f2, f0) != o)
+          continue;  // the segment a-e misses the face: not flippable
+        const double now = std::min(own, min_dihedral(d));
+        const double after = std::min(
+            {min_dihedral(a, e, f0, f1), min_dihedral(a, e, f1, f2), min_dihedral(a, e, f2, f0)});
+        if (after > now && after > best) {
+          best = after;
+          kind = 23;
+          bi = i;
+        }
+      }
+      // 3-2: edge (i, j) with exactly three cells, all inside; its link triangle becomes a face.
+      for (int i = 0; i < 4; ++i)
+        for (int j = i + 1; j < 4; ++j) {
+          auto circulator = tr.incident_cells(c, i, j);
+          const auto start = circulator;
+          int degree = 0;
+          bool all_inside = true;
+          double now = 180;
+          std::array<RemeshVertex, 3> ring{};
+          const RemeshVertex u = c->vertex(i), w = c->vertex(j);
+          do {
+            if (!inside(circulator)) {
+              all_inside = false;
+              break;
+            }
+            now = std::min(now, min_dihedral(circulator));
+            if (degree < 3)
+              for (int k = 0; k < 4; ++k) {
+                const RemeshVertex v = circulator->vertex(k);
+                if (v != u && v != w && std::find(ring.begin(), ring.end(), v) == ring.end())
+                  for (auto& slot : ring)
+                    if (slot == RemeshVertex()) {
+                      slot = v;
+                      break;
+                    }
+              }
+            ++degree;
+          } while (++circulator != start && degree <= 3);
+          if (!all_inside || degree != 3 || ring[2] == RemeshVertex()) continue;
+          const RemeshPoint& r0 = ring[0]->point();
+          const RemeshPoint& r1 = ring[1]->point();
+          const RemeshPoint& r2 = ring[2]->point();
+          const auto ou = CGAL::orientation(r0, r1, r2, u->point());
+          const auto ow = CGAL::orientation(r0, r1, r2, w->point());
+          if (ou == CGAL::COPLANAR || ow == CGAL::COPLANAR || ou == ow) continue;
+          const double after =
+              std::min(min_dihedral(r0, r1, r2, u->point()), min_dihedral(r0, r1, r2, w->point()));
+          if (after > now && after > best) {
+            best = after;
+            kind = 32;
+            bi = i;
+            bj = j;
+          }
+        }
+      if (kind == 23) {
+        const RemeshCell d = c->neighbor(bi);
+        const RemeshVertex a = c->vertex(bi), e = d->vertex(d->index(c));
+        if (!tr.flip(c, bi)) continue;
+        gone.insert(c);
+        gone.insert(d);
+        RemeshCell nc;
+        int ia = 0, ie = 0;
+        if (tr.is_edge(a, e, nc, ia, ie)) {
+          auto circulator = tr.incident_cells(nc, ia, ie);
+          const auto start = circulator;
+          do circulator->set_subdomain_index(1);
+          while (++circulator != start);
+        }
+        ++flips;
+        ++done;
+      } else if (kind == 32) {
+        const RemeshVertex u = c->vertex(bi), w = c->vertex(bj);
+        std::vector<RemeshCell> old;
+        std::vector<RemeshVertex> ring;
+        auto circulator = tr.incident_cells(c, bi, bj);
+        const auto start = circulator;
+        do {
+          old.push_back(circulator);
+          for (int k = 0; k < 4; ++k) {
+            const RemeshVertex v = circulator->vertex(k);
+            if (v != u && v != w && std::find(ring.begin(), ring.end(), v) == ring.end())
+              ring.push_back(v);
+          }
+        } while (++circulator != start);
+        if (!tr.flip(c, bi, bj)) continue;
+        for (RemeshCell o : old) gone.insert(o);
+        RemeshCell nc;
+        int i0 = 0, i1 = 0, i2 = 0;
+        if (tr.is_facet(ring[0], ring[1], ring[2], nc, i0, i1, i2)) {
+          nc->set_subdomain_index(1);
+          nc->neighbor(6 - i0 - i1 - i2)->set_subdomain_index(1);
+        }
+        ++flips;
+        ++done;
+      }
+    }
+    if (done == 0) break;
+  }
+  return flips;
+}
+
+/// The keep_particles method's last resort for an element below `bound` degrees that no flip
+/// helps: each of its interior vertices (all of whose cells are inside, so not on the boundary)
+/// is tried at 26 directions x 3 steps around it (a pattern search, twice, the second with a
+/// third of the steps) and kept at the position that most raises the smallest angle of its
+/// cells with none inverted. Deterministic. Returns the vertices moved.
+inline std::vector<RemeshVertex> relocate_sliver_vertices(RemeshTriangulation& tr, double bound) {
+  // In the cells' order, not the handles' (addresses differ from run to run).
+  std::vector<RemeshVertex> candidates;
+  std::set<RemeshVertex> seen;
+  for (RemeshCell c : tr.finite_cell_handles())
+    if (c->subdomain_index() == 1 && min_dihedral(c) < bound)
+      for (int i = 0; i < 4; ++i)
+        if (seen.insert(c->vertex(i)).second) candidates.push_back(c->vertex(i));
+  std::vector<RemeshVertex> moved;
+  std::vector<RemeshCell> star;
+  std::vector<RemeshVertex> neighbours;
+  for (RemeshVertex v : candidates) {
+    star.clear();
+    tr.incident_cells(v, std::back_inserter(star));
+    bool interior = true;
+    for (RemeshCell c : star)
+      interior = interior && !tr.is_infinite(c) && c->subdomain_index() == 1;
+    if (!interior) continue;
+    const auto star_quality = [&]() {
+      double m = 180;
+      for (RemeshCell c : star) {
+        if (CGAL::orientation(c->vertex(0)->point(), c->vertex(1)->point(), c->vertex(2)->point(),
+                              c->vertex(3)->point()) != CGAL::POSITIVE)
+          return -1.0;
+        m = std::min(m, min_dihedral(c));
+      }
+      return m;
+    };
+    neighbours.clear();
+    tr.finite_adjacent_vertices(v, std::back_inserter(neighbours));
+    double length = 0;
+    for (RemeshVertex w : neighbours)
+      length += std::sqrt(CGAL::squared_distance(v->point(), w->point()));
+    length /= static_cast<double>(neighbours.size());
+    const RemeshPoint start = v->point();
+    RemeshPoint best_point = start;
+    double best = star_quality();
+    const double start_quality = best;
+    for (double scale : {1.0, 1.0 / 3.0}) {
+      const RemeshPoint centre = best_point;
+      for (int dx = -1; dx <= 1; ++dx)
+        for (int dy = -1; dy <= 1; ++dy)
+          for (int dz = -1; dz <= 1; ++dz) {
+            if (dx == 0 && dy == 0 && dz == 0) continue;
+            const double norm = std::sqrt(static_cast<double>(dx * dx + dy * dy + dz * dz));
+            for (double step : {0.05, 0.15, 0.3}) {
+              const double s = scale * step * length / norm;
+              v->set_point(
+                  RemeshPoint(centre.x() + s * dx, centre.y() + s * dy, centre.z() + s * dz));
+              const double q = star_quality();
+              if (q > best) {
+                best = q;
+                best_point = v->point();
+              }
+            }
+          }
+    }
+    v->set_point(best_point);
+    if (best > start_quality) moved.push_back(v);
+  }
+  return moved;
+}
+
+/// Peels boundary slivers (RemeshSettings::peel_below_deg) off the inside: an inside cell below
+/// `below_deg` degrees with two or three outside neighbours, none of whose vertices would be left
+/// without an inside cell, becomes outside. A peel exposes faces, so a cap under a cap goes too.
+/// Returns the peeled cells (to undo) and adds their volume to `volume`.
+inline std::vector<RemeshCell> peel_boundary_slivers(RemeshTriangulation& tr, double below_deg,
+                                                     double& volume) {
+  std::vector<RemeshCell> peeled;
+  if (below_deg <= 0) return peeled;
+  const auto inside = [&](RemeshCell c) { return !tr.is_infinite(c) && c->subdomain_index() == 1; };
+  std::vector<RemeshCell> work;
+  for (RemeshCell c : tr.finite_cell_handles())
+    if (c->subdomain_index() == 1) work.push_back(c);
+  std::vector<RemeshCell> star;
+  while (!work.empty()) {
+    const RemeshCell c = work.back();
+    work.pop_back();
+    if (!inside(c)) continue;
+    int outside = 0;
+    for (int i = 0; i < 4; ++i) outside += !inside(c->neighbor(i));
+    // Four outside neighbours: a lone tetrahedron, a body of its own; peeling would erase it.
+    if (outside < 2 || outside > 3 || min_dihedral(c) >= below_deg) continue;
+    bool orphans = false;
+    for (int i = 0; i < 4 && !orphans; ++i) {
+      star.clear();
+      tr.finite_incident_cells(c->vertex(i), std::back_inserter(star));
+      orphans = std::count_if(star.begin(), star.end(), inside) < 2;
+    }
+    if (orphans) continue;
+    c->set_subdomain_index(0);
+    peeled.push_back(c);
+    volume += std::abs(CGAL::volume(c->vertex(0)->point(), c->vertex(1)->point(),
+                                    c->vertex(2)->point(), c->vertex(3)->point()));
+    for (int i = 0; i < 4; ++i)
+      if (inside(c->neighbor(i))) work.push_back(c->neighbor(i));
+  }
+  return peeled;
+}
+
+/// The mesh of the inside cells, positively oriented, its boundary faces (an inside cell's
+/// faces towards an outside one, tag 0) filled; vertices numbered in order of first use, each
+/// with the particle it carries in `carried` (-1 for an inserted vertex).
+inline TetraMesh inside_mesh(RemeshTriangulation& tr, std::vector<Index>& carried) {
+  for (RemeshVertex v : tr.finite_vertex_handles()) v->info().number = -1;
+  TetraMesh mesh;
+  std::vector<Eigen::Vector3d> position;
+  carried.clear();
+  const auto number = [&](RemeshVertex v) {
+    if (v->info().number < 0) {
+      v->info().number = static_cast<Index>(position.size());
+      position.push_back(to_eigen(v->point()));
+      carried.push_back(v->info().row);
+    }
+    return v->info().number;
+  };
+  for (RemeshCell c : tr.finite_cell_handles()) {
+    if (c->subdomain_index() == 0) continue;
+    std::array<Index, 4> tet{};
+    for (int i = 0; i < 4; ++i) tet[static_cast<std::size_t>(i)] = number(c->vertex(i));
+    mesh.tetrahedra.push_back(tet);
+    for (int i = 0; i < 4; ++i) {
+      const RemeshCell d = c->neighbor(i);
+      if (!tr.is_infinite(d) && d->subdomain_index() != 0) continue;
+      mesh.boundary_faces.push_back({tet[static_cast<std::size_t>((i + 1) & 3)],
+                                     tet[static_cast<std::size_t>((i + 2) & 3)],
+                                     tet[static_cast<std::size_t>((i + 3) & 3)]});
+      mesh.boundary_tags.push_back(0);
+    }
+  }
+  mesh.vertices.resize(static_cast<Index>(position.size()), 3);
+  for (std::size_t v = 0; v < position.size(); ++v)
+    mesh.vertices.row(static_cast<Index>(v)) = position[v].transpose();
+  fix_orientation(mesh);
+  return mesh;
+}
+
+}  // namespace detail
+
+/// Remeshes the domain alpha_shape() recognised into a quality tetrahedral mesh of the same
+/// domain (see the file comment for the methods). The isolated particles are not part of it.
+/// Boundary particles stay, at their exact positions; interior particles stay or are moved,
+/// dropped or joined by new vertices, by the method (source_particle tells which vertex is
+/// which particle).
+///
+/// Throws Error for an invalid setting, a domain without tetrahedra, or an AlphaShape whose
+/// tetrahedra are not Delaunay tetrahedra of its particles (it did not come from alpha_shape()).
+inline RemeshedDomain remesh(const AlphaShape& domain, const RemeshSettings& settings = {}) {
+  const Timer timer;
+  settings.validate();
+  const TetraMesh& input = domain.mesh;
+  if (input.tetrahedra.empty())
+    throw Error(
+        "remesh: the recognised domain has no tetrahedra (all particles isolated, or fewer than "
+        "four not on one plane): there is nothing to remesh");
+  // The Delaunay tetrahedralisation on the remesher's data structure, so it can be handed over.
+  using Delaunay =
+      CGAL::Delaunay_triangulation_3<detail::RemeshKernel, detail::RemeshTriangulation::Tds>;
+
+  RemeshedDomain result;
+  RemeshReport& report = result.report;
+  report.input_min_dihedral_deg = 180;
+  for (Index t = 0; t < input.num_tetrahedra(); ++t) {
+    report.recognised_volume += tetra_volume(input, t);
+    const double a = detail::min_dihedral(input, t);
+    report.input_min_dihedral_deg = std::min(report.input_min_dihedral_deg, a);
+    report.input_below_5_deg += a < 5;
+  }
+
+  // The same Delaunay tetrahedralisation as alpha_shape(): the same points in the same order
+  // through the same spatially sorted insertion (so a degenerate lattice is split alike).
+  const Index n = input.num_vertices();
+  std::vector<std::pair<detail::RemeshPoint, detail::RemeshParticle>> points;
+  points.reserve(static_cast<std::size_t>(n));
+  for (Index i = 0; i < n; ++i)
+    points.emplace_back(
+        detail::RemeshPoint(input.vertices(i, 0), input.vertices(i, 1), input.vertices(i, 2)),
+        detail::RemeshParticle{i});
+  Delaunay delaunay(points.begin(), points.end());
+
+  // Inside: subdomain 1, outside (removed by the alpha criterion, or infinite): 0. Both methods
+  // take the faces between them as the boundary they must not change. The same construction
+  // visits the cells in the same order as alpha_shape() did, which listed the kept ones in that
+  // order: a walk in step finds them without a search. Only if that fails (an AlphaShape from
+  // elsewhere) a hash table of the tetrahedra decides.
+  for (auto c = delaunay.all_cells_begin(); c != delaunay.all_cells_end(); ++c)
+    c->set_subdomain_index(0);
+  const auto key_of = [](auto c) {
+    return detail::sorted_tet({c->vertex(0)->info().row, c->vertex(1)->info().row,
+                               c->vertex(2)->info().row, c->vertex(3)->info().row});
+  };
+  std::size_t next = 0;
+  for (auto c = delaunay.finite_cells_begin(); c != delaunay.finite_cells_end(); ++c)
+    if (next < input.tetrahedra.size() && key_of(c) == detail::sorted_tet(input.tetrahedra[next])) {
+      c->set_subdomain_index(1);
+      ++next;
+    }
+  if (next != input.tetrahedra.size()) {
+    std::unordered_map<std::array<Index, 4>, char, detail::TetKeyHash> kept;
+    kept.reserve(input.tetrahedra.size());
+    for (const auto& t : input.tetrahedra) kept.emplace(detail::sorted_tet(t), 0);
+    for (auto c = delaunay.finite_cells_begin(); c != delaunay.finite_cells_end(); ++c) {
+      const auto it = kept.find(key_of(c));
+      c->set_subdomain_index(it == kept.end() ? 0 : 1);
+      if (it != kept.end()) it->second = 1;
+    }
+    for (std::size_t t = 0; t < input.tetrahedra.size(); ++t)
+      if (!kept[detail::sorted_tet(input.tetrahedra[t])])
+        throw Error(detail::concat("remesh: tetrahedron ", t,
+                                   " of the recognised domain (vertices ", input.tetrahedra[t][0],
+                                   ", ", input.tetrahedra[t][1], ", ", input.tetrahedra[t][2], ", ",
+                                   input.tetrahedra[t][3],
+                                   ") is not a Delaunay tetrahedron of the particles: the domain "
+                                   "must be alpha_shape()'s, unmodified"));
+  }
+  detail::RemeshTriangulation triangulation;
+  triangulation.swap(delaunay);
+
+  std::vector<Index> carried;  // per vertex of the mesh: the particle it carries, -1 if inserted
+  TetraMesh& mesh = result.mesh;
+  report.method = settings.method == RemeshMethod::isotropic ? RemeshMethod::isotropic
+                                                             : RemeshMethod::keep_particles;
+  if (report.method == RemeshMethod::keep_particles) {
+    report.flips = detail::flip_slivers(triangulation, settings.flip_goal_deg);
+    // Relocation rounds: each moves the interior vertices of what is left below 5 degrees and
+    // lets the flips use the new positions. Three suffice on the measured clouds; more find
+    // nothing new.
+    for (int round = 0; round < 3; ++round) {
+      if (detail::relocate_sliver_vertices(triangulation, 5.0).empty()) break;
+      report.flips += detail::flip_slivers(triangulation, settings.flip_goal_deg);
+    }
+    const std::vector<detail::RemeshCell> peeled =
+        detail::peel_boundary_slivers(triangulation, settings.peel_below_deg, report.peeled_volume);
+    report.peeled_elements = static_cast<Index>(peeled.size());
+    bool sliver_left = false;
+    for (detail::RemeshCell c : triangulation.finite_cell_handles())
+      if (c->subdomain_index() == 1 && detail::min_dihedral(c) < 5) {
+        sliver_left = true;
+        break;
+      }
+    if (settings.method == RemeshMethod::automatic && sliver_left) {
+      // isotropic from the flipped triangulation (no worse a start), the caps put back: it
+      // remeshes the domain as recognised and may flip them away without peeling.
+      for (detail::RemeshCell c : peeled) c->set_subdomain_index(1);
+      report.peeled_elements = 0;
+      report.peeled_volume = 0;
+      report.method = RemeshMethod::isotropic;
+    }
+  }
+  if (report.method == RemeshMethod::isotropic) {
+    report.target_edge_length = settings.target_edge_length > 0 ? settings.target_edge_length
+                                                                : detail::mean_edge_length(input);
+    {
+      const detail::ScopedSilentCout silence;
+      CGAL::tetrahedral_isotropic_remeshing(
+          triangulation, report.target_edge_length,
+          CGAL::parameters::remesh_boundaries(false).number_of_iterations(
+              static_cast<unsigned>(settings.iterations)));
+    }
+    report.peeled_elements = static_cast<Index>(
+        detail::peel_boundary_slivers(triangulation, settings.peel_below_deg, report.peeled_volume)
+            .size());
+  }
+  mesh = detail::inside_mesh(triangulation, carried);
+
+  result.source_particle.assign(carried.size(), -1);
+  Index domain_particles = 0;
+  for (char isolated : domain.isolated) domain_particles += !isolated;
+  for (std::size_t v = 0; v < carried.size(); ++v) {
+    const Index p = carried[v];
+    if (p < 0) {
+      ++report.inserted_vertices;
+    } else if (mesh.vertices.row(static_cast<Index>(v)) == input.vertices.row(p)) {
+      result.source_particle[v] = p;
+      ++report.kept_particles;
+    } else {
+      ++report.moved_vertices;
+    }
+  }
+  report.removed_vertices = domain_particles - report.kept_particles - report.moved_vertices;
+
+  const MeshQuality quality = mesh_quality(mesh);
+  report.min_dihedral_deg = quality.min_dihedral;
+  report.max_dihedral_deg = quality.max_dihedral;
+  report.mesh_volume = quality.total_volume;
+  for (Index t = 0; t < mesh.num_tetrahedra(); ++t)
+    report.below_5_deg += detail::min_dihedral(mesh, t) < 5;
+  report.elements = mesh.num_tetrahedra();
+  report.vertices = mesh.num_vertices();
+  report.seconds = timer.seconds();
+  return result;
+}
+
+}  // namespace coneflow
+// ---- end coneflow/pfem/remesh.hpp ----
+// ---- begin coneflow/pfem/rigid_wall.hpp ----
+/// @file
+/// Rigid planar walls of a PFEM simulation: which nodes of the current mesh are contact
+/// candidates of the coming step (chosen from geometry and motion, never by node number, so the
+/// same walls apply to every new mesh), the nodes a no-slip wall holds, the check for a node
+/// that crossed a wall anyway, and the projection of free particles back onto the admissible
+/// side. The contact itself is solved in the step problem (fem/contact.hpp).
+
+#include <algorithm>
+#include <cmath>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+
+namespace coneflow {
+
+/// What a wall does to the material touching it (fem/contact.hpp's ContactKind). Coulomb
+/// friction comes later as a third kind.
+enum class WallKind {
+  Frictionless,  ///< unilateral normal contact, tangential motion free
+  NoSlip,        ///< a node in contact is held: no slip, no penetration, lift-off allowed
+  /// Bilateral and frictionless (a symmetry plane, the paper's "fixed in y" faces): a node on
+  /// the plane keeps its normal displacement zero (its normal component prescribed, so the
+  /// normal must be a coordinate axis), tangential motion is free and it never leaves the
+  /// plane. Nodes approaching it are frictionless candidates. The Simulation applies the
+  /// prescription (pfem/simulation.hpp); wall_contacts() treats the kind as Frictionless.
+  ///
+  /// Why a bilateral kind next to Frictionless: the unilateral condition is imposed node by
+  /// node with a pressure p >= 0 at each P2 node, and the consistent nodal forces of a pressure
+  /// that varies along a face (the geostatic K0 pressure on a side wall) are negative at some
+  /// vertices of quadratic triangles, so such a wall cannot hold that pressure exactly: the
+  /// vertices creep off by a fraction of the elastic displacement. A roller prescribes the
+  /// normal displacement itself and carries any nodal force.
+  Roller,
+};
+
+/// A rigid plane at rest: the material stays on the side `normal` points to, gap(x) =
+/// normal.(x - point) >= 0. `name` is for reports. (Moving walls come later: their
+/// displacement in a step enters the candidates' gaps.)
+struct RigidWall {
+  Eigen::Vector3d point = Eigen::Vector3d::Zero();   ///< a point of the plane [m]
+  Eigen::Vector3d normal = Eigen::Vector3d::UnitZ(); ///< unit normal, from the wall into the body
+  WallKind kind = WallKind::Frictionless;
+  std::string name;
+
+  /// Signed distance of x from the plane, positive on the material's side [m].
+  double gap(const Eigen::Vector3d& x) const { return normal.dot(x - point); }
+
+  /// Throws Error for a non-finite point, a zero or non-finite normal, or a normal that is not
+  /// of unit length (to 1e-9: normalise it first, the gaps are distances).
+  void validate() const {
+    const std::string at = detail::concat("RigidWall '", name, "'");
+    if (!point.allFinite())
+      throw Error(detail::concat(at, ".point = (", point.transpose(), ") is invalid: finite [m]"));
+    if (!normal.allFinite() || normal.norm() == 0)
+      throw Error(detail::concat(at, ".normal = (", normal.transpose(),
+                                 ") is invalid: a finite non-zero unit vector"));
+    if (!(std::abs(normal.norm() - 1) <= 1e-9))
+      detail::throw_invalid(at + ".normal norm", normal.norm(),
+                            "1 to 1e-9 (pass normal.normalized())");
+  }
+};
+
+/// How wall_contacts() chooses the candidates and the held nodes.
+struct WallContactSettings {
+  /// Factor on the node's expected motion in the step, |v| dt + 1/2 a dt^2: a node within that
+  /// many expected motions of a wall is a candidate. > 0.
+  double safety = 2;
+  /// The body's largest acceleration a [m/s^2] in the expected motion (|g| for gravity-driven
+  /// flow), >= 0.
+  double acceleration = 0;
+  /// A node within this fraction of its element size h of a wall is a candidate whatever its
+  /// velocity (a node at rest next to a wall can be pushed onto it). h is the longest edge of
+  /// the elements around the node. >= 0.
+  double size_fraction = 0.5;
+  /// A node of a no-slip wall with |gap| <= contact_tolerance * h is in contact: held. >= 0.
+  double contact_tolerance = 1e-6;
+
+  void validate() const {
+    if (!(safety > 0 && std::isfinite(safety)))
+      detail::throw_invalid("WallContactSettings.safety", safety, "finite and > 0");
+    if (!(acceleration >= 0 && std::isfinite(acceleration)))
+      detail::throw_invalid("WallContactSettings.acceleration", acceleration, "finite and >= 0 [m/s^2]");
+    if (!(size_fraction >= 0 && std::isfinite(size_fraction)))
+      detail::throw_invalid("WallContactSettings.size_fraction", size_fraction, "finite and >= 0");
+    if (!(contact_tolerance >= 0 && contact_tolerance < 1))
+      detail::throw_invalid("WallContactSettings.contact_tolerance", contact_tolerance, "in [0, 1)");
+  }
+};
+
+/// The walls' contacts for one step: unilateral candidates (IncrementalSolver::set_contacts'
+/// first list) and nodes held by no-slip walls (its second list, Dirichlet du = 0). A held
+/// node has no candidate entries: its three components are prescribed.
+struct WallContacts {
+  std::vector<NodeContact> contacts;
+  std::vector<HeldNode> held;
+};
+
+/// The longest edge of the elements around each displacement node (num_nodes) [m]: the local
+/// element size of the candidates' size floor.
+template <class Order>
+Vector node_element_sizes(const FeSpace<Order>& space) {
+  Vector h = Vector::Zero(space.num_nodes());
+  for (Index e = 0; e < space.num_elements(); ++e) {
+    const TetVertices x = space.element_vertices(e);
+    double longest = 0;
+    for (int i = 0; i < 4; ++i)
+      for (int j = i + 1; j < 4; ++j) longest = std::max(longest, (x.row(i) - x.row(j)).norm());
+    for (Index a : space.elements[static_cast<std::size_t>(e)]) h[a] = std::max(h[a], longest);
+  }
+  return h;
+}
+
+namespace detail {
+inline void validate_walls(const std::vector<RigidWall>& walls) {
+  for (const RigidWall& w : walls) w.validate();
+}
+inline ContactKind contact_kind(WallKind kind) {
+  return kind == WallKind::NoSlip ? ContactKind::NoSlip : ContactKind::Frictionless;
+}
+}  // namespace detail
+
+/// The contacts of the coming step on the current geometry of `space`, its nodal `velocity`
+/// (num_dofs, or empty for a body at rest) [m/s] and the step `dt` [s]. Node a is a candidate
+/// of wall w when
+///
+///     gap_w(x_a) <= safety (|v_a| dt + 1/2 acceleration dt^2) + size_fraction h_a
+///
+/// (h_a: node_element_sizes), a test on geometry and motion only: a node that could reach the
+/// wall within the step is in the list, a far one is not, whatever the numbering. A node that
+/// already crossed (gap < 0) is a candidate too: the step puts it back on the wall. On a no-slip
+/// wall a node with |gap| <= contact_tolerance h_a is held instead (HeldNode, all components
+/// prescribed), and then takes no candidate entry of any wall; a held node that its wall pulls
+/// is released within the step by IncrementalSolver. `walls[i]` is wall index i of the
+/// NodeContacts and of StepReport::wall_forces.
+template <class Order>
+WallContacts wall_contacts(const FeSpace<Order>& space, const Vector& velocity, double dt,
+                           const std::vector<RigidWall>& walls,
+                           const WallContactSettings& settings = WallContactSettings{}) {
+  settings.validate();
+  detail::validate_walls(walls);
+  if (!(dt > 0 && std::isfinite(dt))) detail::throw_invalid("wall_contacts: dt", dt, "finite and > 0 [s]");
+  const Index nn = space.num_nodes();
+  if (velocity.size() != 0 && velocity.size() != space.num_dofs())
+    throw Error(detail::concat("wall_contacts: velocity has ", velocity.size(),
+                               " entries: it needs 0 (at rest) or ", space.num_dofs()));
+  if (velocity.size() != 0 && !velocity.allFinite())
+    throw Error("wall_contacts: velocity has a non-finite entry");
+  const Vector h = node_element_sizes(space);
+  WallContacts out;
+  for (Index a = 0; a < nn; ++a) {
+    const Eigen::Vector3d x = space.nodes.row(a).transpose();
+    const double speed = velocity.size() ? velocity.segment<3>(3 * a).norm() : 0.0;
+    const double reach = settings.safety * (speed * dt + 0.5 * settings.acceleration * dt * dt) +
+                         settings.size_fraction * h[a];
+    const std::size_t first = out.contacts.size();
+    bool held = false;
+    for (std::size_t w = 0; w < walls.size() && !held; ++w) {
+      const RigidWall& wall = walls[w];
+      const double g = wall.gap(x);
+      if (wall.kind == WallKind::NoSlip && std::abs(g) <= settings.contact_tolerance * h[a]) {
+        out.held.push_back(HeldNode{a, wall.normal, static_cast<Index>(w), g});
+        held = true;
+      } else if (g <= reach) {
+        out.contacts.push_back(
+            NodeContact{a, wall.normal, g, detail::contact_kind(wall.kind), static_cast<Index>(w)});
+      }
+    }
+    if (held) out.contacts.resize(first);  // prescribed components take no contact pressure
+  }
+  return out;
+}
+
+/// The deepest crossing of a wall: `depth` = -gap > 0 of point `point` below wall `wall`, or
+/// depth 0 and point = wall = -1 when every point is on the admissible side of every wall.
+struct WallPenetration {
+  double depth = 0;  ///< [m]
+  Index point = -1;
+  Index wall = -1;
+};
+
+/// The deepest crossing of `walls` by `points` (rows [m]): after a step the simulation checks
+/// its nodes with it and redoes the step with the crossing nodes added (add_candidates).
+inline WallPenetration max_penetration(const Eigen::Matrix<double, Eigen::Dynamic, 3>& points,
+                                       const std::vector<RigidWall>& walls) {
+  detail::validate_walls(walls);
+  WallPenetration worst;
+  for (Index i = 0; i < static_cast<Index>(points.rows()); ++i)
+    for (std::size_t w = 0; w < walls.size(); ++w) {
+      const double depth = -walls[w].gap(points.row(i).transpose());
+      if (depth > worst.depth) worst = WallPenetration{depth, i, static_cast<Index>(w)};
+    }
+  return worst;
+}
+
+/// max_penetration of the space's displacement nodes.
+template <class Order>
+WallPenetration max_penetration(const FeSpace<Order>& space, const std::vector<RigidWall>& walls) {
+  return max_penetration(space.nodes, walls);
+}
+
+/// Every (point, wall) pair with the point more than `tolerance` [m] below the wall.
+inline std::vector<WallPenetration> penetrations(
+    const Eigen::Matrix<double, Eigen::Dynamic, 3>& points, const std::vector<RigidWall>& walls,
+    double tolerance = 0) {
+  detail::validate_walls(walls);
+  if (!(tolerance >= 0)) detail::throw_invalid("penetrations: tolerance", tolerance, ">= 0 [m]");
+  std::vector<WallPenetration> out;
+  for (Index i = 0; i < static_cast<Index>(points.rows()); ++i)
+    for (std::size_t w = 0; w < walls.size(); ++w) {
+      const double depth = -walls[w].gap(points.row(i).transpose());
+      if (depth > tolerance) out.push_back(WallPenetration{depth, i, static_cast<Index>(w)});
+    }
+  return out;
+}
+
+/// Adds the (node, wall) pairs of `crossed` (penetrations() of the step's end positions) to the
+/// candidates, with their gaps on `space`, the geometry the step is redone from. Pairs already
+/// listed and held nodes are left alone. Returns how many were added (0: nothing to redo).
+template <class Order>
+Index add_candidates(WallContacts& contacts, const FeSpace<Order>& space,
+                     const std::vector<RigidWall>& walls,
+                     const std::vector<WallPenetration>& crossed) {
+  detail::validate_walls(walls);
+  Index added = 0;
+  for (const WallPenetration& p : crossed) {
+    if (p.point < 0 || p.point >= space.num_nodes())
+      detail::throw_invalid("add_candidates: node", p.point, detail::concat("0..", space.num_nodes() - 1));
+    if (p.wall < 0 || p.wall >= static_cast<Index>(walls.size()))
+      detail::throw_invalid("add_candidates: wall", p.wall, detail::concat("0..", walls.size() - 1));
+    const bool listed =
+        std::any_of(contacts.contacts.begin(), contacts.contacts.end(),
+                    [&](const NodeContact& c) { return c.node == p.point && c.wall == p.wall; }) ||
+        std::any_of(contacts.held.begin(), contacts.held.end(),
+                    [&](const HeldNode& c) { return c.node == p.point; });
+    if (listed) continue;
+    const RigidWall& wall = walls[static_cast<std::size_t>(p.wall)];
+    contacts.contacts.push_back(NodeContact{p.point, wall.normal,
+                                            wall.gap(space.nodes.row(p.point).transpose()),
+                                            detail::contact_kind(wall.kind), p.wall});
+    ++added;
+  }
+  return added;
+}
+
+/// Puts free points (ballistic particles, rows [m]) that crossed a wall back onto it and takes
+/// their velocity into the wall away (rows [m/s]): the normal component if it points into the
+/// wall (Frictionless), all of it (NoSlip). Corners of several walls are handled by repeated
+/// projection (the admissible region, an intersection of half-spaces, is convex, so alternating
+/// projections converge; at most 50 sweeps, then the point is left within 1e-12 relative).
+/// Returns how many points were moved.
+inline Index project_onto_walls(Eigen::Matrix<double, Eigen::Dynamic, 3>& points,
+                                Eigen::Matrix<double, Eigen::Dynamic, 3>& velocities,
+                                const std::vector<RigidWall>& walls) {
+  detail::validate_walls(walls);
+  if (velocities.rows() != points.rows())
+    throw Error(detail::concat("project_onto_walls: ", velocities.rows(), " velocities for ",
+                               points.rows(), " points"));
+  Index moved = 0;
+  for (Index i = 0; i < static_cast<Index>(points.rows()); ++i) {
+    Eigen::Vector3d x = points.row(i).transpose(), v = velocities.row(i).transpose();
+    bool any = false;
+    for (int sweep = 0; sweep < 50; ++sweep) {
+      bool crossed = false;
+      for (const RigidWall& w : walls) {
+        const double g = w.gap(x);
+        if (g >= 0) continue;
+        crossed = any = true;
+        x -= g * w.normal;
+        if (w.kind == WallKind::NoSlip) {
+          v.setZero();
+        } else if (w.normal.dot(v) < 0) {
+          v -= w.normal.dot(v) * w.normal;
+        }
+      }
+      if (!crossed) break;
+    }
+    if (any) {
+      points.row(i) = x.transpose();
+      velocities.row(i) = v.transpose();
+      ++moved;
+    }
+  }
+  return moved;
+}
+
+}  // namespace coneflow
+// ---- end coneflow/pfem/rigid_wall.hpp ----
+// ---- begin coneflow/pfem/simulation.hpp ----
+/// @file
+/// The particle finite element method: Simulation<Order, Yield, Backend> advances a body of soil
+/// (or any YieldCone material) through implicit dynamic steps, rebuilding its mesh from the
+/// particles before every step.
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <functional>
+#include <memory>
+#include <sstream>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include <Eigen/Core>
+
+// ---- begin coneflow/pfem/simulation_settings.hpp ----
+/// @file
+/// The settings of a PFEM Simulation: time stepping, boundary recognition and remeshing, output,
+/// checkpoints, failure handling and the stop at rest. Every field is checked by validate().
+
+#include <cmath>
+#include <string>
+
+
+namespace coneflow {
+
+/// Settings of Simulation (pfem/simulation.hpp). Defaults are the paper's column collapse:
+/// dt = 0.02 s, theta1 = theta2 = 1, alpha = 1.4, a remesh before every step.
+struct SimulationSettings {
+  double dt = 0.02;      ///< time step [s], > 0
+  double theta1 = 1;     ///< stress weight of the theta-method, in [0.5, 1]
+  double theta2 = 1;     ///< velocity weight of the theta-method, in [0.5, 1]
+  /// Configuration each step is built on (fem/step_problem.hpp): Start is the paper's scheme;
+  /// Midpoint removes the spurious stretch of rotations at 1 + corrector_passes solves a step.
+  StepGeometry geometry = StepGeometry::Start;
+  int corrector_passes = 1;  ///< Midpoint only: corrector solves per step, 1..50
+
+  /// Alpha of the boundary recognition (pfem/alpha_shape.hpp): tetrahedra whose circumdiameter
+  /// exceeds alpha h_e are removed. The paper quotes 1.2-1.6.
+  double alpha = 1.4;
+  /// h_e [m]. 0 (default): the mean circumdiameter of the initial mesh's tetrahedra, kept fixed
+  /// for the whole run, so that the criterion does not drift as the body spreads (the mean of
+  /// each step's own Delaunay cells grows with the hull's long cells and would stop separating
+  /// the body from its voids).
+  double characteristic_length = 0;
+  /// Remesh before every remesh_interval-th step (1: every step, the paper's loop; 0: never,
+  /// a Lagrangian run on the initial mesh). Counted from the first step, which always runs on
+  /// the mesh it was given.
+  int remesh_interval = 1;
+  /// The remeshing of the recognised domain. Its target edge length 0 means the initial mesh's
+  /// mean edge length (fixed for the run, as h_e).
+  RemeshSettings remesh;
+
+  /// Output directory (created if missing). Empty: no files at all (no VTU, CSV, JSON or
+  /// checkpoint), e.g. for tests.
+  std::string output_dir;
+  /// Base name of the output files: <name>.pvd, <name>_NNNN.vtu.
+  std::string name = "simulation";
+  int output_interval = 1;      ///< a VTU file every N steps (0: none; the last step always)
+  int checkpoint_interval = 1;  ///< a checkpoint every N steps (0: none; before a failure stop always)
+
+  /// The interior-point method's settings for each step.
+  Settings ipm;
+  /// A step whose solve fails is retried with half the step, at most this many times (0..20);
+  /// after that many halvings the run stops with an Error and the last good checkpoint.
+  int max_step_halvings = 4;
+  /// After a halving, this many successful steps at the reduced dt before it is doubled again
+  /// (towards dt).
+  int steps_before_growth = 3;
+  /// Re-solves of one step for nodes that crossed a wall without having been contact
+  /// candidates (each adds them), 0..20.
+  int max_contact_passes = 5;
+
+  /// Stop at rest: once the kinetic energy has stayed below rest_fraction times its peak for
+  /// rest_steps consecutive steps (0 steps: never stop at rest). rest_fraction in (0, 1).
+  double rest_fraction = 1e-4;
+  int rest_steps = 0;
+
+  /// No progress line on the terminal.
+  bool quiet = false;
+
+  void validate() const {
+    if (!(dt > 0) || !std::isfinite(dt)) detail::throw_invalid("SimulationSettings.dt", dt, "> 0 [s]");
+    if (!(theta1 >= 0.5 && theta1 <= 1))
+      detail::throw_invalid("SimulationSettings.theta1", theta1, "in [0.5, 1]");
+    if (!(theta2 >= 0.5 && theta2 <= 1))
+      detail::throw_invalid("SimulationSettings.theta2", theta2, "in [0.5, 1]");
+    if (corrector_passes < 1 || corrector_passes > 50)
+      detail::throw_invalid("SimulationSettings.corrector_passes", corrector_passes, "1..50");
+    if (!(alpha > 0) || !std::isfinite(alpha))
+      detail::throw_invalid("SimulationSettings.alpha", alpha, "a finite number > 0 (1.2-1.6 usual)");
+    if (!(characteristic_length >= 0) || !std::isfinite(characteristic_length))
+      detail::throw_invalid("SimulationSettings.characteristic_length", characteristic_length,
+                            ">= 0 [m] (0: from the initial mesh)");
+    if (remesh_interval < 0)
+      detail::throw_invalid("SimulationSettings.remesh_interval", remesh_interval,
+                            ">= 0 (0: never remesh)");
+    remesh.validate();
+    if (name.empty() || name.find('/') != std::string::npos)
+      detail::throw_invalid("SimulationSettings.name", name, "a non-empty file name without '/'");
+    if (output_interval < 0)
+      detail::throw_invalid("SimulationSettings.output_interval", output_interval, ">= 0");
+    if (checkpoint_interval < 0)
+      detail::throw_invalid("SimulationSettings.checkpoint_interval", checkpoint_interval, ">= 0");
+    ipm.validate();
+    if (max_step_halvings < 0 || max_step_halvings > 20)
+      detail::throw_invalid("SimulationSettings.max_step_halvings", max_step_halvings, "0..20");
+    if (steps_before_growth < 1)
+      detail::throw_invalid("SimulationSettings.steps_before_growth", steps_before_growth, ">= 1");
+    if (max_contact_passes < 0 || max_contact_passes > 20)
+      detail::throw_invalid("SimulationSettings.max_contact_passes", max_contact_passes, "0..20");
+    if (!(rest_fraction > 0 && rest_fraction < 1))
+      detail::throw_invalid("SimulationSettings.rest_fraction", rest_fraction, "in (0, 1)");
+    if (rest_steps < 0)
+      detail::throw_invalid("SimulationSettings.rest_steps", rest_steps, ">= 0 (0: never stop at rest)");
+  }
+
+  /// The step settings of one step of length `step_dt`.
+  StepSettings step_settings(double step_dt) const {
+    StepSettings s;
+    s.dt = step_dt;
+    s.theta1 = theta1;
+    s.theta2 = theta2;
+    s.inertia = true;
+    s.geometry = geometry;
+    s.corrector_passes = corrector_passes;
+    return s;
+  }
+};
+
+}  // namespace coneflow
+// ---- end coneflow/pfem/simulation_settings.hpp ----
+// ---- begin coneflow/pfem/step_record.hpp ----
+/// @file
+/// What a PFEM Simulation reports after each step (StepRecord), and its text forms: a CSV row
+/// (history.csv, and the history a checkpoint carries: 17 significant digits, so a resumed run
+/// reads back exactly what it wrote) and a JSON object.
+
+#include <cstdio>
+#include <cstdlib>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+
+namespace coneflow {
+
+/// One step of a Simulation. Times are wall-clock seconds of this step's phases; geometry is
+/// measured on the mesh the step was solved on (after the remesh) unless said otherwise.
+struct StepRecord {
+  long step = 0;               ///< 1, 2, ... (0: the initial state)
+  double time = 0;             ///< simulated time at the end of the step [s]
+  double dt = 0;               ///< the step's length [s] (smaller than the set dt after halvings)
+  std::string status;          ///< the interior-point method's final status ("optimal", ...)
+  int ipm_iterations = 0;      ///< of the accepted solve (all passes)
+  int halvings = 0;            ///< times dt was halved in this step after a failed solve
+  int contact_passes = 1;      ///< solves of the accepted dt (more when nodes crossed a wall)
+  int kkt_fallbacks = 0;       ///< condensed -> generic switches of the IPM in this step
+  bool remeshed = false;       ///< whether the step began with a remesh
+  double alpha_shape_s = 0, remesh_s = 0, map_s = 0;  ///< remeshing phases [s]
+  double build_s = 0;          ///< building the step problem and everything around the solve [s]
+  double solve_s = 0;          ///< the interior-point solves of this step, failed ones included [s]
+  double output_s = 0;         ///< VTU, CSV, JSON, checkpoint [s]
+  double volume = 0;           ///< body volume after the step (its mesh, displaced) [m^3]
+  double volume_change = 0;    ///< volume / initial volume - 1 [-]
+  double min_dihedral_deg = 0, max_dihedral_deg = 0;  ///< of the step's mesh [deg]
+  Index below_5_deg = 0;       ///< elements of the step's mesh with a dihedral angle below 5 deg
+  Index elements = 0;          ///< elements of the step's mesh
+  Index particles = 0;         ///< all particles: mesh vertices + free particles
+  Index free_particles = 0;    ///< particles no element holds (flying ballistically)
+  double max_velocity = 0;     ///< largest nodal speed after the step (free particles included) [m/s]
+  double kinetic_energy = 0;   ///< 1/2 v'Mv of the body (P2 consistent mass) + free particles [J]
+  double mapping_mass_change = 0;      ///< mass after / before the remesh's mapping - 1 [-]
+  double mapping_momentum_change = 0;  ///< |p_after - p_before| / max(|p_before|, mass * 1e-12 m/s) [-]
+  std::vector<Eigen::Vector3d> wall_forces;  ///< per wall: force of the body on it [N]
+
+  /// The CSV header for `walls` walls (wall k's force in columns wall<k>_fx, _fy, _fz).
+  static std::string csv_header(std::size_t walls) {
+    std::string h =
+        "step,time_s,dt_s,status,ipm_iterations,halvings,contact_passes,kkt_fallbacks,remeshed,"
+        "alpha_shape_s,remesh_s,map_s,build_s,solve_s,output_s,volume_m3,volume_change,"
+        "min_dihedral_deg,max_dihedral_deg,below_5_deg,elements,particles,free_particles,"
+        "max_velocity_m_s,kinetic_energy_j,mapping_mass_change,mapping_momentum_change";
+    for (std::size_t k = 0; k < walls; ++k)
+      for (const char* c : {"fx", "fy", "fz"}) h += detail::concat(",wall", k, "_", c, "_n");
+    return h + "\n";
+  }
+
+  /// The record as one CSV line (newline included), doubles with 17 significant digits.
+  std::string to_csv() const {
+    auto num = [](double v) {
+      char t[40];
+      std::snprintf(t, sizeof t, "%.17g", v);
+      return std::string(t);
+    };
+    std::string s = detail::concat(step, ",", num(time), ",", num(dt), ",", status, ",",
+                                   ipm_iterations, ",", halvings, ",", contact_passes, ",",
+                                   kkt_fallbacks, ",", remeshed ? 1 : 0);
+    for (double v : {alpha_shape_s, remesh_s, map_s, build_s, solve_s, output_s, volume,
+                     volume_change, min_dihedral_deg, max_dihedral_deg})
+      s += "," + num(v);
+    s += detail::concat(",", below_5_deg, ",", elements, ",", particles, ",", free_particles);
+    for (double v : {max_velocity, kinetic_energy, mapping_mass_change, mapping_momentum_change})
+      s += "," + num(v);
+    for (const Eigen::Vector3d& f : wall_forces)
+      for (int c = 0; c < 3; ++c) s += "," + num(f[c]);
+    return s + "\n";
+  }
+
+  /// Parses a line written by to_csv() for `walls` walls; throws Error naming `where` on a
+  /// malformed line.
+  static StepRecord from_csv(const std::string& line, std::size_t walls, const std::string& where) {
+    std::vector<std::string> f;
+    std::stringstream in(line);
+    std::string cell;
+    while (std::getline(in, cell, ',')) f.push_back(cell);
+    const std::size_t expected = 27 + 3 * walls;
+    if (f.size() != expected)
+      throw Error(detail::concat(where, ": history row has ", f.size(), " fields, expected ",
+                                 expected, ": '", line, "'"));
+    std::size_t k = 0;
+    auto real = [&]() {
+      const std::string& t = f[k++];
+      char* end = nullptr;
+      const double v = std::strtod(t.c_str(), &end);
+      if (t.empty() || *end != '\0')
+        throw Error(detail::concat(where, ": history field ", k, " = '", t, "' is not a number"));
+      return v;
+    };
+    auto integer = [&]() { return static_cast<long>(real()); };
+    StepRecord r;
+    r.step = integer();
+    r.time = real();
+    r.dt = real();
+    r.status = f[k++];
+    r.ipm_iterations = static_cast<int>(integer());
+    r.halvings = static_cast<int>(integer());
+    r.contact_passes = static_cast<int>(integer());
+    r.kkt_fallbacks = static_cast<int>(integer());
+    r.remeshed = integer() != 0;
+    for (double* v : {&r.alpha_shape_s, &r.remesh_s, &r.map_s, &r.build_s, &r.solve_s,
+                      &r.output_s, &r.volume, &r.volume_change, &r.min_dihedral_deg,
+                      &r.max_dihedral_deg})
+      *v = real();
+    r.below_5_deg = integer();
+    r.elements = integer();
+    r.particles = integer();
+    r.free_particles = integer();
+    for (double* v : {&r.max_velocity, &r.kinetic_energy, &r.mapping_mass_change,
+                      &r.mapping_momentum_change})
+      *v = real();
+    r.wall_forces.assign(walls, Eigen::Vector3d::Zero());
+    for (std::size_t w = 0; w < walls; ++w)
+      for (int c = 0; c < 3; ++c) r.wall_forces[w][c] = real();
+    return r;
+  }
+
+  /// The record as a JSON object (one line); non-finite numbers as null.
+  std::string to_json() const {
+    std::string walls = "[";
+    for (std::size_t w = 0; w < wall_forces.size(); ++w)
+      walls += detail::concat(w ? ", " : "", "[", json_number(wall_forces[w][0]), ", ",
+                              json_number(wall_forces[w][1]), ", ", json_number(wall_forces[w][2]),
+                              "]");
+    walls += "]";
+    return detail::concat(
+        "{\"step\": ", step, ", \"t\": ", json_number(time), ", \"dt\": ", json_number(dt),
+        ", \"status\": ", json_string(status), ", \"ipm_iterations\": ", ipm_iterations,
+        ", \"halvings\": ", halvings, ", \"contact_passes\": ", contact_passes,
+        ", \"kkt_fallbacks\": ", kkt_fallbacks, ", \"remeshed\": ", remeshed ? "true" : "false",
+        ", \"alpha_shape_s\": ", json_number(alpha_shape_s), ", \"remesh_s\": ",
+        json_number(remesh_s), ", \"map_s\": ", json_number(map_s), ", \"build_s\": ",
+        json_number(build_s), ", \"solve_s\": ", json_number(solve_s), ", \"output_s\": ",
+        json_number(output_s), ", \"volume_m3\": ", json_number(volume), ", \"volume_change\": ",
+        json_number(volume_change), ", \"min_dihedral_deg\": ", json_number(min_dihedral_deg),
+        ", \"max_dihedral_deg\": ", json_number(max_dihedral_deg), ", \"below_5_deg\": ",
+        below_5_deg, ", \"elements\": ", elements, ", \"particles\": ", particles,
+        ", \"free_particles\": ", free_particles, ", \"max_velocity_m_s\": ",
+        json_number(max_velocity), ", \"kinetic_energy_j\": ", json_number(kinetic_energy),
+        ", \"mapping_mass_change\": ", json_number(mapping_mass_change),
+        ", \"mapping_momentum_change\": ", json_number(mapping_momentum_change),
+        ", \"wall_forces_n\": ", walls, "}");
+  }
+
+  /// The progress line printed after each step.
+  std::string progress_line() const {
+    char line[400];
+    std::snprintf(line, sizeof line,
+                  "step %5ld  t = %8.4f s  dt = %.3g  %-14s %3d it  solve %6.2f s  remesh %5.2f s"
+                  "  map %5.2f s  elems %6lld  free %4lld  dV %+.2e  min dih %5.1f  v_max %.3g"
+                  "  KE %.3g J",
+                  step, time, dt, status.c_str(), ipm_iterations, solve_s,
+                  alpha_shape_s + remesh_s, map_s, static_cast<long long>(elements),
+                  static_cast<long long>(free_particles), volume_change, min_dihedral_deg,
+                  max_velocity, kinetic_energy);
+    return line;
+  }
+};
+
+}  // namespace coneflow
+// ---- end coneflow/pfem/step_record.hpp ----
+
+namespace coneflow {
+
+/// Why Simulation::run() returned.
+struct RunSummary {
+  long steps = 0;          ///< steps completed in all (a resumed run counts the earlier ones)
+  double time = 0;         ///< simulated time reached [s]
+  std::string stopped;     ///< "t_end reached", "at rest", ...
+  double wall_time_s = 0;  ///< wall-clock time of this run() call [s]
+};
+
+/// A PFEM simulation (paper section 4): particles that carry a body of material `Yield` (any
+/// YieldCone: DruckerPrager, MohrCoulomb, Bingham, a user's cone), discretised with element
+/// order `Order` (P2P1: quadratic displacement, linear discontinuous stress) and solved with the
+/// linear-algebra backend `Backend` of the interior-point method's condensed path.
+///
+/// One step():
+///  1. boundary recognition: the alpha shape of all particles (mesh vertices and free
+///     particles) with h_e fixed at the initial mesh's value (pfem/alpha_shape.hpp);
+///  2. remeshing of the recognised domain for quality, its boundary kept (pfem/remesh.hpp);
+///  3. mapping of velocity, stress, plastic strain and displacement from the old mesh to the
+///     new one by the Unique Element Method (pfem/field_mapping.hpp);
+///  4. rigid walls re-applied to the new mesh by geometry (pfem/rigid_wall.hpp);
+///  5. the implicit Hellinger-Reissner step on the new mesh, one conic problem solved by the
+///     interior-point method (fem/incremental_solver.hpp, which never learns that it was
+///     remeshed), which moves the particles by the solved displacement increment;
+///  6. free particles (those the alpha shape left out) fly ballistically under the body force.
+/// Steps 1-3 are skipped on the first step (it runs on the mesh given) and when the remesh
+/// interval says so.
+///
+/// A step whose solve fails is retried with dt/2 (SimulationSettings::max_step_halvings); dt grows
+/// back after steps_before_growth good steps. A node that crosses a wall without having been a
+/// contact candidate makes the step be solved again with it as one. The run writes a VTU series,
+/// history.csv, summary.json and checkpoints if an output directory is set; resume() continues a
+/// run from its checkpoint bit for bit (same thread count).
+template <class Order, class Yield, class Backend = backend::Default>
+class Simulation {
+ public:
+  using Body = IncrementalSolver<Order, Yield, Backend>;
+  using Observer = std::function<void(const StepRecord&)>;
+  using StressField = std::function<Eigen::Matrix<double, 6, 1>(const Eigen::Vector3d&)>;
+  using VelocityField = std::function<Eigen::Vector3d(const Eigen::Vector3d&)>;
+
+  /// A simulation of the body meshed by `mesh` (validated; tetrahedra positively oriented) made
+  /// of `material` with density `density` [kg/m^3], under the uniform body acceleration
+  /// `gravity` [m/s^2] (body force density * gravity), held by `walls`. Starts at rest and
+  /// stress-free: set_initial_stress() and set_initial_velocity() change that before the first
+  /// step. Throws Error for invalid settings, walls, density or mesh.
+  Simulation(const TetraMesh& mesh, Yield material, double density, const Eigen::Vector3d& gravity,
+             std::vector<RigidWall> walls, SimulationSettings settings)
+      : material_(std::move(material)), density_(density), gravity_(gravity),
+        walls_(std::move(walls)), settings_(std::move(settings)) {
+    settings_.validate();
+    if (!(density_ > 0) || !std::isfinite(density_))
+      detail::throw_invalid("Simulation density", density_, "finite and > 0 [kg/m^3]");
+    if (!gravity_.allFinite())
+      throw Error(detail::concat("Simulation gravity = (", gravity_.transpose(),
+                                 "): it must be finite [m/s^2]"));
+    for (const RigidWall& w : walls_) {
+      w.validate();
+      if (w.kind == WallKind::Roller && roller_axis(w) < 0)
+        throw Error(detail::concat("RigidWall '", w.name, "' is a Roller with normal (",
+                                   w.normal.transpose(),
+                                   "): a roller prescribes one displacement component, so its "
+                                   "normal must be a coordinate axis (+-x, +-y or +-z)"));
+    }
+    // Bit-for-bit reruns: Automatic times serial and parallel triangular solves and keeps the
+    // faster, which differ in rounding; a run fixes one (the parallel one, serial on one thread).
+    if (settings_.ipm.triangular_solve == TriangularSolve::Automatic)
+      settings_.ipm.triangular_solve = TriangularSolve::Parallel;
+    if (mesh.num_tetrahedra() == 0) throw Error("Simulation: the initial mesh has no tetrahedra");
+    body_ = std::make_unique<Body>(make_fe_space<Order>(mesh), material_, density_);
+    body_->set_body_force(density_ * gravity_);
+    dt_ = settings_.dt;
+    // h_e and the target edge length: the initial mesh's, fixed for the run.
+    characteristic_length_ = settings_.characteristic_length > 0 ? settings_.characteristic_length
+                                                                 : mean_circumdiameter(mesh);
+    remesh_settings_ = settings_.remesh;
+    if (!(remesh_settings_.target_edge_length > 0))
+      remesh_settings_.target_edge_length = mean_edge_length(mesh);
+    initial_volume_ = mesh_quality(mesh).total_volume;
+    free_mass_ = density_ * initial_volume_ / static_cast<double>(mesh.num_vertices());
+    free_x_.resize(0, 3);
+    free_v_.resize(0, 3);
+    free_u_.resize(0, 3);
+  }
+
+  /// Sets the stress at every stress node from sigma(x) (Voigt xx, yy, zz, xy, xz, yz, tension
+  /// positive) [Pa], e.g. a geostatic state. Only before the first step.
+  void set_initial_stress(const StressField& sigma) {
+    require_initial("set_initial_stress");
+    const auto& space = body_->space();
+    for (Index e = 0; e < space.num_elements(); ++e) {
+      const auto x = space.element_vertices(e);
+      auto& s = body_->state().stress[static_cast<std::size_t>(e)];
+      for (int v = 0; v < Order::stress_nodes; ++v) {
+        const Eigen::Matrix<double, 6, 1> value = sigma(x.row(v).transpose());
+        if (!value.allFinite())
+          throw Error(detail::concat("set_initial_stress: the stress at (", x.row(v),
+                                     ") is not finite"));
+        s.template segment<6>(6 * v) = value;
+      }
+    }
+  }
+
+  /// Sets the velocity of every node from v(x) [m/s]. Only before the first step.
+  void set_initial_velocity(const VelocityField& velocity) {
+    require_initial("set_initial_velocity");
+    auto& space = body_->space();
+    for (Index a = 0; a < space.num_nodes(); ++a) {
+      const Eigen::Vector3d value = velocity(space.nodes.row(a).transpose());
+      if (!value.allFinite())
+        throw Error(detail::concat("set_initial_velocity: the velocity at (", space.nodes.row(a),
+                                   ") is not finite"));
+      body_->state().velocity.template segment<3>(3 * a) = value;
+    }
+  }
+
+  /// The body on its current mesh (geometry, state, accumulated fields).
+  const Body& body() const { return *body_; }
+  /// Free particles' positions [m] and velocities [m/s] (N x 3 each).
+  const Eigen::Matrix<double, Eigen::Dynamic, 3>& free_positions() const { return free_x_; }
+  const Eigen::Matrix<double, Eigen::Dynamic, 3>& free_velocities() const { return free_v_; }
+  const std::vector<RigidWall>& walls() const { return walls_; }
+  const SimulationSettings& settings() const { return settings_; }
+  const std::vector<StepRecord>& history() const { return history_; }
+  double time() const { return time_; }
+  long steps() const { return step_; }
+  /// The step length the next step will try [s] (below dt after a halving).
+  double current_dt() const { return dt_; }
+  /// h_e of the boundary recognition and the remeshing's target edge length [m].
+  double characteristic_length() const { return characteristic_length_; }
+  double target_edge_length() const { return remesh_settings_.target_edge_length; }
+  double initial_volume() const { return initial_volume_; }
+
+  /// Kinetic energy of the body (1/2 v'Mv, consistent P2 mass) and the free particles (each
+  /// with the mass of its share, see free_particle_mass()) [J].
+  double kinetic_energy() const {
+    const auto& space = body_->space();
+    const Vector& v = body_->state().velocity;
+    // Per element on the threads, summed in element order: the same bits on any thread count.
+    std::vector<double> part(static_cast<std::size_t>(space.num_elements()), 0.0);
+#pragma omp parallel for schedule(static)
+    for (Index e = 0; e < space.num_elements(); ++e) {
+      const auto m = space.with_geometry(
+          e, [](const auto& g) { return element_scalar_mass<Order>(g); });
+      const auto& nodes = space.elements[static_cast<std::size_t>(e)];
+      double k = 0;
+      for (int a = 0; a < Order::displacement_nodes; ++a)
+        for (int b = 0; b < Order::displacement_nodes; ++b)
+          k += 0.5 * density_ * m(a, b) *
+               v.template segment<3>(3 * nodes[a]).dot(v.template segment<3>(3 * nodes[b]));
+      part[static_cast<std::size_t>(e)] = k;
+    }
+    double ke = 0;
+    for (double k : part) ke += k;
+    for (Index i = 0; i < free_v_.rows(); ++i) ke += 0.5 * free_mass_ * free_v_.row(i).squaredNorm();
+    return ke;
+  }
+
+  /// Mass a free particle carries [kg]: rho times the initial volume per vertex (the particles
+  /// share the body's mass; this is what a particle that leaves takes with it for the kinetic
+  /// energy, not a conserved quantity of the mesh).
+  double free_particle_mass() const { return free_mass_; }
+
+  /// One PFEM step (see the class comment). Returns its record (also appended to history() and
+  /// passed to nobody: run() calls the observer). Throws Error when the solve still fails after
+  /// max_step_halvings halvings: a checkpoint of the last good state is written first (if
+  /// checkpoints are on).
+  StepRecord step() {
+    Timer wall;
+    StepRecord r;
+    r.step = step_ + 1;
+    if (step_ == 0 && !resumed_) write_initial_output();
+    // 1-3: recognise, remesh, map.
+    const bool remesh_now =
+        settings_.remesh_interval > 0 && step_ > 0 && step_ % settings_.remesh_interval == 0;
+    if (remesh_now) rebuild(r);
+    const MeshQuality q = mesh_quality(body_->space().mesh);
+    r.min_dihedral_deg = q.min_dihedral;
+    r.max_dihedral_deg = q.max_dihedral;
+    r.below_5_deg = count_below(body_->space().mesh, 5.0);
+    r.elements = body_->space().num_elements();
+
+    // 4-5: walls and the step, with halvings on failure and re-solves for crossed nodes.
+    double step_dt = std::min(dt_, settings_.dt);
+    std::string failure;
+    for (int attempt = 0;; ++attempt) {
+      const StepSettings ss = settings_.step_settings(step_dt);
+      WallContactSettings contact_settings;
+      contact_settings.acceleration = gravity_.norm();
+      WallContacts contacts = wall_contacts(body_->space(), body_->state().velocity, step_dt,
+                                            walls_, contact_settings);
+      bool accepted = false;
+      for (int pass = 0; pass <= settings_.max_contact_passes; ++pass) {
+        Body trial = *body_;
+        const std::vector<std::pair<Index, int>> rolled = apply_rollers(trial, contacts.held);
+        trial.set_contacts(contacts.contacts, contacts.held);
+        // No lift-off from no-slip walls: a node that reached one is held on it. The release
+        // test reads the sign of a node's support reaction, and a P2 vertex's consistent share
+        // of a compressive contact pressure can pull (the quadratic tetrahedron's vertex
+        // weights of a uniform load are zero or negative), so the test would free nodes of a
+        // base that presses everywhere.
+        trial.set_release_pulling(false);
+        const StepReport rep = trial.step(ss, 1, settings_.ipm);
+        r.solve_s += rep.info.solve_time_s;
+        r.kkt_fallbacks += rep.kkt_fallbacks;
+        r.status = to_string(rep.info.status);
+        r.ipm_iterations = rep.info.iterations;
+        if (!rep.advanced) {
+          failure = detail::concat("the step's conic problem ended ", r.status, " after ",
+                                   rep.info.iterations, " iterations (dt = ", step_dt, " s)");
+          break;
+        }
+        r.contact_passes = pass + 1;
+        // A node that crossed a wall without having been its candidate (or held): the step is
+        // solved again from the same start with it as one. Candidates end on the admissible
+        // side to the solver's tolerance, which crossing_tolerance() allows for.
+        const std::vector<WallPenetration> crossed =
+            penetrations(trial.space().nodes, walls_, crossing_tolerance());
+        if (!crossed.empty()) {
+          if (pass < settings_.max_contact_passes &&
+              add_candidates(contacts, body_->space(), walls_, crossed) > 0)
+            continue;
+          failure = detail::concat(crossed.size(), " nodes cross a wall (deepest ",
+                                   crossed.front().depth, " m) after ", pass + 1,
+                                   " contact passes");
+          break;
+        }
+        snap_onto_walls(trial);
+        r.wall_forces.assign(walls_.size(), Eigen::Vector3d::Zero());
+        for (std::size_t w = 0; w < walls_.size() && w < rep.wall_forces.size(); ++w)
+          r.wall_forces[w] = rep.wall_forces[w];
+        add_roller_forces(*body_, trial, ss, rolled, r.wall_forces);
+        *body_ = std::move(trial);
+        accepted = true;
+        break;
+      }
+      if (accepted) break;
+      if (attempt >= settings_.max_step_halvings) {
+        if (!settings_.output_dir.empty() && settings_.checkpoint_interval > 0)
+          write_checkpoint(checkpoint_path());
+        throw Error(detail::concat(
+            "Simulation step ", r.step, " at t = ", time_, " s failed: ", failure, "; dt halved ",
+            attempt, " times (SimulationSettings.max_step_halvings = ",
+            settings_.max_step_halvings, ")",
+            settings_.output_dir.empty() || settings_.checkpoint_interval == 0
+                ? std::string()
+                : detail::concat("; the last good state is in ", checkpoint_path())));
+      }
+      step_dt *= 0.5;
+      ++r.halvings;
+      good_steps_ = 0;
+    }
+    // dt after a halving: kept for steps_before_growth good steps, then doubled towards dt.
+    dt_ = step_dt;
+    if (dt_ < settings_.dt && ++good_steps_ >= settings_.steps_before_growth) {
+      dt_ = std::min(settings_.dt, 2 * dt_);
+      good_steps_ = 0;
+    }
+
+    // 6: free particles, ballistically (exact for a constant acceleration).
+    for (Index i = 0; i < free_x_.rows(); ++i) {
+      const Eigen::RowVector3d g = gravity_.transpose();
+      const Eigen::RowVector3d du = step_dt * free_v_.row(i) + 0.5 * step_dt * step_dt * g;
+      free_x_.row(i) += du;
+      free_u_.row(i) += du;
+      free_v_.row(i) += step_dt * g;
+    }
+    keep_free_particles_off_walls();
+
+    ++step_;
+    time_ += step_dt;
+    r.time = time_;
+    r.dt = step_dt;
+    const double volume = mesh_quality(body_->space().mesh).total_volume;
+    r.volume = volume;
+    r.volume_change = volume / initial_volume_ - 1;
+    r.particles = body_->space().num_vertices() + free_x_.rows();
+    r.free_particles = free_x_.rows();
+    r.max_velocity = max_speed();
+    r.kinetic_energy = kinetic_energy();
+    const double solve_and_rest = wall.seconds() - r.alpha_shape_s - r.remesh_s - r.map_s;
+    r.build_s = std::max(0.0, solve_and_rest - r.solve_s);
+    history_.push_back(r);
+
+    Timer output;
+    write_output();
+    history_.back().output_s = output.seconds();
+    return history_.back();
+  }
+
+  /// Steps until t_end [s] (the last step shortened to land on it), until the body is at rest
+  /// (SimulationSettings::rest_steps) or until step number max_steps (0: no limit), calling
+  /// `observer` after each step with its record and printing a progress line unless quiet.
+  RunSummary run(double t_end, const Observer& observer = {}, long max_steps = 0) {
+    if (!std::isfinite(t_end)) detail::throw_invalid("Simulation::run t_end", t_end, "finite [s]");
+    if (max_steps < 0) detail::throw_invalid("Simulation::run max_steps", max_steps, ">= 0");
+    Timer wall;
+    RunSummary s;
+    s.stopped = "t_end reached";
+    while (time_ < t_end * (1 - 1e-12)) {
+      if (max_steps > 0 && step_ >= max_steps) {
+        s.stopped = detail::concat("step limit (", max_steps, ") reached");
+        break;
+      }
+      const double left = t_end - time_;
+      // Land on t_end: a last step shorter than dt when what is left is clearly shorter (a
+      // remainder within 1e-9 dt of dt is round-off of the sum of the steps: the step stays dt,
+      // so a run split in two takes the same steps as one run).
+      const double saved = dt_;
+      const bool shorten = left < dt_ * (1 - 1e-9);
+      if (shorten) dt_ = left;
+      const StepRecord r = step();
+      if (shorten) dt_ = saved;
+      if (!settings_.quiet) {
+        std::printf("%s\n", r.progress_line().c_str());
+        std::fflush(stdout);
+      }
+      if (observer) observer(r);
+      peak_kinetic_energy_ = std::max(peak_kinetic_energy_, r.kinetic_energy);
+      if (settings_.rest_steps > 0) {
+        rest_count_ = (peak_kinetic_energy_ > 0 &&
+                       r.kinetic_energy < settings_.rest_fraction * peak_kinetic_energy_)
+                          ? rest_count_ + 1
+                          : 0;
+        if (rest_count_ >= settings_.rest_steps) {
+          s.stopped = "at rest";
+          break;
+        }
+      }
+    }
+    stopped_ = s.stopped;
+    // The last state always ends up in the series and the checkpoint.
+    if (!settings_.output_dir.empty() && step_ > 0) {
+      if (settings_.output_interval > 0 && step_ % settings_.output_interval != 0) write_vtu();
+      if (settings_.checkpoint_interval > 0 && step_ % settings_.checkpoint_interval != 0)
+        write_checkpoint(checkpoint_path());
+    }
+    s.steps = step_;
+    s.time = time_;
+    s.wall_time_s = wall.seconds();
+    if (!settings_.output_dir.empty()) write_summary(s.stopped);
+    return s;
+  }
+
+  /// The fingerprint of the physics: a checkpoint resumes only into a simulation with the same
+  /// one (mesh size, material data, density, gravity, walls, theta, alpha, remesh settings).
+  /// dt, output, checkpoint and solver settings are free to change on resume.
+  std::string fingerprint() const {
+    std::string w;
+    for (const RigidWall& wall : walls_)
+      w += detail::concat("[", wall.point.transpose(), "|", wall.normal.transpose(), "|",
+                          static_cast<int>(wall.kind), "]");
+    char phys[512];
+    std::snprintf(phys, sizeof phys,
+                  "order=%d/%d yield_rows=%d density=%.17g gravity=(%.17g,%.17g,%.17g) "
+                  "theta=(%.17g,%.17g) alpha=%.17g h_e=%.17g edge=%.17g remesh_interval=%d",
+                  Order::displacement_nodes, Order::stress_nodes, Yield::rows, density_,
+                  gravity_[0], gravity_[1], gravity_[2], settings_.theta1, settings_.theta2,
+                  settings_.alpha, characteristic_length_, remesh_settings_.target_edge_length,
+                  settings_.remesh_interval);
+    std::ostringstream compliance;
+    compliance.precision(17);
+    compliance << material_.compliance().reshaped().transpose();
+    return detail::concat(phys, " compliance=", compliance.str(), " walls=", w,
+                          " initial_volume=", initial_volume_);
+  }
+
+  /// Path of the checkpoint in the output directory.
+  std::string checkpoint_path() const {
+    return (std::filesystem::path(settings_.output_dir) / (settings_.name + ".checkpoint")).string();
+  }
+
+  /// Writes the whole simulation (mesh, fields, free particles, time, step-size state, history)
+  /// to `path`, atomically. Throws Error if a value is not finite (nothing is written then).
+  void write_checkpoint(const std::string& path) const {
+    const auto& space = body_->space();
+    const auto& st = body_->state();
+    constexpr int SD = Order::stress_dofs, SN = Order::stress_nodes;
+    const std::size_t ne = static_cast<std::size_t>(space.num_elements());
+    std::vector<double> vertices, nodes, stress(ne * SD), plastic, equivalent, tets;
+    flatten(space.mesh.vertices, vertices);
+    flatten(space.nodes, nodes);
+    tets.reserve(ne * 4);
+    for (const auto& t : space.mesh.tetrahedra)
+      for (Index v : t) tets.push_back(static_cast<double>(v));
+    for (std::size_t e = 0; e < ne; ++e)
+      Eigen::Map<Eigen::Matrix<double, SD, 1>>(stress.data() + e * SD) = st.stress[e];
+    const auto& ep = body_->plastic_strain();
+    const auto& eq = body_->equivalent_plastic_strain();
+    if (!ep.empty()) {
+      plastic.resize(ne * SD);
+      equivalent.resize(ne * SN);
+      for (std::size_t e = 0; e < ne; ++e) {
+        Eigen::Map<Eigen::Matrix<double, SD, 1>>(plastic.data() + e * SD) = ep[e];
+        Eigen::Map<Eigen::Matrix<double, SN, 1>>(equivalent.data() + e * SN) = eq[e];
+      }
+    }
+    std::vector<double> fx, fv, fu;
+    flatten(free_x_, fx);
+    flatten(free_v_, fv);
+    flatten(free_u_, fu);
+    const std::vector<double> scalars = {time_, dt_, peak_kinetic_energy_,
+                                         static_cast<double>(good_steps_),
+                                         static_cast<double>(rest_count_)};
+    std::string records;
+    for (const StepRecord& r : history_) records += r.to_csv();
+    auto finite = [](const std::vector<double>& a) {
+      for (double x : a)
+        if (!std::isfinite(x)) return false;
+      return true;
+    };
+    if (!finite(vertices) || !finite(nodes) || !finite(stress) || !finite(plastic) ||
+        !finite(equivalent) || !st.velocity.allFinite() || !body_->displacement().allFinite() ||
+        !finite(fx) || !finite(fv) || !finite(fu) || !finite(scalars))
+      throw Error(detail::concat("Simulation::write_checkpoint '", path,
+                                 "': the state has non-finite values; not written"));
+    // Sealed (io/checkpoint.hpp): a byte-order marker and a CRC-32, so a damaged file is
+    // reported, never loaded.
+    detail::write_sealed_file(path, [&](std::ostream& out) {
+      out.write(kMagic, sizeof kMagic);
+      detail::put_u64(out, kVersion);
+      detail::put_string(out, fingerprint());
+      detail::put_u64(out, static_cast<std::uint64_t>(step_));
+      detail::put_doubles(out, scalars.data(), scalars.size());
+      detail::put_string(out, records);
+      detail::put_string(out, stopped_);
+      detail::put_u64(out, static_cast<std::uint64_t>(space.mesh.num_vertices()));
+      detail::put_u64(out, static_cast<std::uint64_t>(ne));
+      detail::put_u64(out, static_cast<std::uint64_t>(space.num_nodes()));
+      detail::put_u64(out, static_cast<std::uint64_t>(free_x_.rows()));
+      detail::put_doubles(out, vertices.data(), vertices.size());
+      detail::put_doubles(out, tets.data(), tets.size());
+      detail::put_doubles(out, nodes.data(), nodes.size());
+      detail::put_doubles(out, stress.data(), stress.size());
+      detail::put_doubles(out, st.velocity.data(), static_cast<std::size_t>(st.velocity.size()));
+      detail::put_doubles(out, body_->displacement().data(),
+                          static_cast<std::size_t>(body_->displacement().size()));
+      detail::put_u64(out, ep.empty() ? 0 : 1);
+      if (!ep.empty()) {
+        detail::put_doubles(out, plastic.data(), plastic.size());
+        detail::put_doubles(out, equivalent.data(), equivalent.size());
+      }
+      detail::put_doubles(out, fx.data(), fx.size());
+      detail::put_doubles(out, fv.data(), fv.size());
+      detail::put_doubles(out, fu.data(), fu.size());
+    });
+  }
+
+  /// Continues from the checkpoint at `path` (written by write_checkpoint() of a simulation with
+  /// the same fingerprint()): mesh, fields, free particles, time, step-size state and history
+  /// are replaced; this simulation's settings (dt, output, solver) stay. Throws Error naming the
+  /// file and the field for a missing, truncated, corrupted or foreign file; nothing changes
+  /// then.
+  void resume(const std::string& path) {
+    const std::string bytes = detail::read_sealed_file(path, "simulation checkpoint");
+    detail::CheckpointReader rd(path, bytes);
+    char magic[sizeof kMagic] = {};
+    rd.take(magic, sizeof magic, "magic");
+    if (std::memcmp(magic, kMagic, sizeof magic) != 0)
+      throw Error(detail::concat("'", path, "' is not a coneflow simulation checkpoint"));
+    const std::uint64_t version = rd.u64("version");
+    if (version != kVersion)
+      throw Error(detail::concat("checkpoint '", path, "': version ", version,
+                                 ", this build reads version ", kVersion));
+    const std::string fp = rd.string("fingerprint");
+    if (fp != fingerprint())
+      throw Error(detail::concat("checkpoint '", path,
+                                 "' was written by a simulation of other physics:\n  ", fp,
+                                 "\nthis simulation is:\n  ", fingerprint()));
+    const auto steps = static_cast<long>(rd.u64("step"));
+    std::vector<double> scalars(5);
+    rd.doubles(scalars.data(), scalars.size(), "scalars");
+    const std::string records = rd.string("history");
+    const std::string stopped = rd.string("stopped");
+    const std::size_t nv = rd.u64("vertices"), ne = rd.u64("elements"), nn = rd.u64("nodes"),
+                      nf = rd.u64("free particles");
+    const std::size_t limit = bytes.size();  // every count is bounded by the file's bytes
+    if (nv > limit || ne > limit || nn > limit || nf > limit || ne == 0)
+      throw Error(detail::concat("checkpoint '", path, "': implausible sizes (", nv, " vertices, ",
+                                 ne, " elements, ", nn, " nodes, ", nf, " free particles)"));
+    constexpr int SD = Order::stress_dofs, SN = Order::stress_nodes;
+    std::vector<double> vertices(nv * 3), tets(ne * 4), nodes(nn * 3), stress(ne * SD);
+    rd.doubles(vertices.data(), vertices.size(), "vertices");
+    rd.doubles(tets.data(), tets.size(), "tetrahedra");
+    rd.doubles(nodes.data(), nodes.size(), "nodes");
+    rd.doubles(stress.data(), stress.size(), "stress");
+    Vector velocity(static_cast<Index>(nn * 3)), displacement(static_cast<Index>(nn * 3));
+    rd.doubles(velocity.data(), nn * 3, "velocity");
+    rd.doubles(displacement.data(), nn * 3, "displacement");
+    const std::uint64_t has_plastic = rd.u64("plastic flag");
+    if (has_plastic > 1)
+      throw Error(detail::concat("checkpoint '", path, "': plastic flag ", has_plastic, " (0 or 1)"));
+    std::vector<double> plastic, equivalent;
+    if (has_plastic) {
+      plastic.resize(ne * SD);
+      equivalent.resize(ne * SN);
+      rd.doubles(plastic.data(), plastic.size(), "plastic strain");
+      rd.doubles(equivalent.data(), equivalent.size(), "equivalent plastic strain");
+    }
+    std::vector<double> fx(nf * 3), fv(nf * 3), fu(nf * 3);
+    rd.doubles(fx.data(), fx.size(), "free positions");
+    rd.doubles(fv.data(), fv.size(), "free velocities");
+    rd.doubles(fu.data(), fu.size(), "free displacements");
+    rd.finish();
+
+    std::vector<StepRecord> history;
+    {
+      std::istringstream lines(records);
+      std::string line;
+      while (std::getline(lines, line))
+        if (!line.empty()) history.push_back(StepRecord::from_csv(line, walls_.size(), path));
+    }
+    TetraMesh mesh;
+    mesh.vertices = unflatten(vertices);
+    mesh.tetrahedra.resize(ne);
+    for (std::size_t t = 0; t < ne; ++t)
+      for (int i = 0; i < 4; ++i) {
+        const double id = tets[4 * t + static_cast<std::size_t>(i)];
+        if (!(id >= 0 && id < static_cast<double>(nv)) || id != std::floor(id))
+          throw Error(detail::concat("checkpoint '", path, "': tetrahedron ", t, " vertex ", i,
+                                     " = ", id, " is not a vertex index"));
+        mesh.tetrahedra[t][static_cast<std::size_t>(i)] = static_cast<Index>(id);
+      }
+    auto body = std::make_unique<Body>(make_fe_space<Order>(mesh), material_, density_);
+    auto& space = body->space();
+    if (static_cast<std::size_t>(space.num_nodes()) != nn)
+      throw Error(detail::concat("checkpoint '", path, "': ", nn, " nodes, its mesh has ",
+                                 space.num_nodes(), " (another element order?)"));
+    space.nodes = unflatten(nodes);
+    space.mesh.vertices = space.nodes.topRows(space.num_vertices());
+    body->set_body_force(density_ * gravity_);
+    for (std::size_t e = 0; e < ne; ++e)
+      body->state().stress[e] = Eigen::Map<const Eigen::Matrix<double, SD, 1>>(stress.data() + e * SD);
+    body->state().velocity = velocity;
+    std::vector<Eigen::Matrix<double, SD, 1>> p;
+    std::vector<Eigen::Matrix<double, SN, 1>> q;
+    if (has_plastic) {
+      p.resize(ne);
+      q.resize(ne);
+      for (std::size_t e = 0; e < ne; ++e) {
+        p[e] = Eigen::Map<const Eigen::Matrix<double, SD, 1>>(plastic.data() + e * SD);
+        q[e] = Eigen::Map<const Eigen::Matrix<double, SN, 1>>(equivalent.data() + e * SN);
+      }
+    }
+    body->restore_history(std::move(displacement), std::move(p), std::move(q));
+
+    // Everything read and checked: apply.
+    body_ = std::move(body);
+    free_x_ = unflatten(fx);
+    free_v_ = unflatten(fv);
+    free_u_ = unflatten(fu);
+    step_ = steps;
+    time_ = scalars[0];
+    dt_ = scalars[1];
+    peak_kinetic_energy_ = scalars[2];
+    good_steps_ = static_cast<int>(scalars[3]);
+    rest_count_ = static_cast<int>(scalars[4]);
+    history_ = std::move(history);
+    stopped_ = stopped;
+    resumed_ = true;
+    if (!settings_.output_dir.empty()) {
+      // The series is cut back to the checkpoint's time; later VTU files are rewritten.
+      PvdWriter pvd(pvd_path(), true);
+      pvd.truncate_after(time_);
+    }
+  }
+
+ private:
+  static constexpr char kMagic[] = "coneflow-simulation";
+  static constexpr std::uint64_t kVersion = 1;
+
+  void require_initial(const char* what) const {
+    if (step_ > 0 || resumed_)
+      throw Error(detail::concat("Simulation::", what, ": only before the first step"));
+  }
+
+  static double mean_circumdiameter(const TetraMesh& mesh) {
+    double sum = 0;
+    for (Index t = 0; t < mesh.num_tetrahedra(); ++t) {
+      const auto x = mesh.tet_vertices(t);
+      // Circumcentre c of (x0..x3): 2 (xi - x0).c' = |xi|^2 - |x0|^2 with c' = c - x0.
+      Eigen::Matrix3d a;
+      Eigen::Vector3d b;
+      for (int i = 1; i < 4; ++i) {
+        const Eigen::Vector3d d = (x.row(i) - x.row(0)).transpose();
+        a.row(i - 1) = 2 * d.transpose();
+        b[i - 1] = d.squaredNorm();
+      }
+      sum += 2 * a.partialPivLu().solve(b).norm();
+    }
+    return sum / static_cast<double>(mesh.num_tetrahedra());
+  }
+
+  static double mean_edge_length(const TetraMesh& mesh) {
+    double sum = 0;
+    for (Index t = 0; t < mesh.num_tetrahedra(); ++t) {
+      const auto x = mesh.tet_vertices(t);
+      for (int i = 0; i < 4; ++i)
+        for (int j = i + 1; j < 4; ++j) sum += (x.row(i) - x.row(j)).norm();
+    }
+    return sum / (6.0 * static_cast<double>(mesh.num_tetrahedra()));
+  }
+
+  static Index count_below(const TetraMesh& mesh, double degrees) {
+    Index n = 0;
+    for (Index t = 0; t < mesh.num_tetrahedra(); ++t) {
+      const auto x = mesh.tet_vertices(t);
+      const auto a = dihedral_angles(x.row(0).transpose(), x.row(1).transpose(),
+                                     x.row(2).transpose(), x.row(3).transpose());
+      for (double v : a)
+        if (!(v >= degrees)) {
+          ++n;
+          break;
+        }
+    }
+    return n;
+  }
+
+  template <class M>
+  static void flatten(const M& m, std::vector<double>& out) {
+    out.resize(static_cast<std::size_t>(m.rows()) * 3);
+    for (Index i = 0; i < m.rows(); ++i)
+      for (int c = 0; c < 3; ++c) out[static_cast<std::size_t>(3 * i + c)] = m(i, c);
+  }
+  static Eigen::Matrix<double, Eigen::Dynamic, 3> unflatten(const std::vector<double>& a) {
+    Eigen::Matrix<double, Eigen::Dynamic, 3> m(static_cast<Index>(a.size() / 3), 3);
+    for (Index i = 0; i < m.rows(); ++i)
+      for (int c = 0; c < 3; ++c) m(i, c) = a[static_cast<std::size_t>(3 * i + c)];
+    return m;
+  }
+
+  double max_speed() const {
+    const Vector& v = body_->state().velocity;
+    double vmax = 0;
+    for (Index a = 0; a < v.size() / 3; ++a) vmax = std::max(vmax, v.template segment<3>(3 * a).norm());
+    for (Index i = 0; i < free_v_.rows(); ++i) vmax = std::max(vmax, free_v_.row(i).norm());
+    return vmax;
+  }
+
+  /// Steps 1-3: the particles' alpha shape, its remesh and the mapping of the fields onto it.
+  /// Particles the alpha shape leaves out become free (with their node's velocity and
+  /// displacement); free particles it takes back in rejoin the mesh with theirs.
+  void rebuild(StepRecord& r) {
+    r.remeshed = true;
+    const auto& old_space = body_->space();
+    const Index nv = old_space.num_vertices(), nf = free_x_.rows();
+    Eigen::Matrix<double, Eigen::Dynamic, 3> points(nv + nf, 3);
+    points.topRows(nv) = old_space.mesh.vertices;
+    if (nf) points.bottomRows(nf) = free_x_;
+
+    Timer t;
+    AlphaShapeSettings as;
+    as.alpha = settings_.alpha;
+    as.characteristic_length = characteristic_length_;
+    const AlphaShape shape = alpha_shape(points, as);
+    r.alpha_shape_s = t.seconds();
+    if (shape.mesh.num_tetrahedra() == 0)
+      throw Error(detail::concat("Simulation step ", step_ + 1, ": the alpha shape of the ",
+                                 points.rows(), " particles holds no tetrahedron (alpha h_e = ",
+                                 settings_.alpha * characteristic_length_,
+                                 " m): the body has dispersed"));
+    t.restart();
+    RemeshedDomain domain = remesh_robustly(shape, remesh_settings_.method);
+    FeSpace<Order> new_space;
+    try {
+      new_space = make_fe_space<Order>(domain.mesh);
+    } catch (const Error& first) {
+      // A degenerate element left (a near-flat interior cell of a nearly cospherical lattice,
+      // which the particle-keeping flips could not reach): the isotropic remeshing rebuilds
+      // the interior.
+      if (remesh_settings_.method == RemeshMethod::isotropic) throw;
+      domain = remesh_robustly(shape, RemeshMethod::isotropic);
+      try {
+        new_space = make_fe_space<Order>(domain.mesh);
+      } catch (const Error& second) {
+        throw Error(detail::concat("Simulation step ", step_ + 1, ": the remeshed domain has a ",
+                                   "degenerate element (", first.what(), "; after isotropic ",
+                                   "remeshing: ", second.what(), ")"));
+      }
+    }
+    r.remesh_s = t.seconds();
+
+    t.restart();
+    BodyFields<Order> fields;
+    fields.state = body_->state();
+    fields.displacement = body_->displacement();
+    fields.plastic_strain = body_->plastic_strain();
+    fields.equivalent_plastic_strain = body_->equivalent_plastic_strain();
+    MappingReport report;
+    BodyFields<Order> mapped = map_fields(old_space, fields, new_space, density_, &report);
+    // Rejoining free particles keep their own velocity and displacement (the old mesh knows
+    // nothing of them: the mapping gave them its closest point's).
+    for (Index v = 0; v < new_space.num_vertices(); ++v) {
+      const Index src = domain.source_particle[static_cast<std::size_t>(v)];
+      if (src >= nv) {
+        mapped.state.velocity.template segment<3>(3 * v) = free_v_.row(src - nv).transpose();
+        mapped.displacement.template segment<3>(3 * v) = free_u_.row(src - nv).transpose();
+      }
+    }
+    // New free particles: the isolated ones, with their state.
+    std::vector<Index> keep_free;
+    Eigen::Matrix<double, Eigen::Dynamic, 3> fx(0, 3), fv(0, 3), fu(0, 3);
+    std::vector<Eigen::RowVector3d> x, vel, dis;
+    for (Index i = 0; i < points.rows(); ++i) {
+      if (!shape.isolated[static_cast<std::size_t>(i)]) continue;
+      x.push_back(points.row(i));
+      if (i < nv) {
+        vel.push_back(body_->state().velocity.template segment<3>(3 * i).transpose());
+        dis.push_back(body_->displacement().template segment<3>(3 * i).transpose());
+      } else {
+        vel.push_back(free_v_.row(i - nv));
+        dis.push_back(free_u_.row(i - nv));
+      }
+    }
+    free_x_.resize(static_cast<Index>(x.size()), 3);
+    free_v_.resize(static_cast<Index>(x.size()), 3);
+    free_u_.resize(static_cast<Index>(x.size()), 3);
+    for (std::size_t i = 0; i < x.size(); ++i) {
+      free_x_.row(static_cast<Index>(i)) = x[i];
+      free_v_.row(static_cast<Index>(i)) = vel[i];
+      free_u_.row(static_cast<Index>(i)) = dis[i];
+    }
+    auto body = std::make_unique<Body>(std::move(new_space), material_, density_);
+    body->set_body_force(density_ * gravity_);
+    body->state() = std::move(mapped.state);
+    body->restore_history(std::move(mapped.displacement), std::move(mapped.plastic_strain),
+                          std::move(mapped.equivalent_plastic_strain));
+    body_ = std::move(body);
+    r.map_s = t.seconds();
+    r.mapping_mass_change = report.mass_after / report.mass_before - 1;
+    const double pscale = std::max(report.momentum_before.norm(), report.mass_before * 1e-12);
+    r.mapping_momentum_change = (report.momentum_after - report.momentum_before).norm() / pscale;
+  }
+
+  /// remesh() with the settings and `method`; if it fails with a CGAL assertion (seen in the
+  /// isotropic remeshing of turned lattices of cospherical particles), the other method; if
+  /// that fails too, an Error naming the step.
+  RemeshedDomain remesh_robustly(const AlphaShape& shape, RemeshMethod method) const {
+    RemeshSettings settings = remesh_settings_;
+    settings.method = method;
+    try {
+      return remesh(shape, settings);
+    } catch (const Error&) {
+      throw;
+    } catch (const std::exception& first) {
+      RemeshSettings fallback = remesh_settings_;
+      fallback.method = method == RemeshMethod::keep_particles ? RemeshMethod::isotropic
+                                                               : RemeshMethod::keep_particles;
+      try {
+        return remesh(shape, fallback);
+      } catch (const std::exception& second) {
+        throw Error(detail::concat("Simulation step ", step_ + 1, ": remeshing failed (", first.what(),
+                                   "; with the particle-keeping method: ", second.what(), ")"));
+      }
+    }
+  }
+
+  void keep_free_particles_off_walls() {
+    if (free_x_.rows() == 0 || walls_.empty()) return;
+    project_onto_walls(free_x_, free_v_, walls_);
+  }
+
+  /// The coordinate axis of a roller's normal, -1 if it is not one.
+  static int roller_axis(const RigidWall& w) {
+    for (int k = 0; k < 3; ++k)
+      if (std::abs(std::abs(w.normal[k]) - 1) <= 1e-12) return k;
+    return -1;
+  }
+
+  /// Prescribes the normal component of every node on a Roller wall (|gap| within 1e-6 of the
+  /// element size; such a node is first put exactly on the plane) in `body`'s Dirichlet
+  /// conditions, which are reset first (the walls are the only supports). Nodes a no-slip wall
+  /// holds are left to it (their reaction is that wall's). Returns the (node, wall) pairs.
+  std::vector<std::pair<Index, int>> apply_rollers(Body& body, const std::vector<HeldNode>& held) const {
+    auto& space = body.space();
+    std::vector<char> is_held(static_cast<std::size_t>(space.num_nodes()), 0);
+    for (const HeldNode& h : held) is_held[static_cast<std::size_t>(h.node)] = 1;
+    body.dirichlet() = DirichletConditions(space.num_dofs());
+    std::vector<std::pair<Index, int>> rolled;
+    const double tolerance = 1e-6 * remesh_settings_.target_edge_length;
+    bool moved = false;
+    for (std::size_t w = 0; w < walls_.size(); ++w) {
+      const RigidWall& wall = walls_[w];
+      if (wall.kind != WallKind::Roller) continue;
+      const int axis = roller_axis(wall);
+      for (Index a = 0; a < space.num_nodes(); ++a) {
+        const double g = wall.gap(space.nodes.row(a).transpose());
+        if (std::abs(g) > tolerance || is_held[static_cast<std::size_t>(a)]) continue;
+        if (g != 0) {
+          space.nodes(a, axis) = wall.point[axis];
+          moved = true;
+        }
+        body.dirichlet().fix(a, axis, 0.0);
+        rolled.emplace_back(a, static_cast<int>(w));
+      }
+    }
+    if (moved) space.mesh.vertices = space.nodes.topRows(space.num_vertices());
+    return rolled;
+  }
+
+  /// Adds to `forces` each roller's force from the body over the step just solved on `before`
+  /// (minus the support reaction at its prescribed components, fem/support_forces.hpp).
+  void add_roller_forces(const Body& before, const Body& after, const StepSettings& ss,
+                         const std::vector<std::pair<Index, int>>& rolled,
+                         std::vector<Eigen::Vector3d>& forces) const {
+    if (rolled.empty()) return;
+    const Vector support =
+        support_forces(before.space(), density_, before.state(), before.forces_on(before.space(), 1),
+                       ss, after.last_layout(), after.last_solution().x);
+    for (const auto& [node, w] : rolled) {
+      const int axis = roller_axis(walls_[static_cast<std::size_t>(w)]);
+      forces[static_cast<std::size_t>(w)][axis] -= support[3 * node + axis];
+    }
+  }
+
+  /// How far below a wall a node may end before it counts as crossed [m]: the interior-point
+  /// method meets the end gap >= 0 of its candidates to its tolerance, a few 1e-9 of the
+  /// element size; beyond that, the node was not a candidate.
+  double crossing_tolerance() const { return 1e-7 * remesh_settings_.target_edge_length; }
+
+  /// Nodes within crossing_tolerance() below a wall are put on it (a correction of the solver's
+  /// round-off, so that no particle ever sits on the wrong side).
+  void snap_onto_walls(Body& body) const {
+    auto& space = body.space();
+    bool moved = false;
+    for (Index a = 0; a < space.num_nodes(); ++a)
+      for (const RigidWall& w : walls_) {
+        const double g = w.gap(space.nodes.row(a).transpose());
+        if (g < 0) {
+          space.nodes.row(a) -= g * w.normal.transpose();
+          moved = true;
+        }
+      }
+    if (moved) space.mesh.vertices = space.nodes.topRows(space.num_vertices());
+  }
+
+  std::string pvd_path() const {
+    return (std::filesystem::path(settings_.output_dir) / (settings_.name + ".pvd")).string();
+  }
+  std::string vtu_name(long k) const {
+    char n[32];
+    std::snprintf(n, sizeof n, "_%04ld.vtu", k);
+    return settings_.name + n;
+  }
+
+  /// Step 0 of the series: the initial state, before the first step.
+  void write_initial_output() {
+    if (settings_.output_dir.empty() || settings_.output_interval == 0) return;
+    namespace fs = std::filesystem;
+    fs::create_directories(settings_.output_dir);
+    remove_stale_temporaries(settings_.output_dir);  // of a run killed while writing
+    pvd_ = std::make_unique<PvdWriter>(pvd_path(), false);
+    series_open_ = true;
+    const std::string name = vtu_name(0);
+    write_solid((fs::path(settings_.output_dir) / name).string(), *body_);
+    pvd_->add(0, name);
+  }
+
+  /// The current state as <name>_<step>.vtu, added to the series.
+  void write_vtu() {
+    namespace fs = std::filesystem;
+    if (!series_open_) {  // a resumed run: the series as resume() cut it back
+      pvd_ = std::make_unique<PvdWriter>(pvd_path(), true);
+      series_open_ = true;
+    }
+    const std::string name = vtu_name(step_);
+    write_solid((fs::path(settings_.output_dir) / name).string(), *body_);
+    if (pvd_->entries().empty() || pvd_->entries().back().time < time_) pvd_->add(time_, name);
+  }
+
+  /// VTU (every output_interval steps), history.csv and summary.json (every step) and the
+  /// checkpoint (every checkpoint_interval steps). Step 0 (the initial state) is written by the
+  /// first step of a run that was not resumed.
+  void write_output() {
+    if (settings_.output_dir.empty()) return;
+    namespace fs = std::filesystem;
+    fs::create_directories(settings_.output_dir);
+    if (settings_.output_interval > 0 && step_ % settings_.output_interval == 0) {
+      write_vtu();
+    }
+    std::string csv = StepRecord::csv_header(walls_.size());
+    for (const StepRecord& r : history_) csv += r.to_csv();
+    write_file_atomically((fs::path(settings_.output_dir) / "history.csv").string(),
+                          [&](std::ostream& out) { out << csv; });
+    write_summary(detail::concat("running: step ", step_));
+    if (settings_.checkpoint_interval > 0 && step_ % settings_.checkpoint_interval == 0)
+      write_checkpoint(checkpoint_path());
+  }
+
+  void write_summary(const std::string& state) const {
+    namespace fs = std::filesystem;
+    long iterations = 0;
+    double solve = 0, remesh_time = 0, map_time = 0;
+    for (const StepRecord& r : history_) {
+      iterations += r.ipm_iterations;
+      solve += r.solve_s;
+      remesh_time += r.alpha_shape_s + r.remesh_s;
+      map_time += r.map_s;
+    }
+    const StepRecord last = history_.empty() ? StepRecord{} : history_.back();
+    const std::string json = detail::concat(
+        "{\n  \"state\": ", json_string(state), ",\n  \"steps\": ", step_, ",\n  \"time_s\": ",
+        json_number(time_), ",\n  \"elements\": ", body_->space().num_elements(),
+        ",\n  \"particles\": ", body_->space().num_vertices() + free_x_.rows(),
+        ",\n  \"free_particles\": ", free_x_.rows(), ",\n  \"volume_change\": ",
+        json_number(last.volume_change), ",\n  \"min_dihedral_deg\": ",
+        json_number(last.min_dihedral_deg), ",\n  \"kinetic_energy_j\": ",
+        json_number(last.kinetic_energy), ",\n  \"ipm_iterations\": ", iterations,
+        ",\n  \"solve_s\": ", json_number(solve), ",\n  \"remesh_s\": ", json_number(remesh_time),
+        ",\n  \"map_s\": ", json_number(map_time), ",\n  \"series\": ",
+        json_string(settings_.name + ".pvd"), ",\n  \"history\": \"history.csv\"\n}\n");
+    write_file_atomically((fs::path(settings_.output_dir) / "summary.json").string(),
+                          [&](std::ostream& out) { out << json; });
+  }
+
+  Yield material_;
+  double density_;
+  Eigen::Vector3d gravity_;
+  std::vector<RigidWall> walls_;
+  SimulationSettings settings_;
+  RemeshSettings remesh_settings_;
+  std::unique_ptr<Body> body_;
+  Eigen::Matrix<double, Eigen::Dynamic, 3> free_x_, free_v_, free_u_;
+  double characteristic_length_ = 0, initial_volume_ = 0;
+  double free_mass_ = 0;
+  double time_ = 0, dt_ = 0, peak_kinetic_energy_ = 0;
+  long step_ = 0;
+  int good_steps_ = 0, rest_count_ = 0;
+  bool resumed_ = false;
+  std::string stopped_;
+  std::vector<StepRecord> history_;
+  std::unique_ptr<PvdWriter> pvd_;
+  bool series_open_ = false;
+};
+
+}  // namespace coneflow
+// ---- end coneflow/pfem/simulation.hpp ----
+
+// analysis
+// ---- begin coneflow/analysis/limit_analysis.hpp ----
+/// @file
+/// Limit analysis on the step machinery: rigid-plastic stresses, maximise the multiplier of a
+/// load pattern (one bordered global unknown).
+
+#include <cmath>
+
+
+namespace coneflow {
+
+/// Result of a limit analysis: the collapse multiplier, the mechanism (velocity field of the
+/// collapse, num_dofs, normalised to unit maximum component; zero on prescribed dofs), the
+/// stresses at collapse (per element, node-major Voigt) and the solver report.
+template <class Order>
+struct LimitAnalysisResult {
+  double multiplier = 0;
+  Vector mechanism;
+  std::vector<Eigen::Matrix<double, Order::stress_dofs, 1>> stress;
+  Info info;
+};
+
+/// Lower-bound limit analysis with the mixed elements: find the largest lambda such that a stress
+/// field in the yield cones (at every stress node) equilibrates dead_load + lambda * reference_load
+/// (nodal forces [N], num_dofs each), with the prescribed dofs of `bc` (their increments ignored).
+/// The conic problem is the step problem with C = 0 (rigid-plastic, StepSettings::elastic = false)
+/// and no inertia, bordered by the single global unknown lambda:
+///   min -lambda  s.t.  B'sigma - lambda f_ref = f_dead,  sigma(v) in K_yield.
+/// Its equality duals are the collapse velocities (the mechanism). A status other than Solved /
+/// AlmostSolved is reported in `info`: PrimalInfeasible means even lambda alone cannot be carried
+/// (the dead load exceeds the capacity), DualInfeasible an unbounded multiplier (a load pattern
+/// the supports carry without stressing the material).
+template <class Order, class Yield, class Backend = backend::Default>
+LimitAnalysisResult<Order> limit_analysis(const FeSpace<Order>& space, const Yield& material,
+                                          const DirichletConditions& bc, const Vector& dead_load,
+                                          const Vector& reference_load,
+                                          const Settings& settings = Settings{}) {
+  static_assert(Yield::rows > 0, "limit analysis needs a yield cone (an elastic material has none)");
+  if (reference_load.size() != space.num_dofs() || !reference_load.allFinite())
+    throw Error(detail::concat("reference_load has ", reference_load.size(),
+                               " entries (or a non-finite one): it needs ", space.num_dofs()));
+  StepSettings step;
+  step.inertia = false;
+  step.elastic = false;
+  const auto state = StepState<Order>::zero(space.num_elements(), space.num_dofs());
+  DirichletConditions fixed = bc;
+  fixed.increment.setZero();
+  StepProblem sp = build_step_problem(space, material, 0.0, state, fixed, dead_load, step);
+  ConicProblem& p = sp.problem;
+  const Index n = p.variables();
+  // Append lambda as the last variable: column -f_ref on the equilibrium rows, cost -1.
+  std::vector<Triplet> t;
+  t.reserve(static_cast<std::size_t>(p.A.nonZeros() + space.num_dofs()));
+  for (Index j = 0; j < n; ++j)
+    for (SparseMatrix::InnerIterator e(p.A, j); e; ++e) t.emplace_back(e.row(), j, e.value());
+  double ref_norm = 0;
+  for (Index d = 0; d < space.num_dofs(); ++d) {
+    const Index row = sp.layout.dof_row[static_cast<std::size_t>(d)];
+    if (row >= 0 && reference_load[d] != 0) {
+      t.emplace_back(row, n, -reference_load[d]);
+      ref_norm = std::max(ref_norm, std::abs(reference_load[d]));
+    }
+  }
+  if (ref_norm == 0)
+    throw Error("reference_load is zero on every free dof: there is no load pattern to scale");
+  SparseMatrix A(p.rows(), n + 1);
+  A.setFromTriplets(t.begin(), t.end());
+  p.A = std::move(A);
+  p.P.conservativeResize(n + 1, n + 1);
+  p.q.conservativeResize(n + 1);
+  p.q[n] = -1;
+  p.blocks.global_variables = 1;
+
+  InteriorPointSolver<Backend> solver(p, settings);
+  const Solution sol = solver.solve();
+  LimitAnalysisResult<Order> result;
+  result.info = sol.info;
+  if (sol.info.status != Status::Solved && sol.info.status != Status::AlmostSolved) return result;
+  result.multiplier = sol.x[n];
+  result.mechanism = step_displacement(sp.layout, fixed, sol.z);
+  const double peak = result.mechanism.cwiseAbs().maxCoeff();
+  if (peak > 0) result.mechanism /= peak;
+  result.stress.resize(static_cast<std::size_t>(space.num_elements()));
+  for (Index e = 0; e < space.num_elements(); ++e)
+    result.stress[static_cast<std::size_t>(e)] =
+        sol.x.template segment<Order::stress_dofs>(e * sp.layout.block_variables);
+  return result;
+}
+
+}  // namespace coneflow
+// ---- end coneflow/analysis/limit_analysis.hpp ----
 // END generated include list
 // ---- end coneflow/coneflow.hpp ----

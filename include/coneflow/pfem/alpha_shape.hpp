@@ -6,8 +6,8 @@
 /// domain the particles occupy, with its boundary, including the voids and separate bodies the
 /// convex hull of the cloud would fill or join.
 ///
-/// This is the first stage of the PFEM remeshing. The quality remeshing of that domain, the
-/// mapping of the fields and the time loop around it are not part of coneflow yet.
+/// This is the first stage of the PFEM remeshing; pfem/remesh.hpp improves the recognised domain,
+/// pfem/field_mapping.hpp maps the fields onto it and pfem/simulation.hpp runs the loop.
 
 #include <array>
 #include <cmath>
@@ -113,16 +113,30 @@ inline AlphaShape alpha_shape(const Eigen::Matrix<double, Eigen::Dynamic, 3>& po
   std::vector<double> diameter;
   diameter.reserve(delaunay.number_of_finite_cells());
   double sum = 0;
+  Index flat_cells = 0;
   for (auto c = delaunay.finite_cells_begin(); c != delaunay.finite_cells_end(); ++c) {
-    const double d = 2.0 * std::sqrt(CGAL::squared_radius(c->vertex(0)->point(), c->vertex(1)->point(),
-                                                          c->vertex(2)->point(), c->vertex(3)->point()));
+    const Point& p0 = c->vertex(0)->point();
+    const Point& p1 = c->vertex(1)->point();
+    const Point& p2 = c->vertex(2)->point();
+    const Point& p3 = c->vertex(3)->point();
+    // Cospherical particles (a lattice, or one turned by round-off) can give a Delaunay cell
+    // whose four vertices are exactly coplanar: its circumsphere is infinite and CGAL's
+    // squared_radius would divide by zero. Such a cell holds no volume: it is removed.
+    if (CGAL::orientation(p0, p1, p2, p3) == CGAL::COPLANAR) {
+      diameter.push_back(std::numeric_limits<double>::infinity());
+      ++flat_cells;
+      continue;
+    }
+    const double d = 2.0 * std::sqrt(CGAL::squared_radius(p0, p1, p2, p3));
     diameter.push_back(d);
     sum += d;
   }
   result.delaunay_tetrahedra = static_cast<Index>(diameter.size());
-  result.characteristic_length = settings.characteristic_length > 0
-                                     ? settings.characteristic_length
-                                     : sum / static_cast<double>(diameter.size());
+  const Index measured = result.delaunay_tetrahedra - flat_cells;
+  result.characteristic_length =
+      settings.characteristic_length > 0 ? settings.characteristic_length
+      : measured > 0                     ? sum / static_cast<double>(measured)
+                                         : 0.0;
   const double limit = settings.alpha * result.characteristic_length;
 
   // Keep a cell when its diameter is within the limit; number the kept cells.

@@ -25,6 +25,19 @@ namespace coneflow {
 enum class WallKind {
   Frictionless,  ///< unilateral normal contact, tangential motion free
   NoSlip,        ///< a node in contact is held: no slip, no penetration, lift-off allowed
+  /// Bilateral and frictionless (a symmetry plane, the paper's "fixed in y" faces): a node on
+  /// the plane keeps its normal displacement zero (its normal component prescribed, so the
+  /// normal must be a coordinate axis), tangential motion is free and it never leaves the
+  /// plane. Nodes approaching it are frictionless candidates. The Simulation applies the
+  /// prescription (pfem/simulation.hpp); wall_contacts() treats the kind as Frictionless.
+  ///
+  /// Why a bilateral kind next to Frictionless: the unilateral condition is imposed node by
+  /// node with a pressure p >= 0 at each P2 node, and the consistent nodal forces of a pressure
+  /// that varies along a face (the geostatic K0 pressure on a side wall) are negative at some
+  /// vertices of quadratic triangles, so such a wall cannot hold that pressure exactly: the
+  /// vertices creep off by a fraction of the elastic displacement. A roller prescribes the
+  /// normal displacement itself and carries any nodal force.
+  Roller,
 };
 
 /// A rigid plane at rest: the material stays on the side `normal` points to, gap(x) =
