@@ -16186,8 +16186,6 @@ class Simulation {
       }
     }
     // New free particles: the isolated ones, with their state.
-    std::vector<Index> keep_free;
-    Eigen::Matrix<double, Eigen::Dynamic, 3> fx(0, 3), fv(0, 3), fu(0, 3);
     std::vector<Eigen::RowVector3d> x, vel, dis;
     for (Index i = 0; i < points.rows(); ++i) {
       if (!shape.isolated[static_cast<std::size_t>(i)]) continue;
