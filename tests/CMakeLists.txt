@@ -97,6 +97,17 @@ foreach(area ${areas})
   endforeach()
 endforeach()
 
+# Kill and resume: a small column run killed with SIGKILL at a random step and resumed must give
+# the uninterrupted run's outputs bit for bit (tests/pfem/kill_and_resume.py). It drives the
+# column_collapse example, so it exists only with the examples.
+if(CONEFLOW_BUILD_EXAMPLES AND EXISTS /usr/bin/python3)
+  add_test(NAME pfem_kill_and_resume
+           COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/pfem/kill_and_resume.py
+                   $<TARGET_FILE:column_collapse> ${CMAKE_CURRENT_BINARY_DIR}/kill_and_resume)
+  set_tests_properties(pfem_kill_and_resume PROPERTIES LABELS "pfem;reliability" TIMEOUT 600
+                       ENVIRONMENT "OMP_WAIT_POLICY=PASSIVE;OMP_NUM_THREADS=2")
+endif()
+
 # Compile-only: every header on its own.
 if(CONEFLOW_HEADER_CHECK)
   add_subdirectory(headers)

@@ -286,11 +286,11 @@ TEST_CASE_TEMPLATE("Simulation runs with every backend", Backend, CONEFLOW_SIMUL
 }
 
 TEST_CASE("Simulation: checkpoint, kill and resume equal an uninterrupted run bit for bit") {
-  // On one thread: at two the condensed path adds its blocks' Gram matrices into S with atomic
-  // adds in whatever order the threads come, so two runs differ in the last bits (measured:
-  // the kinetic energy of step 3 in the 16th digit); one thread fixes the order.
+  // On two threads, as a run on this machine: the step is bit for bit repeatable at a fixed
+  // thread count (the condensed solver sums its blocks' terms in block order; with the atomic
+  // adds it had before, two runs differed in the 16th digit of the kinetic energy at step 3).
   const int threads_before = omp_get_max_threads();
-  omp_set_num_threads(1);
+  omp_set_num_threads(2);
   struct Restore {
     int n;
     ~Restore() { omp_set_num_threads(n); }

@@ -4,6 +4,8 @@
 
 #include <Eigen/Cholesky>
 #include <algorithm>
+#include <cstdint>
+#include <limits>
 #include <string>
 #include <type_traits>
 #include <utility>
@@ -52,16 +54,15 @@ struct DenseView {
   Eigen::Map<Matrix> map() const { return Eigen::Map<Matrix>(ptr, r, c); }
 };
 
-/// Adds E Q^{-1} E' (Q = L L', L n x n in small_dense::prepare_solves form, E ne x n) into S's
-/// lower-triangle value slots `slots` (column-major over the ne x ne lower triangle) of `sv`,
-/// atomically, as Y'Y with Y = L^{-1} E' (n x ne, kept: the solves apply E Q^{-1} as
-/// Y' L^{-1}), by small_dense::solve_gram. `z` and `m` are the caller's per-thread scratch
+/// Writes E Q^{-1} E' (Q = L L', L n x n in small_dense::prepare_solves form, E ne x n), its
+/// lower triangle column by column, to `out` (ne(ne+1)/2 doubles), as Y'Y with Y = L^{-1} E'
+/// (n x ne, kept: the solves apply E Q^{-1} as Y' L^{-1}), by small_dense::solve_gram. `z` and `m` are the caller's per-thread scratch
 /// (padded_rows(ne) x n and padded_rows(ne)^2 doubles). With `y_ready`, Y already holds
 /// L^{-1} E' (a free group that shares its matrices with an earlier one) and only its Gram is
 /// added.
 template <int N>
-void add_gram(bool wide, const DenseView& L, const DenseView& E, const Index* slots,
-              const DenseView& Y, double* z, double* m, double* sv, bool y_ready = false) {
+void add_gram(bool wide, const DenseView& L, const DenseView& E, const DenseView& Y, double* z,
+              double* m, double* out, bool y_ready = false) {
   const Index n = L.rows(), ne = E.rows();
   if (ne == 0 || n == 0) return;
   small_dense::solve_gram<N>(wide, L.data(), n, E.data(), ne, Y.data(), y_ready, z, m);
@@ -69,10 +70,7 @@ void add_gram(bool wide, const DenseView& L, const DenseView& E, const Index* sl
   std::size_t s = 0;
   for (Index jj = 0; jj < ne; ++jj)
     for (Index ii = jj; ii < ne; ++ii) {
-      const double v = m[ii + static_cast<std::ptrdiff_t>(jj) * ld];
-#pragma omp atomic
-      sv[slots[s]] += v;
-      ++s;
+      out[s++] = m[ii + static_cast<std::ptrdiff_t>(jj) * ld];
     }
 }
 
@@ -312,6 +310,7 @@ class CondensedKkt {
                                          b.global_rows[static_cast<std::size_t>(rows[jj])]));
       }
     }
+    build_gathers();
     relocate_lists_in_block_order();  // last: nothing below reallocates them
     S0_.assign(static_cast<std::size_t>(S_.nonZeros()), 0.0);
     constant_valid_ = false;
@@ -326,7 +325,6 @@ class CondensedKkt {
       w.c.resize(std::max(max_nr, max_cone));
       w.e.resize(max_ne);
       w.f.resize(max_ne);
-      for (Vector& yc : w.y) yc.resize(ng_);
       const std::size_t padded = static_cast<std::size_t>(small_dense::padded_rows(max_ne));
       w.z.assign(padded * static_cast<std::size_t>(max_nv), 0.0);
       w.m.assign(padded * padded, 0.0);
@@ -418,10 +416,11 @@ class CondensedKkt {
       }
       Work& w = work();
       dispatch_block_size(nc, [&](auto size) {
-        add_gram<decltype(size)::value>(wide, b.Lc, b.Ec, b.s_slots.data(), b.Y, w.z.data(),
-                                        w.m.data(), sv);
+        add_gram<decltype(size)::value>(wide, b.Lc, b.Ec, b.Y, w.z.data(), w.m.data(),
+                                        gram_.data() + b.gram_offset);
       });
     }
+    gather(s_gather_, gram_.data(), sv);
     // The equality block's regularisation, by the same rule as Q's.
     for (Index i = 0; i < ng_; ++i) {
       double& sii = sv[diag_slot_[static_cast<std::size_t>(i)]];
@@ -489,17 +488,12 @@ class CondensedKkt {
       y_[col] = -rzs[col]->head(ng_);
       rzw_[col].resize(rzs[col]->size());
     }
-    // Each thread adds its blocks' E_c x_c terms into its own copy of y (Work::y), summed into
-    // y_ in thread order below: no atomic read-modify-write per row and block.
-    std::size_t team = 1;
+    // Each block writes its E_c x_c terms to its own slice of y_terms_, gathered into y_ below
+    // row by row in block order: no atomic read-modify-write per row and block, and the sums
+    // are the same for any thread count and schedule.
 #pragma omp parallel num_threads(work_threads())
     {
       Work& w = work();
-      for (int col = 0; col < cols; ++col) w.y[col].setZero();
-#ifdef _OPENMP
-#pragma omp single nowait
-      team = static_cast<std::size_t>(omp_get_num_threads());
-#endif
 #pragma omp for schedule(dynamic, 32)
       for (Index k = 0; k < nb; ++k) {
         const Block& b = blocks_[static_cast<std::size_t>(k)];
@@ -508,7 +502,7 @@ class CondensedKkt {
           const Vector& rz = *rzs[col];
           Vector& x = *xs[col];
           Vector& rzw = rzw_[col];
-          double* y = w.y[col].data();
+          double* y = y_terms_[col].data() + b.y_offset;
           const Index nc = static_cast<Index>(b.cvar.size());
           const Index ne = static_cast<Index>(b.global_rows.size());
           // G'H^{-1} rz = V' (W^{-T} rz), cone by cone; W^{-T} rz is kept for z below.
@@ -560,16 +554,11 @@ class CondensedKkt {
               }
               for (Index i = 0; i < g.n; ++i) x[b.v0 + vars[i]] = tf[i];
             });
-          for (Index i = 0; i < ne; ++i) y[b.global_rows[static_cast<std::size_t>(i)]] += et[i];
+          for (Index i = 0; i < ne; ++i) y[i] = et[i];
         }
       }
     }
-    for (int col = 0; col < cols; ++col) {
-      double* y = y_[col].data();
-#pragma omp parallel for schedule(static)
-      for (Index i = 0; i < ng_; ++i)
-        for (std::size_t t = 0; t < team; ++t) y[i] += work_[t].y[col][i];
-    }
+    for (int col = 0; col < cols; ++col) gather(y_gather_, y_terms_[col].data(), y_[col].data());
     Timer triangular;
     const bool paired = cols == 2 && backend_pair_solve();
     count_traffic(cols, paired);
@@ -724,10 +713,20 @@ class CondensedKkt {
     std::vector<Index> group_rows;   // FreeGroup row lists
     std::vector<Index> s_slots;      // value slots in S of the lower triangle of E_c Q_c^{-1} E_c'
     std::vector<Index> group_slots;  // the same for the free groups
+    // Where this block's terms go before they are summed (gather): its E_c Q_c^{-1} E_c' in
+    // gram_, its groups' Grams in gram0_ (group g at gram0_offset + g.slots_begin), its rows of
+    // E x in y_terms_.
+    std::size_t gram_offset = 0, gram0_offset = 0, y_offset = 0;
+  };
+  // Sums of the blocks' terms into a vector, entry by entry in block order: entry i becomes
+  // out[i] + sum of terms[pos[p]] for p in [start[i], start[i+1]). Positions are 32-bit: the
+  // list is as long as the terms buffer, and halving it halves the gather's index traffic.
+  struct Gather {
+    std::vector<std::size_t> start;
+    std::vector<std::uint32_t> pos;
   };
   struct Work {  // per-thread scratch, sized once in setup()
     Vector a, b, c, e, f;
-    Vector y[2];  // solve_columns' per-thread sums into y_, one per right-hand side column
     std::vector<double> z, m;  // add_gram's (small_dense::solve_gram)
   };
   // Setup's reusable per-block index maps (sized to the block at hand).
@@ -738,6 +737,64 @@ class CondensedKkt {
     std::vector<char> coupled, in_c;
     std::vector<std::vector<Index>> cone_lists;
   };
+
+  // Deterministic assembly. The blocks' contributions to S (and to y in the solves) overlap:
+  // every entry of S on a row shared by neighbouring elements receives the terms of each of
+  // them. Adding them atomically from the threads summed them in whatever order the threads
+  // arrived, so two runs of the same step differed in the last bits, which a PFEM run amplifies
+  // into different results. Instead each block writes its terms to its own slice of a buffer
+  // (any schedule), and each entry then sums its terms in block order (gather): S, y and the
+  // whole step are bit for bit the same for any thread count and schedule. The cost is one
+  // write and one read of the terms (3.7 kB per P2 element) and a 4-byte index per term.
+  void build_gathers() {
+    const std::size_t nnz = static_cast<std::size_t>(S_.nonZeros());
+    std::size_t gram = 0, gram0 = 0, yt = 0;
+    for (Block& b : blocks_) {
+      b.gram_offset = gram;
+      b.gram0_offset = gram0;
+      b.y_offset = yt;
+      gram += b.s_slots.size();
+      gram0 += b.group_slots.size();
+      yt += b.global_rows.size();
+    }
+    if (std::max(gram, gram0) > std::numeric_limits<std::uint32_t>::max())
+      throw Error(detail::concat("CondensedKkt: the blocks' Schur-complement terms (", std::max(gram, gram0),
+                                 ") exceed 2^32 - 1, the most the condensed assembly indexes"));
+    gram_.assign(gram, 0.0);  // stays zero for a block without cone variables (never written)
+    gram0_.assign(gram0, 0.0);
+    for (Vector& t : y_terms_) t.setZero(static_cast<Index>(yt));
+    auto build = [&](Gather& g, std::size_t entries, auto&& targets, auto&& offset) {
+      g.start.assign(entries + 1, 0);
+      for (const Block& b : blocks_)
+        for (Index t : targets(b)) ++g.start[static_cast<std::size_t>(t) + 1];
+      for (std::size_t i = 0; i < entries; ++i) g.start[i + 1] += g.start[i];
+      g.pos.resize(g.start.back());
+      std::vector<std::size_t> fill(g.start.begin(), g.start.end() - 1);
+      for (const Block& b : blocks_) {  // block order: the order every entry sums in
+        const std::vector<Index>& tl = targets(b);
+        for (std::size_t q = 0; q < tl.size(); ++q)
+          g.pos[fill[static_cast<std::size_t>(tl[q])]++] = static_cast<std::uint32_t>(offset(b) + q);
+      }
+    };
+    build(s_gather_, nnz, [](const Block& b) -> const std::vector<Index>& { return b.s_slots; },
+          [](const Block& b) { return b.gram_offset; });
+    build(group_gather_, nnz, [](const Block& b) -> const std::vector<Index>& { return b.group_slots; },
+          [](const Block& b) { return b.gram0_offset; });
+    build(y_gather_, static_cast<std::size_t>(ng_),
+          [](const Block& b) -> const std::vector<Index>& { return b.global_rows; },
+          [](const Block& b) { return b.y_offset; });
+  }
+
+  static void gather(const Gather& g, const double* terms, double* out) {
+    const std::ptrdiff_t n = static_cast<std::ptrdiff_t>(g.start.size()) - 1;
+#pragma omp parallel for schedule(static) if (n > 4096)
+    for (std::ptrdiff_t i = 0; i < n; ++i) {
+      double v = out[i];
+      for (std::size_t p = g.start[static_cast<std::size_t>(i)]; p < g.start[static_cast<std::size_t>(i) + 1]; ++p)
+        v += terms[g.pos[p]];
+      out[i] = v;
+    }
+  }
 
   // Threads for a parallel region that uses work(): OpenMP's current count, but no more than
   // the scratch setup() made (a caller may raise the count between setup and solve).
@@ -1062,8 +1119,8 @@ class CondensedKkt {
         Work& w = work();
         if (g.owner >= 0) {  // L and Y are its owner's, computed above in this loop
           dispatch_block_size(g.n, [&](auto size) {
-            add_gram<decltype(size)::value>(wide, g.L, g.E, b.group_slots.data() + g.slots_begin,
-                                            g.Y, w.z.data(), w.m.data(), sv, true);
+            add_gram<decltype(size)::value>(wide, g.L, g.E, g.Y, w.z.data(), w.m.data(),
+                                            gram0_.data() + b.gram0_offset + g.slots_begin, true);
           });
           continue;
         }
@@ -1078,8 +1135,8 @@ class CondensedKkt {
           constexpr int N = decltype(size)::value;
           ok = small_dense::cholesky_prepared<N>(wide, g.L.data(), g.n);
           if (ok)
-            add_gram<N>(wide, g.L, g.E, b.group_slots.data() + g.slots_begin, g.Y, w.z.data(),
-                        w.m.data(), sv);
+            add_gram<N>(wide, g.L, g.E, g.Y, w.z.data(), w.m.data(),
+                        gram0_.data() + b.gram0_offset + g.slots_begin);
         });
         if (!ok) {
 #pragma omp atomic write
@@ -1088,7 +1145,9 @@ class CondensedKkt {
         }
       }
     }
-    return failed == 0;
+    if (failed) return false;
+    gather(group_gather_, gram0_.data(), sv);
+    return true;
   }
 
   // The index lists the solves' passes read, copied block after block into fresh storage (the
@@ -1214,6 +1273,11 @@ class CondensedKkt {
   PageBuffer arena_;  // the blocks' dense matrices (Block's views)
   SparseMatrix S_;
   std::vector<Index> diag_slot_;
+  // The blocks' terms (Block::gram_offset, gram0_offset, y_offset) and their gathers into S_,
+  // S0_ and y_ (build_gathers).
+  std::vector<double> gram_, gram0_;
+  Vector y_terms_[2];
+  Gather s_gather_, group_gather_, y_gather_;
   Backend backend_;
   Vector y_[2], rzw_[2];  // per right-hand side column of solve_columns
   Matrix pair_y_;         // both columns of y_ for backend_pair_solve

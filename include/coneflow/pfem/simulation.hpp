@@ -47,6 +47,7 @@ struct RunSummary {
   double time = 0;         ///< simulated time reached [s]
   std::string stopped;     ///< "t_end reached", "at rest", ...
   double wall_time_s = 0;  ///< wall-clock time of this run() call [s]
+  long almost_solved_steps = 0;  ///< accepted steps whose solve ended AlmostSolved, in all
 };
 
 /// A PFEM simulation (paper section 4): particles that carry a body of material `Yield` (any
@@ -164,6 +165,13 @@ class Simulation {
   const std::vector<RigidWall>& walls() const { return walls_; }
   const SimulationSettings& settings() const { return settings_; }
   const std::vector<StepRecord>& history() const { return history_; }
+  /// Steps of the history whose solve ended AlmostSolved (accepted: see
+  /// SimulationSettings::accept_almost_solved).
+  long almost_solved_steps() const {
+    long n = 0;
+    for (const StepRecord& r : history_) n += r.status == to_string(Status::AlmostSolved) ? 1 : 0;
+    return n;
+  }
   double time() const { return time_; }
   long steps() const { return step_; }
   /// The step length the next step will try [s] (below dt after a halving).
@@ -247,9 +255,12 @@ class Simulation {
         r.kkt_fallbacks += rep.kkt_fallbacks;
         r.status = to_string(rep.info.status);
         r.ipm_iterations = rep.info.iterations;
-        if (!rep.advanced) {
+        const bool refused =
+            rep.info.status == Status::AlmostSolved && !settings_.accept_almost_solved;
+        if (!rep.advanced || refused) {
           failure = detail::concat("the step's conic problem ended ", r.status, " after ",
-                                   rep.info.iterations, " iterations (dt = ", step_dt, " s)");
+                                   rep.info.iterations, " iterations (dt = ", step_dt, " s)",
+                                   refused ? " (SimulationSettings.accept_almost_solved is false)" : "");
           break;
         }
         r.contact_passes = pass + 1;
@@ -351,7 +362,15 @@ class Simulation {
       const double saved = dt_;
       const bool shorten = left < dt_ * (1 - 1e-9);
       if (shorten) dt_ = left;
-      const StepRecord r = step();
+      StepRecord r;
+      try {
+        r = step();
+      } catch (const Error& e) {
+        // The summary says the run failed and why (the checkpoint of the last good state is
+        // written by step() before it throws).
+        if (!settings_.output_dir.empty()) write_summary(detail::concat("failed: ", e.what()));
+        throw;
+      }
       if (shorten) dt_ = saved;
       if (!settings_.quiet) {
         std::printf("%s\n", r.progress_line().c_str());
@@ -380,6 +399,7 @@ class Simulation {
     s.steps = step_;
     s.time = time_;
     s.wall_time_s = wall.seconds();
+    s.almost_solved_steps = almost_solved_steps();
     if (!settings_.output_dir.empty()) write_summary(s.stopped);
     return s;
   }
@@ -946,6 +966,7 @@ class Simulation {
         json_number(last.volume_change), ",\n  \"min_dihedral_deg\": ",
         json_number(last.min_dihedral_deg), ",\n  \"kinetic_energy_j\": ",
         json_number(last.kinetic_energy), ",\n  \"ipm_iterations\": ", iterations,
+        ",\n  \"almost_solved_steps\": ", almost_solved_steps(),
         ",\n  \"solve_s\": ", json_number(solve), ",\n  \"remesh_s\": ", json_number(remesh_time),
         ",\n  \"map_s\": ", json_number(map_time), ",\n  \"series\": ",
         json_string(settings_.name + ".pvd"), ",\n  \"history\": \"history.csv\"\n}\n");

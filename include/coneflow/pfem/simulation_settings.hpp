@@ -51,6 +51,11 @@ struct SimulationSettings {
 
   /// The interior-point method's settings for each step.
   Settings ipm;
+  /// Whether a step whose conic problem ends AlmostSolved (optimal only within the IPM's
+  /// reduced tolerances: its progress stalled) is accepted. true (default): accepted, counted
+  /// in the summary (RunSummary::almost_solved_steps, summary.json) and marked in its record's
+  /// status; false: treated as a failed solve, so the step is retried with half the step.
+  bool accept_almost_solved = true;
   /// A step whose solve fails is retried with half the step, at most this many times (0..20);
   /// after that many halvings the run stops with an Error and the last good checkpoint.
   int max_step_halvings = 4;
