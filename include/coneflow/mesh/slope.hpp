@@ -56,10 +56,12 @@ inline const char* to_string(SlopeKind k) {
 /// gradient*height) meet at 90 deg in plan. Convex: the ground is z = clamp(min(x, y)/gradient,
 /// 0, height), the high ground the quadrant x, y > gradient*height. Concave: z = clamp(max(x, y)
 /// / gradient, 0, height), the low ground the quadrant x, y < 0. The plan is x in [-toe_extent,
-/// gradient*height + crest_extent], y in [-toe_extent, gradient*height + arm_length]: the face
-/// x = gradient z runs along y as an arm of length arm_length past the corner's crest, the face
-/// y = gradient z along x with crest_extent (so for the convex corner, one face's arm is the
-/// other's crest). `width` is not used.
+/// gradient*height + crest_extent], y in [-toe_extent, gradient*height + arm_length]. Convex:
+/// the face x = gradient z runs along y as an arm of length arm_length past the corner's crest,
+/// the face y = gradient z along x for crest_extent (one face's arm is the other's crest).
+/// Concave: both faces run toe_extent past the corner's toe (the arms lie over y < 0 and x < 0),
+/// the high ground behind them is crest_extent and arm_length deep. The model's ends cut the
+/// arms with planes on which slope_mesh's users put rollers (mirror planes). `width` is not used.
 ///
 /// Defaults near the paper's Fig. 10a (height 10 m, 1:2).
 struct SlopeGeometry {
