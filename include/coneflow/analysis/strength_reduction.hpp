@@ -210,13 +210,13 @@ std::vector<double> element_mean_speed(const FeSpace<Order>& space, const Vector
 /// under gravity as the test (the paper's method, section 5.3): for each trial RF the body,
 /// stress-free, with the reduced material reduce_strength(material, RF), takes the body force
 /// `body_force` [N/m^3] (e.g. (0, 0, -rho g)) in StrengthReductionSettings::load_steps static
-/// steps (IncrementalSolver, inertia off, elastic on; then hold_steps at full gravity) with the
-/// supports `bc` (increments ignored). Non-associated flow (psi < phi) is the material's: each
-/// step's cone has the plastic potential's slope and the yield surface's strength at the previous
-/// step's mean stress (DruckerPrager's class comment), so use load_steps > 1 and hold_steps > 0
-/// (the first step from a stress-free body has no friction to draw on). Solved -> Stable; an
-/// infeasibility certificate -> Unstable; anything else is retried once with more iterations, then
-/// Undetermined (see feasibility_outcome above and
+/// steps (IncrementalSolver, inertia off, elastic on, small strain: every step on the initial
+/// geometry; then hold_steps at full gravity) with the supports `bc` (increments ignored).
+/// Non-associated flow (psi < phi) is the material's: each step's cone has the plastic potential's
+/// slope and the yield surface's strength at the previous step's mean stress (DruckerPrager's class
+/// comment), so use load_steps > 1 and hold_steps > 0 (the first step from a stress-free body has
+/// no friction to draw on). Solved -> Stable; an infeasibility certificate -> Unstable; anything
+/// else is retried once with more iterations, then Undetermined (see feasibility_outcome above and
 /// StrengthReductionSettings::retry_iteration_factor). The search doubles or halves RF from
 /// rf_start until a stable and an unstable RF bracket the FOS, then bisects; fos is the
 /// bracket's midpoint. The slip field is the equivalent plastic strain of the stable trial
@@ -248,6 +248,7 @@ StrengthReductionResult factor_of_safety_feasibility(
       if (attempt == 1) ipm.max_iterations *= settings.retry_iteration_factor;
       IncrementalSolver<Order, Yield, Backend> solver(space, reduce_strength(material, rf));
       solver.dirichlet() = fixed;
+      solver.set_objective_stress_update(false);  // small strain: no rotation of the stress
       t.outcome = TrialOutcome::Stable;
       const int steps = settings.load_steps + settings.hold_steps;
       for (int k = 1; k <= steps && t.outcome == TrialOutcome::Stable; ++k) {
@@ -259,6 +260,11 @@ StrengthReductionResult factor_of_safety_feasibility(
         t.status = report.info.status;
         t.outcome = report.advanced ? TrialOutcome::Stable
                                     : detail::feasibility_outcome(report.info.status);
+        // Small-strain analysis: every step is solved on the initial geometry. IncrementalSolver
+        // moves the nodes by the step's displacement, and with non-associated cones a step near
+        // collapse can return plastic displacements of the order of the slope (a solution, not a
+        // proof of collapse), which would fold the mesh for the next step.
+        solver.space() = space;
       }
       if (t.outcome == TrialOutcome::Stable) {
         const auto& eps = solver.equivalent_plastic_strain();
