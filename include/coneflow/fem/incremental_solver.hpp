@@ -13,6 +13,7 @@
 #include "coneflow/conic/interior_point.hpp"
 #include "coneflow/core/error.hpp"
 #include "coneflow/fem/contact.hpp"
+#include "coneflow/fem/contact_blocks.hpp"
 #include "coneflow/fem/loads.hpp"
 #include "coneflow/fem/step_problem.hpp"
 #include "coneflow/fem/strain_displacement.hpp"
@@ -70,6 +71,11 @@ struct StepReport {
   /// Held nodes whose wall pulled them, released within this step (the step was solved again
   /// with them as NoSlip candidates): IncrementalSolver::set_release_pulling.
   std::vector<Index> released_nodes;
+  /// Solves of the accepted step's contact set for Coulomb friction's slip estimate (1 when no
+  /// Coulomb candidate slips; IncrementalSolver::set_friction_iteration), and the last pass's
+  /// largest change of a candidate's slip estimate [m].
+  int friction_passes = 1;
+  double friction_change = 0;
 };
 
 /// A solid body discretised with element order `Order`, material `Yield` (a YieldCone) and
@@ -168,8 +174,31 @@ class IncrementalSolver {
   /// Builds the coming step's conic problem on the current geometry (for export or an external
   /// solver; a Midpoint step's predictor).
   StepProblem build(const StepSettings& step, double load_factor) const {
-    return build_step_problem(space_, material_, density_, state_, step_conditions(),
-                              external_forces(load_factor), step, contacts_);
+    const DirichletConditions bc = step_conditions();
+    StepProblem sp = build_step_problem(space_, material_, density_, state_, bc,
+                                        external_forces(load_factor), step);
+    append_contact_blocks(sp, bc, contacts_, step.inertia ? step.theta1 : 1.0);
+    return sp;
+  }
+
+  /// Coulomb friction's fixed point (fem/contact.hpp): a solved step is solved again with each
+  /// Coulomb candidate's slip estimate set to the slip just solved until no estimate changes by
+  /// more than `tolerance` times the largest of (slip, |du| entry) of the step plus `floor`
+  /// times the body's extent (its bounding-box diagonal: at rest du is the solver's noise), at
+  /// most `max_passes` solves (then the step is accepted with the last pass; the end gaps are
+  /// then off by at most mu times the last change: StepReport::friction_change). Defaults
+  /// 1e-7, 30, 1e-10: a sliding step then takes 5-8 solves (contraction ~0.1 a pass measured on
+  /// tests/fem/contact_friction.test.cpp's incline, mu = 0.1-0.3).
+  void set_friction_iteration(double tolerance, int max_passes = 30, double floor = 1e-10) {
+    if (!(tolerance >= 0 && tolerance < 1))
+      detail::throw_invalid("friction iteration tolerance", tolerance, "in [0, 1)");
+    if (!(floor >= 0 && floor < 1))
+      detail::throw_invalid("friction iteration floor", floor, "in [0, 1) (of the body's extent)");
+    friction_floor_ = floor;
+    if (max_passes < 1 || max_passes > 1000)
+      detail::throw_invalid("friction iteration max_passes", max_passes, "1..1000");
+    friction_tolerance_ = tolerance;
+    friction_max_passes_ = max_passes;
   }
 
   /// Advances one step at `load_factor` on the surface loads. The state is changed only if the
@@ -194,6 +223,7 @@ class IncrementalSolver {
         held_ = held_before;
         return report;
       }
+      if (update_slips(report)) continue;
       // Wall forces, from the pass that was accepted (its geometry and start state).
       report.contact_forces = contact_forces(sp.layout.contact, sol.x);
       report.held_forces.clear();
@@ -214,7 +244,8 @@ class IncrementalSolver {
       for (const HeldNode& h : held_) walls.push_back(h.wall);
       report.wall_forces = sum_per_wall(forces, walls);
     }
-    for (NodeContact& c : contacts_) c.gap += c.normal.dot(du.segment<3>(3 * c.node));
+    for (NodeContact& c : contacts_)
+      c.gap += c.normal.dot(du.segment<3>(3 * c.node) - c.wall_displacement);
     accumulate_plastic_strain(midpoint ? mid : space_, midpoint ? start : state_, sp, sol);
     for (Index e = 0; e < space_.num_elements(); ++e)
       state_.stress[static_cast<std::size_t>(e)] = sol.x.segment<SD>(e * sp.layout.block_variables);
@@ -296,8 +327,10 @@ class IncrementalSolver {
     const DirichletConditions bc = step_conditions();
     report.corrector_passes = 0;
     report.corrector_change = 0;
+    const double theta1 = step.inertia ? step.theta1 : 1.0;
     sp = build_step_problem(space_, material_, density_, state_, bc,
-                            external_forces(load_factor), step, contacts_);
+                            external_forces(load_factor), step);
+    append_contact_blocks(sp, bc, contacts_, theta1);
     if (!solve_pass(sp, bc, ipm, report, sol)) return false;
     // Midpoint correctors: the step rebuilt on x_n + du/2 (B, volumes, loads) with sigma_n
     // turned into the midpoint frame, du from the previous pass.
@@ -317,7 +350,8 @@ class IncrementalSolver {
         start = state_;
         if (objective_) rotate_stresses(node_rotations(mid, guess, 0.5), start.stress);
         sp = build_step_problem(mid, material_, density_, start, bc,
-                                forces_on(mid, load_factor), step, contacts_);
+                                forces_on(mid, load_factor), step);
+        append_contact_blocks(sp, bc, contacts_, theta1);
         if (!solve_pass(sp, bc, ipm, report, sol)) return false;
         ++report.corrector_passes;
         const Vector& output = report.displacement_increment;
@@ -350,6 +384,35 @@ class IncrementalSolver {
     return true;
   }
 
+  /// Coulomb friction's fixed point: sets every Coulomb candidate's slip estimate to the slip
+  /// of the step just solved (report's du, relative to the wall, tangential part) and returns
+  /// whether any changed by more than the tolerance and a pass is left (solve again).
+  bool update_slips(StepReport& report) {
+    const Vector& du = report.displacement_increment;
+    double change = 0, scale = du.size() ? du.cwiseAbs().maxCoeff() : 0.0;
+    bool any = false;
+    for (NodeContact& c : contacts_) {
+      if (c.kind != ContactKind::Coulomb) continue;
+      any = true;
+      const Eigen::Vector3d rel = du.segment<3>(3 * c.node) - c.wall_displacement;
+      const double slip = (rel - c.normal.dot(rel) * c.normal).norm();
+      change = std::max(change, std::abs(slip - c.slip));
+      scale = std::max(scale, slip);
+      c.slip = slip;
+    }
+    report.friction_change = change;
+    // The floor, friction_floor_ of the body's extent: at rest du is the solver's noise, which
+    // no relative test can settle.
+    const double extent = space_.num_nodes() > 0 ? (space_.nodes.colwise().maxCoeff() -
+                                                    space_.nodes.colwise().minCoeff()).norm()
+                                                 : 0.0;
+    if (!any || change <= friction_tolerance_ * scale + friction_floor_ * extent ||
+        report.friction_passes >= friction_max_passes_)
+      return false;
+    ++report.friction_passes;
+    return true;
+  }
+
   /// Moves the held nodes whose wall pulled them in the step just solved (force on the wall
   /// along +n above release_tolerance_ times the largest held force) to the candidates, as
   /// NoSlip ones with their gap; returns whether any moved (the step is then solved again).
@@ -361,7 +424,9 @@ class IncrementalSolver {
     for (std::size_t i = 0; i < held_.size(); ++i) {
       const HeldNode& h = held_[i];
       if (report.held_forces[i].dot(h.normal) > release_tolerance_ * scale) {
-        contacts_.push_back(NodeContact{h.node, h.normal, h.gap, ContactKind::NoSlip, h.wall});
+        NodeContact c{h.node, h.normal, h.gap, ContactKind::NoSlip, h.wall};
+        c.wall_displacement = h.displacement;
+        contacts_.push_back(c);
         report.released_nodes.push_back(h.node);
         any = true;
       } else {
@@ -481,6 +546,9 @@ class IncrementalSolver {
   std::vector<NodeContact> contacts_;
   std::vector<HeldNode> held_;
   bool release_pulling_ = true;
+  double friction_tolerance_ = 1e-7;
+  double friction_floor_ = 1e-10;
+  int friction_max_passes_ = 30;
   double release_tolerance_ = 1e-6;
   std::vector<Eigen::Matrix<double, Order::stress_dofs, 1>> plastic_strain_;
   std::vector<Eigen::Matrix<double, Order::stress_nodes, 1>> equivalent_plastic_strain_;
