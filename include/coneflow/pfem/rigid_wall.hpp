@@ -1,14 +1,18 @@
 #pragma once
 /// @file
-/// Rigid planar walls of a PFEM simulation: which nodes of the current mesh are contact
-/// candidates of the coming step (chosen from geometry and motion, never by node number, so the
-/// same walls apply to every new mesh), the nodes a no-slip wall holds, the check for a node
-/// that crossed a wall anyway, and the projection of free particles back onto the admissible
-/// side. The contact itself is solved in the step problem (fem/contact.hpp).
+/// Rigid planar walls of a PFEM simulation, at rest or translated with a prescribed motion:
+/// which nodes of the current mesh are contact candidates of the coming step (chosen from
+/// geometry and motion, never by node number, so the same walls apply to every new mesh), the
+/// nodes a no-slip wall holds, the check for a node that crossed a wall anyway, and the
+/// projection of free particles back onto the admissible side. The contact itself is solved in
+/// the step problem (fem/contact.hpp). Every function taking a `time` evaluates the walls at
+/// that time (RigidWall::motion); the default 0 is the walls as given.
 
 #include <algorithm>
 #include <cmath>
+#include <functional>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <Eigen/Core>
@@ -20,11 +24,13 @@
 
 namespace coneflow {
 
-/// What a wall does to the material touching it (fem/contact.hpp's ContactKind). Coulomb
-/// friction comes later as a third kind.
+/// What a wall does to the material touching it (fem/contact.hpp's ContactKind).
 enum class WallKind {
   Frictionless,  ///< unilateral normal contact, tangential motion free
   NoSlip,        ///< a node in contact is held: no slip, no penetration, lift-off allowed
+  /// Unilateral contact with Coulomb friction |t| <= mu p, mu = RigidWall::friction > 0
+  /// (tan of the wall friction angle delta): stick and slip from the step problem.
+  Coulomb,
   /// Bilateral and frictionless (a symmetry plane, the paper's "fixed in y" faces): a node on
   /// the plane keeps its normal displacement zero (its normal component prescribed, so the
   /// normal must be a coordinate axis), tangential motion is free and it never leaves the
@@ -40,17 +46,35 @@ enum class WallKind {
   Roller,
 };
 
-/// A rigid plane at rest: the material stays on the side `normal` points to, gap(x) =
-/// normal.(x - point) >= 0. `name` is for reports. (Moving walls come later: their
-/// displacement in a step enters the candidates' gaps.)
+/// A rigid plane, at rest or translated by a prescribed motion: the material stays on the side
+/// `normal` points to, gap(x, t) = normal.(x - point - motion(t)) >= 0. `name` is for reports.
 struct RigidWall {
-  Eigen::Vector3d point = Eigen::Vector3d::Zero();   ///< a point of the plane [m]
+  Eigen::Vector3d point = Eigen::Vector3d::Zero();   ///< a point of the plane at t = 0 [m]
   Eigen::Vector3d normal = Eigen::Vector3d::UnitZ(); ///< unit normal, from the wall into the body
   WallKind kind = WallKind::Frictionless;
   std::string name;
+  /// WallKind::Coulomb: the friction coefficient mu = tan(delta) > 0 [-].
+  double friction = 0;
+  /// The wall's displacement at time t from its position at t = 0 [m] (displacement control;
+  /// empty: at rest). A pure function of t, so a resumed run places the wall exactly; a step
+  /// from t to t + dt moves it by motion(t + dt) - motion(t) (a translation: the contact's gap
+  /// and slip are relative to it, held nodes move with it). See constant_velocity() and
+  /// piecewise_linear_motion().
+  std::function<Eigen::Vector3d(double)> motion;
 
-  /// Signed distance of x from the plane, positive on the material's side [m].
-  double gap(const Eigen::Vector3d& x) const { return normal.dot(x - point); }
+  /// The wall's displacement at time t [m] (zero without a motion).
+  Eigen::Vector3d displacement(double t) const {
+    return motion ? Eigen::Vector3d(motion(t)) : Eigen::Vector3d::Zero();
+  }
+  /// Its displacement over the step [t, t + dt] [m].
+  Eigen::Vector3d step_displacement(double t, double dt) const {
+    return motion ? Eigen::Vector3d(motion(t + dt) - motion(t)) : Eigen::Vector3d::Zero();
+  }
+  /// The point of the plane at time t [m].
+  Eigen::Vector3d point_at(double t) const { return point + displacement(t); }
+
+  /// Signed distance of x from the plane at time t, positive on the material's side [m].
+  double gap(const Eigen::Vector3d& x, double t = 0) const { return normal.dot(x - point_at(t)); }
 
   /// Throws Error for a non-finite point, a zero or non-finite normal, or a normal that is not
   /// of unit length (to 1e-9: normalise it first, the gaps are distances).
@@ -64,8 +88,48 @@ struct RigidWall {
     if (!(std::abs(normal.norm() - 1) <= 1e-9))
       detail::throw_invalid(at + ".normal norm", normal.norm(),
                             "1 to 1e-9 (pass normal.normalized())");
+    if (kind == WallKind::Coulomb && !(friction > 0 && std::isfinite(friction)))
+      detail::throw_invalid(at + ".friction", friction,
+                            "finite and > 0 for a Coulomb wall (mu = tan(delta); 0: Frictionless)");
+    if (kind == WallKind::Roller && motion)
+      throw Error(detail::concat(at, " is a Roller with a motion: rollers stay at rest"));
+    if (motion && !displacement(0).allFinite())
+      throw Error(detail::concat(at, ".motion(0) = (", displacement(0).transpose(),
+                                 ") is invalid: finite [m]"));
   }
 };
+
+/// A motion at constant velocity `v` [m/s]: displacement v t.
+inline std::function<Eigen::Vector3d(double)> constant_velocity(const Eigen::Vector3d& v) {
+  if (!v.allFinite())
+    throw Error(detail::concat("constant_velocity: v = (", v.transpose(), ") is invalid: finite [m/s]"));
+  return [v](double t) { return Eigen::Vector3d(v * t); };
+}
+
+/// A piecewise-linear displacement table: `times` strictly increasing [s], `displacements` of
+/// the same length [m]; linear between the entries, constant before the first and after the
+/// last (the wall stops). Throws Error for an empty, unsorted or non-finite table.
+inline std::function<Eigen::Vector3d(double)> piecewise_linear_motion(
+    std::vector<double> times, std::vector<Eigen::Vector3d> displacements) {
+  if (times.empty() || times.size() != displacements.size())
+    throw Error(detail::concat("piecewise_linear_motion: ", times.size(), " times for ",
+                               displacements.size(), " displacements: equal and >= 1"));
+  for (std::size_t i = 0; i < times.size(); ++i) {
+    if (!std::isfinite(times[i]) || !displacements[i].allFinite())
+      throw Error(detail::concat("piecewise_linear_motion: entry ", i, " is not finite"));
+    if (i > 0 && !(times[i] > times[i - 1]))
+      detail::throw_invalid(detail::concat("piecewise_linear_motion: times[", i, "]"), times[i],
+                            detail::concat("> times[", i - 1, "] = ", times[i - 1]));
+  }
+  return [ts = std::move(times), d = std::move(displacements)](double t) {
+    if (t <= ts.front()) return d.front();
+    if (t >= ts.back()) return d.back();
+    const std::size_t i =
+        static_cast<std::size_t>(std::upper_bound(ts.begin(), ts.end(), t) - ts.begin());
+    const double s = (t - ts[i - 1]) / (ts[i] - ts[i - 1]);
+    return Eigen::Vector3d((1 - s) * d[i - 1] + s * d[i]);
+  };
+}
 
 /// How wall_contacts() chooses the candidates and the held nodes.
 struct WallContactSettings {
@@ -122,7 +186,24 @@ inline void validate_walls(const std::vector<RigidWall>& walls) {
   for (const RigidWall& w : walls) w.validate();
 }
 inline ContactKind contact_kind(WallKind kind) {
-  return kind == WallKind::NoSlip ? ContactKind::NoSlip : ContactKind::Frictionless;
+  return kind == WallKind::NoSlip    ? ContactKind::NoSlip
+         : kind == WallKind::Coulomb ? ContactKind::Coulomb
+                                     : ContactKind::Frictionless;
+}
+/// The candidate of node `a` at `x` (velocity v, empty for at rest) of wall `w` for the step
+/// [time, time + dt]: its gap at `time`, the wall's step displacement, and for Coulomb the
+/// friction and the slip estimate |(v - v_wall)_t| dt (the motion relative to the wall over the
+/// step if the velocities stayed).
+inline NodeContact wall_candidate(Index a, const Eigen::Vector3d& x, const Eigen::Vector3d& v,
+                                  const RigidWall& wall, Index w, double time, double dt) {
+  NodeContact c{a, wall.normal, wall.gap(x, time), contact_kind(wall.kind), w};
+  c.wall_displacement = wall.step_displacement(time, dt);
+  if (wall.kind == WallKind::Coulomb) {
+    c.friction = wall.friction;
+    const Eigen::Vector3d rel = v * dt - c.wall_displacement;
+    c.slip = (rel - wall.normal.dot(rel) * wall.normal).norm();
+  }
+  return c;
 }
 }  // namespace detail
 
@@ -130,9 +211,10 @@ inline ContactKind contact_kind(WallKind kind) {
 /// (num_dofs, or empty for a body at rest) [m/s] and the step `dt` [s]. Node a is a candidate
 /// of wall w when
 ///
-///     gap_w(x_a) <= safety (|v_a| dt + 1/2 acceleration dt^2) + size_fraction h_a
+///     gap_w(x_a, time) <= safety (|v_a| dt + 1/2 acceleration dt^2 + |w|) + size_fraction h_a
 ///
-/// (h_a: node_element_sizes), a test on geometry and motion only: a node that could reach the
+/// (h_a: node_element_sizes, w the wall's displacement over [time, time + dt]), a test on
+/// geometry and motion only: a node that could reach the
 /// wall within the step is in the list, a far one is not, whatever the numbering. A node that
 /// already crossed (gap < 0) is a candidate too: the step puts it back on the wall. On a no-slip
 /// wall a node with |gap| <= contact_tolerance h_a is held instead (HeldNode, all components
@@ -142,7 +224,8 @@ inline ContactKind contact_kind(WallKind kind) {
 template <class Order>
 WallContacts wall_contacts(const FeSpace<Order>& space, const Vector& velocity, double dt,
                            const std::vector<RigidWall>& walls,
-                           const WallContactSettings& settings = WallContactSettings{}) {
+                           const WallContactSettings& settings = WallContactSettings{},
+                           double time = 0) {
   settings.validate();
   detail::validate_walls(walls);
   if (!(dt > 0 && std::isfinite(dt))) detail::throw_invalid("wall_contacts: dt", dt, "finite and > 0 [s]");
@@ -153,23 +236,27 @@ WallContacts wall_contacts(const FeSpace<Order>& space, const Vector& velocity, 
   if (velocity.size() != 0 && !velocity.allFinite())
     throw Error("wall_contacts: velocity has a non-finite entry");
   const Vector h = node_element_sizes(space);
+  std::vector<Eigen::Vector3d> advance;
+  for (const RigidWall& wall : walls) advance.push_back(wall.step_displacement(time, dt));
   WallContacts out;
   for (Index a = 0; a < nn; ++a) {
     const Eigen::Vector3d x = space.nodes.row(a).transpose();
-    const double speed = velocity.size() ? velocity.segment<3>(3 * a).norm() : 0.0;
-    const double reach = settings.safety * (speed * dt + 0.5 * settings.acceleration * dt * dt) +
-                         settings.size_fraction * h[a];
+    const Eigen::Vector3d v =
+        velocity.size() ? Eigen::Vector3d(velocity.segment<3>(3 * a)) : Eigen::Vector3d::Zero();
+    const double motion = v.norm() * dt + 0.5 * settings.acceleration * dt * dt;
     const std::size_t first = out.contacts.size();
     bool held = false;
     for (std::size_t w = 0; w < walls.size() && !held; ++w) {
       const RigidWall& wall = walls[w];
-      const double g = wall.gap(x);
+      const double g = wall.gap(x, time);
+      const double reach = settings.safety * (motion + advance[w].norm()) +
+                           settings.size_fraction * h[a];
       if (wall.kind == WallKind::NoSlip && std::abs(g) <= settings.contact_tolerance * h[a]) {
-        out.held.push_back(HeldNode{a, wall.normal, static_cast<Index>(w), g});
+        out.held.push_back(HeldNode{a, wall.normal, static_cast<Index>(w), g, advance[w]});
         held = true;
       } else if (g <= reach) {
         out.contacts.push_back(
-            NodeContact{a, wall.normal, g, detail::contact_kind(wall.kind), static_cast<Index>(w)});
+            detail::wall_candidate(a, x, v, wall, static_cast<Index>(w), time, dt));
       }
     }
     if (held) out.contacts.resize(first);  // prescribed components take no contact pressure
@@ -188,12 +275,12 @@ struct WallPenetration {
 /// The deepest crossing of `walls` by `points` (rows [m]): after a step the simulation checks
 /// its nodes with it and redoes the step with the crossing nodes added (add_candidates).
 inline WallPenetration max_penetration(const Eigen::Matrix<double, Eigen::Dynamic, 3>& points,
-                                       const std::vector<RigidWall>& walls) {
+                                       const std::vector<RigidWall>& walls, double time = 0) {
   detail::validate_walls(walls);
   WallPenetration worst;
   for (Index i = 0; i < static_cast<Index>(points.rows()); ++i)
     for (std::size_t w = 0; w < walls.size(); ++w) {
-      const double depth = -walls[w].gap(points.row(i).transpose());
+      const double depth = -walls[w].gap(points.row(i).transpose(), time);
       if (depth > worst.depth) worst = WallPenetration{depth, i, static_cast<Index>(w)};
     }
   return worst;
@@ -201,32 +288,36 @@ inline WallPenetration max_penetration(const Eigen::Matrix<double, Eigen::Dynami
 
 /// max_penetration of the space's displacement nodes.
 template <class Order>
-WallPenetration max_penetration(const FeSpace<Order>& space, const std::vector<RigidWall>& walls) {
-  return max_penetration(space.nodes, walls);
+WallPenetration max_penetration(const FeSpace<Order>& space, const std::vector<RigidWall>& walls,
+                                double time = 0) {
+  return max_penetration(space.nodes, walls, time);
 }
 
 /// Every (point, wall) pair with the point more than `tolerance` [m] below the wall.
 inline std::vector<WallPenetration> penetrations(
     const Eigen::Matrix<double, Eigen::Dynamic, 3>& points, const std::vector<RigidWall>& walls,
-    double tolerance = 0) {
+    double tolerance = 0, double time = 0) {
   detail::validate_walls(walls);
   if (!(tolerance >= 0)) detail::throw_invalid("penetrations: tolerance", tolerance, ">= 0 [m]");
   std::vector<WallPenetration> out;
   for (Index i = 0; i < static_cast<Index>(points.rows()); ++i)
     for (std::size_t w = 0; w < walls.size(); ++w) {
-      const double depth = -walls[w].gap(points.row(i).transpose());
+      const double depth = -walls[w].gap(points.row(i).transpose(), time);
       if (depth > tolerance) out.push_back(WallPenetration{depth, i, static_cast<Index>(w)});
     }
   return out;
 }
 
 /// Adds the (node, wall) pairs of `crossed` (penetrations() of the step's end positions) to the
-/// candidates, with their gaps on `space`, the geometry the step is redone from. Pairs already
-/// listed and held nodes are left alone. Returns how many were added (0: nothing to redo).
+/// candidates, with their gaps on `space`, the geometry the step is redone from, at `time`, the
+/// step's start (`dt` its length, for a moving wall's advance; `velocity` as for wall_contacts,
+/// for a Coulomb wall's slip estimate). Pairs already listed and held nodes are left alone.
+/// Returns how many were added (0: nothing to redo).
 template <class Order>
 Index add_candidates(WallContacts& contacts, const FeSpace<Order>& space,
                      const std::vector<RigidWall>& walls,
-                     const std::vector<WallPenetration>& crossed) {
+                     const std::vector<WallPenetration>& crossed, double time = 0,
+                     double dt = 0, const Vector& velocity = Vector()) {
   detail::validate_walls(walls);
   Index added = 0;
   for (const WallPenetration& p : crossed) {
@@ -241,42 +332,53 @@ Index add_candidates(WallContacts& contacts, const FeSpace<Order>& space,
                     [&](const HeldNode& c) { return c.node == p.point; });
     if (listed) continue;
     const RigidWall& wall = walls[static_cast<std::size_t>(p.wall)];
-    contacts.contacts.push_back(NodeContact{p.point, wall.normal,
-                                            wall.gap(space.nodes.row(p.point).transpose()),
-                                            detail::contact_kind(wall.kind), p.wall});
+    const Eigen::Vector3d v = velocity.size() == space.num_dofs()
+                                  ? Eigen::Vector3d(velocity.segment<3>(3 * p.point))
+                                  : Eigen::Vector3d::Zero();
+    contacts.contacts.push_back(detail::wall_candidate(
+        p.point, space.nodes.row(p.point).transpose(), v, wall, p.wall, time, dt));
     ++added;
   }
   return added;
 }
 
-/// Puts free points (ballistic particles, rows [m]) that crossed a wall back onto it and takes
-/// their velocity into the wall away (rows [m/s]): the normal component if it points into the
-/// wall (Frictionless), all of it (NoSlip). Corners of several walls are handled by repeated
+/// Puts free points (ballistic particles, rows [m]) that crossed a wall (at `time`) back onto it
+/// and takes their velocity into the wall away (rows [m/s]), relative to the wall's velocity
+/// (its displacement over the last `dt` over dt; 0 or no motion: at rest): the normal component
+/// if it points into the wall (Frictionless, Coulomb: no friction on a lone particle), all of
+/// it (NoSlip: the particle moves with the wall). Corners of several walls are handled by repeated
 /// projection (the admissible region, an intersection of half-spaces, is convex, so alternating
 /// projections converge; at most 50 sweeps, then the point is left within 1e-12 relative).
 /// Returns how many points were moved.
 inline Index project_onto_walls(Eigen::Matrix<double, Eigen::Dynamic, 3>& points,
                                 Eigen::Matrix<double, Eigen::Dynamic, 3>& velocities,
-                                const std::vector<RigidWall>& walls) {
+                                const std::vector<RigidWall>& walls, double time = 0,
+                                double dt = 0) {
   detail::validate_walls(walls);
   if (velocities.rows() != points.rows())
     throw Error(detail::concat("project_onto_walls: ", velocities.rows(), " velocities for ",
                                points.rows(), " points"));
+  std::vector<Eigen::Vector3d> wall_velocity;
+  for (const RigidWall& w : walls)
+    wall_velocity.push_back(dt > 0 ? Eigen::Vector3d(w.step_displacement(time - dt, dt) / dt)
+                                   : Eigen::Vector3d::Zero());
   Index moved = 0;
   for (Index i = 0; i < static_cast<Index>(points.rows()); ++i) {
     Eigen::Vector3d x = points.row(i).transpose(), v = velocities.row(i).transpose();
     bool any = false;
     for (int sweep = 0; sweep < 50; ++sweep) {
       bool crossed = false;
-      for (const RigidWall& w : walls) {
-        const double g = w.gap(x);
+      for (std::size_t k = 0; k < walls.size(); ++k) {
+        const RigidWall& w = walls[k];
+        const double g = w.gap(x, time);
         if (g >= 0) continue;
         crossed = any = true;
         x -= g * w.normal;
+        const Eigen::Vector3d rel = v - wall_velocity[k];
         if (w.kind == WallKind::NoSlip) {
-          v.setZero();
-        } else if (w.normal.dot(v) < 0) {
-          v -= w.normal.dot(v) * w.normal;
+          v = wall_velocity[k];
+        } else if (w.normal.dot(rel) < 0) {
+          v -= w.normal.dot(rel) * w.normal;
         }
       }
       if (!crossed) break;

@@ -230,7 +230,7 @@ class Simulation {
       WallContactSettings contact_settings;
       contact_settings.acceleration = gravity_.norm();
       WallContacts contacts = wall_contacts(body_->space(), body_->state().velocity, step_dt,
-                                            walls_, contact_settings);
+                                            walls_, contact_settings, time_);
       bool accepted = false;
       for (int pass = 0; pass <= settings_.max_contact_passes; ++pass) {
         Body trial = *body_;
@@ -257,21 +257,25 @@ class Simulation {
         // solved again from the same start with it as one. Candidates end on the admissible
         // side to the solver's tolerance, which crossing_tolerance() allows for.
         const std::vector<WallPenetration> crossed =
-            penetrations(trial.space().nodes, walls_, crossing_tolerance());
+            penetrations(trial.space().nodes, walls_, crossing_tolerance(), time_ + step_dt);
         if (!crossed.empty()) {
           if (pass < settings_.max_contact_passes &&
-              add_candidates(contacts, body_->space(), walls_, crossed) > 0)
+              add_candidates(contacts, body_->space(), walls_, crossed, time_, step_dt,
+                             body_->state().velocity) > 0)
             continue;
           failure = detail::concat(crossed.size(), " nodes cross a wall (deepest ",
                                    crossed.front().depth, " m) after ", pass + 1,
                                    " contact passes");
           break;
         }
-        snap_onto_walls(trial);
+        snap_onto_walls(trial, time_ + step_dt);
         r.wall_forces.assign(walls_.size(), Eigen::Vector3d::Zero());
         for (std::size_t w = 0; w < walls_.size() && w < rep.wall_forces.size(); ++w)
           r.wall_forces[w] = rep.wall_forces[w];
-        add_roller_forces(*body_, trial, ss, rolled, r.wall_forces);
+        r.friction_passes = rep.friction_passes;
+        wall_moments_and_nodes(trial, rep, time_ + step_dt, r);
+        add_roller_forces(*body_, trial, ss, rolled, r.wall_forces, time_ + step_dt,
+                          r.wall_moments);
         *body_ = std::move(trial);
         accepted = true;
         break;
@@ -307,7 +311,7 @@ class Simulation {
       free_u_.row(i) += du;
       free_v_.row(i) += step_dt * g;
     }
-    keep_free_particles_off_walls();
+    keep_free_particles_off_walls(time_ + step_dt, step_dt);
 
     ++step_;
     time_ += step_dt;
@@ -391,7 +395,10 @@ class Simulation {
     std::string w;
     for (const RigidWall& wall : walls_)
       w += detail::concat("[", wall.point.transpose(), "|", wall.normal.transpose(), "|",
-                          static_cast<int>(wall.kind), "]");
+                          static_cast<int>(wall.kind),
+                          wall.kind == WallKind::Coulomb ? detail::concat("|mu=", wall.friction)
+                                                         : std::string(),
+                          wall.motion ? "|moving" : "", "]");
     char phys[512];
     std::snprintf(phys, sizeof phys,
                   "order=%d/%d yield_rows=%d density=%.17g gravity=(%.17g,%.17g,%.17g) "
@@ -795,9 +802,36 @@ class Simulation {
     }
   }
 
-  void keep_free_particles_off_walls() {
+  /// Free particles that crossed a wall (at `time`, the step's end) back onto it; `dt` the
+  /// step, for a moving wall's velocity.
+  void keep_free_particles_off_walls(double time, double dt) {
     if (free_x_.rows() == 0 || walls_.empty()) return;
-    project_onto_walls(free_x_, free_v_, walls_);
+    project_onto_walls(free_x_, free_v_, walls_, time, dt);
+  }
+
+  /// The moment of each wall's force about its point at `time` (the step's end), summed over
+  /// the contact candidates and held nodes at their end positions in `after` [N m], and how
+  /// many nodes press on each wall (a force above 1e-12 of the largest), into `r`.
+  void wall_moments_and_nodes(const Body& after, const StepReport& rep, double time,
+                              StepRecord& r) const {
+    r.wall_moments.assign(walls_.size(), Eigen::Vector3d::Zero());
+    r.wall_contact_nodes.assign(walls_.size(), 0);
+    double largest = 0;
+    for (const auto& f : rep.contact_forces) largest = std::max(largest, f.norm());
+    for (const auto& f : rep.held_forces) largest = std::max(largest, f.norm());
+    auto add = [&](Index node, Index wall, const Eigen::Vector3d& f) {
+      const auto w = static_cast<std::size_t>(wall);
+      if (w >= walls_.size()) return;
+      const Eigen::Vector3d arm = after.space().nodes.row(node).transpose() - walls_[w].point_at(time);
+      r.wall_moments[w] += arm.cross(f);
+      if (f.norm() > 1e-12 * largest) ++r.wall_contact_nodes[w];
+    };
+    const auto& contacts = after.contacts();
+    for (std::size_t c = 0; c < contacts.size() && c < rep.contact_forces.size(); ++c)
+      add(contacts[c].node, contacts[c].wall, rep.contact_forces[c]);
+    const auto& held = after.held_nodes();
+    for (std::size_t c = 0; c < held.size() && c < rep.held_forces.size(); ++c)
+      add(held[c].node, held[c].wall, rep.held_forces[c]);
   }
 
   /// The coordinate axis of a roller's normal, -1 if it is not one.
@@ -842,14 +876,19 @@ class Simulation {
   /// (minus the support reaction at its prescribed components, fem/support_forces.hpp).
   void add_roller_forces(const Body& before, const Body& after, const StepSettings& ss,
                          const std::vector<std::pair<Index, int>>& rolled,
-                         std::vector<Eigen::Vector3d>& forces) const {
+                         std::vector<Eigen::Vector3d>& forces, double time,
+                         std::vector<Eigen::Vector3d>& moments) const {
     if (rolled.empty()) return;
     const Vector support =
         support_forces(before.space(), density_, before.state(), before.forces_on(before.space(), 1),
                        ss, after.last_layout(), after.last_solution().x);
     for (const auto& [node, w] : rolled) {
-      const int axis = roller_axis(walls_[static_cast<std::size_t>(w)]);
-      forces[static_cast<std::size_t>(w)][axis] -= support[3 * node + axis];
+      const auto k = static_cast<std::size_t>(w);
+      const int axis = roller_axis(walls_[k]);
+      Eigen::Vector3d f = Eigen::Vector3d::Zero();
+      f[axis] = -support[3 * node + axis];
+      forces[k] += f;
+      moments[k] += (after.space().nodes.row(node).transpose() - walls_[k].point_at(time)).cross(f);
     }
   }
 
@@ -860,12 +899,12 @@ class Simulation {
 
   /// Nodes within crossing_tolerance() below a wall are put on it (a correction of the solver's
   /// round-off, so that no particle ever sits on the wrong side).
-  void snap_onto_walls(Body& body) const {
+  void snap_onto_walls(Body& body, double time) const {
     auto& space = body.space();
     bool moved = false;
     for (Index a = 0; a < space.num_nodes(); ++a)
       for (const RigidWall& w : walls_) {
-        const double g = w.gap(space.nodes.row(a).transpose());
+        const double g = w.gap(space.nodes.row(a).transpose(), time);
         if (g < 0) {
           space.nodes.row(a) -= g * w.normal.transpose();
           moved = true;

@@ -46,8 +46,16 @@ struct StepRecord {
   double mapping_mass_change = 0;      ///< mass after / before the remesh's mapping - 1 [-]
   double mapping_momentum_change = 0;  ///< |p_after - p_before| / max(|p_before|, mass * 1e-12 m/s) [-]
   std::vector<Eigen::Vector3d> wall_forces;  ///< per wall: force of the body on it [N]
+  /// Per wall: the moment of that force about the wall's point at the step's end [N m].
+  std::vector<Eigen::Vector3d> wall_moments;
+  /// Per wall: nodes pressing on it at the step's end (a force above 1e-12 of the largest).
+  std::vector<Index> wall_contact_nodes;
+  /// Solves of the accepted step for Coulomb friction's slip estimate (StepReport).
+  int friction_passes = 1;
 
-  /// The CSV header for `walls` walls (wall k's force in columns wall<k>_fx, _fy, _fz).
+  /// The CSV header for `walls` walls (wall k's force in columns wall<k>_fx, _fy, _fz, after
+  /// all walls' forces their moments wall<k>_mx.._mz, then their contact nodes wall<k>_nodes),
+  /// then friction_passes.
   static std::string csv_header(std::size_t walls) {
     std::string h =
         "step,time_s,dt_s,status,ipm_iterations,halvings,contact_passes,kkt_fallbacks,remeshed,"
@@ -56,7 +64,10 @@ struct StepRecord {
         "max_velocity_m_s,kinetic_energy_j,mapping_mass_change,mapping_momentum_change";
     for (std::size_t k = 0; k < walls; ++k)
       for (const char* c : {"fx", "fy", "fz"}) h += detail::concat(",wall", k, "_", c, "_n");
-    return h + "\n";
+    for (std::size_t k = 0; k < walls; ++k)
+      for (const char* c : {"mx", "my", "mz"}) h += detail::concat(",wall", k, "_", c, "_nm");
+    for (std::size_t k = 0; k < walls; ++k) h += detail::concat(",wall", k, "_nodes");
+    return h + ",friction_passes\n";
   }
 
   /// The record as one CSV line (newline included), doubles with 17 significant digits.
@@ -77,7 +88,11 @@ struct StepRecord {
       s += "," + num(v);
     for (const Eigen::Vector3d& f : wall_forces)
       for (int c = 0; c < 3; ++c) s += "," + num(f[c]);
-    return s + "\n";
+    for (std::size_t w = 0; w < wall_forces.size(); ++w)
+      for (int c = 0; c < 3; ++c) s += "," + num(w < wall_moments.size() ? wall_moments[w][c] : 0.0);
+    for (std::size_t w = 0; w < wall_forces.size(); ++w)
+      s += detail::concat(",", w < wall_contact_nodes.size() ? wall_contact_nodes[w] : 0);
+    return s + detail::concat(",", friction_passes, "\n");
   }
 
   /// Parses a line written by to_csv() for `walls` walls; throws Error naming `where` on a
@@ -87,7 +102,7 @@ struct StepRecord {
     std::stringstream in(line);
     std::string cell;
     while (std::getline(in, cell, ',')) f.push_back(cell);
-    const std::size_t expected = 27 + 3 * walls;
+    const std::size_t expected = 28 + 7 * walls;
     if (f.size() != expected)
       throw Error(detail::concat(where, ": history row has ", f.size(), " fields, expected ",
                                  expected, ": '", line, "'"));
@@ -125,6 +140,12 @@ struct StepRecord {
     r.wall_forces.assign(walls, Eigen::Vector3d::Zero());
     for (std::size_t w = 0; w < walls; ++w)
       for (int c = 0; c < 3; ++c) r.wall_forces[w][c] = real();
+    r.wall_moments.assign(walls, Eigen::Vector3d::Zero());
+    for (std::size_t w = 0; w < walls; ++w)
+      for (int c = 0; c < 3; ++c) r.wall_moments[w][c] = real();
+    r.wall_contact_nodes.assign(walls, 0);
+    for (std::size_t w = 0; w < walls; ++w) r.wall_contact_nodes[w] = integer();
+    r.friction_passes = static_cast<int>(integer());
     return r;
   }
 
@@ -136,6 +157,15 @@ struct StepRecord {
                               json_number(wall_forces[w][1]), ", ", json_number(wall_forces[w][2]),
                               "]");
     walls += "]";
+    std::string moments = "[", nodes = "[";
+    for (std::size_t w = 0; w < wall_moments.size(); ++w)
+      moments += detail::concat(w ? ", " : "", "[", json_number(wall_moments[w][0]), ", ",
+                                json_number(wall_moments[w][1]), ", ",
+                                json_number(wall_moments[w][2]), "]");
+    for (std::size_t w = 0; w < wall_contact_nodes.size(); ++w)
+      nodes += detail::concat(w ? ", " : "", wall_contact_nodes[w]);
+    moments += "]";
+    nodes += "]";
     return detail::concat(
         "{\"step\": ", step, ", \"t\": ", json_number(time), ", \"dt\": ", json_number(dt),
         ", \"status\": ", json_string(status), ", \"ipm_iterations\": ", ipm_iterations,
@@ -152,7 +182,8 @@ struct StepRecord {
         json_number(max_velocity), ", \"kinetic_energy_j\": ", json_number(kinetic_energy),
         ", \"mapping_mass_change\": ", json_number(mapping_mass_change),
         ", \"mapping_momentum_change\": ", json_number(mapping_momentum_change),
-        ", \"wall_forces_n\": ", walls, "}");
+        ", \"wall_forces_n\": ", walls, ", \"wall_moments_nm\": ", moments,
+        ", \"wall_contact_nodes\": ", nodes, ", \"friction_passes\": ", friction_passes, "}");
   }
 
   /// The progress line printed after each step.
