@@ -151,8 +151,9 @@ TEST_CASE("Friction: a block on a 30 degree incline slides at g (sin - mu cos), 
     CHECK(r.fallbacks == 0);
     CHECK(r.lowest_gap >= -1e-8 * kFrSide);
     // No lift-off: the base stays on the incline to within the elastic give of P2 vertices
-    // (~rho g L^2 / E = 2.5e-5 m). The associated cone (no slip estimate) would lift it by
-    // mu * slip, 0.3 * 0.02 m per step at the end.
+    // (~rho g L^2 / E = 2.5e-5 m). The associated cone (no slip estimate in the cost) lifts it
+    // by mu * slip: measured 3.3 mm (mu = 0.1) and 5.7 mm (mu = 0.3) with that mutant, whose
+    // acceleration stays within 0.5% (the 1% check alone would not see it).
     CHECK(r.highest_base_gap <= 2e-5);
     CHECK(r.normal_velocity <= 1e-3);
     if (mu > 0) CHECK(r.worst_ratio <= 1e-6);
