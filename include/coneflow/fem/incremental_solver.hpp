@@ -187,8 +187,8 @@ class IncrementalSolver {
   /// times the body's extent (its bounding-box diagonal: at rest du is the solver's noise), at
   /// most `max_passes` solves (then the step is accepted with the last pass; the end gaps are
   /// then off by at most mu times the last change: StepReport::friction_change). Defaults
-  /// 1e-7, 30, 1e-10: a sliding step then takes 5-13 solves (contraction ~0.1 a pass measured on
-  /// tests/fem/contact_friction.test.cpp's incline, mu = 0.1-0.3).
+  /// 1e-7, 30, 1e-10: a sliding step then takes 5-13 solves on tests/fem/contact_friction.test.cpp's
+  /// incline (mu = 0.1-0.3; roughly a factor 10 a pass, inferred from those counts).
   void set_friction_iteration(double tolerance, int max_passes = 30, double floor = 1e-10) {
     if (!(tolerance >= 0 && tolerance < 1))
       detail::throw_invalid("friction iteration tolerance", tolerance, "in [0, 1)");
