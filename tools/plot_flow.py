@@ -81,10 +81,17 @@ def snapshots(out, directory, name, field, steps):
     xmax = max(float(x[:, 0].max()) for x in xs)
     zmax = max(float(x[:, 2].max()) for x in xs)
     width = 7.5
-    panel_h = max(1.2, width * 0.85 * zmax / max(xmax, 1e-9))
-    fig, axes = plt.subplots(len(steps), 1, figsize=(width, panel_h * len(steps) + 0.6),
-                             squeeze=False)
-    for ax, step, a, v, x in zip(axes[:, 0], steps, frames, vals, xs):
+    tall = zmax > 0.6 * xmax  # a tall body (the slump): panels side by side
+    if tall:
+        fig, axes = plt.subplots(1, len(steps), figsize=(2.4 * len(steps) + 1.2, 3.4),
+                                 squeeze=False)
+        panels = axes[0, :]
+    else:
+        panel_h = max(1.2, width * 0.85 * zmax / max(xmax, 1e-9))
+        fig, axes = plt.subplots(len(steps), 1, figsize=(width, panel_h * len(steps) + 0.6),
+                                 squeeze=False)
+        panels = axes[:, 0]
+    for ax, step, a, v, x in zip(panels, steps, frames, vals, xs):
         tri = plane_triangles(a)
         pc = ax.tripcolor(Triangulation(x[:, 0], x[:, 2], tri), v, shading="gouraud",
                           cmap="viridis", vmin=0, vmax=top)
@@ -92,8 +99,11 @@ def snapshots(out, directory, name, field, steps):
         ax.set_xlim(-0.02 * xmax, 1.03 * xmax)
         ax.set_ylim(-0.02 * zmax, 1.05 * zmax)
         ax.set_title("step %d, t = %.2f s" % (step, t.get(step, float("nan"))), fontsize=9)
-    axes[-1, 0].set_xlabel("x [m]")
-    fig.subplots_adjust(left=0.08, right=0.85, top=0.95, bottom=0.07, hspace=0.4)
+    panels[-1].set_xlabel("x [m]")
+    if tall:
+        fig.subplots_adjust(left=0.06, right=0.86, top=0.9, bottom=0.14, wspace=0.35)
+    else:
+        fig.subplots_adjust(left=0.08, right=0.85, top=0.95, bottom=0.07, hspace=0.4)
     fig.colorbar(pc, cax=fig.add_axes([0.88, 0.15, 0.025, 0.7]), label=label)
     fig.savefig(out, dpi=110)
 
