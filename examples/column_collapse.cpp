@@ -3,17 +3,20 @@
 // until it comes to rest or t_end.
 //
 //   column_collapse [--cohesion PA] [--elements N] [--t-end S] [--dt S] [--out DIR] [--json FILE]
-//                   [--phi DEG] [--psi DEG] [--fit paper|plane-strain] [--k0 jaky|elastic]
-//                   [--remesh-every N] [--output-every N] [--checkpoint-every N] [--rest-steps N]
-//                   [--steps K] [--resume] [--quiet] [--verbose] [--kkt automatic|condensed|generic]
+//                   [--phi DEG] [--psi DEG] [--yield dp|mc] [--fit paper|plane-strain]
+//                   [--k0 jaky|elastic] [--remesh-every N] [--output-every N]
+//                   [--checkpoint-every N] [--rest-steps N] [--steps K] [--resume] [--quiet]
+//                   [--verbose] [--kkt automatic|condensed|generic]
 //
 // Model (paper 5.2): 4 m (x) x 0.5 m (y) x 2 m (z), P2P1 tetrahedra on a box mesh (6 per cell,
 // cells as close to cubes as N allows); rho = 1850 kg/m^3, g = 9.81 m/s^2, E = 1.8 MPa,
 // nu = 0.3, c = 5 kPa, phi = 25 deg, psi = 0 (Drucker-Prager, the paper's fit, non-associated by
-// the paper's eq. 46); dt = 0.02 s, theta1 = theta2 = 1. Walls: the base z = 0 and the back x = 0
-// no-slip, the faces y = 0 and y = 0.5 m rollers (bilateral, frictionless); x = 4 m and the top free. The
-// column starts at rest with the geostatic stress sigma_zz = -rho g (H - z),
-// sigma_xx = sigma_yy = K0 sigma_zz, K0 = 1 - sin(phi) (Jaky) or nu/(1 - nu) (--k0 elastic).
+// the paper's eq. 46; --yield mc: the exact Mohr-Coulomb cone instead, two 3 x 3 PSD cones per
+// stress node, material/mohr_coulomb.hpp); dt = 0.02 s, theta1 = theta2 = 1. Walls: the base
+// z = 0 and the back x = 0 no-slip, the faces y = 0 and y = 0.5 m rollers (bilateral,
+// frictionless); x = 4 m and the top free. The column starts at rest with the geostatic stress
+// sigma_zz = -rho g (H - z), sigma_xx = sigma_yy = K0 sigma_zz, K0 = 1 - sin(phi) (Jaky) or
+// nu/(1 - nu) (--k0 elastic).
 //
 // Output in DIR (default column_out): column.pvd + column_NNNN.vtu (ParaView series, each file
 // with its own mesh; step 0 is the initial state), history.csv (one row per step),
@@ -36,6 +39,7 @@
 #include "coneflow/io/atomic_file.hpp"
 #include "coneflow/io/json_writer.hpp"
 #include "coneflow/material/drucker_prager.hpp"
+#include "coneflow/material/mohr_coulomb.hpp"
 #include "coneflow/pfem/simulation.hpp"
 #include "support/cli.hpp"
 #include "support/soil_column.hpp"
@@ -50,10 +54,11 @@ constexpr double kPi = 3.14159265358979323846;
 
 const char* const usage =
     "usage: column_collapse [--cohesion PA] [--elements N] [--t-end S] [--dt S] [--out DIR]\n"
-    "                       [--json FILE] [--phi DEG] [--psi DEG] [--fit paper|plane-strain]\n"
-    "                       [--k0 jaky|elastic] [--remesh-every N] [--output-every N]\n"
-    "                       [--checkpoint-every N] [--rest-steps N] [--steps K] [--resume]\n"
-    "                       [--quiet] [--verbose] [--kkt automatic|condensed|generic]";
+    "                       [--json FILE] [--phi DEG] [--psi DEG] [--yield dp|mc]\n"
+    "                       [--fit paper|plane-strain] [--k0 jaky|elastic] [--remesh-every N]\n"
+    "                       [--output-every N] [--checkpoint-every N] [--rest-steps N]\n"
+    "                       [--steps K] [--resume] [--quiet] [--verbose]\n"
+    "                       [--kkt automatic|condensed|generic]";
 
 struct Options {
   int elements = 864;
@@ -61,6 +66,7 @@ struct Options {
   double dt = 0.02;
   double cohesion = 5e3;
   double phi_deg = 25, psi_deg = 0;
+  std::string yield = "dp";
   std::string fit = "paper";
   std::string k0 = "jaky";
   std::string out = "column_out";
@@ -90,6 +96,7 @@ Options parse(int argc, char** argv) try {
     else if (arg == "--phi") o.phi_deg = parse_double(arg, value(), 0, 89);
     else if (arg == "--psi") o.psi_deg = parse_double(arg, value(), 0, 89);
     else if (arg == "--fit") o.fit = value();
+    else if (arg == "--yield") o.yield = value();
     else if (arg == "--k0") o.k0 = value();
     else if (arg == "--out") o.out = value();
     else if (arg == "--json") o.json = value();
@@ -105,6 +112,8 @@ Options parse(int argc, char** argv) try {
     else if (arg == "--help" || arg == "-h") throw UsageError("");
     else throw UsageError(detail::concat("unknown argument '", arg, "'"));
   }
+  if (o.yield != "dp" && o.yield != "mc")
+    throw UsageError(detail::concat("--yield = '", o.yield, "': expected dp or mc"));
   if (o.fit != "paper" && o.fit != "plane-strain")
     throw UsageError(detail::concat("--fit = '", o.fit, "': expected paper or plane-strain"));
   if (o.kkt != "automatic" && o.kkt != "condensed" && o.kkt != "generic")
@@ -169,7 +178,7 @@ Deposit measure_deposit(const Sim& sim) {
   return d;
 }
 
-template <DruckerPragerFit Fit>
+template <class Yield>
 int run(const Options& o) {
   namespace fs = std::filesystem;
   Timer total;
@@ -192,8 +201,8 @@ int run(const Options& o) {
   settings.ipm.kkt_method = o.kkt == "generic"     ? KktMethod::Generic
                             : o.kkt == "condensed" ? KktMethod::Condensed
                                                    : KktMethod::Automatic;
-  using Sim = Simulation<P2P1, DruckerPrager<Fit>>;
-  Sim sim(mesh, DruckerPrager<Fit>(kYoung, kPoisson, o.cohesion, phi, psi), kDensity,
+  using Sim = Simulation<P2P1, Yield>;
+  Sim sim(mesh, Yield(kYoung, kPoisson, o.cohesion, phi, psi), kDensity,
           Eigen::Vector3d(0, 0, -kGravity), column_walls(), settings);
   sim.set_initial_stress(
       [&](const Eigen::Vector3d& x) { return column_geostatic_stress(x, k0); });
@@ -205,11 +214,11 @@ int run(const Options& o) {
   } else if (o.resume) {
     std::printf("no checkpoint in %s: starting from t = 0\n", o.out.c_str());
   }
-  std::printf("soil column 4 x 0.5 x 2 m, %d tetrahedra (%d x %d x %d cells, P2P1), DP %s "
+  std::printf("soil column 4 x 0.5 x 2 m, %d tetrahedra (%d x %d x %d cells, P2P1), %s "
               "c = %g Pa, phi = %g, psi = %g, dt = %g s, K0 = %.4f, remesh every %d step(s), "
               "h_e = %.4f m, target edge %.4f m\n",
               static_cast<int>(mesh.num_tetrahedra()), static_cast<int>(cells.nx),
-              static_cast<int>(cells.ny), static_cast<int>(cells.nz), o.fit.c_str(), o.cohesion,
+              static_cast<int>(cells.ny), static_cast<int>(cells.nz), Yield::name, o.cohesion,
               o.phi_deg, o.psi_deg, o.dt, k0, o.remesh_every, sim.characteristic_length(),
               sim.target_edge_length());
   std::fflush(stdout);
@@ -255,7 +264,9 @@ int run(const Options& o) {
     const std::string json = detail::concat(
         "{\n  \"program\": \"column_collapse\",\n  \"cohesion_pa\": ", json_number(o.cohesion),
         ",\n  \"phi_deg\": ", json_number(o.phi_deg), ",\n  \"psi_deg\": ", json_number(o.psi_deg),
-        ",\n  \"fit\": ", json_string(o.fit), ",\n  \"initial_elements\": ", mesh.num_tetrahedra(),
+        ",\n  \"yield\": ", json_string(Yield::name),
+        ",\n  \"fit\": ", json_string(o.yield == "mc" ? "exact" : o.fit),
+        ",\n  \"initial_elements\": ", mesh.num_tetrahedra(),
         ",\n  \"dt_s\": ", json_number(o.dt), ",\n  \"remesh_every\": ", o.remesh_every,
         ",\n  \"deposit_length_m\": ", json_number(d.length),
         ",\n  \"runout_m\": ", json_number(d.length - kLength),
@@ -275,8 +286,9 @@ int run(const Options& o) {
 int main(int argc, char** argv) {
   try {
     const Options o = parse(argc, argv);
-    if (o.fit == "paper") return run<DruckerPragerFit::Paper>(o);
-    return run<DruckerPragerFit::PlaneStrain>(o);
+    if (o.yield == "mc") return run<MohrCoulomb>(o);
+    if (o.fit == "paper") return run<DruckerPrager<DruckerPragerFit::Paper>>(o);
+    return run<DruckerPrager<DruckerPragerFit::PlaneStrain>>(o);
   } catch (const UsageError& e) {
     if (*e.what()) std::fprintf(stderr, "column_collapse: %s\n", e.what());
     std::fprintf(stderr, "%s\n", usage);
