@@ -1,6 +1,6 @@
 #pragma once
 /// @file
-/// The soil column of the paper's section 5.2 (shared/reference/README.md), set up once for
+/// The soil column of the paper's section 5.2, set up once for
 /// examples/column_collapse and bench/step: its geometry and material data, the box mesh nearest
 /// to an element count, the boundary conditions, gravity and the K0-geostatic initial stress.
 /// A helper of the examples and benchmarks, not part of the library.

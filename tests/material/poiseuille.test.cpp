@@ -1,4 +1,4 @@
-// Bingham plane Poiseuille flow (shared/reference/README.md, Bingham [C]): a viscoplastic fluid
+// Bingham plane Poiseuille flow (a closed form of Bingham flow): a viscoplastic fluid
 // between no-slip plates at z = +-h, driven by a body force G along x (the pressure gradient),
 // started from rest with dynamic backward-Euler steps until the velocity stops changing. The
 // steady profile is compared with the closed form: plug half-width y0 = tau_y / G and

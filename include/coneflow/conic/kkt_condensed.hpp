@@ -1,6 +1,6 @@
 #pragma once
 /// @file
-/// The condensed Newton-system solver for block-separable problems (design.md §3).
+/// The condensed Newton-system solver for block-separable problems.
 
 #include <Eigen/Cholesky>
 #include <algorithm>

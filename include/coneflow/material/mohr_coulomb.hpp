@@ -1,7 +1,7 @@
 #pragma once
 /// @file
 /// Exact 3D Mohr-Coulomb as a conic constraint: two 3x3 PSD cones and one linear inequality per
-/// stress node (design.md section 4).
+/// stress node.
 
 #include <array>
 #include <cmath>
