@@ -1,5 +1,7 @@
 cmake_minimum_required(VERSION 3.16)
-project(coneflow VERSION 0.1.0 LANGUAGES CXX)
+# Licence: GPL-3.0-or-later (LICENSE), as CGAL's triangulation, alpha-shape and meshing packages.
+project(coneflow VERSION 0.1.0 LANGUAGES CXX
+        DESCRIPTION "Header-only 3D particle finite element method for soil flow (GPL-3.0-or-later)")
 
 # Top level or pulled in by add_subdirectory(): a consumer gets the library only, by default.
 if(CMAKE_SOURCE_DIR STREQUAL PROJECT_SOURCE_DIR)
@@ -11,8 +13,10 @@ endif()
 option(CONEFLOW_BUILD_TESTS "Build the doctest suite" ${CONEFLOW_TOP_LEVEL})
 option(CONEFLOW_BUILD_EXAMPLES "Build the examples" ${CONEFLOW_TOP_LEVEL})
 option(CONEFLOW_BUILD_BENCHMARKS "Build the bench/ programs" ${CONEFLOW_TOP_LEVEL})
+# A developer check (about 75 translation units, a large part of a fresh build): off for users,
+# on in CI (.ci/run).
 option(CONEFLOW_HEADER_CHECK "Compile every public header on its own (target header_self_containment)"
-       ${CONEFLOW_TOP_LEVEL})
+       OFF)
 option(CONEFLOW_TEST_SINGLE_INCLUDE
        "Also build test executables against single_include/ (areas in CONEFLOW_SINGLE_INCLUDE_AREAS)"
        OFF)
@@ -138,6 +142,7 @@ if(CONEFLOW_INSTALL)
   set(CONEFLOW_CMAKE_DIR ${CMAKE_INSTALL_DATADIR}/cmake/coneflow)
   install(DIRECTORY include/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}
           FILES_MATCHING PATTERN "*.hpp" PATTERN "*.h")
+  install(FILES LICENSE README.md DESTINATION ${CMAKE_INSTALL_DOCDIR})
   set(exported coneflow)
   if(CONEFLOW_HAVE_CHOLMOD)
     list(APPEND exported coneflow_cholmod)

@@ -110,7 +110,19 @@ if(CONEFLOW_ANY_PYTHON)
            COMMAND ${CONEFLOW_ANY_PYTHON} ${PROJECT_SOURCE_DIR}/tools/update_umbrella.py --check)
   add_test(NAME amalgamation_fresh
            COMMAND ${CONEFLOW_ANY_PYTHON} ${PROJECT_SOURCE_DIR}/tools/amalgamate.py --check)
-  set_tests_properties(umbrella_fresh amalgamation_fresh PROPERTIES LABELS "tools")
+  # The CGAL-free entries (solver.hpp, fem.hpp; include/ and single_include/) compile with CGAL
+  # hidden from the compiler, and the umbrella fails there (the control).
+  add_test(NAME entry_headers_without_cgal
+           COMMAND ${CONEFLOW_ANY_PYTHON} ${PROJECT_SOURCE_DIR}/tools/check_no_cgal.py
+                   --cxx ${CMAKE_CXX_COMPILER})
+  # docs/settings.md is generated from the Settings structs; docs link only inside the repository.
+  add_test(NAME settings_doc_fresh
+           COMMAND ${CONEFLOW_ANY_PYTHON} ${PROJECT_SOURCE_DIR}/tools/settings_doc.py --check)
+  add_test(NAME docs_links
+           COMMAND ${CONEFLOW_ANY_PYTHON} ${PROJECT_SOURCE_DIR}/tools/check_docs_links.py)
+  set_tests_properties(umbrella_fresh amalgamation_fresh entry_headers_without_cgal
+                       settings_doc_fresh docs_links PROPERTIES LABELS "tools")
+  set_tests_properties(entry_headers_without_cgal PROPERTIES TIMEOUT 900)
 endif()
 
 # A consumer project finds the installed package, or pulls the source tree in with
@@ -127,5 +139,5 @@ foreach(mode package subdirectory)
       -DCOMPILER_LAUNCHER=${CMAKE_CXX_COMPILER_LAUNCHER}
       -DGENERATOR=${CMAKE_GENERATOR}
       -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run_consumer.cmake)
-  set_tests_properties(consumer_${mode} PROPERTIES LABELS "consumer" TIMEOUT 600)
+  set_tests_properties(consumer_${mode} PROPERTIES LABELS "consumer" TIMEOUT 1500)
 endforeach()

@@ -1,22 +1,55 @@
-// coneflow 0.1.0: single-header distribution.
+// SPDX-License-Identifier: GPL-3.0-or-later
+// coneflow 0.1.0: single-header distribution of coneflow/coneflow.hpp.
+// Copyright the coneflow authors; GNU General Public License version 3 or later (LICENSE).
 //
 // GENERATED FILE, DO NOT EDIT. Made by tools/amalgamate.py from include/coneflow/
-// coneflow.hpp and the 83 headers it reaches; edit those and rerun the script.
-// Needs Eigen 3.4 (and CGAL 5.5 for the mesh/pfem parts) on the include path.
+// coneflow.hpp and the 85 headers it reaches; edit those and rerun the script.
+// Needs Eigen 3.4 and CGAL 5.5 on the include path.
 // The opt-in backends (coneflow/backends/*.hpp) are not part of it.
 #pragma once
 
 // ---- begin coneflow/coneflow.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_CONEFLOW_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_CONEFLOW_HPP
 /// @file
-/// The umbrella header: one include for all of coneflow (except the opt-in backends/, e.g.
-/// coneflow/backends/cholmod.hpp, which need an external library).
+/// The umbrella header: all of coneflow, i.e. coneflow/fem.hpp plus output files (io/), the
+/// particle finite element method (pfem/) and the analyses (analysis/), and any header
+/// that needs CGAL. Needs Eigen 3.4 and CGAL 5.5. The opt-in backends/ (e.g.
+/// coneflow/backends/cholmod.hpp, an external library) are not included.
 ///
 /// The list below is maintained by tools/update_umbrella.py and checked in CI; the amalgamated
 /// single_include/coneflow/coneflow.hpp is generated from this file by tools/amalgamate.py.
 
 // BEGIN generated include list (tools/update_umbrella.py)
+// ---- begin coneflow/fem.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_FEM_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_FEM_HPP
+/// @file
+/// The finite elements: everything of coneflow/solver.hpp plus tetrahedral meshes and
+/// readers (mesh/), the yield cones (material/) and the Hellinger-Reissner step with its
+/// incremental solver, loads, supports and contact (fem/). Needs Eigen 3.4 only (no CGAL).
+///
+/// The list below is maintained by tools/update_umbrella.py and checked in CI; the amalgamated
+/// single_include/coneflow/fem.hpp is generated from this file by tools/amalgamate.py.
+
+// BEGIN generated include list (tools/update_umbrella.py)
+// ---- begin coneflow/solver.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_SOLVER_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_SOLVER_HPP
+/// @file
+/// The conic solver: core types and errors, the sparse SPD backends (linalg/) and the
+/// interior-point method with its cones, problem, settings and CBF files (conic/).
+/// Needs Eigen 3.4 only (no CGAL).
+///
+/// The list below is maintained by tools/update_umbrella.py and checked in CI; the amalgamated
+/// single_include/coneflow/solver.hpp is generated from this file by tools/amalgamate.py.
+
+// BEGIN generated include list (tools/update_umbrella.py)
+
 // core
 // ---- begin coneflow/core/error.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_CORE_ERROR_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_CORE_ERROR_HPP
 /// @file
 /// The one exception type of coneflow and the helpers that build its messages.
 
@@ -53,8 +86,11 @@ template <class Value>
 
 }  // namespace detail
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_CORE_ERROR_HPP
 // ---- end coneflow/core/error.hpp ----
 // ---- begin coneflow/core/timer.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_CORE_TIMER_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_CORE_TIMER_HPP
 /// @file
 /// A wall-clock stopwatch used for the time splits reported by solvers.
 
@@ -77,8 +113,11 @@ class Timer {
 };
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_CORE_TIMER_HPP
 // ---- end coneflow/core/timer.hpp ----
 // ---- begin coneflow/core/types.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_CORE_TYPES_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_CORE_TYPES_HPP
 /// @file
 /// Scalar, index and sparse-matrix types shared by every layer.
 
@@ -101,10 +140,13 @@ using SparseMatrix = Eigen::SparseMatrix<Scalar, Eigen::ColMajor, Index>;
 using Triplet = Eigen::Triplet<Scalar, Index>;
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_CORE_TYPES_HPP
 // ---- end coneflow/core/types.hpp ----
 
 // linalg
 // ---- begin coneflow/linalg/amd_ordering.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_LINALG_AMD_ORDERING_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_LINALG_AMD_ORDERING_HPP
 /// @file
 /// Approximate minimum degree ordering (Eigen's AMD) as an Ordering policy of the sparse backends.
 
@@ -137,8 +179,11 @@ struct AmdOrdering {
 };
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_LINALG_AMD_ORDERING_HPP
 // ---- end coneflow/linalg/amd_ordering.hpp ----
 // ---- begin coneflow/linalg/backend_traits.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_LINALG_BACKEND_TRAITS_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_LINALG_BACKEND_TRAITS_HPP
 /// @file
 /// Optional capabilities of a LinearBackend (docs/concepts/linear_backend.md), detected at
 /// compile time so that callers use them where a backend has them and fall back where not.
@@ -177,8 +222,11 @@ struct has_stored_factor_size<B, std::void_t<decltype(std::declval<const B&>().s
 
 }  // namespace detail
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_LINALG_BACKEND_TRAITS_HPP
 // ---- end coneflow/linalg/backend_traits.hpp ----
 // ---- begin coneflow/linalg/blas_kernels.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_LINALG_BLAS_KERNELS_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_LINALG_BLAS_KERNELS_HPP
 /// @file
 /// Dense-kernel policies of backend::BasicSupernodal: Eigen's own kernels (compiled for the
 /// instruction set of the build: SSE2 on baseline x86-64, AVX2/AVX-512 with -march=native) or
@@ -259,12 +307,17 @@ inline const BlasApi& blas_api() {
 
 }  // namespace detail
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_LINALG_BLAS_KERNELS_HPP
 // ---- end coneflow/linalg/blas_kernels.hpp ----
 // ---- begin coneflow/linalg/default_backend.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_LINALG_DEFAULT_BACKEND_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_LINALG_DEFAULT_BACKEND_HPP
 /// @file
 /// The LinearBackend that coneflow uses when the user does not pick one.
 
 // ---- begin coneflow/linalg/supernodal.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_LINALG_SUPERNODAL_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_LINALG_SUPERNODAL_HPP
 /// @file
 /// In-header supernodal multifrontal sparse Cholesky (LL') on Eigen's dense kernels: the
 /// default LinearBackend for the IPM's Schur complement (3D P2 stiffness pattern).
@@ -285,6 +338,8 @@ inline const BlasApi& blas_api() {
 #endif
 
 // ---- begin coneflow/linalg/nested_dissection.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_LINALG_NESTED_DISSECTION_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_LINALG_NESTED_DISSECTION_HPP
 /// @file
 /// Nested-dissection fill-reducing ordering: recursive bisection of the graph of A by vertex
 /// separators taken from BFS level structures, with AMD on small subgraphs.
@@ -620,8 +675,11 @@ struct NestedDissectionOrdering {
 };
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_LINALG_NESTED_DISSECTION_HPP
 // ---- end coneflow/linalg/nested_dissection.hpp ----
 // ---- begin coneflow/linalg/page_buffer.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_LINALG_PAGE_BUFFER_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_LINALG_PAGE_BUFFER_HPP
 /// @file
 /// One zero-initialised buffer of doubles for many small dense matrices, on transparent huge
 /// pages where the system offers them.
@@ -733,8 +791,11 @@ class PageBuffer {
 
 }  // namespace detail
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_LINALG_PAGE_BUFFER_HPP
 // ---- end coneflow/linalg/page_buffer.hpp ----
 // ---- begin coneflow/linalg/simd_gemm.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_LINALG_SIMD_GEMM_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_LINALG_SIMD_GEMM_HPP
 /// @file
 /// C -= A B' for column-major double matrices with micro-kernels for AVX2+FMA and AVX-512,
 /// chosen at run time from the CPU (CPUID), so a binary built for baseline x86-64 (SSE2, what
@@ -1117,6 +1178,7 @@ inline bool gemm_nt_sub(Isa isa, Index m, Index n, Index k, const double* A, Ind
 }  // namespace simd
 }  // namespace detail
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_LINALG_SIMD_GEMM_HPP
 // ---- end coneflow/linalg/simd_gemm.hpp ----
 
 namespace coneflow {
@@ -2212,6 +2274,7 @@ using SupernodalBlas = BasicSupernodal<NestedDissectionOrdering, BlasKernels>;
 
 }  // namespace backend
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_LINALG_SUPERNODAL_HPP
 // ---- end coneflow/linalg/supernodal.hpp ----
 
 namespace coneflow {
@@ -2222,8 +2285,11 @@ using Default = Supernodal;
 
 }  // namespace backend
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_LINALG_DEFAULT_BACKEND_HPP
 // ---- end coneflow/linalg/default_backend.hpp ----
 // ---- begin coneflow/linalg/parallel_vector.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_LINALG_PARALLEL_VECTOR_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_LINALG_PARALLEL_VECTOR_HPP
 // Coefficient-wise vector arithmetic over the OpenMP threads, for the interior-point method's
 // per-iteration vector work (dozens of passes over vectors of a million entries on a
 // finite-element step, each of them a serial Eigen loop otherwise; docs/performance.md, session
@@ -2326,8 +2392,11 @@ inline bool parallel_all_finite(const Vector& v) {
 
 }  // namespace detail
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_LINALG_PARALLEL_VECTOR_HPP
 // ---- end coneflow/linalg/parallel_vector.hpp ----
 // ---- begin coneflow/linalg/simplicial.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_LINALG_SIMPLICIAL_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_LINALG_SIMPLICIAL_HPP
 /// @file
 /// Eigen's simplicial LL' as a LinearBackend: in-header, simple, slow on 3D P2 stiffness patterns.
 
@@ -2373,8 +2442,11 @@ class Simplicial {
 
 }  // namespace backend
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_LINALG_SIMPLICIAL_HPP
 // ---- end coneflow/linalg/simplicial.hpp ----
 // ---- begin coneflow/linalg/small_dense.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_LINALG_SMALL_DENSE_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_LINALG_SMALL_DENSE_HPP
 /// @file
 /// Kernels for the small dense matrices of the condensed KKT system (one element's stresses and
 /// inertia variables: n = 10, 24, 30): in the assembly of S, the Cholesky factor of each block
@@ -2795,15 +2867,20 @@ void solve_gram(bool wide, const double* l, Index n, const double* E, Index ne, 
 }  // namespace small_dense
 }  // namespace detail
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_LINALG_SMALL_DENSE_HPP
 // ---- end coneflow/linalg/small_dense.hpp ----
 
 // conic
 // ---- begin coneflow/conic/cbf.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_CONIC_CBF_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_CONIC_CBF_HPP
 /// @file
 /// Conic Benchmark Format (CBF, version 3) input and output: read_cbf / parse_cbf /
 /// read_cbf_model (cbf_reader.hpp) and write_cbf (cbf_writer.hpp).
 
 // ---- begin coneflow/conic/cbf_reader.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_CONIC_CBF_READER_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_CONIC_CBF_READER_HPP
 /// @file
 /// Reader of the Conic Benchmark Format (CBF, version 3, as used by CBLIB and MOSEK) into a
 /// ConicProblem.
@@ -2840,6 +2917,8 @@ void solve_gram(bool wide, const double* l, Index n, const double* E, Index ne, 
 #include <vector>
 
 // ---- begin coneflow/conic/cone.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_CONIC_CONE_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_CONIC_CONE_HPP
 /// @file
 /// The cones a conic problem's rows may belong to, and their row counts.
 
@@ -2898,8 +2977,11 @@ inline ConeSpec rotated_second_order_cone(Index d) { return {ConeKind::RotatedSe
 inline ConeSpec psd_cone(Index n) { return {ConeKind::PositiveSemidefinite, n}; }
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_CONIC_CONE_HPP
 // ---- end coneflow/conic/cone.hpp ----
 // ---- begin coneflow/conic/problem.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_CONIC_PROBLEM_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_CONIC_PROBLEM_HPP
 /// @file
 /// The conic problem container: min 1/2 x'Px + q'x + c  s.t.  A x + s = b, s in K.
 
@@ -3007,6 +3089,7 @@ struct ConicProblem {
 };
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_CONIC_PROBLEM_HPP
 // ---- end coneflow/conic/problem.hpp ----
 
 namespace coneflow {
@@ -3649,8 +3732,11 @@ inline ConicProblem read_cbf(const std::string& path, const CbfReadOptions& opti
 }
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_CONIC_CBF_READER_HPP
 // ---- end coneflow/conic/cbf_reader.hpp ----
 // ---- begin coneflow/conic/cbf_writer.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_CONIC_CBF_WRITER_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_CONIC_CBF_WRITER_HPP
 /// @file
 /// Writer of a ConicProblem in the Conic Benchmark Format (CBF, version 3), so external solvers
 /// (MOSEK, CVXOPT via a converter, ...) can solve the very same problem.
@@ -3986,9 +4072,13 @@ inline void write_cbf(const ConicProblem& problem, const std::string& path) {
 }
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_CONIC_CBF_WRITER_HPP
 // ---- end coneflow/conic/cbf_writer.hpp ----
+#endif  // CONEFLOW_SINGLE_CONEFLOW_CONIC_CBF_HPP
 // ---- end coneflow/conic/cbf.hpp ----
 // ---- begin coneflow/conic/cone_product.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_CONIC_CONE_PRODUCT_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_CONIC_CONE_PRODUCT_HPP
 /// @file
 /// The product cone K = K_1 x ... x K_p over all rows, as the interior-point method sees it.
 
@@ -3998,6 +4088,8 @@ inline void write_cbf(const ConicProblem& problem, const std::string& path) {
 #include <vector>
 
 // ---- begin coneflow/conic/nonnegative_cone.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_CONIC_NONNEGATIVE_CONE_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_CONIC_NONNEGATIVE_CONE_HPP
 /// @file
 /// The nonnegative orthant R_+^d with its Nesterov-Todd scaling (diagonal).
 
@@ -4076,8 +4168,11 @@ struct NonnegativeCone {
 
 }  // namespace detail
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_CONIC_NONNEGATIVE_CONE_HPP
 // ---- end coneflow/conic/nonnegative_cone.hpp ----
 // ---- begin coneflow/conic/psd_cone.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_CONIC_PSD_CONE_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_CONIC_PSD_CONE_HPP
 /// @file
 /// The cone of positive semidefinite n x n matrices in svec form, with its Nesterov-Todd scaling.
 
@@ -4274,8 +4369,11 @@ struct PsdCone {
 
 }  // namespace detail
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_CONIC_PSD_CONE_HPP
 // ---- end coneflow/conic/psd_cone.hpp ----
 // ---- begin coneflow/conic/second_order_cone.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_CONIC_SECOND_ORDER_CONE_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_CONIC_SECOND_ORDER_CONE_HPP
 /// @file
 /// The second-order cone {(t, u) : t >= ||u||} with its Nesterov-Todd scaling.
 
@@ -4419,6 +4517,7 @@ struct SecondOrderCone {
 
 }  // namespace detail
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_CONIC_SECOND_ORDER_CONE_HPP
 // ---- end coneflow/conic/second_order_cone.hpp ----
 
 namespace coneflow {
@@ -4651,8 +4750,11 @@ class ConeProduct {
 
 }  // namespace detail
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_CONIC_CONE_PRODUCT_HPP
 // ---- end coneflow/conic/cone_product.hpp ----
 // ---- begin coneflow/conic/equilibration.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_CONIC_EQUILIBRATION_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_CONIC_EQUILIBRATION_HPP
 /// @file
 /// Ruiz equilibration of a conic problem's data, keeping every cone invariant.
 
@@ -4661,6 +4763,8 @@ class ConeProduct {
 #include <vector>
 
 // ---- begin coneflow/conic/settings.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_CONIC_SETTINGS_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_CONIC_SETTINGS_HPP
 /// @file
 /// Interior-point settings: each default stands next to its field.
 
@@ -4778,6 +4882,7 @@ struct Settings {
 };
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_CONIC_SETTINGS_HPP
 // ---- end coneflow/conic/settings.hpp ----
 
 namespace coneflow {
@@ -4941,8 +5046,11 @@ struct Equilibration {
 
 }  // namespace detail
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_CONIC_EQUILIBRATION_HPP
 // ---- end coneflow/conic/equilibration.hpp ----
 // ---- begin coneflow/conic/info.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_CONIC_INFO_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_CONIC_INFO_HPP
 /// @file
 /// What an interior-point solve reports: status, iterations, residuals, gap, objective, times.
 
@@ -4951,6 +5059,8 @@ struct Equilibration {
 #include <string>
 
 // ---- begin coneflow/conic/status.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_CONIC_STATUS_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_CONIC_STATUS_HPP
 /// @file
 /// The outcome of an interior-point solve.
 
@@ -4992,6 +5102,7 @@ inline std::string to_string(Status status) {
 }
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_CONIC_STATUS_HPP
 // ---- end coneflow/conic/status.hpp ----
 
 namespace coneflow {
@@ -5070,8 +5181,11 @@ struct Info {
 };
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_CONIC_INFO_HPP
 // ---- end coneflow/conic/info.hpp ----
 // ---- begin coneflow/conic/interior_point.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_CONIC_INTERIOR_POINT_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_CONIC_INTERIOR_POINT_HPP
 /// @file
 /// The primal-dual interior-point method: homogeneous embedding, Nesterov-Todd scaling, Mehrotra
 /// predictor-corrector, quadratic objective native.
@@ -5086,8 +5200,10 @@ struct Info {
 #include <vector>
 
 // ---- begin coneflow/conic/kkt_condensed.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_CONIC_KKT_CONDENSED_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_CONIC_KKT_CONDENSED_HPP
 /// @file
-/// The condensed Newton-system solver for block-separable problems (design.md §3).
+/// The condensed Newton-system solver for block-separable problems.
 
 #include <Eigen/Cholesky>
 #include <algorithm>
@@ -6309,8 +6425,11 @@ class CondensedKkt {
 
 }  // namespace detail
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_CONIC_KKT_CONDENSED_HPP
 // ---- end coneflow/conic/kkt_condensed.hpp ----
 // ---- begin coneflow/conic/kkt_generic.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_CONIC_KKT_GENERIC_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_CONIC_KKT_GENERIC_HPP
 /// @file
 /// The generic Newton-system solver: quasi-definite LDL' of the whole sparse KKT matrix.
 
@@ -6423,8 +6542,11 @@ class GenericKkt {
 
 }  // namespace detail
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_CONIC_KKT_GENERIC_HPP
 // ---- end coneflow/conic/kkt_generic.hpp ----
 // ---- begin coneflow/conic/product_pass.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_CONIC_PRODUCT_PASS_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_CONIC_PRODUCT_PASS_HPP
 // One pass over the interior-point method's constraint matrix A (and its symmetric P) for the
 // products every residual and termination test needs, with the arithmetic that consumes them
 // done in the same pass (docs/performance.md, session 12).
@@ -6566,6 +6688,7 @@ void product_pass(const SparseMatrix& A, const SparseMatrix* P, const Vector& x,
 
 }  // namespace detail
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_CONIC_PRODUCT_PASS_HPP
 // ---- end coneflow/conic/product_pass.hpp ----
 
 namespace coneflow {
@@ -6809,7 +6932,7 @@ class InteriorPointSolver {
     double tau = 1, kappa = 1;
     Vector rx(n_), rz(m_), dx(n_), dz(m_), ds(m_), x2, z2;
     Vector lam, lam2, tmp(m_), tmp2(m_), e, ws(m_), wz(m_), dsa(m_), dza(m_), dxa(n_);
-    // Loop work vectors, allocated once (style.md: no allocation inside the iterations).
+    // Loop work vectors, allocated once (no allocation inside the iterations).
     Vector xi(n_), q2(n_), target_s(m_);
     cones_.identity(e);
 
@@ -7571,10 +7694,16 @@ Solution solve(const ConicProblem& problem, const Settings& settings = {}) {
 }
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_CONIC_INTERIOR_POINT_HPP
 // ---- end coneflow/conic/interior_point.hpp ----
+// END generated include list
+#endif  // CONEFLOW_SINGLE_CONEFLOW_SOLVER_HPP
+// ---- end coneflow/solver.hpp ----
 
 // mesh
 // ---- begin coneflow/mesh/boundary_faces.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_MESH_BOUNDARY_FACES_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_MESH_BOUNDARY_FACES_HPP
 /// @file
 /// Extraction of the boundary triangles (faces that belong to exactly one tetrahedron).
 
@@ -7584,6 +7713,8 @@ Solution solve(const ConicProblem& problem, const Settings& settings = {}) {
 #include <vector>
 
 // ---- begin coneflow/mesh/tetra_mesh.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_MESH_TETRA_MESH_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_MESH_TETRA_MESH_HPP
 /// @file
 /// The tetrahedral mesh container of coneflow, its validation, volumes and orientation fix.
 
@@ -7695,6 +7826,7 @@ inline Index fix_orientation(TetraMesh& mesh) {
 }
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_MESH_TETRA_MESH_HPP
 // ---- end coneflow/mesh/tetra_mesh.hpp ----
 
 namespace coneflow {
@@ -7772,8 +7904,11 @@ inline std::vector<BoundaryFace> extract_boundary_faces(const TetraMesh& mesh) {
 }
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_MESH_BOUNDARY_FACES_HPP
 // ---- end coneflow/mesh/boundary_faces.hpp ----
 // ---- begin coneflow/mesh/box.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_MESH_BOX_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_MESH_BOX_HPP
 /// @file
 /// Structured tetrahedral mesh of a box.
 
@@ -7857,8 +7992,11 @@ inline TetraMesh box_mesh(const Eigen::Vector3d& lo, const Eigen::Vector3d& hi, 
 }
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_MESH_BOX_HPP
 // ---- end coneflow/mesh/box.hpp ----
 // ---- begin coneflow/mesh/gmsh_reader.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_MESH_GMSH_READER_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_MESH_GMSH_READER_HPP
 /// @file
 /// Reader of Gmsh .msh version 4.1 ASCII files (tetrahedral volume meshes with tagged boundary
 /// triangles).
@@ -8290,8 +8428,11 @@ inline GmshMesh read_gmsh(const std::string& path, const GmshReadOptions& option
 }
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_MESH_GMSH_READER_HPP
 // ---- end coneflow/mesh/gmsh_reader.hpp ----
 // ---- begin coneflow/mesh/mesh_quality.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_MESH_MESH_QUALITY_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_MESH_MESH_QUALITY_HPP
 /// @file
 /// Element quality of a tetrahedral mesh: dihedral angles and volumes.
 
@@ -8371,8 +8512,11 @@ inline MeshQuality mesh_quality(const TetraMesh& mesh) {
 }
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_MESH_MESH_QUALITY_HPP
 // ---- end coneflow/mesh/mesh_quality.hpp ----
 // ---- begin coneflow/mesh/p2_numbering.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_MESH_P2_NUMBERING_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_MESH_P2_NUMBERING_HPP
 /// @file
 /// Numbering of the quadratic (mid-edge) nodes of a tetrahedral mesh.
 
@@ -8441,12 +8585,15 @@ inline Eigen::Matrix<Scalar, Eigen::Dynamic, 3> p2_node_coordinates(const TetraM
 }
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_MESH_P2_NUMBERING_HPP
 // ---- end coneflow/mesh/p2_numbering.hpp ----
 
 // material
 // ---- begin coneflow/material/bingham.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_MATERIAL_BINGHAM_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_MATERIAL_BINGHAM_HPP
 /// @file
-/// Bingham viscoplastic fluid as a yield cone plus a viscous cost (design.md section 4).
+/// Bingham viscoplastic fluid as a yield cone plus a viscous cost.
 
 #include <array>
 #include <cmath>
@@ -8455,6 +8602,8 @@ inline Eigen::Matrix<Scalar, Eigen::Dynamic, 3> p2_node_coordinates(const TetraM
 #include <Eigen/Core>
 
 // ---- begin coneflow/material/isotropic_compliance.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_MATERIAL_ISOTROPIC_COMPLIANCE_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_MATERIAL_ISOTROPIC_COMPLIANCE_HPP
 /// @file
 /// Validated isotropic elastic constants and their Voigt compliance (yield cones and fem).
 
@@ -8495,8 +8644,11 @@ inline Eigen::Matrix<double, 6, 6> isotropic_compliance(double young, double poi
 }
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_MATERIAL_ISOTROPIC_COMPLIANCE_HPP
 // ---- end coneflow/material/isotropic_compliance.hpp ----
 // ---- begin coneflow/material/node_context.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_MATERIAL_NODE_CONTEXT_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_MATERIAL_NODE_CONTEXT_HPP
 /// @file
 /// What a yield cone may know about the stress node it is applied to.
 
@@ -8514,8 +8666,11 @@ struct NodeContext {
 };
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_MATERIAL_NODE_CONTEXT_HPP
 // ---- end coneflow/material/node_context.hpp ----
 // ---- begin coneflow/material/stress_invariants.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_MATERIAL_STRESS_INVARIANTS_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_MATERIAL_STRESS_INVARIANTS_HPP
 /// @file
 /// Stress invariants in Voigt form (xx, yy, zz, xy, xz, yz; tension positive) and the rows that
 /// write sqrt(J2) as a Euclidean norm, shared by every cone built on J2.
@@ -8586,6 +8741,7 @@ void write_sqrt_j2_rows(Eigen::MatrixBase<Derived>& H, int first, double sign) {
 
 }  // namespace detail
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_MATERIAL_STRESS_INVARIANTS_HPP
 // ---- end coneflow/material/stress_invariants.hpp ----
 
 namespace coneflow {
@@ -8670,8 +8826,11 @@ class Bingham {
 };
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_MATERIAL_BINGHAM_HPP
 // ---- end coneflow/material/bingham.hpp ----
 // ---- begin coneflow/material/drucker_prager.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_MATERIAL_DRUCKER_PRAGER_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_MATERIAL_DRUCKER_PRAGER_HPP
 /// @file
 /// Drucker-Prager yield cone, the paper's eqs. 38-47: one SOC(7) per stress node.
 
@@ -8681,6 +8840,8 @@ class Bingham {
 #include <Eigen/Core>
 
 // ---- begin coneflow/material/drucker_prager_fit.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_MATERIAL_DRUCKER_PRAGER_FIT_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_MATERIAL_DRUCKER_PRAGER_FIT_HPP
 /// @file
 /// Drucker-Prager cones fitted to a Mohr-Coulomb material (c, phi): the choice of fit and the
 /// resulting (alpha, k) of F = alpha I1 + sqrt(J2) - k <= 0 (tension positive).
@@ -8755,8 +8916,11 @@ inline DruckerPragerParameters drucker_prager_parameters(DruckerPragerFit fit, d
 }
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_MATERIAL_DRUCKER_PRAGER_FIT_HPP
 // ---- end coneflow/material/drucker_prager_fit.hpp ----
 // ---- begin coneflow/material/frictional_strength.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_MATERIAL_FRICTIONAL_STRENGTH_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_MATERIAL_FRICTIONAL_STRENGTH_HPP
 /// @file
 /// Validated Mohr-Coulomb strength parameters (c, phi, psi), shared by the frictional cones, and
 /// the elastic-frictional part the frictional cones' constructors share.
@@ -8823,6 +8987,7 @@ class FrictionalElasticity {
 }  // namespace detail
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_MATERIAL_FRICTIONAL_STRENGTH_HPP
 // ---- end coneflow/material/frictional_strength.hpp ----
 
 namespace coneflow {
@@ -8947,8 +9112,11 @@ class DruckerPrager : public detail::FrictionalElasticity {
 };
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_MATERIAL_DRUCKER_PRAGER_HPP
 // ---- end coneflow/material/drucker_prager.hpp ----
 // ---- begin coneflow/material/elastic.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_MATERIAL_ELASTIC_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_MATERIAL_ELASTIC_HPP
 /// @file
 /// Linear elasticity as a (trivial) yield cone: no cone rows, for elastic analyses.
 
@@ -8996,11 +9164,14 @@ class Elastic {
 };
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_MATERIAL_ELASTIC_HPP
 // ---- end coneflow/material/elastic.hpp ----
 // ---- begin coneflow/material/mohr_coulomb.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_MATERIAL_MOHR_COULOMB_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_MATERIAL_MOHR_COULOMB_HPP
 /// @file
 /// Exact 3D Mohr-Coulomb as a conic constraint: two 3x3 PSD cones and one linear inequality per
-/// stress node (design.md section 4).
+/// stress node.
 
 #include <array>
 #include <cmath>
@@ -9141,8 +9312,11 @@ class MohrCoulomb : public detail::FrictionalElasticity {
 };
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_MATERIAL_MOHR_COULOMB_HPP
 // ---- end coneflow/material/mohr_coulomb.hpp ----
 // ---- begin coneflow/material/newtonian.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_MATERIAL_NEWTONIAN_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_MATERIAL_NEWTONIAN_HPP
 /// @file
 /// Newtonian fluid: the Bingham cone with zero yield stress.
 
@@ -9165,8 +9339,11 @@ class Newtonian : public Bingham {
 };
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_MATERIAL_NEWTONIAN_HPP
 // ---- end coneflow/material/newtonian.hpp ----
 // ---- begin coneflow/material/tresca.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_MATERIAL_TRESCA_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_MATERIAL_TRESCA_HPP
 /// @file
 /// Tresca yield cone: Mohr-Coulomb at phi = 0.
 
@@ -9194,8 +9371,11 @@ class Tresca : public MohrCoulomb {
 };
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_MATERIAL_TRESCA_HPP
 // ---- end coneflow/material/tresca.hpp ----
 // ---- begin coneflow/material/von_mises.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_MATERIAL_VON_MISES_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_MATERIAL_VON_MISES_HPP
 /// @file
 /// von Mises yield cone: sqrt(J2) <= k, one SOC(7) per stress node.
 
@@ -9263,8 +9443,11 @@ class VonMises {
 };
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_MATERIAL_VON_MISES_HPP
 // ---- end coneflow/material/von_mises.hpp ----
 // ---- begin coneflow/material/yield_cone.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_MATERIAL_YIELD_CONE_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_MATERIAL_YIELD_CONE_HPP
 /// @file
 /// The YieldCone concept: what a material type must provide so that the step builder can impose
 /// its yield condition at every stress node as a conic constraint. See docs/concepts/yield_cone.md.
@@ -9508,10 +9691,13 @@ template <class Y>
 using NodeExtraGradient = Eigen::Matrix<double, Y::extra, 1>;
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_MATERIAL_YIELD_CONE_HPP
 // ---- end coneflow/material/yield_cone.hpp ----
 
 // fem
 // ---- begin coneflow/fem/contact.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_FEM_CONTACT_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_FEM_CONTACT_HPP
 /// @file
 /// Unilateral contact of displacement nodes with rigid planes in the step problem: the contact
 /// candidates a step receives (NodeContact), where their variables and cone rows sit in the
@@ -9551,6 +9737,8 @@ using NodeExtraGradient = Eigen::Matrix<double, Y::extra, 1>;
 #include <Eigen/Core>
 
 // ---- begin coneflow/fem/dirichlet.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_FEM_DIRICHLET_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_FEM_DIRICHLET_HPP
 /// @file
 /// Dirichlet conditions per dof: fixed, rollers on axis-aligned planes, prescribed increments.
 
@@ -9559,6 +9747,8 @@ using NodeExtraGradient = Eigen::Matrix<double, Y::extra, 1>;
 #include <vector>
 
 // ---- begin coneflow/fem/fe_space.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_FEM_FE_SPACE_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_FEM_FE_SPACE_HPP
 /// @file
 /// The displacement space of a tetrahedral mesh for one element order: node coordinates, element
 /// connectivity and boundary faces.
@@ -9567,11 +9757,15 @@ using NodeExtraGradient = Eigen::Matrix<double, Y::extra, 1>;
 #include <vector>
 
 // ---- begin coneflow/fem/element_order.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_FEM_ELEMENT_ORDER_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_FEM_ELEMENT_ORDER_HPP
 /// @file
 /// Element-order policies: which interpolation the displacement/inertia and the stress use.
 /// Element code is written once against these compile-time constants.
 
 // ---- begin coneflow/fem/reference_tetrahedron.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_FEM_REFERENCE_TETRAHEDRON_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_FEM_REFERENCE_TETRAHEDRON_HPP
 /// @file
 /// Lagrange shape functions of degree 0, 1 and 2 on the reference tetrahedron
 /// {xi, eta, zeta >= 0, xi + eta + zeta <= 1} (volume 1/6).
@@ -9586,6 +9780,8 @@ using NodeExtraGradient = Eigen::Matrix<double, Y::extra, 1>;
 #include <Eigen/Core>
 
 // ---- begin coneflow/fem/reference_triangle.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_FEM_REFERENCE_TRIANGLE_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_FEM_REFERENCE_TRIANGLE_HPP
 /// @file
 /// Lagrange shape functions of degree 1 and 2 on the reference triangle
 /// {s, t >= 0, s + t <= 1} (area 1/2), used for face (traction) integrals.
@@ -9674,6 +9870,7 @@ struct LagrangeTriangle<2> {
 };
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_FEM_REFERENCE_TRIANGLE_HPP
 // ---- end coneflow/fem/reference_triangle.hpp ----
 
 namespace coneflow {
@@ -9755,6 +9952,7 @@ struct LagrangeTetrahedron<2> {
 };
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_FEM_REFERENCE_TETRAHEDRON_HPP
 // ---- end coneflow/fem/reference_tetrahedron.hpp ----
 
 namespace coneflow {
@@ -9819,8 +10017,11 @@ using P2P1 = ElementOrder<2, 1>;
 using P1P0 = ElementOrder<1, 0>;
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_FEM_ELEMENT_ORDER_HPP
 // ---- end coneflow/fem/element_order.hpp ----
 // ---- begin coneflow/fem/curved_tet_geometry.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_FEM_CURVED_TET_GEOMETRY_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_FEM_CURVED_TET_GEOMETRY_HPP
 /// @file
 /// The isoparametric (curved) map of a 10-node tetrahedron, x(xi) = sum_a N_a(xi) x_a over the
 /// quadratic shape functions, and its validity check.
@@ -9837,6 +10038,8 @@ using P1P0 = ElementOrder<1, 0>;
 #include <Eigen/LU>
 
 // ---- begin coneflow/fem/quadrature.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_FEM_QUADRATURE_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_FEM_QUADRATURE_HPP
 /// @file
 /// Symmetric quadrature rules with positive weights on the reference tetrahedron (volume 1/6)
 /// and the reference triangle (area 1/2).
@@ -9970,8 +10173,11 @@ inline const QuadratureRule<2>& triangle_quadrature(int degree) {
 }
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_FEM_QUADRATURE_HPP
 // ---- end coneflow/fem/quadrature.hpp ----
 // ---- begin coneflow/fem/tet_geometry.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_FEM_TET_GEOMETRY_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_FEM_TET_GEOMETRY_HPP
 /// @file
 /// The affine map of a straight-sided tetrahedron and its validity check.
 
@@ -10053,6 +10259,7 @@ inline TetGeometry tet_geometry(const TetVertices& x, Index element = -1,
 }
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_FEM_TET_GEOMETRY_HPP
 // ---- end coneflow/fem/tet_geometry.hpp ----
 
 namespace coneflow {
@@ -10118,6 +10325,7 @@ inline CurvedTetGeometry curved_tet_geometry(const Tet10Nodes& x, Index element 
 }
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_FEM_CURVED_TET_GEOMETRY_HPP
 // ---- end coneflow/fem/curved_tet_geometry.hpp ----
 
 namespace coneflow {
@@ -10217,6 +10425,7 @@ FeSpace<Order> make_fe_space(const TetraMesh& mesh) {
 }
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_FEM_FE_SPACE_HPP
 // ---- end coneflow/fem/fe_space.hpp ----
 
 namespace coneflow {
@@ -10301,6 +10510,7 @@ Index add_clamp(DirichletConditions& bc, const FeSpace<Order>& space, int axis, 
 }
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_FEM_DIRICHLET_HPP
 // ---- end coneflow/fem/dirichlet.hpp ----
 
 namespace coneflow {
@@ -10448,8 +10658,11 @@ inline std::vector<Eigen::Vector3d> sum_per_wall(const std::vector<Eigen::Vector
 }
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_FEM_CONTACT_HPP
 // ---- end coneflow/fem/contact.hpp ----
 // ---- begin coneflow/fem/elasticity.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_FEM_ELASTICITY_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_FEM_ELASTICITY_HPP
 /// @file
 /// Isotropic linear elasticity in Voigt form: stress (xx, yy, zz, xy, xz, yz), strain with
 /// engineering shears (exx, eyy, ezz, 2exy, 2exz, 2eyz), the paper's eqs. (2)-(3).
@@ -10493,8 +10706,11 @@ inline VoigtMatrix compliance_matrix(double young, double poisson) {
 }
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_FEM_ELASTICITY_HPP
 // ---- end coneflow/fem/elasticity.hpp ----
 // ---- begin coneflow/fem/element_matrices.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_FEM_ELEMENT_MATRICES_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_FEM_ELEMENT_MATRICES_HPP
 /// @file
 /// Element matrices of the mixed (Hellinger-Reissner) tetrahedron, the paper's eqs. (27)-(31).
 ///
@@ -10510,6 +10726,8 @@ inline VoigtMatrix compliance_matrix(double young, double poisson) {
 #include <Eigen/Core>
 
 // ---- begin coneflow/fem/strain_displacement.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_FEM_STRAIN_DISPLACEMENT_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_FEM_STRAIN_DISPLACEMENT_HPP
 /// @file
 /// The strain-displacement matrix B_u of the paper's eq. (25).
 
@@ -10556,6 +10774,7 @@ Eigen::Matrix<double, 6, Order::displacement_dofs> strain_displacement(
 }
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_FEM_STRAIN_DISPLACEMENT_HPP
 // ---- end coneflow/fem/strain_displacement.hpp ----
 
 namespace coneflow {
@@ -10651,7 +10870,7 @@ Eigen::Matrix<double, Order::displacement_dofs, Order::displacement_dofs> elemen
 }
 
 /// A_e = int N_r' N_u dV (inertia_dofs x displacement_dofs) [m^3]. r is interpolated with the
-/// displacement shape functions, discontinuous per element (design.md §3), so A_e = M_e.
+/// displacement shape functions, discontinuous per element, so A_e = M_e.
 template <class Order, class Geometry>
 Eigen::Matrix<double, Order::inertia_dofs, Order::displacement_dofs> element_inertia_coupling(
     const Geometry& g) {
@@ -10743,8 +10962,11 @@ ElementMatrices<Order> element_matrices(const TetVertices& x, const VoigtMatrix&
 }
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_FEM_ELEMENT_MATRICES_HPP
 // ---- end coneflow/fem/element_matrices.hpp ----
 // ---- begin coneflow/fem/face_load.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_FEM_FACE_LOAD_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_FEM_FACE_LOAD_HPP
 /// @file
 /// Face (traction) loads int_face N_u' t dS on a triangular face of a tetrahedron (straight or,
 /// for P2, curved through its mid-edge nodes),
@@ -10871,8 +11093,11 @@ Eigen::Matrix<double, 3 * Order::face_nodes, 1> face_pressure_load(const Eigen::
 }
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_FEM_FACE_LOAD_HPP
 // ---- end coneflow/fem/face_load.hpp ----
 // ---- begin coneflow/fem/incremental_solver.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_FEM_INCREMENTAL_SOLVER_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_FEM_INCREMENTAL_SOLVER_HPP
 /// @file
 /// A body advanced step by step with the Hellinger-Reissner step problem: loads, solve, velocity
 /// and stress updates, objective stress rotation, updated geometry.
@@ -10885,6 +11110,8 @@ Eigen::Matrix<double, 3 * Order::face_nodes, 1> face_pressure_load(const Eigen::
 #include <Eigen/Geometry>
 
 // ---- begin coneflow/fem/loads.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_FEM_LOADS_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_FEM_LOADS_HPP
 /// @file
 /// Assembled load vectors: body forces over the elements, tractions over tagged boundary faces.
 
@@ -11072,8 +11299,11 @@ Vector assemble_follower_couple(const FeSpace<Order>& space, const FollowerCoupl
 }
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_FEM_LOADS_HPP
 // ---- end coneflow/fem/loads.hpp ----
 // ---- begin coneflow/fem/step_problem.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_FEM_STEP_PROBLEM_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_FEM_STEP_PROBLEM_HPP
 /// @file
 /// One time step of the generalised Hellinger-Reissner principle (paper eqs. 26-35) as a
 /// block-separable conic problem, and the extraction of its solution.
@@ -11432,8 +11662,11 @@ inline Vector step_displacement(const StepLayout& layout, const DirichletConditi
 }
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_FEM_STEP_PROBLEM_HPP
 // ---- end coneflow/fem/step_problem.hpp ----
 // ---- begin coneflow/fem/support_forces.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_FEM_SUPPORT_FORCES_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_FEM_SUPPORT_FORCES_HPP
 /// @file
 /// The force the supports (Dirichlet conditions, held no-slip nodes) and the walls exert on the
 /// body over a solved step, at every dof, from the step's solution.
@@ -11514,6 +11747,7 @@ inline std::vector<Eigen::Vector3d> held_node_forces(const std::vector<HeldNode>
 }
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_FEM_SUPPORT_FORCES_HPP
 // ---- end coneflow/fem/support_forces.hpp ----
 
 namespace coneflow {
@@ -11985,10 +12219,16 @@ class IncrementalSolver {
 };
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_FEM_INCREMENTAL_SOLVER_HPP
 // ---- end coneflow/fem/incremental_solver.hpp ----
+// END generated include list
+#endif  // CONEFLOW_SINGLE_CONEFLOW_FEM_HPP
+// ---- end coneflow/fem.hpp ----
 
 // io
 // ---- begin coneflow/io/atomic_file.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_IO_ATOMIC_FILE_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_IO_ATOMIC_FILE_HPP
 /// @file
 /// Writing a file atomically and durably: readers (ParaView, a restarted run) see the old file or
 /// the new one, never half of one, also after a power cut; and the temporary files a killed run
@@ -12313,8 +12553,11 @@ inline std::size_t remove_stale_temporaries(const std::string& directory_or_path
 }
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_IO_ATOMIC_FILE_HPP
 // ---- end coneflow/io/atomic_file.hpp ----
 // ---- begin coneflow/io/checkpoint.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_IO_CHECKPOINT_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_IO_CHECKPOINT_HPP
 /// @file
 /// Checkpoints of a body advanced by IncrementalSolver: everything a killed run needs to go on
 /// from its last completed step and give the same results as an uninterrupted run.
@@ -12703,8 +12946,11 @@ CheckpointInfo read_checkpoint(const std::string& path, const std::string& finge
 }
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_IO_CHECKPOINT_HPP
 // ---- end coneflow/io/checkpoint.hpp ----
 // ---- begin coneflow/io/json_writer.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_IO_JSON_WRITER_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_IO_JSON_WRITER_HPP
 /// @file
 /// The few pieces of JSON that coneflow's summaries need: numbers that stay valid JSON whatever
 /// their value, and escaped strings.
@@ -12751,8 +12997,11 @@ inline std::string json_string(const std::string& s) {
 }
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_IO_JSON_WRITER_HPP
 // ---- end coneflow/io/json_writer.hpp ----
 // ---- begin coneflow/io/pvd_writer.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_IO_PVD_WRITER_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_IO_PVD_WRITER_HPP
 /// @file
 /// ParaView .pvd collection of a time series of .vtu files, resumable after a restart.
 
@@ -12768,6 +13017,8 @@ inline std::string json_string(const std::string& s) {
 #include <vector>
 
 // ---- begin coneflow/io/vtu_writer.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_IO_VTU_WRITER_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_IO_VTU_WRITER_HPP
 /// @file
 /// VTK XML UnstructuredGrid (.vtu) output of a tetrahedral mesh with point and cell data.
 
@@ -13005,6 +13256,7 @@ inline void write_vtu(const std::string& path, const TetraMesh& mesh,
 }
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_IO_VTU_WRITER_HPP
 // ---- end coneflow/io/vtu_writer.hpp ----
 
 namespace coneflow {
@@ -13147,8 +13399,11 @@ class PvdWriter {
 };
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_IO_PVD_WRITER_HPP
 // ---- end coneflow/io/pvd_writer.hpp ----
 // ---- begin coneflow/io/write_solid.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_IO_WRITE_SOLID_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_IO_WRITE_SOLID_HPP
 /// @file
 /// VTU output of a solid body advanced by IncrementalSolver: displacement, velocity, stress
 /// (nodal average and element mean), mean stress, sqrt(J2), plastic strain, equivalent plastic
@@ -13339,13 +13594,16 @@ void write_solid(const std::string& path, const IncrementalSolver<Order, Yield, 
 }
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_IO_WRITE_SOLID_HPP
 // ---- end coneflow/io/write_solid.hpp ----
 
 // pfem
 // ---- begin coneflow/pfem/alpha_shape.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_PFEM_ALPHA_SHAPE_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_PFEM_ALPHA_SHAPE_HPP
 /// @file
 /// Boundary recognition of a particle cloud by the alpha-shape method (paper §3 and Fig. 2,
-/// design.md §5 step 2): the Delaunay tetrahedralisation of the particles, less every
+/// step 2 of the loop): the Delaunay tetrahedralisation of the particles, less every
 /// tetrahedron whose circumscribed sphere has a diameter above alpha h_e. What is left is the
 /// domain the particles occupy, with its boundary, including the voids and separate bodies the
 /// convex hull of the cloud would fill or join.
@@ -13373,7 +13631,7 @@ namespace coneflow {
 /// Settings of alpha_shape().
 struct AlphaShapeSettings {
   /// Tetrahedra whose circumscribed sphere's diameter exceeds alpha h_e are removed. The paper
-  /// quotes 1.2–1.6 from the PFEM literature; 1.4 is design.md's default. Must be > 0.
+  /// quotes 1.2–1.6 from the PFEM literature; 1.4 is coneflow's default. Must be > 0.
   double alpha = 1.4;
   /// The characteristic length h_e [m]. 0 (the default): the mean circumdiameter of all finite
   /// Delaunay tetrahedra, the paper's choice. That mean includes the convex hull's long
@@ -13515,8 +13773,11 @@ inline AlphaShape alpha_shape(const Eigen::Matrix<double, Eigen::Dynamic, 3>& po
 }
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_PFEM_ALPHA_SHAPE_HPP
 // ---- end coneflow/pfem/alpha_shape.hpp ----
 // ---- begin coneflow/pfem/element_stress_at.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_PFEM_ELEMENT_STRESS_AT_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_PFEM_ELEMENT_STRESS_AT_HPP
 /// @file
 /// One element's stress (or any field with the stress interpolation) at a point, through the
 /// element's straight-sided map, and the shape-function weights behind it, shared with the
@@ -13605,8 +13866,11 @@ Eigen::Matrix<double, 6, 1> element_stress_at(
 }
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_PFEM_ELEMENT_STRESS_AT_HPP
 // ---- end coneflow/pfem/element_stress_at.hpp ----
 // ---- begin coneflow/pfem/field_mapping.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_PFEM_FIELD_MAPPING_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_PFEM_FIELD_MAPPING_HPP
 /// @file
 /// The PFEM's transfer of a body's fields from the old mesh to the new one built on the
 /// particles where the last step left them (the Unique Element Method: every new value is read
@@ -13664,10 +13928,12 @@ Eigen::Matrix<double, 6, 1> element_stress_at(
 #include <Eigen/Core>
 
 // ---- begin coneflow/pfem/point_location.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_PFEM_POINT_LOCATION_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_PFEM_POINT_LOCATION_HPP
 /// @file
 /// Where points lie in a tetrahedral mesh: the element that holds each one and its barycentric
 /// coordinates there, or, for a point outside the mesh, the closest point of the mesh. The PFEM
-/// maps its fields from the old mesh to the new one this way (design.md §5 step 4, the Unique
+/// maps its fields from the old mesh to the new one this way (step 4 of the loop, the Unique
 /// Element Method): every new node takes its values from one old element.
 ///
 /// Elements are taken as straight-sided: the affine map of their four vertices. A curved
@@ -13901,6 +14167,7 @@ class PointLocator {
 };
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_PFEM_POINT_LOCATION_HPP
 // ---- end coneflow/pfem/point_location.hpp ----
 
 namespace coneflow {
@@ -14181,8 +14448,11 @@ BodyFields<Order> map_fields(const FeSpace<Order>& from, const BodyFields<Order>
 }
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_PFEM_FIELD_MAPPING_HPP
 // ---- end coneflow/pfem/field_mapping.hpp ----
 // ---- begin coneflow/pfem/remesh.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_PFEM_REMESH_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_PFEM_REMESH_HPP
 /// @file
 /// Quality remeshing of the domain alpha_shape() recognised: the second stage of the PFEM
 /// remeshing (after boundary recognition, before the mapping of the fields).
@@ -14883,8 +15153,11 @@ inline RemeshedDomain remesh(const AlphaShape& domain, const RemeshSettings& set
 }
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_PFEM_REMESH_HPP
 // ---- end coneflow/pfem/remesh.hpp ----
 // ---- begin coneflow/pfem/rigid_wall.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_PFEM_RIGID_WALL_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_PFEM_RIGID_WALL_HPP
 /// @file
 /// Rigid planar walls of a PFEM simulation: which nodes of the current mesh are contact
 /// candidates of the coming step (chosen from geometry and motion, never by node number, so the
@@ -15173,8 +15446,11 @@ inline Index project_onto_walls(Eigen::Matrix<double, Eigen::Dynamic, 3>& points
 }
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_PFEM_RIGID_WALL_HPP
 // ---- end coneflow/pfem/rigid_wall.hpp ----
 // ---- begin coneflow/pfem/simulation.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_PFEM_SIMULATION_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_PFEM_SIMULATION_HPP
 /// @file
 /// The particle finite element method: Simulation<Order, Yield, Backend> advances a body of soil
 /// (or any YieldCone material) through implicit dynamic steps, rebuilding its mesh from the
@@ -15197,6 +15473,8 @@ inline Index project_onto_walls(Eigen::Matrix<double, Eigen::Dynamic, 3>& points
 #include <Eigen/Core>
 
 // ---- begin coneflow/pfem/simulation_settings.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_PFEM_SIMULATION_SETTINGS_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_PFEM_SIMULATION_SETTINGS_HPP
 /// @file
 /// The settings of a PFEM Simulation: time stepping, boundary recognition and remeshing, output,
 /// checkpoints, failure handling and the stop at rest. Every field is checked by validate().
@@ -15312,8 +15590,11 @@ struct SimulationSettings {
 };
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_PFEM_SIMULATION_SETTINGS_HPP
 // ---- end coneflow/pfem/simulation_settings.hpp ----
 // ---- begin coneflow/pfem/step_record.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_PFEM_STEP_RECORD_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_PFEM_STEP_RECORD_HPP
 /// @file
 /// What a PFEM Simulation reports after each step (StepRecord), and its text forms: a CSV row
 /// (history.csv, and the history a checkpoint carries: 17 significant digits, so a resumed run
@@ -15483,6 +15764,7 @@ struct StepRecord {
 };
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_PFEM_STEP_RECORD_HPP
 // ---- end coneflow/pfem/step_record.hpp ----
 
 namespace coneflow {
@@ -16420,10 +16702,13 @@ class Simulation {
 };
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_PFEM_SIMULATION_HPP
 // ---- end coneflow/pfem/simulation.hpp ----
 
 // analysis
 // ---- begin coneflow/analysis/limit_analysis.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_ANALYSIS_LIMIT_ANALYSIS_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_ANALYSIS_LIMIT_ANALYSIS_HPP
 /// @file
 /// Limit analysis on the step machinery: rigid-plastic stresses, maximise the multiplier of a
 /// load pattern (one bordered global unknown).
@@ -16512,6 +16797,8 @@ LimitAnalysisResult<Order> limit_analysis(const FeSpace<Order>& space, const Yie
 }
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_ANALYSIS_LIMIT_ANALYSIS_HPP
 // ---- end coneflow/analysis/limit_analysis.hpp ----
 // END generated include list
+#endif  // CONEFLOW_SINGLE_CONEFLOW_CONEFLOW_HPP
 // ---- end coneflow/coneflow.hpp ----

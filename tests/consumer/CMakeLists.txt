@@ -44,8 +44,20 @@ else()
   message(FATAL_ERROR "CONSUMER_MODE = ${CONSUMER_MODE}: allowed are package, subdirectory")
 endif()
 
+# One program per entry header: solver.hpp (main.cpp), fem.hpp, and (CONSUMER_UMBRELLA, set by
+# the installed-package test) the full umbrella, which needs CGAL: the package config links
+# CGAL::CGAL when it finds it. The umbrella's parse is the slow part, so the subdirectory test
+# leaves it out.
 add_executable(consumer main.cpp)
 target_link_libraries(consumer PRIVATE coneflow::coneflow)
+add_executable(consumer_fem fem_main.cpp)
+target_link_libraries(consumer_fem PRIVATE coneflow::coneflow)
+option(CONSUMER_UMBRELLA "Also build consumer_umbrella (the full umbrella; needs CGAL)" OFF)
+if(CONSUMER_UMBRELLA)
+  find_package(CGAL REQUIRED)
+  add_executable(consumer_umbrella umbrella_main.cpp)
+  target_link_libraries(consumer_umbrella PRIVATE coneflow::coneflow)
+endif()
 if(CONSUMER_WITH_CHOLMOD)
   target_link_libraries(consumer PRIVATE coneflow::cholmod)
   target_compile_definitions(consumer PRIVATE CONSUMER_WITH_CHOLMOD=1)

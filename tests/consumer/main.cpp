@@ -1,11 +1,9 @@
-// A downstream program: coneflow headers are found through the package (or the subdirectory), a
-// small SPD system is solved by the in-header backend and, when linked with coneflow::cholmod,
-// CHOLMOD itself starts. It includes a few light headers on purpose: the test is about the CMake
-// wiring and must stay fast; that every header (the umbrella included) compiles is checked by
-// header_self_containment, and the umbrella's completeness by umbrella_fresh.
-#include <coneflow/core/error.hpp>
-#include <coneflow/core/types.hpp>
-#include <coneflow/linalg/simplicial.hpp>
+// A downstream program of the solver entry: coneflow headers are found through the package (or
+// the subdirectory), a small SPD system is solved by the in-header backend and, when linked with
+// coneflow::cholmod, CHOLMOD itself starts. It includes coneflow/solver.hpp only (no CGAL needed;
+// tools/check_no_cgal.py proves that part); fem_main.cpp and umbrella_main.cpp include the other
+// two entries. The programs stay small: the test is about the CMake wiring and must stay fast.
+#include <coneflow/solver.hpp>
 
 #include <cmath>
 #include <cstdio>

@@ -129,7 +129,7 @@ TEST_CASE("P1P0 cantilever locks in bending: far too stiff on the same mesh") {
 }
 
 TEST_CASE("The condensed and the generic KKT paths give the same step solution") {
-  // design.md §3: the generic sparse path (quasi-definite LDL' of the full KKT) must give the
+  // The generic sparse path (quasi-definite LDL' of the full KKT) must give the
   // condensed path's optimum on the same step. A small dynamic step of a clamped bar under gravity.
   TetraMesh mesh = box_mesh(Eigen::Vector3d(0, 0, 0), Eigen::Vector3d(2, 0.5, 0.5), 4, 1, 1);
   IncrementalSolver<P2P1, Elastic> body(make_fe_space<P2P1>(mesh), Elastic(1e7, 0.3), 2000);

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
 #pragma once
 /// @file
 /// Limit analysis on the step machinery: rigid-plastic stresses, maximise the multiplier of a

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
 #pragma once
 /// @file
 /// CHOLMOD's supernodal LL' (SuiteSparse) as a LinearBackend. The only coneflow header that

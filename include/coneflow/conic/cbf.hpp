@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
 #pragma once
 /// @file
 /// Conic Benchmark Format (CBF, version 3) input and output: read_cbf / parse_cbf /

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
 #pragma once
 /// @file
 /// Reader of the Conic Benchmark Format (CBF, version 3, as used by CBLIB and MOSEK) into a

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
 #pragma once
 /// @file
 /// Writer of a ConicProblem in the Conic Benchmark Format (CBF, version 3), so external solvers

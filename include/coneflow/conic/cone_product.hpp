@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
 #pragma once
 /// @file
 /// The product cone K = K_1 x ... x K_p over all rows, as the interior-point method sees it.

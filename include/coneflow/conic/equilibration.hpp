@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
 #pragma once
 /// @file
 /// Ruiz equilibration of a conic problem's data, keeping every cone invariant.

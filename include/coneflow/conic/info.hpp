@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
 #pragma once
 /// @file
 /// What an interior-point solve reports: status, iterations, residuals, gap, objective, times.

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
 #pragma once
 /// @file
 /// The primal-dual interior-point method: homogeneous embedding, Nesterov-Todd scaling, Mehrotra
@@ -267,7 +268,7 @@ class InteriorPointSolver {
     double tau = 1, kappa = 1;
     Vector rx(n_), rz(m_), dx(n_), dz(m_), ds(m_), x2, z2;
     Vector lam, lam2, tmp(m_), tmp2(m_), e, ws(m_), wz(m_), dsa(m_), dza(m_), dxa(n_);
-    // Loop work vectors, allocated once (style.md: no allocation inside the iterations).
+    // Loop work vectors, allocated once (no allocation inside the iterations).
     Vector xi(n_), q2(n_), target_s(m_);
     cones_.identity(e);
 

@@ -1,6 +1,7 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
 #pragma once
 /// @file
-/// The condensed Newton-system solver for block-separable problems (design.md §3).
+/// The condensed Newton-system solver for block-separable problems.
 
 #include <Eigen/Cholesky>
 #include <algorithm>

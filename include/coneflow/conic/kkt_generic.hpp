@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
 #pragma once
 /// @file
 /// The generic Newton-system solver: quasi-definite LDL' of the whole sparse KKT matrix.

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
 #pragma once
 /// @file
 /// The nonnegative orthant R_+^d with its Nesterov-Todd scaling (diagonal).

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
 #pragma once
 /// @file
 /// The conic problem container: min 1/2 x'Px + q'x + c  s.t.  A x + s = b, s in K.

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
 #pragma once
 // One pass over the interior-point method's constraint matrix A (and its symmetric P) for the
 // products every residual and termination test needs, with the arithmetic that consumes them

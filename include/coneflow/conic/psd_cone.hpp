@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
 #pragma once
 /// @file
 /// The cone of positive semidefinite n x n matrices in svec form, with its Nesterov-Todd scaling.

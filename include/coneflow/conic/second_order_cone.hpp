@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
 #pragma once
 /// @file
 /// The second-order cone {(t, u) : t >= ||u||} with its Nesterov-Todd scaling.

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
 #pragma once
 /// @file
 /// Unilateral contact of displacement nodes with rigid planes in the step problem: the contact

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
 #pragma once
 /// @file
 /// The isoparametric (curved) map of a 10-node tetrahedron, x(xi) = sum_a N_a(xi) x_a over the

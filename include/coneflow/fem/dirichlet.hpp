@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
 #pragma once
 /// @file
 /// Dirichlet conditions per dof: fixed, rollers on axis-aligned planes, prescribed increments.

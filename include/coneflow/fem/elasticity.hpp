@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
 #pragma once
 /// @file
 /// Isotropic linear elasticity in Voigt form: stress (xx, yy, zz, xy, xz, yz), strain with

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
 #pragma once
 /// @file
 /// Element matrices of the mixed (Hellinger-Reissner) tetrahedron, the paper's eqs. (27)-(31).
@@ -113,7 +114,7 @@ Eigen::Matrix<double, Order::displacement_dofs, Order::displacement_dofs> elemen
 }
 
 /// A_e = int N_r' N_u dV (inertia_dofs x displacement_dofs) [m^3]. r is interpolated with the
-/// displacement shape functions, discontinuous per element (design.md §3), so A_e = M_e.
+/// displacement shape functions, discontinuous per element, so A_e = M_e.
 template <class Order, class Geometry>
 Eigen::Matrix<double, Order::inertia_dofs, Order::displacement_dofs> element_inertia_coupling(
     const Geometry& g) {

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
 #pragma once
 /// @file
 /// Element-order policies: which interpolation the displacement/inertia and the stress use.

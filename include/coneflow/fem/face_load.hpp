@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
 #pragma once
 /// @file
 /// Face (traction) loads int_face N_u' t dS on a triangular face of a tetrahedron (straight or,

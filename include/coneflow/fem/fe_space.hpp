@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
 #pragma once
 /// @file
 /// The displacement space of a tetrahedral mesh for one element order: node coordinates, element

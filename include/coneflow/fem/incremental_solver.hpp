@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
 #pragma once
 /// @file
 /// A body advanced step by step with the Hellinger-Reissner step problem: loads, solve, velocity

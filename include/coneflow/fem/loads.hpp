@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
 #pragma once
 /// @file
 /// Assembled load vectors: body forces over the elements, tractions over tagged boundary faces.

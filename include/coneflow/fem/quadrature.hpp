@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
 #pragma once
 /// @file
 /// Symmetric quadrature rules with positive weights on the reference tetrahedron (volume 1/6)

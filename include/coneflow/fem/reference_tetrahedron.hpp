@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
 #pragma once
 /// @file
 /// Lagrange shape functions of degree 0, 1 and 2 on the reference tetrahedron

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
 #pragma once
 /// @file
 /// One time step of the generalised Hellinger-Reissner principle (paper eqs. 26-35) as a

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
 #pragma once
 /// @file
 /// The force the supports (Dirichlet conditions, held no-slip nodes) and the walls exert on the

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
 #pragma once
 /// @file
 /// Writing a file atomically and durably: readers (ParaView, a restarted run) see the old file or

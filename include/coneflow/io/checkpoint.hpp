@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
 #pragma once
 /// @file
 /// Checkpoints of a body advanced by IncrementalSolver: everything a killed run needs to go on

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
 #pragma once
 /// @file
 /// The few pieces of JSON that coneflow's summaries need: numbers that stay valid JSON whatever

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
 #pragma once
 /// @file
 /// ParaView .pvd collection of a time series of .vtu files, resumable after a restart.

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
 #pragma once
 /// @file
 /// VTK XML UnstructuredGrid (.vtu) output of a tetrahedral mesh with point and cell data.

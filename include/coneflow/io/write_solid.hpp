@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
 #pragma once
 /// @file
 /// VTU output of a solid body advanced by IncrementalSolver: displacement, velocity, stress

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
 #pragma once
 /// @file
 /// Approximate minimum degree ordering (Eigen's AMD) as an Ordering policy of the sparse backends.

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
 #pragma once
 /// @file
 /// Optional capabilities of a LinearBackend (docs/concepts/linear_backend.md), detected at

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
 #pragma once
 /// @file
 /// Dense-kernel policies of backend::BasicSupernodal: Eigen's own kernels (compiled for the

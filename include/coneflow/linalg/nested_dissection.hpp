@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
 #pragma once
 /// @file
 /// Nested-dissection fill-reducing ordering: recursive bisection of the graph of A by vertex

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
 #pragma once
 /// @file
 /// One zero-initialised buffer of doubles for many small dense matrices, on transparent huge

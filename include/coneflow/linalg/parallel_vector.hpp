@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
 #pragma once
 // Coefficient-wise vector arithmetic over the OpenMP threads, for the interior-point method's
 // per-iteration vector work (dozens of passes over vectors of a million entries on a

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
 #pragma once
 /// @file
 /// C -= A B' for column-major double matrices with micro-kernels for AVX2+FMA and AVX-512,

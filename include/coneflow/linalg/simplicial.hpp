@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
 #pragma once
 /// @file
 /// Eigen's simplicial LL' as a LinearBackend: in-header, simple, slow on 3D P2 stiffness patterns.

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
 #pragma once
 /// @file
 /// Kernels for the small dense matrices of the condensed KKT system (one element's stresses and

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
 #pragma once
 /// @file
 /// In-header supernodal multifrontal sparse Cholesky (LL') on Eigen's dense kernels: the

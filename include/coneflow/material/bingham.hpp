@@ -1,6 +1,7 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
 #pragma once
 /// @file
-/// Bingham viscoplastic fluid as a yield cone plus a viscous cost (design.md section 4).
+/// Bingham viscoplastic fluid as a yield cone plus a viscous cost.
 
 #include <array>
 #include <cmath>

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
 #pragma once
 /// @file
 /// Drucker-Prager yield cone, the paper's eqs. 38-47: one SOC(7) per stress node.

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
 #pragma once
 /// @file
 /// Drucker-Prager cones fitted to a Mohr-Coulomb material (c, phi): the choice of fit and the

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
 #pragma once
 /// @file
 /// Linear elasticity as a (trivial) yield cone: no cone rows, for elastic analyses.

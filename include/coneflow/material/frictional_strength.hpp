@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
 #pragma once
 /// @file
 /// Validated Mohr-Coulomb strength parameters (c, phi, psi), shared by the frictional cones, and

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
 #pragma once
 /// @file
 /// Validated isotropic elastic constants and their Voigt compliance (yield cones and fem).

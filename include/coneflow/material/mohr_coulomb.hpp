@@ -1,7 +1,8 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
 #pragma once
 /// @file
 /// Exact 3D Mohr-Coulomb as a conic constraint: two 3x3 PSD cones and one linear inequality per
-/// stress node (design.md section 4).
+/// stress node.
 
 #include <array>
 #include <cmath>

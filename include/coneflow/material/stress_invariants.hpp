@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
 #pragma once
 /// @file
 /// Stress invariants in Voigt form (xx, yy, zz, xy, xz, yz; tension positive) and the rows that

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
 #pragma once
 /// @file
 /// von Mises yield cone: sqrt(J2) <= k, one SOC(7) per stress node.

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
 #pragma once
 /// @file
 /// Extraction of the boundary triangles (faces that belong to exactly one tetrahedron).

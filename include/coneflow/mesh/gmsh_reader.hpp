@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
 #pragma once
 /// @file
 /// Reader of Gmsh .msh version 4.1 ASCII files (tetrahedral volume meshes with tagged boundary

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
 #pragma once
 /// @file
 /// Element quality of a tetrahedral mesh: dihedral angles and volumes.

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
 #pragma once
 /// @file
 /// Numbering of the quadratic (mid-edge) nodes of a tetrahedral mesh.

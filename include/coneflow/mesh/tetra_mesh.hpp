@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
 #pragma once
 /// @file
 /// The tetrahedral mesh container of coneflow, its validation, volumes and orientation fix.

@@ -1,7 +1,8 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
 #pragma once
 /// @file
 /// Boundary recognition of a particle cloud by the alpha-shape method (paper §3 and Fig. 2,
-/// design.md §5 step 2): the Delaunay tetrahedralisation of the particles, less every
+/// step 2 of the loop): the Delaunay tetrahedralisation of the particles, less every
 /// tetrahedron whose circumscribed sphere has a diameter above alpha h_e. What is left is the
 /// domain the particles occupy, with its boundary, including the voids and separate bodies the
 /// convex hull of the cloud would fill or join.
@@ -32,7 +33,7 @@ namespace coneflow {
 /// Settings of alpha_shape().
 struct AlphaShapeSettings {
   /// Tetrahedra whose circumscribed sphere's diameter exceeds alpha h_e are removed. The paper
-  /// quotes 1.2–1.6 from the PFEM literature; 1.4 is design.md's default. Must be > 0.
+  /// quotes 1.2–1.6 from the PFEM literature; 1.4 is coneflow's default. Must be > 0.
   double alpha = 1.4;
   /// The characteristic length h_e [m]. 0 (the default): the mean circumdiameter of all finite
   /// Delaunay tetrahedra, the paper's choice. That mean includes the convex hull's long

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
 #pragma once
 /// @file
 /// The PFEM's transfer of a body's fields from the old mesh to the new one built on the

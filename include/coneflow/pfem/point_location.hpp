@@ -1,8 +1,9 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
 #pragma once
 /// @file
 /// Where points lie in a tetrahedral mesh: the element that holds each one and its barycentric
 /// coordinates there, or, for a point outside the mesh, the closest point of the mesh. The PFEM
-/// maps its fields from the old mesh to the new one this way (design.md §5 step 4, the Unique
+/// maps its fields from the old mesh to the new one this way (step 4 of the loop, the Unique
 /// Element Method): every new node takes its values from one old element.
 ///
 /// Elements are taken as straight-sided: the affine map of their four vertices. A curved

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
 #pragma once
 /// @file
 /// Quality remeshing of the domain alpha_shape() recognised: the second stage of the PFEM

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
 #pragma once
 /// @file
 /// Rigid planar walls of a PFEM simulation: which nodes of the current mesh are contact

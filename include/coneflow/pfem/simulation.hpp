@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
 #pragma once
 /// @file
 /// The particle finite element method: Simulation<Order, Yield, Backend> advances a body of soil

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
 #pragma once
 /// @file
 /// The settings of a PFEM Simulation: time stepping, boundary recognition and remeshing, output,

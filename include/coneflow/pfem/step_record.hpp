@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
 #pragma once
 /// @file
 /// What a PFEM Simulation reports after each step (StepRecord), and its text forms: a CSV row
