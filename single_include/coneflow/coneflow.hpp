@@ -2888,7 +2888,7 @@ void solve_gram(bool wide, const double* l, Index n, const double* E, Index ne, 
 /// Mapping. CBF states `min/max g_obj  s.t.  g_i in K_i, G_i >= 0 (PSD), x_j in K_j, X_j >= 0`
 /// with `g_i = sum_j <F_ij, X_j> + sum_j a_ij x_j + b_i` and `G_i = sum_j x_j H_ij + D_i`. Our
 /// variables are the scalar x (in CBF order), followed by one svec block per PSD variable X_j
-/// (svec order and sqrt(2) scaling of conic/cone.hpp, so `<F, X> = svec(F)' svec(X)`). Our rows
+/// (svec order and sqrt(2) scaling of conic/cone.hpp, so `<F, X>` = svec(F)' svec(X)). Our rows
 /// `A x + s = b, s in K` come in this fixed order:
 ///   1. the CON rows in file order, one cone per CON cone line (a free `F` chunk constrains
 ///      nothing and takes no row; `CbfModel::constraint_rows` maps CBF rows to ours). L+ / L= /
@@ -2901,8 +2901,8 @@ void solve_gram(bool wide, const double* l, Index n, const double* E, Index ne, 
 /// output (all variables free, scalar CON rows then PSDCON blocks) reads back into exactly the
 /// problem that was read: read(write(read(file))) == read(file), to the last bit.
 ///
-/// Every malformed input throws coneflow::Error "<source>: line N: <what was wrong, what was
-/// expected>"; the reader never allocates more than the sizes declared in the file allow, and
+/// Every malformed input throws coneflow::Error "`<source>`: line N: `<what was wrong, what was
+/// expected>`"; the reader never allocates more than the sizes declared in the file allow, and
 /// those are capped by CbfReadOptions::max_size.
 
 #include <charconv>
@@ -3704,6 +3704,7 @@ class CbfParser {
 /// Parses a CBF problem from a stream, keeping the objective sense and the row maps.
 /// @param in           the CBF text
 /// @param source_name  the name used in error messages (e.g. the file path)
+/// @param options      limits of the reader (CbfReadOptions::max_size)
 /// @throws Error "<source_name>: line N: ..." on any malformed input
 inline CbfModel parse_cbf_model(std::istream& in, const std::string& source_name,
                                 const CbfReadOptions& options = {}) {
@@ -13056,7 +13057,7 @@ struct VtuField {
 };
 
 /// How the arrays are stored: readable ASCII (17 significant digits, exact round trip) or
-/// base64-encoded binary in an <AppendedData> block (compact; still well-formed XML).
+/// base64-encoded binary in an `<AppendedData>` block (compact; still well-formed XML).
 enum class VtuEncoding { Ascii, Base64Appended };
 
 /// Options of write_vtu().
@@ -13273,7 +13274,7 @@ struct PvdEntry {
 /// .pvd, it reads the entries back, so a restarted run appends to the same series.
 class PvdWriter {
  public:
-  /// Opens the series at `path`. With resume and an existing file, reads its <DataSet> entries
+  /// Opens the series at `path`. With resume and an existing file, reads its `<DataSet>` entries
   /// (throws Error naming the path and the entry if one is malformed); otherwise starts empty
   /// (nothing is written until the first add()). Either way it first removes the temporary files
   /// a killed run left in the series' directory (remove_stale_temporaries): a series is where a
@@ -15515,7 +15516,7 @@ struct SimulationSettings {
   /// Output directory (created if missing). Empty: no files at all (no VTU, CSV, JSON or
   /// checkpoint), e.g. for tests.
   std::string output_dir;
-  /// Base name of the output files: <name>.pvd, <name>_NNNN.vtu.
+  /// Base name of the output files: `<name>.pvd`, `<name>_NNNN.vtu`.
   std::string name = "simulation";
   int output_interval = 1;      ///< a VTU file every N steps (0: none; the last step always)
   int checkpoint_interval = 1;  ///< a checkpoint every N steps (0: none; before a failure stop always)

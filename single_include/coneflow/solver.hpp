@@ -2863,7 +2863,7 @@ void solve_gram(bool wide, const double* l, Index n, const double* E, Index ne, 
 /// Mapping. CBF states `min/max g_obj  s.t.  g_i in K_i, G_i >= 0 (PSD), x_j in K_j, X_j >= 0`
 /// with `g_i = sum_j <F_ij, X_j> + sum_j a_ij x_j + b_i` and `G_i = sum_j x_j H_ij + D_i`. Our
 /// variables are the scalar x (in CBF order), followed by one svec block per PSD variable X_j
-/// (svec order and sqrt(2) scaling of conic/cone.hpp, so `<F, X> = svec(F)' svec(X)`). Our rows
+/// (svec order and sqrt(2) scaling of conic/cone.hpp, so `<F, X>` = svec(F)' svec(X)). Our rows
 /// `A x + s = b, s in K` come in this fixed order:
 ///   1. the CON rows in file order, one cone per CON cone line (a free `F` chunk constrains
 ///      nothing and takes no row; `CbfModel::constraint_rows` maps CBF rows to ours). L+ / L= /
@@ -2876,8 +2876,8 @@ void solve_gram(bool wide, const double* l, Index n, const double* E, Index ne, 
 /// output (all variables free, scalar CON rows then PSDCON blocks) reads back into exactly the
 /// problem that was read: read(write(read(file))) == read(file), to the last bit.
 ///
-/// Every malformed input throws coneflow::Error "<source>: line N: <what was wrong, what was
-/// expected>"; the reader never allocates more than the sizes declared in the file allow, and
+/// Every malformed input throws coneflow::Error "`<source>`: line N: `<what was wrong, what was
+/// expected>`"; the reader never allocates more than the sizes declared in the file allow, and
 /// those are capped by CbfReadOptions::max_size.
 
 #include <charconv>
@@ -3679,6 +3679,7 @@ class CbfParser {
 /// Parses a CBF problem from a stream, keeping the objective sense and the row maps.
 /// @param in           the CBF text
 /// @param source_name  the name used in error messages (e.g. the file path)
+/// @param options      limits of the reader (CbfReadOptions::max_size)
 /// @throws Error "<source_name>: line N: ..." on any malformed input
 inline CbfModel parse_cbf_model(std::istream& in, const std::string& source_name,
                                 const CbfReadOptions& options = {}) {

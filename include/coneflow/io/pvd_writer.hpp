@@ -32,7 +32,7 @@ struct PvdEntry {
 /// .pvd, it reads the entries back, so a restarted run appends to the same series.
 class PvdWriter {
  public:
-  /// Opens the series at `path`. With resume and an existing file, reads its <DataSet> entries
+  /// Opens the series at `path`. With resume and an existing file, reads its `<DataSet>` entries
   /// (throws Error naming the path and the entry if one is malformed); otherwise starts empty
   /// (nothing is written until the first add()). Either way it first removes the temporary files
   /// a killed run left in the series' directory (remove_stale_temporaries): a series is where a

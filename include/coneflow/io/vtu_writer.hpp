@@ -41,7 +41,7 @@ struct VtuField {
 };
 
 /// How the arrays are stored: readable ASCII (17 significant digits, exact round trip) or
-/// base64-encoded binary in an <AppendedData> block (compact; still well-formed XML).
+/// base64-encoded binary in an `<AppendedData>` block (compact; still well-formed XML).
 enum class VtuEncoding { Ascii, Base64Appended };
 
 /// Options of write_vtu().

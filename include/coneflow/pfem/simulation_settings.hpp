@@ -45,7 +45,7 @@ struct SimulationSettings {
   /// Output directory (created if missing). Empty: no files at all (no VTU, CSV, JSON or
   /// checkpoint), e.g. for tests.
   std::string output_dir;
-  /// Base name of the output files: <name>.pvd, <name>_NNNN.vtu.
+  /// Base name of the output files: `<name>.pvd`, `<name>_NNNN.vtu`.
   std::string name = "simulation";
   int output_interval = 1;      ///< a VTU file every N steps (0: none; the last step always)
   int checkpoint_interval = 1;  ///< a checkpoint every N steps (0: none; before a failure stop always)
