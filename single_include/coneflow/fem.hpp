@@ -2956,12 +2956,15 @@ inline std::string to_string(ConeKind kind) {
   return "unknown";
 }
 
-/// Shorthands for building cone lists.
+/// Shorthands for building cone lists: a cone of dimension d (psd_cone: of n x n matrices,
+/// n (n + 1) / 2 rows in svec order).
+/// @{
 inline ConeSpec zero_cone(Index d) { return {ConeKind::Zero, d}; }
 inline ConeSpec nonnegative_cone(Index d) { return {ConeKind::Nonnegative, d}; }
 inline ConeSpec second_order_cone(Index d) { return {ConeKind::SecondOrder, d}; }
 inline ConeSpec rotated_second_order_cone(Index d) { return {ConeKind::RotatedSecondOrder, d}; }
 inline ConeSpec psd_cone(Index n) { return {ConeKind::PositiveSemidefinite, n}; }
+/// @}
 
 }  // namespace coneflow
 #endif  // CONEFLOW_SINGLE_CONEFLOW_CONIC_CONE_HPP
@@ -9825,15 +9828,17 @@ struct LagrangeTriangle;
 /// Degree 1: N_0 = 1 - s - t, N_1 = s, N_2 = t.
 template <>
 struct LagrangeTriangle<1> {
-  static constexpr int degree = 1;
-  static constexpr int nodes = 3;
-  using Values = Eigen::Matrix<double, 3, 1>;
-  using Gradients = Eigen::Matrix<double, 3, 2>;
+  static constexpr int degree = 1;  ///< polynomial degree
+  static constexpr int nodes = 3;  ///< number of nodes (shape functions)
+  using Values = Eigen::Matrix<double, 3, 1>;  ///< N at one point: nodes x 1
+  using Gradients = Eigen::Matrix<double, 3, 2>;  ///< dN/dxi at one point: nodes x 2
+  /// The shape functions N at reference point xi.
   static Values values(const Eigen::Vector2d& s) {
     Values n;
     n << 1.0 - s(0) - s(1), s(0), s(1);
     return n;
   }
+  /// Their gradients at xi, row a = dN_a/dxi.
   static Gradients gradients(const Eigen::Vector2d& /*s*/) {
     Gradients g;
     g << -1, -1, 1, 0, 0, 1;
@@ -9844,13 +9849,15 @@ struct LagrangeTriangle<1> {
 /// Degree 2: vertex functions L_i (2 L_i - 1), edge functions 4 L_i L_j.
 template <>
 struct LagrangeTriangle<2> {
-  static constexpr int degree = 2;
-  static constexpr int nodes = 6;
-  using Values = Eigen::Matrix<double, 6, 1>;
-  using Gradients = Eigen::Matrix<double, 6, 2>;
+  static constexpr int degree = 2;  ///< polynomial degree
+  static constexpr int nodes = 6;  ///< number of nodes (shape functions)
+  using Values = Eigen::Matrix<double, 6, 1>;  ///< N at one point: nodes x 1
+  using Gradients = Eigen::Matrix<double, 6, 2>;  ///< dN/dxi at one point: nodes x 2
+  /// The shape functions N at reference point xi.
   static Values values(const Eigen::Vector2d& s) {
     return detail::quadratic_simplex_values<3, 3>(LagrangeTriangle<1>::values(s), kTriangleEdges);
   }
+  /// Their gradients at xi, row a = dN_a/dxi.
   static Gradients gradients(const Eigen::Vector2d& s) {
     return detail::quadratic_simplex_gradients<3, 3, 2>(
         LagrangeTriangle<1>::values(s), LagrangeTriangle<1>::gradients(s), kTriangleEdges);
@@ -9879,12 +9886,15 @@ struct LagrangeTetrahedron;
 /// Degree 0: one node at the centroid, N = 1.
 template <>
 struct LagrangeTetrahedron<0> {
-  static constexpr int degree = 0;
-  static constexpr int nodes = 1;
-  using Values = Eigen::Matrix<double, 1, 1>;
-  using Gradients = Eigen::Matrix<double, 1, 3>;
+  static constexpr int degree = 0;  ///< polynomial degree
+  static constexpr int nodes = 1;  ///< number of nodes (shape functions)
+  using Values = Eigen::Matrix<double, 1, 1>;  ///< N at one point: nodes x 1
+  using Gradients = Eigen::Matrix<double, 1, 3>;  ///< dN/dxi at one point: nodes x 3
+  /// The shape functions N at reference point xi.
   static Values values(const Eigen::Vector3d& /*xi*/) { return Values::Ones(); }
+  /// Their gradients at xi, row a = dN_a/dxi.
   static Gradients gradients(const Eigen::Vector3d& /*xi*/) { return Gradients::Zero(); }
+  /// The reference coordinates of node a.
   static Eigen::Vector3d node(int /*a*/) { return Eigen::Vector3d::Constant(0.25); }
 };
 
@@ -9892,15 +9902,17 @@ struct LagrangeTetrahedron<0> {
 /// N_3 = zeta.
 template <>
 struct LagrangeTetrahedron<1> {
-  static constexpr int degree = 1;
-  static constexpr int nodes = 4;
-  using Values = Eigen::Matrix<double, 4, 1>;
-  using Gradients = Eigen::Matrix<double, 4, 3>;
+  static constexpr int degree = 1;  ///< polynomial degree
+  static constexpr int nodes = 4;  ///< number of nodes (shape functions)
+  using Values = Eigen::Matrix<double, 4, 1>;  ///< N at one point: nodes x 1
+  using Gradients = Eigen::Matrix<double, 4, 3>;  ///< dN/dxi at one point: nodes x 3
+  /// The shape functions N at reference point xi.
   static Values values(const Eigen::Vector3d& xi) {
     Values n;
     n << 1.0 - xi(0) - xi(1) - xi(2), xi(0), xi(1), xi(2);
     return n;
   }
+  /// Their gradients at xi, row a = dN_a/dxi.
   static Gradients gradients(const Eigen::Vector3d& /*xi*/) {
     Gradients g;
     g << -1, -1, -1,  //
@@ -9909,6 +9921,7 @@ struct LagrangeTetrahedron<1> {
         0, 0, 1;
     return g;
   }
+  /// The reference coordinates of node a.
   static Eigen::Vector3d node(int a) {
     Eigen::Vector3d p = Eigen::Vector3d::Zero();
     if (a > 0) p(a - 1) = 1.0;
@@ -9919,19 +9932,22 @@ struct LagrangeTetrahedron<1> {
 /// Degree 2: vertex functions L_i (2 L_i - 1), edge functions 4 L_i L_j (L = barycentric).
 template <>
 struct LagrangeTetrahedron<2> {
-  static constexpr int degree = 2;
-  static constexpr int nodes = 10;
-  using Values = Eigen::Matrix<double, 10, 1>;
-  using Gradients = Eigen::Matrix<double, 10, 3>;
+  static constexpr int degree = 2;  ///< polynomial degree
+  static constexpr int nodes = 10;  ///< number of nodes (shape functions)
+  using Values = Eigen::Matrix<double, 10, 1>;  ///< N at one point: nodes x 1
+  using Gradients = Eigen::Matrix<double, 10, 3>;  ///< dN/dxi at one point: nodes x 3
+  /// The shape functions N at reference point xi.
   static Values values(const Eigen::Vector3d& xi) {
     return detail::quadratic_simplex_values<4, 6>(LagrangeTetrahedron<1>::values(xi),
                                                   kTetrahedronEdges);
   }
+  /// Their gradients at xi, row a = dN_a/dxi.
   static Gradients gradients(const Eigen::Vector3d& xi) {
     return detail::quadratic_simplex_gradients<4, 6, 3>(LagrangeTetrahedron<1>::values(xi),
                                                         LagrangeTetrahedron<1>::gradients(xi),
                                                         kTetrahedronEdges);
   }
+  /// The reference coordinates of node a.
   static Eigen::Vector3d node(int a) {
     if (a < 4) return LagrangeTetrahedron<1>::node(a);
     const auto& e = kTetrahedronEdges[a - 4];

@@ -52,11 +52,14 @@ inline std::string to_string(ConeKind kind) {
   return "unknown";
 }
 
-/// Shorthands for building cone lists.
+/// Shorthands for building cone lists: a cone of dimension d (psd_cone: of n x n matrices,
+/// n (n + 1) / 2 rows in svec order).
+/// @{
 inline ConeSpec zero_cone(Index d) { return {ConeKind::Zero, d}; }
 inline ConeSpec nonnegative_cone(Index d) { return {ConeKind::Nonnegative, d}; }
 inline ConeSpec second_order_cone(Index d) { return {ConeKind::SecondOrder, d}; }
 inline ConeSpec rotated_second_order_cone(Index d) { return {ConeKind::RotatedSecondOrder, d}; }
 inline ConeSpec psd_cone(Index n) { return {ConeKind::PositiveSemidefinite, n}; }
+/// @}
 
 }  // namespace coneflow

@@ -33,12 +33,15 @@ struct LagrangeTetrahedron;
 /// Degree 0: one node at the centroid, N = 1.
 template <>
 struct LagrangeTetrahedron<0> {
-  static constexpr int degree = 0;
-  static constexpr int nodes = 1;
-  using Values = Eigen::Matrix<double, 1, 1>;
-  using Gradients = Eigen::Matrix<double, 1, 3>;
+  static constexpr int degree = 0;  ///< polynomial degree
+  static constexpr int nodes = 1;  ///< number of nodes (shape functions)
+  using Values = Eigen::Matrix<double, 1, 1>;  ///< N at one point: nodes x 1
+  using Gradients = Eigen::Matrix<double, 1, 3>;  ///< dN/dxi at one point: nodes x 3
+  /// The shape functions N at reference point xi.
   static Values values(const Eigen::Vector3d& /*xi*/) { return Values::Ones(); }
+  /// Their gradients at xi, row a = dN_a/dxi.
   static Gradients gradients(const Eigen::Vector3d& /*xi*/) { return Gradients::Zero(); }
+  /// The reference coordinates of node a.
   static Eigen::Vector3d node(int /*a*/) { return Eigen::Vector3d::Constant(0.25); }
 };
 
@@ -46,15 +49,17 @@ struct LagrangeTetrahedron<0> {
 /// N_3 = zeta.
 template <>
 struct LagrangeTetrahedron<1> {
-  static constexpr int degree = 1;
-  static constexpr int nodes = 4;
-  using Values = Eigen::Matrix<double, 4, 1>;
-  using Gradients = Eigen::Matrix<double, 4, 3>;
+  static constexpr int degree = 1;  ///< polynomial degree
+  static constexpr int nodes = 4;  ///< number of nodes (shape functions)
+  using Values = Eigen::Matrix<double, 4, 1>;  ///< N at one point: nodes x 1
+  using Gradients = Eigen::Matrix<double, 4, 3>;  ///< dN/dxi at one point: nodes x 3
+  /// The shape functions N at reference point xi.
   static Values values(const Eigen::Vector3d& xi) {
     Values n;
     n << 1.0 - xi(0) - xi(1) - xi(2), xi(0), xi(1), xi(2);
     return n;
   }
+  /// Their gradients at xi, row a = dN_a/dxi.
   static Gradients gradients(const Eigen::Vector3d& /*xi*/) {
     Gradients g;
     g << -1, -1, -1,  //
@@ -63,6 +68,7 @@ struct LagrangeTetrahedron<1> {
         0, 0, 1;
     return g;
   }
+  /// The reference coordinates of node a.
   static Eigen::Vector3d node(int a) {
     Eigen::Vector3d p = Eigen::Vector3d::Zero();
     if (a > 0) p(a - 1) = 1.0;
@@ -73,19 +79,22 @@ struct LagrangeTetrahedron<1> {
 /// Degree 2: vertex functions L_i (2 L_i - 1), edge functions 4 L_i L_j (L = barycentric).
 template <>
 struct LagrangeTetrahedron<2> {
-  static constexpr int degree = 2;
-  static constexpr int nodes = 10;
-  using Values = Eigen::Matrix<double, 10, 1>;
-  using Gradients = Eigen::Matrix<double, 10, 3>;
+  static constexpr int degree = 2;  ///< polynomial degree
+  static constexpr int nodes = 10;  ///< number of nodes (shape functions)
+  using Values = Eigen::Matrix<double, 10, 1>;  ///< N at one point: nodes x 1
+  using Gradients = Eigen::Matrix<double, 10, 3>;  ///< dN/dxi at one point: nodes x 3
+  /// The shape functions N at reference point xi.
   static Values values(const Eigen::Vector3d& xi) {
     return detail::quadratic_simplex_values<4, 6>(LagrangeTetrahedron<1>::values(xi),
                                                   kTetrahedronEdges);
   }
+  /// Their gradients at xi, row a = dN_a/dxi.
   static Gradients gradients(const Eigen::Vector3d& xi) {
     return detail::quadratic_simplex_gradients<4, 6, 3>(LagrangeTetrahedron<1>::values(xi),
                                                         LagrangeTetrahedron<1>::gradients(xi),
                                                         kTetrahedronEdges);
   }
+  /// The reference coordinates of node a.
   static Eigen::Vector3d node(int a) {
     if (a < 4) return LagrangeTetrahedron<1>::node(a);
     const auto& e = kTetrahedronEdges[a - 4];

@@ -55,15 +55,17 @@ struct LagrangeTriangle;
 /// Degree 1: N_0 = 1 - s - t, N_1 = s, N_2 = t.
 template <>
 struct LagrangeTriangle<1> {
-  static constexpr int degree = 1;
-  static constexpr int nodes = 3;
-  using Values = Eigen::Matrix<double, 3, 1>;
-  using Gradients = Eigen::Matrix<double, 3, 2>;
+  static constexpr int degree = 1;  ///< polynomial degree
+  static constexpr int nodes = 3;  ///< number of nodes (shape functions)
+  using Values = Eigen::Matrix<double, 3, 1>;  ///< N at one point: nodes x 1
+  using Gradients = Eigen::Matrix<double, 3, 2>;  ///< dN/dxi at one point: nodes x 2
+  /// The shape functions N at reference point xi.
   static Values values(const Eigen::Vector2d& s) {
     Values n;
     n << 1.0 - s(0) - s(1), s(0), s(1);
     return n;
   }
+  /// Their gradients at xi, row a = dN_a/dxi.
   static Gradients gradients(const Eigen::Vector2d& /*s*/) {
     Gradients g;
     g << -1, -1, 1, 0, 0, 1;
@@ -74,13 +76,15 @@ struct LagrangeTriangle<1> {
 /// Degree 2: vertex functions L_i (2 L_i - 1), edge functions 4 L_i L_j.
 template <>
 struct LagrangeTriangle<2> {
-  static constexpr int degree = 2;
-  static constexpr int nodes = 6;
-  using Values = Eigen::Matrix<double, 6, 1>;
-  using Gradients = Eigen::Matrix<double, 6, 2>;
+  static constexpr int degree = 2;  ///< polynomial degree
+  static constexpr int nodes = 6;  ///< number of nodes (shape functions)
+  using Values = Eigen::Matrix<double, 6, 1>;  ///< N at one point: nodes x 1
+  using Gradients = Eigen::Matrix<double, 6, 2>;  ///< dN/dxi at one point: nodes x 2
+  /// The shape functions N at reference point xi.
   static Values values(const Eigen::Vector2d& s) {
     return detail::quadratic_simplex_values<3, 3>(LagrangeTriangle<1>::values(s), kTriangleEdges);
   }
+  /// Their gradients at xi, row a = dN_a/dxi.
   static Gradients gradients(const Eigen::Vector2d& s) {
     return detail::quadratic_simplex_gradients<3, 3, 2>(
         LagrangeTriangle<1>::values(s), LagrangeTriangle<1>::gradients(s), kTriangleEdges);

@@ -77,9 +77,11 @@ struct RunSummary {
 template <class Order, class Yield, class Backend = backend::Default>
 class Simulation {
  public:
-  using Body = IncrementalSolver<Order, Yield, Backend>;
-  using Observer = std::function<void(const StepRecord&)>;
+  using Body = IncrementalSolver<Order, Yield, Backend>;  ///< the body on one mesh
+  using Observer = std::function<void(const StepRecord&)>;  ///< called by run() after each step
+  /// An initial stress field: position [m] -> stress [Pa] (Voigt xx, yy, zz, xy, xz, yz).
   using StressField = std::function<Eigen::Matrix<double, 6, 1>(const Eigen::Vector3d&)>;
+  /// An initial velocity field: position [m] -> velocity [m/s].
   using VelocityField = std::function<Eigen::Vector3d(const Eigen::Vector3d&)>;
 
   /// A simulation of the body meshed by `mesh` (validated; tetrahedra positively oriented) made
@@ -160,19 +162,24 @@ class Simulation {
   /// The body on its current mesh (geometry, state, accumulated fields).
   const Body& body() const { return *body_; }
   /// Free particles' positions [m] and velocities [m/s] (N x 3 each).
+  /// @{
   const Eigen::Matrix<double, Eigen::Dynamic, 3>& free_positions() const { return free_x_; }
   const Eigen::Matrix<double, Eigen::Dynamic, 3>& free_velocities() const { return free_v_; }
-  const std::vector<RigidWall>& walls() const { return walls_; }
-  const SimulationSettings& settings() const { return settings_; }
+  /// @}
+  const std::vector<RigidWall>& walls() const { return walls_; }  ///< the walls, as given
+  const SimulationSettings& settings() const { return settings_; }  ///< as given (validated)
+  /// One record per step done (a resumed run includes the earlier steps).
   const std::vector<StepRecord>& history() const { return history_; }
-  double time() const { return time_; }
-  long steps() const { return step_; }
+  double time() const { return time_; }  ///< simulated time reached [s]
+  long steps() const { return step_; }   ///< steps done
   /// The step length the next step will try [s] (below dt after a halving).
   double current_dt() const { return dt_; }
   /// h_e of the boundary recognition and the remeshing's target edge length [m].
+  /// @{
   double characteristic_length() const { return characteristic_length_; }
   double target_edge_length() const { return remesh_settings_.target_edge_length; }
-  double initial_volume() const { return initial_volume_; }
+  /// @}
+  double initial_volume() const { return initial_volume_; }  ///< of the initial mesh [m^3]
 
   /// Kinetic energy of the body (1/2 v'Mv, consistent P2 mass) and the free particles (each
   /// with the mass of its share, see free_particle_mass()) [J].
