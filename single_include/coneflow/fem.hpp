@@ -10541,11 +10541,11 @@ enum class ContactKind { Frictionless, NoSlip };
 /// the step then moves the node back onto the wall (end gap >= 0). A moving wall (later) enters
 /// as a change of this number: its normal advance in the step is subtracted from the gap.
 struct NodeContact {
-  Index node = 0;
-  Eigen::Vector3d normal = Eigen::Vector3d::UnitZ();
-  double gap = 0;
-  ContactKind kind = ContactKind::Frictionless;
-  Index wall = 0;
+  Index node = 0;                                     ///< displacement node
+  Eigen::Vector3d normal = Eigen::Vector3d::UnitZ();  ///< wall's unit normal, into the body
+  double gap = 0;                                     ///< at the start of the step [m]
+  ContactKind kind = ContactKind::Frictionless;       ///< what the wall does to the node
+  Index wall = 0;                                     ///< index of the wall it belongs to
 };
 
 /// A node held by a no-slip wall during the coming step: all three displacement components
@@ -10555,10 +10555,10 @@ struct NodeContact {
 /// its gap [m] (within the contact tolerance of zero), kept for the node's release into a
 /// NoSlip candidate.
 struct HeldNode {
-  Index node = 0;
-  Eigen::Vector3d normal = Eigen::Vector3d::UnitZ();
-  Index wall = 0;
-  double gap = 0;
+  Index node = 0;                                     ///< displacement node
+  Eigen::Vector3d normal = Eigen::Vector3d::UnitZ();  ///< wall's unit normal, into the body
+  Index wall = 0;                                     ///< index of the wall holding it
+  double gap = 0;                                     ///< its gap [m], within the tolerance of 0
 };
 
 /// Where the contact candidates sit in the step's conic problem. Contact c owns the variables
@@ -10577,7 +10577,9 @@ struct ContactLayout {
   /// The step's theta1: the force of p on the body over the step is theta1 p direction.
   double theta1 = 1;
 
+  /// Candidates, skipped ones included.
   Index num_contacts() const { return static_cast<Index>(variable.size()); }
+  /// Variables of the candidates that are not skipped.
   Index num_variables() const {
     Index n = 0;
     for (Index v : variable) n += v >= 0 ? 1 : 0;
@@ -11357,6 +11359,7 @@ struct StepSettings {
   /// stretched bar); remembering 2-3 passes makes them converge in a few.
   int corrector_acceleration = 3;
 
+  /// Throws Error naming the first field outside its allowed range.
   void validate() const {
     if (!(dt > 0) || !std::isfinite(dt)) detail::throw_invalid("StepSettings.dt", dt, "> 0 [s]");
     if (!(theta1 > 0 && theta1 <= 1))
@@ -11376,10 +11379,12 @@ struct StepSettings {
 /// node-major Voigt, 6 * stress_nodes per element) [Pa] and nodal velocities (num_dofs) [m/s].
 template <class Order>
 struct StepState {
+  /// One element's stresses: 6 per stress node, node-major Voigt [Pa].
   using ElementStress = Eigen::Matrix<double, Order::stress_dofs, 1>;
-  std::vector<ElementStress> stress;
-  Vector velocity;
+  std::vector<ElementStress> stress;  ///< per element
+  Vector velocity;                    ///< per dof [m/s]
 
+  /// At rest and stress-free, for `elements` elements and `dofs` dofs.
   static StepState zero(Index elements, Index dofs) {
     StepState s;
     s.stress.assign(static_cast<std::size_t>(elements), ElementStress::Zero());
@@ -11395,17 +11400,21 @@ struct StepState {
 /// blocks, one block each: `contact`.
 struct StepLayout {
   std::vector<Index> dof_row;  ///< equilibrium row of each dof, -1 for prescribed dofs
+  /// Per element block: stress variables, inertia variables (0 in a static step), the yield
+  /// cone's extra variables per stress node, and cone rows per stress node.
+  /// @{
   Index stress_dofs = 0, inertia_dofs = 0, extra_per_node = 0, rows_per_node = 0;
-  Index block_variables = 0;
-  Index equilibrium_rows = 0;
-  bool inertia = false;
+  /// @}
+  Index block_variables = 0;   ///< variables of one element block (all of the above)
+  Index equilibrium_rows = 0;  ///< leading rows of the problem: one per free dof
+  bool inertia = false;        ///< whether the step is dynamic (r_e in the blocks)
   ContactLayout contact;  ///< the contact candidates' variables and rows (none by default)
 };
 
 /// The step's conic problem and its layout.
 struct StepProblem {
-  ConicProblem problem;
-  StepLayout layout;
+  ConicProblem problem;  ///< minimise 1/2 x'Px + q'x s.t. Ax + s = b, s in K
+  StepLayout layout;     ///< where each unknown lives in it
 };
 
 /// Builds the step problem (35) as a minimisation:
@@ -11785,9 +11794,9 @@ inline Eigen::Matrix3d cayley_rotation(const Eigen::Matrix3d& W, double fraction
 /// The outcome of one step: the solver report, the displacement increment (num_dofs) [m] and
 /// whether the state was advanced (only when the step problem was solved).
 struct StepReport {
-  Info info;
-  Vector displacement_increment;
-  bool advanced = false;
+  Info info;                      ///< the interior-point method's report of the accepted solve
+  Vector displacement_increment;  ///< du of the step, per dof [m]
+  bool advanced = false;          ///< whether the state moved on (the solve succeeded)
   /// Solves (passes) of this step in which the interior-point method left the condensed
   /// Newton-system path for the generic one (Info::kkt_fallbacks; KktMethod::Automatic).
   int kkt_fallbacks = 0;
@@ -11826,6 +11835,8 @@ struct StepReport {
 template <class Order, class Yield, class Backend = backend::Default>
 class IncrementalSolver {
  public:
+  /// A body on `space` made of `material`, with density [kg/m^3] (0: static steps only), at
+  /// rest, stress-free and unconstrained.
   IncrementalSolver(FeSpace<Order> space, Yield material, double density = 0)
       : space_(std::move(space)), material_(std::move(material)), density_(density),
         dirichlet_(space_.num_dofs()),
@@ -11833,12 +11844,18 @@ class IncrementalSolver {
         displacement_(Vector::Zero(space_.num_dofs())),
         body_force_(Eigen::Vector3d::Zero()) {}
 
+  /// The mesh and its numbering (current geometry).
+  /// @{
   FeSpace<Order>& space() { return space_; }
   const FeSpace<Order>& space() const { return space_; }
+  /// @}
+  /// Stress and velocity now; writable to set an initial state.
+  /// @{
   StepState<Order>& state() { return state_; }
   const StepState<Order>& state() const { return state_; }
-  DirichletConditions& dirichlet() { return dirichlet_; }
-  const Yield& material() const { return material_; }
+  /// @}
+  DirichletConditions& dirichlet() { return dirichlet_; }  ///< prescribed increments, to edit
+  const Yield& material() const { return material_; }      ///< the yield cone as given
   /// Total displacement since construction (num_dofs) [m].
   const Vector& displacement() const { return displacement_; }
 
@@ -11883,8 +11900,8 @@ class IncrementalSolver {
     release_pulling_ = on;
     release_tolerance_ = tolerance;
   }
-  const std::vector<NodeContact>& contacts() const { return contacts_; }
-  const std::vector<HeldNode>& held_nodes() const { return held_; }
+  const std::vector<NodeContact>& contacts() const { return contacts_; }  ///< the candidates set
+  const std::vector<HeldNode>& held_nodes() const { return held_; }       ///< the held nodes set
 
   /// The Dirichlet conditions of the coming step: dirichlet() plus the held nodes.
   DirichletConditions step_conditions() const {
@@ -12003,8 +12020,10 @@ class IncrementalSolver {
   }
 
   /// The last solved step's solution and layout (duals of the cone rows are plastic multipliers).
+  /// @{
   const Solution& last_solution() const { return last_solution_; }
   const StepLayout& last_layout() const { return last_layout_; }
+  /// @}
 
   /// Accumulated plastic strain per element (stress_dofs: node-major Voigt, engineering shear)
   /// [-], from the yield cones' duals: the step's stationarity in sigma reads

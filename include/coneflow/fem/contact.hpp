@@ -66,11 +66,11 @@ enum class ContactKind { Frictionless, NoSlip };
 /// the step then moves the node back onto the wall (end gap >= 0). A moving wall (later) enters
 /// as a change of this number: its normal advance in the step is subtracted from the gap.
 struct NodeContact {
-  Index node = 0;
-  Eigen::Vector3d normal = Eigen::Vector3d::UnitZ();
-  double gap = 0;
-  ContactKind kind = ContactKind::Frictionless;
-  Index wall = 0;
+  Index node = 0;                                     ///< displacement node
+  Eigen::Vector3d normal = Eigen::Vector3d::UnitZ();  ///< wall's unit normal, into the body
+  double gap = 0;                                     ///< at the start of the step [m]
+  ContactKind kind = ContactKind::Frictionless;       ///< what the wall does to the node
+  Index wall = 0;                                     ///< index of the wall it belongs to
 };
 
 /// A node held by a no-slip wall during the coming step: all three displacement components
@@ -80,10 +80,10 @@ struct NodeContact {
 /// its gap [m] (within the contact tolerance of zero), kept for the node's release into a
 /// NoSlip candidate.
 struct HeldNode {
-  Index node = 0;
-  Eigen::Vector3d normal = Eigen::Vector3d::UnitZ();
-  Index wall = 0;
-  double gap = 0;
+  Index node = 0;                                     ///< displacement node
+  Eigen::Vector3d normal = Eigen::Vector3d::UnitZ();  ///< wall's unit normal, into the body
+  Index wall = 0;                                     ///< index of the wall holding it
+  double gap = 0;                                     ///< its gap [m], within the tolerance of 0
 };
 
 /// Where the contact candidates sit in the step's conic problem. Contact c owns the variables
@@ -102,7 +102,9 @@ struct ContactLayout {
   /// The step's theta1: the force of p on the body over the step is theta1 p direction.
   double theta1 = 1;
 
+  /// Candidates, skipped ones included.
   Index num_contacts() const { return static_cast<Index>(variable.size()); }
+  /// Variables of the candidates that are not skipped.
   Index num_variables() const {
     Index n = 0;
     for (Index v : variable) n += v >= 0 ? 1 : 0;

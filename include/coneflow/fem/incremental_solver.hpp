@@ -50,9 +50,9 @@ inline Eigen::Matrix3d cayley_rotation(const Eigen::Matrix3d& W, double fraction
 /// The outcome of one step: the solver report, the displacement increment (num_dofs) [m] and
 /// whether the state was advanced (only when the step problem was solved).
 struct StepReport {
-  Info info;
-  Vector displacement_increment;
-  bool advanced = false;
+  Info info;                      ///< the interior-point method's report of the accepted solve
+  Vector displacement_increment;  ///< du of the step, per dof [m]
+  bool advanced = false;          ///< whether the state moved on (the solve succeeded)
   /// Solves (passes) of this step in which the interior-point method left the condensed
   /// Newton-system path for the generic one (Info::kkt_fallbacks; KktMethod::Automatic).
   int kkt_fallbacks = 0;
@@ -91,6 +91,8 @@ struct StepReport {
 template <class Order, class Yield, class Backend = backend::Default>
 class IncrementalSolver {
  public:
+  /// A body on `space` made of `material`, with density [kg/m^3] (0: static steps only), at
+  /// rest, stress-free and unconstrained.
   IncrementalSolver(FeSpace<Order> space, Yield material, double density = 0)
       : space_(std::move(space)), material_(std::move(material)), density_(density),
         dirichlet_(space_.num_dofs()),
@@ -98,12 +100,18 @@ class IncrementalSolver {
         displacement_(Vector::Zero(space_.num_dofs())),
         body_force_(Eigen::Vector3d::Zero()) {}
 
+  /// The mesh and its numbering (current geometry).
+  /// @{
   FeSpace<Order>& space() { return space_; }
   const FeSpace<Order>& space() const { return space_; }
+  /// @}
+  /// Stress and velocity now; writable to set an initial state.
+  /// @{
   StepState<Order>& state() { return state_; }
   const StepState<Order>& state() const { return state_; }
-  DirichletConditions& dirichlet() { return dirichlet_; }
-  const Yield& material() const { return material_; }
+  /// @}
+  DirichletConditions& dirichlet() { return dirichlet_; }  ///< prescribed increments, to edit
+  const Yield& material() const { return material_; }      ///< the yield cone as given
   /// Total displacement since construction (num_dofs) [m].
   const Vector& displacement() const { return displacement_; }
 
@@ -148,8 +156,8 @@ class IncrementalSolver {
     release_pulling_ = on;
     release_tolerance_ = tolerance;
   }
-  const std::vector<NodeContact>& contacts() const { return contacts_; }
-  const std::vector<HeldNode>& held_nodes() const { return held_; }
+  const std::vector<NodeContact>& contacts() const { return contacts_; }  ///< the candidates set
+  const std::vector<HeldNode>& held_nodes() const { return held_; }       ///< the held nodes set
 
   /// The Dirichlet conditions of the coming step: dirichlet() plus the held nodes.
   DirichletConditions step_conditions() const {
@@ -268,8 +276,10 @@ class IncrementalSolver {
   }
 
   /// The last solved step's solution and layout (duals of the cone rows are plastic multipliers).
+  /// @{
   const Solution& last_solution() const { return last_solution_; }
   const StepLayout& last_layout() const { return last_layout_; }
+  /// @}
 
   /// Accumulated plastic strain per element (stress_dofs: node-major Voigt, engineering shear)
   /// [-], from the yield cones' duals: the step's stationarity in sigma reads

@@ -56,6 +56,7 @@ struct StepSettings {
   /// stretched bar); remembering 2-3 passes makes them converge in a few.
   int corrector_acceleration = 3;
 
+  /// Throws Error naming the first field outside its allowed range.
   void validate() const {
     if (!(dt > 0) || !std::isfinite(dt)) detail::throw_invalid("StepSettings.dt", dt, "> 0 [s]");
     if (!(theta1 > 0 && theta1 <= 1))
@@ -75,10 +76,12 @@ struct StepSettings {
 /// node-major Voigt, 6 * stress_nodes per element) [Pa] and nodal velocities (num_dofs) [m/s].
 template <class Order>
 struct StepState {
+  /// One element's stresses: 6 per stress node, node-major Voigt [Pa].
   using ElementStress = Eigen::Matrix<double, Order::stress_dofs, 1>;
-  std::vector<ElementStress> stress;
-  Vector velocity;
+  std::vector<ElementStress> stress;  ///< per element
+  Vector velocity;                    ///< per dof [m/s]
 
+  /// At rest and stress-free, for `elements` elements and `dofs` dofs.
   static StepState zero(Index elements, Index dofs) {
     StepState s;
     s.stress.assign(static_cast<std::size_t>(elements), ElementStress::Zero());
@@ -94,17 +97,21 @@ struct StepState {
 /// blocks, one block each: `contact`.
 struct StepLayout {
   std::vector<Index> dof_row;  ///< equilibrium row of each dof, -1 for prescribed dofs
+  /// Per element block: stress variables, inertia variables (0 in a static step), the yield
+  /// cone's extra variables per stress node, and cone rows per stress node.
+  /// @{
   Index stress_dofs = 0, inertia_dofs = 0, extra_per_node = 0, rows_per_node = 0;
-  Index block_variables = 0;
-  Index equilibrium_rows = 0;
-  bool inertia = false;
+  /// @}
+  Index block_variables = 0;   ///< variables of one element block (all of the above)
+  Index equilibrium_rows = 0;  ///< leading rows of the problem: one per free dof
+  bool inertia = false;        ///< whether the step is dynamic (r_e in the blocks)
   ContactLayout contact;  ///< the contact candidates' variables and rows (none by default)
 };
 
 /// The step's conic problem and its layout.
 struct StepProblem {
-  ConicProblem problem;
-  StepLayout layout;
+  ConicProblem problem;  ///< minimise 1/2 x'Px + q'x s.t. Ax + s = b, s in K
+  StepLayout layout;     ///< where each unknown lives in it
 };
 
 /// Builds the step problem (35) as a minimisation:
