@@ -3007,15 +3007,16 @@ namespace coneflow {
 /// load multiplier of limit analysis): their columns may touch only the global rows and P must
 /// be zero on them. The condensed path eliminates them by a small dense border system.
 struct BlockStructure {
-  Index global_rows = 0;
+  Index global_rows = 0;                 ///< leading equality rows shared by the blocks
   Index global_variables = 0;            ///< trailing variables outside every block
   std::vector<Index> variable_offsets;  ///< size blocks()+1, from 0 to n - global_variables
   std::vector<Index> row_offsets;       ///< size blocks()+1, from global_rows to m
 
+  /// Number of blocks.
   Index blocks() const {
     return variable_offsets.empty() ? 0 : static_cast<Index>(variable_offsets.size()) - 1;
   }
-  bool empty() const { return variable_offsets.empty(); }
+  bool empty() const { return variable_offsets.empty(); }  ///< no block structure declared
 };
 
 /// A convex conic problem with a quadratic objective,
@@ -3035,8 +3036,8 @@ struct ConicProblem {
   Scalar objective_constant = 0;  ///< added to the reported objective
   BlockStructure blocks;          ///< optional: enables the condensed KKT path
 
-  Index variables() const { return static_cast<Index>(q.size()); }
-  Index rows() const { return static_cast<Index>(b.size()); }
+  Index variables() const { return static_cast<Index>(q.size()); }  ///< n, the size of x
+  Index rows() const { return static_cast<Index>(b.size()); }       ///< m, the rows of A
 
   /// Checks dimensions, cone sizes, finiteness and the P storage convention; throws Error naming
   /// the offending field and value.
@@ -5116,8 +5117,8 @@ namespace coneflow {
 /// max(|P||x|, |A'||z|, |q|) (infinity norms, |.| entrywise); the gap is |primal - dual| /
 /// max(1, min(|primal|, |dual|)).
 struct Info {
-  Status status = Status::Unsolved;
-  int iterations = 0;
+  Status status = Status::Unsolved;  ///< how the solve ended
+  int iterations = 0;                ///< interior-point iterations
   double primal_objective = 0;   ///< 1/2 x'Px + q'x + c (constant included)
   double dual_objective = 0;     ///< -1/2 x'Px - b'z + c
   double primal_residual = 0;    ///< relative primal residual (see above)
@@ -5166,8 +5167,8 @@ struct Info {
   /// (residual_time_s). Divided by the matching times they give each pass's rate, to set against
   /// the machine's memory read rate (bench/step, docs/performance.md).
   double block_pass_bytes = 0;
-  double triangular_bytes = 0;
-  double residual_bytes = 0;
+  double triangular_bytes = 0;  ///< see block_pass_bytes
+  double residual_bytes = 0;    ///< see block_pass_bytes
 
   /// One line: status, iterations, objective, residuals, gap and the time split.
   std::string brief_report() const {
@@ -8763,9 +8764,10 @@ namespace coneflow {
 /// cost drives trace(s_v) to 0.
 class Bingham {
  public:
-  static constexpr int rows = 7;
-  static constexpr int extra = 6;
-  static constexpr const char* name = "Bingham";
+  static constexpr int rows = 7;   ///< cone rows per stress node (YieldCone)
+  static constexpr int extra = 6;  ///< extra variables per stress node (YieldCone)
+  static constexpr const char* name = "Bingham";  ///< the model in reports
+  /// The cones of one stress node, in row order (YieldCone).
   static constexpr std::array<ConeSpec, 1> cone_layout() {
     return {{ConeSpec{ConeKind::SecondOrder, 7}}};
   }
@@ -9030,10 +9032,11 @@ constexpr const char* drucker_prager_name(DruckerPragerFit fit) {
 template <DruckerPragerFit Fit = DruckerPragerFit::Paper>
 class DruckerPrager : public detail::FrictionalElasticity {
  public:
-  static constexpr int rows = 7;
-  static constexpr int extra = 0;
-  static constexpr DruckerPragerFit fit = Fit;
-  static constexpr const char* name = detail::drucker_prager_name(Fit);
+  static constexpr int rows = 7;   ///< cone rows per stress node (YieldCone)
+  static constexpr int extra = 0;  ///< extra variables per stress node (YieldCone)
+  static constexpr DruckerPragerFit fit = Fit;  ///< the fit of (alpha, k) to (c, phi)
+  static constexpr const char* name = detail::drucker_prager_name(Fit);  ///< the model in reports
+  /// The cones of one stress node, in row order (YieldCone).
   static constexpr std::array<ConeSpec, 1> cone_layout() {
     return {{ConeSpec{ConeKind::SecondOrder, 7}}};
   }
@@ -9136,9 +9139,10 @@ namespace coneflow {
 /// cone at its stress nodes; only compliance() matters.
 class Elastic {
  public:
-  static constexpr int rows = 0;
-  static constexpr int extra = 0;
-  static constexpr const char* name = "Elastic";
+  static constexpr int rows = 0;   ///< cone rows per stress node (YieldCone)
+  static constexpr int extra = 0;  ///< extra variables per stress node (YieldCone)
+  static constexpr const char* name = "Elastic";  ///< the model in reports
+  /// The cones of one stress node, in row order (YieldCone).
   static constexpr std::array<ConeSpec, 0> cone_layout() { return {}; }
 
   /// E [Pa] > 0, -1 < nu < 0.5; throws Error otherwise.
@@ -9147,8 +9151,10 @@ class Elastic {
 
   Eigen::Matrix<double, 6, 6> compliance() const { return compliance_; }  ///< [1/Pa]
 
+  /// The node's cone map s = H_stress sigma + H_extra xi + d (YieldCone).
   void node_map(const NodeContext&, Eigen::Matrix<double, rows, 6>&,
                 Eigen::Matrix<double, rows, extra>&, Eigen::Matrix<double, rows, 1>&) const {}
+  /// The extra variables' quadratic cost (YieldCone): none here.
   void extra_cost(const NodeContext&, Eigen::Matrix<double, extra, extra>&,
                   Eigen::Matrix<double, extra, 1>&) const {}
 
@@ -9209,9 +9215,10 @@ namespace coneflow {
 /// negative and the step infeasible.
 class MohrCoulomb : public detail::FrictionalElasticity {
  public:
-  static constexpr int rows = 13;
-  static constexpr int extra = 2;
-  static constexpr const char* name = "MohrCoulomb";
+  static constexpr int rows = 13;   ///< cone rows per stress node (YieldCone)
+  static constexpr int extra = 2;  ///< extra variables per stress node (YieldCone)
+  static constexpr const char* name = "MohrCoulomb";  ///< the model in reports
+  /// The cones of one stress node, in row order (YieldCone).
   static constexpr std::array<ConeSpec, 3> cone_layout() {
     return {{ConeSpec{ConeKind::PositiveSemidefinite, 3},
              ConeSpec{ConeKind::PositiveSemidefinite, 3}, ConeSpec{ConeKind::Nonnegative, 1}}};
@@ -9334,7 +9341,7 @@ namespace coneflow {
 /// viscous stress as an ordinary extra variable.)
 class Newtonian : public Bingham {
  public:
-  static constexpr const char* name = "Newtonian";
+  static constexpr const char* name = "Newtonian";  ///< the model in reports
   /// No yield stress: utilisation() is +infinity for any shear, not a bound (yield_cone.hpp).
   static constexpr bool has_strength = false;
 
@@ -9359,7 +9366,7 @@ namespace coneflow {
 /// phi = 0: two PSD(3) cones and one linear row per node, extra (a, b).
 class Tresca : public MohrCoulomb {
  public:
-  static constexpr const char* name = "Tresca";
+  static constexpr const char* name = "Tresca";  ///< the model in reports
 
   /// E [Pa], nu, s_u [Pa] > 0; throws Error on invalid input.
   Tresca(double young, double poisson, double undrained_strength)
@@ -9397,9 +9404,10 @@ namespace coneflow {
 /// sqrt(3) k (use from_uniaxial). Cone: Drucker-Prager's eq. 41 rows with alpha = 0, d_0 = k.
 class VonMises {
  public:
-  static constexpr int rows = 7;
-  static constexpr int extra = 0;
-  static constexpr const char* name = "VonMises";
+  static constexpr int rows = 7;   ///< cone rows per stress node (YieldCone)
+  static constexpr int extra = 0;  ///< extra variables per stress node (YieldCone)
+  static constexpr const char* name = "VonMises";  ///< the model in reports
+  /// The cones of one stress node, in row order (YieldCone).
   static constexpr std::array<ConeSpec, 1> cone_layout() {
     return {{ConeSpec{ConeKind::SecondOrder, 7}}};
   }
@@ -9427,6 +9435,7 @@ class VonMises {
     d[0] = k_;
   }
 
+  /// The extra variables' quadratic cost (YieldCone): none here.
   void extra_cost(const NodeContext&, Eigen::Matrix<double, extra, extra>&,
                   Eigen::Matrix<double, extra, 1>&) const {}
 
@@ -15237,8 +15246,8 @@ enum class WallKind {
 struct RigidWall {
   Eigen::Vector3d point = Eigen::Vector3d::Zero();   ///< a point of the plane [m]
   Eigen::Vector3d normal = Eigen::Vector3d::UnitZ(); ///< unit normal, from the wall into the body
-  WallKind kind = WallKind::Frictionless;
-  std::string name;
+  WallKind kind = WallKind::Frictionless;  ///< what it does to the nodes that reach it
+  std::string name;                        ///< for reports and messages
 
   /// Signed distance of x from the plane, positive on the material's side [m].
   double gap(const Eigen::Vector3d& x) const { return normal.dot(x - point); }
@@ -15273,6 +15282,7 @@ struct WallContactSettings {
   /// A node of a no-slip wall with |gap| <= contact_tolerance * h is in contact: held. >= 0.
   double contact_tolerance = 1e-6;
 
+  /// Throws Error naming the first field outside its allowed range.
   void validate() const {
     if (!(safety > 0 && std::isfinite(safety)))
       detail::throw_invalid("WallContactSettings.safety", safety, "finite and > 0");
@@ -15289,8 +15299,8 @@ struct WallContactSettings {
 /// first list) and nodes held by no-slip walls (its second list, Dirichlet du = 0). A held
 /// node has no candidate entries: its three components are prescribed.
 struct WallContacts {
-  std::vector<NodeContact> contacts;
-  std::vector<HeldNode> held;
+  std::vector<NodeContact> contacts;  ///< unilateral candidates
+  std::vector<HeldNode> held;         ///< nodes held by no-slip walls
 };
 
 /// The longest edge of the elements around each displacement node (num_nodes) [m]: the local
@@ -15372,8 +15382,8 @@ WallContacts wall_contacts(const FeSpace<Order>& space, const Vector& velocity, 
 /// depth 0 and point = wall = -1 when every point is on the admissible side of every wall.
 struct WallPenetration {
   double depth = 0;  ///< [m]
-  Index point = -1;
-  Index wall = -1;
+  Index point = -1;  ///< the point's row, -1 if none crossed
+  Index wall = -1;   ///< the wall crossed, -1 if none
 };
 
 /// The deepest crossing of `walls` by `points` (rows [m]): after a step the simulation checks

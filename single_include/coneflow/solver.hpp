@@ -2982,15 +2982,16 @@ namespace coneflow {
 /// load multiplier of limit analysis): their columns may touch only the global rows and P must
 /// be zero on them. The condensed path eliminates them by a small dense border system.
 struct BlockStructure {
-  Index global_rows = 0;
+  Index global_rows = 0;                 ///< leading equality rows shared by the blocks
   Index global_variables = 0;            ///< trailing variables outside every block
   std::vector<Index> variable_offsets;  ///< size blocks()+1, from 0 to n - global_variables
   std::vector<Index> row_offsets;       ///< size blocks()+1, from global_rows to m
 
+  /// Number of blocks.
   Index blocks() const {
     return variable_offsets.empty() ? 0 : static_cast<Index>(variable_offsets.size()) - 1;
   }
-  bool empty() const { return variable_offsets.empty(); }
+  bool empty() const { return variable_offsets.empty(); }  ///< no block structure declared
 };
 
 /// A convex conic problem with a quadratic objective,
@@ -3010,8 +3011,8 @@ struct ConicProblem {
   Scalar objective_constant = 0;  ///< added to the reported objective
   BlockStructure blocks;          ///< optional: enables the condensed KKT path
 
-  Index variables() const { return static_cast<Index>(q.size()); }
-  Index rows() const { return static_cast<Index>(b.size()); }
+  Index variables() const { return static_cast<Index>(q.size()); }  ///< n, the size of x
+  Index rows() const { return static_cast<Index>(b.size()); }       ///< m, the rows of A
 
   /// Checks dimensions, cone sizes, finiteness and the P storage convention; throws Error naming
   /// the offending field and value.
@@ -5091,8 +5092,8 @@ namespace coneflow {
 /// max(|P||x|, |A'||z|, |q|) (infinity norms, |.| entrywise); the gap is |primal - dual| /
 /// max(1, min(|primal|, |dual|)).
 struct Info {
-  Status status = Status::Unsolved;
-  int iterations = 0;
+  Status status = Status::Unsolved;  ///< how the solve ended
+  int iterations = 0;                ///< interior-point iterations
   double primal_objective = 0;   ///< 1/2 x'Px + q'x + c (constant included)
   double dual_objective = 0;     ///< -1/2 x'Px - b'z + c
   double primal_residual = 0;    ///< relative primal residual (see above)
@@ -5141,8 +5142,8 @@ struct Info {
   /// (residual_time_s). Divided by the matching times they give each pass's rate, to set against
   /// the machine's memory read rate (bench/step, docs/performance.md).
   double block_pass_bytes = 0;
-  double triangular_bytes = 0;
-  double residual_bytes = 0;
+  double triangular_bytes = 0;  ///< see block_pass_bytes
+  double residual_bytes = 0;    ///< see block_pass_bytes
 
   /// One line: status, iterations, objective, residuals, gap and the time split.
   std::string brief_report() const {

@@ -16,8 +16,8 @@ namespace coneflow {
 /// max(|P||x|, |A'||z|, |q|) (infinity norms, |.| entrywise); the gap is |primal - dual| /
 /// max(1, min(|primal|, |dual|)).
 struct Info {
-  Status status = Status::Unsolved;
-  int iterations = 0;
+  Status status = Status::Unsolved;  ///< how the solve ended
+  int iterations = 0;                ///< interior-point iterations
   double primal_objective = 0;   ///< 1/2 x'Px + q'x + c (constant included)
   double dual_objective = 0;     ///< -1/2 x'Px - b'z + c
   double primal_residual = 0;    ///< relative primal residual (see above)
@@ -66,8 +66,8 @@ struct Info {
   /// (residual_time_s). Divided by the matching times they give each pass's rate, to set against
   /// the machine's memory read rate (bench/step, docs/performance.md).
   double block_pass_bytes = 0;
-  double triangular_bytes = 0;
-  double residual_bytes = 0;
+  double triangular_bytes = 0;  ///< see block_pass_bytes
+  double residual_bytes = 0;    ///< see block_pass_bytes
 
   /// One line: status, iterations, objective, residuals, gap and the time split.
   std::string brief_report() const {

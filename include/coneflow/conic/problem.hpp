@@ -25,15 +25,16 @@ namespace coneflow {
 /// load multiplier of limit analysis): their columns may touch only the global rows and P must
 /// be zero on them. The condensed path eliminates them by a small dense border system.
 struct BlockStructure {
-  Index global_rows = 0;
+  Index global_rows = 0;                 ///< leading equality rows shared by the blocks
   Index global_variables = 0;            ///< trailing variables outside every block
   std::vector<Index> variable_offsets;  ///< size blocks()+1, from 0 to n - global_variables
   std::vector<Index> row_offsets;       ///< size blocks()+1, from global_rows to m
 
+  /// Number of blocks.
   Index blocks() const {
     return variable_offsets.empty() ? 0 : static_cast<Index>(variable_offsets.size()) - 1;
   }
-  bool empty() const { return variable_offsets.empty(); }
+  bool empty() const { return variable_offsets.empty(); }  ///< no block structure declared
 };
 
 /// A convex conic problem with a quadratic objective,
@@ -53,8 +54,8 @@ struct ConicProblem {
   Scalar objective_constant = 0;  ///< added to the reported objective
   BlockStructure blocks;          ///< optional: enables the condensed KKT path
 
-  Index variables() const { return static_cast<Index>(q.size()); }
-  Index rows() const { return static_cast<Index>(b.size()); }
+  Index variables() const { return static_cast<Index>(q.size()); }  ///< n, the size of x
+  Index rows() const { return static_cast<Index>(b.size()); }       ///< m, the rows of A
 
   /// Checks dimensions, cone sizes, finiteness and the P storage convention; throws Error naming
   /// the offending field and value.

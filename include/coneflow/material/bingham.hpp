@@ -29,9 +29,10 @@ namespace coneflow {
 /// cost drives trace(s_v) to 0.
 class Bingham {
  public:
-  static constexpr int rows = 7;
-  static constexpr int extra = 6;
-  static constexpr const char* name = "Bingham";
+  static constexpr int rows = 7;   ///< cone rows per stress node (YieldCone)
+  static constexpr int extra = 6;  ///< extra variables per stress node (YieldCone)
+  static constexpr const char* name = "Bingham";  ///< the model in reports
+  /// The cones of one stress node, in row order (YieldCone).
   static constexpr std::array<ConeSpec, 1> cone_layout() {
     return {{ConeSpec{ConeKind::SecondOrder, 7}}};
   }

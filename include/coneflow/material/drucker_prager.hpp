@@ -50,10 +50,11 @@ constexpr const char* drucker_prager_name(DruckerPragerFit fit) {
 template <DruckerPragerFit Fit = DruckerPragerFit::Paper>
 class DruckerPrager : public detail::FrictionalElasticity {
  public:
-  static constexpr int rows = 7;
-  static constexpr int extra = 0;
-  static constexpr DruckerPragerFit fit = Fit;
-  static constexpr const char* name = detail::drucker_prager_name(Fit);
+  static constexpr int rows = 7;   ///< cone rows per stress node (YieldCone)
+  static constexpr int extra = 0;  ///< extra variables per stress node (YieldCone)
+  static constexpr DruckerPragerFit fit = Fit;  ///< the fit of (alpha, k) to (c, phi)
+  static constexpr const char* name = detail::drucker_prager_name(Fit);  ///< the model in reports
+  /// The cones of one stress node, in row order (YieldCone).
   static constexpr std::array<ConeSpec, 1> cone_layout() {
     return {{ConeSpec{ConeKind::SecondOrder, 7}}};
   }

@@ -18,9 +18,10 @@ namespace coneflow {
 /// cone at its stress nodes; only compliance() matters.
 class Elastic {
  public:
-  static constexpr int rows = 0;
-  static constexpr int extra = 0;
-  static constexpr const char* name = "Elastic";
+  static constexpr int rows = 0;   ///< cone rows per stress node (YieldCone)
+  static constexpr int extra = 0;  ///< extra variables per stress node (YieldCone)
+  static constexpr const char* name = "Elastic";  ///< the model in reports
+  /// The cones of one stress node, in row order (YieldCone).
   static constexpr std::array<ConeSpec, 0> cone_layout() { return {}; }
 
   /// E [Pa] > 0, -1 < nu < 0.5; throws Error otherwise.
@@ -29,8 +30,10 @@ class Elastic {
 
   Eigen::Matrix<double, 6, 6> compliance() const { return compliance_; }  ///< [1/Pa]
 
+  /// The node's cone map s = H_stress sigma + H_extra xi + d (YieldCone).
   void node_map(const NodeContext&, Eigen::Matrix<double, rows, 6>&,
                 Eigen::Matrix<double, rows, extra>&, Eigen::Matrix<double, rows, 1>&) const {}
+  /// The extra variables' quadratic cost (YieldCone): none here.
   void extra_cost(const NodeContext&, Eigen::Matrix<double, extra, extra>&,
                   Eigen::Matrix<double, extra, 1>&) const {}
 

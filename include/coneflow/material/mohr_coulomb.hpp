@@ -40,9 +40,10 @@ namespace coneflow {
 /// negative and the step infeasible.
 class MohrCoulomb : public detail::FrictionalElasticity {
  public:
-  static constexpr int rows = 13;
-  static constexpr int extra = 2;
-  static constexpr const char* name = "MohrCoulomb";
+  static constexpr int rows = 13;   ///< cone rows per stress node (YieldCone)
+  static constexpr int extra = 2;  ///< extra variables per stress node (YieldCone)
+  static constexpr const char* name = "MohrCoulomb";  ///< the model in reports
+  /// The cones of one stress node, in row order (YieldCone).
   static constexpr std::array<ConeSpec, 3> cone_layout() {
     return {{ConeSpec{ConeKind::PositiveSemidefinite, 3},
              ConeSpec{ConeKind::PositiveSemidefinite, 3}, ConeSpec{ConeKind::Nonnegative, 1}}};

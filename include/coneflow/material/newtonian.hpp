@@ -14,7 +14,7 @@ namespace coneflow {
 /// viscous stress as an ordinary extra variable.)
 class Newtonian : public Bingham {
  public:
-  static constexpr const char* name = "Newtonian";
+  static constexpr const char* name = "Newtonian";  ///< the model in reports
   /// No yield stress: utilisation() is +infinity for any shear, not a bound (yield_cone.hpp).
   static constexpr bool has_strength = false;
 

@@ -13,7 +13,7 @@ namespace coneflow {
 /// phi = 0: two PSD(3) cones and one linear row per node, extra (a, b).
 class Tresca : public MohrCoulomb {
  public:
-  static constexpr const char* name = "Tresca";
+  static constexpr const char* name = "Tresca";  ///< the model in reports
 
   /// E [Pa], nu, s_u [Pa] > 0; throws Error on invalid input.
   Tresca(double young, double poisson, double undrained_strength)

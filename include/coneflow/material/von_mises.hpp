@@ -21,9 +21,10 @@ namespace coneflow {
 /// sqrt(3) k (use from_uniaxial). Cone: Drucker-Prager's eq. 41 rows with alpha = 0, d_0 = k.
 class VonMises {
  public:
-  static constexpr int rows = 7;
-  static constexpr int extra = 0;
-  static constexpr const char* name = "VonMises";
+  static constexpr int rows = 7;   ///< cone rows per stress node (YieldCone)
+  static constexpr int extra = 0;  ///< extra variables per stress node (YieldCone)
+  static constexpr const char* name = "VonMises";  ///< the model in reports
+  /// The cones of one stress node, in row order (YieldCone).
   static constexpr std::array<ConeSpec, 1> cone_layout() {
     return {{ConeSpec{ConeKind::SecondOrder, 7}}};
   }
@@ -51,6 +52,7 @@ class VonMises {
     d[0] = k_;
   }
 
+  /// The extra variables' quadratic cost (YieldCone): none here.
   void extra_cost(const NodeContext&, Eigen::Matrix<double, extra, extra>&,
                   Eigen::Matrix<double, extra, 1>&) const {}
 

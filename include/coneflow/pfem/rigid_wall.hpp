@@ -47,8 +47,8 @@ enum class WallKind {
 struct RigidWall {
   Eigen::Vector3d point = Eigen::Vector3d::Zero();   ///< a point of the plane [m]
   Eigen::Vector3d normal = Eigen::Vector3d::UnitZ(); ///< unit normal, from the wall into the body
-  WallKind kind = WallKind::Frictionless;
-  std::string name;
+  WallKind kind = WallKind::Frictionless;  ///< what it does to the nodes that reach it
+  std::string name;                        ///< for reports and messages
 
   /// Signed distance of x from the plane, positive on the material's side [m].
   double gap(const Eigen::Vector3d& x) const { return normal.dot(x - point); }
@@ -83,6 +83,7 @@ struct WallContactSettings {
   /// A node of a no-slip wall with |gap| <= contact_tolerance * h is in contact: held. >= 0.
   double contact_tolerance = 1e-6;
 
+  /// Throws Error naming the first field outside its allowed range.
   void validate() const {
     if (!(safety > 0 && std::isfinite(safety)))
       detail::throw_invalid("WallContactSettings.safety", safety, "finite and > 0");
@@ -99,8 +100,8 @@ struct WallContactSettings {
 /// first list) and nodes held by no-slip walls (its second list, Dirichlet du = 0). A held
 /// node has no candidate entries: its three components are prescribed.
 struct WallContacts {
-  std::vector<NodeContact> contacts;
-  std::vector<HeldNode> held;
+  std::vector<NodeContact> contacts;  ///< unilateral candidates
+  std::vector<HeldNode> held;         ///< nodes held by no-slip walls
 };
 
 /// The longest edge of the elements around each displacement node (num_nodes) [m]: the local
@@ -182,8 +183,8 @@ WallContacts wall_contacts(const FeSpace<Order>& space, const Vector& velocity, 
 /// depth 0 and point = wall = -1 when every point is on the admissible side of every wall.
 struct WallPenetration {
   double depth = 0;  ///< [m]
-  Index point = -1;
-  Index wall = -1;
+  Index point = -1;  ///< the point's row, -1 if none crossed
+  Index wall = -1;   ///< the wall crossed, -1 if none
 };
 
 /// The deepest crossing of `walls` by `points` (rows [m]): after a step the simulation checks
