@@ -102,7 +102,7 @@ namespace coneflow {
 class Timer {
  public:
   Timer() : start_(Clock::now()) {}
-  void restart() { start_ = Clock::now(); }
+  void restart() { start_ = Clock::now(); }  ///< starts again from zero
   double seconds() const {
     return std::chrono::duration<double>(Clock::now() - start_).count();
   }
@@ -159,7 +159,7 @@ namespace coneflow {
 /// Ordering policy: approximate minimum degree (Eigen::AMDOrdering) of the graph of A.
 /// `operator()` takes the lower triangle (CSC, n x n) and returns perm with perm[new] = old.
 struct AmdOrdering {
-  static constexpr const char* name = "amd";
+  static constexpr const char* name = "amd";  ///< the ordering in reports
 
   std::vector<Index> operator()(const SparseMatrix& lower) const {
     if (lower.rows() != lower.cols())
@@ -247,7 +247,7 @@ namespace coneflow {
 /// Kernel policy: Eigen's dense LL', triangular solve and rank update (the default). Large
 /// kernels are split over OpenMP threads (BasicSupernodal::set_parallel_threshold).
 struct EigenKernels {
-  static constexpr const char* name = "eigen";
+  static constexpr const char* name = "eigen";  ///< the kernels in reports
 };
 
 /// Kernel policy: the BLAS/LAPACK routines dsyrk, dtrsm and dpotrf of the running process.
@@ -652,7 +652,7 @@ class NestedDissector {
 /// A and B are ordered recursively, then S. Smaller subgraphs are ordered by AMD.
 /// `operator()` takes the lower triangle (CSC, n x n) and returns perm with perm[new] = old.
 struct NestedDissectionOrdering {
-  static constexpr const char* name = "nested-dissection";
+  static constexpr const char* name = "nested-dissection";  ///< the ordering in reports
   /// Subgraphs with at most this many (merged) vertices are ordered by AMD; >= 1.
   Index leaf_size = 200;
 
@@ -830,7 +830,7 @@ enum class SimdIsa { None, Avx2, Avx512 };
 /// for the CPU (AVX-512, else AVX2+FMA); the small diagonal LL' and triangular blocks, and every
 /// kernel on a CPU with neither instruction set, are Eigen's (as EigenKernels).
 struct SimdKernels {
-  static constexpr const char* name = "simd";
+  static constexpr const char* name = "simd";  ///< the kernels in reports
 };
 
 namespace detail {
@@ -2411,7 +2411,7 @@ namespace backend {
 /// Takes the lower triangle (diagonal included) of an SPD matrix in CSC form.
 class Simplicial {
  public:
-  static constexpr const char* name = "simplicial";
+  static constexpr const char* name = "simplicial";  ///< the backend in reports
 
   /// Symbolic analysis (ordering, elimination tree, pattern of L): once per sparsity pattern.
   void analyze_pattern(const SparseMatrix& lower) {
@@ -2941,8 +2941,8 @@ enum class ConeKind {
 /// triangle column by column, (0,0), (1,0), ..., (n-1,0), (1,1), ..., with off-diagonal entries
 /// scaled by sqrt(2) so that svec(X)^T svec(Y) = trace(XY).
 struct ConeSpec {
-  ConeKind kind = ConeKind::Zero;
-  Index dim = 0;
+  ConeKind kind = ConeKind::Zero;  ///< which cone
+  Index dim = 0;  ///< dimension (PSD: the matrix side n)
 
   /// Number of rows of A the cone occupies.
   Index rows() const {
@@ -7751,8 +7751,8 @@ struct TetraMesh {
   /// Tag of each boundary face: one per entry of boundary_faces.
   std::vector<Index> boundary_tags;
 
-  Index num_vertices() const { return static_cast<Index>(vertices.rows()); }
-  Index num_tetrahedra() const { return static_cast<Index>(tetrahedra.size()); }
+  Index num_vertices() const { return static_cast<Index>(vertices.rows()); }  ///< vertices
+  Index num_tetrahedra() const { return static_cast<Index>(tetrahedra.size()); }  ///< elements
 
   /// Vertex coordinates of tetrahedron t, row i = vertex i (4 x 3) [m].
   Eigen::Matrix<double, 4, 3> tet_vertices(Index t) const {
@@ -7846,10 +7846,10 @@ inline constexpr std::array<std::array<int, 3>, 4> kTetrahedronFaces = {
 /// element), the element it belongs to, its local face in that element (0..3, opposite that
 /// local vertex) and its tag (from TetraMesh::boundary_faces/boundary_tags, 0 if untagged).
 struct BoundaryFace {
-  std::array<Index, 3> vertices{};
-  Index element = -1;
-  int local_face = -1;
-  Index tag = 0;
+  std::array<Index, 3> vertices{};  ///< mesh vertices, outward orientation
+  Index element = -1;  ///< the tetrahedron it belongs to
+  int local_face = -1;  ///< 0..3, the face opposite that local vertex
+  Index tag = 0;  ///< boundary tag (box side, Gmsh physical group)
 };
 
 /// All faces belonging to exactly one tetrahedron, sorted by (element, local face). Throws
@@ -8538,13 +8538,14 @@ namespace coneflow {
 /// sorted lexicographically, so the numbering depends only on the set of tetrahedra, not on
 /// their order (deterministic across runs and platforms).
 struct P2Numbering {
-  Index num_vertices = 0;
+  Index num_vertices = 0;  ///< P2 nodes 0 .. num_vertices - 1 are the vertices
   /// Edge e as its vertex pair (lo < hi).
   std::vector<std::array<Index, 2>> edges;
   /// Per tetrahedron: its 10 node ids in the paper's Fig. 1 order (vertices 0..3, then the
   /// mid-edge nodes of edges [0-1], [0-2], [0-3], [1-2], [1-3], [2-3] of the element).
   std::vector<std::array<Index, 10>> element_nodes;
 
+  /// Vertices + edges.
   Index num_nodes() const { return num_vertices + static_cast<Index>(edges.size()); }
 };
 
@@ -8893,8 +8894,8 @@ constexpr const char* to_string(DruckerPragerFit fit) {
 
 /// Drucker-Prager (alpha, k): alpha [-] multiplies I1, k [Pa] is sqrt(J2) at I1 = 0.
 struct DruckerPragerParameters {
-  double alpha = 0;
-  double k = 0;
+  double alpha = 0;  ///< friction coefficient on I1 [-]
+  double k = 0;  ///< strength in pure shear [Pa]
 };
 
 /// (alpha, k) of `fit` for cohesion c [Pa] and friction angle phi [rad]. No validation here (the
@@ -9995,13 +9996,14 @@ struct ElementOrder {
   static_assert(DisplacementDegree >= 1 && DisplacementDegree <= 2, "P1 or P2 displacement");
   static_assert(StressDegree == DisplacementDegree - 1, "stress one degree below displacement");
 
+  /// Displacement shape functions.
   using DisplacementShape = LagrangeTetrahedron<DisplacementDegree>;
-  using StressShape = LagrangeTetrahedron<StressDegree>;
+  using StressShape = LagrangeTetrahedron<StressDegree>;  ///< stress shape functions (per element)
   /// Shape functions of the displacement trace on a face (3- or 6-node triangle).
   using FaceShape = LagrangeTriangle<DisplacementDegree>;
 
-  static constexpr int displacement_degree = DisplacementDegree;
-  static constexpr int stress_degree = StressDegree;
+  static constexpr int displacement_degree = DisplacementDegree;  ///< 1 or 2
+  static constexpr int stress_degree = StressDegree;  ///< 0 or 1 (discontinuous)
   static constexpr int displacement_nodes = DisplacementShape::nodes;  ///< 10 or 4
   static constexpr int stress_nodes = StressShape::nodes;              ///< 4 or 1
   static constexpr int face_nodes = FaceShape::nodes;                  ///< 6 or 3
@@ -10088,10 +10090,10 @@ namespace coneflow {
 /// degree <= `degree`.
 template <int Dim>
 struct QuadratureRule {
-  int degree = 0;
-  std::vector<Eigen::Matrix<double, Dim, 1>> points;
-  std::vector<double> weights;
-  int size() const { return static_cast<int>(weights.size()); }
+  int degree = 0;  ///< polynomials of this degree are integrated exactly
+  std::vector<Eigen::Matrix<double, Dim, 1>> points;  ///< reference coordinates
+  std::vector<double> weights;  ///< one per point
+  int size() const { return static_cast<int>(weights.size()); }  ///< number of points
 };
 
 namespace detail {
@@ -10227,9 +10229,9 @@ struct TetGeometry {
   /// The map is affine: J is the same at every point (CurvedTetGeometry is not).
   static constexpr bool affine = true;
 
-  TetVertices vertices;
-  Eigen::Matrix3d jacobian;
-  Eigen::Matrix3d inverse_jacobian;
+  TetVertices vertices;  ///< the 4 vertices' positions [m]
+  Eigen::Matrix3d jacobian;  ///< dx/dxi (constant)
+  Eigen::Matrix3d inverse_jacobian;  ///< its inverse
   double det_jacobian = 0;  ///< 6 * volume [m^3]
   double volume = 0;        ///< [m^3]
 
@@ -10298,9 +10300,9 @@ using Tet10Nodes = Eigen::Matrix<double, 10, 3>;
 /// so volume and the element matrices of P2P1 stay polynomial integrands up to degree 5 once
 /// multiplied by det J (see ElementOrder's curved_* quadrature degrees).
 struct CurvedTetGeometry {
-  static constexpr bool affine = false;
+  static constexpr bool affine = false;  ///< the Jacobian varies over the element
 
-  Tet10Nodes nodes;
+  Tet10Nodes nodes;  ///< the 10 nodes' positions [m]
   double volume = 0;  ///< int det J dxi [m^3] (exact: degree-3 rule)
 
   /// dx/dxi at reference point xi (column k = dx/dxi_k).
@@ -10375,7 +10377,9 @@ enum class ElementMap {
 /// map chosen by `element_map` (Straight by default): use with_geometry() to get it.
 template <class Order>
 struct FeSpace {
+  /// Displacement nodes of one element.
   static constexpr int nodes_per_element = Order::displacement_nodes;
+  /// One element's node positions [m].
   using ElementNodes = Eigen::Matrix<double, nodes_per_element, 3>;
 
   TetraMesh mesh;                                     ///< topology and tags (vertices kept in sync)
@@ -10384,10 +10388,10 @@ struct FeSpace {
   std::vector<BoundaryFace> boundary;                 ///< boundary faces with their tags
   ElementMap element_map = ElementMap::Straight;      ///< straight or curved elements (P2)
 
-  Index num_nodes() const { return static_cast<Index>(nodes.rows()); }
-  Index num_dofs() const { return 3 * num_nodes(); }
-  Index num_elements() const { return static_cast<Index>(elements.size()); }
-  Index num_vertices() const { return mesh.num_vertices(); }
+  Index num_nodes() const { return static_cast<Index>(nodes.rows()); }  ///< displacement nodes
+  Index num_dofs() const { return 3 * num_nodes(); }  ///< 3 per node
+  Index num_elements() const { return static_cast<Index>(elements.size()); }  ///< tetrahedra
+  Index num_vertices() const { return mesh.num_vertices(); }  ///< mesh vertices
 
   /// Current vertex coordinates of element e (4 x 3) [m].
   TetVertices element_vertices(Index e) const {
@@ -10466,7 +10470,7 @@ struct DirichletConditions {
   explicit DirichletConditions(Index dofs)
       : fixed(static_cast<std::size_t>(dofs), 0), increment(Vector::Zero(dofs)) {}
 
-  Index num_dofs() const { return static_cast<Index>(fixed.size()); }
+  Index num_dofs() const { return static_cast<Index>(fixed.size()); }  ///< all dofs
   Index num_fixed() const {
     Index n = 0;
     for (char f : fixed) n += f;
@@ -11159,7 +11163,7 @@ namespace coneflow {
 struct SurfaceLoad {
   Index tag = 0;
   std::function<Eigen::Vector3d(const Eigen::Vector3d&, const Eigen::Vector3d&)> traction;
-  bool follower = false;
+  bool follower = false;  ///< true: the traction turns with the face (a pressure)
   int quadrature_degree = 4;  ///< exact for tractions of degree <= 4 - displacement degree
 };
 
@@ -11279,7 +11283,7 @@ FaceSection face_section(const FeSpace<Order>& space, Index tag, int degree = 4)
 /// negligible (it is dropped; follower_couple_gradient).
 struct FollowerCouple {
   Index tag = 0;
-  Eigen::Vector3d moment = Eigen::Vector3d::Zero();
+  Eigen::Vector3d moment = Eigen::Vector3d::Zero();  ///< the couple [N m]
   int quadrature_degree = 4;
 };
 
@@ -11825,7 +11829,7 @@ struct StepReport {
   /// Midpoint steps: corrector passes solved, and the last pass's largest change of du over
   /// du's largest entry (StepSettings::corrector_tolerance) [-]; 0 for a Start step.
   int corrector_passes = 0;
-  double corrector_change = 0;
+  double corrector_change = 0;  ///< see corrector_passes
   /// Per contact candidate (IncrementalSolver::set_contacts, in its order): the force its wall
   /// took from the body over the step, -theta1 p n (the step's mean force: fem/contact.hpp) [N].
   std::vector<Eigen::Vector3d> contact_forces;
@@ -13095,9 +13099,9 @@ inline int components(VtuFieldKind kind) {
 /// A named point or cell field; values are entity-major: entity i, component c at
 /// values[i * components + c]. Units are the caller's (name them in `name`, e.g. "stress [Pa]").
 struct VtuField {
-  std::string name;
+  std::string name;  ///< as ParaView shows it (units in brackets)
   VtuFieldKind kind = VtuFieldKind::Scalars;
-  std::vector<double> values;
+  std::vector<double> values;  ///< entity-major, see above
 };
 
 /// How the arrays are stored: readable ASCII (17 significant digits, exact round trip) or
@@ -13110,7 +13114,7 @@ struct VtuOptions {
   /// the P2 nodes (vertices, then edge midpoints in p2_numbering() order), so point data must
   /// have p2_numbering(mesh).num_nodes() entries.
   bool quadratic = false;
-  VtuEncoding encoding = VtuEncoding::Base64Appended;
+  VtuEncoding encoding = VtuEncoding::Base64Appended;  ///< how the arrays are stored
 };
 
 namespace detail {
@@ -13309,8 +13313,8 @@ namespace coneflow {
 /// One entry of a .pvd collection: the output time [s] and the data file, relative to the
 /// .pvd file's directory (as ParaView resolves it).
 struct PvdEntry {
-  double time = 0;
-  std::string file;
+  double time = 0;  ///< its time [s]
+  std::string file;  ///< the VTU file, relative to the .pvd
 };
 
 /// A .pvd time series. Every add() rewrites the whole .pvd atomically, so after a crash the
@@ -13355,7 +13359,7 @@ class PvdWriter {
     if (entries_.size() != before) write();
   }
 
-  const std::vector<PvdEntry>& entries() const { return entries_; }
+  const std::vector<PvdEntry>& entries() const { return entries_; }  ///< the series so far
   const std::string& path() const { return path_; }
 
  private:
@@ -14292,7 +14296,7 @@ struct MappingReport {
   /// New displacement nodes outside the old mesh, and the largest distance of one from it [m]
   /// (0 when none): where the nodal fields were extended from the old boundary.
   Index nodes_outside = 0;
-  double max_outside_distance = 0;
+  double max_outside_distance = 0;  ///< farthest new node outside the old mesh [m]
   /// Wall-clock time of map_fields() [s].
   double seconds = 0;
 };
@@ -14654,7 +14658,7 @@ struct RemeshedDomain {
   /// Per vertex of `mesh`: the row of the input particle it is (same position, bit for bit), or
   /// -1 for a vertex the remeshing inserted or moved.
   std::vector<Index> source_particle;
-  RemeshReport report;
+  RemeshReport report;  ///< what the remeshing did
 };
 
 namespace detail {
@@ -15581,7 +15585,7 @@ struct SimulationSettings {
   /// Stop at rest: once the kinetic energy has stayed below rest_fraction times its peak for
   /// rest_steps consecutive steps (0 steps: never stop at rest). rest_fraction in (0, 1).
   double rest_fraction = 1e-4;
-  int rest_steps = 0;
+  int rest_steps = 0;  ///< see rest_fraction
 
   /// No progress line on the terminal.
   bool quiet = false;
@@ -16776,10 +16780,10 @@ namespace coneflow {
 /// stresses at collapse (per element, node-major Voigt) and the solver report.
 template <class Order>
 struct LimitAnalysisResult {
-  double multiplier = 0;
-  Vector mechanism;
-  std::vector<Eigen::Matrix<double, Order::stress_dofs, 1>> stress;
-  Info info;
+  double multiplier = 0;  ///< the collapse load multiplier lambda
+  Vector mechanism;  ///< collapse velocity field, num_dofs, unit maximum component
+  std::vector<Eigen::Matrix<double, Order::stress_dofs, 1>> stress;  ///< per element [Pa]
+  Info info;  ///< the solver's report
 };
 
 /// Lower-bound limit analysis with the mixed elements: find the largest lambda such that a stress

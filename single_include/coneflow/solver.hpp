@@ -77,7 +77,7 @@ namespace coneflow {
 class Timer {
  public:
   Timer() : start_(Clock::now()) {}
-  void restart() { start_ = Clock::now(); }
+  void restart() { start_ = Clock::now(); }  ///< starts again from zero
   double seconds() const {
     return std::chrono::duration<double>(Clock::now() - start_).count();
   }
@@ -134,7 +134,7 @@ namespace coneflow {
 /// Ordering policy: approximate minimum degree (Eigen::AMDOrdering) of the graph of A.
 /// `operator()` takes the lower triangle (CSC, n x n) and returns perm with perm[new] = old.
 struct AmdOrdering {
-  static constexpr const char* name = "amd";
+  static constexpr const char* name = "amd";  ///< the ordering in reports
 
   std::vector<Index> operator()(const SparseMatrix& lower) const {
     if (lower.rows() != lower.cols())
@@ -222,7 +222,7 @@ namespace coneflow {
 /// Kernel policy: Eigen's dense LL', triangular solve and rank update (the default). Large
 /// kernels are split over OpenMP threads (BasicSupernodal::set_parallel_threshold).
 struct EigenKernels {
-  static constexpr const char* name = "eigen";
+  static constexpr const char* name = "eigen";  ///< the kernels in reports
 };
 
 /// Kernel policy: the BLAS/LAPACK routines dsyrk, dtrsm and dpotrf of the running process.
@@ -627,7 +627,7 @@ class NestedDissector {
 /// A and B are ordered recursively, then S. Smaller subgraphs are ordered by AMD.
 /// `operator()` takes the lower triangle (CSC, n x n) and returns perm with perm[new] = old.
 struct NestedDissectionOrdering {
-  static constexpr const char* name = "nested-dissection";
+  static constexpr const char* name = "nested-dissection";  ///< the ordering in reports
   /// Subgraphs with at most this many (merged) vertices are ordered by AMD; >= 1.
   Index leaf_size = 200;
 
@@ -805,7 +805,7 @@ enum class SimdIsa { None, Avx2, Avx512 };
 /// for the CPU (AVX-512, else AVX2+FMA); the small diagonal LL' and triangular blocks, and every
 /// kernel on a CPU with neither instruction set, are Eigen's (as EigenKernels).
 struct SimdKernels {
-  static constexpr const char* name = "simd";
+  static constexpr const char* name = "simd";  ///< the kernels in reports
 };
 
 namespace detail {
@@ -2386,7 +2386,7 @@ namespace backend {
 /// Takes the lower triangle (diagonal included) of an SPD matrix in CSC form.
 class Simplicial {
  public:
-  static constexpr const char* name = "simplicial";
+  static constexpr const char* name = "simplicial";  ///< the backend in reports
 
   /// Symbolic analysis (ordering, elimination tree, pattern of L): once per sparsity pattern.
   void analyze_pattern(const SparseMatrix& lower) {
@@ -2916,8 +2916,8 @@ enum class ConeKind {
 /// triangle column by column, (0,0), (1,0), ..., (n-1,0), (1,1), ..., with off-diagonal entries
 /// scaled by sqrt(2) so that svec(X)^T svec(Y) = trace(XY).
 struct ConeSpec {
-  ConeKind kind = ConeKind::Zero;
-  Index dim = 0;
+  ConeKind kind = ConeKind::Zero;  ///< which cone
+  Index dim = 0;  ///< dimension (PSD: the matrix side n)
 
   /// Number of rows of A the cone occupies.
   Index rows() const {

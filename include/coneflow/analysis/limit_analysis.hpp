@@ -16,10 +16,10 @@ namespace coneflow {
 /// stresses at collapse (per element, node-major Voigt) and the solver report.
 template <class Order>
 struct LimitAnalysisResult {
-  double multiplier = 0;
-  Vector mechanism;
-  std::vector<Eigen::Matrix<double, Order::stress_dofs, 1>> stress;
-  Info info;
+  double multiplier = 0;  ///< the collapse load multiplier lambda
+  Vector mechanism;  ///< collapse velocity field, num_dofs, unit maximum component
+  std::vector<Eigen::Matrix<double, Order::stress_dofs, 1>> stress;  ///< per element [Pa]
+  Info info;  ///< the solver's report
 };
 
 /// Lower-bound limit analysis with the mixed elements: find the largest lambda such that a stress

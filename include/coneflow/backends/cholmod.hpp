@@ -17,7 +17,7 @@ namespace backend {
 /// triangle (diagonal included) of an SPD matrix in CSC form.
 class Cholmod {
  public:
-  static constexpr const char* name = "cholmod";
+  static constexpr const char* name = "cholmod";  ///< the backend in reports
 
   Cholmod() {
     // Indefinite matrices are an expected outcome (factorize returns false), not an event to

@@ -24,8 +24,8 @@ enum class ConeKind {
 /// triangle column by column, (0,0), (1,0), ..., (n-1,0), (1,1), ..., with off-diagonal entries
 /// scaled by sqrt(2) so that svec(X)^T svec(Y) = trace(XY).
 struct ConeSpec {
-  ConeKind kind = ConeKind::Zero;
-  Index dim = 0;
+  ConeKind kind = ConeKind::Zero;  ///< which cone
+  Index dim = 0;  ///< dimension (PSD: the matrix side n)
 
   /// Number of rows of A the cone occupies.
   Index rows() const {

@@ -11,7 +11,7 @@ namespace coneflow {
 class Timer {
  public:
   Timer() : start_(Clock::now()) {}
-  void restart() { start_ = Clock::now(); }
+  void restart() { start_ = Clock::now(); }  ///< starts again from zero
   double seconds() const {
     return std::chrono::duration<double>(Clock::now() - start_).count();
   }

@@ -31,9 +31,9 @@ using Tet10Nodes = Eigen::Matrix<double, 10, 3>;
 /// so volume and the element matrices of P2P1 stay polynomial integrands up to degree 5 once
 /// multiplied by det J (see ElementOrder's curved_* quadrature degrees).
 struct CurvedTetGeometry {
-  static constexpr bool affine = false;
+  static constexpr bool affine = false;  ///< the Jacobian varies over the element
 
-  Tet10Nodes nodes;
+  Tet10Nodes nodes;  ///< the 10 nodes' positions [m]
   double volume = 0;  ///< int det J dxi [m^3] (exact: degree-3 rule)
 
   /// dx/dxi at reference point xi (column k = dx/dxi_k).

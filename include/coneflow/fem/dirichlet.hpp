@@ -23,7 +23,7 @@ struct DirichletConditions {
   explicit DirichletConditions(Index dofs)
       : fixed(static_cast<std::size_t>(dofs), 0), increment(Vector::Zero(dofs)) {}
 
-  Index num_dofs() const { return static_cast<Index>(fixed.size()); }
+  Index num_dofs() const { return static_cast<Index>(fixed.size()); }  ///< all dofs
   Index num_fixed() const {
     Index n = 0;
     for (char f : fixed) n += f;

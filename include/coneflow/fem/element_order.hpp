@@ -21,13 +21,14 @@ struct ElementOrder {
   static_assert(DisplacementDegree >= 1 && DisplacementDegree <= 2, "P1 or P2 displacement");
   static_assert(StressDegree == DisplacementDegree - 1, "stress one degree below displacement");
 
+  /// Displacement shape functions.
   using DisplacementShape = LagrangeTetrahedron<DisplacementDegree>;
-  using StressShape = LagrangeTetrahedron<StressDegree>;
+  using StressShape = LagrangeTetrahedron<StressDegree>;  ///< stress shape functions (per element)
   /// Shape functions of the displacement trace on a face (3- or 6-node triangle).
   using FaceShape = LagrangeTriangle<DisplacementDegree>;
 
-  static constexpr int displacement_degree = DisplacementDegree;
-  static constexpr int stress_degree = StressDegree;
+  static constexpr int displacement_degree = DisplacementDegree;  ///< 1 or 2
+  static constexpr int stress_degree = StressDegree;  ///< 0 or 1 (discontinuous)
   static constexpr int displacement_nodes = DisplacementShape::nodes;  ///< 10 or 4
   static constexpr int stress_nodes = StressShape::nodes;              ///< 4 or 1
   static constexpr int face_nodes = FaceShape::nodes;                  ///< 6 or 3

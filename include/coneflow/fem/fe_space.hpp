@@ -36,7 +36,9 @@ enum class ElementMap {
 /// map chosen by `element_map` (Straight by default): use with_geometry() to get it.
 template <class Order>
 struct FeSpace {
+  /// Displacement nodes of one element.
   static constexpr int nodes_per_element = Order::displacement_nodes;
+  /// One element's node positions [m].
   using ElementNodes = Eigen::Matrix<double, nodes_per_element, 3>;
 
   TetraMesh mesh;                                     ///< topology and tags (vertices kept in sync)
@@ -45,10 +47,10 @@ struct FeSpace {
   std::vector<BoundaryFace> boundary;                 ///< boundary faces with their tags
   ElementMap element_map = ElementMap::Straight;      ///< straight or curved elements (P2)
 
-  Index num_nodes() const { return static_cast<Index>(nodes.rows()); }
-  Index num_dofs() const { return 3 * num_nodes(); }
-  Index num_elements() const { return static_cast<Index>(elements.size()); }
-  Index num_vertices() const { return mesh.num_vertices(); }
+  Index num_nodes() const { return static_cast<Index>(nodes.rows()); }  ///< displacement nodes
+  Index num_dofs() const { return 3 * num_nodes(); }  ///< 3 per node
+  Index num_elements() const { return static_cast<Index>(elements.size()); }  ///< tetrahedra
+  Index num_vertices() const { return mesh.num_vertices(); }  ///< mesh vertices
 
   /// Current vertex coordinates of element e (4 x 3) [m].
   TetVertices element_vertices(Index e) const {

@@ -59,7 +59,7 @@ struct StepReport {
   /// Midpoint steps: corrector passes solved, and the last pass's largest change of du over
   /// du's largest entry (StepSettings::corrector_tolerance) [-]; 0 for a Start step.
   int corrector_passes = 0;
-  double corrector_change = 0;
+  double corrector_change = 0;  ///< see corrector_passes
   /// Per contact candidate (IncrementalSolver::set_contacts, in its order): the force its wall
   /// took from the body over the step, -theta1 p n (the step's mean force: fem/contact.hpp) [N].
   std::vector<Eigen::Vector3d> contact_forces;

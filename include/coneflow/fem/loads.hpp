@@ -23,7 +23,7 @@ namespace coneflow {
 struct SurfaceLoad {
   Index tag = 0;
   std::function<Eigen::Vector3d(const Eigen::Vector3d&, const Eigen::Vector3d&)> traction;
-  bool follower = false;
+  bool follower = false;  ///< true: the traction turns with the face (a pressure)
   int quadrature_degree = 4;  ///< exact for tractions of degree <= 4 - displacement degree
 };
 
@@ -143,7 +143,7 @@ FaceSection face_section(const FeSpace<Order>& space, Index tag, int degree = 4)
 /// negligible (it is dropped; follower_couple_gradient).
 struct FollowerCouple {
   Index tag = 0;
-  Eigen::Vector3d moment = Eigen::Vector3d::Zero();
+  Eigen::Vector3d moment = Eigen::Vector3d::Zero();  ///< the couple [N m]
   int quadrature_degree = 4;
 };
 

@@ -23,10 +23,10 @@ namespace coneflow {
 /// degree <= `degree`.
 template <int Dim>
 struct QuadratureRule {
-  int degree = 0;
-  std::vector<Eigen::Matrix<double, Dim, 1>> points;
-  std::vector<double> weights;
-  int size() const { return static_cast<int>(weights.size()); }
+  int degree = 0;  ///< polynomials of this degree are integrated exactly
+  std::vector<Eigen::Matrix<double, Dim, 1>> points;  ///< reference coordinates
+  std::vector<double> weights;  ///< one per point
+  int size() const { return static_cast<int>(weights.size()); }  ///< number of points
 };
 
 namespace detail {

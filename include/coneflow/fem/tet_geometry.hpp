@@ -25,9 +25,9 @@ struct TetGeometry {
   /// The map is affine: J is the same at every point (CurvedTetGeometry is not).
   static constexpr bool affine = true;
 
-  TetVertices vertices;
-  Eigen::Matrix3d jacobian;
-  Eigen::Matrix3d inverse_jacobian;
+  TetVertices vertices;  ///< the 4 vertices' positions [m]
+  Eigen::Matrix3d jacobian;  ///< dx/dxi (constant)
+  Eigen::Matrix3d inverse_jacobian;  ///< its inverse
   double det_jacobian = 0;  ///< 6 * volume [m^3]
   double volume = 0;        ///< [m^3]
 

@@ -23,8 +23,8 @@ namespace coneflow {
 /// One entry of a .pvd collection: the output time [s] and the data file, relative to the
 /// .pvd file's directory (as ParaView resolves it).
 struct PvdEntry {
-  double time = 0;
-  std::string file;
+  double time = 0;  ///< its time [s]
+  std::string file;  ///< the VTU file, relative to the .pvd
 };
 
 /// A .pvd time series. Every add() rewrites the whole .pvd atomically, so after a crash the
@@ -69,7 +69,7 @@ class PvdWriter {
     if (entries_.size() != before) write();
   }
 
-  const std::vector<PvdEntry>& entries() const { return entries_; }
+  const std::vector<PvdEntry>& entries() const { return entries_; }  ///< the series so far
   const std::string& path() const { return path_; }
 
  private:

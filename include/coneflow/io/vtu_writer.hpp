@@ -35,9 +35,9 @@ inline int components(VtuFieldKind kind) {
 /// A named point or cell field; values are entity-major: entity i, component c at
 /// values[i * components + c]. Units are the caller's (name them in `name`, e.g. "stress [Pa]").
 struct VtuField {
-  std::string name;
+  std::string name;  ///< as ParaView shows it (units in brackets)
   VtuFieldKind kind = VtuFieldKind::Scalars;
-  std::vector<double> values;
+  std::vector<double> values;  ///< entity-major, see above
 };
 
 /// How the arrays are stored: readable ASCII (17 significant digits, exact round trip) or
@@ -50,7 +50,7 @@ struct VtuOptions {
   /// the P2 nodes (vertices, then edge midpoints in p2_numbering() order), so point data must
   /// have p2_numbering(mesh).num_nodes() entries.
   bool quadratic = false;
-  VtuEncoding encoding = VtuEncoding::Base64Appended;
+  VtuEncoding encoding = VtuEncoding::Base64Appended;  ///< how the arrays are stored
 };
 
 namespace detail {

@@ -14,7 +14,7 @@ namespace coneflow {
 /// Ordering policy: approximate minimum degree (Eigen::AMDOrdering) of the graph of A.
 /// `operator()` takes the lower triangle (CSC, n x n) and returns perm with perm[new] = old.
 struct AmdOrdering {
-  static constexpr const char* name = "amd";
+  static constexpr const char* name = "amd";  ///< the ordering in reports
 
   std::vector<Index> operator()(const SparseMatrix& lower) const {
     if (lower.rows() != lower.cols())

@@ -20,7 +20,7 @@ namespace coneflow {
 /// Kernel policy: Eigen's dense LL', triangular solve and rank update (the default). Large
 /// kernels are split over OpenMP threads (BasicSupernodal::set_parallel_threshold).
 struct EigenKernels {
-  static constexpr const char* name = "eigen";
+  static constexpr const char* name = "eigen";  ///< the kernels in reports
 };
 
 /// Kernel policy: the BLAS/LAPACK routines dsyrk, dtrsm and dpotrf of the running process.

@@ -315,7 +315,7 @@ class NestedDissector {
 /// A and B are ordered recursively, then S. Smaller subgraphs are ordered by AMD.
 /// `operator()` takes the lower triangle (CSC, n x n) and returns perm with perm[new] = old.
 struct NestedDissectionOrdering {
-  static constexpr const char* name = "nested-dissection";
+  static constexpr const char* name = "nested-dissection";  ///< the ordering in reports
   /// Subgraphs with at most this many (merged) vertices are ordered by AMD; >= 1.
   Index leaf_size = 200;
 

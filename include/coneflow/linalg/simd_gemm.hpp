@@ -35,7 +35,7 @@ enum class SimdIsa { None, Avx2, Avx512 };
 /// for the CPU (AVX-512, else AVX2+FMA); the small diagonal LL' and triangular blocks, and every
 /// kernel on a CPU with neither instruction set, are Eigen's (as EigenKernels).
 struct SimdKernels {
-  static constexpr const char* name = "simd";
+  static constexpr const char* name = "simd";  ///< the kernels in reports
 };
 
 namespace detail {

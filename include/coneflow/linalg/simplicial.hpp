@@ -16,7 +16,7 @@ namespace backend {
 /// Takes the lower triangle (diagonal included) of an SPD matrix in CSC form.
 class Simplicial {
  public:
-  static constexpr const char* name = "simplicial";
+  static constexpr const char* name = "simplicial";  ///< the backend in reports
 
   /// Symbolic analysis (ordering, elimination tree, pattern of L): once per sparsity pattern.
   void analyze_pattern(const SparseMatrix& lower) {

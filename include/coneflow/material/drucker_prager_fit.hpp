@@ -45,8 +45,8 @@ constexpr const char* to_string(DruckerPragerFit fit) {
 
 /// Drucker-Prager (alpha, k): alpha [-] multiplies I1, k [Pa] is sqrt(J2) at I1 = 0.
 struct DruckerPragerParameters {
-  double alpha = 0;
-  double k = 0;
+  double alpha = 0;  ///< friction coefficient on I1 [-]
+  double k = 0;  ///< strength in pure shear [Pa]
 };
 
 /// (alpha, k) of `fit` for cohesion c [Pa] and friction angle phi [rad]. No validation here (the

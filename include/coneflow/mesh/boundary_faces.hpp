@@ -22,10 +22,10 @@ inline constexpr std::array<std::array<int, 3>, 4> kTetrahedronFaces = {
 /// element), the element it belongs to, its local face in that element (0..3, opposite that
 /// local vertex) and its tag (from TetraMesh::boundary_faces/boundary_tags, 0 if untagged).
 struct BoundaryFace {
-  std::array<Index, 3> vertices{};
-  Index element = -1;
-  int local_face = -1;
-  Index tag = 0;
+  std::array<Index, 3> vertices{};  ///< mesh vertices, outward orientation
+  Index element = -1;  ///< the tetrahedron it belongs to
+  int local_face = -1;  ///< 0..3, the face opposite that local vertex
+  Index tag = 0;  ///< boundary tag (box side, Gmsh physical group)
 };
 
 /// All faces belonging to exactly one tetrahedron, sorted by (element, local face). Throws

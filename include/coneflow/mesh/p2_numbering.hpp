@@ -17,13 +17,14 @@ namespace coneflow {
 /// sorted lexicographically, so the numbering depends only on the set of tetrahedra, not on
 /// their order (deterministic across runs and platforms).
 struct P2Numbering {
-  Index num_vertices = 0;
+  Index num_vertices = 0;  ///< P2 nodes 0 .. num_vertices - 1 are the vertices
   /// Edge e as its vertex pair (lo < hi).
   std::vector<std::array<Index, 2>> edges;
   /// Per tetrahedron: its 10 node ids in the paper's Fig. 1 order (vertices 0..3, then the
   /// mid-edge nodes of edges [0-1], [0-2], [0-3], [1-2], [1-3], [2-3] of the element).
   std::vector<std::array<Index, 10>> element_nodes;
 
+  /// Vertices + edges.
   Index num_nodes() const { return num_vertices + static_cast<Index>(edges.size()); }
 };
 

@@ -33,8 +33,8 @@ struct TetraMesh {
   /// Tag of each boundary face: one per entry of boundary_faces.
   std::vector<Index> boundary_tags;
 
-  Index num_vertices() const { return static_cast<Index>(vertices.rows()); }
-  Index num_tetrahedra() const { return static_cast<Index>(tetrahedra.size()); }
+  Index num_vertices() const { return static_cast<Index>(vertices.rows()); }  ///< vertices
+  Index num_tetrahedra() const { return static_cast<Index>(tetrahedra.size()); }  ///< elements
 
   /// Vertex coordinates of tetrahedron t, row i = vertex i (4 x 3) [m].
   Eigen::Matrix<double, 4, 3> tet_vertices(Index t) const {

@@ -144,7 +144,7 @@ struct MappingReport {
   /// New displacement nodes outside the old mesh, and the largest distance of one from it [m]
   /// (0 when none): where the nodal fields were extended from the old boundary.
   Index nodes_outside = 0;
-  double max_outside_distance = 0;
+  double max_outside_distance = 0;  ///< farthest new node outside the old mesh [m]
   /// Wall-clock time of map_fields() [s].
   double seconds = 0;
 };

@@ -162,7 +162,7 @@ struct RemeshedDomain {
   /// Per vertex of `mesh`: the row of the input particle it is (same position, bit for bit), or
   /// -1 for a vertex the remeshing inserted or moved.
   std::vector<Index> source_particle;
-  RemeshReport report;
+  RemeshReport report;  ///< what the remeshing did
 };
 
 namespace detail {

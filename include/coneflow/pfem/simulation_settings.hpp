@@ -65,7 +65,7 @@ struct SimulationSettings {
   /// Stop at rest: once the kinetic energy has stayed below rest_fraction times its peak for
   /// rest_steps consecutive steps (0 steps: never stop at rest). rest_fraction in (0, 1).
   double rest_fraction = 1e-4;
-  int rest_steps = 0;
+  int rest_steps = 0;  ///< see rest_fraction
 
   /// No progress line on the terminal.
   bool quiet = false;
