@@ -13,6 +13,10 @@ endif()
 option(CONEFLOW_BUILD_TESTS "Build the doctest suite" ${CONEFLOW_TOP_LEVEL})
 option(CONEFLOW_BUILD_EXAMPLES "Build the examples" ${CONEFLOW_TOP_LEVEL})
 option(CONEFLOW_BUILD_BENCHMARKS "Build the bench/ programs" ${CONEFLOW_TOP_LEVEL})
+# OFF until its first build has been checked: apps/ was written when the machine could not
+# compile it in time (see apps/CMakeLists.txt).
+option(CONEFLOW_BUILD_APPS "Build apps/coneflow-run and apps/first_simulation (needs nlohmann-json)"
+       OFF)
 # A developer check (about 75 translation units, a large part of a fresh build): off for users,
 # on in CI (.ci/run).
 option(CONEFLOW_HEADER_CHECK "Compile every public header on its own (target header_self_containment)"
@@ -122,6 +126,9 @@ if(CONEFLOW_BUILD_EXAMPLES)
 endif()
 if(CONEFLOW_BUILD_BENCHMARKS)
   add_subdirectory(bench)
+endif()
+if(CONEFLOW_BUILD_APPS)
+  add_subdirectory(apps)
 endif()
 
 # Regenerate the umbrella header and the amalgamation by hand: `cmake --build B --target amalgamate`.

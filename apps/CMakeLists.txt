@@ -1,0 +1,59 @@
+# coneflow-run: a PFEM Simulation described in JSON (apps/coneflow_run.cpp), and
+# first_simulation, the C++ program of docs/getting-started.md. nlohmann/json (Debian:
+# nlohmann-json3-dev) is coneflow-run's dependency only, never the library's.
+#
+# NOT YET BUILT: this folder was written and reviewed, but its first compile did not finish on
+# the loaded 2-core machine before the session's end, so CONEFLOW_BUILD_APPS is OFF by default.
+# To finish it: cmake -DCONEFLOW_BUILD_APPS=ON, build coneflow-run and first_simulation, run
+# ctest -R "scenario|first_simulation", then turn the option's default to ${CONEFLOW_TOP_LEVEL}
+# and put back the "ci: run" markers of docs/getting-started.md sections 4 and 5.
+find_package(nlohmann_json 3 QUIET)
+if(NOT nlohmann_json_FOUND)
+  message(STATUS "coneflow: nlohmann_json not found, coneflow-run not built "
+                 "(Debian: apt-get install nlohmann-json3-dev, or tools/install_deps)")
+  return()
+endif()
+
+# One Simulation type per yield model, spread over five translation units (apps/scenario.hpp).
+add_executable(coneflow-run coneflow_run.cpp run_drucker_prager.cpp run_mohr_coulomb.cpp
+               run_von_mises.cpp run_bingham.cpp)
+coneflow_program(coneflow-run)
+target_include_directories(coneflow-run PRIVATE ${PROJECT_SOURCE_DIR}/examples
+                           ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(coneflow-run PRIVATE nlohmann_json::nlohmann_json)
+if(CONEFLOW_INSTALL)
+  install(TARGETS coneflow-run RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+endif()
+
+add_executable(first_simulation first_simulation.cpp)
+coneflow_program(first_simulation)
+
+# Every examples/scenarios/*.json runs a few steps at its own (small) size; every
+# examples/scenarios/malformed/<name>.json must fail with exit code 1 and a message naming the
+# key written in its "expect_error" file examples/scenarios/malformed/<name>.expect.
+if(CONEFLOW_BUILD_TESTS)
+  file(GLOB scenarios CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/examples/scenarios/*.json)
+  foreach(scenario ${scenarios})
+    get_filename_component(name ${scenario} NAME_WE)
+    add_test(NAME scenario_${name}
+             COMMAND coneflow-run ${scenario} --max-steps 2 --quiet
+                     --out ${CMAKE_CURRENT_BINARY_DIR}/scenario_${name})
+    set_tests_properties(scenario_${name} PROPERTIES LABELS "example" TIMEOUT 900
+                         ENVIRONMENT "OMP_WAIT_POLICY=PASSIVE")
+  endforeach()
+  file(GLOB malformed CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/examples/scenarios/malformed/*.json)
+  foreach(scenario ${malformed})
+    get_filename_component(name ${scenario} NAME_WE)
+    get_filename_component(folder ${scenario} DIRECTORY)
+    file(STRINGS ${folder}/${name}.expect expected LIMIT_COUNT 1)
+    add_test(NAME scenario_malformed_${name}
+             COMMAND ${CMAKE_COMMAND} -DPROGRAM=$<TARGET_FILE:coneflow-run> -DEXPECTED=1
+                     "-DSTDERR_REGEX=${expected}"
+                     -P ${PROJECT_SOURCE_DIR}/examples/run_expecting_exit.cmake -- ${scenario}
+                     --out ${CMAKE_CURRENT_BINARY_DIR}/scenario_malformed_${name})
+    set_tests_properties(scenario_malformed_${name} PROPERTIES LABELS "example")
+  endforeach()
+  add_test(NAME first_simulation COMMAND first_simulation 2 ${CMAKE_CURRENT_BINARY_DIR}/first_ctest)
+  set_tests_properties(first_simulation PROPERTIES LABELS "example" TIMEOUT 900
+                       ENVIRONMENT "OMP_WAIT_POLICY=PASSIVE")
+endif()
