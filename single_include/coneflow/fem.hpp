@@ -51,6 +51,7 @@ namespace coneflow {
 /// files (with the line number), or a numerical failure that cannot be reported as a status.
 class Error : public std::runtime_error {
  public:
+  /// An error with the full message (field, value and what is allowed).
   explicit Error(const std::string& message) : std::runtime_error(message) {}
 };
 
@@ -90,6 +91,7 @@ class Timer {
  public:
   Timer() : start_(Clock::now()) {}
   void restart() { start_ = Clock::now(); }  ///< starts again from zero
+  /// Seconds since construction or the last restart().
   double seconds() const {
     return std::chrono::duration<double>(Clock::now() - start_).count();
   }
@@ -6689,8 +6691,10 @@ namespace coneflow {
 /// problem's own cones, rotated cones included), and the report. For a PrimalInfeasible status z
 /// is the certificate (A'z = 0, b'z < 0); for DualInfeasible x is (Px = 0, -Ax in K, q'x < 0).
 struct Solution {
+  /// @{
   Vector x, s, z;
-  Info info;
+  /// @}
+  Info info;  ///< the solver's report
 };
 
 namespace detail {
@@ -6823,6 +6827,7 @@ inline double inf_norm(const Vector& v) { return parallel_inf_norm(v); }
 template <class Backend = backend::Default>
 class InteriorPointSolver {
  public:
+  /// A solver of `problem` (copied and scaled; both it and `settings` are validated).
   InteriorPointSolver(const ConicProblem& problem, const Settings& settings = {})
       : settings_(settings) {
     Timer timer, phase;
@@ -7123,7 +7128,7 @@ class InteriorPointSolver {
     return sol;
   }
 
-  const Settings& settings() const { return settings_; }
+  const Settings& settings() const { return settings_; }  ///< as given
 
  private:
   // H = I on cone rows, 0 on zero-cone rows: solve [P A'; A -H][x; z] = [-q; b], then
@@ -8025,7 +8030,7 @@ struct GmshReadOptions {
 /// 3- and 6-node triangles with the same rule for surface entities. Only nodes used by
 /// tetrahedra become mesh vertices, in file order; 10-node tetrahedra keep their 4 vertices.
 struct GmshMesh {
-  TetraMesh mesh;
+  TetraMesh mesh;  ///< the tetrahedra, their vertices and tagged boundary faces
   /// (dimension, physical tag) -> name, from $PhysicalNames.
   std::map<std::pair<int, int>, std::string> physical_names;
   /// Gmsh node tag of each mesh vertex.
@@ -8935,6 +8940,7 @@ struct FrictionalStrength {
   double friction = 0;  ///< phi [rad]
   double dilation = 0;  ///< psi [rad]; psi < phi is non-associated flow
 
+  /// c [Pa], phi and psi [rad], checked as said above.
   FrictionalStrength(double c, double phi, double psi) : cohesion(c), friction(phi), dilation(psi) {
     const double half_pi = std::acos(-1.0) / 2;
     if (!(std::isfinite(c) && c >= 0)) detail::throw_invalid("cohesion c", c, "finite and >= 0 [Pa]");
@@ -9680,6 +9686,7 @@ concept YieldCone = is_yield_cone_v<Y>;
 #endif
 
 /// Fixed-size per-node blocks of a yield cone Y, as node_map and extra_cost fill them.
+/// @{
 template <class Y>
 using NodeStressMap = Eigen::Matrix<double, Y::rows, 6>;
 template <class Y>
@@ -9690,6 +9697,7 @@ template <class Y>
 using NodeExtraHessian = Eigen::Matrix<double, Y::extra, Y::extra>;
 template <class Y>
 using NodeExtraGradient = Eigen::Matrix<double, Y::extra, 1>;
+/// @}
 
 }  // namespace coneflow
 #endif  // CONEFLOW_SINGLE_CONEFLOW_MATERIAL_YIELD_CONE_HPP
@@ -10454,10 +10462,12 @@ struct DirichletConditions {
   Vector increment;         ///< prescribed displacement increment of the coming step [m]
 
   DirichletConditions() = default;
+  /// `dofs` dofs, none prescribed.
   explicit DirichletConditions(Index dofs)
       : fixed(static_cast<std::size_t>(dofs), 0), increment(Vector::Zero(dofs)) {}
 
   Index num_dofs() const { return static_cast<Index>(fixed.size()); }  ///< all dofs
+  /// Prescribed dofs.
   Index num_fixed() const {
     Index n = 0;
     for (char f : fixed) n += f;

@@ -39,6 +39,7 @@ namespace coneflow {
 /// files (with the line number), or a numerical failure that cannot be reported as a status.
 class Error : public std::runtime_error {
  public:
+  /// An error with the full message (field, value and what is allowed).
   explicit Error(const std::string& message) : std::runtime_error(message) {}
 };
 
@@ -78,6 +79,7 @@ class Timer {
  public:
   Timer() : start_(Clock::now()) {}
   void restart() { start_ = Clock::now(); }  ///< starts again from zero
+  /// Seconds since construction or the last restart().
   double seconds() const {
     return std::chrono::duration<double>(Clock::now() - start_).count();
   }
@@ -6677,8 +6679,10 @@ namespace coneflow {
 /// problem's own cones, rotated cones included), and the report. For a PrimalInfeasible status z
 /// is the certificate (A'z = 0, b'z < 0); for DualInfeasible x is (Px = 0, -Ax in K, q'x < 0).
 struct Solution {
+  /// @{
   Vector x, s, z;
-  Info info;
+  /// @}
+  Info info;  ///< the solver's report
 };
 
 namespace detail {
@@ -6811,6 +6815,7 @@ inline double inf_norm(const Vector& v) { return parallel_inf_norm(v); }
 template <class Backend = backend::Default>
 class InteriorPointSolver {
  public:
+  /// A solver of `problem` (copied and scaled; both it and `settings` are validated).
   InteriorPointSolver(const ConicProblem& problem, const Settings& settings = {})
       : settings_(settings) {
     Timer timer, phase;
@@ -7111,7 +7116,7 @@ class InteriorPointSolver {
     return sol;
   }
 
-  const Settings& settings() const { return settings_; }
+  const Settings& settings() const { return settings_; }  ///< as given
 
  private:
   // H = I on cone rows, 0 on zero-cone rows: solve [P A'; A -H][x; z] = [-q; b], then

@@ -33,8 +33,10 @@ namespace coneflow {
 /// problem's own cones, rotated cones included), and the report. For a PrimalInfeasible status z
 /// is the certificate (A'z = 0, b'z < 0); for DualInfeasible x is (Px = 0, -Ax in K, q'x < 0).
 struct Solution {
+  /// @{
   Vector x, s, z;
-  Info info;
+  /// @}
+  Info info;  ///< the solver's report
 };
 
 namespace detail {
@@ -167,6 +169,7 @@ inline double inf_norm(const Vector& v) { return parallel_inf_norm(v); }
 template <class Backend = backend::Default>
 class InteriorPointSolver {
  public:
+  /// A solver of `problem` (copied and scaled; both it and `settings` are validated).
   InteriorPointSolver(const ConicProblem& problem, const Settings& settings = {})
       : settings_(settings) {
     Timer timer, phase;
@@ -467,7 +470,7 @@ class InteriorPointSolver {
     return sol;
   }
 
-  const Settings& settings() const { return settings_; }
+  const Settings& settings() const { return settings_; }  ///< as given
 
  private:
   // H = I on cone rows, 0 on zero-cone rows: solve [P A'; A -H][x; z] = [-q; b], then

@@ -14,6 +14,7 @@ namespace coneflow {
 /// files (with the line number), or a numerical failure that cannot be reported as a status.
 class Error : public std::runtime_error {
  public:
+  /// An error with the full message (field, value and what is allowed).
   explicit Error(const std::string& message) : std::runtime_error(message) {}
 };
 

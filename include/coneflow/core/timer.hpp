@@ -12,6 +12,7 @@ class Timer {
  public:
   Timer() : start_(Clock::now()) {}
   void restart() { start_ = Clock::now(); }  ///< starts again from zero
+  /// Seconds since construction or the last restart().
   double seconds() const {
     return std::chrono::duration<double>(Clock::now() - start_).count();
   }

@@ -20,10 +20,12 @@ struct DirichletConditions {
   Vector increment;         ///< prescribed displacement increment of the coming step [m]
 
   DirichletConditions() = default;
+  /// `dofs` dofs, none prescribed.
   explicit DirichletConditions(Index dofs)
       : fixed(static_cast<std::size_t>(dofs), 0), increment(Vector::Zero(dofs)) {}
 
   Index num_dofs() const { return static_cast<Index>(fixed.size()); }  ///< all dofs
+  /// Prescribed dofs.
   Index num_fixed() const {
     Index n = 0;
     for (char f : fixed) n += f;

@@ -70,7 +70,7 @@ class PvdWriter {
   }
 
   const std::vector<PvdEntry>& entries() const { return entries_; }  ///< the series so far
-  const std::string& path() const { return path_; }
+  const std::string& path() const { return path_; }  ///< of the .pvd file
 
  private:
   void write() const {

@@ -36,7 +36,7 @@ inline int components(VtuFieldKind kind) {
 /// values[i * components + c]. Units are the caller's (name them in `name`, e.g. "stress [Pa]").
 struct VtuField {
   std::string name;  ///< as ParaView shows it (units in brackets)
-  VtuFieldKind kind = VtuFieldKind::Scalars;
+  VtuFieldKind kind = VtuFieldKind::Scalars;  ///< scalars, vectors or symmetric tensors
   std::vector<double> values;  ///< entity-major, see above
 };
 

@@ -22,6 +22,7 @@ struct FrictionalStrength {
   double friction = 0;  ///< phi [rad]
   double dilation = 0;  ///< psi [rad]; psi < phi is non-associated flow
 
+  /// c [Pa], phi and psi [rad], checked as said above.
   FrictionalStrength(double c, double phi, double psi) : cohesion(c), friction(phi), dilation(psi) {
     const double half_pi = std::acos(-1.0) / 2;
     if (!(std::isfinite(c) && c >= 0)) detail::throw_invalid("cohesion c", c, "finite and >= 0 [Pa]");

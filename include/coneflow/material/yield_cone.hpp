@@ -234,6 +234,7 @@ concept YieldCone = is_yield_cone_v<Y>;
 #endif
 
 /// Fixed-size per-node blocks of a yield cone Y, as node_map and extra_cost fill them.
+/// @{
 template <class Y>
 using NodeStressMap = Eigen::Matrix<double, Y::rows, 6>;
 template <class Y>
@@ -244,5 +245,6 @@ template <class Y>
 using NodeExtraHessian = Eigen::Matrix<double, Y::extra, Y::extra>;
 template <class Y>
 using NodeExtraGradient = Eigen::Matrix<double, Y::extra, 1>;
+/// @}
 
 }  // namespace coneflow

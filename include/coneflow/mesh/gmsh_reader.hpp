@@ -38,7 +38,7 @@ struct GmshReadOptions {
 /// 3- and 6-node triangles with the same rule for surface entities. Only nodes used by
 /// tetrahedra become mesh vertices, in file order; 10-node tetrahedra keep their 4 vertices.
 struct GmshMesh {
-  TetraMesh mesh;
+  TetraMesh mesh;  ///< the tetrahedra, their vertices and tagged boundary faces
   /// (dimension, physical tag) -> name, from $PhysicalNames.
   std::map<std::pair<int, int>, std::string> physical_names;
   /// Gmsh node tag of each mesh vertex.

@@ -70,6 +70,7 @@ struct SimulationSettings {
   /// No progress line on the terminal.
   bool quiet = false;
 
+  /// Throws Error naming the first field outside its allowed range.
   void validate() const {
     if (!(dt > 0) || !std::isfinite(dt)) detail::throw_invalid("SimulationSettings.dt", dt, "> 0 [s]");
     if (!(theta1 >= 0.5 && theta1 <= 1))
