@@ -4,6 +4,9 @@
 #
 # NOT YET BUILT: this folder was written and reviewed, but its first compile did not finish on
 # the loaded 2-core machine before the session's end, so CONEFLOW_BUILD_APPS is OFF by default.
+# What was checked: g++ 12 -fsyntax-only -Wall -Wextra -Wpedantic -Wshadow of coneflow_run.cpp
+# (the JSON reader; 50 s) and of run_bingham.cpp (simulate.hpp instantiated for Bingham and
+# Newtonian; 92 s) passed without a diagnostic.
 # To finish it: cmake -DCONEFLOW_BUILD_APPS=ON, build coneflow-run and first_simulation, run
 # ctest -R "scenario|first_simulation", then turn the option's default to ${CONEFLOW_TOP_LEVEL}
 # and put back the "ci: run" markers of docs/getting-started.md sections 4 and 5.
