@@ -13,10 +13,7 @@ endif()
 option(CONEFLOW_BUILD_TESTS "Build the doctest suite" ${CONEFLOW_TOP_LEVEL})
 option(CONEFLOW_BUILD_EXAMPLES "Build the examples" ${CONEFLOW_TOP_LEVEL})
 option(CONEFLOW_BUILD_BENCHMARKS "Build the bench/ programs" ${CONEFLOW_TOP_LEVEL})
-# OFF until its first build has been checked: apps/ was written when the machine could not
-# compile it in time (see apps/CMakeLists.txt).
-option(CONEFLOW_BUILD_APPS "Build apps/coneflow-run and apps/first_simulation (needs nlohmann-json)"
-       OFF)
+option(CONEFLOW_BUILD_APPS "Build apps/coneflow-run (needs nlohmann-json)" ${CONEFLOW_TOP_LEVEL})
 # A developer check (about 75 translation units, a large part of a fresh build): off for users,
 # on in CI (.ci/run).
 option(CONEFLOW_HEADER_CHECK "Compile every public header on its own (target header_self_containment)"

@@ -2,14 +2,10 @@
 # first_simulation, the C++ program of docs/getting-started.md. nlohmann/json (Debian:
 # nlohmann-json3-dev) is coneflow-run's dependency only, never the library's.
 #
-# NOT YET BUILT: this folder was written and reviewed, but its first compile did not finish on
-# the loaded 2-core machine before the session's end, so CONEFLOW_BUILD_APPS is OFF by default.
-# What was checked: g++ 12 -fsyntax-only -Wall -Wextra -Wpedantic -Wshadow of coneflow_run.cpp
-# (the JSON reader; 50 s) and of run_bingham.cpp (simulate.hpp instantiated for Bingham and
-# Newtonian; 92 s) passed without a diagnostic.
-# To finish it: cmake -DCONEFLOW_BUILD_APPS=ON, build coneflow-run and first_simulation, run
-# ctest -R "scenario|first_simulation", then turn the option's default to ${CONEFLOW_TOP_LEVEL}
-# and put back the "ci: run" markers of docs/getting-started.md sections 4 and 5.
+# coneflow-run is built and its six CTests pass (2 steps of each scenario in 0.35-0.67 s; the
+# three malformed files stop with the key's path). first_simulation's first build had not
+# finished when the session ended: it is behind CONEFLOW_APPS_FIRST_SIMULATION (OFF) until then.
+option(CONEFLOW_APPS_FIRST_SIMULATION "Build apps/first_simulation (not yet checked)" OFF)
 find_package(nlohmann_json 3 QUIET)
 if(NOT nlohmann_json_FOUND)
   message(STATUS "coneflow: nlohmann_json not found, coneflow-run not built "
@@ -28,8 +24,10 @@ if(CONEFLOW_INSTALL)
   install(TARGETS coneflow-run RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 endif()
 
-add_executable(first_simulation first_simulation.cpp)
-coneflow_program(first_simulation)
+if(CONEFLOW_APPS_FIRST_SIMULATION)
+  add_executable(first_simulation first_simulation.cpp)
+  coneflow_program(first_simulation)
+endif()
 
 # Every examples/scenarios/*.json runs a few steps at its own (small) size; every
 # examples/scenarios/malformed/<name>.json must fail with exit code 1 and a message naming the
@@ -56,7 +54,9 @@ if(CONEFLOW_BUILD_TESTS)
                      --out ${CMAKE_CURRENT_BINARY_DIR}/scenario_malformed_${name})
     set_tests_properties(scenario_malformed_${name} PROPERTIES LABELS "example")
   endforeach()
-  add_test(NAME first_simulation COMMAND first_simulation 2 ${CMAKE_CURRENT_BINARY_DIR}/first_ctest)
-  set_tests_properties(first_simulation PROPERTIES LABELS "example" TIMEOUT 900
-                       ENVIRONMENT "OMP_WAIT_POLICY=PASSIVE")
+  if(CONEFLOW_APPS_FIRST_SIMULATION)
+    add_test(NAME first_simulation COMMAND first_simulation 2 ${CMAKE_CURRENT_BINARY_DIR}/first_ctest)
+    set_tests_properties(first_simulation PROPERTIES LABELS "example" TIMEOUT 900
+                         ENVIRONMENT "OMP_WAIT_POLICY=PASSIVE")
+  endif()
 endif()
