@@ -3,9 +3,9 @@
 # nlohmann-json3-dev) is coneflow-run's dependency only, never the library's.
 #
 # coneflow-run is built and its six CTests pass (2 steps of each scenario in 0.35-0.67 s; the
-# three malformed files stop with the key's path). first_simulation's first build had not
-# finished when the session ended: it is behind CONEFLOW_APPS_FIRST_SIMULATION (OFF) until then.
-option(CONEFLOW_APPS_FIRST_SIMULATION "Build apps/first_simulation (not yet checked)" OFF)
+# three malformed files stop with the key's path); first_simulation builds warning-free and runs
+# (2 steps of 48 tetrahedra, every step optimal).
+option(CONEFLOW_APPS_FIRST_SIMULATION "Build apps/first_simulation" ON)
 find_package(nlohmann_json 3 QUIET)
 if(NOT nlohmann_json_FOUND)
   message(STATUS "coneflow: nlohmann_json not found, coneflow-run not built "
