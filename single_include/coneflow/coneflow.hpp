@@ -1,22 +1,55 @@
-// coneflow 0.1.0: single-header distribution.
+// SPDX-License-Identifier: GPL-3.0-or-later
+// coneflow 0.1.0: single-header distribution of coneflow/coneflow.hpp.
+// Copyright the coneflow authors; GNU General Public License version 3 or later (LICENSE).
 //
 // GENERATED FILE, DO NOT EDIT. Made by tools/amalgamate.py from include/coneflow/
-// coneflow.hpp and the 83 headers it reaches; edit those and rerun the script.
-// Needs Eigen 3.4 (and CGAL 5.5 for the mesh/pfem parts) on the include path.
+// coneflow.hpp and the 88 headers it reaches; edit those and rerun the script.
+// Needs Eigen 3.4 and CGAL 5.5 on the include path.
 // The opt-in backends (coneflow/backends/*.hpp) are not part of it.
 #pragma once
 
 // ---- begin coneflow/coneflow.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_CONEFLOW_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_CONEFLOW_HPP
 /// @file
-/// The umbrella header: one include for all of coneflow (except the opt-in backends/, e.g.
-/// coneflow/backends/cholmod.hpp, which need an external library).
+/// The umbrella header: all of coneflow, i.e. coneflow/fem.hpp plus output files (io/), the
+/// particle finite element method (pfem/) and the analyses (analysis/), and any header
+/// that needs CGAL. Needs Eigen 3.4 and CGAL 5.5. The opt-in backends/ (e.g.
+/// coneflow/backends/cholmod.hpp, an external library) are not included.
 ///
 /// The list below is maintained by tools/update_umbrella.py and checked in CI; the amalgamated
 /// single_include/coneflow/coneflow.hpp is generated from this file by tools/amalgamate.py.
 
 // BEGIN generated include list (tools/update_umbrella.py)
+// ---- begin coneflow/fem.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_FEM_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_FEM_HPP
+/// @file
+/// The finite elements: everything of coneflow/solver.hpp plus tetrahedral meshes and
+/// readers (mesh/), the yield cones (material/) and the Hellinger-Reissner step with its
+/// incremental solver, loads, supports and contact (fem/). Needs Eigen 3.4 only (no CGAL).
+///
+/// The list below is maintained by tools/update_umbrella.py and checked in CI; the amalgamated
+/// single_include/coneflow/fem.hpp is generated from this file by tools/amalgamate.py.
+
+// BEGIN generated include list (tools/update_umbrella.py)
+// ---- begin coneflow/solver.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_SOLVER_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_SOLVER_HPP
+/// @file
+/// The conic solver: core types and errors, the sparse SPD backends (linalg/) and the
+/// interior-point method with its cones, problem, settings and CBF files (conic/).
+/// Needs Eigen 3.4 only (no CGAL).
+///
+/// The list below is maintained by tools/update_umbrella.py and checked in CI; the amalgamated
+/// single_include/coneflow/solver.hpp is generated from this file by tools/amalgamate.py.
+
+// BEGIN generated include list (tools/update_umbrella.py)
+
 // core
 // ---- begin coneflow/core/error.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_CORE_ERROR_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_CORE_ERROR_HPP
 /// @file
 /// The one exception type of coneflow and the helpers that build its messages.
 
@@ -31,6 +64,7 @@ namespace coneflow {
 /// files (with the line number), or a numerical failure that cannot be reported as a status.
 class Error : public std::runtime_error {
  public:
+  /// An error with the full message (field, value and what is allowed).
   explicit Error(const std::string& message) : std::runtime_error(message) {}
 };
 
@@ -53,8 +87,11 @@ template <class Value>
 
 }  // namespace detail
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_CORE_ERROR_HPP
 // ---- end coneflow/core/error.hpp ----
 // ---- begin coneflow/core/timer.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_CORE_TIMER_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_CORE_TIMER_HPP
 /// @file
 /// A wall-clock stopwatch used for the time splits reported by solvers.
 
@@ -66,7 +103,8 @@ namespace coneflow {
 class Timer {
  public:
   Timer() : start_(Clock::now()) {}
-  void restart() { start_ = Clock::now(); }
+  void restart() { start_ = Clock::now(); }  ///< starts again from zero
+  /// Seconds since construction or the last restart().
   double seconds() const {
     return std::chrono::duration<double>(Clock::now() - start_).count();
   }
@@ -77,8 +115,11 @@ class Timer {
 };
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_CORE_TIMER_HPP
 // ---- end coneflow/core/timer.hpp ----
 // ---- begin coneflow/core/types.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_CORE_TYPES_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_CORE_TYPES_HPP
 /// @file
 /// Scalar, index and sparse-matrix types shared by every layer.
 
@@ -101,10 +142,13 @@ using SparseMatrix = Eigen::SparseMatrix<Scalar, Eigen::ColMajor, Index>;
 using Triplet = Eigen::Triplet<Scalar, Index>;
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_CORE_TYPES_HPP
 // ---- end coneflow/core/types.hpp ----
 
 // linalg
 // ---- begin coneflow/linalg/amd_ordering.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_LINALG_AMD_ORDERING_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_LINALG_AMD_ORDERING_HPP
 /// @file
 /// Approximate minimum degree ordering (Eigen's AMD) as an Ordering policy of the sparse backends.
 
@@ -117,7 +161,7 @@ namespace coneflow {
 /// Ordering policy: approximate minimum degree (Eigen::AMDOrdering) of the graph of A.
 /// `operator()` takes the lower triangle (CSC, n x n) and returns perm with perm[new] = old.
 struct AmdOrdering {
-  static constexpr const char* name = "amd";
+  static constexpr const char* name = "amd";  ///< the ordering in reports
 
   std::vector<Index> operator()(const SparseMatrix& lower) const {
     if (lower.rows() != lower.cols())
@@ -137,8 +181,11 @@ struct AmdOrdering {
 };
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_LINALG_AMD_ORDERING_HPP
 // ---- end coneflow/linalg/amd_ordering.hpp ----
 // ---- begin coneflow/linalg/backend_traits.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_LINALG_BACKEND_TRAITS_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_LINALG_BACKEND_TRAITS_HPP
 /// @file
 /// Optional capabilities of a LinearBackend (docs/concepts/linear_backend.md), detected at
 /// compile time so that callers use them where a backend has them and fall back where not.
@@ -177,8 +224,11 @@ struct has_stored_factor_size<B, std::void_t<decltype(std::declval<const B&>().s
 
 }  // namespace detail
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_LINALG_BACKEND_TRAITS_HPP
 // ---- end coneflow/linalg/backend_traits.hpp ----
 // ---- begin coneflow/linalg/blas_kernels.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_LINALG_BLAS_KERNELS_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_LINALG_BLAS_KERNELS_HPP
 /// @file
 /// Dense-kernel policies of backend::BasicSupernodal: Eigen's own kernels (compiled for the
 /// instruction set of the build: SSE2 on baseline x86-64, AVX2/AVX-512 with -march=native) or
@@ -199,7 +249,7 @@ namespace coneflow {
 /// Kernel policy: Eigen's dense LL', triangular solve and rank update (the default). Large
 /// kernels are split over OpenMP threads (BasicSupernodal::set_parallel_threshold).
 struct EigenKernels {
-  static constexpr const char* name = "eigen";
+  static constexpr const char* name = "eigen";  ///< the kernels in reports
 };
 
 /// Kernel policy: the BLAS/LAPACK routines dsyrk, dtrsm and dpotrf of the running process.
@@ -259,12 +309,17 @@ inline const BlasApi& blas_api() {
 
 }  // namespace detail
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_LINALG_BLAS_KERNELS_HPP
 // ---- end coneflow/linalg/blas_kernels.hpp ----
 // ---- begin coneflow/linalg/default_backend.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_LINALG_DEFAULT_BACKEND_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_LINALG_DEFAULT_BACKEND_HPP
 /// @file
 /// The LinearBackend that coneflow uses when the user does not pick one.
 
 // ---- begin coneflow/linalg/supernodal.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_LINALG_SUPERNODAL_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_LINALG_SUPERNODAL_HPP
 /// @file
 /// In-header supernodal multifrontal sparse Cholesky (LL') on Eigen's dense kernels: the
 /// default LinearBackend for the IPM's Schur complement (3D P2 stiffness pattern).
@@ -285,6 +340,8 @@ inline const BlasApi& blas_api() {
 #endif
 
 // ---- begin coneflow/linalg/nested_dissection.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_LINALG_NESTED_DISSECTION_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_LINALG_NESTED_DISSECTION_HPP
 /// @file
 /// Nested-dissection fill-reducing ordering: recursive bisection of the graph of A by vertex
 /// separators taken from BFS level structures, with AMD on small subgraphs.
@@ -597,7 +654,7 @@ class NestedDissector {
 /// A and B are ordered recursively, then S. Smaller subgraphs are ordered by AMD.
 /// `operator()` takes the lower triangle (CSC, n x n) and returns perm with perm[new] = old.
 struct NestedDissectionOrdering {
-  static constexpr const char* name = "nested-dissection";
+  static constexpr const char* name = "nested-dissection";  ///< the ordering in reports
   /// Subgraphs with at most this many (merged) vertices are ordered by AMD; >= 1.
   Index leaf_size = 200;
 
@@ -620,8 +677,11 @@ struct NestedDissectionOrdering {
 };
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_LINALG_NESTED_DISSECTION_HPP
 // ---- end coneflow/linalg/nested_dissection.hpp ----
 // ---- begin coneflow/linalg/page_buffer.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_LINALG_PAGE_BUFFER_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_LINALG_PAGE_BUFFER_HPP
 /// @file
 /// One zero-initialised buffer of doubles for many small dense matrices, on transparent huge
 /// pages where the system offers them.
@@ -733,8 +793,11 @@ class PageBuffer {
 
 }  // namespace detail
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_LINALG_PAGE_BUFFER_HPP
 // ---- end coneflow/linalg/page_buffer.hpp ----
 // ---- begin coneflow/linalg/simd_gemm.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_LINALG_SIMD_GEMM_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_LINALG_SIMD_GEMM_HPP
 /// @file
 /// C -= A B' for column-major double matrices with micro-kernels for AVX2+FMA and AVX-512,
 /// chosen at run time from the CPU (CPUID), so a binary built for baseline x86-64 (SSE2, what
@@ -769,7 +832,7 @@ enum class SimdIsa { None, Avx2, Avx512 };
 /// for the CPU (AVX-512, else AVX2+FMA); the small diagonal LL' and triangular blocks, and every
 /// kernel on a CPU with neither instruction set, are Eigen's (as EigenKernels).
 struct SimdKernels {
-  static constexpr const char* name = "simd";
+  static constexpr const char* name = "simd";  ///< the kernels in reports
 };
 
 namespace detail {
@@ -1117,6 +1180,7 @@ inline bool gemm_nt_sub(Isa isa, Index m, Index n, Index k, const double* A, Ind
 }  // namespace simd
 }  // namespace detail
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_LINALG_SIMD_GEMM_HPP
 // ---- end coneflow/linalg/simd_gemm.hpp ----
 
 namespace coneflow {
@@ -2212,6 +2276,7 @@ using SupernodalBlas = BasicSupernodal<NestedDissectionOrdering, BlasKernels>;
 
 }  // namespace backend
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_LINALG_SUPERNODAL_HPP
 // ---- end coneflow/linalg/supernodal.hpp ----
 
 namespace coneflow {
@@ -2222,8 +2287,11 @@ using Default = Supernodal;
 
 }  // namespace backend
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_LINALG_DEFAULT_BACKEND_HPP
 // ---- end coneflow/linalg/default_backend.hpp ----
 // ---- begin coneflow/linalg/parallel_vector.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_LINALG_PARALLEL_VECTOR_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_LINALG_PARALLEL_VECTOR_HPP
 // Coefficient-wise vector arithmetic over the OpenMP threads, for the interior-point method's
 // per-iteration vector work (dozens of passes over vectors of a million entries on a
 // finite-element step, each of them a serial Eigen loop otherwise; docs/performance.md, session
@@ -2326,8 +2394,11 @@ inline bool parallel_all_finite(const Vector& v) {
 
 }  // namespace detail
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_LINALG_PARALLEL_VECTOR_HPP
 // ---- end coneflow/linalg/parallel_vector.hpp ----
 // ---- begin coneflow/linalg/simplicial.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_LINALG_SIMPLICIAL_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_LINALG_SIMPLICIAL_HPP
 /// @file
 /// Eigen's simplicial LL' as a LinearBackend: in-header, simple, slow on 3D P2 stiffness patterns.
 
@@ -2342,7 +2413,7 @@ namespace backend {
 /// Takes the lower triangle (diagonal included) of an SPD matrix in CSC form.
 class Simplicial {
  public:
-  static constexpr const char* name = "simplicial";
+  static constexpr const char* name = "simplicial";  ///< the backend in reports
 
   /// Symbolic analysis (ordering, elimination tree, pattern of L): once per sparsity pattern.
   void analyze_pattern(const SparseMatrix& lower) {
@@ -2373,8 +2444,11 @@ class Simplicial {
 
 }  // namespace backend
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_LINALG_SIMPLICIAL_HPP
 // ---- end coneflow/linalg/simplicial.hpp ----
 // ---- begin coneflow/linalg/small_dense.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_LINALG_SMALL_DENSE_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_LINALG_SMALL_DENSE_HPP
 /// @file
 /// Kernels for the small dense matrices of the condensed KKT system (one element's stresses and
 /// inertia variables: n = 10, 24, 30): in the assembly of S, the Cholesky factor of each block
@@ -2795,15 +2869,20 @@ void solve_gram(bool wide, const double* l, Index n, const double* E, Index ne, 
 }  // namespace small_dense
 }  // namespace detail
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_LINALG_SMALL_DENSE_HPP
 // ---- end coneflow/linalg/small_dense.hpp ----
 
 // conic
 // ---- begin coneflow/conic/cbf.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_CONIC_CBF_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_CONIC_CBF_HPP
 /// @file
 /// Conic Benchmark Format (CBF, version 3) input and output: read_cbf / parse_cbf /
 /// read_cbf_model (cbf_reader.hpp) and write_cbf (cbf_writer.hpp).
 
 // ---- begin coneflow/conic/cbf_reader.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_CONIC_CBF_READER_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_CONIC_CBF_READER_HPP
 /// @file
 /// Reader of the Conic Benchmark Format (CBF, version 3, as used by CBLIB and MOSEK) into a
 /// ConicProblem.
@@ -2811,7 +2890,7 @@ void solve_gram(bool wide, const double* l, Index n, const double* E, Index ne, 
 /// Mapping. CBF states `min/max g_obj  s.t.  g_i in K_i, G_i >= 0 (PSD), x_j in K_j, X_j >= 0`
 /// with `g_i = sum_j <F_ij, X_j> + sum_j a_ij x_j + b_i` and `G_i = sum_j x_j H_ij + D_i`. Our
 /// variables are the scalar x (in CBF order), followed by one svec block per PSD variable X_j
-/// (svec order and sqrt(2) scaling of conic/cone.hpp, so `<F, X> = svec(F)' svec(X)`). Our rows
+/// (svec order and sqrt(2) scaling of conic/cone.hpp, so `<F, X>` = svec(F)' svec(X)). Our rows
 /// `A x + s = b, s in K` come in this fixed order:
 ///   1. the CON rows in file order, one cone per CON cone line (a free `F` chunk constrains
 ///      nothing and takes no row; `CbfModel::constraint_rows` maps CBF rows to ours). L+ / L= /
@@ -2824,8 +2903,8 @@ void solve_gram(bool wide, const double* l, Index n, const double* E, Index ne, 
 /// output (all variables free, scalar CON rows then PSDCON blocks) reads back into exactly the
 /// problem that was read: read(write(read(file))) == read(file), to the last bit.
 ///
-/// Every malformed input throws coneflow::Error "<source>: line N: <what was wrong, what was
-/// expected>"; the reader never allocates more than the sizes declared in the file allow, and
+/// Every malformed input throws coneflow::Error "`<source>`: line N: `<what was wrong, what was
+/// expected>`"; the reader never allocates more than the sizes declared in the file allow, and
 /// those are capped by CbfReadOptions::max_size.
 
 #include <charconv>
@@ -2840,6 +2919,8 @@ void solve_gram(bool wide, const double* l, Index n, const double* E, Index ne, 
 #include <vector>
 
 // ---- begin coneflow/conic/cone.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_CONIC_CONE_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_CONIC_CONE_HPP
 /// @file
 /// The cones a conic problem's rows may belong to, and their row counts.
 
@@ -2862,8 +2943,8 @@ enum class ConeKind {
 /// triangle column by column, (0,0), (1,0), ..., (n-1,0), (1,1), ..., with off-diagonal entries
 /// scaled by sqrt(2) so that svec(X)^T svec(Y) = trace(XY).
 struct ConeSpec {
-  ConeKind kind = ConeKind::Zero;
-  Index dim = 0;
+  ConeKind kind = ConeKind::Zero;  ///< which cone
+  Index dim = 0;  ///< dimension (PSD: the matrix side n)
 
   /// Number of rows of A the cone occupies.
   Index rows() const {
@@ -2890,16 +2971,22 @@ inline std::string to_string(ConeKind kind) {
   return "unknown";
 }
 
-/// Shorthands for building cone lists.
+/// Shorthands for building cone lists: a cone of dimension d (psd_cone: of n x n matrices,
+/// n (n + 1) / 2 rows in svec order).
+/// @{
 inline ConeSpec zero_cone(Index d) { return {ConeKind::Zero, d}; }
 inline ConeSpec nonnegative_cone(Index d) { return {ConeKind::Nonnegative, d}; }
 inline ConeSpec second_order_cone(Index d) { return {ConeKind::SecondOrder, d}; }
 inline ConeSpec rotated_second_order_cone(Index d) { return {ConeKind::RotatedSecondOrder, d}; }
 inline ConeSpec psd_cone(Index n) { return {ConeKind::PositiveSemidefinite, n}; }
+/// @}
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_CONIC_CONE_HPP
 // ---- end coneflow/conic/cone.hpp ----
 // ---- begin coneflow/conic/problem.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_CONIC_PROBLEM_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_CONIC_PROBLEM_HPP
 /// @file
 /// The conic problem container: min 1/2 x'Px + q'x + c  s.t.  A x + s = b, s in K.
 
@@ -2922,15 +3009,16 @@ namespace coneflow {
 /// load multiplier of limit analysis): their columns may touch only the global rows and P must
 /// be zero on them. The condensed path eliminates them by a small dense border system.
 struct BlockStructure {
-  Index global_rows = 0;
+  Index global_rows = 0;                 ///< leading equality rows shared by the blocks
   Index global_variables = 0;            ///< trailing variables outside every block
   std::vector<Index> variable_offsets;  ///< size blocks()+1, from 0 to n - global_variables
   std::vector<Index> row_offsets;       ///< size blocks()+1, from global_rows to m
 
+  /// Number of blocks.
   Index blocks() const {
     return variable_offsets.empty() ? 0 : static_cast<Index>(variable_offsets.size()) - 1;
   }
-  bool empty() const { return variable_offsets.empty(); }
+  bool empty() const { return variable_offsets.empty(); }  ///< no block structure declared
 };
 
 /// A convex conic problem with a quadratic objective,
@@ -2950,8 +3038,8 @@ struct ConicProblem {
   Scalar objective_constant = 0;  ///< added to the reported objective
   BlockStructure blocks;          ///< optional: enables the condensed KKT path
 
-  Index variables() const { return static_cast<Index>(q.size()); }
-  Index rows() const { return static_cast<Index>(b.size()); }
+  Index variables() const { return static_cast<Index>(q.size()); }  ///< n, the size of x
+  Index rows() const { return static_cast<Index>(b.size()); }       ///< m, the rows of A
 
   /// Checks dimensions, cone sizes, finiteness and the P storage convention; throws Error naming
   /// the offending field and value.
@@ -3007,6 +3095,7 @@ struct ConicProblem {
 };
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_CONIC_PROBLEM_HPP
 // ---- end coneflow/conic/problem.hpp ----
 
 namespace coneflow {
@@ -3621,6 +3710,7 @@ class CbfParser {
 /// Parses a CBF problem from a stream, keeping the objective sense and the row maps.
 /// @param in           the CBF text
 /// @param source_name  the name used in error messages (e.g. the file path)
+/// @param options      limits of the reader (CbfReadOptions::max_size)
 /// @throws Error "<source_name>: line N: ..." on any malformed input
 inline CbfModel parse_cbf_model(std::istream& in, const std::string& source_name,
                                 const CbfReadOptions& options = {}) {
@@ -3649,8 +3739,11 @@ inline ConicProblem read_cbf(const std::string& path, const CbfReadOptions& opti
 }
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_CONIC_CBF_READER_HPP
 // ---- end coneflow/conic/cbf_reader.hpp ----
 // ---- begin coneflow/conic/cbf_writer.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_CONIC_CBF_WRITER_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_CONIC_CBF_WRITER_HPP
 /// @file
 /// Writer of a ConicProblem in the Conic Benchmark Format (CBF, version 3), so external solvers
 /// (MOSEK, CVXOPT via a converter, ...) can solve the very same problem.
@@ -3986,9 +4079,13 @@ inline void write_cbf(const ConicProblem& problem, const std::string& path) {
 }
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_CONIC_CBF_WRITER_HPP
 // ---- end coneflow/conic/cbf_writer.hpp ----
+#endif  // CONEFLOW_SINGLE_CONEFLOW_CONIC_CBF_HPP
 // ---- end coneflow/conic/cbf.hpp ----
 // ---- begin coneflow/conic/cone_product.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_CONIC_CONE_PRODUCT_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_CONIC_CONE_PRODUCT_HPP
 /// @file
 /// The product cone K = K_1 x ... x K_p over all rows, as the interior-point method sees it.
 
@@ -3998,6 +4095,8 @@ inline void write_cbf(const ConicProblem& problem, const std::string& path) {
 #include <vector>
 
 // ---- begin coneflow/conic/nonnegative_cone.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_CONIC_NONNEGATIVE_CONE_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_CONIC_NONNEGATIVE_CONE_HPP
 /// @file
 /// The nonnegative orthant R_+^d with its Nesterov-Todd scaling (diagonal).
 
@@ -4076,8 +4175,11 @@ struct NonnegativeCone {
 
 }  // namespace detail
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_CONIC_NONNEGATIVE_CONE_HPP
 // ---- end coneflow/conic/nonnegative_cone.hpp ----
 // ---- begin coneflow/conic/psd_cone.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_CONIC_PSD_CONE_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_CONIC_PSD_CONE_HPP
 /// @file
 /// The cone of positive semidefinite n x n matrices in svec form, with its Nesterov-Todd scaling.
 
@@ -4274,8 +4376,11 @@ struct PsdCone {
 
 }  // namespace detail
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_CONIC_PSD_CONE_HPP
 // ---- end coneflow/conic/psd_cone.hpp ----
 // ---- begin coneflow/conic/second_order_cone.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_CONIC_SECOND_ORDER_CONE_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_CONIC_SECOND_ORDER_CONE_HPP
 /// @file
 /// The second-order cone {(t, u) : t >= ||u||} with its Nesterov-Todd scaling.
 
@@ -4419,6 +4524,7 @@ struct SecondOrderCone {
 
 }  // namespace detail
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_CONIC_SECOND_ORDER_CONE_HPP
 // ---- end coneflow/conic/second_order_cone.hpp ----
 
 namespace coneflow {
@@ -4651,8 +4757,11 @@ class ConeProduct {
 
 }  // namespace detail
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_CONIC_CONE_PRODUCT_HPP
 // ---- end coneflow/conic/cone_product.hpp ----
 // ---- begin coneflow/conic/equilibration.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_CONIC_EQUILIBRATION_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_CONIC_EQUILIBRATION_HPP
 /// @file
 /// Ruiz equilibration of a conic problem's data, keeping every cone invariant.
 
@@ -4661,6 +4770,8 @@ class ConeProduct {
 #include <vector>
 
 // ---- begin coneflow/conic/settings.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_CONIC_SETTINGS_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_CONIC_SETTINGS_HPP
 /// @file
 /// Interior-point settings: each default stands next to its field.
 
@@ -4778,6 +4889,7 @@ struct Settings {
 };
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_CONIC_SETTINGS_HPP
 // ---- end coneflow/conic/settings.hpp ----
 
 namespace coneflow {
@@ -4941,8 +5053,11 @@ struct Equilibration {
 
 }  // namespace detail
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_CONIC_EQUILIBRATION_HPP
 // ---- end coneflow/conic/equilibration.hpp ----
 // ---- begin coneflow/conic/info.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_CONIC_INFO_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_CONIC_INFO_HPP
 /// @file
 /// What an interior-point solve reports: status, iterations, residuals, gap, objective, times.
 
@@ -4951,6 +5066,8 @@ struct Equilibration {
 #include <string>
 
 // ---- begin coneflow/conic/status.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_CONIC_STATUS_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_CONIC_STATUS_HPP
 /// @file
 /// The outcome of an interior-point solve.
 
@@ -4992,6 +5109,7 @@ inline std::string to_string(Status status) {
 }
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_CONIC_STATUS_HPP
 // ---- end coneflow/conic/status.hpp ----
 
 namespace coneflow {
@@ -5001,8 +5119,8 @@ namespace coneflow {
 /// max(|P||x|, |A'||z|, |q|) (infinity norms, |.| entrywise); the gap is |primal - dual| /
 /// max(1, min(|primal|, |dual|)).
 struct Info {
-  Status status = Status::Unsolved;
-  int iterations = 0;
+  Status status = Status::Unsolved;  ///< how the solve ended
+  int iterations = 0;                ///< interior-point iterations
   double primal_objective = 0;   ///< 1/2 x'Px + q'x + c (constant included)
   double dual_objective = 0;     ///< -1/2 x'Px - b'z + c
   double primal_residual = 0;    ///< relative primal residual (see above)
@@ -5051,8 +5169,8 @@ struct Info {
   /// (residual_time_s). Divided by the matching times they give each pass's rate, to set against
   /// the machine's memory read rate (bench/step, docs/performance.md).
   double block_pass_bytes = 0;
-  double triangular_bytes = 0;
-  double residual_bytes = 0;
+  double triangular_bytes = 0;  ///< see block_pass_bytes
+  double residual_bytes = 0;    ///< see block_pass_bytes
 
   /// One line: status, iterations, objective, residuals, gap and the time split.
   std::string brief_report() const {
@@ -5070,8 +5188,11 @@ struct Info {
 };
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_CONIC_INFO_HPP
 // ---- end coneflow/conic/info.hpp ----
 // ---- begin coneflow/conic/interior_point.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_CONIC_INTERIOR_POINT_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_CONIC_INTERIOR_POINT_HPP
 /// @file
 /// The primal-dual interior-point method: homogeneous embedding, Nesterov-Todd scaling, Mehrotra
 /// predictor-corrector, quadratic objective native.
@@ -5086,11 +5207,15 @@ struct Info {
 #include <vector>
 
 // ---- begin coneflow/conic/kkt_condensed.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_CONIC_KKT_CONDENSED_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_CONIC_KKT_CONDENSED_HPP
 /// @file
-/// The condensed Newton-system solver for block-separable problems (design.md §3).
+/// The condensed Newton-system solver for block-separable problems.
 
 #include <Eigen/Cholesky>
 #include <algorithm>
+#include <cstdint>
+#include <limits>
 #include <string>
 #include <type_traits>
 #include <utility>
@@ -5130,16 +5255,15 @@ struct DenseView {
   Eigen::Map<Matrix> map() const { return Eigen::Map<Matrix>(ptr, r, c); }
 };
 
-/// Adds E Q^{-1} E' (Q = L L', L n x n in small_dense::prepare_solves form, E ne x n) into S's
-/// lower-triangle value slots `slots` (column-major over the ne x ne lower triangle) of `sv`,
-/// atomically, as Y'Y with Y = L^{-1} E' (n x ne, kept: the solves apply E Q^{-1} as
-/// Y' L^{-1}), by small_dense::solve_gram. `z` and `m` are the caller's per-thread scratch
+/// Writes E Q^{-1} E' (Q = L L', L n x n in small_dense::prepare_solves form, E ne x n), its
+/// lower triangle column by column, to `out` (ne(ne+1)/2 doubles), as Y'Y with Y = L^{-1} E'
+/// (n x ne, kept: the solves apply E Q^{-1} as Y' L^{-1}), by small_dense::solve_gram. `z` and `m` are the caller's per-thread scratch
 /// (padded_rows(ne) x n and padded_rows(ne)^2 doubles). With `y_ready`, Y already holds
 /// L^{-1} E' (a free group that shares its matrices with an earlier one) and only its Gram is
 /// added.
 template <int N>
-void add_gram(bool wide, const DenseView& L, const DenseView& E, const Index* slots,
-              const DenseView& Y, double* z, double* m, double* sv, bool y_ready = false) {
+void add_gram(bool wide, const DenseView& L, const DenseView& E, const DenseView& Y, double* z,
+              double* m, double* out, bool y_ready = false) {
   const Index n = L.rows(), ne = E.rows();
   if (ne == 0 || n == 0) return;
   small_dense::solve_gram<N>(wide, L.data(), n, E.data(), ne, Y.data(), y_ready, z, m);
@@ -5147,10 +5271,7 @@ void add_gram(bool wide, const DenseView& L, const DenseView& E, const Index* sl
   std::size_t s = 0;
   for (Index jj = 0; jj < ne; ++jj)
     for (Index ii = jj; ii < ne; ++ii) {
-      const double v = m[ii + static_cast<std::ptrdiff_t>(jj) * ld];
-#pragma omp atomic
-      sv[slots[s]] += v;
-      ++s;
+      out[s++] = m[ii + static_cast<std::ptrdiff_t>(jj) * ld];
     }
 }
 
@@ -5390,6 +5511,7 @@ class CondensedKkt {
                                          b.global_rows[static_cast<std::size_t>(rows[jj])]));
       }
     }
+    build_gathers();
     relocate_lists_in_block_order();  // last: nothing below reallocates them
     S0_.assign(static_cast<std::size_t>(S_.nonZeros()), 0.0);
     constant_valid_ = false;
@@ -5404,7 +5526,6 @@ class CondensedKkt {
       w.c.resize(std::max(max_nr, max_cone));
       w.e.resize(max_ne);
       w.f.resize(max_ne);
-      for (Vector& yc : w.y) yc.resize(ng_);
       const std::size_t padded = static_cast<std::size_t>(small_dense::padded_rows(max_ne));
       w.z.assign(padded * static_cast<std::size_t>(max_nv), 0.0);
       w.m.assign(padded * padded, 0.0);
@@ -5496,10 +5617,11 @@ class CondensedKkt {
       }
       Work& w = work();
       dispatch_block_size(nc, [&](auto size) {
-        add_gram<decltype(size)::value>(wide, b.Lc, b.Ec, b.s_slots.data(), b.Y, w.z.data(),
-                                        w.m.data(), sv);
+        add_gram<decltype(size)::value>(wide, b.Lc, b.Ec, b.Y, w.z.data(), w.m.data(),
+                                        gram_.data() + b.gram_offset);
       });
     }
+    gather(s_gather_, gram_.data(), sv);
     // The equality block's regularisation, by the same rule as Q's.
     for (Index i = 0; i < ng_; ++i) {
       double& sii = sv[diag_slot_[static_cast<std::size_t>(i)]];
@@ -5567,17 +5689,12 @@ class CondensedKkt {
       y_[col] = -rzs[col]->head(ng_);
       rzw_[col].resize(rzs[col]->size());
     }
-    // Each thread adds its blocks' E_c x_c terms into its own copy of y (Work::y), summed into
-    // y_ in thread order below: no atomic read-modify-write per row and block.
-    std::size_t team = 1;
+    // Each block writes its E_c x_c terms to its own slice of y_terms_, gathered into y_ below
+    // row by row in block order: no atomic read-modify-write per row and block, and the sums
+    // are the same for any thread count and schedule.
 #pragma omp parallel num_threads(work_threads())
     {
       Work& w = work();
-      for (int col = 0; col < cols; ++col) w.y[col].setZero();
-#ifdef _OPENMP
-#pragma omp single nowait
-      team = static_cast<std::size_t>(omp_get_num_threads());
-#endif
 #pragma omp for schedule(dynamic, 32)
       for (Index k = 0; k < nb; ++k) {
         const Block& b = blocks_[static_cast<std::size_t>(k)];
@@ -5586,7 +5703,7 @@ class CondensedKkt {
           const Vector& rz = *rzs[col];
           Vector& x = *xs[col];
           Vector& rzw = rzw_[col];
-          double* y = w.y[col].data();
+          double* y = y_terms_[col].data() + b.y_offset;
           const Index nc = static_cast<Index>(b.cvar.size());
           const Index ne = static_cast<Index>(b.global_rows.size());
           // G'H^{-1} rz = V' (W^{-T} rz), cone by cone; W^{-T} rz is kept for z below.
@@ -5638,16 +5755,11 @@ class CondensedKkt {
               }
               for (Index i = 0; i < g.n; ++i) x[b.v0 + vars[i]] = tf[i];
             });
-          for (Index i = 0; i < ne; ++i) y[b.global_rows[static_cast<std::size_t>(i)]] += et[i];
+          for (Index i = 0; i < ne; ++i) y[i] = et[i];
         }
       }
     }
-    for (int col = 0; col < cols; ++col) {
-      double* y = y_[col].data();
-#pragma omp parallel for schedule(static)
-      for (Index i = 0; i < ng_; ++i)
-        for (std::size_t t = 0; t < team; ++t) y[i] += work_[t].y[col][i];
-    }
+    for (int col = 0; col < cols; ++col) gather(y_gather_, y_terms_[col].data(), y_[col].data());
     Timer triangular;
     const bool paired = cols == 2 && backend_pair_solve();
     count_traffic(cols, paired);
@@ -5802,10 +5914,20 @@ class CondensedKkt {
     std::vector<Index> group_rows;   // FreeGroup row lists
     std::vector<Index> s_slots;      // value slots in S of the lower triangle of E_c Q_c^{-1} E_c'
     std::vector<Index> group_slots;  // the same for the free groups
+    // Where this block's terms go before they are summed (gather): its E_c Q_c^{-1} E_c' in
+    // gram_, its groups' Grams in gram0_ (group g at gram0_offset + g.slots_begin), its rows of
+    // E x in y_terms_.
+    std::size_t gram_offset = 0, gram0_offset = 0, y_offset = 0;
+  };
+  // Sums of the blocks' terms into a vector, entry by entry in block order: entry i becomes
+  // out[i] + sum of terms[pos[p]] for p in [start[i], start[i+1]). Positions are 32-bit: the
+  // list is as long as the terms buffer, and halving it halves the gather's index traffic.
+  struct Gather {
+    std::vector<std::size_t> start;
+    std::vector<std::uint32_t> pos;
   };
   struct Work {  // per-thread scratch, sized once in setup()
     Vector a, b, c, e, f;
-    Vector y[2];  // solve_columns' per-thread sums into y_, one per right-hand side column
     std::vector<double> z, m;  // add_gram's (small_dense::solve_gram)
   };
   // Setup's reusable per-block index maps (sized to the block at hand).
@@ -5816,6 +5938,64 @@ class CondensedKkt {
     std::vector<char> coupled, in_c;
     std::vector<std::vector<Index>> cone_lists;
   };
+
+  // Deterministic assembly. The blocks' contributions to S (and to y in the solves) overlap:
+  // every entry of S on a row shared by neighbouring elements receives the terms of each of
+  // them. Adding them atomically from the threads summed them in whatever order the threads
+  // arrived, so two runs of the same step differed in the last bits, which a PFEM run amplifies
+  // into different results. Instead each block writes its terms to its own slice of a buffer
+  // (any schedule), and each entry then sums its terms in block order (gather): S, y and the
+  // whole step are bit for bit the same for any thread count and schedule. The cost is one
+  // write and one read of the terms (3.7 kB per P2 element) and a 4-byte index per term.
+  void build_gathers() {
+    const std::size_t nnz = static_cast<std::size_t>(S_.nonZeros());
+    std::size_t gram = 0, gram0 = 0, yt = 0;
+    for (Block& b : blocks_) {
+      b.gram_offset = gram;
+      b.gram0_offset = gram0;
+      b.y_offset = yt;
+      gram += b.s_slots.size();
+      gram0 += b.group_slots.size();
+      yt += b.global_rows.size();
+    }
+    if (std::max(gram, gram0) > std::numeric_limits<std::uint32_t>::max())
+      throw Error(detail::concat("CondensedKkt: the blocks' Schur-complement terms (", std::max(gram, gram0),
+                                 ") exceed 2^32 - 1, the most the condensed assembly indexes"));
+    gram_.assign(gram, 0.0);  // stays zero for a block without cone variables (never written)
+    gram0_.assign(gram0, 0.0);
+    for (Vector& t : y_terms_) t.setZero(static_cast<Index>(yt));
+    auto build = [&](Gather& g, std::size_t entries, auto&& targets, auto&& offset) {
+      g.start.assign(entries + 1, 0);
+      for (const Block& b : blocks_)
+        for (Index t : targets(b)) ++g.start[static_cast<std::size_t>(t) + 1];
+      for (std::size_t i = 0; i < entries; ++i) g.start[i + 1] += g.start[i];
+      g.pos.resize(g.start.back());
+      std::vector<std::size_t> fill(g.start.begin(), g.start.end() - 1);
+      for (const Block& b : blocks_) {  // block order: the order every entry sums in
+        const std::vector<Index>& tl = targets(b);
+        for (std::size_t q = 0; q < tl.size(); ++q)
+          g.pos[fill[static_cast<std::size_t>(tl[q])]++] = static_cast<std::uint32_t>(offset(b) + q);
+      }
+    };
+    build(s_gather_, nnz, [](const Block& b) -> const std::vector<Index>& { return b.s_slots; },
+          [](const Block& b) { return b.gram_offset; });
+    build(group_gather_, nnz, [](const Block& b) -> const std::vector<Index>& { return b.group_slots; },
+          [](const Block& b) { return b.gram0_offset; });
+    build(y_gather_, static_cast<std::size_t>(ng_),
+          [](const Block& b) -> const std::vector<Index>& { return b.global_rows; },
+          [](const Block& b) { return b.y_offset; });
+  }
+
+  static void gather(const Gather& g, const double* terms, double* out) {
+    const std::ptrdiff_t n = static_cast<std::ptrdiff_t>(g.start.size()) - 1;
+#pragma omp parallel for schedule(static) if (n > 4096)
+    for (std::ptrdiff_t i = 0; i < n; ++i) {
+      double v = out[i];
+      for (std::size_t p = g.start[static_cast<std::size_t>(i)]; p < g.start[static_cast<std::size_t>(i) + 1]; ++p)
+        v += terms[g.pos[p]];
+      out[i] = v;
+    }
+  }
 
   // Threads for a parallel region that uses work(): OpenMP's current count, but no more than
   // the scratch setup() made (a caller may raise the count between setup and solve).
@@ -6140,8 +6320,8 @@ class CondensedKkt {
         Work& w = work();
         if (g.owner >= 0) {  // L and Y are its owner's, computed above in this loop
           dispatch_block_size(g.n, [&](auto size) {
-            add_gram<decltype(size)::value>(wide, g.L, g.E, b.group_slots.data() + g.slots_begin,
-                                            g.Y, w.z.data(), w.m.data(), sv, true);
+            add_gram<decltype(size)::value>(wide, g.L, g.E, g.Y, w.z.data(), w.m.data(),
+                                            gram0_.data() + b.gram0_offset + g.slots_begin, true);
           });
           continue;
         }
@@ -6156,8 +6336,8 @@ class CondensedKkt {
           constexpr int N = decltype(size)::value;
           ok = small_dense::cholesky_prepared<N>(wide, g.L.data(), g.n);
           if (ok)
-            add_gram<N>(wide, g.L, g.E, b.group_slots.data() + g.slots_begin, g.Y, w.z.data(),
-                        w.m.data(), sv);
+            add_gram<N>(wide, g.L, g.E, g.Y, w.z.data(), w.m.data(),
+                        gram0_.data() + b.gram0_offset + g.slots_begin);
         });
         if (!ok) {
 #pragma omp atomic write
@@ -6166,7 +6346,9 @@ class CondensedKkt {
         }
       }
     }
-    return failed == 0;
+    if (failed) return false;
+    gather(group_gather_, gram0_.data(), sv);
+    return true;
   }
 
   // The index lists the solves' passes read, copied block after block into fresh storage (the
@@ -6292,6 +6474,11 @@ class CondensedKkt {
   PageBuffer arena_;  // the blocks' dense matrices (Block's views)
   SparseMatrix S_;
   std::vector<Index> diag_slot_;
+  // The blocks' terms (Block::gram_offset, gram0_offset, y_offset) and their gathers into S_,
+  // S0_ and y_ (build_gathers).
+  std::vector<double> gram_, gram0_;
+  Vector y_terms_[2];
+  Gather s_gather_, group_gather_, y_gather_;
   Backend backend_;
   Vector y_[2], rzw_[2];  // per right-hand side column of solve_columns
   Matrix pair_y_;         // both columns of y_ for backend_pair_solve
@@ -6309,8 +6496,11 @@ class CondensedKkt {
 
 }  // namespace detail
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_CONIC_KKT_CONDENSED_HPP
 // ---- end coneflow/conic/kkt_condensed.hpp ----
 // ---- begin coneflow/conic/kkt_generic.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_CONIC_KKT_GENERIC_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_CONIC_KKT_GENERIC_HPP
 /// @file
 /// The generic Newton-system solver: quasi-definite LDL' of the whole sparse KKT matrix.
 
@@ -6423,8 +6613,11 @@ class GenericKkt {
 
 }  // namespace detail
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_CONIC_KKT_GENERIC_HPP
 // ---- end coneflow/conic/kkt_generic.hpp ----
 // ---- begin coneflow/conic/product_pass.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_CONIC_PRODUCT_PASS_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_CONIC_PRODUCT_PASS_HPP
 // One pass over the interior-point method's constraint matrix A (and its symmetric P) for the
 // products every residual and termination test needs, with the arithmetic that consumes them
 // done in the same pass (docs/performance.md, session 12).
@@ -6566,6 +6759,7 @@ void product_pass(const SparseMatrix& A, const SparseMatrix* P, const Vector& x,
 
 }  // namespace detail
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_CONIC_PRODUCT_PASS_HPP
 // ---- end coneflow/conic/product_pass.hpp ----
 
 namespace coneflow {
@@ -6574,8 +6768,10 @@ namespace coneflow {
 /// problem's own cones, rotated cones included), and the report. For a PrimalInfeasible status z
 /// is the certificate (A'z = 0, b'z < 0); for DualInfeasible x is (Px = 0, -Ax in K, q'x < 0).
 struct Solution {
+  /// @{
   Vector x, s, z;
-  Info info;
+  /// @}
+  Info info;  ///< the solver's report
 };
 
 namespace detail {
@@ -6708,6 +6904,7 @@ inline double inf_norm(const Vector& v) { return parallel_inf_norm(v); }
 template <class Backend = backend::Default>
 class InteriorPointSolver {
  public:
+  /// A solver of `problem` (copied and scaled; both it and `settings` are validated).
   InteriorPointSolver(const ConicProblem& problem, const Settings& settings = {})
       : settings_(settings) {
     Timer timer, phase;
@@ -6809,7 +7006,7 @@ class InteriorPointSolver {
     double tau = 1, kappa = 1;
     Vector rx(n_), rz(m_), dx(n_), dz(m_), ds(m_), x2, z2;
     Vector lam, lam2, tmp(m_), tmp2(m_), e, ws(m_), wz(m_), dsa(m_), dza(m_), dxa(n_);
-    // Loop work vectors, allocated once (style.md: no allocation inside the iterations).
+    // Loop work vectors, allocated once (no allocation inside the iterations).
     Vector xi(n_), q2(n_), target_s(m_);
     cones_.identity(e);
 
@@ -7008,7 +7205,7 @@ class InteriorPointSolver {
     return sol;
   }
 
-  const Settings& settings() const { return settings_; }
+  const Settings& settings() const { return settings_; }  ///< as given
 
  private:
   // H = I on cone rows, 0 on zero-cone rows: solve [P A'; A -H][x; z] = [-q; b], then
@@ -7571,10 +7768,16 @@ Solution solve(const ConicProblem& problem, const Settings& settings = {}) {
 }
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_CONIC_INTERIOR_POINT_HPP
 // ---- end coneflow/conic/interior_point.hpp ----
+// END generated include list
+#endif  // CONEFLOW_SINGLE_CONEFLOW_SOLVER_HPP
+// ---- end coneflow/solver.hpp ----
 
 // mesh
 // ---- begin coneflow/mesh/boundary_faces.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_MESH_BOUNDARY_FACES_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_MESH_BOUNDARY_FACES_HPP
 /// @file
 /// Extraction of the boundary triangles (faces that belong to exactly one tetrahedron).
 
@@ -7584,6 +7787,8 @@ Solution solve(const ConicProblem& problem, const Settings& settings = {}) {
 #include <vector>
 
 // ---- begin coneflow/mesh/tetra_mesh.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_MESH_TETRA_MESH_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_MESH_TETRA_MESH_HPP
 /// @file
 /// The tetrahedral mesh container of coneflow, its validation, volumes and orientation fix.
 
@@ -7615,8 +7820,8 @@ struct TetraMesh {
   /// Tag of each boundary face: one per entry of boundary_faces.
   std::vector<Index> boundary_tags;
 
-  Index num_vertices() const { return static_cast<Index>(vertices.rows()); }
-  Index num_tetrahedra() const { return static_cast<Index>(tetrahedra.size()); }
+  Index num_vertices() const { return static_cast<Index>(vertices.rows()); }  ///< vertices
+  Index num_tetrahedra() const { return static_cast<Index>(tetrahedra.size()); }  ///< elements
 
   /// Vertex coordinates of tetrahedron t, row i = vertex i (4 x 3) [m].
   Eigen::Matrix<double, 4, 3> tet_vertices(Index t) const {
@@ -7695,6 +7900,7 @@ inline Index fix_orientation(TetraMesh& mesh) {
 }
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_MESH_TETRA_MESH_HPP
 // ---- end coneflow/mesh/tetra_mesh.hpp ----
 
 namespace coneflow {
@@ -7709,10 +7915,10 @@ inline constexpr std::array<std::array<int, 3>, 4> kTetrahedronFaces = {
 /// element), the element it belongs to, its local face in that element (0..3, opposite that
 /// local vertex) and its tag (from TetraMesh::boundary_faces/boundary_tags, 0 if untagged).
 struct BoundaryFace {
-  std::array<Index, 3> vertices{};
-  Index element = -1;
-  int local_face = -1;
-  Index tag = 0;
+  std::array<Index, 3> vertices{};  ///< mesh vertices, outward orientation
+  Index element = -1;  ///< the tetrahedron it belongs to
+  int local_face = -1;  ///< 0..3, the face opposite that local vertex
+  Index tag = 0;  ///< boundary tag (box side, Gmsh physical group)
 };
 
 /// All faces belonging to exactly one tetrahedron, sorted by (element, local face). Throws
@@ -7772,8 +7978,11 @@ inline std::vector<BoundaryFace> extract_boundary_faces(const TetraMesh& mesh) {
 }
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_MESH_BOUNDARY_FACES_HPP
 // ---- end coneflow/mesh/boundary_faces.hpp ----
 // ---- begin coneflow/mesh/box.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_MESH_BOX_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_MESH_BOX_HPP
 /// @file
 /// Structured tetrahedral mesh of a box.
 
@@ -7857,8 +8066,11 @@ inline TetraMesh box_mesh(const Eigen::Vector3d& lo, const Eigen::Vector3d& hi, 
 }
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_MESH_BOX_HPP
 // ---- end coneflow/mesh/box.hpp ----
 // ---- begin coneflow/mesh/gmsh_reader.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_MESH_GMSH_READER_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_MESH_GMSH_READER_HPP
 /// @file
 /// Reader of Gmsh .msh version 4.1 ASCII files (tetrahedral volume meshes with tagged boundary
 /// triangles).
@@ -7895,7 +8107,7 @@ struct GmshReadOptions {
 /// 3- and 6-node triangles with the same rule for surface entities. Only nodes used by
 /// tetrahedra become mesh vertices, in file order; 10-node tetrahedra keep their 4 vertices.
 struct GmshMesh {
-  TetraMesh mesh;
+  TetraMesh mesh;  ///< the tetrahedra, their vertices and tagged boundary faces
   /// (dimension, physical tag) -> name, from $PhysicalNames.
   std::map<std::pair<int, int>, std::string> physical_names;
   /// Gmsh node tag of each mesh vertex.
@@ -8290,8 +8502,11 @@ inline GmshMesh read_gmsh(const std::string& path, const GmshReadOptions& option
 }
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_MESH_GMSH_READER_HPP
 // ---- end coneflow/mesh/gmsh_reader.hpp ----
 // ---- begin coneflow/mesh/mesh_quality.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_MESH_MESH_QUALITY_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_MESH_MESH_QUALITY_HPP
 /// @file
 /// Element quality of a tetrahedral mesh: dihedral angles and volumes.
 
@@ -8371,8 +8586,11 @@ inline MeshQuality mesh_quality(const TetraMesh& mesh) {
 }
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_MESH_MESH_QUALITY_HPP
 // ---- end coneflow/mesh/mesh_quality.hpp ----
 // ---- begin coneflow/mesh/p2_numbering.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_MESH_P2_NUMBERING_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_MESH_P2_NUMBERING_HPP
 /// @file
 /// Numbering of the quadratic (mid-edge) nodes of a tetrahedral mesh.
 
@@ -8389,13 +8607,14 @@ namespace coneflow {
 /// sorted lexicographically, so the numbering depends only on the set of tetrahedra, not on
 /// their order (deterministic across runs and platforms).
 struct P2Numbering {
-  Index num_vertices = 0;
+  Index num_vertices = 0;  ///< P2 nodes 0 .. num_vertices - 1 are the vertices
   /// Edge e as its vertex pair (lo < hi).
   std::vector<std::array<Index, 2>> edges;
   /// Per tetrahedron: its 10 node ids in the paper's Fig. 1 order (vertices 0..3, then the
   /// mid-edge nodes of edges [0-1], [0-2], [0-3], [1-2], [1-3], [2-3] of the element).
   std::vector<std::array<Index, 10>> element_nodes;
 
+  /// Vertices + edges.
   Index num_nodes() const { return num_vertices + static_cast<Index>(edges.size()); }
 };
 
@@ -8441,12 +8660,293 @@ inline Eigen::Matrix<Scalar, Eigen::Dynamic, 3> p2_node_coordinates(const TetraM
 }
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_MESH_P2_NUMBERING_HPP
 // ---- end coneflow/mesh/p2_numbering.hpp ----
+// ---- begin coneflow/mesh/slope.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_MESH_SLOPE_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_MESH_SLOPE_HPP
+/// @file
+/// Structured, graded tetrahedral meshes of soil slopes: a prismatic (plane-strain) slope and a
+/// 3D slope with a turning corner (convex or concave), built by mapping a Kuhn-split box mesh.
+
+#include <algorithm>
+#include <cmath>
+#include <string>
+#include <vector>
+
+
+namespace coneflow {
+
+/// Boundary tags of slope_mesh(): the base (fixed), the four lateral planes (rollers) and the
+/// ground surface (toe, face and crest: free).
+enum SlopeTag : Index {
+  kSlopeBase = 1,    ///< z = -foundation_depth
+  kSlopeXMin = 2,    ///< x = -toe_extent (in front of the toe)
+  kSlopeXMax = 3,    ///< x = gradient height + crest_extent (behind the crest)
+  kSlopeYMin = 4,    ///< y = 0 (plane) or y = -toe_extent (corner)
+  kSlopeYMax = 5,    ///< y = width (plane) or y = gradient height + arm_length (corner)
+  kSlopeSurface = 6  ///< the ground surface: toe, slope face(s), crest
+};
+
+/// Which slope slope_mesh() builds.
+enum class SlopeKind {
+  Plane,         ///< prismatic slope, one layer of cells across the width (plane strain)
+  ConvexCorner,  ///< two faces meeting at 90 deg in plan, the high ground a quadrant (a nose)
+  ConcaveCorner  ///< two faces meeting at 90 deg in plan, the low ground a quadrant (a bay)
+};
+
+/// Stable lowercase name of a kind ("plane", "convex", "concave").
+inline const char* to_string(SlopeKind k) {
+  switch (k) {
+    case SlopeKind::Plane:
+      return "plane";
+    case SlopeKind::ConvexCorner:
+      return "convex";
+    case SlopeKind::ConcaveCorner:
+      return "concave";
+  }
+  return "unknown";
+}
+
+/// Geometry of a slope [m]. Coordinates: z up, the toe line of the face through the origin, the
+/// ground z = 0 in front of the toe, the crest z = height behind it.
+///
+/// Plane: the face is z = x / gradient for 0 <= x <= gradient * height (gradient = horizontal
+/// per vertical: 2 is a 1:2 slope, 0 a vertical cut); the domain is x in [-toe_extent,
+/// gradient*height + crest_extent], y in [0, width], z from -foundation_depth to the ground.
+///
+/// Corner (gradient > 0): two faces z = x / gradient and z = y / gradient (0 <= x, y <=
+/// gradient*height) meet at 90 deg in plan. Convex: the ground is z = clamp(min(x, y)/gradient,
+/// 0, height), the high ground the quadrant x, y > gradient*height. Concave: z = clamp(max(x, y)
+/// / gradient, 0, height), the low ground the quadrant x, y < 0. The plan is x in [-toe_extent,
+/// gradient*height + crest_extent], y in [-toe_extent, gradient*height + arm_length]. Convex:
+/// the face x = gradient z runs along y as an arm of length arm_length past the corner's crest,
+/// the face y = gradient z along x for crest_extent (one face's arm is the other's crest).
+/// Concave: both faces run toe_extent past the corner's toe (the arms lie over y < 0 and x < 0),
+/// the high ground behind them is crest_extent and arm_length deep. The model's ends cut the
+/// arms with planes on which slope_mesh's users put rollers (mirror planes). `width` is not used.
+///
+/// Defaults near the paper's Fig. 10a (height 10 m, 1:2).
+struct SlopeGeometry {
+  SlopeKind kind = SlopeKind::Plane;  ///< plane strain, or a convex or concave corner
+  double height = 10;            ///< H [m], > 0
+  double gradient = 2;           ///< horizontal per vertical of the face(s), >= 0 (> 0 corner)
+  double foundation_depth = 10;  ///< soil below the toe [m], > 0
+  double toe_extent = 20;        ///< ground in front of the toe [m], > 0
+  double crest_extent = 20;      ///< ground behind the crest [m], > 0
+  double arm_length = 20;        ///< corner: length of the y arm past the crest [m], > 0
+  double width = 1;              ///< plane: thickness of the prism in y [m], > 0
+
+  /// Throws Error naming the first invalid field.
+  void validate() const {
+    auto positive = [](const char* name, double v) {
+      if (!(std::isfinite(v) && v > 0)) detail::throw_invalid(name, v, "finite and > 0 [m]");
+    };
+    positive("SlopeGeometry.height", height);
+    positive("SlopeGeometry.foundation_depth", foundation_depth);
+    positive("SlopeGeometry.toe_extent", toe_extent);
+    positive("SlopeGeometry.crest_extent", crest_extent);
+    positive("SlopeGeometry.arm_length", arm_length);
+    positive("SlopeGeometry.width", width);
+    const bool corner = kind != SlopeKind::Plane;
+    if (!(std::isfinite(gradient) && (corner ? gradient > 0 : gradient >= 0) && gradient <= 20))
+      detail::throw_invalid("SlopeGeometry.gradient", gradient,
+                            corner ? "in (0, 20] (horizontal per vertical) for a corner slope"
+                                   : "in [0, 20] (horizontal per vertical; 0: a vertical cut)");
+  }
+  /// Horizontal run of a face, gradient * height [m].
+  double run() const { return gradient * height; }
+};
+
+namespace detail {
+
+/// Power-graded coordinates of n + 1 lines from `a` (fine end) to `b`: a + (b - a) (i/n)^p.
+inline std::vector<double> graded_lines(double a, double b, Index n, double p) {
+  std::vector<double> x(static_cast<std::size_t>(n + 1));
+  for (Index i = 0; i <= n; ++i)
+    x[static_cast<std::size_t>(i)] =
+        i == n ? b : a + (b - a) * std::pow(static_cast<double>(i) / static_cast<double>(n), p);
+  return x;
+}
+
+/// Cells of a graded region of length `extent` whose first cell is about `h`.
+inline Index graded_cells(double extent, double h, double p) {
+  return std::max<Index>(1, static_cast<Index>(std::ceil(std::pow(extent / h, 1.0 / p) - 1e-9)));
+}
+
+/// Lines of an axis: [-front, 0] graded towards 0, [0, run] uniform (n_run cells), [run, run +
+/// back] graded towards run. Returns the coordinates; `first_run` gets the index of the line 0.
+inline std::vector<double> slope_axis(double front, double run, Index n_run, double back, double h,
+                                      double p, Index& first_run) {
+  std::vector<double> lines;
+  const std::vector<double> f = graded_lines(0.0, -front, graded_cells(front, h, p), p);
+  for (auto it = f.rbegin(); it != f.rend(); ++it) lines.push_back(*it);
+  first_run = static_cast<Index>(lines.size()) - 1;
+  for (Index i = 1; i <= n_run; ++i)
+    lines.push_back(i == n_run ? run : run * static_cast<double>(i) / static_cast<double>(n_run));
+  const std::vector<double> g = graded_lines(run, run + back, graded_cells(back, h, p), p);
+  for (std::size_t i = 1; i < g.size(); ++i) lines.push_back(g[i]);
+  return lines;
+}
+
+/// Keeps the tetrahedra `keep` selects, drops unused vertices, and tags the boundary faces by
+/// position (exact coordinates: every boundary vertex was placed on its plane exactly).
+template <class Keep>
+TetraMesh finish_slope_mesh(const TetraMesh& full, Keep keep, double xmin, double xmax, double ymin,
+                            double ymax, double zmin) {
+  TetraMesh mesh;
+  std::vector<Index> renumber(static_cast<std::size_t>(full.num_vertices()), -1);
+  Index nv = 0;
+  for (std::size_t t = 0; t < full.tetrahedra.size(); ++t) {
+    if (!keep(full.tetrahedra[t])) continue;
+    std::array<Index, 4> tet = full.tetrahedra[t];
+    for (Index& v : tet) {
+      Index& r = renumber[static_cast<std::size_t>(v)];
+      if (r < 0) r = nv++;
+      v = r;
+    }
+    mesh.tetrahedra.push_back(tet);
+  }
+  mesh.vertices.resize(nv, 3);
+  for (Index v = 0; v < full.num_vertices(); ++v)
+    if (renumber[static_cast<std::size_t>(v)] >= 0)
+      mesh.vertices.row(renumber[static_cast<std::size_t>(v)]) = full.vertices.row(v);
+  for (const BoundaryFace& f : extract_boundary_faces(mesh)) {
+    auto all = [&](int d, double value) {
+      for (Index v : f.vertices)
+        if (mesh.vertices(v, d) != value) return false;
+      return true;
+    };
+    Index tag = kSlopeSurface;
+    if (all(2, zmin))
+      tag = kSlopeBase;
+    else if (all(0, xmin))
+      tag = kSlopeXMin;
+    else if (all(0, xmax))
+      tag = kSlopeXMax;
+    else if (all(1, ymin))
+      tag = kSlopeYMin;
+    else if (all(1, ymax))
+      tag = kSlopeYMax;
+    mesh.boundary_faces.push_back(f.vertices);
+    mesh.boundary_tags.push_back(tag);
+  }
+  return mesh;
+}
+
+}  // namespace detail
+
+/// Tetrahedral mesh of the slope `g` with about `cells_per_height` cells over the height H near
+/// the face (cell size h = H / cells_per_height there), graded (power 1.5) to coarser cells
+/// towards the far ends and the base. Boundary faces are tagged by SlopeTag.
+///
+/// Why a mapped structured mesh and not CGAL Mesh_3: it is deterministic (the same mesh on every
+/// machine and run, so FOS tables are reproducible), fast (milliseconds), needs no CGAL, and its
+/// faces are exact planes, so the mesh's volume is the domain's. Construction: a box mesh of
+/// logical cells (box_mesh's Kuhn split, conforming) whose vertices are moved:
+///
+/// Plane: logical columns over x at z <= 0 (toe region graded towards the toe, round(gradient *
+/// cells_per_height) uniform cells under the face, the crest region graded towards the crest),
+/// rows over z (foundation graded towards z = 0, cells_per_height uniform rows over the height).
+/// Above z = 0 a column at x0 (its position at z = 0, x0 >= 0) sits at x = g z + (X - g z) x0 / X,
+/// X the far end: the rows shear with the face (a vertical cut included). Cells of the toe
+/// columns above z = 0 are dropped. One cell layer in y.
+///
+/// Corner: a plan grid (x and y lines as the plane's x lines, the same uniform lines under both
+/// faces, so the crease x = y of the ground lies on the Kuhn split's diagonals) and vertical
+/// lines from the base to the ground, each with nz uniform cells, nz = round((H + D)/h). The
+/// ground is linear on every top triangle, so the mesh surface is the exact ground.
+///
+/// Throws Error for invalid geometry or cells_per_height outside 1..200.
+inline TetraMesh slope_mesh(const SlopeGeometry& g, Index cells_per_height) {
+  g.validate();
+  if (cells_per_height < 1 || cells_per_height > 200)
+    detail::throw_invalid("slope_mesh cells_per_height", cells_per_height, "1..200");
+  constexpr double p = 1.5;
+  const double H = g.height, D = g.foundation_depth, run = g.run();
+  const double h = H / static_cast<double>(cells_per_height);
+  const Index n_run = static_cast<Index>(std::lround(g.gradient * cells_per_height));
+  Index x0 = 0;
+  const std::vector<double> xs =
+      detail::slope_axis(g.toe_extent, run, n_run, g.crest_extent, h, p, x0);
+  const Index nx = static_cast<Index>(xs.size()) - 1;
+  const double xmin = xs.front(), xmax = xs.back();
+
+  if (g.kind == SlopeKind::Plane) {
+    const Index nd = detail::graded_cells(D, h, p), nh = cells_per_height, nz = nd + nh;
+    const std::vector<double> zd = detail::graded_lines(0.0, -D, nd, p);
+    TetraMesh full =
+        box_mesh(Eigen::Vector3d::Zero(),
+                 Eigen::Vector3d(static_cast<double>(nx), 1.0, static_cast<double>(nz)), nx, 1, nz);
+    for (Index v = 0; v < full.num_vertices(); ++v) {
+      const Index i = static_cast<Index>(std::lround(full.vertices(v, 0)));
+      const Index k = static_cast<Index>(std::lround(full.vertices(v, 2)));
+      const double x_base = xs[static_cast<std::size_t>(i)];
+      double x = x_base, z = 0;
+      if (k <= nd) {
+        z = zd[static_cast<std::size_t>(nd - k)];
+      } else {
+        z = k == nz ? H : H * static_cast<double>(k - nd) / static_cast<double>(nh);
+        if (i >= x0 && i < nx) x = g.gradient * z + (xmax - g.gradient * z) * (x_base / xmax);
+      }
+      full.vertices(v, 0) = x;
+      full.vertices(v, 1) = full.vertices(v, 1) == 0 ? 0.0 : g.width;
+      full.vertices(v, 2) = z;
+    }
+    // The logical cell of a Kuhn tetrahedron is at its lowest vertex (index-wise): drop the toe
+    // columns' cells above z = 0 (logical i < x0, k >= nd). Decided on the logical indices,
+    // recovered from the vertex numbering i + (nx+1)(j + 2k).
+    auto keep = [&](const std::array<Index, 4>& tet) {
+      Index imin = nx, kmin = nz;
+      for (Index v : tet) {
+        imin = std::min(imin, v % (nx + 1));
+        kmin = std::min(kmin, v / (2 * (nx + 1)));
+      }
+      return !(imin < x0 && kmin >= nd);
+    };
+    return detail::finish_slope_mesh(full, keep, xmin, xmax, 0.0, g.width, -D);
+  }
+
+  Index y0 = 0;
+  const std::vector<double> ys =
+      detail::slope_axis(g.toe_extent, run, n_run, g.arm_length, h, p, y0);
+  const Index ny = static_cast<Index>(ys.size()) - 1;
+  const Index nz = std::max<Index>(2, static_cast<Index>(std::lround((H + D) / h)));
+  const bool convex = g.kind == SlopeKind::ConvexCorner;
+  auto ground = [&](double x, double y) {
+    const double s = convex ? std::min(x, y) : std::max(x, y);
+    return std::clamp(s / g.gradient, 0.0, H);
+  };
+  TetraMesh full = box_mesh(
+      Eigen::Vector3d::Zero(),
+      Eigen::Vector3d(static_cast<double>(nx), static_cast<double>(ny), static_cast<double>(nz)),
+      nx, ny, nz);
+  for (Index v = 0; v < full.num_vertices(); ++v) {
+    const Index i = static_cast<Index>(std::lround(full.vertices(v, 0)));
+    const Index j = static_cast<Index>(std::lround(full.vertices(v, 1)));
+    const Index k = static_cast<Index>(std::lround(full.vertices(v, 2)));
+    const double x = xs[static_cast<std::size_t>(i)], y = ys[static_cast<std::size_t>(j)];
+    const double top = ground(x, y);
+    full.vertices(v, 0) = x;
+    full.vertices(v, 1) = y;
+    full.vertices(v, 2) =
+        k == 0 ? -D : (k == nz ? top : -D + (top + D) * static_cast<double>(k) / nz);
+  }
+  return detail::finish_slope_mesh(
+      full, [](const std::array<Index, 4>&) { return true; }, xmin, xmax, ys.front(), ys.back(),
+      -D);
+}
+
+}  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_MESH_SLOPE_HPP
+// ---- end coneflow/mesh/slope.hpp ----
 
 // material
 // ---- begin coneflow/material/bingham.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_MATERIAL_BINGHAM_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_MATERIAL_BINGHAM_HPP
 /// @file
-/// Bingham viscoplastic fluid as a yield cone plus a viscous cost (design.md section 4).
+/// Bingham viscoplastic fluid as a yield cone plus a viscous cost.
 
 #include <array>
 #include <cmath>
@@ -8455,6 +8955,8 @@ inline Eigen::Matrix<Scalar, Eigen::Dynamic, 3> p2_node_coordinates(const TetraM
 #include <Eigen/Core>
 
 // ---- begin coneflow/material/isotropic_compliance.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_MATERIAL_ISOTROPIC_COMPLIANCE_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_MATERIAL_ISOTROPIC_COMPLIANCE_HPP
 /// @file
 /// Validated isotropic elastic constants and their Voigt compliance (yield cones and fem).
 
@@ -8495,8 +8997,11 @@ inline Eigen::Matrix<double, 6, 6> isotropic_compliance(double young, double poi
 }
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_MATERIAL_ISOTROPIC_COMPLIANCE_HPP
 // ---- end coneflow/material/isotropic_compliance.hpp ----
 // ---- begin coneflow/material/node_context.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_MATERIAL_NODE_CONTEXT_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_MATERIAL_NODE_CONTEXT_HPP
 /// @file
 /// What a yield cone may know about the stress node it is applied to.
 
@@ -8514,8 +9019,11 @@ struct NodeContext {
 };
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_MATERIAL_NODE_CONTEXT_HPP
 // ---- end coneflow/material/node_context.hpp ----
 // ---- begin coneflow/material/stress_invariants.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_MATERIAL_STRESS_INVARIANTS_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_MATERIAL_STRESS_INVARIANTS_HPP
 /// @file
 /// Stress invariants in Voigt form (xx, yy, zz, xy, xz, yz; tension positive) and the rows that
 /// write sqrt(J2) as a Euclidean norm, shared by every cone built on J2.
@@ -8586,6 +9094,7 @@ void write_sqrt_j2_rows(Eigen::MatrixBase<Derived>& H, int first, double sign) {
 
 }  // namespace detail
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_MATERIAL_STRESS_INVARIANTS_HPP
 // ---- end coneflow/material/stress_invariants.hpp ----
 
 namespace coneflow {
@@ -8603,9 +9112,10 @@ namespace coneflow {
 /// cost drives trace(s_v) to 0.
 class Bingham {
  public:
-  static constexpr int rows = 7;
-  static constexpr int extra = 6;
-  static constexpr const char* name = "Bingham";
+  static constexpr int rows = 7;   ///< cone rows per stress node (YieldCone)
+  static constexpr int extra = 6;  ///< extra variables per stress node (YieldCone)
+  static constexpr const char* name = "Bingham";  ///< the model in reports
+  /// The cones of one stress node, in row order (YieldCone).
   static constexpr std::array<ConeSpec, 1> cone_layout() {
     return {{ConeSpec{ConeKind::SecondOrder, 7}}};
   }
@@ -8670,8 +9180,11 @@ class Bingham {
 };
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_MATERIAL_BINGHAM_HPP
 // ---- end coneflow/material/bingham.hpp ----
 // ---- begin coneflow/material/drucker_prager.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_MATERIAL_DRUCKER_PRAGER_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_MATERIAL_DRUCKER_PRAGER_HPP
 /// @file
 /// Drucker-Prager yield cone, the paper's eqs. 38-47: one SOC(7) per stress node.
 
@@ -8681,6 +9194,8 @@ class Bingham {
 #include <Eigen/Core>
 
 // ---- begin coneflow/material/drucker_prager_fit.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_MATERIAL_DRUCKER_PRAGER_FIT_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_MATERIAL_DRUCKER_PRAGER_FIT_HPP
 /// @file
 /// Drucker-Prager cones fitted to a Mohr-Coulomb material (c, phi): the choice of fit and the
 /// resulting (alpha, k) of F = alpha I1 + sqrt(J2) - k <= 0 (tension positive).
@@ -8726,8 +9241,8 @@ constexpr const char* to_string(DruckerPragerFit fit) {
 
 /// Drucker-Prager (alpha, k): alpha [-] multiplies I1, k [Pa] is sqrt(J2) at I1 = 0.
 struct DruckerPragerParameters {
-  double alpha = 0;
-  double k = 0;
+  double alpha = 0;  ///< friction coefficient on I1 [-]
+  double k = 0;  ///< strength in pure shear [Pa]
 };
 
 /// (alpha, k) of `fit` for cohesion c [Pa] and friction angle phi [rad]. No validation here (the
@@ -8755,8 +9270,11 @@ inline DruckerPragerParameters drucker_prager_parameters(DruckerPragerFit fit, d
 }
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_MATERIAL_DRUCKER_PRAGER_FIT_HPP
 // ---- end coneflow/material/drucker_prager_fit.hpp ----
 // ---- begin coneflow/material/frictional_strength.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_MATERIAL_FRICTIONAL_STRENGTH_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_MATERIAL_FRICTIONAL_STRENGTH_HPP
 /// @file
 /// Validated Mohr-Coulomb strength parameters (c, phi, psi), shared by the frictional cones, and
 /// the elastic-frictional part the frictional cones' constructors share.
@@ -8777,6 +9295,7 @@ struct FrictionalStrength {
   double friction = 0;  ///< phi [rad]
   double dilation = 0;  ///< psi [rad]; psi < phi is non-associated flow
 
+  /// c [Pa], phi and psi [rad], checked as said above.
   FrictionalStrength(double c, double phi, double psi) : cohesion(c), friction(phi), dilation(psi) {
     const double half_pi = std::acos(-1.0) / 2;
     if (!(std::isfinite(c) && c >= 0)) detail::throw_invalid("cohesion c", c, "finite and >= 0 [Pa]");
@@ -8823,6 +9342,7 @@ class FrictionalElasticity {
 }  // namespace detail
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_MATERIAL_FRICTIONAL_STRENGTH_HPP
 // ---- end coneflow/material/frictional_strength.hpp ----
 
 namespace coneflow {
@@ -8861,10 +9381,11 @@ constexpr const char* drucker_prager_name(DruckerPragerFit fit) {
 template <DruckerPragerFit Fit = DruckerPragerFit::Paper>
 class DruckerPrager : public detail::FrictionalElasticity {
  public:
-  static constexpr int rows = 7;
-  static constexpr int extra = 0;
-  static constexpr DruckerPragerFit fit = Fit;
-  static constexpr const char* name = detail::drucker_prager_name(Fit);
+  static constexpr int rows = 7;   ///< cone rows per stress node (YieldCone)
+  static constexpr int extra = 0;  ///< extra variables per stress node (YieldCone)
+  static constexpr DruckerPragerFit fit = Fit;  ///< the fit of (alpha, k) to (c, phi)
+  static constexpr const char* name = detail::drucker_prager_name(Fit);  ///< the model in reports
+  /// The cones of one stress node, in row order (YieldCone).
   static constexpr std::array<ConeSpec, 1> cone_layout() {
     return {{ConeSpec{ConeKind::SecondOrder, 7}}};
   }
@@ -8947,8 +9468,11 @@ class DruckerPrager : public detail::FrictionalElasticity {
 };
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_MATERIAL_DRUCKER_PRAGER_HPP
 // ---- end coneflow/material/drucker_prager.hpp ----
 // ---- begin coneflow/material/elastic.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_MATERIAL_ELASTIC_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_MATERIAL_ELASTIC_HPP
 /// @file
 /// Linear elasticity as a (trivial) yield cone: no cone rows, for elastic analyses.
 
@@ -8964,9 +9488,10 @@ namespace coneflow {
 /// cone at its stress nodes; only compliance() matters.
 class Elastic {
  public:
-  static constexpr int rows = 0;
-  static constexpr int extra = 0;
-  static constexpr const char* name = "Elastic";
+  static constexpr int rows = 0;   ///< cone rows per stress node (YieldCone)
+  static constexpr int extra = 0;  ///< extra variables per stress node (YieldCone)
+  static constexpr const char* name = "Elastic";  ///< the model in reports
+  /// The cones of one stress node, in row order (YieldCone).
   static constexpr std::array<ConeSpec, 0> cone_layout() { return {}; }
 
   /// E [Pa] > 0, -1 < nu < 0.5; throws Error otherwise.
@@ -8975,8 +9500,10 @@ class Elastic {
 
   Eigen::Matrix<double, 6, 6> compliance() const { return compliance_; }  ///< [1/Pa]
 
+  /// The node's cone map s = H_stress sigma + H_extra xi + d (YieldCone).
   void node_map(const NodeContext&, Eigen::Matrix<double, rows, 6>&,
                 Eigen::Matrix<double, rows, extra>&, Eigen::Matrix<double, rows, 1>&) const {}
+  /// The extra variables' quadratic cost (YieldCone): none here.
   void extra_cost(const NodeContext&, Eigen::Matrix<double, extra, extra>&,
                   Eigen::Matrix<double, extra, 1>&) const {}
 
@@ -8996,11 +9523,14 @@ class Elastic {
 };
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_MATERIAL_ELASTIC_HPP
 // ---- end coneflow/material/elastic.hpp ----
 // ---- begin coneflow/material/mohr_coulomb.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_MATERIAL_MOHR_COULOMB_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_MATERIAL_MOHR_COULOMB_HPP
 /// @file
 /// Exact 3D Mohr-Coulomb as a conic constraint: two 3x3 PSD cones and one linear inequality per
-/// stress node (design.md section 4).
+/// stress node.
 
 #include <array>
 #include <cmath>
@@ -9034,9 +9564,10 @@ namespace coneflow {
 /// negative and the step infeasible.
 class MohrCoulomb : public detail::FrictionalElasticity {
  public:
-  static constexpr int rows = 13;
-  static constexpr int extra = 2;
-  static constexpr const char* name = "MohrCoulomb";
+  static constexpr int rows = 13;   ///< cone rows per stress node (YieldCone)
+  static constexpr int extra = 2;  ///< extra variables per stress node (YieldCone)
+  static constexpr const char* name = "MohrCoulomb";  ///< the model in reports
+  /// The cones of one stress node, in row order (YieldCone).
   static constexpr std::array<ConeSpec, 3> cone_layout() {
     return {{ConeSpec{ConeKind::PositiveSemidefinite, 3},
              ConeSpec{ConeKind::PositiveSemidefinite, 3}, ConeSpec{ConeKind::Nonnegative, 1}}};
@@ -9141,8 +9672,11 @@ class MohrCoulomb : public detail::FrictionalElasticity {
 };
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_MATERIAL_MOHR_COULOMB_HPP
 // ---- end coneflow/material/mohr_coulomb.hpp ----
 // ---- begin coneflow/material/newtonian.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_MATERIAL_NEWTONIAN_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_MATERIAL_NEWTONIAN_HPP
 /// @file
 /// Newtonian fluid: the Bingham cone with zero yield stress.
 
@@ -9156,7 +9690,7 @@ namespace coneflow {
 /// viscous stress as an ordinary extra variable.)
 class Newtonian : public Bingham {
  public:
-  static constexpr const char* name = "Newtonian";
+  static constexpr const char* name = "Newtonian";  ///< the model in reports
   /// No yield stress: utilisation() is +infinity for any shear, not a bound (yield_cone.hpp).
   static constexpr bool has_strength = false;
 
@@ -9165,8 +9699,11 @@ class Newtonian : public Bingham {
 };
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_MATERIAL_NEWTONIAN_HPP
 // ---- end coneflow/material/newtonian.hpp ----
 // ---- begin coneflow/material/tresca.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_MATERIAL_TRESCA_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_MATERIAL_TRESCA_HPP
 /// @file
 /// Tresca yield cone: Mohr-Coulomb at phi = 0.
 
@@ -9178,7 +9715,7 @@ namespace coneflow {
 /// phi = 0: two PSD(3) cones and one linear row per node, extra (a, b).
 class Tresca : public MohrCoulomb {
  public:
-  static constexpr const char* name = "Tresca";
+  static constexpr const char* name = "Tresca";  ///< the model in reports
 
   /// E [Pa], nu, s_u [Pa] > 0; throws Error on invalid input.
   Tresca(double young, double poisson, double undrained_strength)
@@ -9194,8 +9731,11 @@ class Tresca : public MohrCoulomb {
 };
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_MATERIAL_TRESCA_HPP
 // ---- end coneflow/material/tresca.hpp ----
 // ---- begin coneflow/material/von_mises.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_MATERIAL_VON_MISES_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_MATERIAL_VON_MISES_HPP
 /// @file
 /// von Mises yield cone: sqrt(J2) <= k, one SOC(7) per stress node.
 
@@ -9213,9 +9753,10 @@ namespace coneflow {
 /// sqrt(3) k (use from_uniaxial). Cone: Drucker-Prager's eq. 41 rows with alpha = 0, d_0 = k.
 class VonMises {
  public:
-  static constexpr int rows = 7;
-  static constexpr int extra = 0;
-  static constexpr const char* name = "VonMises";
+  static constexpr int rows = 7;   ///< cone rows per stress node (YieldCone)
+  static constexpr int extra = 0;  ///< extra variables per stress node (YieldCone)
+  static constexpr const char* name = "VonMises";  ///< the model in reports
+  /// The cones of one stress node, in row order (YieldCone).
   static constexpr std::array<ConeSpec, 1> cone_layout() {
     return {{ConeSpec{ConeKind::SecondOrder, 7}}};
   }
@@ -9243,6 +9784,7 @@ class VonMises {
     d[0] = k_;
   }
 
+  /// The extra variables' quadratic cost (YieldCone): none here.
   void extra_cost(const NodeContext&, Eigen::Matrix<double, extra, extra>&,
                   Eigen::Matrix<double, extra, 1>&) const {}
 
@@ -9263,8 +9805,11 @@ class VonMises {
 };
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_MATERIAL_VON_MISES_HPP
 // ---- end coneflow/material/von_mises.hpp ----
 // ---- begin coneflow/material/yield_cone.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_MATERIAL_YIELD_CONE_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_MATERIAL_YIELD_CONE_HPP
 /// @file
 /// The YieldCone concept: what a material type must provide so that the step builder can impose
 /// its yield condition at every stress node as a conic constraint. See docs/concepts/yield_cone.md.
@@ -9496,6 +10041,7 @@ concept YieldCone = is_yield_cone_v<Y>;
 #endif
 
 /// Fixed-size per-node blocks of a yield cone Y, as node_map and extra_cost fill them.
+/// @{
 template <class Y>
 using NodeStressMap = Eigen::Matrix<double, Y::rows, 6>;
 template <class Y>
@@ -9506,51 +10052,100 @@ template <class Y>
 using NodeExtraHessian = Eigen::Matrix<double, Y::extra, Y::extra>;
 template <class Y>
 using NodeExtraGradient = Eigen::Matrix<double, Y::extra, 1>;
+/// @}
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_MATERIAL_YIELD_CONE_HPP
 // ---- end coneflow/material/yield_cone.hpp ----
 
 // fem
 // ---- begin coneflow/fem/contact.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_FEM_CONTACT_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_FEM_CONTACT_HPP
 /// @file
-/// Unilateral contact of displacement nodes with rigid planes in the step problem: the contact
-/// candidates a step receives (NodeContact), where their variables and cone rows sit in the
-/// conic problem (ContactLayout), the forces read back from the solution, and the nodes a
-/// no-slip wall holds (HeldNode, as Dirichlet conditions).
+/// Contact of displacement nodes with rigid walls in the step problem: the contact candidates a
+/// step receives (NodeContact: unilateral, no-slip approach, Coulomb friction; walls at rest or
+/// moving), where their variables and cone rows sit in the conic problem (ContactLayout), the
+/// forces read back from the solution, and the nodes a no-slip wall holds (HeldNode, as
+/// Dirichlet conditions). The blocks themselves are appended by append_contact_blocks
+/// (fem/contact_blocks.hpp).
 ///
 /// How a wall enters the step. The step problem minimises the complementary energy over the
 /// stresses; its equilibrium rows' multipliers are -du. A candidate node a with the wall's unit
-/// normal n (pointing from the wall into the body) and gap g_a = n.(x_a - p0) >= 0 at the start
-/// of the step gets one variable, the contact pressure p_a >= 0 (a one-row nonnegative cone),
-/// its force on the body p_a n in the node's equilibrium rows and the cost g_a p_a:
+/// normal n (pointing from the wall into the body), gap g_a = n.(x_a - p0) at the start of the
+/// step and the wall's displacement w over the step gets one variable, the contact pressure
+/// p_a >= 0 (a one-row nonnegative cone), its force on the body p_a n in the node's equilibrium
+/// rows and the cost (g_a - n.w) p_a:
 ///
 ///     B'sigma + A'r - n p_a = f~     (the node's rows)
 ///
-/// Stationarity in p_a reads g_a + n.du_a = z_a, z_a the multiplier of the cone row: z_a is the
-/// gap at the end of the step, z_a >= 0 and p_a z_a = 0. Non-penetration and no adhesion hold
-/// exactly, without penalty or regularisation; tangential motion is free (frictionless). Each
-/// candidate is its own block of the BlockStructure (one variable, one cone row, Q = P + w^-2 =
-/// w^-2 > 0), appended after the element blocks, so the condensed Newton-system path applies
-/// unchanged.
+/// Stationarity in p_a reads g_a - n.w + n.du_a = z_a, z_a the multiplier of the cone row: z_a
+/// is the gap at the end of the step, z_a >= 0 and p_a z_a = 0. Non-penetration and no adhesion
+/// hold exactly, without penalty or regularisation; tangential motion is free (frictionless).
+/// Each candidate is its own block of the BlockStructure (one variable, one cone row, Q = P +
+/// w^-2 = w^-2 > 0), appended after the element blocks, so the condensed Newton-system path
+/// applies unchanged.
+///
+/// Coulomb friction (ContactKind::Coulomb, friction coefficient mu = tan(delta) > 0). The
+/// candidate's block is [p, t1, t2]: the force on the body is p n + t1 e1 + t2 e2 (e1, e2 unit
+/// tangents of the wall, tangent_basis), and the three cone rows are the second-order cone
+///
+///     s = (mu p, t1, t2) in SOC3,   i.e. |t| <= mu p (p >= 0 implied).
+///
+/// With costs q_p = g - n.w + mu s^, q_tk = -e_k.w (s^ >= 0 a slip estimate, below), the
+/// stationarity of the Lagrangian in p and t_k gives the cone rows' multipliers z = (z0, z1, z2):
+///
+///     mu z0 = (g - n.w + n.du) + mu s^ = g_end + mu s^,      z_k = e_k.(du - w) = slip_k,
+///
+/// i.e. the dual of the friction cone is (end gap / mu + s^, relative tangential slip), and
+/// z in SOC3 (the cone is self-dual) reads g_end >= mu (|slip| - s^). Complementarity s'z = 0
+/// with s, z in SOC3: either s is inside (|t| < mu p, stick: z = 0, so slip = 0 and g_end =
+/// -mu s^), or z = 0 (no force: s = 0, separation g_end = mu(z0 - s^) >= mu(|slip| - s^)), or
+/// both on the boundary: slip, |t| = mu p, t = -mu p slip / |slip| (the force opposes the slip,
+/// maximal dissipation) and z0 = |slip|, so g_end = mu (|slip| - s^).
+/// With s^ = |slip| (and s^ = 0 in stick) every case is Coulomb's law exactly: g_end >= 0,
+/// p g_end = 0, |t| <= mu p, stick or slip against the force. Why the estimate: with s^ = 0 the
+/// cone alone is the associated law, whose slip lifts the node off the wall by mu |slip| (a
+/// dilatant contact: a sliding block would fly off its incline); Coulomb's law is not
+/// associated and not convex, so no single conic problem has it as optimality conditions.
+/// IncrementalSolver solves the step again with s^ = |slip| of the last solve until the slips
+/// change by less than a tolerance (a fixed point of convex problems, contracting like ~mu^2
+/// for a rigid block; a few solves per sliding step, one in stick and separation). Q of the
+/// block is diag(mu, 1, 1) W^-2 diag(mu, 1, 1), W the cone's scaling: SPD for mu > 0, so the
+/// condensed path applies.
+///
+/// Moving walls. A wall translated by w over the step enters through the costs (g - n.w) and
+/// -e_k.w: the end gap and the slip are relative to the wall. Held no-slip nodes move with it
+/// (their Dirichlet increment is w: HeldNode::displacement).
 ///
 /// No-slip walls. A node in contact with a no-slip wall (gap within a contact tolerance) is
-/// held: its three displacement components are prescribed (du = 0 for a wall at rest, a
-/// HeldNode turned into Dirichlet conditions by hold_nodes), and the wall's force on it is the
-/// support reaction, internal minus external forces at its dofs (support_forces.hpp). No slip
-/// and no penetration are then exact. Lift-off: a reaction that pulls the node towards the wall
-/// would be adhesion; IncrementalSolver releases such a node within the step (it becomes a
-/// unilateral candidate) and solves the step again. Nodes approaching a no-slip wall are
-/// unilateral candidates within the step they arrive in and are held from the next step on.
+/// held: its three displacement components are prescribed (du = w, the wall's displacement,
+/// zero at rest; a HeldNode turned into Dirichlet conditions by hold_nodes), and the wall's
+/// force on it is the support reaction, internal minus external forces at its dofs
+/// (support_forces.hpp). No slip and no penetration are then exact. Lift-off: a reaction that
+/// pulls the node towards the wall would be adhesion; IncrementalSolver releases such a node
+/// within the step (it becomes a unilateral candidate) and solves the step again. Nodes
+/// approaching a no-slip wall are unilateral candidates within the step they arrive in and are
+/// held from the next step on.
 /// Why not the convex law with a free tangential force (|t| unbounded, the mu -> infinity
 /// Coulomb cone): a free variable without a cone or a quadratic cost makes the contact block's
 /// Q singular, which the condensed path cannot factor; the held set keeps every block SPD.
+///
+/// P2 nodal contact: the condition is imposed node by node, and the consistent nodal forces of
+/// a pressure on a quadratic triangle are zero at its vertices for a uniform pressure and
+/// negative at some vertex for a varying one, which a nodal p >= 0 cannot supply: those
+/// vertices lift by a fraction of the elastic displacement. Sums over the nodes (the wall's
+/// resultant, and |T| = mu N when every loaded node slides the same way) are exact regardless.
 
 #include <cmath>
+#include <utility>
 #include <vector>
 
 #include <Eigen/Core>
 
 // ---- begin coneflow/fem/dirichlet.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_FEM_DIRICHLET_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_FEM_DIRICHLET_HPP
 /// @file
 /// Dirichlet conditions per dof: fixed, rollers on axis-aligned planes, prescribed increments.
 
@@ -9559,6 +10154,8 @@ using NodeExtraGradient = Eigen::Matrix<double, Y::extra, 1>;
 #include <vector>
 
 // ---- begin coneflow/fem/fe_space.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_FEM_FE_SPACE_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_FEM_FE_SPACE_HPP
 /// @file
 /// The displacement space of a tetrahedral mesh for one element order: node coordinates, element
 /// connectivity and boundary faces.
@@ -9567,11 +10164,15 @@ using NodeExtraGradient = Eigen::Matrix<double, Y::extra, 1>;
 #include <vector>
 
 // ---- begin coneflow/fem/element_order.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_FEM_ELEMENT_ORDER_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_FEM_ELEMENT_ORDER_HPP
 /// @file
 /// Element-order policies: which interpolation the displacement/inertia and the stress use.
 /// Element code is written once against these compile-time constants.
 
 // ---- begin coneflow/fem/reference_tetrahedron.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_FEM_REFERENCE_TETRAHEDRON_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_FEM_REFERENCE_TETRAHEDRON_HPP
 /// @file
 /// Lagrange shape functions of degree 0, 1 and 2 on the reference tetrahedron
 /// {xi, eta, zeta >= 0, xi + eta + zeta <= 1} (volume 1/6).
@@ -9586,6 +10187,8 @@ using NodeExtraGradient = Eigen::Matrix<double, Y::extra, 1>;
 #include <Eigen/Core>
 
 // ---- begin coneflow/fem/reference_triangle.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_FEM_REFERENCE_TRIANGLE_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_FEM_REFERENCE_TRIANGLE_HPP
 /// @file
 /// Lagrange shape functions of degree 1 and 2 on the reference triangle
 /// {s, t >= 0, s + t <= 1} (area 1/2), used for face (traction) integrals.
@@ -9641,15 +10244,17 @@ struct LagrangeTriangle;
 /// Degree 1: N_0 = 1 - s - t, N_1 = s, N_2 = t.
 template <>
 struct LagrangeTriangle<1> {
-  static constexpr int degree = 1;
-  static constexpr int nodes = 3;
-  using Values = Eigen::Matrix<double, 3, 1>;
-  using Gradients = Eigen::Matrix<double, 3, 2>;
+  static constexpr int degree = 1;  ///< polynomial degree
+  static constexpr int nodes = 3;  ///< number of nodes (shape functions)
+  using Values = Eigen::Matrix<double, 3, 1>;  ///< N at one point: nodes x 1
+  using Gradients = Eigen::Matrix<double, 3, 2>;  ///< dN/dxi at one point: nodes x 2
+  /// The shape functions N at reference point xi.
   static Values values(const Eigen::Vector2d& s) {
     Values n;
     n << 1.0 - s(0) - s(1), s(0), s(1);
     return n;
   }
+  /// Their gradients at xi, row a = dN_a/dxi.
   static Gradients gradients(const Eigen::Vector2d& /*s*/) {
     Gradients g;
     g << -1, -1, 1, 0, 0, 1;
@@ -9660,13 +10265,15 @@ struct LagrangeTriangle<1> {
 /// Degree 2: vertex functions L_i (2 L_i - 1), edge functions 4 L_i L_j.
 template <>
 struct LagrangeTriangle<2> {
-  static constexpr int degree = 2;
-  static constexpr int nodes = 6;
-  using Values = Eigen::Matrix<double, 6, 1>;
-  using Gradients = Eigen::Matrix<double, 6, 2>;
+  static constexpr int degree = 2;  ///< polynomial degree
+  static constexpr int nodes = 6;  ///< number of nodes (shape functions)
+  using Values = Eigen::Matrix<double, 6, 1>;  ///< N at one point: nodes x 1
+  using Gradients = Eigen::Matrix<double, 6, 2>;  ///< dN/dxi at one point: nodes x 2
+  /// The shape functions N at reference point xi.
   static Values values(const Eigen::Vector2d& s) {
     return detail::quadratic_simplex_values<3, 3>(LagrangeTriangle<1>::values(s), kTriangleEdges);
   }
+  /// Their gradients at xi, row a = dN_a/dxi.
   static Gradients gradients(const Eigen::Vector2d& s) {
     return detail::quadratic_simplex_gradients<3, 3, 2>(
         LagrangeTriangle<1>::values(s), LagrangeTriangle<1>::gradients(s), kTriangleEdges);
@@ -9674,6 +10281,7 @@ struct LagrangeTriangle<2> {
 };
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_FEM_REFERENCE_TRIANGLE_HPP
 // ---- end coneflow/fem/reference_triangle.hpp ----
 
 namespace coneflow {
@@ -9694,12 +10302,15 @@ struct LagrangeTetrahedron;
 /// Degree 0: one node at the centroid, N = 1.
 template <>
 struct LagrangeTetrahedron<0> {
-  static constexpr int degree = 0;
-  static constexpr int nodes = 1;
-  using Values = Eigen::Matrix<double, 1, 1>;
-  using Gradients = Eigen::Matrix<double, 1, 3>;
+  static constexpr int degree = 0;  ///< polynomial degree
+  static constexpr int nodes = 1;  ///< number of nodes (shape functions)
+  using Values = Eigen::Matrix<double, 1, 1>;  ///< N at one point: nodes x 1
+  using Gradients = Eigen::Matrix<double, 1, 3>;  ///< dN/dxi at one point: nodes x 3
+  /// The shape functions N at reference point xi.
   static Values values(const Eigen::Vector3d& /*xi*/) { return Values::Ones(); }
+  /// Their gradients at xi, row a = dN_a/dxi.
   static Gradients gradients(const Eigen::Vector3d& /*xi*/) { return Gradients::Zero(); }
+  /// The reference coordinates of node a.
   static Eigen::Vector3d node(int /*a*/) { return Eigen::Vector3d::Constant(0.25); }
 };
 
@@ -9707,15 +10318,17 @@ struct LagrangeTetrahedron<0> {
 /// N_3 = zeta.
 template <>
 struct LagrangeTetrahedron<1> {
-  static constexpr int degree = 1;
-  static constexpr int nodes = 4;
-  using Values = Eigen::Matrix<double, 4, 1>;
-  using Gradients = Eigen::Matrix<double, 4, 3>;
+  static constexpr int degree = 1;  ///< polynomial degree
+  static constexpr int nodes = 4;  ///< number of nodes (shape functions)
+  using Values = Eigen::Matrix<double, 4, 1>;  ///< N at one point: nodes x 1
+  using Gradients = Eigen::Matrix<double, 4, 3>;  ///< dN/dxi at one point: nodes x 3
+  /// The shape functions N at reference point xi.
   static Values values(const Eigen::Vector3d& xi) {
     Values n;
     n << 1.0 - xi(0) - xi(1) - xi(2), xi(0), xi(1), xi(2);
     return n;
   }
+  /// Their gradients at xi, row a = dN_a/dxi.
   static Gradients gradients(const Eigen::Vector3d& /*xi*/) {
     Gradients g;
     g << -1, -1, -1,  //
@@ -9724,6 +10337,7 @@ struct LagrangeTetrahedron<1> {
         0, 0, 1;
     return g;
   }
+  /// The reference coordinates of node a.
   static Eigen::Vector3d node(int a) {
     Eigen::Vector3d p = Eigen::Vector3d::Zero();
     if (a > 0) p(a - 1) = 1.0;
@@ -9734,19 +10348,22 @@ struct LagrangeTetrahedron<1> {
 /// Degree 2: vertex functions L_i (2 L_i - 1), edge functions 4 L_i L_j (L = barycentric).
 template <>
 struct LagrangeTetrahedron<2> {
-  static constexpr int degree = 2;
-  static constexpr int nodes = 10;
-  using Values = Eigen::Matrix<double, 10, 1>;
-  using Gradients = Eigen::Matrix<double, 10, 3>;
+  static constexpr int degree = 2;  ///< polynomial degree
+  static constexpr int nodes = 10;  ///< number of nodes (shape functions)
+  using Values = Eigen::Matrix<double, 10, 1>;  ///< N at one point: nodes x 1
+  using Gradients = Eigen::Matrix<double, 10, 3>;  ///< dN/dxi at one point: nodes x 3
+  /// The shape functions N at reference point xi.
   static Values values(const Eigen::Vector3d& xi) {
     return detail::quadratic_simplex_values<4, 6>(LagrangeTetrahedron<1>::values(xi),
                                                   kTetrahedronEdges);
   }
+  /// Their gradients at xi, row a = dN_a/dxi.
   static Gradients gradients(const Eigen::Vector3d& xi) {
     return detail::quadratic_simplex_gradients<4, 6, 3>(LagrangeTetrahedron<1>::values(xi),
                                                         LagrangeTetrahedron<1>::gradients(xi),
                                                         kTetrahedronEdges);
   }
+  /// The reference coordinates of node a.
   static Eigen::Vector3d node(int a) {
     if (a < 4) return LagrangeTetrahedron<1>::node(a);
     const auto& e = kTetrahedronEdges[a - 4];
@@ -9755,6 +10372,7 @@ struct LagrangeTetrahedron<2> {
 };
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_FEM_REFERENCE_TETRAHEDRON_HPP
 // ---- end coneflow/fem/reference_tetrahedron.hpp ----
 
 namespace coneflow {
@@ -9771,13 +10389,14 @@ struct ElementOrder {
   static_assert(DisplacementDegree >= 1 && DisplacementDegree <= 2, "P1 or P2 displacement");
   static_assert(StressDegree == DisplacementDegree - 1, "stress one degree below displacement");
 
+  /// Displacement shape functions.
   using DisplacementShape = LagrangeTetrahedron<DisplacementDegree>;
-  using StressShape = LagrangeTetrahedron<StressDegree>;
+  using StressShape = LagrangeTetrahedron<StressDegree>;  ///< stress shape functions (per element)
   /// Shape functions of the displacement trace on a face (3- or 6-node triangle).
   using FaceShape = LagrangeTriangle<DisplacementDegree>;
 
-  static constexpr int displacement_degree = DisplacementDegree;
-  static constexpr int stress_degree = StressDegree;
+  static constexpr int displacement_degree = DisplacementDegree;  ///< 1 or 2
+  static constexpr int stress_degree = StressDegree;  ///< 0 or 1 (discontinuous)
   static constexpr int displacement_nodes = DisplacementShape::nodes;  ///< 10 or 4
   static constexpr int stress_nodes = StressShape::nodes;              ///< 4 or 1
   static constexpr int face_nodes = FaceShape::nodes;                  ///< 6 or 3
@@ -9819,8 +10438,11 @@ using P2P1 = ElementOrder<2, 1>;
 using P1P0 = ElementOrder<1, 0>;
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_FEM_ELEMENT_ORDER_HPP
 // ---- end coneflow/fem/element_order.hpp ----
 // ---- begin coneflow/fem/curved_tet_geometry.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_FEM_CURVED_TET_GEOMETRY_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_FEM_CURVED_TET_GEOMETRY_HPP
 /// @file
 /// The isoparametric (curved) map of a 10-node tetrahedron, x(xi) = sum_a N_a(xi) x_a over the
 /// quadratic shape functions, and its validity check.
@@ -9837,6 +10459,8 @@ using P1P0 = ElementOrder<1, 0>;
 #include <Eigen/LU>
 
 // ---- begin coneflow/fem/quadrature.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_FEM_QUADRATURE_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_FEM_QUADRATURE_HPP
 /// @file
 /// Symmetric quadrature rules with positive weights on the reference tetrahedron (volume 1/6)
 /// and the reference triangle (area 1/2).
@@ -9859,10 +10483,10 @@ namespace coneflow {
 /// degree <= `degree`.
 template <int Dim>
 struct QuadratureRule {
-  int degree = 0;
-  std::vector<Eigen::Matrix<double, Dim, 1>> points;
-  std::vector<double> weights;
-  int size() const { return static_cast<int>(weights.size()); }
+  int degree = 0;  ///< polynomials of this degree are integrated exactly
+  std::vector<Eigen::Matrix<double, Dim, 1>> points;  ///< reference coordinates
+  std::vector<double> weights;  ///< one per point
+  int size() const { return static_cast<int>(weights.size()); }  ///< number of points
 };
 
 namespace detail {
@@ -9970,8 +10594,11 @@ inline const QuadratureRule<2>& triangle_quadrature(int degree) {
 }
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_FEM_QUADRATURE_HPP
 // ---- end coneflow/fem/quadrature.hpp ----
 // ---- begin coneflow/fem/tet_geometry.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_FEM_TET_GEOMETRY_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_FEM_TET_GEOMETRY_HPP
 /// @file
 /// The affine map of a straight-sided tetrahedron and its validity check.
 
@@ -9995,9 +10622,9 @@ struct TetGeometry {
   /// The map is affine: J is the same at every point (CurvedTetGeometry is not).
   static constexpr bool affine = true;
 
-  TetVertices vertices;
-  Eigen::Matrix3d jacobian;
-  Eigen::Matrix3d inverse_jacobian;
+  TetVertices vertices;  ///< the 4 vertices' positions [m]
+  Eigen::Matrix3d jacobian;  ///< dx/dxi (constant)
+  Eigen::Matrix3d inverse_jacobian;  ///< its inverse
   double det_jacobian = 0;  ///< 6 * volume [m^3]
   double volume = 0;        ///< [m^3]
 
@@ -10053,6 +10680,7 @@ inline TetGeometry tet_geometry(const TetVertices& x, Index element = -1,
 }
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_FEM_TET_GEOMETRY_HPP
 // ---- end coneflow/fem/tet_geometry.hpp ----
 
 namespace coneflow {
@@ -10065,9 +10693,9 @@ using Tet10Nodes = Eigen::Matrix<double, 10, 3>;
 /// so volume and the element matrices of P2P1 stay polynomial integrands up to degree 5 once
 /// multiplied by det J (see ElementOrder's curved_* quadrature degrees).
 struct CurvedTetGeometry {
-  static constexpr bool affine = false;
+  static constexpr bool affine = false;  ///< the Jacobian varies over the element
 
-  Tet10Nodes nodes;
+  Tet10Nodes nodes;  ///< the 10 nodes' positions [m]
   double volume = 0;  ///< int det J dxi [m^3] (exact: degree-3 rule)
 
   /// dx/dxi at reference point xi (column k = dx/dxi_k).
@@ -10118,6 +10746,7 @@ inline CurvedTetGeometry curved_tet_geometry(const Tet10Nodes& x, Index element 
 }
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_FEM_CURVED_TET_GEOMETRY_HPP
 // ---- end coneflow/fem/curved_tet_geometry.hpp ----
 
 namespace coneflow {
@@ -10141,7 +10770,9 @@ enum class ElementMap {
 /// map chosen by `element_map` (Straight by default): use with_geometry() to get it.
 template <class Order>
 struct FeSpace {
+  /// Displacement nodes of one element.
   static constexpr int nodes_per_element = Order::displacement_nodes;
+  /// One element's node positions [m].
   using ElementNodes = Eigen::Matrix<double, nodes_per_element, 3>;
 
   TetraMesh mesh;                                     ///< topology and tags (vertices kept in sync)
@@ -10150,10 +10781,10 @@ struct FeSpace {
   std::vector<BoundaryFace> boundary;                 ///< boundary faces with their tags
   ElementMap element_map = ElementMap::Straight;      ///< straight or curved elements (P2)
 
-  Index num_nodes() const { return static_cast<Index>(nodes.rows()); }
-  Index num_dofs() const { return 3 * num_nodes(); }
-  Index num_elements() const { return static_cast<Index>(elements.size()); }
-  Index num_vertices() const { return mesh.num_vertices(); }
+  Index num_nodes() const { return static_cast<Index>(nodes.rows()); }  ///< displacement nodes
+  Index num_dofs() const { return 3 * num_nodes(); }  ///< 3 per node
+  Index num_elements() const { return static_cast<Index>(elements.size()); }  ///< tetrahedra
+  Index num_vertices() const { return mesh.num_vertices(); }  ///< mesh vertices
 
   /// Current vertex coordinates of element e (4 x 3) [m].
   TetVertices element_vertices(Index e) const {
@@ -10217,6 +10848,7 @@ FeSpace<Order> make_fe_space(const TetraMesh& mesh) {
 }
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_FEM_FE_SPACE_HPP
 // ---- end coneflow/fem/fe_space.hpp ----
 
 namespace coneflow {
@@ -10228,10 +10860,12 @@ struct DirichletConditions {
   Vector increment;         ///< prescribed displacement increment of the coming step [m]
 
   DirichletConditions() = default;
+  /// `dofs` dofs, none prescribed.
   explicit DirichletConditions(Index dofs)
       : fixed(static_cast<std::size_t>(dofs), 0), increment(Vector::Zero(dofs)) {}
 
-  Index num_dofs() const { return static_cast<Index>(fixed.size()); }
+  Index num_dofs() const { return static_cast<Index>(fixed.size()); }  ///< all dofs
+  /// Prescribed dofs.
   Index num_fixed() const {
     Index n = 0;
     for (char f : fixed) n += f;
@@ -10301,6 +10935,7 @@ Index add_clamp(DirichletConditions& bc, const FeSpace<Order>& space, int axis, 
 }
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_FEM_DIRICHLET_HPP
 // ---- end coneflow/fem/dirichlet.hpp ----
 
 namespace coneflow {
@@ -10314,44 +10949,73 @@ namespace coneflow {
 /// from the next step on, by a HeldNode (Dirichlet du = 0 on its three components), or a held
 /// node released because its wall pulled it.
 ///
-/// Coulomb friction |t| <= mu p comes later as a third kind: its block is [p, t1, t2] with the
-/// second-order cone (mu p, t) and the two tangential force components in the equilibrium rows.
-/// ContactLayout already gives each contact its own variable and row offsets for that.
-enum class ContactKind { Frictionless, NoSlip };
+/// `Coulomb`: unilateral contact with Coulomb friction |t| <= mu p, mu = NodeContact::friction
+/// > 0: block [p, t1, t2] with the second-order cone (mu p, t1, t2) (see the file comment).
+enum class ContactKind { Frictionless, NoSlip, Coulomb };
+
+/// The readable name of a contact kind ("frictionless", "no-slip", "coulomb").
+inline const char* to_string(ContactKind kind) {
+  switch (kind) {
+    case ContactKind::Frictionless: return "frictionless";
+    case ContactKind::NoSlip: return "no-slip";
+    case ContactKind::Coulomb: return "coulomb";
+  }
+  return "?";
+}
+
+/// Two unit tangents (e1, e2) of the plane with unit normal n, (e1, e2, n) right-handed. e1 is
+/// n x a normalised, a the coordinate axis least aligned with n: a pure function of n, so every
+/// node of one wall gets the same basis.
+inline std::pair<Eigen::Vector3d, Eigen::Vector3d> tangent_basis(const Eigen::Vector3d& n) {
+  Eigen::Index axis = 0;
+  n.cwiseAbs().minCoeff(&axis);
+  const Eigen::Vector3d e1 = n.cross(Eigen::Vector3d::Unit(axis)).normalized();
+  return {e1, n.cross(e1)};
+}
 
 /// One contact candidate of a step: displacement node `node`, the wall's unit normal `normal`
 /// (from the wall into the body), the gap `gap` = normal.(x_node - wall point) at the start of
 /// the step [m] and the index `wall` of the wall it belongs to (for the per-wall force sums).
 ///
 /// A gap slightly below zero (a node that crossed within round-off or a tolerance) is allowed:
-/// the step then moves the node back onto the wall (end gap >= 0). A moving wall (later) enters
-/// as a change of this number: its normal advance in the step is subtracted from the gap.
+/// the step then moves the node back onto the wall (end gap >= 0). A moving wall's translation
+/// over the step is `wall_displacement` [m]: its normal advance is subtracted from the gap and
+/// the slip is measured relative to it.
 struct NodeContact {
-  Index node = 0;
-  Eigen::Vector3d normal = Eigen::Vector3d::UnitZ();
-  double gap = 0;
-  ContactKind kind = ContactKind::Frictionless;
-  Index wall = 0;
+  Index node = 0;                                     ///< displacement node
+  Eigen::Vector3d normal = Eigen::Vector3d::UnitZ();  ///< wall's unit normal, into the body
+  double gap = 0;                                     ///< at the start of the step [m]
+  ContactKind kind = ContactKind::Frictionless;       ///< what the wall does to the node
+  Index wall = 0;                                     ///< index of the wall it belongs to
+  /// Coulomb only: the friction coefficient mu = tan(delta), > 0 [-].
+  double friction = 0;
+  /// The wall's displacement over the coming step [m] (zero for a wall at rest).
+  Eigen::Vector3d wall_displacement = Eigen::Vector3d::Zero();
+  /// Coulomb only: the estimate s^ >= 0 of the node's tangential slip over the step [m] (the
+  /// cost term mu s^ of the file comment); IncrementalSolver iterates it to the slip solved.
+  double slip = 0;
 };
 
 /// A node held by a no-slip wall during the coming step: all three displacement components
-/// prescribed to zero (the wall's increment once walls move), the wall's force on it being the
-/// support reaction. `normal` is the wall's unit normal (from the wall into the body), used to
+/// prescribed to `displacement`, the wall's displacement over the step (zero at rest), the
+/// wall's force on it being the support reaction. `normal` is the wall's unit normal (from the wall into the body), used to
 /// tell a pressing reaction from a pulling one (IncrementalSolver::set_release_pulling); `gap`
 /// its gap [m] (within the contact tolerance of zero), kept for the node's release into a
 /// NoSlip candidate.
 struct HeldNode {
-  Index node = 0;
-  Eigen::Vector3d normal = Eigen::Vector3d::UnitZ();
-  Index wall = 0;
-  double gap = 0;
+  Index node = 0;                                     ///< displacement node
+  Eigen::Vector3d normal = Eigen::Vector3d::UnitZ();  ///< wall's unit normal, into the body
+  Index wall = 0;                                     ///< index of the wall holding it
+  double gap = 0;                                     ///< its gap [m], within the tolerance of 0
+  Eigen::Vector3d displacement = Eigen::Vector3d::Zero();  ///< the wall's over the step [m]
 };
 
 /// Where the contact candidates sit in the step's conic problem. Contact c owns the variables
-/// [variable[c], variable[c] + variables(c)) and the cone rows [row[c], row[c] + rows(c)): for
-/// the kinds of now one variable (p) and one nonnegative row each. A candidate whose node has
-/// every component of the normal on Dirichlet-fixed dofs has no equilibrium entry and is
-/// skipped (variable = row = -1): the supports carry its wall's force.
+/// [variable[c], variable[c] + size[c]) and the cone rows [row[c], row[c] + size[c]): one
+/// variable (p) and one nonnegative row for Frictionless and NoSlip, three variables (p, t1,
+/// t2) and a 3-row second-order cone for Coulomb. A candidate whose node has every component of
+/// the normal on Dirichlet-fixed dofs has no equilibrium entry and is skipped (variable = row =
+/// -1, size 0): the supports carry its wall's force.
 struct ContactLayout {
   Index first_variable = 0;       ///< first contact variable (after the element blocks)
   Index first_row = 0;            ///< first contact cone row (after the element cone rows)
@@ -10360,13 +11024,26 @@ struct ContactLayout {
   /// Per candidate: the direction of p in the node's equilibrium rows, the normal with its
   /// components on fixed dofs removed (on those the support reaction takes the force).
   std::vector<Eigen::Vector3d> direction;
+  /// Per candidate: its variables (and cone rows): 0 skipped, 1 unilateral, 3 Coulomb.
+  std::vector<int> size;
+  /// Per Coulomb candidate: the directions of t1 and t2 in the node's equilibrium rows (the wall
+  /// tangents with components on fixed dofs removed); zero for the other kinds.
+  /// @{
+  std::vector<Eigen::Vector3d> tangent1, tangent2;
+  /// @}
   /// The step's theta1: the force of p on the body over the step is theta1 p direction.
   double theta1 = 1;
 
+  /// Candidates, skipped ones included.
   Index num_contacts() const { return static_cast<Index>(variable.size()); }
+  /// Variables of the candidates that are not skipped.
   Index num_variables() const {
     Index n = 0;
-    for (Index v : variable) n += v >= 0 ? 1 : 0;
+    if (size.empty()) {  // a layout without sizes: one variable per candidate kept
+      for (Index v : variable) n += v >= 0 ? 1 : 0;
+    } else {
+      for (int k : size) n += k;
+    }
     return n;
   }
 };
@@ -10383,6 +11060,14 @@ inline void validate_contacts(const std::vector<NodeContact>& contacts, Index nu
     if (!k.normal.allFinite() || !(std::abs(k.normal.norm() - 1) <= 1e-9))
       detail::throw_invalid(at + ".normal norm", k.normal.norm(), "1 (a finite unit vector)");
     if (k.wall < 0) detail::throw_invalid(at + ".wall", k.wall, ">= 0");
+    if (!k.wall_displacement.allFinite())
+      throw Error(detail::concat(at, ".wall_displacement = (", k.wall_displacement.transpose(),
+                                 ") is invalid: finite [m]"));
+    if (k.kind == ContactKind::Coulomb && !(k.friction > 0 && std::isfinite(k.friction)))
+      detail::throw_invalid(at + ".friction", k.friction,
+                            "finite and > 0 for a Coulomb contact (mu = 0: Frictionless)");
+    if (!(k.slip >= 0 && std::isfinite(k.slip)))
+      detail::throw_invalid(at + ".slip", k.slip, "finite and >= 0 [m]");
   }
 }
 
@@ -10397,19 +11082,23 @@ inline void validate_held_nodes(const std::vector<HeldNode>& held, Index num_nod
       detail::throw_invalid(at + ".normal norm", k.normal.norm(), "1 (a finite unit vector)");
     if (k.wall < 0) detail::throw_invalid(at + ".wall", k.wall, ">= 0");
     if (!std::isfinite(k.gap)) detail::throw_invalid(at + ".gap", k.gap, "finite [m]");
+    if (!k.displacement.allFinite())
+      throw Error(detail::concat(at, ".displacement = (", k.displacement.transpose(),
+                                 ") is invalid: finite [m]"));
   }
 }
 
-/// Prescribes du = 0 on the three components of every held node (a no-slip wall at rest).
+/// Prescribes du = the wall's displacement (HeldNode::displacement, zero at rest) on the three
+/// components of every held node.
 inline void hold_nodes(DirichletConditions& bc, const std::vector<HeldNode>& held) {
   validate_held_nodes(held, bc.num_dofs() / 3);
   for (const HeldNode& h : held)
-    for (int k = 0; k < 3; ++k) bc.fix(h.node, k, 0.0);
+    for (int k = 0; k < 3; ++k) bc.fix(h.node, k, h.displacement[k]);
 }
 
-/// The force each candidate's wall takes from the body over the solved step, -theta1 p
-/// direction [N] (one 3-vector per candidate, zero for skipped ones and for p = 0), from the
-/// solution's x.
+/// The force each candidate's wall takes from the body over the solved step, -theta1 (p
+/// direction + t1 tangent1 + t2 tangent2) [N] (one 3-vector per candidate, zero for skipped
+/// ones and for p = 0), from the solution's x.
 ///
 /// Why theta1: the equilibrium rows are the theta-method's balance divided by theta1 (f~ holds
 /// f_ext / theta1), so p n stands for a force / theta1. Summing the rows over a body gives
@@ -10421,11 +11110,14 @@ inline std::vector<Eigen::Vector3d> contact_forces(const ContactLayout& layout, 
   for (Index c = 0; c < layout.num_contacts(); ++c) {
     const Index v = layout.variable[static_cast<std::size_t>(c)];
     if (v < 0) continue;
-    if (v >= x.size())
+    const auto k = static_cast<std::size_t>(c);
+    const int size = layout.size.empty() ? 1 : layout.size[k];
+    if (v + size > x.size())
       throw Error(detail::concat("contact_forces: the solution has ", x.size(),
-                                 " variables, contact ", c, " is variable ", v));
-    out[static_cast<std::size_t>(c)] =
-        -layout.theta1 * x[v] * layout.direction[static_cast<std::size_t>(c)];
+                                 " variables, contact ", c, " is variables ", v, "..", v + size - 1));
+    Eigen::Vector3d f = x[v] * layout.direction[k];
+    if (size == 3) f += x[v + 1] * layout.tangent1[k] + x[v + 2] * layout.tangent2[k];
+    out[k] = -layout.theta1 * f;
   }
   return out;
 }
@@ -10448,8 +11140,50 @@ inline std::vector<Eigen::Vector3d> sum_per_wall(const std::vector<Eigen::Vector
 }
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_FEM_CONTACT_HPP
 // ---- end coneflow/fem/contact.hpp ----
+// ---- begin coneflow/fem/contact_blocks.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_FEM_CONTACT_BLOCKS_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_FEM_CONTACT_BLOCKS_HPP
+/// @file
+/// Appends the rigid-wall contact candidates (fem/contact.hpp) to a step problem built without
+/// them: one block per candidate after the element blocks, unilateral (p >= 0) or Coulomb
+/// ((mu p, t1, t2) in a second-order cone), with the costs that make the cone rows' multipliers
+/// the end-of-step gap and the slip relative to the wall (derivation in fem/contact.hpp).
+
+#include <vector>
+
+// ---- begin coneflow/fem/step_problem.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_FEM_STEP_PROBLEM_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_FEM_STEP_PROBLEM_HPP
+/// @file
+/// One time step of the generalised Hellinger-Reissner principle (paper eqs. 26-35) as a
+/// block-separable conic problem, and the extraction of its solution.
+
+#include <array>
+#include <cmath>
+#include <vector>
+
+// ---- begin coneflow/fem/element_matrices.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_FEM_ELEMENT_MATRICES_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_FEM_ELEMENT_MATRICES_HPP
+/// @file
+/// Element matrices of the mixed (Hellinger-Reissner) tetrahedron, the paper's eqs. (27)-(31).
+///
+/// Dof ordering (all per element, node order of reference_tetrahedron.hpp):
+///  - displacement / inertia r: node-major, index 3a + k for node a, component k in (x, y, z);
+///  - stress: node-major, index 6s + c for stress node s, Voigt component c in
+///    (xx, yy, zz, xy, xz, yz).
+/// Every function takes the element's map: a straight-sided TetGeometry (mid-edge nodes at edge
+/// midpoints; every matrix integrated exactly by the rule of degree given in the ElementOrder
+/// policy) or a CurvedTetGeometry (the isoparametric 10-node map; the curved_* degrees, exact but
+/// for the mass, see ElementOrder).
+
+#include <Eigen/Core>
+
 // ---- begin coneflow/fem/elasticity.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_FEM_ELASTICITY_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_FEM_ELASTICITY_HPP
 /// @file
 /// Isotropic linear elasticity in Voigt form: stress (xx, yy, zz, xy, xz, yz), strain with
 /// engineering shears (exx, eyy, ezz, 2exy, 2exz, 2eyz), the paper's eqs. (2)-(3).
@@ -10493,23 +11227,11 @@ inline VoigtMatrix compliance_matrix(double young, double poisson) {
 }
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_FEM_ELASTICITY_HPP
 // ---- end coneflow/fem/elasticity.hpp ----
-// ---- begin coneflow/fem/element_matrices.hpp ----
-/// @file
-/// Element matrices of the mixed (Hellinger-Reissner) tetrahedron, the paper's eqs. (27)-(31).
-///
-/// Dof ordering (all per element, node order of reference_tetrahedron.hpp):
-///  - displacement / inertia r: node-major, index 3a + k for node a, component k in (x, y, z);
-///  - stress: node-major, index 6s + c for stress node s, Voigt component c in
-///    (xx, yy, zz, xy, xz, yz).
-/// Every function takes the element's map: a straight-sided TetGeometry (mid-edge nodes at edge
-/// midpoints; every matrix integrated exactly by the rule of degree given in the ElementOrder
-/// policy) or a CurvedTetGeometry (the isoparametric 10-node map; the curved_* degrees, exact but
-/// for the mass, see ElementOrder).
-
-#include <Eigen/Core>
-
 // ---- begin coneflow/fem/strain_displacement.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_FEM_STRAIN_DISPLACEMENT_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_FEM_STRAIN_DISPLACEMENT_HPP
 /// @file
 /// The strain-displacement matrix B_u of the paper's eq. (25).
 
@@ -10556,6 +11278,7 @@ Eigen::Matrix<double, 6, Order::displacement_dofs> strain_displacement(
 }
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_FEM_STRAIN_DISPLACEMENT_HPP
 // ---- end coneflow/fem/strain_displacement.hpp ----
 
 namespace coneflow {
@@ -10651,7 +11374,7 @@ Eigen::Matrix<double, Order::displacement_dofs, Order::displacement_dofs> elemen
 }
 
 /// A_e = int N_r' N_u dV (inertia_dofs x displacement_dofs) [m^3]. r is interpolated with the
-/// displacement shape functions, discontinuous per element (design.md §3), so A_e = M_e.
+/// displacement shape functions, discontinuous per element, so A_e = M_e.
 template <class Order, class Geometry>
 Eigen::Matrix<double, Order::inertia_dofs, Order::displacement_dofs> element_inertia_coupling(
     const Geometry& g) {
@@ -10743,345 +11466,8 @@ ElementMatrices<Order> element_matrices(const TetVertices& x, const VoigtMatrix&
 }
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_FEM_ELEMENT_MATRICES_HPP
 // ---- end coneflow/fem/element_matrices.hpp ----
-// ---- begin coneflow/fem/face_load.hpp ----
-/// @file
-/// Face (traction) loads int_face N_u' t dS on a triangular face of a tetrahedron (straight or,
-/// for P2, curved through its mid-edge nodes),
-/// and the map from a tetrahedron's local faces to its element nodes.
-///
-/// Face node order: vertices 0, 1, 2 then mid-edge nodes [0-1], [1-2], [2-0] (P2 only), dofs
-/// node-major (x, y, z per node). The unit normal of a face (a, b, c) is
-/// (b - a) x (c - a) / |...|; for the faces returned by tet_face_nodes() it points outward.
-
-#include <algorithm>
-#include <array>
-#include <cmath>
-
-#include <Eigen/Core>
-#include <Eigen/Geometry>
-
-
-namespace coneflow {
-
-/// Element-local node indices (into the displacement nodes of Order) of local face f (0..3) in
-/// face node order: the vertices of kTetrahedronFaces[f] (mesh/boundary_faces.hpp, so that a
-/// BoundaryFace's local_face and its load agree by construction), then its edge midpoints. Throws Error for f outside 0..3.
-template <class Order>
-std::array<int, Order::face_nodes> tet_face_nodes(int face) {
-  if (face < 0 || face > 3) detail::throw_invalid("local face", face, "0..3");
-  std::array<int, Order::face_nodes> nodes{};
-  const auto& v = kTetrahedronFaces[face];
-  for (int i = 0; i < 3; ++i) nodes[i] = v[i];
-  if constexpr (Order::face_nodes == 6) {
-    for (int e = 0; e < 3; ++e) {
-      const int a = v[kTriangleEdges[e][0]], b = v[kTriangleEdges[e][1]];
-      for (int k = 0; k < 6; ++k) {
-        const auto& te = kTetrahedronEdges[k];
-        if ((te[0] == a && te[1] == b) || (te[0] == b && te[1] == a)) nodes[3 + e] = 4 + k;
-      }
-    }
-  }
-  return nodes;
-}
-
-/// Face load int_face N_u' t(x, n) dS (3 * face_nodes) [N] on the face whose nodes (face node
-/// order, rows = current coordinates [m]) are `nodes`, mapped isoparametrically: x(s) =
-/// sum N_a(s) x_a, so a P2 face with mid-edge nodes off its chords is curved, and the unit normal
-/// n(s) = x_s x x_t / |x_s x x_t| turns over it. `traction(x, n)` returns the traction [Pa] at
-/// physical point x given the unit normal n there (follower loads such as pressure use the
-/// current orientation). Exact for a flat face and t a polynomial of degree <=
-/// quadrature_degree - degree. Throws Error for a degenerate face (zero area element at a
-/// quadrature point) or a non-finite traction.
-template <class Order, class Traction>
-Eigen::Matrix<double, 3 * Order::face_nodes, 1> curved_face_traction_load(
-    const Eigen::Matrix<double, Order::face_nodes, 3>& nodes, const Traction& traction,
-    int quadrature_degree) {
-  const double scale = std::max((nodes.row(1) - nodes.row(0)).squaredNorm(),
-                                (nodes.row(2) - nodes.row(0)).squaredNorm());
-  Eigen::Matrix<double, 3 * Order::face_nodes, 1> f;
-  f.setZero();
-  const auto& rule = triangle_quadrature(quadrature_degree);
-  for (int q = 0; q < rule.size(); ++q) {
-    const Eigen::Vector2d& s = rule.points[q];
-    const auto nv = Order::FaceShape::values(s);
-    const Eigen::Matrix<double, 3, 2> tangents =
-        nodes.transpose() * Order::FaceShape::gradients(s);
-    const Eigen::Vector3d cross = tangents.col(0).cross(tangents.col(1));
-    const double area2 = cross.norm();  // |dx/ds x dx/dt|: twice the area for a flat face
-    if (!(area2 > 1e-14 * scale))
-      throw Error(detail::concat("face traction load: face (", nodes.row(0), "), (", nodes.row(1),
-                                 "), (", nodes.row(2), ") has area element ", 0.5 * area2,
-                                 " [m^2] at reference point (", s.transpose(),
-                                 "); it must be > 0"));
-    const Eigen::Vector3d x = nodes.transpose() * nv;
-    const Eigen::Vector3d t = traction(x, Eigen::Vector3d(cross / area2));
-    if (!t.allFinite())
-      throw Error(detail::concat("face traction load: traction at (", x.transpose(), ") is (",
-                                 t.transpose(), "): it must be finite"));
-    const double w = rule.weights[q] * area2;
-    for (int i = 0; i < Order::face_nodes; ++i) f.template segment<3>(3 * i) += w * nv(i) * t;
-  }
-  return f;
-}
-
-/// The face nodes (face node order, rows [m]) of the straight triangle with vertex rows `face`:
-/// the vertices, then (P2) the mid-edge points on the chords.
-template <class Order>
-Eigen::Matrix<double, Order::face_nodes, 3> straight_face_nodes(const Eigen::Matrix3d& face) {
-  Eigen::Matrix<double, Order::face_nodes, 3> nodes;
-  nodes.template topRows<3>() = face;
-  if constexpr (Order::face_nodes == 6)
-    for (int e = 0; e < 3; ++e)
-      nodes.row(3 + e) = 0.5 * (face.row(kTriangleEdges[e][0]) + face.row(kTriangleEdges[e][1]));
-  return nodes;
-}
-
-/// Face load int_face N_u' t(x, n) dS (3 * face_nodes) [N] on the straight triangle with vertex
-/// rows `face` (3x3, current geometry [m]) and the unit normal of its plane; otherwise as
-/// curved_face_traction_load (which it calls with the mid-edge nodes on the chords).
-template <class Order, class Traction>
-Eigen::Matrix<double, 3 * Order::face_nodes, 1> face_traction_load(
-    const Eigen::Matrix3d& face, const Traction& traction, int quadrature_degree) {
-  return curved_face_traction_load<Order>(straight_face_nodes<Order>(face), traction,
-                                          quadrature_degree);
-}
-
-/// Face load of a constant traction t [Pa] (exact). For P2 the vertex entries are zero and the
-/// mid-edge entries A/3 t.
-template <class Order>
-Eigen::Matrix<double, 3 * Order::face_nodes, 1> face_traction_load(const Eigen::Matrix3d& face,
-                                                                  const Eigen::Vector3d& t) {
-  return face_traction_load<Order>(
-      face, [&t](const Eigen::Vector3d&, const Eigen::Vector3d&) { return t; },
-      Order::displacement_degree);
-}
-
-/// Follower pressure load: traction -p n with n the unit normal of the current face geometry
-/// (p > 0 pushes against the normal, i.e. into the body for an outward face) [Pa].
-template <class Order>
-Eigen::Matrix<double, 3 * Order::face_nodes, 1> face_pressure_load(const Eigen::Matrix3d& face,
-                                                                  double pressure) {
-  return face_traction_load<Order>(
-      face,
-      [pressure](const Eigen::Vector3d&, const Eigen::Vector3d& n) -> Eigen::Vector3d {
-        return -pressure * n;
-      },
-      Order::displacement_degree);
-}
-
-}  // namespace coneflow
-// ---- end coneflow/fem/face_load.hpp ----
-// ---- begin coneflow/fem/incremental_solver.hpp ----
-/// @file
-/// A body advanced step by step with the Hellinger-Reissner step problem: loads, solve, velocity
-/// and stress updates, objective stress rotation, updated geometry.
-
-#include <array>
-#include <cmath>
-#include <utility>
-#include <vector>
-
-#include <Eigen/Geometry>
-
-// ---- begin coneflow/fem/loads.hpp ----
-/// @file
-/// Assembled load vectors: body forces over the elements, tractions over tagged boundary faces.
-
-#include <cmath>
-#include <functional>
-
-#include <Eigen/Cholesky>
-#include <Eigen/Geometry>
-
-
-namespace coneflow {
-
-/// A traction on the boundary faces carrying `tag`: `traction(x, n)` [Pa] at point x with unit
-/// outward normal n. A dead load is integrated once on the initial geometry and keeps its nodal
-/// forces; a follower load is integrated on the current geometry every step, so it turns and
-/// stretches with the face (pressure, an end moment that follows the section).
-struct SurfaceLoad {
-  Index tag = 0;
-  std::function<Eigen::Vector3d(const Eigen::Vector3d&, const Eigen::Vector3d&)> traction;
-  bool follower = false;
-  int quadrature_degree = 4;  ///< exact for tractions of degree <= 4 - displacement degree
-};
-
-/// Nodal forces [N] of a constant body force b [N/m^3] on the current geometry (size num_dofs).
-template <class Order>
-Vector assemble_body_force(const FeSpace<Order>& space, const Eigen::Vector3d& b) {
-  if (!b.allFinite()) throw Error("body force has a non-finite component");
-  Vector f = Vector::Zero(space.num_dofs());
-  for (Index e = 0; e < space.num_elements(); ++e) {
-    const auto fe = space.with_geometry(
-        e, [&b](const auto& g) { return element_body_force<Order>(g, b); });
-    const auto& nodes = space.elements[static_cast<std::size_t>(e)];
-    for (int a = 0; a < Order::displacement_nodes; ++a)
-      f.segment<3>(3 * nodes[a]) += fe.template segment<3>(3 * a);
-  }
-  return f;
-}
-
-namespace detail {
-
-/// The current nodes of boundary face `face` in face node order (rows [m]): all of them for a
-/// curved space; for a straight one the vertices with the mid-edge points on the chords (the
-/// face the affine element map sees).
-template <class Order>
-Eigen::Matrix<double, Order::face_nodes, 3> current_face_nodes(const FeSpace<Order>& space,
-                                                               const BoundaryFace& face) {
-  const auto& element = space.elements[static_cast<std::size_t>(face.element)];
-  const auto local = tet_face_nodes<Order>(face.local_face);
-  if (space.curved()) {
-    Eigen::Matrix<double, Order::face_nodes, 3> nodes;
-    for (int i = 0; i < Order::face_nodes; ++i) nodes.row(i) = space.nodes.row(element[local[i]]);
-    return nodes;
-  }
-  Eigen::Matrix3d corners;
-  for (int i = 0; i < 3; ++i) corners.row(i) = space.nodes.row(element[local[i]]);
-  return straight_face_nodes<Order>(corners);
-}
-
-inline Error no_face_with_tag(const char* what, Index tag) {
-  return Error(concat(what, ".tag = ", tag, ": no boundary face carries this tag"));
-}
-
-}  // namespace detail
-
-/// Nodal forces [N] of a surface load on the current geometry (size num_dofs). Throws Error if
-/// no boundary face carries the load's tag.
-template <class Order>
-Vector assemble_surface_load(const FeSpace<Order>& space, const SurfaceLoad& load) {
-  if (!load.traction) throw Error("SurfaceLoad.traction is empty: give a function (x, n) -> t");
-  Vector f = Vector::Zero(space.num_dofs());
-  Index faces = 0;
-  for (const BoundaryFace& face : space.boundary) {
-    if (face.tag != load.tag) continue;
-    ++faces;
-    const auto& element = space.elements[static_cast<std::size_t>(face.element)];
-    const auto local = tet_face_nodes<Order>(face.local_face);
-    const Eigen::Matrix<double, 3 * Order::face_nodes, 1> fe = curved_face_traction_load<Order>(
-        detail::current_face_nodes(space, face), load.traction, load.quadrature_degree);
-    for (int a = 0; a < Order::face_nodes; ++a)
-      f.segment<3>(3 * element[local[a]]) += fe.template segment<3>(3 * a);
-  }
-  if (faces == 0) throw detail::no_face_with_tag("SurfaceLoad", load.tag);
-  return f;
-}
-
-/// Area, centroid, mean normal and second moment of the boundary faces carrying one tag, on the
-/// current geometry, integrated over the same face maps and quadrature points as the loads.
-struct FaceSection {
-  double area = 0;                                          ///< [m^2]
-  Eigen::Vector3d centroid = Eigen::Vector3d::Zero();       ///< area centroid [m]
-  Eigen::Vector3d normal = Eigen::Vector3d::Zero();         ///< int n dS / |int n dS| (outward)
-  Eigen::Matrix3d second_moment = Eigen::Matrix3d::Zero();  ///< int (x-c)(x-c)' dS [m^4]
-};
-
-/// The FaceSection of the faces carrying `tag` (quadrature of `degree` on each face; the same
-/// rule as a SurfaceLoad of that quadrature_degree). Throws Error if no face carries the tag.
-template <class Order>
-FaceSection face_section(const FeSpace<Order>& space, Index tag, int degree = 4) {
-  const auto& rule = triangle_quadrature(degree);
-  FaceSection s;
-  Eigen::Vector3d first = Eigen::Vector3d::Zero(), normal = Eigen::Vector3d::Zero();
-  Eigen::Matrix3d second = Eigen::Matrix3d::Zero();
-  Index faces = 0;
-  for (const BoundaryFace& face : space.boundary) {
-    if (face.tag != tag) continue;
-    ++faces;
-    const auto nodes = detail::current_face_nodes(space, face);
-    for (int q = 0; q < rule.size(); ++q) {
-      const Eigen::Vector2d& p = rule.points[q];
-      const Eigen::Vector3d x = nodes.transpose() * Order::FaceShape::values(p);
-      const Eigen::Matrix<double, 3, 2> tangents =
-          nodes.transpose() * Order::FaceShape::gradients(p);
-      const Eigen::Vector3d da = rule.weights[q] * tangents.col(0).cross(tangents.col(1));
-      const double w = da.norm();
-      s.area += w;
-      first += w * x;
-      second += w * x * x.transpose();
-      normal += da;
-    }
-  }
-  if (faces == 0) throw detail::no_face_with_tag("face_section", tag);
-  if (!(s.area > 0) || !(normal.norm() > 0))
-    throw Error(detail::concat("face_section: the faces of tag ", tag, " have area ", s.area,
-                               " [m^2] and mean normal ", normal.norm(), "; both must be > 0"));
-  s.centroid = first / s.area;
-  s.normal = normal.normalized();
-  s.second_moment = second - s.area * s.centroid * s.centroid.transpose();
-  return s;
-}
-
-/// A couple that follows the faces carrying `tag` (an end moment on a beam's section): on the
-/// current faces, the traction sigma(x) nbar with nbar their mean unit normal and sigma linear
-/// in x about their area centroid, sigma = k.(x - c), k in the faces' plane chosen from their
-/// second moment so that the traction's resultant is exactly `moment` and no force, however
-/// the faces warp or thin. `moment` [N m] is a fixed vector (the bending axis of a planar
-/// problem); a linear normal traction makes no torque, so its component along nbar must be
-/// negligible (it is dropped; follower_couple_gradient).
-struct FollowerCouple {
-  Index tag = 0;
-  Eigen::Vector3d moment = Eigen::Vector3d::Zero();
-  int quadrature_degree = 4;
-};
-
-/// The stress gradient k [Pa/m] of a FollowerCouple on section `s`: k in the plane normal to
-/// s.normal with (P J P) k = nbar x moment, J the second moment, P the projector on the plane.
-/// The component of `moment` along the normal is dropped (a mesh that is not exactly symmetric
-/// tilts the faces by ~1e-4); Error if it exceeds 1e-2 of the norm
-/// (a torque the traction cannot make).
-inline Eigen::Vector3d follower_couple_gradient(const FaceSection& s,
-                                                const Eigen::Vector3d& moment) {
-  const Eigen::Vector3d& n = s.normal;
-  if (std::abs(moment.dot(n)) > 1e-2 * moment.norm())
-    throw Error(detail::concat("FollowerCouple.moment = (", moment.transpose(),
-                               ") has a component ", moment.dot(n), " along the faces' normal (",
-                               n.transpose(), "): a linear normal traction makes no torque; ",
-                               "the moment must lie in the faces' plane"));
-  // An orthonormal basis (e1, e2) of the plane.
-  const Eigen::Vector3d e1 = n.unitOrthogonal(), e2 = n.cross(e1);
-  Eigen::Matrix<double, 3, 2> basis;
-  basis << e1, e2;
-  const Eigen::Matrix2d j = basis.transpose() * s.second_moment * basis;
-  const Eigen::Vector2d k = j.ldlt().solve(basis.transpose() * n.cross(moment - moment.dot(n) * n));
-  if (!k.allFinite() || j.determinant() <= 0)
-    throw Error(detail::concat("FollowerCouple: the faces' second moment in their plane is "
-                               "singular (det ", j.determinant(), " [m^8]): a couple needs "
-                               "faces spread in two directions"));
-  return basis * k;
-}
-
-/// Nodal forces [N] of a FollowerCouple on the current geometry (size num_dofs).
-template <class Order>
-Vector assemble_follower_couple(const FeSpace<Order>& space, const FollowerCouple& couple) {
-  if (!couple.moment.allFinite())
-    detail::throw_invalid("FollowerCouple.moment", couple.moment.transpose(), "finite values");
-  if (couple.moment.isZero()) return Vector::Zero(space.num_dofs());
-  const FaceSection s = face_section(space, couple.tag, couple.quadrature_degree);
-  const Eigen::Vector3d k = follower_couple_gradient(s, couple.moment);
-  SurfaceLoad load;
-  load.tag = couple.tag;
-  load.quadrature_degree = couple.quadrature_degree;
-  load.traction = [&](const Eigen::Vector3d& x, const Eigen::Vector3d&) {
-    return Eigen::Vector3d(k.dot(x - s.centroid) * s.normal);
-  };
-  return assemble_surface_load(space, load);
-}
-
-}  // namespace coneflow
-// ---- end coneflow/fem/loads.hpp ----
-// ---- begin coneflow/fem/step_problem.hpp ----
-/// @file
-/// One time step of the generalised Hellinger-Reissner principle (paper eqs. 26-35) as a
-/// block-separable conic problem, and the extraction of its solution.
-
-#include <array>
-#include <cmath>
-#include <vector>
-
 
 namespace coneflow {
 
@@ -11123,6 +11509,7 @@ struct StepSettings {
   /// stretched bar); remembering 2-3 passes makes them converge in a few.
   int corrector_acceleration = 3;
 
+  /// Throws Error naming the first field outside its allowed range.
   void validate() const {
     if (!(dt > 0) || !std::isfinite(dt)) detail::throw_invalid("StepSettings.dt", dt, "> 0 [s]");
     if (!(theta1 > 0 && theta1 <= 1))
@@ -11142,10 +11529,12 @@ struct StepSettings {
 /// node-major Voigt, 6 * stress_nodes per element) [Pa] and nodal velocities (num_dofs) [m/s].
 template <class Order>
 struct StepState {
+  /// One element's stresses: 6 per stress node, node-major Voigt [Pa].
   using ElementStress = Eigen::Matrix<double, Order::stress_dofs, 1>;
-  std::vector<ElementStress> stress;
-  Vector velocity;
+  std::vector<ElementStress> stress;  ///< per element
+  Vector velocity;                    ///< per dof [m/s]
 
+  /// At rest and stress-free, for `elements` elements and `dofs` dofs.
   static StepState zero(Index elements, Index dofs) {
     StepState s;
     s.stress.assign(static_cast<std::size_t>(elements), ElementStress::Zero());
@@ -11161,17 +11550,21 @@ struct StepState {
 /// blocks, one block each: `contact`.
 struct StepLayout {
   std::vector<Index> dof_row;  ///< equilibrium row of each dof, -1 for prescribed dofs
+  /// Per element block: stress variables, inertia variables (0 in a static step), the yield
+  /// cone's extra variables per stress node, and cone rows per stress node.
+  /// @{
   Index stress_dofs = 0, inertia_dofs = 0, extra_per_node = 0, rows_per_node = 0;
-  Index block_variables = 0;
-  Index equilibrium_rows = 0;
-  bool inertia = false;
+  /// @}
+  Index block_variables = 0;   ///< variables of one element block (all of the above)
+  Index equilibrium_rows = 0;  ///< leading rows of the problem: one per free dof
+  bool inertia = false;        ///< whether the step is dynamic (r_e in the blocks)
   ContactLayout contact;  ///< the contact candidates' variables and rows (none by default)
 };
 
 /// The step's conic problem and its layout.
 struct StepProblem {
-  ConicProblem problem;
-  StepLayout layout;
+  ConicProblem problem;  ///< minimise 1/2 x'Px + q'x s.t. Ax + s = b, s in K
+  StepLayout layout;     ///< where each unknown lives in it
 };
 
 /// Builds the step problem (35) as a minimisation:
@@ -11432,8 +11825,475 @@ inline Vector step_displacement(const StepLayout& layout, const DirichletConditi
 }
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_FEM_STEP_PROBLEM_HPP
 // ---- end coneflow/fem/step_problem.hpp ----
+
+namespace coneflow {
+
+/// Adds `contacts` to `sp`, a step problem built by build_step_problem with no contacts, on the
+/// Dirichlet conditions `bc` it was built with (prescribed components: their rows do not exist,
+/// the force directions lose those components and the cost takes their prescribed increment,
+/// as for the normal). Fills sp.layout.contact (theta1 as the problem was built with). For each
+/// kept candidate c with force directions d (the normal n, and for Coulomb the tangents e1, e2 of
+/// tangent_basis(n)):
+///
+///   - columns: -d_j in the node's free equilibrium row j (the force p n + t e on the body);
+///   - cone rows: -p in a nonnegative row (Frictionless, NoSlip); -(mu p, t1, t2) in a
+///     second-order cone of 3 rows (Coulomb), b = 0;
+///   - costs: q_p = gap - n.w + sum_{fixed j} n_j du_p,j (+ mu slip for Coulomb),
+///     q_tk = -e_k.w + sum_{fixed j} e_k,j du_p,j, w = NodeContact::wall_displacement.
+///
+/// A candidate whose normal lies wholly on fixed dofs is skipped (the supports take its force).
+/// Throws Error if sp already has contacts or its sizes do not match bc.
+inline void append_contact_blocks(StepProblem& sp, const DirichletConditions& bc,
+                                  const std::vector<NodeContact>& contacts, double theta1) {
+  StepLayout& L = sp.layout;
+  ConicProblem& p = sp.problem;
+  const Index nd = static_cast<Index>(L.dof_row.size());
+  if (bc.num_dofs() != nd)
+    throw Error(detail::concat("append_contact_blocks: DirichletConditions cover ", bc.num_dofs(),
+                               " dofs, the step problem ", nd));
+  if (L.contact.num_contacts() != 0)
+    throw Error("append_contact_blocks: the step problem already has contact candidates");
+  validate_contacts(contacts, nd / 3);
+  ContactLayout& CL = L.contact;
+  const Index nv0 = p.variables(), nr0 = p.rows();
+  CL.theta1 = theta1;
+  CL.first_variable = nv0;
+  CL.first_row = nr0;
+  const std::size_t ncand = contacts.size();
+  CL.variable.assign(ncand, -1);
+  CL.row.assign(ncand, -1);
+  CL.size.assign(ncand, 0);
+  CL.direction.assign(ncand, Eigen::Vector3d::Zero());
+  CL.tangent1.assign(ncand, Eigen::Vector3d::Zero());
+  CL.tangent2.assign(ncand, Eigen::Vector3d::Zero());
+  auto free_part = [&](Index node, const Eigen::Vector3d& d) {
+    Eigen::Vector3d out = Eigen::Vector3d::Zero();
+    for (int k = 0; k < 3; ++k)
+      if (L.dof_row[static_cast<std::size_t>(3 * node + k)] >= 0) out[k] = d[k];
+    return out;
+  };
+  // The cost of a force along d at `node`: the prescribed components' work and the wall's.
+  auto cost_of = [&](Index node, const Eigen::Vector3d& d, const Eigen::Vector3d& w) {
+    double c = -d.dot(w);
+    for (int k = 0; k < 3; ++k)
+      if (L.dof_row[static_cast<std::size_t>(3 * node + k)] < 0)
+        c += d[k] * bc.increment[3 * node + k];
+    return c;
+  };
+  Index nv = nv0, nr = nr0;
+  for (std::size_t c = 0; c < ncand; ++c) {
+    const NodeContact& k = contacts[c];
+    const Eigen::Vector3d dir = free_part(k.node, k.normal);
+    if (dir.isZero(0)) continue;
+    CL.direction[c] = dir;
+    CL.variable[c] = nv;
+    CL.row[c] = nr;
+    CL.size[c] = k.kind == ContactKind::Coulomb ? 3 : 1;
+    if (CL.size[c] == 3) {
+      const auto basis = tangent_basis(k.normal);
+      CL.tangent1[c] = free_part(k.node, basis.first);
+      CL.tangent2[c] = free_part(k.node, basis.second);
+    }
+    nv += CL.size[c];
+    nr += CL.size[c];
+  }
+  std::vector<Triplet> trip;
+  trip.reserve(static_cast<std::size_t>(p.A.nonZeros() + 7 * (nv - nv0)));
+  for (int col = 0; col < p.A.outerSize(); ++col)
+    for (SparseMatrix::InnerIterator it(p.A, col); it; ++it)
+      trip.emplace_back(it.row(), it.col(), it.value());
+  p.q.conservativeResize(nv);
+  p.b.conservativeResize(nr);
+  p.q.tail(nv - nv0).setZero();
+  p.b.tail(nr - nr0).setZero();
+  for (std::size_t c = 0; c < ncand; ++c) {
+    const Index v = CL.variable[c];
+    if (v < 0) continue;
+    const NodeContact& k = contacts[c];
+    const Index r = CL.row[c];
+    auto columns = [&](Index var, const Eigen::Vector3d& d) {
+      for (int j = 0; j < 3; ++j) {
+        const Index row = L.dof_row[static_cast<std::size_t>(3 * k.node + j)];
+        if (row >= 0 && d[j] != 0) trip.emplace_back(row, var, -d[j]);
+      }
+    };
+    columns(v, k.normal);
+    p.q[v] = k.gap + cost_of(k.node, k.normal, k.wall_displacement);
+    if (CL.size[c] == 1) {
+      trip.emplace_back(r, v, -1.0);
+      p.cones.push_back(nonnegative_cone(1));
+    } else {
+      const auto basis = tangent_basis(k.normal);
+      columns(v + 1, basis.first);
+      columns(v + 2, basis.second);
+      p.q[v] += k.friction * k.slip;
+      p.q[v + 1] = cost_of(k.node, basis.first, k.wall_displacement);
+      p.q[v + 2] = cost_of(k.node, basis.second, k.wall_displacement);
+      trip.emplace_back(r, v, -k.friction);
+      trip.emplace_back(r + 1, v + 1, -1.0);
+      trip.emplace_back(r + 2, v + 2, -1.0);
+      p.cones.push_back(second_order_cone(3));
+    }
+  }
+  p.A.resize(nr, nv);
+  p.A.setFromTriplets(trip.begin(), trip.end());
+  p.A.makeCompressed();
+  p.P.conservativeResize(nv, nv);  // the contact blocks have no quadratic cost
+  p.P.makeCompressed();
+  if (!p.blocks.empty()) {
+    for (std::size_t c = 0; c < ncand; ++c) {
+      if (CL.variable[c] < 0) continue;
+      p.blocks.variable_offsets.push_back(CL.variable[c] + CL.size[c]);
+      p.blocks.row_offsets.push_back(CL.row[c] + CL.size[c]);
+    }
+  }
+}
+
+}  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_FEM_CONTACT_BLOCKS_HPP
+// ---- end coneflow/fem/contact_blocks.hpp ----
+// ---- begin coneflow/fem/face_load.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_FEM_FACE_LOAD_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_FEM_FACE_LOAD_HPP
+/// @file
+/// Face (traction) loads int_face N_u' t dS on a triangular face of a tetrahedron (straight or,
+/// for P2, curved through its mid-edge nodes),
+/// and the map from a tetrahedron's local faces to its element nodes.
+///
+/// Face node order: vertices 0, 1, 2 then mid-edge nodes [0-1], [1-2], [2-0] (P2 only), dofs
+/// node-major (x, y, z per node). The unit normal of a face (a, b, c) is
+/// (b - a) x (c - a) / |...|; for the faces returned by tet_face_nodes() it points outward.
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+
+
+namespace coneflow {
+
+/// Element-local node indices (into the displacement nodes of Order) of local face f (0..3) in
+/// face node order: the vertices of kTetrahedronFaces[f] (mesh/boundary_faces.hpp, so that a
+/// BoundaryFace's local_face and its load agree by construction), then its edge midpoints. Throws Error for f outside 0..3.
+template <class Order>
+std::array<int, Order::face_nodes> tet_face_nodes(int face) {
+  if (face < 0 || face > 3) detail::throw_invalid("local face", face, "0..3");
+  std::array<int, Order::face_nodes> nodes{};
+  const auto& v = kTetrahedronFaces[face];
+  for (int i = 0; i < 3; ++i) nodes[i] = v[i];
+  if constexpr (Order::face_nodes == 6) {
+    for (int e = 0; e < 3; ++e) {
+      const int a = v[kTriangleEdges[e][0]], b = v[kTriangleEdges[e][1]];
+      for (int k = 0; k < 6; ++k) {
+        const auto& te = kTetrahedronEdges[k];
+        if ((te[0] == a && te[1] == b) || (te[0] == b && te[1] == a)) nodes[3 + e] = 4 + k;
+      }
+    }
+  }
+  return nodes;
+}
+
+/// Face load int_face N_u' t(x, n) dS (3 * face_nodes) [N] on the face whose nodes (face node
+/// order, rows = current coordinates [m]) are `nodes`, mapped isoparametrically: x(s) =
+/// sum N_a(s) x_a, so a P2 face with mid-edge nodes off its chords is curved, and the unit normal
+/// n(s) = x_s x x_t / |x_s x x_t| turns over it. `traction(x, n)` returns the traction [Pa] at
+/// physical point x given the unit normal n there (follower loads such as pressure use the
+/// current orientation). Exact for a flat face and t a polynomial of degree <=
+/// quadrature_degree - degree. Throws Error for a degenerate face (zero area element at a
+/// quadrature point) or a non-finite traction.
+template <class Order, class Traction>
+Eigen::Matrix<double, 3 * Order::face_nodes, 1> curved_face_traction_load(
+    const Eigen::Matrix<double, Order::face_nodes, 3>& nodes, const Traction& traction,
+    int quadrature_degree) {
+  const double scale = std::max((nodes.row(1) - nodes.row(0)).squaredNorm(),
+                                (nodes.row(2) - nodes.row(0)).squaredNorm());
+  Eigen::Matrix<double, 3 * Order::face_nodes, 1> f;
+  f.setZero();
+  const auto& rule = triangle_quadrature(quadrature_degree);
+  for (int q = 0; q < rule.size(); ++q) {
+    const Eigen::Vector2d& s = rule.points[q];
+    const auto nv = Order::FaceShape::values(s);
+    const Eigen::Matrix<double, 3, 2> tangents =
+        nodes.transpose() * Order::FaceShape::gradients(s);
+    const Eigen::Vector3d cross = tangents.col(0).cross(tangents.col(1));
+    const double area2 = cross.norm();  // |dx/ds x dx/dt|: twice the area for a flat face
+    if (!(area2 > 1e-14 * scale))
+      throw Error(detail::concat("face traction load: face (", nodes.row(0), "), (", nodes.row(1),
+                                 "), (", nodes.row(2), ") has area element ", 0.5 * area2,
+                                 " [m^2] at reference point (", s.transpose(),
+                                 "); it must be > 0"));
+    const Eigen::Vector3d x = nodes.transpose() * nv;
+    const Eigen::Vector3d t = traction(x, Eigen::Vector3d(cross / area2));
+    if (!t.allFinite())
+      throw Error(detail::concat("face traction load: traction at (", x.transpose(), ") is (",
+                                 t.transpose(), "): it must be finite"));
+    const double w = rule.weights[q] * area2;
+    for (int i = 0; i < Order::face_nodes; ++i) f.template segment<3>(3 * i) += w * nv(i) * t;
+  }
+  return f;
+}
+
+/// The face nodes (face node order, rows [m]) of the straight triangle with vertex rows `face`:
+/// the vertices, then (P2) the mid-edge points on the chords.
+template <class Order>
+Eigen::Matrix<double, Order::face_nodes, 3> straight_face_nodes(const Eigen::Matrix3d& face) {
+  Eigen::Matrix<double, Order::face_nodes, 3> nodes;
+  nodes.template topRows<3>() = face;
+  if constexpr (Order::face_nodes == 6)
+    for (int e = 0; e < 3; ++e)
+      nodes.row(3 + e) = 0.5 * (face.row(kTriangleEdges[e][0]) + face.row(kTriangleEdges[e][1]));
+  return nodes;
+}
+
+/// Face load int_face N_u' t(x, n) dS (3 * face_nodes) [N] on the straight triangle with vertex
+/// rows `face` (3x3, current geometry [m]) and the unit normal of its plane; otherwise as
+/// curved_face_traction_load (which it calls with the mid-edge nodes on the chords).
+template <class Order, class Traction>
+Eigen::Matrix<double, 3 * Order::face_nodes, 1> face_traction_load(
+    const Eigen::Matrix3d& face, const Traction& traction, int quadrature_degree) {
+  return curved_face_traction_load<Order>(straight_face_nodes<Order>(face), traction,
+                                          quadrature_degree);
+}
+
+/// Face load of a constant traction t [Pa] (exact). For P2 the vertex entries are zero and the
+/// mid-edge entries A/3 t.
+template <class Order>
+Eigen::Matrix<double, 3 * Order::face_nodes, 1> face_traction_load(const Eigen::Matrix3d& face,
+                                                                  const Eigen::Vector3d& t) {
+  return face_traction_load<Order>(
+      face, [&t](const Eigen::Vector3d&, const Eigen::Vector3d&) { return t; },
+      Order::displacement_degree);
+}
+
+/// Follower pressure load: traction -p n with n the unit normal of the current face geometry
+/// (p > 0 pushes against the normal, i.e. into the body for an outward face) [Pa].
+template <class Order>
+Eigen::Matrix<double, 3 * Order::face_nodes, 1> face_pressure_load(const Eigen::Matrix3d& face,
+                                                                  double pressure) {
+  return face_traction_load<Order>(
+      face,
+      [pressure](const Eigen::Vector3d&, const Eigen::Vector3d& n) -> Eigen::Vector3d {
+        return -pressure * n;
+      },
+      Order::displacement_degree);
+}
+
+}  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_FEM_FACE_LOAD_HPP
+// ---- end coneflow/fem/face_load.hpp ----
+// ---- begin coneflow/fem/incremental_solver.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_FEM_INCREMENTAL_SOLVER_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_FEM_INCREMENTAL_SOLVER_HPP
+/// @file
+/// A body advanced step by step with the Hellinger-Reissner step problem: loads, solve, velocity
+/// and stress updates, objective stress rotation, updated geometry.
+
+#include <array>
+#include <cmath>
+#include <utility>
+#include <vector>
+
+#include <Eigen/Geometry>
+
+// ---- begin coneflow/fem/loads.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_FEM_LOADS_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_FEM_LOADS_HPP
+/// @file
+/// Assembled load vectors: body forces over the elements, tractions over tagged boundary faces.
+
+#include <cmath>
+#include <functional>
+
+#include <Eigen/Cholesky>
+#include <Eigen/Geometry>
+
+
+namespace coneflow {
+
+/// A traction on the boundary faces carrying `tag`: `traction(x, n)` [Pa] at point x with unit
+/// outward normal n. A dead load is integrated once on the initial geometry and keeps its nodal
+/// forces; a follower load is integrated on the current geometry every step, so it turns and
+/// stretches with the face (pressure, an end moment that follows the section).
+struct SurfaceLoad {
+  Index tag = 0;
+  std::function<Eigen::Vector3d(const Eigen::Vector3d&, const Eigen::Vector3d&)> traction;
+  bool follower = false;  ///< true: the traction turns with the face (a pressure)
+  int quadrature_degree = 4;  ///< exact for tractions of degree <= 4 - displacement degree
+};
+
+/// Nodal forces [N] of a constant body force b [N/m^3] on the current geometry (size num_dofs).
+template <class Order>
+Vector assemble_body_force(const FeSpace<Order>& space, const Eigen::Vector3d& b) {
+  if (!b.allFinite()) throw Error("body force has a non-finite component");
+  Vector f = Vector::Zero(space.num_dofs());
+  for (Index e = 0; e < space.num_elements(); ++e) {
+    const auto fe = space.with_geometry(
+        e, [&b](const auto& g) { return element_body_force<Order>(g, b); });
+    const auto& nodes = space.elements[static_cast<std::size_t>(e)];
+    for (int a = 0; a < Order::displacement_nodes; ++a)
+      f.segment<3>(3 * nodes[a]) += fe.template segment<3>(3 * a);
+  }
+  return f;
+}
+
+namespace detail {
+
+/// The current nodes of boundary face `face` in face node order (rows [m]): all of them for a
+/// curved space; for a straight one the vertices with the mid-edge points on the chords (the
+/// face the affine element map sees).
+template <class Order>
+Eigen::Matrix<double, Order::face_nodes, 3> current_face_nodes(const FeSpace<Order>& space,
+                                                               const BoundaryFace& face) {
+  const auto& element = space.elements[static_cast<std::size_t>(face.element)];
+  const auto local = tet_face_nodes<Order>(face.local_face);
+  if (space.curved()) {
+    Eigen::Matrix<double, Order::face_nodes, 3> nodes;
+    for (int i = 0; i < Order::face_nodes; ++i) nodes.row(i) = space.nodes.row(element[local[i]]);
+    return nodes;
+  }
+  Eigen::Matrix3d corners;
+  for (int i = 0; i < 3; ++i) corners.row(i) = space.nodes.row(element[local[i]]);
+  return straight_face_nodes<Order>(corners);
+}
+
+inline Error no_face_with_tag(const char* what, Index tag) {
+  return Error(concat(what, ".tag = ", tag, ": no boundary face carries this tag"));
+}
+
+}  // namespace detail
+
+/// Nodal forces [N] of a surface load on the current geometry (size num_dofs). Throws Error if
+/// no boundary face carries the load's tag.
+template <class Order>
+Vector assemble_surface_load(const FeSpace<Order>& space, const SurfaceLoad& load) {
+  if (!load.traction) throw Error("SurfaceLoad.traction is empty: give a function (x, n) -> t");
+  Vector f = Vector::Zero(space.num_dofs());
+  Index faces = 0;
+  for (const BoundaryFace& face : space.boundary) {
+    if (face.tag != load.tag) continue;
+    ++faces;
+    const auto& element = space.elements[static_cast<std::size_t>(face.element)];
+    const auto local = tet_face_nodes<Order>(face.local_face);
+    const Eigen::Matrix<double, 3 * Order::face_nodes, 1> fe = curved_face_traction_load<Order>(
+        detail::current_face_nodes(space, face), load.traction, load.quadrature_degree);
+    for (int a = 0; a < Order::face_nodes; ++a)
+      f.segment<3>(3 * element[local[a]]) += fe.template segment<3>(3 * a);
+  }
+  if (faces == 0) throw detail::no_face_with_tag("SurfaceLoad", load.tag);
+  return f;
+}
+
+/// Area, centroid, mean normal and second moment of the boundary faces carrying one tag, on the
+/// current geometry, integrated over the same face maps and quadrature points as the loads.
+struct FaceSection {
+  double area = 0;                                          ///< [m^2]
+  Eigen::Vector3d centroid = Eigen::Vector3d::Zero();       ///< area centroid [m]
+  Eigen::Vector3d normal = Eigen::Vector3d::Zero();         ///< int n dS / |int n dS| (outward)
+  Eigen::Matrix3d second_moment = Eigen::Matrix3d::Zero();  ///< int (x-c)(x-c)' dS [m^4]
+};
+
+/// The FaceSection of the faces carrying `tag` (quadrature of `degree` on each face; the same
+/// rule as a SurfaceLoad of that quadrature_degree). Throws Error if no face carries the tag.
+template <class Order>
+FaceSection face_section(const FeSpace<Order>& space, Index tag, int degree = 4) {
+  const auto& rule = triangle_quadrature(degree);
+  FaceSection s;
+  Eigen::Vector3d first = Eigen::Vector3d::Zero(), normal = Eigen::Vector3d::Zero();
+  Eigen::Matrix3d second = Eigen::Matrix3d::Zero();
+  Index faces = 0;
+  for (const BoundaryFace& face : space.boundary) {
+    if (face.tag != tag) continue;
+    ++faces;
+    const auto nodes = detail::current_face_nodes(space, face);
+    for (int q = 0; q < rule.size(); ++q) {
+      const Eigen::Vector2d& p = rule.points[q];
+      const Eigen::Vector3d x = nodes.transpose() * Order::FaceShape::values(p);
+      const Eigen::Matrix<double, 3, 2> tangents =
+          nodes.transpose() * Order::FaceShape::gradients(p);
+      const Eigen::Vector3d da = rule.weights[q] * tangents.col(0).cross(tangents.col(1));
+      const double w = da.norm();
+      s.area += w;
+      first += w * x;
+      second += w * x * x.transpose();
+      normal += da;
+    }
+  }
+  if (faces == 0) throw detail::no_face_with_tag("face_section", tag);
+  if (!(s.area > 0) || !(normal.norm() > 0))
+    throw Error(detail::concat("face_section: the faces of tag ", tag, " have area ", s.area,
+                               " [m^2] and mean normal ", normal.norm(), "; both must be > 0"));
+  s.centroid = first / s.area;
+  s.normal = normal.normalized();
+  s.second_moment = second - s.area * s.centroid * s.centroid.transpose();
+  return s;
+}
+
+/// A couple that follows the faces carrying `tag` (an end moment on a beam's section): on the
+/// current faces, the traction sigma(x) nbar with nbar their mean unit normal and sigma linear
+/// in x about their area centroid, sigma = k.(x - c), k in the faces' plane chosen from their
+/// second moment so that the traction's resultant is exactly `moment` and no force, however
+/// the faces warp or thin. `moment` [N m] is a fixed vector (the bending axis of a planar
+/// problem); a linear normal traction makes no torque, so its component along nbar must be
+/// negligible (it is dropped; follower_couple_gradient).
+struct FollowerCouple {
+  Index tag = 0;
+  Eigen::Vector3d moment = Eigen::Vector3d::Zero();  ///< the couple [N m]
+  int quadrature_degree = 4;
+};
+
+/// The stress gradient k [Pa/m] of a FollowerCouple on section `s`: k in the plane normal to
+/// s.normal with (P J P) k = nbar x moment, J the second moment, P the projector on the plane.
+/// The component of `moment` along the normal is dropped (a mesh that is not exactly symmetric
+/// tilts the faces by ~1e-4); Error if it exceeds 1e-2 of the norm
+/// (a torque the traction cannot make).
+inline Eigen::Vector3d follower_couple_gradient(const FaceSection& s,
+                                                const Eigen::Vector3d& moment) {
+  const Eigen::Vector3d& n = s.normal;
+  if (std::abs(moment.dot(n)) > 1e-2 * moment.norm())
+    throw Error(detail::concat("FollowerCouple.moment = (", moment.transpose(),
+                               ") has a component ", moment.dot(n), " along the faces' normal (",
+                               n.transpose(), "): a linear normal traction makes no torque; ",
+                               "the moment must lie in the faces' plane"));
+  // An orthonormal basis (e1, e2) of the plane.
+  const Eigen::Vector3d e1 = n.unitOrthogonal(), e2 = n.cross(e1);
+  Eigen::Matrix<double, 3, 2> basis;
+  basis << e1, e2;
+  const Eigen::Matrix2d j = basis.transpose() * s.second_moment * basis;
+  const Eigen::Vector2d k = j.ldlt().solve(basis.transpose() * n.cross(moment - moment.dot(n) * n));
+  if (!k.allFinite() || j.determinant() <= 0)
+    throw Error(detail::concat("FollowerCouple: the faces' second moment in their plane is "
+                               "singular (det ", j.determinant(), " [m^8]): a couple needs "
+                               "faces spread in two directions"));
+  return basis * k;
+}
+
+/// Nodal forces [N] of a FollowerCouple on the current geometry (size num_dofs).
+template <class Order>
+Vector assemble_follower_couple(const FeSpace<Order>& space, const FollowerCouple& couple) {
+  if (!couple.moment.allFinite())
+    detail::throw_invalid("FollowerCouple.moment", couple.moment.transpose(), "finite values");
+  if (couple.moment.isZero()) return Vector::Zero(space.num_dofs());
+  const FaceSection s = face_section(space, couple.tag, couple.quadrature_degree);
+  const Eigen::Vector3d k = follower_couple_gradient(s, couple.moment);
+  SurfaceLoad load;
+  load.tag = couple.tag;
+  load.quadrature_degree = couple.quadrature_degree;
+  load.traction = [&](const Eigen::Vector3d& x, const Eigen::Vector3d&) {
+    return Eigen::Vector3d(k.dot(x - s.centroid) * s.normal);
+  };
+  return assemble_surface_load(space, load);
+}
+
+}  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_FEM_LOADS_HPP
+// ---- end coneflow/fem/loads.hpp ----
 // ---- begin coneflow/fem/support_forces.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_FEM_SUPPORT_FORCES_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_FEM_SUPPORT_FORCES_HPP
 /// @file
 /// The force the supports (Dirichlet conditions, held no-slip nodes) and the walls exert on the
 /// body over a solved step, at every dof, from the step's solution.
@@ -11514,6 +12374,7 @@ inline std::vector<Eigen::Vector3d> held_node_forces(const std::vector<HeldNode>
 }
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_FEM_SUPPORT_FORCES_HPP
 // ---- end coneflow/fem/support_forces.hpp ----
 
 namespace coneflow {
@@ -11547,16 +12408,16 @@ inline Eigen::Matrix3d cayley_rotation(const Eigen::Matrix3d& W, double fraction
 /// The outcome of one step: the solver report, the displacement increment (num_dofs) [m] and
 /// whether the state was advanced (only when the step problem was solved).
 struct StepReport {
-  Info info;
-  Vector displacement_increment;
-  bool advanced = false;
+  Info info;                      ///< the interior-point method's report of the accepted solve
+  Vector displacement_increment;  ///< du of the step, per dof [m]
+  bool advanced = false;          ///< whether the state moved on (the solve succeeded)
   /// Solves (passes) of this step in which the interior-point method left the condensed
   /// Newton-system path for the generic one (Info::kkt_fallbacks; KktMethod::Automatic).
   int kkt_fallbacks = 0;
   /// Midpoint steps: corrector passes solved, and the last pass's largest change of du over
   /// du's largest entry (StepSettings::corrector_tolerance) [-]; 0 for a Start step.
   int corrector_passes = 0;
-  double corrector_change = 0;
+  double corrector_change = 0;  ///< see corrector_passes
   /// Per contact candidate (IncrementalSolver::set_contacts, in its order): the force its wall
   /// took from the body over the step, -theta1 p n (the step's mean force: fem/contact.hpp) [N].
   std::vector<Eigen::Vector3d> contact_forces;
@@ -11568,6 +12429,11 @@ struct StepReport {
   /// Held nodes whose wall pulled them, released within this step (the step was solved again
   /// with them as NoSlip candidates): IncrementalSolver::set_release_pulling.
   std::vector<Index> released_nodes;
+  /// Solves of the accepted step's contact set for Coulomb friction's slip estimate (1 when no
+  /// Coulomb candidate slips; IncrementalSolver::set_friction_iteration), and the last pass's
+  /// largest change of a candidate's slip estimate [m].
+  int friction_passes = 1;
+  double friction_change = 0;  ///< the last pass's largest change of a slip estimate [m]
 };
 
 /// A solid body discretised with element order `Order`, material `Yield` (a YieldCone) and
@@ -11588,6 +12454,8 @@ struct StepReport {
 template <class Order, class Yield, class Backend = backend::Default>
 class IncrementalSolver {
  public:
+  /// A body on `space` made of `material`, with density [kg/m^3] (0: static steps only), at
+  /// rest, stress-free and unconstrained.
   IncrementalSolver(FeSpace<Order> space, Yield material, double density = 0)
       : space_(std::move(space)), material_(std::move(material)), density_(density),
         dirichlet_(space_.num_dofs()),
@@ -11595,12 +12463,18 @@ class IncrementalSolver {
         displacement_(Vector::Zero(space_.num_dofs())),
         body_force_(Eigen::Vector3d::Zero()) {}
 
+  /// The mesh and its numbering (current geometry).
+  /// @{
   FeSpace<Order>& space() { return space_; }
   const FeSpace<Order>& space() const { return space_; }
+  /// @}
+  /// Stress and velocity now; writable to set an initial state.
+  /// @{
   StepState<Order>& state() { return state_; }
   const StepState<Order>& state() const { return state_; }
-  DirichletConditions& dirichlet() { return dirichlet_; }
-  const Yield& material() const { return material_; }
+  /// @}
+  DirichletConditions& dirichlet() { return dirichlet_; }  ///< prescribed increments, to edit
+  const Yield& material() const { return material_; }      ///< the yield cone as given
   /// Total displacement since construction (num_dofs) [m].
   const Vector& displacement() const { return displacement_; }
 
@@ -11645,8 +12519,8 @@ class IncrementalSolver {
     release_pulling_ = on;
     release_tolerance_ = tolerance;
   }
-  const std::vector<NodeContact>& contacts() const { return contacts_; }
-  const std::vector<HeldNode>& held_nodes() const { return held_; }
+  const std::vector<NodeContact>& contacts() const { return contacts_; }  ///< the candidates set
+  const std::vector<HeldNode>& held_nodes() const { return held_; }       ///< the held nodes set
 
   /// The Dirichlet conditions of the coming step: dirichlet() plus the held nodes.
   DirichletConditions step_conditions() const {
@@ -11666,8 +12540,31 @@ class IncrementalSolver {
   /// Builds the coming step's conic problem on the current geometry (for export or an external
   /// solver; a Midpoint step's predictor).
   StepProblem build(const StepSettings& step, double load_factor) const {
-    return build_step_problem(space_, material_, density_, state_, step_conditions(),
-                              external_forces(load_factor), step, contacts_);
+    const DirichletConditions bc = step_conditions();
+    StepProblem sp = build_step_problem(space_, material_, density_, state_, bc,
+                                        external_forces(load_factor), step);
+    append_contact_blocks(sp, bc, contacts_, step.inertia ? step.theta1 : 1.0);
+    return sp;
+  }
+
+  /// Coulomb friction's fixed point (fem/contact.hpp): a solved step is solved again with each
+  /// Coulomb candidate's slip estimate set to the slip just solved until no estimate changes by
+  /// more than `tolerance` times the largest of (slip, |du| entry) of the step plus `floor`
+  /// times the body's extent (its bounding-box diagonal: at rest du is the solver's noise), at
+  /// most `max_passes` solves (then the step is accepted with the last pass; the end gaps are
+  /// then off by at most mu times the last change: StepReport::friction_change). Defaults
+  /// 1e-7, 30, 1e-10: a sliding step then takes 5-13 solves on tests/fem/contact_friction.test.cpp's
+  /// incline (mu = 0.1-0.3; roughly a factor 10 a pass, inferred from those counts).
+  void set_friction_iteration(double tolerance, int max_passes = 30, double floor = 1e-10) {
+    if (!(tolerance >= 0 && tolerance < 1))
+      detail::throw_invalid("friction iteration tolerance", tolerance, "in [0, 1)");
+    if (!(floor >= 0 && floor < 1))
+      detail::throw_invalid("friction iteration floor", floor, "in [0, 1) (of the body's extent)");
+    friction_floor_ = floor;
+    if (max_passes < 1 || max_passes > 1000)
+      detail::throw_invalid("friction iteration max_passes", max_passes, "1..1000");
+    friction_tolerance_ = tolerance;
+    friction_max_passes_ = max_passes;
   }
 
   /// Advances one step at `load_factor` on the surface loads. The state is changed only if the
@@ -11692,6 +12589,7 @@ class IncrementalSolver {
         held_ = held_before;
         return report;
       }
+      if (update_slips(report)) continue;
       // Wall forces, from the pass that was accepted (its geometry and start state).
       report.contact_forces = contact_forces(sp.layout.contact, sol.x);
       report.held_forces.clear();
@@ -11712,7 +12610,8 @@ class IncrementalSolver {
       for (const HeldNode& h : held_) walls.push_back(h.wall);
       report.wall_forces = sum_per_wall(forces, walls);
     }
-    for (NodeContact& c : contacts_) c.gap += c.normal.dot(du.segment<3>(3 * c.node));
+    for (NodeContact& c : contacts_)
+      c.gap += c.normal.dot(du.segment<3>(3 * c.node) - c.wall_displacement);
     accumulate_plastic_strain(midpoint ? mid : space_, midpoint ? start : state_, sp, sol);
     for (Index e = 0; e < space_.num_elements(); ++e)
       state_.stress[static_cast<std::size_t>(e)] = sol.x.segment<SD>(e * sp.layout.block_variables);
@@ -11765,8 +12664,10 @@ class IncrementalSolver {
   }
 
   /// The last solved step's solution and layout (duals of the cone rows are plastic multipliers).
+  /// @{
   const Solution& last_solution() const { return last_solution_; }
   const StepLayout& last_layout() const { return last_layout_; }
+  /// @}
 
   /// Accumulated plastic strain per element (stress_dofs: node-major Voigt, engineering shear)
   /// [-], from the yield cones' duals: the step's stationarity in sigma reads
@@ -11794,8 +12695,10 @@ class IncrementalSolver {
     const DirichletConditions bc = step_conditions();
     report.corrector_passes = 0;
     report.corrector_change = 0;
+    const double theta1 = step.inertia ? step.theta1 : 1.0;
     sp = build_step_problem(space_, material_, density_, state_, bc,
-                            external_forces(load_factor), step, contacts_);
+                            external_forces(load_factor), step);
+    append_contact_blocks(sp, bc, contacts_, theta1);
     if (!solve_pass(sp, bc, ipm, report, sol)) return false;
     // Midpoint correctors: the step rebuilt on x_n + du/2 (B, volumes, loads) with sigma_n
     // turned into the midpoint frame, du from the previous pass.
@@ -11815,7 +12718,8 @@ class IncrementalSolver {
         start = state_;
         if (objective_) rotate_stresses(node_rotations(mid, guess, 0.5), start.stress);
         sp = build_step_problem(mid, material_, density_, start, bc,
-                                forces_on(mid, load_factor), step, contacts_);
+                                forces_on(mid, load_factor), step);
+        append_contact_blocks(sp, bc, contacts_, theta1);
         if (!solve_pass(sp, bc, ipm, report, sol)) return false;
         ++report.corrector_passes;
         const Vector& output = report.displacement_increment;
@@ -11848,6 +12752,35 @@ class IncrementalSolver {
     return true;
   }
 
+  /// Coulomb friction's fixed point: sets every Coulomb candidate's slip estimate to the slip
+  /// of the step just solved (report's du, relative to the wall, tangential part) and returns
+  /// whether any changed by more than the tolerance and a pass is left (solve again).
+  bool update_slips(StepReport& report) {
+    const Vector& du = report.displacement_increment;
+    double change = 0, scale = du.size() ? du.cwiseAbs().maxCoeff() : 0.0;
+    bool any = false;
+    for (NodeContact& c : contacts_) {
+      if (c.kind != ContactKind::Coulomb) continue;
+      any = true;
+      const Eigen::Vector3d rel = du.segment<3>(3 * c.node) - c.wall_displacement;
+      const double slip = (rel - c.normal.dot(rel) * c.normal).norm();
+      change = std::max(change, std::abs(slip - c.slip));
+      scale = std::max(scale, slip);
+      c.slip = slip;
+    }
+    report.friction_change = change;
+    // The floor, friction_floor_ of the body's extent: at rest du is the solver's noise, which
+    // no relative test can settle.
+    const double extent = space_.num_nodes() > 0 ? (space_.nodes.colwise().maxCoeff() -
+                                                    space_.nodes.colwise().minCoeff()).norm()
+                                                 : 0.0;
+    if (!any || change <= friction_tolerance_ * scale + friction_floor_ * extent ||
+        report.friction_passes >= friction_max_passes_)
+      return false;
+    ++report.friction_passes;
+    return true;
+  }
+
   /// Moves the held nodes whose wall pulled them in the step just solved (force on the wall
   /// along +n above release_tolerance_ times the largest held force) to the candidates, as
   /// NoSlip ones with their gap; returns whether any moved (the step is then solved again).
@@ -11859,7 +12792,9 @@ class IncrementalSolver {
     for (std::size_t i = 0; i < held_.size(); ++i) {
       const HeldNode& h = held_[i];
       if (report.held_forces[i].dot(h.normal) > release_tolerance_ * scale) {
-        contacts_.push_back(NodeContact{h.node, h.normal, h.gap, ContactKind::NoSlip, h.wall});
+        NodeContact c{h.node, h.normal, h.gap, ContactKind::NoSlip, h.wall};
+        c.wall_displacement = h.displacement;
+        contacts_.push_back(c);
         report.released_nodes.push_back(h.node);
         any = true;
       } else {
@@ -11979,16 +12914,25 @@ class IncrementalSolver {
   std::vector<NodeContact> contacts_;
   std::vector<HeldNode> held_;
   bool release_pulling_ = true;
+  double friction_tolerance_ = 1e-7;
+  double friction_floor_ = 1e-10;
+  int friction_max_passes_ = 30;
   double release_tolerance_ = 1e-6;
   std::vector<Eigen::Matrix<double, Order::stress_dofs, 1>> plastic_strain_;
   std::vector<Eigen::Matrix<double, Order::stress_nodes, 1>> equivalent_plastic_strain_;
 };
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_FEM_INCREMENTAL_SOLVER_HPP
 // ---- end coneflow/fem/incremental_solver.hpp ----
+// END generated include list
+#endif  // CONEFLOW_SINGLE_CONEFLOW_FEM_HPP
+// ---- end coneflow/fem.hpp ----
 
 // io
 // ---- begin coneflow/io/atomic_file.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_IO_ATOMIC_FILE_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_IO_ATOMIC_FILE_HPP
 /// @file
 /// Writing a file atomically and durably: readers (ParaView, a restarted run) see the old file or
 /// the new one, never half of one, also after a power cut; and the temporary files a killed run
@@ -12313,8 +13257,11 @@ inline std::size_t remove_stale_temporaries(const std::string& directory_or_path
 }
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_IO_ATOMIC_FILE_HPP
 // ---- end coneflow/io/atomic_file.hpp ----
 // ---- begin coneflow/io/checkpoint.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_IO_CHECKPOINT_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_IO_CHECKPOINT_HPP
 /// @file
 /// Checkpoints of a body advanced by IncrementalSolver: everything a killed run needs to go on
 /// from its last completed step and give the same results as an uninterrupted run.
@@ -12703,8 +13650,11 @@ CheckpointInfo read_checkpoint(const std::string& path, const std::string& finge
 }
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_IO_CHECKPOINT_HPP
 // ---- end coneflow/io/checkpoint.hpp ----
 // ---- begin coneflow/io/json_writer.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_IO_JSON_WRITER_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_IO_JSON_WRITER_HPP
 /// @file
 /// The few pieces of JSON that coneflow's summaries need: numbers that stay valid JSON whatever
 /// their value, and escaped strings.
@@ -12751,8 +13701,11 @@ inline std::string json_string(const std::string& s) {
 }
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_IO_JSON_WRITER_HPP
 // ---- end coneflow/io/json_writer.hpp ----
 // ---- begin coneflow/io/pvd_writer.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_IO_PVD_WRITER_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_IO_PVD_WRITER_HPP
 /// @file
 /// ParaView .pvd collection of a time series of .vtu files, resumable after a restart.
 
@@ -12768,6 +13721,8 @@ inline std::string json_string(const std::string& s) {
 #include <vector>
 
 // ---- begin coneflow/io/vtu_writer.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_IO_VTU_WRITER_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_IO_VTU_WRITER_HPP
 /// @file
 /// VTK XML UnstructuredGrid (.vtu) output of a tetrahedral mesh with point and cell data.
 
@@ -12799,13 +13754,13 @@ inline int components(VtuFieldKind kind) {
 /// A named point or cell field; values are entity-major: entity i, component c at
 /// values[i * components + c]. Units are the caller's (name them in `name`, e.g. "stress [Pa]").
 struct VtuField {
-  std::string name;
-  VtuFieldKind kind = VtuFieldKind::Scalars;
-  std::vector<double> values;
+  std::string name;  ///< as ParaView shows it (units in brackets)
+  VtuFieldKind kind = VtuFieldKind::Scalars;  ///< scalars, vectors or symmetric tensors
+  std::vector<double> values;  ///< entity-major, see above
 };
 
 /// How the arrays are stored: readable ASCII (17 significant digits, exact round trip) or
-/// base64-encoded binary in an <AppendedData> block (compact; still well-formed XML).
+/// base64-encoded binary in an `<AppendedData>` block (compact; still well-formed XML).
 enum class VtuEncoding { Ascii, Base64Appended };
 
 /// Options of write_vtu().
@@ -12814,7 +13769,7 @@ struct VtuOptions {
   /// the P2 nodes (vertices, then edge midpoints in p2_numbering() order), so point data must
   /// have p2_numbering(mesh).num_nodes() entries.
   bool quadratic = false;
-  VtuEncoding encoding = VtuEncoding::Base64Appended;
+  VtuEncoding encoding = VtuEncoding::Base64Appended;  ///< how the arrays are stored
 };
 
 namespace detail {
@@ -13005,6 +13960,7 @@ inline void write_vtu(const std::string& path, const TetraMesh& mesh,
 }
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_IO_VTU_WRITER_HPP
 // ---- end coneflow/io/vtu_writer.hpp ----
 
 namespace coneflow {
@@ -13012,8 +13968,8 @@ namespace coneflow {
 /// One entry of a .pvd collection: the output time [s] and the data file, relative to the
 /// .pvd file's directory (as ParaView resolves it).
 struct PvdEntry {
-  double time = 0;
-  std::string file;
+  double time = 0;  ///< its time [s]
+  std::string file;  ///< the VTU file, relative to the .pvd
 };
 
 /// A .pvd time series. Every add() rewrites the whole .pvd atomically, so after a crash the
@@ -13021,7 +13977,7 @@ struct PvdEntry {
 /// .pvd, it reads the entries back, so a restarted run appends to the same series.
 class PvdWriter {
  public:
-  /// Opens the series at `path`. With resume and an existing file, reads its <DataSet> entries
+  /// Opens the series at `path`. With resume and an existing file, reads its `<DataSet>` entries
   /// (throws Error naming the path and the entry if one is malformed); otherwise starts empty
   /// (nothing is written until the first add()). Either way it first removes the temporary files
   /// a killed run left in the series' directory (remove_stale_temporaries): a series is where a
@@ -13058,8 +14014,8 @@ class PvdWriter {
     if (entries_.size() != before) write();
   }
 
-  const std::vector<PvdEntry>& entries() const { return entries_; }
-  const std::string& path() const { return path_; }
+  const std::vector<PvdEntry>& entries() const { return entries_; }  ///< the series so far
+  const std::string& path() const { return path_; }  ///< of the .pvd file
 
  private:
   void write() const {
@@ -13147,8 +14103,11 @@ class PvdWriter {
 };
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_IO_PVD_WRITER_HPP
 // ---- end coneflow/io/pvd_writer.hpp ----
 // ---- begin coneflow/io/write_solid.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_IO_WRITE_SOLID_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_IO_WRITE_SOLID_HPP
 /// @file
 /// VTU output of a solid body advanced by IncrementalSolver: displacement, velocity, stress
 /// (nodal average and element mean), mean stress, sqrt(J2), plastic strain, equivalent plastic
@@ -13339,13 +14298,16 @@ void write_solid(const std::string& path, const IncrementalSolver<Order, Yield, 
 }
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_IO_WRITE_SOLID_HPP
 // ---- end coneflow/io/write_solid.hpp ----
 
 // pfem
 // ---- begin coneflow/pfem/alpha_shape.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_PFEM_ALPHA_SHAPE_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_PFEM_ALPHA_SHAPE_HPP
 /// @file
 /// Boundary recognition of a particle cloud by the alpha-shape method (paper §3 and Fig. 2,
-/// design.md §5 step 2): the Delaunay tetrahedralisation of the particles, less every
+/// step 2 of the loop): the Delaunay tetrahedralisation of the particles, less every
 /// tetrahedron whose circumscribed sphere has a diameter above alpha h_e. What is left is the
 /// domain the particles occupy, with its boundary, including the voids and separate bodies the
 /// convex hull of the cloud would fill or join.
@@ -13373,7 +14335,7 @@ namespace coneflow {
 /// Settings of alpha_shape().
 struct AlphaShapeSettings {
   /// Tetrahedra whose circumscribed sphere's diameter exceeds alpha h_e are removed. The paper
-  /// quotes 1.2–1.6 from the PFEM literature; 1.4 is design.md's default. Must be > 0.
+  /// quotes 1.2–1.6 from the PFEM literature; 1.4 is coneflow's default. Must be > 0.
   double alpha = 1.4;
   /// The characteristic length h_e [m]. 0 (the default): the mean circumdiameter of all finite
   /// Delaunay tetrahedra, the paper's choice. That mean includes the convex hull's long
@@ -13515,8 +14477,11 @@ inline AlphaShape alpha_shape(const Eigen::Matrix<double, Eigen::Dynamic, 3>& po
 }
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_PFEM_ALPHA_SHAPE_HPP
 // ---- end coneflow/pfem/alpha_shape.hpp ----
 // ---- begin coneflow/pfem/element_stress_at.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_PFEM_ELEMENT_STRESS_AT_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_PFEM_ELEMENT_STRESS_AT_HPP
 /// @file
 /// One element's stress (or any field with the stress interpolation) at a point, through the
 /// element's straight-sided map, and the shape-function weights behind it, shared with the
@@ -13605,8 +14570,11 @@ Eigen::Matrix<double, 6, 1> element_stress_at(
 }
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_PFEM_ELEMENT_STRESS_AT_HPP
 // ---- end coneflow/pfem/element_stress_at.hpp ----
 // ---- begin coneflow/pfem/field_mapping.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_PFEM_FIELD_MAPPING_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_PFEM_FIELD_MAPPING_HPP
 /// @file
 /// The PFEM's transfer of a body's fields from the old mesh to the new one built on the
 /// particles where the last step left them (the Unique Element Method: every new value is read
@@ -13664,10 +14632,12 @@ Eigen::Matrix<double, 6, 1> element_stress_at(
 #include <Eigen/Core>
 
 // ---- begin coneflow/pfem/point_location.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_PFEM_POINT_LOCATION_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_PFEM_POINT_LOCATION_HPP
 /// @file
 /// Where points lie in a tetrahedral mesh: the element that holds each one and its barycentric
 /// coordinates there, or, for a point outside the mesh, the closest point of the mesh. The PFEM
-/// maps its fields from the old mesh to the new one this way (design.md §5 step 4, the Unique
+/// maps its fields from the old mesh to the new one this way (step 4 of the loop, the Unique
 /// Element Method): every new node takes its values from one old element.
 ///
 /// Elements are taken as straight-sided: the affine map of their four vertices. A curved
@@ -13901,6 +14871,7 @@ class PointLocator {
 };
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_PFEM_POINT_LOCATION_HPP
 // ---- end coneflow/pfem/point_location.hpp ----
 
 namespace coneflow {
@@ -13980,7 +14951,7 @@ struct MappingReport {
   /// New displacement nodes outside the old mesh, and the largest distance of one from it [m]
   /// (0 when none): where the nodal fields were extended from the old boundary.
   Index nodes_outside = 0;
-  double max_outside_distance = 0;
+  double max_outside_distance = 0;  ///< farthest new node outside the old mesh [m]
   /// Wall-clock time of map_fields() [s].
   double seconds = 0;
 };
@@ -14181,8 +15152,11 @@ BodyFields<Order> map_fields(const FeSpace<Order>& from, const BodyFields<Order>
 }
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_PFEM_FIELD_MAPPING_HPP
 // ---- end coneflow/pfem/field_mapping.hpp ----
 // ---- begin coneflow/pfem/remesh.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_PFEM_REMESH_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_PFEM_REMESH_HPP
 /// @file
 /// Quality remeshing of the domain alpha_shape() recognised: the second stage of the PFEM
 /// remeshing (after boundary recognition, before the mapping of the fields).
@@ -14339,7 +15313,7 @@ struct RemeshedDomain {
   /// Per vertex of `mesh`: the row of the input particle it is (same position, bit for bit), or
   /// -1 for a vertex the remeshing inserted or moved.
   std::vector<Index> source_particle;
-  RemeshReport report;
+  RemeshReport report;  ///< what the remeshing did
 };
 
 namespace detail {
@@ -14883,18 +15857,25 @@ inline RemeshedDomain remesh(const AlphaShape& domain, const RemeshSettings& set
 }
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_PFEM_REMESH_HPP
 // ---- end coneflow/pfem/remesh.hpp ----
 // ---- begin coneflow/pfem/rigid_wall.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_PFEM_RIGID_WALL_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_PFEM_RIGID_WALL_HPP
 /// @file
-/// Rigid planar walls of a PFEM simulation: which nodes of the current mesh are contact
-/// candidates of the coming step (chosen from geometry and motion, never by node number, so the
-/// same walls apply to every new mesh), the nodes a no-slip wall holds, the check for a node
-/// that crossed a wall anyway, and the projection of free particles back onto the admissible
-/// side. The contact itself is solved in the step problem (fem/contact.hpp).
+/// Rigid planar walls of a PFEM simulation, at rest or translated with a prescribed motion:
+/// which nodes of the current mesh are contact candidates of the coming step (chosen from
+/// geometry and motion, never by node number, so the same walls apply to every new mesh), the
+/// nodes a no-slip wall holds, the check for a node that crossed a wall anyway, and the
+/// projection of free particles back onto the admissible side. The contact itself is solved in
+/// the step problem (fem/contact.hpp). Every function taking a `time` evaluates the walls at
+/// that time (RigidWall::motion); the default 0 is the walls as given.
 
 #include <algorithm>
 #include <cmath>
+#include <functional>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include <Eigen/Core>
@@ -14902,11 +15883,13 @@ inline RemeshedDomain remesh(const AlphaShape& domain, const RemeshSettings& set
 
 namespace coneflow {
 
-/// What a wall does to the material touching it (fem/contact.hpp's ContactKind). Coulomb
-/// friction comes later as a third kind.
+/// What a wall does to the material touching it (fem/contact.hpp's ContactKind).
 enum class WallKind {
   Frictionless,  ///< unilateral normal contact, tangential motion free
   NoSlip,        ///< a node in contact is held: no slip, no penetration, lift-off allowed
+  /// Unilateral contact with Coulomb friction |t| <= mu p, mu = RigidWall::friction > 0
+  /// (tan of the wall friction angle delta): stick and slip from the step problem.
+  Coulomb,
   /// Bilateral and frictionless (a symmetry plane, the paper's "fixed in y" faces): a node on
   /// the plane keeps its normal displacement zero (its normal component prescribed, so the
   /// normal must be a coordinate axis), tangential motion is free and it never leaves the
@@ -14922,17 +15905,35 @@ enum class WallKind {
   Roller,
 };
 
-/// A rigid plane at rest: the material stays on the side `normal` points to, gap(x) =
-/// normal.(x - point) >= 0. `name` is for reports. (Moving walls come later: their
-/// displacement in a step enters the candidates' gaps.)
+/// A rigid plane, at rest or translated by a prescribed motion: the material stays on the side
+/// `normal` points to, gap(x, t) = normal.(x - point - motion(t)) >= 0. `name` is for reports.
 struct RigidWall {
-  Eigen::Vector3d point = Eigen::Vector3d::Zero();   ///< a point of the plane [m]
+  Eigen::Vector3d point = Eigen::Vector3d::Zero();   ///< a point of the plane at t = 0 [m]
   Eigen::Vector3d normal = Eigen::Vector3d::UnitZ(); ///< unit normal, from the wall into the body
-  WallKind kind = WallKind::Frictionless;
-  std::string name;
+  WallKind kind = WallKind::Frictionless;  ///< what it does to the nodes that reach it
+  std::string name;                        ///< for reports and messages
+  /// WallKind::Coulomb: the friction coefficient mu = tan(delta) > 0 [-].
+  double friction = 0;
+  /// The wall's displacement at time t from its position at t = 0 [m] (displacement control;
+  /// empty: at rest). A pure function of t, so a resumed run places the wall exactly; a step
+  /// from t to t + dt moves it by motion(t + dt) - motion(t) (a translation: the contact's gap
+  /// and slip are relative to it, held nodes move with it). See constant_velocity() and
+  /// piecewise_linear_motion().
+  std::function<Eigen::Vector3d(double)> motion;
 
-  /// Signed distance of x from the plane, positive on the material's side [m].
-  double gap(const Eigen::Vector3d& x) const { return normal.dot(x - point); }
+  /// The wall's displacement at time t [m] (zero without a motion).
+  Eigen::Vector3d displacement(double t) const {
+    return motion ? Eigen::Vector3d(motion(t)) : Eigen::Vector3d::Zero();
+  }
+  /// Its displacement over the step [t, t + dt] [m].
+  Eigen::Vector3d step_displacement(double t, double dt) const {
+    return motion ? Eigen::Vector3d(motion(t + dt) - motion(t)) : Eigen::Vector3d::Zero();
+  }
+  /// The point of the plane at time t [m].
+  Eigen::Vector3d point_at(double t) const { return point + displacement(t); }
+
+  /// Signed distance of x from the plane at time t, positive on the material's side [m].
+  double gap(const Eigen::Vector3d& x, double t = 0) const { return normal.dot(x - point_at(t)); }
 
   /// Throws Error for a non-finite point, a zero or non-finite normal, or a normal that is not
   /// of unit length (to 1e-9: normalise it first, the gaps are distances).
@@ -14946,8 +15947,48 @@ struct RigidWall {
     if (!(std::abs(normal.norm() - 1) <= 1e-9))
       detail::throw_invalid(at + ".normal norm", normal.norm(),
                             "1 to 1e-9 (pass normal.normalized())");
+    if (kind == WallKind::Coulomb && !(friction > 0 && std::isfinite(friction)))
+      detail::throw_invalid(at + ".friction", friction,
+                            "finite and > 0 for a Coulomb wall (mu = tan(delta); 0: Frictionless)");
+    if (kind == WallKind::Roller && motion)
+      throw Error(detail::concat(at, " is a Roller with a motion: rollers stay at rest"));
+    if (motion && !displacement(0).allFinite())
+      throw Error(detail::concat(at, ".motion(0) = (", displacement(0).transpose(),
+                                 ") is invalid: finite [m]"));
   }
 };
+
+/// A motion at constant velocity `v` [m/s]: displacement v t.
+inline std::function<Eigen::Vector3d(double)> constant_velocity(const Eigen::Vector3d& v) {
+  if (!v.allFinite())
+    throw Error(detail::concat("constant_velocity: v = (", v.transpose(), ") is invalid: finite [m/s]"));
+  return [v](double t) { return Eigen::Vector3d(v * t); };
+}
+
+/// A piecewise-linear displacement table: `times` strictly increasing [s], `displacements` of
+/// the same length [m]; linear between the entries, constant before the first and after the
+/// last (the wall stops). Throws Error for an empty, unsorted or non-finite table.
+inline std::function<Eigen::Vector3d(double)> piecewise_linear_motion(
+    std::vector<double> times, std::vector<Eigen::Vector3d> displacements) {
+  if (times.empty() || times.size() != displacements.size())
+    throw Error(detail::concat("piecewise_linear_motion: ", times.size(), " times for ",
+                               displacements.size(), " displacements: equal and >= 1"));
+  for (std::size_t i = 0; i < times.size(); ++i) {
+    if (!std::isfinite(times[i]) || !displacements[i].allFinite())
+      throw Error(detail::concat("piecewise_linear_motion: entry ", i, " is not finite"));
+    if (i > 0 && !(times[i] > times[i - 1]))
+      detail::throw_invalid(detail::concat("piecewise_linear_motion: times[", i, "]"), times[i],
+                            detail::concat("> times[", i - 1, "] = ", times[i - 1]));
+  }
+  return [ts = std::move(times), d = std::move(displacements)](double t) {
+    if (t <= ts.front()) return d.front();
+    if (t >= ts.back()) return d.back();
+    const std::size_t i =
+        static_cast<std::size_t>(std::upper_bound(ts.begin(), ts.end(), t) - ts.begin());
+    const double s = (t - ts[i - 1]) / (ts[i] - ts[i - 1]);
+    return Eigen::Vector3d((1 - s) * d[i - 1] + s * d[i]);
+  };
+}
 
 /// How wall_contacts() chooses the candidates and the held nodes.
 struct WallContactSettings {
@@ -14964,6 +16005,7 @@ struct WallContactSettings {
   /// A node of a no-slip wall with |gap| <= contact_tolerance * h is in contact: held. >= 0.
   double contact_tolerance = 1e-6;
 
+  /// Throws Error naming the first field outside its allowed range.
   void validate() const {
     if (!(safety > 0 && std::isfinite(safety)))
       detail::throw_invalid("WallContactSettings.safety", safety, "finite and > 0");
@@ -14980,8 +16022,8 @@ struct WallContactSettings {
 /// first list) and nodes held by no-slip walls (its second list, Dirichlet du = 0). A held
 /// node has no candidate entries: its three components are prescribed.
 struct WallContacts {
-  std::vector<NodeContact> contacts;
-  std::vector<HeldNode> held;
+  std::vector<NodeContact> contacts;  ///< unilateral candidates
+  std::vector<HeldNode> held;         ///< nodes held by no-slip walls
 };
 
 /// The longest edge of the elements around each displacement node (num_nodes) [m]: the local
@@ -15004,7 +16046,24 @@ inline void validate_walls(const std::vector<RigidWall>& walls) {
   for (const RigidWall& w : walls) w.validate();
 }
 inline ContactKind contact_kind(WallKind kind) {
-  return kind == WallKind::NoSlip ? ContactKind::NoSlip : ContactKind::Frictionless;
+  return kind == WallKind::NoSlip    ? ContactKind::NoSlip
+         : kind == WallKind::Coulomb ? ContactKind::Coulomb
+                                     : ContactKind::Frictionless;
+}
+/// The candidate of node `a` at `x` (velocity v, empty for at rest) of wall `w` for the step
+/// [time, time + dt]: its gap at `time`, the wall's step displacement, and for Coulomb the
+/// friction and the slip estimate |(v - v_wall)_t| dt (the motion relative to the wall over the
+/// step if the velocities stayed).
+inline NodeContact wall_candidate(Index a, const Eigen::Vector3d& x, const Eigen::Vector3d& v,
+                                  const RigidWall& wall, Index w, double time, double dt) {
+  NodeContact c{a, wall.normal, wall.gap(x, time), contact_kind(wall.kind), w};
+  c.wall_displacement = wall.step_displacement(time, dt);
+  if (wall.kind == WallKind::Coulomb) {
+    c.friction = wall.friction;
+    const Eigen::Vector3d rel = v * dt - c.wall_displacement;
+    c.slip = (rel - wall.normal.dot(rel) * wall.normal).norm();
+  }
+  return c;
 }
 }  // namespace detail
 
@@ -15012,9 +16071,10 @@ inline ContactKind contact_kind(WallKind kind) {
 /// (num_dofs, or empty for a body at rest) [m/s] and the step `dt` [s]. Node a is a candidate
 /// of wall w when
 ///
-///     gap_w(x_a) <= safety (|v_a| dt + 1/2 acceleration dt^2) + size_fraction h_a
+///     gap_w(x_a, time) <= safety (|v_a| dt + 1/2 acceleration dt^2 + |w|) + size_fraction h_a
 ///
-/// (h_a: node_element_sizes), a test on geometry and motion only: a node that could reach the
+/// (h_a: node_element_sizes, w the wall's displacement over [time, time + dt]), a test on
+/// geometry and motion only: a node that could reach the
 /// wall within the step is in the list, a far one is not, whatever the numbering. A node that
 /// already crossed (gap < 0) is a candidate too: the step puts it back on the wall. On a no-slip
 /// wall a node with |gap| <= contact_tolerance h_a is held instead (HeldNode, all components
@@ -15024,7 +16084,8 @@ inline ContactKind contact_kind(WallKind kind) {
 template <class Order>
 WallContacts wall_contacts(const FeSpace<Order>& space, const Vector& velocity, double dt,
                            const std::vector<RigidWall>& walls,
-                           const WallContactSettings& settings = WallContactSettings{}) {
+                           const WallContactSettings& settings = WallContactSettings{},
+                           double time = 0) {
   settings.validate();
   detail::validate_walls(walls);
   if (!(dt > 0 && std::isfinite(dt))) detail::throw_invalid("wall_contacts: dt", dt, "finite and > 0 [s]");
@@ -15035,23 +16096,27 @@ WallContacts wall_contacts(const FeSpace<Order>& space, const Vector& velocity, 
   if (velocity.size() != 0 && !velocity.allFinite())
     throw Error("wall_contacts: velocity has a non-finite entry");
   const Vector h = node_element_sizes(space);
+  std::vector<Eigen::Vector3d> advance;
+  for (const RigidWall& wall : walls) advance.push_back(wall.step_displacement(time, dt));
   WallContacts out;
   for (Index a = 0; a < nn; ++a) {
     const Eigen::Vector3d x = space.nodes.row(a).transpose();
-    const double speed = velocity.size() ? velocity.segment<3>(3 * a).norm() : 0.0;
-    const double reach = settings.safety * (speed * dt + 0.5 * settings.acceleration * dt * dt) +
-                         settings.size_fraction * h[a];
+    const Eigen::Vector3d v =
+        velocity.size() ? Eigen::Vector3d(velocity.segment<3>(3 * a)) : Eigen::Vector3d::Zero();
+    const double motion = v.norm() * dt + 0.5 * settings.acceleration * dt * dt;
     const std::size_t first = out.contacts.size();
     bool held = false;
     for (std::size_t w = 0; w < walls.size() && !held; ++w) {
       const RigidWall& wall = walls[w];
-      const double g = wall.gap(x);
+      const double g = wall.gap(x, time);
+      const double reach = settings.safety * (motion + advance[w].norm()) +
+                           settings.size_fraction * h[a];
       if (wall.kind == WallKind::NoSlip && std::abs(g) <= settings.contact_tolerance * h[a]) {
-        out.held.push_back(HeldNode{a, wall.normal, static_cast<Index>(w), g});
+        out.held.push_back(HeldNode{a, wall.normal, static_cast<Index>(w), g, advance[w]});
         held = true;
       } else if (g <= reach) {
         out.contacts.push_back(
-            NodeContact{a, wall.normal, g, detail::contact_kind(wall.kind), static_cast<Index>(w)});
+            detail::wall_candidate(a, x, v, wall, static_cast<Index>(w), time, dt));
       }
     }
     if (held) out.contacts.resize(first);  // prescribed components take no contact pressure
@@ -15063,19 +16128,19 @@ WallContacts wall_contacts(const FeSpace<Order>& space, const Vector& velocity, 
 /// depth 0 and point = wall = -1 when every point is on the admissible side of every wall.
 struct WallPenetration {
   double depth = 0;  ///< [m]
-  Index point = -1;
-  Index wall = -1;
+  Index point = -1;  ///< the point's row, -1 if none crossed
+  Index wall = -1;   ///< the wall crossed, -1 if none
 };
 
 /// The deepest crossing of `walls` by `points` (rows [m]): after a step the simulation checks
 /// its nodes with it and redoes the step with the crossing nodes added (add_candidates).
 inline WallPenetration max_penetration(const Eigen::Matrix<double, Eigen::Dynamic, 3>& points,
-                                       const std::vector<RigidWall>& walls) {
+                                       const std::vector<RigidWall>& walls, double time = 0) {
   detail::validate_walls(walls);
   WallPenetration worst;
   for (Index i = 0; i < static_cast<Index>(points.rows()); ++i)
     for (std::size_t w = 0; w < walls.size(); ++w) {
-      const double depth = -walls[w].gap(points.row(i).transpose());
+      const double depth = -walls[w].gap(points.row(i).transpose(), time);
       if (depth > worst.depth) worst = WallPenetration{depth, i, static_cast<Index>(w)};
     }
   return worst;
@@ -15083,32 +16148,36 @@ inline WallPenetration max_penetration(const Eigen::Matrix<double, Eigen::Dynami
 
 /// max_penetration of the space's displacement nodes.
 template <class Order>
-WallPenetration max_penetration(const FeSpace<Order>& space, const std::vector<RigidWall>& walls) {
-  return max_penetration(space.nodes, walls);
+WallPenetration max_penetration(const FeSpace<Order>& space, const std::vector<RigidWall>& walls,
+                                double time = 0) {
+  return max_penetration(space.nodes, walls, time);
 }
 
 /// Every (point, wall) pair with the point more than `tolerance` [m] below the wall.
 inline std::vector<WallPenetration> penetrations(
     const Eigen::Matrix<double, Eigen::Dynamic, 3>& points, const std::vector<RigidWall>& walls,
-    double tolerance = 0) {
+    double tolerance = 0, double time = 0) {
   detail::validate_walls(walls);
   if (!(tolerance >= 0)) detail::throw_invalid("penetrations: tolerance", tolerance, ">= 0 [m]");
   std::vector<WallPenetration> out;
   for (Index i = 0; i < static_cast<Index>(points.rows()); ++i)
     for (std::size_t w = 0; w < walls.size(); ++w) {
-      const double depth = -walls[w].gap(points.row(i).transpose());
+      const double depth = -walls[w].gap(points.row(i).transpose(), time);
       if (depth > tolerance) out.push_back(WallPenetration{depth, i, static_cast<Index>(w)});
     }
   return out;
 }
 
 /// Adds the (node, wall) pairs of `crossed` (penetrations() of the step's end positions) to the
-/// candidates, with their gaps on `space`, the geometry the step is redone from. Pairs already
-/// listed and held nodes are left alone. Returns how many were added (0: nothing to redo).
+/// candidates, with their gaps on `space`, the geometry the step is redone from, at `time`, the
+/// step's start (`dt` its length, for a moving wall's advance; `velocity` as for wall_contacts,
+/// for a Coulomb wall's slip estimate). Pairs already listed and held nodes are left alone.
+/// Returns how many were added (0: nothing to redo).
 template <class Order>
 Index add_candidates(WallContacts& contacts, const FeSpace<Order>& space,
                      const std::vector<RigidWall>& walls,
-                     const std::vector<WallPenetration>& crossed) {
+                     const std::vector<WallPenetration>& crossed, double time = 0,
+                     double dt = 0, const Vector& velocity = Vector()) {
   detail::validate_walls(walls);
   Index added = 0;
   for (const WallPenetration& p : crossed) {
@@ -15123,42 +16192,53 @@ Index add_candidates(WallContacts& contacts, const FeSpace<Order>& space,
                     [&](const HeldNode& c) { return c.node == p.point; });
     if (listed) continue;
     const RigidWall& wall = walls[static_cast<std::size_t>(p.wall)];
-    contacts.contacts.push_back(NodeContact{p.point, wall.normal,
-                                            wall.gap(space.nodes.row(p.point).transpose()),
-                                            detail::contact_kind(wall.kind), p.wall});
+    const Eigen::Vector3d v = velocity.size() == space.num_dofs()
+                                  ? Eigen::Vector3d(velocity.segment<3>(3 * p.point))
+                                  : Eigen::Vector3d::Zero();
+    contacts.contacts.push_back(detail::wall_candidate(
+        p.point, space.nodes.row(p.point).transpose(), v, wall, p.wall, time, dt));
     ++added;
   }
   return added;
 }
 
-/// Puts free points (ballistic particles, rows [m]) that crossed a wall back onto it and takes
-/// their velocity into the wall away (rows [m/s]): the normal component if it points into the
-/// wall (Frictionless), all of it (NoSlip). Corners of several walls are handled by repeated
+/// Puts free points (ballistic particles, rows [m]) that crossed a wall (at `time`) back onto it
+/// and takes their velocity into the wall away (rows [m/s]), relative to the wall's velocity
+/// (its displacement over the last `dt` over dt; 0 or no motion: at rest): the normal component
+/// if it points into the wall (Frictionless, Coulomb: no friction on a lone particle), all of
+/// it (NoSlip: the particle moves with the wall). Corners of several walls are handled by repeated
 /// projection (the admissible region, an intersection of half-spaces, is convex, so alternating
 /// projections converge; at most 50 sweeps, then the point is left within 1e-12 relative).
 /// Returns how many points were moved.
 inline Index project_onto_walls(Eigen::Matrix<double, Eigen::Dynamic, 3>& points,
                                 Eigen::Matrix<double, Eigen::Dynamic, 3>& velocities,
-                                const std::vector<RigidWall>& walls) {
+                                const std::vector<RigidWall>& walls, double time = 0,
+                                double dt = 0) {
   detail::validate_walls(walls);
   if (velocities.rows() != points.rows())
     throw Error(detail::concat("project_onto_walls: ", velocities.rows(), " velocities for ",
                                points.rows(), " points"));
+  std::vector<Eigen::Vector3d> wall_velocity;
+  for (const RigidWall& w : walls)
+    wall_velocity.push_back(dt > 0 ? Eigen::Vector3d(w.step_displacement(time - dt, dt) / dt)
+                                   : Eigen::Vector3d::Zero());
   Index moved = 0;
   for (Index i = 0; i < static_cast<Index>(points.rows()); ++i) {
     Eigen::Vector3d x = points.row(i).transpose(), v = velocities.row(i).transpose();
     bool any = false;
     for (int sweep = 0; sweep < 50; ++sweep) {
       bool crossed = false;
-      for (const RigidWall& w : walls) {
-        const double g = w.gap(x);
+      for (std::size_t k = 0; k < walls.size(); ++k) {
+        const RigidWall& w = walls[k];
+        const double g = w.gap(x, time);
         if (g >= 0) continue;
         crossed = any = true;
         x -= g * w.normal;
+        const Eigen::Vector3d rel = v - wall_velocity[k];
         if (w.kind == WallKind::NoSlip) {
-          v.setZero();
-        } else if (w.normal.dot(v) < 0) {
-          v -= w.normal.dot(v) * w.normal;
+          v = wall_velocity[k];
+        } else if (w.normal.dot(rel) < 0) {
+          v -= w.normal.dot(rel) * w.normal;
         }
       }
       if (!crossed) break;
@@ -15173,8 +16253,11 @@ inline Index project_onto_walls(Eigen::Matrix<double, Eigen::Dynamic, 3>& points
 }
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_PFEM_RIGID_WALL_HPP
 // ---- end coneflow/pfem/rigid_wall.hpp ----
 // ---- begin coneflow/pfem/simulation.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_PFEM_SIMULATION_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_PFEM_SIMULATION_HPP
 /// @file
 /// The particle finite element method: Simulation<Order, Yield, Backend> advances a body of soil
 /// (or any YieldCone material) through implicit dynamic steps, rebuilding its mesh from the
@@ -15197,6 +16280,8 @@ inline Index project_onto_walls(Eigen::Matrix<double, Eigen::Dynamic, 3>& points
 #include <Eigen/Core>
 
 // ---- begin coneflow/pfem/simulation_settings.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_PFEM_SIMULATION_SETTINGS_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_PFEM_SIMULATION_SETTINGS_HPP
 /// @file
 /// The settings of a PFEM Simulation: time stepping, boundary recognition and remeshing, output,
 /// checkpoints, failure handling and the stop at rest. Every field is checked by validate().
@@ -15237,13 +16322,18 @@ struct SimulationSettings {
   /// Output directory (created if missing). Empty: no files at all (no VTU, CSV, JSON or
   /// checkpoint), e.g. for tests.
   std::string output_dir;
-  /// Base name of the output files: <name>.pvd, <name>_NNNN.vtu.
+  /// Base name of the output files: `<name>.pvd`, `<name>_NNNN.vtu`.
   std::string name = "simulation";
   int output_interval = 1;      ///< a VTU file every N steps (0: none; the last step always)
   int checkpoint_interval = 1;  ///< a checkpoint every N steps (0: none; before a failure stop always)
 
   /// The interior-point method's settings for each step.
   Settings ipm;
+  /// Whether a step whose conic problem ends AlmostSolved (optimal only within the IPM's
+  /// reduced tolerances: its progress stalled) is accepted. true (default): accepted, counted
+  /// in the summary (RunSummary::almost_solved_steps, summary.json) and marked in its record's
+  /// status; false: treated as a failed solve, so the step is retried with half the step.
+  bool accept_almost_solved = true;
   /// A step whose solve fails is retried with half the step, at most this many times (0..20);
   /// after that many halvings the run stops with an Error and the last good checkpoint.
   int max_step_halvings = 4;
@@ -15257,11 +16347,12 @@ struct SimulationSettings {
   /// Stop at rest: once the kinetic energy has stayed below rest_fraction times its peak for
   /// rest_steps consecutive steps (0 steps: never stop at rest). rest_fraction in (0, 1).
   double rest_fraction = 1e-4;
-  int rest_steps = 0;
+  int rest_steps = 0;  ///< see rest_fraction
 
   /// No progress line on the terminal.
   bool quiet = false;
 
+  /// Throws Error naming the first field outside its allowed range.
   void validate() const {
     if (!(dt > 0) || !std::isfinite(dt)) detail::throw_invalid("SimulationSettings.dt", dt, "> 0 [s]");
     if (!(theta1 >= 0.5 && theta1 <= 1))
@@ -15312,8 +16403,11 @@ struct SimulationSettings {
 };
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_PFEM_SIMULATION_SETTINGS_HPP
 // ---- end coneflow/pfem/simulation_settings.hpp ----
 // ---- begin coneflow/pfem/step_record.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_PFEM_STEP_RECORD_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_PFEM_STEP_RECORD_HPP
 /// @file
 /// What a PFEM Simulation reports after each step (StepRecord), and its text forms: a CSV row
 /// (history.csv, and the history a checkpoint carries: 17 significant digits, so a resumed run
@@ -15358,8 +16452,16 @@ struct StepRecord {
   double mapping_mass_change = 0;      ///< mass after / before the remesh's mapping - 1 [-]
   double mapping_momentum_change = 0;  ///< |p_after - p_before| / max(|p_before|, mass * 1e-12 m/s) [-]
   std::vector<Eigen::Vector3d> wall_forces;  ///< per wall: force of the body on it [N]
+  /// Per wall: the moment of that force about the wall's point at the step's end [N m].
+  std::vector<Eigen::Vector3d> wall_moments;
+  /// Per wall: nodes pressing on it at the step's end (a force above 1e-12 of the largest).
+  std::vector<Index> wall_contact_nodes;
+  /// Solves of the accepted step for Coulomb friction's slip estimate (StepReport).
+  int friction_passes = 1;
 
-  /// The CSV header for `walls` walls (wall k's force in columns wall<k>_fx, _fy, _fz).
+  /// The CSV header for `walls` walls (wall k's force in columns wall<k>_fx, _fy, _fz, after
+  /// all walls' forces their moments wall<k>_mx.._mz, then their contact nodes wall<k>_nodes),
+  /// then friction_passes.
   static std::string csv_header(std::size_t walls) {
     std::string h =
         "step,time_s,dt_s,status,ipm_iterations,halvings,contact_passes,kkt_fallbacks,remeshed,"
@@ -15368,7 +16470,10 @@ struct StepRecord {
         "max_velocity_m_s,kinetic_energy_j,mapping_mass_change,mapping_momentum_change";
     for (std::size_t k = 0; k < walls; ++k)
       for (const char* c : {"fx", "fy", "fz"}) h += detail::concat(",wall", k, "_", c, "_n");
-    return h + "\n";
+    for (std::size_t k = 0; k < walls; ++k)
+      for (const char* c : {"mx", "my", "mz"}) h += detail::concat(",wall", k, "_", c, "_nm");
+    for (std::size_t k = 0; k < walls; ++k) h += detail::concat(",wall", k, "_nodes");
+    return h + ",friction_passes\n";
   }
 
   /// The record as one CSV line (newline included), doubles with 17 significant digits.
@@ -15389,7 +16494,11 @@ struct StepRecord {
       s += "," + num(v);
     for (const Eigen::Vector3d& f : wall_forces)
       for (int c = 0; c < 3; ++c) s += "," + num(f[c]);
-    return s + "\n";
+    for (std::size_t w = 0; w < wall_forces.size(); ++w)
+      for (int c = 0; c < 3; ++c) s += "," + num(w < wall_moments.size() ? wall_moments[w][c] : 0.0);
+    for (std::size_t w = 0; w < wall_forces.size(); ++w)
+      s += detail::concat(",", w < wall_contact_nodes.size() ? wall_contact_nodes[w] : 0);
+    return s + detail::concat(",", friction_passes, "\n");
   }
 
   /// Parses a line written by to_csv() for `walls` walls; throws Error naming `where` on a
@@ -15399,7 +16508,7 @@ struct StepRecord {
     std::stringstream in(line);
     std::string cell;
     while (std::getline(in, cell, ',')) f.push_back(cell);
-    const std::size_t expected = 27 + 3 * walls;
+    const std::size_t expected = 28 + 7 * walls;
     if (f.size() != expected)
       throw Error(detail::concat(where, ": history row has ", f.size(), " fields, expected ",
                                  expected, ": '", line, "'"));
@@ -15437,6 +16546,12 @@ struct StepRecord {
     r.wall_forces.assign(walls, Eigen::Vector3d::Zero());
     for (std::size_t w = 0; w < walls; ++w)
       for (int c = 0; c < 3; ++c) r.wall_forces[w][c] = real();
+    r.wall_moments.assign(walls, Eigen::Vector3d::Zero());
+    for (std::size_t w = 0; w < walls; ++w)
+      for (int c = 0; c < 3; ++c) r.wall_moments[w][c] = real();
+    r.wall_contact_nodes.assign(walls, 0);
+    for (std::size_t w = 0; w < walls; ++w) r.wall_contact_nodes[w] = integer();
+    r.friction_passes = static_cast<int>(integer());
     return r;
   }
 
@@ -15448,6 +16563,15 @@ struct StepRecord {
                               json_number(wall_forces[w][1]), ", ", json_number(wall_forces[w][2]),
                               "]");
     walls += "]";
+    std::string moments = "[", nodes = "[";
+    for (std::size_t w = 0; w < wall_moments.size(); ++w)
+      moments += detail::concat(w ? ", " : "", "[", json_number(wall_moments[w][0]), ", ",
+                                json_number(wall_moments[w][1]), ", ",
+                                json_number(wall_moments[w][2]), "]");
+    for (std::size_t w = 0; w < wall_contact_nodes.size(); ++w)
+      nodes += detail::concat(w ? ", " : "", wall_contact_nodes[w]);
+    moments += "]";
+    nodes += "]";
     return detail::concat(
         "{\"step\": ", step, ", \"t\": ", json_number(time), ", \"dt\": ", json_number(dt),
         ", \"status\": ", json_string(status), ", \"ipm_iterations\": ", ipm_iterations,
@@ -15464,7 +16588,8 @@ struct StepRecord {
         json_number(max_velocity), ", \"kinetic_energy_j\": ", json_number(kinetic_energy),
         ", \"mapping_mass_change\": ", json_number(mapping_mass_change),
         ", \"mapping_momentum_change\": ", json_number(mapping_momentum_change),
-        ", \"wall_forces_n\": ", walls, "}");
+        ", \"wall_forces_n\": ", walls, ", \"wall_moments_nm\": ", moments,
+        ", \"wall_contact_nodes\": ", nodes, ", \"friction_passes\": ", friction_passes, "}");
   }
 
   /// The progress line printed after each step.
@@ -15483,6 +16608,7 @@ struct StepRecord {
 };
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_PFEM_STEP_RECORD_HPP
 // ---- end coneflow/pfem/step_record.hpp ----
 
 namespace coneflow {
@@ -15493,6 +16619,7 @@ struct RunSummary {
   double time = 0;         ///< simulated time reached [s]
   std::string stopped;     ///< "t_end reached", "at rest", ...
   double wall_time_s = 0;  ///< wall-clock time of this run() call [s]
+  long almost_solved_steps = 0;  ///< accepted steps whose solve ended AlmostSolved, in all
 };
 
 /// A PFEM simulation (paper section 4): particles that carry a body of material `Yield` (any
@@ -15522,9 +16649,11 @@ struct RunSummary {
 template <class Order, class Yield, class Backend = backend::Default>
 class Simulation {
  public:
-  using Body = IncrementalSolver<Order, Yield, Backend>;
-  using Observer = std::function<void(const StepRecord&)>;
+  using Body = IncrementalSolver<Order, Yield, Backend>;  ///< the body on one mesh
+  using Observer = std::function<void(const StepRecord&)>;  ///< called by run() after each step
+  /// An initial stress field: position [m] -> stress [Pa] (Voigt xx, yy, zz, xy, xz, yz).
   using StressField = std::function<Eigen::Matrix<double, 6, 1>(const Eigen::Vector3d&)>;
+  /// An initial velocity field: position [m] -> velocity [m/s].
   using VelocityField = std::function<Eigen::Vector3d(const Eigen::Vector3d&)>;
 
   /// A simulation of the body meshed by `mesh` (validated; tetrahedra positively oriented) made
@@ -15605,19 +16734,31 @@ class Simulation {
   /// The body on its current mesh (geometry, state, accumulated fields).
   const Body& body() const { return *body_; }
   /// Free particles' positions [m] and velocities [m/s] (N x 3 each).
+  /// @{
   const Eigen::Matrix<double, Eigen::Dynamic, 3>& free_positions() const { return free_x_; }
   const Eigen::Matrix<double, Eigen::Dynamic, 3>& free_velocities() const { return free_v_; }
-  const std::vector<RigidWall>& walls() const { return walls_; }
-  const SimulationSettings& settings() const { return settings_; }
+  /// @}
+  const std::vector<RigidWall>& walls() const { return walls_; }  ///< the walls, as given
+  const SimulationSettings& settings() const { return settings_; }  ///< as given (validated)
+  /// One record per step done (a resumed run includes the earlier steps).
   const std::vector<StepRecord>& history() const { return history_; }
-  double time() const { return time_; }
-  long steps() const { return step_; }
+  /// Steps of the history whose solve ended AlmostSolved (accepted: see
+  /// SimulationSettings::accept_almost_solved).
+  long almost_solved_steps() const {
+    long n = 0;
+    for (const StepRecord& r : history_) n += r.status == to_string(Status::AlmostSolved) ? 1 : 0;
+    return n;
+  }
+  double time() const { return time_; }  ///< simulated time reached [s]
+  long steps() const { return step_; }   ///< steps done
   /// The step length the next step will try [s] (below dt after a halving).
   double current_dt() const { return dt_; }
   /// h_e of the boundary recognition and the remeshing's target edge length [m].
+  /// @{
   double characteristic_length() const { return characteristic_length_; }
   double target_edge_length() const { return remesh_settings_.target_edge_length; }
-  double initial_volume() const { return initial_volume_; }
+  /// @}
+  double initial_volume() const { return initial_volume_; }  ///< of the initial mesh [m^3]
 
   /// Kinetic energy of the body (1/2 v'Mv, consistent P2 mass) and the free particles (each
   /// with the mass of its share, see free_particle_mass()) [J].
@@ -15676,7 +16817,7 @@ class Simulation {
       WallContactSettings contact_settings;
       contact_settings.acceleration = gravity_.norm();
       WallContacts contacts = wall_contacts(body_->space(), body_->state().velocity, step_dt,
-                                            walls_, contact_settings);
+                                            walls_, contact_settings, time_);
       bool accepted = false;
       for (int pass = 0; pass <= settings_.max_contact_passes; ++pass) {
         Body trial = *body_;
@@ -15693,9 +16834,12 @@ class Simulation {
         r.kkt_fallbacks += rep.kkt_fallbacks;
         r.status = to_string(rep.info.status);
         r.ipm_iterations = rep.info.iterations;
-        if (!rep.advanced) {
+        const bool refused =
+            rep.info.status == Status::AlmostSolved && !settings_.accept_almost_solved;
+        if (!rep.advanced || refused) {
           failure = detail::concat("the step's conic problem ended ", r.status, " after ",
-                                   rep.info.iterations, " iterations (dt = ", step_dt, " s)");
+                                   rep.info.iterations, " iterations (dt = ", step_dt, " s)",
+                                   refused ? " (SimulationSettings.accept_almost_solved is false)" : "");
           break;
         }
         r.contact_passes = pass + 1;
@@ -15703,21 +16847,25 @@ class Simulation {
         // solved again from the same start with it as one. Candidates end on the admissible
         // side to the solver's tolerance, which crossing_tolerance() allows for.
         const std::vector<WallPenetration> crossed =
-            penetrations(trial.space().nodes, walls_, crossing_tolerance());
+            penetrations(trial.space().nodes, walls_, crossing_tolerance(), time_ + step_dt);
         if (!crossed.empty()) {
           if (pass < settings_.max_contact_passes &&
-              add_candidates(contacts, body_->space(), walls_, crossed) > 0)
+              add_candidates(contacts, body_->space(), walls_, crossed, time_, step_dt,
+                             body_->state().velocity) > 0)
             continue;
           failure = detail::concat(crossed.size(), " nodes cross a wall (deepest ",
                                    crossed.front().depth, " m) after ", pass + 1,
                                    " contact passes");
           break;
         }
-        snap_onto_walls(trial);
+        snap_onto_walls(trial, time_ + step_dt);
         r.wall_forces.assign(walls_.size(), Eigen::Vector3d::Zero());
         for (std::size_t w = 0; w < walls_.size() && w < rep.wall_forces.size(); ++w)
           r.wall_forces[w] = rep.wall_forces[w];
-        add_roller_forces(*body_, trial, ss, rolled, r.wall_forces);
+        r.friction_passes = rep.friction_passes;
+        wall_moments_and_nodes(trial, rep, time_ + step_dt, r);
+        add_roller_forces(*body_, trial, ss, rolled, r.wall_forces, time_ + step_dt,
+                          r.wall_moments);
         *body_ = std::move(trial);
         accepted = true;
         break;
@@ -15753,7 +16901,7 @@ class Simulation {
       free_u_.row(i) += du;
       free_v_.row(i) += step_dt * g;
     }
-    keep_free_particles_off_walls();
+    keep_free_particles_off_walls(time_ + step_dt, step_dt);
 
     ++step_;
     time_ += step_dt;
@@ -15797,7 +16945,15 @@ class Simulation {
       const double saved = dt_;
       const bool shorten = left < dt_ * (1 - 1e-9);
       if (shorten) dt_ = left;
-      const StepRecord r = step();
+      StepRecord r;
+      try {
+        r = step();
+      } catch (const Error& e) {
+        // The summary says the run failed and why (the checkpoint of the last good state is
+        // written by step() before it throws).
+        if (!settings_.output_dir.empty()) write_summary(detail::concat("failed: ", e.what()));
+        throw;
+      }
       if (shorten) dt_ = saved;
       if (!settings_.quiet) {
         std::printf("%s\n", r.progress_line().c_str());
@@ -15826,6 +16982,7 @@ class Simulation {
     s.steps = step_;
     s.time = time_;
     s.wall_time_s = wall.seconds();
+    s.almost_solved_steps = almost_solved_steps();
     if (!settings_.output_dir.empty()) write_summary(s.stopped);
     return s;
   }
@@ -15837,7 +16994,10 @@ class Simulation {
     std::string w;
     for (const RigidWall& wall : walls_)
       w += detail::concat("[", wall.point.transpose(), "|", wall.normal.transpose(), "|",
-                          static_cast<int>(wall.kind), "]");
+                          static_cast<int>(wall.kind),
+                          wall.kind == WallKind::Coulomb ? detail::concat("|mu=", wall.friction)
+                                                         : std::string(),
+                          wall.motion ? "|moving" : "", "]");
     char phys[512];
     std::snprintf(phys, sizeof phys,
                   "order=%d/%d yield_rows=%d density=%.17g gravity=(%.17g,%.17g,%.17g) "
@@ -16241,9 +17401,36 @@ class Simulation {
     }
   }
 
-  void keep_free_particles_off_walls() {
+  /// Free particles that crossed a wall (at `time`, the step's end) back onto it; `dt` the
+  /// step, for a moving wall's velocity.
+  void keep_free_particles_off_walls(double time, double dt) {
     if (free_x_.rows() == 0 || walls_.empty()) return;
-    project_onto_walls(free_x_, free_v_, walls_);
+    project_onto_walls(free_x_, free_v_, walls_, time, dt);
+  }
+
+  /// The moment of each wall's force about its point at `time` (the step's end), summed over
+  /// the contact candidates and held nodes at their end positions in `after` [N m], and how
+  /// many nodes press on each wall (a force above 1e-12 of the largest), into `r`.
+  void wall_moments_and_nodes(const Body& after, const StepReport& rep, double time,
+                              StepRecord& r) const {
+    r.wall_moments.assign(walls_.size(), Eigen::Vector3d::Zero());
+    r.wall_contact_nodes.assign(walls_.size(), 0);
+    double largest = 0;
+    for (const auto& f : rep.contact_forces) largest = std::max(largest, f.norm());
+    for (const auto& f : rep.held_forces) largest = std::max(largest, f.norm());
+    auto add = [&](Index node, Index wall, const Eigen::Vector3d& f) {
+      const auto w = static_cast<std::size_t>(wall);
+      if (w >= walls_.size()) return;
+      const Eigen::Vector3d arm = after.space().nodes.row(node).transpose() - walls_[w].point_at(time);
+      r.wall_moments[w] += arm.cross(f);
+      if (f.norm() > 1e-12 * largest) ++r.wall_contact_nodes[w];
+    };
+    const auto& contacts = after.contacts();
+    for (std::size_t c = 0; c < contacts.size() && c < rep.contact_forces.size(); ++c)
+      add(contacts[c].node, contacts[c].wall, rep.contact_forces[c]);
+    const auto& held = after.held_nodes();
+    for (std::size_t c = 0; c < held.size() && c < rep.held_forces.size(); ++c)
+      add(held[c].node, held[c].wall, rep.held_forces[c]);
   }
 
   /// The coordinate axis of a roller's normal, -1 if it is not one.
@@ -16288,14 +17475,19 @@ class Simulation {
   /// (minus the support reaction at its prescribed components, fem/support_forces.hpp).
   void add_roller_forces(const Body& before, const Body& after, const StepSettings& ss,
                          const std::vector<std::pair<Index, int>>& rolled,
-                         std::vector<Eigen::Vector3d>& forces) const {
+                         std::vector<Eigen::Vector3d>& forces, double time,
+                         std::vector<Eigen::Vector3d>& moments) const {
     if (rolled.empty()) return;
     const Vector support =
         support_forces(before.space(), density_, before.state(), before.forces_on(before.space(), 1),
                        ss, after.last_layout(), after.last_solution().x);
     for (const auto& [node, w] : rolled) {
-      const int axis = roller_axis(walls_[static_cast<std::size_t>(w)]);
-      forces[static_cast<std::size_t>(w)][axis] -= support[3 * node + axis];
+      const auto k = static_cast<std::size_t>(w);
+      const int axis = roller_axis(walls_[k]);
+      Eigen::Vector3d f = Eigen::Vector3d::Zero();
+      f[axis] = -support[3 * node + axis];
+      forces[k] += f;
+      moments[k] += (after.space().nodes.row(node).transpose() - walls_[k].point_at(time)).cross(f);
     }
   }
 
@@ -16306,12 +17498,12 @@ class Simulation {
 
   /// Nodes within crossing_tolerance() below a wall are put on it (a correction of the solver's
   /// round-off, so that no particle ever sits on the wrong side).
-  void snap_onto_walls(Body& body) const {
+  void snap_onto_walls(Body& body, double time) const {
     auto& space = body.space();
     bool moved = false;
     for (Index a = 0; a < space.num_nodes(); ++a)
       for (const RigidWall& w : walls_) {
-        const double g = w.gap(space.nodes.row(a).transpose());
+        const double g = w.gap(space.nodes.row(a).transpose(), time);
         if (g < 0) {
           space.nodes.row(a) -= g * w.normal.transpose();
           moved = true;
@@ -16392,6 +17584,7 @@ class Simulation {
         json_number(last.volume_change), ",\n  \"min_dihedral_deg\": ",
         json_number(last.min_dihedral_deg), ",\n  \"kinetic_energy_j\": ",
         json_number(last.kinetic_energy), ",\n  \"ipm_iterations\": ", iterations,
+        ",\n  \"almost_solved_steps\": ", almost_solved_steps(),
         ",\n  \"solve_s\": ", json_number(solve), ",\n  \"remesh_s\": ", json_number(remesh_time),
         ",\n  \"map_s\": ", json_number(map_time), ",\n  \"series\": ",
         json_string(settings_.name + ".pvd"), ",\n  \"history\": \"history.csv\"\n}\n");
@@ -16420,10 +17613,13 @@ class Simulation {
 };
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_PFEM_SIMULATION_HPP
 // ---- end coneflow/pfem/simulation.hpp ----
 
 // analysis
 // ---- begin coneflow/analysis/limit_analysis.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_ANALYSIS_LIMIT_ANALYSIS_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_ANALYSIS_LIMIT_ANALYSIS_HPP
 /// @file
 /// Limit analysis on the step machinery: rigid-plastic stresses, maximise the multiplier of a
 /// load pattern (one bordered global unknown).
@@ -16438,10 +17634,10 @@ namespace coneflow {
 /// stresses at collapse (per element, node-major Voigt) and the solver report.
 template <class Order>
 struct LimitAnalysisResult {
-  double multiplier = 0;
-  Vector mechanism;
-  std::vector<Eigen::Matrix<double, Order::stress_dofs, 1>> stress;
-  Info info;
+  double multiplier = 0;  ///< the collapse load multiplier lambda
+  Vector mechanism;  ///< collapse velocity field, num_dofs, unit maximum component
+  std::vector<Eigen::Matrix<double, Order::stress_dofs, 1>> stress;  ///< per element [Pa]
+  Info info;  ///< the solver's report
 };
 
 /// Lower-bound limit analysis with the mixed elements: find the largest lambda such that a stress
@@ -16512,6 +17708,438 @@ LimitAnalysisResult<Order> limit_analysis(const FeSpace<Order>& space, const Yie
 }
 
 }  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_ANALYSIS_LIMIT_ANALYSIS_HPP
 // ---- end coneflow/analysis/limit_analysis.hpp ----
+// ---- begin coneflow/analysis/strength_reduction.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_ANALYSIS_STRENGTH_REDUCTION_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_ANALYSIS_STRENGTH_REDUCTION_HPP
+/// @file
+/// Shear strength reduction: the reduced material (c/RF, tan phi/RF) of any frictional yield
+/// cone, and the factor of safety of a body under gravity found two ways, by the feasibility of
+/// the static elastoplastic problem and by the limit-analysis multiplier of gravity.
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <string>
+#include <type_traits>
+#include <vector>
+
+
+namespace coneflow {
+
+/// The material `material` with its strength reduced by the factor rf > 0 (paper eq. 48):
+/// c' = c / rf, tan phi' = tan phi / rf, and the dilation likewise, tan psi' = tan psi / rf (so
+/// psi' <= phi' still holds and psi = 0 stays 0; psi = phi stays associated). Elasticity (E, nu)
+/// is kept. Works for every cone built on FrictionalStrength: DruckerPrager<Fit> and MohrCoulomb
+/// (constructor (E, nu, c, phi, psi)) and Tresca (constructor (E, nu, s_u): s_u / rf). rf < 1
+/// strengthens. `associated`: return the associated cone (psi' = phi') whatever psi is (what limit
+/// analysis needs: it has no flow rule, its cones are the yield surface). Throws Error for rf not
+/// finite and > 0.
+template <class Yield>
+Yield reduce_strength(const Yield& material, double rf, bool associated = false) {
+  static_assert(
+      std::is_base_of<detail::FrictionalElasticity, Yield>::value,
+      "reduce_strength needs a frictional yield cone (DruckerPrager, MohrCoulomb, Tresca)");
+  if (!(std::isfinite(rf) && rf > 0))
+    detail::throw_invalid("strength reduction factor RF", rf, "finite and > 0");
+  const FrictionalStrength& s = material.strength();
+  const double c = s.cohesion / rf;
+  if constexpr (std::is_constructible<Yield, double, double, double, double, double>::value) {
+    const double phi = std::atan(std::tan(s.friction) / rf);
+    // Associated stays exactly associated (no rounding of atan(tan(x)) between phi and psi).
+    const double psi = associated || s.associated() ? phi : std::atan(std::tan(s.dilation) / rf);
+    return Yield(material.young(), material.poisson(), c, phi, psi);
+  } else {
+    static_assert(
+        std::is_constructible<Yield, double, double, double>::value,
+        "reduce_strength: the cone needs a constructor (E, nu, c, phi, psi) or (E, nu, c)");
+    return Yield(material.young(), material.poisson(), c);
+  }
+}
+
+/// How a trial reduction factor turned out.
+enum class TrialOutcome {
+  Stable,       ///< the body carries gravity (feasible static problem; multiplier >= 1)
+  Unstable,     ///< it does not (an infeasibility certificate; multiplier < 1)
+  Undetermined  ///< the solver gave no verdict (iteration/time cap, stalled, numerical error)
+};
+
+/// Stable lowercase name of an outcome, for reports and JSON ("stable", "unstable",
+/// "undetermined").
+inline const char* to_string(TrialOutcome o) {
+  switch (o) {
+    case TrialOutcome::Stable:
+      return "stable";
+    case TrialOutcome::Unstable:
+      return "unstable";
+    case TrialOutcome::Undetermined:
+      return "undetermined";
+  }
+  return "unknown";
+}
+
+/// One trial of a strength-reduction search.
+struct StrengthReductionTrial {
+  double rf = 0;  ///< reduction factor tried [-]
+  TrialOutcome outcome = TrialOutcome::Undetermined;  ///< what the trial decided
+  Status status = Status::Unsolved;  ///< the (last) conic solve's status
+  double multiplier = 0;             ///< limit method: lambda(rf) [-]; 0 otherwise
+  int solves = 0;                    ///< conic solves of this trial (retries, load steps)
+  int iterations = 0;                ///< interior-point iterations, summed
+  double seconds = 0;                ///< wall time of the trial [s]
+};
+
+/// Settings of factor_of_safety_feasibility() and factor_of_safety_limit().
+struct StrengthReductionSettings {
+  double rf_start = 1.0;  ///< first trial [-]
+  double rf_min = 0.05;   ///< the search never goes below ... [-]
+  double rf_max = 50.0;   ///< ... or above (a FOS outside is reported not converged) [-]
+  /// The search stops when the bracket [stable, unstable] has rf_unstable / rf_stable - 1 <=
+  /// tolerance (both methods), or (limit method) when |lambda - 1| <= tolerance.
+  double tolerance = 2e-3;
+  int max_trials = 40;  ///< at most this many trials
+  /// Feasibility method: gravity applied in this many static load steps (1: at once). With
+  /// associated flow the answer does not depend on the path (feasibility is a property of the
+  /// yield cones alone), so 1 is exact; non-associated cones follow the previous stress
+  /// (Krabbenhoft et al. 2012, as DruckerPrager does), so their result depends on the steps.
+  int load_steps = 1;
+  /// Feasibility method: static steps at full gravity after the ramp (0: none). Each re-solves
+  /// equilibrium with the cones of a non-associated material rebuilt at the last stress, so the
+  /// friction carried is that of the stress gravity produces, not of the ramp's last step
+  /// (fixed-point iterations of the non-associated cone). No effect on associated cones.
+  int hold_steps = 0;
+  /// Growth factor of RF while no bracket is found (the search multiplies or divides by it).
+  double growth = 2.0;
+  /// A solve without a verdict is retried once with max_iterations times this factor; a
+  /// second failure records the trial Undetermined and counts it as unstable (the search then
+  /// errs on the safe side: the FOS reported can only be lower).
+  int retry_iteration_factor = 4;
+  Settings solver;  ///< interior-point settings of every solve
+
+  /// Throws Error naming the first field out of range.
+  void validate() const {
+    if (!(rf_min > 0 && rf_min < rf_max && std::isfinite(rf_max)))
+      throw Error(detail::concat("StrengthReductionSettings rf_min = ", rf_min,
+                                 ", rf_max = ", rf_max, ": need 0 < rf_min < rf_max < infinity"));
+    if (!(rf_start >= rf_min && rf_start <= rf_max))
+      detail::throw_invalid("StrengthReductionSettings.rf_start", rf_start,
+                            detail::concat("in [rf_min, rf_max] = [", rf_min, ", ", rf_max, "]"));
+    if (!(tolerance > 0 && tolerance < 0.5))
+      detail::throw_invalid("StrengthReductionSettings.tolerance", tolerance, "in (0, 0.5)");
+    if (max_trials < 2 || max_trials > 1000)
+      detail::throw_invalid("StrengthReductionSettings.max_trials", max_trials, "2..1000");
+    if (load_steps < 1 || load_steps > 1000)
+      detail::throw_invalid("StrengthReductionSettings.load_steps", load_steps, "1..1000");
+    if (hold_steps < 0 || hold_steps > 1000)
+      detail::throw_invalid("StrengthReductionSettings.hold_steps", hold_steps, "0..1000");
+    if (!(growth > 1.001 && growth <= 100))
+      detail::throw_invalid("StrengthReductionSettings.growth", growth, "in (1.001, 100]");
+    if (retry_iteration_factor < 1 || retry_iteration_factor > 100)
+      detail::throw_invalid("StrengthReductionSettings.retry_iteration_factor",
+                            retry_iteration_factor, "1..100");
+  }
+};
+
+/// The factor of safety found by a strength-reduction search.
+struct StrengthReductionResult {
+  double fos = 0;          ///< factor of safety [-] (see the functions for how it is placed)
+  double rf_stable = 0;    ///< largest RF found stable (0: none) [-]
+  double rf_unstable = 0;  ///< smallest RF found unstable (0: none) [-]
+  bool converged = false;  ///< the stopping test of StrengthReductionSettings::tolerance was met
+  int solves = 0;          ///< conic solves in all (retries and load steps included)
+  int undetermined = 0;    ///< trials without a verdict (counted as unstable)
+  std::vector<StrengthReductionTrial> trials;  ///< the bracket history, in order
+  /// The slip surface, one value per element, normalised to a unit maximum: the feasibility
+  /// method's equivalent plastic strain (mean over the element's stress nodes) at rf_stable,
+  /// the limit method's mechanism speed (mean of |v| over the element's nodes) at the trial
+  /// nearest lambda = 1. Empty if no trial gave one.
+  std::vector<double> slip;
+  double slip_scale = 0;   ///< the maximum the slip field was divided by (strain [-] or 1)
+  double wall_time_s = 0;  ///< the whole search [s]
+};
+
+namespace detail {
+
+inline bool solved_status(Status s) { return s == Status::Solved || s == Status::AlmostSolved; }
+
+/// The verdict of a static step's status. Only a certificate counts as "unstable": the IPM's
+/// homogeneous embedding returns PrimalInfeasible when it found z with A'z = 0, b'z < 0 (to the
+/// certificate tolerances), i.e. a velocity field compatible with the supports on which
+/// gravity's work beats anything the cones can dissipate: a collapse mechanism, a proof. An
+/// iteration or time cap, a stall or a numerical failure proves nothing and is Undetermined.
+inline TrialOutcome feasibility_outcome(Status s) {
+  if (solved_status(s)) return TrialOutcome::Stable;
+  if (s == Status::PrimalInfeasible || s == Status::AlmostPrimalInfeasible)
+    return TrialOutcome::Unstable;
+  return TrialOutcome::Undetermined;
+}
+
+/// Bookkeeping shared by both searches: the bracket and the stopping test.
+struct RfBracket {
+  double stable = 0, unstable = 0;  // 0: not found yet
+  void add(double rf, TrialOutcome o) {
+    if (o == TrialOutcome::Stable) {
+      stable = std::max(stable, rf);
+    } else if (unstable == 0 || rf < unstable) {
+      unstable = rf;  // Undetermined counts as unstable (the safe side)
+    }
+  }
+  bool closed() const { return stable > 0 && unstable > 0; }
+  bool narrow(double tol) const { return closed() && unstable / stable - 1 <= tol; }
+  /// Next RF while not closed: double or halve, within [lo, hi]; bisection once closed.
+  double next(double lo, double hi, double growth) const {
+    if (closed()) return 0.5 * (stable + unstable);
+    if (stable > 0) return std::min(hi, growth * stable);
+    return std::max(lo, unstable / growth);
+  }
+};
+
+/// Mean of a per-node value over each element's nodes, normalised to a unit maximum.
+template <class Order>
+std::vector<double> element_mean_speed(const FeSpace<Order>& space, const Vector& v,
+                                       double& scale) {
+  std::vector<double> out(static_cast<std::size_t>(space.num_elements()), 0.0);
+  double peak = 0;
+  for (Index e = 0; e < space.num_elements(); ++e) {
+    const auto& nodes = space.elements[static_cast<std::size_t>(e)];
+    double s = 0;
+    for (Index n : nodes) s += v.segment<3>(3 * n).norm();
+    out[static_cast<std::size_t>(e)] = s / static_cast<double>(nodes.size());
+    peak = std::max(peak, out[static_cast<std::size_t>(e)]);
+  }
+  scale = peak;
+  if (peak > 0)
+    for (double& x : out) x /= peak;
+  return out;
+}
+
+}  // namespace detail
+
+/// Factor of safety by bisection on RF with the feasibility of the static elastoplastic problem
+/// under gravity as the test (the paper's method, section 5.3): for each trial RF the body,
+/// stress-free, with the reduced material reduce_strength(material, RF), takes the body force
+/// `body_force` [N/m^3] (e.g. (0, 0, -rho g)) in StrengthReductionSettings::load_steps static
+/// steps (IncrementalSolver, inertia off, elastic on, small strain: every step on the initial
+/// geometry; then hold_steps at full gravity) with the supports `bc` (increments ignored).
+/// Non-associated flow (psi < phi) is the material's: each step's cone has the plastic potential's
+/// slope and the yield surface's strength at the previous step's mean stress (DruckerPrager's class
+/// comment), so use load_steps > 1 and hold_steps > 0 (the first step from a stress-free body has
+/// no friction to draw on). Solved -> Stable; an infeasibility certificate -> Unstable; anything
+/// else is retried once with more iterations, then Undetermined (see feasibility_outcome above and
+/// StrengthReductionSettings::retry_iteration_factor). The search doubles or halves RF from
+/// rf_start until a stable and an unstable RF bracket the FOS, then bisects; fos is the
+/// bracket's midpoint. The slip field is the equivalent plastic strain of the stable trial
+/// with the largest RF.
+template <class Order, class Yield, class Backend = backend::Default>
+StrengthReductionResult factor_of_safety_feasibility(
+    const FeSpace<Order>& space, const Yield& material, const DirichletConditions& bc,
+    const Eigen::Vector3d& body_force, const StrengthReductionSettings& settings = {}) {
+  settings.validate();
+  if (!body_force.allFinite() || body_force.isZero(0))
+    throw Error("factor_of_safety_feasibility: body_force must be finite and non-zero [N/m^3]");
+  Timer timer;
+  StrengthReductionResult result;
+  detail::RfBracket bracket;
+  DirichletConditions fixed = bc;
+  fixed.increment.setZero();
+  StepSettings step;
+  step.inertia = false;
+  step.elastic = true;
+  double rf = settings.rf_start;
+  for (int trial = 0; trial < settings.max_trials; ++trial) {
+    Timer trial_timer;
+    StrengthReductionTrial t;
+    t.rf = rf;
+    std::vector<double> slip;
+    double slip_scale = 0;
+    for (int attempt = 0; attempt < 2; ++attempt) {
+      Settings ipm = settings.solver;
+      if (attempt == 1) ipm.max_iterations *= settings.retry_iteration_factor;
+      IncrementalSolver<Order, Yield, Backend> solver(space, reduce_strength(material, rf));
+      solver.dirichlet() = fixed;
+      solver.set_objective_stress_update(false);  // small strain: no rotation of the stress
+      t.outcome = TrialOutcome::Stable;
+      const int steps = settings.load_steps + settings.hold_steps;
+      for (int k = 1; k <= steps && t.outcome == TrialOutcome::Stable; ++k) {
+        const int applied = std::min(k, settings.load_steps);
+        solver.set_body_force(body_force * (static_cast<double>(applied) / settings.load_steps));
+        const StepReport report = solver.step(step, 1.0, ipm);
+        ++t.solves;
+        t.iterations += report.info.iterations;
+        t.status = report.info.status;
+        t.outcome = report.advanced ? TrialOutcome::Stable
+                                    : detail::feasibility_outcome(report.info.status);
+        // Small-strain analysis: every step is solved on the initial geometry. IncrementalSolver
+        // moves the nodes by the step's displacement, and with non-associated cones a step near
+        // collapse can return plastic displacements of the order of the slope (a solution, not a
+        // proof of collapse), which would fold the mesh for the next step.
+        solver.space() = space;
+      }
+      if (t.outcome == TrialOutcome::Stable) {
+        const auto& eps = solver.equivalent_plastic_strain();
+        slip.assign(eps.size(), 0.0);
+        for (std::size_t e = 0; e < eps.size(); ++e) {
+          slip[e] = eps[e].mean();
+          slip_scale = std::max(slip_scale, slip[e]);
+        }
+      }
+      if (t.outcome != TrialOutcome::Undetermined) break;
+    }
+    t.seconds = trial_timer.seconds();
+    result.solves += t.solves;
+    if (t.outcome == TrialOutcome::Undetermined) ++result.undetermined;
+    if (t.outcome == TrialOutcome::Stable && rf >= bracket.stable) {
+      if (slip_scale > 0)
+        for (double& x : slip) x /= slip_scale;
+      result.slip = std::move(slip);
+      result.slip_scale = slip_scale;
+    }
+    bracket.add(rf, t.outcome);
+    result.trials.push_back(t);
+    if (bracket.narrow(settings.tolerance)) {
+      result.converged = true;
+      break;
+    }
+    // Out of range: stable at rf_max or unstable at rf_min.
+    if ((!bracket.closed() && bracket.stable >= settings.rf_max) ||
+        (!bracket.closed() && bracket.unstable > 0 && bracket.unstable <= settings.rf_min))
+      break;
+    rf = bracket.next(settings.rf_min, settings.rf_max, settings.growth);
+  }
+  result.rf_stable = bracket.stable;
+  result.rf_unstable = bracket.unstable;
+  result.fos = bracket.closed() ? 0.5 * (bracket.stable + bracket.unstable)
+                                : (bracket.stable > 0 ? bracket.stable : bracket.unstable);
+  result.wall_time_s = timer.seconds();
+  return result;
+}
+
+/// Factor of safety as the RF at which the limit-analysis multiplier of gravity is 1:
+/// lambda(RF) = limit_analysis(space, reduce_strength(material, RF), bc, 0, gravity) with the
+/// nodal forces of `body_force` [N/m^3] as the reference load. lambda falls with RF; for a
+/// cohesive (Tresca) soil exactly as 1/RF, so the search is a secant on (ln RF, ln lambda),
+/// whose first step from rf_start is exact there, safeguarded by the bracket [stable (lambda
+/// >= 1), unstable (lambda < 1)] (a guess outside it is replaced by its midpoint). It stops
+/// when |lambda - 1| <= tolerance (fos is then that trial's RF corrected by the local log-log
+/// slope, RF lambda^(-1/s)) or when the bracket is narrower than tolerance (fos: the log-log
+/// interpolation between its ends). The slip field is the mechanism's speed at the trial nearest
+/// lambda = 1. The cones are always the associated ones (reduce_strength(material, RF, true)):
+/// limit analysis has no flow rule.
+template <class Order, class Yield, class Backend = backend::Default>
+StrengthReductionResult factor_of_safety_limit(const FeSpace<Order>& space, const Yield& material,
+                                               const DirichletConditions& bc,
+                                               const Eigen::Vector3d& body_force,
+                                               const StrengthReductionSettings& settings = {}) {
+  settings.validate();
+  if (!body_force.allFinite() || body_force.isZero(0))
+    throw Error("factor_of_safety_limit: body_force must be finite and non-zero [N/m^3]");
+  Timer timer;
+  StrengthReductionResult result;
+  detail::RfBracket bracket;
+  const Vector gravity = assemble_body_force(space, body_force);
+  const Vector none = Vector::Zero(space.num_dofs());
+  // (ln rf, ln lambda) of the solved trials nearest each side, for the secant.
+  double best_gap = std::numeric_limits<double>::infinity();
+  double lo_x = 0, lo_y = 0, hi_x = 0, hi_y = 0;  // ln rf, ln lambda at the bracket ends
+  double prev_x = 0, prev_y = 0;
+  bool have_prev = false;
+  double slope = -1;  // d ln lambda / d ln rf (Tresca: -1)
+  double rf = settings.rf_start;
+  for (int trial = 0; trial < settings.max_trials; ++trial) {
+    Timer trial_timer;
+    StrengthReductionTrial t;
+    t.rf = rf;
+    LimitAnalysisResult<Order> la;
+    for (int attempt = 0; attempt < 2; ++attempt) {
+      Settings ipm = settings.solver;
+      if (attempt == 1) ipm.max_iterations *= settings.retry_iteration_factor;
+      la = limit_analysis<Order, Yield, Backend>(space, reduce_strength(material, rf, true), bc,
+                                                 none, gravity, ipm);
+      ++t.solves;
+      t.iterations += la.info.iterations;
+      t.status = la.info.status;
+      if (detail::solved_status(la.info.status)) break;
+    }
+    t.seconds = trial_timer.seconds();
+    result.solves += t.solves;
+    const bool solved = detail::solved_status(t.status) && la.multiplier > 0;
+    if (solved) {
+      t.multiplier = la.multiplier;
+      t.outcome = la.multiplier >= 1 ? TrialOutcome::Stable : TrialOutcome::Unstable;
+    } else {
+      t.outcome = TrialOutcome::Undetermined;
+      ++result.undetermined;
+    }
+    bracket.add(rf, t.outcome);
+    result.trials.push_back(t);
+    const double x = std::log(rf);
+    if (solved) {
+      const double y = std::log(la.multiplier);
+      if (std::abs(y) < best_gap) {
+        best_gap = std::abs(y);
+        result.slip = detail::element_mean_speed(space, la.mechanism, result.slip_scale);
+      }
+      if (t.outcome == TrialOutcome::Stable && rf == bracket.stable) {
+        lo_x = x;
+        lo_y = y;
+      }
+      if (t.outcome == TrialOutcome::Unstable && rf == bracket.unstable) {
+        hi_x = x;
+        hi_y = y;
+      }
+      if (have_prev && x != prev_x) {
+        const double s = (y - prev_y) / (x - prev_x);
+        if (s < 0 && std::isfinite(s)) slope = s;
+      }
+      prev_x = x;
+      prev_y = y;
+      have_prev = true;
+      if (std::abs(la.multiplier - 1) <= settings.tolerance) {
+        result.converged = true;
+        result.fos = std::exp(x - y / slope);
+        break;
+      }
+    }
+    if (bracket.narrow(settings.tolerance)) {
+      result.converged = true;
+      break;
+    }
+    if ((!bracket.closed() && bracket.stable >= settings.rf_max) ||
+        (!bracket.closed() && bracket.unstable > 0 && bracket.unstable <= settings.rf_min))
+      break;
+    // Secant step on ln lambda = 0 from the last solved trial, kept inside the bracket.
+    double guess = have_prev ? std::exp(prev_x - prev_y / slope)
+                             : bracket.next(settings.rf_min, settings.rf_max, settings.growth);
+    guess = std::min(std::max(guess, settings.rf_min), settings.rf_max);
+    if (bracket.closed()) {
+      // Inside the bracket, else bisect (a secant that leaves it has lost the local slope).
+      if (!(guess > bracket.stable && guess < bracket.unstable))
+        guess = 0.5 * (bracket.stable + bracket.unstable);
+    } else if (!have_prev) {
+      guess = bracket.next(settings.rf_min, settings.rf_max, settings.growth);
+    }
+    rf = guess;
+  }
+  result.rf_stable = bracket.stable;
+  result.rf_unstable = bracket.unstable;
+  if (result.fos == 0) {
+    if (bracket.closed() && hi_x != lo_x && lo_y != hi_y) {
+      // Root of the straight line through the ends in (ln rf, ln lambda).
+      result.fos = std::exp(lo_x - lo_y * (hi_x - lo_x) / (hi_y - lo_y));
+    } else if (bracket.closed()) {
+      result.fos = 0.5 * (bracket.stable + bracket.unstable);
+    } else {
+      result.fos = bracket.stable > 0 ? bracket.stable : bracket.unstable;
+    }
+  }
+  result.wall_time_s = timer.seconds();
+  return result;
+}
+
+}  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_ANALYSIS_STRENGTH_REDUCTION_HPP
+// ---- end coneflow/analysis/strength_reduction.hpp ----
 // END generated include list
+#endif  // CONEFLOW_SINGLE_CONEFLOW_CONEFLOW_HPP
 // ---- end coneflow/coneflow.hpp ----

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
 #pragma once
 /// @file
 /// Shear strength reduction: the reduced material (c/RF, tan phi/RF) of any frictional yield
@@ -73,7 +74,7 @@ inline const char* to_string(TrialOutcome o) {
 /// One trial of a strength-reduction search.
 struct StrengthReductionTrial {
   double rf = 0;  ///< reduction factor tried [-]
-  TrialOutcome outcome = TrialOutcome::Undetermined;
+  TrialOutcome outcome = TrialOutcome::Undetermined;  ///< what the trial decided
   Status status = Status::Unsolved;  ///< the (last) conic solve's status
   double multiplier = 0;             ///< limit method: lambda(rf) [-]; 0 otherwise
   int solves = 0;                    ///< conic solves of this trial (retries, load steps)
@@ -108,6 +109,7 @@ struct StrengthReductionSettings {
   int retry_iteration_factor = 4;
   Settings solver;  ///< interior-point settings of every solve
 
+  /// Throws Error naming the first field out of range.
   void validate() const {
     if (!(rf_min > 0 && rf_min < rf_max && std::isfinite(rf_max)))
       throw Error(detail::concat("StrengthReductionSettings rf_min = ", rf_min,

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
 #pragma once
 /// @file
 /// The cones a conic problem's rows may belong to, and their row counts.
@@ -23,8 +24,8 @@ enum class ConeKind {
 /// triangle column by column, (0,0), (1,0), ..., (n-1,0), (1,1), ..., with off-diagonal entries
 /// scaled by sqrt(2) so that svec(X)^T svec(Y) = trace(XY).
 struct ConeSpec {
-  ConeKind kind = ConeKind::Zero;
-  Index dim = 0;
+  ConeKind kind = ConeKind::Zero;  ///< which cone
+  Index dim = 0;  ///< dimension (PSD: the matrix side n)
 
   /// Number of rows of A the cone occupies.
   Index rows() const {
@@ -51,11 +52,14 @@ inline std::string to_string(ConeKind kind) {
   return "unknown";
 }
 
-/// Shorthands for building cone lists.
+/// Shorthands for building cone lists: a cone of dimension d (psd_cone: of n x n matrices,
+/// n (n + 1) / 2 rows in svec order).
+/// @{
 inline ConeSpec zero_cone(Index d) { return {ConeKind::Zero, d}; }
 inline ConeSpec nonnegative_cone(Index d) { return {ConeKind::Nonnegative, d}; }
 inline ConeSpec second_order_cone(Index d) { return {ConeKind::SecondOrder, d}; }
 inline ConeSpec rotated_second_order_cone(Index d) { return {ConeKind::RotatedSecondOrder, d}; }
 inline ConeSpec psd_cone(Index n) { return {ConeKind::PositiveSemidefinite, n}; }
+/// @}
 
 }  // namespace coneflow

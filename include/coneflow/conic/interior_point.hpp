@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
 #pragma once
 /// @file
 /// The primal-dual interior-point method: homogeneous embedding, Nesterov-Todd scaling, Mehrotra
@@ -32,8 +33,10 @@ namespace coneflow {
 /// problem's own cones, rotated cones included), and the report. For a PrimalInfeasible status z
 /// is the certificate (A'z = 0, b'z < 0); for DualInfeasible x is (Px = 0, -Ax in K, q'x < 0).
 struct Solution {
+  /// @{
   Vector x, s, z;
-  Info info;
+  /// @}
+  Info info;  ///< the solver's report
 };
 
 namespace detail {
@@ -166,6 +169,7 @@ inline double inf_norm(const Vector& v) { return parallel_inf_norm(v); }
 template <class Backend = backend::Default>
 class InteriorPointSolver {
  public:
+  /// A solver of `problem` (copied and scaled; both it and `settings` are validated).
   InteriorPointSolver(const ConicProblem& problem, const Settings& settings = {})
       : settings_(settings) {
     Timer timer, phase;
@@ -267,7 +271,7 @@ class InteriorPointSolver {
     double tau = 1, kappa = 1;
     Vector rx(n_), rz(m_), dx(n_), dz(m_), ds(m_), x2, z2;
     Vector lam, lam2, tmp(m_), tmp2(m_), e, ws(m_), wz(m_), dsa(m_), dza(m_), dxa(n_);
-    // Loop work vectors, allocated once (style.md: no allocation inside the iterations).
+    // Loop work vectors, allocated once (no allocation inside the iterations).
     Vector xi(n_), q2(n_), target_s(m_);
     cones_.identity(e);
 
@@ -466,7 +470,7 @@ class InteriorPointSolver {
     return sol;
   }
 
-  const Settings& settings() const { return settings_; }
+  const Settings& settings() const { return settings_; }  ///< as given
 
  private:
   // H = I on cone rows, 0 on zero-cone rows: solve [P A'; A -H][x; z] = [-q; b], then

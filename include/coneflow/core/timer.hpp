@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
 #pragma once
 /// @file
 /// A wall-clock stopwatch used for the time splits reported by solvers.
@@ -10,7 +11,8 @@ namespace coneflow {
 class Timer {
  public:
   Timer() : start_(Clock::now()) {}
-  void restart() { start_ = Clock::now(); }
+  void restart() { start_ = Clock::now(); }  ///< starts again from zero
+  /// Seconds since construction or the last restart().
   double seconds() const {
     return std::chrono::duration<double>(Clock::now() - start_).count();
   }

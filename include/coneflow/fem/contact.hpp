@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
 #pragma once
 /// @file
 /// Contact of displacement nodes with rigid walls in the step problem: the contact candidates a
@@ -128,11 +129,11 @@ inline std::pair<Eigen::Vector3d, Eigen::Vector3d> tangent_basis(const Eigen::Ve
 /// over the step is `wall_displacement` [m]: its normal advance is subtracted from the gap and
 /// the slip is measured relative to it.
 struct NodeContact {
-  Index node = 0;
-  Eigen::Vector3d normal = Eigen::Vector3d::UnitZ();
-  double gap = 0;
-  ContactKind kind = ContactKind::Frictionless;
-  Index wall = 0;
+  Index node = 0;                                     ///< displacement node
+  Eigen::Vector3d normal = Eigen::Vector3d::UnitZ();  ///< wall's unit normal, into the body
+  double gap = 0;                                     ///< at the start of the step [m]
+  ContactKind kind = ContactKind::Frictionless;       ///< what the wall does to the node
+  Index wall = 0;                                     ///< index of the wall it belongs to
   /// Coulomb only: the friction coefficient mu = tan(delta), > 0 [-].
   double friction = 0;
   /// The wall's displacement over the coming step [m] (zero for a wall at rest).
@@ -149,10 +150,10 @@ struct NodeContact {
 /// its gap [m] (within the contact tolerance of zero), kept for the node's release into a
 /// NoSlip candidate.
 struct HeldNode {
-  Index node = 0;
-  Eigen::Vector3d normal = Eigen::Vector3d::UnitZ();
-  Index wall = 0;
-  double gap = 0;
+  Index node = 0;                                     ///< displacement node
+  Eigen::Vector3d normal = Eigen::Vector3d::UnitZ();  ///< wall's unit normal, into the body
+  Index wall = 0;                                     ///< index of the wall holding it
+  double gap = 0;                                     ///< its gap [m], within the tolerance of 0
   Eigen::Vector3d displacement = Eigen::Vector3d::Zero();  ///< the wall's over the step [m]
 };
 
@@ -174,11 +175,15 @@ struct ContactLayout {
   std::vector<int> size;
   /// Per Coulomb candidate: the directions of t1 and t2 in the node's equilibrium rows (the wall
   /// tangents with components on fixed dofs removed); zero for the other kinds.
+  /// @{
   std::vector<Eigen::Vector3d> tangent1, tangent2;
+  /// @}
   /// The step's theta1: the force of p on the body over the step is theta1 p direction.
   double theta1 = 1;
 
+  /// Candidates, skipped ones included.
   Index num_contacts() const { return static_cast<Index>(variable.size()); }
+  /// Variables of the candidates that are not skipped.
   Index num_variables() const {
     Index n = 0;
     if (size.empty()) {  // a layout without sizes: one variable per candidate kept

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
 #pragma once
 /// @file
 /// Appends the rigid-wall contact candidates (fem/contact.hpp) to a step problem built without

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
 #pragma once
 /// @file
 /// A body advanced step by step with the Hellinger-Reissner step problem: loads, solve, velocity
@@ -50,16 +51,16 @@ inline Eigen::Matrix3d cayley_rotation(const Eigen::Matrix3d& W, double fraction
 /// The outcome of one step: the solver report, the displacement increment (num_dofs) [m] and
 /// whether the state was advanced (only when the step problem was solved).
 struct StepReport {
-  Info info;
-  Vector displacement_increment;
-  bool advanced = false;
+  Info info;                      ///< the interior-point method's report of the accepted solve
+  Vector displacement_increment;  ///< du of the step, per dof [m]
+  bool advanced = false;          ///< whether the state moved on (the solve succeeded)
   /// Solves (passes) of this step in which the interior-point method left the condensed
   /// Newton-system path for the generic one (Info::kkt_fallbacks; KktMethod::Automatic).
   int kkt_fallbacks = 0;
   /// Midpoint steps: corrector passes solved, and the last pass's largest change of du over
   /// du's largest entry (StepSettings::corrector_tolerance) [-]; 0 for a Start step.
   int corrector_passes = 0;
-  double corrector_change = 0;
+  double corrector_change = 0;  ///< see corrector_passes
   /// Per contact candidate (IncrementalSolver::set_contacts, in its order): the force its wall
   /// took from the body over the step, -theta1 p n (the step's mean force: fem/contact.hpp) [N].
   std::vector<Eigen::Vector3d> contact_forces;
@@ -75,7 +76,7 @@ struct StepReport {
   /// Coulomb candidate slips; IncrementalSolver::set_friction_iteration), and the last pass's
   /// largest change of a candidate's slip estimate [m].
   int friction_passes = 1;
-  double friction_change = 0;
+  double friction_change = 0;  ///< the last pass's largest change of a slip estimate [m]
 };
 
 /// A solid body discretised with element order `Order`, material `Yield` (a YieldCone) and
@@ -96,6 +97,8 @@ struct StepReport {
 template <class Order, class Yield, class Backend = backend::Default>
 class IncrementalSolver {
  public:
+  /// A body on `space` made of `material`, with density [kg/m^3] (0: static steps only), at
+  /// rest, stress-free and unconstrained.
   IncrementalSolver(FeSpace<Order> space, Yield material, double density = 0)
       : space_(std::move(space)), material_(std::move(material)), density_(density),
         dirichlet_(space_.num_dofs()),
@@ -103,12 +106,18 @@ class IncrementalSolver {
         displacement_(Vector::Zero(space_.num_dofs())),
         body_force_(Eigen::Vector3d::Zero()) {}
 
+  /// The mesh and its numbering (current geometry).
+  /// @{
   FeSpace<Order>& space() { return space_; }
   const FeSpace<Order>& space() const { return space_; }
+  /// @}
+  /// Stress and velocity now; writable to set an initial state.
+  /// @{
   StepState<Order>& state() { return state_; }
   const StepState<Order>& state() const { return state_; }
-  DirichletConditions& dirichlet() { return dirichlet_; }
-  const Yield& material() const { return material_; }
+  /// @}
+  DirichletConditions& dirichlet() { return dirichlet_; }  ///< prescribed increments, to edit
+  const Yield& material() const { return material_; }      ///< the yield cone as given
   /// Total displacement since construction (num_dofs) [m].
   const Vector& displacement() const { return displacement_; }
 
@@ -153,8 +162,8 @@ class IncrementalSolver {
     release_pulling_ = on;
     release_tolerance_ = tolerance;
   }
-  const std::vector<NodeContact>& contacts() const { return contacts_; }
-  const std::vector<HeldNode>& held_nodes() const { return held_; }
+  const std::vector<NodeContact>& contacts() const { return contacts_; }  ///< the candidates set
+  const std::vector<HeldNode>& held_nodes() const { return held_; }       ///< the held nodes set
 
   /// The Dirichlet conditions of the coming step: dirichlet() plus the held nodes.
   DirichletConditions step_conditions() const {
@@ -298,8 +307,10 @@ class IncrementalSolver {
   }
 
   /// The last solved step's solution and layout (duals of the cone rows are plastic multipliers).
+  /// @{
   const Solution& last_solution() const { return last_solution_; }
   const StepLayout& last_layout() const { return last_layout_; }
+  /// @}
 
   /// Accumulated plastic strain per element (stress_dofs: node-major Voigt, engineering shear)
   /// [-], from the yield cones' duals: the step's stationarity in sigma reads

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
 #pragma once
 /// @file
 /// ParaView .pvd collection of a time series of .vtu files, resumable after a restart.
@@ -22,8 +23,8 @@ namespace coneflow {
 /// One entry of a .pvd collection: the output time [s] and the data file, relative to the
 /// .pvd file's directory (as ParaView resolves it).
 struct PvdEntry {
-  double time = 0;
-  std::string file;
+  double time = 0;  ///< its time [s]
+  std::string file;  ///< the VTU file, relative to the .pvd
 };
 
 /// A .pvd time series. Every add() rewrites the whole .pvd atomically, so after a crash the
@@ -31,7 +32,7 @@ struct PvdEntry {
 /// .pvd, it reads the entries back, so a restarted run appends to the same series.
 class PvdWriter {
  public:
-  /// Opens the series at `path`. With resume and an existing file, reads its <DataSet> entries
+  /// Opens the series at `path`. With resume and an existing file, reads its `<DataSet>` entries
   /// (throws Error naming the path and the entry if one is malformed); otherwise starts empty
   /// (nothing is written until the first add()). Either way it first removes the temporary files
   /// a killed run left in the series' directory (remove_stale_temporaries): a series is where a
@@ -68,8 +69,8 @@ class PvdWriter {
     if (entries_.size() != before) write();
   }
 
-  const std::vector<PvdEntry>& entries() const { return entries_; }
-  const std::string& path() const { return path_; }
+  const std::vector<PvdEntry>& entries() const { return entries_; }  ///< the series so far
+  const std::string& path() const { return path_; }  ///< of the .pvd file
 
  private:
   void write() const {

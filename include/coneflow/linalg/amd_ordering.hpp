@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
 #pragma once
 /// @file
 /// Approximate minimum degree ordering (Eigen's AMD) as an Ordering policy of the sparse backends.
@@ -13,7 +14,7 @@ namespace coneflow {
 /// Ordering policy: approximate minimum degree (Eigen::AMDOrdering) of the graph of A.
 /// `operator()` takes the lower triangle (CSC, n x n) and returns perm with perm[new] = old.
 struct AmdOrdering {
-  static constexpr const char* name = "amd";
+  static constexpr const char* name = "amd";  ///< the ordering in reports
 
   std::vector<Index> operator()(const SparseMatrix& lower) const {
     if (lower.rows() != lower.cols())

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
 #pragma once
 /// @file
 /// Reader of Gmsh .msh version 4.1 ASCII files (tetrahedral volume meshes with tagged boundary
@@ -37,7 +38,7 @@ struct GmshReadOptions {
 /// 3- and 6-node triangles with the same rule for surface entities. Only nodes used by
 /// tetrahedra become mesh vertices, in file order; 10-node tetrahedra keep their 4 vertices.
 struct GmshMesh {
-  TetraMesh mesh;
+  TetraMesh mesh;  ///< the tetrahedra, their vertices and tagged boundary faces
   /// (dimension, physical tag) -> name, from $PhysicalNames.
   std::map<std::pair<int, int>, std::string> physical_names;
   /// Gmsh node tag of each mesh vertex.

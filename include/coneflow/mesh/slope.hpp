@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
 #pragma once
 /// @file
 /// Structured, graded tetrahedral meshes of soil slopes: a prismatic (plane-strain) slope and a
@@ -65,7 +66,7 @@ inline const char* to_string(SlopeKind k) {
 ///
 /// Defaults near the paper's Fig. 10a (height 10 m, 1:2).
 struct SlopeGeometry {
-  SlopeKind kind = SlopeKind::Plane;
+  SlopeKind kind = SlopeKind::Plane;  ///< plane strain, or a convex or concave corner
   double height = 10;            ///< H [m], > 0
   double gradient = 2;           ///< horizontal per vertical of the face(s), >= 0 (> 0 corner)
   double foundation_depth = 10;  ///< soil below the toe [m], > 0

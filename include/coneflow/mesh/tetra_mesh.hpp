@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
 #pragma once
 /// @file
 /// The tetrahedral mesh container of coneflow, its validation, volumes and orientation fix.
@@ -32,8 +33,8 @@ struct TetraMesh {
   /// Tag of each boundary face: one per entry of boundary_faces.
   std::vector<Index> boundary_tags;
 
-  Index num_vertices() const { return static_cast<Index>(vertices.rows()); }
-  Index num_tetrahedra() const { return static_cast<Index>(tetrahedra.size()); }
+  Index num_vertices() const { return static_cast<Index>(vertices.rows()); }  ///< vertices
+  Index num_tetrahedra() const { return static_cast<Index>(tetrahedra.size()); }  ///< elements
 
   /// Vertex coordinates of tetrahedron t, row i = vertex i (4 x 3) [m].
   Eigen::Matrix<double, 4, 3> tet_vertices(Index t) const {

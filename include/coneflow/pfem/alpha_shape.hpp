@@ -1,7 +1,8 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
 #pragma once
 /// @file
 /// Boundary recognition of a particle cloud by the alpha-shape method (paper §3 and Fig. 2,
-/// the PFEM loop's recognition step): the Delaunay tetrahedralisation of the particles, less every
+/// step 2 of the loop): the Delaunay tetrahedralisation of the particles, less every
 /// tetrahedron whose circumscribed sphere has a diameter above alpha h_e. What is left is the
 /// domain the particles occupy, with its boundary, including the voids and separate bodies the
 /// convex hull of the cloud would fill or join.

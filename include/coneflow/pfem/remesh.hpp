@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
 #pragma once
 /// @file
 /// Quality remeshing of the domain alpha_shape() recognised: the second stage of the PFEM
@@ -161,7 +162,7 @@ struct RemeshedDomain {
   /// Per vertex of `mesh`: the row of the input particle it is (same position, bit for bit), or
   /// -1 for a vertex the remeshing inserted or moved.
   std::vector<Index> source_particle;
-  RemeshReport report;
+  RemeshReport report;  ///< what the remeshing did
 };
 
 namespace detail {

@@ -1,3 +1,4 @@
+// SPDX-License-Identifier: GPL-3.0-or-later
 #pragma once
 /// @file
 /// The settings of a PFEM Simulation: time stepping, boundary recognition and remeshing, output,
@@ -44,7 +45,7 @@ struct SimulationSettings {
   /// Output directory (created if missing). Empty: no files at all (no VTU, CSV, JSON or
   /// checkpoint), e.g. for tests.
   std::string output_dir;
-  /// Base name of the output files: <name>.pvd, <name>_NNNN.vtu.
+  /// Base name of the output files: `<name>.pvd`, `<name>_NNNN.vtu`.
   std::string name = "simulation";
   int output_interval = 1;      ///< a VTU file every N steps (0: none; the last step always)
   int checkpoint_interval = 1;  ///< a checkpoint every N steps (0: none; before a failure stop always)
@@ -69,11 +70,12 @@ struct SimulationSettings {
   /// Stop at rest: once the kinetic energy has stayed below rest_fraction times its peak for
   /// rest_steps consecutive steps (0 steps: never stop at rest). rest_fraction in (0, 1).
   double rest_fraction = 1e-4;
-  int rest_steps = 0;
+  int rest_steps = 0;  ///< see rest_fraction
 
   /// No progress line on the terminal.
   bool quiet = false;
 
+  /// Throws Error naming the first field outside its allowed range.
   void validate() const {
     if (!(dt > 0) || !std::isfinite(dt)) detail::throw_invalid("SimulationSettings.dt", dt, "> 0 [s]");
     if (!(theta1 >= 0.5 && theta1 <= 1))
