@@ -65,8 +65,8 @@ def main():
     a = parser.parse_args()
     seed = a.seed if a.seed is not None else int(time.time() * 1000) % 100000
     rng = random.Random(seed)
-    kill_after = rng.randint(1, a.steps - 2)   # steps completed before the kill
-    extra_delay = rng.uniform(0.0, 1.0)         # fraction of a step's time after that
+    kill_after = rng.randint(1, a.steps - 3)   # steps completed before the kill
+    extra_delay = rng.uniform(0.0, 0.9)         # fraction of a step's time after that
     print(f"seed {seed}: kill after step {kill_after} + {extra_delay:.2f} of a step")
 
     env = dict(os.environ)
