@@ -65,7 +65,9 @@ TEST_CASE("Simulation: particles isolated by the alpha shape fly ballistically")
     const Eigen::RowVector3d expected = corners.row(i) - Eigen::RowVector3d(0, 0, drop);
     CHECK((sim.free_positions().row(i) - expected).norm() < 1e-9 * drop);
     CHECK(sim.free_velocities()(i, 2) == doctest::Approx(-kFreeG * t).epsilon(1e-12));
-    CHECK(std::abs(sim.free_velocities()(i, 0)) + std::abs(sim.free_velocities()(i, 1)) == 0.0);
+    // Horizontally: what the first step (on the mesh, by the IPM) left, round-off of g t.
+    CHECK(std::abs(sim.free_velocities()(i, 0)) + std::abs(sim.free_velocities()(i, 1)) <
+          1e-12 * kFreeG * t);
   }
   // Everything moves at g t: the kinetic energy is that of the block's mass (rho x 1 m^3, the
   // consistent mass of a uniform velocity) and of the four free particles' masses.
