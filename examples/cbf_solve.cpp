@@ -27,6 +27,7 @@
 
 #include "coneflow/conic/cbf.hpp"
 #include "coneflow/conic/interior_point.hpp"
+#include "coneflow/io/json_writer.hpp"
 #include "support/cli.hpp"
 
 namespace {
@@ -42,13 +43,7 @@ struct UsageError : coneflow::Error {
 /// The exit code of a run that reached no verdict.
 constexpr int kNoVerdict = 3;
 
-/// A JSON number, or null for what JSON cannot hold.
-std::string json_number(double v) {
-  if (!std::isfinite(v)) return "null";
-  char buffer[40];
-  std::snprintf(buffer, sizeof buffer, "%.17g", v);
-  return buffer;
-}
+using coneflow::json_number;  // null for what JSON cannot hold
 
 bool solved(coneflow::Status s) {
   return s == coneflow::Status::Solved || s == coneflow::Status::AlmostSolved;

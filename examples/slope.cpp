@@ -48,6 +48,7 @@
 #include "coneflow/core/timer.hpp"
 #include "coneflow/fem/dirichlet.hpp"
 #include "coneflow/io/atomic_file.hpp"
+#include "coneflow/io/json_writer.hpp"
 #include "coneflow/material/drucker_prager.hpp"
 #include "coneflow/material/mohr_coulomb.hpp"
 #include "coneflow/material/tresca.hpp"
@@ -274,13 +275,6 @@ Run dispatch(const Options& o) {
   if (k == "drucker-prager-inscribed")
     return solve(o, DruckerPrager<DruckerPragerFit::Inscribed>(E, nu, c, phi, psi));
   return solve(o, DruckerPrager<DruckerPragerFit::PlaneStrain>(E, nu, c, phi, psi));
-}
-
-std::string json_number(double v) {
-  if (!std::isfinite(v)) return "null";
-  char buffer[40];
-  std::snprintf(buffer, sizeof buffer, "%.10g", v);
-  return buffer;
 }
 
 }  // namespace

@@ -5912,8 +5912,10 @@ class CondensedKkt {
     std::vector<Index> cone_cols;    // ConeBlock column lists
     std::vector<FreeGroup> groups;
     std::vector<Index> group_rows;   // FreeGroup row lists
-    std::vector<Index> s_slots;      // value slots in S of the lower triangle of E_c Q_c^{-1} E_c'
-    std::vector<Index> group_slots;  // the same for the free groups
+    // Value slots in S of the lower triangle of E_c Q_c^{-1} E_c', and the same for the free
+    // groups: setup only (build_gathers turns them into the gathers and frees them).
+    std::vector<Index> s_slots;
+    std::vector<Index> group_slots;
     // Where this block's terms go before they are summed (gather): its E_c Q_c^{-1} E_c' in
     // gram_, its groups' Grams in gram0_ (group g at gram0_offset + g.slots_begin), its rows of
     // E x in y_terms_.
@@ -5984,6 +5986,11 @@ class CondensedKkt {
     build(y_gather_, static_cast<std::size_t>(ng_),
           [](const Block& b) -> const std::vector<Index>& { return b.global_rows; },
           [](const Block& b) { return b.y_offset; });
+    // The slot lists are in the gathers now: freed (4 bytes a term, 1.9 kB a P2 element).
+    for (Block& b : blocks_) {
+      std::vector<Index>().swap(b.s_slots);
+      std::vector<Index>().swap(b.group_slots);
+    }
   }
 
   static void gather(const Gather& g, const double* terms, double* out) {
@@ -11151,6 +11158,7 @@ inline std::vector<Eigen::Vector3d> sum_per_wall(const std::vector<Eigen::Vector
 /// ((mu p, t1, t2) in a second-order cone), with the costs that make the cone rows' multipliers
 /// the end-of-step gap and the slip relative to the wall (derivation in fem/contact.hpp).
 
+#include <algorithm>
 #include <vector>
 
 // ---- begin coneflow/fem/step_problem.hpp ----
@@ -11581,16 +11589,12 @@ struct StepProblem {
 /// `settings.elastic` is false. The constant 1/2 sigma_n'C sigma_n is kept in objective_constant
 /// so the objective is the step's complementary energy.
 ///
-/// `contacts` (default none): rigid-wall contact candidates, each a contact pressure p >= 0 with
-/// its force p n in the node's equilibrium rows and the cost (gap + n.du_p) p, du_p the node's
-/// prescribed increment on fixed components (whose rows do not exist: the normal's components
-/// there are dropped). The cone row's multiplier is then the node's gap at the end of the step,
-/// complementary to p (fem/contact.hpp). One block per candidate, after the element blocks.
+/// Rigid-wall contact candidates are added to the result by append_contact_blocks
+/// (fem/contact_blocks.hpp), one block each after the element blocks.
 template <class Order, class Yield>
 StepProblem build_step_problem(const FeSpace<Order>& space, const Yield& material, double density,
                                const StepState<Order>& state, const DirichletConditions& bc,
-                               const Vector& external_forces, const StepSettings& settings,
-                               const std::vector<NodeContact>& contacts = {}) {
+                               const Vector& external_forces, const StepSettings& settings) {
   settings.validate();
   constexpr int SD = Order::stress_dofs, UD = Order::displacement_dofs, SN = Order::stress_nodes;
   constexpr int NR = Yield::rows, NX = Yield::extra;
@@ -11628,33 +11632,9 @@ StepProblem build_step_problem(const FeSpace<Order>& space, const Yield& materia
     if (!bc.fixed[static_cast<std::size_t>(d)]) L.dof_row[static_cast<std::size_t>(d)] = rows++;
   L.equilibrium_rows = rows;
 
-  // Contact candidates: one variable and one cone row each, after the element blocks; the
-  // normal's components on fixed dofs are dropped (no row to put them in).
-  validate_contacts(contacts, space.num_nodes());
-  ContactLayout& CL = L.contact;
-  CL.theta1 = theta1;
-  CL.first_variable = ne * L.block_variables;
-  CL.first_row = rows + ne * SN * NR;
-  const std::size_t ncand = contacts.size();
-  CL.variable.assign(ncand, -1);
-  CL.row.assign(ncand, -1);
-  CL.direction.assign(ncand, Eigen::Vector3d::Zero());
-  Index ncontact = 0;
-  for (std::size_t c = 0; c < ncand; ++c) {
-    Eigen::Vector3d dir = Eigen::Vector3d::Zero();
-    for (int k = 0; k < 3; ++k)
-      if (L.dof_row[static_cast<std::size_t>(3 * contacts[c].node + k)] >= 0)
-        dir[k] = contacts[c].normal[k];
-    if (dir.isZero(0)) continue;
-    CL.direction[c] = dir;
-    CL.variable[c] = CL.first_variable + ncontact;
-    CL.row[c] = CL.first_row + ncontact;
-    ++ncontact;
-  }
-
   ConicProblem& p = out.problem;
-  const Index nv = ne * L.block_variables + ncontact;
-  const Index nrows = rows + ne * SN * NR + ncontact;
+  const Index nv = ne * L.block_variables;
+  const Index nrows = rows + ne * SN * NR;
   p.q = Vector::Zero(nv);
   p.b = Vector::Zero(nrows);
   p.cones.clear();
@@ -11662,7 +11642,6 @@ StepProblem build_step_problem(const FeSpace<Order>& space, const Yield& materia
   const auto layout = Yield::cone_layout();
   for (Index e = 0; e < ne * SN; ++e)
     for (const ConeSpec& c : layout) p.cones.push_back(c);
-  for (Index c = 0; c < ncontact; ++c) p.cones.push_back(nonnegative_cone(1));
   if (rows == 0) p.cones.erase(p.cones.begin());
 
   // Right-hand side f~ on the free dofs: external forces and the theta-terms.
@@ -11771,25 +11750,6 @@ StepProblem build_step_problem(const FeSpace<Order>& space, const Yield& materia
     const Index row = L.dof_row[static_cast<std::size_t>(d)];
     if (row >= 0) p.b[row] = rhs[d];
   }
-  // Contacts: B'sigma + A'r - n p = f~ on the node's free rows; the cone row -p + s = 0 makes
-  // s = p >= 0; cost (gap + n.du_p) p, so the cone row's multiplier is the end-of-step gap.
-  for (std::size_t c = 0; c < ncand; ++c) {
-    const Index v = CL.variable[c];
-    if (v < 0) continue;
-    const NodeContact& k = contacts[c];
-    double cost = k.gap;
-    for (int j = 0; j < 3; ++j) {
-      const auto dof = static_cast<std::size_t>(3 * k.node + j);
-      const Index row = L.dof_row[dof];
-      if (row >= 0) {
-        if (k.normal[j] != 0) a_trip.emplace_back(row, v, -k.normal[j]);
-      } else {
-        cost += k.normal[j] * bc.increment[static_cast<Index>(dof)];
-      }
-    }
-    p.q[v] = cost;
-    a_trip.emplace_back(CL.row[c], v, -1.0);
-  }
   p.A.resize(nrows, nv);
   p.A.setFromTriplets(a_trip.begin(), a_trip.end());
   p.A.makeCompressed();
@@ -11798,15 +11758,11 @@ StepProblem build_step_problem(const FeSpace<Order>& space, const Yield& materia
   p.P.makeCompressed();
   p.objective_constant = constant;
   p.blocks.global_rows = rows;
-  p.blocks.variable_offsets.resize(static_cast<std::size_t>(ne + 1 + ncontact));
-  p.blocks.row_offsets.resize(static_cast<std::size_t>(ne + 1 + ncontact));
+  p.blocks.variable_offsets.resize(static_cast<std::size_t>(ne + 1));
+  p.blocks.row_offsets.resize(static_cast<std::size_t>(ne + 1));
   for (Index e = 0; e <= ne; ++e) {
     p.blocks.variable_offsets[static_cast<std::size_t>(e)] = e * L.block_variables;
     p.blocks.row_offsets[static_cast<std::size_t>(e)] = rows + e * SN * NR;
-  }
-  for (Index c = 1; c <= ncontact; ++c) {
-    p.blocks.variable_offsets[static_cast<std::size_t>(ne + c)] = CL.first_variable + c;
-    p.blocks.row_offsets[static_cast<std::size_t>(ne + c)] = CL.first_row + c;
   }
   return out;
 }
@@ -11899,11 +11855,11 @@ inline void append_contact_blocks(StepProblem& sp, const DirichletConditions& bc
     nv += CL.size[c];
     nr += CL.size[c];
   }
-  std::vector<Triplet> trip;
-  trip.reserve(static_cast<std::size_t>(p.A.nonZeros() + 7 * (nv - nv0)));
-  for (int col = 0; col < p.A.outerSize(); ++col)
-    for (SparseMatrix::InnerIterator it(p.A, col); it; ++it)
-      trip.emplace_back(it.row(), it.col(), it.value());
+  if (nv == nv0) return;  // no candidate kept: the problem stays as it is
+  // Every entry of the contact blocks lies in their own (new) columns: A gains columns and rows
+  // by appending, the existing entries copied as they are (not re-sorted through triplets).
+  std::vector<Triplet> trip;  // the new columns' entries, column index relative to nv0
+  trip.reserve(static_cast<std::size_t>(7 * (nv - nv0)));
   p.q.conservativeResize(nv);
   p.b.conservativeResize(nr);
   p.q.tail(nv - nv0).setZero();
@@ -11916,13 +11872,13 @@ inline void append_contact_blocks(StepProblem& sp, const DirichletConditions& bc
     auto columns = [&](Index var, const Eigen::Vector3d& d) {
       for (int j = 0; j < 3; ++j) {
         const Index row = L.dof_row[static_cast<std::size_t>(3 * k.node + j)];
-        if (row >= 0 && d[j] != 0) trip.emplace_back(row, var, -d[j]);
+        if (row >= 0 && d[j] != 0) trip.emplace_back(row, var - nv0, -d[j]);
       }
     };
     columns(v, k.normal);
     p.q[v] = k.gap + cost_of(k.node, k.normal, k.wall_displacement);
     if (CL.size[c] == 1) {
-      trip.emplace_back(r, v, -1.0);
+      trip.emplace_back(r, v - nv0, -1.0);
       p.cones.push_back(nonnegative_cone(1));
     } else {
       const auto basis = tangent_basis(k.normal);
@@ -11931,15 +11887,26 @@ inline void append_contact_blocks(StepProblem& sp, const DirichletConditions& bc
       p.q[v] += k.friction * k.slip;
       p.q[v + 1] = cost_of(k.node, basis.first, k.wall_displacement);
       p.q[v + 2] = cost_of(k.node, basis.second, k.wall_displacement);
-      trip.emplace_back(r, v, -k.friction);
-      trip.emplace_back(r + 1, v + 1, -1.0);
-      trip.emplace_back(r + 2, v + 2, -1.0);
+      trip.emplace_back(r, v - nv0, -k.friction);
+      trip.emplace_back(r + 1, v + 1 - nv0, -1.0);
+      trip.emplace_back(r + 2, v + 2 - nv0, -1.0);
       p.cones.push_back(second_order_cone(3));
     }
   }
-  p.A.resize(nr, nv);
-  p.A.setFromTriplets(trip.begin(), trip.end());
+  SparseMatrix added(nr, nv - nv0);
+  added.setFromTriplets(trip.begin(), trip.end());
+  added.makeCompressed();
   p.A.makeCompressed();
+  const Index nnz0 = static_cast<Index>(p.A.nonZeros());
+  SparseMatrix A(nr, nv);
+  A.resizeNonZeros(nnz0 + static_cast<Index>(added.nonZeros()));
+  std::copy(p.A.outerIndexPtr(), p.A.outerIndexPtr() + nv0 + 1, A.outerIndexPtr());
+  for (Index j = 1; j <= nv - nv0; ++j) A.outerIndexPtr()[nv0 + j] = nnz0 + added.outerIndexPtr()[j];
+  std::copy(p.A.innerIndexPtr(), p.A.innerIndexPtr() + nnz0, A.innerIndexPtr());
+  std::copy(p.A.valuePtr(), p.A.valuePtr() + nnz0, A.valuePtr());
+  std::copy(added.innerIndexPtr(), added.innerIndexPtr() + added.nonZeros(), A.innerIndexPtr() + nnz0);
+  std::copy(added.valuePtr(), added.valuePtr() + added.nonZeros(), A.valuePtr() + nnz0);
+  p.A = std::move(A);
   p.P.conservativeResize(nv, nv);  // the contact blocks have no quadratic cost
   p.P.makeCompressed();
   if (!p.blocks.empty()) {
@@ -12560,9 +12527,9 @@ class IncrementalSolver {
       detail::throw_invalid("friction iteration tolerance", tolerance, "in [0, 1)");
     if (!(floor >= 0 && floor < 1))
       detail::throw_invalid("friction iteration floor", floor, "in [0, 1) (of the body's extent)");
-    friction_floor_ = floor;
     if (max_passes < 1 || max_passes > 1000)
       detail::throw_invalid("friction iteration max_passes", max_passes, "1..1000");
+    friction_floor_ = floor;
     friction_tolerance_ = tolerance;
     friction_max_passes_ = max_passes;
   }
@@ -17887,6 +17854,10 @@ struct RfBracket {
   }
   bool closed() const { return stable > 0 && unstable > 0; }
   bool narrow(double tol) const { return closed() && unstable / stable - 1 <= tol; }
+  /// Whether the search has left [lo, hi] without closing: stable at hi or unstable at lo.
+  bool out_of_range(double lo, double hi) const {
+    return !closed() && (stable >= hi || (unstable > 0 && unstable <= lo));
+  }
   /// Next RF while not closed: double or halve, within [lo, hi]; bisection once closed.
   double next(double lo, double hi, double growth) const {
     if (closed()) return 0.5 * (stable + unstable);
@@ -18001,10 +17972,7 @@ StrengthReductionResult factor_of_safety_feasibility(
       result.converged = true;
       break;
     }
-    // Out of range: stable at rf_max or unstable at rf_min.
-    if ((!bracket.closed() && bracket.stable >= settings.rf_max) ||
-        (!bracket.closed() && bracket.unstable > 0 && bracket.unstable <= settings.rf_min))
-      break;
+    if (bracket.out_of_range(settings.rf_min, settings.rf_max)) break;
     rf = bracket.next(settings.rf_min, settings.rf_max, settings.growth);
   }
   result.rf_stable = bracket.stable;
@@ -18105,9 +18073,7 @@ StrengthReductionResult factor_of_safety_limit(const FeSpace<Order>& space, cons
       result.converged = true;
       break;
     }
-    if ((!bracket.closed() && bracket.stable >= settings.rf_max) ||
-        (!bracket.closed() && bracket.unstable > 0 && bracket.unstable <= settings.rf_min))
-      break;
+    if (bracket.out_of_range(settings.rf_min, settings.rf_max)) break;
     // Secant step on ln lambda = 0 from the last solved trial, kept inside the bracket.
     double guess = have_prev ? std::exp(prev_x - prev_y / slope)
                              : bracket.next(settings.rf_min, settings.rf_max, settings.growth);

@@ -5887,8 +5887,10 @@ class CondensedKkt {
     std::vector<Index> cone_cols;    // ConeBlock column lists
     std::vector<FreeGroup> groups;
     std::vector<Index> group_rows;   // FreeGroup row lists
-    std::vector<Index> s_slots;      // value slots in S of the lower triangle of E_c Q_c^{-1} E_c'
-    std::vector<Index> group_slots;  // the same for the free groups
+    // Value slots in S of the lower triangle of E_c Q_c^{-1} E_c', and the same for the free
+    // groups: setup only (build_gathers turns them into the gathers and frees them).
+    std::vector<Index> s_slots;
+    std::vector<Index> group_slots;
     // Where this block's terms go before they are summed (gather): its E_c Q_c^{-1} E_c' in
     // gram_, its groups' Grams in gram0_ (group g at gram0_offset + g.slots_begin), its rows of
     // E x in y_terms_.
@@ -5959,6 +5961,11 @@ class CondensedKkt {
     build(y_gather_, static_cast<std::size_t>(ng_),
           [](const Block& b) -> const std::vector<Index>& { return b.global_rows; },
           [](const Block& b) { return b.y_offset; });
+    // The slot lists are in the gathers now: freed (4 bytes a term, 1.9 kB a P2 element).
+    for (Block& b : blocks_) {
+      std::vector<Index>().swap(b.s_slots);
+      std::vector<Index>().swap(b.group_slots);
+    }
   }
 
   static void gather(const Gather& g, const double* terms, double* out) {

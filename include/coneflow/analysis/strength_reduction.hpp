@@ -179,6 +179,10 @@ struct RfBracket {
   }
   bool closed() const { return stable > 0 && unstable > 0; }
   bool narrow(double tol) const { return closed() && unstable / stable - 1 <= tol; }
+  /// Whether the search has left [lo, hi] without closing: stable at hi or unstable at lo.
+  bool out_of_range(double lo, double hi) const {
+    return !closed() && (stable >= hi || (unstable > 0 && unstable <= lo));
+  }
   /// Next RF while not closed: double or halve, within [lo, hi]; bisection once closed.
   double next(double lo, double hi, double growth) const {
     if (closed()) return 0.5 * (stable + unstable);
@@ -293,10 +297,7 @@ StrengthReductionResult factor_of_safety_feasibility(
       result.converged = true;
       break;
     }
-    // Out of range: stable at rf_max or unstable at rf_min.
-    if ((!bracket.closed() && bracket.stable >= settings.rf_max) ||
-        (!bracket.closed() && bracket.unstable > 0 && bracket.unstable <= settings.rf_min))
-      break;
+    if (bracket.out_of_range(settings.rf_min, settings.rf_max)) break;
     rf = bracket.next(settings.rf_min, settings.rf_max, settings.growth);
   }
   result.rf_stable = bracket.stable;
@@ -397,9 +398,7 @@ StrengthReductionResult factor_of_safety_limit(const FeSpace<Order>& space, cons
       result.converged = true;
       break;
     }
-    if ((!bracket.closed() && bracket.stable >= settings.rf_max) ||
-        (!bracket.closed() && bracket.unstable > 0 && bracket.unstable <= settings.rf_min))
-      break;
+    if (bracket.out_of_range(settings.rf_min, settings.rf_max)) break;
     // Secant step on ln lambda = 0 from the last solved trial, kept inside the bracket.
     double guess = have_prev ? std::exp(prev_x - prev_y / slope)
                              : bracket.next(settings.rf_min, settings.rf_max, settings.growth);

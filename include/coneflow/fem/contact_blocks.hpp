@@ -6,6 +6,7 @@
 /// ((mu p, t1, t2) in a second-order cone), with the costs that make the cone rows' multipliers
 /// the end-of-step gap and the slip relative to the wall (derivation in fem/contact.hpp).
 
+#include <algorithm>
 #include <vector>
 
 #include "coneflow/conic/cone.hpp"
@@ -85,11 +86,11 @@ inline void append_contact_blocks(StepProblem& sp, const DirichletConditions& bc
     nv += CL.size[c];
     nr += CL.size[c];
   }
-  std::vector<Triplet> trip;
-  trip.reserve(static_cast<std::size_t>(p.A.nonZeros() + 7 * (nv - nv0)));
-  for (int col = 0; col < p.A.outerSize(); ++col)
-    for (SparseMatrix::InnerIterator it(p.A, col); it; ++it)
-      trip.emplace_back(it.row(), it.col(), it.value());
+  if (nv == nv0) return;  // no candidate kept: the problem stays as it is
+  // Every entry of the contact blocks lies in their own (new) columns: A gains columns and rows
+  // by appending, the existing entries copied as they are (not re-sorted through triplets).
+  std::vector<Triplet> trip;  // the new columns' entries, column index relative to nv0
+  trip.reserve(static_cast<std::size_t>(7 * (nv - nv0)));
   p.q.conservativeResize(nv);
   p.b.conservativeResize(nr);
   p.q.tail(nv - nv0).setZero();
@@ -102,13 +103,13 @@ inline void append_contact_blocks(StepProblem& sp, const DirichletConditions& bc
     auto columns = [&](Index var, const Eigen::Vector3d& d) {
       for (int j = 0; j < 3; ++j) {
         const Index row = L.dof_row[static_cast<std::size_t>(3 * k.node + j)];
-        if (row >= 0 && d[j] != 0) trip.emplace_back(row, var, -d[j]);
+        if (row >= 0 && d[j] != 0) trip.emplace_back(row, var - nv0, -d[j]);
       }
     };
     columns(v, k.normal);
     p.q[v] = k.gap + cost_of(k.node, k.normal, k.wall_displacement);
     if (CL.size[c] == 1) {
-      trip.emplace_back(r, v, -1.0);
+      trip.emplace_back(r, v - nv0, -1.0);
       p.cones.push_back(nonnegative_cone(1));
     } else {
       const auto basis = tangent_basis(k.normal);
@@ -117,15 +118,26 @@ inline void append_contact_blocks(StepProblem& sp, const DirichletConditions& bc
       p.q[v] += k.friction * k.slip;
       p.q[v + 1] = cost_of(k.node, basis.first, k.wall_displacement);
       p.q[v + 2] = cost_of(k.node, basis.second, k.wall_displacement);
-      trip.emplace_back(r, v, -k.friction);
-      trip.emplace_back(r + 1, v + 1, -1.0);
-      trip.emplace_back(r + 2, v + 2, -1.0);
+      trip.emplace_back(r, v - nv0, -k.friction);
+      trip.emplace_back(r + 1, v + 1 - nv0, -1.0);
+      trip.emplace_back(r + 2, v + 2 - nv0, -1.0);
       p.cones.push_back(second_order_cone(3));
     }
   }
-  p.A.resize(nr, nv);
-  p.A.setFromTriplets(trip.begin(), trip.end());
+  SparseMatrix added(nr, nv - nv0);
+  added.setFromTriplets(trip.begin(), trip.end());
+  added.makeCompressed();
   p.A.makeCompressed();
+  const Index nnz0 = static_cast<Index>(p.A.nonZeros());
+  SparseMatrix A(nr, nv);
+  A.resizeNonZeros(nnz0 + static_cast<Index>(added.nonZeros()));
+  std::copy(p.A.outerIndexPtr(), p.A.outerIndexPtr() + nv0 + 1, A.outerIndexPtr());
+  for (Index j = 1; j <= nv - nv0; ++j) A.outerIndexPtr()[nv0 + j] = nnz0 + added.outerIndexPtr()[j];
+  std::copy(p.A.innerIndexPtr(), p.A.innerIndexPtr() + nnz0, A.innerIndexPtr());
+  std::copy(p.A.valuePtr(), p.A.valuePtr() + nnz0, A.valuePtr());
+  std::copy(added.innerIndexPtr(), added.innerIndexPtr() + added.nonZeros(), A.innerIndexPtr() + nnz0);
+  std::copy(added.valuePtr(), added.valuePtr() + added.nonZeros(), A.valuePtr() + nnz0);
+  p.A = std::move(A);
   p.P.conservativeResize(nv, nv);  // the contact blocks have no quadratic cost
   p.P.makeCompressed();
   if (!p.blocks.empty()) {

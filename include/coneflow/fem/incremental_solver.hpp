@@ -203,9 +203,9 @@ class IncrementalSolver {
       detail::throw_invalid("friction iteration tolerance", tolerance, "in [0, 1)");
     if (!(floor >= 0 && floor < 1))
       detail::throw_invalid("friction iteration floor", floor, "in [0, 1) (of the body's extent)");
-    friction_floor_ = floor;
     if (max_passes < 1 || max_passes > 1000)
       detail::throw_invalid("friction iteration max_passes", max_passes, "1..1000");
+    friction_floor_ = floor;
     friction_tolerance_ = tolerance;
     friction_max_passes_ = max_passes;
   }

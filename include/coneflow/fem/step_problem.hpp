@@ -128,16 +128,12 @@ struct StepProblem {
 /// `settings.elastic` is false. The constant 1/2 sigma_n'C sigma_n is kept in objective_constant
 /// so the objective is the step's complementary energy.
 ///
-/// `contacts` (default none): rigid-wall contact candidates, each a contact pressure p >= 0 with
-/// its force p n in the node's equilibrium rows and the cost (gap + n.du_p) p, du_p the node's
-/// prescribed increment on fixed components (whose rows do not exist: the normal's components
-/// there are dropped). The cone row's multiplier is then the node's gap at the end of the step,
-/// complementary to p (fem/contact.hpp). One block per candidate, after the element blocks.
+/// Rigid-wall contact candidates are added to the result by append_contact_blocks
+/// (fem/contact_blocks.hpp), one block each after the element blocks.
 template <class Order, class Yield>
 StepProblem build_step_problem(const FeSpace<Order>& space, const Yield& material, double density,
                                const StepState<Order>& state, const DirichletConditions& bc,
-                               const Vector& external_forces, const StepSettings& settings,
-                               const std::vector<NodeContact>& contacts = {}) {
+                               const Vector& external_forces, const StepSettings& settings) {
   settings.validate();
   constexpr int SD = Order::stress_dofs, UD = Order::displacement_dofs, SN = Order::stress_nodes;
   constexpr int NR = Yield::rows, NX = Yield::extra;
@@ -175,33 +171,9 @@ StepProblem build_step_problem(const FeSpace<Order>& space, const Yield& materia
     if (!bc.fixed[static_cast<std::size_t>(d)]) L.dof_row[static_cast<std::size_t>(d)] = rows++;
   L.equilibrium_rows = rows;
 
-  // Contact candidates: one variable and one cone row each, after the element blocks; the
-  // normal's components on fixed dofs are dropped (no row to put them in).
-  validate_contacts(contacts, space.num_nodes());
-  ContactLayout& CL = L.contact;
-  CL.theta1 = theta1;
-  CL.first_variable = ne * L.block_variables;
-  CL.first_row = rows + ne * SN * NR;
-  const std::size_t ncand = contacts.size();
-  CL.variable.assign(ncand, -1);
-  CL.row.assign(ncand, -1);
-  CL.direction.assign(ncand, Eigen::Vector3d::Zero());
-  Index ncontact = 0;
-  for (std::size_t c = 0; c < ncand; ++c) {
-    Eigen::Vector3d dir = Eigen::Vector3d::Zero();
-    for (int k = 0; k < 3; ++k)
-      if (L.dof_row[static_cast<std::size_t>(3 * contacts[c].node + k)] >= 0)
-        dir[k] = contacts[c].normal[k];
-    if (dir.isZero(0)) continue;
-    CL.direction[c] = dir;
-    CL.variable[c] = CL.first_variable + ncontact;
-    CL.row[c] = CL.first_row + ncontact;
-    ++ncontact;
-  }
-
   ConicProblem& p = out.problem;
-  const Index nv = ne * L.block_variables + ncontact;
-  const Index nrows = rows + ne * SN * NR + ncontact;
+  const Index nv = ne * L.block_variables;
+  const Index nrows = rows + ne * SN * NR;
   p.q = Vector::Zero(nv);
   p.b = Vector::Zero(nrows);
   p.cones.clear();
@@ -209,7 +181,6 @@ StepProblem build_step_problem(const FeSpace<Order>& space, const Yield& materia
   const auto layout = Yield::cone_layout();
   for (Index e = 0; e < ne * SN; ++e)
     for (const ConeSpec& c : layout) p.cones.push_back(c);
-  for (Index c = 0; c < ncontact; ++c) p.cones.push_back(nonnegative_cone(1));
   if (rows == 0) p.cones.erase(p.cones.begin());
 
   // Right-hand side f~ on the free dofs: external forces and the theta-terms.
@@ -318,25 +289,6 @@ StepProblem build_step_problem(const FeSpace<Order>& space, const Yield& materia
     const Index row = L.dof_row[static_cast<std::size_t>(d)];
     if (row >= 0) p.b[row] = rhs[d];
   }
-  // Contacts: B'sigma + A'r - n p = f~ on the node's free rows; the cone row -p + s = 0 makes
-  // s = p >= 0; cost (gap + n.du_p) p, so the cone row's multiplier is the end-of-step gap.
-  for (std::size_t c = 0; c < ncand; ++c) {
-    const Index v = CL.variable[c];
-    if (v < 0) continue;
-    const NodeContact& k = contacts[c];
-    double cost = k.gap;
-    for (int j = 0; j < 3; ++j) {
-      const auto dof = static_cast<std::size_t>(3 * k.node + j);
-      const Index row = L.dof_row[dof];
-      if (row >= 0) {
-        if (k.normal[j] != 0) a_trip.emplace_back(row, v, -k.normal[j]);
-      } else {
-        cost += k.normal[j] * bc.increment[static_cast<Index>(dof)];
-      }
-    }
-    p.q[v] = cost;
-    a_trip.emplace_back(CL.row[c], v, -1.0);
-  }
   p.A.resize(nrows, nv);
   p.A.setFromTriplets(a_trip.begin(), a_trip.end());
   p.A.makeCompressed();
@@ -345,15 +297,11 @@ StepProblem build_step_problem(const FeSpace<Order>& space, const Yield& materia
   p.P.makeCompressed();
   p.objective_constant = constant;
   p.blocks.global_rows = rows;
-  p.blocks.variable_offsets.resize(static_cast<std::size_t>(ne + 1 + ncontact));
-  p.blocks.row_offsets.resize(static_cast<std::size_t>(ne + 1 + ncontact));
+  p.blocks.variable_offsets.resize(static_cast<std::size_t>(ne + 1));
+  p.blocks.row_offsets.resize(static_cast<std::size_t>(ne + 1));
   for (Index e = 0; e <= ne; ++e) {
     p.blocks.variable_offsets[static_cast<std::size_t>(e)] = e * L.block_variables;
     p.blocks.row_offsets[static_cast<std::size_t>(e)] = rows + e * SN * NR;
-  }
-  for (Index c = 1; c <= ncontact; ++c) {
-    p.blocks.variable_offsets[static_cast<std::size_t>(ne + c)] = CL.first_variable + c;
-    p.blocks.row_offsets[static_cast<std::size_t>(ne + c)] = CL.first_row + c;
   }
   return out;
 }
