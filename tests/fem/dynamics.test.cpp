@@ -3,7 +3,9 @@
 // trapezoidal rule (theta1 = theta2 = 1/2) and the dissipation of backward Euler (theta = 1).
 #include <doctest/doctest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <string>
 #include <vector>
 
 #include "coneflow/fem/incremental_solver.hpp"
@@ -154,4 +156,43 @@ TEST_CASE("Axial vibration of a bar: backward Euler (theta = 1) dissipates energ
   MESSAGE("backward Euler energy ratio after 100 steps: " << ratio << " (predicted " << predicted
                                                           << ")");
   CHECK(ratio == doctest::Approx(predicted).epsilon(1e-3));
+}
+
+// A step whose displacement would turn an element inside out is refused, not taken: the state
+// and the nodes stay as they were and the report names the element (the caller, e.g. the PFEM
+// loop, retries with a smaller step). A free elastic cube whose top face moves down at 20 m/s:
+// with dt = 1 s it would pass through its base (every element inverted); with dt = 1 ms it
+// moves 2 cm and the step is taken.
+TEST_CASE("a step that would invert an element is refused and leaves the body as it was") {
+  const TetraMesh mesh = box_mesh(Eigen::Vector3d(0, 0, 0), Eigen::Vector3d(1, 1, 1), 1, 1, 1);
+  Bar cube(make_fe_space<P2P1>(mesh), Elastic(1e3, 0.3), 1000);
+  for (Index a = 0; a < cube.space().num_nodes(); ++a)
+    cube.state().velocity[3 * a + 2] = -20 * cube.space().nodes(a, 2);  // 0 at the base
+  const Eigen::MatrixXd nodes_before = cube.space().nodes;
+  const Vector velocity_before = cube.state().velocity;
+  StepSettings step;
+  step.dt = 1;
+  const StepReport refused = cube.step(step);
+  CHECK_FALSE(refused.advanced);
+  CHECK(refused.info.status == Status::Solved);  // solved, but not a configuration to go on from
+  CHECK(refused.invalid_element >= 0);
+  CHECK(refused.invalid_element < cube.space().num_elements());
+  CHECK(refused.invalid_reason.find("inverted") != std::string::npos);
+  CHECK(cube.space().nodes == nodes_before);
+  CHECK(cube.state().velocity == velocity_before);
+  // The displacement it would have made: the top vertices below the base.
+  double lowest_top = 1;
+  for (Index a = 0; a < cube.space().num_vertices(); ++a)
+    if (nodes_before(a, 2) == 1)
+      lowest_top = std::min(lowest_top, 1 + refused.displacement_increment[3 * a + 2]);
+  CHECK(lowest_top < 0);
+
+  step.dt = 1e-3;
+  const StepReport taken = cube.step(step);
+  CHECK(taken.advanced);
+  CHECK(taken.invalid_element == -1);
+  double top_after = 1;
+  for (Index a = 0; a < cube.space().num_vertices(); ++a)
+    if (nodes_before(a, 2) == 1) top_after = std::min(top_after, cube.space().nodes(a, 2));
+  CHECK(top_after < 1 - 1e-3);
 }

@@ -5,8 +5,10 @@
 /// connectivity and boundary faces.
 
 #include <array>
+#include <string>
 #include <vector>
 
+#include "coneflow/core/error.hpp"
 #include "coneflow/core/types.hpp"
 #include "coneflow/fem/element_order.hpp"
 #include "coneflow/fem/curved_tet_geometry.hpp"
@@ -93,6 +95,36 @@ struct FeSpace {
     mesh.vertices = nodes.topRows(mesh.num_vertices());
   }
 };
+
+/// The first element that the displacement increment `du` (size num_dofs()) would leave inverted,
+/// degenerate or folded, with with_geometry()'s message for it; element -1 and an empty message
+/// if every element stays valid. Serial, one geometry per element: cheap next to a step's solve.
+struct InvalidElement {
+  Index element = -1;   ///< the element, or -1 if none
+  std::string message;  ///< why (with_geometry()'s Error text)
+};
+
+/// See InvalidElement.
+template <class Order>
+InvalidElement first_invalid_element(const FeSpace<Order>& space, const Vector& du) {
+  if (du.size() != space.num_dofs())
+    detail::throw_invalid("first_invalid_element: du size", du.size(),
+                          detail::concat(space.num_dofs(), " (3 per node)"));
+  FeSpace<Order> moved;
+  moved.element_map = space.element_map;
+  moved.elements = space.elements;
+  moved.nodes = space.nodes;
+  for (Index a = 0; a < moved.num_nodes(); ++a)
+    moved.nodes.row(a) += du.template segment<3>(3 * a).transpose();
+  for (Index e = 0; e < moved.num_elements(); ++e) {
+    try {
+      moved.with_geometry(e, [](const auto&) { return 0; });
+    } catch (const Error& error) {
+      return InvalidElement{e, error.what()};
+    }
+  }
+  return {};
+}
 
 /// Builds the space of `mesh` (validated, positively oriented) for element order `Order`.
 template <class Order>

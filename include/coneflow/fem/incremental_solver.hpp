@@ -6,6 +6,7 @@
 
 #include <array>
 #include <cmath>
+#include <string>
 #include <utility>
 #include <vector>
 
@@ -77,6 +78,10 @@ struct StepReport {
   /// largest change of a candidate's slip estimate [m].
   int friction_passes = 1;
   double friction_change = 0;  ///< the last pass's largest change of a slip estimate [m]
+  /// A solved step whose displacement increment would invert, flatten or fold an element is not
+  /// taken (advanced is false): the element, or -1, and why. A smaller step usually avoids it.
+  Index invalid_element = -1;
+  std::string invalid_reason;  ///< see invalid_element
 };
 
 /// A solid body discretised with element order `Order`, material `Yield` (a YieldCone) and
@@ -211,8 +216,9 @@ class IncrementalSolver {
   }
 
   /// Advances one step at `load_factor` on the surface loads. The state is changed only if the
-  /// step problem is solved (Solved or AlmostSolved; every pass of a Midpoint step); otherwise
-  /// the report tells why. The report's info is the last pass's, its iterations and times the
+  /// step problem is solved (Solved or AlmostSolved; every pass of a Midpoint step) and its
+  /// displacement leaves every element valid (StepReport::invalid_element); otherwise the report
+  /// tells why. The report's info is the last pass's, its iterations and times the
   /// sums over the passes. With contacts (set_contacts) the report has the walls' forces; a
   /// held node its wall pulls is released and the step solved again (set_release_pulling).
   StepReport step(const StepSettings& step, double load_factor = 1,
@@ -244,6 +250,18 @@ class IncrementalSolver {
       if (!release_pulling_ || !release_pulling(report)) break;
     }
     const Vector& du = report.displacement_increment;
+    // A configuration with an inverted element cannot be gone on from (its Jacobian changes sign,
+    // every later integral is wrong): such a step is refused like an unsolved one.
+    {
+      InvalidElement bad = first_invalid_element(space_, du);
+      if (bad.element >= 0) {
+        contacts_ = contacts_before;
+        held_ = held_before;
+        report.invalid_element = bad.element;
+        report.invalid_reason = std::move(bad.message);
+        return report;
+      }
+    }
     constexpr int SD = Order::stress_dofs;
     {
       std::vector<Eigen::Vector3d> forces = report.contact_forces;

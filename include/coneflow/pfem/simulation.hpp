@@ -265,6 +265,13 @@ class Simulation {
         r.ipm_iterations = rep.info.iterations;
         const bool refused =
             rep.info.status == Status::AlmostSolved && !settings_.accept_almost_solved;
+        if (rep.invalid_element >= 0) {
+          // Solved, but the displacement inverts an element (a thin element sheared against
+          // a wall, typically): a smaller step moves the nodes less.
+          failure = detail::concat("the step's displacement leaves element ", rep.invalid_element,
+                                   " invalid (dt = ", step_dt, " s): ", rep.invalid_reason);
+          break;
+        }
         if (!rep.advanced || refused) {
           failure = detail::concat("the step's conic problem ended ", r.status, " after ",
                                    rep.info.iterations, " iterations (dt = ", step_dt, " s)",

@@ -27,7 +27,9 @@ struct StepRecord {
   double dt = 0;               ///< the step's length [s] (smaller than the set dt after halvings)
   std::string status;          ///< the interior-point method's final status ("optimal", ...)
   int ipm_iterations = 0;      ///< of the accepted solve (all passes)
-  int halvings = 0;            ///< times dt was halved in this step after a failed solve
+  /// Times dt was halved in this step: after a failed solve, or a solve whose displacement
+  /// inverts an element.
+  int halvings = 0;
   int contact_passes = 1;      ///< solves of the accepted dt (more when nodes crossed a wall)
   int kkt_fallbacks = 0;       ///< condensed -> generic switches of the IPM in this step
   bool remeshed = false;       ///< whether the step began with a remesh
