@@ -165,6 +165,12 @@ class ConeProduct {
     });
   }
 
+/// Defines `void name(const Vector& x, Vector& y) const`: y = the cones' own map `name` applied
+/// to x, cone by cone on each cone's rows (x, y of size rows(); y sized here), the cones in
+/// parallel. It writes the five scaling maps below: mul_w (y = W x), mul_wt (W' x), mul_winv
+/// (W^-1 x), mul_winvt (W^-T x) for the Nesterov-Todd scaling W of the last update_scaling, and
+/// lambda_inv_circ (y solves lambda o y = x, o the cone's Jordan product). A macro because the
+/// five differ only in the member they call; undefined again right after them.
 #define CONEFLOW_CONE_MAP(name)                                                     \
   void name(const Vector& x, Vector& y) const {                                     \
     prepare_output(y);                                                              \

@@ -33,9 +33,15 @@ namespace coneflow {
 /// problem's own cones, rotated cones included), and the report. For a PrimalInfeasible status z
 /// is the certificate (A'z = 0, b'z < 0); for DualInfeasible x is (Px = 0, -Ax in K, q'x < 0).
 struct Solution {
-  /// @{
+  /// @var x
+  /// The primal variables, size n = problem.variables() (the last iterate; the infeasibility
+  /// certificate for DualInfeasible).
+  /// @var s
+  /// The slacks, size m = problem.rows(): A x + s = b with s in the cones.
+  /// @var z
+  /// The duals of A x + s = b, size m, in the dual cones (the problem's own: all are self-dual),
+  /// the certificate for PrimalInfeasible.
   Vector x, s, z;
-  /// @}
   Info info;  ///< the solver's report
 };
 

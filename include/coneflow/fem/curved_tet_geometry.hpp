@@ -40,7 +40,12 @@ struct CurvedTetGeometry {
   Eigen::Matrix3d jacobian_at(const Eigen::Vector3d& xi) const {
     return nodes.transpose() * LagrangeTetrahedron<2>::gradients(xi);
   }
+  /// det(dx/dxi) at reference point xi: the local volume ratio (x 6 for the reference
+  /// tetrahedron's volume 1/6), > 0 on a valid element, varying over a curved one.
   double det_jacobian_at(const Eigen::Vector3d& xi) const { return jacobian_at(xi).determinant(); }
+  /// (dx/dxi)^-1 at reference point xi (3 x 3, row k = dxi_k/dx [1/m]): maps the shape functions'
+  /// reference gradients to physical ones. Recomputed at every point (a curved element's
+  /// Jacobian varies).
   Eigen::Matrix3d inverse_jacobian_at(const Eigen::Vector3d& xi) const {
     return jacobian_at(xi).inverse();
   }

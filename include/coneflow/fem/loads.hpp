@@ -21,7 +21,11 @@ namespace coneflow {
 /// forces; a follower load is integrated on the current geometry every step, so it turns and
 /// stretches with the face (pressure, an end moment that follows the section).
 struct SurfaceLoad {
+  /// The boundary tag of the loaded faces (BoundaryFace::tag; e.g. a box mesh's side number).
   Index tag = 0;
+  /// traction(x, n): the traction [Pa] at point x [m] of a loaded face with unit outward normal
+  /// n (evaluated at the quadrature points; a dead load on the initial faces, a follower load on
+  /// the current ones). Must be set: an empty function is an error at assembly.
   std::function<Eigen::Vector3d(const Eigen::Vector3d&, const Eigen::Vector3d&)> traction;
   bool follower = false;  ///< true: the traction turns with the face (a pressure)
   int quadrature_degree = 4;  ///< exact for tractions of degree <= 4 - displacement degree
@@ -142,8 +146,12 @@ FaceSection face_section(const FeSpace<Order>& space, Index tag, int degree = 4)
 /// problem); a linear normal traction makes no torque, so its component along nbar must be
 /// negligible (it is dropped; follower_couple_gradient).
 struct FollowerCouple {
+  /// The boundary tag of the faces carrying the couple (the beam's end section).
   Index tag = 0;
   Eigen::Vector3d moment = Eigen::Vector3d::Zero();  ///< the couple [N m]
+  /// Degree of the face quadrature (as SurfaceLoad::quadrature_degree): the traction is linear
+  /// in x, so its product with a P2 test function is of degree 3 on a straight face and 4 is
+  /// exact there, with one degree to spare for a curved face.
   int quadrature_degree = 4;
 };
 

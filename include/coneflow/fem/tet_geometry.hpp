@@ -37,6 +37,8 @@ struct TetGeometry {
   }
   /// The interface shared with CurvedTetGeometry (constant here).
   double det_jacobian_at(const Eigen::Vector3d& /*xi*/) const { return det_jacobian; }
+  /// (dx/dxi)^-1 (3 x 3 [1/m]), the same at every xi of a straight tetrahedron: the interface
+  /// shared with CurvedTetGeometry, returned by reference since nothing is computed.
   const Eigen::Matrix3d& inverse_jacobian_at(const Eigen::Vector3d& /*xi*/) const {
     return inverse_jacobian;
   }

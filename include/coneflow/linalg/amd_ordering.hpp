@@ -16,6 +16,8 @@ namespace coneflow {
 struct AmdOrdering {
   static constexpr const char* name = "amd";  ///< the ordering in reports
 
+  /// The fill-reducing permutation of the n x n symmetric matrix whose lower triangle (CSC) is
+  /// `lower`: perm (size n) with perm[new] = old. Throws Error if `lower` is not square.
   std::vector<Index> operator()(const SparseMatrix& lower) const {
     if (lower.rows() != lower.cols())
       detail::throw_invalid("AmdOrdering matrix rows", lower.rows(),

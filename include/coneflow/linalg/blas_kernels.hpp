@@ -30,7 +30,7 @@ struct EigenKernels {
 /// reference BLAS is several times slower than EigenKernels. The BLAS threads itself
 /// (OPENBLAS_NUM_THREADS), so no OpenMP splitting is done on top.
 struct BlasKernels {
-  static constexpr const char* name = "blas";
+  static constexpr const char* name = "blas";  ///< the kernels in reports
 };
 
 namespace detail {

@@ -319,6 +319,9 @@ struct NestedDissectionOrdering {
   /// Subgraphs with at most this many (merged) vertices are ordered by AMD; >= 1.
   Index leaf_size = 200;
 
+  /// The fill-reducing permutation of the n x n symmetric matrix whose lower triangle (CSC) is
+  /// `lower`: perm (size n) with perm[new] = old. Throws Error if `lower` is not square or
+  /// leaf_size < 1.
   std::vector<Index> operator()(const SparseMatrix& lower) const {
     if (lower.rows() != lower.cols())
       detail::throw_invalid("NestedDissectionOrdering matrix rows", lower.rows(),

@@ -58,11 +58,16 @@ class BasicSupernodal {
   static constexpr bool use_simd = std::is_same<Kernels, SimdKernels>::value;
 
  public:
+  /// The backend in reports and benchmark tables: "supernodal" (SimdKernels), "supernodal-blas"
+  /// or "supernodal-eigen", so that runs with different kernels are told apart.
   static constexpr const char* name = use_blas   ? "supernodal-blas"
                                       : use_simd ? "supernodal"
                                                  : "supernodal-eigen";
 
   BasicSupernodal() = default;
+  /// A backend whose fill-reducing ordering is `ordering` (an ordering policy with its settings,
+  /// e.g. a NestedDissectionOrdering with another leaf_size); the default constructor uses
+  /// Ordering's defaults.
   explicit BasicSupernodal(Ordering ordering) : ordering_(std::move(ordering)) {}
 
   /// SimdKernels only: the instruction set of the dense products, by default the best this CPU

@@ -37,6 +37,9 @@ struct FrictionalStrength {
                   "strength; c > 0 is required when phi = 0");
   }
 
+  /// Whether the flow is associated (psi = phi, compared exactly): the plastic strain rate is
+  /// then normal to the yield surface and the materials skip their non-associated terms (a
+  /// separate flow cone of angle psi).
   bool associated() const { return dilation == friction; }
 };
 

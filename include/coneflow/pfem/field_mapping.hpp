@@ -135,10 +135,18 @@ struct BodyFields {
 
 /// What map_fields() measured.
 struct MappingReport {
-  /// density times the volume of the old and of the new mesh [kg].
+  /// @var mass_before
+  /// Density times the volume of the old mesh [kg].
+  /// @var mass_after
+  /// Density times the volume of the new mesh [kg]: mass_after / mass_before - 1 is the remesh's
+  /// mass change (the StepRecord's mapping_mass_change).
   double mass_before = 0, mass_after = 0;
-  /// The integral of density times velocity over the old and the new mesh, with the velocity's
-  /// own (P2 or P1, consistent) interpolation, exact quadrature [kg m/s].
+  /// @var momentum_before
+  /// The integral of density times velocity over the old mesh, with the velocity's own (P2 or
+  /// P1, consistent) interpolation, exact quadrature [kg m/s] (x, y, z).
+  /// @var momentum_after
+  /// The same integral over the new mesh with the mapped velocity [kg m/s]: its difference from
+  /// momentum_before is the momentum the mapping created or lost.
   Eigen::Vector3d momentum_before = Eigen::Vector3d::Zero(),
                   momentum_after = Eigen::Vector3d::Zero();
   /// New displacement nodes outside the old mesh, and the largest distance of one from it [m]

@@ -31,13 +31,24 @@ struct StepRecord {
   int contact_passes = 1;      ///< solves of the accepted dt (more when nodes crossed a wall)
   int kkt_fallbacks = 0;       ///< condensed -> generic switches of the IPM in this step
   bool remeshed = false;       ///< whether the step began with a remesh
-  double alpha_shape_s = 0, remesh_s = 0, map_s = 0;  ///< remeshing phases [s]
+  /// @var alpha_shape_s
+  /// Wall time of the alpha-shape boundary detection of this step's remesh [s] (0 without one).
+  /// @var remesh_s
+  /// Wall time of building the new mesh from the alpha shape (the remesh and the new mesh's
+  /// finite-element space) [s].
+  /// @var map_s
+  /// Wall time of mapping the fields (velocity, stress, plastic strain) to the new mesh [s].
+  double alpha_shape_s = 0, remesh_s = 0, map_s = 0;
   double build_s = 0;          ///< building the step problem and everything around the solve [s]
   double solve_s = 0;          ///< the interior-point solves of this step, failed ones included [s]
   double output_s = 0;         ///< VTU, CSV, JSON, checkpoint [s]
   double volume = 0;           ///< body volume after the step (its mesh, displaced) [m^3]
   double volume_change = 0;    ///< volume / initial volume - 1 [-]
-  double min_dihedral_deg = 0, max_dihedral_deg = 0;  ///< of the step's mesh [deg]
+  /// @var min_dihedral_deg
+  /// The smallest dihedral angle of the step's mesh [deg] (its worst sliver).
+  /// @var max_dihedral_deg
+  /// The largest dihedral angle of the step's mesh [deg].
+  double min_dihedral_deg = 0, max_dihedral_deg = 0;
   Index below_5_deg = 0;       ///< elements of the step's mesh with a dihedral angle below 5 deg
   Index elements = 0;          ///< elements of the step's mesh
   Index particles = 0;         ///< all particles: mesh vertices + free particles
