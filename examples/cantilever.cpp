@@ -31,6 +31,7 @@
 #include <cstdio>
 #include <exception>
 #include <filesystem>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -42,6 +43,7 @@
 #include "coneflow/material/elastic.hpp"
 #include "coneflow/mesh/box.hpp"
 #include "support/cli.hpp"
+#include "support/json_object.hpp"
 
 namespace {
 
@@ -76,52 +78,35 @@ struct Options {
 
 Options parse(int argc, char** argv) {
   Options o;
-  for (int i = 1; i < argc; ++i) {
-    const std::string arg = argv[i];
-    auto value = [&]() -> const char* {
-      if (i + 1 == argc) throw Error(detail::concat(arg, " needs a value"));
-      return argv[++i];
-    };
-    if (arg == "--case") o.which = value();
-    else if (arg == "--elements") o.elements = examples::parse_int(arg, value(), 12);
-    else if (arg == "--steps") o.steps = examples::parse_int(arg, value(), 1);
-    else if (arg == "--json") o.json = value();
-    else if (arg == "--vtu") o.vtu = value();
-    else if (arg == "--no-objective-update") o.objective_update = false;
-    else if (arg == "--passes") o.passes = examples::parse_int(arg, value(), 1);
-    else if (arg == "--cells") {
-      o.nx = examples::parse_int(arg, value(), 1);
-      o.nz = examples::parse_int("--cells (nz)", value(), 2);
+  examples::CommandLine args(argc, argv, usage);
+  while (args.next()) {
+    if (args.is("--case")) o.which = args.value();
+    else if (args.is("--elements")) o.elements = args.integer(12);
+    else if (args.is("--steps")) o.steps = args.integer(1);
+    else if (args.is("--json")) o.json = args.value();
+    else if (args.is("--vtu")) o.vtu = args.value();
+    else if (args.is("--no-objective-update")) o.objective_update = false;
+    else if (args.is("--passes")) o.passes = args.integer(1);
+    else if (args.is("--cells")) {
+      o.nx = args.integer(1);
+      o.nz = args.integer(2, std::numeric_limits<int>::max(), "--cells (nz)");
     }
-    else if (arg == "--geometry") {
-      const std::string g = value();
-      if (g == "start") o.geometry = StepGeometry::Start;
-      else if (g == "midpoint") o.geometry = StepGeometry::Midpoint;
-      else detail::throw_invalid("--geometry", g, "start or midpoint");
+    else if (args.is("--geometry"))
+      o.geometry = args.choice({"start", "midpoint"}) == 0 ? StepGeometry::Start
+                                                           : StepGeometry::Midpoint;
+    else if (args.is("--element-map"))
+      o.element_map = args.choice({"straight", "curved"}) == 0 ? ElementMap::Straight
+                                                               : ElementMap::Curved;
+    else if (args.is("--verbose")) o.verbose = true;
+    else if (args.is("--anderson")) o.corrector_acceleration = args.integer(0, 10);
+    else if (args.is("--corrector-tolerance")) o.corrector_tolerance = args.number(0, 0.5);
+    else if (args.is("--trace")) o.trace = true;
+    else if (args.is("--load-fraction")) {
+      o.load_fraction = args.number(0, 1);
+      if (!(o.load_fraction > 0))
+        detail::throw_invalid("--load-fraction", o.load_fraction, "a number in (0, 1]");
     }
-    else if (arg == "--element-map") {
-      const std::string g = value();
-      if (g == "straight") o.element_map = ElementMap::Straight;
-      else if (g == "curved") o.element_map = ElementMap::Curved;
-      else detail::throw_invalid("--element-map", g, "straight or curved");
-    }
-    else if (arg == "--verbose") o.verbose = true;
-    else if (arg == "--anderson") o.corrector_acceleration = examples::parse_int(arg, value(), 0, 10);
-    else if (arg == "--corrector-tolerance")
-      o.corrector_tolerance = examples::parse_double(arg, value(), 0, 0.5);
-
-    else if (arg == "--trace") o.trace = true;
-    else if (arg == "--load-fraction") {
-      const char* v = value();
-      o.load_fraction = examples::parse_double(arg, v, 0, 1);
-      if (!(o.load_fraction > 0)) detail::throw_invalid(arg, v, "a number in (0, 1]");
-    }
-    else if (arg == "--help" || arg == "-h") {
-      std::puts(usage);
-      std::exit(0);
-    } else {
-      detail::throw_invalid("argument", arg, "one of the options in the usage line");
-    }
+    else args.unknown();
   }
   if (o.which != "point-load" && o.which != "moment")
     detail::throw_invalid("--case", o.which.empty() ? "(missing)" : o.which, "point-load or moment");
@@ -181,13 +166,6 @@ std::pair<double, double> elastica(double alpha) {
   return {tip.z, 1 - tip.x};
 }
 
-std::string json_number(double v) {
-  if (!std::isfinite(v)) return "null";
-  char buffer[40];
-  std::snprintf(buffer, sizeof buffer, "%.10g", v);
-  return buffer;
-}
-
 /// Nodes whose initial coordinate `axis` equals `value`.
 std::vector<Index> nodes_on(const Eigen::MatrixX3d& x0, int axis, double value, double tol) {
   std::vector<Index> out;
@@ -226,7 +204,7 @@ struct Run {
   int tetrahedra = 0, nx = 0, nz = 0, steps = 0, ipm_iterations = 0, corrector_passes = 0;
   double worst_corrector_change = 0;  // the largest last-pass change of du over the steps
   double wall_time_s = 0, ipm_time_s = 0;
-  std::string json_body;  // case-specific JSON members
+  examples::JsonObject json;  // case-specific JSON members
 };
 
 /// Fixes u_y at every node: the benchmarks are planar (the elastica and the circle), while the
@@ -307,7 +285,7 @@ Run point_load(const Options& o) {
   // The paper's load levels P [kPa]; the tip values are interpolated linearly in the load factor
   // between steps (exact when K is a multiple of 30).
   const double levels[] = {100, 500, 1000, 1500, 2000, 2500, 3000};
-  std::string rows;
+  std::vector<examples::JsonObject> rows;  // one per load step
   if (o.json.empty())
     std::printf("%8s %10s %12s %12s %9s %12s %12s %9s\n", "P [kPa]", "FL^2/EI", "uz/L", "elastica",
                 "err", "ux/L", "elastica", "err");
@@ -325,13 +303,12 @@ Run point_load(const Options& o) {
     if (o.json.empty())
       std::printf("%8.0f %10.4f %12.6f %12.6f %8.2f%% %12.6f %12.6f %8.2f%%\n", p, alpha, z, ez,
                   100 * (z / ez - 1), x, ex, 100 * (x / ex - 1));
-    rows += detail::concat(rows.empty() ? "" : ",\n    ", "{\"load_parameter\": ", json_number(alpha),
-                           ", \"tip_uz_over_L\": ", json_number(z), ", \"tip_ux_over_L\": ",
-                           json_number(x), ", \"elastica_uz_over_L\": ", json_number(ez),
-                           ", \"elastica_ux_over_L\": ", json_number(ex), "}");
+    examples::JsonObject row;
+    row.add("load_parameter", alpha).add("tip_uz_over_L", z).add("tip_ux_over_L", x);
+    row.add("elastica_uz_over_L", ez).add("elastica_ux_over_L", ex);
+    rows.push_back(row);
   }
-  run.json_body = detail::concat("  \"load_steps\": [\n    ", rows, "\n  ],\n",
-                                 "  \"max_uz_relative_error\": ", json_number(worst), ",\n");
+  run.json.add("load_steps", rows).add("max_uz_relative_error", worst);
   if (o.json.empty()) std::printf("largest |uz/L error| %.2f%%\n", 100 * worst);
   return run;
 }
@@ -413,22 +390,15 @@ Run end_moment(const Options& o) {
     std::printf("fitted radius     %.5f m  (exact EI/M = %.5f m, error %+.3f%%)\n", radius,
                 exact, 100 * radius_error);
   }
-  run.json_body = detail::concat("  \"tip_gap_over_L\": ", json_number(gap), ",\n",
-                                 "  \"load_fraction\": ", json_number(o.load_fraction), ",\n",
-                                 "  \"radius_error\": ", json_number(radius_error), ",\n");
+  run.json.add("tip_gap_over_L", gap).add("load_fraction", o.load_fraction);
+  run.json.add("radius_error", radius_error);
   return run;
 }
 
 }  // namespace
 
 int main(int argc, char** argv) {
-  Options o;
-  try {
-    o = parse(argc, argv);
-  } catch (const std::exception& e) {
-    std::fprintf(stderr, "error: %s\n%s\n", e.what(), usage);
-    return 2;
-  }
+  const Options o = examples::parse_or_exit(usage, [&] { return parse(argc, argv); });
   try {
     Timer timer;
     Run run = o.which == "point-load" ? point_load(o) : end_moment(o);
@@ -444,21 +414,19 @@ int main(int argc, char** argv) {
                   run.worst_corrector_change,
                   o.element_map == ElementMap::Curved ? "curved" : "straight");
     } else {
-      const std::string text = detail::concat(
-          "{\n  \"case\": \"", o.which, "\",\n", run.json_body, "  \"elements\": ", run.tetrahedra,
-          ",\n  \"cells\": [", run.nx, ", 1, ", run.nz, "],\n  \"steps\": ", run.steps,
-          ",\n  \"objective_update\": ", o.objective_update ? "true" : "false",
-          ",\n  \"geometry\": \"", o.geometry == StepGeometry::Midpoint ? "midpoint" : "start",
-          "\",\n  \"max_corrector_passes\": ", o.geometry == StepGeometry::Midpoint ? o.passes : 0,
-          ",\n  \"corrector_passes\": ", run.corrector_passes,
-          ",\n  \"corrector_tolerance\": ", json_number(o.corrector_tolerance),
-          ",\n  \"worst_corrector_change\": ", json_number(run.worst_corrector_change),
-
-          ",\n  \"element_map\": \"", o.element_map == ElementMap::Curved ? "curved" : "straight",
-          "\"",
-          ",\n  \"ipm_iterations\": ", run.ipm_iterations, ",\n  \"ipm_time_s\": ",
-          json_number(run.ipm_time_s), ",\n  \"wall_time_s\": ", json_number(run.wall_time_s),
-          "\n}\n");
+      examples::JsonObject j;
+      j.add("case", o.which).append(run.json).add("elements", run.tetrahedra);
+      j.raw("cells", detail::concat("[", run.nx, ", 1, ", run.nz, "]")).add("steps", run.steps);
+      j.add("objective_update", o.objective_update);
+      j.add("geometry", o.geometry == StepGeometry::Midpoint ? "midpoint" : "start");
+      j.add("max_corrector_passes", o.geometry == StepGeometry::Midpoint ? o.passes : 0);
+      j.add("corrector_passes", run.corrector_passes);
+      j.add("corrector_tolerance", o.corrector_tolerance);
+      j.add("worst_corrector_change", run.worst_corrector_change);
+      j.add("element_map", o.element_map == ElementMap::Curved ? "curved" : "straight");
+      j.add("ipm_iterations", run.ipm_iterations).add("ipm_time_s", run.ipm_time_s);
+      j.add("wall_time_s", run.wall_time_s);
+      const std::string text = j.str();
       write_file_atomically(o.json, [&](std::ostream& s) { s << text; });
     }
     return 0;

@@ -29,21 +29,17 @@
 #include "coneflow/conic/interior_point.hpp"
 #include "coneflow/io/json_writer.hpp"
 #include "support/cli.hpp"
+#include "support/json_object.hpp"
 
 namespace {
 
 const char* const usage =
     "usage: cbf_solve FILE.cbf [--json] [--kkt generic|condensed] [--max-iterations N] [--verbose]";
 
-/// A mistake in the command line: reported with the usage line (exit code 2).
-struct UsageError : coneflow::Error {
-  using coneflow::Error::Error;
-};
+using coneflow::examples::UsageError;  // reported with the usage line (exit code 2)
 
 /// The exit code of a run that reached no verdict.
 constexpr int kNoVerdict = 3;
-
-using coneflow::json_number;  // null for what JSON cannot hold
 
 bool solved(coneflow::Status s) {
   return s == coneflow::Status::Solved || s == coneflow::Status::AlmostSolved;
@@ -82,34 +78,24 @@ int main(int argc, char** argv) {
     std::string path;
     bool json = false;
     coneflow::Settings settings;
-    for (int i = 1; i < argc; ++i) {
-      const std::string arg = argv[i];
-      if (arg == "--json") {
+    coneflow::examples::CommandLine args(argc, argv, usage);
+    while (args.next()) {
+      if (args.is("--json")) {
         json = true;
-      } else if (arg == "--verbose") {
+      } else if (args.is("--verbose")) {
         settings.verbose = true;
-      } else if (arg == "--kkt") {
-        if (i + 1 == argc) throw UsageError("--kkt needs a value: generic or condensed");
-        const std::string method = argv[++i];
-        if (method == "generic") settings.kkt_method = coneflow::KktMethod::Generic;
-        else if (method == "condensed") settings.kkt_method = coneflow::KktMethod::Condensed;
-        else throw UsageError("--kkt = " + method + " is invalid: generic or condensed");
-      } else if (arg == "--max-iterations") {
-        if (i + 1 == argc) throw UsageError("--max-iterations needs a value");
-        try {
-          settings.max_iterations = coneflow::examples::parse_int(arg, argv[++i], 1);
-        } catch (const coneflow::Error& e) {
-          throw UsageError(e.what());
-        }
-      } else if (arg == "--help" || arg == "-h") {
-        std::puts(usage);
-        return 0;
-      } else if (!arg.empty() && arg[0] == '-') {
-        throw UsageError("unknown option '" + arg + "'");
+      } else if (args.is("--kkt")) {
+        settings.kkt_method = args.choice({"generic", "condensed"}) == 0
+                                  ? coneflow::KktMethod::Generic
+                                  : coneflow::KktMethod::Condensed;
+      } else if (args.is("--max-iterations")) {
+        settings.max_iterations = args.integer(1);
+      } else if (!args.positional()) {
+        args.unknown();
       } else if (path.empty()) {
-        path = arg;
+        path = args.arg();
       } else {
-        throw UsageError("more than one file given ('" + path + "', '" + arg + "')");
+        throw UsageError("more than one file given ('" + path + "', '" + args.arg() + "')");
       }
     }
     if (path.empty()) throw UsageError("no CBF file given");
@@ -124,15 +110,13 @@ int main(int argc, char** argv) {
                                  ? model.file_objective(info.primal_objective)
                                  : std::nan("");
     if (json) {
-      std::printf(
-          "{\"status\": \"%s\", \"objective\": %s, \"iterations\": %d, \"primal_residual\": %s, "
-          "\"dual_residual\": %s, \"gap\": %s, \"solve_time_s\": %s, \"variables\": %d, "
-          "\"constraints\": %d}\n",
-          coneflow::to_string(info.status).c_str(), json_number(objective).c_str(),
-          info.iterations, json_number(info.primal_residual).c_str(),
-          json_number(info.dual_residual).c_str(), json_number(info.gap).c_str(),
-          json_number(info.solve_time_s).c_str(), model.problem.variables(),
-          model.problem.rows());
+      coneflow::examples::JsonObject j;
+      j.add("status", coneflow::to_string(info.status)).add("objective", objective);
+      j.add("iterations", info.iterations).add("primal_residual", info.primal_residual);
+      j.add("dual_residual", info.dual_residual).add("gap", info.gap);
+      j.add("solve_time_s", info.solve_time_s).add("variables", model.problem.variables());
+      j.add("constraints", model.problem.rows());
+      std::printf("%s\n", j.line().c_str());
     } else {
       std::printf("%s\n", info.brief_report().c_str());
       if (model.maximize && solved(info.status))

@@ -40,12 +40,11 @@
 #include "coneflow/material/von_mises.hpp"
 #include "coneflow/mesh/box.hpp"
 #include "support/cli.hpp"
+#include "support/json_object.hpp"
 
 namespace {
 
 using namespace coneflow;
-using coneflow::examples::parse_double;
-using coneflow::examples::parse_int;
 
 constexpr double kPi = 3.14159265358979323846;
 constexpr double kWidth = 1.0;             // B [m]
@@ -77,27 +76,18 @@ struct Options {
 
 Options parse(int argc, char** argv) {
   Options o;
-  for (int i = 1; i < argc; ++i) {
-    const std::string arg = argv[i];
-    auto value = [&]() -> const char* {
-      if (i + 1 == argc) throw Error(detail::concat(arg, " needs a value"));
-      return argv[++i];
-    };
-    if (arg == "--criterion") o.criterion = value();
-    else if (arg == "--phi") o.phi_deg = parse_double(arg, value(), 0);
-    else if (arg == "--cohesion") o.cohesion = parse_double(arg, value(), 0);
-    else if (arg == "--weight") o.weight = parse_double(arg, value(), 0);
-    else if (arg == "--rough") o.rough = true;
-    else if (arg == "--smooth") o.rough = false;
-    else if (arg == "--elements") o.elements = parse_int(arg, value(), 48);
-    else if (arg == "--json") o.json = value();
-    else if (arg == "--verbose") o.verbose = true;
-    else if (arg == "--help" || arg == "-h") {
-      std::puts(usage);
-      std::exit(0);
-    } else {
-      detail::throw_invalid("argument", arg, "one of the options in the usage line");
-    }
+  examples::CommandLine args(argc, argv, usage);
+  while (args.next()) {
+    if (args.is("--criterion")) o.criterion = args.value();
+    else if (args.is("--phi")) o.phi_deg = args.number(0);
+    else if (args.is("--cohesion")) o.cohesion = args.number(0);
+    else if (args.is("--weight")) o.weight = args.number(0);
+    else if (args.is("--rough")) o.rough = true;
+    else if (args.is("--smooth")) o.rough = false;
+    else if (args.is("--elements")) o.elements = args.integer(48);
+    else if (args.is("--json")) o.json = args.value();
+    else if (args.is("--verbose")) o.verbose = true;
+    else args.unknown();
   }
   const char* allowed =
       "von-mises, tresca, mohr-coulomb, drucker-prager-extension, drucker-prager-compression, "
@@ -215,13 +205,6 @@ Run dispatch(const Options& o) {
   return solve(o, DruckerPrager<DruckerPragerFit::PlaneStrain>(kYoung, kPoisson, c, phi));
 }
 
-std::string json_number(double v) {
-  if (!std::isfinite(v)) return "null";
-  char buffer[40];
-  std::snprintf(buffer, sizeof buffer, "%.10g", v);
-  return buffer;
-}
-
 /// Prandtl's N_c for a weightless Mohr-Coulomb soil: (N_q - 1) cot phi, N_q = e^(pi tan phi)
 /// tan^2(45 + phi/2); 2 + pi at phi = 0.
 double prandtl_nc(double phi) {
@@ -233,13 +216,7 @@ double prandtl_nc(double phi) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  Options o;
-  try {
-    o = parse(argc, argv);
-  } catch (const std::exception& e) {
-    std::fprintf(stderr, "error: %s\n%s\n", e.what(), usage);
-    return 2;
-  }
+  const Options o = examples::parse_or_exit(usage, [&] { return parse(argc, argv); });
   try {
     Timer timer;
     const Run run = dispatch(o);
@@ -259,23 +236,22 @@ int main(int argc, char** argv) {
         std::printf("  q_limit = %.6g Pa, wall time %.2f s\n", run.multiplier * o.cohesion, wall);
       }
     } else {
-      const std::string text = detail::concat(
-          "{\n  \"criterion\": \"", o.criterion, "\",\n  \"footing\": \"",
-          o.rough ? "rough" : "smooth", "\",\n  \"phi_deg\": ", json_number(o.phi_deg),
-          ",\n  \"cohesion_pa\": ", json_number(o.cohesion), ",\n  \"weight_n_per_m3\": ",
-          json_number(o.weight), ",\n  \"status\": \"", to_string(run.info.status),
-          "\",\n  \"N_c\": ", ok ? json_number(run.multiplier) : "null",
-          ",\n  \"multiplier\": ", ok ? json_number(run.multiplier) : "null",
-          ",\n  \"limit_pressure_pa\": ", ok ? json_number(run.multiplier * o.cohesion) : "null",
-          ",\n  \"prandtl_N_c\": ", json_number(exact),
-          ",\n  \"iterations\": ", run.info.iterations,
-          ",\n  \"primal_residual\": ", json_number(run.info.primal_residual),
-          ",\n  \"dual_residual\": ", json_number(run.info.dual_residual),
-          ",\n  \"gap\": ", json_number(run.info.gap),
-          ",\n  \"solve_time_s\": ", json_number(run.info.solve_time_s),
-          ",\n  \"wall_time_s\": ", json_number(wall), ",\n  \"elements\": ", run.tetrahedra,
-          ",\n  \"cells\": [", run.cells.under + run.cells.beside, ", 1, ", run.cells.depth,
-          "],\n  \"dofs\": ", run.dofs, "\n}\n");
+      // null (json_number of NaN) for the limit load of a run that did not converge.
+      const double multiplier = ok ? run.multiplier : std::nan("");
+      examples::JsonObject j;
+      j.add("criterion", o.criterion).add("footing", o.rough ? "rough" : "smooth");
+      j.add("phi_deg", o.phi_deg).add("cohesion_pa", o.cohesion).add("weight_n_per_m3", o.weight);
+      j.add("status", to_string(run.info.status)).add("N_c", multiplier);
+      j.add("multiplier", multiplier).add("limit_pressure_pa", multiplier * o.cohesion);
+      j.add("prandtl_N_c", exact).add("iterations", run.info.iterations);
+      j.add("primal_residual", run.info.primal_residual);
+      j.add("dual_residual", run.info.dual_residual).add("gap", run.info.gap);
+      j.add("solve_time_s", run.info.solve_time_s).add("wall_time_s", wall);
+      j.add("elements", run.tetrahedra);
+      j.raw("cells", detail::concat("[", run.cells.under + run.cells.beside, ", 1, ",
+                                    run.cells.depth, "]"));
+      j.add("dofs", run.dofs);
+      const std::string text = j.str();
       write_file_atomically(o.json, [&](std::ostream& s) { s << text; });
     }
     if (!ok) {
