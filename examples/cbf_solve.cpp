@@ -36,7 +36,7 @@ namespace {
 const char* const usage =
     "usage: cbf_solve FILE.cbf [--json] [--kkt generic|condensed] [--max-iterations N] [--verbose]";
 
-using coneflow::examples::UsageError;  // reported with the usage line (exit code 2)
+using UsageError = coneflow::examples::CommandLineError;  // reported with the usage line (exit 2)
 
 /// The exit code of a run that reached no verdict.
 constexpr int kNoVerdict = 3;

@@ -79,7 +79,7 @@ inline int parse_int(const std::string& option, const char* text,
 
 /// A command-line mistake (an unknown option, a missing or bad value): reported with the usage
 /// line and exit code 2 by parse_or_exit.
-struct UsageError : Error {
+struct CommandLineError : Error {
   using Error::Error;
 };
 
@@ -92,7 +92,7 @@ struct UsageError : Error {
 ///       else args.unknown();
 ///     }
 ///
-/// next() answers --help and -h itself (usage on stdout, exit 0). Every error is a UsageError
+/// next() answers --help and -h itself (usage on stdout, exit 0). Every error is a CommandLineError
 /// whose message names the option and the value.
 class CommandLine {
  public:
@@ -120,10 +120,10 @@ class CommandLine {
   /// Whether the current argument is not an option (does not start with '-'): a file name.
   bool positional() const { return arg_.empty() || arg_[0] != '-'; }
 
-  /// The value of the current option: the next argument, consumed. UsageError "OPTION needs a
+  /// The value of the current option: the next argument, consumed. CommandLineError "OPTION needs a
   /// value" when there is none.
   const char* value() {
-    if (i_ + 1 >= argc_) throw UsageError(detail::concat(arg_, " needs a value"));
+    if (i_ + 1 >= argc_) throw CommandLineError(detail::concat(arg_, " needs a value"));
     return argv_[++i_];
   }
 
@@ -160,7 +160,7 @@ class CommandLine {
     return split(value());
   }
 
-  /// The next value, which must be one of `allowed`; its index in `allowed`. UsageError
+  /// The next value, which must be one of `allowed`; its index in `allowed`. CommandLineError
   /// "OPTION = VALUE is invalid: a, b or c" otherwise.
   std::size_t choice(std::initializer_list<const char*> allowed) {
     const std::string v = value();
@@ -169,13 +169,13 @@ class CommandLine {
       if (v == a) return k;
       ++k;
     }
-    throw UsageError(detail::concat(arg_, " = ", v, " is invalid: ", one_of(allowed)));
+    throw CommandLineError(detail::concat(arg_, " = ", v, " is invalid: ", one_of(allowed)));
   }
 
-  /// Rejects the current argument: UsageError "argument = ARG is invalid: one of the options in
+  /// Rejects the current argument: CommandLineError "argument = ARG is invalid: one of the options in
   /// the usage line".
   [[noreturn]] void unknown() const {
-    throw UsageError(
+    throw CommandLineError(
         detail::concat("argument = ", arg_, " is invalid: one of the options in the usage line"));
   }
 
@@ -192,7 +192,7 @@ class CommandLine {
   }
 
  private:
-  /// `text`'s comma-separated items (empty ones skipped); UsageError if there is none.
+  /// `text`'s comma-separated items (empty ones skipped); CommandLineError if there is none.
   std::vector<std::string> split(const char* text) const {
     std::vector<std::string> out;
     std::string item;
@@ -206,7 +206,7 @@ class CommandLine {
       }
     }
     if (out.empty())
-      throw UsageError(detail::concat(arg_, " = '", text, "' is invalid: a comma-separated list"));
+      throw CommandLineError(detail::concat(arg_, " = '", text, "' is invalid: a comma-separated list"));
     return out;
   }
 
@@ -215,7 +215,7 @@ class CommandLine {
     try {
       return f();
     } catch (const Error& e) {
-      throw UsageError(e.what());
+      throw CommandLineError(e.what());
     }
   }
 
@@ -227,7 +227,7 @@ class CommandLine {
 };
 
 /// `parse()` (a program's option parsing, returning its options) with the one behaviour on a
-/// mistake: any exception it throws (a UsageError, or a coneflow::Error from a check of the
+/// mistake: any exception it throws (a CommandLineError, or a coneflow::Error from a check of the
 /// options together) is printed as "error: MESSAGE" and the usage line on stderr, and the
 /// program exits with code 2, the code of bad usage in every example and benchmark.
 template <class Parse>
