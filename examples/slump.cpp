@@ -49,6 +49,7 @@
 #include "coneflow/mesh/box.hpp"
 #include "coneflow/pfem/simulation.hpp"
 #include "support/cli.hpp"
+#include "support/json_object.hpp"
 
 namespace {
 
@@ -76,58 +77,29 @@ struct Options {
   bool quiet = false;
 };
 
-struct UsageError : std::runtime_error {
-  using std::runtime_error::runtime_error;
-};
-
-Options parse(int argc, char** argv) try {
+Options parse(int argc, char** argv) {
   Options o;
-  for (int i = 1; i < argc; ++i) {
-    const std::string arg = argv[i];
-    auto value = [&]() -> const char* {
-      if (i + 1 >= argc) throw UsageError(detail::concat(arg, " needs a value"));
-      return argv[++i];
-    };
-    if (arg == "--yield-stress")
-      o.yield_stress = parse_double(arg, value(), 0, 1e9);
-    else if (arg == "--viscosity")
-      o.viscosity = parse_double(arg, value(), 1e-6, 1e12);
-    else if (arg == "--density")
-      o.density = parse_double(arg, value(), 1e-3, 1e5);
-    else if (arg == "--height")
-      o.height = parse_double(arg, value(), 1e-4, 1e4);
-    else if (arg == "--radius")
-      o.radius = parse_double(arg, value(), 1e-4, 1e4);
-    else if (arg == "--shape")
-      o.shape = value();
-    else if (arg == "--elements")
-      o.elements = parse_int(arg, value(), 6, 2000000);
-    else if (arg == "--dt")
-      o.dt = parse_double(arg, value(), 1e-9, 10);
-    else if (arg == "--t-end")
-      o.t_end = parse_double(arg, value(), 0, 1e6);
-    else if (arg == "--bulk-modulus")
-      o.bulk = parse_double(arg, value(), 1, 1e15);
-    else if (arg == "--rest-steps")
-      o.rest_steps = parse_int(arg, value(), 0, 1000000);
-    else if (arg == "--steps")
-      o.steps = parse_int(arg, value(), 0, 100000000);
-    else if (arg == "--out")
-      o.out = value();
-    else if (arg == "--json")
-      o.json = value();
-    else if (arg == "--quiet")
-      o.quiet = true;
-    else if (arg == "--help" || arg == "-h")
-      throw UsageError("");
-    else
-      throw UsageError(detail::concat("unknown argument '", arg, "'"));
+  CommandLine args(argc, argv, usage);
+  while (args.next()) {
+    if (args.is("--yield-stress")) o.yield_stress = args.number(0, 1e9);
+    else if (args.is("--viscosity")) o.viscosity = args.number(1e-6, 1e12);
+    else if (args.is("--density")) o.density = args.number(1e-3, 1e5);
+    else if (args.is("--height")) o.height = args.number(1e-4, 1e4);
+    else if (args.is("--radius")) o.radius = args.number(1e-4, 1e4);
+    else if (args.is("--shape"))
+      o.shape = args.choice({"cylinder", "square"}) == 0 ? "cylinder" : "square";
+    else if (args.is("--elements")) o.elements = args.integer(6, 2000000);
+    else if (args.is("--dt")) o.dt = args.number(1e-9, 10);
+    else if (args.is("--t-end")) o.t_end = args.number(0, 1e6);
+    else if (args.is("--bulk-modulus")) o.bulk = args.number(1, 1e15);
+    else if (args.is("--rest-steps")) o.rest_steps = args.integer(0, 1000000);
+    else if (args.is("--steps")) o.steps = args.integer(0, 100000000);
+    else if (args.is("--out")) o.out = args.value();
+    else if (args.is("--json")) o.json = args.value();
+    else if (args.is("--quiet")) o.quiet = true;
+    else args.unknown();
   }
-  if (o.shape != "cylinder" && o.shape != "square")
-    throw UsageError(detail::concat("--shape = '", o.shape, "': expected cylinder or square"));
   return o;
-} catch (const Error& e) {
-  throw UsageError(e.what());
 }
 
 /// The quarter column's cells: n x n across (the quarter's side R) and m up, 6 n^2 m tetrahedra
@@ -317,24 +289,19 @@ int run(const Options& o) {
                                 json_number(z), "]");
     for (const StepRecord& r : sim.history())
       steps += detail::concat(steps.empty() ? "\n    " : ",\n    ", r.to_json());
-    const std::string json = detail::concat(
-        "{\n  \"program\": \"slump\",\n  \"shape\": ", json_string(o.shape),
-        ",\n  \"yield_stress_pa\": ", json_number(o.yield_stress),
-        ",\n  \"viscosity_pa_s\": ", json_number(o.viscosity),
-        ",\n  \"density_kg_m3\": ", json_number(o.density),
-        ",\n  \"bulk_modulus_pa\": ", json_number(o.bulk),
-        ",\n  \"height_m\": ", json_number(o.height), ",\n  \"radius_m\": ", json_number(o.radius),
-        ",\n  \"initial_elements\": ", mesh.num_tetrahedra(), ",\n  \"dt_s\": ", json_number(o.dt),
-        ",\n  \"final_height_m\": ", json_number(d.height),
-        ",\n  \"spread_radius_m\": ", json_number(d.spread),
-        ",\n  \"slump_m\": ", json_number(o.height - d.height), ",\n  \"volume_change\": ",
-        json_number(sim.history().empty() ? 0.0 : sim.history().back().volume_change),
-        ",\n  \"min_dihedral_deg\": ", json_number(worst_dihedral),
-        ",\n  \"ipm_iterations\": ", iterations, ",\n  \"solve_s\": ", json_number(solve),
-        ",\n  \"profile\": [", profile, "],\n  \"t_s\": ", json_number(sim.time()),
-        ",\n  \"wall_time_s\": ", json_number(wall),
-        ",\n  \"stopped\": ", json_string(summary.stopped), ",\n  \"steps\": [", steps,
-        "\n  ]\n}\n");
+    JsonObject j;
+    j.add("program", "slump").add("shape", o.shape).add("yield_stress_pa", o.yield_stress);
+    j.add("viscosity_pa_s", o.viscosity).add("density_kg_m3", o.density);
+    j.add("bulk_modulus_pa", o.bulk).add("height_m", o.height).add("radius_m", o.radius);
+    j.add("initial_elements", mesh.num_tetrahedra()).add("dt_s", o.dt);
+    j.add("final_height_m", d.height).add("spread_radius_m", d.spread);
+    j.add("slump_m", o.height - d.height);
+    j.add("volume_change", sim.history().empty() ? 0.0 : sim.history().back().volume_change);
+    j.add("min_dihedral_deg", worst_dihedral).add("ipm_iterations", iterations);
+    j.add("solve_s", solve).raw("profile", "[" + profile + "]").add("t_s", sim.time());
+    j.add("wall_time_s", wall).add("stopped", summary.stopped);
+    j.raw("steps", "[" + steps + "\n  ]");  // StepRecord::to_json, one step a line
+    const std::string json = j.str();
     write_file_atomically(o.json, [&](std::ostream& out) { out << json; });
   }
   return exit_code;
@@ -343,12 +310,9 @@ int run(const Options& o) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  const Options o = parse_or_exit(usage, [&] { return parse(argc, argv); });
   try {
-    return run(parse(argc, argv));
-  } catch (const UsageError& e) {
-    if (*e.what()) std::fprintf(stderr, "slump: %s\n", e.what());
-    std::fprintf(stderr, "%s\n", usage);
-    return 2;
+    return run(o);
   } catch (const std::exception& e) {
     std::fprintf(stderr, "slump: %s\n", e.what());
     return 1;
