@@ -42,6 +42,7 @@
 #include "coneflow/linalg/supernodal.hpp"
 #include "coneflow/mesh/box.hpp"
 #include "coneflow/mesh/p2_numbering.hpp"
+#include "support/cli.hpp"
 #ifdef CONEFLOW_HAVE_CHOLMOD
 #include "coneflow/backends/cholmod.hpp"
 #endif
@@ -163,28 +164,27 @@ int main(int argc, char** argv) {
   long simplicial_max_dofs = 30000;
   long cholmod_max_elements = 1000000;
   bool parallel_solve = false;  // Simplicial needs ~21 s at 27.8k dofs; beyond, > 60 s
-  for (int i = 1; i < argc; ++i) {
-    if (!std::strcmp(argv[i], "--json")) json = true;
-    else if (!std::strcmp(argv[i], "--max-elements") && i + 1 < argc) max_elements = std::atol(argv[++i]);
-    else if (!std::strcmp(argv[i], "--min-elements") && i + 1 < argc) min_elements = std::atol(argv[++i]);
-    else if (!std::strcmp(argv[i], "--no-amd")) amd = false;
-    else if (!std::strcmp(argv[i], "--no-cholmod")) cholmod = false;
-    else if (!std::strcmp(argv[i], "--no-blas")) blas = false;
-    else if (!std::strcmp(argv[i], "--threads") && i + 1 < argc) threads = std::atoi(argv[++i]);
-    else if (!std::strcmp(argv[i], "--parallel-solve")) parallel_solve = true;
-    else if (!std::strcmp(argv[i], "--cholmod-max-elements") && i + 1 < argc)
-      cholmod_max_elements = std::atol(argv[++i]);
-    else if (!std::strcmp(argv[i], "--simplicial-max-dofs") && i + 1 < argc)
-      simplicial_max_dofs = std::atol(argv[++i]);
-    else {
-      std::fprintf(stderr,
-                   "usage: %s [--json] [--max-elements N] [--min-elements N] "
-                   "[--simplicial-max-dofs N] [--no-amd] [--no-cholmod] [--no-blas] [--threads N] "
-                   "[--cholmod-max-elements N] [--parallel-solve]\n",
-                   argv[0]);
-      return 2;
+  const char* const usage =
+      "usage: backends [--json] [--max-elements N] [--min-elements N] [--simplicial-max-dofs N]\n"
+      "                [--no-amd] [--no-cholmod] [--no-blas] [--threads N]\n"
+      "                [--cholmod-max-elements N] [--parallel-solve]";
+  coneflow::examples::parse_or_exit(usage, [&] {
+    coneflow::examples::CommandLine args(argc, argv, usage);
+    while (args.next()) {
+      if (args.is("--json")) json = true;
+      else if (args.is("--max-elements")) max_elements = args.integer(0);
+      else if (args.is("--min-elements")) min_elements = args.integer(0);
+      else if (args.is("--no-amd")) amd = false;
+      else if (args.is("--no-cholmod")) cholmod = false;
+      else if (args.is("--no-blas")) blas = false;
+      else if (args.is("--threads")) threads = args.integer(0, 1024);
+      else if (args.is("--parallel-solve")) parallel_solve = true;
+      else if (args.is("--cholmod-max-elements")) cholmod_max_elements = args.integer(0);
+      else if (args.is("--simplicial-max-dofs")) simplicial_max_dofs = args.integer(0);
+      else args.unknown();
     }
-  }
+    return 0;
+  });
   // about 1k, 5k, 20k and 43.5k tetrahedra (6 per cube)
   const std::vector<Case> cases = {{6, 6, 5}, {9, 9, 10}, {15, 15, 15}, {19, 19, 20}};
 #ifdef _OPENMP

@@ -19,6 +19,7 @@
 #include "../tests/support/random_conic.hpp"
 #include "coneflow/conic/interior_point.hpp"
 #include "coneflow/core/timer.hpp"
+#include "support/cli.hpp"
 #ifdef CONEFLOW_HAVE_CHOLMOD
 #include "coneflow/backends/cholmod.hpp"
 #endif
@@ -48,23 +49,21 @@ Result run(const char* name, const coneflow::ConicProblem& problem, coneflow::Kk
 int main(int argc, char** argv) {
   int grid[3] = {25, 20, 20};
   bool json = false, skip_generic = false;
-  for (int i = 1; i < argc; ++i) {
-    if (!std::strcmp(argv[i], "--json")) {
-      json = true;
-    } else if (!std::strcmp(argv[i], "--skip-generic")) {
-      skip_generic = true;
-    } else if (!std::strcmp(argv[i], "--grid") && i + 3 < argc) {
-      for (int k = 0; k < 3; ++k) grid[k] = std::atoi(argv[++i]);
-    } else {
-      std::fprintf(stderr, "usage: %s [--grid GX GY GZ] [--skip-generic] [--json]\n", argv[0]);
-      return 2;
+  const char* const usage = "usage: condensed_vs_generic [--grid GX GY GZ] [--skip-generic] [--json]";
+  coneflow::examples::parse_or_exit(usage, [&] {
+    coneflow::examples::CommandLine args(argc, argv, usage);
+    while (args.next()) {
+      if (args.is("--json")) json = true;
+      else if (args.is("--skip-generic")) skip_generic = true;
+      else if (args.is("--grid")) {
+        grid[0] = args.integer(1, 1000, "--grid (GX)");
+        grid[1] = args.integer(1, 1000, "--grid (GY)");
+        grid[2] = args.integer(1, 1000, "--grid (GZ)");
+      }
+      else args.unknown();
     }
-  }
-  for (int k = 0; k < 3; ++k)
-    if (grid[k] < 1) {
-      std::fprintf(stderr, "--grid: every size must be >= 1, got %d\n", grid[k]);
-      return 2;
-    }
+    return 0;
+  });
 
   coneflow::test::BlockProblemOptions options;
   options.blocks = grid[0] * grid[1] * grid[2];

@@ -138,46 +138,28 @@ Means means(const SizeResult& res) {
   return m;
 }
 
-std::vector<long> parse_sizes(const std::string& option, const char* text) {
-  std::vector<long> out;
-  std::stringstream ss(text);
-  std::string item;
-  while (std::getline(ss, item, ',')) out.push_back(parse_int(option, item.c_str(), 6, 2000000));
-  if (out.empty()) throw Error(detail::concat(option, " = '", text, "': expected N[,N...]"));
-  return out;
-}
-
 const char* const usage =
     "usage: pfem_step [--sizes N,N,...] [--steps K (>= 2)] [--cohesion PA] [--json] [--quiet]";
 
 }  // namespace
 
 int main(int argc, char** argv) {
-  Options o;
-  try {
-    for (int i = 1; i < argc; ++i) {
-      const std::string arg = argv[i];
-      auto value = [&]() -> const char* {
-        if (i + 1 >= argc) throw Error(detail::concat(arg, " needs a value"));
-        return argv[++i];
-      };
-      if (arg == "--sizes")
-        o.sizes = parse_sizes(arg, value());
-      else if (arg == "--steps")
-        o.steps = parse_int(arg, value(), 2, 1000);
-      else if (arg == "--cohesion")
-        o.cohesion = parse_double(arg, value(), 0, 1e12);
-      else if (arg == "--json")
-        o.json = true;
-      else if (arg == "--quiet")
-        o.quiet = true;
-      else
-        throw Error(detail::concat("unknown argument '", arg, "'"));
+  Options o = parse_or_exit(usage, [&] {
+    Options parsed;
+    CommandLine args(argc, argv, usage);
+    while (args.next()) {
+      if (args.is("--sizes")) {
+        const std::vector<int> sizes = args.integer_list(6, 2000000);
+        parsed.sizes.assign(sizes.begin(), sizes.end());
+      }
+      else if (args.is("--steps")) parsed.steps = args.integer(2, 1000);
+      else if (args.is("--cohesion")) parsed.cohesion = args.number(0, 1e12);
+      else if (args.is("--json")) parsed.json = true;
+      else if (args.is("--quiet")) parsed.quiet = true;
+      else args.unknown();
     }
-  } catch (const Error& e) {
-    std::fprintf(stderr, "pfem_step: %s\n%s\n", e.what(), usage);
-    return 2;
-  }
+    return parsed;
+  });
   int threads = 1;
 #ifdef _OPENMP
   threads = omp_get_max_threads();

@@ -50,6 +50,7 @@
 #ifdef CONEFLOW_HAVE_CHOLMOD
 #include "coneflow/backends/cholmod.hpp"
 #endif
+#include "support/cli.hpp"
 #include "support/soil_column.hpp"
 
 namespace {
@@ -581,24 +582,6 @@ void run_size(long target, const Material& material, const Options& opt, bool cv
   std::fflush(stdout);
 }
 
-std::vector<long> parse_list(const char* s) {
-  std::vector<long> v;
-  std::stringstream in(s);
-  std::string item;
-  while (std::getline(in, item, ','))
-    if (!item.empty()) v.push_back(std::atol(item.c_str()));
-  return v;
-}
-
-std::vector<std::string> parse_names(const char* s) {
-  std::vector<std::string> v;
-  std::stringstream in(s);
-  std::string item;
-  while (std::getline(in, item, ','))
-    if (!item.empty()) v.push_back(item);
-  return v;
-}
-
 // The rate at which this machine reads memory now (GB/s), over the bench's threads: the baseline
 // for the block passes', triangular solves' and residual passes' bytes per second
 // (docs/performance.md). A 256 MB buffer, each thread summing its own contiguous part into 16
@@ -653,47 +636,48 @@ void run_all(const Material& material, const Options& opt) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  Options opt;
-  auto usage = [&]() {
-    std::fprintf(stderr,
-                 "usage: %s [--sizes N,N,...] [--max-elements N] [--backend NAME[,NAME]] "
-                 "[--material dp|mc|elastic] [--initial k0|zero] [--skip-cvxopt] "
-                 "[--cvxopt-sizes N,N] [--cvxopt-timeout S] [--skip-step] [--skip-factor] [--refine-tol X] [--refine-fraction X] [--static-reg X] "
-                 "[--step-max-elements N] "
-                 "[--simplicial-max-dofs N] [--json] [--verbose]\n",
-                 argv[0]);
-    return 2;
-  };
-  for (int i = 1; i < argc; ++i) {
-    const bool has = i + 1 < argc;
-    if (!std::strcmp(argv[i], "--json")) opt.json = true;
-    else if (!std::strcmp(argv[i], "--verbose")) opt.verbose = true;
-    else if (!std::strcmp(argv[i], "--skip-cvxopt")) opt.skip_cvxopt = true;
-    else if (!std::strcmp(argv[i], "--skip-step")) opt.skip_step = true;
-    else if (!std::strcmp(argv[i], "--skip-factor")) opt.skip_factor = true;
-    else if (!std::strcmp(argv[i], "--refine-tol") && has) g_refine_tol = std::atof(argv[++i]);
-    else if (!std::strcmp(argv[i], "--static-reg") && has) g_static_reg = std::atof(argv[++i]);
-    else if (!std::strcmp(argv[i], "--refine-fraction") && has)
-      g_refine_fraction = std::atof(argv[++i]);
-    else if (!std::strcmp(argv[i], "--sizes") && has) opt.sizes = parse_list(argv[++i]);
-    else if (!std::strcmp(argv[i], "--cvxopt-sizes") && has) opt.cvxopt_sizes = parse_list(argv[++i]);
-    else if (!std::strcmp(argv[i], "--cvxopt-timeout") && has)
-      opt.cvxopt_timeout_s = std::atol(argv[++i]);
-    else if (!std::strcmp(argv[i], "--max-elements") && has) opt.max_elements = std::atol(argv[++i]);
-    else if (!std::strcmp(argv[i], "--step-max-elements") && has)
-      opt.step_max_elements = std::atol(argv[++i]);
-    else if (!std::strcmp(argv[i], "--simplicial-max-dofs") && has)
-      opt.simplicial_max_dofs = std::atol(argv[++i]);
-    else if (!std::strcmp(argv[i], "--backend") && has) opt.backends = parse_names(argv[++i]);
-    else if (!std::strcmp(argv[i], "--material") && has) opt.material = argv[++i];
-    else if (!std::strcmp(argv[i], "--initial") && has) opt.initial = argv[++i];
-    else return usage();
-  }
+  const char* const usage =
+      "usage: step [--sizes N,N,...] [--max-elements N] [--backend NAME[,NAME]]\n"
+      "            [--material dp|mc|elastic] [--initial k0|zero] [--skip-cvxopt]\n"
+      "            [--cvxopt-sizes N,N] [--cvxopt-timeout S] [--skip-step] [--skip-factor]\n"
+      "            [--refine-tol X] [--refine-fraction X] [--static-reg X]\n"
+      "            [--step-max-elements N] [--simplicial-max-dofs N] [--json] [--verbose]";
+  Options opt = examples::parse_or_exit(usage, [&] {
+    Options parsed;
+    examples::CommandLine args(argc, argv, usage);
+    while (args.next()) {
+      if (args.is("--json")) parsed.json = true;
+      else if (args.is("--verbose")) parsed.verbose = true;
+      else if (args.is("--skip-cvxopt")) parsed.skip_cvxopt = true;
+      else if (args.is("--skip-step")) parsed.skip_step = true;
+      else if (args.is("--skip-factor")) parsed.skip_factor = true;
+      else if (args.is("--refine-tol")) g_refine_tol = args.number(0);
+      else if (args.is("--static-reg")) g_static_reg = args.number(0);
+      else if (args.is("--refine-fraction")) g_refine_fraction = args.number(0, 1);
+      else if (args.is("--sizes")) {
+        const std::vector<int> v = args.integer_list(6);
+        parsed.sizes.assign(v.begin(), v.end());
+      }
+      else if (args.is("--cvxopt-sizes")) {
+        const std::vector<int> v = args.integer_list(6);
+        parsed.cvxopt_sizes.assign(v.begin(), v.end());
+      }
+      else if (args.is("--cvxopt-timeout")) parsed.cvxopt_timeout_s = args.integer(1);
+      else if (args.is("--max-elements")) parsed.max_elements = args.integer(0);
+      else if (args.is("--step-max-elements")) parsed.step_max_elements = args.integer(0);
+      else if (args.is("--simplicial-max-dofs")) parsed.simplicial_max_dofs = args.integer(0);
+      else if (args.is("--backend")) parsed.backends = args.name_list();
+      else if (args.is("--material")) parsed.material = args.value();
+      else if (args.is("--initial")) parsed.initial = args.value();
+      else args.unknown();
+    }
+    if (parsed.initial != "k0" && parsed.initial != "zero")
+      detail::throw_invalid("--initial", parsed.initial, "k0 or zero");
+    if (parsed.material != "dp" && parsed.material != "mc" && parsed.material != "elastic")
+      detail::throw_invalid("--material", parsed.material, "dp, mc or elastic");
+    return parsed;
+  });
   try {
-    if (opt.initial != "k0" && opt.initial != "zero")
-      detail::throw_invalid("--initial", opt.initial, "k0 or zero");
-    for (long s : opt.sizes)
-      if (s < 6) detail::throw_invalid("--sizes entry", s, ">= 6 elements");
     if (opt.material == "dp") {
       run_all(DruckerPrager<>(kYoung, kPoisson, kCohesion, kFriction, kDilation), opt);
     } else if (opt.material == "mc") {
