@@ -8,6 +8,8 @@
 //         [--dilation DEG] [--density KG_M3] [--young PA] [--poisson NU] [--tolerance T]
 //         [--rf-start R] [--growth G] [--load-steps N] [--hold-steps N] [--json FILE]
 //         [--slip-csv FILE] [--verbose]
+//   slope --geometry plane|corner --rf R --t-end S [--dt S] [--remesh-every N] [--output DIR]
+//         [--output-every N] [the geometry, mesh, soil and --json/--slip-csv options above]
 //
 // --criterion also takes tresca (--cohesion is then s_u; it needs --phi 0). FIT is extension
 // (the paper's eq. 39), compression, inscribed or plane-strain (material/drucker_prager_fit.hpp).
@@ -33,7 +35,20 @@
 // mechanism speed, unit maximum). Exit code 0 on success, 1 if the search did not converge or on
 // an error, 2 on bad usage.
 //
+// --rf R --t-end S: the run-out. The PFEM (pfem/simulation.hpp) with the strength reduced by R
+// (c/R, tan phi/R, tan psi/R) from t = 0 to S, step --dt (default 0.05 s), remeshing before every
+// --remesh-every-th step (default 1). It starts at rest from the in-situ stress of the unreduced
+// soil: one static gravity step on the same mesh and supports (analysis/gravity_stress.hpp) with
+// the associated cone (psi = phi: a non-associated cone takes its friction from the previous
+// stress, which a stress-free body lacks), so at R below the factor of safety the slope stays.
+// The base is a no-slip wall, the four lateral planes rollers (plane: the y planes too).
+// --output DIR writes the ParaView series (slope.pvd), history.csv and summary.json there. The
+// JSON has runout_m (the largest horizontal displacement of a mesh particle), max_velocity_m_s
+// (per step), steps, wall_time_s, and volume change, IPM iterations and seconds per step;
+// --slip-csv the elements' centroids and mean equivalent plastic strain at the end.
+//
 // Try: slope --geometry plane --fos --method limit --elements 400
+//      slope --geometry corner --rf 5 --t-end 5 --cells-per-height 1 --output /tmp/slope5
 
 #include "coneflow/mesh/slope.hpp"
 
@@ -44,6 +59,7 @@
 #include <fstream>
 #include <string>
 
+#include "coneflow/analysis/gravity_stress.hpp"
 #include "coneflow/analysis/strength_reduction.hpp"
 #include "coneflow/core/timer.hpp"
 #include "coneflow/fem/dirichlet.hpp"
@@ -53,6 +69,7 @@
 #include "coneflow/material/mohr_coulomb.hpp"
 #include "coneflow/material/tresca.hpp"
 #include "coneflow/mesh/mesh_quality.hpp"
+#include "coneflow/pfem/simulation.hpp"
 #include "support/cli.hpp"
 
 namespace {
@@ -73,6 +90,8 @@ const char* const usage =
     "             [--density KG_M3] [--young PA] [--poisson NU] [--tolerance T] [--rf-start R]\n"
     "             [--growth G] [--load-steps N] [--hold-steps N] [--json FILE]\n"
     "             [--slip-csv FILE] [--verbose]\n"
+    "       slope --geometry plane|corner --rf R --t-end S [--dt S] [--remesh-every N]\n"
+    "             [--output DIR] [--output-every N] [geometry, mesh, soil, --json, --slip-csv]\n"
     "       FIT = extension | compression | inscribed | plane-strain";
 
 struct Options {
@@ -84,6 +103,9 @@ struct Options {
   double cohesion = 40e3, phi_deg = 20, dilation_deg = 0, density = 2000, young = 100e6,
          poisson = 0.3, tolerance = 5e-3, rf_start = 1.0, growth = 2.0;
   int load_steps = -1, hold_steps = -1;
+  double rf = 0, t_end = 0, dt = 0.05;  // the run-out (rf > 0)
+  int remesh_every = 1, output_every = 1;
+  std::string output;
   std::string json, slip_csv;
   bool verbose = false;
 };
@@ -153,10 +175,18 @@ Options parse(int argc, char** argv) {
       o.slip_csv = value();
     else if (arg == "--verbose")
       o.verbose = true;
-    else if (arg == "--rf" || arg == "--t-end")
-      throw Error(detail::concat(arg,
-                                 " (the PFEM run-out with reduced strength) is not "
-                                 "implemented yet: use --fos"));
+    else if (arg == "--rf")
+      o.rf = parse_double(arg, value(), 0.05, 50);
+    else if (arg == "--t-end")
+      o.t_end = parse_double(arg, value(), 1e-6, 1e4);
+    else if (arg == "--dt")
+      o.dt = parse_double(arg, value(), 1e-6, 10);
+    else if (arg == "--remesh-every")
+      o.remesh_every = parse_int(arg, value(), 0, 1000000);
+    else if (arg == "--output")
+      o.output = value();
+    else if (arg == "--output-every")
+      o.output_every = parse_int(arg, value(), 0, 1000000);
     else if (arg == "--help" || arg == "-h") {
       std::puts(usage);
       std::exit(0);
@@ -167,7 +197,10 @@ Options parse(int argc, char** argv) {
   if (o.geometry != "plane" && o.geometry != "corner")
     detail::throw_invalid("--geometry", o.geometry.empty() ? "(missing)" : o.geometry,
                           "plane or corner");
-  if (!o.fos) throw Error("--fos is required (the factor-of-safety search)");
+  if (o.fos && o.rf > 0) throw Error("--fos and --rf are alternatives: give one");
+  if (!o.fos && !(o.rf > 0))
+    throw Error("--fos (the factor-of-safety search) or --rf (the run-out) is required");
+  if (o.rf > 0 && !(o.t_end > 0)) throw Error("--rf needs --t-end S (the run's end time)");
   if (o.method != "feasibility" && o.method != "limit")
     detail::throw_invalid("--method", o.method, "feasibility or limit");
   if (o.corner != "convex" && o.corner != "concave")
@@ -214,6 +247,26 @@ Index pick_cells(const SlopeGeometry& g, int target) {
   return best;
 }
 
+/// The supports of the static problems: base clamped, the four lateral planes rollers; plane
+/// strain also v_y = 0 everywhere.
+DirichletConditions slope_supports(const FeSpace<P2P1>& space, const SlopeGeometry& g) {
+  const auto& x = space.mesh.vertices;
+  DirichletConditions bc(space.num_dofs());
+  add_roller(bc, space, 0, x.col(0).minCoeff());
+  add_roller(bc, space, 0, x.col(0).maxCoeff());
+  add_roller(bc, space, 1, x.col(1).minCoeff());
+  add_roller(bc, space, 1, x.col(1).maxCoeff());
+  add_clamp(bc, space, 2, -g.foundation_depth);
+  if (g.kind == SlopeKind::Plane)
+    fix_nodes(bc, space, [](const Eigen::Vector3d&) { return true; }, {false, true, false});
+  return bc;
+}
+
+Index cells_for(const Options& o) {
+  return o.cells_per_height > 0 ? o.cells_per_height
+                                : (o.elements > 0 ? pick_cells(o.slope, o.elements) : 4);
+}
+
 struct Run {
   StrengthReductionResult result;
   Index tetrahedra = 0, dofs = 0, cells_per_height = 0;
@@ -226,21 +279,13 @@ template <class Yield>
 Run solve(const Options& o, const Yield& material) {
   Run run;
   const SlopeGeometry& g = o.slope;
-  run.cells_per_height = o.cells_per_height > 0 ? o.cells_per_height
-                                                : (o.elements > 0 ? pick_cells(g, o.elements) : 4);
+  run.cells_per_height = cells_for(o);
   const TetraMesh mesh = slope_mesh(g, run.cells_per_height);
   run.quality = mesh_quality(mesh);
   const FeSpace<P2P1> space = make_fe_space<P2P1>(mesh);
   run.tetrahedra = space.num_elements();
   run.dofs = space.num_dofs();
-  DirichletConditions bc(space.num_dofs());
-  add_roller(bc, space, 0, mesh.vertices.col(0).minCoeff());
-  add_roller(bc, space, 0, mesh.vertices.col(0).maxCoeff());
-  add_roller(bc, space, 1, mesh.vertices.col(1).minCoeff());
-  add_roller(bc, space, 1, mesh.vertices.col(1).maxCoeff());
-  add_clamp(bc, space, 2, -g.foundation_depth);
-  if (g.kind == SlopeKind::Plane)
-    fix_nodes(bc, space, [](const Eigen::Vector3d&) { return true; }, {false, true, false});
+  const DirichletConditions bc = slope_supports(space, g);
   StrengthReductionSettings s;
   s.tolerance = o.tolerance;
   s.rf_start = o.rf_start;
@@ -260,6 +305,146 @@ Run solve(const Options& o, const Yield& material) {
     run.centroids.push_back(x);
   }
   return run;
+}
+
+/// The run-out: the PFEM from the unreduced soil's gravity stress with the strength reduced by
+/// o.rf. Writes the JSON / summary; returns the exit code.
+template <class Yield>
+int runout(const Options& o, const Yield& material) {
+  Timer total;
+  const SlopeGeometry& g = o.slope;
+  const Index cells = cells_for(o);
+  const TetraMesh mesh = slope_mesh(g, cells);
+  const FeSpace<P2P1> space = make_fe_space<P2P1>(mesh);
+  const Eigen::Vector3d body(0, 0, -o.density * kGravity);
+  Settings ipm;
+  ipm.verbose = o.verbose;
+  const GravityStress<P2P1> initial = gravity_stress<P2P1>(
+      space, reduce_strength(material, 1.0, true), slope_supports(space, g), body, ipm);
+  double settlement = 0;
+  for (Index a = 0; a < space.num_nodes(); ++a)
+    settlement = std::max(settlement, initial.displacement.segment<3>(3 * a).norm());
+
+  auto wall = [](const char* name, Eigen::Vector3d p, Eigen::Vector3d n, WallKind k) {
+    RigidWall w;
+    w.name = name;
+    w.point = p;
+    w.normal = n;
+    w.kind = k;
+    return w;
+  };
+  const auto& x = mesh.vertices;
+  std::vector<RigidWall> walls = {
+      wall("base", {0, 0, -g.foundation_depth}, {0, 0, 1}, WallKind::NoSlip),
+      wall("x-", {x.col(0).minCoeff(), 0, 0}, {1, 0, 0}, WallKind::Roller),
+      wall("x+", {x.col(0).maxCoeff(), 0, 0}, {-1, 0, 0}, WallKind::Roller),
+      wall("y-", {0, x.col(1).minCoeff(), 0}, {0, 1, 0}, WallKind::Roller),
+      wall("y+", {0, x.col(1).maxCoeff(), 0}, {0, -1, 0}, WallKind::Roller)};
+  SimulationSettings settings;
+  settings.dt = o.dt;
+  settings.remesh_interval = o.remesh_every;
+  settings.output_dir = o.output;
+  settings.name = "slope";
+  settings.output_interval = o.output_every;
+  settings.checkpoint_interval = o.output.empty() ? 0 : 10;
+  settings.quiet = !o.verbose && !o.json.empty();
+  settings.ipm.verbose = o.verbose;
+  Simulation<P2P1, Yield> sim(mesh, reduce_strength(material, o.rf), o.density,
+                              Eigen::Vector3d(0, 0, -kGravity), std::move(walls), settings);
+  sim.set_initial_element_stress(initial.stress);
+  const std::string shape = g.kind == SlopeKind::Plane ? "plane" : to_string(g.kind);
+  std::printf("slope run-out (%s, H = %g m, 1:%g, D = %g m; %s, c = %g Pa, phi = %g deg, psi = %g "
+              "deg, RF = %g): %d tetrahedra (%d cells per height), dt = %g s, t_end = %g s; "
+              "gravity stress: %s in %d iterations, %.1f s, largest displacement %.4g m\n",
+              shape.c_str(), g.height, g.gradient, g.foundation_depth, o.criterion.c_str(),
+              o.cohesion, o.phi_deg, o.dilation_deg, o.rf, static_cast<int>(mesh.num_tetrahedra()),
+              static_cast<int>(cells), o.dt, o.t_end, to_string(initial.status).c_str(),
+              initial.iterations, initial.seconds, settlement);
+  std::fflush(stdout);
+  RunSummary summary;
+  int code = 0;
+  try {
+    summary = sim.run(o.t_end);
+  } catch (const Error& e) {
+    summary.stopped = detail::concat("failed: ", e.what());
+    code = 1;
+  }
+  // Run-out: the largest horizontal displacement of a mesh particle (vertex).
+  const auto& bs = sim.body().space();
+  const Vector& u = sim.body().displacement();
+  double runout_m = 0;
+  for (Index a = 0; a < bs.num_vertices(); ++a)
+    runout_m = std::max(runout_m, std::hypot(u[3 * a], u[3 * a + 1]));
+  long iterations = 0;
+  double worst_volume = 0, vmax = 0, step_s = 0;
+  std::string speeds;
+  for (const StepRecord& r : sim.history()) {
+    iterations += r.ipm_iterations;
+    if (std::abs(r.volume_change) > std::abs(worst_volume)) worst_volume = r.volume_change;
+    vmax = std::max(vmax, r.max_velocity);
+    step_s += r.alpha_shape_s + r.remesh_s + r.map_s + r.build_s + r.solve_s;
+    speeds += detail::concat(speeds.empty() ? "" : ", ", json_number(r.max_velocity));
+  }
+  const long steps = static_cast<long>(sim.history().size());
+  const double wall_s = total.seconds();
+  const double last_volume = steps ? sim.history().back().volume_change : 0.0;
+  std::printf("%s after %ld steps (t = %g s): runout %.4f m, largest speed %.4g m/s, volume "
+              "change %+.3e (largest %+.3e), %ld IPM iterations (%.1f a step), %.2f s a step, "
+              "%.1f s in all\n",
+              summary.stopped.c_str(), steps, sim.time(), runout_m, vmax, last_volume,
+              worst_volume, iterations, steps ? double(iterations) / steps : 0.0,
+              steps ? step_s / steps : 0.0, wall_s);
+  if (!o.json.empty()) {
+    const std::string text = detail::concat(
+        "{\n  \"program\": \"slope\",\n  \"geometry\": \"", shape, "\",\n  \"criterion\": \"",
+        o.criterion, "\",\n  \"rf\": ", json_number(o.rf), ",\n  \"cohesion_pa\": ",
+        json_number(o.cohesion), ",\n  \"phi_deg\": ", json_number(o.phi_deg),
+        ",\n  \"dilation_deg\": ", json_number(o.dilation_deg),
+        ",\n  \"elements\": ", mesh.num_tetrahedra(), ",\n  \"cells_per_height\": ", cells,
+        ",\n  \"dt_s\": ", json_number(o.dt), ",\n  \"t_end_s\": ", json_number(o.t_end),
+        ",\n  \"remesh_every\": ", o.remesh_every,
+        ",\n  \"gravity_stress\": {\"status\": ", json_string(to_string(initial.status)),
+        ", \"iterations\": ", initial.iterations, ", \"seconds\": ", json_number(initial.seconds),
+        ", \"largest_displacement_m\": ", json_number(settlement), "}",
+        ",\n  \"stopped\": ", json_string(summary.stopped), ",\n  \"t_s\": ",
+        json_number(sim.time()), ",\n  \"steps\": ", steps, ",\n  \"runout_m\": ",
+        json_number(runout_m), ",\n  \"largest_velocity_m_s\": ", json_number(vmax),
+        ",\n  \"max_velocity_m_s\": [", speeds, "]", ",\n  \"volume_change\": ",
+        json_number(last_volume), ",\n  \"largest_volume_change\": ", json_number(worst_volume),
+        ",\n  \"ipm_iterations\": ", iterations, ",\n  \"seconds_per_step\": ",
+        json_number(steps ? step_s / steps : 0.0), ",\n  \"wall_time_s\": ", json_number(wall_s),
+        ",\n  \"series\": ", json_string(o.output.empty() ? "" : o.output + "/slope.pvd"), "\n}\n");
+    write_file_atomically(o.json, [&](std::ostream& f) { f << text; });
+  }
+  if (!o.slip_csv.empty()) {
+    const auto& eq = sim.body().equivalent_plastic_strain();
+    write_file_atomically(o.slip_csv, [&](std::ostream& f) {
+      f << "x,y,z,equivalent_plastic_strain\n";
+      for (Index e = 0; e < bs.num_elements(); ++e) {
+        const Eigen::Vector3d c = bs.element_vertices(e).colwise().mean().transpose();
+        const auto k = static_cast<std::size_t>(e);
+        f << c[0] << ',' << c[1] << ',' << c[2] << ',' << (k < eq.size() ? eq[k].mean() : 0.0)
+          << '\n';
+      }
+    });
+  }
+  return code;
+}
+
+template <class F>
+int dispatch_runout(const Options& o) {
+  const double c = o.cohesion, phi = o.phi_deg * kPi / 180, psi = o.dilation_deg * kPi / 180;
+  const double E = o.young, nu = o.poisson;
+  const std::string& k = o.criterion;
+  if (k == "tresca") return runout(o, Tresca(E, nu, c));
+  if (k == "mohr-coulomb") return runout(o, MohrCoulomb(E, nu, c, phi, psi));
+  if (k == "drucker-prager-extension")
+    return runout(o, DruckerPrager<DruckerPragerFit::Extension>(E, nu, c, phi, psi));
+  if (k == "drucker-prager-compression")
+    return runout(o, DruckerPrager<DruckerPragerFit::Compression>(E, nu, c, phi, psi));
+  if (k == "drucker-prager-inscribed")
+    return runout(o, DruckerPrager<DruckerPragerFit::Inscribed>(E, nu, c, phi, psi));
+  return runout(o, DruckerPrager<DruckerPragerFit::PlaneStrain>(E, nu, c, phi, psi));
 }
 
 Run dispatch(const Options& o) {
@@ -286,6 +471,14 @@ int main(int argc, char** argv) {
   } catch (const std::exception& e) {
     std::fprintf(stderr, "error: %s\n%s\n", e.what(), usage);
     return 2;
+  }
+  if (o.rf > 0) {
+    try {
+      return dispatch_runout<void>(o);
+    } catch (const std::exception& e) {
+      std::fprintf(stderr, "error: %s\n", e.what());
+      return 1;
+    }
   }
   try {
     Timer timer;

@@ -147,6 +147,27 @@ class Simulation {
     }
   }
 
+  /// Sets every element's stress (one entry per element of the initial mesh, in its order:
+  /// Order::stress_dofs values, node-major Voigt xx, yy, zz, xy, xz, yz, tension positive) [Pa],
+  /// e.g. the stress of a static gravity step solved on the same mesh. Unlike
+  /// set_initial_stress(), it keeps a discontinuous field as it is: a position function gives
+  /// neighbours the same value at a shared vertex, which averages the jumps away and leaves the
+  /// discrete field out of equilibrium. Only before the first step; throws Error for a wrong
+  /// count or a non-finite value.
+  void set_initial_element_stress(
+      const std::vector<Eigen::Matrix<double, Order::stress_dofs, 1>>& stress) {
+    require_initial("set_initial_element_stress");
+    auto& target = body_->state().stress;
+    if (stress.size() != target.size())
+      throw Error(detail::concat("set_initial_element_stress: ", stress.size(),
+                                 " element stresses for a mesh of ", target.size(), " elements"));
+    for (std::size_t e = 0; e < stress.size(); ++e)
+      if (!stress[e].allFinite())
+        throw Error(detail::concat("set_initial_element_stress: element ", e,
+                                   "'s stress is not finite"));
+    target = stress;
+  }
+
   /// Sets the velocity of every node from v(x) [m/s]. Only before the first step.
   void set_initial_velocity(const VelocityField& velocity) {
     require_initial("set_initial_velocity");

@@ -1,0 +1,97 @@
+#!/usr/bin/env python3
+"""Draws a slope run-out of examples/slope --rf next to the static slip surface of the limit
+analysis (examples/slope --fos --method limit), both from their --slip-csv outputs, and the
+largest speed per step from the run-outs' --json outputs.
+
+    /usr/bin/python3 tools/plot_slope_runout.py section OUT.png STATIC.csv RUNOUT.csv [TITLE]
+    /usr/bin/python3 tools/plot_slope_runout.py speed OUT.png LABEL=RUN.json [LABEL=RUN.json ...]
+
+section: two panels of the vertical section along the corner's diagonal x = y (elements whose
+centroid is within one cell of it; a plane slope: every element, in x-z), the distance along
+the diagonal s = (x + y) / sqrt(2) against z. Left: the static slip field (mechanism speed, unit
+maximum) on the initial mesh; right: the run-out's equivalent plastic strain on the final
+(deformed, remeshed) mesh, on a logarithmic scale. speed: the largest nodal speed after each
+step against time. Needs numpy and matplotlib (Debian: python3-numpy, python3-matplotlib).
+"""
+import json
+import sys
+
+import numpy as np
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.colors as mcolors  # noqa: E402
+import matplotlib.pyplot as plt  # noqa: E402
+
+
+def section(path, column):
+    d = np.genfromtxt(path, delimiter=",", names=True)
+    x, y, z, f = d["x"], d["y"], d["z"], d[column]
+    plane = len(np.unique(np.round(y, 6))) <= 6 and np.ptp(y) < 0.5 * np.ptp(x)
+    if plane:
+        return x, z, f, "x [m]"
+    # One cell either side of the diagonal: the cell size from the number of elements.
+    volume = np.ptp(x) * np.ptp(y) * np.ptp(z)
+    h = (volume / len(x)) ** (1.0 / 3.0)
+    keep = np.abs(x - y) < 1.5 * h
+    return (x[keep] + y[keep]) / np.sqrt(2), z[keep], f[keep], "s = (x + y)/sqrt(2) [m]"
+
+
+def plot_section(out, static_csv, runout_csv, title):
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(12, 4.2), sharey=True)
+    s, z, f, label = section(static_csv, "slip")
+    order = np.argsort(f)
+    sc = a1.scatter(s[order], z[order], c=f[order], s=10, cmap="inferno_r", vmin=0, vmax=1)
+    a1.set_title("limit analysis at RF = FOS: mechanism speed")
+    a1.set_xlabel(label)
+    a1.set_ylabel("z [m]")
+    fig.colorbar(sc, ax=a1, label="speed (unit max)")
+    s, z, f, label = section(runout_csv, "equivalent_plastic_strain")
+    f = np.maximum(f, 1e-4)
+    order = np.argsort(f)
+    sc = a2.scatter(s[order], z[order], c=f[order], s=10, cmap="inferno_r",
+                    norm=mcolors.LogNorm(vmin=1e-4, vmax=max(1e-3, f.max())))
+    a2.set_title("run-out at its end: equivalent plastic strain")
+    a2.set_xlabel(label)
+    fig.colorbar(sc, ax=a2, label="equivalent plastic strain [-]")
+    for a in (a1, a2):
+        a.set_aspect("equal")
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(out, dpi=130)
+
+
+def plot_speed(out, runs):
+    fig, ax = plt.subplots(figsize=(6.5, 3.8))
+    for spec in runs:
+        label, path = spec.split("=", 1)
+        with open(path) as f:
+            d = json.load(f)
+        v = np.array(d["max_velocity_m_s"])
+        t = d["dt_s"] * np.arange(1, len(v) + 1)
+        ax.semilogy(t, np.maximum(v, 1e-12), label=label)
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("largest nodal speed [m/s]")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(out, dpi=130)
+
+
+def main():
+    if len(sys.argv) < 4 or sys.argv[1] not in ("section", "speed"):
+        print(__doc__, file=sys.stderr)
+        return 2
+    if sys.argv[1] == "section":
+        if len(sys.argv) < 5:
+            print(__doc__, file=sys.stderr)
+            return 2
+        plot_section(sys.argv[2], sys.argv[3], sys.argv[4],
+                     sys.argv[5] if len(sys.argv) > 5 else "")
+    else:
+        plot_speed(sys.argv[2], sys.argv[3:])
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
