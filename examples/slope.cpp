@@ -45,7 +45,8 @@
 // --output DIR writes the ParaView series (slope.pvd), history.csv and summary.json there. The
 // JSON has runout_m (the largest horizontal displacement of a mesh particle), max_velocity_m_s
 // (per step), steps, wall_time_s, and volume change, IPM iterations and seconds per step;
-// --slip-csv the elements' centroids and mean equivalent plastic strain at the end.
+// --slip-csv the elements' centroids, mean equivalent plastic strain and mean displacement
+// (of the vertices, ux, uy, uz) at the end.
 //
 // Try: slope --geometry plane --fos --method limit --elements 400
 //      slope --geometry corner --rf 5 --t-end 5 --cells-per-height 1 --output /tmp/slope5
@@ -419,12 +420,15 @@ int runout(const Options& o, const Yield& material) {
   if (!o.slip_csv.empty()) {
     const auto& eq = sim.body().equivalent_plastic_strain();
     write_file_atomically(o.slip_csv, [&](std::ostream& f) {
-      f << "x,y,z,equivalent_plastic_strain\n";
+      f << "x,y,z,equivalent_plastic_strain,ux,uy,uz\n";
       for (Index e = 0; e < bs.num_elements(); ++e) {
         const Eigen::Vector3d c = bs.element_vertices(e).colwise().mean().transpose();
+        Eigen::Vector3d ue = Eigen::Vector3d::Zero();
+        for (int v = 0; v < 4; ++v)
+          ue += u.segment<3>(3 * bs.elements[static_cast<std::size_t>(e)][v]) / 4;
         const auto k = static_cast<std::size_t>(e);
         f << c[0] << ',' << c[1] << ',' << c[2] << ',' << (k < eq.size() ? eq[k].mean() : 0.0)
-          << '\n';
+          << ',' << ue[0] << ',' << ue[1] << ',' << ue[2] << '\n';
       }
     });
   }

@@ -6,11 +6,15 @@ largest speed per step from the run-outs' --json outputs.
     /usr/bin/python3 tools/plot_slope_runout.py section OUT.png STATIC.csv RUNOUT.csv [TITLE]
     /usr/bin/python3 tools/plot_slope_runout.py speed OUT.png LABEL=RUN.json [LABEL=RUN.json ...]
 
+(LABEL=PATH: split at the last "=", so a label may contain one; the time axis is the step
+number times dt_s, so it assumes no halved step.)
+
 section: two panels of the vertical section along the corner's diagonal x = y (elements whose
 centroid is within one cell of it; a plane slope: every element, in x-z), the distance along
 the diagonal s = (x + y) / sqrt(2) against z. Left: the static slip field (mechanism speed, unit
 maximum) on the initial mesh; right: the run-out's equivalent plastic strain on the final
-(deformed, remeshed) mesh, on a logarithmic scale. speed: the largest nodal speed after each
+(deformed, remeshed) mesh, on a logarithmic scale; below, if the run-out's CSV has ux, uy
+(examples/slope --rf writes them), its horizontal displacement in plan. speed: the largest nodal speed after each
 step against time. Needs numpy and matplotlib (Debian: python3-numpy, python3-matplotlib).
 """
 import json
@@ -37,8 +41,30 @@ def section(path, column):
     return (x[keep] + y[keep]) / np.sqrt(2), z[keep], f[keep], "s = (x + y)/sqrt(2) [m]"
 
 
+def plot_plan(ax, runout_csv):
+    """The run-out's horizontal displacement per element at its initial place (centroid minus
+    its mean displacement), in plan."""
+    d = np.genfromtxt(runout_csv, delimiter=",", names=True)
+    x0, y0 = d["x"] - d["ux"], d["y"] - d["uy"]
+    uh = np.hypot(d["ux"], d["uy"])
+    order = np.argsort(uh)
+    sc = ax.scatter(x0[order], y0[order], c=uh[order], s=8, cmap="viridis")
+    ax.set_title("run-out: horizontal displacement, in plan")
+    ax.set_xlabel("x [m] (initial)")
+    ax.set_ylabel("y [m] (initial)")
+    ax.set_aspect("equal")
+    plt.colorbar(sc, ax=ax, label="|u_h| [m]")
+
+
 def plot_section(out, static_csv, runout_csv, title):
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=(12, 4.2), sharey=True)
+    names = np.genfromtxt(runout_csv, delimiter=",", names=True, max_rows=1).dtype.names
+    if "ux" in names:
+        fig = plt.figure(figsize=(12, 8.4))
+        a1 = fig.add_subplot(2, 2, 1)
+        a2 = fig.add_subplot(2, 2, 2, sharey=a1)
+        plot_plan(fig.add_subplot(2, 2, 3), runout_csv)
+    else:
+        fig, (a1, a2) = plt.subplots(1, 2, figsize=(12, 4.2), sharey=True)
     s, z, f, label = section(static_csv, "slip")
     order = np.argsort(f)
     sc = a1.scatter(s[order], z[order], c=f[order], s=10, cmap="inferno_r", vmin=0, vmax=1)
@@ -64,7 +90,7 @@ def plot_section(out, static_csv, runout_csv, title):
 def plot_speed(out, runs):
     fig, ax = plt.subplots(figsize=(6.5, 3.8))
     for spec in runs:
-        label, path = spec.split("=", 1)
+        label, path = spec.rsplit("=", 1)
         with open(path) as f:
             d = json.load(f)
         v = np.array(d["max_velocity_m_s"])
