@@ -5,6 +5,7 @@ largest speed per step from the run-outs' --json outputs.
 
     /usr/bin/python3 tools/plot_slope_runout.py section OUT.png STATIC.csv RUNOUT.csv [TITLE]
     /usr/bin/python3 tools/plot_slope_runout.py speed OUT.png LABEL=RUN.json [LABEL=RUN.json ...]
+    /usr/bin/python3 tools/plot_slope_runout.py utilisation RUN_DIR/slope_0000.vtu
 
 (LABEL=PATH: split at the last "=", so a label may contain one; the time axis is the step
 number times dt_s, so it assumes no halved step.)
@@ -15,7 +16,8 @@ the diagonal s = (x + y) / sqrt(2) against z. Left: the static slip field (mecha
 maximum) on the initial mesh; right: the run-out's equivalent plastic strain on the final
 (deformed, remeshed) mesh, on a logarithmic scale; below, if the run-out's CSV has ux, uy
 (examples/slope --rf writes them), its horizontal displacement in plan. speed: the largest nodal speed after each
-step against time. Needs numpy and matplotlib (Debian: python3-numpy, python3-matplotlib).
+step against time. utilisation: prints the cells' yield utilisation (sqrt(J2) over the cone's
+strength at that mean stress: above 1 is outside the reduced cone) of a VTU file. Needs numpy and matplotlib (Debian: python3-numpy, python3-matplotlib).
 """
 import json
 import sys
@@ -104,7 +106,39 @@ def plot_speed(out, runs):
     fig.savefig(out, dpi=130)
 
 
+def read_vtu(path):
+    """The Float64 DataArrays of a VTU file written by io/vtu_writer.hpp (appended base64, each
+    block a UInt64 byte count and the data encoded together): name -> list (point, cell)."""
+    import base64
+    import re
+    import struct
+    text = open(path, "rb").read().decode("latin1")
+    tag = '<AppendedData encoding="base64">'
+    data = text[text.index(tag) + len(tag):]
+    data = data[data.index("_") + 1:]
+    arrays = {}
+    pattern = (r'<DataArray type="Float64" Name="([^"]+)"(?: NumberOfComponents="(\d+)")? '
+               r'format="appended" offset="(\d+)"')
+    for m in re.finditer(pattern, text):
+        name, nc, off = m.group(1), int(m.group(2) or 1), int(m.group(3))
+        n = struct.unpack("<Q", base64.b64decode(data[off:off + 12])[:8])[0]
+        raw = base64.b64decode(data[off:off + ((n + 8 + 2) // 3) * 4])[8:8 + n]
+        a = np.frombuffer(raw, dtype="<f8")
+        arrays.setdefault(name, []).append(a.reshape(-1, nc) if nc > 1 else a)
+    return arrays
+
+
+def print_utilisation(path):
+    """Statistics of the cells' yield utilisation of one VTU file (e.g. the initial state)."""
+    u = read_vtu(path)["yield utilisation [-]"][-1]
+    print("%s: %d cells, yield utilisation min %.3f median %.3f max %.3f, above 1: %.0f%%" %
+          (path, len(u), u.min(), np.median(u), u.max(), 100 * np.mean(u > 1.0001)))
+
+
 def main():
+    if len(sys.argv) == 3 and sys.argv[1] == "utilisation":
+        print_utilisation(sys.argv[2])
+        return 0
     if len(sys.argv) < 4 or sys.argv[1] not in ("section", "speed"):
         print(__doc__, file=sys.stderr)
         return 2
