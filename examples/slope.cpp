@@ -8,7 +8,8 @@
 //         [--dilation DEG] [--density KG_M3] [--young PA] [--poisson NU] [--tolerance T]
 //         [--rf-start R] [--growth G] [--load-steps N] [--hold-steps N] [--json FILE]
 //         [--slip-csv FILE] [--verbose]
-//   slope --geometry plane|corner --rf R --t-end S [--dt S] [--remesh-every N] [--output DIR]
+//   slope --geometry plane|corner --rf R --t-end S [--dt S] [--initial-rf R0] [--remesh-every N]
+//         [--output DIR]
 //         [--output-every N] [the geometry, mesh, soil and --json/--slip-csv options above]
 //
 // --criterion also takes tresca (--cohesion is then s_u; it needs --phi 0). FIT is extension
@@ -38,8 +39,8 @@
 // --rf R --t-end S: the run-out. The PFEM (pfem/simulation.hpp) with the strength reduced by R
 // (c/R, tan phi/R, tan psi/R) from t = 0 to S, step --dt (default 0.05 s), remeshing before every
 // --remesh-every-th step (default 1). It starts at rest from the in-situ stress of the unreduced
-// soil: one static gravity step on the same mesh and supports (analysis/gravity_stress.hpp) with
-// the associated cone (psi = phi: a non-associated cone takes its friction from the previous
+// soil (--initial-rf R0: of the soil reduced by R0, default 1): one static gravity step on the
+// same mesh and supports (analysis/gravity_stress.hpp) with the associated cone (psi = phi: a non-associated cone takes its friction from the previous
 // stress, which a stress-free body lacks), so at R below the factor of safety the slope stays.
 // The base is a no-slip wall, the four lateral planes rollers (plane: the y planes too).
 // --output DIR writes the ParaView series (slope.pvd), history.csv and summary.json there. The
@@ -91,7 +92,8 @@ const char* const usage =
     "             [--density KG_M3] [--young PA] [--poisson NU] [--tolerance T] [--rf-start R]\n"
     "             [--growth G] [--load-steps N] [--hold-steps N] [--json FILE]\n"
     "             [--slip-csv FILE] [--verbose]\n"
-    "       slope --geometry plane|corner --rf R --t-end S [--dt S] [--remesh-every N]\n"
+    "       slope --geometry plane|corner --rf R --t-end S [--dt S] [--initial-rf R0]\n"
+    "             [--remesh-every N]\n"
     "             [--output DIR] [--output-every N] [geometry, mesh, soil, --json, --slip-csv]\n"
     "       FIT = extension | compression | inscribed | plane-strain";
 
@@ -105,6 +107,7 @@ struct Options {
          poisson = 0.3, tolerance = 5e-3, rf_start = 1.0, growth = 2.0;
   int load_steps = -1, hold_steps = -1;
   double rf = 0, t_end = 0, dt = 0.05;  // the run-out (rf > 0)
+  double initial_rf = 1;                // strength reduction of the in-situ stress's static step
   int remesh_every = 1, output_every = 1;
   std::string output;
   std::string json, slip_csv;
@@ -180,6 +183,8 @@ Options parse(int argc, char** argv) {
       o.rf = parse_double(arg, value(), 0.05, 50);
     else if (arg == "--t-end")
       o.t_end = parse_double(arg, value(), 1e-6, 1e4);
+    else if (arg == "--initial-rf")
+      o.initial_rf = parse_double(arg, value(), 0.05, 50);
     else if (arg == "--dt")
       o.dt = parse_double(arg, value(), 1e-6, 10);
     else if (arg == "--remesh-every")
@@ -321,7 +326,7 @@ int runout(const Options& o, const Yield& material) {
   Settings ipm;
   ipm.verbose = o.verbose;
   const GravityStress<P2P1> initial = gravity_stress<P2P1>(
-      space, reduce_strength(material, 1.0, true), slope_supports(space, g), body, ipm);
+      space, reduce_strength(material, o.initial_rf, true), slope_supports(space, g), body, ipm);
   double settlement = 0;
   for (Index a = 0; a < space.num_nodes(); ++a)
     settlement = std::max(settlement, initial.displacement.segment<3>(3 * a).norm());
@@ -403,7 +408,7 @@ int runout(const Options& o, const Yield& material) {
         ",\n  \"dilation_deg\": ", json_number(o.dilation_deg),
         ",\n  \"elements\": ", mesh.num_tetrahedra(), ",\n  \"cells_per_height\": ", cells,
         ",\n  \"dt_s\": ", json_number(o.dt), ",\n  \"t_end_s\": ", json_number(o.t_end),
-        ",\n  \"remesh_every\": ", o.remesh_every,
+        ",\n  \"remesh_every\": ", o.remesh_every, ",\n  \"initial_rf\": ", json_number(o.initial_rf),
         ",\n  \"gravity_stress\": {\"status\": ", json_string(to_string(initial.status)),
         ", \"iterations\": ", initial.iterations, ", \"seconds\": ", json_number(initial.seconds),
         ", \"largest_displacement_m\": ", json_number(settlement), "}",
