@@ -22,6 +22,7 @@
 
 // pfem
 #include "coneflow/pfem/alpha_shape.hpp"
+#include "coneflow/pfem/boundary_volume.hpp"
 #include "coneflow/pfem/element_stress_at.hpp"
 #include "coneflow/pfem/field_mapping.hpp"
 #include "coneflow/pfem/point_location.hpp"
@@ -32,6 +33,7 @@
 #include "coneflow/pfem/step_record.hpp"
 
 // analysis
+#include "coneflow/analysis/gravity_stress.hpp"
 #include "coneflow/analysis/limit_analysis.hpp"
 #include "coneflow/analysis/strength_reduction.hpp"
 // END generated include list

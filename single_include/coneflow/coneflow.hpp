@@ -3,7 +3,7 @@
 // Copyright the coneflow authors; GNU General Public License version 3 or later (LICENSE).
 //
 // GENERATED FILE, DO NOT EDIT. Made by tools/amalgamate.py from include/coneflow/
-// coneflow.hpp and the 88 headers it reaches; edit those and rerun the script.
+// coneflow.hpp and the 90 headers it reaches; edit those and rerun the script.
 // Needs Eigen 3.4 and CGAL 5.5 on the include path.
 // The opt-in backends (coneflow/backends/*.hpp) are not part of it.
 #pragma once
@@ -163,6 +163,8 @@ namespace coneflow {
 struct AmdOrdering {
   static constexpr const char* name = "amd";  ///< the ordering in reports
 
+  /// The fill-reducing permutation of the n x n symmetric matrix whose lower triangle (CSC) is
+  /// `lower`: perm (size n) with perm[new] = old. Throws Error if `lower` is not square.
   std::vector<Index> operator()(const SparseMatrix& lower) const {
     if (lower.rows() != lower.cols())
       detail::throw_invalid("AmdOrdering matrix rows", lower.rows(),
@@ -259,7 +261,7 @@ struct EigenKernels {
 /// reference BLAS is several times slower than EigenKernels. The BLAS threads itself
 /// (OPENBLAS_NUM_THREADS), so no OpenMP splitting is done on top.
 struct BlasKernels {
-  static constexpr const char* name = "blas";
+  static constexpr const char* name = "blas";  ///< the kernels in reports
 };
 
 namespace detail {
@@ -658,6 +660,9 @@ struct NestedDissectionOrdering {
   /// Subgraphs with at most this many (merged) vertices are ordered by AMD; >= 1.
   Index leaf_size = 200;
 
+  /// The fill-reducing permutation of the n x n symmetric matrix whose lower triangle (CSC) is
+  /// `lower`: perm (size n) with perm[new] = old. Throws Error if `lower` is not square or
+  /// leaf_size < 1.
   std::vector<Index> operator()(const SparseMatrix& lower) const {
     if (lower.rows() != lower.cols())
       detail::throw_invalid("NestedDissectionOrdering matrix rows", lower.rows(),
@@ -1214,11 +1219,16 @@ class BasicSupernodal {
   static constexpr bool use_simd = std::is_same<Kernels, SimdKernels>::value;
 
  public:
+  /// The backend in reports and benchmark tables: "supernodal" (SimdKernels), "supernodal-blas"
+  /// or "supernodal-eigen", so that runs with different kernels are told apart.
   static constexpr const char* name = use_blas   ? "supernodal-blas"
                                       : use_simd ? "supernodal"
                                                  : "supernodal-eigen";
 
   BasicSupernodal() = default;
+  /// A backend whose fill-reducing ordering is `ordering` (an ordering policy with its settings,
+  /// e.g. a NestedDissectionOrdering with another leaf_size); the default constructor uses
+  /// Ordering's defaults.
   explicit BasicSupernodal(Ordering ordering) : ordering_(std::move(ordering)) {}
 
   /// SimdKernels only: the instruction set of the dense products, by default the best this CPU
@@ -4678,6 +4688,12 @@ class ConeProduct {
     });
   }
 
+/// Defines `void name(const Vector& x, Vector& y) const`: y = the cones' own map `name` applied
+/// to x, cone by cone on each cone's rows (x, y of size rows(); y sized here), the cones in
+/// parallel. It writes the five scaling maps below: mul_w (y = W x), mul_wt (W' x), mul_winv
+/// (W^-1 x), mul_winvt (W^-T x) for the Nesterov-Todd scaling W of the last update_scaling, and
+/// lambda_inv_circ (y solves lambda o y = x, o the cone's Jordan product). A macro because the
+/// five differ only in the member they call; undefined again right after them.
 #define CONEFLOW_CONE_MAP(name)                                                     \
   void name(const Vector& x, Vector& y) const {                                     \
     prepare_output(y);                                                              \
@@ -6775,9 +6791,15 @@ namespace coneflow {
 /// problem's own cones, rotated cones included), and the report. For a PrimalInfeasible status z
 /// is the certificate (A'z = 0, b'z < 0); for DualInfeasible x is (Px = 0, -Ax in K, q'x < 0).
 struct Solution {
-  /// @{
+  /// @var x
+  /// The primal variables, size n = problem.variables() (the last iterate; the infeasibility
+  /// certificate for DualInfeasible).
+  /// @var s
+  /// The slacks, size m = problem.rows(): A x + s = b with s in the cones.
+  /// @var z
+  /// The duals of A x + s = b, size m, in the dual cones (the problem's own: all are self-dual),
+  /// the certificate for PrimalInfeasible.
   Vector x, s, z;
-  /// @}
   Info info;  ///< the solver's report
 };
 
@@ -9317,6 +9339,9 @@ struct FrictionalStrength {
                   "strength; c > 0 is required when phi = 0");
   }
 
+  /// Whether the flow is associated (psi = phi, compared exactly): the plastic strain rate is
+  /// then normal to the yield surface and the materials skip their non-associated terms (a
+  /// separate flow cone of angle psi).
   bool associated() const { return dilation == friction; }
 };
 
@@ -10168,6 +10193,7 @@ using NodeExtraGradient = Eigen::Matrix<double, Y::extra, 1>;
 /// connectivity and boundary faces.
 
 #include <array>
+#include <string>
 #include <vector>
 
 // ---- begin coneflow/fem/element_order.hpp ----
@@ -10641,6 +10667,8 @@ struct TetGeometry {
   }
   /// The interface shared with CurvedTetGeometry (constant here).
   double det_jacobian_at(const Eigen::Vector3d& /*xi*/) const { return det_jacobian; }
+  /// (dx/dxi)^-1 (3 x 3 [1/m]), the same at every xi of a straight tetrahedron: the interface
+  /// shared with CurvedTetGeometry, returned by reference since nothing is computed.
   const Eigen::Matrix3d& inverse_jacobian_at(const Eigen::Vector3d& /*xi*/) const {
     return inverse_jacobian;
   }
@@ -10709,7 +10737,12 @@ struct CurvedTetGeometry {
   Eigen::Matrix3d jacobian_at(const Eigen::Vector3d& xi) const {
     return nodes.transpose() * LagrangeTetrahedron<2>::gradients(xi);
   }
+  /// det(dx/dxi) at reference point xi: the local volume ratio (x 6 for the reference
+  /// tetrahedron's volume 1/6), > 0 on a valid element, varying over a curved one.
   double det_jacobian_at(const Eigen::Vector3d& xi) const { return jacobian_at(xi).determinant(); }
+  /// (dx/dxi)^-1 at reference point xi (3 x 3, row k = dxi_k/dx [1/m]): maps the shape functions'
+  /// reference gradients to physical ones. Recomputed at every point (a curved element's
+  /// Jacobian varies).
   Eigen::Matrix3d inverse_jacobian_at(const Eigen::Vector3d& xi) const {
     return jacobian_at(xi).inverse();
   }
@@ -10834,6 +10867,36 @@ struct FeSpace {
     mesh.vertices = nodes.topRows(mesh.num_vertices());
   }
 };
+
+/// The first element that the displacement increment `du` (size num_dofs()) would leave inverted,
+/// degenerate or folded, with with_geometry()'s message for it; element -1 and an empty message
+/// if every element stays valid. Serial, one geometry per element: cheap next to a step's solve.
+struct InvalidElement {
+  Index element = -1;   ///< the element, or -1 if none
+  std::string message;  ///< why (with_geometry()'s Error text)
+};
+
+/// See InvalidElement.
+template <class Order>
+InvalidElement first_invalid_element(const FeSpace<Order>& space, const Vector& du) {
+  if (du.size() != space.num_dofs())
+    detail::throw_invalid("first_invalid_element: du size", du.size(),
+                          detail::concat(space.num_dofs(), " (3 per node)"));
+  FeSpace<Order> moved;
+  moved.element_map = space.element_map;
+  moved.elements = space.elements;
+  moved.nodes = space.nodes;
+  for (Index a = 0; a < moved.num_nodes(); ++a)
+    moved.nodes.row(a) += du.template segment<3>(3 * a).transpose();
+  for (Index e = 0; e < moved.num_elements(); ++e) {
+    try {
+      moved.with_geometry(e, [](const auto&) { return 0; });
+    } catch (const Error& error) {
+      return InvalidElement{e, error.what()};
+    }
+  }
+  return {};
+}
 
 /// Builds the space of `mesh` (validated, positively oriented) for element order `Order`.
 template <class Order>
@@ -12061,6 +12124,7 @@ Eigen::Matrix<double, 3 * Order::face_nodes, 1> face_pressure_load(const Eigen::
 
 #include <array>
 #include <cmath>
+#include <string>
 #include <utility>
 #include <vector>
 
@@ -12086,7 +12150,11 @@ namespace coneflow {
 /// forces; a follower load is integrated on the current geometry every step, so it turns and
 /// stretches with the face (pressure, an end moment that follows the section).
 struct SurfaceLoad {
+  /// The boundary tag of the loaded faces (BoundaryFace::tag; e.g. a box mesh's side number).
   Index tag = 0;
+  /// traction(x, n): the traction [Pa] at point x [m] of a loaded face with unit outward normal
+  /// n (evaluated at the quadrature points; a dead load on the initial faces, a follower load on
+  /// the current ones). Must be set: an empty function is an error at assembly.
   std::function<Eigen::Vector3d(const Eigen::Vector3d&, const Eigen::Vector3d&)> traction;
   bool follower = false;  ///< true: the traction turns with the face (a pressure)
   int quadrature_degree = 4;  ///< exact for tractions of degree <= 4 - displacement degree
@@ -12207,8 +12275,12 @@ FaceSection face_section(const FeSpace<Order>& space, Index tag, int degree = 4)
 /// problem); a linear normal traction makes no torque, so its component along nbar must be
 /// negligible (it is dropped; follower_couple_gradient).
 struct FollowerCouple {
+  /// The boundary tag of the faces carrying the couple (the beam's end section).
   Index tag = 0;
   Eigen::Vector3d moment = Eigen::Vector3d::Zero();  ///< the couple [N m]
+  /// Degree of the face quadrature (as SurfaceLoad::quadrature_degree): the traction is linear
+  /// in x, so its product with a P2 test function is of degree 3 on a straight face and 4 is
+  /// exact there, with one degree to spare for a curved face.
   int quadrature_degree = 4;
 };
 
@@ -12401,6 +12473,10 @@ struct StepReport {
   /// largest change of a candidate's slip estimate [m].
   int friction_passes = 1;
   double friction_change = 0;  ///< the last pass's largest change of a slip estimate [m]
+  /// A solved step whose displacement increment would invert, flatten or fold an element is not
+  /// taken (advanced is false): the element, or -1, and why. A smaller step usually avoids it.
+  Index invalid_element = -1;
+  std::string invalid_reason;  ///< see invalid_element
 };
 
 /// A solid body discretised with element order `Order`, material `Yield` (a YieldCone) and
@@ -12535,8 +12611,9 @@ class IncrementalSolver {
   }
 
   /// Advances one step at `load_factor` on the surface loads. The state is changed only if the
-  /// step problem is solved (Solved or AlmostSolved; every pass of a Midpoint step); otherwise
-  /// the report tells why. The report's info is the last pass's, its iterations and times the
+  /// step problem is solved (Solved or AlmostSolved; every pass of a Midpoint step) and its
+  /// displacement leaves every element valid (StepReport::invalid_element); otherwise the report
+  /// tells why. The report's info is the last pass's, its iterations and times the
   /// sums over the passes. With contacts (set_contacts) the report has the walls' forces; a
   /// held node its wall pulls is released and the step solved again (set_release_pulling).
   StepReport step(const StepSettings& step, double load_factor = 1,
@@ -12568,6 +12645,18 @@ class IncrementalSolver {
       if (!release_pulling_ || !release_pulling(report)) break;
     }
     const Vector& du = report.displacement_increment;
+    // A configuration with an inverted element cannot be gone on from (its Jacobian changes sign,
+    // every later integral is wrong): such a step is refused like an unsolved one.
+    {
+      InvalidElement bad = first_invalid_element(space_, du);
+      if (bad.element >= 0) {
+        contacts_ = contacts_before;
+        held_ = held_before;
+        report.invalid_element = bad.element;
+        report.invalid_reason = std::move(bad.message);
+        return report;
+      }
+    }
     constexpr int SD = Order::stress_dofs;
     {
       std::vector<Eigen::Vector3d> forces = report.contact_forces;
@@ -14446,6 +14535,128 @@ inline AlphaShape alpha_shape(const Eigen::Matrix<double, Eigen::Dynamic, 3>& po
 }  // namespace coneflow
 #endif  // CONEFLOW_SINGLE_CONEFLOW_PFEM_ALPHA_SHAPE_HPP
 // ---- end coneflow/pfem/alpha_shape.hpp ----
+// ---- begin coneflow/pfem/boundary_volume.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_PFEM_BOUNDARY_VOLUME_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_PFEM_BOUNDARY_VOLUME_HPP
+/// @file
+/// Keeps the volume a step's quadratic displacement gives the body when the geometry goes on
+/// with straight elements: the free boundary vertices take the volume the mid-edge nodes swept.
+
+#include <algorithm>
+#include <cmath>
+#include <vector>
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+
+
+namespace coneflow {
+
+/// What conserve_boundary_volume() did.
+struct BoundaryVolumeCorrection {
+  double swept_volume = 0;  ///< volume the mid-edge nodes' quadratic part swept outwards [m^3]
+  double added_volume = 0;  ///< volume the vertex moves give the straight boundary [m^3]
+  Index moved_vertices = 0; ///< boundary vertices moved
+  double largest_move = 0;  ///< largest vertex move [m]
+};
+
+/// After a step with displacement increment `du` (size space.num_dofs(), already applied to
+/// space.nodes), moves every boundary vertex v with `movable[v]` along its area-weighted normal
+/// so that the straight boundary gains the volume the step's quadratic displacement gave the
+/// curved one. No-op for linear elements.
+///
+/// Why: with ElementMap::Straight (and after every remeshing, which rebuilds straight elements
+/// from the vertices) the geometry drops each step's mid-edge offsets d_e = du_e - (du_a +
+/// du_b) / 2. On a boundary face f (area A, outward normal n) the quadratic edge functions
+/// 4 L_a L_b integrate to A / 3 each, so the curved boundary swept dV_f = (A / 3) sum_e d_e . n
+/// more than the straight one. Measured on the Bingham slump (96 tetrahedra): the step keeps the
+/// curved volume to 0.02% a step, the straight geometry lost 0.28-0.30% a step, every step, in
+/// the same sign (a spreading, convex free surface bulges outwards between its vertices).
+/// Each face gives dV_f in equal shares to its movable vertices, and vertex v moves by dV_v /
+/// A_v along n_v, A_v = sum over its faces of (A_f / 3) n_f . n_v: to first order the straight
+/// boundary gains exactly sum dV_f. Vertices on walls (not movable) keep their place: a face
+/// with none movable keeps its dV_f out (reported as swept - added).
+template <class Order>
+BoundaryVolumeCorrection conserve_boundary_volume(FeSpace<Order>& space, const Vector& du,
+                                                  const std::vector<bool>& movable) {
+  BoundaryVolumeCorrection out;
+  const Index nv = space.num_vertices();
+  if (du.size() != space.num_dofs())
+    detail::throw_invalid("conserve_boundary_volume: du size", du.size(),
+                          detail::concat(space.num_dofs(), " (3 per node)"));
+  if (static_cast<Index>(movable.size()) != nv)
+    detail::throw_invalid("conserve_boundary_volume: movable size", movable.size(),
+                          detail::concat(nv, " (one per mesh vertex)"));
+  if constexpr (Order::displacement_nodes != 10) {
+    return out;
+  } else {
+    std::vector<double> share(static_cast<std::size_t>(nv), 0.0);
+    std::vector<double> vertex_area(static_cast<std::size_t>(nv), 0.0);
+    std::vector<Eigen::Vector3d> normal(static_cast<std::size_t>(nv), Eigen::Vector3d::Zero());
+    struct Face {
+      std::array<Index, 3> v;
+      Eigen::Vector3d n;  // unit
+      double area, swept;
+    };
+    std::vector<Face> faces;
+    faces.reserve(space.boundary.size());
+    for (const BoundaryFace& bf : space.boundary) {
+      const auto& el = space.elements[static_cast<std::size_t>(bf.element)];
+      const Eigen::Vector3d x0 = space.nodes.row(bf.vertices[0]).transpose();
+      const Eigen::Vector3d x1 = space.nodes.row(bf.vertices[1]).transpose();
+      const Eigen::Vector3d x2 = space.nodes.row(bf.vertices[2]).transpose();
+      const Eigen::Vector3d cross = (x1 - x0).cross(x2 - x0);  // outward (face orientation)
+      const double twice_area = cross.norm();
+      if (!(twice_area > 0)) continue;
+      Face f{bf.vertices, cross / twice_area, 0.5 * twice_area, 0.0};
+      double offsets = 0;
+      for (std::size_t e = 0; e < kTetrahedronEdges.size(); ++e) {
+        const auto& edge = kTetrahedronEdges[e];
+        // The face's edges are the three that avoid the local vertex opposite it.
+        if (edge[0] == bf.local_face || edge[1] == bf.local_face) continue;
+        const Index m = el[4 + e];
+        const Index a = el[static_cast<std::size_t>(edge[0])], b = el[static_cast<std::size_t>(edge[1])];
+        const Eigen::Vector3d d = du.template segment<3>(3 * m) -
+                                  0.5 * (du.template segment<3>(3 * a) + du.template segment<3>(3 * b));
+        offsets += d.dot(f.n);
+      }
+      f.swept = f.area / 3 * offsets;
+      out.swept_volume += f.swept;
+      int free_vertices = 0;
+      for (Index v : f.v) free_vertices += movable[static_cast<std::size_t>(v)] ? 1 : 0;
+      for (Index v : f.v) {
+        normal[static_cast<std::size_t>(v)] += f.area * f.n;
+        vertex_area[static_cast<std::size_t>(v)] += f.area / 3;
+        if (movable[static_cast<std::size_t>(v)]) share[static_cast<std::size_t>(v)] += f.swept / free_vertices;
+      }
+      faces.push_back(f);
+    }
+    std::vector<double> projected_area(static_cast<std::size_t>(nv), 0.0);
+    for (Eigen::Vector3d& n : normal)
+      if (n.norm() > 0) n.normalize();
+    for (const Face& f : faces)
+      for (Index v : f.v)
+        projected_area[static_cast<std::size_t>(v)] += f.area / 3 * f.n.dot(normal[static_cast<std::size_t>(v)]);
+    for (Index v = 0; v < nv; ++v) {
+      const auto i = static_cast<std::size_t>(v);
+      // A vertex whose faces fold back on each other (a sharp crest or corner: its normal
+      // projects less than half its faces' area) would need a large move: it keeps its place
+      // and its share stays out.
+      if (!movable[i] || share[i] == 0 || !(projected_area[i] > 0.5 * vertex_area[i])) continue;
+      const double move = share[i] / projected_area[i];
+      space.nodes.row(v) += move * normal[i].transpose();
+      out.added_volume += share[i];
+      ++out.moved_vertices;
+      out.largest_move = std::max(out.largest_move, std::abs(move));
+    }
+    space.mesh.vertices = space.nodes.topRows(nv);
+    return out;
+  }
+}
+
+}  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_PFEM_BOUNDARY_VOLUME_HPP
+// ---- end coneflow/pfem/boundary_volume.hpp ----
 // ---- begin coneflow/pfem/element_stress_at.hpp ----
 #ifndef CONEFLOW_SINGLE_CONEFLOW_PFEM_ELEMENT_STRESS_AT_HPP
 #define CONEFLOW_SINGLE_CONEFLOW_PFEM_ELEMENT_STRESS_AT_HPP
@@ -14909,10 +15120,18 @@ struct BodyFields {
 
 /// What map_fields() measured.
 struct MappingReport {
-  /// density times the volume of the old and of the new mesh [kg].
+  /// @var mass_before
+  /// Density times the volume of the old mesh [kg].
+  /// @var mass_after
+  /// Density times the volume of the new mesh [kg]: mass_after / mass_before - 1 is the remesh's
+  /// mass change (the StepRecord's mapping_mass_change).
   double mass_before = 0, mass_after = 0;
-  /// The integral of density times velocity over the old and the new mesh, with the velocity's
-  /// own (P2 or P1, consistent) interpolation, exact quadrature [kg m/s].
+  /// @var momentum_before
+  /// The integral of density times velocity over the old mesh, with the velocity's own (P2 or
+  /// P1, consistent) interpolation, exact quadrature [kg m/s] (x, y, z).
+  /// @var momentum_after
+  /// The same integral over the new mesh with the mapped velocity [kg m/s]: its difference from
+  /// momentum_before is the momentum the mapping created or lost.
   Eigen::Vector3d momentum_before = Eigen::Vector3d::Zero(),
                   momentum_after = Eigen::Vector3d::Zero();
   /// New displacement nodes outside the old mesh, and the largest distance of one from it [m]
@@ -16301,6 +16520,10 @@ struct SimulationSettings {
   /// in the summary (RunSummary::almost_solved_steps, summary.json) and marked in its record's
   /// status; false: treated as a failed solve, so the step is retried with half the step.
   bool accept_almost_solved = true;
+  /// Whether the free boundary vertices take, after each step, the volume its quadratic
+  /// displacement swept between them (pfem/boundary_volume.hpp): the straight elements each
+  /// step goes on with drop it otherwise, 0.3% of the volume a step on a coarse Bingham slump.
+  bool conserve_boundary_volume = true;
   /// A step whose solve fails is retried with half the step, at most this many times (0..20);
   /// after that many halvings the run stops with an Error and the last good checkpoint.
   int max_step_halvings = 4;
@@ -16399,17 +16622,30 @@ struct StepRecord {
   double dt = 0;               ///< the step's length [s] (smaller than the set dt after halvings)
   std::string status;          ///< the interior-point method's final status ("optimal", ...)
   int ipm_iterations = 0;      ///< of the accepted solve (all passes)
-  int halvings = 0;            ///< times dt was halved in this step after a failed solve
+  /// Times dt was halved in this step: after a failed solve, or a solve whose displacement
+  /// inverts an element.
+  int halvings = 0;
   int contact_passes = 1;      ///< solves of the accepted dt (more when nodes crossed a wall)
   int kkt_fallbacks = 0;       ///< condensed -> generic switches of the IPM in this step
   bool remeshed = false;       ///< whether the step began with a remesh
-  double alpha_shape_s = 0, remesh_s = 0, map_s = 0;  ///< remeshing phases [s]
+  /// @var alpha_shape_s
+  /// Wall time of the alpha-shape boundary detection of this step's remesh [s] (0 without one).
+  /// @var remesh_s
+  /// Wall time of building the new mesh from the alpha shape (the remesh and the new mesh's
+  /// finite-element space) [s].
+  /// @var map_s
+  /// Wall time of mapping the fields (velocity, stress, plastic strain) to the new mesh [s].
+  double alpha_shape_s = 0, remesh_s = 0, map_s = 0;
   double build_s = 0;          ///< building the step problem and everything around the solve [s]
   double solve_s = 0;          ///< the interior-point solves of this step, failed ones included [s]
   double output_s = 0;         ///< VTU, CSV, JSON, checkpoint [s]
   double volume = 0;           ///< body volume after the step (its mesh, displaced) [m^3]
   double volume_change = 0;    ///< volume / initial volume - 1 [-]
-  double min_dihedral_deg = 0, max_dihedral_deg = 0;  ///< of the step's mesh [deg]
+  /// @var min_dihedral_deg
+  /// The smallest dihedral angle of the step's mesh [deg] (its worst sliver).
+  /// @var max_dihedral_deg
+  /// The largest dihedral angle of the step's mesh [deg].
+  double min_dihedral_deg = 0, max_dihedral_deg = 0;
   Index below_5_deg = 0;       ///< elements of the step's mesh with a dihedral angle below 5 deg
   Index elements = 0;          ///< elements of the step's mesh
   Index particles = 0;         ///< all particles: mesh vertices + free particles
@@ -16685,6 +16921,27 @@ class Simulation {
     }
   }
 
+  /// Sets every element's stress (one entry per element of the initial mesh, in its order:
+  /// Order::stress_dofs values, node-major Voigt xx, yy, zz, xy, xz, yz, tension positive) [Pa],
+  /// e.g. the stress of a static gravity step solved on the same mesh. Unlike
+  /// set_initial_stress(), it keeps a discontinuous field as it is: a position function gives
+  /// neighbours the same value at a shared vertex, which averages the jumps away and leaves the
+  /// discrete field out of equilibrium. Only before the first step; throws Error for a wrong
+  /// count or a non-finite value.
+  void set_initial_element_stress(
+      const std::vector<Eigen::Matrix<double, Order::stress_dofs, 1>>& stress) {
+    require_initial("set_initial_element_stress");
+    auto& target = body_->state().stress;
+    if (stress.size() != target.size())
+      throw Error(detail::concat("set_initial_element_stress: ", stress.size(),
+                                 " element stresses for a mesh of ", target.size(), " elements"));
+    for (std::size_t e = 0; e < stress.size(); ++e)
+      if (!stress[e].allFinite())
+        throw Error(detail::concat("set_initial_element_stress: element ", e,
+                                   "'s stress is not finite"));
+    target = stress;
+  }
+
   /// Sets the velocity of every node from v(x) [m/s]. Only before the first step.
   void set_initial_velocity(const VelocityField& velocity) {
     require_initial("set_initial_velocity");
@@ -16803,6 +17060,13 @@ class Simulation {
         r.ipm_iterations = rep.info.iterations;
         const bool refused =
             rep.info.status == Status::AlmostSolved && !settings_.accept_almost_solved;
+        if (rep.invalid_element >= 0) {
+          // Solved, but the displacement inverts an element (a thin element sheared against
+          // a wall, typically): a smaller step moves the nodes less.
+          failure = detail::concat("the step's displacement leaves element ", rep.invalid_element,
+                                   " invalid (dt = ", step_dt, " s): ", rep.invalid_reason);
+          break;
+        }
         if (!rep.advanced || refused) {
           failure = detail::concat("the step's conic problem ended ", r.status, " after ",
                                    rep.info.iterations, " iterations (dt = ", step_dt, " s)",
@@ -16825,6 +17089,8 @@ class Simulation {
                                    " contact passes");
           break;
         }
+        if (settings_.conserve_boundary_volume)
+          conserve_volume_off_walls(trial, rep.displacement_increment, time_ + step_dt);
         snap_onto_walls(trial, time_ + step_dt);
         r.wall_forces.assign(walls_.size(), Eigen::Vector3d::Zero());
         for (std::size_t w = 0; w < walls_.size() && w < rep.wall_forces.size(); ++w)
@@ -17368,6 +17634,21 @@ class Simulation {
     }
   }
 
+  /// conserve_boundary_volume() on the accepted step's body: the boundary vertices farther
+  /// than 1% of the target edge length from every wall (at `time`, the step's end) move; those
+  /// on or next to a wall keep their place (the walls decide where they are).
+  void conserve_volume_off_walls(Body& body, const Vector& du, double time) const {
+    auto& space = body.space();
+    const double near = 0.01 * remesh_settings_.target_edge_length;
+    std::vector<bool> movable(static_cast<std::size_t>(space.num_vertices()), true);
+    for (Index v = 0; v < space.num_vertices(); ++v) {
+      const Eigen::Vector3d x = space.nodes.row(v).transpose();
+      for (const RigidWall& w : walls_)
+        if (w.gap(x, time) <= near) movable[static_cast<std::size_t>(v)] = false;
+    }
+    conserve_boundary_volume(space, du, movable);
+  }
+
   /// Free particles that crossed a wall (at `time`, the step's end) back onto it; `dt` the
   /// step, for a moving wall's velocity.
   void keep_free_particles_off_walls(double time, double dt) {
@@ -17584,6 +17865,74 @@ class Simulation {
 // ---- end coneflow/pfem/simulation.hpp ----
 
 // analysis
+// ---- begin coneflow/analysis/gravity_stress.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_ANALYSIS_GRAVITY_STRESS_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_ANALYSIS_GRAVITY_STRESS_HPP
+/// @file
+/// The in-situ stress of a body under its own weight: one static elastoplastic step under
+/// gravity on the body's mesh, the start of a dynamic (PFEM) run from equilibrium.
+
+#include <vector>
+
+#include <Eigen/Core>
+
+
+namespace coneflow {
+
+/// The outcome of gravity_stress().
+template <class Order>
+struct GravityStress {
+  /// Per element of the space, in its order: Order::stress_dofs values (node-major Voigt xx,
+  /// yy, zz, xy, xz, yz, tension positive) [Pa].
+  std::vector<Eigen::Matrix<double, Order::stress_dofs, 1>> stress;
+  Vector displacement;        ///< the static step's displacement, per dof [m]
+  Status status = Status::Unsolved;  ///< the conic solve's status
+  int iterations = 0;         ///< interior-point iterations
+  double seconds = 0;         ///< wall time [s]
+};
+
+/// The stress that carries the body force `body_force` [N/m^3] (e.g. (0, 0, -rho g)) on `space`
+/// with the supports `bc` (their increments ignored: the supports are fixed): one static step of
+/// the elastoplastic problem of `material` (IncrementalSolver, inertia off, elasticity on) from a
+/// stress-free body, so the field is in discrete equilibrium with gravity on this mesh (the
+/// equilibrium rows of the step problem hold to the solver's tolerance) and, where the material
+/// stays elastic, the linear-elastic geostatic state. The space is not moved (the step's
+/// displacement is returned apart). Throws Error when the step is not solved (Solved or
+/// AlmostSolved): the body cannot carry its weight with this material.
+template <class Order, class Yield, class Backend = backend::Default>
+GravityStress<Order> gravity_stress(const FeSpace<Order>& space, const Yield& material,
+                                    const DirichletConditions& bc,
+                                    const Eigen::Vector3d& body_force, const Settings& ipm = {}) {
+  if (!body_force.allFinite())
+    throw Error(detail::concat("gravity_stress: body_force = (", body_force.transpose(),
+                               ") is invalid: finite [N/m^3]"));
+  Timer timer;
+  IncrementalSolver<Order, Yield, Backend> solver(space, material);
+  solver.dirichlet() = bc;
+  solver.dirichlet().increment.setZero();
+  // One small-strain step from a stress-free body: nothing to rotate.
+  solver.set_objective_stress_update(false);
+  solver.set_body_force(body_force);
+  StepSettings step;
+  step.inertia = false;
+  step.elastic = true;
+  const StepReport report = solver.step(step, 1.0, ipm);
+  if (!report.advanced)
+    throw Error(detail::concat("gravity_stress: the static gravity step ended ",
+                               to_string(report.info.status), " after ", report.info.iterations,
+                               " iterations: the body cannot carry its weight with this material"));
+  GravityStress<Order> out;
+  out.stress = solver.state().stress;
+  out.displacement = solver.displacement();
+  out.status = report.info.status;
+  out.iterations = report.info.iterations;
+  out.seconds = timer.seconds();
+  return out;
+}
+
+}  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_ANALYSIS_GRAVITY_STRESS_HPP
+// ---- end coneflow/analysis/gravity_stress.hpp ----
 // ---- begin coneflow/analysis/limit_analysis.hpp ----
 #ifndef CONEFLOW_SINGLE_CONEFLOW_ANALYSIS_LIMIT_ANALYSIS_HPP
 #define CONEFLOW_SINGLE_CONEFLOW_ANALYSIS_LIMIT_ANALYSIS_HPP

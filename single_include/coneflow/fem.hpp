@@ -150,6 +150,8 @@ namespace coneflow {
 struct AmdOrdering {
   static constexpr const char* name = "amd";  ///< the ordering in reports
 
+  /// The fill-reducing permutation of the n x n symmetric matrix whose lower triangle (CSC) is
+  /// `lower`: perm (size n) with perm[new] = old. Throws Error if `lower` is not square.
   std::vector<Index> operator()(const SparseMatrix& lower) const {
     if (lower.rows() != lower.cols())
       detail::throw_invalid("AmdOrdering matrix rows", lower.rows(),
@@ -246,7 +248,7 @@ struct EigenKernels {
 /// reference BLAS is several times slower than EigenKernels. The BLAS threads itself
 /// (OPENBLAS_NUM_THREADS), so no OpenMP splitting is done on top.
 struct BlasKernels {
-  static constexpr const char* name = "blas";
+  static constexpr const char* name = "blas";  ///< the kernels in reports
 };
 
 namespace detail {
@@ -645,6 +647,9 @@ struct NestedDissectionOrdering {
   /// Subgraphs with at most this many (merged) vertices are ordered by AMD; >= 1.
   Index leaf_size = 200;
 
+  /// The fill-reducing permutation of the n x n symmetric matrix whose lower triangle (CSC) is
+  /// `lower`: perm (size n) with perm[new] = old. Throws Error if `lower` is not square or
+  /// leaf_size < 1.
   std::vector<Index> operator()(const SparseMatrix& lower) const {
     if (lower.rows() != lower.cols())
       detail::throw_invalid("NestedDissectionOrdering matrix rows", lower.rows(),
@@ -1201,11 +1206,16 @@ class BasicSupernodal {
   static constexpr bool use_simd = std::is_same<Kernels, SimdKernels>::value;
 
  public:
+  /// The backend in reports and benchmark tables: "supernodal" (SimdKernels), "supernodal-blas"
+  /// or "supernodal-eigen", so that runs with different kernels are told apart.
   static constexpr const char* name = use_blas   ? "supernodal-blas"
                                       : use_simd ? "supernodal"
                                                  : "supernodal-eigen";
 
   BasicSupernodal() = default;
+  /// A backend whose fill-reducing ordering is `ordering` (an ordering policy with its settings,
+  /// e.g. a NestedDissectionOrdering with another leaf_size); the default constructor uses
+  /// Ordering's defaults.
   explicit BasicSupernodal(Ordering ordering) : ordering_(std::move(ordering)) {}
 
   /// SimdKernels only: the instruction set of the dense products, by default the best this CPU
@@ -4665,6 +4675,12 @@ class ConeProduct {
     });
   }
 
+/// Defines `void name(const Vector& x, Vector& y) const`: y = the cones' own map `name` applied
+/// to x, cone by cone on each cone's rows (x, y of size rows(); y sized here), the cones in
+/// parallel. It writes the five scaling maps below: mul_w (y = W x), mul_wt (W' x), mul_winv
+/// (W^-1 x), mul_winvt (W^-T x) for the Nesterov-Todd scaling W of the last update_scaling, and
+/// lambda_inv_circ (y solves lambda o y = x, o the cone's Jordan product). A macro because the
+/// five differ only in the member they call; undefined again right after them.
 #define CONEFLOW_CONE_MAP(name)                                                     \
   void name(const Vector& x, Vector& y) const {                                     \
     prepare_output(y);                                                              \
@@ -6762,9 +6778,15 @@ namespace coneflow {
 /// problem's own cones, rotated cones included), and the report. For a PrimalInfeasible status z
 /// is the certificate (A'z = 0, b'z < 0); for DualInfeasible x is (Px = 0, -Ax in K, q'x < 0).
 struct Solution {
-  /// @{
+  /// @var x
+  /// The primal variables, size n = problem.variables() (the last iterate; the infeasibility
+  /// certificate for DualInfeasible).
+  /// @var s
+  /// The slacks, size m = problem.rows(): A x + s = b with s in the cones.
+  /// @var z
+  /// The duals of A x + s = b, size m, in the dual cones (the problem's own: all are self-dual),
+  /// the certificate for PrimalInfeasible.
   Vector x, s, z;
-  /// @}
   Info info;  ///< the solver's report
 };
 
@@ -9304,6 +9326,9 @@ struct FrictionalStrength {
                   "strength; c > 0 is required when phi = 0");
   }
 
+  /// Whether the flow is associated (psi = phi, compared exactly): the plastic strain rate is
+  /// then normal to the yield surface and the materials skip their non-associated terms (a
+  /// separate flow cone of angle psi).
   bool associated() const { return dilation == friction; }
 };
 
@@ -10155,6 +10180,7 @@ using NodeExtraGradient = Eigen::Matrix<double, Y::extra, 1>;
 /// connectivity and boundary faces.
 
 #include <array>
+#include <string>
 #include <vector>
 
 // ---- begin coneflow/fem/element_order.hpp ----
@@ -10628,6 +10654,8 @@ struct TetGeometry {
   }
   /// The interface shared with CurvedTetGeometry (constant here).
   double det_jacobian_at(const Eigen::Vector3d& /*xi*/) const { return det_jacobian; }
+  /// (dx/dxi)^-1 (3 x 3 [1/m]), the same at every xi of a straight tetrahedron: the interface
+  /// shared with CurvedTetGeometry, returned by reference since nothing is computed.
   const Eigen::Matrix3d& inverse_jacobian_at(const Eigen::Vector3d& /*xi*/) const {
     return inverse_jacobian;
   }
@@ -10696,7 +10724,12 @@ struct CurvedTetGeometry {
   Eigen::Matrix3d jacobian_at(const Eigen::Vector3d& xi) const {
     return nodes.transpose() * LagrangeTetrahedron<2>::gradients(xi);
   }
+  /// det(dx/dxi) at reference point xi: the local volume ratio (x 6 for the reference
+  /// tetrahedron's volume 1/6), > 0 on a valid element, varying over a curved one.
   double det_jacobian_at(const Eigen::Vector3d& xi) const { return jacobian_at(xi).determinant(); }
+  /// (dx/dxi)^-1 at reference point xi (3 x 3, row k = dxi_k/dx [1/m]): maps the shape functions'
+  /// reference gradients to physical ones. Recomputed at every point (a curved element's
+  /// Jacobian varies).
   Eigen::Matrix3d inverse_jacobian_at(const Eigen::Vector3d& xi) const {
     return jacobian_at(xi).inverse();
   }
@@ -10821,6 +10854,36 @@ struct FeSpace {
     mesh.vertices = nodes.topRows(mesh.num_vertices());
   }
 };
+
+/// The first element that the displacement increment `du` (size num_dofs()) would leave inverted,
+/// degenerate or folded, with with_geometry()'s message for it; element -1 and an empty message
+/// if every element stays valid. Serial, one geometry per element: cheap next to a step's solve.
+struct InvalidElement {
+  Index element = -1;   ///< the element, or -1 if none
+  std::string message;  ///< why (with_geometry()'s Error text)
+};
+
+/// See InvalidElement.
+template <class Order>
+InvalidElement first_invalid_element(const FeSpace<Order>& space, const Vector& du) {
+  if (du.size() != space.num_dofs())
+    detail::throw_invalid("first_invalid_element: du size", du.size(),
+                          detail::concat(space.num_dofs(), " (3 per node)"));
+  FeSpace<Order> moved;
+  moved.element_map = space.element_map;
+  moved.elements = space.elements;
+  moved.nodes = space.nodes;
+  for (Index a = 0; a < moved.num_nodes(); ++a)
+    moved.nodes.row(a) += du.template segment<3>(3 * a).transpose();
+  for (Index e = 0; e < moved.num_elements(); ++e) {
+    try {
+      moved.with_geometry(e, [](const auto&) { return 0; });
+    } catch (const Error& error) {
+      return InvalidElement{e, error.what()};
+    }
+  }
+  return {};
+}
 
 /// Builds the space of `mesh` (validated, positively oriented) for element order `Order`.
 template <class Order>
@@ -12048,6 +12111,7 @@ Eigen::Matrix<double, 3 * Order::face_nodes, 1> face_pressure_load(const Eigen::
 
 #include <array>
 #include <cmath>
+#include <string>
 #include <utility>
 #include <vector>
 
@@ -12073,7 +12137,11 @@ namespace coneflow {
 /// forces; a follower load is integrated on the current geometry every step, so it turns and
 /// stretches with the face (pressure, an end moment that follows the section).
 struct SurfaceLoad {
+  /// The boundary tag of the loaded faces (BoundaryFace::tag; e.g. a box mesh's side number).
   Index tag = 0;
+  /// traction(x, n): the traction [Pa] at point x [m] of a loaded face with unit outward normal
+  /// n (evaluated at the quadrature points; a dead load on the initial faces, a follower load on
+  /// the current ones). Must be set: an empty function is an error at assembly.
   std::function<Eigen::Vector3d(const Eigen::Vector3d&, const Eigen::Vector3d&)> traction;
   bool follower = false;  ///< true: the traction turns with the face (a pressure)
   int quadrature_degree = 4;  ///< exact for tractions of degree <= 4 - displacement degree
@@ -12194,8 +12262,12 @@ FaceSection face_section(const FeSpace<Order>& space, Index tag, int degree = 4)
 /// problem); a linear normal traction makes no torque, so its component along nbar must be
 /// negligible (it is dropped; follower_couple_gradient).
 struct FollowerCouple {
+  /// The boundary tag of the faces carrying the couple (the beam's end section).
   Index tag = 0;
   Eigen::Vector3d moment = Eigen::Vector3d::Zero();  ///< the couple [N m]
+  /// Degree of the face quadrature (as SurfaceLoad::quadrature_degree): the traction is linear
+  /// in x, so its product with a P2 test function is of degree 3 on a straight face and 4 is
+  /// exact there, with one degree to spare for a curved face.
   int quadrature_degree = 4;
 };
 
@@ -12388,6 +12460,10 @@ struct StepReport {
   /// largest change of a candidate's slip estimate [m].
   int friction_passes = 1;
   double friction_change = 0;  ///< the last pass's largest change of a slip estimate [m]
+  /// A solved step whose displacement increment would invert, flatten or fold an element is not
+  /// taken (advanced is false): the element, or -1, and why. A smaller step usually avoids it.
+  Index invalid_element = -1;
+  std::string invalid_reason;  ///< see invalid_element
 };
 
 /// A solid body discretised with element order `Order`, material `Yield` (a YieldCone) and
@@ -12522,8 +12598,9 @@ class IncrementalSolver {
   }
 
   /// Advances one step at `load_factor` on the surface loads. The state is changed only if the
-  /// step problem is solved (Solved or AlmostSolved; every pass of a Midpoint step); otherwise
-  /// the report tells why. The report's info is the last pass's, its iterations and times the
+  /// step problem is solved (Solved or AlmostSolved; every pass of a Midpoint step) and its
+  /// displacement leaves every element valid (StepReport::invalid_element); otherwise the report
+  /// tells why. The report's info is the last pass's, its iterations and times the
   /// sums over the passes. With contacts (set_contacts) the report has the walls' forces; a
   /// held node its wall pulls is released and the step solved again (set_release_pulling).
   StepReport step(const StepSettings& step, double load_factor = 1,
@@ -12555,6 +12632,18 @@ class IncrementalSolver {
       if (!release_pulling_ || !release_pulling(report)) break;
     }
     const Vector& du = report.displacement_increment;
+    // A configuration with an inverted element cannot be gone on from (its Jacobian changes sign,
+    // every later integral is wrong): such a step is refused like an unsolved one.
+    {
+      InvalidElement bad = first_invalid_element(space_, du);
+      if (bad.element >= 0) {
+        contacts_ = contacts_before;
+        held_ = held_before;
+        report.invalid_element = bad.element;
+        report.invalid_reason = std::move(bad.message);
+        return report;
+      }
+    }
     constexpr int SD = Order::stress_dofs;
     {
       std::vector<Eigen::Vector3d> forces = report.contact_forces;

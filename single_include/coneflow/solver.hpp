@@ -138,6 +138,8 @@ namespace coneflow {
 struct AmdOrdering {
   static constexpr const char* name = "amd";  ///< the ordering in reports
 
+  /// The fill-reducing permutation of the n x n symmetric matrix whose lower triangle (CSC) is
+  /// `lower`: perm (size n) with perm[new] = old. Throws Error if `lower` is not square.
   std::vector<Index> operator()(const SparseMatrix& lower) const {
     if (lower.rows() != lower.cols())
       detail::throw_invalid("AmdOrdering matrix rows", lower.rows(),
@@ -234,7 +236,7 @@ struct EigenKernels {
 /// reference BLAS is several times slower than EigenKernels. The BLAS threads itself
 /// (OPENBLAS_NUM_THREADS), so no OpenMP splitting is done on top.
 struct BlasKernels {
-  static constexpr const char* name = "blas";
+  static constexpr const char* name = "blas";  ///< the kernels in reports
 };
 
 namespace detail {
@@ -633,6 +635,9 @@ struct NestedDissectionOrdering {
   /// Subgraphs with at most this many (merged) vertices are ordered by AMD; >= 1.
   Index leaf_size = 200;
 
+  /// The fill-reducing permutation of the n x n symmetric matrix whose lower triangle (CSC) is
+  /// `lower`: perm (size n) with perm[new] = old. Throws Error if `lower` is not square or
+  /// leaf_size < 1.
   std::vector<Index> operator()(const SparseMatrix& lower) const {
     if (lower.rows() != lower.cols())
       detail::throw_invalid("NestedDissectionOrdering matrix rows", lower.rows(),
@@ -1189,11 +1194,16 @@ class BasicSupernodal {
   static constexpr bool use_simd = std::is_same<Kernels, SimdKernels>::value;
 
  public:
+  /// The backend in reports and benchmark tables: "supernodal" (SimdKernels), "supernodal-blas"
+  /// or "supernodal-eigen", so that runs with different kernels are told apart.
   static constexpr const char* name = use_blas   ? "supernodal-blas"
                                       : use_simd ? "supernodal"
                                                  : "supernodal-eigen";
 
   BasicSupernodal() = default;
+  /// A backend whose fill-reducing ordering is `ordering` (an ordering policy with its settings,
+  /// e.g. a NestedDissectionOrdering with another leaf_size); the default constructor uses
+  /// Ordering's defaults.
   explicit BasicSupernodal(Ordering ordering) : ordering_(std::move(ordering)) {}
 
   /// SimdKernels only: the instruction set of the dense products, by default the best this CPU
@@ -4653,6 +4663,12 @@ class ConeProduct {
     });
   }
 
+/// Defines `void name(const Vector& x, Vector& y) const`: y = the cones' own map `name` applied
+/// to x, cone by cone on each cone's rows (x, y of size rows(); y sized here), the cones in
+/// parallel. It writes the five scaling maps below: mul_w (y = W x), mul_wt (W' x), mul_winv
+/// (W^-1 x), mul_winvt (W^-T x) for the Nesterov-Todd scaling W of the last update_scaling, and
+/// lambda_inv_circ (y solves lambda o y = x, o the cone's Jordan product). A macro because the
+/// five differ only in the member they call; undefined again right after them.
 #define CONEFLOW_CONE_MAP(name)                                                     \
   void name(const Vector& x, Vector& y) const {                                     \
     prepare_output(y);                                                              \
@@ -6750,9 +6766,15 @@ namespace coneflow {
 /// problem's own cones, rotated cones included), and the report. For a PrimalInfeasible status z
 /// is the certificate (A'z = 0, b'z < 0); for DualInfeasible x is (Px = 0, -Ax in K, q'x < 0).
 struct Solution {
-  /// @{
+  /// @var x
+  /// The primal variables, size n = problem.variables() (the last iterate; the infeasibility
+  /// certificate for DualInfeasible).
+  /// @var s
+  /// The slacks, size m = problem.rows(): A x + s = b with s in the cones.
+  /// @var z
+  /// The duals of A x + s = b, size m, in the dual cones (the problem's own: all are self-dual),
+  /// the certificate for PrimalInfeasible.
   Vector x, s, z;
-  /// @}
   Info info;  ///< the solver's report
 };
 

@@ -34,6 +34,7 @@
 #include "coneflow/io/write_solid.hpp"
 #include "coneflow/mesh/mesh_quality.hpp"
 #include "coneflow/pfem/alpha_shape.hpp"
+#include "coneflow/pfem/boundary_volume.hpp"
 #include "coneflow/pfem/field_mapping.hpp"
 #include "coneflow/pfem/remesh.hpp"
 #include "coneflow/pfem/rigid_wall.hpp"
@@ -315,6 +316,8 @@ class Simulation {
                                    " contact passes");
           break;
         }
+        if (settings_.conserve_boundary_volume)
+          conserve_volume_off_walls(trial, rep.displacement_increment, time_ + step_dt);
         snap_onto_walls(trial, time_ + step_dt);
         r.wall_forces.assign(walls_.size(), Eigen::Vector3d::Zero());
         for (std::size_t w = 0; w < walls_.size() && w < rep.wall_forces.size(); ++w)
@@ -856,6 +859,21 @@ class Simulation {
                                    "; with the particle-keeping method: ", second.what(), ")"));
       }
     }
+  }
+
+  /// conserve_boundary_volume() on the accepted step's body: the boundary vertices farther
+  /// than 1% of the target edge length from every wall (at `time`, the step's end) move; those
+  /// on or next to a wall keep their place (the walls decide where they are).
+  void conserve_volume_off_walls(Body& body, const Vector& du, double time) const {
+    auto& space = body.space();
+    const double near = 0.01 * remesh_settings_.target_edge_length;
+    std::vector<bool> movable(static_cast<std::size_t>(space.num_vertices()), true);
+    for (Index v = 0; v < space.num_vertices(); ++v) {
+      const Eigen::Vector3d x = space.nodes.row(v).transpose();
+      for (const RigidWall& w : walls_)
+        if (w.gap(x, time) <= near) movable[static_cast<std::size_t>(v)] = false;
+    }
+    conserve_boundary_volume(space, du, movable);
   }
 
   /// Free particles that crossed a wall (at `time`, the step's end) back onto it; `dt` the

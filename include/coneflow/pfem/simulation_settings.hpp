@@ -57,6 +57,10 @@ struct SimulationSettings {
   /// in the summary (RunSummary::almost_solved_steps, summary.json) and marked in its record's
   /// status; false: treated as a failed solve, so the step is retried with half the step.
   bool accept_almost_solved = true;
+  /// Whether the free boundary vertices take, after each step, the volume its quadratic
+  /// displacement swept between them (pfem/boundary_volume.hpp): the straight elements each
+  /// step goes on with drop it otherwise, 0.3% of the volume a step on a coarse Bingham slump.
+  bool conserve_boundary_volume = true;
   /// A step whose solve fails is retried with half the step, at most this many times (0..20);
   /// after that many halvings the run stops with an Error and the last good checkpoint.
   int max_step_halvings = 4;
