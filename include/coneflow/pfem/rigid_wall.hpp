@@ -1,7 +1,8 @@
 // SPDX-License-Identifier: GPL-3.0-or-later
 #pragma once
 /// @file
-/// Rigid planar walls of a PFEM simulation, at rest or translated with a prescribed motion:
+/// Rigid walls and bodies of a PFEM simulation (planes, or any RigidShape: a box, a cylinder,
+/// a triangulated surface), at rest or translated with a prescribed motion:
 /// which nodes of the current mesh are contact candidates of the coming step (chosen from
 /// geometry and motion, never by node number, so the same walls apply to every new mesh), the
 /// nodes a no-slip wall holds, the check for a node that crossed a wall anyway, and the
@@ -12,6 +13,7 @@
 #include <algorithm>
 #include <cmath>
 #include <functional>
+#include <memory>
 #include <string>
 #include <utility>
 #include <vector>
@@ -22,6 +24,7 @@
 #include "coneflow/core/types.hpp"
 #include "coneflow/fem/contact.hpp"
 #include "coneflow/fem/fe_space.hpp"
+#include "coneflow/mesh/rigid_shape.hpp"
 
 namespace coneflow {
 
@@ -47,8 +50,18 @@ enum class WallKind {
   Roller,
 };
 
-/// A rigid plane, at rest or translated by a prescribed motion: the material stays on the side
-/// `normal` points to, gap(x, t) = normal.(x - point - motion(t)) >= 0. `name` is for reports.
+/// A rigid plane or body, at rest or translated by a prescribed motion. Without a `shape` it
+/// is the plane through `point` with unit `normal`: the material stays on the side `normal`
+/// points to, gap(x, t) = normal.(x - point - motion(t)) >= 0. With a `shape` (BoxShape,
+/// CylinderShape, SurfaceShape, given in its position at t = 0) the material stays outside the
+/// body, gap(x, t) = shape->closest(x - motion(t)).gap, and each node gets the outward normal
+/// of its nearest body point (contact_point); `normal` is then unused and `point` is only the
+/// reference point of the body's moment. `name` is for reports.
+///
+/// Each step linearises the body's surface at a candidate's nearest point at the step's start
+/// (fem/contact.hpp's NodeContact is a plane per node), so a node sliding round a curved body
+/// or an edge gets the new normal at the next step; the post-step check (penetrations) uses the
+/// exact gap, so a node that the linearisation lets in is added and the step redone.
 struct RigidWall {
   Eigen::Vector3d point = Eigen::Vector3d::Zero();   ///< a point of the plane at t = 0 [m]
   Eigen::Vector3d normal = Eigen::Vector3d::UnitZ(); ///< unit normal, from the wall into the body
@@ -62,6 +75,8 @@ struct RigidWall {
   /// and slip are relative to it, held nodes move with it). See constant_velocity() and
   /// piecewise_linear_motion().
   std::function<Eigen::Vector3d(double)> motion;
+  /// The body's shape at t = 0 (empty: the plane of point and normal). Shared, immutable.
+  std::shared_ptr<const RigidShape> shape;
 
   /// The wall's displacement at time t [m] (zero without a motion).
   Eigen::Vector3d displacement(double t) const {
@@ -74,8 +89,26 @@ struct RigidWall {
   /// The point of the plane at time t [m].
   Eigen::Vector3d point_at(double t) const { return point + displacement(t); }
 
-  /// Signed distance of x from the plane at time t, positive on the material's side [m].
-  double gap(const Eigen::Vector3d& x, double t = 0) const { return normal.dot(x - point_at(t)); }
+  /// The nearest point of the wall or body to x at time t [m], its unit normal into the
+  /// material and the signed gap of x, positive on the material's side [m].
+  SurfacePoint contact_point(const Eigen::Vector3d& x, double t = 0) const {
+    if (!shape) {
+      SurfacePoint s;
+      s.gap = normal.dot(x - point_at(t));
+      s.normal = normal;
+      s.point = x - s.gap * normal;
+      return s;
+    }
+    const Eigen::Vector3d d = displacement(t);
+    SurfacePoint s = shape->closest(x - d);
+    s.point += d;
+    return s;
+  }
+
+  /// Signed distance of x from the wall at time t, positive on the material's side [m].
+  double gap(const Eigen::Vector3d& x, double t = 0) const {
+    return shape ? contact_point(x, t).gap : normal.dot(x - point_at(t));
+  }
 
   /// Throws Error for a non-finite point, a zero or non-finite normal, or a normal that is not
   /// of unit length (to 1e-9: normalise it first, the gaps are distances).
@@ -92,6 +125,8 @@ struct RigidWall {
     if (kind == WallKind::Coulomb && !(friction > 0 && std::isfinite(friction)))
       detail::throw_invalid(at + ".friction", friction,
                             "finite and > 0 for a Coulomb wall (mu = tan(delta); 0: Frictionless)");
+    if (kind == WallKind::Roller && shape)
+      throw Error(detail::concat(at, " is a Roller with a shape: rollers are coordinate planes"));
     if (kind == WallKind::Roller && motion)
       throw Error(detail::concat(at, " is a Roller with a motion: rollers stay at rest"));
     if (motion && !displacement(0).allFinite())
@@ -192,18 +227,20 @@ inline ContactKind contact_kind(WallKind kind) {
          : kind == WallKind::Coulomb ? ContactKind::Coulomb
                                      : ContactKind::Frictionless;
 }
-/// The candidate of node `a` at `x` (velocity v, empty for at rest) of wall `w` for the step
-/// [time, time + dt]: its gap at `time`, the wall's step displacement, and for Coulomb the
+/// The candidate of node `a` at x (velocity v, empty for at rest) of wall `w` for the step
+/// [time, time + dt], `at` = wall.contact_point(x, time): its gap and the normal of its nearest
+/// wall point at `time`, the wall's step displacement, and for Coulomb the
 /// friction and the slip estimate |(v - v_wall)_t| dt (the motion relative to the wall over the
 /// step if the velocities stayed).
-inline NodeContact wall_candidate(Index a, const Eigen::Vector3d& x, const Eigen::Vector3d& v,
-                                  const RigidWall& wall, Index w, double time, double dt) {
-  NodeContact c{a, wall.normal, wall.gap(x, time), contact_kind(wall.kind), w};
+inline NodeContact wall_candidate(Index a, const Eigen::Vector3d& v,
+                                  const RigidWall& wall, Index w, double time, double dt,
+                                  const SurfacePoint& at) {
+  NodeContact c{a, at.normal, at.gap, contact_kind(wall.kind), w};
   c.wall_displacement = wall.step_displacement(time, dt);
   if (wall.kind == WallKind::Coulomb) {
     c.friction = wall.friction;
     const Eigen::Vector3d rel = v * dt - c.wall_displacement;
-    c.slip = (rel - wall.normal.dot(rel) * wall.normal).norm();
+    c.slip = (rel - at.normal.dot(rel) * at.normal).norm();
   }
   return c;
 }
@@ -250,15 +287,16 @@ WallContacts wall_contacts(const FeSpace<Order>& space, const Vector& velocity, 
     bool held = false;
     for (std::size_t w = 0; w < walls.size() && !held; ++w) {
       const RigidWall& wall = walls[w];
-      const double g = wall.gap(x, time);
+      const SurfacePoint at = wall.contact_point(x, time);
+      const double g = at.gap;
       const double reach = settings.safety * (motion + advance[w].norm()) +
                            settings.size_fraction * h[a];
       if (wall.kind == WallKind::NoSlip && std::abs(g) <= settings.contact_tolerance * h[a]) {
-        out.held.push_back(HeldNode{a, wall.normal, static_cast<Index>(w), g, advance[w]});
+        out.held.push_back(HeldNode{a, at.normal, static_cast<Index>(w), g, advance[w]});
         held = true;
       } else if (g <= reach) {
         out.contacts.push_back(
-            detail::wall_candidate(a, x, v, wall, static_cast<Index>(w), time, dt));
+            detail::wall_candidate(a, v, wall, static_cast<Index>(w), time, dt, at));
       }
     }
     if (held) out.contacts.resize(first);  // prescribed components take no contact pressure
@@ -337,8 +375,9 @@ Index add_candidates(WallContacts& contacts, const FeSpace<Order>& space,
     const Eigen::Vector3d v = velocity.size() == space.num_dofs()
                                   ? Eigen::Vector3d(velocity.segment<3>(3 * p.point))
                                   : Eigen::Vector3d::Zero();
-    contacts.contacts.push_back(detail::wall_candidate(
-        p.point, space.nodes.row(p.point).transpose(), v, wall, p.wall, time, dt));
+    const Eigen::Vector3d x = space.nodes.row(p.point).transpose();
+    contacts.contacts.push_back(
+        detail::wall_candidate(p.point, v, wall, p.wall, time, dt, wall.contact_point(x, time)));
     ++added;
   }
   return added;
@@ -348,9 +387,10 @@ Index add_candidates(WallContacts& contacts, const FeSpace<Order>& space,
 /// and takes their velocity into the wall away (rows [m/s]), relative to the wall's velocity
 /// (its displacement over the last `dt` over dt; 0 or no motion: at rest): the normal component
 /// if it points into the wall (Frictionless, Coulomb: no friction on a lone particle), all of
-/// it (NoSlip: the particle moves with the wall). Corners of several walls are handled by repeated
-/// projection (the admissible region, an intersection of half-spaces, is convex, so alternating
-/// projections converge; at most 50 sweeps, then the point is left within 1e-12 relative).
+/// it (NoSlip: the particle moves with the wall). A crossed body (RigidWall::shape) puts the point
+/// on its nearest surface point, with the normal there. Corners of several walls are handled
+/// by repeated projection (for planes the admissible region, an intersection of half-spaces,
+/// is convex, so alternating projections converge; at most 50 sweeps).
 /// Returns how many points were moved.
 inline Index project_onto_walls(Eigen::Matrix<double, Eigen::Dynamic, 3>& points,
                                 Eigen::Matrix<double, Eigen::Dynamic, 3>& velocities,
@@ -372,15 +412,15 @@ inline Index project_onto_walls(Eigen::Matrix<double, Eigen::Dynamic, 3>& points
       bool crossed = false;
       for (std::size_t k = 0; k < walls.size(); ++k) {
         const RigidWall& w = walls[k];
-        const double g = w.gap(x, time);
-        if (g >= 0) continue;
+        const SurfacePoint at = w.contact_point(x, time);
+        if (at.gap >= 0) continue;
         crossed = any = true;
-        x -= g * w.normal;
+        x = at.point;  // x - gap * normal for a plane; the nearest surface point of a body
         const Eigen::Vector3d rel = v - wall_velocity[k];
         if (w.kind == WallKind::NoSlip) {
           v = wall_velocity[k];
-        } else if (w.normal.dot(rel) < 0) {
-          v -= w.normal.dot(rel) * w.normal;
+        } else if (at.normal.dot(rel) < 0) {
+          v -= at.normal.dot(rel) * at.normal;
         }
       }
       if (!crossed) break;

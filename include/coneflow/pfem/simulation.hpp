@@ -426,7 +426,8 @@ class Simulation {
                           static_cast<int>(wall.kind),
                           wall.kind == WallKind::Coulomb ? detail::concat("|mu=", wall.friction)
                                                          : std::string(),
-                          wall.motion ? "|moving" : "", "]");
+                          wall.motion ? "|moving" : "",
+                          wall.shape ? "|" + wall.shape->describe() : std::string(), "]");
     char phys[512];
     std::snprintf(phys, sizeof phys,
                   "order=%d/%d yield_rows=%d density=%.17g gravity=(%.17g,%.17g,%.17g) "
@@ -932,9 +933,9 @@ class Simulation {
     bool moved = false;
     for (Index a = 0; a < space.num_nodes(); ++a)
       for (const RigidWall& w : walls_) {
-        const double g = w.gap(space.nodes.row(a).transpose(), time);
-        if (g < 0) {
-          space.nodes.row(a) -= g * w.normal.transpose();
+        const SurfacePoint at = w.contact_point(space.nodes.row(a).transpose(), time);
+        if (at.gap < 0) {
+          space.nodes.row(a) -= at.gap * at.normal.transpose();
           moved = true;
         }
       }
