@@ -19,7 +19,7 @@ find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 
 set(fuzz_flags -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all
                -fno-omit-frame-pointer)
-foreach(target cbf gmsh checkpoint)
+foreach(target cbf gmsh checkpoint surface)
   add_executable(fuzz_${target} fuzz_${target}.cpp)
   target_include_directories(fuzz_${target} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/../../include)
   target_link_libraries(fuzz_${target} PRIVATE Eigen3::Eigen)

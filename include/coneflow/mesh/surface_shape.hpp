@@ -80,8 +80,18 @@ class SurfaceShape final : public RigidShape {
         vertex_normal_[static_cast<std::size_t>(mesh_.triangles(t, k))] += angle * face_normal_[ts];
       }
     }
-    for (auto& n : vertex_normal_)
-      if (n.norm() > 0) n.normalize();
+    // A sum that cancels (two triangles back to back: a surface folded onto itself) has no
+    // direction: the vertex's first face normal stands in, so every normal stays a unit vector.
+    std::vector<bool> cancelled(vertex_normal_.size());
+    for (std::size_t v = 0; v < vertex_normal_.size(); ++v) {
+      cancelled[v] = !(vertex_normal_[v].norm() > 1e-12);
+      if (!cancelled[v]) vertex_normal_[v].normalize();
+    }
+    for (Index t = 0; t < nt; ++t)
+      for (int k = 0; k < 3; ++k) {
+        const auto v = static_cast<std::size_t>(mesh_.triangles(t, k));
+        if (cancelled[v]) vertex_normal_[v] = face_normal_[static_cast<std::size_t>(t)], cancelled[v] = false;
+      }
     // Edges: at most two triangles each, running through it in opposite directions.
     std::map<std::pair<Index, Index>, std::vector<std::pair<Index, int>>> edges;  // -> (t, +-1)
     for (Index t = 0; t < nt; ++t)
