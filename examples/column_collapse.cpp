@@ -6,7 +6,7 @@
 //                   [--phi DEG] [--psi DEG] [--yield dp|mc] [--fit paper|plane-strain]
 //                   [--k0 jaky|elastic] [--remesh-every N] [--output-every N]
 //                   [--checkpoint-every N] [--rest-steps N] [--steps K] [--resume] [--quiet]
-//                   [--verbose] [--kkt automatic|condensed|generic]
+//                   [--verbose] [--kkt automatic|condensed|generic] [--gate SPEED_M_S]
 //
 // Model (paper 5.2): 4 m (x) x 0.5 m (y) x 2 m (z), P2P1 tetrahedra on a box mesh (6 per cell,
 // cells as close to cubes as N allows); rho = 1850 kg/m^3, g = 9.81 m/s^2, E = 1.8 MPa,
@@ -16,7 +16,9 @@
 // z = 0 and the back x = 0 no-slip, the faces y = 0 and y = 0.5 m rollers (bilateral,
 // frictionless); x = 4 m and the top free. The column starts at rest with the geostatic stress
 // sigma_zz = -rho g (H - z), sigma_xx = sigma_yy = K0 sigma_zz, K0 = 1 - sin(phi) (Jaky) or
-// nu/(1 - nu) (--k0 elastic).
+// nu/(1 - nu) (--k0 elastic). --gate V: instead of a free face at t = 0, a rigid frictionless
+// plate 0.1 m thick against x = 4 m (a BoxShape body, infinite in y, 6 m tall from the base)
+// pulled up at V m/s: the soil touches it only below its moving lower edge, z < V t.
 //
 // Output in DIR (default column_out): column.pvd + column_NNNN.vtu (ParaView series, each file
 // with its own mesh; step 0 is the initial state), history.csv (one row per step),
@@ -32,6 +34,7 @@
 #include <cstdio>
 #include <exception>
 #include <filesystem>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -40,6 +43,7 @@
 #include "coneflow/io/json_writer.hpp"
 #include "coneflow/material/drucker_prager.hpp"
 #include "coneflow/material/mohr_coulomb.hpp"
+#include "coneflow/mesh/box_shape.hpp"
 #include "coneflow/pfem/simulation.hpp"
 #include "support/cli.hpp"
 #include "support/soil_column.hpp"
@@ -58,7 +62,7 @@ const char* const usage =
     "                       [--fit paper|plane-strain] [--k0 jaky|elastic] [--remesh-every N]\n"
     "                       [--output-every N] [--checkpoint-every N] [--rest-steps N]\n"
     "                       [--steps K] [--resume] [--quiet] [--verbose]\n"
-    "                       [--kkt automatic|condensed|generic]";
+    "                       [--kkt automatic|condensed|generic] [--gate SPEED_M_S]";
 
 struct Options {
   int elements = 864;
@@ -75,6 +79,7 @@ struct Options {
   long steps = 0;  // 0: no limit
   bool resume = false, quiet = false, verbose = false;
   std::string kkt = "automatic";
+  double gate_speed = 0;  // > 0: a gate at x = 4 m lifted at this speed [m/s]; 0: free face
 };
 
 struct UsageError : std::runtime_error {
@@ -109,6 +114,7 @@ Options parse(int argc, char** argv) try {
     else if (arg == "--quiet") o.quiet = true;
     else if (arg == "--verbose") o.verbose = true;
     else if (arg == "--kkt") o.kkt = value();
+    else if (arg == "--gate") o.gate_speed = parse_double(arg, value(), 1e-6, 1e3);
     else if (arg == "--help" || arg == "-h") throw UsageError("");
     else throw UsageError(detail::concat("unknown argument '", arg, "'"));
   }
@@ -201,9 +207,22 @@ int run(const Options& o) {
   settings.ipm.kkt_method = o.kkt == "generic"     ? KktMethod::Generic
                             : o.kkt == "condensed" ? KktMethod::Condensed
                                                    : KktMethod::Automatic;
+  std::vector<RigidWall> walls = column_walls();
+  if (o.gate_speed > 0) {
+    // The plate's face x = 4 m touches the column's front at t = 0; its lower edge starts on
+    // the base and rises at the gate speed, so the soil below it is free to run out.
+    RigidWall gate;
+    gate.name = "gate";
+    gate.kind = WallKind::Frictionless;
+    gate.point = Eigen::Vector3d(kLength, 0.5 * kWidth, 0);  // moments about its lower edge
+    gate.shape = std::make_shared<BoxShape>(Eigen::Vector3d(kLength + 0.05, 0.5 * kWidth, 1.5 * kHeight),
+                                            Eigen::Vector3d(0.05, INFINITY, 1.5 * kHeight));
+    gate.motion = constant_velocity(Eigen::Vector3d(0, 0, o.gate_speed));
+    walls.push_back(gate);
+  }
   using Sim = Simulation<P2P1, Yield>;
   Sim sim(mesh, Yield(kYoung, kPoisson, o.cohesion, phi, psi), kDensity,
-          Eigen::Vector3d(0, 0, -kGravity), column_walls(), settings);
+          Eigen::Vector3d(0, 0, -kGravity), walls, settings);
   sim.set_initial_stress(
       [&](const Eigen::Vector3d& x) { return column_geostatic_stress(x, k0); });
 
@@ -267,7 +286,7 @@ int run(const Options& o) {
         ",\n  \"yield\": ", json_string(Yield::name),
         ",\n  \"fit\": ", json_string(o.yield == "mc" ? "exact" : o.fit),
         ",\n  \"initial_elements\": ", mesh.num_tetrahedra(),
-        ",\n  \"dt_s\": ", json_number(o.dt), ",\n  \"remesh_every\": ", o.remesh_every,
+        ",\n  \"dt_s\": ", json_number(o.dt), ",\n  \"gate_speed_m_s\": ", json_number(o.gate_speed), ",\n  \"remesh_every\": ", o.remesh_every,
         ",\n  \"deposit_length_m\": ", json_number(d.length),
         ",\n  \"runout_m\": ", json_number(d.length - kLength),
         ",\n  \"final_height_m\": ", json_number(d.height), ",\n  \"profile\": [", profile,

@@ -9,6 +9,7 @@
 #include <string>
 
 #include <Eigen/Core>
+#include <Eigen/Geometry>  // cross
 
 namespace coneflow {
 
