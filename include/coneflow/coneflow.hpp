@@ -17,6 +17,7 @@
 #include "coneflow/io/checkpoint.hpp"
 #include "coneflow/io/json_writer.hpp"
 #include "coneflow/io/pvd_writer.hpp"
+#include "coneflow/io/surface_reader.hpp"
 #include "coneflow/io/vtu_writer.hpp"
 #include "coneflow/io/write_solid.hpp"
 

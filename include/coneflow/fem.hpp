@@ -14,10 +14,15 @@
 // mesh
 #include "coneflow/mesh/boundary_faces.hpp"
 #include "coneflow/mesh/box.hpp"
+#include "coneflow/mesh/box_shape.hpp"
+#include "coneflow/mesh/cylinder_shape.hpp"
 #include "coneflow/mesh/gmsh_reader.hpp"
 #include "coneflow/mesh/mesh_quality.hpp"
 #include "coneflow/mesh/p2_numbering.hpp"
+#include "coneflow/mesh/rigid_shape.hpp"
 #include "coneflow/mesh/slope.hpp"
+#include "coneflow/mesh/surface_mesh.hpp"
+#include "coneflow/mesh/surface_shape.hpp"
 #include "coneflow/mesh/tetra_mesh.hpp"
 
 // material

@@ -3,7 +3,7 @@
 // Copyright the coneflow authors; GNU General Public License version 3 or later (LICENSE).
 //
 // GENERATED FILE, DO NOT EDIT. Made by tools/amalgamate.py from include/coneflow/
-// coneflow.hpp and the 90 headers it reaches; edit those and rerun the script.
+// coneflow.hpp and the 96 headers it reaches; edit those and rerun the script.
 // Needs Eigen 3.4 and CGAL 5.5 on the include path.
 // The opt-in backends (coneflow/backends/*.hpp) are not part of it.
 #pragma once
@@ -8097,6 +8097,244 @@ inline TetraMesh box_mesh(const Eigen::Vector3d& lo, const Eigen::Vector3d& hi, 
 }  // namespace coneflow
 #endif  // CONEFLOW_SINGLE_CONEFLOW_MESH_BOX_HPP
 // ---- end coneflow/mesh/box.hpp ----
+// ---- begin coneflow/mesh/box_shape.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_MESH_BOX_SHAPE_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_MESH_BOX_SHAPE_HPP
+/// @file
+/// A rigid rectangular box (a footing, a plate, a gate) for contact: closest point, outward
+/// normal and signed gap in closed form.
+
+#include <cmath>
+#include <string>
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+
+// ---- begin coneflow/mesh/rigid_shape.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_MESH_RIGID_SHAPE_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_MESH_RIGID_SHAPE_HPP
+/// @file
+/// The closed rigid bodies a simulation's material can touch (a box, a cylinder, a triangulated
+/// surface), seen through the one query contact needs: for a point, the nearest point of the
+/// body's surface, the unit normal there and the signed gap. Pure geometry: which nodes are in
+/// contact and what the contact does is decided above (pfem/rigid_wall.hpp, fem/contact.hpp).
+
+#include <string>
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>  // cross
+
+namespace coneflow {
+
+/// The answer of RigidShape::closest for a point x: the gap is the signed distance of x from
+/// the body's surface, positive outside the body (on the material's side), negative inside;
+/// `normal` is the unit outward normal of the surface at `point` (from the body into the
+/// material), so that x = point + gap * normal whenever x is off an edge or corner, and moving x
+/// by (e - gap) * normal for e >= 0 puts it outside (that is what makes a crossed node
+/// recoverable: the normal of a point inside always points the short way out).
+struct SurfacePoint {
+  double gap = 0;                                    ///< signed distance, > 0 outside [m]
+  Eigen::Vector3d point = Eigen::Vector3d::Zero();   ///< nearest surface point [m]
+  Eigen::Vector3d normal = Eigen::Vector3d::UnitZ(); ///< unit outward normal there [-]
+};
+
+/// A rigid body's shape in its position at t = 0 (a motion translates it: see RigidWall).
+/// Implementations: BoxShape, CylinderShape (analytic), SurfaceShape (a triangulated closed or
+/// open surface). Immutable after construction, so one shape can be shared by several walls
+/// and threads.
+class RigidShape {
+ public:
+  virtual ~RigidShape() = default;
+  /// The nearest surface point of x [m], its outward normal and x's signed gap.
+  virtual SurfacePoint closest(const Eigen::Vector3d& x) const = 0;
+  /// A one-line description with every parameter at full precision (part of a run's
+  /// configuration string: a resumed run must find the same shape).
+  virtual std::string describe() const = 0;
+};
+
+namespace detail {
+/// A unit vector orthogonal to unit `a`: a pure function of a (the cross product with the
+/// coordinate axis least aligned with it), for the degenerate directions of the queries.
+inline Eigen::Vector3d any_orthogonal(const Eigen::Vector3d& a) {
+  int axis = 0;
+  a.cwiseAbs().minCoeff(&axis);
+  return a.cross(Eigen::Vector3d::Unit(axis)).normalized();
+}
+}  // namespace detail
+
+}  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_MESH_RIGID_SHAPE_HPP
+// ---- end coneflow/mesh/rigid_shape.hpp ----
+
+namespace coneflow {
+
+/// A box with centre `center`, orthonormal right-handed axes (the columns of `axes`) and half
+/// extents `half_extents` along them [m]; a half extent may be +infinity (a strip footing
+/// infinite in y, a wall infinite in depth), at least one must be finite.
+///
+/// Outside the box the nearest point is the clamp of x into the box in the box's frame, and
+/// the normal is the unit direction from it to x: on a face that is the face normal, at an edge
+/// or corner it turns continuously between the faces', so a node approaching a corner is pushed
+/// the short way round it. Inside, the nearest face (smallest slack) gives the gap (minus the
+/// slack) and the normal (that face's), ties going to the first axis: the normal always leads
+/// out by the shortest way, which is what lets a crossed node be put back.
+class BoxShape final : public RigidShape {
+ public:
+  /// Throws Error for a non-finite centre, axes that are not orthonormal and right-handed (to
+  /// 1e-9) or half extents that are not > 0 (NaN, <= 0) or all infinite.
+  BoxShape(const Eigen::Vector3d& center, const Eigen::Vector3d& half_extents,
+           const Eigen::Matrix3d& axes = Eigen::Matrix3d::Identity())
+      : center_(center), half_(half_extents), axes_(axes) {
+    if (!center.allFinite())
+      throw Error(detail::concat("BoxShape: center = (", center.transpose(), ") is invalid: finite [m]"));
+    for (int i = 0; i < 3; ++i)
+      if (!(half_[i] > 0))
+        detail::throw_invalid(detail::concat("BoxShape: half_extents[", i, "]"), half_[i],
+                              "> 0 (+inf allowed) [m]");
+    if (std::isinf(half_[0]) && std::isinf(half_[1]) && std::isinf(half_[2]))
+      throw Error("BoxShape: half_extents are all infinite: at least one must be finite");
+    if (!axes.allFinite() || !((axes.transpose() * axes - Eigen::Matrix3d::Identity()).norm() <= 1e-9) ||
+        !(axes.determinant() > 0))
+      throw Error(detail::concat("BoxShape: axes = [", axes, "] are invalid: the columns must be "
+                                 "orthonormal and right-handed (to 1e-9)"));
+  }
+
+  /// The box's centre [m], axes (columns) and half extents [m].
+  const Eigen::Vector3d& center() const { return center_; }
+  const Eigen::Matrix3d& axes() const { return axes_; }            ///< orthonormal columns
+  const Eigen::Vector3d& half_extents() const { return half_; }    ///< [m], +inf allowed
+
+  SurfacePoint closest(const Eigen::Vector3d& x) const override {
+    const Eigen::Vector3d y = axes_.transpose() * (x - center_);  // box frame
+    const Eigen::Vector3d q = y.cwiseMax(-half_).cwiseMin(half_);
+    SurfacePoint s;
+    const Eigen::Vector3d d = y - q;
+    const double dist = d.norm();
+    if (dist > 0) {  // outside: clamp, normal towards x
+      s.gap = dist;
+      s.point = center_ + axes_ * q;
+      s.normal = axes_ * (d / dist);
+      return s;
+    }
+    int k = -1;  // inside or on the surface: the face with the least slack
+    double slack = 0;
+    for (int i = 0; i < 3; ++i) {
+      const double si = half_[i] - std::abs(y[i]);
+      if (k < 0 || si < slack) k = i, slack = si;
+    }
+    const double side = y[k] >= 0 ? 1.0 : -1.0;
+    Eigen::Vector3d p = y;
+    p[k] = side * half_[k];
+    s.gap = -slack;
+    s.point = center_ + axes_ * p;
+    s.normal = side * axes_.col(k);
+    return s;
+  }
+
+  std::string describe() const override {
+    return detail::concat("box(c=", center_.transpose(), " h=", half_.transpose(), " R=",
+                          Eigen::Map<const Eigen::Matrix<double, 1, 9>>(axes_.data()), ")");
+  }
+
+ private:
+  Eigen::Vector3d center_, half_;
+  Eigen::Matrix3d axes_;
+};
+
+}  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_MESH_BOX_SHAPE_HPP
+// ---- end coneflow/mesh/box_shape.hpp ----
+// ---- begin coneflow/mesh/cylinder_shape.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_MESH_CYLINDER_SHAPE_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_MESH_CYLINDER_SHAPE_HPP
+/// @file
+/// A rigid capped circular cylinder (a pile, a roller, a pipe) for contact: closest point,
+/// outward normal and signed gap in closed form.
+
+#include <cmath>
+#include <string>
+
+#include <Eigen/Core>
+
+
+namespace coneflow {
+
+/// A solid cylinder: axis through `center` along unit `axis`, radius `radius`, extending
+/// `half_length` either side of the centre along the axis (flat caps) [m]; half_length may be
+/// +infinity (an endless cylinder).
+///
+/// With z the axial and r the radial coordinate of x: outside, the nearest point is on the
+/// mantle (|z| <= half_length), on a cap (r <= radius) or on a rim circle (both exceeded, the
+/// normal then the direction from the rim point to x); inside, the nearer of the mantle
+/// (slack radius - r) and the nearer cap (slack half_length - |z|), ties to the mantle. On the
+/// axis itself the radial direction is a fixed orthogonal of the axis.
+class CylinderShape final : public RigidShape {
+ public:
+  /// Throws Error for a non-finite centre, an axis not of unit length (to 1e-9), a radius not
+  /// finite and > 0, or a half length not > 0.
+  CylinderShape(const Eigen::Vector3d& center, const Eigen::Vector3d& axis, double radius,
+                double half_length)
+      : center_(center), axis_(axis), radius_(radius), half_length_(half_length) {
+    if (!center.allFinite())
+      throw Error(detail::concat("CylinderShape: center = (", center.transpose(), ") is invalid: finite [m]"));
+    if (!axis.allFinite() || !(std::abs(axis.norm() - 1) <= 1e-9))
+      throw Error(detail::concat("CylinderShape: axis = (", axis.transpose(),
+                                 ") is invalid: a finite unit vector (to 1e-9)"));
+    if (!(radius > 0 && std::isfinite(radius)))
+      detail::throw_invalid("CylinderShape: radius", radius, "finite and > 0 [m]");
+    if (!(half_length > 0)) detail::throw_invalid("CylinderShape: half_length", half_length, "> 0 (+inf allowed) [m]");
+  }
+
+  SurfacePoint closest(const Eigen::Vector3d& x) const override {
+    const Eigen::Vector3d rel = x - center_;
+    const double z = axis_.dot(rel);
+    const Eigen::Vector3d radial = rel - z * axis_;
+    const double r = radial.norm();
+    const Eigen::Vector3d u = r > 0 ? Eigen::Vector3d(radial / r) : detail::any_orthogonal(axis_);
+    const double zs = z >= 0 ? 1.0 : -1.0;
+    const bool beyond_cap = std::abs(z) > half_length_, beyond_mantle = r > radius_;
+    SurfacePoint s;
+    if (beyond_cap && beyond_mantle) {  // nearest to a rim circle
+      s.point = center_ + zs * half_length_ * axis_ + radius_ * u;
+      const Eigen::Vector3d d = x - s.point;
+      s.gap = d.norm();
+      s.normal = d / s.gap;
+    } else if (beyond_cap) {
+      s.gap = std::abs(z) - half_length_;
+      s.normal = zs * axis_;
+      s.point = center_ + zs * half_length_ * axis_ + radial;
+    } else if (beyond_mantle) {
+      s.gap = r - radius_;
+      s.normal = u;
+      s.point = center_ + z * axis_ + radius_ * u;
+    } else {  // inside or on the surface: the nearer of mantle and cap
+      const double mantle = radius_ - r, cap = half_length_ - std::abs(z);
+      if (cap < mantle) {
+        s.gap = -cap;
+        s.normal = zs * axis_;
+        s.point = center_ + zs * half_length_ * axis_ + radial;
+      } else {
+        s.gap = -mantle;
+        s.normal = u;
+        s.point = center_ + z * axis_ + radius_ * u;
+      }
+    }
+    return s;
+  }
+
+  std::string describe() const override {
+    return detail::concat("cylinder(c=", center_.transpose(), " a=", axis_.transpose(),
+                          " r=", radius_, " h=", half_length_, ")");
+  }
+
+ private:
+  Eigen::Vector3d center_, axis_;
+  double radius_, half_length_;
+};
+
+}  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_MESH_CYLINDER_SHAPE_HPP
+// ---- end coneflow/mesh/cylinder_shape.hpp ----
 // ---- begin coneflow/mesh/gmsh_reader.hpp ----
 #ifndef CONEFLOW_SINGLE_CONEFLOW_MESH_GMSH_READER_HPP
 #define CONEFLOW_SINGLE_CONEFLOW_MESH_GMSH_READER_HPP
@@ -8969,6 +9207,271 @@ inline TetraMesh slope_mesh(const SlopeGeometry& g, Index cells_per_height) {
 }  // namespace coneflow
 #endif  // CONEFLOW_SINGLE_CONEFLOW_MESH_SLOPE_HPP
 // ---- end coneflow/mesh/slope.hpp ----
+// ---- begin coneflow/mesh/surface_mesh.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_MESH_SURFACE_MESH_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_MESH_SURFACE_MESH_HPP
+/// @file
+/// A triangulated surface (vertices and triangles), as read from an STL or OBJ file
+/// (io/surface_reader.hpp) and turned into a rigid body by SurfaceShape.
+
+#include <cmath>
+#include <string>
+
+#include <Eigen/Core>
+
+
+namespace coneflow {
+
+/// Vertices (rows, [m]) and triangles (rows of three vertex indices, counter-clockwise seen
+/// from the side the outward normal points to: the right-hand rule gives the normal).
+struct SurfaceMesh {
+  Eigen::Matrix<double, Eigen::Dynamic, 3> vertices;  ///< num_vertices x 3 [m]
+  Eigen::Matrix<Index, Eigen::Dynamic, 3> triangles;  ///< num_triangles x 3 vertex indices
+
+  Index num_vertices() const { return static_cast<Index>(vertices.rows()); }   ///< rows
+  Index num_triangles() const { return static_cast<Index>(triangles.rows()); } ///< rows
+
+  /// Throws Error (naming `source`, e.g. the file) for a non-finite vertex, a vertex index out
+  /// of range or a triangle that repeats a vertex. Degenerate (zero-area) and non-manifold
+  /// triangles are SurfaceShape's concern: a reader may return them.
+  void validate(const std::string& source = "SurfaceMesh") const {
+    for (Index v = 0; v < num_vertices(); ++v)
+      if (!vertices.row(v).allFinite())
+        throw Error(detail::concat(source, ": vertex ", v, " = (", vertices.row(v),
+                                   ") is not finite"));
+    for (Index t = 0; t < num_triangles(); ++t) {
+      for (int k = 0; k < 3; ++k)
+        if (triangles(t, k) < 0 || triangles(t, k) >= num_vertices())
+          throw Error(detail::concat(source, ": triangle ", t, " has vertex index ", triangles(t, k),
+                                     ": allowed 0..", num_vertices() - 1));
+      if (triangles(t, 0) == triangles(t, 1) || triangles(t, 1) == triangles(t, 2) ||
+          triangles(t, 0) == triangles(t, 2))
+        throw Error(detail::concat(source, ": triangle ", t, " = (", triangles.row(t),
+                                   ") repeats a vertex: three distinct vertices needed"));
+    }
+  }
+};
+
+}  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_MESH_SURFACE_MESH_HPP
+// ---- end coneflow/mesh/surface_mesh.hpp ----
+// ---- begin coneflow/mesh/surface_shape.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_MESH_SURFACE_SHAPE_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_MESH_SURFACE_SHAPE_HPP
+/// @file
+/// A rigid body given by a triangulated surface (an STL or OBJ file, a plane made of two
+/// triangles): closest point, outward normal and signed gap with a sign that is right at edges
+/// and corners too.
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstdint>
+#include <cstring>
+#include <limits>
+#include <map>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+
+
+namespace coneflow {
+
+/// A triangulated surface as a rigid body: the material is on the side the triangles' normals
+/// point to (right-hand rule; outward for a closed body). The surface may be open (a plane, a
+/// slope face): then "inside" is the half-space behind the nearest triangle.
+///
+/// Why pseudo-normals: the sign of the gap of a point whose nearest surface point is on an edge
+/// or a vertex is ambiguous with either adjacent face normal (at a convex edge a point outside
+/// can be behind one of them). The sign is taken against the nearest feature's pseudo-normal:
+/// the face normal for a face, the sum of the two face normals for an edge, the angle-weighted
+/// sum of the face normals for a vertex; for a closed, consistently oriented surface this sign
+/// is exact (angle-weighted pseudo-normal theorem of Baerentzen and Aanaes). The returned
+/// normal is the face normal on a face and the unit direction between x and its nearest point
+/// on an edge or vertex (the pseudo-normal when x is within 1e-9 of the surface's size of it).
+///
+/// The query is a linear scan over the triangles with a bounding-sphere cut: fine for bodies of
+/// hundreds to a few thousand triangles (a footing, a pile); larger surfaces need a tree.
+class SurfaceShape final : public RigidShape {
+ public:
+  /// Builds the shape of `mesh` (`source` names it in messages). Throws Error for what
+  /// SurfaceMesh::validate rejects, an empty mesh, a degenerate triangle (area below 1e-12 of
+  /// the bounding box diagonal squared), an edge shared by more than two triangles
+  /// (non-manifold) and two triangles that run through a shared edge in the same direction
+  /// (inconsistent orientation: the inside would be undefined).
+  explicit SurfaceShape(SurfaceMesh mesh, std::string source = "SurfaceShape")
+      : mesh_(std::move(mesh)), source_(std::move(source)) {
+    mesh_.validate(source_);
+    const Index nt = mesh_.num_triangles();
+    if (nt == 0) throw Error(source_ + ": the surface has no triangles");
+    const Eigen::Vector3d lo = mesh_.vertices.colwise().minCoeff().transpose();
+    const Eigen::Vector3d hi = mesh_.vertices.colwise().maxCoeff().transpose();
+    scale_ = (hi - lo).norm();
+    face_normal_.resize(static_cast<std::size_t>(nt));
+    center_.resize(static_cast<std::size_t>(nt));
+    radius_.resize(static_cast<std::size_t>(nt));
+    vertex_normal_.assign(static_cast<std::size_t>(mesh_.num_vertices()), Eigen::Vector3d::Zero());
+    for (Index t = 0; t < nt; ++t) {
+      const auto& [a, b, c] = corners(t);
+      const Eigen::Vector3d n = (b - a).cross(c - a);
+      if (!(n.norm() > 2e-12 * scale_ * scale_))
+        throw Error(detail::concat(source_, ": triangle ", t, " (vertices ", mesh_.triangles.row(t),
+                                   ") is degenerate: area ", n.norm() / 2,
+                                   " m^2, allowed > 1e-12 of the bounding box diagonal squared"));
+      const auto ts = static_cast<std::size_t>(t);
+      face_normal_[ts] = n.normalized();
+      center_[ts] = (a + b + c) / 3;
+      radius_[ts] = std::max({(a - center_[ts]).norm(), (b - center_[ts]).norm(),
+                              (c - center_[ts]).norm()});
+      const std::array<Eigen::Vector3d, 3> x{a, b, c};
+      for (int k = 0; k < 3; ++k) {  // angle-weighted vertex pseudo-normal
+        const Eigen::Vector3d e1 = (x[(k + 1) % 3] - x[k]).normalized();
+        const Eigen::Vector3d e2 = (x[(k + 2) % 3] - x[k]).normalized();
+        const double angle = std::acos(std::clamp(e1.dot(e2), -1.0, 1.0));
+        vertex_normal_[static_cast<std::size_t>(mesh_.triangles(t, k))] += angle * face_normal_[ts];
+      }
+    }
+    // A sum that cancels (two triangles back to back: a surface folded onto itself) has no
+    // direction: the vertex's first face normal stands in, so every normal stays a unit vector.
+    std::vector<bool> cancelled(vertex_normal_.size());
+    for (std::size_t v = 0; v < vertex_normal_.size(); ++v) {
+      cancelled[v] = !(vertex_normal_[v].norm() > 1e-12);
+      if (!cancelled[v]) vertex_normal_[v].normalize();
+    }
+    for (Index t = 0; t < nt; ++t)
+      for (int k = 0; k < 3; ++k) {
+        const auto v = static_cast<std::size_t>(mesh_.triangles(t, k));
+        if (cancelled[v]) vertex_normal_[v] = face_normal_[static_cast<std::size_t>(t)], cancelled[v] = false;
+      }
+    // Edges: at most two triangles each, running through it in opposite directions.
+    std::map<std::pair<Index, Index>, std::vector<std::pair<Index, int>>> edges;  // -> (t, +-1)
+    for (Index t = 0; t < nt; ++t)
+      for (int k = 0; k < 3; ++k) {
+        const Index u = mesh_.triangles(t, k), v = mesh_.triangles(t, (k + 1) % 3);
+        edges[{std::min(u, v), std::max(u, v)}].push_back({t, u < v ? 1 : -1});
+      }
+    for (const auto& [key, users] : edges) {
+      if (users.size() > 2)
+        throw Error(detail::concat(source_, ": edge (", key.first, ", ", key.second, ") is shared by ",
+                                   users.size(), " triangles (", users[0].first, ", ",
+                                   users[1].first, ", ", users[2].first,
+                                   ", ...): non-manifold, allowed at most 2"));
+      if (users.size() == 2 && users[0].second == users[1].second)
+        throw Error(detail::concat(source_, ": triangles ", users[0].first, " and ", users[1].first,
+                                   " run through their shared edge (", key.first, ", ", key.second,
+                                   ") in the same direction: inconsistent orientation (flip one)"));
+      Eigen::Vector3d n = Eigen::Vector3d::Zero();
+      for (const auto& tu : users) n += face_normal_[static_cast<std::size_t>(tu.first)];
+      edge_normal_[key] = n.norm() > 0 ? Eigen::Vector3d(n.normalized())
+                                       : face_normal_[static_cast<std::size_t>(users[0].first)];
+    }
+  }
+
+  /// The surface, as given.
+  const SurfaceMesh& mesh() const { return mesh_; }
+
+  SurfacePoint closest(const Eigen::Vector3d& x) const override {
+    double best = std::numeric_limits<double>::infinity();
+    Index best_t = -1;
+    int best_feature = 0;
+    Eigen::Vector3d best_point = Eigen::Vector3d::Zero();
+    for (Index t = 0; t < mesh_.num_triangles(); ++t) {
+      const auto ts = static_cast<std::size_t>(t);
+      const double lower = (x - center_[ts]).norm() - radius_[ts];
+      if (lower > 0 && lower * lower > best) continue;
+      int feature = 0;
+      const auto& [a, b, c] = corners(t);
+      const Eigen::Vector3d p = closest_on_triangle(x, a, b, c, feature);
+      const double d2 = (x - p).squaredNorm();
+      if (d2 < best) best = d2, best_t = t, best_feature = feature, best_point = p;
+    }
+    const Eigen::Vector3d pseudo = pseudo_normal(best_t, best_feature);
+    const Eigen::Vector3d d = x - best_point;
+    const double dist = std::sqrt(best);
+    const double sign = d.dot(pseudo) >= 0 ? 1.0 : -1.0;
+    SurfacePoint s;
+    s.point = best_point;
+    s.gap = sign * dist;
+    if (best_feature == 0 || !(dist > 1e-9 * scale_))
+      s.normal = best_feature == 0 ? face_normal_[static_cast<std::size_t>(best_t)] : pseudo;
+    else
+      s.normal = sign * d / dist;
+    return s;
+  }
+
+  std::string describe() const override {
+    // The whole surface is part of a run's configuration: a checksum of its coordinates.
+    std::uint64_t h = 1469598103934665603ull;
+    auto mix = [&h](std::uint64_t v) { h = (h ^ v) * 1099511628211ull; };
+    for (Index v = 0; v < mesh_.num_vertices(); ++v)
+      for (int k = 0; k < 3; ++k) {
+        std::uint64_t bits = 0;
+        const double c = mesh_.vertices(v, k);
+        std::memcpy(&bits, &c, sizeof bits);
+        mix(bits);
+      }
+    for (Index t = 0; t < mesh_.num_triangles(); ++t)
+      for (int k = 0; k < 3; ++k) mix(static_cast<std::uint64_t>(mesh_.triangles(t, k)));
+    return detail::concat("surface(", source_, " ", mesh_.num_vertices(), "v ",
+                          mesh_.num_triangles(), "t #", h, ")");
+  }
+
+ private:
+  std::array<Eigen::Vector3d, 3> corners(Index t) const {
+    return {mesh_.vertices.row(mesh_.triangles(t, 0)).transpose(),
+            mesh_.vertices.row(mesh_.triangles(t, 1)).transpose(),
+            mesh_.vertices.row(mesh_.triangles(t, 2)).transpose()};
+  }
+
+  /// The pseudo-normal of feature `f` of triangle t: 0 the face, 1..3 vertex f-1, 4..6 the edge
+  /// from local vertex f-4 to the next.
+  Eigen::Vector3d pseudo_normal(Index t, int f) const {
+    if (f == 0) return face_normal_[static_cast<std::size_t>(t)];
+    if (f <= 3) return vertex_normal_[static_cast<std::size_t>(mesh_.triangles(t, f - 1))];
+    const Index u = mesh_.triangles(t, f - 4), v = mesh_.triangles(t, (f - 3) % 3);
+    return edge_normal_.at({std::min(u, v), std::max(u, v)});
+  }
+
+  /// The nearest point of triangle (a, b, c) to p, by the Voronoi region of p (vertex, edge or
+  /// face, in barycentric terms), and which feature it is on (see pseudo_normal).
+  static Eigen::Vector3d closest_on_triangle(const Eigen::Vector3d& p, const Eigen::Vector3d& a,
+                                             const Eigen::Vector3d& b, const Eigen::Vector3d& c,
+                                             int& feature) {
+    const Eigen::Vector3d ab = b - a, ac = c - a, ap = p - a;
+    const double d1 = ab.dot(ap), d2 = ac.dot(ap);
+    if (d1 <= 0 && d2 <= 0) return feature = 1, a;
+    const Eigen::Vector3d bp = p - b;
+    const double d3 = ab.dot(bp), d4 = ac.dot(bp);
+    if (d3 >= 0 && d4 <= d3) return feature = 2, b;
+    const double vc = d1 * d4 - d3 * d2;
+    if (vc <= 0 && d1 >= 0 && d3 <= 0) return feature = 4, Eigen::Vector3d(a + d1 / (d1 - d3) * ab);
+    const Eigen::Vector3d cp = p - c;
+    const double d5 = ab.dot(cp), d6 = ac.dot(cp);
+    if (d6 >= 0 && d5 <= d6) return feature = 3, c;
+    const double vb = d5 * d2 - d1 * d6;
+    if (vb <= 0 && d2 >= 0 && d6 <= 0) return feature = 6, Eigen::Vector3d(a + d2 / (d2 - d6) * ac);
+    const double va = d3 * d6 - d5 * d4;
+    if (va <= 0 && d4 - d3 >= 0 && d5 - d6 >= 0)
+      return feature = 5, Eigen::Vector3d(b + (d4 - d3) / ((d4 - d3) + (d5 - d6)) * (c - b));
+    const double s = 1 / (va + vb + vc);
+    feature = 0;
+    return a + ab * (vb * s) + ac * (vc * s);
+  }
+
+  SurfaceMesh mesh_;
+  std::string source_;
+  double scale_ = 0;
+  std::vector<Eigen::Vector3d> face_normal_, center_, vertex_normal_;
+  std::vector<double> radius_;
+  std::map<std::pair<Index, Index>, Eigen::Vector3d> edge_normal_;
+};
+
+}  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_MESH_SURFACE_SHAPE_HPP
+// ---- end coneflow/mesh/surface_shape.hpp ----
 
 // material
 // ---- begin coneflow/material/bingham.hpp ----
@@ -14161,6 +14664,279 @@ class PvdWriter {
 }  // namespace coneflow
 #endif  // CONEFLOW_SINGLE_CONEFLOW_IO_PVD_WRITER_HPP
 // ---- end coneflow/io/pvd_writer.hpp ----
+// ---- begin coneflow/io/surface_reader.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_IO_SURFACE_READER_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_IO_SURFACE_READER_HPP
+/// @file
+/// Readers of triangulated surfaces: STL (ASCII and binary) and Wavefront OBJ, into a
+/// SurfaceMesh with shared vertices. Every malformed input is a coneflow::Error naming the
+/// source, the line (text) or triangle (binary) and what is allowed; never a crash.
+
+#include <algorithm>
+#include <array>
+#include <cctype>
+#include <cmath>
+#include <cstdint>
+#include <cstring>
+#include <fstream>
+#include <map>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+
+namespace coneflow {
+
+/// The file formats of parse_surface().
+enum class SurfaceFormat {
+  Stl,  ///< STL, ASCII or binary (told apart by the binary size rule, then "solid")
+  Obj,  ///< Wavefront OBJ: `v` and `f` lines (polygons fan-triangulated), the rest ignored
+};
+
+namespace detail {
+
+/// Collects triangles given by corner coordinates, welding corners with bitwise equal
+/// coordinates into one vertex (STL stores every triangle's corners separately; writers repeat
+/// the same numbers for a shared corner, so exact equality is the right test).
+class SurfaceBuilder {
+ public:
+  Index vertex(const Eigen::Vector3d& x) {
+    const std::array<double, 3> key{x[0] == 0 ? 0.0 : x[0], x[1] == 0 ? 0.0 : x[1],
+                                    x[2] == 0 ? 0.0 : x[2]};  // -0 == 0
+    const auto [it, fresh] = index_.emplace(key, static_cast<Index>(vertices_.size()));
+    if (fresh) vertices_.push_back(x);
+    return it->second;
+  }
+  void triangle(Index a, Index b, Index c) { triangles_.push_back({a, b, c}); }
+  void add_vertex(const Eigen::Vector3d& x) { vertices_.push_back(x); }  // OBJ: no welding
+  Index size() const { return static_cast<Index>(vertices_.size()); }
+  SurfaceMesh finish() const {
+    SurfaceMesh m;
+    m.vertices.resize(static_cast<Index>(vertices_.size()), 3);
+    for (std::size_t i = 0; i < vertices_.size(); ++i)
+      m.vertices.row(static_cast<Index>(i)) = vertices_[i].transpose();
+    m.triangles.resize(static_cast<Index>(triangles_.size()), 3);
+    for (std::size_t i = 0; i < triangles_.size(); ++i)
+      for (int k = 0; k < 3; ++k) m.triangles(static_cast<Index>(i), k) = triangles_[i][k];
+    return m;
+  }
+
+ private:
+  std::map<std::array<double, 3>, Index> index_;
+  std::vector<Eigen::Vector3d> vertices_;
+  std::vector<std::array<Index, 3>> triangles_;
+};
+
+/// Parses a finite double token; false if it is not a whole number token or not finite.
+inline bool parse_finite(const std::string& token, double& value) {
+  if (token.empty()) return false;
+  char* end = nullptr;
+  value = std::strtod(token.c_str(), &end);
+  return end == token.c_str() + token.size() && std::isfinite(value);
+}
+
+/// A triangle's check after its corners are known: three distinct (welded) vertices.
+inline void check_triangle(const std::string& where, Index a, Index b, Index c) {
+  if (a == b || b == c || a == c)
+    throw Error(concat(where, ": the triangle has two equal corners (degenerate): three distinct "
+                              "points needed"));
+}
+
+inline SurfaceMesh parse_stl_binary(const std::string& bytes, const std::string& source) {
+  std::uint32_t n = 0;
+  std::memcpy(&n, bytes.data() + 80, 4);  // little-endian, as the format says
+  SurfaceBuilder b;
+  for (std::uint32_t t = 0; t < n; ++t) {
+    const char* rec = bytes.data() + 84 + 50 * static_cast<std::size_t>(t);
+    Index v[3];
+    for (int k = 0; k < 3; ++k) {
+      float f[3];
+      std::memcpy(f, rec + 12 + 12 * k, 12);
+      const Eigen::Vector3d x(f[0], f[1], f[2]);
+      if (!x.allFinite())
+        throw Error(concat(source, ": triangle ", t, " corner ", k, " = (", x.transpose(),
+                           ") is not finite"));
+      v[k] = b.vertex(x);
+    }
+    check_triangle(concat(source, ": triangle ", t), v[0], v[1], v[2]);
+    b.triangle(v[0], v[1], v[2]);
+  }
+  return b.finish();
+}
+
+inline SurfaceMesh parse_stl_ascii(const std::string& bytes, const std::string& source) {
+  std::istringstream in(bytes);
+  std::string line;
+  long line_no = 0;
+  SurfaceBuilder b;
+  enum { Solid, Facet, Loop, Vertex, EndLoop, EndFacet } want = Solid;
+  Index corner[3];
+  int corners = 0;
+  bool ended = false;
+  auto fail = [&](const std::string& what) -> void {
+    throw Error(concat(source, ":", line_no, ": ", what));
+  };
+  while (std::getline(in, line)) {
+    ++line_no;
+    std::istringstream words(line);
+    std::string key;
+    if (!(words >> key)) continue;  // blank line
+    if (ended) fail(concat("'", key, "' after endsolid: one solid per file"));
+    if (want == Solid) {
+      if (key != "solid") fail(concat("'", key, "': an ASCII STL starts with 'solid'"));
+      want = Facet;
+    } else if (want == Facet) {
+      if (key == "endsolid") {
+        ended = true;
+      } else if (key == "facet") {
+        want = Loop;  // the facet normal is ignored: the corners' order defines it
+      } else {
+        fail(concat("'", key, "': expected 'facet' or 'endsolid'"));
+      }
+    } else if (want == Loop) {
+      std::string loop;
+      if (key != "outer" || !(words >> loop) || loop != "loop") fail("expected 'outer loop'");
+      want = Vertex;
+      corners = 0;
+    } else if (want == Vertex) {
+      if (key != "vertex") fail(concat("'", key, "': expected 'vertex x y z' (3 per facet)"));
+      std::string c[3], extra;
+      double x[3];
+      for (int k = 0; k < 3; ++k)
+        if (!(words >> c[k]) || !parse_finite(c[k], x[k]))
+          fail(concat("vertex coordinate ", k, " = '", c[k], "' is invalid: a finite number"));
+      if (words >> extra) fail(concat("'", extra, "' after the vertex's 3 coordinates"));
+      corner[corners++] = b.vertex(Eigen::Vector3d(x[0], x[1], x[2]));
+      if (corners == 3) want = EndLoop;
+    } else if (want == EndLoop) {
+      if (key != "endloop")
+        fail(concat("'", key, "': expected 'endloop' (a facet has exactly 3 vertices)"));
+      want = EndFacet;
+    } else {
+      if (key != "endfacet") fail(concat("'", key, "': expected 'endfacet'"));
+      check_triangle(concat(source, ":", line_no), corner[0], corner[1], corner[2]);
+      b.triangle(corner[0], corner[1], corner[2]);
+      want = Facet;
+    }
+  }
+  if (!ended)
+    throw Error(concat(source, ":", line_no, ": the file ends inside the solid (truncated): "
+                                             "expected 'endsolid'"));
+  return b.finish();
+}
+
+inline SurfaceMesh parse_obj(const std::string& bytes, const std::string& source) {
+  std::istringstream in(bytes);
+  std::string line;
+  long line_no = 0;
+  SurfaceBuilder b;
+  std::vector<std::array<Index, 3>> faces;
+  std::vector<long> face_line;
+  while (std::getline(in, line)) {
+    ++line_no;
+    const std::string at = concat(source, ":", line_no);
+    std::istringstream words(line);
+    std::string key;
+    if (!(words >> key) || key[0] == '#') continue;
+    if (key == "v") {
+      std::string c[3];
+      double x[3];
+      for (int k = 0; k < 3; ++k)
+        if (!(words >> c[k]) || !parse_finite(c[k], x[k]))
+          throw Error(concat(at, ": vertex coordinate ", k, " = '", c[k],
+                             "' is invalid: a finite number"));
+      b.add_vertex(Eigen::Vector3d(x[0], x[1], x[2]));  // an optional w is ignored
+    } else if (key == "f") {
+      std::vector<Index> poly;
+      std::string token;
+      while (words >> token) {
+        const std::string index = token.substr(0, token.find('/'));  // v, v/vt, v/vt/vn, v//vn
+        char* end = nullptr;
+        const long long i = std::strtoll(index.c_str(), &end, 10);
+        const long long nv = b.size();
+        if (index.empty() || end != index.c_str() + index.size() || i == 0 || i > nv || i < -nv)
+          throw Error(concat(at, ": face vertex '", token, "' is invalid: an index 1..", nv,
+                             " or -1..-", nv, " (relative) of a vertex defined above"));
+        poly.push_back(static_cast<Index>(i > 0 ? i - 1 : nv + i));
+      }
+      if (poly.size() < 3)
+        throw Error(concat(at, ": a face with ", poly.size(), " vertices: at least 3 needed"));
+      for (std::size_t k = 1; k + 1 < poly.size(); ++k) {  // fan: (0, k, k+1)
+        check_triangle(at, poly[0], poly[k], poly[k + 1]);
+        b.triangle(poly[0], poly[k], poly[k + 1]);
+      }
+    }
+    // vn, vt, o, g, s, usemtl, mtllib, l, ...: not geometry of a rigid surface, ignored.
+  }
+  return b.finish();
+}
+
+}  // namespace detail
+
+/// Parses the contents `bytes` of a surface file of `format`; `source` names it in messages.
+/// STL: a binary file is one whose size is 84 + 50 n for the n its header declares (this rule
+/// comes first: binary files may start with "solid" too); otherwise it must be ASCII text, one
+/// solid of facets with exactly three vertices each. Corners with bitwise equal coordinates
+/// become one vertex. OBJ: `v x y z` and `f i j k ...` (1-based or negative indices, `i/t/n`
+/// allowed); polygons are split into fans. Throws Error for a truncated file, a non-finite or
+/// non-numeric coordinate, an index out of range and a triangle with two equal corners; the
+/// result passes SurfaceMesh::validate (degenerate areas and non-manifold edges are checked
+/// by SurfaceShape).
+inline SurfaceMesh parse_surface(const std::string& bytes, SurfaceFormat format,
+                                 const std::string& source = "surface") {
+  SurfaceMesh m;
+  if (format == SurfaceFormat::Obj) {
+    m = detail::parse_obj(bytes, source);
+  } else {
+    std::uint32_t n = 0;
+    if (bytes.size() >= 84) std::memcpy(&n, bytes.data() + 80, 4);
+    const bool binary = bytes.size() >= 84 && bytes.size() == 84 + 50 * static_cast<std::uint64_t>(n);
+    if (binary) {
+      m = detail::parse_stl_binary(bytes, source);
+    } else {
+      std::size_t first = 0;
+      while (first < bytes.size() && std::isspace(static_cast<unsigned char>(bytes[first]))) ++first;
+      // A binary file may start with "solid" too: text means printable ASCII and whitespace.
+      const bool text = std::all_of(bytes.begin(), bytes.end(), [](char c) {
+        const auto u = static_cast<unsigned char>(c);
+        return std::isprint(u) || std::isspace(u);
+      });
+      if (bytes.compare(first, 5, "solid") != 0 || !text) {
+        if (bytes.size() >= 84)
+          throw Error(detail::concat(source, ": not an STL file: a binary STL declaring ", n,
+                                     " triangles has ", 84 + 50 * static_cast<std::uint64_t>(n),
+                                     " bytes, this one ", bytes.size(),
+                                     " (truncated?), and an ASCII STL is text starting with 'solid'"));
+        throw Error(detail::concat(source, ": not an STL file: ", bytes.size(),
+                                   " bytes, fewer than a binary header (84) and no 'solid'"));
+      }
+      m = detail::parse_stl_ascii(bytes, source);
+    }
+  }
+  if (m.num_triangles() == 0) throw Error(source + ": the file has no triangles");
+  m.validate(source);
+  return m;
+}
+
+/// Reads a surface file, the format from its extension (.stl or .obj, any case). Throws Error
+/// for another extension, a file that cannot be read, and whatever parse_surface rejects.
+inline SurfaceMesh read_surface(const std::string& path) {
+  std::string ext = path.size() >= 4 ? path.substr(path.size() - 4) : "";
+  for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  if (ext != ".stl" && ext != ".obj")
+    throw Error(detail::concat("read_surface: '", path, "' has an unknown extension: .stl or .obj"));
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw Error(detail::concat("read_surface: cannot open '", path, "'"));
+  std::ostringstream all;
+  all << in.rdbuf();
+  return parse_surface(all.str(), ext == ".stl" ? SurfaceFormat::Stl : SurfaceFormat::Obj, path);
+}
+
+}  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_IO_SURFACE_READER_HPP
+// ---- end coneflow/io/surface_reader.hpp ----
 // ---- begin coneflow/io/write_solid.hpp ----
 #ifndef CONEFLOW_SINGLE_CONEFLOW_IO_WRITE_SOLID_HPP
 #define CONEFLOW_SINGLE_CONEFLOW_IO_WRITE_SOLID_HPP
@@ -14563,7 +15339,8 @@ struct BoundaryVolumeCorrection {
 /// After a step with displacement increment `du` (size space.num_dofs(), already applied to
 /// space.nodes), moves every boundary vertex v with `movable[v]` along its area-weighted normal
 /// so that the straight boundary gains the volume the step's quadratic displacement gave the
-/// curved one. No-op for linear elements.
+/// curved one; a vertex whose move would be at most `negligible_move` [m] keeps its place.
+/// No-op for linear elements.
 ///
 /// Why: with ElementMap::Straight (and after every remeshing, which rebuilds straight elements
 /// from the vertices) the geometry drops each step's mid-edge offsets d_e = du_e - (du_a +
@@ -14578,12 +15355,15 @@ struct BoundaryVolumeCorrection {
 /// with none movable keeps its dV_f out (reported as swept - added).
 template <class Order>
 BoundaryVolumeCorrection conserve_boundary_volume(FeSpace<Order>& space, const Vector& du,
-                                                  const std::vector<bool>& movable) {
+                                                  const std::vector<bool>& movable,
+                                                  double negligible_move = 0) {
   BoundaryVolumeCorrection out;
   const Index nv = space.num_vertices();
   if (du.size() != space.num_dofs())
     detail::throw_invalid("conserve_boundary_volume: du size", du.size(),
                           detail::concat(space.num_dofs(), " (3 per node)"));
+  if (!(negligible_move >= 0) || !std::isfinite(negligible_move))
+    detail::throw_invalid("conserve_boundary_volume: negligible_move", negligible_move, ">= 0 and finite [m]");
   if (static_cast<Index>(movable.size()) != nv)
     detail::throw_invalid("conserve_boundary_volume: movable size", movable.size(),
                           detail::concat(nv, " (one per mesh vertex)"));
@@ -14644,6 +15424,10 @@ BoundaryVolumeCorrection conserve_boundary_volume(FeSpace<Order>& space, const V
       // and its share stays out.
       if (!movable[i] || share[i] == 0 || !(projected_area[i] > 0.5 * vertex_area[i])) continue;
       const double move = share[i] / projected_area[i];
+      // Moves below negligible_move (round-off of a body at rest, a flat face sliding on
+      // itself) change no volume that matters and would only roughen flat faces, whose nearly
+      // coplanar vertices the next alpha shape turns into slivers.
+      if (std::abs(move) <= negligible_move) continue;
       space.nodes.row(v) += move * normal[i].transpose();
       out.added_volume += share[i];
       ++out.moved_vertices;
@@ -16049,7 +16833,8 @@ inline RemeshedDomain remesh(const AlphaShape& domain, const RemeshSettings& set
 #ifndef CONEFLOW_SINGLE_CONEFLOW_PFEM_RIGID_WALL_HPP
 #define CONEFLOW_SINGLE_CONEFLOW_PFEM_RIGID_WALL_HPP
 /// @file
-/// Rigid planar walls of a PFEM simulation, at rest or translated with a prescribed motion:
+/// Rigid walls and bodies of a PFEM simulation (planes, or any RigidShape: a box, a cylinder,
+/// a triangulated surface), at rest or translated with a prescribed motion:
 /// which nodes of the current mesh are contact candidates of the coming step (chosen from
 /// geometry and motion, never by node number, so the same walls apply to every new mesh), the
 /// nodes a no-slip wall holds, the check for a node that crossed a wall anyway, and the
@@ -16060,6 +16845,7 @@ inline RemeshedDomain remesh(const AlphaShape& domain, const RemeshSettings& set
 #include <algorithm>
 #include <cmath>
 #include <functional>
+#include <memory>
 #include <string>
 #include <utility>
 #include <vector>
@@ -16091,8 +16877,18 @@ enum class WallKind {
   Roller,
 };
 
-/// A rigid plane, at rest or translated by a prescribed motion: the material stays on the side
-/// `normal` points to, gap(x, t) = normal.(x - point - motion(t)) >= 0. `name` is for reports.
+/// A rigid plane or body, at rest or translated by a prescribed motion. Without a `shape` it
+/// is the plane through `point` with unit `normal`: the material stays on the side `normal`
+/// points to, gap(x, t) = normal.(x - point - motion(t)) >= 0. With a `shape` (BoxShape,
+/// CylinderShape, SurfaceShape, given in its position at t = 0) the material stays outside the
+/// body, gap(x, t) = shape->closest(x - motion(t)).gap, and each node gets the outward normal
+/// of its nearest body point (contact_point); `normal` is then unused and `point` is only the
+/// reference point of the body's moment. `name` is for reports.
+///
+/// Each step linearises the body's surface at a candidate's nearest point at the step's start
+/// (fem/contact.hpp's NodeContact is a plane per node), so a node sliding round a curved body
+/// or an edge gets the new normal at the next step; the post-step check (penetrations) uses the
+/// exact gap, so a node that the linearisation lets in is added and the step redone.
 struct RigidWall {
   Eigen::Vector3d point = Eigen::Vector3d::Zero();   ///< a point of the plane at t = 0 [m]
   Eigen::Vector3d normal = Eigen::Vector3d::UnitZ(); ///< unit normal, from the wall into the body
@@ -16106,6 +16902,8 @@ struct RigidWall {
   /// and slip are relative to it, held nodes move with it). See constant_velocity() and
   /// piecewise_linear_motion().
   std::function<Eigen::Vector3d(double)> motion;
+  /// The body's shape at t = 0 (empty: the plane of point and normal). Shared, immutable.
+  std::shared_ptr<const RigidShape> shape;
 
   /// The wall's displacement at time t [m] (zero without a motion).
   Eigen::Vector3d displacement(double t) const {
@@ -16118,8 +16916,26 @@ struct RigidWall {
   /// The point of the plane at time t [m].
   Eigen::Vector3d point_at(double t) const { return point + displacement(t); }
 
-  /// Signed distance of x from the plane at time t, positive on the material's side [m].
-  double gap(const Eigen::Vector3d& x, double t = 0) const { return normal.dot(x - point_at(t)); }
+  /// The nearest point of the wall or body to x at time t [m], its unit normal into the
+  /// material and the signed gap of x, positive on the material's side [m].
+  SurfacePoint contact_point(const Eigen::Vector3d& x, double t = 0) const {
+    if (!shape) {
+      SurfacePoint s;
+      s.gap = normal.dot(x - point_at(t));
+      s.normal = normal;
+      s.point = x - s.gap * normal;
+      return s;
+    }
+    const Eigen::Vector3d d = displacement(t);
+    SurfacePoint s = shape->closest(x - d);
+    s.point += d;
+    return s;
+  }
+
+  /// Signed distance of x from the wall at time t, positive on the material's side [m].
+  double gap(const Eigen::Vector3d& x, double t = 0) const {
+    return shape ? contact_point(x, t).gap : normal.dot(x - point_at(t));
+  }
 
   /// Throws Error for a non-finite point, a zero or non-finite normal, or a normal that is not
   /// of unit length (to 1e-9: normalise it first, the gaps are distances).
@@ -16136,6 +16952,8 @@ struct RigidWall {
     if (kind == WallKind::Coulomb && !(friction > 0 && std::isfinite(friction)))
       detail::throw_invalid(at + ".friction", friction,
                             "finite and > 0 for a Coulomb wall (mu = tan(delta); 0: Frictionless)");
+    if (kind == WallKind::Roller && shape)
+      throw Error(detail::concat(at, " is a Roller with a shape: rollers are coordinate planes"));
     if (kind == WallKind::Roller && motion)
       throw Error(detail::concat(at, " is a Roller with a motion: rollers stay at rest"));
     if (motion && !displacement(0).allFinite())
@@ -16236,18 +17054,20 @@ inline ContactKind contact_kind(WallKind kind) {
          : kind == WallKind::Coulomb ? ContactKind::Coulomb
                                      : ContactKind::Frictionless;
 }
-/// The candidate of node `a` at `x` (velocity v, empty for at rest) of wall `w` for the step
-/// [time, time + dt]: its gap at `time`, the wall's step displacement, and for Coulomb the
+/// The candidate of node `a` at x (velocity v, empty for at rest) of wall `w` for the step
+/// [time, time + dt], `at` = wall.contact_point(x, time): its gap and the normal of its nearest
+/// wall point at `time`, the wall's step displacement, and for Coulomb the
 /// friction and the slip estimate |(v - v_wall)_t| dt (the motion relative to the wall over the
 /// step if the velocities stayed).
-inline NodeContact wall_candidate(Index a, const Eigen::Vector3d& x, const Eigen::Vector3d& v,
-                                  const RigidWall& wall, Index w, double time, double dt) {
-  NodeContact c{a, wall.normal, wall.gap(x, time), contact_kind(wall.kind), w};
+inline NodeContact wall_candidate(Index a, const Eigen::Vector3d& v,
+                                  const RigidWall& wall, Index w, double time, double dt,
+                                  const SurfacePoint& at) {
+  NodeContact c{a, at.normal, at.gap, contact_kind(wall.kind), w};
   c.wall_displacement = wall.step_displacement(time, dt);
   if (wall.kind == WallKind::Coulomb) {
     c.friction = wall.friction;
     const Eigen::Vector3d rel = v * dt - c.wall_displacement;
-    c.slip = (rel - wall.normal.dot(rel) * wall.normal).norm();
+    c.slip = (rel - at.normal.dot(rel) * at.normal).norm();
   }
   return c;
 }
@@ -16294,15 +17114,16 @@ WallContacts wall_contacts(const FeSpace<Order>& space, const Vector& velocity, 
     bool held = false;
     for (std::size_t w = 0; w < walls.size() && !held; ++w) {
       const RigidWall& wall = walls[w];
-      const double g = wall.gap(x, time);
+      const SurfacePoint at = wall.contact_point(x, time);
+      const double g = at.gap;
       const double reach = settings.safety * (motion + advance[w].norm()) +
                            settings.size_fraction * h[a];
       if (wall.kind == WallKind::NoSlip && std::abs(g) <= settings.contact_tolerance * h[a]) {
-        out.held.push_back(HeldNode{a, wall.normal, static_cast<Index>(w), g, advance[w]});
+        out.held.push_back(HeldNode{a, at.normal, static_cast<Index>(w), g, advance[w]});
         held = true;
       } else if (g <= reach) {
         out.contacts.push_back(
-            detail::wall_candidate(a, x, v, wall, static_cast<Index>(w), time, dt));
+            detail::wall_candidate(a, v, wall, static_cast<Index>(w), time, dt, at));
       }
     }
     if (held) out.contacts.resize(first);  // prescribed components take no contact pressure
@@ -16381,8 +17202,9 @@ Index add_candidates(WallContacts& contacts, const FeSpace<Order>& space,
     const Eigen::Vector3d v = velocity.size() == space.num_dofs()
                                   ? Eigen::Vector3d(velocity.segment<3>(3 * p.point))
                                   : Eigen::Vector3d::Zero();
-    contacts.contacts.push_back(detail::wall_candidate(
-        p.point, space.nodes.row(p.point).transpose(), v, wall, p.wall, time, dt));
+    const Eigen::Vector3d x = space.nodes.row(p.point).transpose();
+    contacts.contacts.push_back(
+        detail::wall_candidate(p.point, v, wall, p.wall, time, dt, wall.contact_point(x, time)));
     ++added;
   }
   return added;
@@ -16392,9 +17214,10 @@ Index add_candidates(WallContacts& contacts, const FeSpace<Order>& space,
 /// and takes their velocity into the wall away (rows [m/s]), relative to the wall's velocity
 /// (its displacement over the last `dt` over dt; 0 or no motion: at rest): the normal component
 /// if it points into the wall (Frictionless, Coulomb: no friction on a lone particle), all of
-/// it (NoSlip: the particle moves with the wall). Corners of several walls are handled by repeated
-/// projection (the admissible region, an intersection of half-spaces, is convex, so alternating
-/// projections converge; at most 50 sweeps, then the point is left within 1e-12 relative).
+/// it (NoSlip: the particle moves with the wall). A crossed body (RigidWall::shape) puts the point
+/// on its nearest surface point, with the normal there. Corners of several walls are handled
+/// by repeated projection (for planes the admissible region, an intersection of half-spaces,
+/// is convex, so alternating projections converge; at most 50 sweeps).
 /// Returns how many points were moved.
 inline Index project_onto_walls(Eigen::Matrix<double, Eigen::Dynamic, 3>& points,
                                 Eigen::Matrix<double, Eigen::Dynamic, 3>& velocities,
@@ -16416,15 +17239,15 @@ inline Index project_onto_walls(Eigen::Matrix<double, Eigen::Dynamic, 3>& points
       bool crossed = false;
       for (std::size_t k = 0; k < walls.size(); ++k) {
         const RigidWall& w = walls[k];
-        const double g = w.gap(x, time);
-        if (g >= 0) continue;
+        const SurfacePoint at = w.contact_point(x, time);
+        if (at.gap >= 0) continue;
         crossed = any = true;
-        x -= g * w.normal;
+        x = at.point;  // x - gap * normal for a plane; the nearest surface point of a body
         const Eigen::Vector3d rel = v - wall_velocity[k];
         if (w.kind == WallKind::NoSlip) {
           v = wall_velocity[k];
-        } else if (w.normal.dot(rel) < 0) {
-          v -= w.normal.dot(rel) * w.normal;
+        } else if (at.normal.dot(rel) < 0) {
+          v -= at.normal.dot(rel) * at.normal;
         }
       }
       if (!crossed) break;
@@ -17230,7 +18053,8 @@ class Simulation {
                           static_cast<int>(wall.kind),
                           wall.kind == WallKind::Coulomb ? detail::concat("|mu=", wall.friction)
                                                          : std::string(),
-                          wall.motion ? "|moving" : "", "]");
+                          wall.motion ? "|moving" : "",
+                          wall.shape ? "|" + wall.shape->describe() : std::string(), "]");
     char phys[512];
     std::snprintf(phys, sizeof phys,
                   "order=%d/%d yield_rows=%d density=%.17g gravity=(%.17g,%.17g,%.17g) "
@@ -17636,7 +18460,8 @@ class Simulation {
 
   /// conserve_boundary_volume() on the accepted step's body: the boundary vertices farther
   /// than 1% of the target edge length from every wall (at `time`, the step's end) move; those
-  /// on or next to a wall keep their place (the walls decide where they are).
+  /// on or next to a wall keep their place (the walls decide where they are), and so do those
+  /// whose move is below 1e-6 of the target edge length (round-off).
   void conserve_volume_off_walls(Body& body, const Vector& du, double time) const {
     auto& space = body.space();
     const double near = 0.01 * remesh_settings_.target_edge_length;
@@ -17646,7 +18471,7 @@ class Simulation {
       for (const RigidWall& w : walls_)
         if (w.gap(x, time) <= near) movable[static_cast<std::size_t>(v)] = false;
     }
-    conserve_boundary_volume(space, du, movable);
+    conserve_boundary_volume(space, du, movable, 1e-6 * remesh_settings_.target_edge_length);
   }
 
   /// Free particles that crossed a wall (at `time`, the step's end) back onto it; `dt` the
@@ -17751,9 +18576,9 @@ class Simulation {
     bool moved = false;
     for (Index a = 0; a < space.num_nodes(); ++a)
       for (const RigidWall& w : walls_) {
-        const double g = w.gap(space.nodes.row(a).transpose(), time);
-        if (g < 0) {
-          space.nodes.row(a) -= g * w.normal.transpose();
+        const SurfacePoint at = w.contact_point(space.nodes.row(a).transpose(), time);
+        if (at.gap < 0) {
+          space.nodes.row(a) -= at.gap * at.normal.transpose();
           moved = true;
         }
       }

@@ -3,7 +3,7 @@
 // Copyright the coneflow authors; GNU General Public License version 3 or later (LICENSE).
 //
 // GENERATED FILE, DO NOT EDIT. Made by tools/amalgamate.py from include/coneflow/
-// fem.hpp and the 70 headers it reaches; edit those and rerun the script.
+// fem.hpp and the 75 headers it reaches; edit those and rerun the script.
 // Needs Eigen 3.4 (no CGAL) on the include path.
 // The opt-in backends (coneflow/backends/*.hpp) are not part of it.
 #pragma once
@@ -8084,6 +8084,244 @@ inline TetraMesh box_mesh(const Eigen::Vector3d& lo, const Eigen::Vector3d& hi, 
 }  // namespace coneflow
 #endif  // CONEFLOW_SINGLE_CONEFLOW_MESH_BOX_HPP
 // ---- end coneflow/mesh/box.hpp ----
+// ---- begin coneflow/mesh/box_shape.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_MESH_BOX_SHAPE_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_MESH_BOX_SHAPE_HPP
+/// @file
+/// A rigid rectangular box (a footing, a plate, a gate) for contact: closest point, outward
+/// normal and signed gap in closed form.
+
+#include <cmath>
+#include <string>
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+
+// ---- begin coneflow/mesh/rigid_shape.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_MESH_RIGID_SHAPE_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_MESH_RIGID_SHAPE_HPP
+/// @file
+/// The closed rigid bodies a simulation's material can touch (a box, a cylinder, a triangulated
+/// surface), seen through the one query contact needs: for a point, the nearest point of the
+/// body's surface, the unit normal there and the signed gap. Pure geometry: which nodes are in
+/// contact and what the contact does is decided above (pfem/rigid_wall.hpp, fem/contact.hpp).
+
+#include <string>
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>  // cross
+
+namespace coneflow {
+
+/// The answer of RigidShape::closest for a point x: the gap is the signed distance of x from
+/// the body's surface, positive outside the body (on the material's side), negative inside;
+/// `normal` is the unit outward normal of the surface at `point` (from the body into the
+/// material), so that x = point + gap * normal whenever x is off an edge or corner, and moving x
+/// by (e - gap) * normal for e >= 0 puts it outside (that is what makes a crossed node
+/// recoverable: the normal of a point inside always points the short way out).
+struct SurfacePoint {
+  double gap = 0;                                    ///< signed distance, > 0 outside [m]
+  Eigen::Vector3d point = Eigen::Vector3d::Zero();   ///< nearest surface point [m]
+  Eigen::Vector3d normal = Eigen::Vector3d::UnitZ(); ///< unit outward normal there [-]
+};
+
+/// A rigid body's shape in its position at t = 0 (a motion translates it: see RigidWall).
+/// Implementations: BoxShape, CylinderShape (analytic), SurfaceShape (a triangulated closed or
+/// open surface). Immutable after construction, so one shape can be shared by several walls
+/// and threads.
+class RigidShape {
+ public:
+  virtual ~RigidShape() = default;
+  /// The nearest surface point of x [m], its outward normal and x's signed gap.
+  virtual SurfacePoint closest(const Eigen::Vector3d& x) const = 0;
+  /// A one-line description with every parameter at full precision (part of a run's
+  /// configuration string: a resumed run must find the same shape).
+  virtual std::string describe() const = 0;
+};
+
+namespace detail {
+/// A unit vector orthogonal to unit `a`: a pure function of a (the cross product with the
+/// coordinate axis least aligned with it), for the degenerate directions of the queries.
+inline Eigen::Vector3d any_orthogonal(const Eigen::Vector3d& a) {
+  int axis = 0;
+  a.cwiseAbs().minCoeff(&axis);
+  return a.cross(Eigen::Vector3d::Unit(axis)).normalized();
+}
+}  // namespace detail
+
+}  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_MESH_RIGID_SHAPE_HPP
+// ---- end coneflow/mesh/rigid_shape.hpp ----
+
+namespace coneflow {
+
+/// A box with centre `center`, orthonormal right-handed axes (the columns of `axes`) and half
+/// extents `half_extents` along them [m]; a half extent may be +infinity (a strip footing
+/// infinite in y, a wall infinite in depth), at least one must be finite.
+///
+/// Outside the box the nearest point is the clamp of x into the box in the box's frame, and
+/// the normal is the unit direction from it to x: on a face that is the face normal, at an edge
+/// or corner it turns continuously between the faces', so a node approaching a corner is pushed
+/// the short way round it. Inside, the nearest face (smallest slack) gives the gap (minus the
+/// slack) and the normal (that face's), ties going to the first axis: the normal always leads
+/// out by the shortest way, which is what lets a crossed node be put back.
+class BoxShape final : public RigidShape {
+ public:
+  /// Throws Error for a non-finite centre, axes that are not orthonormal and right-handed (to
+  /// 1e-9) or half extents that are not > 0 (NaN, <= 0) or all infinite.
+  BoxShape(const Eigen::Vector3d& center, const Eigen::Vector3d& half_extents,
+           const Eigen::Matrix3d& axes = Eigen::Matrix3d::Identity())
+      : center_(center), half_(half_extents), axes_(axes) {
+    if (!center.allFinite())
+      throw Error(detail::concat("BoxShape: center = (", center.transpose(), ") is invalid: finite [m]"));
+    for (int i = 0; i < 3; ++i)
+      if (!(half_[i] > 0))
+        detail::throw_invalid(detail::concat("BoxShape: half_extents[", i, "]"), half_[i],
+                              "> 0 (+inf allowed) [m]");
+    if (std::isinf(half_[0]) && std::isinf(half_[1]) && std::isinf(half_[2]))
+      throw Error("BoxShape: half_extents are all infinite: at least one must be finite");
+    if (!axes.allFinite() || !((axes.transpose() * axes - Eigen::Matrix3d::Identity()).norm() <= 1e-9) ||
+        !(axes.determinant() > 0))
+      throw Error(detail::concat("BoxShape: axes = [", axes, "] are invalid: the columns must be "
+                                 "orthonormal and right-handed (to 1e-9)"));
+  }
+
+  /// The box's centre [m], axes (columns) and half extents [m].
+  const Eigen::Vector3d& center() const { return center_; }
+  const Eigen::Matrix3d& axes() const { return axes_; }            ///< orthonormal columns
+  const Eigen::Vector3d& half_extents() const { return half_; }    ///< [m], +inf allowed
+
+  SurfacePoint closest(const Eigen::Vector3d& x) const override {
+    const Eigen::Vector3d y = axes_.transpose() * (x - center_);  // box frame
+    const Eigen::Vector3d q = y.cwiseMax(-half_).cwiseMin(half_);
+    SurfacePoint s;
+    const Eigen::Vector3d d = y - q;
+    const double dist = d.norm();
+    if (dist > 0) {  // outside: clamp, normal towards x
+      s.gap = dist;
+      s.point = center_ + axes_ * q;
+      s.normal = axes_ * (d / dist);
+      return s;
+    }
+    int k = -1;  // inside or on the surface: the face with the least slack
+    double slack = 0;
+    for (int i = 0; i < 3; ++i) {
+      const double si = half_[i] - std::abs(y[i]);
+      if (k < 0 || si < slack) k = i, slack = si;
+    }
+    const double side = y[k] >= 0 ? 1.0 : -1.0;
+    Eigen::Vector3d p = y;
+    p[k] = side * half_[k];
+    s.gap = -slack;
+    s.point = center_ + axes_ * p;
+    s.normal = side * axes_.col(k);
+    return s;
+  }
+
+  std::string describe() const override {
+    return detail::concat("box(c=", center_.transpose(), " h=", half_.transpose(), " R=",
+                          Eigen::Map<const Eigen::Matrix<double, 1, 9>>(axes_.data()), ")");
+  }
+
+ private:
+  Eigen::Vector3d center_, half_;
+  Eigen::Matrix3d axes_;
+};
+
+}  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_MESH_BOX_SHAPE_HPP
+// ---- end coneflow/mesh/box_shape.hpp ----
+// ---- begin coneflow/mesh/cylinder_shape.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_MESH_CYLINDER_SHAPE_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_MESH_CYLINDER_SHAPE_HPP
+/// @file
+/// A rigid capped circular cylinder (a pile, a roller, a pipe) for contact: closest point,
+/// outward normal and signed gap in closed form.
+
+#include <cmath>
+#include <string>
+
+#include <Eigen/Core>
+
+
+namespace coneflow {
+
+/// A solid cylinder: axis through `center` along unit `axis`, radius `radius`, extending
+/// `half_length` either side of the centre along the axis (flat caps) [m]; half_length may be
+/// +infinity (an endless cylinder).
+///
+/// With z the axial and r the radial coordinate of x: outside, the nearest point is on the
+/// mantle (|z| <= half_length), on a cap (r <= radius) or on a rim circle (both exceeded, the
+/// normal then the direction from the rim point to x); inside, the nearer of the mantle
+/// (slack radius - r) and the nearer cap (slack half_length - |z|), ties to the mantle. On the
+/// axis itself the radial direction is a fixed orthogonal of the axis.
+class CylinderShape final : public RigidShape {
+ public:
+  /// Throws Error for a non-finite centre, an axis not of unit length (to 1e-9), a radius not
+  /// finite and > 0, or a half length not > 0.
+  CylinderShape(const Eigen::Vector3d& center, const Eigen::Vector3d& axis, double radius,
+                double half_length)
+      : center_(center), axis_(axis), radius_(radius), half_length_(half_length) {
+    if (!center.allFinite())
+      throw Error(detail::concat("CylinderShape: center = (", center.transpose(), ") is invalid: finite [m]"));
+    if (!axis.allFinite() || !(std::abs(axis.norm() - 1) <= 1e-9))
+      throw Error(detail::concat("CylinderShape: axis = (", axis.transpose(),
+                                 ") is invalid: a finite unit vector (to 1e-9)"));
+    if (!(radius > 0 && std::isfinite(radius)))
+      detail::throw_invalid("CylinderShape: radius", radius, "finite and > 0 [m]");
+    if (!(half_length > 0)) detail::throw_invalid("CylinderShape: half_length", half_length, "> 0 (+inf allowed) [m]");
+  }
+
+  SurfacePoint closest(const Eigen::Vector3d& x) const override {
+    const Eigen::Vector3d rel = x - center_;
+    const double z = axis_.dot(rel);
+    const Eigen::Vector3d radial = rel - z * axis_;
+    const double r = radial.norm();
+    const Eigen::Vector3d u = r > 0 ? Eigen::Vector3d(radial / r) : detail::any_orthogonal(axis_);
+    const double zs = z >= 0 ? 1.0 : -1.0;
+    const bool beyond_cap = std::abs(z) > half_length_, beyond_mantle = r > radius_;
+    SurfacePoint s;
+    if (beyond_cap && beyond_mantle) {  // nearest to a rim circle
+      s.point = center_ + zs * half_length_ * axis_ + radius_ * u;
+      const Eigen::Vector3d d = x - s.point;
+      s.gap = d.norm();
+      s.normal = d / s.gap;
+    } else if (beyond_cap) {
+      s.gap = std::abs(z) - half_length_;
+      s.normal = zs * axis_;
+      s.point = center_ + zs * half_length_ * axis_ + radial;
+    } else if (beyond_mantle) {
+      s.gap = r - radius_;
+      s.normal = u;
+      s.point = center_ + z * axis_ + radius_ * u;
+    } else {  // inside or on the surface: the nearer of mantle and cap
+      const double mantle = radius_ - r, cap = half_length_ - std::abs(z);
+      if (cap < mantle) {
+        s.gap = -cap;
+        s.normal = zs * axis_;
+        s.point = center_ + zs * half_length_ * axis_ + radial;
+      } else {
+        s.gap = -mantle;
+        s.normal = u;
+        s.point = center_ + z * axis_ + radius_ * u;
+      }
+    }
+    return s;
+  }
+
+  std::string describe() const override {
+    return detail::concat("cylinder(c=", center_.transpose(), " a=", axis_.transpose(),
+                          " r=", radius_, " h=", half_length_, ")");
+  }
+
+ private:
+  Eigen::Vector3d center_, axis_;
+  double radius_, half_length_;
+};
+
+}  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_MESH_CYLINDER_SHAPE_HPP
+// ---- end coneflow/mesh/cylinder_shape.hpp ----
 // ---- begin coneflow/mesh/gmsh_reader.hpp ----
 #ifndef CONEFLOW_SINGLE_CONEFLOW_MESH_GMSH_READER_HPP
 #define CONEFLOW_SINGLE_CONEFLOW_MESH_GMSH_READER_HPP
@@ -8956,6 +9194,271 @@ inline TetraMesh slope_mesh(const SlopeGeometry& g, Index cells_per_height) {
 }  // namespace coneflow
 #endif  // CONEFLOW_SINGLE_CONEFLOW_MESH_SLOPE_HPP
 // ---- end coneflow/mesh/slope.hpp ----
+// ---- begin coneflow/mesh/surface_mesh.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_MESH_SURFACE_MESH_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_MESH_SURFACE_MESH_HPP
+/// @file
+/// A triangulated surface (vertices and triangles), as read from an STL or OBJ file
+/// (io/surface_reader.hpp) and turned into a rigid body by SurfaceShape.
+
+#include <cmath>
+#include <string>
+
+#include <Eigen/Core>
+
+
+namespace coneflow {
+
+/// Vertices (rows, [m]) and triangles (rows of three vertex indices, counter-clockwise seen
+/// from the side the outward normal points to: the right-hand rule gives the normal).
+struct SurfaceMesh {
+  Eigen::Matrix<double, Eigen::Dynamic, 3> vertices;  ///< num_vertices x 3 [m]
+  Eigen::Matrix<Index, Eigen::Dynamic, 3> triangles;  ///< num_triangles x 3 vertex indices
+
+  Index num_vertices() const { return static_cast<Index>(vertices.rows()); }   ///< rows
+  Index num_triangles() const { return static_cast<Index>(triangles.rows()); } ///< rows
+
+  /// Throws Error (naming `source`, e.g. the file) for a non-finite vertex, a vertex index out
+  /// of range or a triangle that repeats a vertex. Degenerate (zero-area) and non-manifold
+  /// triangles are SurfaceShape's concern: a reader may return them.
+  void validate(const std::string& source = "SurfaceMesh") const {
+    for (Index v = 0; v < num_vertices(); ++v)
+      if (!vertices.row(v).allFinite())
+        throw Error(detail::concat(source, ": vertex ", v, " = (", vertices.row(v),
+                                   ") is not finite"));
+    for (Index t = 0; t < num_triangles(); ++t) {
+      for (int k = 0; k < 3; ++k)
+        if (triangles(t, k) < 0 || triangles(t, k) >= num_vertices())
+          throw Error(detail::concat(source, ": triangle ", t, " has vertex index ", triangles(t, k),
+                                     ": allowed 0..", num_vertices() - 1));
+      if (triangles(t, 0) == triangles(t, 1) || triangles(t, 1) == triangles(t, 2) ||
+          triangles(t, 0) == triangles(t, 2))
+        throw Error(detail::concat(source, ": triangle ", t, " = (", triangles.row(t),
+                                   ") repeats a vertex: three distinct vertices needed"));
+    }
+  }
+};
+
+}  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_MESH_SURFACE_MESH_HPP
+// ---- end coneflow/mesh/surface_mesh.hpp ----
+// ---- begin coneflow/mesh/surface_shape.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_MESH_SURFACE_SHAPE_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_MESH_SURFACE_SHAPE_HPP
+/// @file
+/// A rigid body given by a triangulated surface (an STL or OBJ file, a plane made of two
+/// triangles): closest point, outward normal and signed gap with a sign that is right at edges
+/// and corners too.
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstdint>
+#include <cstring>
+#include <limits>
+#include <map>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+
+
+namespace coneflow {
+
+/// A triangulated surface as a rigid body: the material is on the side the triangles' normals
+/// point to (right-hand rule; outward for a closed body). The surface may be open (a plane, a
+/// slope face): then "inside" is the half-space behind the nearest triangle.
+///
+/// Why pseudo-normals: the sign of the gap of a point whose nearest surface point is on an edge
+/// or a vertex is ambiguous with either adjacent face normal (at a convex edge a point outside
+/// can be behind one of them). The sign is taken against the nearest feature's pseudo-normal:
+/// the face normal for a face, the sum of the two face normals for an edge, the angle-weighted
+/// sum of the face normals for a vertex; for a closed, consistently oriented surface this sign
+/// is exact (angle-weighted pseudo-normal theorem of Baerentzen and Aanaes). The returned
+/// normal is the face normal on a face and the unit direction between x and its nearest point
+/// on an edge or vertex (the pseudo-normal when x is within 1e-9 of the surface's size of it).
+///
+/// The query is a linear scan over the triangles with a bounding-sphere cut: fine for bodies of
+/// hundreds to a few thousand triangles (a footing, a pile); larger surfaces need a tree.
+class SurfaceShape final : public RigidShape {
+ public:
+  /// Builds the shape of `mesh` (`source` names it in messages). Throws Error for what
+  /// SurfaceMesh::validate rejects, an empty mesh, a degenerate triangle (area below 1e-12 of
+  /// the bounding box diagonal squared), an edge shared by more than two triangles
+  /// (non-manifold) and two triangles that run through a shared edge in the same direction
+  /// (inconsistent orientation: the inside would be undefined).
+  explicit SurfaceShape(SurfaceMesh mesh, std::string source = "SurfaceShape")
+      : mesh_(std::move(mesh)), source_(std::move(source)) {
+    mesh_.validate(source_);
+    const Index nt = mesh_.num_triangles();
+    if (nt == 0) throw Error(source_ + ": the surface has no triangles");
+    const Eigen::Vector3d lo = mesh_.vertices.colwise().minCoeff().transpose();
+    const Eigen::Vector3d hi = mesh_.vertices.colwise().maxCoeff().transpose();
+    scale_ = (hi - lo).norm();
+    face_normal_.resize(static_cast<std::size_t>(nt));
+    center_.resize(static_cast<std::size_t>(nt));
+    radius_.resize(static_cast<std::size_t>(nt));
+    vertex_normal_.assign(static_cast<std::size_t>(mesh_.num_vertices()), Eigen::Vector3d::Zero());
+    for (Index t = 0; t < nt; ++t) {
+      const auto& [a, b, c] = corners(t);
+      const Eigen::Vector3d n = (b - a).cross(c - a);
+      if (!(n.norm() > 2e-12 * scale_ * scale_))
+        throw Error(detail::concat(source_, ": triangle ", t, " (vertices ", mesh_.triangles.row(t),
+                                   ") is degenerate: area ", n.norm() / 2,
+                                   " m^2, allowed > 1e-12 of the bounding box diagonal squared"));
+      const auto ts = static_cast<std::size_t>(t);
+      face_normal_[ts] = n.normalized();
+      center_[ts] = (a + b + c) / 3;
+      radius_[ts] = std::max({(a - center_[ts]).norm(), (b - center_[ts]).norm(),
+                              (c - center_[ts]).norm()});
+      const std::array<Eigen::Vector3d, 3> x{a, b, c};
+      for (int k = 0; k < 3; ++k) {  // angle-weighted vertex pseudo-normal
+        const Eigen::Vector3d e1 = (x[(k + 1) % 3] - x[k]).normalized();
+        const Eigen::Vector3d e2 = (x[(k + 2) % 3] - x[k]).normalized();
+        const double angle = std::acos(std::clamp(e1.dot(e2), -1.0, 1.0));
+        vertex_normal_[static_cast<std::size_t>(mesh_.triangles(t, k))] += angle * face_normal_[ts];
+      }
+    }
+    // A sum that cancels (two triangles back to back: a surface folded onto itself) has no
+    // direction: the vertex's first face normal stands in, so every normal stays a unit vector.
+    std::vector<bool> cancelled(vertex_normal_.size());
+    for (std::size_t v = 0; v < vertex_normal_.size(); ++v) {
+      cancelled[v] = !(vertex_normal_[v].norm() > 1e-12);
+      if (!cancelled[v]) vertex_normal_[v].normalize();
+    }
+    for (Index t = 0; t < nt; ++t)
+      for (int k = 0; k < 3; ++k) {
+        const auto v = static_cast<std::size_t>(mesh_.triangles(t, k));
+        if (cancelled[v]) vertex_normal_[v] = face_normal_[static_cast<std::size_t>(t)], cancelled[v] = false;
+      }
+    // Edges: at most two triangles each, running through it in opposite directions.
+    std::map<std::pair<Index, Index>, std::vector<std::pair<Index, int>>> edges;  // -> (t, +-1)
+    for (Index t = 0; t < nt; ++t)
+      for (int k = 0; k < 3; ++k) {
+        const Index u = mesh_.triangles(t, k), v = mesh_.triangles(t, (k + 1) % 3);
+        edges[{std::min(u, v), std::max(u, v)}].push_back({t, u < v ? 1 : -1});
+      }
+    for (const auto& [key, users] : edges) {
+      if (users.size() > 2)
+        throw Error(detail::concat(source_, ": edge (", key.first, ", ", key.second, ") is shared by ",
+                                   users.size(), " triangles (", users[0].first, ", ",
+                                   users[1].first, ", ", users[2].first,
+                                   ", ...): non-manifold, allowed at most 2"));
+      if (users.size() == 2 && users[0].second == users[1].second)
+        throw Error(detail::concat(source_, ": triangles ", users[0].first, " and ", users[1].first,
+                                   " run through their shared edge (", key.first, ", ", key.second,
+                                   ") in the same direction: inconsistent orientation (flip one)"));
+      Eigen::Vector3d n = Eigen::Vector3d::Zero();
+      for (const auto& tu : users) n += face_normal_[static_cast<std::size_t>(tu.first)];
+      edge_normal_[key] = n.norm() > 0 ? Eigen::Vector3d(n.normalized())
+                                       : face_normal_[static_cast<std::size_t>(users[0].first)];
+    }
+  }
+
+  /// The surface, as given.
+  const SurfaceMesh& mesh() const { return mesh_; }
+
+  SurfacePoint closest(const Eigen::Vector3d& x) const override {
+    double best = std::numeric_limits<double>::infinity();
+    Index best_t = -1;
+    int best_feature = 0;
+    Eigen::Vector3d best_point = Eigen::Vector3d::Zero();
+    for (Index t = 0; t < mesh_.num_triangles(); ++t) {
+      const auto ts = static_cast<std::size_t>(t);
+      const double lower = (x - center_[ts]).norm() - radius_[ts];
+      if (lower > 0 && lower * lower > best) continue;
+      int feature = 0;
+      const auto& [a, b, c] = corners(t);
+      const Eigen::Vector3d p = closest_on_triangle(x, a, b, c, feature);
+      const double d2 = (x - p).squaredNorm();
+      if (d2 < best) best = d2, best_t = t, best_feature = feature, best_point = p;
+    }
+    const Eigen::Vector3d pseudo = pseudo_normal(best_t, best_feature);
+    const Eigen::Vector3d d = x - best_point;
+    const double dist = std::sqrt(best);
+    const double sign = d.dot(pseudo) >= 0 ? 1.0 : -1.0;
+    SurfacePoint s;
+    s.point = best_point;
+    s.gap = sign * dist;
+    if (best_feature == 0 || !(dist > 1e-9 * scale_))
+      s.normal = best_feature == 0 ? face_normal_[static_cast<std::size_t>(best_t)] : pseudo;
+    else
+      s.normal = sign * d / dist;
+    return s;
+  }
+
+  std::string describe() const override {
+    // The whole surface is part of a run's configuration: a checksum of its coordinates.
+    std::uint64_t h = 1469598103934665603ull;
+    auto mix = [&h](std::uint64_t v) { h = (h ^ v) * 1099511628211ull; };
+    for (Index v = 0; v < mesh_.num_vertices(); ++v)
+      for (int k = 0; k < 3; ++k) {
+        std::uint64_t bits = 0;
+        const double c = mesh_.vertices(v, k);
+        std::memcpy(&bits, &c, sizeof bits);
+        mix(bits);
+      }
+    for (Index t = 0; t < mesh_.num_triangles(); ++t)
+      for (int k = 0; k < 3; ++k) mix(static_cast<std::uint64_t>(mesh_.triangles(t, k)));
+    return detail::concat("surface(", source_, " ", mesh_.num_vertices(), "v ",
+                          mesh_.num_triangles(), "t #", h, ")");
+  }
+
+ private:
+  std::array<Eigen::Vector3d, 3> corners(Index t) const {
+    return {mesh_.vertices.row(mesh_.triangles(t, 0)).transpose(),
+            mesh_.vertices.row(mesh_.triangles(t, 1)).transpose(),
+            mesh_.vertices.row(mesh_.triangles(t, 2)).transpose()};
+  }
+
+  /// The pseudo-normal of feature `f` of triangle t: 0 the face, 1..3 vertex f-1, 4..6 the edge
+  /// from local vertex f-4 to the next.
+  Eigen::Vector3d pseudo_normal(Index t, int f) const {
+    if (f == 0) return face_normal_[static_cast<std::size_t>(t)];
+    if (f <= 3) return vertex_normal_[static_cast<std::size_t>(mesh_.triangles(t, f - 1))];
+    const Index u = mesh_.triangles(t, f - 4), v = mesh_.triangles(t, (f - 3) % 3);
+    return edge_normal_.at({std::min(u, v), std::max(u, v)});
+  }
+
+  /// The nearest point of triangle (a, b, c) to p, by the Voronoi region of p (vertex, edge or
+  /// face, in barycentric terms), and which feature it is on (see pseudo_normal).
+  static Eigen::Vector3d closest_on_triangle(const Eigen::Vector3d& p, const Eigen::Vector3d& a,
+                                             const Eigen::Vector3d& b, const Eigen::Vector3d& c,
+                                             int& feature) {
+    const Eigen::Vector3d ab = b - a, ac = c - a, ap = p - a;
+    const double d1 = ab.dot(ap), d2 = ac.dot(ap);
+    if (d1 <= 0 && d2 <= 0) return feature = 1, a;
+    const Eigen::Vector3d bp = p - b;
+    const double d3 = ab.dot(bp), d4 = ac.dot(bp);
+    if (d3 >= 0 && d4 <= d3) return feature = 2, b;
+    const double vc = d1 * d4 - d3 * d2;
+    if (vc <= 0 && d1 >= 0 && d3 <= 0) return feature = 4, Eigen::Vector3d(a + d1 / (d1 - d3) * ab);
+    const Eigen::Vector3d cp = p - c;
+    const double d5 = ab.dot(cp), d6 = ac.dot(cp);
+    if (d6 >= 0 && d5 <= d6) return feature = 3, c;
+    const double vb = d5 * d2 - d1 * d6;
+    if (vb <= 0 && d2 >= 0 && d6 <= 0) return feature = 6, Eigen::Vector3d(a + d2 / (d2 - d6) * ac);
+    const double va = d3 * d6 - d5 * d4;
+    if (va <= 0 && d4 - d3 >= 0 && d5 - d6 >= 0)
+      return feature = 5, Eigen::Vector3d(b + (d4 - d3) / ((d4 - d3) + (d5 - d6)) * (c - b));
+    const double s = 1 / (va + vb + vc);
+    feature = 0;
+    return a + ab * (vb * s) + ac * (vc * s);
+  }
+
+  SurfaceMesh mesh_;
+  std::string source_;
+  double scale_ = 0;
+  std::vector<Eigen::Vector3d> face_normal_, center_, vertex_normal_;
+  std::vector<double> radius_;
+  std::map<std::pair<Index, Index>, Eigen::Vector3d> edge_normal_;
+};
+
+}  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_MESH_SURFACE_SHAPE_HPP
+// ---- end coneflow/mesh/surface_shape.hpp ----
 
 // material
 // ---- begin coneflow/material/bingham.hpp ----

@@ -29,7 +29,8 @@ struct BoundaryVolumeCorrection {
 /// After a step with displacement increment `du` (size space.num_dofs(), already applied to
 /// space.nodes), moves every boundary vertex v with `movable[v]` along its area-weighted normal
 /// so that the straight boundary gains the volume the step's quadratic displacement gave the
-/// curved one. No-op for linear elements.
+/// curved one; a vertex whose move would be at most `negligible_move` [m] keeps its place.
+/// No-op for linear elements.
 ///
 /// Why: with ElementMap::Straight (and after every remeshing, which rebuilds straight elements
 /// from the vertices) the geometry drops each step's mid-edge offsets d_e = du_e - (du_a +
@@ -44,12 +45,15 @@ struct BoundaryVolumeCorrection {
 /// with none movable keeps its dV_f out (reported as swept - added).
 template <class Order>
 BoundaryVolumeCorrection conserve_boundary_volume(FeSpace<Order>& space, const Vector& du,
-                                                  const std::vector<bool>& movable) {
+                                                  const std::vector<bool>& movable,
+                                                  double negligible_move = 0) {
   BoundaryVolumeCorrection out;
   const Index nv = space.num_vertices();
   if (du.size() != space.num_dofs())
     detail::throw_invalid("conserve_boundary_volume: du size", du.size(),
                           detail::concat(space.num_dofs(), " (3 per node)"));
+  if (!(negligible_move >= 0) || !std::isfinite(negligible_move))
+    detail::throw_invalid("conserve_boundary_volume: negligible_move", negligible_move, ">= 0 and finite [m]");
   if (static_cast<Index>(movable.size()) != nv)
     detail::throw_invalid("conserve_boundary_volume: movable size", movable.size(),
                           detail::concat(nv, " (one per mesh vertex)"));
@@ -110,6 +114,10 @@ BoundaryVolumeCorrection conserve_boundary_volume(FeSpace<Order>& space, const V
       // and its share stays out.
       if (!movable[i] || share[i] == 0 || !(projected_area[i] > 0.5 * vertex_area[i])) continue;
       const double move = share[i] / projected_area[i];
+      // Moves below negligible_move (round-off of a body at rest, a flat face sliding on
+      // itself) change no volume that matters and would only roughen flat faces, whose nearly
+      // coplanar vertices the next alpha shape turns into slivers.
+      if (std::abs(move) <= negligible_move) continue;
       space.nodes.row(v) += move * normal[i].transpose();
       out.added_volume += share[i];
       ++out.moved_vertices;

@@ -864,7 +864,8 @@ class Simulation {
 
   /// conserve_boundary_volume() on the accepted step's body: the boundary vertices farther
   /// than 1% of the target edge length from every wall (at `time`, the step's end) move; those
-  /// on or next to a wall keep their place (the walls decide where they are).
+  /// on or next to a wall keep their place (the walls decide where they are), and so do those
+  /// whose move is below 1e-6 of the target edge length (round-off).
   void conserve_volume_off_walls(Body& body, const Vector& du, double time) const {
     auto& space = body.space();
     const double near = 0.01 * remesh_settings_.target_edge_length;
@@ -874,7 +875,7 @@ class Simulation {
       for (const RigidWall& w : walls_)
         if (w.gap(x, time) <= near) movable[static_cast<std::size_t>(v)] = false;
     }
-    conserve_boundary_volume(space, du, movable);
+    conserve_boundary_volume(space, du, movable, 1e-6 * remesh_settings_.target_edge_length);
   }
 
   /// Free particles that crossed a wall (at `time`, the step's end) back onto it; `dt` the
