@@ -18471,7 +18471,14 @@ class Simulation {
       for (const RigidWall& w : walls_)
         if (w.gap(x, time) <= near) movable[static_cast<std::size_t>(v)] = false;
     }
+    const Eigen::Matrix<Scalar, Eigen::Dynamic, 3> before = space.nodes;
     conserve_boundary_volume(space, du, movable, 1e-6 * remesh_settings_.target_edge_length);
+    // The moves are of the order of a mid-edge offset, but an inward one could still flatten a
+    // thin element at the surface: then the step keeps its positions as solved.
+    if (first_invalid_element(space, Vector::Zero(space.num_dofs())).element >= 0) {
+      space.nodes = before;
+      space.mesh.vertices = before.topRows(space.num_vertices());
+    }
   }
 
   /// Free particles that crossed a wall (at `time`, the step's end) back onto it; `dt` the
