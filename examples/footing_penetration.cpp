@@ -47,12 +47,14 @@
 #include "coneflow/mesh/box_shape.hpp"
 #include "coneflow/pfem/simulation.hpp"
 #include "support/cli.hpp"
+#include "support/json_object.hpp"
 
 namespace {
 
 using namespace coneflow;
 using coneflow::examples::parse_double;
 using coneflow::examples::parse_int;
+using coneflow::examples::JsonObject;
 
 constexpr double kPi = 3.14159265358979323846;
 constexpr double kB = 1.0;              // footing width [m]
@@ -113,15 +115,6 @@ Options parse(int argc, char** argv) try {
   throw UsageError(e.what());
 }
 
-RigidWall plane(const char* name, Eigen::Vector3d point, Eigen::Vector3d normal, WallKind kind) {
-  RigidWall w;
-  w.name = name;
-  w.point = point;
-  w.normal = normal;
-  w.kind = kind;
-  return w;
-}
-
 /// The limit analysis of the initial mesh: q_limit / c under a uniform footing pressure.
 template <class Yield>
 double limit_over_c(const TetraMesh& mesh, const Yield& material, double c, bool rough) {
@@ -159,11 +152,11 @@ int run(const Options& o, const Yield& material) {
   const TetraMesh mesh = box_mesh(Eigen::Vector3d(0, 0, -kDepth), Eigen::Vector3d(kLength, kLayer, 0), nx, 1, nz);
   const double la = limit_over_c(mesh, material, o.cohesion, rough);
 
-  std::vector<RigidWall> walls = {plane("symmetry", {0, 0, 0}, {1, 0, 0}, WallKind::Roller),
-                                  plane("far", {kLength, 0, 0}, {-1, 0, 0}, WallKind::Roller),
-                                  plane("front", {0, 0, 0}, {0, 1, 0}, WallKind::Roller),
-                                  plane("rear", {0, kLayer, 0}, {0, -1, 0}, WallKind::Roller),
-                                  plane("base", {0, 0, -kDepth}, {0, 0, 1}, WallKind::NoSlip)};
+  std::vector<RigidWall> walls = {plane_wall("symmetry", {0, 0, 0}, {1, 0, 0}, WallKind::Roller),
+                                  plane_wall("far", {kLength, 0, 0}, {-1, 0, 0}, WallKind::Roller),
+                                  plane_wall("front", {0, 0, 0}, {0, 1, 0}, WallKind::Roller),
+                                  plane_wall("rear", {0, kLayer, 0}, {0, -1, 0}, WallKind::Roller),
+                                  plane_wall("base", {0, 0, -kDepth}, {0, 0, 1}, WallKind::NoSlip)};
   RigidWall footing;
   footing.name = "footing";
   footing.kind = rough ? WallKind::NoSlip : WallKind::Frictionless;
@@ -220,16 +213,15 @@ int run(const Options& o, const Yield& material) {
     std::string ld;
     for (const auto& [p, f] : curve)
       ld += detail::concat(ld.empty() ? "" : ", ", "[", json_number(p), ", ", json_number(f), "]");
-    const std::string json = detail::concat(
-        "{\n  \"program\": \"footing_penetration\",\n  \"criterion\": ", json_string(o.criterion),
-        ",\n  \"roughness\": ", json_string(o.roughness), ",\n  \"cohesion_pa\": ", json_number(o.cohesion),
-        ",\n  \"phi_deg\": ", json_number(o.phi_deg), ",\n  \"elements\": ", mesh.num_tetrahedra(),
-        ",\n  \"cell_m\": ", json_number(h), ",\n  \"speed_m_s\": ", json_number(o.speed),
-        ",\n  \"dt_s\": ", json_number(o.dt), ",\n  \"remesh_every\": ", o.remesh_every,
-        ",\n  \"load_displacement\": [", ld, "]",
-        ",\n  \"plateau_over_cB\": ", std::isfinite(plateau) ? json_number(plateau) : std::string("null"),
-        ",\n  \"limit_analysis_over_cB\": ", json_number(la), ",\n  \"prandtl\": ", json_number(2 + kPi),
-        ",\n  \"wall_time_s\": ", json_number(wall), ",\n  \"stopped\": ", json_string(summary.stopped), "\n}\n");
+    JsonObject j;
+    j.add("program", "footing_penetration").add("criterion", o.criterion);
+    j.add("roughness", o.roughness).add("cohesion_pa", o.cohesion).add("phi_deg", o.phi_deg);
+    j.add("elements", mesh.num_tetrahedra()).add("cell_m", h).add("speed_m_s", o.speed);
+    j.add("dt_s", o.dt).add("remesh_every", o.remesh_every);
+    j.raw("load_displacement", "[" + ld + "]");
+    j.add("plateau_over_cB", plateau).add("limit_analysis_over_cB", la).add("prandtl", 2 + kPi);
+    j.add("wall_time_s", wall).add("stopped", summary.stopped);
+    const std::string json = j.str();
     write_file_atomically(o.json, [&](std::ostream& out) { out << json; });
   }
   return exit_code;

@@ -331,21 +331,13 @@ int runout(const Options& o, const Yield& material) {
   for (Index a = 0; a < space.num_nodes(); ++a)
     settlement = std::max(settlement, initial.displacement.segment<3>(3 * a).norm());
 
-  auto wall = [](const char* name, Eigen::Vector3d p, Eigen::Vector3d n, WallKind k) {
-    RigidWall w;
-    w.name = name;
-    w.point = p;
-    w.normal = n;
-    w.kind = k;
-    return w;
-  };
   const auto& x = mesh.vertices;
   std::vector<RigidWall> walls = {
-      wall("base", {0, 0, -g.foundation_depth}, {0, 0, 1}, WallKind::NoSlip),
-      wall("x-", {x.col(0).minCoeff(), 0, 0}, {1, 0, 0}, WallKind::Roller),
-      wall("x+", {x.col(0).maxCoeff(), 0, 0}, {-1, 0, 0}, WallKind::Roller),
-      wall("y-", {0, x.col(1).minCoeff(), 0}, {0, 1, 0}, WallKind::Roller),
-      wall("y+", {0, x.col(1).maxCoeff(), 0}, {0, -1, 0}, WallKind::Roller)};
+      plane_wall("base", {0, 0, -g.foundation_depth}, {0, 0, 1}, WallKind::NoSlip),
+      plane_wall("x-", {x.col(0).minCoeff(), 0, 0}, {1, 0, 0}, WallKind::Roller),
+      plane_wall("x+", {x.col(0).maxCoeff(), 0, 0}, {-1, 0, 0}, WallKind::Roller),
+      plane_wall("y-", {0, x.col(1).minCoeff(), 0}, {0, 1, 0}, WallKind::Roller),
+      plane_wall("y+", {0, x.col(1).maxCoeff(), 0}, {0, -1, 0}, WallKind::Roller)};
   SimulationSettings settings;
   settings.dt = o.dt;
   settings.remesh_interval = o.remesh_every;

@@ -143,17 +143,9 @@ TetraMesh quarter_column(const Options& o) {
 }
 
 std::vector<RigidWall> slump_walls() {
-  auto wall = [](const char* name, Eigen::Vector3d normal, WallKind kind) {
-    RigidWall w;
-    w.name = name;
-    w.point = Eigen::Vector3d::Zero();
-    w.normal = normal;
-    w.kind = kind;
-    return w;
-  };
-  return {wall("base", {0, 0, 1}, WallKind::NoSlip),
-          wall("symmetry_x", {1, 0, 0}, WallKind::Roller),
-          wall("symmetry_y", {0, 1, 0}, WallKind::Roller)};
+  return {plane_wall("base", Eigen::Vector3d::Zero(), {0, 0, 1}, WallKind::NoSlip),
+          plane_wall("symmetry_x", Eigen::Vector3d::Zero(), {1, 0, 0}, WallKind::Roller),
+          plane_wall("symmetry_y", Eigen::Vector3d::Zero(), {0, 1, 0}, WallKind::Roller)};
 }
 
 /// The deposit: highest point, spread radius and radial profile (see the file comment).

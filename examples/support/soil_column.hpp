@@ -106,18 +106,10 @@ void set_geostatic_stress(IncrementalSolver<Order, Yield, Backend>& body, double
 /// paper's rollers).
 inline std::vector<RigidWall> column_walls() {
   using namespace soil_column;
-  auto wall = [](const char* name, Eigen::Vector3d point, Eigen::Vector3d normal, WallKind kind) {
-    RigidWall w;
-    w.name = name;
-    w.point = point;
-    w.normal = normal;
-    w.kind = kind;
-    return w;
-  };
-  return {wall("base", {0, 0, 0}, {0, 0, 1}, WallKind::NoSlip),
-          wall("back", {0, 0, 0}, {1, 0, 0}, WallKind::NoSlip),
-          wall("front", {0, 0, 0}, {0, 1, 0}, WallKind::Roller),
-          wall("rear", {0, kWidth, 0}, {0, -1, 0}, WallKind::Roller)};
+  return {plane_wall("base", {0, 0, 0}, {0, 0, 1}, WallKind::NoSlip),
+          plane_wall("back", {0, 0, 0}, {1, 0, 0}, WallKind::NoSlip),
+          plane_wall("front", {0, 0, 0}, {0, 1, 0}, WallKind::Roller),
+          plane_wall("rear", {0, kWidth, 0}, {0, -1, 0}, WallKind::Roller)};
 }
 
 /// The geostatic stress at x [Pa]: sigma_zz = -rho g (H - z), sigma_xx = sigma_yy = k0 sigma_zz.

@@ -16962,6 +16962,20 @@ struct RigidWall {
   }
 };
 
+/// A plane wall at rest named `name`, through `point` [m], with `normal` (normalised here) pointing
+/// from the wall into the body, of `kind`, with Coulomb friction coefficient `friction` (read for
+/// WallKind::Coulomb only). Set `motion` or `shape` on the result for other walls.
+inline RigidWall plane_wall(std::string name, const Eigen::Vector3d& point,
+                            const Eigen::Vector3d& normal, WallKind kind, double friction = 0) {
+  RigidWall w;
+  w.name = std::move(name);
+  w.point = point;
+  w.normal = normal.normalized();
+  w.kind = kind;
+  w.friction = friction;
+  return w;
+}
+
 /// A motion at constant velocity `v` [m/s]: displacement v t.
 inline std::function<Eigen::Vector3d(double)> constant_velocity(const Eigen::Vector3d& v) {
   if (!v.allFinite())
@@ -18465,8 +18479,13 @@ class Simulation {
   void conserve_volume_off_walls(Body& body, const Vector& du, double time) const {
     auto& space = body.space();
     const double near = 0.01 * remesh_settings_.target_edge_length;
-    std::vector<bool> movable(static_cast<std::size_t>(space.num_vertices()), true);
+    // Only boundary vertices can move: the wall queries (a linear scan of a triangulated
+    // surface's triangles) are made for them alone.
+    std::vector<bool> movable(static_cast<std::size_t>(space.num_vertices()), false);
+    for (const BoundaryFace& f : space.boundary)
+      for (Index v : f.vertices) movable[static_cast<std::size_t>(v)] = true;
     for (Index v = 0; v < space.num_vertices(); ++v) {
+      if (!movable[static_cast<std::size_t>(v)]) continue;
       const Eigen::Vector3d x = space.nodes.row(v).transpose();
       for (const RigidWall& w : walls_)
         if (w.gap(x, time) <= near) movable[static_cast<std::size_t>(v)] = false;

@@ -98,16 +98,11 @@ TEST_CASE("conserve_boundary_volume: the straight body gets the curved body's vo
 // slump measured 3.2% in 12 steps), with it the step's own error is left.
 TEST_CASE("Simulation keeps a slumping Bingham block's volume with conserve_boundary_volume") {
   const TetraMesh mesh = box_mesh({0, 0, 0}, {0.05, 0.05, 0.1}, 2, 2, 4);
-  auto wall = [](const char* name, Eigen::Vector3d normal, WallKind kind) {
-    RigidWall w;
-    w.name = name;
-    w.normal = normal;
-    w.kind = kind;
-    return w;
-  };
-  const std::vector<RigidWall> walls = {wall("base", Eigen::Vector3d::UnitZ(), WallKind::NoSlip),
-                                        wall("x = 0", Eigen::Vector3d::UnitX(), WallKind::Roller),
-                                        wall("y = 0", Eigen::Vector3d::UnitY(), WallKind::Roller)};
+  const Eigen::Vector3d origin = Eigen::Vector3d::Zero();
+  const std::vector<RigidWall> walls = {
+      plane_wall("base", origin, Eigen::Vector3d::UnitZ(), WallKind::NoSlip),
+      plane_wall("x = 0", origin, Eigen::Vector3d::UnitX(), WallKind::Roller),
+      plane_wall("y = 0", origin, Eigen::Vector3d::UnitY(), WallKind::Roller)};
   auto run = [&](bool conserve) {
     SimulationSettings s;
     s.dt = 0.02;

@@ -26,15 +26,6 @@ TetraMesh with_detached_tetrahedron(TetraMesh mesh, const Eigen::Matrix<double, 
   return mesh;
 }
 
-RigidWall free_wall(const char* name, Eigen::Vector3d point, Eigen::Vector3d normal, WallKind kind) {
-  RigidWall w;
-  w.name = name;
-  w.point = point;
-  w.normal = normal.normalized();
-  w.kind = kind;
-  return w;
-}
-
 }  // namespace
 
 TEST_CASE("Simulation: particles isolated by the alpha shape fly ballistically") {
@@ -86,11 +77,11 @@ TEST_CASE("Simulation: free particles that fall onto a resting block rejoin it")
   corners << 0.15, 0.15, 1.3, 0.85, 0.15, 1.3, 0.5, 0.8, 1.3, 0.5, 0.4, 1.9;
   const TetraMesh mesh = with_detached_tetrahedron(box_mesh({0, 0, 0}, {1, 1, H}, 4, 4, 2), corners);
   const std::vector<RigidWall> walls = {
-      free_wall("base", {0, 0, 0}, {0, 0, 1}, WallKind::NoSlip),
-      free_wall("x0", {0, 0, 0}, {1, 0, 0}, WallKind::Roller),
-      free_wall("x1", {1, 0, 0}, {-1, 0, 0}, WallKind::Roller),
-      free_wall("y0", {0, 0, 0}, {0, 1, 0}, WallKind::Roller),
-      free_wall("y1", {0, 1, 0}, {0, -1, 0}, WallKind::Roller)};
+      plane_wall("base", {0, 0, 0}, {0, 0, 1}, WallKind::NoSlip),
+      plane_wall("x0", {0, 0, 0}, {1, 0, 0}, WallKind::Roller),
+      plane_wall("x1", {1, 0, 0}, {-1, 0, 0}, WallKind::Roller),
+      plane_wall("y0", {0, 0, 0}, {0, 1, 0}, WallKind::Roller),
+      plane_wall("y1", {0, 1, 0}, {0, -1, 0}, WallKind::Roller)};
   SimulationSettings s;
   s.dt = 0.02;
   s.quiet = true;

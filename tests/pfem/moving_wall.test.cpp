@@ -17,17 +17,6 @@ namespace {
 
 constexpr double kMwG = 9.81;
 
-RigidWall moving_test_wall(const char* name, Eigen::Vector3d point, Eigen::Vector3d normal,
-                           WallKind kind, double mu = 0) {
-  RigidWall w;
-  w.name = name;
-  w.point = point;
-  w.normal = normal.normalized();
-  w.kind = kind;
-  w.friction = mu;
-  return w;
-}
-
 template <class Sim>
 Eigen::Vector3d moving_test_centroid(const Sim& sim) {
   const TetraMesh& m = sim.body().space().mesh;
@@ -54,9 +43,9 @@ TEST_CASE("Moving wall: a block pushed along a floor at constant speed moves wit
   const TetraMesh mesh = box_mesh({0, 0, 0}, {side, side, side}, 2, 2, 2);
   for (double mu : {0.0, 0.3}) {
     std::vector<RigidWall> walls = {
-        moving_test_wall("floor", {0, 0, 0}, {0, 0, 1},
+        plane_wall("floor", {0, 0, 0}, {0, 0, 1},
                          mu > 0 ? WallKind::Coulomb : WallKind::Frictionless, mu),
-        moving_test_wall("pusher", {-gap0, 0, 0}, {1, 0, 0}, WallKind::Frictionless)};
+        plane_wall("pusher", {-gap0, 0, 0}, {1, 0, 0}, WallKind::Frictionless)};
     walls[1].motion = constant_velocity({V, 0, 0});
     SimulationSettings s;
     s.dt = dt;
@@ -118,16 +107,16 @@ TEST_CASE("Moving wall: motion helpers and invalid walls") {
   CHECK(lin(0.5)[2] == doctest::Approx(0.5));
   CHECK(lin(2)[2] == doctest::Approx(1.5));
   CHECK(lin(5)[2] == 2);
-  RigidWall w = moving_test_wall("lid", {0, 0, 1}, {0, 0, -1}, WallKind::NoSlip);
+  RigidWall w = plane_wall("lid", {0, 0, 1}, {0, 0, -1}, WallKind::NoSlip);
   w.motion = constant_velocity({0, 0, -0.1});
   CHECK(w.point_at(2)[2] == doctest::Approx(0.8));
   CHECK(w.step_displacement(1, 0.5)[2] == doctest::Approx(-0.05));
   CHECK(w.gap(Eigen::Vector3d(0, 0, 0.5), 2) == doctest::Approx(0.3));
   CHECK_THROWS_WITH_AS(piecewise_linear_motion({0, 0}, {Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero()}),
                        doctest::Contains("times[1]"), Error);
-  RigidWall c = moving_test_wall("rough", {0, 0, 0}, {0, 0, 1}, WallKind::Coulomb, 0);
+  RigidWall c = plane_wall("rough", {0, 0, 0}, {0, 0, 1}, WallKind::Coulomb, 0);
   CHECK_THROWS_WITH_AS(c.validate(), doctest::Contains("friction"), Error);
-  RigidWall r = moving_test_wall("roller", {0, 0, 0}, {0, 1, 0}, WallKind::Roller);
+  RigidWall r = plane_wall("roller", {0, 0, 0}, {0, 1, 0}, WallKind::Roller);
   r.motion = constant_velocity({0, 1, 0});
   CHECK_THROWS_WITH_AS(r.validate(), doctest::Contains("Roller with a motion"), Error);
 }

@@ -31,15 +31,6 @@ namespace {
 
 constexpr double kSimG = 9.81;
 
-RigidWall sim_wall(const char* name, Eigen::Vector3d point, Eigen::Vector3d normal, WallKind kind) {
-  RigidWall w;
-  w.name = name;
-  w.point = point;
-  w.normal = normal.normalized();
-  w.kind = kind;
-  return w;
-}
-
 SimulationSettings quiet_settings(double dt) {
   SimulationSettings s;
   s.dt = dt;
@@ -146,11 +137,11 @@ TEST_CASE("Simulation: a block at rest under gravity stays at rest through 50 re
   // state the block is in equilibrium in.
   const double L = 1, H = 1, rho = 2000, nu = 0.3, k0 = nu / (1 - nu);
   const TetraMesh mesh = box_mesh({0, 0, 0}, {L, L, H}, 2, 2, 4);
-  std::vector<RigidWall> walls = {sim_wall("base", {0, 0, 0}, {0, 0, 1}, WallKind::NoSlip),
-                                  sim_wall("x0", {0, 0, 0}, {1, 0, 0}, WallKind::Roller),
-                                  sim_wall("x1", {L, 0, 0}, {-1, 0, 0}, WallKind::Roller),
-                                  sim_wall("y0", {0, 0, 0}, {0, 1, 0}, WallKind::Roller),
-                                  sim_wall("y1", {0, L, 0}, {0, -1, 0}, WallKind::Roller)};
+  std::vector<RigidWall> walls = {plane_wall("base", {0, 0, 0}, {0, 0, 1}, WallKind::NoSlip),
+                                  plane_wall("x0", {0, 0, 0}, {1, 0, 0}, WallKind::Roller),
+                                  plane_wall("x1", {L, 0, 0}, {-1, 0, 0}, WallKind::Roller),
+                                  plane_wall("y0", {0, 0, 0}, {0, 1, 0}, WallKind::Roller),
+                                  plane_wall("y1", {0, L, 0}, {0, -1, 0}, WallKind::Roller)};
   Simulation<P2P1, DruckerPrager<>> sim(mesh, DruckerPrager<>(1e7, nu, 1e5, 0.5), rho,
                                         {0, 0, -kSimG}, walls, quiet_settings(0.05));
   sim.set_initial_stress([&](const Eigen::Vector3d& x) {
@@ -235,7 +226,7 @@ TEST_CASE("Simulation: a block dropped on a frictionless plane never crosses it;
   const double rho = 1500, side = 0.5;
   const TetraMesh mesh = box_mesh({0, 0, 0.05}, {side, side, 0.05 + side}, 2, 2, 2);
   const Eigen::Vector3d n = Eigen::Vector3d(0, 0, 1);
-  std::vector<RigidWall> walls = {sim_wall("floor", {0, 0, 0}, n, WallKind::Frictionless)};
+  std::vector<RigidWall> walls = {plane_wall("floor", {0, 0, 0}, n, WallKind::Frictionless)};
   SimulationSettings s = quiet_settings(0.02);
   Simulation<P2P1, Elastic> sim(mesh, Elastic(1e6, 0.3), rho, {0, 0, -kSimG}, walls, s);
   double lowest = 1;
@@ -256,7 +247,7 @@ TEST_CASE("Simulation: a block dropped on a frictionless plane never crosses it;
 TEST_CASE_TEMPLATE("Simulation runs with every yield model", Yield, DruckerPrager<>, MohrCoulomb,
                    Bingham, ShearCapYield) {
   const TetraMesh mesh = box_mesh({0, 0, 0}, {1, 0.5, 0.5}, 2, 1, 1);
-  std::vector<RigidWall> walls = {sim_wall("base", {0, 0, 0}, {0, 0, 1}, WallKind::NoSlip)};
+  std::vector<RigidWall> walls = {plane_wall("base", {0, 0, 0}, {0, 0, 1}, WallKind::NoSlip)};
   auto make = []() {
     if constexpr (std::is_same_v<Yield, Bingham>) return Bingham(200, 10, 1e6);
     else if constexpr (std::is_same_v<Yield, ShearCapYield>) return ShearCapYield(1e6, 0.3, 500);
@@ -277,7 +268,7 @@ TEST_CASE_TEMPLATE("Simulation runs with every yield model", Yield, DruckerPrage
 #endif
 TEST_CASE_TEMPLATE("Simulation runs with every backend", Backend, CONEFLOW_SIMULATION_BACKENDS) {
   const TetraMesh mesh = box_mesh({0, 0, 0}, {1, 0.5, 0.5}, 2, 1, 1);
-  std::vector<RigidWall> walls = {sim_wall("base", {0, 0, 0}, {0, 0, 1}, WallKind::NoSlip)};
+  std::vector<RigidWall> walls = {plane_wall("base", {0, 0, 0}, {0, 0, 1}, WallKind::NoSlip)};
   Simulation<P2P1, DruckerPrager<>, Backend> sim(mesh, DruckerPrager<>(1e6, 0.3, 1000, 0.5), 1800,
                                                  {0, 0, -kSimG}, walls, quiet_settings(0.02));
   sim.run(0.06);
@@ -300,8 +291,8 @@ TEST_CASE("Simulation: checkpoint, kill and resume equal an uninterrupted run bi
   fs::remove_all(dir);
   const TetraMesh mesh = box_mesh({0, 0, 0}, {1, 0.5, 1}, 2, 1, 2);
   const std::vector<RigidWall> walls = {
-      sim_wall("base", {0, 0, 0}, {0, 0, 1}, WallKind::NoSlip),
-      sim_wall("back", {0, 0, 0}, {1, 0, 0}, WallKind::NoSlip)};
+      plane_wall("base", {0, 0, 0}, {0, 0, 1}, WallKind::NoSlip),
+      plane_wall("back", {0, 0, 0}, {1, 0, 0}, WallKind::NoSlip)};
   using Sim = Simulation<P2P1, DruckerPrager<>>;
   auto make = [&](const std::string& out) {
     SimulationSettings s = quiet_settings(0.02);
@@ -351,7 +342,7 @@ TEST_CASE("Simulation: a failed solve halves dt; one that keeps failing stops wi
   const fs::path dir = fs::temp_directory_path() / "coneflow_simulation_failure";
   fs::remove_all(dir);
   const TetraMesh mesh = box_mesh({0, 0, 0}, {1, 0.5, 0.5}, 2, 1, 1);
-  const std::vector<RigidWall> walls = {sim_wall("base", {0, 0, 0}, {0, 0, 1}, WallKind::NoSlip)};
+  const std::vector<RigidWall> walls = {plane_wall("base", {0, 0, 0}, {0, 0, 1}, WallKind::NoSlip)};
   SimulationSettings s = quiet_settings(0.02);
   s.ipm.kkt_method = KktMethod::Condensed;  // no generic fall-back: the backend's failure is final
   s.output_dir = dir.string();

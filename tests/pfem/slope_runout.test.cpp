@@ -55,20 +55,12 @@ DirichletConditions runout_supports(const FeSpace<P2P1>& space, const SlopeGeome
 
 /// The same supports as PFEM walls: a no-slip base and rollers.
 std::vector<RigidWall> runout_walls(const TetraMesh& mesh, const SlopeGeometry& g) {
-  auto wall = [](const char* name, Eigen::Vector3d p, Eigen::Vector3d n, WallKind k) {
-    RigidWall w;
-    w.name = name;
-    w.point = p;
-    w.normal = n;
-    w.kind = k;
-    return w;
-  };
   const auto& x = mesh.vertices;
-  return {wall("base", {0, 0, -g.foundation_depth}, {0, 0, 1}, WallKind::NoSlip),
-          wall("x-", {x.col(0).minCoeff(), 0, 0}, {1, 0, 0}, WallKind::Roller),
-          wall("x+", {x.col(0).maxCoeff(), 0, 0}, {-1, 0, 0}, WallKind::Roller),
-          wall("y-", {0, x.col(1).minCoeff(), 0}, {0, 1, 0}, WallKind::Roller),
-          wall("y+", {0, x.col(1).maxCoeff(), 0}, {0, -1, 0}, WallKind::Roller)};
+  return {plane_wall("base", {0, 0, -g.foundation_depth}, {0, 0, 1}, WallKind::NoSlip),
+          plane_wall("x-", {x.col(0).minCoeff(), 0, 0}, {1, 0, 0}, WallKind::Roller),
+          plane_wall("x+", {x.col(0).maxCoeff(), 0, 0}, {-1, 0, 0}, WallKind::Roller),
+          plane_wall("y-", {0, x.col(1).minCoeff(), 0}, {0, 1, 0}, WallKind::Roller),
+          plane_wall("y+", {0, x.col(1).maxCoeff(), 0}, {0, -1, 0}, WallKind::Roller)};
 }
 
 /// Largest nodal speed over the steps of a PFEM run of `steps` steps of `dt` with the strength

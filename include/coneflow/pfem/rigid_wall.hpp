@@ -135,6 +135,20 @@ struct RigidWall {
   }
 };
 
+/// A plane wall at rest named `name`, through `point` [m], with `normal` (normalised here) pointing
+/// from the wall into the body, of `kind`, with Coulomb friction coefficient `friction` (read for
+/// WallKind::Coulomb only). Set `motion` or `shape` on the result for other walls.
+inline RigidWall plane_wall(std::string name, const Eigen::Vector3d& point,
+                            const Eigen::Vector3d& normal, WallKind kind, double friction = 0) {
+  RigidWall w;
+  w.name = std::move(name);
+  w.point = point;
+  w.normal = normal.normalized();
+  w.kind = kind;
+  w.friction = friction;
+  return w;
+}
+
 /// A motion at constant velocity `v` [m/s]: displacement v t.
 inline std::function<Eigen::Vector3d(double)> constant_velocity(const Eigen::Vector3d& v) {
   if (!v.allFinite())

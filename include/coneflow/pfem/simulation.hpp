@@ -869,8 +869,13 @@ class Simulation {
   void conserve_volume_off_walls(Body& body, const Vector& du, double time) const {
     auto& space = body.space();
     const double near = 0.01 * remesh_settings_.target_edge_length;
-    std::vector<bool> movable(static_cast<std::size_t>(space.num_vertices()), true);
+    // Only boundary vertices can move: the wall queries (a linear scan of a triangulated
+    // surface's triangles) are made for them alone.
+    std::vector<bool> movable(static_cast<std::size_t>(space.num_vertices()), false);
+    for (const BoundaryFace& f : space.boundary)
+      for (Index v : f.vertices) movable[static_cast<std::size_t>(v)] = true;
     for (Index v = 0; v < space.num_vertices(); ++v) {
+      if (!movable[static_cast<std::size_t>(v)]) continue;
       const Eigen::Vector3d x = space.nodes.row(v).transpose();
       for (const RigidWall& w : walls_)
         if (w.gap(x, time) <= near) movable[static_cast<std::size_t>(v)] = false;
