@@ -278,6 +278,9 @@ double g_refine_tol = -1;
 // --refine-fraction X: Settings::iterative_refinement_progress_fraction (negative = default).
 double g_refine_fraction = -1;
 double g_static_reg = -1;  // --static-reg: Settings::static_regularization_constant
+int g_correctors = -1;     // --correctors N: Settings::centrality_correctors (negative = default)
+double g_step_increase = -1;  // --step-increase X: Settings::centrality_step_increase
+double g_step_fraction = -1;  // --step-fraction X: Settings::max_step_fraction
 
 template <class Backend>
 StepResult solve_step(const char* name, const ConicProblem& problem, bool verbose) {
@@ -288,6 +291,9 @@ StepResult solve_step(const char* name, const ConicProblem& problem, bool verbos
   if (g_refine_tol > 0) ipm.iterative_refinement_abstol = ipm.iterative_refinement_reltol = g_refine_tol;
   if (g_refine_fraction >= 0) ipm.iterative_refinement_progress_fraction = g_refine_fraction;
   if (g_static_reg >= 0) ipm.static_regularization_constant = g_static_reg;
+  if (g_correctors >= 0) ipm.centrality_correctors = g_correctors;
+  if (g_step_increase > 0) ipm.centrality_step_increase = g_step_increase;
+  if (g_step_fraction > 0) ipm.max_step_fraction = g_step_fraction;
   using Counted = CountingBackend<Backend>;
   Counted::calls = Counted::failures = 0;
   InteriorPointSolver<Counted> solver(problem, ipm);
@@ -473,7 +479,8 @@ void run_size(long target, const Material& material, const Options& opt, bool cv
                     "\"other_per_iteration_s\": %.4f, \"residual_per_iteration_s\": %.4f, "
                     "\"objective\": %.12g, "
                     "\"primal_residual\": %.3e, \"dual_residual\": %.3e, \"gap\": %.3e, "
-                    "\"kkt_solves\": %d, \"refinement_sweeps\": %d, "
+                    "\"kkt_solves\": %d, \"refinement_sweeps\": %d, \"corrector_solves\": %d, "
+                    "\"correctors_accepted\": %d, "
                     "\"iteration_over_factor\": %.3f, \"block_pass_gb_per_iteration\": %.4f, "
                     "\"triangular_gb_per_iteration\": %.4f, \"residual_gb_per_iteration\": %.4f, "
                     "\"read_rate_gbs\": %.2f, \"iteration_over_factor_at_read_rate\": %.3f, "
@@ -484,7 +491,7 @@ void run_size(long target, const Material& material, const Options& opt, bool cv
                     in.setup_time_s, split.iteration, split.assemble, split.factor, split.kkt, split.triangular,
                     in.condensed_block_bytes, split.other, split.residuals, in.primal_objective,
                     in.primal_residual, in.dual_residual, in.gap, in.kkt_solves,
-                    in.refinement_sweeps, split.ratio, split.block_gb, split.triangular_gb, split.residual_gb,
+                    in.refinement_sweeps, in.corrector_solves, in.correctors_accepted, split.ratio, split.block_gb, split.triangular_gb, split.residual_gb,
                     g_read_rate_gbs, split.ratio_at_read_rate, split.ratio_bytes_only);
       }
       std::printf("]");
@@ -544,8 +551,10 @@ void run_size(long target, const Material& material, const Options& opt, bool cv
                   "(residuals %.3f)\n",
                   split.iteration, split.assemble, split.factor, split.kkt, split.triangular, split.blocks,
                   static_cast<double>(in.condensed_block_bytes) / 1e6, split.other, split.residuals);
-      std::printf("        %d kkt solves, %d refinement sweeps; iteration / factorisation %.2f\n",
-                  in.kkt_solves, in.refinement_sweeps, split.ratio);
+      std::printf("        %d kkt solves, %d refinement sweeps, %d centrality correctors (%d kept); "
+                  "iteration / factorisation %.2f\n",
+                  in.kkt_solves, in.refinement_sweeps, in.corrector_solves, in.correctors_accepted,
+                  split.ratio);
       std::printf("        bytes per iteration (counted): blocks %.2f GB at %.1f GB/s, triangular "
                   "%.2f GB at %.1f GB/s, residuals %.2f GB at %.1f GB/s; with these at the read "
                   "rate (%.1f GB/s) iteration / factorisation %.2f, from the factorisation and "
@@ -641,6 +650,7 @@ int main(int argc, char** argv) {
       "            [--material dp|mc|elastic] [--initial k0|zero] [--skip-cvxopt]\n"
       "            [--cvxopt-sizes N,N] [--cvxopt-timeout S] [--skip-step] [--skip-factor]\n"
       "            [--refine-tol X] [--refine-fraction X] [--static-reg X]\n"
+      "            [--correctors N] [--step-increase X] [--step-fraction X]\n"
       "            [--step-max-elements N] [--simplicial-max-dofs N] [--json] [--verbose]";
   Options opt = examples::parse_or_exit(usage, [&] {
     Options parsed;
@@ -653,6 +663,9 @@ int main(int argc, char** argv) {
       else if (args.is("--skip-factor")) parsed.skip_factor = true;
       else if (args.is("--refine-tol")) g_refine_tol = args.number(0);
       else if (args.is("--static-reg")) g_static_reg = args.number(0);
+      else if (args.is("--correctors")) g_correctors = args.integer(0);
+      else if (args.is("--step-increase")) g_step_increase = args.number(0, 1);
+      else if (args.is("--step-fraction")) g_step_fraction = args.number(0, 1);
       else if (args.is("--refine-fraction")) g_refine_fraction = args.number(0, 1);
       else if (args.is("--sizes")) {
         const std::vector<int> v = args.integer_list(6);

@@ -51,6 +51,12 @@ std::vector<SettingsCase> settings_cases() {
   cases.push_back({"max_step_fraction", [](Settings& s, double v) { s.max_step_fraction = v; },
                    {0, 1, -0.5, 1.5, kNan}, 0.5});
   positive("min_step_length", &Settings::min_step_length);
+  cases.push_back({"centrality_correctors",
+                   [](Settings& s, double v) { s.centrality_correctors = static_cast<int>(v); },
+                   {-1, 11}, 2});
+  cases.push_back({"centrality_step_increase",
+                   [](Settings& s, double v) { s.centrality_step_increase = v; },
+                   {0, -0.1, 1.5, kNan}, 1});
   cases.push_back({"equilibrate_max_iter",
                    [](Settings& s, double v) { s.equilibrate_max_iter = static_cast<int>(v); }, {-1}, 0});
   positive("equilibrate_min_scaling", &Settings::equilibrate_min_scaling);
@@ -146,9 +152,9 @@ TEST_CASE("validation: every Settings field refuses a bad value and names itself
     CHECK_NOTHROW(s.validate());
   }
   // Every field validate() checks is in the table (the other five are bools and enums), and
-  // every bad value of it was refused: 91 in all (17 fields > 0 with 4 each, 23 others).
-  CHECK(settings_cases().size() == 26);
-  CHECK(refused == 91);
+  // every bad value of it was refused: 97 in all (17 fields > 0 with 4 each, 29 others).
+  CHECK(settings_cases().size() == 28);
+  CHECK(refused == 97);
   // solve() validates before it does anything.
   ConicProblem p = two_block_problem();
   Settings s;

@@ -42,6 +42,10 @@ struct Info {
   /// the factor.
   int kkt_solves = 0;
   int refinement_sweeps = 0;     ///< iterative-refinement sweeps (one factor solve each)
+  /// Centrality-corrector directions computed (Settings::centrality_correctors), each one more
+  /// refined KKT solve with the iteration's factor (also counted in kkt_solves).
+  int corrector_solves = 0;
+  int correctors_accepted = 0;  ///< of corrector_solves, those whose longer step was kept
   /// Switches from the condensed to the generic KKT path during this solve (0 or 1; only with
   /// KktMethod::Automatic): the condensed factorisation failed, or its refined KKT residual stayed
   /// above 1e-6 relative for 3 iterations. The solve continued from the current iterate.

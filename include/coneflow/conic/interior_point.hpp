@@ -13,6 +13,7 @@
 #include <string>
 #include <vector>
 
+#include "coneflow/conic/centrality_correction.hpp"
 #include "coneflow/conic/cone_product.hpp"
 #include "coneflow/conic/equilibration.hpp"
 #include "coneflow/conic/info.hpp"
@@ -279,6 +280,10 @@ class InteriorPointSolver {
     Vector lam, lam2, tmp(m_), tmp2(m_), e, ws(m_), wz(m_), dsa(m_), dza(m_), dxa(n_);
     // Loop work vectors, allocated once (no allocation inside the iterations).
     Vector xi(n_), q2(n_), target_s(m_);
+    if (settings_.centrality_correctors > 0) {  // the correctors' work, sized before the loop too
+      for (Vector* v : {&cc_u_, &cc_t_, &cc_target_, &cc_dz_, &cc_ds_}) v->resize(m_);
+      cc_dx_.resize(n_);
+    }
     cones_.identity(e);
 
     bool started = initialize(x, s, z);
@@ -422,15 +427,55 @@ class InteriorPointSolver {
       cones_.mul_w(dza, wz);
       cones_.circ(ws, wz, target_s);
       detail::parallel_assign(target_s, target_s + (lam2 - sigma * mu * e));
-      const double d_kappa = kappa * tau + dkappa_a * dtau_a - sigma * mu;
+      double d_kappa = kappa * tau + dkappa_a * dtau_a - sigma * mu;
       double dtau = 0, dkappa = 0;
       if (!direction(1 - sigma, target_s, d_kappa, dx, dz, ds, dtau, dkappa, false, 0.0)) {
         if (switch_to_generic("the condensed corrector was not finite", iter)) continue;
         status = Status::NumericalError;
         break;
       }
-      const double alpha =
-          std::min(1.0, settings_.max_step_fraction * max_step(ds, dz, dtau, dkappa));
+      // Gondzio's multiple centrality correctors (Settings::centrality_correctors): each one more
+      // solve with this iteration's factor. Aim at a step longer by centrality_step_increase:
+      // at the trial point (s, z, tau, kappa) + alpha_t (ds, dz, dtau, dkappa) the scaled
+      // complementarity (W^-T s_t) o (W z_t) and tau_t kappa_t are pulled into
+      // [beta_min, beta_max] sigma mu (eigenvalues, centrality_correction), the direction is
+      // recomputed with that added to its complementarity target (the Newton system is linear
+      // in the targets, so this is the corrector plus the correction's own direction), and kept
+      // only if its step grows by at least kCorrectorAcceptance x the increase.
+      double alpha_max = std::min(1.0, max_step(ds, dz, dtau, dkappa));
+      for (int k = 0; k < settings_.centrality_correctors && alpha_max < 1.0; ++k) {
+        const double alpha_t = std::min(1.0, alpha_max + settings_.centrality_step_increase);
+        const double mu_t = sigma * mu;
+        cones_.mul_winvt(ds, ws);
+        cones_.mul_w(dz, wz);
+        detail::parallel_assign(ws, lam + alpha_t * ws);
+        detail::parallel_assign(wz, lam + alpha_t * wz);
+        cones_.circ(ws, wz, cc_u_);
+        const double lo = kCorrectorBetaMin * mu_t, hi = kCorrectorBetaMax * mu_t;
+        const double worst = detail::centrality_correction(cones_, cc_u_, lo, hi, cc_t_);
+        const double tk = detail::centrality_clip(
+            (tau + alpha_t * dtau) * (kappa + alpha_t * dkappa), lo, hi);
+        if (worst == 0 && tk == 0) break;  // the trial point is already in the band
+        detail::parallel_assign(cc_target_, target_s - cc_t_);
+        const double d_kappa_c = d_kappa - tk;
+        double dtau_c = 0, dkappa_c = 0;
+        ++corrector_solves_;
+        if (!direction(1 - sigma, cc_target_, d_kappa_c, cc_dx_, cc_dz_, cc_ds_, dtau_c, dkappa_c,
+                       false, 0.0))
+          break;  // keep the Mehrotra direction
+        const double alpha_c = std::min(1.0, max_step(cc_ds_, cc_dz_, dtau_c, dkappa_c));
+        if (!(alpha_c >= alpha_max + kCorrectorAcceptance * (alpha_t - alpha_max))) break;
+        ++correctors_accepted_;
+        dx.swap(cc_dx_);
+        dz.swap(cc_dz_);
+        ds.swap(cc_ds_);
+        target_s.swap(cc_target_);
+        dtau = dtau_c;
+        dkappa = dkappa_c;
+        d_kappa = d_kappa_c;
+        alpha_max = alpha_c;
+      }
+      const double alpha = std::min(1.0, settings_.max_step_fraction * alpha_max);
       last_step = alpha;
       // Stall detector of the condensed path (Automatic only): refined solves that stay
       // inaccurate for kStallIterations iterations in a row switch to the generic path.
@@ -520,6 +565,12 @@ class InteriorPointSolver {
   // directions stall at 1e-11 - 1e-9 and need no second pass, an inaccurate backend (tests:
   // HalvingBackend, 1e-1) or the generic factor near the optimum does.
   static constexpr double kDirectionFallbackResidual = 1e-8;
+  // Gondzio's band and acceptance test (Colombo & Gondzio 2008's values): products within
+  // [0.1, 10] x the target sigma mu are left alone; a corrected direction is kept if its step
+  // grows by at least a tenth of the increase aimed at.
+  static constexpr double kCorrectorBetaMin = 0.1;
+  static constexpr double kCorrectorBetaMax = 10.0;
+  static constexpr double kCorrectorAcceptance = 0.1;
 
   std::string kkt_method_name() const {
     const std::string condensed = std::string("condensed/") + Backend::name;
@@ -969,6 +1020,8 @@ class InteriorPointSolver {
     info.factorizations = factorizations_;
     info.kkt_solves = static_cast<int>(kkt_solves_);
     info.refinement_sweeps = static_cast<int>(refinement_sweeps_);
+    info.corrector_solves = corrector_solves_;
+    info.correctors_accepted = correctors_accepted_;
     info.kkt_fallbacks = kkt_fallbacks_;
     info.kkt_fallback_iteration = fallback_iteration_;
     info.kkt_method = kkt_method_name();
@@ -1016,6 +1069,8 @@ class InteriorPointSolver {
   double setup_phase_s_[5] = {0, 0, 0, 0, 0};
   int factorizations_ = 0;
   long kkt_solves_ = 0, refinement_sweeps_ = 0;
+  int corrector_solves_ = 0, correctors_accepted_ = 0;  // Info::corrector_solves, correctors_accepted
+  Vector cc_u_, cc_t_, cc_target_, cc_dx_, cc_dz_, cc_ds_;  // the centrality correctors' work
   Vector ct_x_, ct_s_, ct_z_;  // check_termination: the unscaled iterate (certificates only)
   Vector ref_ex_, ref_ez_, ref_ex2_, ref_ez2_, ref_cx_, ref_cz_, ref_x_, ref_z_, res_wz_, res_hz_;
   Vector mq_, dir_bx_, dir_bz_;  // -q (scaled) and a direction's K-row right-hand side

@@ -46,6 +46,14 @@ struct Settings {
   double reduced_tol_ktratio = 1e-4;     ///< 'Almost' statuses: kappa/tau
 
   double max_step_fraction = 0.99;  ///< fraction of the step to the cone boundary taken
+  /// Gondzio's multiple centrality correctors per iteration: each is one more KKT solve with the
+  /// iteration's factor (refined like the corrector), tried while the step is below 1 and kept
+  /// only if it lengthens the step. Pays where a factorisation costs many solves (see
+  /// docs/performance.md for the measured trade-off); 0 = Mehrotra's predictor-corrector only.
+  int centrality_correctors = 0;
+  /// How much longer a step a centrality corrector aims at (Gondzio's delta): the trial point is
+  /// at min(1, alpha + this) along the current direction.
+  double centrality_step_increase = 0.1;
   double min_step_length = 1e-8;    ///< below this the method stops with InsufficientProgress
 
   bool equilibrate_enable = true;        ///< Ruiz equilibration of [P A'; A 0]
@@ -93,6 +101,12 @@ struct Settings {
     if (!(max_step_fraction > 0 && max_step_fraction < 1))
       detail::throw_invalid("Settings.max_step_fraction", max_step_fraction, "in (0, 1)");
     positive("min_step_length", min_step_length);
+    if (centrality_correctors < 0 || centrality_correctors > 10)
+      detail::throw_invalid("Settings.centrality_correctors", centrality_correctors,
+                            "an integer in [0, 10]");
+    if (!(centrality_step_increase > 0 && centrality_step_increase <= 1))
+      detail::throw_invalid("Settings.centrality_step_increase", centrality_step_increase,
+                            "in (0, 1]");
     if (equilibrate_max_iter < 0)
       detail::throw_invalid("Settings.equilibrate_max_iter", equilibrate_max_iter, ">= 0");
     positive("equilibrate_min_scaling", equilibrate_min_scaling);
