@@ -46,6 +46,7 @@
 #include "coneflow/mesh/box_shape.hpp"
 #include "coneflow/pfem/simulation.hpp"
 #include "support/cli.hpp"
+#include "support/json_object.hpp"
 #include "support/soil_column.hpp"
 
 namespace {
@@ -82,58 +83,41 @@ struct Options {
   double gate_speed = 0;  // > 0: a gate at x = 4 m lifted at this speed [m/s]; 0: free face
 };
 
-struct UsageError : std::runtime_error {
-  using std::runtime_error::runtime_error;
-};
-
-Options parse(int argc, char** argv) try {
+Options parse(int argc, char** argv) {
   Options o;
-  for (int i = 1; i < argc; ++i) {
-    const std::string arg = argv[i];
-    auto value = [&]() -> const char* {
-      if (i + 1 >= argc) throw UsageError(detail::concat(arg, " needs a value"));
-      return argv[++i];
-    };
-    if (arg == "--elements") o.elements = parse_int(arg, value(), 6, 2000000);
-    else if (arg == "--t-end") o.t_end = parse_double(arg, value(), 0, 1e6);
-    else if (arg == "--dt") o.dt = parse_double(arg, value(), 1e-9, 10);
-    else if (arg == "--cohesion") o.cohesion = parse_double(arg, value(), 0, 1e12);
-    else if (arg == "--phi") o.phi_deg = parse_double(arg, value(), 0, 89);
-    else if (arg == "--psi") o.psi_deg = parse_double(arg, value(), 0, 89);
-    else if (arg == "--fit") o.fit = value();
-    else if (arg == "--yield") o.yield = value();
-    else if (arg == "--k0") o.k0 = value();
-    else if (arg == "--out") o.out = value();
-    else if (arg == "--json") o.json = value();
-    else if (arg == "--remesh-every") o.remesh_every = parse_int(arg, value(), 0, 1000000);
-    else if (arg == "--output-every") o.output_every = parse_int(arg, value(), 0, 1000000);
-    else if (arg == "--checkpoint-every") o.checkpoint_every = parse_int(arg, value(), 0, 1000000);
-    else if (arg == "--rest-steps") o.rest_steps = parse_int(arg, value(), 0, 1000000);
-    else if (arg == "--steps") o.steps = parse_int(arg, value(), 0, 100000000);
-    else if (arg == "--resume") o.resume = true;
-    else if (arg == "--quiet") o.quiet = true;
-    else if (arg == "--verbose") o.verbose = true;
-    else if (arg == "--kkt") o.kkt = value();
-    else if (arg == "--gate") o.gate_speed = parse_double(arg, value(), 1e-6, 1e3);
-    else if (arg == "--help" || arg == "-h") throw UsageError("");
-    else throw UsageError(detail::concat("unknown argument '", arg, "'"));
+  CommandLine args(argc, argv, usage);
+  while (args.next()) {
+    if (args.is("--elements")) o.elements = args.integer(6, 2000000);
+    else if (args.is("--t-end")) o.t_end = args.number(0, 1e6);
+    else if (args.is("--dt")) o.dt = args.number(1e-9, 10);
+    else if (args.is("--cohesion")) o.cohesion = args.number(0, 1e12);
+    else if (args.is("--phi")) o.phi_deg = args.number(0, 89);
+    else if (args.is("--psi")) o.psi_deg = args.number(0, 89);
+    else if (args.is("--fit")) o.fit = args.choice({"paper", "plane-strain"}) == 0 ? "paper" : "plane-strain";
+    else if (args.is("--yield")) o.yield = args.choice({"dp", "mc"}) == 0 ? "dp" : "mc";
+    else if (args.is("--k0")) o.k0 = args.choice({"jaky", "elastic"}) == 0 ? "jaky" : "elastic";
+    else if (args.is("--out")) o.out = args.value();
+    else if (args.is("--json")) o.json = args.value();
+    else if (args.is("--remesh-every")) o.remesh_every = args.integer(0, 1000000);
+    else if (args.is("--output-every")) o.output_every = args.integer(0, 1000000);
+    else if (args.is("--checkpoint-every")) o.checkpoint_every = args.integer(0, 1000000);
+    else if (args.is("--rest-steps")) o.rest_steps = args.integer(0, 1000000);
+    else if (args.is("--steps")) o.steps = args.integer(0, 100000000);
+    else if (args.is("--resume")) o.resume = true;
+    else if (args.is("--quiet")) o.quiet = true;
+    else if (args.is("--verbose")) o.verbose = true;
+    else if (args.is("--kkt")) {
+      static const char* const kkt[] = {"automatic", "condensed", "generic"};
+      o.kkt = kkt[args.choice({"automatic", "condensed", "generic"})];
+    } else if (args.is("--gate")) o.gate_speed = args.number(1e-6, 1e3);
+    else args.unknown();
   }
-  if (o.yield != "dp" && o.yield != "mc")
-    throw UsageError(detail::concat("--yield = '", o.yield, "': expected dp or mc"));
-  if (o.fit != "paper" && o.fit != "plane-strain")
-    throw UsageError(detail::concat("--fit = '", o.fit, "': expected paper or plane-strain"));
-  if (o.kkt != "automatic" && o.kkt != "condensed" && o.kkt != "generic")
-    throw UsageError(detail::concat("--kkt = '", o.kkt, "': expected automatic, condensed or generic"));
-  if (o.k0 != "jaky" && o.k0 != "elastic")
-    throw UsageError(detail::concat("--k0 = '", o.k0, "': expected jaky or elastic"));
   if (o.psi_deg > o.phi_deg)
-    throw UsageError(detail::concat("--psi = ", o.psi_deg,
-                                    ": the dilation angle must not exceed --phi = ", o.phi_deg));
+    detail::throw_invalid("--psi", o.psi_deg,
+                          detail::concat("the dilation angle must not exceed --phi = ", o.phi_deg));
   if (o.cohesion == 0 && o.phi_deg == 0)
-    throw UsageError("--cohesion 0 with --phi 0 is a material without strength");
+    throw Error("--cohesion 0 with --phi 0 is a material without strength");
   return o;
-} catch (const Error& e) {
-  throw UsageError(e.what());
 }
 
 /// What the deposit looks like: the furthest particle on the base, the highest particle and the
@@ -274,28 +258,37 @@ int run(const Options& o) {
     std::printf("wrote %s/column.pvd, history.csv, summary.json, column.checkpoint\n", o.out.c_str());
 
   if (!o.json.empty()) {
-    std::string profile, steps;
+    std::string profile = "[", steps = "[";
     for (const auto& [x, z] : d.profile)
-      profile += detail::concat(profile.empty() ? "" : ", ", "[", json_number(x), ", ",
+      profile += detail::concat(profile.size() > 1 ? ", " : "", "[", json_number(x), ", ",
                                 json_number(z), "]");
     for (const StepRecord& r : sim.history())
-      steps += detail::concat(steps.empty() ? "\n    " : ",\n    ", r.to_json());
-    const std::string json = detail::concat(
-        "{\n  \"program\": \"column_collapse\",\n  \"cohesion_pa\": ", json_number(o.cohesion),
-        ",\n  \"phi_deg\": ", json_number(o.phi_deg), ",\n  \"psi_deg\": ", json_number(o.psi_deg),
-        ",\n  \"yield\": ", json_string(Yield::name),
-        ",\n  \"fit\": ", json_string(o.yield == "mc" ? "exact" : o.fit),
-        ",\n  \"initial_elements\": ", mesh.num_tetrahedra(),
-        ",\n  \"dt_s\": ", json_number(o.dt), ",\n  \"gate_speed_m_s\": ", json_number(o.gate_speed), ",\n  \"remesh_every\": ", o.remesh_every,
-        ",\n  \"deposit_length_m\": ", json_number(d.length),
-        ",\n  \"runout_m\": ", json_number(d.length - kLength),
-        ",\n  \"final_height_m\": ", json_number(d.height), ",\n  \"profile\": [", profile,
-        "],\n  \"t_s\": ", json_number(sim.time()), ",\n  \"ipm_iterations\": ", iterations,
-        ",\n  \"solve_s\": ", json_number(solve), ",\n  \"remesh_s\": ", json_number(remesh),
-        ",\n  \"map_s\": ", json_number(map), ",\n  \"min_dihedral_deg\": ",
-        json_number(worst_dihedral), ",\n  \"wall_time_s\": ", json_number(wall),
-        ",\n  \"stopped\": ", json_string(summary.stopped), ",\n  \"steps\": [", steps, "\n  ]\n}\n");
-    write_file_atomically(o.json, [&](std::ostream& out) { out << json; });
+      steps += detail::concat(steps.size() > 1 ? ",\n    " : "\n    ", r.to_json());
+    JsonObject j;
+    j.add("program", "column_collapse")
+        .add("cohesion_pa", o.cohesion)
+        .add("phi_deg", o.phi_deg)
+        .add("psi_deg", o.psi_deg)
+        .add("yield", Yield::name)
+        .add("fit", o.yield == "mc" ? "exact" : o.fit)
+        .add("initial_elements", static_cast<long>(mesh.num_tetrahedra()))
+        .add("dt_s", o.dt)
+        .add("gate_speed_m_s", o.gate_speed)
+        .add("remesh_every", o.remesh_every)
+        .add("deposit_length_m", d.length)
+        .add("runout_m", d.length - kLength)
+        .add("final_height_m", d.height)
+        .raw("profile", profile + "]")
+        .add("t_s", sim.time())
+        .add("ipm_iterations", iterations)
+        .add("solve_s", solve)
+        .add("remesh_s", remesh)
+        .add("map_s", map)
+        .add("min_dihedral_deg", worst_dihedral)
+        .add("wall_time_s", wall)
+        .add("stopped", summary.stopped)
+        .raw("steps", steps + "\n  ]");
+    write_file_atomically(o.json, [&](std::ostream& out) { out << j.str(); });
   }
   return exit_code;
 }
@@ -303,15 +296,11 @@ int run(const Options& o) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  const Options o = parse_or_exit(usage, [&] { return parse(argc, argv); });
   try {
-    const Options o = parse(argc, argv);
     if (o.yield == "mc") return run<MohrCoulomb>(o);
     if (o.fit == "paper") return run<DruckerPrager<DruckerPragerFit::Paper>>(o);
     return run<DruckerPrager<DruckerPragerFit::PlaneStrain>>(o);
-  } catch (const UsageError& e) {
-    if (*e.what()) std::fprintf(stderr, "column_collapse: %s\n", e.what());
-    std::fprintf(stderr, "%s\n", usage);
-    return 2;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "column_collapse: %s\n", e.what());
     return 1;

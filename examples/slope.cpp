@@ -73,12 +73,13 @@
 #include "coneflow/mesh/mesh_quality.hpp"
 #include "coneflow/pfem/simulation.hpp"
 #include "support/cli.hpp"
+#include "support/json_object.hpp"
 
 namespace {
 
 using namespace coneflow;
-using coneflow::examples::parse_double;
-using coneflow::examples::parse_int;
+using coneflow::examples::CommandLine;
+using coneflow::examples::JsonObject;
 
 constexpr double kPi = 3.14159265358979323846;
 constexpr double kGravity = 9.81;  // [m/s^2]
@@ -116,112 +117,58 @@ struct Options {
 
 Options parse(int argc, char** argv) {
   Options o;
-  for (int i = 1; i < argc; ++i) {
-    const std::string arg = argv[i];
-    auto value = [&]() -> const char* {
-      if (i + 1 == argc) throw Error(detail::concat(arg, " needs a value"));
-      return argv[++i];
-    };
-    const double big = 1e6;
-    if (arg == "--geometry")
-      o.geometry = value();
-    else if (arg == "--fos")
-      o.fos = true;
-    else if (arg == "--method")
-      o.method = value();
-    else if (arg == "--corner")
-      o.corner = value();
-    else if (arg == "--criterion")
-      o.criterion = value();
-    else if (arg == "--elements")
-      o.elements = parse_int(arg, value(), 12, 2000000);
-    else if (arg == "--cells-per-height")
-      o.cells_per_height = parse_int(arg, value(), 1, 200);
-    else if (arg == "--height")
-      o.slope.height = parse_double(arg, value(), 1e-3, big);
-    else if (arg == "--gradient")
-      o.slope.gradient = parse_double(arg, value(), 0, 20);
-    else if (arg == "--foundation-depth")
-      o.slope.foundation_depth = parse_double(arg, value(), 1e-3, big);
-    else if (arg == "--toe-extent")
-      o.slope.toe_extent = parse_double(arg, value(), 1e-3, big);
-    else if (arg == "--crest-extent")
-      o.slope.crest_extent = parse_double(arg, value(), 1e-3, big);
-    else if (arg == "--arm-length")
-      o.slope.arm_length = parse_double(arg, value(), 1e-3, big);
-    else if (arg == "--width")
-      o.slope.width = parse_double(arg, value(), 1e-3, big);
-    else if (arg == "--cohesion")
-      o.cohesion = parse_double(arg, value(), 0, 1e12);
-    else if (arg == "--phi")
-      o.phi_deg = parse_double(arg, value(), 0, 60);
-    else if (arg == "--dilation")
-      o.dilation_deg = parse_double(arg, value(), 0, 60);
-    else if (arg == "--density")
-      o.density = parse_double(arg, value(), 1e-3, 1e5);
-    else if (arg == "--young")
-      o.young = parse_double(arg, value(), 1, 1e14);
-    else if (arg == "--poisson")
-      o.poisson = parse_double(arg, value(), 0, 0.49);
-    else if (arg == "--tolerance")
-      o.tolerance = parse_double(arg, value(), 1e-5, 0.2);
-    else if (arg == "--rf-start")
-      o.rf_start = parse_double(arg, value(), 0.05, 50);
-    else if (arg == "--growth")
-      o.growth = parse_double(arg, value(), 1.01, 10);
-    else if (arg == "--load-steps")
-      o.load_steps = parse_int(arg, value(), 1, 100);
-    else if (arg == "--hold-steps")
-      o.hold_steps = parse_int(arg, value(), 0, 100);
-    else if (arg == "--json")
-      o.json = value();
-    else if (arg == "--slip-csv")
-      o.slip_csv = value();
-    else if (arg == "--verbose")
-      o.verbose = true;
-    else if (arg == "--rf")
-      o.rf = parse_double(arg, value(), 0.05, 50);
-    else if (arg == "--t-end")
-      o.t_end = parse_double(arg, value(), 1e-6, 1e4);
-    else if (arg == "--initial-rf")
-      o.initial_rf = parse_double(arg, value(), 0.05, 50);
-    else if (arg == "--dt")
-      o.dt = parse_double(arg, value(), 1e-6, 10);
-    else if (arg == "--remesh-every")
-      o.remesh_every = parse_int(arg, value(), 0, 1000000);
-    else if (arg == "--output")
-      o.output = value();
-    else if (arg == "--output-every")
-      o.output_every = parse_int(arg, value(), 0, 1000000);
-    else if (arg == "--help" || arg == "-h") {
-      std::puts(usage);
-      std::exit(0);
-    } else {
-      detail::throw_invalid("argument", arg, "one of the options in the usage line");
-    }
+  CommandLine args(argc, argv, usage);
+  const double big = 1e6;
+  while (args.next()) {
+    if (args.is("--geometry")) o.geometry = args.choice({"plane", "corner"}) == 0 ? "plane" : "corner";
+    else if (args.is("--fos")) o.fos = true;
+    else if (args.is("--method")) o.method = args.choice({"feasibility", "limit"}) == 0 ? "feasibility" : "limit";
+    else if (args.is("--corner")) o.corner = args.choice({"convex", "concave"}) == 0 ? "convex" : "concave";
+    else if (args.is("--criterion")) {
+      static const char* const names[] = {"mohr-coulomb", "tresca", "drucker-prager-extension",
+                                          "drucker-prager-compression", "drucker-prager-inscribed",
+                                          "drucker-prager-plane-strain"};
+      o.criterion = names[args.choice({names[0], names[1], names[2], names[3], names[4], names[5]})];
+    } else if (args.is("--elements")) o.elements = args.integer(12, 2000000);
+    else if (args.is("--cells-per-height")) o.cells_per_height = args.integer(1, 200);
+    else if (args.is("--height")) o.slope.height = args.number(1e-3, big);
+    else if (args.is("--gradient")) o.slope.gradient = args.number(0, 20);
+    else if (args.is("--foundation-depth")) o.slope.foundation_depth = args.number(1e-3, big);
+    else if (args.is("--toe-extent")) o.slope.toe_extent = args.number(1e-3, big);
+    else if (args.is("--crest-extent")) o.slope.crest_extent = args.number(1e-3, big);
+    else if (args.is("--arm-length")) o.slope.arm_length = args.number(1e-3, big);
+    else if (args.is("--width")) o.slope.width = args.number(1e-3, big);
+    else if (args.is("--cohesion")) o.cohesion = args.number(0, 1e12);
+    else if (args.is("--phi")) o.phi_deg = args.number(0, 60);
+    else if (args.is("--dilation")) o.dilation_deg = args.number(0, 60);
+    else if (args.is("--density")) o.density = args.number(1e-3, 1e5);
+    else if (args.is("--young")) o.young = args.number(1, 1e14);
+    else if (args.is("--poisson")) o.poisson = args.number(0, 0.49);
+    else if (args.is("--tolerance")) o.tolerance = args.number(1e-5, 0.2);
+    else if (args.is("--rf-start")) o.rf_start = args.number(0.05, 50);
+    else if (args.is("--growth")) o.growth = args.number(1.01, 10);
+    else if (args.is("--load-steps")) o.load_steps = args.integer(1, 100);
+    else if (args.is("--hold-steps")) o.hold_steps = args.integer(0, 100);
+    else if (args.is("--json")) o.json = args.value();
+    else if (args.is("--slip-csv")) o.slip_csv = args.value();
+    else if (args.is("--verbose")) o.verbose = true;
+    else if (args.is("--rf")) o.rf = args.number(0.05, 50);
+    else if (args.is("--t-end")) o.t_end = args.number(1e-6, 1e4);
+    else if (args.is("--initial-rf")) o.initial_rf = args.number(0.05, 50);
+    else if (args.is("--dt")) o.dt = args.number(1e-6, 10);
+    else if (args.is("--remesh-every")) o.remesh_every = args.integer(0, 1000000);
+    else if (args.is("--output")) o.output = args.value();
+    else if (args.is("--output-every")) o.output_every = args.integer(0, 1000000);
+    else args.unknown();
   }
-  if (o.geometry != "plane" && o.geometry != "corner")
-    detail::throw_invalid("--geometry", o.geometry.empty() ? "(missing)" : o.geometry,
-                          "plane or corner");
+  if (o.geometry.empty()) detail::throw_invalid("--geometry", "(missing)", "plane or corner");
   if (o.fos && o.rf > 0) throw Error("--fos and --rf are alternatives: give one");
   if (!o.fos && !(o.rf > 0))
     throw Error("--fos (the factor-of-safety search) or --rf (the run-out) is required");
   if (o.rf > 0 && !(o.t_end > 0)) throw Error("--rf needs --t-end S (the run's end time)");
-  if (o.method != "feasibility" && o.method != "limit")
-    detail::throw_invalid("--method", o.method, "feasibility or limit");
-  if (o.corner != "convex" && o.corner != "concave")
-    detail::throw_invalid("--corner", o.corner, "convex or concave");
-  const std::string& c = o.criterion;
-  if (c != "mohr-coulomb" && c != "tresca" && c != "drucker-prager-extension" &&
-      c != "drucker-prager-compression" && c != "drucker-prager-inscribed" &&
-      c != "drucker-prager-plane-strain")
-    detail::throw_invalid("--criterion", c,
-                          "mohr-coulomb, tresca, drucker-prager-extension, "
-                          "drucker-prager-compression, drucker-prager-inscribed or "
-                          "drucker-prager-plane-strain");
   if (o.elements > 0 && o.cells_per_height > 0)
     throw Error("--elements and --cells-per-height are alternatives: give one");
-  if (c == "tresca") {
+  if (o.criterion == "tresca") {
     if (o.phi_deg != 0) detail::throw_invalid("--phi", o.phi_deg, "0 for tresca (no friction)");
     o.dilation_deg = 0;
   }
@@ -375,13 +322,13 @@ int runout(const Options& o, const Yield& material) {
     runout_m = std::max(runout_m, std::hypot(u[3 * a], u[3 * a + 1]));
   long iterations = 0;
   double worst_volume = 0, vmax = 0, step_s = 0;
-  std::string speeds;
+  std::vector<double> speeds;
   for (const StepRecord& r : sim.history()) {
     iterations += r.ipm_iterations;
     if (std::abs(r.volume_change) > std::abs(worst_volume)) worst_volume = r.volume_change;
     vmax = std::max(vmax, r.max_velocity);
     step_s += r.alpha_shape_s + r.remesh_s + r.map_s + r.build_s + r.solve_s;
-    speeds += detail::concat(speeds.empty() ? "" : ", ", json_number(r.max_velocity));
+    speeds.push_back(r.max_velocity);
   }
   const long steps = static_cast<long>(sim.history().size());
   const double wall_s = total.seconds();
@@ -393,26 +340,39 @@ int runout(const Options& o, const Yield& material) {
               worst_volume, iterations, steps ? double(iterations) / steps : 0.0,
               steps ? step_s / steps : 0.0, wall_s);
   if (!o.json.empty()) {
-    const std::string text = detail::concat(
-        "{\n  \"program\": \"slope\",\n  \"geometry\": \"", shape, "\",\n  \"criterion\": \"",
-        o.criterion, "\",\n  \"rf\": ", json_number(o.rf), ",\n  \"cohesion_pa\": ",
-        json_number(o.cohesion), ",\n  \"phi_deg\": ", json_number(o.phi_deg),
-        ",\n  \"dilation_deg\": ", json_number(o.dilation_deg),
-        ",\n  \"elements\": ", mesh.num_tetrahedra(), ",\n  \"cells_per_height\": ", cells,
-        ",\n  \"dt_s\": ", json_number(o.dt), ",\n  \"t_end_s\": ", json_number(o.t_end),
-        ",\n  \"remesh_every\": ", o.remesh_every, ",\n  \"initial_rf\": ", json_number(o.initial_rf),
-        ",\n  \"gravity_stress\": {\"status\": ", json_string(to_string(initial.status)),
-        ", \"iterations\": ", initial.iterations, ", \"seconds\": ", json_number(initial.seconds),
-        ", \"largest_displacement_m\": ", json_number(settlement), "}",
-        ",\n  \"stopped\": ", json_string(summary.stopped), ",\n  \"t_s\": ",
-        json_number(sim.time()), ",\n  \"steps\": ", steps, ",\n  \"runout_m\": ",
-        json_number(runout_m), ",\n  \"largest_velocity_m_s\": ", json_number(vmax),
-        ",\n  \"max_velocity_m_s\": [", speeds, "]", ",\n  \"volume_change\": ",
-        json_number(last_volume), ",\n  \"largest_volume_change\": ", json_number(worst_volume),
-        ",\n  \"ipm_iterations\": ", iterations, ",\n  \"seconds_per_step\": ",
-        json_number(steps ? step_s / steps : 0.0), ",\n  \"wall_time_s\": ", json_number(wall_s),
-        ",\n  \"series\": ", json_string(o.output.empty() ? "" : o.output + "/slope.pvd"), "\n}\n");
-    write_file_atomically(o.json, [&](std::ostream& f) { f << text; });
+    JsonObject gravity;
+    gravity.add("status", to_string(initial.status))
+        .add("iterations", initial.iterations)
+        .add("seconds", initial.seconds)
+        .add("largest_displacement_m", settlement);
+    JsonObject j;
+    j.add("program", "slope")
+        .add("geometry", shape)
+        .add("criterion", o.criterion)
+        .add("rf", o.rf)
+        .add("cohesion_pa", o.cohesion)
+        .add("phi_deg", o.phi_deg)
+        .add("dilation_deg", o.dilation_deg)
+        .add("elements", static_cast<long>(mesh.num_tetrahedra()))
+        .add("cells_per_height", static_cast<long>(cells))
+        .add("dt_s", o.dt)
+        .add("t_end_s", o.t_end)
+        .add("remesh_every", o.remesh_every)
+        .add("initial_rf", o.initial_rf)
+        .raw("gravity_stress", gravity.line())
+        .add("stopped", summary.stopped)
+        .add("t_s", sim.time())
+        .add("steps", steps)
+        .add("runout_m", runout_m)
+        .add("largest_velocity_m_s", vmax)
+        .add("max_velocity_m_s", speeds)
+        .add("volume_change", last_volume)
+        .add("largest_volume_change", worst_volume)
+        .add("ipm_iterations", iterations)
+        .add("seconds_per_step", steps ? step_s / steps : 0.0)
+        .add("wall_time_s", wall_s)
+        .add("series", o.output.empty() ? std::string() : o.output + "/slope.pvd");
+    write_file_atomically(o.json, [&](std::ostream& f) { f << j.str(); });
   }
   if (!o.slip_csv.empty()) {
     const auto& eq = sim.body().equivalent_plastic_strain();
@@ -466,13 +426,7 @@ Run dispatch(const Options& o) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  Options o;
-  try {
-    o = parse(argc, argv);
-  } catch (const std::exception& e) {
-    std::fprintf(stderr, "error: %s\n%s\n", e.what(), usage);
-    return 2;
-  }
+  const Options o = coneflow::examples::parse_or_exit(usage, [&] { return parse(argc, argv); });
   if (o.rf > 0) {
     try {
       return dispatch_runout<void>(o);
@@ -506,30 +460,38 @@ int main(int argc, char** argv) {
           o.method.c_str(), r.fos, r.rf_stable, r.rf_unstable,
           r.converged ? "converged" : "NOT converged", r.solves, r.undetermined, wall);
     } else {
-      std::string bracket;
+      std::string bracket = "[";
       for (std::size_t i = 0; i < r.trials.size(); ++i)
-        bracket += detail::concat(i ? ", " : "", "[", json_number(r.trials[i].rf), ", \"",
-                                  to_string(r.trials[i].outcome), "\", ",
+        bracket += detail::concat(i ? ", " : "", "[", json_number(r.trials[i].rf), ", ",
+                                  json_string(to_string(r.trials[i].outcome)), ", ",
                                   json_number(r.trials[i].multiplier), "]");
-      const std::string text = detail::concat(
-          "{\n  \"geometry\": \"", shape, "\",\n  \"method\": \"", o.method,
-          "\",\n  \"criterion\": \"", o.criterion, "\",\n  \"height_m\": ", json_number(g.height),
-          ",\n  \"gradient\": ", json_number(g.gradient),
-          ",\n  \"foundation_depth_m\": ", json_number(g.foundation_depth),
-          ",\n  \"cohesion_pa\": ", json_number(o.cohesion),
-          ",\n  \"phi_deg\": ", json_number(o.phi_deg),
-          ",\n  \"dilation_deg\": ", json_number(o.dilation_deg),
-          ",\n  \"density_kg_m3\": ", json_number(o.density), ",\n  \"fos\": ", json_number(r.fos),
-          ",\n  \"rf_stable\": ", json_number(r.rf_stable),
-          ",\n  \"rf_unstable\": ", json_number(r.rf_unstable),
-          ",\n  \"converged\": ", r.converged ? "true" : "false", ",\n  \"bracket\": [", bracket,
-          "],\n  \"solves\": ", r.solves, ",\n  \"undetermined\": ", r.undetermined,
-          ",\n  \"load_steps\": ", run.load_steps, ",\n  \"hold_steps\": ", run.hold_steps,
-          ",\n  \"wall_time_s\": ", json_number(wall), ",\n  \"elements\": ", run.tetrahedra,
-          ",\n  \"cells_per_height\": ", run.cells_per_height, ",\n  \"dofs\": ", run.dofs,
-          ",\n  \"min_dihedral_deg\": ", json_number(run.quality.min_dihedral),
-          ",\n  \"max_dihedral_deg\": ", json_number(run.quality.max_dihedral), "\n}\n");
-      write_file_atomically(o.json, [&](std::ostream& s) { s << text; });
+      JsonObject j;
+      j.add("geometry", shape)
+          .add("method", o.method)
+          .add("criterion", o.criterion)
+          .add("height_m", g.height)
+          .add("gradient", g.gradient)
+          .add("foundation_depth_m", g.foundation_depth)
+          .add("cohesion_pa", o.cohesion)
+          .add("phi_deg", o.phi_deg)
+          .add("dilation_deg", o.dilation_deg)
+          .add("density_kg_m3", o.density)
+          .add("fos", r.fos)
+          .add("rf_stable", r.rf_stable)
+          .add("rf_unstable", r.rf_unstable)
+          .add("converged", r.converged)
+          .raw("bracket", bracket + "]")
+          .add("solves", r.solves)
+          .add("undetermined", r.undetermined)
+          .add("load_steps", run.load_steps)
+          .add("hold_steps", run.hold_steps)
+          .add("wall_time_s", wall)
+          .add("elements", static_cast<long>(run.tetrahedra))
+          .add("cells_per_height", static_cast<long>(run.cells_per_height))
+          .add("dofs", static_cast<long>(run.dofs))
+          .add("min_dihedral_deg", run.quality.min_dihedral)
+          .add("max_dihedral_deg", run.quality.max_dihedral);
+      write_file_atomically(o.json, [&](std::ostream& s) { s << j.str(); });
     }
     if (!o.slip_csv.empty()) {
       write_file_atomically(o.slip_csv, [&](std::ostream& s) {

@@ -12,6 +12,7 @@
 
 // core
 #include "coneflow/core/error.hpp"
+#include "coneflow/core/parallel_failure.hpp"
 #include "coneflow/core/timer.hpp"
 #include "coneflow/core/types.hpp"
 
@@ -32,6 +33,7 @@
 #include "coneflow/conic/cbf.hpp"
 #include "coneflow/conic/cbf_reader.hpp"
 #include "coneflow/conic/cbf_writer.hpp"
+#include "coneflow/conic/centrality_correction.hpp"
 #include "coneflow/conic/cone.hpp"
 #include "coneflow/conic/cone_product.hpp"
 #include "coneflow/conic/equilibration.hpp"

@@ -3,7 +3,7 @@
 // Copyright the coneflow authors; GNU General Public License version 3 or later (LICENSE).
 //
 // GENERATED FILE, DO NOT EDIT. Made by tools/amalgamate.py from include/coneflow/
-// coneflow.hpp and the 96 headers it reaches; edit those and rerun the script.
+// coneflow.hpp and the 98 headers it reaches; edit those and rerun the script.
 // Needs Eigen 3.4 and CGAL 5.5 on the include path.
 // The opt-in backends (coneflow/backends/*.hpp) are not part of it.
 #pragma once
@@ -89,6 +89,102 @@ template <class Value>
 }  // namespace coneflow
 #endif  // CONEFLOW_SINGLE_CONEFLOW_CORE_ERROR_HPP
 // ---- end coneflow/core/error.hpp ----
+// ---- begin coneflow/core/parallel_failure.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_CORE_PARALLEL_FAILURE_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_CORE_PARALLEL_FAILURE_HPP
+/// @file
+/// Carries an exception out of an OpenMP loop. An exception that leaves a parallel region ends
+/// the program (std::terminate), so a bad element found on a worker thread would kill a run
+/// instead of reaching the caller as a coneflow::Error it can handle (halve the step, write a
+/// checkpoint). Each guarded loop body catches what it throws; after the loop the exception of
+/// the lowest loop index is rethrown, so the caller sees the same error on any thread count.
+
+#include <exception>
+#include <limits>
+
+// ---- begin coneflow/core/types.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_CORE_TYPES_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_CORE_TYPES_HPP
+/// @file
+/// Scalar, index and sparse-matrix types shared by every layer.
+
+#include <Eigen/Core>
+#include <Eigen/SparseCore>
+
+namespace coneflow {
+
+/// Index type for rows, columns and counts (signed, as Eigen's sparse storage index).
+using Index = int;
+/// Floating-point type of all numerics.
+using Scalar = double;
+/// Dense dynamic vector.
+using Vector = Eigen::Matrix<Scalar, Eigen::Dynamic, 1>;
+/// Dense dynamic matrix (column-major).
+using Matrix = Eigen::Matrix<Scalar, Eigen::Dynamic, Eigen::Dynamic>;
+/// Compressed sparse column matrix, the storage of every sparse operator in coneflow.
+using SparseMatrix = Eigen::SparseMatrix<Scalar, Eigen::ColMajor, Index>;
+/// (row, column, value) triplet for assembling a SparseMatrix.
+using Triplet = Eigen::Triplet<Scalar, Index>;
+
+}  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_CORE_TYPES_HPP
+// ---- end coneflow/core/types.hpp ----
+
+namespace coneflow {
+namespace detail {
+
+/// The first exception (by loop index) thrown by the guarded bodies of one parallel loop.
+/// Usage:
+///
+///     ParallelFailure failure;
+///     #pragma omp parallel for
+///     for (Index i = 0; i < n; ++i) failure.guard(i, [&] { ...may throw... });
+///     failure.rethrow_if_any();
+///
+/// guard() never throws; the bodies of the other indices still run (their results are discarded
+/// by the rethrow), which costs at most one loop's time on a path that ends in an error.
+class ParallelFailure {
+ public:
+  /// Runs body(); if it throws, keeps the exception when i is the lowest failing index so far.
+  template <class Body>
+  void guard(Index i, Body&& body) noexcept {
+    try {
+      body();
+    } catch (...) {
+      record(i, std::current_exception());
+    }
+  }
+
+  /// Whether a guarded body has thrown.
+  bool failed() const { return static_cast<bool>(first_); }
+
+  /// The lowest loop index whose body threw (meaningful only if failed()).
+  Index index() const { return index_; }
+
+  /// Rethrows the lowest index's exception, if any body threw. Call after the parallel loop.
+  void rethrow_if_any() const {
+    if (first_) std::rethrow_exception(first_);
+  }
+
+ private:
+  void record(Index i, std::exception_ptr e) noexcept {
+#pragma omp critical(coneflow_parallel_failure)
+    {
+      if (!first_ || i < index_) {
+        first_ = e;
+        index_ = i;
+      }
+    }
+  }
+
+  std::exception_ptr first_;
+  Index index_ = std::numeric_limits<Index>::max();
+};
+
+}  // namespace detail
+}  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_CORE_PARALLEL_FAILURE_HPP
+// ---- end coneflow/core/parallel_failure.hpp ----
 // ---- begin coneflow/core/timer.hpp ----
 #ifndef CONEFLOW_SINGLE_CONEFLOW_CORE_TIMER_HPP
 #define CONEFLOW_SINGLE_CONEFLOW_CORE_TIMER_HPP
@@ -117,33 +213,6 @@ class Timer {
 }  // namespace coneflow
 #endif  // CONEFLOW_SINGLE_CONEFLOW_CORE_TIMER_HPP
 // ---- end coneflow/core/timer.hpp ----
-// ---- begin coneflow/core/types.hpp ----
-#ifndef CONEFLOW_SINGLE_CONEFLOW_CORE_TYPES_HPP
-#define CONEFLOW_SINGLE_CONEFLOW_CORE_TYPES_HPP
-/// @file
-/// Scalar, index and sparse-matrix types shared by every layer.
-
-#include <Eigen/Core>
-#include <Eigen/SparseCore>
-
-namespace coneflow {
-
-/// Index type for rows, columns and counts (signed, as Eigen's sparse storage index).
-using Index = int;
-/// Floating-point type of all numerics.
-using Scalar = double;
-/// Dense dynamic vector.
-using Vector = Eigen::Matrix<Scalar, Eigen::Dynamic, 1>;
-/// Dense dynamic matrix (column-major).
-using Matrix = Eigen::Matrix<Scalar, Eigen::Dynamic, Eigen::Dynamic>;
-/// Compressed sparse column matrix, the storage of every sparse operator in coneflow.
-using SparseMatrix = Eigen::SparseMatrix<Scalar, Eigen::ColMajor, Index>;
-/// (row, column, value) triplet for assembling a SparseMatrix.
-using Triplet = Eigen::Triplet<Scalar, Index>;
-
-}  // namespace coneflow
-#endif  // CONEFLOW_SINGLE_CONEFLOW_CORE_TYPES_HPP
-// ---- end coneflow/core/types.hpp ----
 
 // linalg
 // ---- begin coneflow/linalg/amd_ordering.hpp ----
@@ -4093,6 +4162,17 @@ inline void write_cbf(const ConicProblem& problem, const std::string& path) {
 // ---- end coneflow/conic/cbf_writer.hpp ----
 #endif  // CONEFLOW_SINGLE_CONEFLOW_CONIC_CBF_HPP
 // ---- end coneflow/conic/cbf.hpp ----
+// ---- begin coneflow/conic/centrality_correction.hpp ----
+#ifndef CONEFLOW_SINGLE_CONEFLOW_CONIC_CENTRALITY_CORRECTION_HPP
+#define CONEFLOW_SINGLE_CONEFLOW_CONIC_CENTRALITY_CORRECTION_HPP
+/// @file
+/// Gondzio's centrality correction on a product of symmetric cones: the complementarity target
+/// that moves the eigenvalues of a trial point's Jordan product back into a band around mu.
+
+#include <algorithm>
+#include <cmath>
+#include <type_traits>
+
 // ---- begin coneflow/conic/cone_product.hpp ----
 #ifndef CONEFLOW_SINGLE_CONEFLOW_CONIC_CONE_PRODUCT_HPP
 #define CONEFLOW_SINGLE_CONEFLOW_CONIC_CONE_PRODUCT_HPP
@@ -4775,6 +4855,62 @@ class ConeProduct {
 }  // namespace coneflow
 #endif  // CONEFLOW_SINGLE_CONEFLOW_CONIC_CONE_PRODUCT_HPP
 // ---- end coneflow/conic/cone_product.hpp ----
+
+namespace coneflow {
+namespace detail {
+
+/// The correction of one eigenvalue l of a complementarity product into [lo, hi]: lo - l below
+/// the band, hi - l above it but not below -hi (a product far above the band is not pulled all
+/// the way down: a large product is harmless, a small one blocks the step), 0 inside.
+inline double centrality_clip(double l, double lo, double hi) {
+  if (l < lo) return lo - l;
+  if (l > hi) return std::max(hi - l, -hi);
+  return 0.0;
+}
+
+/// t = the centrality correction of the cone-wise Jordan product u (size cones.rows()), band
+/// [lo, hi]: on a nonnegative cone entry-wise centrality_clip; on a second-order cone u = l1 c1 +
+/// l2 c2 in its spectral frame (l = u0 -+ |u1|, c = (1, -+u1/|u1|)/2), t = clip(l1) c1 +
+/// clip(l2) c2. Zero-cone rows and positive semidefinite cones get t = 0 (no correction: the PSD
+/// case would need an eigendecomposition per cone, and the solver only uses the correction as an
+/// optional extra direction, so leaving a cone uncorrected is safe). Returns max |t_i|.
+inline double centrality_correction(const ConeProduct& cones, const Vector& u, double lo,
+                                    double hi, Vector& t) {
+  t.setZero(cones.rows());
+  double worst = 0;
+  cones.for_each([&](const auto& c) {
+    using C = std::decay_t<decltype(c)>;
+    const double* uc = u.data() + c.offset;
+    double* tc = t.data() + c.offset;
+    if constexpr (std::is_same_v<C, NonnegativeCone>) {
+      for (Index i = 0; i < c.dim; ++i) {
+        tc[i] = centrality_clip(uc[i], lo, hi);
+        worst = std::max(worst, std::abs(tc[i]));
+      }
+    } else if constexpr (std::is_same_v<C, SecondOrderCone>) {
+      double n1 = 0;
+      for (Index i = 1; i < c.dim; ++i) n1 += uc[i] * uc[i];
+      n1 = std::sqrt(n1);
+      const double c1 = centrality_clip(uc[0] - n1, lo, hi);
+      const double c2 = centrality_clip(uc[0] + n1, lo, hi);
+      tc[0] = 0.5 * (c1 + c2);
+      worst = std::max(worst, std::abs(tc[0]));
+      if (n1 > 0) {
+        const double f = 0.5 * (c2 - c1) / n1;
+        for (Index i = 1; i < c.dim; ++i) {
+          tc[i] = f * uc[i];
+          worst = std::max(worst, std::abs(tc[i]));
+        }
+      }
+    }
+  });
+  return worst;
+}
+
+}  // namespace detail
+}  // namespace coneflow
+#endif  // CONEFLOW_SINGLE_CONEFLOW_CONIC_CENTRALITY_CORRECTION_HPP
+// ---- end coneflow/conic/centrality_correction.hpp ----
 // ---- begin coneflow/conic/equilibration.hpp ----
 #ifndef CONEFLOW_SINGLE_CONEFLOW_CONIC_EQUILIBRATION_HPP
 #define CONEFLOW_SINGLE_CONEFLOW_CONIC_EQUILIBRATION_HPP
@@ -4833,6 +4969,14 @@ struct Settings {
   double reduced_tol_ktratio = 1e-4;     ///< 'Almost' statuses: kappa/tau
 
   double max_step_fraction = 0.99;  ///< fraction of the step to the cone boundary taken
+  /// Gondzio's multiple centrality correctors per iteration: each is one more KKT solve with the
+  /// iteration's factor (refined like the corrector), tried while the step is below 1 and kept
+  /// only if it lengthens the step. Pays where a factorisation costs many solves (see
+  /// docs/performance.md for the measured trade-off); 0 = Mehrotra's predictor-corrector only.
+  int centrality_correctors = 0;
+  /// How much longer a step a centrality corrector aims at (Gondzio's delta): the trial point is
+  /// at min(1, alpha + this) along the current direction.
+  double centrality_step_increase = 0.1;
   double min_step_length = 1e-8;    ///< below this the method stops with InsufficientProgress
 
   bool equilibrate_enable = true;        ///< Ruiz equilibration of [P A'; A 0]
@@ -4880,6 +5024,12 @@ struct Settings {
     if (!(max_step_fraction > 0 && max_step_fraction < 1))
       detail::throw_invalid("Settings.max_step_fraction", max_step_fraction, "in (0, 1)");
     positive("min_step_length", min_step_length);
+    if (centrality_correctors < 0 || centrality_correctors > 10)
+      detail::throw_invalid("Settings.centrality_correctors", centrality_correctors,
+                            "an integer in [0, 10]");
+    if (!(centrality_step_increase > 0 && centrality_step_increase <= 1))
+      detail::throw_invalid("Settings.centrality_step_increase", centrality_step_increase,
+                            "in (0, 1]");
     if (equilibrate_max_iter < 0)
       detail::throw_invalid("Settings.equilibrate_max_iter", equilibrate_max_iter, ">= 0");
     positive("equilibrate_min_scaling", equilibrate_min_scaling);
@@ -5161,6 +5311,10 @@ struct Info {
   /// the factor.
   int kkt_solves = 0;
   int refinement_sweeps = 0;     ///< iterative-refinement sweeps (one factor solve each)
+  /// Centrality-corrector directions computed (Settings::centrality_correctors), each one more
+  /// refined KKT solve with the iteration's factor (also counted in kkt_solves).
+  int corrector_solves = 0;
+  int correctors_accepted = 0;  ///< of corrector_solves, those whose longer step was kept
   /// Switches from the condensed to the generic KKT path during this solve (0 or 1; only with
   /// KktMethod::Automatic): the condensed factorisation failed, or its refined KKT residual stayed
   /// above 1e-6 relative for 3 iterations. The solve continued from the current iterate.
@@ -7037,6 +7191,10 @@ class InteriorPointSolver {
     Vector lam, lam2, tmp(m_), tmp2(m_), e, ws(m_), wz(m_), dsa(m_), dza(m_), dxa(n_);
     // Loop work vectors, allocated once (no allocation inside the iterations).
     Vector xi(n_), q2(n_), target_s(m_);
+    if (settings_.centrality_correctors > 0) {  // the correctors' work, sized before the loop too
+      for (Vector* v : {&cc_u_, &cc_t_, &cc_target_, &cc_dz_, &cc_ds_}) v->resize(m_);
+      cc_dx_.resize(n_);
+    }
     cones_.identity(e);
 
     bool started = initialize(x, s, z);
@@ -7180,15 +7338,57 @@ class InteriorPointSolver {
       cones_.mul_w(dza, wz);
       cones_.circ(ws, wz, target_s);
       detail::parallel_assign(target_s, target_s + (lam2 - sigma * mu * e));
-      const double d_kappa = kappa * tau + dkappa_a * dtau_a - sigma * mu;
+      double d_kappa = kappa * tau + dkappa_a * dtau_a - sigma * mu;
       double dtau = 0, dkappa = 0;
       if (!direction(1 - sigma, target_s, d_kappa, dx, dz, ds, dtau, dkappa, false, 0.0)) {
         if (switch_to_generic("the condensed corrector was not finite", iter)) continue;
         status = Status::NumericalError;
         break;
       }
-      const double alpha =
-          std::min(1.0, settings_.max_step_fraction * max_step(ds, dz, dtau, dkappa));
+      // Gondzio's multiple centrality correctors (Settings::centrality_correctors): each one more
+      // solve with this iteration's factor. Aim at a step longer by centrality_step_increase:
+      // at the trial point (s, z, tau, kappa) + alpha_t (ds, dz, dtau, dkappa) the scaled
+      // complementarity (W^-T s_t) o (W z_t) and tau_t kappa_t are pulled into
+      // [beta_min, beta_max] sigma mu (eigenvalues, centrality_correction), the direction is
+      // recomputed with that added to its complementarity target (the Newton system is linear
+      // in the targets, so this is the corrector plus the correction's own direction), and kept
+      // only if its step grows by at least kCorrectorAcceptance x the increase.
+      // Not clamped at 1: with no corrector, alpha = min(1, fraction x the largest step) as
+      // before the correctors came in (a largest step beyond 1 / fraction gives a full step).
+      double alpha_max = max_step(ds, dz, dtau, dkappa);
+      for (int k = 0; k < settings_.centrality_correctors && alpha_max < 1.0; ++k) {
+        const double alpha_t = std::min(1.0, alpha_max + settings_.centrality_step_increase);
+        const double mu_t = sigma * mu;
+        cones_.mul_winvt(ds, ws);
+        cones_.mul_w(dz, wz);
+        detail::parallel_assign(ws, lam + alpha_t * ws);
+        detail::parallel_assign(wz, lam + alpha_t * wz);
+        cones_.circ(ws, wz, cc_u_);
+        const double lo = kCorrectorBetaMin * mu_t, hi = kCorrectorBetaMax * mu_t;
+        const double worst = detail::centrality_correction(cones_, cc_u_, lo, hi, cc_t_);
+        const double tk = detail::centrality_clip(
+            (tau + alpha_t * dtau) * (kappa + alpha_t * dkappa), lo, hi);
+        if (worst == 0 && tk == 0) break;  // the trial point is already in the band
+        detail::parallel_assign(cc_target_, target_s - cc_t_);
+        const double d_kappa_c = d_kappa - tk;
+        double dtau_c = 0, dkappa_c = 0;
+        ++corrector_solves_;
+        if (!direction(1 - sigma, cc_target_, d_kappa_c, cc_dx_, cc_dz_, cc_ds_, dtau_c, dkappa_c,
+                       false, 0.0))
+          break;  // keep the Mehrotra direction
+        const double alpha_c = max_step(cc_ds_, cc_dz_, dtau_c, dkappa_c);
+        if (!(alpha_c >= alpha_max + kCorrectorAcceptance * (alpha_t - alpha_max))) break;
+        ++correctors_accepted_;
+        dx.swap(cc_dx_);
+        dz.swap(cc_dz_);
+        ds.swap(cc_ds_);
+        target_s.swap(cc_target_);
+        dtau = dtau_c;
+        dkappa = dkappa_c;
+        d_kappa = d_kappa_c;
+        alpha_max = alpha_c;
+      }
+      const double alpha = std::min(1.0, settings_.max_step_fraction * alpha_max);
       last_step = alpha;
       // Stall detector of the condensed path (Automatic only): refined solves that stay
       // inaccurate for kStallIterations iterations in a row switch to the generic path.
@@ -7278,6 +7478,12 @@ class InteriorPointSolver {
   // directions stall at 1e-11 - 1e-9 and need no second pass, an inaccurate backend (tests:
   // HalvingBackend, 1e-1) or the generic factor near the optimum does.
   static constexpr double kDirectionFallbackResidual = 1e-8;
+  // Gondzio's band and acceptance test (Colombo & Gondzio 2008's values): products within
+  // [0.1, 10] x the target sigma mu are left alone; a corrected direction is kept if its step
+  // grows by at least a tenth of the increase aimed at.
+  static constexpr double kCorrectorBetaMin = 0.1;
+  static constexpr double kCorrectorBetaMax = 10.0;
+  static constexpr double kCorrectorAcceptance = 0.1;
 
   std::string kkt_method_name() const {
     const std::string condensed = std::string("condensed/") + Backend::name;
@@ -7727,6 +7933,8 @@ class InteriorPointSolver {
     info.factorizations = factorizations_;
     info.kkt_solves = static_cast<int>(kkt_solves_);
     info.refinement_sweeps = static_cast<int>(refinement_sweeps_);
+    info.corrector_solves = corrector_solves_;
+    info.correctors_accepted = correctors_accepted_;
     info.kkt_fallbacks = kkt_fallbacks_;
     info.kkt_fallback_iteration = fallback_iteration_;
     info.kkt_method = kkt_method_name();
@@ -7774,6 +7982,8 @@ class InteriorPointSolver {
   double setup_phase_s_[5] = {0, 0, 0, 0, 0};
   int factorizations_ = 0;
   long kkt_solves_ = 0, refinement_sweeps_ = 0;
+  int corrector_solves_ = 0, correctors_accepted_ = 0;  // Info::corrector_solves, correctors_accepted
+  Vector cc_u_, cc_t_, cc_target_, cc_dx_, cc_dz_, cc_ds_;  // the centrality correctors' work
   Vector ct_x_, ct_s_, ct_z_;  // check_termination: the unscaled iterate (certificates only)
   Vector ref_ex_, ref_ez_, ref_ex2_, ref_ez2_, ref_cx_, ref_cz_, ref_x_, ref_z_, res_wz_, res_hz_;
   Vector mq_, dir_bx_, dir_bz_;  // -q (scaled) and a direction's K-row right-hand side
@@ -15742,8 +15952,11 @@ class PointLocator {
         throw Error(detail::concat("PointLocator::locate_all: points row ", i, " = (",
                                    points.row(i), "): coordinates must be finite"));
     std::vector<Location> out(static_cast<std::size_t>(n));
+    detail::ParallelFailure failure;  // e.g. bad_alloc: it must not leave the OpenMP region
 #pragma omp parallel for schedule(dynamic, 256)
-    for (Index i = 0; i < n; ++i) out[static_cast<std::size_t>(i)] = locate(points.row(i).transpose());
+    for (Index i = 0; i < n; ++i)
+      failure.guard(i, [&] { out[static_cast<std::size_t>(i)] = locate(points.row(i).transpose()); });
+    failure.rethrow_if_any();
     return out;
   }
 
@@ -15974,13 +16187,13 @@ void mass_and_momentum(const FeSpace<Order>& space, const Vector& velocity, doub
   const Index ne = space.num_elements();
   std::vector<double> volume(static_cast<std::size_t>(ne));
   std::vector<Eigen::Vector3d> integral(static_cast<std::size_t>(ne));
-  Index failed = ne;  // an Error must not leave an OpenMP region: the first bad element, rethrown
-#pragma omp parallel for schedule(static) reduction(min : failed)
+  detail::ParallelFailure failure;  // an Error must not leave the OpenMP region: rethrown after
+#pragma omp parallel for schedule(static)
   for (Index e = 0; e < ne; ++e) {
-    const auto& nodes = space.elements[static_cast<std::size_t>(e)];
-    Eigen::Matrix<double, 3, N> v;
-    for (int a = 0; a < N; ++a) v.col(a) = velocity.segment<3>(3 * nodes[a]);
-    try {
+    failure.guard(e, [&] {
+      const auto& nodes = space.elements[static_cast<std::size_t>(e)];
+      Eigen::Matrix<double, 3, N> v;
+      for (int a = 0; a < N; ++a) v.col(a) = velocity.segment<3>(3 * nodes[a]);
       space.with_geometry(e, [&](const auto& g) {
         constexpr bool affine = std::decay_t<decltype(g)>::affine;
         const QuadratureRule<3>& rule = tetrahedron_quadrature(
@@ -15994,11 +16207,9 @@ void mass_and_momentum(const FeSpace<Order>& space, const Vector& velocity, doub
         integral[static_cast<std::size_t>(e)] = sum;
         volume[static_cast<std::size_t>(e)] = g.volume;
       });
-    } catch (const Error&) {
-      failed = std::min(failed, e);
-    }
+    });
   }
-  if (failed < ne) space.element_volume(failed);  // throws that element's Error
+  failure.rethrow_if_any();  // the lowest bad element's Error, on any thread count
   double total = 0;
   Eigen::Vector3d sum = Eigen::Vector3d::Zero();
   for (Index e = 0; e < ne; ++e) {
@@ -16045,8 +16256,9 @@ BodyFields<Order> map_fields(const FeSpace<Order>& from, const BodyFields<Order>
   const std::vector<Location> at_nodes = locator.locate_all(node_x);
   out.state.velocity.resize(to.num_dofs());
   out.displacement.resize(to.num_dofs());
+  detail::ParallelFailure node_failure;
 #pragma omp parallel for schedule(static)
-  for (Index a = 0; a < nn; ++a) {
+  for (Index a = 0; a < nn; ++a) node_failure.guard(a, [&] {
     const Location& loc = at_nodes[static_cast<std::size_t>(a)];
     const auto& old_nodes = from.elements[static_cast<std::size_t>(loc.tetrahedron)];
     const auto w = detail::snapped_shape_values<Order::displacement_degree>(
@@ -16059,7 +16271,8 @@ BodyFields<Order> map_fields(const FeSpace<Order>& from, const BodyFields<Order>
     }
     out.state.velocity.template segment<3>(3 * a) = v;
     out.displacement.template segment<3>(3 * a) = u;
-  }
+  });
+  node_failure.rethrow_if_any();
   for (const Location& loc : at_nodes)
     if (loc.distance > 0) {
       ++measured.nodes_outside;
@@ -16072,22 +16285,25 @@ BodyFields<Order> map_fields(const FeSpace<Order>& from, const BodyFields<Order>
     return SN == 4 ? Eigen::RowVector3d(xv.row(s)) : Eigen::RowVector3d(0.25 * xv.colwise().sum());
   };
   Eigen::Matrix<double, Eigen::Dynamic, 3> inside_x(static_cast<Index>(ne) * SN, 3);
+  detail::ParallelFailure inset_failure;
 #pragma omp parallel for schedule(static)
-  for (Index e = 0; e < ne; ++e) {
+  for (Index e = 0; e < ne; ++e) inset_failure.guard(e, [&] {
     const TetVertices xv = to.element_vertices(e);
     const Eigen::RowVector3d centroid = 0.25 * xv.colwise().sum();
     for (int s = 0; s < SN; ++s)
       inside_x.row(e * SN + s) =
           stress_node(xv, s) + detail::kMappingInset * (centroid - stress_node(xv, s));
-  }
+  });
+  inset_failure.rethrow_if_any();
   const std::vector<Location> at_stress = locator.locate_all(inside_x);
   const bool plastic = !fields.plastic_strain.empty();
   const bool equivalent = !fields.equivalent_plastic_strain.empty();
   out.state.stress.resize(static_cast<std::size_t>(ne));
   if (plastic) out.plastic_strain.resize(static_cast<std::size_t>(ne));
   if (equivalent) out.equivalent_plastic_strain.resize(static_cast<std::size_t>(ne));
+  detail::ParallelFailure stress_failure;
 #pragma omp parallel for schedule(static)
-  for (Index e = 0; e < ne; ++e) {
+  for (Index e = 0; e < ne; ++e) stress_failure.guard(e, [&] {
     const std::size_t se = static_cast<std::size_t>(e);
     const TetVertices xv = to.element_vertices(e);
     for (int s = 0; s < SN; ++s) {
@@ -16108,7 +16324,8 @@ BodyFields<Order> map_fields(const FeSpace<Order>& from, const BodyFields<Order>
         out.equivalent_plastic_strain[se][s] =
             std::max(0.0, w.dot(fields.equivalent_plastic_strain[t]));
     }
-  }
+  });
+  stress_failure.rethrow_if_any();
 
   // Always measured: the pass over the new elements is also their check (an inverted element
   // throws here), and costs little next to the location.
@@ -17828,8 +18045,10 @@ class Simulation {
     const Vector& v = body_->state().velocity;
     // Per element on the threads, summed in element order: the same bits on any thread count.
     std::vector<double> part(static_cast<std::size_t>(space.num_elements()), 0.0);
+    // An inverted element throws in with_geometry: carried out of the region, not std::terminate.
+    detail::ParallelFailure failure;
 #pragma omp parallel for schedule(static)
-    for (Index e = 0; e < space.num_elements(); ++e) {
+    for (Index e = 0; e < space.num_elements(); ++e) failure.guard(e, [&] {
       const auto m = space.with_geometry(
           e, [](const auto& g) { return element_scalar_mass<Order>(g); });
       const auto& nodes = space.elements[static_cast<std::size_t>(e)];
@@ -17839,7 +18058,8 @@ class Simulation {
           k += 0.5 * density_ * m(a, b) *
                v.template segment<3>(3 * nodes[a]).dot(v.template segment<3>(3 * nodes[b]));
       part[static_cast<std::size_t>(e)] = k;
-    }
+    });
+    failure.rethrow_if_any();
     double ke = 0;
     for (double k : part) ke += k;
     for (Index i = 0; i < free_v_.rows(); ++i) ke += 0.5 * free_mass_ * free_v_.row(i).squaredNorm();

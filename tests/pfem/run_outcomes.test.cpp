@@ -11,6 +11,7 @@
 
 #include <omp.h>
 
+#include "support/temp_dir.hpp"
 #include "coneflow/material/drucker_prager.hpp"
 #include "coneflow/mesh/box.hpp"
 #include "coneflow/pfem/simulation.hpp"
@@ -44,7 +45,7 @@ Simulation<P2P1, DruckerPrager<>> small_column(const SimulationSettings& s) {
 
 TEST_CASE("Simulation counts AlmostSolved steps, and refuses them on request") {
   namespace fs = std::filesystem;
-  const fs::path dir = fs::temp_directory_path() / "coneflow_run_outcomes_almost";
+  const fs::path dir = coneflow::test::process_temp_dir("coneflow_run_outcomes_almost");
   fs::remove_all(dir);
   SimulationSettings s;
   s.dt = 0.02;
@@ -94,7 +95,7 @@ TEST_CASE("Simulation: the same run twice writes the same files bit for bit (two
     ~Restore() { omp_set_num_threads(n); }
   } restore{threads_before};
   namespace fs = std::filesystem;
-  const fs::path root = fs::temp_directory_path() / "coneflow_run_outcomes_twice";
+  const fs::path root = coneflow::test::process_temp_dir("coneflow_run_outcomes_twice");
   fs::remove_all(root);
   std::vector<std::string> histories;
   for (const char* name : {"first", "second"}) {

@@ -11,6 +11,7 @@
 
 #include <omp.h>
 
+#include "support/temp_dir.hpp"
 #include "coneflow/linalg/simplicial.hpp"
 #include "coneflow/linalg/supernodal.hpp"
 #include "coneflow/material/bingham.hpp"
@@ -287,7 +288,7 @@ TEST_CASE("Simulation: checkpoint, kill and resume equal an uninterrupted run bi
     ~Restore() { omp_set_num_threads(n); }
   } restore{threads_before};
   namespace fs = std::filesystem;
-  const fs::path dir = fs::temp_directory_path() / "coneflow_simulation_resume";
+  const fs::path dir = coneflow::test::process_temp_dir("coneflow_simulation_resume");
   fs::remove_all(dir);
   const TetraMesh mesh = box_mesh({0, 0, 0}, {1, 0.5, 1}, 2, 1, 2);
   const std::vector<RigidWall> walls = {
@@ -339,7 +340,7 @@ TEST_CASE("Simulation: checkpoint, kill and resume equal an uninterrupted run bi
 TEST_CASE("Simulation: a failed solve halves dt; one that keeps failing stops with an Error and "
           "a valid checkpoint") {
   namespace fs = std::filesystem;
-  const fs::path dir = fs::temp_directory_path() / "coneflow_simulation_failure";
+  const fs::path dir = coneflow::test::process_temp_dir("coneflow_simulation_failure");
   fs::remove_all(dir);
   const TetraMesh mesh = box_mesh({0, 0, 0}, {1, 0.5, 0.5}, 2, 1, 1);
   const std::vector<RigidWall> walls = {plane_wall("base", {0, 0, 0}, {0, 0, 1}, WallKind::NoSlip)};

@@ -442,7 +442,9 @@ class InteriorPointSolver {
       // recomputed with that added to its complementarity target (the Newton system is linear
       // in the targets, so this is the corrector plus the correction's own direction), and kept
       // only if its step grows by at least kCorrectorAcceptance x the increase.
-      double alpha_max = std::min(1.0, max_step(ds, dz, dtau, dkappa));
+      // Not clamped at 1: with no corrector, alpha = min(1, fraction x the largest step) as
+      // before the correctors came in (a largest step beyond 1 / fraction gives a full step).
+      double alpha_max = max_step(ds, dz, dtau, dkappa);
       for (int k = 0; k < settings_.centrality_correctors && alpha_max < 1.0; ++k) {
         const double alpha_t = std::min(1.0, alpha_max + settings_.centrality_step_increase);
         const double mu_t = sigma * mu;
@@ -463,7 +465,7 @@ class InteriorPointSolver {
         if (!direction(1 - sigma, cc_target_, d_kappa_c, cc_dx_, cc_dz_, cc_ds_, dtau_c, dkappa_c,
                        false, 0.0))
           break;  // keep the Mehrotra direction
-        const double alpha_c = std::min(1.0, max_step(cc_ds_, cc_dz_, dtau_c, dkappa_c));
+        const double alpha_c = max_step(cc_ds_, cc_dz_, dtau_c, dkappa_c);
         if (!(alpha_c >= alpha_max + kCorrectorAcceptance * (alpha_t - alpha_max))) break;
         ++correctors_accepted_;
         dx.swap(cc_dx_);

@@ -57,6 +57,7 @@
 #include <Eigen/Core>
 
 #include "coneflow/core/error.hpp"
+#include "coneflow/core/parallel_failure.hpp"
 #include "coneflow/core/timer.hpp"
 #include "coneflow/core/types.hpp"
 #include "coneflow/fem/fe_space.hpp"
@@ -205,13 +206,13 @@ void mass_and_momentum(const FeSpace<Order>& space, const Vector& velocity, doub
   const Index ne = space.num_elements();
   std::vector<double> volume(static_cast<std::size_t>(ne));
   std::vector<Eigen::Vector3d> integral(static_cast<std::size_t>(ne));
-  Index failed = ne;  // an Error must not leave an OpenMP region: the first bad element, rethrown
-#pragma omp parallel for schedule(static) reduction(min : failed)
+  detail::ParallelFailure failure;  // an Error must not leave the OpenMP region: rethrown after
+#pragma omp parallel for schedule(static)
   for (Index e = 0; e < ne; ++e) {
-    const auto& nodes = space.elements[static_cast<std::size_t>(e)];
-    Eigen::Matrix<double, 3, N> v;
-    for (int a = 0; a < N; ++a) v.col(a) = velocity.segment<3>(3 * nodes[a]);
-    try {
+    failure.guard(e, [&] {
+      const auto& nodes = space.elements[static_cast<std::size_t>(e)];
+      Eigen::Matrix<double, 3, N> v;
+      for (int a = 0; a < N; ++a) v.col(a) = velocity.segment<3>(3 * nodes[a]);
       space.with_geometry(e, [&](const auto& g) {
         constexpr bool affine = std::decay_t<decltype(g)>::affine;
         const QuadratureRule<3>& rule = tetrahedron_quadrature(
@@ -225,11 +226,9 @@ void mass_and_momentum(const FeSpace<Order>& space, const Vector& velocity, doub
         integral[static_cast<std::size_t>(e)] = sum;
         volume[static_cast<std::size_t>(e)] = g.volume;
       });
-    } catch (const Error&) {
-      failed = std::min(failed, e);
-    }
+    });
   }
-  if (failed < ne) space.element_volume(failed);  // throws that element's Error
+  failure.rethrow_if_any();  // the lowest bad element's Error, on any thread count
   double total = 0;
   Eigen::Vector3d sum = Eigen::Vector3d::Zero();
   for (Index e = 0; e < ne; ++e) {
@@ -276,8 +275,9 @@ BodyFields<Order> map_fields(const FeSpace<Order>& from, const BodyFields<Order>
   const std::vector<Location> at_nodes = locator.locate_all(node_x);
   out.state.velocity.resize(to.num_dofs());
   out.displacement.resize(to.num_dofs());
+  detail::ParallelFailure node_failure;
 #pragma omp parallel for schedule(static)
-  for (Index a = 0; a < nn; ++a) {
+  for (Index a = 0; a < nn; ++a) node_failure.guard(a, [&] {
     const Location& loc = at_nodes[static_cast<std::size_t>(a)];
     const auto& old_nodes = from.elements[static_cast<std::size_t>(loc.tetrahedron)];
     const auto w = detail::snapped_shape_values<Order::displacement_degree>(
@@ -290,7 +290,8 @@ BodyFields<Order> map_fields(const FeSpace<Order>& from, const BodyFields<Order>
     }
     out.state.velocity.template segment<3>(3 * a) = v;
     out.displacement.template segment<3>(3 * a) = u;
-  }
+  });
+  node_failure.rethrow_if_any();
   for (const Location& loc : at_nodes)
     if (loc.distance > 0) {
       ++measured.nodes_outside;
@@ -303,22 +304,25 @@ BodyFields<Order> map_fields(const FeSpace<Order>& from, const BodyFields<Order>
     return SN == 4 ? Eigen::RowVector3d(xv.row(s)) : Eigen::RowVector3d(0.25 * xv.colwise().sum());
   };
   Eigen::Matrix<double, Eigen::Dynamic, 3> inside_x(static_cast<Index>(ne) * SN, 3);
+  detail::ParallelFailure inset_failure;
 #pragma omp parallel for schedule(static)
-  for (Index e = 0; e < ne; ++e) {
+  for (Index e = 0; e < ne; ++e) inset_failure.guard(e, [&] {
     const TetVertices xv = to.element_vertices(e);
     const Eigen::RowVector3d centroid = 0.25 * xv.colwise().sum();
     for (int s = 0; s < SN; ++s)
       inside_x.row(e * SN + s) =
           stress_node(xv, s) + detail::kMappingInset * (centroid - stress_node(xv, s));
-  }
+  });
+  inset_failure.rethrow_if_any();
   const std::vector<Location> at_stress = locator.locate_all(inside_x);
   const bool plastic = !fields.plastic_strain.empty();
   const bool equivalent = !fields.equivalent_plastic_strain.empty();
   out.state.stress.resize(static_cast<std::size_t>(ne));
   if (plastic) out.plastic_strain.resize(static_cast<std::size_t>(ne));
   if (equivalent) out.equivalent_plastic_strain.resize(static_cast<std::size_t>(ne));
+  detail::ParallelFailure stress_failure;
 #pragma omp parallel for schedule(static)
-  for (Index e = 0; e < ne; ++e) {
+  for (Index e = 0; e < ne; ++e) stress_failure.guard(e, [&] {
     const std::size_t se = static_cast<std::size_t>(e);
     const TetVertices xv = to.element_vertices(e);
     for (int s = 0; s < SN; ++s) {
@@ -339,7 +343,8 @@ BodyFields<Order> map_fields(const FeSpace<Order>& from, const BodyFields<Order>
         out.equivalent_plastic_strain[se][s] =
             std::max(0.0, w.dot(fields.equivalent_plastic_strain[t]));
     }
-  }
+  });
+  stress_failure.rethrow_if_any();
 
   // Always measured: the pass over the new elements is also their check (an inverted element
   // throws here), and costs little next to the location.

@@ -19,6 +19,7 @@
 #include <Eigen/LU>
 
 #include "coneflow/core/error.hpp"
+#include "coneflow/core/parallel_failure.hpp"
 #include "coneflow/core/types.hpp"
 #include "coneflow/fem/tet_geometry.hpp"
 #include "coneflow/mesh/boundary_faces.hpp"
@@ -151,8 +152,11 @@ class PointLocator {
         throw Error(detail::concat("PointLocator::locate_all: points row ", i, " = (",
                                    points.row(i), "): coordinates must be finite"));
     std::vector<Location> out(static_cast<std::size_t>(n));
+    detail::ParallelFailure failure;  // e.g. bad_alloc: it must not leave the OpenMP region
 #pragma omp parallel for schedule(dynamic, 256)
-    for (Index i = 0; i < n; ++i) out[static_cast<std::size_t>(i)] = locate(points.row(i).transpose());
+    for (Index i = 0; i < n; ++i)
+      failure.guard(i, [&] { out[static_cast<std::size_t>(i)] = locate(points.row(i).transpose()); });
+    failure.rethrow_if_any();
     return out;
   }
 

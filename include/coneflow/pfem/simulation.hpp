@@ -22,6 +22,7 @@
 #include <Eigen/Core>
 
 #include "coneflow/core/error.hpp"
+#include "coneflow/core/parallel_failure.hpp"
 #include "coneflow/core/timer.hpp"
 #include "coneflow/fem/element_matrices.hpp"
 #include "coneflow/fem/fe_space.hpp"
@@ -218,8 +219,10 @@ class Simulation {
     const Vector& v = body_->state().velocity;
     // Per element on the threads, summed in element order: the same bits on any thread count.
     std::vector<double> part(static_cast<std::size_t>(space.num_elements()), 0.0);
+    // An inverted element throws in with_geometry: carried out of the region, not std::terminate.
+    detail::ParallelFailure failure;
 #pragma omp parallel for schedule(static)
-    for (Index e = 0; e < space.num_elements(); ++e) {
+    for (Index e = 0; e < space.num_elements(); ++e) failure.guard(e, [&] {
       const auto m = space.with_geometry(
           e, [](const auto& g) { return element_scalar_mass<Order>(g); });
       const auto& nodes = space.elements[static_cast<std::size_t>(e)];
@@ -229,7 +232,8 @@ class Simulation {
           k += 0.5 * density_ * m(a, b) *
                v.template segment<3>(3 * nodes[a]).dot(v.template segment<3>(3 * nodes[b]));
       part[static_cast<std::size_t>(e)] = k;
-    }
+    });
+    failure.rethrow_if_any();
     double ke = 0;
     for (double k : part) ke += k;
     for (Index i = 0; i < free_v_.rows(); ++i) ke += 0.5 * free_mass_ * free_v_.row(i).squaredNorm();
