@@ -82,8 +82,20 @@ if(CONEFLOW_HAVE_CHOLMOD)
   target_link_libraries(coneflow_cholmod INTERFACE coneflow coneflow_deps::cholmod)
   target_compile_definitions(coneflow_cholmod INTERFACE CONEFLOW_HAVE_CHOLMOD=1)
 endif()
+
+# The external MUMPS backend (MPI): a separate target, like CHOLMOD's, so the core never depends
+# on MPI. Only programs that include backends/mumps.hpp link it (not coneflow_program).
+include(coneflow_find_mumps)
+set(CONEFLOW_HAVE_MUMPS ${CONEFLOW_MUMPS_FOUND})
+if(CONEFLOW_HAVE_MUMPS)
+  add_library(coneflow_mumps INTERFACE)
+  add_library(coneflow::mumps ALIAS coneflow_mumps)
+  set_target_properties(coneflow_mumps PROPERTIES EXPORT_NAME mumps)
+  target_link_libraries(coneflow_mumps INTERFACE coneflow coneflow_deps::mumps)
+  target_compile_definitions(coneflow_mumps INTERFACE CONEFLOW_HAVE_MUMPS=1)
+endif()
 message(STATUS "coneflow: CGAL ${CGAL_FOUND}, OpenMP ${OpenMP_CXX_FOUND}, "
-               "CHOLMOD ${CONEFLOW_HAVE_CHOLMOD}")
+               "CHOLMOD ${CONEFLOW_HAVE_CHOLMOD}, MUMPS+MPI ${CONEFLOW_HAVE_MUMPS}")
 
 # Warnings for our own programs (not exported to users).
 add_library(coneflow_warnings INTERFACE)
@@ -154,6 +166,12 @@ if(CONEFLOW_INSTALL)
   else()
     set(CONEFLOW_HAVE_CHOLMOD_BOOL FALSE)
   endif()
+  if(CONEFLOW_HAVE_MUMPS)
+    list(APPEND exported coneflow_mumps)
+    set(CONEFLOW_HAVE_MUMPS_BOOL TRUE)
+  else()
+    set(CONEFLOW_HAVE_MUMPS_BOOL FALSE)
+  endif()
   if(NOT CONEFLOW_WITH_CGAL)
     set(CONEFLOW_WITH_CGAL FALSE)
   endif()
@@ -170,5 +188,6 @@ if(CONEFLOW_INSTALL)
   install(FILES ${PROJECT_BINARY_DIR}/coneflowConfig.cmake
                 ${PROJECT_BINARY_DIR}/coneflowConfigVersion.cmake
                 cmake/coneflow_find_cholmod.cmake
+                cmake/coneflow_find_mumps.cmake
           DESTINATION ${CONEFLOW_CMAKE_DIR})
 endif()

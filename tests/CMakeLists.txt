@@ -59,7 +59,8 @@ endif()
 file(GLOB areas LIST_DIRECTORIES true RELATIVE ${CMAKE_CURRENT_SOURCE_DIR} ${CMAKE_CURRENT_SOURCE_DIR}/*)
 foreach(area ${areas})
   if(NOT IS_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/${area} OR area STREQUAL "support"
-     OR area STREQUAL "consumer" OR area STREQUAL "headers" OR area STREQUAL "data")
+     OR area STREQUAL "consumer" OR area STREQUAL "headers" OR area STREQUAL "data"
+     OR area STREQUAL "mumps")
     continue()
   endif()
   file(GLOB sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${area}/*.test.cpp)
@@ -107,6 +108,9 @@ if(CONEFLOW_BUILD_EXAMPLES AND EXISTS /usr/bin/python3)
   set_tests_properties(pfem_kill_and_resume PROPERTIES LABELS "pfem;reliability" TIMEOUT 600
                        ENVIRONMENT "OMP_WAIT_POLICY=PASSIVE;OMP_NUM_THREADS=2")
 endif()
+
+# The MUMPS backend: its own main (MPI) and runs under the MPI launcher (tests/mumps).
+add_subdirectory(mumps)
 
 # Compile-only: every header on its own.
 if(CONEFLOW_HEADER_CHECK)
