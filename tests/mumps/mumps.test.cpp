@@ -216,12 +216,26 @@ TEST_CASE("backend::Mumps rejects misuse with an Error") {
         1e-12 * std::sqrt(static_cast<double>(tri.n)));
 }
 
-TEST_CASE("backend::Mumps gathers every rank's peak memory") {
+TEST_CASE("backend::Mumps gathers every rank's memory") {
+  const MumpsPattern grid = mumps_patterns()[5];
+  const SparseMatrix a = mumps_dominant_lower(grid, 31);
   Mumps m;
-  const std::vector<double> mb = m.peak_resident_mb_per_rank();
-  REQUIRE(static_cast<int>(mb.size()) == world_size());
-  // A process that loaded MPI and MUMPS has resident pages (measured ~17 MB each).
-  for (double v : mb) CHECK(v > 1.0);
+  m.analyze_pattern(a);
+  REQUIRE(m.factorize(a));
+  const auto mem = m.memory_per_rank();
+  REQUIRE(static_cast<int>(mem.size()) == world_size());
+  double sum = 0, largest = 0;
+  for (const auto& r : mem) {
+    // A process that loaded MPI and MUMPS has resident pages (measured ~17 MB each).
+    CHECK(r.peak_resident_mb > 1.0);
+    sum += r.factor_mb;
+    largest = std::max(largest, r.factor_mb);
+  }
+  // The per-rank INFO(22) add up to INFOG(22) and their maximum is INFOG(21) (MUMPS's own sums;
+  // whole MB, so exact).
+  CHECK(sum == m.factor_memory_total_mb());
+  CHECK(largest == m.factor_memory_max_mb());
+  CHECK(sum > 0);
 }
 
 TEST_CASE("InteriorPointSolver<Mumps> reaches Supernodal's optimum on block-separable problems") {

@@ -50,7 +50,7 @@ enum class MumpsCommand : int {
   Factorize = 3,  ///< JOB = 2
   Solve = 4,      ///< JOB = 3
   Destroy = 5,    ///< JOB = -2
-  PeakMemory = 6, ///< gather every rank's peak resident set (VmHWM)
+  PeakMemory = 6, ///< gather every rank's memory (VmHWM, INFO(22))
   Stop = 7        ///< leave mumps_serve_workers
 };
 
@@ -92,15 +92,25 @@ inline double mumps_peak_resident_mb() {
   return -1.0;
 }
 
-/// Every rank's peak resident set in MB, gathered on rank 0 (collective).
-inline std::vector<double> mumps_gather_peak_resident_mb(MPI_Comm comm) {
+/// One rank's memory: its peak resident set (VmHWM) and what MUMPS's last factorisation used on it.
+struct MumpsRankMemory {
+  double peak_resident_mb = -1;  ///< VmHWM of the process [MB]; -1 where /proc is unavailable
+  double factor_mb = 0;          ///< INFO(22): memory the last factorisation used on this rank [MB]
+};
+
+/// Every rank's MumpsRankMemory, gathered on rank 0 (collective); `factor_mb` is this rank's
+/// INFO(22) of the instance concerned.
+inline std::vector<MumpsRankMemory> mumps_gather_rank_memory(MPI_Comm comm, double factor_mb) {
   int size = 1, rank = 0;
   MPI_Comm_size(comm, &size);
   MPI_Comm_rank(comm, &rank);
-  double mine = mumps_peak_resident_mb();
-  std::vector<double> all(rank == 0 ? static_cast<std::size_t>(size) : 1u, 0.0);
-  MPI_Gather(&mine, 1, MPI_DOUBLE, all.data(), 1, MPI_DOUBLE, 0, comm);
-  return all;
+  double mine[2] = {mumps_peak_resident_mb(), factor_mb};
+  std::vector<double> all(rank == 0 ? 2 * static_cast<std::size_t>(size) : 2u, 0.0);
+  MPI_Gather(mine, 2, MPI_DOUBLE, all.data(), 2, MPI_DOUBLE, 0, comm);
+  std::vector<MumpsRankMemory> out;
+  if (rank == 0)
+    for (int r = 0; r < size; ++r) out.push_back({all[2 * r], all[2 * r + 1]});
+  return out;
 }
 
 /// Sets up an instance the same way on every rank: SPD (SYM = 1), the host works (PAR = 1), and
@@ -146,7 +156,9 @@ inline void mumps_serve_workers(MPI_Comm comm = MPI_COMM_WORLD) {
         coneflow::detail::mumps_run(instances.at(id), -2);
         instances.erase(id);
         break;
-      case coneflow::detail::MumpsCommand::PeakMemory: coneflow::detail::mumps_gather_peak_resident_mb(comm); break;
+      case coneflow::detail::MumpsCommand::PeakMemory:
+        coneflow::detail::mumps_gather_rank_memory(comm, instances.at(id).info[21]);
+        break;
       case coneflow::detail::MumpsCommand::Stop:
         for (auto& kv : instances) coneflow::detail::mumps_run(kv.second, -2);
         return;
@@ -371,11 +383,11 @@ class Mumps {
   /// The number of ranks MUMPS runs on.
   int ranks() const { return ranks_; }
 
-  /// Every rank's peak resident set in MB (VmHWM; index = rank), gathered now (collective with
-  /// the serving ranks).
-  std::vector<double> peak_resident_mb_per_rank() const {
+  /// Every rank's memory (index = rank): peak resident set (VmHWM) and INFO(22), what the last
+  /// factorisation used there; gathered now (collective with the serving ranks).
+  std::vector<coneflow::detail::MumpsRankMemory> memory_per_rank() const {
     command(coneflow::detail::MumpsCommand::PeakMemory);
-    return coneflow::detail::mumps_gather_peak_resident_mb(comm_);
+    return coneflow::detail::mumps_gather_rank_memory(comm_, id_.info[21]);
   }
 
   /// ICNTL(14): percentage by which MUMPS enlarges its estimated workspace (MUMPS's default when
