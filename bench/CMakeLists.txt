@@ -7,4 +7,8 @@ foreach(source ${sources})
   set_target_properties(bench_${name} PROPERTIES OUTPUT_NAME ${name})
   coneflow_program(bench_${name})
   target_include_directories(bench_${name} PRIVATE ${PROJECT_SOURCE_DIR}/examples)
+  # --backend mumps (under mpirun -np K) where MUMPS and MPI were found.
+  if(CONEFLOW_HAVE_MUMPS AND name MATCHES "^(backends|step)$")
+    target_link_libraries(bench_${name} PRIVATE coneflow_mumps)
+  endif()
 endforeach()

@@ -3,7 +3,13 @@
 //
 //   backends [--json] [--max-elements N] [--min-elements N] [--simplicial-max-dofs N]
 //            [--no-amd] [--no-cholmod] [--no-blas] [--threads N] [--cholmod-max-elements N]
-//            [--parallel-solve]
+//            [--parallel-solve] [--no-eigen] [--backend mumps]
+//
+// --backend mumps also measures backend::Mumps (built with MUMPS and MPI) on the ranks of
+// `mpirun -np K backends --backend mumps ...`: rank 0 runs the bench, the others serve MUMPS; its
+// line is "mumps@K", followed by a "# mumps memory" line per case (each rank's VmHWM and the
+// MB MUMPS's factorisation used there, INFO(22)). --no-eigen skips supernodal-eigen (~60 s at
+// 43k elements).
 //
 // Run it once with OMP_NUM_THREADS=1 and once with 2 (or --threads N) for the thread scaling of
 // the factorisation and of the solves (best of 3 solves; the IPM does 3-6 per factorisation).
@@ -27,6 +33,7 @@
 #include <cstdlib>
 #include <fstream>
 #include <cstring>
+#include <optional>
 #include <random>
 #include <string>
 #include <type_traits>
@@ -45,6 +52,9 @@
 #include "support/cli.hpp"
 #ifdef CONEFLOW_HAVE_CHOLMOD
 #include "coneflow/backends/cholmod.hpp"
+#endif
+#ifdef CONEFLOW_HAVE_MUMPS
+#include "coneflow/backends/mumps.hpp"
 #endif
 
 namespace {
@@ -164,10 +174,12 @@ int main(int argc, char** argv) {
   long simplicial_max_dofs = 30000;
   long cholmod_max_elements = 1000000;
   bool parallel_solve = false;  // Simplicial needs ~21 s at 27.8k dofs; beyond, > 60 s
+  bool eigen = true, mumps = false;
   const char* const usage =
       "usage: backends [--json] [--max-elements N] [--min-elements N] [--simplicial-max-dofs N]\n"
       "                [--no-amd] [--no-cholmod] [--no-blas] [--threads N]\n"
-      "                [--cholmod-max-elements N] [--parallel-solve]";
+      "                [--cholmod-max-elements N] [--parallel-solve] [--no-eigen]\n"
+      "                [--backend mumps]";
   coneflow::examples::parse_or_exit(usage, [&] {
     coneflow::examples::CommandLine args(argc, argv, usage);
     while (args.next()) {
@@ -179,12 +191,29 @@ int main(int argc, char** argv) {
       else if (args.is("--no-blas")) blas = false;
       else if (args.is("--threads")) threads = args.integer(0, 1024);
       else if (args.is("--parallel-solve")) parallel_solve = true;
+      else if (args.is("--no-eigen")) eigen = false;
+      else if (args.is("--backend")) {
+        const std::string name = args.value();
+        if (name != "mumps") coneflow::detail::throw_invalid("--backend", name, "mumps");
+#ifndef CONEFLOW_HAVE_MUMPS
+        throw coneflow::Error("--backend mumps: this build has no MUMPS/MPI (CONEFLOW_HAVE_MUMPS)");
+#endif
+        mumps = true;
+      }
       else if (args.is("--cholmod-max-elements")) cholmod_max_elements = args.integer(0);
       else if (args.is("--simplicial-max-dofs")) simplicial_max_dofs = args.integer(0);
       else args.unknown();
     }
     return 0;
   });
+#ifdef CONEFLOW_HAVE_MUMPS
+  // Every rank parsed the same arguments; ranks != 0 serve MUMPS until rank 0 returns.
+  std::optional<coneflow::backend::MumpsSession> mpi;
+  if (mumps) {
+    mpi.emplace(argc, argv);
+    if (!mpi->is_root()) return mpi->serve();
+  }
+#endif
   // about 1k, 5k, 20k and 43.5k tetrahedra (6 per cube)
   const std::vector<Case> cases = {{6, 6, 5}, {9, 9, 10}, {15, 15, 15}, {19, 19, 20}};
 #ifdef _OPENMP
@@ -232,7 +261,23 @@ int main(int argc, char** argv) {
       results.back().subtrees = static_cast<long>(b.subtree_tasks());
       results.back().update_mb = static_cast<double>(b.update_storage()) * 8e-6;
     }
-    {
+#ifdef CONEFLOW_HAVE_MUMPS
+    std::string mumps_memory;
+    if (mumps) {
+      coneflow::backend::Mumps b;
+      const std::string label = "mumps@" + std::to_string(b.ranks());
+      results.push_back(measure(label.c_str(), a, b));
+      results.back().nnz_l = b.nnz_l();
+      results.back().flops = b.flops();
+      mumps_memory = coneflow::detail::concat("# mumps memory at ", elements, " elements, ordering ",
+                                              b.ordering_used(), " (INFOG(7)):");
+      int rank = 0;
+      for (const auto& m : b.memory_per_rank())
+        mumps_memory += coneflow::detail::concat(" rank ", rank++, " VmHWM ", m.peak_resident_mb,
+                                                 " MB, factorisation ", m.factor_mb, " MB;");
+    }
+#endif
+    if (eigen) {
       // Eigen's kernels in the same process: the gain of the SIMD kernels (supernodal(nd)).
       coneflow::backend::SupernodalEigen b;
       results.push_back(measure("supernodal-eigen", a, b));
@@ -312,6 +357,10 @@ int main(int argc, char** argv) {
                     base > 0 ? r.factor_s / base : 0.0, r.residual, pair, r.load.c_str());
       }
     }
+#ifdef CONEFLOW_HAVE_MUMPS
+    if (!mumps_memory.empty())
+      std::printf(json ? "{\"mumps_memory\": \"%s\"}\n" : "%s\n", mumps_memory.c_str());
+#endif
     std::fflush(stdout);
   }
   return 0;

@@ -50,6 +50,12 @@
 #ifdef CONEFLOW_HAVE_CHOLMOD
 #include "coneflow/backends/cholmod.hpp"
 #endif
+#ifdef CONEFLOW_HAVE_MUMPS
+// --backend mumps: run as `mpirun -np K step --backend mumps,...`; ranks != 0 serve MUMPS.
+#include <optional>
+
+#include "coneflow/backends/mumps.hpp"
+#endif
 #include "support/cli.hpp"
 #include "support/soil_column.hpp"
 
@@ -306,11 +312,19 @@ StepResult solve_step_by_name(const std::string& name, const ConicProblem& probl
 #ifdef CONEFLOW_HAVE_CHOLMOD
   if (name == "cholmod") return solve_step<backend::Cholmod>("cholmod", problem, verbose);
 #endif
+#ifdef CONEFLOW_HAVE_MUMPS
+  if (name == "mumps") return solve_step<backend::Mumps>("mumps", problem, verbose);
+#endif
   throw Error(detail::concat("--backend ", name, ": allowed supernodal, simplicial",
 #ifdef CONEFLOW_HAVE_CHOLMOD
                              ", cholmod"
 #else
                              " (cholmod: not built)"
+#endif
+#ifdef CONEFLOW_HAVE_MUMPS
+                             ", mumps"
+#else
+                             " (mumps: not built)"
 #endif
                              ));
 }
@@ -403,6 +417,23 @@ void run_size(long target, const Material& material, const Options& opt, bool cv
       factors.push_back(measure_factor("supernodal", S, b));
       factors.back().nnz_l = static_cast<double>(b.nnz_l());
     }
+#ifdef CONEFLOW_HAVE_MUMPS
+    if (std::find(opt.backends.begin(), opt.backends.end(), "mumps") != opt.backends.end()) {
+      backend::Mumps b;
+      const std::string label = "mumps@" + std::to_string(b.ranks());
+      factors.push_back(measure_factor(label.c_str(), S, b));
+      factors.back().nnz_l = b.nnz_l();
+      factors.back().flops = b.flops();
+      // Memory per rank on stderr (stdout keeps its table/JSON layout).
+      std::string line = detail::concat("# ", label, " at ", elements, " elements: ordering ",
+                                        b.ordering_used(), " (INFOG(7)), flops ", b.flops());
+      int rank = 0;
+      for (const auto& m : b.memory_per_rank())
+        line += detail::concat("; rank ", rank++, " VmHWM ", m.peak_resident_mb,
+                               " MB, factorisation ", m.factor_mb, " MB");
+      std::fprintf(stderr, "%s\n", line.c_str());
+    }
+#endif
     if (S.rows() <= opt.simplicial_max_dofs) {
       backend::Simplicial b;
       factors.push_back(measure_factor("simplicial", S, b));
@@ -677,6 +708,13 @@ int main(int argc, char** argv) {
       detail::throw_invalid("--material", parsed.material, "dp, mc or elastic");
     return parsed;
   });
+#ifdef CONEFLOW_HAVE_MUMPS
+  std::optional<backend::MumpsSession> mpi;
+  if (std::find(opt.backends.begin(), opt.backends.end(), "mumps") != opt.backends.end()) {
+    mpi.emplace(argc, argv);
+    if (!mpi->is_root()) return mpi->serve();
+  }
+#endif
   try {
     if (opt.material == "dp") {
       run_all(DruckerPrager<>(kYoung, kPoisson, kCohesion, kFriction, kDilation), opt);
