@@ -216,6 +216,51 @@ TEST_CASE("backend::Mumps rejects misuse with an Error") {
         1e-12 * std::sqrt(static_cast<double>(tri.n)));
 }
 
+TEST_CASE("backend::Mumps analyses with coneflow's nested dissection or with its own ordering") {
+  // 3 dofs per node on a 12^3 grid, 27-point coupling, diagonally dominant.
+  const Index m = 12, n = 3 * m * m * m;
+  std::vector<Triplet> t;
+  for (Index z = 0; z < m; ++z)
+    for (Index y = 0; y < m; ++y)
+      for (Index x = 0; x < m; ++x)
+        for (Index dz = -1; dz <= 1; ++dz)
+          for (Index dy = -1; dy <= 1; ++dy)
+            for (Index dx = -1; dx <= 1; ++dx) {
+              const Index X = x + dx, Y = y + dy, Z = z + dz;
+              if (X < 0 || Y < 0 || Z < 0 || X >= m || Y >= m || Z >= m) continue;
+              const Index a = (z * m + y) * m + x, b = (Z * m + Y) * m + X;
+              if (b > a) continue;
+              for (Index i = 0; i < 3; ++i)
+                for (Index j = 0; j < 3; ++j)
+                  if (3 * a + i > 3 * b + j) t.emplace_back(3 * a + i, 3 * b + j, -0.01);
+            }
+  for (Index i = 0; i < n; ++i) t.emplace_back(i, i, 10.0);
+  SparseMatrix a(n, n);
+  a.setFromTriplets(t.begin(), t.end());
+  coneflow::backend::Supernodal reference;
+  reference.analyze_pattern(a);
+  const Vector b = mumps_random_vector(n, 41);
+  for (auto ordering : {coneflow::backend::MumpsOrdering::NestedDissection,
+                        coneflow::backend::MumpsOrdering::Automatic}) {
+    Mumps mu;
+    mu.set_ordering(ordering);
+    mu.analyze_pattern(a);
+    REQUIRE(mu.factorize(a));
+    Vector x = b;
+    mu.solve_in_place(x);
+    CHECK((Vector(a.selfadjointView<Eigen::Lower>() * x) - b).norm() <= 1e-12 * b.norm());
+    if (ordering == coneflow::backend::MumpsOrdering::NestedDissection) {
+      CHECK(mu.ordering_used() == 1);  // INFOG(7) = 1: the given order
+      // The same order as Supernodal's: MUMPS's factor holds 1.16x Supernodal's entries
+      // (measured; its amalgamation stores some zeros). A PERM_IN written the wrong way round
+      // (the inverse permutation) measured 2.6x.
+      CHECK(mu.nnz_l() <= 1.3 * static_cast<double>(reference.nnz_l()));
+    } else {
+      CHECK(mu.ordering_used() != 1);
+    }
+  }
+}
+
 TEST_CASE("backend::Mumps gathers every rank's memory") {
   const MumpsPattern grid = mumps_patterns()[5];
   const SparseMatrix a = mumps_dominant_lower(grid, 31);

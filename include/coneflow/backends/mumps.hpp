@@ -39,6 +39,7 @@
 
 #include "coneflow/core/error.hpp"
 #include "coneflow/core/types.hpp"
+#include "coneflow/linalg/nested_dissection.hpp"
 
 namespace coneflow {
 namespace detail {
@@ -136,6 +137,17 @@ inline void mumps_run(DMUMPS_STRUC_C& id, int job) {
 }  // namespace detail
 
 namespace backend {
+
+/// The fill-reducing ordering backend::Mumps analyses with.
+enum class MumpsOrdering {
+  /// coneflow's nested dissection (linalg/nested_dissection.hpp, the Supernodal default),
+  /// handed to MUMPS as a given order (ICNTL(7) = 1, PERM_IN). The default: Debian's MUMPS is
+  /// built without METIS and SCOTCH, and its automatic choice (AMF, PORD) fills more on 3D
+  /// patterns.
+  NestedDissection,
+  /// MUMPS's automatic choice among the orderings it was built with (ICNTL(7) = 7).
+  Automatic
+};
 
 /// Serves rank 0's MUMPS calls on a rank != 0 of `comm` until rank 0 calls mumps_stop_workers
 /// (or a MumpsSession on rank 0 ends). Errors that MUMPS reports (INFOG(1) < 0) are rank 0's to
@@ -235,8 +247,8 @@ class MumpsSession {
 /// mumps_serve_workers (with one rank, nothing else is needed). Takes the lower triangle
 /// (diagonal included) of an SPD matrix in CSC form; hands it to MUMPS as 1-based coordinates
 /// (SYM = 1, assembled, centralised on the host, ICNTL(5) = ICNTL(18) = 0), dense right-hand side
-/// and solution on the host. MUMPS picks the ordering (ICNTL(7) = 7, automatic among those it was
-/// built with; ordering_used() says which ran).
+/// and solution on the host. Ordering: coneflow's nested dissection by default, or MUMPS's own
+/// (set_ordering; ordering_used() says which ran).
 ///
 /// Errors: a matrix that is not positive definite (a negative pivot, INFOG(12) > 0; a zero pivot,
 /// INFOG(1) = -10; a non-positive one in the ScaLAPACK root, -40) makes factorize() return false; every other INFOG(1) < 0 is a coneflow::Error naming the code,
@@ -296,7 +308,19 @@ class Mumps {
     id_.jcn = jcn_.data();
     id_.a = values_.data();
     id_.icntl[4] = 0;   // ICNTL(5): assembled input
-    id_.icntl[6] = 7;   // ICNTL(7): automatic ordering
+    if (ordering_ == MumpsOrdering::NestedDissection) {
+      // PERM_IN(old) = 1-based position in the pivot order; the ordering gives perm[new] = old.
+      const std::vector<Index> perm = NestedDissectionOrdering()(lower);
+      perm_in_.assign(static_cast<std::size_t>(n_), 0);
+      for (Index k = 0; k < n_; ++k)
+        perm_in_[static_cast<std::size_t>(perm[static_cast<std::size_t>(k)])] =
+            static_cast<MUMPS_INT>(k + 1);
+      id_.perm_in = perm_in_.data();
+      id_.icntl[6] = 1;  // ICNTL(7): the order given in PERM_IN
+    } else {
+      id_.perm_in = nullptr;
+      id_.icntl[6] = 7;  // ICNTL(7): automatic choice
+    }
     id_.icntl[17] = 0;  // ICNTL(18): matrix centralised on the host
     id_.icntl[19] = 0;  // ICNTL(20): dense right-hand side
     id_.icntl[20] = 0;  // ICNTL(21): solution centralised on the host
@@ -390,6 +414,9 @@ class Mumps {
     return coneflow::detail::mumps_gather_rank_memory(comm_, id_.info[21]);
   }
 
+  /// The ordering of the next analysis (default MumpsOrdering::NestedDissection).
+  void set_ordering(MumpsOrdering ordering) { ordering_ = ordering; }
+
   /// ICNTL(14): percentage by which MUMPS enlarges its estimated workspace (MUMPS's default when
   /// negative); the remedy for INFOG(1) = -8, -9, -17, -20. Takes effect at the next analysis.
   void set_memory_relaxation(int percent) { memory_relaxation_ = percent; }
@@ -441,7 +468,8 @@ class Mumps {
   mutable DMUMPS_STRUC_C id_;
   Index n_ = 0;
   std::vector<SparseMatrix::StorageIndex> outer_;
-  std::vector<MUMPS_INT> irn_, jcn_;
+  std::vector<MUMPS_INT> irn_, jcn_, perm_in_;
+  MumpsOrdering ordering_ = MumpsOrdering::NestedDissection;
   std::vector<double> values_;
   bool analyzed_ = false;
   bool ok_ = false;
