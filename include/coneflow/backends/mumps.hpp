@@ -129,6 +129,7 @@ inline void mumps_create(DMUMPS_STRUC_C& id, MPI_Comm comm) {
   id.icntl[3] = 0;
 }
 
+/// One collective MUMPS call with JOB = `job` (every rank of the instance's communicator).
 inline void mumps_run(DMUMPS_STRUC_C& id, int job) {
   id.job = job;
   dmumps_c(&id);
@@ -159,20 +160,23 @@ inline void mumps_serve_workers(MPI_Comm comm = MPI_COMM_WORLD) {
     coneflow::detail::mumps_broadcast_command(comm, message, true);
     const auto command = static_cast<coneflow::detail::MumpsCommand>(message[0]);
     const int id = message[1];
+    using coneflow::detail::MumpsCommand;
+    using coneflow::detail::mumps_run;
     switch (command) {
-      case coneflow::detail::MumpsCommand::Create: coneflow::detail::mumps_create(instances[id], comm); break;
-      case coneflow::detail::MumpsCommand::Analyze: coneflow::detail::mumps_run(instances.at(id), 1); break;
-      case coneflow::detail::MumpsCommand::Factorize: coneflow::detail::mumps_run(instances.at(id), 2); break;
-      case coneflow::detail::MumpsCommand::Solve: coneflow::detail::mumps_run(instances.at(id), 3); break;
-      case coneflow::detail::MumpsCommand::Destroy:
-        coneflow::detail::mumps_run(instances.at(id), -2);
+      case MumpsCommand::Create: coneflow::detail::mumps_create(instances[id], comm); break;
+      case MumpsCommand::Analyze: mumps_run(instances.at(id), 1); break;
+      case MumpsCommand::Factorize: mumps_run(instances.at(id), 2); break;
+      case MumpsCommand::Solve: mumps_run(instances.at(id), 3); break;
+      case MumpsCommand::Destroy:
+        mumps_run(instances.at(id), -2);
         instances.erase(id);
         break;
-      case coneflow::detail::MumpsCommand::PeakMemory:
+      case MumpsCommand::PeakMemory:
         coneflow::detail::mumps_gather_rank_memory(comm, instances.at(id).info[21]);
         break;
-      case coneflow::detail::MumpsCommand::Stop:
-        for (auto& kv : instances) coneflow::detail::mumps_run(kv.second, -2);
+      case MumpsCommand::Stop:
+        // Rank 0 destroyed its instances before (each destructor sent Destroy); any left here
+        // would need a collective JOB = -2 that rank 0 no longer joins, so none is called.
         return;
       default:
         // A corrupted command is a programming error on rank 0; end rather than hang.
@@ -251,9 +255,11 @@ class MumpsSession {
 /// (set_ordering; ordering_used() says which ran).
 ///
 /// Errors: a matrix that is not positive definite (a negative pivot, INFOG(12) > 0; a zero pivot,
-/// INFOG(1) = -10; a non-positive one in the ScaLAPACK root, -40) makes factorize() return false; every other INFOG(1) < 0 is a coneflow::Error naming the code,
-/// its meaning and the remedy (e.g. ICNTL(14) for workspace too small). Such errors come back to
-/// every rank alike, so the serving ranks stay in their loop and nothing hangs.
+/// INFOG(1) = -10; a non-positive one in the ScaLAPACK root, -40) makes factorize() return
+/// false; every other INFOG(1) < 0 is a coneflow::Error naming the code, its meaning and the
+/// remedy (e.g. ICNTL(14) for workspace too small). Such errors come back to every rank alike, so
+/// the serving ranks stay in their loop and nothing hangs. Destroy every Mumps object before the
+/// MumpsSession ends (the serving ranks leave their loop then).
 class Mumps {
  public:
   static constexpr const char* name = "mumps";  ///< the backend in reports
@@ -340,7 +346,8 @@ class Mumps {
   /// it is not positive definite.
   bool factorize(const SparseMatrix& lower) {
     if (!analyzed_) analyze_pattern(lower);
-    if (static_cast<Index>(lower.rows()) != n_ || lower.outerSize() + 1 != static_cast<Index>(outer_.size()) ||
+    if (static_cast<Index>(lower.rows()) != n_ ||
+        lower.outerSize() + 1 != static_cast<Index>(outer_.size()) ||
         !std::equal(outer_.begin(), outer_.end(), lower.outerIndexPtr()))
       throw Error("backend::Mumps::factorize: the matrix's pattern differs from the analysed one "
                   "(call analyze_pattern for a new pattern)");
@@ -400,7 +407,8 @@ class Mumps {
   /// Memory of the last factorisation in MB: the largest on one rank (INFOG(21)) and the sum over
   /// the ranks (INFOG(22)), as MUMPS counts what it used.
   double factor_memory_max_mb() const { return static_cast<double>(id_.infog[20]); }
-  double factor_memory_total_mb() const { return static_cast<double>(id_.infog[21]); }  ///< INFOG(22)
+  /// See factor_memory_max_mb(): the sum over the ranks, INFOG(22) [MB].
+  double factor_memory_total_mb() const { return static_cast<double>(id_.infog[21]); }
   /// The ordering the analysis used (INFOG(7)): 0 AMD, 1 given, 2 AMF, 3 SCOTCH, 4 PORD,
   /// 5 METIS, 6 QAMD.
   int ordering_used() const { return static_cast<int>(id_.infog[6]); }
