@@ -261,6 +261,36 @@ TEST_CASE("backend::Mumps analyses with coneflow's nested dissection or with its
   }
 }
 
+TEST_CASE("A MUMPS failure is an Error on rank 0 and leaves the serving ranks working") {
+  const MumpsPattern grid = mumps_patterns()[5];
+  const SparseMatrix a = mumps_dominant_lower(grid, 51);
+  {
+    Mumps m;
+    m.set_memory_limit_mb(1);  // ICNTL(23): 1 MB per rank, below what this factor needs (~2 MB)
+    bool threw = false;
+    try {
+      m.analyze_pattern(a);
+      m.factorize(a);
+    } catch (const coneflow::Error& e) {
+      threw = true;
+      const std::string what = e.what();
+      INFO(what);
+      CHECK(what.find("MUMPS INFOG(1) = -") != std::string::npos);
+    }
+    CHECK(threw);
+    CHECK_FALSE(m.ok());
+    CHECK_THROWS_AS(m.set_memory_limit_mb(-1), coneflow::Error);
+  }
+  // The other ranks got the same INFOG and wait for the next command: a new instance works.
+  Mumps fresh;
+  fresh.analyze_pattern(a);
+  REQUIRE(fresh.factorize(a));
+  Vector x = Vector::Ones(grid.n);
+  fresh.solve_in_place(x);
+  CHECK((Vector(a.selfadjointView<Eigen::Lower>() * x) - Vector::Ones(grid.n)).norm() <=
+        1e-12 * std::sqrt(static_cast<double>(grid.n)));
+}
+
 TEST_CASE("backend::Mumps gathers every rank's memory") {
   const MumpsPattern grid = mumps_patterns()[5];
   const SparseMatrix a = mumps_dominant_lower(grid, 31);

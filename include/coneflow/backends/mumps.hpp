@@ -331,6 +331,7 @@ class Mumps {
     id_.icntl[19] = 0;  // ICNTL(20): dense right-hand side
     id_.icntl[20] = 0;  // ICNTL(21): solution centralised on the host
     if (memory_relaxation_ >= 0) id_.icntl[13] = memory_relaxation_;  // ICNTL(14)
+    id_.icntl[22] = memory_limit_mb_;  // ICNTL(23): 0 = no limit
     command(coneflow::detail::MumpsCommand::Analyze);
     coneflow::detail::mumps_run(id_, 1);
     check("analysis");
@@ -425,6 +426,14 @@ class Mumps {
   /// The ordering of the next analysis (default MumpsOrdering::NestedDissection).
   void set_ordering(MumpsOrdering ordering) { ordering_ = ordering; }
 
+  /// ICNTL(23): the most memory in MB MUMPS may allocate on one rank (0, the default: no limit).
+  /// A factorisation that needs more fails with an Error (INFOG(1) = -19 or -9) instead of
+  /// taking the node's memory. Takes effect at the next analysis.
+  void set_memory_limit_mb(int mb) {
+    if (mb < 0) coneflow::detail::throw_invalid("backend::Mumps memory limit [MB]", mb, ">= 0");
+    memory_limit_mb_ = mb;
+  }
+
   /// ICNTL(14): percentage by which MUMPS enlarges its estimated workspace (MUMPS's default when
   /// negative); the remedy for INFOG(1) = -8, -9, -17, -20. Takes effect at the next analysis.
   void set_memory_relaxation(int percent) { memory_relaxation_ = percent; }
@@ -460,6 +469,10 @@ class Mumps {
         break;
       case -11: what = "the real workspace for the solution is too small: raise ICNTL(14)"; break;
       case -16: what = "N is out of range (INFOG(2): N)"; break;
+      case -19:
+        what = "the memory limit per rank (ICNTL(23), set_memory_limit_mb) is too small: raise it "
+               "or use more ranks";
+        break;
       case -17: case -20:
         what = "an internal communication buffer is too small: raise ICNTL(14) "
                "(set_memory_relaxation)";
@@ -482,6 +495,7 @@ class Mumps {
   bool analyzed_ = false;
   bool ok_ = false;
   int memory_relaxation_ = -1;
+  int memory_limit_mb_ = 0;
   double nnz_l_ = 0.0, flops_ = 0.0;
 };
 
