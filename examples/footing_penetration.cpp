@@ -4,7 +4,8 @@
 //
 //   footing_penetration [--criterion tresca|von-mises|mohr-coulomb] [--roughness smooth|rough]
 //                       [--depth M] [--cells-under M] [--cohesion PA] [--phi DEG] [--dt S]
-//                       [--speed M_S] [--remesh-every N] [--json FILE] [--quiet]
+//                       [--speed M_S] [--remesh keep|isotropic|automatic] [--remesh-every N]
+//                       [--json FILE] [--quiet]
 //
 // Model: half the footing by symmetry, soil x in [0, 2.5B], z in [-1.5B, 0], one layer 0.1B
 // thick in y (plane strain: rollers on both y faces), rollers on x = 0 (symmetry) and x = 2.5B,
@@ -68,10 +69,11 @@ const char* const usage =
     "usage: footing_penetration [--criterion tresca|von-mises|mohr-coulomb]\n"
     "                           [--roughness smooth|rough] [--depth M] [--cells-under M]\n"
     "                           [--cohesion PA] [--phi DEG] [--dt S] [--speed M_S]\n"
-    "                           [--remesh-every N] [--json FILE] [--quiet]";
+    "                           [--remesh keep|isotropic|automatic] [--remesh-every N]\n"
+    "                           [--json FILE] [--quiet]";
 
 struct Options {
-  std::string criterion = "tresca", roughness = "smooth", json;
+  std::string criterion = "tresca", roughness = "smooth", remesh = "keep", json;
   double depth = 0.1, cohesion = 1e4, phi_deg = 0, dt = 0.05, speed = 0.1;
   int cells_under = 2, remesh_every = 1;
   bool quiet = false;
@@ -97,6 +99,7 @@ Options parse(int argc, char** argv) try {
     else if (arg == "--phi") o.phi_deg = parse_double(arg, value(), 0, 45);
     else if (arg == "--dt") o.dt = parse_double(arg, value(), 1e-6, 10);
     else if (arg == "--speed") o.speed = parse_double(arg, value(), 1e-6, 100);
+    else if (arg == "--remesh") o.remesh = value();
     else if (arg == "--remesh-every") o.remesh_every = parse_int(arg, value(), 0, 1000000);
     else if (arg == "--json") o.json = value();
     else if (arg == "--quiet") o.quiet = true;
@@ -108,11 +111,25 @@ Options parse(int argc, char** argv) try {
                                     "': expected tresca, von-mises or mohr-coulomb"));
   if (o.roughness != "smooth" && o.roughness != "rough")
     throw UsageError(detail::concat("--roughness = '", o.roughness, "': expected smooth or rough"));
+  if (o.remesh != "keep" && o.remesh != "isotropic" && o.remesh != "automatic")
+    throw UsageError(detail::concat("--remesh = '", o.remesh,
+                                    "': expected keep, isotropic or automatic"));
   if (o.phi_deg != 0 && o.criterion != "mohr-coulomb")
     throw UsageError(detail::concat("--phi = ", o.phi_deg, ": only for mohr-coulomb"));
   return o;
 } catch (const Error& e) {
   throw UsageError(e.what());
+}
+
+/// The remeshing method: keep (the default) keeps every particle where it is. The layer is one
+/// cell thick, so every particle lies on one of its two y faces; the isotropic remeshing inserts
+/// vertices between them, and the next alpha shape then holds flat Delaunay tetrahedra (three
+/// vertices on a face, the fourth just inside) whose circumspheres are far larger than alpha h_e:
+/// it removed a third of the body at the second remesh (0.375 -> 0.250 m^3, 90 tetrahedra).
+RemeshMethod remesh_method(const std::string& name) {
+  if (name == "isotropic") return RemeshMethod::isotropic;
+  if (name == "automatic") return RemeshMethod::automatic;
+  return RemeshMethod::keep_particles;
 }
 
 /// The limit analysis of the initial mesh: q_limit / c under a uniform footing pressure.
@@ -124,7 +141,10 @@ double limit_over_c(const TetraMesh& mesh, const Yield& material, double c, bool
   add_roller(bc, space, 0, 0.0);
   add_roller(bc, space, 0, kLength);
   add_clamp(bc, space, 2, -kDepth);
-  fix_nodes(bc, space, [](const Eigen::Vector3d&) { return true; }, {false, true, false});
+  // Plane strain as the PFEM run has it: rollers on both y faces only (a mid-layer P2 node of an
+  // edge across the layer is free in y there, and fixing it here too would stiffen this mesh).
+  add_roller(bc, space, 1, 0.0);
+  add_roller(bc, space, 1, kLayer);
   if (rough)
     fix_nodes(bc, space,
               [&](const Eigen::Vector3d& x) { return std::abs(x[2]) <= tol && x[0] <= kHalf + tol; },
@@ -170,6 +190,7 @@ int run(const Options& o, const Yield& material) {
   SimulationSettings settings;
   settings.dt = o.dt;
   settings.remesh_interval = o.remesh_every;
+  settings.remesh.method = remesh_method(o.remesh);
   settings.output_interval = 0;
   settings.checkpoint_interval = 0;
   settings.quiet = o.quiet;
@@ -217,7 +238,7 @@ int run(const Options& o, const Yield& material) {
     j.add("program", "footing_penetration").add("criterion", o.criterion);
     j.add("roughness", o.roughness).add("cohesion_pa", o.cohesion).add("phi_deg", o.phi_deg);
     j.add("elements", mesh.num_tetrahedra()).add("cell_m", h).add("speed_m_s", o.speed);
-    j.add("dt_s", o.dt).add("remesh_every", o.remesh_every);
+    j.add("dt_s", o.dt).add("remesh", o.remesh).add("remesh_every", o.remesh_every);
     j.raw("load_displacement", "[" + ld + "]");
     j.add("plateau_over_cB", plateau).add("limit_analysis_over_cB", la).add("prandtl", 2 + kPi);
     j.add("wall_time_s", wall).add("stopped", summary.stopped);
