@@ -3,16 +3,19 @@
 // remeshed as it flows), with the load-penetration curve and the limit analysis of the same mesh.
 //
 //   footing_penetration [--criterion tresca|von-mises|mohr-coulomb] [--roughness smooth|rough]
-//                       [--depth M] [--cells-under M] [--cohesion PA] [--phi DEG] [--dt S]
+//                       [--depth M] [--layer M] [--cells-under M] [--cohesion PA] [--phi DEG] [--dt S]
 //                       [--speed M_S] [--remesh keep|isotropic|automatic] [--remesh-every N]
 //                       [--json FILE] [--quiet]
 //
 // Model: half the footing by symmetry, soil x in [0, 2.5B], z in [-1.5B, 0], one layer 0.1B
-// thick in y (plane strain: rollers on both y faces), rollers on x = 0 (symmetry) and x = 2.5B,
-// no-slip base; cells of B / (2 M) (--cells-under M cells under the half footing, default 2), six
+// (--layer) thick in y (plane strain: rollers on both y faces), rollers on x = 0 (symmetry) and
+// x = 2.5B, no-slip base; cells of B / (2 M) (--cells-under M cells under the half footing,
+// default 1: at 2 the particle-keeping remesh leaves a flat element that a step inverts), six
 // P2P1 tetrahedra each. The footing is the box |x| <= B/2, z in [0, B/2] (infinite in y), at rest
 // on the surface at t = 0 and moving down at --speed (default 0.1 m/s) until --depth (default
 // 0.1 m); smooth: frictionless contact, rough: no-slip (nodes that reach it move with it).
+// Remeshing: --remesh keep (default; the particles stay, see remesh_method()), every
+// --remesh-every steps (default 1; 0: never).
 // Material: E = 1000 c, nu = 0.3, density 100 kg/m^3 (the start's impact and the flow's inertia
 // below 1% of c), c = 10 kPa, weightless. Tresca s_u = c; von Mises sqrt(J2) <= c; Mohr-Coulomb
 // c, --phi (default 0).
@@ -22,9 +25,9 @@
 // fixed in x), so its q/c compares with the penetration's plateau on the same discretisation.
 //
 // JSON (--json FILE): load_displacement ([penetration_m, force_N] per step, the full footing's
-// vertical force on the modelled 0.1 m thickness), plateau_over_cB (the force at a penetration of
+// vertical force on the modelled layer), plateau_over_cB (the force at a penetration of
 // 0.1 B over c B times the thickness; null if --depth stops short of 0.1 B), limit_analysis_over_cB,
-// prandtl (2 + pi for phi = 0), elements, wall_time_s, stopped. Exit code 0 on success, 1 on a
+// prandtl (2 + pi for phi = 0), elements, cell_m, layer_m, remesh, wall_time_s, stopped. Exit code 0 on success, 1 on a
 // failed run or an error, 2 on bad usage.
 
 #include <algorithm>
@@ -62,20 +65,19 @@ constexpr double kB = 1.0;              // footing width [m]
 constexpr double kHalf = 0.5 * kB;      // footing edge x = B/2
 constexpr double kLength = 2.5 * kB;    // half-width of the model (Prandtl's mechanism: 1.5 B)
 constexpr double kDepth = 1.5 * kB;     // depth of the model (the mechanism: 0.71 B)
-constexpr double kLayer = 0.1 * kB;     // thickness in y
 constexpr double kPoisson = 0.3, kDensity = 100;
 
 const char* const usage =
     "usage: footing_penetration [--criterion tresca|von-mises|mohr-coulomb]\n"
-    "                           [--roughness smooth|rough] [--depth M] [--cells-under M]\n"
+    "                           [--roughness smooth|rough] [--depth M] [--layer M] [--cells-under M]\n"
     "                           [--cohesion PA] [--phi DEG] [--dt S] [--speed M_S]\n"
     "                           [--remesh keep|isotropic|automatic] [--remesh-every N]\n"
     "                           [--json FILE] [--quiet]";
 
 struct Options {
   std::string criterion = "tresca", roughness = "smooth", remesh = "keep", json;
-  double depth = 0.1, cohesion = 1e4, phi_deg = 0, dt = 0.05, speed = 0.1;
-  int cells_under = 2, remesh_every = 1;
+  double depth = 0.1, layer = 0, cohesion = 1e4, phi_deg = 0, dt = 0.05, speed = 0.1;
+  int cells_under = 1, remesh_every = 1;
   bool quiet = false;
 };
 
@@ -94,6 +96,7 @@ Options parse(int argc, char** argv) try {
     if (arg == "--criterion") o.criterion = value();
     else if (arg == "--roughness") o.roughness = value();
     else if (arg == "--depth") o.depth = parse_double(arg, value(), 1e-6, 0.5 * kB);
+    else if (arg == "--layer") o.layer = parse_double(arg, value(), 1e-3, kB);
     else if (arg == "--cells-under") o.cells_under = parse_int(arg, value(), 1, 16);
     else if (arg == "--cohesion") o.cohesion = parse_double(arg, value(), 1, 1e9);
     else if (arg == "--phi") o.phi_deg = parse_double(arg, value(), 0, 45);
@@ -134,7 +137,7 @@ RemeshMethod remesh_method(const std::string& name) {
 
 /// The limit analysis of the initial mesh: q_limit / c under a uniform footing pressure.
 template <class Yield>
-double limit_over_c(const TetraMesh& mesh, const Yield& material, double c, bool rough) {
+double limit_over_c(const TetraMesh& mesh, const Yield& material, double c, double layer, bool rough) {
   const FeSpace<P2P1> space = make_fe_space<P2P1>(mesh);
   const double tol = 1e-9;
   DirichletConditions bc(space.num_dofs());
@@ -144,7 +147,7 @@ double limit_over_c(const TetraMesh& mesh, const Yield& material, double c, bool
   // Plane strain as the PFEM run has it: rollers on both y faces only (a mid-layer P2 node of an
   // edge across the layer is free in y there, and fixing it here too would stiffen this mesh).
   add_roller(bc, space, 1, 0.0);
-  add_roller(bc, space, 1, kLayer);
+  add_roller(bc, space, 1, layer);
   if (rough)
     fix_nodes(bc, space,
               [&](const Eigen::Vector3d& x) { return std::abs(x[2]) <= tol && x[0] <= kHalf + tol; },
@@ -168,20 +171,26 @@ int run(const Options& o, const Yield& material) {
   const bool rough = o.roughness == "rough";
   const int m = o.cells_under;
   const double h = kHalf / m;
+  // One cell thick in y, 0.1 B by default. Cubic cells (--layer equal to the cell) did worse:
+  // their eight corners are cospherical, the moved particles' Delaunay tetrahedra include flat
+  // ones that no flip clears (every particle is on a y face, so none can be moved), and at
+  // --cells-under 1 the load at 0.1 B came out 5.82 c, 10% above the limit analysis, with
+  // halved steps.
+  const double layer = o.layer > 0 ? o.layer : 0.1 * kB;
   const Index nx = static_cast<Index>(std::lround(kLength / h)), nz = static_cast<Index>(std::lround(kDepth / h));
-  const TetraMesh mesh = box_mesh(Eigen::Vector3d(0, 0, -kDepth), Eigen::Vector3d(kLength, kLayer, 0), nx, 1, nz);
-  const double la = limit_over_c(mesh, material, o.cohesion, rough);
+  const TetraMesh mesh = box_mesh(Eigen::Vector3d(0, 0, -kDepth), Eigen::Vector3d(kLength, layer, 0), nx, 1, nz);
+  const double la = limit_over_c(mesh, material, o.cohesion, layer, rough);
 
   std::vector<RigidWall> walls = {plane_wall("symmetry", {0, 0, 0}, {1, 0, 0}, WallKind::Roller),
                                   plane_wall("far", {kLength, 0, 0}, {-1, 0, 0}, WallKind::Roller),
                                   plane_wall("front", {0, 0, 0}, {0, 1, 0}, WallKind::Roller),
-                                  plane_wall("rear", {0, kLayer, 0}, {0, -1, 0}, WallKind::Roller),
+                                  plane_wall("rear", {0, layer, 0}, {0, -1, 0}, WallKind::Roller),
                                   plane_wall("base", {0, 0, -kDepth}, {0, 0, 1}, WallKind::NoSlip)};
   RigidWall footing;
   footing.name = "footing";
   footing.kind = rough ? WallKind::NoSlip : WallKind::Frictionless;
-  footing.point = Eigen::Vector3d(0, 0.5 * kLayer, 0);
-  footing.shape = std::make_shared<BoxShape>(Eigen::Vector3d(0, 0.5 * kLayer, 0.25 * kB),
+  footing.point = Eigen::Vector3d(0, 0.5 * layer, 0);
+  footing.shape = std::make_shared<BoxShape>(Eigen::Vector3d(0, 0.5 * layer, 0.25 * kB),
                                              Eigen::Vector3d(kHalf, INFINITY, 0.25 * kB));
   footing.motion = constant_velocity(Eigen::Vector3d(0, 0, -o.speed));
   walls.push_back(footing);
@@ -212,7 +221,7 @@ int run(const Options& o, const Yield& material) {
     summary.stopped = detail::concat("failed: ", e.what());
     exit_code = 1;
   }
-  // Force of the soil on the footing, doubled for the half model [N] (on the 0.1 m layer).
+  // Force of the soil on the footing, doubled for the half model [N] (on the modelled layer).
   std::vector<std::pair<double, double>> curve = {{0.0, 0.0}};
   for (const StepRecord& r : sim.history())
     if (fw < r.wall_forces.size()) curve.emplace_back(o.speed * r.time, 2 * r.wall_forces[fw].z());
@@ -222,12 +231,12 @@ int run(const Options& o, const Yield& material) {
     if (curve[i].first >= at - 1e-12) {
       const auto [p0, f0] = curve[i - 1];
       const auto [p1, f1] = curve[i];
-      plateau = (f0 + (f1 - f0) * (at - p0) / (p1 - p0)) / (o.cohesion * kB * kLayer);
+      plateau = (f0 + (f1 - f0) * (at - p0) / (p1 - p0)) / (o.cohesion * kB * layer);
       break;
     }
   const double wall = total.seconds();
   for (const auto& [p, f] : curve)
-    if (!o.quiet) std::printf("  penetration %.4f m: force %.6g N, q/c = %.5f\n", p, f, f / (o.cohesion * kB * kLayer));
+    if (!o.quiet) std::printf("  penetration %.4f m: force %.6g N, q/c = %.5f\n", p, f, f / (o.cohesion * kB * layer));
   std::printf("%s after %ld steps: plateau q/c at 0.1 B = %.6f (limit analysis %.6f, 2 + pi %.6f), "
               "%.1f s\n", summary.stopped.c_str(), sim.steps(), plateau, la, 2 + kPi, wall);
   if (!o.json.empty()) {
@@ -237,7 +246,7 @@ int run(const Options& o, const Yield& material) {
     JsonObject j;
     j.add("program", "footing_penetration").add("criterion", o.criterion);
     j.add("roughness", o.roughness).add("cohesion_pa", o.cohesion).add("phi_deg", o.phi_deg);
-    j.add("elements", mesh.num_tetrahedra()).add("cell_m", h).add("speed_m_s", o.speed);
+    j.add("elements", mesh.num_tetrahedra()).add("cell_m", h).add("layer_m", layer).add("speed_m_s", o.speed);
     j.add("dt_s", o.dt).add("remesh", o.remesh).add("remesh_every", o.remesh_every);
     j.raw("load_displacement", "[" + ld + "]");
     j.add("plateau_over_cB", plateau).add("limit_analysis_over_cB", la).add("prandtl", 2 + kPi);

@@ -27,7 +27,8 @@ def main(argv):
             raise SystemExit("%s: expected LABEL=FILE.json" % spec)
         with open(path) as f:
             run = json.load(f)
-        c, b, layer = run["cohesion_pa"], 1.0, 0.1  # the example's B and thickness [m]
+        # the example's B and thickness [m] (runs before layer_m was written: 0.1 m)
+        c, b, layer = run["cohesion_pa"], 1.0, run.get("layer_m", 0.1)
         pts = run["load_displacement"]
         line, = ax.plot([p / b for p, _ in pts], [f / (c * b * layer) for _, f in pts],
                         marker=".", label="%s (%d tets)" % (label, run["elements"]))
