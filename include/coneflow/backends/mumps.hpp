@@ -20,9 +20,11 @@
 // MPI's C API only: the deprecated C++ bindings (Open MPI's mpicxx.h, MPICH's) would need their
 // own library (libmpi_cxx) and warn under -Wextra.
 #ifndef OMPI_SKIP_MPICXX
+/// Open MPI: leave out the C++ bindings (only MPI's C API is used).
 #define OMPI_SKIP_MPICXX 1
 #endif
 #ifndef MPICH_SKIP_MPICXX
+/// MPICH: leave out the C++ bindings (only MPI's C API is used).
 #define MPICH_SKIP_MPICXX 1
 #endif
 #include <dmumps_c.h>
