@@ -54,7 +54,26 @@ if(CONEFLOW_BUILD_TESTS)
                      --out ${CMAKE_CURRENT_BINARY_DIR}/scenario_malformed_${name})
     set_tests_properties(scenario_malformed_${name} PROPERTIES LABELS "example")
   endforeach()
+  # Command-line misuse: exit code 2, the message naming the argument, and the usage line.
+  set(misuse_no_scenario "SCENARIO.json = .missing. is invalid.*usage: coneflow-run" --quiet)
+  set(misuse_unknown "argument = --bogus is invalid.*usage: coneflow-run" x.json --bogus)
+  set(misuse_steps "--max-steps = '-1' is invalid.*usage: coneflow-run" x.json --max-steps -1)
+  set(misuse_two "scenario = b.json is invalid: one scenario file only.*usage: coneflow-run" a.json b.json)
+  foreach(misuse misuse_no_scenario misuse_unknown misuse_steps misuse_two)
+    list(GET ${misuse} 0 regex)
+    list(SUBLIST ${misuse} 1 -1 arguments)
+    add_test(NAME coneflow_run_${misuse}
+             COMMAND ${CMAKE_COMMAND} -DPROGRAM=$<TARGET_FILE:coneflow-run> -DEXPECTED=2
+                     "-DSTDERR_REGEX=${regex}"
+                     -P ${PROJECT_SOURCE_DIR}/examples/run_expecting_exit.cmake -- ${arguments})
+    set_tests_properties(coneflow_run_${misuse} PROPERTIES LABELS "example")
+  endforeach()
   if(CONEFLOW_APPS_FIRST_SIMULATION)
+    add_test(NAME first_simulation_bad_steps
+             COMMAND ${CMAKE_COMMAND} -DPROGRAM=$<TARGET_FILE:first_simulation> -DEXPECTED=2
+                     "-DSTDERR_REGEX=STEPS = 'ten' is invalid: a whole number >= 1.*usage: first_simulation"
+                     -P ${PROJECT_SOURCE_DIR}/examples/run_expecting_exit.cmake -- ten)
+    set_tests_properties(first_simulation_bad_steps PROPERTIES LABELS "example")
     add_test(NAME first_simulation COMMAND first_simulation 2 ${CMAKE_CURRENT_BINARY_DIR}/first_ctest)
     set_tests_properties(first_simulation PROPERTIES LABELS "example" TIMEOUT 900
                          ENVIRONMENT "OMP_WAIT_POLICY=PASSIVE")

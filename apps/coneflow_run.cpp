@@ -223,31 +223,24 @@ struct Options {
   bool quiet = false;
 };
 
-struct UsageError : std::runtime_error {
-  using std::runtime_error::runtime_error;
-};
-
 const char* const usage =
     "usage: coneflow-run SCENARIO.json [--out DIR] [--max-steps N] [--t-end S] [--quiet]";
 
 Options parse_args(int argc, char** argv) {
   Options o;
-  for (int i = 1; i < argc; ++i) {
-    const std::string a = argv[i];
-    auto value = [&]() -> const char* {
-      if (i + 1 >= argc) throw UsageError(detail::concat(a, " needs a value"));
-      return argv[++i];
-    };
-    if (a == "--out") o.out = value();
-    else if (a == "--max-steps") o.max_steps = examples::parse_int("--max-steps", value(), 0);
-    else if (a == "--t-end") o.t_end = examples::parse_double("--t-end", value(), 0);
-    else if (a == "--quiet") o.quiet = true;
-    else if (a == "--help" || a == "-h") throw UsageError("");
-    else if (!a.empty() && a[0] == '-') throw UsageError(detail::concat("unknown option ", a));
-    else if (o.scenario.empty()) o.scenario = a;
-    else throw UsageError(detail::concat("one scenario only (", o.scenario, ", then ", a, ")"));
+  examples::CommandLine args(argc, argv, usage);
+  while (args.next()) {
+    if (args.is("--out")) o.out = args.value();
+    else if (args.is("--max-steps")) o.max_steps = args.integer(0);
+    else if (args.is("--t-end")) o.t_end = args.number(0);
+    else if (args.is("--quiet")) o.quiet = true;
+    else if (!args.positional()) args.unknown();
+    else if (o.scenario.empty()) o.scenario = args.arg();
+    else
+      detail::throw_invalid("scenario", args.arg(),
+                            detail::concat("one scenario file only (", o.scenario, " given first)"));
   }
-  if (o.scenario.empty()) throw UsageError("no scenario file given");
+  if (o.scenario.empty()) detail::throw_invalid("SCENARIO.json", "(missing)", "a scenario file");
   return o;
 }
 
@@ -322,10 +315,9 @@ int run_material(const Node& m, const Scenario& s, const std::string& descriptio
 }  // namespace
 
 int main(int argc, char** argv) {
-  std::string scenario_name = "coneflow-run";
+  const Options o = examples::parse_or_exit(usage, [&] { return parse_args(argc, argv); });
+  const std::string& scenario_name = o.scenario;
   try {
-    const Options o = parse_args(argc, argv);
-    scenario_name = o.scenario;
     std::ifstream in(o.scenario);
     if (!in) throw Error(detail::concat("cannot open scenario '", o.scenario, "'"));
     json doc;
@@ -345,10 +337,6 @@ int main(int argc, char** argv) {
     const std::string description =
         root.has("description") ? root.at("description").string() : o.scenario;
     return run_material(root.at("material"), s, description);
-  } catch (const UsageError& e) {
-    if (*e.what()) std::fprintf(stderr, "coneflow-run: %s\n", e.what());
-    std::fprintf(stderr, "%s\n", usage);
-    return 2;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "coneflow-run: %s: %s\n", scenario_name.c_str(), e.what());
     return 1;

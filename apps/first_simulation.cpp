@@ -13,7 +13,17 @@
 
 int main(int argc, char** argv) {
   using namespace coneflow;
-  const long steps = argc > 1 ? std::atol(argv[1]) : 10;
+  // STEPS: a whole number >= 1 (0 would mean "no limit" to Simulation::run: 10 s of flow).
+  long steps = 10;
+  if (argc > 1) {
+    char* end = nullptr;
+    steps = std::strtol(argv[1], &end, 10);
+    if (end == argv[1] || *end != '\0' || steps < 1) {
+      std::fprintf(stderr, "error: STEPS = '%s' is invalid: a whole number >= 1\n"
+                           "usage: first_simulation [STEPS [OUT]]\n", argv[1]);
+      return 2;
+    }
+  }
 
   // The body: a box mesh of 2 x 2 x 2 cells (6 tetrahedra each) of [0, 1]^3 m.
   const TetraMesh mesh = box_mesh(Eigen::Vector3d(0, 0, 0), Eigen::Vector3d(1, 1, 1), 2, 2, 2);
@@ -23,11 +33,7 @@ int main(int argc, char** argv) {
   const DruckerPrager<> soil(1e6, 0.3, 1e3, 30 * pi / 180, 0.0);
 
   // The floor z = 0 holds what reaches it.
-  RigidWall floor;
-  floor.name = "floor";
-  floor.point = Eigen::Vector3d(0, 0, 0);
-  floor.normal = Eigen::Vector3d(0, 0, 1);
-  floor.kind = WallKind::NoSlip;
+  const RigidWall floor = plane_wall("floor", {0, 0, 0}, {0, 0, 1}, WallKind::NoSlip);
 
   SimulationSettings settings;  // dt = 0.02 s, alpha = 1.4, a remesh before every step
   settings.output_dir = argc > 2 ? argv[2] : "first_out";

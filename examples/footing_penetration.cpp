@@ -56,8 +56,7 @@
 namespace {
 
 using namespace coneflow;
-using coneflow::examples::parse_double;
-using coneflow::examples::parse_int;
+using coneflow::examples::CommandLine;
 using coneflow::examples::JsonObject;
 
 constexpr double kPi = 3.14159265358979323846;
@@ -81,47 +80,33 @@ struct Options {
   bool quiet = false;
 };
 
-struct UsageError : std::runtime_error {
-  using std::runtime_error::runtime_error;
-};
-
-Options parse(int argc, char** argv) try {
+Options parse(int argc, char** argv) {
   Options o;
-  for (int i = 1; i < argc; ++i) {
-    const std::string arg = argv[i];
-    auto value = [&]() -> const char* {
-      if (i + 1 == argc) throw UsageError(detail::concat(arg, " needs a value"));
-      return argv[++i];
-    };
-    if (arg == "--criterion") o.criterion = value();
-    else if (arg == "--roughness") o.roughness = value();
-    else if (arg == "--depth") o.depth = parse_double(arg, value(), 1e-6, 0.5 * kB);
-    else if (arg == "--layer") o.layer = parse_double(arg, value(), 1e-3, kB);
-    else if (arg == "--cells-under") o.cells_under = parse_int(arg, value(), 1, 16);
-    else if (arg == "--cohesion") o.cohesion = parse_double(arg, value(), 1, 1e9);
-    else if (arg == "--phi") o.phi_deg = parse_double(arg, value(), 0, 45);
-    else if (arg == "--dt") o.dt = parse_double(arg, value(), 1e-6, 10);
-    else if (arg == "--speed") o.speed = parse_double(arg, value(), 1e-6, 100);
-    else if (arg == "--remesh") o.remesh = value();
-    else if (arg == "--remesh-every") o.remesh_every = parse_int(arg, value(), 0, 1000000);
-    else if (arg == "--json") o.json = value();
-    else if (arg == "--quiet") o.quiet = true;
-    else if (arg == "--help" || arg == "-h") throw UsageError("");
-    else throw UsageError(detail::concat("unknown argument '", arg, "'"));
+  CommandLine args(argc, argv, usage);
+  while (args.next()) {
+    if (args.is("--criterion")) {
+      static const char* const names[] = {"tresca", "von-mises", "mohr-coulomb"};
+      o.criterion = names[args.choice({names[0], names[1], names[2]})];
+    } else if (args.is("--roughness")) {
+      o.roughness = args.choice({"smooth", "rough"}) == 0 ? "smooth" : "rough";
+    } else if (args.is("--depth")) o.depth = args.number(1e-6, 0.5 * kB);
+    else if (args.is("--layer")) o.layer = args.number(1e-3, kB);
+    else if (args.is("--cells-under")) o.cells_under = args.integer(1, 16);
+    else if (args.is("--cohesion")) o.cohesion = args.number(1, 1e9);
+    else if (args.is("--phi")) o.phi_deg = args.number(0, 45);
+    else if (args.is("--dt")) o.dt = args.number(1e-6, 10);
+    else if (args.is("--speed")) o.speed = args.number(1e-6, 100);
+    else if (args.is("--remesh")) {
+      static const char* const names[] = {"keep", "isotropic", "automatic"};
+      o.remesh = names[args.choice({names[0], names[1], names[2]})];
+    } else if (args.is("--remesh-every")) o.remesh_every = args.integer(0, 1000000);
+    else if (args.is("--json")) o.json = args.value();
+    else if (args.is("--quiet")) o.quiet = true;
+    else args.unknown();
   }
-  if (o.criterion != "tresca" && o.criterion != "von-mises" && o.criterion != "mohr-coulomb")
-    throw UsageError(detail::concat("--criterion = '", o.criterion,
-                                    "': expected tresca, von-mises or mohr-coulomb"));
-  if (o.roughness != "smooth" && o.roughness != "rough")
-    throw UsageError(detail::concat("--roughness = '", o.roughness, "': expected smooth or rough"));
-  if (o.remesh != "keep" && o.remesh != "isotropic" && o.remesh != "automatic")
-    throw UsageError(detail::concat("--remesh = '", o.remesh,
-                                    "': expected keep, isotropic or automatic"));
   if (o.phi_deg != 0 && o.criterion != "mohr-coulomb")
-    throw UsageError(detail::concat("--phi = ", o.phi_deg, ": only for mohr-coulomb"));
+    detail::throw_invalid("--phi", o.phi_deg, "0 unless --criterion mohr-coulomb");
   return o;
-} catch (const Error& e) {
-  throw UsageError(e.what());
 }
 
 /// The remeshing method: keep (the default) keeps every particle where it is. The layer is one
@@ -260,16 +245,12 @@ int run(const Options& o, const Yield& material) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  const Options o = coneflow::examples::parse_or_exit(usage, [&] { return parse(argc, argv); });
   try {
-    const Options o = parse(argc, argv);
     const double c = o.cohesion, E = 1000 * c;
     if (o.criterion == "tresca") return run(o, Tresca(E, kPoisson, c));
     if (o.criterion == "von-mises") return run(o, VonMises(E, kPoisson, c));
     return run(o, MohrCoulomb(E, kPoisson, c, o.phi_deg * kPi / 180));
-  } catch (const UsageError& e) {
-    if (*e.what()) std::fprintf(stderr, "footing_penetration: %s\n", e.what());
-    std::fprintf(stderr, "%s\n", usage);
-    return 2;
   } catch (const std::exception& e) {
     std::fprintf(stderr, "footing_penetration: %s\n", e.what());
     return 1;
