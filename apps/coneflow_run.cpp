@@ -5,14 +5,18 @@
 //
 // The scenario (examples/scenarios/*.json; every key is documented in docs/outputs.md's
 // "coneflow-run scenarios" section and in docs/getting-started.md):
-//   geometry   {"box": {"min": [x,y,z], "max": [x,y,z], "cells": [nx,ny,nz]}} or {"gmsh": "file.msh"}
+//   geometry   {"box": {"min": [x,y,z], "max": [x,y,z], "cells": [nx,ny,nz]}},
+//              {"slope": {"kind": "plane" | "convex" | "concave", "height_m", "gradient",
+//                         "foundation_depth_m", "toe_extent_m", "crest_extent_m", "arm_length_m",
+//                         "width_m", "cells_per_height"}} (mesh/slope.hpp) or {"gmsh": "file.msh"}
 //   material   {"model": "drucker_prager" | "mohr_coulomb" | "von_mises" | "tresca" | "bingham" |
 //               "newtonian" | "elastic", its parameters in SI units}
 //   density_kg_m3, gravity_m_s2 [gx, gy, gz]
 //   initial_stress (optional) {"geostatic": {"k0": K, "surface_z_m": Z}}
 //   walls      [{"name", "point": [..], "normal": [..], "kind": "no_slip" | "frictionless" | "roller"}]
 //   time       {"dt_s", "t_end_s", "max_steps", "rest_steps", "theta1", "theta2"}
-//   pfem       (optional) {"alpha", "remesh_interval", "characteristic_length_m"}
+//   pfem       (optional) {"alpha", "remesh_interval", "remesh_method": "automatic" | "keep" |
+//              "isotropic", "characteristic_length_m"}
 //   output     {"dir", "name", "every", "checkpoint_every"}
 // Unknown keys are errors (a typo must not be silently ignored); every error names the key's path
 // in the file, e.g. "material.cohesion_pa = -1 is invalid: a finite number >= 0 [Pa]".
@@ -126,8 +130,34 @@ class Node {
 };
 
 TetraMesh read_geometry(const Node& g, const std::string& scenario_dir) {
-  g.expect_object({"box", "gmsh"});
-  if (g.has("box") == g.has("gmsh")) g.fail("an object with exactly one of 'box', 'gmsh'");
+  g.expect_object({"box", "slope", "gmsh"});
+  if (int(g.has("box")) + int(g.has("slope")) + int(g.has("gmsh")) != 1)
+    g.fail("an object with exactly one of 'box', 'slope', 'gmsh'");
+  if (g.has("slope")) {
+    // mesh/slope.hpp's builder: x from -toe_extent_m to the crest's end, y from 0 (width_m for a
+    // plane slope), z from -foundation_depth_m to height_m; the toe at x = 0, z = 0.
+    const Node sl = g.at("slope");
+    sl.expect_object({"kind", "height_m", "gradient", "foundation_depth_m", "toe_extent_m",
+                      "crest_extent_m", "arm_length_m", "width_m", "cells_per_height"});
+    SlopeGeometry geometry;
+    const std::string kind =
+        sl.has("kind") ? sl.at("kind").string({"plane", "convex", "concave"}) : "plane";
+    geometry.kind = kind == "plane"    ? SlopeKind::Plane
+                    : kind == "convex" ? SlopeKind::ConvexCorner
+                                       : SlopeKind::ConcaveCorner;
+    geometry.height = sl.number_or("height_m", geometry.height, 1e-9, kInf, " [m]");
+    geometry.gradient = sl.number_or("gradient", geometry.gradient, 0, 20, " [horizontal per vertical]");
+    geometry.foundation_depth =
+        sl.number_or("foundation_depth_m", geometry.foundation_depth, 1e-9, kInf, " [m]");
+    geometry.toe_extent = sl.number_or("toe_extent_m", geometry.toe_extent, 1e-9, kInf, " [m]");
+    geometry.crest_extent = sl.number_or("crest_extent_m", geometry.crest_extent, 1e-9, kInf, " [m]");
+    geometry.arm_length = sl.number_or("arm_length_m", geometry.arm_length, 1e-9, kInf, " [m]");
+    geometry.width = sl.number_or("width_m", geometry.width, 1e-9, kInf, " [m]");
+    if (geometry.kind != SlopeKind::Plane && !(geometry.gradient > 0))
+      sl.at("gradient").fail("> 0 for a corner slope [horizontal per vertical]");
+    const Index cells = static_cast<Index>(sl.integer_or("cells_per_height", 2, 1, 200));
+    return slope_mesh(geometry, cells);
+  }
   if (g.has("gmsh")) {
     std::string file = g.at("gmsh").string();
     if (!file.empty() && file[0] != '/') file = scenario_dir + file;  // relative to the scenario
@@ -195,9 +225,18 @@ Scenario read_scenario(const Node& root, const std::string& scenario_dir) {
   s.settings.theta2 = time.number_or("theta2", 1, 0.5, 1, " [-]");
   if (root.has("pfem")) {
     const Node p = root.at("pfem");
-    p.expect_object({"alpha", "remesh_interval", "characteristic_length_m"});
+    p.expect_object({"alpha", "remesh_interval", "remesh_method", "characteristic_length_m"});
     s.settings.alpha = p.number_or("alpha", s.settings.alpha, 1e-12, kInf, " [-]");
     s.settings.remesh_interval = static_cast<int>(p.integer_or("remesh_interval", 1, 0, 1000000));
+    if (p.has("remesh_method")) {
+      // keep: flips only, every particle stays where it is (a one-cell layer, whose particles
+      // all lie on its two faces, keeps its volume; the isotropic remesh inserts particles
+      // between the faces, and the next alpha shape removes the flat elements they make).
+      const std::string m = p.at("remesh_method").string({"automatic", "keep", "isotropic"});
+      s.settings.remesh.method = m == "keep"        ? RemeshMethod::keep_particles
+                                 : m == "isotropic" ? RemeshMethod::isotropic
+                                                    : RemeshMethod::automatic;
+    }
     s.settings.characteristic_length =
         p.number_or("characteristic_length_m", 0, 0, kInf, " [m] (0: from the initial mesh)");
   }
