@@ -20,6 +20,7 @@
 #include "coneflow/material/drucker_prager.hpp"
 #include "coneflow/mesh/box.hpp"
 #include "support/random_conic.hpp"
+#include "support/spd_patterns.hpp"
 
 namespace {
 
@@ -29,78 +30,17 @@ using coneflow::Triplet;
 using coneflow::Vector;
 using coneflow::backend::Mumps;
 
-/// A symmetric pattern (pairs i > j; the diagonal is implied) and a name for messages.
-struct MumpsPattern {
-  std::string name;
-  Index n = 0;
-  std::vector<std::pair<Index, Index>> pairs;
-};
+using MumpsPattern = coneflow::test::Pattern;
+using coneflow::test::dominant_lower;
+using coneflow::test::random_vector;
 
-/// Strictly diagonally dominant SPD lower triangle on a pattern (off-diagonals U(-1, 1), diagonal
-/// = sum |row| + U(0.5, 1.5)): condition number < 1e3, so backward-stable solves are ~1e-13.
-SparseMatrix mumps_dominant_lower(const MumpsPattern& p, unsigned seed) {
-  std::mt19937 rng(seed);
-  std::uniform_real_distribution<double> off(-1.0, 1.0), extra(0.5, 1.5);
-  std::vector<double> diag(static_cast<std::size_t>(p.n), 0.0);
-  std::vector<Triplet> t;
-  for (auto [i, j] : p.pairs) {
-    const double v = off(rng);
-    t.emplace_back(i, j, v);
-    diag[static_cast<std::size_t>(i)] += std::abs(v);
-    diag[static_cast<std::size_t>(j)] += std::abs(v);
-  }
-  for (Index i = 0; i < p.n; ++i) t.emplace_back(i, i, diag[static_cast<std::size_t>(i)] + extra(rng));
-  SparseMatrix a(p.n, p.n);
-  a.setFromTriplets(t.begin(), t.end());
-  return a;
-}
-
+// The conformance patterns (tests/support/spd_patterns.hpp); the 3D grid numbered
+// lexicographically, so that its top separator's front is large enough for MUMPS to split it
+// over the ranks.
 std::vector<MumpsPattern> mumps_patterns() {
-  std::vector<MumpsPattern> out;
-  out.push_back({"1x1", 1, {}});
-  out.push_back({"diagonal", 50, {}});
-  MumpsPattern tri{"tridiagonal", 300, {}};
-  for (Index i = 1; i < tri.n; ++i) tri.pairs.emplace_back(i, i - 1);
-  out.push_back(tri);
-  MumpsPattern dense{"dense", 60, {}};
-  for (Index j = 0; j < dense.n; ++j)
-    for (Index i = j + 1; i < dense.n; ++i) dense.pairs.emplace_back(i, j);
-  out.push_back(dense);
-  MumpsPattern random{"random sparse", 400, {}};
-  std::mt19937 rng(7);
-  std::uniform_real_distribution<double> u(0.0, 1.0);
-  for (Index j = 0; j < random.n; ++j)
-    for (Index i = j + 1; i < random.n; ++i)
-      if (u(rng) < 0.02) random.pairs.emplace_back(i, j);
-  out.push_back(random);
-  // 3 dofs per node on a 7^3 grid, 27-point coupling: a 3D stiffness-like pattern whose front
-  // at the top separator is large enough for MUMPS to split it over the ranks.
-  MumpsPattern grid{"3D grid, 3 dofs per node", 3 * 343, {}};
-  const Index m = 7;
-  for (Index z = 0; z < m; ++z)
-    for (Index y = 0; y < m; ++y)
-      for (Index x = 0; x < m; ++x)
-        for (Index dz = -1; dz <= 1; ++dz)
-          for (Index dy = -1; dy <= 1; ++dy)
-            for (Index dx = -1; dx <= 1; ++dx) {
-              const Index X = x + dx, Y = y + dy, Z = z + dz;
-              if (X < 0 || Y < 0 || Z < 0 || X >= m || Y >= m || Z >= m) continue;
-              const Index a = (z * m + y) * m + x, b = (Z * m + Y) * m + X;
-              if (b > a) continue;
-              for (Index da = 0; da < 3; ++da)
-                for (Index db = 0; db < 3; ++db)
-                  if (3 * a + da > 3 * b + db) grid.pairs.emplace_back(3 * a + da, 3 * b + db);
-            }
-  out.push_back(grid);
-  return out;
-}
-
-Vector mumps_random_vector(Index n, unsigned seed) {
-  std::mt19937 rng(seed);
-  std::uniform_real_distribution<double> u(-1.0, 1.0);
-  Vector v(n);
-  for (Index i = 0; i < n; ++i) v[i] = u(rng);
-  return v;
+  namespace t = coneflow::test;
+  return {{"1x1", 1, {}},           t::diagonal_pattern(50),         t::tridiagonal_pattern(300),
+          t::dense_pattern(60),     t::random_pattern(400, 0.02, 7), t::grid3_pattern(7, 0, false)};
 }
 
 int world_size() {
@@ -115,12 +55,12 @@ TEST_CASE("backend::Mumps solves random SPD matrices as Eigen's dense LLT does")
   unsigned seed = 1;
   for (const MumpsPattern& p : mumps_patterns()) {
     CAPTURE(p.name);
-    const SparseMatrix a = mumps_dominant_lower(p, seed++);
+    const SparseMatrix a = dominant_lower(p, seed++);
     const SparseMatrix full = a.selfadjointView<Eigen::Lower>();
     const Eigen::MatrixXd dense = Eigen::MatrixXd(full);
     const Eigen::LLT<Eigen::MatrixXd> llt(dense);
     REQUIRE(llt.info() == Eigen::Success);
-    const Vector b = mumps_random_vector(p.n, seed++);
+    const Vector b = random_vector(p.n, seed++);
     const Vector reference = llt.solve(b);
     Mumps m;
     CHECK(m.ranks() == world_size());
@@ -146,7 +86,7 @@ TEST_CASE("backend::Mumps solves random SPD matrices as Eigen's dense LLT does")
 TEST_CASE("backend::Mumps counts the factor of a dense matrix exactly") {
   // A dense n x n SPD matrix has n(n+1)/2 factor entries whatever the ordering.
   const MumpsPattern dense = mumps_patterns()[3];
-  const SparseMatrix a = mumps_dominant_lower(dense, 3);
+  const SparseMatrix a = dominant_lower(dense, 3);
   Mumps m;
   m.analyze_pattern(a);
   REQUIRE(m.factorize(a));
@@ -157,11 +97,11 @@ TEST_CASE("backend::Mumps counts the factor of a dense matrix exactly") {
 
 TEST_CASE("backend::Mumps reports indefinite matrices and refactors on the same pattern") {
   const MumpsPattern grid = mumps_patterns()[5];
-  const SparseMatrix a = mumps_dominant_lower(grid, 11);
+  const SparseMatrix a = dominant_lower(grid, 11);
   Mumps m;
   m.analyze_pattern(a);
   REQUIRE(m.factorize(a));
-  const Vector b = mumps_random_vector(grid.n, 12);
+  const Vector b = random_vector(grid.n, 12);
   const SparseMatrix full = a.selfadjointView<Eigen::Lower>();
     const Eigen::MatrixXd dense = Eigen::MatrixXd(full);
   SUBCASE("a negative diagonal entry in the middle of the elimination") {
@@ -193,7 +133,7 @@ TEST_CASE("backend::Mumps reports indefinite matrices and refactors on the same 
 
 TEST_CASE("backend::Mumps rejects misuse with an Error") {
   const MumpsPattern tri = mumps_patterns()[2];
-  const SparseMatrix a = mumps_dominant_lower(tri, 21);
+  const SparseMatrix a = dominant_lower(tri, 21);
   Mumps m;
   Vector x = Vector::Ones(tri.n);
   CHECK_THROWS_AS(m.solve_in_place(x), coneflow::Error);  // before any factorisation
@@ -218,28 +158,16 @@ TEST_CASE("backend::Mumps rejects misuse with an Error") {
 
 TEST_CASE("backend::Mumps analyses with coneflow's nested dissection or with its own ordering") {
   // 3 dofs per node on a 12^3 grid, 27-point coupling, diagonally dominant.
-  const Index m = 12, n = 3 * m * m * m;
+  const coneflow::test::Pattern grid = coneflow::test::grid3_pattern(12, 0, false);
+  const Index n = grid.n;
   std::vector<Triplet> t;
-  for (Index z = 0; z < m; ++z)
-    for (Index y = 0; y < m; ++y)
-      for (Index x = 0; x < m; ++x)
-        for (Index dz = -1; dz <= 1; ++dz)
-          for (Index dy = -1; dy <= 1; ++dy)
-            for (Index dx = -1; dx <= 1; ++dx) {
-              const Index X = x + dx, Y = y + dy, Z = z + dz;
-              if (X < 0 || Y < 0 || Z < 0 || X >= m || Y >= m || Z >= m) continue;
-              const Index a = (z * m + y) * m + x, b = (Z * m + Y) * m + X;
-              if (b > a) continue;
-              for (Index i = 0; i < 3; ++i)
-                for (Index j = 0; j < 3; ++j)
-                  if (3 * a + i > 3 * b + j) t.emplace_back(3 * a + i, 3 * b + j, -0.01);
-            }
+  for (auto [i, j] : grid.pairs) t.emplace_back(i, j, -0.01);
   for (Index i = 0; i < n; ++i) t.emplace_back(i, i, 10.0);
   SparseMatrix a(n, n);
   a.setFromTriplets(t.begin(), t.end());
   coneflow::backend::Supernodal reference;
   reference.analyze_pattern(a);
-  const Vector b = mumps_random_vector(n, 41);
+  const Vector b = random_vector(n, 41);
   for (auto ordering : {coneflow::backend::MumpsOrdering::NestedDissection,
                         coneflow::backend::MumpsOrdering::Automatic}) {
     Mumps mu;
@@ -263,7 +191,7 @@ TEST_CASE("backend::Mumps analyses with coneflow's nested dissection or with its
 
 TEST_CASE("A MUMPS failure is an Error on rank 0 and leaves the serving ranks working") {
   const MumpsPattern grid = mumps_patterns()[5];
-  const SparseMatrix a = mumps_dominant_lower(grid, 51);
+  const SparseMatrix a = dominant_lower(grid, 51);
   {
     Mumps m;
     m.set_memory_limit_mb(1);  // ICNTL(23): 1 MB per rank, below what this factor needs (~2 MB)
@@ -293,7 +221,7 @@ TEST_CASE("A MUMPS failure is an Error on rank 0 and leaves the serving ranks wo
 
 TEST_CASE("backend::Mumps gathers every rank's memory") {
   const MumpsPattern grid = mumps_patterns()[5];
-  const SparseMatrix a = mumps_dominant_lower(grid, 31);
+  const SparseMatrix a = dominant_lower(grid, 31);
   Mumps m;
   m.analyze_pattern(a);
   REQUIRE(m.factorize(a));
